@@ -1,0 +1,62 @@
+# APRIL workspace: `make demo` runs the main job, `make test` runs every test and ruff.
+# Both set up everything on first use (README, "Set-up"); later runs reuse it.
+SHELL := /bin/bash
+.SHELLFLAGS := -eo pipefail -c
+
+# The one place the DDS settings live (discovery stays on loopback).
+include config/ros.env
+export ROS_AUTOMATIC_DISCOVERY_RANGE RMW_IMPLEMENTATION
+ROS_DOMAIN_ID ?= 0
+export ROS_DOMAIN_ID
+
+VENV ?= .venv
+SOURCES := $(shell find src -type f -not -path '*/__pycache__/*') colcon.meta
+
+ifeq ($(ROS_DISTRO),jazzy)
+# A full ROS 2 Jazzy install is sourced (/opt/ros/jazzy): build against it, no venv.
+PREREQ :=
+ENV := true
+else
+PREREQ := $(VENV)/.april-ready
+ENV := source $(VENV)/bin/activate && export CMAKE_PREFIX_PATH=$(CURDIR)/$(VENV) \
+	AMENT_PREFIX_PATH=$(CURDIR)/$(VENV)
+endif
+WS := $(ENV) && source install/setup.bash
+
+.PHONY: all venv build test lint demo benchmark clean lock
+all: build
+
+venv: $(PREREQ)
+
+$(VENV)/.april-ready: requirements.txt requirements-lock.txt scripts/setup_venv.sh \
+		scripts/fix_wheel_includes.py tools/april_cli/pyproject.toml
+	scripts/setup_venv.sh $(VENV)
+	touch $@
+
+build: install/.april-built
+
+install/.april-built: $(PREREQ) $(SOURCES)
+	$(ENV) && colcon build --event-handlers console_cohesion- summary+
+	touch $@
+
+lint: $(PREREQ)
+	$(ENV) && ruff check .
+
+test: build lint
+	$(WS) && python -m pytest
+
+demo: build
+	$(WS) && scripts/demo.sh
+
+benchmark: build
+	$(WS) && python -m pytest benchmarks --benchmark-only -p no:cacheprovider
+
+# Regenerate the lock from requirements.txt in a scratch venv.
+lock:
+	rm -rf /tmp/april-lock-venv && python3 -m venv /tmp/april-lock-venv
+	/tmp/april-lock-venv/bin/pip install -q -r requirements.txt 2>/dev/null
+	{ sed -n '1,3p' requirements-lock.txt; /tmp/april-lock-venv/bin/pip freeze; } \
+		> requirements-lock.txt.new && mv requirements-lock.txt.new requirements-lock.txt
+
+clean:
+	rm -rf build install log

@@ -1,0 +1,1 @@
+"""APRIL control: the non-contact compliance controller and its stability analysis."""

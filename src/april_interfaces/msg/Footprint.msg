@@ -1,0 +1,16 @@
+# The planar footprint of one object as the cell's fixed 2D vision sees it: where it stands
+# on the table, without height or identity. Recognition starts from it.
+
+# frame_id: "world" (the table plane is z = table height, x and y span it).
+std_msgs/Header header
+
+# Identifier of the blob within one image, not an object identity.
+uint32 id
+
+# Footprint location: position of its centroid (m) and yaw about world Z (rad, in (-pi, pi]).
+float64 x
+float64 y
+float64 yaw
+
+# 3x3 row-major covariance of (x, y, yaw); m^2, m rad, rad^2.
+float64[9] covariance

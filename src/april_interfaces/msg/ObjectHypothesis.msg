@@ -1,0 +1,18 @@
+# One hypothesis of which model an object is and where it stands.
+
+# Name of the object model in the model library.
+string model
+
+# The object (model) frame in the world frame (m, unit quaternion) with the ROS covariance
+# (6x6 row-major over x, y, z and rotations about the world X, Y, Z axes; m^2, m rad, rad^2).
+geometry_msgs/PoseWithCovariance pose
+
+# Covariance of the object frame's differential location in its own frame (SPmodel), 6x6
+# row-major; m^2, m rad, rad^2.
+float64[36] spmodel_covariance
+
+# Which sensed features were paired with which model features.
+FeaturePairing[] pairings
+
+# Consistency of the pairings: higher is better; ranking of hypotheses uses it.
+float64 score

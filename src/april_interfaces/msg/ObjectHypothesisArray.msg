@@ -1,0 +1,3 @@
+# The hypotheses alive at one time, best first. header.frame_id: "world".
+std_msgs/Header header
+ObjectHypothesis[] hypotheses

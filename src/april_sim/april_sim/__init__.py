@@ -1,0 +1,1 @@
+"""The APRIL cell simulator: a pybullet PUMA 560 with six infrared proximity sensors."""

@@ -1,0 +1,92 @@
+"""``april send-goal ACTION TYPE GOAL``: what ``ros2 action send_goal -f`` does.
+
+Fills the goal from YAML, waits for the server (with a time limit, so that a wrong name
+fails instead of hanging), prints feedback as it comes and the result. Ctrl-C cancels the
+goal, as ros2 does.
+"""
+
+import sys
+
+import rclpy
+from action_msgs.msg import GoalStatus
+from rclpy.action import ActionClient
+from rclpy.signals import SignalHandlerOptions
+
+from april_cli.errors import CliError
+from april_cli.interfaces import (
+    get_interface,
+    message_to_yaml,
+    parse_yaml_mapping,
+    set_message_fields,
+)
+
+STATUS_NAMES = {
+    value: name[len("STATUS_"):]
+    for name, value in vars(GoalStatus).items()
+    if name.startswith("STATUS_")
+}
+
+
+def _indent(text: str) -> str:
+    return "".join("    " + line + "\n" for line in text.splitlines())
+
+
+def send_goal(action_name: str, type_name: str, goal_yaml: str, server_timeout: float) -> int:
+    """Send one goal and report it; returns the exit status (0 only if it succeeded)."""
+    action_type = get_interface(type_name, "action")
+    goal = action_type.Goal()
+    set_message_fields(goal, parse_yaml_mapping(goal_yaml, "goal"))
+
+    context = rclpy.Context()
+    # Keep the context alive on Ctrl-C (it arrives as KeyboardInterrupt) to clean up.
+    rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO)
+    try:
+        node = rclpy.create_node("april_send_goal", context=context,
+                                 start_parameter_services=False)
+        executor = rclpy.executors.SingleThreadedExecutor(context=context)
+        executor.add_node(node)
+        client = ActionClient(node, action_type, action_name)
+        print("Waiting for an action server to become available...", flush=True)
+        if not client.wait_for_server(timeout_sec=server_timeout):
+            raise CliError(
+                f"no action server '{action_name}' answered within {server_timeout:g} s"
+            )
+        print("Sending goal:\n" + _indent(message_to_yaml(goal)), flush=True)
+
+        def on_feedback(message):
+            print("Feedback:\n" + _indent(message_to_yaml(message.feedback)), flush=True)
+
+        future = client.send_goal_async(goal, feedback_callback=on_feedback)
+        executor.spin_until_future_complete(future, timeout_sec=server_timeout)
+        if not future.done():
+            raise CliError(
+                f"action server '{action_name}' did not answer the goal within "
+                f"{server_timeout:g} s"
+            )
+        handle = future.result()
+        if not handle.accepted:
+            print("Goal was rejected.", flush=True)
+            return 1
+        print(f"Goal accepted with ID: {bytes(handle.goal_id.uuid).hex()}\n", flush=True)
+        result_future = handle.get_result_async()
+        try:
+            executor.spin_until_future_complete(result_future)
+        except KeyboardInterrupt:
+            print("Canceling goal...", flush=True)
+            cancel = handle.cancel_goal_async()
+            executor.spin_until_future_complete(cancel, timeout_sec=5.0)
+            if not cancel.done() or not cancel.result().goals_canceling:
+                print("The server did not accept the cancel; the goal goes on.", flush=True)
+                return 1
+            executor.spin_until_future_complete(result_future, timeout_sec=5.0)
+            if not result_future.done():
+                print("Goal canceling; no result within 5 s.", flush=True)
+                return 1
+        response = result_future.result()
+        print("Result:\n" + _indent(message_to_yaml(response.result)), flush=True)
+        status = STATUS_NAMES.get(response.status, str(response.status))
+        print(f"Goal finished with status: {status}", flush=True)
+        return 0 if response.status == GoalStatus.STATUS_SUCCEEDED else 1
+    finally:
+        context.try_shutdown()
+        sys.stdout.flush()
