@@ -1,17 +1,17 @@
 #!/usr/bin/env bash
 # make demo: runs what exists of the cell and says what it shows.
 set -euo pipefail
-echo "APRIL demo: the cell (simulator, controller, sensing server) is not built yet."
-echo "What exists: the workspace, the interfaces and the april command."
-echo
-for pkg in april_interfaces april_sim april_control april_sensing; do
-    echo "package $pkg: $(python -c "from ament_index_python import get_package_prefix as g; print(g('$pkg'))")"
-done
-echo
-echo "Interfaces of april_interfaces, with their fields:"
-python - <<'PY'
-from april_interfaces import action, msg, srv
-for module in (msg, srv, action):
-    for name in sorted(n for n in dir(module) if n[0].isupper() and "_" not in n):
-        print(f"  april_interfaces/{module.__name__.split('.')[-1]}/{name}")
-PY
+cat <<'TXT'
+APRIL demo. What exists so far: the workspace, the interfaces, the april command and the
+SPmodel library. The cell itself (simulator, compliance controller, sensing server) does
+not exist yet, so this demo shows the estimates the sensing server will compute: a plane
+(Fig. 3 of the paper) and an edge (Fig. 4) from synthetic proximity readings with robot
+positioning error and range noise, each error against its standard deviation.
+
+$ april run april_sensing spmodel_demo     # ros2 run april_sensing spmodel_demo
+TXT
+if command -v april >/dev/null 2>&1; then
+    april run april_sensing spmodel_demo
+else
+    ros2 run april_sensing spmodel_demo
+fi

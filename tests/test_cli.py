@@ -47,6 +47,12 @@ def test_run_resolves_the_executable_as_ros2_run_does(ros, fake_prefix):
     assert proc.stdout.strip() == "hello LOCALHOST a --b"
 
 
+def test_run_starts_an_installed_executable_of_the_workspace(ros):
+    proc = ros.run([*APRIL, "run", "april_sensing", "spmodel_demo", "--seed", "4"])
+    assert proc.returncode == 0, proc.stderr
+    assert "plane (Fig. 3)" in proc.stdout and "edge (Fig. 4)" in proc.stdout
+
+
 def test_run_unknown_package(ros):
     assert_one_line_error(ros.run([*APRIL, "run", "no_such_pkg", "x"]), "'no_such_pkg'")
 

@@ -20,6 +20,8 @@ setup(
     description="APRIL SPmodel geometry, active-sensing server and recognition.",
     license="Apache-2.0",
     entry_points={
-        "console_scripts": [],
+        "console_scripts": [
+            "spmodel_demo = april_sensing.spmodel_demo:main",
+        ],
     },
 )

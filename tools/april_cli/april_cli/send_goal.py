@@ -5,7 +5,10 @@ fails instead of hanging), prints feedback as it comes and the result. Ctrl-C ca
 goal, as ros2 does.
 """
 
+import signal
 import sys
+import threading
+import time
 
 import rclpy
 from action_msgs.msg import GoalStatus
@@ -31,6 +34,26 @@ def _indent(text: str) -> str:
     return "".join("    " + line + "\n" for line in text.splitlines())
 
 
+class _Spinner:
+    """Spins one executor in short steps, so that Ctrl-C (a flag, not an exception thrown
+    into rclpy at a random point) and time limits are seen between steps."""
+
+    def __init__(self, executor):
+        self.executor = executor
+        self.interrupted = threading.Event()
+
+    def until(self, done, timeout: float | None = None, stop_on_interrupt: bool = True):
+        """Spin until ``done()``; returns False on timeout or (if asked) on Ctrl-C."""
+        deadline = None if timeout is None else time.monotonic() + timeout
+        while not done():
+            if stop_on_interrupt and self.interrupted.is_set():
+                return False
+            if deadline is not None and time.monotonic() > deadline:
+                return False
+            self.executor.spin_once(timeout_sec=0.05)
+        return True
+
+
 def send_goal(action_name: str, type_name: str, goal_yaml: str, server_timeout: float) -> int:
     """Send one goal and report it; returns the exit status (0 only if it succeeded)."""
     action_type = get_interface(type_name, "action")
@@ -38,55 +61,58 @@ def send_goal(action_name: str, type_name: str, goal_yaml: str, server_timeout: 
     set_message_fields(goal, parse_yaml_mapping(goal_yaml, "goal"))
 
     context = rclpy.Context()
-    # Keep the context alive on Ctrl-C (it arrives as KeyboardInterrupt) to clean up.
     rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO)
     try:
         node = rclpy.create_node("april_send_goal", context=context,
                                  start_parameter_services=False)
         executor = rclpy.executors.SingleThreadedExecutor(context=context)
         executor.add_node(node)
-        client = ActionClient(node, action_type, action_name)
-        print("Waiting for an action server to become available...", flush=True)
-        if not client.wait_for_server(timeout_sec=server_timeout):
-            raise CliError(
-                f"no action server '{action_name}' answered within {server_timeout:g} s"
-            )
-        print("Sending goal:\n" + _indent(message_to_yaml(goal)), flush=True)
-
-        def on_feedback(message):
-            print("Feedback:\n" + _indent(message_to_yaml(message.feedback)), flush=True)
-
-        future = client.send_goal_async(goal, feedback_callback=on_feedback)
-        executor.spin_until_future_complete(future, timeout_sec=server_timeout)
-        if not future.done():
-            raise CliError(
-                f"action server '{action_name}' did not answer the goal within "
-                f"{server_timeout:g} s"
-            )
-        handle = future.result()
-        if not handle.accepted:
-            print("Goal was rejected.", flush=True)
-            return 1
-        print(f"Goal accepted with ID: {bytes(handle.goal_id.uuid).hex()}\n", flush=True)
-        result_future = handle.get_result_async()
+        spin = _Spinner(executor)
+        previous = signal.signal(signal.SIGINT, lambda *_: spin.interrupted.set())
         try:
-            executor.spin_until_future_complete(result_future)
-        except KeyboardInterrupt:
-            print("Canceling goal...", flush=True)
-            cancel = handle.cancel_goal_async()
-            executor.spin_until_future_complete(cancel, timeout_sec=5.0)
-            if not cancel.done() or not cancel.result().goals_canceling:
-                print("The server did not accept the cancel; the goal goes on.", flush=True)
-                return 1
-            executor.spin_until_future_complete(result_future, timeout_sec=5.0)
-            if not result_future.done():
-                print("Goal canceling; no result within 5 s.", flush=True)
-                return 1
-        response = result_future.result()
-        print("Result:\n" + _indent(message_to_yaml(response.result)), flush=True)
-        status = STATUS_NAMES.get(response.status, str(response.status))
-        print(f"Goal finished with status: {status}", flush=True)
-        return 0 if response.status == GoalStatus.STATUS_SUCCEEDED else 1
+            return _send(node, spin, action_type, action_name, goal, server_timeout)
+        finally:
+            signal.signal(signal.SIGINT, previous)
     finally:
         context.try_shutdown()
         sys.stdout.flush()
+
+
+def _send(node, spin, action_type, action_name, goal, server_timeout) -> int:
+    client = ActionClient(node, action_type, action_name)
+    print("Waiting for an action server to become available...", flush=True)
+    if not spin.until(client.server_is_ready, server_timeout):
+        if spin.interrupted.is_set():
+            return 130
+        raise CliError(f"no action server '{action_name}' answered within {server_timeout:g} s")
+    print("Sending goal:\n" + _indent(message_to_yaml(goal)), flush=True)
+
+    def on_feedback(message):
+        print("Feedback:\n" + _indent(message_to_yaml(message.feedback)), flush=True)
+
+    future = client.send_goal_async(goal, feedback_callback=on_feedback)
+    # A Ctrl-C now still waits for the answer, so that an accepted goal can be canceled.
+    if not spin.until(future.done, server_timeout, stop_on_interrupt=False):
+        raise CliError(
+            f"action server '{action_name}' did not answer the goal within {server_timeout:g} s")
+    handle = future.result()
+    if not handle.accepted:
+        print("Goal was rejected.", flush=True)
+        return 1
+    print(f"Goal accepted with ID: {bytes(handle.goal_id.uuid).hex()}\n", flush=True)
+    result_future = handle.get_result_async()
+    if not spin.until(result_future.done):
+        print("Canceling goal...", flush=True)
+        cancel = handle.cancel_goal_async()
+        if not spin.until(cancel.done, 5.0, stop_on_interrupt=False) \
+                or not cancel.result().goals_canceling:
+            print("The server did not accept the cancel; the goal goes on.", flush=True)
+            return 1
+        if not spin.until(result_future.done, 5.0, stop_on_interrupt=False):
+            print("Goal canceling; no result within 5 s.", flush=True)
+            return 1
+    response = result_future.result()
+    print("Result:\n" + _indent(message_to_yaml(response.result)), flush=True)
+    status = STATUS_NAMES.get(response.status, str(response.status))
+    print(f"Goal finished with status: {status}", flush=True)
+    return 0 if response.status == GoalStatus.STATUS_SUCCEEDED else 1
