@@ -30,4 +30,6 @@ if ! "$venv/bin/python" -m pip install --disable-pip-version-check \
     exit 1
 fi
 "$venv/bin/python" "$here/scripts/fix_wheel_includes.py" "$venv"
+# colcon must not look for packages inside the venv.
+touch "$venv/COLCON_IGNORE"
 echo "setup_venv: $venv is ready"

@@ -254,6 +254,18 @@ def ominus(x) -> np.ndarray:
     return np.concatenate([p, rotation_to_angles(rt)], axis=-1)
 
 
+def _composition_parts(x1, x2, differentiated: str):
+    """Checked inputs, their composition, R1 and a zero Jacobian of the broadcast shape;
+    refuses a singular pitch of the differentiated input or of the composition."""
+    x1 = check_location(x1, "x1", batch=True)
+    x2 = check_location(x2, "x2", batch=True)
+    x3 = oplus(x1, x2)
+    _check_not_singular(x1 if differentiated == "x1" else x2, differentiated)
+    _check_not_singular(x3, "x1 (+) x2")
+    shape = np.broadcast_shapes(x1.shape, x2.shape)[:-1]
+    return x1, x2, x3, angles_to_rotation(x1[..., 3:]), np.zeros(shape + (6, 6))
+
+
 def j1_oplus(x1, x2) -> np.ndarray:
     """Jacobian of ``x1 (+) x2`` with respect to ``x1``, shape (..., 6, 6).
 
@@ -262,15 +274,8 @@ def j1_oplus(x1, x2) -> np.ndarray:
     ValueError
         If ``x1`` or the composition has a pitch of +-90 deg.
     """
-    x1 = check_location(x1, "x1", batch=True)
-    x2 = check_location(x2, "x2", batch=True)
-    x3 = oplus(x1, x2)
-    _check_not_singular(x1, "x1")
-    _check_not_singular(x3, "x1 (+) x2")
-    r1 = angles_to_rotation(x1[..., 3:])
+    x1, x2, x3, r1, j = _composition_parts(x1, x2, "x1")
     e1 = _angle_rates(x1[..., 3:])
-    shape = np.broadcast_shapes(x1.shape, x2.shape)[:-1]
-    j = np.zeros(shape + (6, 6))
     j[..., :3, :3] = np.eye(3)
     j[..., :3, 3:] = -skew(np.einsum("...ij,...j->...i", r1, x2[..., :3])) @ e1
     j[..., 3:, 3:] = _angle_rates_inverse(x3[..., 3:]) @ e1
@@ -285,14 +290,7 @@ def j2_oplus(x1, x2) -> np.ndarray:
     ValueError
         If ``x2`` or the composition has a pitch of +-90 deg.
     """
-    x1 = check_location(x1, "x1", batch=True)
-    x2 = check_location(x2, "x2", batch=True)
-    x3 = oplus(x1, x2)
-    _check_not_singular(x2, "x2")
-    _check_not_singular(x3, "x1 (+) x2")
-    r1 = angles_to_rotation(x1[..., 3:])
-    shape = np.broadcast_shapes(x1.shape, x2.shape)[:-1]
-    j = np.zeros(shape + (6, 6))
+    x1, x2, x3, r1, j = _composition_parts(x1, x2, "x2")
     j[..., :3, :3] = r1
     j[..., 3:, 3:] = _angle_rates_inverse(x3[..., 3:]) @ r1 @ _angle_rates(x2[..., 3:])
     return j
