@@ -189,8 +189,7 @@ def matrix_to_location(t) -> np.ndarray:
 
 def _angle_rates(angles: np.ndarray) -> np.ndarray:
     """E(a): the world-frame rotation vector of a small change of the angles, dw = E da."""
-    psi, theta, phi = angles[..., 0], angles[..., 1], angles[..., 2]
-    del psi
+    theta, phi = angles[..., 1], angles[..., 2]       # E does not depend on psi
     e = np.zeros(angles.shape[:-1] + (3, 3))
     ct, st, cp, sp = np.cos(theta), np.sin(theta), np.cos(phi), np.sin(phi)
     e[..., 0, 0], e[..., 0, 1] = cp * ct, -sp
