@@ -156,6 +156,16 @@ def test_differential_jacobian_carries_a_world_differential_to_the_frame(rng):
     assert worst < 1e-6
 
 
+def test_move_frame_carries_the_covariance_to_the_moved_frame(rng):
+    for _ in range(50):
+        x, motion = random_location(rng), random_location(rng)
+        cov = random_covariance(rng, 1e-3, 1e-3)
+        moved, moved_cov = sp.move_frame(x, cov, motion)
+        np.testing.assert_allclose(moved, sp.oplus(x, motion), atol=1e-15)
+        g = numeric_differential_jacobian(lambda a, m=motion: sp.oplus(a, m), [x], 0)
+        np.testing.assert_allclose(moved_cov, g @ cov @ g.T, atol=1e-10)
+
+
 def test_edge_jacobians_are_the_papers_f51_to_f62():
     p1, p2 = np.array([0.0, 0.0, 0.0]), np.array([1.0, 2.0, 2.0])
     f1, f2 = sp.edge_jacobians(p1, p2)

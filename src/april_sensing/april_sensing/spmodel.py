@@ -679,6 +679,32 @@ def frame_from_point_pair(x_a, cov_a, x_b, cov_b, x_axis_hint=None):
 
 #: The 90 deg rotation about z of the paper's plane construction.
 QUARTER_TURN_Z = np.array([0.0, 0.0, 0.0, 0.0, 0.0, np.pi / 2])
+#: Half turns about a frame's own x and z axes (a plane's flip, an edge's symmetry).
+HALF_TURN_X = np.array([0.0, 0.0, 0.0, np.pi, 0.0, 0.0])
+HALF_TURN_Z = np.array([0.0, 0.0, 0.0, 0.0, 0.0, np.pi])
+
+
+def move_frame(x, cov, motion):
+    """The same uncertain frame moved by an exact location in its own axes.
+
+    ``x (+) motion``, with ``Cov(e)`` carried to the moved frame by
+    ``differential_jacobian(motion)``: exact, as the motion has no error.
+
+    Parameters
+    ----------
+    x : array_like, shape (6,)
+    cov : array_like, shape (6, 6)
+        Cov(e) of x, in x's frame.
+    motion : array_like, shape (6,)
+        The moved frame in x's frame (m, rad).
+
+    Returns
+    -------
+    x_moved : ndarray, shape (6,)
+    cov_moved : ndarray, shape (6, 6)
+    """
+    j = differential_jacobian(motion)
+    return oplus(x, motion), j @ np.asarray(cov, dtype=float) @ j.T
 
 
 def plane_from_frames(x1, cov1, x2, cov2, outward=None, paper_covariance=False):
@@ -738,10 +764,7 @@ def plane_from_frames(x1, cov1, x2, cov2, outward=None, paper_covariance=False):
     if outward is not None:
         out = _array(outward, (3,), "outward", batch=False)
         if r_s[:, 2] @ out < 0.0:
-            flip = np.array([0.0, 0.0, 0.0, np.pi, 0.0, 0.0])
-            j = differential_jacobian(flip)
-            x_plane = oplus(x_plane, flip)
-            cov = j @ cov @ j.T
+            x_plane, cov = move_frame(x_plane, cov, HALF_TURN_X)
     return x_plane, 0.5 * (cov + cov.T)
 
 
@@ -832,7 +855,7 @@ def symmetric_alternative(kind: int, x) -> np.ndarray:
     """The same feature's frame turned by its symmetry: an edge 180 deg about its z axis."""
     if kind != EDGE:
         raise ValueError(f"a {KIND_NAMES.get(kind, kind)} has no symmetry of its frame here")
-    return oplus(check_location(x, "x"), np.array([0.0, 0.0, 0.0, 0.0, 0.0, np.pi]))
+    return oplus(check_location(x, "x"), HALF_TURN_Z)
 
 
 @dataclass(frozen=True)
@@ -886,9 +909,7 @@ def ekf_fuse(kind: int, x_prev, cov_prev, x_obs, cov_obs) -> Fusion:
     cov_obs = check_covariance(cov_obs, "cov_obs")
     if kind == EDGE:
         if angles_to_rotation(x_prev[3:])[:, 0] @ angles_to_rotation(x_obs[3:])[:, 0] < 0:
-            flip = np.array([0.0, 0.0, 0.0, 0.0, 0.0, np.pi])
-            j = differential_jacobian(flip)
-            x_obs, cov_obs = oplus(x_obs, flip), j @ cov_obs @ j.T
+            x_obs, cov_obs = move_frame(x_obs, cov_obs, HALF_TURN_Z)
     elif kind == PLANE:
         if angles_to_rotation(x_prev[3:])[:, 2] @ angles_to_rotation(x_obs[3:])[:, 2] < 0:
             raise ValueError("the planes face opposite ways: they are not the same plane")
