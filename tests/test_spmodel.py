@@ -17,12 +17,14 @@ from spmodel_tools import (
     sample_differentials,
 )
 
+from april_description.cell import load_cell
 from april_sensing import spmodel as sp
 
-# Noise levels of the cell the Monte Carlo tests use (the simulator's defaults, issue 4):
-ROBOT_POS_STD = 1e-3     # m, robot positioning error per axis
-ROBOT_ROT_STD = 2e-3     # rad
-RANGE_STD = 1e-3         # m, infrared range noise near the 5 cm standoff
+# Noise levels of the cell the Monte Carlo tests use, from the cell file:
+_CELL = load_cell()
+ROBOT_POS_STD = float(_CELL.positioning_std[0])  # m, robot positioning error per axis
+ROBOT_ROT_STD = float(_CELL.positioning_std[3])  # rad
+RANGE_STD = float(_CELL.sensor("rf").model.nominal_std(0.05))  # m, at the 5 cm standoff
 SAMPLES = 10_000
 JACOBIAN_TRIALS = 200
 

@@ -9,12 +9,17 @@
 
   <exec_depend>rclpy</exec_depend>
   <exec_depend>april_interfaces</exec_depend>
+  <exec_depend>april_description</exec_depend>
+  <exec_depend>april_sensing</exec_depend>
+  <exec_depend>rcl_interfaces</exec_depend>
+  <exec_depend>std_srvs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
+  <exec_depend>python3-pybullet</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

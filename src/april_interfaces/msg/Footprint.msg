@@ -7,7 +7,9 @@ std_msgs/Header header
 # Identifier of the blob within one image, not an object identity.
 uint32 id
 
-# Footprint location: position of its centroid (m) and yaw about world Z (rad, in (-pi, pi]).
+# Footprint location: position of its centroid (m), and the direction of its principal axis
+# about world Z (rad, in (-pi/2, pi/2]): from above, a direction and its opposite look the
+# same, so an object whose model frame has yaw a or a + pi gives this yaw.
 float64 x
 float64 y
 float64 yaw

@@ -1,6 +1,9 @@
 """``ros2 run april_sensing spmodel_demo``: the SPmodel estimates of Fig. 3 and Fig. 4 on
 synthetic readings, against their ground truth.
 
+The frontal sensor mounts and the default noise levels come from the cell file
+(april_description/config/cell.yaml).
+
 No robot, simulator or ROS graph is involved: readings are made from a known plane and a
 known edge with the robot positioning error and the range noise the model assumes, and
 each estimate is printed with its error in standard deviations. It shows what the
@@ -11,12 +14,13 @@ import argparse
 
 import numpy as np
 
+from april_description.cell import load_cell
 from april_sensing import spmodel as sp
 
-# Illustrative frontal sensor mounts in the tool frame (x along the beam = tool z), 3 cm
-# either side of the tool axis, 10 cm ahead of the tool origin.
-RF_MOUNT = np.array([0.0, -0.03, 0.1, 0.0, -np.pi / 2, 0.0])
-LF_MOUNT = np.array([0.0, 0.03, 0.1, 0.0, -np.pi / 2, 0.0])
+# The cell's frontal sensors: their frames in the tool frame (x along the beam = tool z).
+CELL = load_cell()
+RF_MOUNT = sp.matrix_to_location(CELL.sensor("rf").mount)
+LF_MOUNT = sp.matrix_to_location(CELL.sensor("lf").mount)
 
 
 def _ray_to_plane(x_sensor, plane):
@@ -32,7 +36,7 @@ def _read(rng, pose, cov_robot, mount, plane, range_std):
 
 def sense_plane(rng, plane, standoff, cov_robot, range_std):
     """Fig. 3: two frontal pairs, a quarter turn about the tool z between them."""
-    pose1 = sp.oplus(plane, [0.0, 0.0, standoff + 0.1, np.pi, 0.0, 0.3])
+    pose1 = sp.oplus(plane, [0.0, 0.0, standoff + RF_MOUNT[2], np.pi, 0.0, 0.3])
     frames = []
     for pose in (pose1, sp.oplus(pose1, sp.QUARTER_TURN_Z)):
         points = [sp.sensor_point(np.zeros(6), np.zeros((6, 6)), m,
@@ -78,11 +82,17 @@ def _report(name, x_est, cov, truth, components):
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seed", type=int, default=1, help="noise seed")
-    parser.add_argument("--robot-pos-std", type=float, default=1e-3, help="m")
-    parser.add_argument("--robot-rot-std", type=float, default=2e-3, help="rad")
-    parser.add_argument("--range-std", type=float, default=1e-3, help="m")
+    std = CELL.positioning_std
+    parser.add_argument("--robot-pos-std", type=float, default=float(std[0]),
+                        help="m (default: the cell file's)")
+    parser.add_argument("--robot-rot-std", type=float, default=float(std[3]),
+                        help="rad (default: the cell file's)")
+    parser.add_argument("--range-std", type=float, default=None,
+                        help="m (default: the RF sensor's noise at the standoff)")
     parser.add_argument("--standoff", type=float, default=0.05, help="m")
     args = parser.parse_args(argv)
+    if args.range_std is None:
+        args.range_std = float(CELL.sensor("rf").model.nominal_std(args.standoff))
     rng = np.random.default_rng(args.seed)
     cov_robot = np.diag([args.robot_pos_std**2] * 3 + [args.robot_rot_std**2] * 3)
     print("SPmodel on synthetic readings: robot error "

@@ -1,0 +1,1 @@
+"""The APRIL cell described once: kinematics, URDF, gripper and sensors, models, names."""

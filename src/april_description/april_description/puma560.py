@@ -1,0 +1,145 @@
+"""PUMA 560 kinematics from the standard Denavit-Hartenberg table (pure numpy).
+
+The table is that of Corke's Robotics Toolbox model (``mdl_puma560``), with the pedestal
+in ``d1`` so that the base frame is on the floor under the robot: link ``i`` turns about
+the z axis of DH frame ``i-1``, and
+
+    ``T_{i-1,i}(q_i) = Rz(q_i) Tz(d_i) Tx(a_i) Rx(alpha_i)``.
+
+Frames: ``base`` is DH frame 0 (z up, on the floor, REP 103); the flange is DH frame 6, at
+the wrist centre (``d6 = 0``). Units: m, rad, kg, kg m^2.
+"""
+
+import numpy as np
+
+from april_description.arrays import finite_vector
+
+JOINT_NAMES = tuple(f"puma_joint_{i}" for i in range(1, 7))
+
+#: Standard DH parameters per link: d (m), a (m), alpha (rad).
+DH_D = np.array([0.67183, 0.0, 0.15005, 0.4318, 0.0, 0.0])
+DH_A = np.array([0.0, 0.4318, 0.0203, 0.0, 0.0, 0.0])
+DH_ALPHA = np.radians([90.0, 0.0, -90.0, 90.0, -90.0, 0.0])
+
+#: Joint position limits (rad), symmetric: +-160, +-110, +-135, +-266, +-100, +-266 deg.
+JOINT_LIMITS = np.radians([160.0, 110.0, 135.0, 266.0, 100.0, 266.0])
+
+#: Link masses (kg), centres of mass in DH frame i (m), principal inertias about the centre
+#: of mass along DH frame i's axes (kg m^2): Corke's mdl_puma560.
+LINK_MASSES = np.array([0.0, 17.4, 4.8, 0.82, 0.34, 0.09])
+LINK_COMS = np.array([
+    [0.0, 0.0, 0.0],
+    [-0.3638, 0.006, 0.2275],
+    [-0.0203, -0.0141, 0.070],
+    [0.0, 0.019, 0.0],
+    [0.0, 0.0, 0.0],
+    [0.0, 0.0, 0.032],
+])
+LINK_INERTIAS = np.array([
+    [0.0, 0.35, 0.0],
+    [0.13, 0.524, 0.539],
+    [0.066, 0.086, 0.0125],
+    [1.8e-3, 1.3e-3, 1.8e-3],
+    [0.3e-3, 0.4e-3, 0.3e-3],
+    [0.15e-3, 0.15e-3, 0.04e-3],
+])
+
+
+def check_joints(q) -> np.ndarray:
+    """Joint positions as an array of shape (6,), refusing other shapes and non-finite values."""
+    return finite_vector(q, 6, "joint positions")
+
+
+def rot_z(angle: float) -> np.ndarray:
+    """Homogeneous rotation about z, shape (4, 4)."""
+    c, s = np.cos(angle), np.sin(angle)
+    t = np.eye(4)
+    t[:2, :2] = [[c, -s], [s, c]]
+    return t
+
+
+def dh_fixed_part(i: int) -> np.ndarray:
+    """``Tz(d_i) Tx(a_i) Rx(alpha_i)`` of link ``i`` (0-based), shape (4, 4)."""
+    ca, sa = np.cos(DH_ALPHA[i]), np.sin(DH_ALPHA[i])
+    return np.array([
+        [1.0, 0.0, 0.0, DH_A[i]],
+        [0.0, ca, -sa, 0.0],
+        [0.0, sa, ca, DH_D[i]],
+        [0.0, 0.0, 0.0, 1.0],
+    ])
+
+
+def dh_transform(i: int, qi: float) -> np.ndarray:
+    """The DH product ``T_{i-1,i}(q_i)`` of link ``i`` (0-based), shape (4, 4)."""
+    return rot_z(qi) @ dh_fixed_part(i)
+
+
+def link_frames(q) -> np.ndarray:
+    """DH frames 0..6 in the base frame.
+
+    Parameters
+    ----------
+    q : array-like, shape (6,)
+        Joint positions (rad).
+
+    Returns
+    -------
+    numpy.ndarray, shape (7, 4, 4)
+        ``frames[i]`` is DH frame ``i`` in ``base``; ``frames[6]`` is the flange.
+    """
+    q = check_joints(q)
+    frames = np.empty((7, 4, 4))
+    frames[0] = np.eye(4)
+    for i in range(6):
+        frames[i + 1] = frames[i] @ dh_transform(i, q[i])
+    return frames
+
+
+def forward_kinematics(q, flange_to_tool=None) -> np.ndarray:
+    """Location of the tool (or the flange) in the base frame.
+
+    Parameters
+    ----------
+    q : array-like, shape (6,)
+        Joint positions (rad).
+    flange_to_tool : array-like, shape (4, 4), optional
+        The tool frame in the flange frame; the flange itself if omitted.
+
+    Returns
+    -------
+    numpy.ndarray, shape (4, 4)
+        Homogeneous transform of the tool frame in ``base`` (m).
+    """
+    flange = link_frames(q)[6]
+    return flange if flange_to_tool is None else flange @ np.asarray(flange_to_tool)
+
+
+def jacobian(q, flange_to_tool=None) -> tuple:
+    """Geometric Jacobian of the tool point and the tool's pose.
+
+    Parameters
+    ----------
+    q : array-like, shape (6,)
+        Joint positions (rad).
+    flange_to_tool : array-like, shape (4, 4), optional
+        The tool frame in the flange frame.
+
+    Returns
+    -------
+    jac : numpy.ndarray, shape (6, 6)
+        Maps joint velocities (rad/s) to the tool's twist ``(v, w)`` in the *base* frame's
+        axes: linear velocity of the tool origin (m/s), angular velocity (rad/s).
+    tool : numpy.ndarray, shape (4, 4)
+        The tool frame in ``base``, which the Jacobian was computed at.
+    """
+    frames = link_frames(q)
+    tool = frames[6] if flange_to_tool is None else frames[6] @ np.asarray(flange_to_tool)
+    z = frames[:6, :3, 2]
+    arm = tool[:3, 3] - frames[:6, :3, 3]
+    jac = np.vstack([np.cross(z, arm).T, z.T])
+    return jac, tool
+
+
+def within_limits(q, margin: float = 0.0) -> np.ndarray:
+    """Which joints are inside their limits shrunk by ``margin`` (rad), shape (6,) bool."""
+    return np.abs(check_joints(q)) <= JOINT_LIMITS - margin

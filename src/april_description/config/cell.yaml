@@ -1,0 +1,51 @@
+# The APRIL cell: what the PUMA 560 carries (paper, Fig. 1), read by the URDF generator,
+# the simulator, the compliance controller and the sensing strategies. One source.
+# Units: m, rad (an angle may be written deg(6)), s.
+# Frames: flange = PUMA DH frame 6 (the wrist centre); tool = the compliance frame R:
+# origin between the finger tips, z along the approach (out of the palm), y along the
+# finger opening from the right finger to the left, x = y cross z.
+
+gripper:
+  # The gripper sits on an angle bracket turned by mount_pitch about the flange y axis, so
+  # that within the PUMA's joint limits (joint 5: +-100 deg) the tool can point straight
+  # down over the table. The tool origin is flange_to_tool along the bracket's z axis.
+  mount_pitch: deg(45)
+  flange_to_tool: 0.20      # wrist centre to the finger tips
+  palm: [0.05, 0.10, 0.06]  # x, y, z size of the palm block, which ends where the fingers begin
+  opening: 0.06             # between the fingers' inner faces (fixed: the cell is non-contact)
+  finger_length: 0.09       # palm to tip, along tool z
+  finger_thickness: 0.012   # along tool y
+  finger_width: 0.025       # along tool x
+  sensor_inset: 0.012       # internal and external sensors sit this far behind the tip
+
+robot:
+  # The robot positioning error: the reported tool pose is the true one composed with a
+  # random differential location of these standard deviations (tool frame; m, m, m, rad,
+  # rad, rad), varying with this correlation time (s) as the robot moves.
+  positioning_std: [0.001, 0.001, 0.001, 0.002, 0.002, 0.002]
+  positioning_correlation_time: 2.0
+
+sensors:
+  # Every sensor takes these values unless it sets its own.
+  defaults:
+    min_range: 0.02            # closer than this reads -Inf (REP 117)
+    max_range: 0.30            # no return beyond this: +Inf
+    field_of_view: deg(6)      # full cone angle of the beam
+    ray_rings: 2               # rays cast per reading: the axis and rings of 6, 12, ... rays
+    noise_std: 0.001           # standard deviation at reference_distance, normal incidence,
+    reference_distance: 0.05   #   reflectance 1 ...
+    noise_exponent: 2.0        #   growing as (distance / reference_distance) ** noise_exponent
+    #                             and as 1 / sqrt(reflectance * cos(incidence))
+    detection_threshold: 1.0   # a ray returns if reflectance cos(incidence) (max_range/d)^2 >= it
+    intensity_bias: 0.0        # 0: distance independent of the return's strength
+    #                            (triangulation); 1: read from intensity, so darker or tilted
+    #                            surfaces read farther: d / sqrt(reflectance cos(incidence))
+    partial_return: 0.3        # a beam with less than this weight returning reads NaN
+  # The six sensors of the paper: front (along the approach), internal (facing each other),
+  # external (facing out), on the right and left fingers.
+  rf: {finger: right, face: front}
+  lf: {finger: left, face: front}
+  rc: {finger: right, face: internal}
+  lc: {finger: left, face: internal}
+  re: {finger: right, face: external}
+  le: {finger: left, face: external}

@@ -1,0 +1,68 @@
+# The object model library of the APRIL cell: read by the simulator, which builds the
+# objects from it, and by recognition, which matches sensed features against it.
+# Each model is written in its own frame (m): z up, resting on z = 0. Faces list vertex
+# indices counter-clockwise seen from outside (their normals, by the right-hand rule,
+# point out). reflectance (0, 1]: of the surface, for the infrared sensors (1 = reference).
+models:
+  block:
+    description: rectangular block, 10 x 6 x 5 cm
+    reflectance: 0.8
+    vertices:
+      - [-0.05, -0.03, 0.00]   # 0
+      - [ 0.05, -0.03, 0.00]   # 1
+      - [ 0.05,  0.03, 0.00]   # 2
+      - [-0.05,  0.03, 0.00]   # 3
+      - [-0.05, -0.03, 0.05]   # 4
+      - [ 0.05, -0.03, 0.05]   # 5
+      - [ 0.05,  0.03, 0.05]   # 6
+      - [-0.05,  0.03, 0.05]   # 7
+    faces:
+      - [0, 3, 2, 1]   # base
+      - [4, 5, 6, 7]   # top
+      - [0, 1, 5, 4]   # -y side
+      - [1, 2, 6, 5]   # +x end
+      - [2, 3, 7, 6]   # +y side
+      - [3, 0, 4, 7]   # -x end
+
+  wedge:
+    description: wedge, 10 x 6 cm base, 5 cm high at -x sloping down to +x
+    reflectance: 0.8
+    vertices:
+      - [-0.05, -0.03, 0.00]   # 0
+      - [ 0.05, -0.03, 0.00]   # 1
+      - [ 0.05,  0.03, 0.00]   # 2
+      - [-0.05,  0.03, 0.00]   # 3
+      - [-0.05, -0.03, 0.05]   # 4
+      - [-0.05,  0.03, 0.05]   # 5
+    faces:
+      - [0, 3, 2, 1]   # base
+      - [1, 2, 5, 4]   # slope
+      - [3, 0, 4, 5]   # -x back
+      - [0, 1, 4]      # -y side
+      - [2, 3, 5]      # +y side
+
+  l_block:
+    description: L-shaped block, 10 x 8 cm with a 5 x 4 cm notch, 5 cm high
+    reflectance: 0.8
+    vertices:
+      - [0.00, 0.00, 0.00]   # 0
+      - [0.10, 0.00, 0.00]   # 1
+      - [0.10, 0.04, 0.00]   # 2
+      - [0.05, 0.04, 0.00]   # 3
+      - [0.05, 0.08, 0.00]   # 4
+      - [0.00, 0.08, 0.00]   # 5
+      - [0.00, 0.00, 0.05]   # 6
+      - [0.10, 0.00, 0.05]   # 7
+      - [0.10, 0.04, 0.05]   # 8
+      - [0.05, 0.04, 0.05]   # 9
+      - [0.05, 0.08, 0.05]   # 10
+      - [0.00, 0.08, 0.05]   # 11
+    faces:
+      - [0, 5, 4, 3, 2, 1]         # base
+      - [6, 7, 8, 9, 10, 11]       # top
+      - [0, 1, 7, 6]               # -y side
+      - [1, 2, 8, 7]               # +x end
+      - [2, 3, 9, 8]               # notch, facing +y
+      - [3, 4, 10, 9]              # notch, facing +x
+      - [4, 5, 11, 10]             # +y side
+      - [5, 0, 6, 11]              # -x side

@@ -1,0 +1,181 @@
+"""Scene files: the table, the objects on it and the robot's start (pure numpy).
+
+A scene names models of the library (april_description/config/models.yaml) and places
+each on the table by the location of its model frame: ``x``, ``y`` (m, world) and
+``yaw`` (rad, about world z); the object rests on the table top. The loader refuses, with
+the file and the field, an unknown model, an object off the table, two objects that
+overlap, and a start configuration outside the joint limits.
+"""
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from april_description import puma560
+from april_description.config_file import Section, load_yaml, share_file
+from april_description.models import ModelLibrary
+
+
+@dataclass(frozen=True)
+class Table:
+    """The table: a slab whose top is at ``height`` (world z, m)."""
+
+    centre: tuple
+    size: tuple
+    height: float
+    thickness: float
+    reflectance: float
+
+    def contains(self, xy: np.ndarray) -> bool:
+        """Whether all points ``xy`` (n, 2), world m, are on the table top."""
+        half = np.asarray(self.size) / 2
+        return bool(np.all(np.abs(np.asarray(xy) - self.centre) <= half))
+
+
+@dataclass(frozen=True)
+class SceneObject:
+    """One object: a model of the library placed on the table."""
+
+    name: str
+    model: str
+    x: float
+    y: float
+    yaw: float
+    reflectance: float
+    pose: np.ndarray = field(repr=False)  # (4, 4) model frame in world
+
+    def footprint(self, library: ModelLibrary) -> np.ndarray:
+        """The base face's outline in world x, y (m), shape (n, 2), counter-clockwise."""
+        model = library[self.model]
+        outline = model.vertices[list(model.base_face.vertices)][::-1]  # clockwise from above
+        return (outline @ self.pose[:3, :3].T + self.pose[:3, 3])[:, :2]
+
+
+@dataclass(frozen=True)
+class Vision:
+    """The fixed 2D vision stand-in: footprint noise and publication rate."""
+
+    rate: float
+    position_std: float
+    yaw_std: float
+
+
+@dataclass(frozen=True)
+class Scene:
+    table: Table
+    objects: tuple
+    initial_joints: np.ndarray = field(repr=False)
+    vision: Vision
+    file: str
+
+
+def object_pose(x: float, y: float, yaw: float, height: float) -> np.ndarray:
+    """The model frame of an object standing on the table, shape (4, 4) in world (m)."""
+    c, s = np.cos(yaw), np.sin(yaw)
+    t = np.eye(4)
+    t[:2, :2] = [[c, -s], [s, c]]
+    t[:3, 3] = [x, y, height]
+    return t
+
+
+def _segments_cross(p1, p2, q1, q2) -> bool:
+    def orient(a, b, c):
+        return np.sign((b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0]))
+
+    return (orient(p1, p2, q1) * orient(p1, p2, q2) < 0
+            and orient(q1, q2, p1) * orient(q1, q2, p2) < 0)
+
+
+def point_in_polygon(point, polygon: np.ndarray) -> bool:
+    """Even-odd rule; ``polygon`` (n, 2)."""
+    x, y = point
+    inside = False
+    for (x1, y1), (x2, y2) in zip(polygon, np.roll(polygon, -1, axis=0), strict=True):
+        if (y1 > y) != (y2 > y) and x < x1 + (y - y1) * (x2 - x1) / (y2 - y1):
+            inside = not inside
+    return inside
+
+
+def polygons_overlap(a: np.ndarray, b: np.ndarray) -> bool:
+    """Whether two simple polygons (n, 2) overlap (edges cross or one holds the other)."""
+    for i in range(len(a)):
+        for j in range(len(b)):
+            if _segments_cross(a[i], a[(i + 1) % len(a)], b[j], b[(j + 1) % len(b)]):
+                return True
+    return point_in_polygon(a.mean(axis=0), b) or point_in_polygon(b.mean(axis=0), a)
+
+
+def load_scene(library: ModelLibrary, path=None) -> Scene:
+    """Read a scene file.
+
+    Parameters
+    ----------
+    library : april_description.models.ModelLibrary
+        The models the scene may name.
+    path : str or pathlib.Path, optional
+        The file; april_sim's ``config/scenes/default.yaml`` if omitted.
+
+    Returns
+    -------
+    Scene
+
+    Raises
+    ------
+    april_description.config_file.ConfigError
+        Naming the file, the field and the problem.
+    """
+    if path is None:
+        path = share_file("april_sim", __file__, "config", "scenes", "default.yaml")
+    path = Path(path)
+    top = load_yaml(path)
+
+    t = top.section("table")
+    table = Table(
+        centre=tuple(t.vector("centre", 2)),
+        size=tuple(t.vector("size", 2, low=0.05)),
+        height=t.number("height", low=0.0, high=1.5),
+        thickness=t.number("thickness", 0.04, low=0.005),
+        reflectance=t.number("reflectance", 0.35, low=0.0, high=1.0, low_open=True),
+    )
+    t.finish()
+
+    r = top.section("robot")
+    joints = np.array(r.vector("initial_joints", 6))
+    outside = np.flatnonzero(np.abs(joints) > puma560.JOINT_LIMITS)
+    if outside.size:
+        i = int(outside[0])
+        r.fail(f"joint {i + 1} at {np.degrees(joints[i]):.1f} deg is past its limit of "
+               f"+-{np.degrees(puma560.JOINT_LIMITS[i]):.0f} deg", "initial_joints")
+    r.finish()
+
+    objects = []
+    for k, raw in enumerate(top.sequence("objects")):
+        o = Section(raw, top.file, f"objects[{k}]")
+        name = o.string("name")
+        if any(name == other.name for other in objects):
+            o.fail(f"a second object is named {name!r}", "name")
+        model = o.string("model", choices=library.names())
+        x, y, yaw = o.number("x"), o.number("y"), o.number("yaw", 0.0)
+        reflectance = o.number("reflectance", library[model].reflectance, low=0.0, high=1.0,
+                               low_open=True)
+        o.finish()
+        obj = SceneObject(name, model, x, y, yaw, reflectance,
+                          object_pose(x, y, yaw, table.height))
+        outline = obj.footprint(library)
+        if not table.contains(outline):
+            o.fail("the object is not wholly on the table")
+        for other in objects:
+            if polygons_overlap(outline, other.footprint(library)):
+                o.fail(f"the object overlaps {other.name!r}")
+        objects.append(obj)
+
+    v = top.section("vision", {})
+    vision = Vision(
+        rate=v.number("rate", 2.0, low=0.0, low_open=True, high=100.0),
+        position_std=v.number("position_std", 0.005, low=0.0),
+        yaw_std=v.number("yaw_std", 0.03, low=0.0),
+    )
+    v.finish()
+    top.finish()
+    return Scene(table, tuple(objects), joints, vision, str(path))

@@ -1,0 +1,388 @@
+"""The ROS 2 shell of the cell simulator: parameters, topics, the stepping loop.
+
+Run: ``ros2 run april_sim cell_sim`` (here: ``april run april_sim cell_sim``). The science
+is in april_sim.simulation and the modules it uses; this node only wires them to ROS.
+"""
+
+import signal
+import sys
+import time
+
+import numpy as np
+import rclpy
+from builtin_interfaces.msg import Time
+from geometry_msgs.msg import Pose, PoseStamped, PoseWithCovarianceStamped, Twist, TwistStamped
+from rcl_interfaces.msg import (
+    FloatingPointRange,
+    IntegerRange,
+    ParameterDescriptor,
+    ParameterType,
+)
+from rclpy.exceptions import ParameterException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile
+from rclpy.signals import SignalHandlerOptions
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState, Range
+from std_msgs.msg import Header
+from std_srvs.srv import Trigger
+
+from april_description import names, puma560
+from april_description.cell import load_cell
+from april_description.config_file import ConfigError
+from april_description.models import load_models
+from april_interfaces.msg import (
+    Footprint,
+    FootprintArray,
+    ObjectPose,
+    ObjectPoseArray,
+    RobotStatus,
+)
+from april_sensing import spmodel
+from april_sim.scene import load_scene
+from april_sim.simulation import CellSimulation, SimConfig
+
+TIME_MODES = ("lockstep", "synchronous", "realtime")
+_DEFAULTS = SimConfig()
+
+
+def _stamp(seconds: float) -> Time:
+    whole = int(np.floor(seconds))
+    return Time(sec=whole, nanosec=int(round((seconds - whole) * 1e9)) % 1_000_000_000)
+
+
+def _seconds(stamp: Time) -> float:
+    return stamp.sec + stamp.nanosec * 1e-9
+
+
+def _pose(t: np.ndarray) -> Pose:
+    pose = Pose()
+    pose.position.x, pose.position.y, pose.position.z = (float(v) for v in t[:3, 3])
+    q = spmodel.rotation_to_quaternion(t[:3, :3])
+    pose.orientation.x, pose.orientation.y, pose.orientation.z, pose.orientation.w = (
+        float(v) for v in q)
+    return pose
+
+
+def _twist_msg(v: np.ndarray) -> Twist:
+    msg = Twist()
+    msg.linear.x, msg.linear.y, msg.linear.z = (float(x) for x in v[:3])
+    msg.angular.x, msg.angular.y, msg.angular.z = (float(x) for x in v[3:])
+    return msg
+
+
+def _twist_array(msg: Twist) -> np.ndarray:
+    return np.array([msg.linear.x, msg.linear.y, msg.linear.z,
+                     msg.angular.x, msg.angular.y, msg.angular.z])
+
+
+class CellSimNode(Node):
+    """The PUMA 560 cell with its six infrared proximity sensors, stepped in pybullet.
+
+    Parameters (``ros2 param describe`` explains each)
+        cell_file, models_file, scene_file (string, read-only): the cell, the model library,
+            the scene; empty for the packaged ones.
+        time_mode (string, read-only): ``lockstep`` (default; step as fast as possible,
+            publish /clock), ``synchronous`` (as lockstep, but start once a correction
+            publisher and a range subscriber are present, and let step k+1 wait, up to
+            sync_timeout of wall time, for the correction stamped with step k's time),
+            ``realtime`` (step every control_period / real_time_factor of wall time).
+        control_period (double, s), transport_delay_samples (int), lag_time_constant
+            (double, s), command_timeout (double, s), sync_timeout (double, s),
+            real_time_factor (double), max_joint_velocity (double[6], rad/s),
+            max_joint_acceleration (double[6], rad/s^2), damping (double),
+            lower_singularity_threshold, hard_stop_singularity_threshold (double),
+            seed (int), gui (bool), publish_ground_truth (bool): all read-only.
+
+    Subscribed topics
+        /april/nominal_twist (geometry_msgs/TwistStamped): Xs', the motion sequencer's
+            velocity, frame ``tool`` (empty is taken as tool).
+        /april/twist_correction (geometry_msgs/TwistStamped): dXc', the compliance
+            controller's correction, frame ``tool``, stamped with the time of the ranges it
+            was computed from.
+
+    Published topics (every control period unless said)
+        /clock (rosgraph_msgs/Clock): simulated time.
+        /joint_states (sensor_msgs/JointState): puma_joint_1..6, rad and rad/s.
+        /april/range/{rf,lf,rc,lc,re,le} (sensor_msgs/Range): INFRARED, frame april_<name>,
+            REP 117 readings.
+        /april/tool_pose (geometry_msgs/PoseWithCovarianceStamped): the tool pose as the
+            robot reports it, in ``world``, with the positioning error's covariance.
+        /april/robot_status (april_interfaces/RobotStatus): state, why it stopped, contacts.
+        /april/vision/footprints (april_interfaces/FootprintArray): at the scene's vision
+            rate.
+        /april/ground_truth/tool_pose (geometry_msgs/PoseStamped): the true tool pose.
+        /april/ground_truth/objects (april_interfaces/ObjectPoseArray, transient local):
+            the scene's objects. Both ground truth topics are for evaluation only.
+
+    Services
+        /april/sim/reset (std_srvs/Trigger): back to the scene's start, clearing a contact
+            stop.
+    """
+
+    def __init__(self, **kwargs):
+        super().__init__("april_cell_sim", **kwargs)
+        p = self._declare_parameters()
+        self.cell = load_cell(p["cell_file"] or None)
+        self.library = load_models(p["models_file"] or None)
+        self.scene = load_scene(self.library, p["scene_file"] or None)
+        config = SimConfig(
+            period=p["control_period"], delay_samples=p["transport_delay_samples"],
+            lag=p["lag_time_constant"], command_timeout=p["command_timeout"],
+            max_joint_velocity=tuple(p["max_joint_velocity"]),
+            max_joint_acceleration=tuple(p["max_joint_acceleration"]),
+            damping=p["damping"],
+            lower_singularity_threshold=p["lower_singularity_threshold"],
+            hard_stop_singularity_threshold=p["hard_stop_singularity_threshold"],
+            seed=p["seed"])
+        if config.hard_stop_singularity_threshold <= config.lower_singularity_threshold:
+            raise ValueError("hard_stop_singularity_threshold must exceed "
+                             "lower_singularity_threshold")
+        self.sim = CellSimulation(self.cell, self.library, self.scene, config, gui=p["gui"])
+        self.time_mode = p["time_mode"]
+        self.sync_timeout = p["sync_timeout"]
+        self.ground_truth = p["publish_ground_truth"]
+        self.last_correction_stamp = -np.inf
+        self.waiting_since = None
+        self.sync_misses = 0
+
+        self.clock_pub = self.create_publisher(Clock, names.CLOCK, 10)
+        self.joint_pub = self.create_publisher(JointState, names.JOINT_STATES, 10)
+        self.range_pubs = {name: self.create_publisher(Range, names.range_topic(name), 10)
+                           for name in self.cell.sensors}
+        self.pose_pub = self.create_publisher(PoseWithCovarianceStamped, names.TOOL_POSE, 10)
+        self.status_pub = self.create_publisher(RobotStatus, names.ROBOT_STATUS, 10)
+        self.footprint_pub = self.create_publisher(FootprintArray, names.FOOTPRINTS, 10)
+        if self.ground_truth:
+            self.true_pose_pub = self.create_publisher(PoseStamped, names.TRUE_TOOL_POSE, 10)
+            latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+            self.true_objects_pub = self.create_publisher(ObjectPoseArray, names.TRUE_OBJECTS,
+                                                          latched)
+            self._publish_objects()
+        self.create_subscription(TwistStamped, names.NOMINAL_TWIST,
+                                 lambda m: self._on_twist("nominal", m), 10)
+        self.create_subscription(TwistStamped, names.TWIST_CORRECTION,
+                                 lambda m: self._on_twist("correction", m), 10)
+        self.create_service(Trigger, names.SIM_RESET, self._on_reset)
+
+        period = 0.0
+        if self.time_mode == "realtime":
+            period = config.period / p["real_time_factor"]
+        # A wall-clock timer: the node is the time source, it does not run on /clock.
+        self.step_timer = self.create_timer(period, self._on_timer)
+        self.get_logger().info(
+            f"cell ready: {len(self.scene.objects)} objects from {self.scene.file}, "
+            f"{1.0 / config.period:g} Hz control, {self.time_mode}, seed {config.seed}")
+
+    # -- parameters --------------------------------------------------------------------------
+    def _declare_parameters(self) -> dict:
+        d = _DEFAULTS
+
+        def real(low, high, text):
+            return ParameterDescriptor(
+                type=ParameterType.PARAMETER_DOUBLE, description=text, read_only=True,
+                floating_point_range=[FloatingPointRange(from_value=low, to_value=high)])
+
+        def integer(low, high, text):
+            return ParameterDescriptor(
+                type=ParameterType.PARAMETER_INTEGER, description=text, read_only=True,
+                integer_range=[IntegerRange(from_value=low, to_value=high, step=1)])
+
+        def other(kind, text, constraints=""):
+            return ParameterDescriptor(type=kind, description=text, read_only=True,
+                                       additional_constraints=constraints)
+
+        string, boolean = ParameterType.PARAMETER_STRING, ParameterType.PARAMETER_BOOL
+        array = ParameterType.PARAMETER_DOUBLE_ARRAY
+        specs = {
+            "cell_file": ("", other(string, "Cell file (gripper, sensors, robot error); "
+                                            "empty: april_description's config/cell.yaml")),
+            "models_file": ("", other(string, "Object model library; empty: "
+                                              "april_description's config/models.yaml")),
+            "scene_file": ("", other(string, "Scene file; empty: april_sim's "
+                                             "config/scenes/default.yaml")),
+            "time_mode": ("lockstep", other(string, "How the simulation is paced",
+                                            "one of: " + ", ".join(TIME_MODES))),
+            "control_period": (d.period, real(1e-4, 0.1, "Control period, s")),
+            "transport_delay_samples": (d.delay_samples, integer(
+                0, 100, "Delay of the robot controller, control periods")),
+            "lag_time_constant": (d.lag, real(0.0, 1.0, "First-order lag of the robot "
+                                                        "controller, s (0: none)")),
+            "command_timeout": (d.command_timeout, real(
+                1e-3, 10.0, "A twist older than this counts as zero, s")),
+            "sync_timeout": (1.0, real(1e-3, 60.0, "synchronous mode: longest wall-clock "
+                                                   "wait for a step's correction, s")),
+            "real_time_factor": (1.0, real(0.01, 100.0, "realtime mode: simulated seconds "
+                                                        "per wall second")),
+            "max_joint_velocity": (list(d.max_joint_velocity), other(
+                array, "Joint velocity limits, rad/s", "6 values > 0")),
+            "max_joint_acceleration": (list(d.max_joint_acceleration), other(
+                array, "Joint acceleration limits, rad/s^2", "6 values > 0")),
+            "damping": (d.damping, real(0.0, 1.0, "Damped least-squares lambda")),
+            "lower_singularity_threshold": (d.lower_singularity_threshold, real(
+                1.0, 1e6, "Jacobian condition number where slowing down starts")),
+            "hard_stop_singularity_threshold": (d.hard_stop_singularity_threshold, real(
+                1.0, 1e6, "Jacobian condition number where motion towards it stops")),
+            "seed": (d.seed, integer(0, 2**31 - 1, "Seed of every random draw")),
+            "gui": (False, other(boolean, "Open pybullet's window (needs a display)")),
+            "publish_ground_truth": (True, other(boolean, "Publish the true tool pose and "
+                                                          "objects, for evaluation")),
+        }
+        values = {}
+        for name, (default, descriptor) in specs.items():
+            try:
+                values[name] = self.declare_parameter(name, default, descriptor).value
+            except ParameterException as error:  # wrong type, out of range
+                reason = str(error).removesuffix(f": {name}")
+                raise ValueError(f"parameter {name}: {reason}") from None
+        if values["time_mode"] not in TIME_MODES:
+            raise ValueError(f"parameter time_mode: unknown mode {values['time_mode']!r} "
+                             f"(known: {', '.join(TIME_MODES)})")
+        for name in ("max_joint_velocity", "max_joint_acceleration"):
+            limits = values[name]
+            if len(limits) != 6 or not all(np.isfinite(v) and v > 0 for v in limits):
+                raise ValueError(f"parameter {name}: expected 6 finite values > 0, got "
+                                 f"{list(limits)}")
+        return values
+
+    # -- callbacks ---------------------------------------------------------------------------
+    def _on_twist(self, source: str, msg: TwistStamped) -> None:
+        frame = msg.header.frame_id
+        if frame not in ("", names.TOOL_FRAME):
+            problem = self.sim.refuse(f"refused {source} twist in frame {frame!r}: only "
+                                      f"{names.TOOL_FRAME!r} is supported")
+        else:
+            problem = self.sim.command(source, _twist_array(msg.twist))
+        if problem:
+            self.get_logger().error(problem)
+        if source == "correction":
+            self.last_correction_stamp = _seconds(msg.header.stamp)
+
+    def _on_reset(self, _request, response):
+        self.sim.reset()
+        response.success, response.message = True, "robot back at the scene's start"
+        self.get_logger().info(response.message)
+        return response
+
+    def _on_timer(self) -> None:
+        if self.time_mode == "synchronous" and not self._correction_ready():
+            return
+        try:
+            result = self.sim.step()
+        except ValueError as error:  # a state the controller cannot handle: stop, say why
+            self.get_logger().error(f"step failed, robot stopped: {error}")
+            self.sim.servo.reset()
+            return
+        self._publish(result)
+
+    def _correction_ready(self) -> bool:
+        """Synchronous mode: whether the next step may run.
+
+        Before the first step, wait for a correction publisher and a subscriber of the
+        ranges (so that no reading is lost to discovery); then wait for the correction
+        stamped with the last step's time, up to sync_timeout of wall time. Without a
+        correction publisher the node steps on, as in lockstep.
+        """
+        controller = self.count_publishers(names.TWIST_CORRECTION) > 0
+        if self.sim.step_count == 0:
+            listening = any(p.get_subscription_count() for p in self.range_pubs.values())
+            if controller and listening:
+                return True
+            self.get_logger().info("synchronous mode: waiting for a compliance controller "
+                                   f"(a publisher of {names.TWIST_CORRECTION})",
+                                   throttle_duration_sec=5.0)
+            return False
+        if not controller or self.last_correction_stamp >= self.sim.time - 1e-9:
+            self.waiting_since = None
+            return True
+        now = time.monotonic()
+        if self.waiting_since is None:
+            self.waiting_since = now
+            return False
+        if now - self.waiting_since < self.sync_timeout:
+            return False
+        self.sync_misses += 1
+        self.waiting_since = None
+        self.get_logger().warning(
+            f"no correction for t = {self.sim.time:.3f} s within {self.sync_timeout:g} s; "
+            f"stepping on ({self.sync_misses} missed)", throttle_duration_sec=5.0)
+        return True
+
+    # -- publishing --------------------------------------------------------------------------
+    def _publish(self, r) -> None:
+        stamp = _stamp(r.time)
+        self.clock_pub.publish(Clock(clock=stamp))
+        joints = JointState(header=Header(stamp=stamp), name=list(puma560.JOINT_NAMES),
+                            position=r.q.tolist(), velocity=r.qdot.tolist())
+        self.joint_pub.publish(joints)
+        for name, reading in r.ranges.items():
+            model = self.cell.sensors[name].model
+            self.range_pubs[name].publish(Range(
+                header=Header(stamp=stamp, frame_id=names.sensor_frame(name)),
+                radiation_type=Range.INFRARED, field_of_view=float(model.field_of_view),
+                min_range=float(model.min_range), max_range=float(model.max_range),
+                range=float(reading.range), variance=float(reading.variance)))
+        reported = PoseWithCovarianceStamped(header=Header(stamp=stamp,
+                                                           frame_id=names.WORLD_FRAME))
+        reported.pose.pose = _pose(r.tool_reported)
+        _, _, ros_cov = spmodel.to_pose_with_covariance(
+            spmodel.matrix_to_location(r.tool_reported), self.cell.positioning_covariance)
+        reported.pose.covariance = ros_cov.ravel().tolist()
+        self.pose_pub.publish(reported)
+        self.status_pub.publish(RobotStatus(
+            header=Header(stamp=stamp, frame_id=names.TOOL_FRAME), state=r.state,
+            detail=r.detail, step=r.step, contacts=self.sim.contact_count,
+            jacobian_condition=float(r.condition), velocity_scale=float(r.velocity_scale),
+            commanded=_twist_msg(r.commanded), applied=_twist_msg(r.applied)))
+        if self.ground_truth:
+            self.true_pose_pub.publish(PoseStamped(
+                header=Header(stamp=stamp, frame_id=names.WORLD_FRAME),
+                pose=_pose(r.tool_true)))
+        if self.sim.footprints_due():
+            self.footprint_pub.publish(FootprintArray(
+                header=Header(stamp=stamp, frame_id=names.WORLD_FRAME),
+                footprints=[Footprint(header=Header(stamp=stamp, frame_id=names.WORLD_FRAME),
+                                      id=f.id, x=f.x, y=f.y, yaw=f.yaw,
+                                      covariance=f.covariance.ravel().tolist())
+                            for f in self.sim.footprints()]))
+
+    def _publish_objects(self) -> None:
+        self.true_objects_pub.publish(ObjectPoseArray(
+            header=Header(stamp=_stamp(self.sim.time), frame_id=names.WORLD_FRAME),
+            objects=[ObjectPose(name=o.name, model=o.model, pose=_pose(o.pose))
+                     for o in self.scene.objects]))
+
+    def destroy_node(self):
+        self.sim.close()
+        return super().destroy_node()
+
+
+def _interrupt(_signum, _frame):
+    raise KeyboardInterrupt
+
+
+def main(args=None) -> int:
+    """``ros2 run april_sim cell_sim``: run the node until Ctrl-C."""
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    signal.signal(signal.SIGTERM, _interrupt)
+    node = None
+    try:
+        node = CellSimNode()
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        executor.spin()
+    except (ConfigError, ValueError) as error:
+        print(f"cell_sim: error: {error}", file=sys.stderr)
+        return 1
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

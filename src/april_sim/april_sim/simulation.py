@@ -1,0 +1,273 @@
+"""One control period of the APRIL cell at a time, without ROS.
+
+``CellSimulation`` ties the pure parts (robot_controller, range_model, vision) to the
+pybullet world. The ROS node (sim_node) only feeds it commands and publishes what a step
+returns; benchmarks and tests can drive it directly.
+
+Order of a step ``k`` (period ``T``, time ``t_k = k T``):
+
+1. the commands held at ``t_k`` (each zero once older than the timeout) are summed,
+   ``Xc' = Xs' + dXc'``, and pass the controller's response (delay, lag);
+2. resolved-rate control moves the joints over one period;
+3. contacts are checked: any stops the robot (latched until ``reset``);
+4. the sensors read the world at the new configuration; the tool pose is reported with
+   the robot positioning error; time advances to ``t_{k+1}``.
+
+A correction computed from the ranges of step ``k`` and received before step ``k+1`` enters
+the delay line at ``k+1`` and first moves the robot at step ``k+1+delay``: with the default
+delay of 3 samples, the ranges first show it 4 samples after those it was computed from,
+the 4-sample delay of the plant the paper identified (Table 1).
+"""
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from april_description import puma560
+from april_sim import robot_controller as rc
+from april_sim.range_model import cone_rays, make_reading
+from april_sim.vision import footprint_of
+from april_sim.world import PyBulletWorld
+
+# Robot states (april_interfaces/msg/RobotStatus numbers them the same).
+IDLE, MOVING, SLOWED, SINGULARITY, JOINT_LIMIT, CONTACT, BAD_COMMAND = range(7)
+STATE_NAMES = ("idle", "moving", "slowed", "singularity", "joint_limit", "contact",
+               "bad_command")
+_MOTION_STATES = {rc.MOVING: MOVING, rc.SLOWED: SLOWED, rc.SINGULARITY: SINGULARITY,
+                  rc.JOINT_LIMIT: JOINT_LIMIT}
+
+
+@dataclass
+class SimConfig:
+    """The simulator's settings that are not the cell's or the scene's (SI units).
+
+    Attributes
+    ----------
+    period : float
+        Control period (s).
+    delay_samples : int
+        Transport delay of the robot controller (control periods).
+    lag : float
+        Time constant of the controller's first-order lag (s).
+    command_timeout : float
+        A command older than this (s) counts as zero.
+    max_joint_velocity, max_joint_acceleration : tuple of 6 float
+        rad/s and rad/s^2 per joint.
+    damping : float
+        Damped least-squares lambda.
+    lower_singularity_threshold, hard_stop_singularity_threshold : float
+        Jacobian condition numbers where slowing starts and where motion stops.
+    seed : int
+        Seed of every random draw (sensor noise, positioning error, vision).
+    """
+
+    period: float = 0.01
+    delay_samples: int = 3
+    lag: float = 0.015
+    command_timeout: float = 0.1
+    max_joint_velocity: tuple = (1.0, 1.0, 1.0, 2.0, 2.0, 2.0)
+    max_joint_acceleration: tuple = (5.0, 5.0, 5.0, 10.0, 10.0, 10.0)
+    damping: float = 0.02
+    lower_singularity_threshold: float = 30.0
+    hard_stop_singularity_threshold: float = 60.0
+    seed: int = 0
+
+
+@dataclass
+class StepResult:
+    """What one step produced. Poses are (4, 4) in world (m); twists (6,) in tool axes."""
+
+    time: float
+    step: int
+    q: np.ndarray
+    qdot: np.ndarray
+    ranges: dict
+    tool_true: np.ndarray
+    tool_reported: np.ndarray
+    commanded: np.ndarray
+    applied: np.ndarray
+    state: int
+    detail: str
+    condition: float
+    velocity_scale: float
+    contacts: list = field(default_factory=list)
+
+
+class CellSimulation:
+    """The cell, stepped one control period at a time.
+
+    Parameters
+    ----------
+    cell : april_description.cell.Cell
+    library : april_description.models.ModelLibrary
+    scene : april_sim.scene.Scene
+    config : SimConfig
+    gui : bool
+        Show pybullet's window.
+    """
+
+    def __init__(self, cell, library, scene, config: SimConfig, gui: bool = False):
+        if config.period <= 0:
+            raise ValueError(f"period must be > 0 s, got {config.period}")
+        self.cell, self.library, self.scene, self.config = cell, library, scene, config
+        self.tool_in_flange = cell.gripper.tool_in_flange
+        self.world = PyBulletWorld(cell, library, scene, gui=gui)
+        self.motion = rc.ResolvedRate(
+            rc.MotionLimits(
+                max_joint_velocity=np.asarray(config.max_joint_velocity, dtype=float),
+                max_joint_acceleration=np.asarray(config.max_joint_acceleration, dtype=float),
+                damping=config.damping,
+                lower_singularity_threshold=config.lower_singularity_threshold,
+                hard_stop_singularity_threshold=config.hard_stop_singularity_threshold,
+            ),
+            config.period, self.tool_in_flange)
+        self.servo = rc.ServoResponse(config.delay_samples, config.lag, config.period)
+        self.nominal = rc.CommandHold(config.command_timeout)
+        self.correction = rc.CommandHold(config.command_timeout)
+        streams = np.random.SeedSequence(config.seed).spawn(3)
+        self.range_rng, positioning_rng, self.vision_rng = (np.random.default_rng(s)
+                                                            for s in streams)
+        self.positioning = rc.PositioningError(cell.positioning_std,
+                                               cell.positioning_correlation_time,
+                                               config.period, positioning_rng)
+        self.rays = {name: cone_rays(s.model.field_of_view, s.model.ray_rings)
+                     for name, s in cell.sensors.items()}
+        self.step_count = 0
+        self.contact_count = 0
+        self._vision_every = max(1, round(1.0 / (scene.vision.rate * config.period)))
+        self.reset()
+        touching = self.world.contacts()
+        if touching:
+            contact = touching[0]
+            self.close()
+            raise ValueError(f"the robot starts in contact: {contact.link} touches "
+                             f"{contact.other} (scene {scene.file}, robot.initial_joints)")
+
+    # -- commands ----------------------------------------------------------------------------
+    @property
+    def time(self) -> float:
+        """Simulated time (s) of the state the last step left."""
+        return self.step_count * self.config.period
+
+    def command(self, source: str, twist) -> str:
+        """Take a twist command from ``"nominal"`` or ``"correction"`` (tool frame).
+
+        Returns ``""``, or why the command was refused: then the robot stops at once and
+        both sources' commands are dropped.
+        """
+        hold = self.nominal if source == "nominal" else self.correction
+        try:
+            hold.set(twist, self.time)
+        except ValueError as error:
+            return self.refuse(f"refused {source} twist: {error}")
+        return ""
+
+    def refuse(self, reason: str) -> str:
+        """Stop the robot at once for a bad command: drop both commands, empty the
+        controller's delay line; the next status is BAD_COMMAND with ``reason``."""
+        self.nominal.clear()
+        self.correction.clear()
+        self.servo.reset()
+        self._qdot = np.zeros(6)
+        self._event = (BAD_COMMAND, f"{reason}; robot stopped")
+        return self._event[1]
+
+    def reset(self) -> None:
+        """Back to the scene's start: joints, commands, controller; clears a contact stop."""
+        self.q = self.scene.initial_joints.copy()
+        self._qdot = np.zeros(6)
+        self.world.set_joints(self.q)
+        self.nominal.clear()
+        self.correction.clear()
+        self.servo.reset()
+        self.faulted = ""
+        self._event = None
+
+    # -- stepping ----------------------------------------------------------------------------
+    def tool_pose(self, q=None) -> np.ndarray:
+        """The true tool frame in world (4, 4) at ``q`` (the current joints by default)."""
+        return puma560.forward_kinematics(self.q if q is None else q, self.tool_in_flange)
+
+    def step(self) -> StepResult:
+        """Advance one control period."""
+        now = self.time
+        nominal, correction = self.nominal.value(now), self.correction.value(now)
+        commanded = nominal + correction
+        state, detail, cond, scale, contacts = IDLE, "", np.nan, 0.0, []
+        if self.faulted:
+            applied = rc.ZERO_TWIST
+            state, detail = CONTACT, self.faulted
+            self._qdot = np.zeros(6)
+        else:
+            applied = self.servo.step(commanded)
+            motion = self.motion.step(self.q, self._qdot, applied)
+            self.q, self._qdot = motion.q, motion.qdot
+            cond, scale = motion.condition, motion.scale
+            state = _MOTION_STATES[motion.outcome]
+            detail = motion.detail
+            if state == MOVING and not np.any(self._qdot):
+                state = IDLE
+            self.world.set_joints(self.q)
+            contacts = self.world.contacts()
+            if contacts:
+                first = contacts[0]
+                self.contact_count += 1
+                self.faulted = (f"contact: {first.link} touched {first.other} at "
+                                f"({first.position[0]:.3f}, {first.position[1]:.3f}, "
+                                f"{first.position[2]:.3f}) m; stopped until reset")
+                state, detail = CONTACT, self.faulted
+                self._qdot = np.zeros(6)
+                self.servo.reset()
+                self.nominal.clear()
+                self.correction.clear()
+        if self._event is not None and state != CONTACT:
+            state, detail = self._event
+        self._event = None
+        if state == IDLE and not detail:
+            stale = [name for name, hold in (("nominal", self.nominal),
+                                             ("correction", self.correction))
+                     if np.isfinite(hold.stamp) and not hold.fresh(now)]
+            if stale:
+                detail = (f"{' and '.join(stale)} twist older than "
+                          f"{self.config.command_timeout:g} s: halted")
+        self.step_count += 1
+        tool = self.tool_pose()
+        return StepResult(
+            time=self.time, step=self.step_count, q=self.q.copy(), qdot=self._qdot.copy(),
+            ranges=self.read_sensors(tool), tool_true=tool,
+            tool_reported=rc.perturb(tool, self.positioning.step()),
+            commanded=commanded, applied=applied, state=state, detail=detail,
+            condition=cond, velocity_scale=scale, contacts=contacts)
+
+    def read_sensors(self, tool: np.ndarray) -> dict:
+        """All six readings at the tool pose ``tool`` (world, (4, 4))."""
+        origins, directions, spans = [], [], []
+        for name, sensor in self.cell.sensors.items():
+            frame = tool @ sensor.mount
+            dirs = self.rays[name][0] @ frame[:3, :3].T
+            origins.append(np.repeat(frame[None, :3, 3], len(dirs), axis=0))
+            directions.append(dirs)
+            spans.append(len(dirs))
+        length = max(s.model.max_range for s in self.cell.sensors.values()) * 1.01
+        distances, cosines, reflectance, _ = self.world.cast(
+            np.concatenate(origins), np.concatenate(directions), length)
+        readings, start = {}, 0
+        for (name, sensor), n in zip(self.cell.sensors.items(), spans, strict=True):
+            part = slice(start, start + n)
+            readings[name] = make_reading(sensor.model, self.rays[name][1], distances[part],
+                                          cosines[part], reflectance[part], self.range_rng)
+            start += n
+        return readings
+
+    def footprints_due(self) -> bool:
+        """Whether the vision takes an image at the step just made."""
+        return self.step_count % self._vision_every == 0
+
+    def footprints(self) -> list:
+        """Noisy footprints of every object, as the fixed 2D vision reports them."""
+        return [footprint_of(i, obj, self.library, self.scene.vision, self.vision_rng)
+                for i, obj in enumerate(self.scene.objects)]
+
+    def close(self) -> None:
+        self.world.close()
+

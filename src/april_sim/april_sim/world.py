@@ -1,0 +1,197 @@
+"""The pybullet side of the cell: robot, table and objects; rays and contacts.
+
+The only module of april_sim that imports pybullet. The robot is kinematic: its joints are
+set each period from the resolved-rate integration (april_sim.robot_controller), and
+pybullet serves forward kinematics of the URDF, ray casting for the proximity sensors and
+contact detection. Objects and the table are static bodies. The robot's links are in a
+collision group the sensor rays do not see, so a sensor never reads its own finger.
+"""
+
+import os
+import tempfile
+from dataclasses import dataclass
+
+import numpy as np
+import pybullet
+
+from april_description import names
+from april_description.urdf import build_urdf
+
+ROBOT_GROUP, WORLD_GROUP = 0b10, 0b01
+
+
+@dataclass
+class Contact:
+    """A contact of the robot: which link touched which body, and how deep (m, <= 0)."""
+
+    link: str
+    other: str
+    distance: float
+    position: tuple
+
+
+class PyBulletWorld:
+    """A pybullet client holding the cell.
+
+    Parameters
+    ----------
+    cell : april_description.cell.Cell
+    library : april_description.models.ModelLibrary
+    scene : april_sim.scene.Scene
+    gui : bool
+        Open pybullet's window (needs a display); DIRECT otherwise.
+    """
+
+    def __init__(self, cell, library, scene, gui: bool = False):
+        self.client = pybullet.connect(pybullet.GUI if gui else pybullet.DIRECT)
+        if self.client < 0:
+            raise RuntimeError("pybullet could not connect" + (" a GUI (no display?)"
+                                                                 if gui else ""))
+        self._call = {"physicsClientId": self.client}
+        self.body_names = {}
+        self.reflectance = {}
+        self._load_robot(cell)
+        self._load_table(scene.table)
+        for obj in scene.objects:
+            self._load_object(obj, library[obj.model])
+
+    # -- building ----------------------------------------------------------------------------
+    def _load_robot(self, cell) -> None:
+        with tempfile.NamedTemporaryFile("w", suffix=".urdf", delete=False) as handle:
+            handle.write(build_urdf(cell))
+        try:
+            self.robot = pybullet.loadURDF(handle.name, useFixedBase=True, **self._call)
+        finally:
+            os.unlink(handle.name)
+        self.body_names[self.robot] = "robot"
+        self.link_index = {names.BASE_FRAME: -1}
+        self.link_names = {-1: names.BASE_FRAME}
+        for j in range(pybullet.getNumJoints(self.robot, **self._call)):
+            link = pybullet.getJointInfo(self.robot, j, **self._call)[12].decode()
+            self.link_index[link] = j
+            self.link_names[j] = link
+        for link in self.link_names:
+            pybullet.setCollisionFilterGroupMask(self.robot, link, ROBOT_GROUP, WORLD_GROUP,
+                                                 **self._call)
+        self.joint_index = [self.link_index[f"puma_link_{i}"] for i in range(1, 7)]
+
+    def _static_body(self, name, collision, visual, position, orientation, reflectance):
+        body = pybullet.createMultiBody(0.0, collision, visual, position, orientation,
+                                        **self._call)
+        pybullet.setCollisionFilterGroupMask(body, -1, WORLD_GROUP, ROBOT_GROUP | WORLD_GROUP,
+                                             **self._call)
+        self.body_names[body] = name
+        self.reflectance[body] = reflectance
+        return body
+
+    def _load_table(self, table) -> None:
+        half = [table.size[0] / 2, table.size[1] / 2, table.thickness / 2]
+        collision = pybullet.createCollisionShape(pybullet.GEOM_BOX, halfExtents=half,
+                                                  **self._call)
+        visual = pybullet.createVisualShape(pybullet.GEOM_BOX, halfExtents=half,
+                                            rgbaColor=[0.45, 0.35, 0.25, 1], **self._call)
+        centre = [table.centre[0], table.centre[1], table.height - table.thickness / 2]
+        self.table = self._static_body("table", collision, visual, centre, [0, 0, 0, 1],
+                                       table.reflectance)
+
+    def _load_object(self, obj, model) -> None:
+        vertices = model.vertices.tolist()
+        indices = model.triangles.ravel().tolist()
+        collision = pybullet.createCollisionShape(
+            pybullet.GEOM_MESH, vertices=vertices, indices=indices,
+            flags=pybullet.GEOM_FORCE_CONCAVE_TRIMESH, **self._call)
+        visual = pybullet.createVisualShape(pybullet.GEOM_MESH, vertices=vertices,
+                                            indices=indices, rgbaColor=[0.2, 0.5, 0.8, 1],
+                                            **self._call)
+        quaternion = pybullet.getQuaternionFromEuler([0.0, 0.0, obj.yaw], **self._call)
+        self._static_body(obj.name, collision, visual, obj.pose[:3, 3].tolist(), quaternion,
+                          obj.reflectance)
+
+    # -- state -------------------------------------------------------------------------------
+    def set_joints(self, q) -> None:
+        """Put the robot at joint positions ``q`` (rad), shape (6,)."""
+        for j, qj in zip(self.joint_index, q, strict=True):
+            pybullet.resetJointState(self.robot, j, float(qj), **self._call)
+
+    def link_pose(self, link: str) -> np.ndarray:
+        """A robot link's URDF frame in world, shape (4, 4) (m)."""
+        index = self.link_index[link]
+        if index < 0:
+            position, quaternion = pybullet.getBasePositionAndOrientation(self.robot,
+                                                                          **self._call)
+        else:
+            state = pybullet.getLinkState(self.robot, index, computeForwardKinematics=True,
+                                          **self._call)
+            position, quaternion = state[4], state[5]
+        t = np.eye(4)
+        t[:3, :3] = np.reshape(pybullet.getMatrixFromQuaternion(quaternion, **self._call),
+                               (3, 3))
+        t[:3, 3] = position
+        return t
+
+    # -- sensing -----------------------------------------------------------------------------
+    def cast(self, origins: np.ndarray, directions: np.ndarray, length: float) -> tuple:
+        """Trace rays against the table and the objects (never the robot).
+
+        Parameters
+        ----------
+        origins, directions : numpy.ndarray, shape (n, 3)
+            Ray starts (world, m) and unit directions (world).
+        length : float
+            How far each ray goes (m).
+
+        Returns
+        -------
+        distances : numpy.ndarray, shape (n,)
+            m to the first hit, ``inf`` for none.
+        cos_incidence : numpy.ndarray, shape (n,)
+            Cosine between the ray and the surface normal at the hit (0 where none).
+        reflectance : numpy.ndarray, shape (n,)
+            Of the body hit (1 where none).
+        bodies : numpy.ndarray, shape (n,)
+            pybullet id of the body hit, -1 for none.
+        """
+        ends = origins + directions * length
+        hits = []
+        for start in range(0, len(origins), pybullet.MAX_RAY_INTERSECTION_BATCH_SIZE):
+            stop = start + pybullet.MAX_RAY_INTERSECTION_BATCH_SIZE
+            hits += pybullet.rayTestBatch(origins[start:stop].tolist(),
+                                          ends[start:stop].tolist(),
+                                          collisionFilterMask=WORLD_GROUP, **self._call)
+        bodies = np.array([h[0] for h in hits])
+        fraction = np.array([h[2] for h in hits])
+        normals = np.array([h[4] for h in hits])
+        hit = bodies >= 0
+        distances = np.where(hit, fraction * length, np.inf)
+        cos_incidence = np.where(hit, np.abs(np.einsum("ij,ij->i", normals, directions)), 0.0)
+        reflectance = np.array([self.reflectance.get(b, 1.0) for b in bodies])
+        return distances, cos_incidence, reflectance, bodies
+
+    def contacts(self) -> list:
+        """Contacts of the robot with the table or an object (penetration >= 0), now."""
+        pybullet.performCollisionDetection(**self._call)
+        found = []
+        for point in pybullet.getContactPoints(bodyA=self.robot, **self._call):
+            if point[8] <= 0.0:
+                found.append(Contact(self.link_names.get(point[3], str(point[3])),
+                                     self.body_names.get(point[2], str(point[2])),
+                                     float(point[8]), tuple(point[5])))
+        return found
+
+    def object_pose(self, name: str) -> np.ndarray:
+        body = next(b for b, n in self.body_names.items() if n == name)
+        position, quaternion = pybullet.getBasePositionAndOrientation(body, **self._call)
+        t = np.eye(4)
+        t[:3, :3] = np.reshape(pybullet.getMatrixFromQuaternion(quaternion, **self._call),
+                               (3, 3))
+        t[:3, 3] = position
+        return t
+
+    def close(self) -> None:
+        if self.client >= 0:
+            try:
+                pybullet.disconnect(**self._call)
+            except pybullet.error:
+                pass
+            self.client = -1
+

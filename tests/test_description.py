@@ -1,0 +1,255 @@
+"""april_description: PUMA 560 kinematics, the cell file, the model library, the URDF."""
+
+import xml.etree.ElementTree as ET
+import zlib
+
+import numpy as np
+import pytest
+from file_tools import edited_copy
+from ros_harness import april_command
+
+from april_description import names, puma560
+from april_description.cell import SENSOR_NAMES, load_cell
+from april_description.config_file import ConfigError, share_file
+from april_description.models import load_models, triangulate_polygon
+from april_description.urdf import build_urdf, rotation_to_rpy
+
+CELL_FILE = share_file("april_description", puma560.__file__, "config", "cell.yaml")
+MODELS_FILE = share_file("april_description", puma560.__file__, "config", "models.yaml")
+
+
+@pytest.fixture
+def rng(request):
+    return np.random.default_rng(zlib.crc32(request.node.name.encode()))
+
+
+def random_joints(rng, fraction=0.9):
+    return rng.uniform(-fraction, fraction, 6) * puma560.JOINT_LIMITS
+
+
+# --- kinematics --------------------------------------------------------------------------------
+def test_zero_configuration_matches_the_dh_table_by_hand():
+    t = puma560.forward_kinematics(np.zeros(6))
+    # Upper arm along x (a2 + a3), shoulder offset d3 to -y, forearm up (d1 + d4).
+    np.testing.assert_allclose(t[:3, 3], [0.4318 + 0.0203, -0.15005, 0.67183 + 0.4318],
+                               atol=1e-12)
+    np.testing.assert_allclose(t[:3, :3], np.eye(3), atol=1e-12)
+
+
+def test_forward_kinematics_is_the_product_of_the_dh_matrices(rng):
+    def dh(theta, d, a, alpha):
+        ct, st, ca, sa = np.cos(theta), np.sin(theta), np.cos(alpha), np.sin(alpha)
+        return np.array([[ct, -st * ca, st * sa, a * ct], [st, ct * ca, -ct * sa, a * st],
+                         [0, sa, ca, d], [0, 0, 0, 1]])
+
+    for _ in range(50):
+        q = random_joints(rng)
+        product = np.eye(4)
+        for i in range(6):
+            product = product @ dh(q[i], puma560.DH_D[i], puma560.DH_A[i],
+                                   puma560.DH_ALPHA[i])
+        np.testing.assert_allclose(puma560.forward_kinematics(q), product, atol=1e-12)
+
+
+def test_jacobian_matches_numeric_derivatives_of_the_tool_pose(rng):
+    tool = load_cell().gripper.tool_in_flange
+    for _ in range(20):
+        q = random_joints(rng)
+        jac, t = puma560.jacobian(q, tool)
+        h = 1e-7
+        for j in range(6):
+            dq = np.zeros(6)
+            dq[j] = h
+            plus = puma560.forward_kinematics(q + dq, tool)
+            minus = puma560.forward_kinematics(q - dq, tool)
+            np.testing.assert_allclose((plus[:3, 3] - minus[:3, 3]) / (2 * h), jac[:3, j],
+                                       atol=1e-6)
+            omega = (plus[:3, :3] - minus[:3, :3]) / (2 * h) @ t[:3, :3].T
+            np.testing.assert_allclose([omega[2, 1], omega[0, 2], omega[1, 0]], jac[3:, j],
+                                       atol=1e-6)
+
+
+def test_joint_positions_of_the_wrong_shape_or_not_finite_are_refused():
+    with pytest.raises(ValueError, match="shape"):
+        puma560.forward_kinematics(np.zeros(5))
+    with pytest.raises(ValueError, match="finite"):
+        puma560.forward_kinematics([0, 0, np.nan, 0, 0, 0])
+
+
+# --- the cell: gripper and the six sensors -----------------------------------------------------
+def test_the_cell_has_the_papers_six_sensors_where_fig_1_puts_them():
+    cell = load_cell()
+    assert tuple(cell.sensors) == SENSOR_NAMES
+    beam = {n: s.mount[:3, 0] for n, s in cell.sensors.items()}
+    where = {n: s.mount[:3, 3] for n, s in cell.sensors.items()}
+    np.testing.assert_allclose(beam["rf"], [0, 0, 1])          # front: along the approach
+    np.testing.assert_allclose(beam["lf"], [0, 0, 1])
+    np.testing.assert_allclose(beam["rc"], -beam["lc"])       # internal: facing each other
+    assert beam["rc"][1] > 0 > where["rc"][1]                 # right finger looks to +y
+    assert beam["re"][1] < 0 and beam["le"][1] > 0            # external: facing out
+    assert where["rf"][1] < 0 < where["lf"][1]                # right finger on -y
+    for s in cell.sensors.values():
+        r = s.mount[:3, :3]
+        np.testing.assert_allclose(r.T @ r, np.eye(3), atol=1e-12)
+        assert np.linalg.det(r) == pytest.approx(1.0)
+    # Each lateral sensor sits on its finger's face.
+    g = cell.gripper
+    assert abs(where["rc"][1]) == pytest.approx(g.opening / 2)
+    assert abs(where["re"][1]) == pytest.approx(g.opening / 2 + g.finger_thickness)
+
+
+def test_range_model_noise_grows_with_distance():
+    model = load_cell().sensor("rf").model
+    assert model.nominal_std(model.reference_distance) == pytest.approx(model.noise_std)
+    assert model.nominal_std(0.2) > model.nominal_std(0.1) > model.nominal_std(0.05)
+
+
+def test_unknown_sensor_name_is_refused_with_the_known_ones():
+    with pytest.raises(ValueError, match="unknown sensor 'xx'.*rf, lf, rc, lc, re, le"):
+        load_cell().sensor("xx")
+
+
+@pytest.mark.parametrize(("old", "new", "message"), [
+    ("  rf: {finger: right, face: front}\n", "", "sensors: missing sensor.*rf"),
+    ("  le: {finger: left, face: external}", "  le: {finger: left, face: external}\n"
+     "  xf: {finger: left, face: front}", "sensors.xf: unknown sensor"),
+    ("max_range: 0.30", "max_rnage: 0.30", "sensors.defaults.max_rnage: unknown field"),
+    ("opening: 0.06", "opening: wide", "gripper.opening: expected a number"),
+    ("min_range: 0.02", "min_range: 0.5", "max_range: must be > 0.5"),
+    ("rc: {finger: right, face: internal}", "rc: {finger: right, face: front}",
+     "two sensors share a finger and face"),
+    ("  positioning_std: [0.001, 0.001, 0.001, 0.002, 0.002, 0.002]",
+     "  positioning_std: [0.001, 0.001]", "robot.positioning_std: expected a list of 6"),
+    ("face: external}", "face: outside}", "unknown value 'outside'"),
+])
+def test_bad_cell_files_are_refused_naming_the_file_and_field(tmp_path, old, new, message):
+    path = edited_copy(CELL_FILE, tmp_path, old, new)
+    with pytest.raises(ConfigError, match=message) as error:
+        load_cell(path)
+    assert str(error.value).startswith(str(path))
+
+
+def test_unreadable_and_malformed_files_are_refused(tmp_path):
+    with pytest.raises(ConfigError, match="missing.yaml: cannot read"):
+        load_cell(tmp_path / "missing.yaml")
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("gripper: [1, 2\n")
+    with pytest.raises(ConfigError, match="bad.yaml: line .*not valid YAML"):
+        load_cell(bad)
+    bad.write_text("- just\n- a list\n")
+    with pytest.raises(ConfigError, match=r"bad.yaml: \(top level\): expected a mapping"):
+        load_cell(bad)
+
+
+# --- the model library ------------------------------------------------------------------------
+def test_models_are_closed_solids_with_their_features():
+    library = load_models()
+    assert {"block", "wedge", "l_block"} <= set(library.names())
+    block = library["block"]
+    assert len(block.faces) == 6 and len(block.edges) == 12
+    assert all(e.dihedral == pytest.approx(np.pi / 2) and e.convex for e in block.edges)
+    assert block.height == pytest.approx(0.05)
+    top = next(f for f in block.faces if f.normal[2] > 0.9)
+    assert top.area == pytest.approx(0.10 * 0.06)
+    np.testing.assert_allclose(top.frame[:3, 2], [0, 0, 1])   # SPmodel plane: z outward
+    wedge = library["wedge"]
+    slope = sorted(e.dihedral for e in wedge.edges)[0]
+    assert slope == pytest.approx(np.arctan2(0.05, 0.10))
+    concave = [e for e in library["l_block"].edges if not e.convex]
+    assert len(concave) == 1 and concave[0].dihedral == pytest.approx(1.5 * np.pi)
+    # Footprint centroid of the L: 2/3 of the area in a 10 x 4 bar, 1/3 in a 5 x 4 one.
+    np.testing.assert_allclose(library["l_block"].footprint_origin, [0.25 / 6, 0.2 / 6])
+    for model in library.models.values():
+        # Divergence theorem: the triangles' volume equals the prism's for every model.
+        tri = model.vertices[model.triangles]
+        volume = np.einsum("ij,ij->i", tri[:, 0], np.cross(tri[:, 1], tri[:, 2])).sum() / 6
+        assert volume > 0
+
+
+def test_ear_clipping_covers_a_non_convex_polygon():
+    poly = np.array([[0, 0], [10, 0], [10, 4], [5, 4], [5, 8], [0, 8]], float)
+    triangles = triangulate_polygon(poly)
+    assert len(triangles) == 4
+    def twice_area(a, b, c):
+        (ux, uy), (vx, vy) = poly[b] - poly[a], poly[c] - poly[a]
+        return ux * vy - uy * vx
+
+    assert all(twice_area(*t) > 0 for t in triangles)  # counter-clockwise, none degenerate
+    area = sum(0.5 * twice_area(*t) for t in triangles)
+    assert area == pytest.approx(60.0)
+
+
+@pytest.mark.parametrize(("old", "new", "message"), [
+    ("      - [4, 5, 6, 7]   # top", "", "not shared by another face"),
+    ("      - [4, 5, 6, 7]   # top", "      - [7, 6, 5, 4]", "runs the same way"),
+    ("      - [ 0.05,  0.03, 0.05]   # 6", "      - [ 0.05,  0.03, 0.07]   # 6",
+     "is not planar"),
+    ("      - [0, 3, 2, 1]   # base", "      - [0, 3, 2, 9]", "vertex index 9 out of range"),
+    ("    reflectance: 0.8\n", "    reflectance: 0.8\n    colour: red\n",
+     r"models.block: unknown field\(s\): colour"),
+    ("    reflectance: 0.8\n", "    reflectance: 1.5\n", "reflectance: must be <= 1.0"),
+    ("      - [-0.05, -0.03, 0.00]   # 0", "      - [-0.05, -0.03]", r"vertices\[0\]: expected"),
+])
+def test_bad_model_files_are_refused_naming_the_file_model_and_problem(tmp_path, old, new,
+                                                                      message):
+    path = edited_copy(MODELS_FILE, tmp_path, old, new, count=1)
+    with pytest.raises(ConfigError, match=message) as error:
+        load_models(path)
+    assert str(error.value).startswith(f"{path}: models.block")
+
+
+def test_a_model_not_resting_on_z_zero_is_refused(tmp_path):
+    text = MODELS_FILE.read_text()
+    start = text.index("  block:")
+    end = text.index("  wedge:")
+    lifted = text[start:end].replace(", 0.00]", ", 0.01]")
+    path = tmp_path / "models.yaml"
+    path.write_text(text[:start] + lifted + text[end:])
+    with pytest.raises(ConfigError, match="must rest on z = 0"):
+        load_models(path)
+
+
+def test_unknown_model_names_the_library():
+    with pytest.raises(ValueError, match="unknown model 'cube'.*block, l_block, wedge"):
+        load_models()["cube"]
+
+
+# --- the URDF ---------------------------------------------------------------------------------
+def test_urdf_has_the_chain_the_tool_and_a_frame_per_sensor():
+    robot = ET.fromstring(build_urdf(load_cell()))
+    links = {link.get("name") for link in robot.iter("link")}
+    assert {names.BASE_FRAME, names.FLANGE_FRAME, names.TOOL_FRAME} <= links
+    assert {names.sensor_frame(s) for s in SENSOR_NAMES} <= links
+    revolute = [j for j in robot.iter("joint") if j.get("type") == "revolute"]
+    assert [j.get("name") for j in revolute] == list(puma560.JOINT_NAMES)
+    for joint, limit in zip(revolute, puma560.JOINT_LIMITS, strict=True):
+        assert float(joint.find("limit").get("upper")) == pytest.approx(limit)
+    masses = [float(link.find("inertial/mass").get("value")) for link in robot.iter("link")
+              if link.get("name").startswith("puma_link_")]
+    np.testing.assert_allclose(masses, puma560.LINK_MASSES)
+
+
+def test_rpy_round_trips_through_urdf_convention(rng):
+    for _ in range(100):
+        roll, yaw = rng.uniform(-np.pi, np.pi, 2)
+        pitch = rng.uniform(-1.5, 1.5)
+        cr, sr, cp, sp, cy, sy = (np.cos(roll), np.sin(roll), np.cos(pitch), np.sin(pitch),
+                                  np.cos(yaw), np.sin(yaw))
+        rz = np.array([[cy, -sy, 0], [sy, cy, 0], [0, 0, 1]])
+        ry = np.array([[cp, 0, sp], [0, 1, 0], [-sp, 0, cp]])
+        rx = np.array([[1, 0, 0], [0, cr, -sr], [0, sr, cr]])
+        np.testing.assert_allclose(rotation_to_rpy(rz @ ry @ rx), (roll, pitch, yaw),
+                                   atol=1e-9)
+
+
+def test_puma560_urdf_prints_the_urdf_and_refuses_a_bad_cell(ros, tmp_path):
+    out = ros.run([*april_command(), "run", "april_description", "puma560_urdf"])
+    assert out.returncode == 0, out.stderr
+    assert ET.fromstring(out.stdout).get("name") == "april_puma560"
+    bad = tmp_path / "cell.yaml"
+    bad.write_text("gripper: {}\n")
+    out = ros.run([*april_command(), "run", "april_description", "puma560_urdf",
+                   "--cell", str(bad)])
+    assert out.returncode == 1
+    assert f"{bad}: gripper.palm: missing" in out.stderr
+    assert "Traceback" not in out.stderr

@@ -1,0 +1,235 @@
+"""The cell simulator stepped directly (pybullet, no ROS): geometry, motion, safety, seeds."""
+
+import numpy as np
+import pybullet
+import pytest
+from sim_tools import (
+    LOOKING_DOWN,
+    make_sim,
+    quiet_cell_file,
+    rotation_about_x,
+    scene_file,
+    tool_at,
+)
+
+from april_description import names, puma560
+from april_description.config_file import ConfigError
+from april_sim import simulation as sim_states
+
+
+@pytest.fixture
+def sims():
+    """Simulations made in a test, closed after it."""
+    made = []
+
+    def make(*args, **kwargs):
+        made.append(make_sim(*args, **kwargs))
+        return made[-1]
+
+    yield make
+    for sim in made:
+        sim.close()
+
+
+def sensor_origin(tool, sim, name):
+    return (tool @ sim.cell.sensor(name).mount)[:3, 3]
+
+
+# --- robot model --------------------------------------------------------------------------------
+def test_pybullet_urdf_frames_match_the_dh_product(sims):
+    sim = sims()
+    rng = np.random.default_rng(7)
+    for _ in range(20):
+        q = rng.uniform(-0.9, 0.9, 6) * puma560.JOINT_LIMITS
+        sim.world.set_joints(q)
+        frames = puma560.link_frames(q)
+        for i in range(1, 7):
+            # URDF link i is DH frame i-1 turned by q_i; DH frame i follows by the fixed part.
+            link = sim.world.link_pose(f"puma_link_{i}") @ puma560.dh_fixed_part(i - 1)
+            np.testing.assert_allclose(link, frames[i], atol=1e-6)
+        np.testing.assert_allclose(sim.world.link_pose(names.TOOL_FRAME), sim.tool_pose(q),
+                                   atol=1e-6)
+        for name, sensor in sim.cell.sensors.items():
+            np.testing.assert_allclose(sim.world.link_pose(names.sensor_frame(name)),
+                                       sim.tool_pose(q) @ sensor.mount, atol=1e-6)
+
+
+# --- ranges against known geometry --------------------------------------------------------------
+def test_a_plane_at_a_known_distance_and_tilt(sims, tmp_path):
+    sim = sims(quiet_cell_file(tmp_path), scene_file(tmp_path))
+    for tilt in np.radians([0.0, 10.0, 20.0, 30.0]):
+        tool = tool_at([0.65, 0.0, 0.30], LOOKING_DOWN @ rotation_about_x(tilt))
+        readings = sim.read_sensors(tool)
+        for name in ("rf", "lf"):
+            frame = tool @ sim.cell.sensor(name).mount
+            # Distance along the beam (sensor x) to the table top z = 0.20.
+            expected = (frame[2, 3] - 0.20) / -frame[2, 0]
+            assert readings[name].range == pytest.approx(expected, abs=1e-3), (name, tilt)
+        if tilt == 0.0:  # the lateral sensors look level over an empty table: no return
+            assert all(readings[n].range == np.inf for n in ("rc", "lc", "re", "le"))
+
+
+def test_an_edge_under_the_beam(sims, tmp_path):
+    """The RF beam swept across the block's +y top edge (at y = 0.03, top at z = 0.25)."""
+    block = {"name": "b", "model": "block", "x": 0.65, "y": 0.0, "yaw": 0.0,
+             "reflectance": 1.0}
+    sim = sims(quiet_cell_file(tmp_path), scene_file(tmp_path, [block]))
+    rf_offset = sim.cell.sensor("rf").mount[1, 3]
+    ys = np.linspace(0.0, 0.06, 61)
+    readings = np.array([
+        sim.read_sensors(tool_at([0.65, y - rf_offset, 0.30]))["rf"].range for y in ys])
+    on_top, off = ys <= 0.026, ys >= 0.036
+    np.testing.assert_allclose(readings[on_top], 0.05, atol=2e-4)    # the top, 5 cm below
+    np.testing.assert_allclose(readings[off], 0.10, atol=2e-4)       # the table, 10 cm
+    between = readings[~on_top & ~off]
+    assert np.all(np.isnan(between) | ((between > 0.05 - 2e-4) & (between < 0.10 + 2e-4)))
+    changed = ys[np.abs(readings - 0.05) > 1e-3][0]
+    assert 0.027 <= changed <= 0.033    # where the beam's spot (2.6 mm radius) meets the edge
+
+
+def test_an_internal_sensor_sees_a_wall_between_the_fingers(sims, tmp_path):
+    """A block's side between the fingers: RC reads the distance across to it."""
+    block = {"name": "b", "model": "block", "x": 0.65, "y": 0.0, "yaw": np.pi / 2,
+             "reflectance": 1.0}       # 6 cm along world x, 10 cm along y
+    sim = sims(quiet_cell_file(tmp_path), scene_file(tmp_path, [block]))
+    # Tool turned a quarter about its z: the fingers close along world x, on the block's
+    # 6 cm width, fingertips 2 cm below its top (z 0.23).
+    quarter = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
+    rotation = LOOKING_DOWN @ quarter
+    tool = tool_at([0.65 + 0.01, 0.0, 0.23], rotation)
+    frame = tool @ sim.cell.sensor("rc").mount
+    wall_x = 0.65 + 0.03 if frame[0, 0] > 0 else 0.65 - 0.03
+    expected = (wall_x - frame[0, 3]) / frame[0, 0]
+    assert sim.read_sensors(tool)["rc"].range == pytest.approx(expected, abs=5e-4)
+
+
+# --- motion -------------------------------------------------------------------------------------
+def test_a_constant_twist_is_integrated_after_the_controller_delay(sims, tmp_path):
+    sim = sims(quiet_cell_file(tmp_path), delay_samples=3, lag=0.015)
+    start = sim.tool_pose()
+    twist = np.array([0.0, 0.01, 0.02, 0.0, 0.0, 0.0])
+    applied = []
+    for _ in range(100):
+        sim.command("nominal", twist)
+        step = sim.step()
+        applied.append(step.applied.copy())
+    applied = np.array(applied)
+    assert np.all(applied[:3] == 0.0) and applied[3, 2] > 0.0   # 3 samples of delay
+    moved = start[:3, :3].T @ (sim.tool_pose()[:3, 3] - start[:3, 3])
+    np.testing.assert_allclose(moved, applied[:, :3].sum(axis=0) * sim.config.period,
+                               atol=5e-5)
+    np.testing.assert_allclose(moved, twist[:3] * (1.0 - 0.03 - 0.015), atol=3e-4)
+    assert step.state == sim_states.MOVING
+
+
+def test_the_robot_halts_when_the_command_is_older_than_the_timeout(sims, tmp_path):
+    sim = sims(quiet_cell_file(tmp_path))
+    sim.command("nominal", [0.0, 0.0, 0.02, 0.0, 0.0, 0.0])
+    steps = [sim.step() for _ in range(40)]
+    moving = [s.state for s in steps[:10]]
+    assert sim_states.MOVING in moving
+    last = steps[-1]
+    assert last.state == sim_states.IDLE
+    assert "nominal twist older than 0.1 s: halted" in last.detail
+    np.testing.assert_allclose(last.qdot, 0.0, atol=1e-6)
+    np.testing.assert_allclose(steps[-1].tool_true, steps[-5].tool_true, atol=1e-7)
+
+
+def test_joint_limits_hold_under_a_command_that_pushes_past_them(sims, tmp_path):
+    sim = sims(quiet_cell_file(tmp_path))
+    states, worst = [], 0.0
+    for _ in range(600):
+        sim.command("nominal", [0.0, 0.0, 0.0, 0.0, 0.0, 2.0])
+        step = sim.step()
+        states.append(step.state)
+        worst = max(worst, float(np.max(np.abs(step.q) / puma560.JOINT_LIMITS)))
+    assert sim_states.JOINT_LIMIT in states
+    # On the 45 deg bracket a turn about the tool z also bends the wrist: joint 5 or 6 stops.
+    assert states[-1] == sim_states.JOINT_LIMIT and "would pass its limit" in step.detail
+    assert worst <= 1.0
+    np.testing.assert_array_equal(step.qdot, np.zeros(6))
+
+
+def test_a_contact_stops_the_robot_and_is_counted_until_reset(sims):
+    sim = sims()
+    start = sim.q.copy()
+    results = []
+    for _ in range(500):     # down (tool z) onto the block under the tool, 5 cm/s
+        sim.command("nominal", [0.0, 0.0, 0.05, 0.0, 0.0, 0.0])
+        results.append(sim.step())
+        if results[-1].state == sim_states.CONTACT:
+            break
+    hit = results[-1]
+    assert hit.state == sim_states.CONTACT and sim.contact_count == 1
+    assert "touched block_1" in hit.detail
+    assert hit.contacts and hit.contacts[0].distance <= 0.0
+    frozen = sim.q.copy()
+    for _ in range(20):      # commands are ignored while stopped
+        sim.command("nominal", [0.0, 0.0, 0.05, 0.0, 0.0, 0.0])
+        later = sim.step()
+    np.testing.assert_array_equal(sim.q, frozen)
+    assert later.state == sim_states.CONTACT and sim.contact_count == 1
+    sim.reset()
+    np.testing.assert_array_equal(sim.q, start)
+    assert sim.step().state == sim_states.IDLE
+
+
+def test_a_bad_command_stops_the_robot_and_says_what_was_wrong(sims, tmp_path):
+    sim = sims(quiet_cell_file(tmp_path))
+    for _ in range(10):
+        sim.command("nominal", [0.0, 0.0, 0.02, 0.0, 0.0, 0.0])
+        sim.step()
+    problem = sim.command("correction", [0.0, np.nan, 0.0, 0.0, 0.0, 0.0])
+    assert "refused correction twist" in problem and "not finite" in problem
+    step = sim.step()
+    assert step.state == sim_states.BAD_COMMAND and "robot stopped" in step.detail
+    np.testing.assert_array_equal(step.qdot, np.zeros(6))
+    np.testing.assert_array_equal(step.applied, np.zeros(6))
+
+
+def test_the_reported_tool_pose_carries_the_positioning_error(sims):
+    sim = sims()
+    errors = []
+    for _ in range(300):
+        step = sim.step()
+        delta = np.linalg.inv(step.tool_true) @ step.tool_reported
+        errors.append(delta[:3, 3])
+    errors = np.array(errors)
+    std = sim.cell.positioning_std[:3]
+    assert np.all(np.abs(errors) < 5 * std)
+    assert np.all(errors.std(axis=0) > 0)
+
+
+# --- reproducibility ----------------------------------------------------------------------------
+def _run(sim, steps=150):
+    out = []
+    for k in range(steps):
+        sim.command("nominal", [0.0, 0.01 * np.sin(k / 20), 0.01, 0.0, 0.0, 0.02])
+        step = sim.step()
+        out.append([step.ranges[n].range for n in sim.cell.sensors] + list(step.q)
+                   + list(step.tool_reported[:3, 3]))
+    return np.array(out)
+
+
+def test_the_same_seed_gives_the_same_run(sims):
+    first, second = _run(sims(seed=11)), _run(sims(seed=11))
+    np.testing.assert_array_equal(first, second)
+    other = _run(sims(seed=12))
+    assert not np.array_equal(first, other)
+
+
+# --- bad files ----------------------------------------------------------------------------------
+def test_a_scene_that_puts_the_robot_in_contact_is_refused(tmp_path):
+    with pytest.raises(ValueError, match="the robot starts in contact: .* touches table"):
+        make_sim(scene_path=scene_file(tmp_path, table_height=0.45))
+    assert not pybullet.isConnected(0) or pybullet.getConnectionInfo(0)["isConnected"] == 0
+
+
+def test_a_bad_scene_file_is_refused_naming_it(tmp_path):
+    path = tmp_path / "scene.yaml"
+    path.write_text("table: {centre: [0.65, 0.0], size: [0.5, 0.7], height: 0.2}\n"
+                    "robot: {initial_joints: [0, 0, 0, 0, 0, 0]}\n"
+                    "objects:\n  - {name: a, model: sphere, x: 0.6, y: 0.0}\n")
+    with pytest.raises(ConfigError, match=rf"{path}: objects\[0\].model: unknown value "
+                                          r"'sphere' \(known: block, l_block, wedge\)"):
+        make_sim(scene_path=path)

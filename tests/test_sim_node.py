@@ -1,0 +1,231 @@
+"""The cell simulator node over ROS: topics, commands, safety, services, parameters, modes."""
+
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from geometry_msgs.msg import PoseWithCovarianceStamped, TwistStamped
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, QoSProfile
+from ros_harness import april_command
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState, Range
+from sim_tools import make_sim
+from std_srvs.srv import Trigger
+
+from april_description import names, puma560
+from april_description.cell import SENSOR_NAMES
+from april_interfaces.msg import FootprintArray, ObjectPoseArray, RobotStatus
+from april_sim.sim_node import CellSimNode
+
+
+def sim_node(ros, **parameters):
+    overrides = [Parameter(k, value=v) for k, v in parameters.items()]
+    return ros.add(CellSimNode(context=ros.context, parameter_overrides=overrides))
+
+
+class Inbox:
+    """The messages of one topic, kept by a subscription of ``node``."""
+
+    def __init__(self, node, kind, topic, qos=10):
+        self.messages = []
+        self._lock = threading.Lock()
+        node.create_subscription(kind, topic, self._take, qos)
+
+    def _take(self, msg):
+        with self._lock:
+            self.messages.append(msg)
+
+    def __len__(self):
+        with self._lock:
+            return len(self.messages)
+
+    @property
+    def last(self):
+        with self._lock:
+            return self.messages[-1]
+
+
+def twist(frame="tool", linear=(0.0, 0.0, 0.0), angular=(0.0, 0.0, 0.0), stamp=None):
+    msg = TwistStamped()
+    msg.header.frame_id = frame
+    if stamp is not None:
+        msg.header.stamp = stamp
+    msg.twist.linear.x, msg.twist.linear.y, msg.twist.linear.z = linear
+    msg.twist.angular.x, msg.twist.angular.y, msg.twist.angular.z = angular
+    return msg
+
+
+def test_every_topic_is_published_as_documented(ros):
+    probe = ros.node("probe")
+    latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    ranges = {n: Inbox(probe, Range, names.range_topic(n)) for n in SENSOR_NAMES}
+    joints = Inbox(probe, JointState, names.JOINT_STATES)
+    clock = Inbox(probe, Clock, names.CLOCK)
+    pose = Inbox(probe, PoseWithCovarianceStamped, names.TOOL_POSE)
+    status = Inbox(probe, RobotStatus, names.ROBOT_STATUS)
+    prints = Inbox(probe, FootprintArray, names.FOOTPRINTS)
+    objects = Inbox(probe, ObjectPoseArray, names.TRUE_OBJECTS, latched)
+    node = sim_node(ros)
+    ros.wait_for(lambda: all(len(i) > 5 for i in ranges.values()) and len(prints) > 0
+                 and len(objects) > 0, 20.0, "every topic")
+    for name, inbox in ranges.items():
+        msg = inbox.last
+        model = node.cell.sensor(name).model
+        assert msg.header.frame_id == names.sensor_frame(name)
+        assert msg.radiation_type == Range.INFRARED
+        assert msg.min_range == pytest.approx(model.min_range)
+        assert msg.max_range == pytest.approx(model.max_range)
+        assert msg.field_of_view == pytest.approx(model.field_of_view)
+        assert np.isinf(msg.range) or np.isnan(msg.range) \
+            or model.min_range <= msg.range <= model.max_range
+    assert joints.last.name == list(puma560.JOINT_NAMES)
+    np.testing.assert_allclose(joints.messages[0].position, node.scene.initial_joints,
+                               atol=1e-9)
+    stamps = [m.clock.sec + m.clock.nanosec * 1e-9 for m in clock.messages[:20]]
+    np.testing.assert_allclose(np.diff(stamps), 0.01, atol=1e-9)   # one period per step
+    cov = np.reshape(pose.last.pose.covariance, (6, 6))
+    assert pose.last.header.frame_id == names.WORLD_FRAME
+    # A = diag(R, R) keeps the trace of the tool-frame covariance.
+    assert np.trace(cov) == pytest.approx(np.sum(node.cell.positioning_std**2))
+    assert status.last.state == RobotStatus.IDLE and status.last.contacts == 0
+    assert len(prints.last.footprints) == 3
+    assert [o.name for o in objects.last.objects] == ["block_1", "wedge_1", "l_block_1"]
+
+
+def test_nominal_twist_moves_the_robot_and_a_stale_one_halts_it(ros):
+    node = sim_node(ros)
+    commander = ros.node("commander")
+    publisher = commander.create_publisher(TwistStamped, names.NOMINAL_TWIST, 10)
+    status = Inbox(commander, RobotStatus, names.ROBOT_STATUS)
+    sending = threading.Event()
+    sending.set()
+
+    def on_status(_msg):   # a sequencer on sim time: one command per control period
+        if sending.is_set():
+            publisher.publish(twist(linear=(0.0, 0.0, 0.02)))
+
+    commander.create_subscription(RobotStatus, names.ROBOT_STATUS, on_status, 10)
+    start = node.sim.tool_pose()
+    ros.wait_for(lambda: len(status) > 0 and status.last.state == RobotStatus.MOVING, 10.0,
+                 "the robot to move")
+    ros.wait_for(lambda: status.last.step > 120, 10.0, "a second of motion")
+    sending.clear()
+    ros.wait_for(lambda: status.last.state == RobotStatus.IDLE
+                 and "older than 0.1 s" in status.last.detail, 10.0, "the halt")
+    moved = start[:3, :3].T @ (node.sim.tool_pose()[:3, 3] - start[:3, 3])
+    assert moved[2] > 0.015 and abs(moved[0]) < 1e-3 and abs(moved[1]) < 1e-3
+
+
+@pytest.mark.parametrize(("msg", "expected"), [
+    (twist(frame="world", linear=(0.0, 0.0, 0.01)), "frame 'world': only 'tool'"),
+    (twist(linear=(0.0, float("nan"), 0.0)), "not finite"),
+])
+def test_a_bad_twist_stops_the_robot_and_is_reported(ros, msg, expected):
+    sim_node(ros)
+    commander = ros.node("commander")
+    publisher = commander.create_publisher(TwistStamped, names.NOMINAL_TWIST, 10)
+    bad = Inbox(commander, RobotStatus, names.ROBOT_STATUS)
+    ros.wait_for(lambda: len(bad) > 0 and commander.count_subscribers(names.NOMINAL_TWIST),
+                 10.0, "the simulator")
+    publisher.publish(msg)
+    ros.wait_for(lambda: any(m.state == RobotStatus.BAD_COMMAND for m in bad.messages),
+                 10.0, "the refusal")
+    refused = next(m for m in bad.messages if m.state == RobotStatus.BAD_COMMAND)
+    assert expected in refused.detail and "robot stopped" in refused.detail
+    assert refused.applied.linear.z == 0.0
+
+
+def test_reset_service_brings_the_robot_back(ros):
+    node = sim_node(ros)
+    node.sim.q = node.sim.q + 0.05
+    client = ros.node("client").create_client(Trigger, names.SIM_RESET)
+    assert client.wait_for_service(timeout_sec=10.0)
+    response = ros.result(client.call_async(Trigger.Request()), 10.0, "the reset")
+    assert response.success and "start" in response.message
+    np.testing.assert_array_equal(node.sim.q, node.scene.initial_joints)
+
+
+def test_parameters_are_described_and_bad_ones_refused(ros):
+    node = sim_node(ros, control_period=0.005)
+    described = node.describe_parameter("control_period")
+    assert described.read_only and "Control period, s" in described.description
+    assert described.floating_point_range[0].from_value == pytest.approx(1e-4)
+    assert node.sim.config.period == 0.005
+    assert "lockstep" in node.describe_parameter("time_mode").additional_constraints
+    with pytest.raises(ValueError, match="parameter time_mode: unknown mode 'fast'"):
+        CellSimNode(context=ros.context,
+                    parameter_overrides=[Parameter("time_mode", value="fast")])
+
+
+@pytest.mark.parametrize(("argument", "message"), [
+    ("scene_file:={bad}", "cell_sim: error: {bad}: table.size: missing"),
+    ("control_period:=5.0", "cell_sim: error: parameter control_period: "
+                            "Invalid parameter value (5.0)"),
+    ("control_period:=1", "cell_sim: error: parameter control_period: Trying to set "
+                          "parameter 'control_period' to '1' of type 'INTEGER'"),
+])
+def test_bad_files_and_parameters_end_the_process_with_a_message(ros, tmp_path, argument,
+                                                                 message):
+    bad = tmp_path / "scene.yaml"
+    bad.write_text("table: {centre: [0.6, 0]}\n")
+    out = ros.run([*april_command(), "run", "april_sim", "cell_sim", "--ros-args", "-p",
+                   argument.format(bad=bad)])
+    assert out.returncode == 1
+    assert message.format(bad=bad) in out.stderr
+    assert "Traceback" not in out.stderr
+
+
+def law(distance: float) -> float:
+    """A stand-in compliance law: approach to 8 cm along the tool z."""
+    return 0.0 if not np.isfinite(distance) else 0.5 * (distance - 0.08)
+
+
+def test_synchronous_mode_gives_the_direct_run_whatever_the_delays(ros):
+    """Each step waits for the correction computed from the ranges before it, so a busy
+    controller (random 0-4 ms delays) changes nothing: the ranges equal a direct run's."""
+    steps = 120
+    node = sim_node(ros, time_mode="synchronous", seed=5)
+    controller = ros.node("controller")
+    publisher = controller.create_publisher(TwistStamped, names.TWIST_CORRECTION, 10)
+    seen = []
+    jitter = np.random.default_rng(0)
+
+    def on_range(msg):
+        seen.append(msg.range)
+        time.sleep(jitter.uniform(0.0, 0.004))
+        publisher.publish(twist(linear=(0.0, 0.0, law(msg.range)), stamp=msg.header.stamp))
+
+    controller.create_subscription(Range, names.range_topic("lf"), on_range, 10)
+    ros.wait_for(lambda: len(seen) >= steps, 30.0, f"{steps} synchronous steps")
+    assert node.sync_misses == 0
+
+    direct = make_sim(seed=5)
+    try:
+        expected = []
+        for _ in range(steps):
+            reading = float(np.float32(direct.step().ranges["lf"].range))  # Range: float32
+            expected.append(reading)
+            direct.command("correction", [0.0, 0.0, law(reading), 0.0, 0.0, 0.0])
+    finally:
+        direct.close()
+    np.testing.assert_array_equal(seen[:steps], expected)
+    assert abs(expected[-1] - 0.08) < abs(expected[0] - 0.08)   # the law did act
+
+
+def test_realtime_mode_paces_the_steps_by_the_wall_clock(ros):
+    """Loose bounds on purpose (shared machines): lockstep runs several times faster."""
+    node = sim_node(ros, time_mode="realtime")
+    start = time.monotonic()
+    time.sleep(1.0)
+    simulated, wall = node.sim.time, time.monotonic() - start
+    assert 0.3 * wall < simulated < 1.5 * wall
+
+
+def test_docs_describe_every_parameter_of_the_node(ros):
+    node = sim_node(ros)
+    docs = (Path(__file__).resolve().parents[1] / "docs" / "sim.md").read_text()
+    declared = set(node._parameters) - {"use_sim_time", "start_type_description_service"}
+    assert declared and not [p for p in declared if f"`{p}`" not in docs]
