@@ -5,8 +5,8 @@ if command -v april >/dev/null 2>&1; then RUN=(april run); else RUN=(ros2 run); 
 
 cat <<'TXT'
 APRIL demo. What exists so far: the workspace, the interfaces, the april command, the
-SPmodel library and the cell simulator. The compliance controller and the sensing server
-do not exist yet.
+SPmodel library, the cell simulator and the compliance controller. The sensing server
+does not exist yet.
 
 1. The estimates the sensing server will compute: a plane (Fig. 3 of the paper) and an
    edge (Fig. 4) from synthetic proximity readings with the cell's robot positioning error
@@ -36,3 +36,48 @@ else
     ros2 topic echo --once /april/range/lf
     ros2 topic echo --once /april/robot_status
 fi
+
+cat <<'TXT'
+
+3. The compliance loop: the simulator in synchronous mode with the tool 5 cm over a
+   plane, the compliance controller, and the frontal pair asked to hold 7 cm
+   (c1 = -8 (m/s)/m, c2 = -100 (rad/s)/m, inside this cell's limits of about -20 and
+   -550: docs/control.md). A few seconds later the errors d_s - d_c are down to the
+   sensors' noise (about 2 mm at 7 cm) and the correction is small.
+
+$ april run april_sim cell_sim --ros-args -p scene_file:=plane_far -p time_mode:=synchronous &
+$ april run april_control compliance_controller --ros-args -p use_sim_time:=true &
+$ april call /april/set_compliance april_interfaces/srv/SetCompliance \
+    '{enable: true, sensors: [rf, lf], setpoints: [0.07, 0.07],
+      gain_matrix: [0,0, 0,0, -8,-8, 100,-100, 0,0, 0,0]}'
+$ april echo /april/compliance_status --once
+TXT
+kill "$SIM" 2>/dev/null || true
+wait "$SIM" 2>/dev/null || true
+"${RUN[@]}" april_sim cell_sim --ros-args --log-level warn -p scene_file:=plane_far \
+    -p time_mode:=synchronous > /tmp/april-demo-sim.log 2>&1 &
+SIM=$!
+"${RUN[@]}" april_control compliance_controller --ros-args --log-level warn \
+    -p use_sim_time:=true > /tmp/april-demo-controller.log 2>&1 &
+CONTROLLER=$!
+trap 'kill "$SIM" "$CONTROLLER" 2>/dev/null || true; wait 2>/dev/null || true' EXIT
+REQUEST='{enable: true, sensors: [rf, lf], setpoints: [0.07, 0.07],
+  gain_matrix: [0,0, 0,0, -8,-8, 100,-100, 0,0, 0,0]}'
+if command -v april >/dev/null 2>&1; then
+    april call /april/set_compliance april_interfaces/srv/SetCompliance "$REQUEST" --timeout 20
+    sleep 3
+    april echo /april/compliance_status --once --wait 20
+else
+    ros2 service call /april/set_compliance april_interfaces/srv/SetCompliance "$REQUEST"
+    sleep 3
+    ros2 topic echo --once /april/compliance_status
+fi
+
+cat <<'TXT'
+
+4. The stability analysis of the paper's identified plant (Table 1): the gains where the
+   loop turns unstable, and the largest without overshoot.
+
+$ april run april_control stability
+TXT
+"${RUN[@]}" april_control stability

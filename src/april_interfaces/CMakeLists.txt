@@ -9,6 +9,7 @@ find_package(geometry_msgs REQUIRED)
 find_package(sensor_msgs REQUIRED)
 
 rosidl_generate_interfaces(${PROJECT_NAME}
+  "msg/ComplianceStatus.msg"
   "msg/Feature.msg"
   "msg/FeaturePairing.msg"
   "msg/Footprint.msg"

@@ -4,14 +4,11 @@ Run: ``ros2 run april_sim cell_sim`` (here: ``april run april_sim cell_sim``). T
 is in april_sim.simulation and the modules it uses; this node only wires them to ROS.
 """
 
-import signal
 import sys
 import time
 
 import numpy as np
-import rclpy
-from builtin_interfaces.msg import Time
-from geometry_msgs.msg import Pose, PoseStamped, PoseWithCovarianceStamped, Twist, TwistStamped
+from geometry_msgs.msg import Pose, PoseStamped, PoseWithCovarianceStamped, TwistStamped
 from rcl_interfaces.msg import (
     FloatingPointRange,
     IntegerRange,
@@ -19,19 +16,18 @@ from rcl_interfaces.msg import (
     ParameterType,
 )
 from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile
-from rclpy.signals import SignalHandlerOptions
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState, Range
 from std_msgs.msg import Header
 from std_srvs.srv import Trigger
 
-from april_description import names, puma560
+from april_description import messages, names, puma560
 from april_description.cell import load_cell
-from april_description.config_file import ConfigError
+from april_description.config_file import share_file
 from april_description.models import load_models
+from april_description.run_node import run
 from april_interfaces.msg import (
     Footprint,
     FootprintArray,
@@ -47,15 +43,6 @@ TIME_MODES = ("lockstep", "synchronous", "realtime")
 _DEFAULTS = SimConfig()
 
 
-def _stamp(seconds: float) -> Time:
-    whole = int(np.floor(seconds))
-    return Time(sec=whole, nanosec=int(round((seconds - whole) * 1e9)) % 1_000_000_000)
-
-
-def _seconds(stamp: Time) -> float:
-    return stamp.sec + stamp.nanosec * 1e-9
-
-
 def _pose(t: np.ndarray) -> Pose:
     pose = Pose()
     pose.position.x, pose.position.y, pose.position.z = (float(v) for v in t[:3, 3])
@@ -65,16 +52,11 @@ def _pose(t: np.ndarray) -> Pose:
     return pose
 
 
-def _twist_msg(v: np.ndarray) -> Twist:
-    msg = Twist()
-    msg.linear.x, msg.linear.y, msg.linear.z = (float(x) for x in v[:3])
-    msg.angular.x, msg.angular.y, msg.angular.z = (float(x) for x in v[3:])
-    return msg
-
-
-def _twist_array(msg: Twist) -> np.ndarray:
-    return np.array([msg.linear.x, msg.linear.y, msg.linear.z,
-                     msg.angular.x, msg.angular.y, msg.angular.z])
+def scene_path(value: str):
+    """A scene parameter as a path: a packaged scene's name (``plane_far``) or a file."""
+    if value and "/" not in value and not value.endswith((".yaml", ".yml")):
+        return share_file("april_sim", __file__, "config", "scenes", f"{value}.yaml")
+    return value or None
 
 
 class CellSimNode(Node):
@@ -82,7 +64,8 @@ class CellSimNode(Node):
 
     Parameters (``ros2 param describe`` explains each)
         cell_file, models_file, scene_file (string, read-only): the cell, the model library,
-            the scene; empty for the packaged ones.
+            the scene (a file, or a packaged scene's name: default, plane_near, plane_far);
+            empty for the packaged ones.
         time_mode (string, read-only): ``lockstep`` (default; step as fast as possible,
             publish /clock), ``synchronous`` (as lockstep, but start once a correction
             publisher and a range subscriber are present, and let step k+1 wait, up to
@@ -126,7 +109,7 @@ class CellSimNode(Node):
         p = self._declare_parameters()
         self.cell = load_cell(p["cell_file"] or None)
         self.library = load_models(p["models_file"] or None)
-        self.scene = load_scene(self.library, p["scene_file"] or None)
+        self.scene = load_scene(self.library, scene_path(p["scene_file"]))
         config = SimConfig(
             period=p["control_period"], delay_samples=p["transport_delay_samples"],
             lag=p["lag_time_constant"], command_timeout=p["command_timeout"],
@@ -200,8 +183,9 @@ class CellSimNode(Node):
                                             "empty: april_description's config/cell.yaml")),
             "models_file": ("", other(string, "Object model library; empty: "
                                               "april_description's config/models.yaml")),
-            "scene_file": ("", other(string, "Scene file; empty: april_sim's "
-                                             "config/scenes/default.yaml")),
+            "scene_file": ("", other(string, "Scene file, or the name of one of april_sim's "
+                                             "config/scenes (default, plane_near, "
+                                             "plane_far); empty: default")),
             "time_mode": ("lockstep", other(string, "How the simulation is paced",
                                             "one of: " + ", ".join(TIME_MODES))),
             "control_period": (d.period, real(1e-4, 0.1, "Control period, s")),
@@ -253,11 +237,11 @@ class CellSimNode(Node):
             problem = self.sim.refuse(f"refused {source} twist in frame {frame!r}: only "
                                       f"{names.TOOL_FRAME!r} is supported")
         else:
-            problem = self.sim.command(source, _twist_array(msg.twist))
+            problem = self.sim.command(source, messages.twist_array(msg.twist))
         if problem:
             self.get_logger().error(problem)
         if source == "correction":
-            self.last_correction_stamp = _seconds(msg.header.stamp)
+            self.last_correction_stamp = messages.seconds(msg.header.stamp)
 
     def _on_reset(self, _request, response):
         self.sim.reset()
@@ -311,7 +295,7 @@ class CellSimNode(Node):
 
     # -- publishing --------------------------------------------------------------------------
     def _publish(self, r) -> None:
-        stamp = _stamp(r.time)
+        stamp = messages.stamp(r.time)
         self.clock_pub.publish(Clock(clock=stamp))
         joints = JointState(header=Header(stamp=stamp), name=list(puma560.JOINT_NAMES),
                             position=r.q.tolist(), velocity=r.qdot.tolist())
@@ -334,7 +318,7 @@ class CellSimNode(Node):
             header=Header(stamp=stamp, frame_id=names.TOOL_FRAME), state=r.state,
             detail=r.detail, step=r.step, contacts=self.sim.contact_count,
             jacobian_condition=float(r.condition), velocity_scale=float(r.velocity_scale),
-            commanded=_twist_msg(r.commanded), applied=_twist_msg(r.applied)))
+            commanded=messages.twist_msg(r.commanded), applied=messages.twist_msg(r.applied)))
         if self.ground_truth:
             self.true_pose_pub.publish(PoseStamped(
                 header=Header(stamp=stamp, frame_id=names.WORLD_FRAME),
@@ -349,7 +333,7 @@ class CellSimNode(Node):
 
     def _publish_objects(self) -> None:
         self.true_objects_pub.publish(ObjectPoseArray(
-            header=Header(stamp=_stamp(self.sim.time), frame_id=names.WORLD_FRAME),
+            header=Header(stamp=messages.stamp(self.sim.time), frame_id=names.WORLD_FRAME),
             objects=[ObjectPose(name=o.name, model=o.model, pose=_pose(o.pose))
                      for o in self.scene.objects]))
 
@@ -358,30 +342,9 @@ class CellSimNode(Node):
         return super().destroy_node()
 
 
-def _interrupt(_signum, _frame):
-    raise KeyboardInterrupt
-
-
 def main(args=None) -> int:
     """``ros2 run april_sim cell_sim``: run the node until Ctrl-C."""
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    signal.signal(signal.SIGTERM, _interrupt)
-    node = None
-    try:
-        node = CellSimNode()
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
-        executor.spin()
-    except (ConfigError, ValueError) as error:
-        print(f"cell_sim: error: {error}", file=sys.stderr)
-        return 1
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return run(CellSimNode, "cell_sim", args)
 
 
 if __name__ == "__main__":

@@ -5,6 +5,7 @@ What rosidl_runtime_py does for ros2cli (``get_interface``, ``set_message_fields
 generated rosidl Python type through its ``SLOT_TYPES`` introspection.
 """
 
+import array
 import importlib
 
 import numpy as np
@@ -141,7 +142,7 @@ def message_to_data(msg):
     if hasattr(msg, "get_fields_and_field_types"):
         return {name: message_to_data(getattr(msg, name))
                 for name in msg.get_fields_and_field_types()}
-    if isinstance(msg, np.ndarray):
+    if isinstance(msg, (np.ndarray, array.array)):  # fixed-size and unbounded numeric arrays
         return msg.tolist()
     if isinstance(msg, (list, tuple)):
         return [message_to_data(v) for v in msg]

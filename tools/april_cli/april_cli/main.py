@@ -10,7 +10,8 @@ from april_cli.errors import CliError
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="april",
-        description="ros2 run / action send_goal / topic echo for machines without ros2cli. "
+        description="ros2 run / action send_goal / service call / topic echo for machines "
+        "without ros2cli. "
         "On a full ROS 2 Jazzy install, use ros2 itself.",
     )
     sub = parser.add_subparsers(dest="verb", required=True, metavar="VERB")
@@ -28,6 +29,13 @@ def _parser() -> argparse.ArgumentParser:
                       help="accepted for ros2 compatibility; feedback is always printed")
     goal.add_argument("--server-timeout", type=float, default=10.0, metavar="S",
                       help="how long to wait for the action server (default 10 s)")
+
+    call = sub.add_parser("call", help="call a service (ros2 service call)")
+    call.add_argument("service_name", help="e.g. /april/set_compliance")
+    call.add_argument("service_type", help="e.g. april_interfaces/srv/SetCompliance")
+    call.add_argument("request", nargs="?", default="{}", help="the request as YAML")
+    call.add_argument("--timeout", type=float, default=10.0, metavar="S",
+                      help="how long to wait for the service and its answer (default 10 s)")
 
     echo = sub.add_parser("echo", help="print the messages of a topic (ros2 topic echo)")
     echo.add_argument("topic")
@@ -54,6 +62,9 @@ def main(argv: list[str] | None = None) -> int:
         if args.verb == "send-goal":
             from april_cli.send_goal import send_goal
             return send_goal(args.action_name, args.action_type, args.goal, args.server_timeout)
+        if args.verb == "call":
+            from april_cli.call import call
+            return call(args.service_name, args.service_type, args.request, args.timeout)
         from april_cli.echo import echo
         return echo(args.topic, args.message_type, 1 if args.once else args.count,
                     args.timeout, args.wait)

@@ -5,15 +5,8 @@ fails instead of hanging), prints feedback as it comes and the result. Ctrl-C ca
 goal, as ros2 does.
 """
 
-import signal
-import sys
-import threading
-import time
-
-import rclpy
 from action_msgs.msg import GoalStatus
 from rclpy.action import ActionClient
-from rclpy.signals import SignalHandlerOptions
 
 from april_cli.errors import CliError
 from april_cli.interfaces import (
@@ -22,6 +15,7 @@ from april_cli.interfaces import (
     parse_yaml_mapping,
     set_message_fields,
 )
+from april_cli.session import session
 
 STATUS_NAMES = {
     value: name[len("STATUS_"):]
@@ -34,48 +28,14 @@ def _indent(text: str) -> str:
     return "".join("    " + line + "\n" for line in text.splitlines())
 
 
-class _Spinner:
-    """Spins one executor in short steps, so that Ctrl-C (a flag, not an exception thrown
-    into rclpy at a random point) and time limits are seen between steps."""
-
-    def __init__(self, executor):
-        self.executor = executor
-        self.interrupted = threading.Event()
-
-    def until(self, done, timeout: float | None = None, stop_on_interrupt: bool = True):
-        """Spin until ``done()``; returns False on timeout or (if asked) on Ctrl-C."""
-        deadline = None if timeout is None else time.monotonic() + timeout
-        while not done():
-            if stop_on_interrupt and self.interrupted.is_set():
-                return False
-            if deadline is not None and time.monotonic() > deadline:
-                return False
-            self.executor.spin_once(timeout_sec=0.05)
-        return True
-
-
 def send_goal(action_name: str, type_name: str, goal_yaml: str, server_timeout: float) -> int:
     """Send one goal and report it; returns the exit status (0 only if it succeeded)."""
     action_type = get_interface(type_name, "action")
     goal = action_type.Goal()
     set_message_fields(goal, parse_yaml_mapping(goal_yaml, "goal"))
 
-    context = rclpy.Context()
-    rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO)
-    try:
-        node = rclpy.create_node("april_send_goal", context=context,
-                                 start_parameter_services=False)
-        executor = rclpy.executors.SingleThreadedExecutor(context=context)
-        executor.add_node(node)
-        spin = _Spinner(executor)
-        previous = signal.signal(signal.SIGINT, lambda *_: spin.interrupted.set())
-        try:
-            return _send(node, spin, action_type, action_name, goal, server_timeout)
-        finally:
-            signal.signal(signal.SIGINT, previous)
-    finally:
-        context.try_shutdown()
-        sys.stdout.flush()
+    with session("april_send_goal") as (node, spin):
+        return _send(node, spin, action_type, action_name, goal, server_timeout)
 
 
 def _send(node, spin, action_type, action_name, goal, server_timeout) -> int:

@@ -1,0 +1,276 @@
+"""The damping law of non-contact compliance (pure numpy; no rclpy).
+
+Sagüés & Montano, eq. 1 and Fig. 2: each sample,
+
+    ``dXc' = C (d_s - d_c)``
+
+over the sensors selected for the task: ``d_c`` the measured distances (m), ``d_s`` their
+setpoints (m), ``C`` six rows (``vx vy vz wx wy wz`` of the tool frame, the compliance
+frame R) by one column per selected sensor, in (m/s)/m and (rad/s)/m. The driver adds the
+correction to the nominal velocity. The paper's frontal pair correcting the approach and
+the rotation about x is ``frontal_gain(c1, c2)``; the internal pair centring the gripper
+on an edge and the external pair are other configurations of the same law.
+
+A sample is the set of readings with one stamp (``SampleAssembler``). A missing reading,
+an invalid one (REP 117 ``+-inf``, NaN, or outside the sensor's range) or a sample older
+than the allowed age gives a zero correction and says why, never a correction from old
+data. Corrections are saturated: the linear and the angular parts are scaled down, each
+keeping its direction, to the configured norms.
+"""
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+TWIST_COMPONENTS = ("vx", "vy", "vz", "wx", "wy", "wz")
+
+# Outcomes of a sample (april_interfaces/msg/ComplianceStatus numbers them the same).
+DISABLED, ACTIVE, SATURATED, INVALID_READING, MISSING_READING, STALE = range(6)
+OUTCOME_NAMES = ("disabled", "active", "saturated", "invalid_reading", "missing_reading",
+                 "stale")
+
+
+@dataclass(frozen=True)
+class SensorRange:
+    """What a sensor can read (m): readings outside ``[min_range, max_range]`` are invalid."""
+
+    min_range: float
+    max_range: float
+
+
+@dataclass(frozen=True)
+class ComplianceConfig:
+    """One configuration of the law.
+
+    Attributes
+    ----------
+    sensors : tuple of str
+        The selected sensors, the column order of ``gain``.
+    gain : numpy.ndarray, shape (6, n)
+        C: rows ``vx vy vz wx wy wz`` (tool frame), a column per sensor; (m/s)/m, (rad/s)/m.
+    setpoints : numpy.ndarray, shape (n,)
+        d_s (m).
+    """
+
+    sensors: tuple
+    gain: np.ndarray = field(repr=False)
+    setpoints: np.ndarray = field(repr=False)
+
+    @property
+    def enabled(self) -> bool:
+        return bool(self.sensors)
+
+    def describe(self) -> str:
+        if not self.enabled:
+            return "compliance disabled: zero corrections"
+        rows = [f"{name} {np.round(self.gain[i], 6).tolist()}"
+                for i, name in enumerate(TWIST_COMPONENTS) if np.any(self.gain[i])]
+        setpoints = ", ".join(f"{s} {d:g} m" for s, d in zip(self.sensors, self.setpoints,
+                                                              strict=True))
+        return (f"compliance on {', '.join(self.sensors)}: setpoints {setpoints}; "
+                f"C rows {'; '.join(rows) or 'all zero'}")
+
+
+DISABLED_CONFIG = ComplianceConfig((), np.zeros((6, 0)), np.zeros(0))
+
+
+def make_config(enable: bool, sensors, gain_matrix, setpoints, ranges: dict) -> ComplianceConfig:
+    """Check a SetCompliance request and make the configuration it asks for.
+
+    Parameters
+    ----------
+    enable : bool
+        False: the disabled configuration, whatever the other fields say.
+    sensors : sequence of str
+        Selected sensors, each a key of ``ranges``, no repeats.
+    gain_matrix : sequence of float
+        C row-major, ``6 * len(sensors)`` values.
+    setpoints : sequence of float
+        One per sensor, within its range (m).
+    ranges : dict
+        ``name -> SensorRange`` of the sensors the cell has.
+
+    Returns
+    -------
+    ComplianceConfig
+
+    Raises
+    ------
+    ValueError
+        Naming the field and what is wrong with it.
+    """
+    if not enable:
+        return DISABLED_CONFIG
+    sensors = tuple(sensors)
+    if not sensors:
+        raise ValueError("sensors: enabling needs at least one sensor")
+    for name in sensors:
+        if name not in ranges:
+            raise ValueError(f"sensors: unknown sensor {name!r} (the cell has "
+                             f"{', '.join(ranges)})")
+    repeated = sorted({s for s in sensors if sensors.count(s) > 1})
+    if repeated:
+        raise ValueError(f"sensors: {', '.join(repeated)} given more than once")
+    n = len(sensors)
+    gain = np.asarray(gain_matrix, dtype=float).ravel()
+    if gain.size != 6 * n:
+        raise ValueError(f"gain_matrix: {gain.size} values; C is 6 rows (vx vy vz wx wy wz) "
+                         f"by {n} sensor column(s) = {6 * n} values, row-major")
+    bad = np.flatnonzero(~np.isfinite(gain))
+    if bad.size:
+        i = int(bad[0])
+        raise ValueError(f"gain_matrix[{i}] (row {TWIST_COMPONENTS[i // n]}, column "
+                         f"{sensors[i % n]}) is {gain[i]}: C must be finite")
+    setpoints = np.asarray(setpoints, dtype=float).ravel()
+    if setpoints.size != n:
+        raise ValueError(f"setpoints: {setpoints.size} values for {n} sensor(s)")
+    for name, d in zip(sensors, setpoints, strict=True):
+        r = ranges[name]
+        if not (np.isfinite(d) and r.min_range <= d <= r.max_range):
+            raise ValueError(f"setpoints: {d} m for {name} is outside its range "
+                             f"[{r.min_range:g}, {r.max_range:g}] m")
+    return ComplianceConfig(sensors, gain.reshape(6, n), setpoints)
+
+
+def frontal_gain(c1: float, c2: float) -> np.ndarray:
+    """The paper's C for the frontal pair (columns rf, lf): ``[[c1, c1], [-c2, c2]]`` on the
+    rows ``vz`` and ``wx``; shape (6, 2), (m/s)/m and (rad/s)/m.
+
+    Signs follow the frames: in this cell the tool z points at the surface (a positive
+    ``vz`` shortens both readings) and RF sits on the tool's -y side (a positive ``wx``
+    lengthens RF's reading), so the stable gains are negative here; the paper's Table 1
+    models are stable for positive ones. ``april_control.stability`` gives the stable
+    interval, with its sign, for any model.
+    """
+    gain = np.zeros((6, 2))
+    gain[2] = [c1, c1]
+    gain[3] = [-c2, c2]
+    return gain
+
+
+@dataclass(frozen=True)
+class Limits:
+    """Saturation of corrections: largest linear (m/s) and angular (rad/s) norms."""
+
+    max_linear: float
+    max_angular: float
+
+
+@dataclass
+class Correction:
+    """The result of one sample: the twist to publish (tool frame; m/s, rad/s) and why."""
+
+    twist: np.ndarray
+    outcome: int
+    detail: str
+    errors: np.ndarray
+
+
+def _saturate(part: np.ndarray, limit: float) -> tuple:
+    norm = float(np.linalg.norm(part))
+    if norm > limit:
+        return part * (limit / norm), True
+    return part, False
+
+
+def correction(config: ComplianceConfig, readings: dict, ranges: dict,
+               limits: Limits) -> Correction:
+    """The damping law for one complete sample.
+
+    Parameters
+    ----------
+    config : ComplianceConfig
+    readings : dict
+        ``sensor -> distance`` (m, REP 117) for at least the selected sensors.
+    ranges : dict
+        ``sensor -> SensorRange``.
+    limits : Limits
+
+    Returns
+    -------
+    Correction
+        Zero twist with ``INVALID_READING`` if a selected reading is not a distance within
+        its sensor's range; else ``C (d_s - d_c)``, saturated (``SATURATED``) or not
+        (``ACTIVE``).
+    """
+    if not config.enabled:
+        return Correction(np.zeros(6), DISABLED, "", np.zeros(0))
+    distances = np.array([readings[s] for s in config.sensors], dtype=float)
+    errors = config.setpoints - distances
+    for name, d in zip(config.sensors, distances, strict=True):
+        r = ranges[name]
+        if not (np.isfinite(d) and r.min_range <= d <= r.max_range):
+            what = {np.inf: "+inf (no return)", -np.inf: "-inf (too close)"}.get(d, str(d))
+            return Correction(np.zeros(6), INVALID_READING,
+                              f"{name} read {what}: zero correction", errors)
+    twist = config.gain @ errors
+    linear, cut_linear = _saturate(twist[:3], limits.max_linear)
+    angular, cut_angular = _saturate(twist[3:], limits.max_angular)
+    if cut_linear or cut_angular:
+        parts = [p for p, cut in (("linear", cut_linear), ("angular", cut_angular)) if cut]
+        return Correction(np.concatenate([linear, angular]), SATURATED,
+                          f"{' and '.join(parts)} correction saturated", errors)
+    return Correction(twist, ACTIVE, "", errors)
+
+
+@dataclass
+class Sample:
+    """The readings of one stamp (ns). ``missing`` lists selected sensors that never came."""
+
+    stamp: int
+    readings: dict
+    missing: tuple = ()
+
+
+class SampleAssembler:
+    """Pairs the readings of the selected sensors by stamp.
+
+    A sample is complete when every selected sensor has a reading with its stamp; it is
+    given up (``missing`` set) when a later stamp completes first or when more than
+    ``depth`` stamps are pending. Readings older than the last sample handed out are late
+    and dropped. With no sensor selected, the first reading of each new stamp makes a
+    sample (so that a disabled controller still answers every sample).
+
+    Parameters
+    ----------
+    sensors : sequence of str
+        The selected sensors.
+    depth : int
+        How many stamps may be pending at once.
+    """
+
+    def __init__(self, sensors, depth: int = 4):
+        self.sensors = tuple(sensors)
+        self.depth = depth
+        self.pending: dict = {}
+        self.last = None
+        self.late = 0
+
+    def add(self, sensor: str, stamp: int, distance: float) -> list:
+        """Take one reading; returns the samples it completes or gives up, oldest first."""
+        if self.last is not None and stamp <= self.last:
+            if stamp < self.last or sensor in self.sensors:
+                self.late += 1
+            return []
+        if not self.sensors:
+            self.last = stamp
+            return [Sample(stamp, {sensor: distance})]
+        if sensor not in self.sensors:
+            return []
+        self.pending.setdefault(stamp, {})[sensor] = distance
+        out = []
+        if len(self.pending[stamp]) == len(self.sensors):
+            for older in sorted(s for s in self.pending if s < stamp):
+                out.append(self._give_up(older))
+            out.append(Sample(stamp, self.pending.pop(stamp)))
+            self.last = stamp
+        while len(self.pending) > self.depth:
+            oldest = min(self.pending)
+            out.append(self._give_up(oldest))
+            self.last = oldest
+        return out
+
+    def _give_up(self, stamp: int) -> Sample:
+        readings = self.pending.pop(stamp)
+        missing = tuple(s for s in self.sensors if s not in readings)
+        return Sample(stamp, readings, missing)

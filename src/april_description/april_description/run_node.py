@@ -1,0 +1,67 @@
+"""The ``main`` of every APRIL node: init, spin until Ctrl-C or SIGTERM, clean up.
+
+A node that cannot start for bad input (a file, a parameter) raises ValueError in its
+constructor; the program then prints one line ``<program>: error: <why>`` and exits 1,
+without a traceback.
+"""
+
+import signal
+import sys
+
+import rclpy
+from rclpy.executors import (
+    ExternalShutdownException,
+    MultiThreadedExecutor,
+    SingleThreadedExecutor,
+)
+from rclpy.experimental import EventsExecutor
+from rclpy.signals import SignalHandlerOptions
+
+EXECUTORS = {
+    "single": SingleThreadedExecutor,
+    "multi": MultiThreadedExecutor,
+    "events": EventsExecutor,
+}
+
+
+def _interrupt(_signum, _frame):
+    raise KeyboardInterrupt
+
+
+def run(make_node, program: str, args=None, executor: str = "single") -> int:
+    """Run the node ``make_node()`` makes, on the executor named ``executor``.
+
+    Parameters
+    ----------
+    make_node : callable
+        Makes the node (after rclpy.init).
+    program : str
+        The executable's name, for messages.
+    args : list of str, optional
+        Command line (ROS arguments included); ``sys.argv`` if omitted.
+    executor : str
+        ``single``, ``multi`` or ``events`` (rclpy.experimental.EventsExecutor).
+
+    Returns
+    -------
+    int
+        The exit status: 0, or 1 when the node could not start.
+    """
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    signal.signal(signal.SIGTERM, _interrupt)
+    node = None
+    try:
+        node = make_node()
+        spinner = EXECUTORS[executor]()
+        spinner.add_node(node)
+        spinner.spin()
+    except ValueError as error:  # includes ConfigError: a bad file or parameter
+        print(f"{program}: error: {error}", file=sys.stderr)
+        return 1
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0

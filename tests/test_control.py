@@ -1,0 +1,251 @@
+"""april_control's pure core: the damping law, sample pairing, stability, identification."""
+
+import json
+import zlib
+
+import numpy as np
+import pytest
+from ros_harness import april_command
+
+from april_control import compliance as law
+from april_control import stability as st
+from april_control.stability_cli import load_plant_models
+from april_description.cell import load_cell
+from april_description.config_file import ConfigError
+
+RANGES = {n: law.SensorRange(s.model.min_range, s.model.max_range)
+          for n, s in load_cell().sensors.items()}
+WIDE = law.Limits(max_linear=10.0, max_angular=100.0)
+
+
+@pytest.fixture
+def rng(request):
+    return np.random.default_rng(zlib.crc32(request.node.name.encode()))
+
+
+def frontal(c1, c2, setpoints=(0.05, 0.05)):
+    return law.make_config(True, ["rf", "lf"], law.frontal_gain(c1, c2).ravel(), setpoints,
+                           RANGES)
+
+
+# --- the law ------------------------------------------------------------------------------------
+def test_the_frontal_law_on_hand_made_readings():
+    config = frontal(c1=2.0, c2=30.0)
+    # Both 1 cm too far: only the approach, dz' = c1 (e_rf + e_lf) = 2 (-0.01 - 0.01).
+    out = law.correction(config, {"rf": 0.06, "lf": 0.06}, RANGES, WIDE)
+    np.testing.assert_allclose(out.twist, [0, 0, -0.04, 0, 0, 0], atol=1e-12)
+    assert out.outcome == law.ACTIVE
+    np.testing.assert_allclose(out.errors, [-0.01, -0.01])
+    # RF far, LF near by as much: only the rotation, dthx' = -c2 e_rf + c2 e_lf.
+    out = law.correction(config, {"rf": 0.06, "lf": 0.04}, RANGES, WIDE)
+    np.testing.assert_allclose(out.twist, [0, 0, 0, 30.0 * 0.02, 0, 0], atol=1e-12)
+
+
+def test_a_general_c_maps_any_sensors_to_any_twist_components():
+    gain = np.zeros((6, 2))
+    gain[1] = [1.5, -1.5]                   # internal pair centring the gripper along y
+    config = law.make_config(True, ["rc", "lc"], gain.ravel(), [0.03, 0.03], RANGES)
+    out = law.correction(config, {"rc": 0.02, "lc": 0.04, "rf": np.inf}, RANGES, WIDE)
+    np.testing.assert_allclose(out.twist, [0, 1.5 * 0.01 - 1.5 * -0.01, 0, 0, 0, 0])
+
+
+def test_corrections_saturate_keeping_their_direction():
+    config = frontal(c1=-50.0, c2=-500.0)
+    limits = law.Limits(max_linear=0.05, max_angular=0.5)
+    out = law.correction(config, {"rf": 0.25, "lf": 0.2}, RANGES, limits)
+    assert out.outcome == law.SATURATED and "linear and angular" in out.detail
+    assert np.linalg.norm(out.twist[:3]) == pytest.approx(0.05)
+    assert np.linalg.norm(out.twist[3:]) == pytest.approx(0.5)
+    raw = config.gain @ out.errors
+    np.testing.assert_allclose(np.sign(out.twist), np.sign(raw))
+
+
+@pytest.mark.parametrize(("reading", "named"), [
+    (np.inf, "+inf (no return)"), (-np.inf, "-inf (too close)"), (np.nan, "nan"),
+    (0.5, "0.5"),   # finite but past max_range: not a reading this sensor can give
+])
+def test_an_invalid_reading_gives_a_zero_correction_and_says_why(reading, named):
+    out = law.correction(frontal(2.0, 30.0), {"rf": 0.05, "lf": reading}, RANGES, WIDE)
+    np.testing.assert_array_equal(out.twist, np.zeros(6))
+    assert out.outcome == law.INVALID_READING
+    assert out.detail == f"lf read {named}: zero correction"
+
+
+def test_disabled_gives_zero():
+    out = law.correction(law.DISABLED_CONFIG, {"rf": 0.05}, RANGES, WIDE)
+    assert out.outcome == law.DISABLED and not np.any(out.twist)
+
+
+@pytest.mark.parametrize(("kwargs", "message"), [
+    ({"sensors": ["rf", "xf"]}, "sensors: unknown sensor 'xf' .*rf, lf, rc, lc, re, le"),
+    ({"sensors": ["rf", "rf"]}, "sensors: rf given more than once"),
+    ({"gain_matrix": [1.0] * 10}, r"gain_matrix: 10 values; C is 6 rows .* = 12 values"),
+    ({"gain_matrix": [0.0] * 5 + [np.nan] + [0.0] * 6},
+     r"gain_matrix\[5\] \(row vz, column lf\) is nan"),
+    ({"setpoints": [0.05]}, "setpoints: 1 values for 2 sensor"),
+    ({"setpoints": [0.05, 0.9]}, r"setpoints: 0.9 m for lf is outside its range \[0.02, 0.3\]"),
+    ({"setpoints": [0.05, np.nan]}, "setpoints: nan m for lf"),
+    ({"sensors": [], "gain_matrix": [], "setpoints": []}, "enabling needs at least one"),
+])
+def test_bad_compliance_requests_are_refused_naming_the_field(kwargs, message):
+    request = {"sensors": ["rf", "lf"], "gain_matrix": law.frontal_gain(1, 1).ravel(),
+               "setpoints": [0.05, 0.05], **kwargs}
+    with pytest.raises(ValueError, match=message):
+        law.make_config(True, request["sensors"], request["gain_matrix"],
+                        request["setpoints"], RANGES)
+
+
+def test_disable_ignores_the_other_fields():
+    assert law.make_config(False, ["nonsense"], [np.nan], [], RANGES) is law.DISABLED_CONFIG
+
+
+# --- pairing by stamp ---------------------------------------------------------------------------
+def test_a_sample_is_the_readings_of_one_stamp():
+    pairing = law.SampleAssembler(["rf", "lf"])
+    assert pairing.add("rf", 10, 0.05) == []
+    assert pairing.add("rc", 10, 0.1) == []            # not selected: ignored
+    (sample,) = pairing.add("lf", 10, 0.06)
+    assert sample.stamp == 10 and sample.readings == {"rf": 0.05, "lf": 0.06}
+    assert not sample.missing
+
+
+def test_a_reading_that_never_comes_gives_up_its_sample_and_late_ones_are_dropped():
+    pairing = law.SampleAssembler(["rf", "lf"])
+    pairing.add("rf", 10, 0.05)                        # lf of stamp 10 is lost
+    pairing.add("rf", 20, 0.05)
+    given_up, complete = pairing.add("lf", 20, 0.05)
+    assert given_up.stamp == 10 and given_up.missing == ("lf",)
+    assert complete.stamp == 20 and not complete.missing
+    assert pairing.add("lf", 10, 0.05) == [] and pairing.late == 1   # old data: never used
+
+
+def test_too_many_pending_stamps_are_given_up_oldest_first():
+    pairing = law.SampleAssembler(["rf", "lf"], depth=2)
+    out = [s for t in (1, 2, 3) for s in pairing.add("rf", t, 0.05)]
+    assert [(s.stamp, s.missing) for s in out] == [(1, ("lf",))]
+
+
+def test_disabled_pairing_answers_every_stamp_once():
+    pairing = law.SampleAssembler([])
+    assert [s.stamp for s in pairing.add("rf", 5, 0.05)] == [5]
+    assert pairing.add("lf", 5, 0.05) == []
+    assert [s.stamp for s in pairing.add("lf", 6, 0.05)] == [6]
+
+
+# --- stability of Table 1 -----------------------------------------------------------------------
+def test_the_limits_of_table_1_are_the_papers_c_far():
+    far = st.TABLE_1["far"]
+    assert st.stability_limit(far["z"], "z") == pytest.approx(st.PAPER_C_FAR["c1"], abs=1e-3)
+    assert st.stability_limit(far["theta"], "theta") == pytest.approx(
+        st.PAPER_C_FAR["c2"], abs=1e-3)
+    near = st.TABLE_1["near"]
+    assert st.stability_limit(near["z"], "z") == pytest.approx(0.1649, abs=1e-4)
+    assert st.stability_limit(near["theta"], "theta") == pytest.approx(0.2241, abs=1e-4)
+
+
+def test_the_root_locus_crosses_the_unit_circle_at_the_limit():
+    for location in ("far", "near"):
+        for axis in ("z", "theta"):
+            model = st.TABLE_1[location][axis]
+            limit = st.stability_limit(model, axis)
+            assert st.spectral_radius(model, axis, 0.99 * limit) < 1.0
+            assert st.spectral_radius(model, axis, 1.01 * limit) > 1.0
+            assert st.spectral_radius(model, axis, -0.01 * limit) >= 1.0  # other sign
+
+
+def test_the_full_closed_loop_splits_into_the_two_axes():
+    far = st.TABLE_1["far"]
+    c1, c2 = 0.1, 0.15
+    full = np.sort_complex(np.linalg.eigvals(st.full_closed_loop(far["z"], far["theta"], c1,
+                                                                 c2)))
+    axes = np.sort_complex(np.concatenate([
+        np.linalg.eigvals(st.axis_closed_loop(far["z"], "z", c1)[0]),
+        np.linalg.eigvals(st.axis_closed_loop(far["theta"], "theta", c2)[0])]))
+    np.testing.assert_allclose(full, axes, atol=1e-9)
+
+
+def test_the_gain_without_overshoot_is_the_largest_that_does_not_overshoot():
+    model = st.TABLE_1["far"]["z"]
+    smooth = st.largest_gain_without_overshoot(model, "z")
+    assert 0 < smooth < st.stability_limit(model, "z")
+    at = st.step_response(model, "z", smooth, 600)
+    assert st.overshoot(at, st.steady_state(model, "z", smooth)) <= 1e-3
+    past = st.step_response(model, "z", 1.2 * smooth, 600)
+    assert st.overshoot(past, st.steady_state(model, "z", 1.2 * smooth)) > 1e-3
+
+
+def test_an_axis_no_gain_stabilizes_has_no_limit():
+    unstable = st.PlantModel("growing", (-2.5, 1.0, 0.0), (0.1, 0.0, 0.0))  # pole at 2
+    assert np.isnan(st.stability_limit(unstable, "z"))
+
+
+# --- identification -----------------------------------------------------------------------------
+PLANT = st.PlantModel("test", (-1.5, 0.52, 0.0), (0.02, 0.01, 0.0))
+
+
+def test_least_squares_recovers_an_arx_model_with_its_standard_deviations(rng):
+    u = st.prbs(4000, 5, rng)
+    y = st.simulate_arx(PLANT, u, noise=rng.normal(0, 0.002, 4000))
+    model = st.identify_arx(u, y)
+    truth = np.r_[PLANT.a, PLANT.b]
+    found, std = np.r_[model.a, model.b], np.r_[model.a_std, model.b_std]
+    assert np.all(std > 0)
+    assert np.all(np.abs(found - truth) < 4 * std), (found, std)
+    assert model.residual_std == pytest.approx(0.002, rel=0.1)
+
+
+def test_with_noise_on_the_output_least_squares_is_biased_and_output_error_is_not(rng):
+    u = st.prbs(4000, 8, rng)
+    clean = st.simulate_arx(PLANT, u)
+    y = clean + rng.normal(0, 0.05, 4000)      # about the size of one sample's change
+    truth = st.stability_limit(PLANT, "z")
+    ls = st.stability_limit(st.identify_arx(u, y), "z")
+    oe = st.stability_limit(st.identify_output_error(u, y), "z")
+    assert abs(oe - truth) < 0.03 * abs(truth)
+    assert abs(ls - truth) > 3 * abs(oe - truth)
+
+
+def test_identification_refuses_bad_records():
+    with pytest.raises(ValueError, match="one length"):
+        st.identify_arx(np.zeros(50), np.zeros(40))
+    with pytest.raises(ValueError, match="finite"):
+        st.identify_arx(np.r_[np.zeros(49), np.nan], np.zeros(50))
+    with pytest.raises(ValueError, match="does not excite"):
+        st.identify_arx(np.zeros(200), np.ones(200))
+    with pytest.raises(ValueError, match="unknown 'ml'"):
+        st.identify_arx(np.zeros(200), np.ones(200), method="ml")
+
+
+# --- the stability command -----------------------------------------------------------------------
+def test_stability_json_gives_the_limits_per_location(ros, tmp_path):
+    out = ros.run([*april_command(), "run", "april_control", "stability", "--json",
+                   "--plots", str(tmp_path)])
+    assert out.returncode == 0, out.stderr
+    result = json.loads(out.stdout)
+    assert set(result) == {"far", "near", "no_overshoot"}
+    assert result["far"]["c1_max"] == pytest.approx(0.178, abs=1e-3)
+    assert result["far"]["c2_max"] == pytest.approx(0.196, abs=1e-3)
+    assert set(result["no_overshoot"]) == {"c1", "c2"}
+    assert 0 < result["no_overshoot"]["c1"] < result["near"]["c1_max"]
+    for name in ("root_locus.png", "step_responses.png"):
+        assert (tmp_path / name).read_bytes()[:4] == b"\x89PNG"
+
+
+def test_stability_reads_other_models_and_refuses_a_bad_file(ros, tmp_path):
+    good = tmp_path / "models.yaml"
+    good.write_text("somewhere:\n  z: {a: [-1.5, 0.52, 0.0], b: [0.02, 0.01, 0.0]}\n"
+                    "  theta: {a: [-1.5, 0.52, 0.0], b: [-0.02, -0.01, 0.0]}\n")
+    models = load_plant_models(good)
+    assert st.stability_limit(models["somewhere"]["z"], "z") == pytest.approx(
+        st.stability_limit(PLANT, "z"))
+    out = ros.run([*april_command(), "run", "april_control", "stability", "--json",
+                   "--models", str(good)])
+    assert out.returncode == 0 and "somewhere" in json.loads(out.stdout)
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("far:\n  z: {a: [-1.5, 0.52], b: [0.02, 0.01, 0.0]}\n")
+    with pytest.raises(ConfigError, match=r"far.z.a: expected a list of 3"):
+        load_plant_models(bad)
+    out = ros.run([*april_command(), "run", "april_control", "stability", "--models",
+                   str(bad)])
+    assert out.returncode == 1 and f"stability: error: {bad}: far.z.a" in out.stderr
+    assert "Traceback" not in out.stderr

@@ -1,0 +1,191 @@
+"""The compliance controller over ROS: SetCompliance, samples, bad data, the closed loop."""
+
+import numpy as np
+import pytest
+from geometry_msgs.msg import TwistStamped
+from rclpy.parameter import Parameter
+from ros_harness import april_command
+from sensor_msgs.msg import Range
+from test_sim_node import Inbox, sim_node
+
+from april_control import compliance as law
+from april_control.controller_node import ComplianceControllerNode
+from april_description import names
+from april_description.cell import SENSOR_NAMES
+from april_description.config_file import share_file
+from april_interfaces.msg import ComplianceStatus, RobotStatus
+from april_interfaces.srv import SetCompliance
+from april_sim import scene as scene_module
+
+
+def controller(ros, **parameters):
+    overrides = [Parameter(k, value=v) for k, v in parameters.items()]
+    return ros.add(ComplianceControllerNode(context=ros.context,
+                                            parameter_overrides=overrides))
+
+
+def set_compliance(ros, node, enable=True, sensors=("rf", "lf"), gain=None,
+                   setpoints=(0.05, 0.05)):
+    client = node.create_client(SetCompliance, names.SET_COMPLIANCE)
+    assert client.wait_for_service(timeout_sec=10.0)
+    gain = law.frontal_gain(-5.0, -20.0).ravel() if gain is None else gain
+    request = SetCompliance.Request(enable=enable, sensors=list(sensors),
+                                    gain_matrix=[float(g) for g in gain],
+                                    setpoints=[float(d) for d in setpoints])
+    return ros.result(client.call_async(request), 10.0, "SetCompliance")
+
+
+class Ranges:
+    """Publishes the six readings of a sample, stamped."""
+
+    def __init__(self, node):
+        self.pubs = {s: node.create_publisher(Range, names.range_topic(s), 10)
+                     for s in SENSOR_NAMES}
+
+    def send(self, stamp_ns, **readings):
+        for sensor, pub in self.pubs.items():
+            msg = Range(radiation_type=Range.INFRARED, min_range=0.02, max_range=0.3,
+                        range=float(readings.get(sensor, np.inf)))
+            msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(stamp_ns, 1_000_000_000)
+            msg.header.frame_id = names.sensor_frame(sensor)
+            if sensor in readings or "all" in readings:
+                pub.publish(msg)
+
+
+def wired(ros, configure=False, **compliance):
+    """A probe node publishing ranges and listening to corrections and statuses; with
+    ``configure``, the controller configured (``set_compliance``) and subscribed."""
+    probe = ros.node("probe")
+    corrections = Inbox(probe, TwistStamped, names.TWIST_CORRECTION)
+    status = Inbox(probe, ComplianceStatus, names.COMPLIANCE_STATUS)
+    ranges = Ranges(probe)
+    if configure:
+        assert set_compliance(ros, probe, **compliance).success
+        ros.wait_for(lambda: all(p.get_subscription_count() for p in ranges.pubs.values()),
+                     10.0, "the controller's subscriptions")
+    return probe, ranges, corrections, status
+
+
+def test_set_compliance_refuses_bad_requests_and_keeps_the_configuration(ros):
+    node = controller(ros)
+    client_node = ros.node("client")
+    ok = set_compliance(ros, client_node)
+    assert ok.success and "compliance on rf, lf" in ok.message
+    for kwargs, expected in (
+        ({"sensors": ("rf", "zz")}, "unknown sensor 'zz'"),
+        ({"gain": [1.0] * 7}, "gain_matrix: 7 values"),
+        ({"gain": [float("nan")] * 12}, "gain_matrix[0] (row vx, column rf) is nan"),
+        ({"setpoints": (0.05,)}, "setpoints: 1 values for 2 sensor"),
+    ):
+        refused = set_compliance(ros, client_node, **kwargs)
+        assert not refused.success
+        assert refused.message.startswith("refused, configuration unchanged: ")
+        assert expected in refused.message
+    assert node.config.sensors == ("rf", "lf")
+    np.testing.assert_allclose(node.config.gain, law.frontal_gain(-5.0, -20.0))
+    off = set_compliance(ros, client_node, enable=False)
+    assert off.success and node.config is law.DISABLED_CONFIG
+
+
+def test_each_sample_gets_the_laws_correction_with_its_stamp(ros):
+    node = controller(ros)
+    gain = law.frontal_gain(-5.0, -20.0)               # within the saturation limits
+    probe, ranges, corrections, status = wired(ros, configure=True, gain=gain.ravel())
+    stamp = node.get_clock().now().nanoseconds           # fresh: not stale
+    ranges.send(stamp, rf=0.06, lf=0.04)
+    ros.wait_for(lambda: len(corrections) == 1, 10.0, "the correction")
+    msg = corrections.last
+    assert (msg.header.stamp.sec, msg.header.stamp.nanosec) == divmod(stamp, 1_000_000_000)
+    assert msg.header.frame_id == names.TOOL_FRAME
+    expected = gain @ np.array([0.05 - 0.06, 0.05 - 0.04])
+    np.testing.assert_allclose([msg.twist.linear.z, msg.twist.angular.x], expected[[2, 3]],
+                               atol=1e-6)   # Range carries float32
+    ros.wait_for(lambda: len(status) == 1, 10.0, "the status")
+    assert status.last.state == ComplianceStatus.ACTIVE
+    np.testing.assert_allclose(status.last.errors, [-0.01, 0.01], atol=1e-7)
+
+
+def test_invalid_and_missing_readings_give_zero_and_a_status(ros):
+    node = controller(ros, max_sample_age=5.0)
+    probe, ranges, corrections, status = wired(ros, configure=True)
+    now = node.get_clock().now().nanoseconds
+    ranges.send(now + 1, rf=0.06, lf=float("inf"))       # no return on lf
+    ranges.send(now + 2, rf=0.06)                         # lf never comes for this stamp
+    ranges.send(now + 3, rf=float("nan"), lf=0.05)
+    ranges.send(now + 4, rf=0.06, lf=0.05)
+    ros.wait_for(lambda: len(status) == 4, 10.0, "four statuses")
+    states = [m.state for m in status.messages]
+    assert states == [ComplianceStatus.INVALID_READING, ComplianceStatus.MISSING_READING,
+                      ComplianceStatus.INVALID_READING, ComplianceStatus.ACTIVE]
+    assert "lf read +inf (no return)" in status.messages[0].detail
+    assert "no reading of lf" in status.messages[1].detail
+    assert status.last.zeroed == 3
+    ros.wait_for(lambda: len(corrections) == 4, 10.0, "four corrections")
+    for msg in corrections.messages[:3]:
+        assert msg.twist.linear.z == 0.0 and msg.twist.angular.x == 0.0
+    assert corrections.last.twist.linear.z != 0.0
+
+
+def test_a_stale_sample_gives_zero(ros):
+    node = controller(ros, max_sample_age=0.05)
+    probe, ranges, corrections, status = wired(ros, configure=True)
+    old = node.get_clock().now().nanoseconds - 1_000_000_000   # a second old
+    ranges.send(old, rf=0.06, lf=0.06)
+    ros.wait_for(lambda: any(m.state == ComplianceStatus.STALE and m.header.stamp.sec ==
+                             old // 1_000_000_000 for m in status.messages), 10.0, "STALE")
+    assert corrections.last.twist.linear.z == 0.0
+
+
+def test_the_closed_loop_holds_the_setpoint_over_a_plane(ros):
+    """Simulator (synchronous, the tool 5 cm over a light table) and controller: asked for
+    6 cm, the frontal sensors settle there, the gripper parallel to the plane, no contact."""
+    sim = sim_node(ros, time_mode="synchronous", seed=2,
+                   scene_file=str(_scene("plane_far")))
+    node = controller(ros, use_sim_time=True)
+    probe = ros.node("probe")
+    robot = Inbox(probe, RobotStatus, names.ROBOT_STATUS)
+    status = Inbox(probe, ComplianceStatus, names.COMPLIANCE_STATUS)
+    # Well inside the stability limits of the cell's plant (docs/control.md): -20 and -550.
+    assert set_compliance(ros, probe, gain=law.frontal_gain(-8.0, -100.0).ravel(),
+                          setpoints=(0.06, 0.06)).success
+    ros.wait_for(lambda: len(robot) > 0 and robot.last.step > 400, 60.0, "4 s of sim time")
+    assert robot.last.contacts == 0
+    acting = (ComplianceStatus.ACTIVE, ComplianceStatus.SATURATED)
+    last = status.messages[-100:]
+    assert all(m.state in acting for m in last), {m.detail for m in last}
+    errors = np.array([m.errors for m in last])
+    np.testing.assert_allclose(errors.mean(axis=0), 0.0, atol=1e-3)   # held within 1 mm
+    assert node.zeroed == 0 and sim.sim.contact_count == 0
+
+
+def _scene(name):
+    return share_file("april_sim", scene_module.__file__, "config", "scenes", f"{name}.yaml")
+
+
+@pytest.mark.parametrize("argument", ["max_sample_age:=100.0", "max_linear_correction:=0.0"])
+def test_bad_parameters_end_the_controller_with_a_message(ros, argument):
+    out = ros.run([*april_command(), "run", "april_control", "compliance_controller",
+                   "--ros-args", "-p", argument])
+    assert out.returncode == 1
+    assert f"compliance_controller: error: parameter {argument.split(':=')[0]}" in out.stderr
+    assert "Traceback" not in out.stderr
+
+
+def test_april_call_configures_the_controller_from_the_command_line(ros):
+    node = controller(ros)
+    request = ("{enable: true, sensors: [rf, lf], setpoints: [0.05, 0.05], "
+               "gain_matrix: [0, 0, 0, 0, -8, -8, 100, -100, 0, 0, 0, 0]}")
+    out = ros.run([*april_command(), "call", names.SET_COMPLIANCE,
+                   "april_interfaces/srv/SetCompliance", request])
+    assert out.returncode == 0, out.stderr
+    assert "success: true" in out.stdout and "compliance on rf, lf" in out.stdout
+    np.testing.assert_allclose(node.config.gain, law.frontal_gain(-8.0, -100.0))
+    refused = ros.run([*april_command(), "call", names.SET_COMPLIANCE,
+                       "april_interfaces/srv/SetCompliance",
+                       "{enable: true, sensors: [rf], setpoints: [0.05], gain_matrix: [1]}"])
+    assert refused.returncode == 0 and "success: false" in refused.stdout
+    assert "gain_matrix: 1 values" in refused.stdout
+    missing = ros.run([*april_command(), "call", "/no/such/service", "std_srvs/srv/Trigger",
+                       "--timeout", "1"])
+    assert missing.returncode == 1
+    assert "april: error: no service '/no/such/service' answered within 1 s" in missing.stderr
