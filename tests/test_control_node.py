@@ -189,3 +189,15 @@ def test_april_call_configures_the_controller_from_the_command_line(ros):
                        "--timeout", "1"])
     assert missing.returncode == 1
     assert "april: error: no service '/no/such/service' answered within 1 s" in missing.stderr
+
+
+def test_no_samples_for_max_sample_age_is_reported_stale(ros):
+    node = controller(ros, max_sample_age=0.1)
+    probe, _, _, status = wired(ros, configure=True)
+    ros.wait_for(lambda: any(m.state == ComplianceStatus.STALE for m in status.messages),
+                 10.0, "the watchdog's STALE")
+    stale = next(m for m in status.messages if m.state == ComplianceStatus.STALE)
+    assert "no complete sample for" in stale.detail and stale.sensors == ["rf", "lf"]
+    described = node.describe_parameter("max_sample_age")
+    assert described.read_only and "zero correction" in described.description
+    assert described.floating_point_range[0].to_value == pytest.approx(10.0)
