@@ -255,8 +255,9 @@ class CellSimNode(Node):
         try:
             result = self.sim.step()
         except ValueError as error:  # a state the controller cannot handle: stop, say why
-            self.get_logger().error(f"step failed, robot stopped: {error}")
-            self.sim.servo.reset()
+            self.sim.refuse(f"step failed: {error}")
+            self.get_logger().error(f"step failed, robot stopped: {error}",
+                                    throttle_duration_sec=5.0)
             return
         self._publish(result)
 
