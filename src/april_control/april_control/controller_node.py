@@ -10,8 +10,6 @@ import sys
 
 import numpy as np
 from geometry_msgs.msg import TwistStamped
-from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, ParameterType
-from rclpy.exceptions import ParameterException
 from rclpy.node import Node
 from rclpy.utilities import remove_ros_args
 from sensor_msgs.msg import Range
@@ -19,6 +17,7 @@ from std_msgs.msg import Header
 
 from april_control import compliance as law
 from april_description import messages, names
+from april_description import parameters as params
 from april_description.cell import load_cell
 from april_description.run_node import run
 from april_interfaces.msg import ComplianceStatus
@@ -74,31 +73,17 @@ class ComplianceControllerNode(Node):
         self.create_timer(self.max_sample_age, self._watchdog)
 
     def _declare_parameters(self) -> dict:
-        def real(low, high, text):
-            return ParameterDescriptor(
-                type=ParameterType.PARAMETER_DOUBLE, description=text, read_only=True,
-                floating_point_range=[FloatingPointRange(from_value=low, to_value=high)])
-
-        specs = {
-            "cell_file": ("", ParameterDescriptor(
-                type=ParameterType.PARAMETER_STRING, read_only=True,
-                description="Cell file (sensor names and ranges); empty: "
-                            "april_description's config/cell.yaml")),
-            "max_linear_correction": (0.05, real(1e-4, 1.0, "Largest linear correction, "
-                                                            "m/s (norm)")),
-            "max_angular_correction": (0.5, real(1e-4, 10.0, "Largest angular correction, "
-                                                             "rad/s (norm)")),
-            "max_sample_age": (0.05, real(1e-3, 10.0, "A sample older than this gives a "
-                                                      "zero correction, s")),
-        }
-        values = {}
-        for name, (default, descriptor) in specs.items():
-            try:
-                values[name] = self.declare_parameter(name, default, descriptor).value
-            except ParameterException as error:
-                reason = str(error).removesuffix(f": {name}")
-                raise ValueError(f"parameter {name}: {reason}") from None
-        return values
+        return params.declare(self, {
+            "cell_file": ("", params.plain(params.STRING, "Cell file (sensor names and "
+                                                          "ranges); empty: april_description's "
+                                                          "config/cell.yaml")),
+            "max_linear_correction": (0.05, params.double(
+                1e-4, 1.0, "Largest linear correction, m/s (norm)")),
+            "max_angular_correction": (0.5, params.double(
+                1e-4, 10.0, "Largest angular correction, rad/s (norm)")),
+            "max_sample_age": (0.05, params.double(
+                1e-3, 10.0, "A sample older than this gives a zero correction, s")),
+        })
 
     # -- configuration ----------------------------------------------------------------------
     def _on_set_compliance(self, request, response):

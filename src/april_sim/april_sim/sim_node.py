@@ -9,13 +9,6 @@ import time
 
 import numpy as np
 from geometry_msgs.msg import Pose, PoseStamped, PoseWithCovarianceStamped, TwistStamped
-from rcl_interfaces.msg import (
-    FloatingPointRange,
-    IntegerRange,
-    ParameterDescriptor,
-    ParameterType,
-)
-from rclpy.exceptions import ParameterException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile
 from rosgraph_msgs.msg import Clock
@@ -24,6 +17,7 @@ from std_msgs.msg import Header
 from std_srvs.srv import Trigger
 
 from april_description import messages, names, puma560
+from april_description import parameters as params
 from april_description.cell import load_cell
 from april_description.config_file import share_file
 from april_description.models import load_models
@@ -161,23 +155,8 @@ class CellSimNode(Node):
     # -- parameters --------------------------------------------------------------------------
     def _declare_parameters(self) -> dict:
         d = _DEFAULTS
-
-        def real(low, high, text):
-            return ParameterDescriptor(
-                type=ParameterType.PARAMETER_DOUBLE, description=text, read_only=True,
-                floating_point_range=[FloatingPointRange(from_value=low, to_value=high)])
-
-        def integer(low, high, text):
-            return ParameterDescriptor(
-                type=ParameterType.PARAMETER_INTEGER, description=text, read_only=True,
-                integer_range=[IntegerRange(from_value=low, to_value=high, step=1)])
-
-        def other(kind, text, constraints=""):
-            return ParameterDescriptor(type=kind, description=text, read_only=True,
-                                       additional_constraints=constraints)
-
-        string, boolean = ParameterType.PARAMETER_STRING, ParameterType.PARAMETER_BOOL
-        array = ParameterType.PARAMETER_DOUBLE_ARRAY
+        real, integer, other = params.double, params.integer, params.plain
+        string, boolean, array = params.STRING, params.BOOL, params.DOUBLE_ARRAY
         specs = {
             "cell_file": ("", other(string, "Cell file (gripper, sensors, robot error); "
                                             "empty: april_description's config/cell.yaml")),
@@ -213,13 +192,7 @@ class CellSimNode(Node):
             "publish_ground_truth": (True, other(boolean, "Publish the true tool pose and "
                                                           "objects, for evaluation")),
         }
-        values = {}
-        for name, (default, descriptor) in specs.items():
-            try:
-                values[name] = self.declare_parameter(name, default, descriptor).value
-            except ParameterException as error:  # wrong type, out of range
-                reason = str(error).removesuffix(f": {name}")
-                raise ValueError(f"parameter {name}: {reason}") from None
+        values = params.declare(self, specs)
         if values["time_mode"] not in TIME_MODES:
             raise ValueError(f"parameter time_mode: unknown mode {values['time_mode']!r} "
                              f"(known: {', '.join(TIME_MODES)})")
