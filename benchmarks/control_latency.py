@@ -33,7 +33,7 @@ from sensor_msgs.msg import Range
 from april_cli import rosenv
 from april_control import compliance as law
 from april_control.controller_node import ComplianceControllerNode
-from april_description import names
+from april_description import messages, names
 from april_description.cell import SENSOR_NAMES
 from april_description.run_node import EXECUTORS
 
@@ -59,7 +59,7 @@ class Driver:
         node.create_subscription(TwistStamped, names.TWIST_CORRECTION, self._on_correction, 10)
 
     def _on_correction(self, msg):
-        key = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        key = messages.nanoseconds(msg.header.stamp)
         with self.lock:
             self.answered[key] = time.perf_counter()
             self.arrived.notify_all()
@@ -68,7 +68,7 @@ class Driver:
         """Publish sample ``k``, stamped now (so that it is never stale); its stamp (ns)."""
         stamp_ns = time.time_ns() // 1000 * 1000 + k % 1000
         msg = Range(radiation_type=Range.INFRARED, min_range=0.02, max_range=0.3, range=0.05)
-        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(stamp_ns, 1_000_000_000)
+        msg.header.stamp = messages.time_from_nanoseconds(stamp_ns)
         with self.lock:
             self.sent[stamp_ns] = time.perf_counter()
         for name, pub in zip(SENSOR_NAMES, self.pubs, strict=True):

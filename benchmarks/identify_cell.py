@@ -95,8 +95,7 @@ def converges(sim: CellSimulation, axis: str, gain: float, offset: float,
     c1, c2 = (gain, 0.0) if axis == "z" else (0.0, gain)
     sign = np.array([1.0, 1.0]) if axis == "z" else np.array([1.0, -1.0])
     setpoints = np.array([first["rf"].range, first["lf"].range]) + offset * sign
-    ranges = {n: law.SensorRange(s.model.min_range, s.model.max_range)
-              for n, s in sim.cell.sensors.items()}
+    ranges = law.sensor_ranges(sim.cell)
     config = law.make_config(True, ["rf", "lf"], law.frontal_gain(c1, c2).ravel(),
                              setpoints, ranges)
     limits = law.Limits(1.0, 10.0)

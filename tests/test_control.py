@@ -13,8 +13,7 @@ from april_control.stability_cli import load_plant_models
 from april_description.cell import load_cell
 from april_description.config_file import ConfigError
 
-RANGES = {n: law.SensorRange(s.model.min_range, s.model.max_range)
-          for n, s in load_cell().sensors.items()}
+RANGES = law.sensor_ranges(load_cell())
 WIDE = law.Limits(max_linear=10.0, max_angular=100.0)
 
 

@@ -10,7 +10,7 @@ from test_sim_node import Inbox, sim_node
 
 from april_control import compliance as law
 from april_control.controller_node import ComplianceControllerNode
-from april_description import names
+from april_description import messages, names
 from april_description.cell import SENSOR_NAMES
 from april_description.config_file import share_file
 from april_interfaces.msg import ComplianceStatus, RobotStatus
@@ -36,20 +36,20 @@ def set_compliance(ros, node, enable=True, sensors=("rf", "lf"), gain=None,
 
 
 class Ranges:
-    """Publishes the six readings of a sample, stamped."""
+    """Publishes readings of one sample, stamped alike."""
 
     def __init__(self, node):
         self.pubs = {s: node.create_publisher(Range, names.range_topic(s), 10)
                      for s in SENSOR_NAMES}
 
     def send(self, stamp_ns, **readings):
-        for sensor, pub in self.pubs.items():
+        """Publish ``sensor=distance`` readings, all stamped ``stamp_ns``."""
+        for sensor, distance in readings.items():
             msg = Range(radiation_type=Range.INFRARED, min_range=0.02, max_range=0.3,
-                        range=float(readings.get(sensor, np.inf)))
-            msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(stamp_ns, 1_000_000_000)
+                        range=float(distance))
+            msg.header.stamp = messages.time_from_nanoseconds(stamp_ns)
             msg.header.frame_id = names.sensor_frame(sensor)
-            if sensor in readings or "all" in readings:
-                pub.publish(msg)
+            self.pubs[sensor].publish(msg)
 
 
 def wired(ros, configure=False, **compliance):

@@ -38,6 +38,12 @@ class SensorRange:
     max_range: float
 
 
+def sensor_ranges(cell) -> dict:
+    """``name -> SensorRange`` of every sensor of an april_description Cell."""
+    return {name: SensorRange(s.model.min_range, s.model.max_range)
+            for name, s in cell.sensors.items()}
+
+
 @dataclass(frozen=True)
 class ComplianceConfig:
     """One configuration of the law.

@@ -55,8 +55,7 @@ class ComplianceControllerNode(Node):
         super().__init__("april_compliance_controller", **kwargs)
         p = self._declare_parameters()
         self.cell = load_cell(p["cell_file"] or None)
-        self.ranges = {name: law.SensorRange(s.model.min_range, s.model.max_range)
-                       for name, s in self.cell.sensors.items()}
+        self.ranges = law.sensor_ranges(self.cell)
         self.limits = law.Limits(p["max_linear_correction"], p["max_angular_correction"])
         self.max_sample_age = p["max_sample_age"]
         self.config = law.DISABLED_CONFIG
@@ -133,8 +132,8 @@ class ComplianceControllerNode(Node):
         if result.outcome in (law.MISSING_READING, law.STALE, law.INVALID_READING):
             self.zeroed += 1
         self.last_sample_time = now
-        header = Header(frame_id=names.TOOL_FRAME)
-        header.stamp.sec, header.stamp.nanosec = divmod(sample.stamp, 1_000_000_000)
+        header = Header(frame_id=names.TOOL_FRAME,
+                        stamp=messages.time_from_nanoseconds(sample.stamp))
         twist = messages.twist_msg(result.twist)
         self.correction_pub.publish(TwistStamped(header=header, twist=twist))
         self.status_pub.publish(ComplianceStatus(

@@ -23,6 +23,12 @@ def nanoseconds(time: Time) -> int:
     return time.sec * 1_000_000_000 + time.nanosec
 
 
+def time_from_nanoseconds(ns: int) -> Time:
+    """A builtin_interfaces/Time of ``ns`` integer nanoseconds (exact)."""
+    sec, nanosec = divmod(int(ns), 1_000_000_000)
+    return Time(sec=sec, nanosec=nanosec)
+
+
 def twist_msg(v) -> Twist:
     """A geometry_msgs/Twist of a (6,) array."""
     msg = Twist()
