@@ -124,13 +124,8 @@ def observed_limit(sim, axis: str, predicted: float, offset: float, steps: int =
         inside, outside = outside, 1.5 * outside
         if abs(outside) > 10 * abs(predicted):
             return (inside, np.nan)
-    for _ in range(steps):
-        mid = 0.5 * (inside + outside)
-        if converges(sim, axis, mid, offset):
-            inside = mid
-        else:
-            outside = mid
-    return inside, outside
+    return st.bisect_boundary(lambda c: converges(sim, axis, c, offset), inside, outside,
+                              steps)
 
 
 def built_plant(sim: CellSimulation, axis: str) -> st.PlantModel:

@@ -105,6 +105,18 @@ def axis_closed_loop(model: PlantModel, axis: str, gain: float) -> tuple:
     return f + sign * 2.0 * gain * g @ h, -sign * 2.0 * gain * g
 
 
+def bisect_boundary(holds, inside: float, outside: float, steps: int) -> tuple:
+    """Narrow the boundary of ``holds`` between ``inside`` (where it holds) and
+    ``outside`` (where it does not) by ``steps`` bisections; returns ``(inside, outside)``."""
+    for _ in range(steps):
+        mid = 0.5 * (inside + outside)
+        if holds(mid):
+            inside = mid
+        else:
+            outside = mid
+    return inside, outside
+
+
 def spectral_radius(model: PlantModel, axis: str, gain: float) -> float:
     return float(np.max(np.abs(np.linalg.eigvals(axis_closed_loop(model, axis, gain)[0]))))
 
@@ -136,12 +148,9 @@ def stable_interval(model: PlantModel, axis: str, steps: int = 2000) -> tuple:
             inside = c
         if outside is None:
             return (0.0, span) if sign > 0 else (-span, 0.0)
-        for _ in range(60):
-            mid = 0.5 * (inside + outside)
-            if spectral_radius(model, axis, sign * mid) < 1.0:
-                inside = mid
-            else:
-                outside = mid
+        inside, _ = bisect_boundary(
+            lambda c, sign=sign: spectral_radius(model, axis, sign * c) < 1.0,
+            inside, outside, 60)
         return (0.0, inside) if sign > 0 else (-inside, 0.0)
     return (np.nan, np.nan)
 
@@ -198,13 +207,7 @@ def largest_gain_without_overshoot(model: PlantModel, axis: str, tolerance: floa
         inside = c
     else:
         return limit
-    for _ in range(50):
-        mid = 0.5 * (inside + outside)
-        if smooth(mid):
-            inside = mid
-        else:
-            outside = mid
-    return inside
+    return bisect_boundary(smooth, inside, outside, 50)[0]
 
 
 def root_locus(model: PlantModel, axis: str, gains) -> np.ndarray:
