@@ -132,6 +132,8 @@ class CellSimulation:
                                                config.period, positioning_rng)
         self.rays = {name: cone_rays(s.model.field_of_view, s.model.ray_rings)
                      for name, s in cell.sensors.items()}
+        # Rays are traced a little past the longest max_range; the range model cuts each.
+        self.ray_length = max(s.model.max_range for s in cell.sensors.values()) * 1.01
         self.step_count = 0
         self.contact_count = 0
         self._vision_every = max(1, round(1.0 / (scene.vision.rate * config.period)))
@@ -248,9 +250,8 @@ class CellSimulation:
             origins.append(np.repeat(frame[None, :3, 3], len(dirs), axis=0))
             directions.append(dirs)
             spans.append(len(dirs))
-        length = max(s.model.max_range for s in self.cell.sensors.values()) * 1.01
         distances, cosines, reflectance, _ = self.world.cast(
-            np.concatenate(origins), np.concatenate(directions), length)
+            np.concatenate(origins), np.concatenate(directions), self.ray_length)
         readings, start = {}, 0
         for (name, sensor), n in zip(self.cell.sensors.items(), spans, strict=True):
             part = slice(start, start + n)
