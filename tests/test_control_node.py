@@ -1,5 +1,7 @@
 """The compliance controller over ROS: SetCompliance, samples, bad data, the closed loop."""
 
+import time
+
 import numpy as np
 import pytest
 from geometry_msgs.msg import TwistStamped
@@ -201,3 +203,15 @@ def test_no_samples_for_max_sample_age_is_reported_stale(ros):
     described = node.describe_parameter("max_sample_age")
     assert described.read_only and "zero correction" in described.description
     assert described.floating_point_range[0].to_value == pytest.approx(10.0)
+
+
+def test_the_controller_ends_on_sigterm_with_no_clock_to_wake_it(ros):
+    """On sim time with no simulator, its timers never fire; SIGTERM still ends it."""
+    proc = ros.popen([*april_command(), "run", "april_control", "compliance_controller",
+                      "--ros-args", "-p", "use_sim_time:=true"])
+    seer = ros.node("seer")
+    ros.wait_for(lambda: seer.count_publishers(names.TWIST_CORRECTION) > 0
+                 or proc.poll() is not None, 20.0, "the controller")
+    time.sleep(0.5)
+    proc.terminate()
+    assert proc.wait(timeout=5.0) == 0

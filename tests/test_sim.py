@@ -116,8 +116,9 @@ def test_a_constant_twist_is_integrated_after_the_controller_delay(sims, tmp_pat
     applied = np.array(applied)
     assert np.all(applied[:3] == 0.0) and applied[3, 2] > 0.0   # 3 samples of delay
     moved = start[:3, :3].T @ (sim.tool_pose()[:3, 3] - start[:3, 3])
+    # to the first-order error of integrating joint velocities over 2 cm
     np.testing.assert_allclose(moved, applied[:, :3].sum(axis=0) * sim.config.period,
-                               atol=5e-5)
+                               atol=1e-4)
     np.testing.assert_allclose(moved, twist[:3] * (1.0 - 0.03 - 0.015), atol=3e-4)
     assert step.state == sim_states.MOVING
 
@@ -144,7 +145,7 @@ def test_joint_limits_hold_under_a_command_that_pushes_past_them(sims, tmp_path)
         states.append(step.state)
         worst = max(worst, float(np.max(np.abs(step.q) / puma560.JOINT_LIMITS)))
     assert sim_states.JOINT_LIMIT in states
-    # On the 45 deg bracket a turn about the tool z also bends the wrist: joint 5 or 6 stops.
+    # On the bracket a turn about the tool z also bends the wrist: a wrist joint stops.
     assert states[-1] == sim_states.JOINT_LIMIT and "would pass its limit" in step.detail
     assert worst <= 1.0
     np.testing.assert_array_equal(step.qdot, np.zeros(6))
@@ -154,14 +155,14 @@ def test_a_contact_stops_the_robot_and_is_counted_until_reset(sims):
     sim = sims()
     start = sim.q.copy()
     results = []
-    for _ in range(500):     # down (tool z) onto the block under the tool, 5 cm/s
+    for _ in range(500):     # down (tool z) onto the box under the tool, 5 cm/s
         sim.command("nominal", [0.0, 0.0, 0.05, 0.0, 0.0, 0.0])
         results.append(sim.step())
         if results[-1].state == sim_states.CONTACT:
             break
     hit = results[-1]
     assert hit.state == sim_states.CONTACT and sim.contact_count == 1
-    assert "touched block_1" in hit.detail
+    assert "touched box_1" in hit.detail
     assert hit.contacts and hit.contacts[0].distance <= 0.0
     frozen = sim.q.copy()
     for _ in range(20):      # commands are ignored while stopped
@@ -231,5 +232,5 @@ def test_a_bad_scene_file_is_refused_naming_it(tmp_path):
                     "robot: {initial_joints: [0, 0, 0, 0, 0, 0]}\n"
                     "objects:\n  - {name: a, model: sphere, x: 0.6, y: 0.0}\n")
     with pytest.raises(ConfigError, match=rf"{path}: objects\[0\].model: unknown value "
-                                          r"'sphere' \(known: block, l_block, wedge\)"):
+                                          r"'sphere' \(known: block, box, l_block, wedge\)"):
         make_sim(scene_path=path)

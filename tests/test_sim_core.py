@@ -190,7 +190,9 @@ def test_motion_slows_then_stops_towards_the_stretched_arm_singularity():
     assert rc.SLOWED in outcomes
     assert outcomes[-1] == rc.SINGULARITY
     assert "hard stop" in motion.step(q, qdot, [-0.2, 0, 0, 0, 0, 0]).detail
-    assert conditions[-1] >= motion.limits.hard_stop_singularity_threshold
+    lim = motion.limits
+    span = lim.hard_stop_singularity_threshold - lim.lower_singularity_threshold
+    assert conditions[-1] >= lim.hard_stop_singularity_threshold - rc.MIN_VELOCITY_SCALE * span
     away = motion.step(q, np.zeros(6), [0.2, 0, 0, 0, 0, 0])   # back out: allowed
     assert away.outcome in (rc.MOVING, rc.SLOWED) and np.any(away.qdot)
 
@@ -223,11 +225,11 @@ def test_the_default_scene_loads_with_its_objects_on_the_table():
 
 
 @pytest.mark.parametrize(("old", "new", "message"), [
-    ("model: block,", "model: cube,", r"objects\[0\].model: unknown value 'cube'"),
+    ("model: box,", "model: cube,", r"objects\[0\].model: unknown value 'cube'"),
     ("x: 0.62, y: -0.05", "x: 0.92, y: -0.05", r"objects\[0\]: .*not wholly on the table"),
-    ("x: 0.72, y: 0.16", "x: 0.63, y: -0.04", r"objects\[1\]: the object overlaps 'block_1'"),
-    ("deg(-83.95)", "deg(-120)", "initial_joints: joint 5 at -120.0 deg is past its limit"),
-    ("name: wedge_1", "name: block_1", r"objects\[1\].name: a second object"),
+    ("x: 0.72, y: 0.16", "x: 0.63, y: -0.04", r"objects\[1\]: the object overlaps 'box_1'"),
+    ("deg(-39.42)", "deg(-120)", "initial_joints: joint 5 at -120.0 deg is past its limit"),
+    ("name: wedge_1", "name: box_1", r"objects\[1\].name: a second object"),
     ("  height: 0.20", "  hieght: 0.20", r"table.height: missing"),
     ("yaw: deg(20)", "yaw: twenty", r"objects\[0\].yaw: expected a number"),
 ])

@@ -143,3 +143,52 @@ def jacobian(q, flange_to_tool=None) -> tuple:
 def within_limits(q, margin: float = 0.0) -> np.ndarray:
     """Which joints are inside their limits shrunk by ``margin`` (rad), shape (6,) bool."""
     return np.abs(check_joints(q)) <= JOINT_LIMITS - margin
+
+
+def inverse_kinematics(target, q_seed, flange_to_tool=None, iterations: int = 200,
+                       tolerance: float = 1e-6, damping: float = 1e-3):
+    """Joint positions that put the tool at ``target``, found from ``q_seed``.
+
+    Damped least squares on the geometric Jacobian, each step limited to 0.2 rad: it
+    follows the branch the seed is on (as a resolved-rate motion from the seed would), so
+    it answers "where would the joints be", not "is there any solution".
+
+    Parameters
+    ----------
+    target : array-like, shape (4, 4)
+        The tool frame wanted, in ``base`` (m).
+    q_seed : array-like, shape (6,)
+        Joint positions to start from (rad).
+    flange_to_tool : array-like, shape (4, 4), optional
+    iterations : int
+    tolerance : float
+        On the norm of the pose error (m and rad together).
+    damping : float
+        The damped least-squares lambda.
+
+    Returns
+    -------
+    q : numpy.ndarray, shape (6,)
+        The joints reached (rad), wrapped to (-pi, pi] for joints whose limits allow it.
+    converged : bool
+        Whether the pose error fell below ``tolerance``; the joint limits are not checked.
+    """
+    target = np.asarray(target, dtype=float)
+    q = check_joints(q_seed).copy()
+    for _ in range(iterations):
+        jac, tool = jacobian(q, flange_to_tool)
+        r_err = target[:3, :3] @ tool[:3, :3].T
+        w = 0.5 * np.array([r_err[2, 1] - r_err[1, 2], r_err[0, 2] - r_err[2, 0],
+                            r_err[1, 0] - r_err[0, 1]])
+        error = np.concatenate([target[:3, 3] - tool[:3, 3], w])
+        if np.linalg.norm(error) < tolerance:
+            return q, True
+        step = np.linalg.solve(jac.T @ jac + damping**2 * np.eye(6), jac.T @ error)
+        largest = np.abs(step).max()
+        q = q + (step * (0.2 / largest) if largest > 0.2 else step)
+    return q, False
+
+
+def limit_margin(q) -> float:
+    """The smallest distance of any joint from its limit (rad); negative past one."""
+    return float(np.min(JOINT_LIMITS - np.abs(check_joints(q))))

@@ -24,6 +24,10 @@ EXECUTORS = {
 }
 
 
+#: The longest a node waits in the executor before it sees a signal (s).
+SIGNAL_POLL = 0.1
+
+
 def _interrupt(_signum, _frame):
     raise KeyboardInterrupt
 
@@ -54,7 +58,11 @@ def run(make_node, program: str, args=None, executor: str = "single") -> int:
         node = make_node()
         spinner = EXECUTORS[executor]()
         spinner.add_node(node)
-        spinner.spin()
+        # Not spin(): its wait has no timeout, and a Python signal handler runs only when
+        # the wait returns. A node whose timers run on a stopped /clock (use_sim_time, the
+        # simulator gone) would never wake, and would ignore SIGTERM.
+        while rclpy.ok():
+            spinner.spin_once(timeout_sec=SIGNAL_POLL)
     except ValueError as error:  # includes ConfigError: a bad file or parameter
         print(f"{program}: error: {error}", file=sys.stderr)
         return 1

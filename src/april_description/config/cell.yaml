@@ -8,8 +8,10 @@
 gripper:
   # The gripper sits on an angle bracket turned by mount_pitch about the flange y axis, so
   # that within the PUMA's joint limits (joint 5: +-100 deg) the tool can point straight
-  # down over the table. The tool origin is flange_to_tool along the bracket's z axis.
-  mount_pitch: deg(45)
+  # down over the table and turn there about its own z through the quarter turn of Fig. 3
+  # (a right-angle bracket: 165-210 deg of tool yaw over the box, 45 deg: 120-135 deg;
+  # benchmarks/reachability.py). The tool origin is flange_to_tool along the bracket's z.
+  mount_pitch: deg(90)
   flange_to_tool: 0.20      # wrist centre to the finger tips
   palm: [0.05, 0.10, 0.06]  # x, y, z size of the palm block, which ends where the fingers begin
   opening: 0.06             # between the fingers' inner faces (fixed: the cell is non-contact)

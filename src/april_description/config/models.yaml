@@ -24,6 +24,27 @@ models:
       - [2, 3, 7, 6]   # +y side
       - [3, 0, 4, 7]   # -x end
 
+  box:
+    # Faces wide enough for the frontal pair (72 mm apart) in both orientations of Fig. 3.
+    description: rectangular box, 16 x 12 x 6 cm
+    reflectance: 0.8
+    vertices:
+      - [-0.08, -0.06, 0.00]   # 0
+      - [ 0.08, -0.06, 0.00]   # 1
+      - [ 0.08,  0.06, 0.00]   # 2
+      - [-0.08,  0.06, 0.00]   # 3
+      - [-0.08, -0.06, 0.06]   # 4
+      - [ 0.08, -0.06, 0.06]   # 5
+      - [ 0.08,  0.06, 0.06]   # 6
+      - [-0.08,  0.06, 0.06]   # 7
+    faces:
+      - [0, 3, 2, 1]   # base
+      - [4, 5, 6, 7]   # top
+      - [0, 1, 5, 4]   # -y side
+      - [1, 2, 6, 5]   # +x end
+      - [2, 3, 7, 6]   # +y side
+      - [3, 0, 4, 7]   # -x end
+
   wedge:
     description: wedge, 10 x 6 cm base, 5 cm high at -x sloping down to +x
     reflectance: 0.8

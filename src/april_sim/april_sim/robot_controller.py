@@ -104,6 +104,8 @@ class ServoResponse:
 MOVING = "moving"
 SLOWED = "slowed_near_singularity"
 SINGULARITY = "stopped_at_singularity"
+#: Below this velocity scale near a singularity the motion stops (SINGULARITY).
+MIN_VELOCITY_SCALE = 0.02
 JOINT_LIMIT = "stopped_at_joint_limit"
 
 
@@ -218,6 +220,10 @@ class ResolvedRate:
                 span = lim.hard_stop_singularity_threshold - lim.lower_singularity_threshold
                 scale = float(np.clip((lim.hard_stop_singularity_threshold - cond) / span,
                                       0.0, 1.0))
+                # The scale and the way left to the hard stop shrink together, so the
+                # threshold itself is only reached in the limit: stop just short of it.
+                if scale < MIN_VELOCITY_SCALE:
+                    scale = 0.0
                 outcome = SLOWED if scale > 0 else SINGULARITY
                 if scale == 0:
                     detail = (f"Jacobian condition number {cond:.1f} reached the hard stop "

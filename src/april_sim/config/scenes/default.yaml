@@ -9,10 +9,10 @@ table:
 
 robot:
   # The tool 0.40 m up at (0.65, -0.05), pointing straight down, y along world y.
-  initial_joints: [deg(8.91), deg(-48.85), deg(-2.58), deg(-6.32), deg(-83.95), deg(6.99)]
+  initial_joints: [deg(8.91), deg(-48.85), deg(-2.58), deg(-14.11), deg(-39.42), deg(10.99)]
 
 objects:
-  - {name: block_1, model: block, x: 0.62, y: -0.05, yaw: deg(20)}
+  - {name: box_1, model: box, x: 0.62, y: -0.05, yaw: deg(20)}
   - {name: wedge_1, model: wedge, x: 0.72, y: 0.16, yaw: deg(-30)}
   - {name: l_block_1, model: l_block, x: 0.55, y: -0.27, yaw: deg(75)}
 
