@@ -5,8 +5,8 @@ if command -v april >/dev/null 2>&1; then RUN=(april run); else RUN=(ros2 run); 
 
 cat <<'TXT'
 APRIL demo. What exists so far: the workspace, the interfaces, the april command, the
-SPmodel library, the cell simulator and the compliance controller. The sensing server
-does not exist yet.
+SPmodel library, the cell simulator, the compliance controller and the active-sensing
+server. Recognition does not exist yet.
 
 1. The estimates the sensing server will compute: a plane (Fig. 3 of the paper) and an
    edge (Fig. 4) from synthetic proximity readings with the cell's robot positioning error
@@ -19,7 +19,7 @@ TXT
 cat <<'TXT'
 
 2. The cell simulator (docs/sim.md): the PUMA 560 at its start, the tool 40 cm over the
-   table, pointing down. The left front sensor sees the block's top 15 cm below (its noise
+   table, pointing down. The left front sensor sees the box's top 14 cm below (its noise
    is about 1 cm at that range, 1 mm at 5 cm); the robot is idle, with no contact.
 
 $ april run april_sim cell_sim &           # ros2 run april_sim cell_sim
@@ -81,3 +81,32 @@ cat <<'TXT'
 $ april run april_control stability
 TXT
 "${RUN[@]}" april_control stability
+
+cat <<'TXT'
+
+5. Active sensing (docs/sensing.md): the simulator (synchronous), the controller and the
+   sensing server; a SenseFeature goal for the box top from a hypothesis 1 cm and a few
+   degrees off. The server transfers the tool above it, approaches guarded by the
+   sensors, settles the frontal pair at 5 cm (F1), turns a quarter turn (F2) and returns
+   the plane with its uncertainty. The box top is at z = 0.26 m, its normal straight up.
+
+$ april run april_sim cell_sim --ros-args -p time_mode:=synchronous &
+$ april run april_control compliance_controller --ros-args -p use_sim_time:=true &
+$ april run april_sensing sensing_server --ros-args -p use_sim_time:=true &
+$ april run april_sensing sense plane 0.625 -0.055 0.27 --direction 1 0.3 0
+TXT
+kill "$SIM" "$CONTROLLER" 2>/dev/null || true
+wait "$SIM" "$CONTROLLER" 2>/dev/null || true
+"${RUN[@]}" april_sim cell_sim --ros-args --log-level warn -p time_mode:=synchronous \
+    > /tmp/april-demo-sim.log 2>&1 &
+SIM=$!
+"${RUN[@]}" april_control compliance_controller --ros-args --log-level warn \
+    -p use_sim_time:=true > /tmp/april-demo-controller.log 2>&1 &
+CONTROLLER=$!
+"${RUN[@]}" april_sensing sensing_server --ros-args --log-level warn \
+    -p use_sim_time:=true > /tmp/april-demo-sensing.log 2>&1 &
+SENSING=$!
+trap 'kill "$SIM" "$CONTROLLER" "$SENSING" 2>/dev/null || true; wait 2>/dev/null || true' EXIT
+"${RUN[@]}" april_sensing sense plane 0.625 -0.055 0.27 --direction 1 0.3 0 \
+    --server-timeout 30
+

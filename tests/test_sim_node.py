@@ -92,7 +92,7 @@ def test_every_topic_is_published_as_documented(ros):
     assert np.trace(cov) == pytest.approx(np.sum(node.cell.positioning_std**2))
     assert status.last.state == RobotStatus.IDLE and status.last.contacts == 0
     assert len(prints.last.footprints) == 3
-    assert [o.name for o in objects.last.objects] == ["block_1", "wedge_1", "l_block_1"]
+    assert [o.name for o in objects.last.objects] == ["box_1", "wedge_1", "l_block_1"]
 
 
 def test_nominal_twist_moves_the_robot_and_a_stale_one_halts_it(ros):
@@ -229,3 +229,37 @@ def test_docs_describe_every_parameter_of_the_node(ros):
     docs = (Path(__file__).resolve().parents[1] / "docs" / "sim.md").read_text()
     declared = set(node._parameters) - {"use_sim_time", "start_type_description_service"}
     assert declared and not [p for p in declared if f"`{p}`" not in docs]
+
+
+def test_synchronous_mode_waits_for_a_nominal_twist_that_keeps_step(ros):
+    """Once a nominal twist comes stamped with a step's time, the next steps wait for
+    theirs like for the correction, even when they come late (20 ms of wall time); an
+    unstamped one ends that, and the node steps on."""
+    node = sim_node(ros, time_mode="synchronous", sync_timeout=5.0)
+    peer = ros.node("peer")
+    correction = peer.create_publisher(TwistStamped, names.TWIST_CORRECTION, 10)
+    nominal = peer.create_publisher(TwistStamped, names.NOMINAL_TWIST, 10)
+    due, lags = [], []
+
+    def on_range(msg):
+        correction.publish(twist(stamp=msg.header.stamp))
+        if not lags:                        # the first at once: from then on, in step
+            lags.append(0.0)
+            nominal.publish(twist(stamp=msg.header.stamp))
+        else:
+            due.append(msg.header.stamp)
+
+    def answer_late():                      # 20 ms of wall time after each step
+        if due and len(lags) < 20:
+            stamp = due.pop(0)
+            lags.append(node.sim.time - (stamp.sec + stamp.nanosec * 1e-9))
+            nominal.publish(twist(stamp=stamp))
+        elif len(lags) == 20:
+            lags.append(None)
+            nominal.publish(twist())        # unstamped: no longer in step
+
+    peer.create_subscription(Range, names.range_topic("rf"), on_range, 10)
+    peer.create_timer(0.02, answer_late)
+    ros.wait_for(lambda: node.sim.step_count > 200, 30.0, "200 steps")
+    assert lags[1:20] == pytest.approx([0.0] * 19, abs=1e-9)   # the node waited each time
+    assert node.sync_misses == 0 and node.last_nominal_stamp == 0.0

@@ -22,6 +22,8 @@ setup(
     entry_points={
         "console_scripts": [
             "spmodel_demo = april_sensing.spmodel_demo:main",
+            "sensing_server = april_sensing.sensing_node:main",
+            "sense = april_sensing.sense_cli:main",
         ],
     },
 )

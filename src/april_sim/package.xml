@@ -10,6 +10,7 @@
   <exec_depend>rclpy</exec_depend>
   <exec_depend>april_interfaces</exec_depend>
   <exec_depend>april_description</exec_depend>
+  <exec_depend>april_control</exec_depend>
   <exec_depend>april_sensing</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>std_srvs</exec_depend>

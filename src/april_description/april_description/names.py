@@ -26,6 +26,7 @@ ROBOT_STATUS = "/april/robot_status"
 COMPLIANCE_STATUS = "/april/compliance_status"
 FOOTPRINTS = "/april/vision/footprints"
 FEATURES = "/april/features"
+FEATURE_POSES = "/april/feature_poses"
 TRUE_TOOL_POSE = "/april/ground_truth/tool_pose"
 TRUE_OBJECTS = "/april/ground_truth/objects"
 

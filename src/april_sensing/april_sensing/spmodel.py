@@ -937,6 +937,79 @@ def ekf_fuse(kind: int, x_prev, cov_prev, x_obs, cov_obs) -> Fusion:
     return Fusion(x_new, cov_new, float(innovation @ s_inv @ innovation), len(b))
 
 
+def bound_error(kind: int, x_est, x_true) -> np.ndarray:
+    """The error of an estimate in the components its feature binds.
+
+    ``x_true = x_est (+) e`` for the true frame taken, along the feature's degrees of
+    freedom, nearest the estimate: the foot of the estimate's origin on the true plane or
+    line, and the orientation whose free rotation matches the estimate's. To first order,
+    ``B e`` for that frame.
+
+    Parameters
+    ----------
+    kind : int
+        VERTEX, EDGE or PLANE.
+    x_est : array_like, shape (6,)
+        The estimate in W (m, rad).
+    x_true : array_like, shape (6,)
+        Any frame of the true feature in W, in the conventions of ``kind``: origin at the
+        vertex, or on the edge's line with x along it (either way), or on the plane with z
+        along its outward normal.
+
+    Returns
+    -------
+    ndarray, shape (k,)
+        ``B e`` in the estimate's frame (m, rad): dpx dpy dpz for a vertex, dpy dpz dtheta
+        dphi for an edge, dpz dpsi dtheta for a plane.
+    """
+    b = binding_matrix(kind)
+    x_est, x_true = check_location(x_est, "x_est"), check_location(x_true, "x_true")
+    r_est, r_true = angles_to_rotation(x_est[3:]), angles_to_rotation(x_true[3:])
+    offset = x_true[:3] - x_est[:3]
+    e = np.zeros(6)
+    if kind == VERTEX:
+        e[:3] = r_est.T @ offset
+    elif kind == EDGE:
+        u = r_est.T @ r_true[:, 0]
+        u = u if u[0] >= 0 else -u                    # an edge's direction is either way
+        e[[4, 5]] = np.arctan2(-u[2], np.hypot(u[0], u[1])), np.arctan2(u[1], u[0])
+        line = r_est.T @ offset                        # a point of the true line
+        e[:3] = line - (line @ u) / (u @ u) * u        # its nearest point to the origin
+    else:
+        n = r_est.T @ r_true[:, 2]
+        e[3], e[4] = np.arctan2(-n[1], np.hypot(n[0], n[2])), np.arctan2(n[0], n[2])
+        e[2] = (r_est.T @ offset) @ n / n[2]           # along the estimate's z to the plane
+    return b @ e
+
+
+def nees(kind: int, x_est, cov_est, x_true) -> float:
+    """Normalised estimation error squared over the bound components.
+
+    ``e_B^T (B Cov(e) B^T)^-1 e_B`` with ``e_B = bound_error(kind, x_est, x_true)``:
+    chi-square with as many degrees of freedom as the kind binds (3, 4, 3) when the
+    estimate is consistent.
+
+    Parameters
+    ----------
+    kind : int
+    x_est : array_like, shape (6,)
+    cov_est : array_like, shape (6, 6)
+        Cov(e) of the estimate; its bound block must be positive definite.
+    x_true : array_like, shape (6,)
+
+    Returns
+    -------
+    float
+    """
+    b = binding_matrix(kind)
+    cov_b = b @ check_covariance(cov_est, "cov_est") @ b.T
+    e_b = bound_error(kind, x_est, x_true)
+    try:
+        return float(e_b @ np.linalg.solve(cov_b, e_b))
+    except np.linalg.LinAlgError:
+        raise ValueError("the bound block of cov_est is singular") from None
+
+
 # --------------------------------------------------------------------------------------------
 # Constraints between features (Montano 1991b)
 # --------------------------------------------------------------------------------------------

@@ -63,7 +63,9 @@ class CellSimNode(Node):
         time_mode (string, read-only): ``lockstep`` (default; step as fast as possible,
             publish /clock), ``synchronous`` (as lockstep, but start once a correction
             publisher and a range subscriber are present, and let step k+1 wait, up to
-            sync_timeout of wall time, for the correction stamped with step k's time),
+            sync_timeout of wall time, for the correction stamped with step k's time, and
+            for the nominal twist stamped so while the nominal twists come stamped with
+            each step's time, as the sensing server's do),
             ``realtime`` (step every control_period / real_time_factor of wall time).
         control_period (double, s), transport_delay_samples (int), lag_time_constant
             (double, s), command_timeout (double, s), sync_timeout (double, s),
@@ -121,6 +123,7 @@ class CellSimNode(Node):
         self.sync_timeout = p["sync_timeout"]
         self.ground_truth = p["publish_ground_truth"]
         self.last_correction_stamp = -np.inf
+        self.last_nominal_stamp = -np.inf
         self.waiting_since = None
         self.sync_misses = 0
 
@@ -215,6 +218,8 @@ class CellSimNode(Node):
             self.get_logger().error(problem)
         if source == "correction":
             self.last_correction_stamp = messages.seconds(msg.header.stamp)
+        else:
+            self.last_nominal_stamp = messages.seconds(msg.header.stamp)
 
     def _on_reset(self, _request, response):
         self.sim.reset()
@@ -240,7 +245,9 @@ class CellSimNode(Node):
         Before the first step, wait for a correction publisher and a subscriber of the
         ranges (so that no reading is lost to discovery); then wait for the correction
         stamped with the last step's time, up to sync_timeout of wall time. Without a
-        correction publisher the node steps on, as in lockstep.
+        correction publisher the node steps on, as in lockstep. The nominal twist is waited
+        for the same way while its source keeps step (its last twist was stamped with the
+        step before); an unstamped one (stamp 0) ends that.
         """
         controller = self.count_publishers(names.TWIST_CORRECTION) > 0
         if self.sim.step_count == 0:
@@ -251,7 +258,12 @@ class CellSimNode(Node):
                                    f"(a publisher of {names.TWIST_CORRECTION})",
                                    throttle_duration_sec=5.0)
             return False
-        if not controller or self.last_correction_stamp >= self.sim.time - 1e-9:
+        period = self.sim.config.period
+        nominal_in_step = (self.last_nominal_stamp > 0.0
+                           and self.last_nominal_stamp >= self.sim.time - period - 1e-9)
+        correction_in = not controller or self.last_correction_stamp >= self.sim.time - 1e-9
+        nominal_in = not nominal_in_step or self.last_nominal_stamp >= self.sim.time - 1e-9
+        if correction_in and nominal_in:
             self.waiting_since = None
             return True
         now = time.monotonic()
@@ -263,8 +275,9 @@ class CellSimNode(Node):
         self.sync_misses += 1
         self.waiting_since = None
         self.get_logger().warning(
-            f"no correction for t = {self.sim.time:.3f} s within {self.sync_timeout:g} s; "
-            f"stepping on ({self.sync_misses} missed)", throttle_duration_sec=5.0)
+            f"no {'correction' if not correction_in else 'nominal twist'} for t = "
+            f"{self.sim.time:.3f} s within {self.sync_timeout:g} s; stepping on "
+            f"({self.sync_misses} missed)", throttle_duration_sec=5.0)
         return True
 
     # -- publishing --------------------------------------------------------------------------

@@ -1,0 +1,632 @@
+"""Guarded and compliant motions, sample by sample: the pure core of the sensing server.
+
+No rclpy, no pybullet. A sensing strategy (april_sensing.strategies) is a Python generator
+that yields one ``Command`` per sample and is sent the next ``Observation``; the motions
+here are generators it delegates to with ``yield from``. Whatever runs the loop (the ROS
+node, or a test driving the simulator directly) only turns observations into the
+generator's input and its commands into a nominal twist and a compliance configuration.
+
+Frames and units: poses are location vectors ``(px, py, pz, psi, theta, phi)`` of the tool
+frame R in the world frame (m, rad; april_sensing.spmodel), twists are
+``(vx, vy, vz, wx, wy, wz)`` in the tool frame (m/s, rad/s), ranges in m (REP 117:
+-inf too close, +inf no return, NaN no valid reading).
+
+Terms of the paper (Sagüés & Montano, "Estimating location of features"):
+
+guarded motion
+    a motion at a nominal velocity that stops when the sensors show a condition (a surface
+    within reach, the sudden change of distance at an edge), with no compliance.
+compliant motion
+    a motion with the compliance controller holding the frontal pair at the standoff
+    (``dXc' = C (d_s - d_c)`` on ``vz`` and ``wx``) while the nominal twist moves the tool
+    in the other directions.
+standoff
+    the distance setpoint ``d_s`` of the compliant motions.
+"""
+
+from collections import deque
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from april_control import compliance as law
+from april_description import puma560
+from april_sensing import spmodel as sp
+
+#: Why a sensing goal ended without a feature; the first words of its message.
+NOT_FOUND = "feature not found"
+OUT_OF_REACH = "out of reach"
+OUT_OF_RANGE = "sensor out of range"
+TIMEOUT = "timeout"
+CONTACT = "contact"
+ROBOT_STOPPED = "robot stopped"
+OBSTACLE = "obstacle"
+DRIVER_SILENT = "driver silent"
+CONTROLLER_SILENT = "controller silent"
+BAD_GOAL = "bad goal"
+INCONSISTENT = "inconsistent with the previous estimate"
+
+
+class SensingError(Exception):
+    """A sensing goal cannot go on. ``cause`` is one of the constants above; the message
+    names what was wrong. The robot is to be stopped (nominal zero, compliance off)."""
+
+    def __init__(self, cause: str, message: str):
+        super().__init__(f"{cause}: {message}")
+        self.cause = cause
+
+
+@dataclass(frozen=True)
+class Reading:
+    """One proximity reading: range (m, REP 117) and its variance (m^2)."""
+
+    range: float
+    variance: float
+
+    @property
+    def valid(self) -> bool:
+        return bool(np.isfinite(self.range))
+
+
+@dataclass(frozen=True)
+class Observation:
+    """What the robot and its sensors said at one sample.
+
+    Attributes
+    ----------
+    time : float
+        The sample's stamp (s).
+    tool : ndarray, shape (6,)
+        ``^W x_R``: the tool frame in the world as the robot reports it (m, rad).
+    tool_cov : ndarray, shape (6, 6)
+        ``Cov(^R e_r)``: the robot's positioning error, in the tool frame.
+    ranges : dict
+        ``sensor name -> Reading``.
+    robot_fault : str
+        Empty while the robot can move; else why it stopped (RobotStatus detail).
+    contact : bool
+        The robot touched something.
+    compliance_time : float or None
+        Stamp (s) of the compliance controller's latest status, None if none came.
+    joints : ndarray, shape (6,), or None
+        The joint positions (rad), to choose reachable tool orientations; None if unknown.
+    """
+
+    time: float
+    tool: np.ndarray
+    tool_cov: np.ndarray
+    ranges: dict
+    robot_fault: str = ""
+    contact: bool = False
+    compliance_time: float | None = None
+    joints: np.ndarray | None = None
+
+
+@dataclass(frozen=True)
+class Compliance:
+    """A configuration for the compliance controller (april_interfaces/srv/SetCompliance).
+
+    Attributes
+    ----------
+    sensors : tuple of str
+    gain : ndarray, shape (6, len(sensors))
+        C, rows vx vy vz wx wy wz of the tool frame; (m/s)/m, (rad/s)/m.
+    setpoints : tuple of float
+        d_s per sensor (m).
+    """
+
+    sensors: tuple
+    gain: np.ndarray = field(repr=False, compare=False)
+    setpoints: tuple
+
+    def same_as(self, other) -> bool:
+        return (other is not None and self.sensors == other.sensors
+                and self.setpoints == other.setpoints
+                and np.array_equal(self.gain, other.gain))
+
+
+@dataclass(frozen=True)
+class Command:
+    """What to do until the next sample.
+
+    Attributes
+    ----------
+    twist : ndarray, shape (6,)
+        The nominal twist Xs' (tool frame; m/s, rad/s).
+    compliance : Compliance or None
+        The compliance the motion needs, None for compliance off.
+    phase : str
+        The phase of the sequence (feedback), e.g. ``"approach"``, ``"rotate"``.
+    motion : int
+        Index of the current motion in ``Run.motions``.
+    """
+
+    twist: np.ndarray
+    compliance: Compliance | None
+    phase: str
+    motion: int
+
+
+STOP = np.zeros(6)
+#: The tool-frame components a compliant motion leaves to the nominal twist: the frontal
+#: pair's compliance acts on vz and wx.
+COMPLIANT_FREE = np.array([1.0, 1.0, 0.0, 0.0, 1.0, 1.0])
+ALL_FREE = np.ones(6)
+
+
+@dataclass(frozen=True)
+class Settings:
+    """How the motions are made (m, m/s, rad, rad/s, s); the node's parameters.
+
+    ``mounts`` (sensor -> ``^R x_S``, shape (6,)), ``ranges`` (sensor -> (min, max) m),
+    ``fields_of_view`` (sensor -> rad) and ``tool_in_flange`` ((4, 4), m) come from the
+    cell file.
+    """
+
+    mounts: dict
+    ranges: dict
+    fields_of_view: dict
+    tool_in_flange: np.ndarray
+    pair: tuple = ("rf", "lf")
+    c1: float = -8.0
+    c2: float = -100.0
+    speed: float = 0.05
+    angular_speed: float = 0.4
+    approach_speed: float = 0.02
+    crossing_speed: float = 0.004
+    servo_gain: float = 2.0
+    clearance: float = 0.04
+    transfer_height: float = 0.12
+    search: float = 0.03
+    guard_distance: float = 0.025
+    settle_tolerance: float = 0.001
+    settle_time: float = 0.2
+    settle_timeout: float = 8.0
+    invalid_time: float = 0.2
+    edge_lateral_std: float = 0.0005
+    off_surface: float = 0.02
+    jump_threshold: float = 0.005
+    jump_samples: int = 3
+    end_margin: float = 0.02
+    face_inset: float = 0.055
+    crossing_start: float = 0.02
+    controller_timeout: float = 0.5
+    position_tolerance: float = 0.001
+    angle_tolerance: float = 0.003
+    goal_timeout: float = 180.0
+    max_condition: float = 25.0
+    joint_margin: float = np.radians(5.0)
+
+    @classmethod
+    def from_cell(cls, cell, **values):
+        """Settings for an april_description Cell, with ``values`` overriding defaults."""
+        return cls(
+            mounts={n: sp.matrix_to_location(s.mount) for n, s in cell.sensors.items()},
+            ranges={n: (s.model.min_range, s.model.max_range)
+                    for n, s in cell.sensors.items()},
+            fields_of_view={n: s.model.field_of_view for n, s in cell.sensors.items()},
+            tool_in_flange=cell.gripper.tool_in_flange, **values)
+
+    @property
+    def pair_span(self) -> float:
+        """Distance between the frontal pair's beams (m)."""
+        a, b = (self.mounts[s][:3] for s in self.pair)
+        return float(np.linalg.norm(a - b))
+
+    def frontal_compliance(self, standoff: float) -> Compliance:
+        """The paper's C for the frontal pair (april_control.compliance.frontal_gain)."""
+        return Compliance(tuple(self.pair), law.frontal_gain(self.c1, self.c2),
+                          (float(standoff), float(standoff)))
+
+    def spot(self, sensor: str, distance: float) -> np.ndarray:
+        """Where a sensor's beam is ``distance`` away, in the tool frame (m), shape (3,)."""
+        return sp.oplus(self.mounts[sensor], [distance, 0, 0, 0, 0, 0])[:3]
+
+
+def rotation(x) -> np.ndarray:
+    """The rotation matrix (3, 3) of a location vector."""
+    return sp.angles_to_rotation(np.asarray(x, dtype=float)[3:])
+
+
+def location(r: np.ndarray, p) -> np.ndarray:
+    """The location vector of a frame with axes ``r`` (3, 3) and origin ``p`` (3,)."""
+    return np.concatenate([np.asarray(p, dtype=float), sp.rotation_to_angles(r)])
+
+
+def rotation_vector(r: np.ndarray) -> np.ndarray:
+    """The rotation vector (axis times angle, rad) of a rotation matrix, shape (3,)."""
+    axis = np.array([r[2, 1] - r[1, 2], r[0, 2] - r[2, 0], r[1, 0] - r[0, 1]])
+    sin = 0.5 * float(np.linalg.norm(axis))
+    angle = float(np.arctan2(sin, (np.trace(r) - 1.0) / 2.0))
+    if angle < 1e-9:
+        return 0.5 * axis
+    if np.pi - angle < 1e-6:       # about a half turn: the axis from the symmetric part
+        m = (r + np.eye(3)) / 2.0
+        k = int(np.argmax(np.diag(m)))
+        u = m[:, k] / np.linalg.norm(m[:, k])
+        return angle * (u if u @ axis >= 0 else -u)
+    return angle * axis / (2.0 * sin)
+
+
+def servo_twist(tool, target, speed: float, angular_speed: float, gain: float,
+                free=ALL_FREE):
+    """The tool-frame twist that takes ``tool`` towards ``target`` (both in world).
+
+    Proportional in the tool frame (``gain``, 1/s), the linear and angular parts each
+    limited in norm to ``speed`` (m/s) and ``angular_speed`` (rad/s). ``free`` (shape (6,),
+    0 or 1) masks the components a compliance controller is holding.
+
+    Returns
+    -------
+    twist : ndarray, shape (6,)
+    distance, angle : float
+        The remaining error over the free components (m, rad).
+    """
+    relative = sp.oplus(sp.ominus(tool), target)
+    error = np.concatenate([relative[:3], rotation_vector(rotation(relative))]) * free
+    twist = gain * error
+    for part, limit in ((slice(0, 3), speed), (slice(3, 6), angular_speed)):
+        norm = float(np.linalg.norm(twist[part]))
+        if norm > limit:
+            twist[part] *= limit / norm
+    return twist, float(np.linalg.norm(error[:3])), float(np.linalg.norm(error[3:]))
+
+
+def reachability(settings: Settings, joints, poses) -> float:
+    """How well the robot reaches a sequence of tool poses (world) from ``joints``.
+
+    Inverse kinematics from ``joints`` to each pose in turn, each from the previous
+    solution, as the motions would go. Returns the smallest joint-limit margin (rad) over
+    the poses, or -inf if a pose is not reached, or the Jacobian's condition number
+    passes ``max_condition`` (near a singularity the robot slows and stops).
+    """
+    q = np.asarray(joints, dtype=float)
+    worst = np.inf
+    for pose in poses:
+        q, converged = puma560.inverse_kinematics(sp.location_to_matrix(pose), q,
+                                                  settings.tool_in_flange, iterations=100,
+                                                  tolerance=1e-5)
+        if not converged:
+            return -np.inf
+        jac, _ = puma560.jacobian(q, settings.tool_in_flange)
+        if np.linalg.cond(jac) > settings.max_condition:
+            return -np.inf
+        worst = min(worst, puma560.limit_margin(q))
+    return float(worst)
+
+
+def most_reachable(settings: Settings, joints, candidates, what: str):
+    """The index of the candidate (a sequence of tool poses) best within the joint
+    limits; raises OUT_OF_REACH if none keeps ``joint_margin``. Without ``joints`` (not
+    known) the first candidate."""
+    if joints is None:
+        return 0
+    margins = [reachability(settings, joints, poses) for poses in candidates]
+    best = int(np.argmax(margins))
+    if margins[best] < settings.joint_margin:
+        raise SensingError(OUT_OF_REACH, f"no tool orientation for the {what} keeps the "
+                           f"joints {np.degrees(settings.joint_margin):g} deg inside their "
+                           f"limits and the Jacobian's condition number under "
+                           f"{settings.max_condition:g}")
+    return best
+
+
+def describe_reading(value: float) -> str:
+    return {np.inf: "+inf (no return)", -np.inf: "-inf (too close)"}.get(value, f"{value}")
+
+
+class Run:
+    """The state one sensing goal shares between its motions.
+
+    ``obs`` is the latest observation; ``motions`` the names of the motions made, in
+    order; ``features`` the features computed so far, as ``(kind, x, cov, points)``.
+    """
+
+    def __init__(self, settings: Settings, first: Observation, speed: float = 0.0):
+        self.settings = settings
+        self.obs = first
+        self.motions: list = []
+        self.features: list = []
+        self.speed = min(speed, settings.speed) if speed > 0 else settings.speed
+
+    def command(self, twist, compliance, phase: str, motion: str):
+        """Yield one command and return the observation that answers it."""
+        if not self.motions or self.motions[-1] != motion:
+            self.motions.append(motion)
+        self.obs = yield Command(np.asarray(twist, dtype=float), compliance, phase,
+                                 len(self.motions) - 1)
+        return self.obs
+
+    # -- checks of every motion -------------------------------------------------------------
+    def guard(self, obs: Observation, motion: str, sensors=None) -> None:
+        """Stop for a sensor nearer than the guard distance (the sensors guard every
+        motion, so that nothing is touched)."""
+        limit = self.settings.guard_distance
+        for name in sensors or obs.ranges:
+            value = obs.ranges[name].range
+            if value == -np.inf or (np.isfinite(value) and value < limit):
+                raise SensingError(OBSTACLE, f"{name} read {describe_reading(value)} m, "
+                                             f"nearer than the guard distance {limit:g} m, "
+                                             f"during the {motion}")
+
+
+def move_to(run: Run, target, phase: str, motion: str, compliance=None,
+            free=ALL_FREE, guarded=True):
+    """A motion to a tool pose (world), compliant or not; returns the last observation.
+
+    With ``compliance``, only the ``free`` components are servoed (the controller holds
+    the others) and the frontal readings must stay valid.
+    """
+    s = run.settings
+    invalid = InvalidReadings(s, motion, compliance)
+    obs = run.obs
+    while True:
+        twist, distance, angle = servo_twist(obs.tool, target, run.speed, s.angular_speed,
+                                             s.servo_gain, free)
+        if distance < s.position_tolerance and angle < s.angle_tolerance:
+            return obs
+        obs = yield from run.command(twist, compliance, phase, motion)
+        if guarded:
+            run.guard(obs, motion)
+        if compliance is not None:
+            invalid.check(obs, compliance.sensors)
+
+
+class InvalidReadings:
+    """Ends a compliant motion when a selected sensor, for ``invalid_time``, reads no
+    distance (OUT_OF_RANGE) or one farther than ``off_surface`` from its setpoint
+    (NOT_FOUND: the beam has left the surface, which is not the face hypothesized)."""
+
+    def __init__(self, settings: Settings, motion: str, compliance=None):
+        self.settings, self.motion, self.since = settings, motion, {}
+        self.setpoints = {} if compliance is None else dict(
+            zip(compliance.sensors, compliance.setpoints, strict=True))
+
+    def check(self, obs: Observation, sensors) -> None:
+        for name in sensors:
+            reading = obs.ranges[name]
+            lo, hi = self.settings.ranges[name]
+            setpoint = self.setpoints.get(name)
+            in_range = reading.valid and lo <= reading.range <= hi
+            on_surface = setpoint is None or (
+                in_range and abs(reading.range - setpoint) <= self.settings.off_surface)
+            if in_range and on_surface:
+                self.since.pop(name, None)
+                continue
+            start = self.since.setdefault(name, obs.time)
+            if obs.time - start < self.settings.invalid_time:
+                continue
+            if not in_range:
+                raise SensingError(OUT_OF_RANGE, f"{name} read "
+                                   f"{describe_reading(reading.range)} for "
+                                   f"{obs.time - start:.2f} s during the {self.motion}: the "
+                                   "surface is not within its range")
+            raise SensingError(NOT_FOUND, f"{name} read {reading.range:.3f} m, more than "
+                               f"{self.settings.off_surface:g} m from the standoff "
+                               f"{setpoint:g} m, for {obs.time - start:.2f} s during the "
+                               f"{self.motion}: its beam left the surface (the face is not "
+                               "where hypothesized, or smaller)")
+
+
+def guarded_approach(run: Run, standoff: float, max_travel: float, phase: str,
+                     motion: str = "guarded approach"):
+    """Along the tool z until both frontal sensors read within reach of the standoff.
+
+    Stops when both read at most ``standoff + 0.25 standoff``; raises NOT_FOUND after
+    ``max_travel`` (m) with no surface, or when one beam reaches the standoff while the
+    other reads a distance farther than ``off_surface`` past it (not on one face).
+    """
+    s = run.settings
+    speed = min(run.speed, s.approach_speed)
+    start = run.obs.tool[:3].copy()
+    reach = 1.25 * standoff
+    obs = run.obs
+    while True:
+        near = [obs.ranges[n].range for n in s.pair]
+        if all(np.isfinite(d) and d <= reach for d in near):
+            return obs
+        close = [n for n, d in zip(s.pair, near, strict=True) if np.isfinite(d)
+                 and d <= standoff]
+        far = [n for n, d in zip(s.pair, near, strict=True) if np.isfinite(d)
+               and d > standoff + s.off_surface]
+        if close and far:
+            raise SensingError(NOT_FOUND, f"{close[0]} reads the standoff and {far[0]} "
+                               f"{obs.ranges[far[0]].range:.3f} m: the beams are not on one "
+                               "face (the face is not where hypothesized, or smaller than "
+                               "the pair's span)")
+        travelled = float(np.linalg.norm(obs.tool[:3] - start))
+        if travelled > max_travel:
+            seen = ", ".join(f"{n} {describe_reading(d)}" for n, d in zip(s.pair, near,
+                                                                         strict=True))
+            raise SensingError(NOT_FOUND, f"no surface within {reach:.3f} m of the frontal "
+                               f"sensors after {travelled:.3f} m of guarded approach "
+                               f"(readings {seen})")
+        obs = yield from run.command([0.0, 0.0, speed, 0.0, 0.0, 0.0], None, phase, motion)
+        run.guard(obs, motion)
+
+
+def settle(run: Run, compliance: Compliance, phase: str, motion: str, hold=None,
+           free=COMPLIANT_FREE):
+    """Hold still under compliance until the frontal pair is at the standoff.
+
+    Settled when, over the last ``settle_time``, every selected reading is valid, the
+    mean error of each is within ``settle_tolerance`` and the tool moved less than
+    ``position_tolerance``. ``hold`` (a tool pose in world) is servoed in the ``free``
+    components meanwhile. Returns the settled window of observations (a list, the last
+    one latest).
+    """
+    s = run.settings
+    invalid = InvalidReadings(s, motion, compliance)
+    window: deque = deque()
+    start = run.obs.time
+    obs = run.obs
+    while True:
+        window.append(obs)
+        while window and obs.time - window[0].time > s.settle_time:
+            window.popleft()
+        if obs.time - window[0].time >= s.settle_time - 1e-9 and _settled(window, compliance,
+                                                                          s):
+            return list(window)
+        if obs.time - start > s.settle_timeout:
+            means = ", ".join(
+                f"{n} {np.mean([o.ranges[n].range for o in window]):.4f} m"
+                for n in compliance.sensors)
+            raise SensingError(TIMEOUT, f"the compliance did not settle the frontal pair at "
+                               f"{compliance.setpoints[0]:g} m within {s.settle_timeout:g} s "
+                               f"({motion}; mean readings over the last {s.settle_time:g} s: "
+                               f"{means}; with the simulator, synchronous mode closes the "
+                               "loop without transport delays)")
+        twist = STOP
+        if hold is not None:
+            twist, _, _ = servo_twist(obs.tool, hold, run.speed, s.angular_speed,
+                                      s.servo_gain, free)
+        obs = yield from run.command(twist, compliance, phase, motion)
+        run.guard(obs, motion)
+        invalid.check(obs, compliance.sensors)
+
+
+def _settled(window, compliance: Compliance, s: Settings) -> bool:
+    for name, setpoint in zip(compliance.sensors, compliance.setpoints, strict=True):
+        values = np.array([o.ranges[name].range for o in window])
+        if not np.all(np.isfinite(values)):
+            return False
+        if abs(float(np.mean(values)) - setpoint) > s.settle_tolerance:
+            return False
+    moved = np.linalg.norm(window[-1].tool[:3] - window[0].tool[:3])
+    return bool(moved < s.position_tolerance)
+
+
+def turn_about_tool_z(run: Run, angle: float, compliance: Compliance, phase: str,
+                      motion: str = "compliant rotation"):
+    """Rotate the tool by ``angle`` (rad) about its own z axis under compliance.
+
+    The turn is measured from the reported poses: the angle of the start pose's x axis
+    to the current one about the tool z.
+    """
+    s = run.settings
+    invalid = InvalidReadings(s, motion, compliance)
+    r0 = rotation(run.obs.tool)
+    obs = run.obs
+    while True:
+        r_rel = r0.T @ rotation(obs.tool)
+        remaining = angle - float(np.arctan2(r_rel[1, 0], r_rel[0, 0]))
+        if abs(remaining) < 0.1 * s.angle_tolerance:
+            return obs
+        rate = float(np.clip(s.servo_gain * remaining, -s.angular_speed, s.angular_speed))
+        obs = yield from run.command([0.0, 0.0, 0.0, 0.0, 0.0, rate], compliance, phase,
+                                     motion)
+        run.guard(obs, motion)
+        invalid.check(obs, compliance.sensors)
+
+
+@dataclass(frozen=True)
+class Crossing:
+    """Where a guarded motion across an edge found it.
+
+    Attributes
+    ----------
+    on_face : Observation
+        The last observation whose watched reading was still on the face.
+    off_face : Observation
+        The one that completed the change.
+    face_distance : float
+        The mean watched reading while the whole beam was on the face (m): the distance
+        to the face at the edge, which the last readings before the change, pulled by the
+        part of the beam already past it, do not give.
+    face_variance : float
+        Its variance (m^2): the readings' over their number.
+    travelled : float
+        From the start of the motion to ``on_face`` (m).
+    """
+
+    on_face: Observation
+    off_face: Observation
+    face_distance: float
+    face_variance: float
+    travelled: float
+
+
+def cross_edge(run: Run, sensor: str, direction, max_travel: float, phase: str,
+               motion: str):
+    """A guarded motion along ``direction`` (unit, tool frame), compliance off, watching
+    ``sensor`` for the sudden change of distance at an edge.
+
+    The reference is the mean reading of the first samples of the motion; readings that
+    are not distances, or differ from the reference by more than ``jump_threshold`` and
+    four of their standard deviations, for ``jump_samples`` samples in a row are the
+    change (one noisy reading is not). The on-face observation is the last before them
+    whose reading was within two standard deviations of the reference (the readings just
+    before the change are already pulled by the part of the beam past the edge).
+    """
+    s = run.settings
+    speed = min(run.speed, s.crossing_speed)
+    twist = np.zeros(6)
+    twist[:3] = speed * np.asarray(direction, dtype=float)
+    start = run.obs.tool[:3].copy()
+    history: deque = deque(maxlen=400)
+    reference = []
+    run_length = 0
+    obs = run.obs
+    while True:
+        reading = obs.ranges[sensor]
+        if len(reference) < 10:
+            if not reading.valid:
+                raise SensingError(NOT_FOUND, f"{sensor} read "
+                                   f"{describe_reading(reading.range)} at the start of the "
+                                   f"{motion}: it is not over the face (the edge is nearer "
+                                   "than hypothesized)")
+            reference.append(reading.range)
+            history.append(obs)
+        else:
+            ref = float(np.mean(reference))
+            std = float(np.sqrt(max(reading.variance, 0.0)))
+            jump = max(s.jump_threshold, 4.0 * std)
+            changed = not reading.valid or abs(reading.range - ref) > jump
+            run_length = run_length + 1 if changed else 0
+            history.append(obs)
+            if run_length >= s.jump_samples:
+                return _crossing(s, sensor, list(history), run_length, ref, start)
+        travelled = float(np.linalg.norm(obs.tool[:3] - start))
+        if travelled > max_travel:
+            raise SensingError(NOT_FOUND, f"{sensor} saw no edge in {travelled:.3f} m of "
+                               f"the {motion} (reading {reading.range:.4f} m throughout)")
+        obs = yield from run.command(twist, None, phase, motion)
+        run.guard(obs, motion, [n for n in obs.ranges if n != sensor])
+
+
+def _crossing(s: Settings, sensor: str, history: list, run_length: int, ref: float,
+              start) -> Crossing:
+    """The Crossing of a detected change (``history`` ends with the changed samples)."""
+    before = history[:-run_length]
+    on_face = before[-1]
+    for earlier in reversed(before):
+        r = earlier.ranges[sensor]
+        if abs(r.range - ref) <= 2.0 * np.sqrt(max(r.variance, 1e-12)):
+            on_face = earlier
+            break
+    # The whole beam was on the face a spot diameter before.
+    spot = 2.0 * ref * np.tan(0.5 * s.fields_of_view[sensor])
+    whole = [o for o in before
+             if np.linalg.norm(o.tool[:3] - on_face.tool[:3]) >= spot] or before[:1]
+    values = np.array([o.ranges[sensor].range for o in whole])
+    variances = np.array([o.ranges[sensor].variance for o in whole])
+    return Crossing(on_face, history[-1], float(values.mean()),
+                    float(variances.mean() / len(values)),
+                    float(np.linalg.norm(on_face.tool[:3] - start)))
+
+
+def transfer(run: Run, target, phase: str, reference_height: float):
+    """Get to ``target`` (a tool pose in world) from wherever the tool is, guarded: up to
+    a safe height first (``transfer_height`` above ``reference_height``, or the current
+    height if higher), across above the target, then down to it."""
+    s = run.settings
+    here = run.obs.tool
+    height = max(here[2], target[2], reference_height + s.transfer_height)
+    if here[2] < height - s.position_tolerance:
+        up = here.copy()
+        up[2] = height
+        yield from move_to(run, up, phase, "retreat")
+    above = np.array(target, dtype=float)
+    above[2] = height
+    yield from move_to(run, above, phase, "transfer")
+    return (yield from move_to(run, target, phase, "descent"))

@@ -1,0 +1,420 @@
+"""The ROS 2 shell of the active-sensing strategies: the SenseFeature action server.
+
+Run: ``ros2 run april_sensing sensing_server --ros-args -p use_sim_time:=true`` (here:
+``april run april_sensing sensing_server ...``). The sequences and the estimation are in
+april_sensing.strategies, april_sensing.motions and april_sensing.spmodel; this node
+pairs the driver's messages by stamp into observations, runs the goal's sequencer on each,
+and publishes what it commands.
+"""
+
+import sys
+import time
+
+import numpy as np
+from action_msgs.msg import GoalStatus
+from builtin_interfaces.msg import Duration
+from geometry_msgs.msg import PoseWithCovarianceStamped, TwistStamped
+from rclpy.action import ActionServer, CancelResponse, GoalResponse
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from rclpy.task import Future
+from sensor_msgs.msg import JointState, Range
+from std_msgs.msg import Header
+
+from april_description import messages, names, puma560
+from april_description import parameters as params
+from april_description.cell import load_cell
+from april_description.run_node import run
+from april_interfaces.action import SenseFeature
+from april_interfaces.msg import ComplianceStatus, Feature, RobotStatus
+from april_interfaces.srv import SetCompliance
+from april_sensing import motions as mo
+from april_sensing import spmodel as sp
+from april_sensing.conversions import feature_msg, feature_pose, goal_from_msg
+from april_sensing.strategies import FusionError, Outcome, Sequencer
+
+#: Robot states that stop a goal; CONTACT is a contact.
+STOPPED_STATES = (RobotStatus.SINGULARITY, RobotStatus.JOINT_LIMIT, RobotStatus.BAD_COMMAND)
+#: Feedback is published every this many samples.
+FEEDBACK_EVERY = 10
+#: Samples that may be pending (incomplete) at once.
+PENDING_DEPTH = 8
+
+
+class _Active:
+    """The goal being run."""
+
+    def __init__(self, handle, started: float):
+        self.handle = handle
+        self.started = started          # node clock, s
+        self.sequencer: Sequencer | None = None
+        self.done = Future()
+        self.pending = None             # (future, wall time) of a SetCompliance call
+        self.applied = None             # the Compliance in force, None for off
+        self.just_applied = False
+        self.samples = 0
+        self.ranges = {}
+
+
+class SensingServerNode(Node):
+    """Senses planes, edges and vertices with guarded and compliant motions (Fig. 3, 4).
+
+    Parameters (read-only; ``ros2 param describe`` explains each)
+        cell_file (string): the cell (sensor mounts, ranges); empty for the packaged one.
+        c1, c2 (double, (m/s)/m and (rad/s)/m): the frontal pair's compliance gains.
+        speed, approach_speed, crossing_speed (double, m/s), angular_speed (double,
+            rad/s): the motions' speeds (a goal's speed_limit lowers them).
+        clearance, search, guard_distance, end_margin, face_inset, crossing_start
+            (double, m), settle_tolerance (double, m), settle_time, settle_timeout,
+            goal_timeout (double, s): see april_sensing.motions.Settings.
+        controller_timeout (double, s): no compliance status for this long, while a
+            motion needs compliance, aborts the goal.
+        driver_timeout, service_timeout (double, s, wall clock): no complete sample from
+            the driver, or no SetCompliance answer, for this long aborts the goal.
+        use_sim_time (bool): true with the simulator.
+
+    Subscribed topics (paired by stamp into one observation per control period)
+        /april/range/{rf,lf,rc,lc,re,le} (sensor_msgs/Range), /april/tool_pose
+        (geometry_msgs/PoseWithCovarianceStamped, world), /april/robot_status
+        (april_interfaces/RobotStatus), /joint_states (sensor_msgs/JointState);
+        /april/compliance_status (april_interfaces/ComplianceStatus): to see the
+        controller answer.
+
+    Published topics
+        /april/nominal_twist (geometry_msgs/TwistStamped): Xs', frame ``tool``, one per
+            observation while a goal runs, stamped with its stamp (the simulator's
+            synchronous mode steps on it); a zero, unstamped one when a goal ends.
+        /april/features (april_interfaces/Feature): every feature sensed (an edge's
+            plane too).
+        /april/feature_poses (geometry_msgs/PoseWithCovarianceStamped): the same, as poses.
+
+    Service clients
+        /april/set_compliance (april_interfaces/srv/SetCompliance).
+
+    Actions
+        /april/sense_feature (april_interfaces/action/SenseFeature): one goal at a time; a
+            goal that arrives while one runs is rejected. A goal with bad input is
+            accepted and aborted at once, before any motion, with a message naming the
+            field. Cancel stops the robot (nominal zero, compliance off) at once.
+    """
+
+    def __init__(self, **kwargs):
+        super().__init__("april_sensing_server", **kwargs)
+        p = self._declare_parameters()
+        self.cell = load_cell(p.pop("cell_file") or None)
+        self.driver_timeout = p.pop("driver_timeout")
+        self.service_timeout = p.pop("service_timeout")
+        self.settings = mo.Settings.from_cell(self.cell, **p)
+        self.active: _Active | None = None
+        self.busy = False
+        self.feature_count = 0
+        self.pending: dict = {}
+        self.last_complete = None
+        self.last_sample_wall = time.monotonic()
+        self.compliance_time = None
+        self.last_ranges: dict = {}
+
+        self.nominal_pub = self.create_publisher(TwistStamped, names.NOMINAL_TWIST, 10)
+        self.feature_pub = self.create_publisher(Feature, names.FEATURES, 10)
+        self.feature_pose_pub = self.create_publisher(PoseWithCovarianceStamped,
+                                                      names.FEATURE_POSES, 10)
+        for name in self.cell.sensors:
+            self.create_subscription(Range, names.range_topic(name),
+                                     lambda m, name=name: self._on_part(m, "range", name), 10)
+        self.create_subscription(PoseWithCovarianceStamped, names.TOOL_POSE,
+                                 lambda m: self._on_part(m, "pose"), 10)
+        self.create_subscription(RobotStatus, names.ROBOT_STATUS,
+                                 lambda m: self._on_part(m, "status"), 10)
+        self.create_subscription(JointState, names.JOINT_STATES,
+                                 lambda m: self._on_part(m, "joints"), 10)
+        self.create_subscription(ComplianceStatus, names.COMPLIANCE_STATUS,
+                                 self._on_compliance_status, 10)
+        self.compliance_client = self.create_client(SetCompliance, names.SET_COMPLIANCE)
+        self.action = ActionServer(self, SenseFeature, names.SENSE_FEATURE,
+                                   execute_callback=self._execute,
+                                   goal_callback=self._on_goal,
+                                   cancel_callback=self._on_cancel)
+        # Wall clock: with use_sim_time a silent driver also stops simulated time.
+        self.create_timer(0.1, self._watchdog, clock=Clock(clock_type=ClockType.STEADY_TIME))
+
+    def _declare_parameters(self) -> dict:
+        d = mo.Settings(mounts={}, ranges={}, fields_of_view={}, tool_in_flange=np.eye(4))
+        real = params.double
+        specs = {
+            "cell_file": ("", params.plain(params.STRING, "Cell file (sensor mounts and "
+                                                          "ranges); empty: "
+                                                          "april_description's")),
+            "c1": (d.c1, real(-100.0, 100.0, "Frontal pair gain on vz, (m/s)/m (negative "
+                                             "is stable in this cell: docs/control.md)")),
+            "c2": (d.c2, real(-2000.0, 2000.0, "Frontal pair gain on wx, (rad/s)/m")),
+            "speed": (d.speed, real(1e-3, 0.25, "Largest tool speed of the motions, m/s")),
+            "angular_speed": (d.angular_speed, real(1e-3, 2.0, "Largest tool turn rate, "
+                                                               "rad/s")),
+            "approach_speed": (d.approach_speed, real(1e-3, 0.1, "Speed of the guarded "
+                                                                 "approach, m/s")),
+            "crossing_speed": (d.crossing_speed, real(1e-4, 0.05, "Speed of the guarded "
+                                                                  "motion across an edge, "
+                                                                  "m/s")),
+            "clearance": (d.clearance, real(0.0, 0.3, "Start of the guarded approach, "
+                                                      "beyond standoff and search, m")),
+            "transfer_height": (d.transfer_height, real(0.0, 0.5, "Transfers pass this "
+                                                                  "high over the feature, "
+                                                                  "m")),
+            "search": (d.search, real(0.0, 0.3, "How far past the hypothesis to look, at "
+                                                "least, m")),
+            "guard_distance": (d.guard_distance, real(0.0, 0.3, "A sensor reading nearer "
+                                                                "stops the motion, m")),
+            "settle_tolerance": (d.settle_tolerance, real(1e-5, 0.05, "Mean standoff error "
+                                                                      "that counts as "
+                                                                      "settled, m")),
+            "settle_time": (d.settle_time, real(0.01, 5.0, "Settled for this long before "
+                                                           "storing a frame; its readings "
+                                                           "are averaged, s")),
+            "settle_timeout": (d.settle_timeout, real(0.1, 60.0, "Longest wait to settle, "
+                                                                 "s")),
+            "end_margin": (d.end_margin, real(0.0, 0.2, "Edge points this far from the "
+                                                        "hypothesized ends, m")),
+            "face_inset": (d.face_inset, real(0.0, 0.3, "An edge's face is sensed this "
+                                                        "far in from the edge, m")),
+            "crossing_start": (d.crossing_start, real(0.0, 0.2, "Guarded crossings start "
+                                                                "this far in from the "
+                                                                "hypothesized edge, m")),
+            "jump_threshold": (d.jump_threshold, real(1e-4, 0.1, "Smallest change of "
+                                                                 "distance that marks an "
+                                                                 "edge, m")),
+            "controller_timeout": (d.controller_timeout, real(0.01, 10.0, "No compliance "
+                                                                          "status this "
+                                                                          "long aborts, "
+                                                                          "s")),
+            "goal_timeout": (d.goal_timeout, real(1.0, 3600.0, "Longest a goal may take "
+                                                               "unless it says, s")),
+            "driver_timeout": (2.0, real(0.05, 60.0, "No complete sample from the driver "
+                                                     "for this long (wall clock) aborts, "
+                                                     "s")),
+            "service_timeout": (2.0, real(0.05, 60.0, "No SetCompliance answer for this "
+                                                      "long (wall clock) aborts, s")),
+        }
+        return params.declare(self, specs)
+
+    # -- samples -----------------------------------------------------------------------------
+    def _on_part(self, msg, kind: str, sensor: str = "") -> None:
+        stamp = messages.nanoseconds(msg.header.stamp)
+        if self.last_complete is not None and stamp <= self.last_complete:
+            return
+        parts = self.pending.setdefault(stamp, {"range": {}})
+        if kind == "range":
+            parts["range"][sensor] = msg
+            self.last_ranges[sensor] = msg
+        else:
+            parts[kind] = msg
+        if len(parts["range"]) == len(self.cell.sensors) and all(
+                k in parts for k in ("pose", "status", "joints")):
+            for older in [s for s in self.pending if s <= stamp]:
+                del self.pending[older]
+            self.last_complete = stamp
+            self.last_sample_wall = time.monotonic()
+            self._on_sample(stamp, parts)
+        while len(self.pending) > PENDING_DEPTH:
+            del self.pending[min(self.pending)]
+
+    def _on_compliance_status(self, msg: ComplianceStatus) -> None:
+        self.compliance_time = messages.seconds(msg.header.stamp)
+
+    def _observation(self, stamp: int, parts) -> mo.Observation:
+        pose = parts["pose"].pose
+        p, q = pose.pose.position, pose.pose.orientation
+        tool, tool_cov = sp.from_pose_with_covariance([p.x, p.y, p.z], [q.x, q.y, q.z, q.w],
+                                                      np.reshape(pose.covariance, (6, 6)))
+        status = parts["status"]
+        joints = parts["joints"]
+        order = {n: i for i, n in enumerate(joints.name)}
+        q_joints = None
+        if all(n in order for n in puma560.JOINT_NAMES):
+            q_joints = np.array([joints.position[order[n]] for n in puma560.JOINT_NAMES])
+        fault = ""
+        if status.state in STOPPED_STATES:
+            fault = status.detail or "the robot stopped"
+        elif status.state == RobotStatus.CONTACT:
+            fault = status.detail or "the robot touched something"
+        return mo.Observation(
+            time=stamp * 1e-9, tool=tool, tool_cov=tool_cov,
+            ranges={n: mo.Reading(float(r.range), float(r.variance))
+                    for n, r in parts["range"].items()},
+            robot_fault=fault,
+            contact=status.state == RobotStatus.CONTACT,
+            compliance_time=self.compliance_time, joints=q_joints)
+
+    def _on_sample(self, stamp: int, parts) -> None:
+        a = self.active
+        if a is None or a.done.done():
+            return
+        a.samples += 1
+        header = Header(stamp=messages.time_from_nanoseconds(stamp),
+                        frame_id=names.TOOL_FRAME)
+        if a.pending is not None:         # the controller has not taken the compliance yet
+            self._publish_nominal(header, mo.STOP)
+            return
+        try:
+            obs = self._observation(stamp, parts)
+            if a.just_applied:
+                a.sequencer.compliance_applied(obs)
+                a.just_applied = False
+            if a.sequencer.command is None:
+                result = a.sequencer.start(obs)
+            else:
+                result = a.sequencer.step(obs)
+        except FusionError as error:
+            self._finish(a, GoalStatus.STATUS_ABORTED, str(error), error.outcome)
+            return
+        except (mo.SensingError, ValueError) as error:
+            self._finish(a, GoalStatus.STATUS_ABORTED, str(error))
+            return
+        if isinstance(result, Outcome):
+            self._finish(a, GoalStatus.STATUS_SUCCEEDED, result.message, result)
+            return
+        wanted = result.compliance
+        if not (wanted is a.applied or (wanted is not None and wanted.same_as(a.applied))):
+            self._request_compliance(a, wanted)
+            self._publish_nominal(header, mo.STOP)
+        else:
+            self._publish_nominal(header, result.twist)
+        if a.samples % FEEDBACK_EVERY == 0:
+            feedback = SenseFeature.Feedback(
+                phase=result.phase, motion_index=result.motion,
+                ranges=[self.last_ranges[n] for n in self.cell.sensors
+                        if n in self.last_ranges])
+            a.handle.publish_feedback(feedback)
+
+    def _publish_nominal(self, header: Header, twist) -> None:
+        self.nominal_pub.publish(TwistStamped(header=header, twist=messages.twist_msg(twist)))
+
+    # -- compliance --------------------------------------------------------------------------
+    def _compliance_request(self, compliance) -> SetCompliance.Request:
+        if compliance is None:
+            return SetCompliance.Request(enable=False)
+        return SetCompliance.Request(
+            enable=True, sensors=list(compliance.sensors),
+            gain_matrix=[float(g) for g in np.ravel(compliance.gain)],
+            setpoints=[float(d) for d in compliance.setpoints])
+
+    def _request_compliance(self, a: _Active, compliance) -> None:
+        future = self.compliance_client.call_async(self._compliance_request(compliance))
+        a.pending = (future, time.monotonic())
+        future.add_done_callback(lambda f: self._on_compliance_answer(a, compliance, f))
+
+    def _on_compliance_answer(self, a: _Active, compliance, future) -> None:
+        if a is not self.active or a.done.done():
+            return
+        a.pending = None
+        response = future.result()
+        if response is None or not response.success:
+            why = "no answer" if response is None else response.message
+            self._finish(a, GoalStatus.STATUS_ABORTED,
+                         f"{mo.CONTROLLER_SILENT}: SetCompliance failed: {why}")
+            return
+        a.applied = compliance
+        a.just_applied = True
+
+    # -- the action --------------------------------------------------------------------------
+    def _on_goal(self, _goal) -> GoalResponse:
+        if self.busy:
+            self.get_logger().warning("goal rejected: a sensing goal is running (one at a "
+                                      "time; cancel it first)")
+            return GoalResponse.REJECT
+        self.busy = True
+        return GoalResponse.ACCEPT
+
+    def _on_cancel(self, _handle) -> CancelResponse:
+        a = self.active
+        if a is not None and not a.done.done():
+            self._finish(a, GoalStatus.STATUS_CANCELED, "canceled: robot stopped")
+        return CancelResponse.ACCEPT
+
+    async def _execute(self, handle):
+        a = _Active(handle, self._now())
+        try:
+            goal = goal_from_msg(handle.request, self.settings)
+        except mo.SensingError as error:
+            self.busy = False
+            handle.abort()
+            return SenseFeature.Result(message=f"goal rejected, robot not moved: {error}")
+        if not self.compliance_client.service_is_ready():
+            self.busy = False
+            handle.abort()
+            return SenseFeature.Result(message=f"{mo.CONTROLLER_SILENT}: no "
+                                               f"{names.SET_COMPLIANCE} service; robot not "
+                                               "moved")
+        a.sequencer = Sequencer(goal, self.settings)
+        self.last_sample_wall = time.monotonic()
+        self.active = a
+        status, message, outcome = await a.done
+        result = SenseFeature.Result(message=message)
+        result.motions = list(a.sequencer.motions)
+        result.duration = _duration(self._now() - a.started)
+        if outcome is not None:
+            stamp = self.get_clock().now().to_msg()
+            for feature in (*outcome.by_products, outcome.feature):
+                msg = self._publish_feature(feature, stamp)
+            result.feature = msg
+        self.active = None
+        self.busy = False
+        if status == GoalStatus.STATUS_SUCCEEDED:
+            handle.succeed()
+        elif status == GoalStatus.STATUS_CANCELED:
+            handle.canceled()
+        else:
+            handle.abort()
+        log = self.get_logger().info if status == GoalStatus.STATUS_SUCCEEDED else \
+            self.get_logger().warning
+        log(message)
+        return result
+
+    def _finish(self, a: _Active, status: int, message: str, outcome=None) -> None:
+        """End the goal: stop the robot (nominal zero, compliance off), report."""
+        if a.done.done():
+            return
+        self._publish_nominal(Header(frame_id=names.TOOL_FRAME), mo.STOP)
+        if a.applied is not None or a.pending is not None:
+            self.compliance_client.call_async(self._compliance_request(None))
+        a.pending = None
+        a.done.set_result((status, message, outcome))
+
+    def _publish_feature(self, feature, stamp) -> Feature:
+        self.feature_count += 1
+        msg = feature_msg(feature, self.feature_count, stamp)
+        self.feature_pub.publish(msg)
+        self.feature_pose_pub.publish(feature_pose(msg))
+        return msg
+
+    def _watchdog(self) -> None:
+        a = self.active
+        if a is None or a.done.done():
+            return
+        now = time.monotonic()
+        if a.pending is not None and now - a.pending[1] > self.service_timeout:
+            self._finish(a, GoalStatus.STATUS_ABORTED,
+                         f"{mo.CONTROLLER_SILENT}: no answer to SetCompliance within "
+                         f"{self.service_timeout:g} s; robot stopped")
+        elif now - self.last_sample_wall > self.driver_timeout:
+            self._finish(a, GoalStatus.STATUS_ABORTED,
+                         f"{mo.DRIVER_SILENT}: no complete sample (ranges, tool pose, "
+                         f"robot status, joint states) for {self.driver_timeout:g} s; "
+                         "robot stopped")
+
+    def _now(self) -> float:
+        return self.get_clock().now().nanoseconds * 1e-9
+
+
+def _duration(seconds: float) -> Duration:
+    seconds = max(seconds, 0.0)
+    whole = int(seconds)
+    return Duration(sec=whole, nanosec=min(int((seconds - whole) * 1e9), 999_999_999))
+
+
+def main(args=None) -> int:
+    """``ros2 run april_sensing sensing_server``: run the node until Ctrl-C."""
+    return run(SensingServerNode, "sensing_server", args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,557 @@
+"""The data-driven sensing strategies of Fig. 3 and 4, and the goal they run for.
+
+Pure Python (no rclpy, no pybullet): ``Sequencer`` runs one goal, sample by sample, over
+the motions of april_sensing.motions, and computes the feature with april_sensing.spmodel.
+
+Hypothesis frames (world, m and rad), as the goal gives them:
+
+PLANE
+    origin a point of the face, z its outward normal. ``length``: the side of the square
+    region around the origin the frontal pair may use (at least the pair's span).
+EDGE
+    origin at one end of the edge, x along it, z the outward normal of the face the
+    sensors follow, y into that face. ``length``: the edge's length.
+VERTEX
+    origin at the vertex, z the outward normal of a face meeting there, x and y along the
+    two edges of that face that meet at the vertex (the face on their positive sides).
+    ``length``: how far along each edge to probe.
+
+Sensed features follow april_interfaces/msg/Feature: a plane's frame has z along the
+outward normal and its origin in the middle of the first frontal pair; an edge's is eq.
+(8)'s, origin at the first sensed point, x towards the second; a vertex's has the world's
+axes.
+"""
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.stats import chi2
+
+from april_sensing import spmodel as sp
+from april_sensing.motions import (
+    BAD_GOAL,
+    COMPLIANT_FREE,
+    CONTACT,
+    CONTROLLER_SILENT,
+    INCONSISTENT,
+    NOT_FOUND,
+    OUT_OF_RANGE,
+    ROBOT_STOPPED,
+    STOP,
+    TIMEOUT,
+    Command,
+    Observation,
+    Run,
+    SensingError,
+    Settings,
+    cross_edge,
+    guarded_approach,
+    location,
+    most_reachable,
+    move_to,
+    rotation,
+    settle,
+    transfer,
+    turn_about_tool_z,
+)
+
+KINDS = {sp.VERTEX: "vertex", sp.EDGE: "edge", sp.PLANE: "plane"}
+#: A fused observation further than this quantile of chi-square from the previous
+#: estimate is not the same feature.
+FUSION_GATE = 0.999
+#: The region a plane is sensed in when the goal leaves ``length`` at 0 (m).
+DEFAULT_PLANE_REGION = 0.10
+
+
+@dataclass(frozen=True)
+class Goal:
+    """A checked SenseFeature goal (world frame; m, rad, s).
+
+    ``hypothesis`` is the location vector of the hypothesized feature frame,
+    ``hypothesis_cov`` its Cov(e) (zeros when the goal gave none), ``previous`` an earlier
+    estimate ``(x, cov)`` to fuse with, or None.
+    """
+
+    kind: int
+    hypothesis: np.ndarray
+    hypothesis_cov: np.ndarray
+    length: float
+    standoff: float
+    speed_limit: float = 0.0
+    timeout: float = 0.0
+    previous: tuple | None = None
+
+
+@dataclass(frozen=True)
+class Feature:
+    """A sensed feature: kind, location ``x`` (6,) in world, ``cov`` its Cov(e) (6, 6),
+    and the world positions (m) of the sensed points it came from, shape (n, 3)."""
+
+    kind: int
+    x: np.ndarray
+    cov: np.ndarray = field(repr=False)
+    points: np.ndarray = field(repr=False)
+
+
+@dataclass(frozen=True)
+class Outcome:
+    """How a goal ended: the feature (fused, with a previous estimate), the features
+    sensed on the way (e.g. the plane an edge lies on), the motions made, and a message.
+    ``observed`` is the feature as sensed, before fusion."""
+
+    feature: Feature
+    by_products: tuple
+    motions: tuple
+    message: str
+    observed: Feature | None = None
+
+
+def check_goal(kind, position, quaternion, ros_covariance, length, standoff, speed_limit,
+               timeout, settings: Settings, previous=None) -> Goal:
+    """Check a SenseFeature goal's fields and make a ``Goal``.
+
+    Parameters
+    ----------
+    kind : int
+    position : sequence of 3 float
+        Hypothesis origin in world (m).
+    quaternion : sequence of 4 float
+        (x, y, z, w), of unit norm (within 1e-3; normalised).
+    ros_covariance : sequence of 36 float
+        The hypothesis's ROS pose covariance (world axes); all zeros for none.
+    length, standoff, speed_limit, timeout : float
+        m, m, m/s, s.
+    settings : Settings
+    previous : tuple, optional
+        ``(kind, position, quaternion, spmodel_covariance)`` of an earlier estimate.
+
+    Raises
+    ------
+    SensingError
+        BAD_GOAL, naming the field.
+    """
+    def bad(message):
+        return SensingError(BAD_GOAL, message)
+
+    if kind not in KINDS:
+        raise bad(f"kind {kind}: unknown (VERTEX=0, EDGE=1, PLANE=2)")
+    values = {"hypothesis.pose.position": position, "hypothesis.pose.orientation": quaternion,
+              "hypothesis.covariance": ros_covariance,
+              "length": [length], "standoff": [standoff], "speed_limit": [speed_limit],
+              "timeout": [timeout]}
+    for name, value in values.items():
+        array = np.asarray(value, dtype=float)
+        if not np.all(np.isfinite(array)):
+            raise bad(f"{name} is not finite: {array.tolist()}")
+    for name in ("length", "speed_limit", "timeout"):
+        if values[name][0] < 0:
+            raise bad(f"{name} is {values[name][0]}: must be >= 0")
+    q = np.asarray(quaternion, dtype=float)
+    if abs(np.linalg.norm(q) - 1.0) > 1e-3:
+        raise bad(f"hypothesis.pose.orientation has norm {np.linalg.norm(q):.6f}, not a unit "
+                  "quaternion")
+    try:
+        x, cov = sp.from_pose_with_covariance(position, q / np.linalg.norm(q),
+                                              np.reshape(ros_covariance, (6, 6)))
+    except ValueError as error:
+        raise bad(f"hypothesis.covariance: {error}") from None
+    lo = max(settings.ranges[n][0] for n in settings.pair)
+    hi = min(settings.ranges[n][1] for n in settings.pair)
+    if not lo < standoff < hi:
+        raise bad(f"standoff {standoff} m is outside the frontal sensors' range ({lo:g}, "
+                  f"{hi:g}) m")
+    if standoff <= settings.guard_distance:
+        raise bad(f"standoff {standoff} m is within the guard distance "
+                  f"{settings.guard_distance:g} m")
+    span = settings.pair_span
+    if kind == sp.PLANE:
+        length = length or DEFAULT_PLANE_REGION
+        if length < span:
+            raise bad(f"length {length} m: the region must hold the frontal pair, "
+                      f"{span:.3f} m apart")
+    else:
+        need = span + 2 * settings.end_margin
+        if length < need:
+            raise bad(f"length {length} m: an {KINDS[kind]} needs the edge length, at least "
+                      f"{need:.3f} m (the frontal pair, {span:.3f} m apart, within "
+                      f"{settings.end_margin:g} m of each end)")
+    if rotation(x)[2, 2] < -0.2:
+        raise bad("hypothesis: the face normal (frame z) points down; the gripper cannot "
+                  "look up at a face")
+    fused = None
+    if previous is not None:
+        p_kind, p_position, p_quaternion, p_cov = previous
+        if p_kind != kind:
+            raise bad(f"previous.kind {p_kind} differs from kind {kind}")
+        try:
+            p_x, _ = sp.from_pose_with_covariance(p_position, p_quaternion, np.zeros((6, 6)))
+            p_cov = sp.check_covariance(np.reshape(np.asarray(p_cov, dtype=float), (6, 6)),
+                                        "previous.spmodel_covariance")
+        except ValueError as error:
+            raise bad(f"previous: {error}") from None
+        b = sp.binding_matrix(kind)
+        if np.linalg.matrix_rank(b @ p_cov @ b.T) < len(b):
+            raise bad("previous.spmodel_covariance: singular in the components the "
+                      f"{KINDS[kind]} binds, so it cannot be fused")
+        fused = (p_x, p_cov)
+    return Goal(kind, x, cov, float(length), float(standoff), float(speed_limit),
+                float(timeout), fused)
+
+
+# --------------------------------------------------------------------------------------------
+# Sensed frames from observations (eq. 7)
+# --------------------------------------------------------------------------------------------
+
+def pair_frame(settings: Settings, window):
+    """Fig. 3b: the frame of the frontal pair's two points, in world, from the readings
+    of a settled window of observations.
+
+    Each sample's two points are carried to the world with its reported pose and
+    averaged; the means are taken back into the last sample's tool frame, where the pair
+    frame is built from the devices' errors (the variance of a mean of n independent
+    readings, 1/n of theirs) and then carried to the world with the robot's error once:
+    both readings, and all samples of a window far shorter than the robot error's
+    correlation time, share it. Returns ``(x, cov, points)``.
+    """
+    last = window[-1]
+    world = {name: [] for name in settings.pair}
+    variances = {name: [] for name in settings.pair}
+    for obs in window:
+        for name in settings.pair:
+            reading = obs.ranges[name]
+            if not reading.valid:
+                raise SensingError(OUT_OF_RANGE, f"{name} read {reading.range} when the "
+                                   "pair frame was stored")
+            beam = sp.oplus(settings.mounts[name], [reading.range, 0, 0, 0, 0, 0])
+            world[name].append(sp.oplus(obs.tool, beam)[:3])
+            variances[name].append(reading.variance)
+    to_tool = sp.location_to_matrix(sp.ominus(last.tool))
+    local = []
+    for name in settings.pair:
+        mean = np.mean(world[name], axis=0)
+        in_tool = to_tool[:3, :3] @ mean + to_tool[:3, 3]
+        x_point = np.concatenate([in_tool, settings.mounts[name][3:]])
+        cov = np.zeros((6, 6))
+        cov[0, 0] = np.mean(variances[name]) / len(window)
+        local.append((x_point, cov))
+    x_in_tool, cov_in_tool = sp.frame_from_point_pair(*local[0], *local[1],
+                                                      x_axis_hint=[0.0, 0.0, 1.0])
+    x, cov = sp.sensed_frame(last.tool, last.tool_cov, x_in_tool, cov_in_tool)
+    points = np.array([np.mean(world[name], axis=0) for name in settings.pair])
+    return x, cov, points
+
+
+def tool_facing(normal, y_hint, origin) -> np.ndarray:
+    """A tool pose (world) looking along ``-normal`` with its y axis as near ``y_hint`` as
+    orthogonality allows, origin at ``origin``."""
+    z = -np.asarray(normal, dtype=float) / np.linalg.norm(normal)
+    y = np.asarray(y_hint, dtype=float) - (np.asarray(y_hint) @ z) * z
+    y /= np.linalg.norm(y)
+    return location(np.column_stack([np.cross(y, z), y, z]), origin)
+
+
+def pose_for_spot(settings: Settings, orientation, sensor: str, distance: float, spot):
+    """The tool pose with ``orientation`` (a location's angles are used) putting
+    ``sensor``'s beam, ``distance`` along it, at ``spot`` (world, m)."""
+    r = rotation(orientation)
+    return location(r, np.asarray(spot) - r @ settings.spot(sensor, distance))
+
+
+# --------------------------------------------------------------------------------------------
+# The strategies
+# --------------------------------------------------------------------------------------------
+
+def _search_distance(settings: Settings, goal: Goal, axis: int) -> float:
+    """How far past the hypothesis to look along one of its axes: three of its standard
+    deviations there, and at least ``settings.search``."""
+    return max(settings.search, 3.0 * float(np.sqrt(goal.hypothesis_cov[axis, axis])))
+
+
+#: Tool yaws tried for the first pair of a plane (rad, about the face normal).
+PLANE_YAWS = np.radians(np.arange(0.0, 360.0, 15.0))
+
+
+def _turned(x, angle: float) -> np.ndarray:
+    """A tool pose turned by ``angle`` about its own z axis."""
+    return sp.oplus(x, [0.0, 0.0, 0.0, 0.0, 0.0, angle])
+
+
+def sense_plane(run: Run, goal: Goal, face, phase: str = "plane"):
+    """Fig. 3 at the face point ``face`` (a location, z the outward normal): transfer
+    above it, guarded approach, compliant approach (F1), a quarter turn about the tool z
+    (F2), the plane. The first pair's direction is the one, among ``PLANE_YAWS`` about
+    the normal from the face's x axis, that keeps the joints farthest from their limits
+    through the turn. Returns the plane Feature."""
+    s = run.settings
+    r_face = rotation(face)
+    normal = r_face[:, 2]
+    spot = face[:3]
+    height = goal.standoff + s.clearance + _search_distance(s, goal, 2)
+    candidates = []
+    for yaw in PLANE_YAWS:
+        hint = np.cos(yaw) * r_face[:, 0] + np.sin(yaw) * r_face[:, 1]
+        above = location(rotation(tool_facing(normal, hint, spot)), spot + normal * height)
+        at = above.copy()
+        at[:3] = spot + normal * goal.standoff
+        candidates.append([above, at, _turned(at, np.pi / 4), _turned(at, np.pi / 2)])
+    above = candidates[most_reachable(s, run.obs.joints, candidates, "plane")][0]
+    yield from transfer(run, above, "approach", face[2])
+    travel = s.clearance + 2 * _search_distance(s, goal, 2)
+    yield from guarded_approach(run, goal.standoff, travel, "approach")
+    compliance = s.frontal_compliance(goal.standoff)
+    first = yield from settle(run, compliance, "align", "compliant approach",
+                              hold=run.obs.tool)
+    x1, c1, points1 = pair_frame(s, first)
+    yield from turn_about_tool_z(run, np.pi / 2, compliance, "rotate")
+    second = yield from settle(run, compliance, "align", "compliant rotation",
+                               hold=run.obs.tool)
+    x2, c2, points2 = pair_frame(s, second)
+    outward = -rotation(first[-1].tool)[:, 2]
+    x, cov = sp.plane_from_frames(x1, c1, x2, c2, outward=outward)
+    plane = Feature(sp.PLANE, x, cov, np.vstack([points1, points2]))
+    run.features.append(plane)
+    return plane
+
+
+def _edge_plan(s: Settings, goal: Goal, edge, plane, r_tool, start: float):
+    """For one tool orientation: per end, the watched sensor and the tool pose that puts
+    its beam on the face ``start`` in from the edge, near that end; and how far inside
+    the face the other sensor then is (m; negative: off the face)."""
+    r_edge = rotation(edge)
+    normal = rotation(plane.x)[:, 2]
+    plans, inside = [], np.inf
+    for along in (s.end_margin, goal.length - s.end_margin):
+        target = sp.oplus(edge, [along, start, 0.0, 0.0, 0.0, 0.0])[:3]
+        target = target - ((target - plane.x[:3]) @ normal) * normal    # onto the plane
+        best = None
+        for watched in s.pair:
+            other = next(n for n in s.pair if n != watched)
+            offset = r_tool @ (s.spot(other, goal.standoff) - s.spot(watched, goal.standoff))
+            a, c = offset @ r_edge[:, 0] + along, offset @ r_edge[:, 1] + start
+            margin = min(a, goal.length - a, c - start + 1e-3)
+            if best is None or margin > best[0]:
+                best = (margin, watched)
+        inside = min(inside, best[0])
+        pose = pose_for_spot(s, location(r_tool, np.zeros(3)), best[1], goal.standoff,
+                             target)
+        plans.append((best[1], pose))
+    return plans, inside
+
+
+def sense_edge(run: Run, goal: Goal, edge, plane=None):
+    """Fig. 4 for the edge hypothesis ``edge`` (x along it, z the face's outward normal,
+    y into the face): the face's plane (unless given); then, near each end, a compliant
+    motion onto the face, a guarded motion across the edge watching the frontal sensor
+    that crosses it first, and back. The frontal pair lies along or across the edge, as
+    the joint limits allow best. Returns the edge Feature."""
+    s = run.settings
+    r_edge = rotation(edge)
+    length = goal.length
+    if plane is None:
+        face = location(r_edge, sp.oplus(edge, [length / 2, s.face_inset, 0, 0, 0, 0])[:3])
+        plane = yield from sense_plane(run, goal, face)
+    normal = rotation(plane.x)[:, 2]
+    inward = r_edge[:, 1] - (r_edge[:, 1] @ normal) * normal
+    inward /= np.linalg.norm(inward)
+    compliance = s.frontal_compliance(goal.standoff)
+    # Start the crossings this far into the face from the hypothesized edge: more when the
+    # hypothesis is less certain across the edge than the default search allows for.
+    start = min(s.crossing_start + _search_distance(s, goal, 1) - s.search, s.face_inset)
+    options = []
+    for hint in (r_edge[:, 0], -r_edge[:, 0], inward, -inward):
+        r_tool = rotation(tool_facing(normal, hint, np.zeros(3)))
+        plans, inside = _edge_plan(s, goal, edge, plane, r_tool, start)
+        if inside > 0:
+            options.append((r_tool, plans))
+    if not options:
+        raise SensingError(BAD_GOAL, f"the edge, {length} m, is too short for the frontal "
+                           f"pair ({s.pair_span:.3f} m apart) to stay on the face")
+    chosen = most_reachable(s, run.obs.joints, [[p for _, p in plans] for _, plans in options],
+                            "edge")
+    r_tool, plans = options[chosen]
+    across = -(r_tool.T @ inward)
+    across[2] = 0.0
+    across /= np.linalg.norm(across)
+    points = []
+    for end, (sensor, pose) in enumerate(plans, start=1):
+        yield from move_to(run, pose, "move along the face", f"compliant motion to end {end}",
+                           compliance, COMPLIANT_FREE)
+        window = yield from settle(run, compliance, "move along the face",
+                                   f"compliant motion to end {end}", hold=pose)
+        crossing = yield from cross_edge(run, sensor, across,
+                                         start + 2 * _search_distance(s, goal, 1),
+                                         "cross edge", f"guarded motion across the edge "
+                                                       f"({sensor}, end {end})")
+        points.append(sp.sensor_point(crossing.on_face.tool, crossing.on_face.tool_cov,
+                                      s.mounts[sensor], crossing.face_distance,
+                                      crossing.face_variance, s.edge_lateral_std**2))
+        yield from move_to(run, window[-1].tool, "cross edge", f"back onto the face (end {end})")
+    x, cov = sp.edge_from_points(*points[0], *points[1])
+    feature = Feature(sp.EDGE, x, cov, np.array([p[0][:3] for p in points]))
+    run.features.append(feature)
+    return feature
+
+
+def sense_vertex(run: Run, goal: Goal):
+    """A vertex from sensed edges: the face's plane, the edge along the hypothesis x and
+    the one along its y, and their least-squares meeting point (with the plane)."""
+    s = run.settings
+    v = goal.hypothesis
+    r_v = rotation(v)
+    inset = s.face_inset
+    face = location(r_v, sp.oplus(v, [inset, inset, 0, 0, 0, 0])[:3])
+    plane = yield from sense_plane(run, goal, face)
+    edge_a = yield from sense_edge(run, goal, v, plane)
+    # The second edge: from its far end towards the vertex, z the same normal, y into
+    # the face (the hypothesis x).
+    r_b = np.column_stack([-r_v[:, 1], r_v[:, 0], r_v[:, 2]])
+    edge_b = yield from sense_edge(run, goal, location(r_b, v[:3] + goal.length * r_v[:, 1]),
+                                   plane)
+    x, cov = sp.vertex_from_features([(sp.EDGE, edge_a.x, edge_a.cov),
+                                      (sp.EDGE, edge_b.x, edge_b.cov),
+                                      (sp.PLANE, plane.x, plane.cov)])
+    return Feature(sp.VERTEX, x, cov, np.vstack([edge_a.points, edge_b.points]))
+
+
+def strategy(run: Run, goal: Goal):
+    """The whole goal: sense, then fuse with the previous estimate if there is one."""
+    if goal.kind == sp.PLANE:
+        feature = yield from sense_plane(run, goal, goal.hypothesis)
+    elif goal.kind == sp.EDGE:
+        feature = yield from sense_edge(run, goal, goal.hypothesis)
+    else:
+        feature = yield from sense_vertex(run, goal)
+    return feature
+
+
+# --------------------------------------------------------------------------------------------
+# Running a goal
+# --------------------------------------------------------------------------------------------
+
+class Sequencer:
+    """One goal, sample by sample.
+
+    ``start(obs)`` gives the first command; each ``step(obs)`` the next, until it returns
+    an ``Outcome``. It raises ``SensingError`` for a contact, a robot that stopped, a goal
+    past its timeout, a silent compliance controller, and whatever the motions find.
+
+    Parameters
+    ----------
+    goal : Goal
+    settings : Settings
+    """
+
+    def __init__(self, goal: Goal, settings: Settings):
+        self.goal, self.settings = goal, settings
+        self.run = None
+        self.generator = None
+        self.command: Command | None = None
+        self.start_time = None
+        self.compliance_since = None
+
+    @property
+    def timeout(self) -> float:
+        return self.goal.timeout or self.settings.goal_timeout
+
+    @property
+    def motions(self) -> tuple:
+        return tuple(self.run.motions) if self.run else ()
+
+    def start(self, obs: Observation) -> Command:
+        self.start_time = obs.time
+        self.run = Run(self.settings, obs, self.goal.speed_limit)
+        self.generator = strategy(self.run, self.goal)
+        self._check(obs)
+        self.command = next(self.generator)
+        return self.command
+
+    def step(self, obs: Observation):
+        """The next command, or the ``Outcome`` when the feature is sensed."""
+        self._check(obs)
+        try:
+            self.command = self.generator.send(obs)
+        except StopIteration as done:
+            return self._finish(done.value)
+        return self.command
+
+    def compliance_applied(self, obs: Observation) -> None:
+        """Tell the sequencer the controller took the current command's compliance."""
+        self.compliance_since = obs.time
+
+    def _check(self, obs: Observation) -> None:
+        if obs.contact:
+            raise SensingError(CONTACT, obs.robot_fault or "the robot touched something")
+        if obs.robot_fault:
+            raise SensingError(ROBOT_STOPPED, obs.robot_fault)
+        elapsed = obs.time - self.start_time
+        if elapsed > self.timeout:
+            raise SensingError(TIMEOUT, f"the goal took longer than {self.timeout:g} s")
+        command = self.command
+        if command is not None and command.compliance is not None:
+            since = self.compliance_since if self.compliance_since is not None else obs.time
+            last = obs.compliance_time
+            limit = self.settings.controller_timeout
+            if obs.time - since > limit and (last is None or obs.time - last > limit):
+                age = "none came" if last is None else f"the last is {obs.time - last:.2f} s old"
+                raise SensingError(CONTROLLER_SILENT, "no compliance status for "
+                                   f"{limit:g} s while the motion needs compliance ({age})")
+
+    def _finish(self, observed: Feature) -> Outcome:
+        by_products = tuple(f for f in self.run.features if f is not observed)
+        goal = self.goal
+        self._check_hypothesis(observed, by_products)
+        if goal.previous is None:
+            return Outcome(observed, by_products, self.motions,
+                           f"{KINDS[goal.kind]} sensed with {len(self.motions)} motions")
+        x_prev, cov_prev = goal.previous
+        try:
+            fusion = sp.ekf_fuse(goal.kind, x_prev, cov_prev, observed.x, observed.cov)
+        except ValueError as error:
+            raise FusionError(observed, by_products, self.motions, str(error)) from None
+        gate = chi2.ppf(FUSION_GATE, fusion.dof)
+        if fusion.mahalanobis2 > gate:
+            raise FusionError(observed, by_products, self.motions,
+                                f"squared Mahalanobis distance {fusion.mahalanobis2:.1f} "
+                                f"over the {FUSION_GATE:.1%} gate {gate:.1f} "
+                                f"({fusion.dof} dof); the observation is returned unfused")
+        fused = Feature(goal.kind, fusion.x, fusion.cov, observed.points)
+        return Outcome(fused, by_products, self.motions,
+                       f"{KINDS[goal.kind]} sensed with {len(self.motions)} motions and "
+                       f"fused with the previous estimate (squared Mahalanobis distance "
+                       f"{fusion.mahalanobis2:.2f}, {fusion.dof} dof)", observed)
+
+
+    def _check_hypothesis(self, observed: Feature, by_products) -> None:
+        """NOT_FOUND when the sensed feature is not the hypothesized one: its bound
+        components farther from the hypothesis than the gate allows, given both
+        covariances (skipped when the goal gave no covariance for them)."""
+        goal, kind = self.goal, self.goal.kind
+        b = sp.binding_matrix(kind)
+        relative = sp.oplus(sp.ominus(goal.hypothesis), observed.x)
+        j = sp.differential_jacobian(relative)
+        hyp_cov = b @ j @ goal.hypothesis_cov @ j.T @ b.T
+        if np.linalg.matrix_rank(hyp_cov, tol=1e-15) < len(b):
+            return
+        error = sp.bound_error(kind, observed.x, goal.hypothesis)
+        d2 = float(error @ np.linalg.solve(hyp_cov + b @ observed.cov @ b.T, error))
+        gate = chi2.ppf(FUSION_GATE, len(b))
+        if d2 > gate:
+            raise FusionError(observed, by_products, self.motions,
+                              f"the {KINDS[kind]} sensed is not the one hypothesized: "
+                              f"squared Mahalanobis distance {d2:.1f} over the "
+                              f"{FUSION_GATE:.1%} gate {gate:.1f} (another surface?); the "
+                              "sensed feature is returned", cause=NOT_FOUND)
+
+
+class FusionError(SensingError):
+    """The sensed feature does not match the hypothesis (NOT_FOUND) or the previous
+    estimate (INCONSISTENT); it is kept, unfused, in ``outcome``."""
+
+    def __init__(self, observed: Feature, by_products, motions, message: str,
+                 cause: str = INCONSISTENT):
+        super().__init__(cause, message)
+        self.outcome = Outcome(observed, tuple(by_products), tuple(motions),
+                               f"{cause}: {message}", observed)
+
+
+STOPPED = Command(STOP, None, "stopped", 0)

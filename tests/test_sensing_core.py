@@ -1,0 +1,267 @@
+"""The sensing core without a simulator: goals, motions on synthetic observations, the
+sequencer's checks, the error measures and the inverse kinematics it plans with."""
+
+import numpy as np
+import pytest
+
+from april_description import puma560
+from april_description.cell import load_cell
+from april_sensing import motions as mo
+from april_sensing import spmodel as sp
+from april_sensing import strategies as st
+
+CELL = load_cell()
+SETTINGS = mo.Settings.from_cell(CELL)
+TOOL_COV = np.diag([1e-6] * 3 + [4e-6] * 3)
+DOWN = np.array([0.6, 0.0, 0.31, 0.0, np.pi / 2, 0.0])   # a pose (only its numbers matter)
+
+
+def observation(time, tool=DOWN, reading=0.05, variance=1e-6, **kwargs):
+    ranges = {n: mo.Reading(reading, variance) for n in CELL.sensors}
+    ranges.update(kwargs.pop("ranges", {}))
+    return mo.Observation(time=time, tool=np.asarray(tool, dtype=float), tool_cov=TOOL_COV,
+                          ranges=ranges, **kwargs)
+
+
+def goal_fields(**changes):
+    x = np.array([0.62, -0.05, 0.26, 0.0, 0.0, 0.3])
+    position, quaternion, ros_cov = sp.to_pose_with_covariance(x, np.eye(6) * 1e-4)
+    fields = dict(kind=sp.PLANE, position=position, quaternion=quaternion,
+                  ros_covariance=ros_cov.ravel(), length=0.0, standoff=0.05,
+                  speed_limit=0.0, timeout=0.0)
+    fields.update(changes)
+    return fields
+
+
+def test_a_good_goal_is_taken_with_the_servers_defaults():
+    goal = st.check_goal(**goal_fields(), settings=SETTINGS)
+    assert goal.kind == sp.PLANE and goal.length == st.DEFAULT_PLANE_REGION
+    np.testing.assert_allclose(goal.hypothesis[:3], [0.62, -0.05, 0.26])
+    np.testing.assert_allclose(np.diag(goal.hypothesis_cov), 1e-4, rtol=1e-9)
+
+
+@pytest.mark.parametrize(("changes", "message"), [
+    ({"kind": 7}, "kind 7: unknown (VERTEX=0, EDGE=1, PLANE=2)"),
+    ({"standoff": float("nan")}, "standoff is not finite"),
+    ({"position": [0.6, float("inf"), 0.2]}, "hypothesis.pose.position is not finite"),
+    ({"quaternion": [0.0, 0.0, 0.0, 0.5]}, "norm 0.500000, not a unit quaternion"),
+    ({"ros_covariance": -np.eye(6).ravel()}, "hypothesis.covariance: "),
+    ({"standoff": 0.35}, "standoff 0.35 m is outside the frontal sensors' range (0.02, 0.3)"),
+    ({"standoff": 0.022}, "within the guard distance"),
+    ({"length": 0.05}, "the region must hold the frontal pair, 0.072 m apart"),
+    ({"kind": sp.EDGE, "length": 0.09}, "an edge needs the edge length, at least 0.112 m"),
+    ({"speed_limit": -1.0}, "speed_limit is -1.0: must be >= 0"),
+    ({"quaternion": [1.0, 0.0, 0.0, 0.0]}, "the face normal (frame z) points down"),
+])
+def test_bad_goals_are_refused_naming_the_field(changes, message):
+    with pytest.raises(mo.SensingError) as error:
+        st.check_goal(**goal_fields(**changes), settings=SETTINGS)
+    assert error.value.cause == mo.BAD_GOAL
+    assert message in str(error.value)
+
+
+def test_a_previous_estimate_must_be_of_the_same_kind_and_fusable():
+    fields = goal_fields()
+    previous = (sp.EDGE, fields["position"], fields["quaternion"], np.eye(6).ravel())
+    with pytest.raises(mo.SensingError, match="previous.kind 1 differs from kind 2"):
+        st.check_goal(**fields, settings=SETTINGS, previous=previous)
+    singular = (sp.PLANE, fields["position"], fields["quaternion"], np.zeros(36))
+    with pytest.raises(mo.SensingError, match="singular in the components the plane binds"):
+        st.check_goal(**fields, settings=SETTINGS, previous=singular)
+    fine = (sp.PLANE, fields["position"], fields["quaternion"], np.eye(6).ravel() * 1e-6)
+    assert st.check_goal(**fields, settings=SETTINGS, previous=fine).previous is not None
+
+
+def test_servo_twist_points_at_the_target_and_respects_the_speed_limits():
+    target = sp.oplus(DOWN, [0.3, 0.0, 0.0, 0.0, 0.0, 0.5])
+    twist, distance, angle = mo.servo_twist(DOWN, target, 0.05, 0.4, 2.0)
+    np.testing.assert_allclose(twist, [0.05, 0, 0, 0, 0, 0.4], atol=1e-12)
+    assert distance == pytest.approx(0.3) and angle == pytest.approx(0.5)
+    near = sp.oplus(DOWN, [0.001, -0.002, 0.0, 0.0, 0.0, 0.0])
+    twist, _, _ = mo.servo_twist(DOWN, near, 0.05, 0.4, 2.0, free=mo.COMPLIANT_FREE)
+    np.testing.assert_allclose(twist, [0.002, -0.004, 0, 0, 0, 0], atol=1e-12)
+
+
+def test_rotation_vector_inverts_the_rotation_of_any_angle():
+    rng = np.random.default_rng(3)
+    for angle in (1e-12, 0.3, 2.0, np.pi - 1e-9, np.pi):
+        axis = rng.normal(size=3)
+        axis /= np.linalg.norm(axis)
+        k = sp.skew(axis)
+        r = np.eye(3) + np.sin(angle) * k + (1 - np.cos(angle)) * k @ k
+        w = mo.rotation_vector(r)
+        assert np.linalg.norm(w) == pytest.approx(angle, abs=1e-9)
+        if angle > 1e-6:
+            assert abs(abs(w @ axis) - angle) < 1e-6
+
+
+def drive(generator, observations):
+    """Send observations to a motion until it returns; the commands it gave, its value."""
+    commands = [next(generator)]
+    for obs in observations:
+        try:
+            commands.append(generator.send(obs))
+        except StopIteration as done:
+            return commands, done.value
+    raise AssertionError("the motion did not end")
+
+
+def test_a_guarded_approach_stops_when_both_frontal_sensors_are_in_reach():
+    run = mo.Run(SETTINGS, observation(0.0, reading=float("inf")))
+    far = [observation(0.01 * k, reading=float("inf")) for k in range(1, 5)]
+    near = observation(0.05, ranges={"rf": mo.Reading(0.06, 1e-6),
+                                     "lf": mo.Reading(0.062, 1e-6)})
+    commands, last = drive(mo.guarded_approach(run, 0.05, 0.1, "approach"), [*far, near])
+    assert last is near
+    assert all(c.compliance is None and c.twist[2] == SETTINGS.approach_speed
+               for c in commands)
+    assert run.motions == ["guarded approach"]
+
+
+def test_a_guarded_approach_that_meets_nothing_ends_not_found():
+    run = mo.Run(SETTINGS, observation(0.0, reading=float("inf")))
+    moving = (observation(0.01 * k, tool=DOWN + [0, 0, -0.005 * k, 0, 0, 0],
+                          reading=float("inf")) for k in range(1, 100))
+    with pytest.raises(mo.SensingError) as error:
+        drive(mo.guarded_approach(run, 0.05, 0.1, "approach"), moving)
+    assert error.value.cause == mo.NOT_FOUND
+    assert "no surface within 0.062 m of the frontal sensors" in str(error.value)
+    assert "rf +inf (no return)" in str(error.value)
+
+
+def test_every_motion_stops_for_a_sensor_nearer_than_the_guard_distance():
+    run = mo.Run(SETTINGS, observation(0.0, reading=float("inf")))
+    close = observation(0.01, reading=float("inf"), ranges={"re": mo.Reading(0.021, 1e-6)})
+    with pytest.raises(mo.SensingError) as error:
+        drive(mo.guarded_approach(run, 0.05, 0.1, "approach"), [close])
+    assert error.value.cause == mo.OBSTACLE
+    assert "re read 0.021 m, nearer than the guard distance 0.025 m" in str(error.value)
+
+
+def crossing_observations(edge_at: float, spike_at=None, noise=0.0, seed=0):
+    """The rf reading over a guarded crossing at 1 mm per sample: the face (5 cm) until
+    ``edge_at`` mm, then the table (11 cm); a single spike at ``spike_at``."""
+    rng = np.random.default_rng(seed)
+    out = []
+    for k in range(1, 200):
+        tool = DOWN + [0.001 * k, 0, 0, 0, 0, 0]
+        d = 0.05 if k < edge_at else 0.11
+        if k == spike_at:
+            d = 0.058
+        out.append(observation(0.01 * k, tool=tool, reading=d + rng.normal(0.0, noise)))
+    return out
+
+
+def test_a_crossing_stores_the_last_point_on_the_face_and_ignores_one_spike():
+    run = mo.Run(SETTINGS, observation(0.0))
+    motion = mo.cross_edge(run, "rf", [1.0, 0.0, 0.0], 0.15, "cross edge", "crossing")
+    commands, crossing = drive(motion, crossing_observations(edge_at=60, spike_at=30))
+    assert crossing.on_face.time == pytest.approx(0.59)   # the last sample before the edge
+    assert crossing.off_face.time == pytest.approx(0.01 * (60 + SETTINGS.jump_samples - 1))
+    assert crossing.face_distance == pytest.approx(0.05, abs=2e-4)   # the spike is averaged
+    assert crossing.travelled == pytest.approx(0.059)
+    assert all(c.compliance is None for c in commands)
+    np.testing.assert_allclose(commands[-1].twist[:3], [SETTINGS.crossing_speed, 0, 0])
+
+
+def test_a_crossing_that_starts_off_the_face_or_finds_no_edge_is_not_found():
+    run = mo.Run(SETTINGS, observation(0.0, reading=float("inf")))
+    motion = mo.cross_edge(run, "rf", [1.0, 0.0, 0.0], 0.05, "cross edge", "crossing")
+    with pytest.raises(mo.SensingError, match="rf read \\+inf .* at the start of the crossing"):
+        drive(motion, [])
+    run = mo.Run(SETTINGS, observation(0.0))
+    motion = mo.cross_edge(run, "rf", [1.0, 0.0, 0.0], 0.05, "cross edge", "crossing")
+    with pytest.raises(mo.SensingError) as error:
+        drive(motion, crossing_observations(edge_at=1000))
+    assert error.value.cause == mo.NOT_FOUND and "saw no edge in 0.05" in str(error.value)
+
+
+def test_a_compliant_motion_ends_when_a_beam_leaves_the_surface_or_its_range():
+    compliance = SETTINGS.frontal_compliance(0.05)
+    for reading, cause in ((0.09, mo.NOT_FOUND), (float("inf"), mo.OUT_OF_RANGE)):
+        run = mo.Run(SETTINGS, observation(0.0))
+        off = [observation(0.01 * k, ranges={"lf": mo.Reading(reading, 1e-6)})
+               for k in range(1, 40)]
+        with pytest.raises(mo.SensingError) as error:
+            drive(mo.settle(run, compliance, "align", "compliant approach"), off)
+        assert error.value.cause == cause and "lf read" in str(error.value)
+
+
+def test_settling_waits_for_the_standoff_and_returns_the_window():
+    compliance = SETTINGS.frontal_compliance(0.05)
+    run = mo.Run(SETTINGS, observation(0.0, reading=0.056))
+    approaching = [observation(0.01 * k, reading=0.05 + 0.006 * np.exp(-k / 10))
+                   for k in range(1, 200)]
+    commands, window = drive(mo.settle(run, compliance, "align", "compliant approach"),
+                             approaching)
+    assert all(c.compliance is compliance for c in commands)
+    means = np.mean([o.ranges["rf"].range for o in window])
+    assert abs(means - 0.05) <= SETTINGS.settle_tolerance
+    assert window[-1].time - window[0].time >= SETTINGS.settle_time - 1e-9
+
+
+def test_the_sequencer_stops_for_contact_a_stopped_robot_a_timeout_and_a_silent_controller():
+    goal = st.check_goal(**goal_fields(timeout=5.0), settings=SETTINGS)
+    cases = [
+        (observation(0.02, contact=True, robot_fault="contact: finger touched box_1"),
+         mo.CONTACT, "finger touched box_1"),
+        (observation(0.02, robot_fault="puma_joint_5 would pass its limit"),
+         mo.ROBOT_STOPPED, "joint_5"),
+        (observation(6.0), mo.TIMEOUT, "longer than 5 s"),
+    ]
+    for obs, cause, text in cases:
+        sequencer = st.Sequencer(goal, SETTINGS)
+        sequencer.start(observation(0.0, reading=float("inf")))
+        with pytest.raises(mo.SensingError) as error:
+            sequencer.step(obs)
+        assert error.value.cause == cause and text in str(error.value)
+    sequencer = st.Sequencer(goal, SETTINGS)
+    sequencer.start(observation(0.0))
+    sequencer.step(observation(0.1, compliance_time=0.1))
+    # as if the motion now needed compliance, and the controller took it at t = 0
+    sequencer.command = mo.Command(mo.STOP, SETTINGS.frontal_compliance(0.05), "align", 0)
+    sequencer.compliance_applied(observation(0.0))
+    with pytest.raises(mo.SensingError) as error:
+        sequencer.step(observation(0.7, compliance_time=0.1))
+    assert error.value.cause == mo.CONTROLLER_SILENT
+    assert "the last is 0.60 s old" in str(error.value)
+
+
+def test_a_pose_out_of_reach_is_refused_before_any_motion():
+    far = goal_fields(position=[1.3, 0.0, 0.3])
+    sequencer = st.Sequencer(st.check_goal(**far, settings=SETTINGS), SETTINGS)
+    start = np.radians([8.91, -48.85, -2.58, -14.11, -39.42, 10.99])
+    with pytest.raises(mo.SensingError) as error:
+        sequencer.start(observation(0.0, joints=start))
+    assert error.value.cause == mo.OUT_OF_REACH
+
+
+@pytest.mark.parametrize("kind", [sp.VERTEX, sp.EDGE, sp.PLANE])
+def test_bound_error_is_the_bound_part_of_a_small_differential_location(kind):
+    rng = np.random.default_rng(kind)
+    b = sp.binding_matrix(kind)
+    free = np.eye(6) - b.T @ b
+    for _ in range(20):
+        x = np.concatenate([rng.uniform(-1, 1, 3), rng.uniform(-1.2, 1.2, 3)])
+        e = rng.normal(0.0, 1e-4, 6)
+        truth = sp.oplus(sp.oplus(x, e), free @ rng.normal(0.0, 0.3, 6) * [1, 1, 1, 0, 0, 0])
+        if kind == sp.PLANE:       # a plane's frame may also turn about its normal
+            truth = sp.oplus(truth, [0, 0, 0, 0, 0, rng.uniform(-3, 3)])
+        np.testing.assert_allclose(sp.bound_error(kind, x, truth), b @ e, atol=2e-7)
+    cov = np.eye(6) * 1e-8
+    assert sp.nees(kind, x, cov, sp.oplus(x, np.full(6, 1e-4))) == pytest.approx(len(b),
+                                                                             rel=1e-3)
+
+
+def test_inverse_kinematics_reaches_a_pose_and_reports_its_margin():
+    q0 = np.radians([8.91, -48.85, -2.58, -14.11, -39.42, 10.99])
+    tool = CELL.gripper.tool_in_flange
+    target = puma560.forward_kinematics(q0 + np.radians([5, -4, 6, 10, 8, -20]), tool)
+    q, converged = puma560.inverse_kinematics(target, q0, tool)
+    assert converged
+    np.testing.assert_allclose(puma560.forward_kinematics(q, tool), target, atol=1e-6)
+    assert puma560.limit_margin(q) == pytest.approx(
+        np.min(puma560.JOINT_LIMITS - np.abs(q)))
+    unreachable = target.copy()
+    unreachable[:3, 3] = [2.0, 0.0, 0.5]
+    assert not puma560.inverse_kinematics(unreachable, q0, tool)[1]

@@ -1,0 +1,199 @@
+"""The SenseFeature action server over ROS, end to end with the simulator (synchronous
+mode) and the compliance controller: a plane and an edge of the default scene from a
+hypothesis off the truth, feedback and features, cancel, a second goal, bad goals, and a
+silent driver or controller."""
+
+from pathlib import Path
+
+import numpy as np
+from action_msgs.msg import GoalStatus
+from geometry_msgs.msg import PoseWithCovarianceStamped
+from rclpy.action import ActionClient
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, QoSProfile
+from ros_harness import april_command
+from test_control_node import controller
+from test_sensing_sim import assert_within_3_sigma
+from test_sim_node import Inbox, sim_node
+
+from april_description import names
+from april_description.models import load_models
+from april_interfaces.action import SenseFeature
+from april_interfaces.msg import Feature, ObjectPoseArray, RobotStatus
+from april_sensing import conversions
+from april_sensing import spmodel as sp
+from april_sensing.conversions import feature_from_msg
+from april_sensing.sensing_node import SensingServerNode
+from april_sim import offline
+
+LIBRARY = load_models()
+LATCHED = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+def server(ros, **parameters):
+    overrides = [Parameter(k, value=v) for k, v in parameters.items()]
+    return ros.add(SensingServerNode(context=ros.context, parameter_overrides=overrides))
+
+
+def cell(ros, seed=1):
+    """The simulator, the controller and the server; a probe node with inboxes."""
+    sim = sim_node(ros, time_mode="synchronous", seed=seed)
+    controller(ros, use_sim_time=True)
+    node = server(ros, use_sim_time=True)
+    probe = ros.node("probe")
+    inboxes = {
+        "objects": Inbox(probe, ObjectPoseArray, names.TRUE_OBJECTS, LATCHED),
+        "status": Inbox(probe, RobotStatus, names.ROBOT_STATUS),
+        "features": Inbox(probe, Feature, names.FEATURES),
+        "poses": Inbox(probe, PoseWithCovarianceStamped, names.FEATURE_POSES),
+    }
+    client = ActionClient(probe, SenseFeature, names.SENSE_FEATURE)
+    assert client.wait_for_server(timeout_sec=10.0)
+    return sim, node, probe, client, inboxes
+
+
+def true_scene(ros, objects):
+    """The scene as the simulator's ground truth topic gives it."""
+    ros.wait_for(lambda: len(objects) > 0, 10.0, "the ground truth")
+
+    class Scene:  # what offline.true_* read: objects with name, model, pose
+        pass
+
+    scene = Scene()
+    scene.objects = []
+    for o in objects.last.objects:
+        x, _ = sp.from_pose_with_covariance(
+            [o.pose.position.x, o.pose.position.y, o.pose.position.z],
+            [o.pose.orientation.x, o.pose.orientation.y, o.pose.orientation.z,
+             o.pose.orientation.w], np.zeros((6, 6)))
+        item = Scene()
+        item.name, item.model, item.pose = o.name, o.model, sp.location_to_matrix(x)
+        scene.objects.append(item)
+    return scene
+
+
+OFF = (0.01, np.radians(3.0))     # the hypotheses' standard deviations (m, rad)
+
+
+def goal_msg(kind, hypothesis, length=0.0):
+    return conversions.goal_msg(kind, hypothesis, np.diag([OFF[0]**2] * 3 + [OFF[1]**2] * 3),
+                                length)
+
+
+def send(ros, client, goal, feedback=None):
+    sent = ros.result(client.send_goal_async(goal, feedback_callback=feedback), 10.0,
+                      "the goal's acceptance")
+    return sent
+
+
+def test_a_plane_is_sensed_over_ros_within_3_sigma_of_the_ground_truth(ros):
+    sim, node, probe, client, inbox = cell(ros, seed=3)
+    truth = offline.true_face(true_scene(ros, inbox["objects"]), LIBRARY, "box_1", "face_1")
+    feedback = []
+    handle = send(ros, client, goal_msg(sp.PLANE, offline.perturbed(truth, 0.01,
+                                                                   np.radians(3.0))),
+                  feedback.append)
+    assert handle.accepted
+    answer = ros.result(handle.get_result_async(), 100.0, "the plane")
+    result = answer.result
+    assert answer.status == GoalStatus.STATUS_SUCCEEDED, result.message
+    kind, x, cov = feature_from_msg(result.feature)
+    assert kind == sp.PLANE and result.feature.header.frame_id == names.WORLD_FRAME
+    assert_within_3_sigma(sp.PLANE, type("F", (), {"x": x, "cov": cov}), truth)
+    assert len(result.feature.support_points) == 4
+    assert result.motions[:3] == ["transfer", "descent", "guarded approach"]
+    assert 5.0 < result.duration.sec < 60
+    assert sim.sim.contact_count == 0 and inbox["status"].last.contacts == 0
+    phases = {f.feedback.phase for f in feedback}
+    assert {"approach", "align", "rotate"} <= phases
+    assert all(len(f.feedback.ranges) == 6 for f in feedback)
+    ros.wait_for(lambda: len(inbox["features"]) == 1 and len(inbox["poses"]) == 1, 5.0,
+                 "the feature on both topics")
+    assert inbox["features"].last.id == result.feature.id
+    np.testing.assert_allclose(inbox["poses"].last.pose.covariance,
+                               result.feature.pose.covariance)
+
+
+def test_the_sense_client_senses_an_edge_and_prints_it(ros):
+    sim, node, probe, client, inbox = cell(ros, seed=4)
+    truth = offline.true_edge(true_scene(ros, inbox["objects"]), LIBRARY, "box_1", 4, 5,
+                              "face_1")
+    hyp = offline.perturbed(truth, 0.01, np.radians(3.0))
+    direction = sp.angles_to_rotation(hyp[3:])[:, 0]
+    out = ros.run([*april_command(), "run", "april_sensing", "sense", "edge",
+                   *(f"{v:.5f}" for v in hyp[:3]), "--direction",
+                   *(f"{v:.5f}" for v in direction), "--length", "0.16"], timeout=110)
+    assert out.returncode == 0, out.stdout + out.stderr
+    assert "goal accepted: edge" in out.stdout and "status: SUCCEEDED" in out.stdout
+    assert "feedback: motion" in out.stdout and "std dphi:" in out.stdout
+    ros.wait_for(lambda: len(inbox["features"]) == 2, 5.0, "the plane and the edge")
+    plane_msg, edge_msg = inbox["features"].messages
+    assert (plane_msg.kind, edge_msg.kind) == (sp.PLANE, sp.EDGE)
+    _, x, cov = feature_from_msg(edge_msg)
+    assert_within_3_sigma(sp.EDGE, type("F", (), {"x": x, "cov": cov}), truth)
+    assert sim.sim.contact_count == 0
+
+
+def test_cancel_stops_the_robot_and_a_second_goal_is_rejected(ros):
+    sim, node, probe, client, inbox = cell(ros, seed=5)
+    truth = offline.true_face(true_scene(ros, inbox["objects"]), LIBRARY, "box_1", "face_1")
+    feedback = []
+    handle = send(ros, client, goal_msg(sp.PLANE, truth), feedback.append)
+    ros.wait_for(lambda: any(f.feedback.motion_index >= 1 for f in feedback), 30.0,
+                 "the descent")
+    second = send(ros, client, goal_msg(sp.PLANE, truth))
+    assert not second.accepted
+    moving = inbox["status"].last
+    assert moving.state == RobotStatus.MOVING
+    ros.result(handle.cancel_goal_async(), 5.0, "the cancel")
+    answer = ros.result(handle.get_result_async(), 10.0, "the canceled result")
+    assert answer.status == GoalStatus.STATUS_CANCELED
+    assert "canceled: robot stopped" in answer.result.message
+    ros.wait_for(lambda: inbox["status"].last.state == RobotStatus.IDLE, 10.0, "a stop")
+    stopped = inbox["status"].last
+    commanded = stopped.commanded
+    assert commanded.linear.z == 0.0 and commanded.angular.z == 0.0
+    assert sim.sim.contact_count == 0
+    again = send(ros, client, goal_msg(sp.PLANE, truth))      # free for the next goal
+    assert again.accepted
+    ros.result(again.cancel_goal_async(), 5.0, "the second cancel")
+
+
+def test_a_bad_goal_from_april_send_goal_is_aborted_naming_the_field(ros):
+    server(ros)
+    controller(ros)
+    out = ros.run([*april_command(), "send-goal", names.SENSE_FEATURE,
+                   "april_interfaces/action/SenseFeature",
+                   "{kind: 2, standoff: 0.5, hypothesis: {pose: {orientation: {w: 1.0}}}}"])
+    assert out.returncode != 0 or "ABORTED" in out.stdout
+    assert "goal rejected, robot not moved: bad goal: standoff 0.5 m is outside" in out.stdout
+    out = ros.run([*april_command(), "send-goal", names.SENSE_FEATURE,
+                   "april_interfaces/action/SenseFeature",
+                   "{kind: 2, standoff: 0.05, hypothesis: {pose: {orientation: {w: 0.5}}}}"])
+    assert "not a unit quaternion" in out.stdout
+
+
+def test_a_silent_driver_or_a_missing_controller_aborts_with_the_cause(ros):
+    node = server(ros, driver_timeout=0.5)
+    probe = ros.node("probe")
+    client = ActionClient(probe, SenseFeature, names.SENSE_FEATURE)
+    assert client.wait_for_server(timeout_sec=10.0)
+    goal = goal_msg(sp.PLANE, np.array([0.62, -0.05, 0.26, 0.0, 0.0, 0.0]))
+    answer = ros.result(send(ros, client, goal).get_result_async(), 10.0, "the result")
+    assert answer.status == GoalStatus.STATUS_ABORTED
+    assert "no /april/set_compliance service" in answer.result.message
+    controller(ros)                               # a controller, but no driver publishing
+    ros.wait_for(node.compliance_client.service_is_ready, 10.0, "the controller")
+    answer = ros.result(send(ros, client, goal).get_result_async(), 10.0, "the result")
+    assert answer.status == GoalStatus.STATUS_ABORTED
+    assert answer.result.message.startswith("driver silent: no complete sample")
+
+
+def test_docs_describe_every_parameter_of_the_server(ros):
+    node = server(ros)
+    docs = (Path(__file__).resolve().parents[1] / "docs" / "sensing.md").read_text()
+    declared = set(node._parameters) - {"use_sim_time", "start_type_description_service"}
+    assert declared and not [p for p in declared if f"`{p}`" not in docs]
+    described = node.describe_parameter("crossing_speed")
+    assert described.read_only and "across an edge" in described.description
+    assert described.floating_point_range[0].to_value == 0.05

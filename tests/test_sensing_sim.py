@@ -1,0 +1,174 @@
+"""The sensing strategies end to end on the simulated cell, without ROS (april_sim.offline:
+the simulator, the compliance law and the sequencer in one loop, with the synchronous
+mode's timing). The ROS shell is tested in test_sensing_node.py."""
+
+import numpy as np
+import pytest
+from scipy.stats import chi2
+from sim_tools import make_sim, scene_file
+
+from april_description.cell import load_cell
+from april_description.models import load_models
+from april_sensing import motions as mo
+from april_sensing import spmodel as sp
+from april_sensing import strategies as st
+from april_sim import offline
+from april_sim.scene import load_scene
+from april_sim.simulation import CONTACT
+
+CELL = load_cell()
+LIBRARY = load_models()
+SCENE = load_scene(LIBRARY)
+SETTINGS = mo.Settings.from_cell(CELL)
+OFF_POSITION, OFF_ANGLE = 0.01, np.radians(3.0)   # how far off the hypotheses are
+
+
+def goal_for(kind, hypothesis, length=0.0, standoff=0.05, previous=None, **fields):
+    position, quaternion, ros_cov = sp.to_pose_with_covariance(
+        hypothesis, np.diag([OFF_POSITION**2] * 3 + [OFF_ANGLE**2] * 3))
+    values = dict(speed_limit=0.0, timeout=0.0)
+    values.update(fields)
+    return st.check_goal(kind, position, quaternion, ros_cov.ravel(), length, standoff,
+                         settings=SETTINGS, previous=previous, **values)
+
+
+def sense(goal, seed=1, sim=None, **settings):
+    sim = sim or make_sim(seed=seed)
+    try:
+        return offline.run_goal(sim, st.Sequencer(goal, mo.Settings.from_cell(CELL,
+                                                                             **settings)))
+    finally:
+        sim.close()
+
+
+def assert_within_3_sigma(kind, feature, truth):
+    b = sp.binding_matrix(kind)
+    error = sp.bound_error(kind, feature.x, truth)
+    std = np.sqrt(np.diag(b @ feature.cov @ b.T))
+    assert np.all(np.abs(error) <= 3.0 * std), (error, std)
+    assert sp.nees(kind, feature.x, feature.cov, truth) < chi2.ppf(0.997, len(b))
+
+
+def test_the_box_top_is_sensed_within_3_sigma_without_contact():
+    truth = offline.true_face(SCENE, LIBRARY, "box_1", "face_1")
+    run = sense(goal_for(sp.PLANE, offline.perturbed(truth, OFF_POSITION, OFF_ANGLE)))
+    assert run.error is None and run.contacts == 0
+    plane = run.outcome.feature
+    assert plane.kind == sp.PLANE and plane.points.shape == (4, 2, 3)[:0] + (4, 3)
+    assert_within_3_sigma(sp.PLANE, plane, truth)
+    assert sp.angles_to_rotation(plane.x[3:])[2, 2] > 0.99          # outward: up
+    assert run.outcome.motions == ("transfer", "descent", "guarded approach",
+                                   "compliant approach", "compliant rotation")
+
+
+def test_an_edge_of_the_box_top_is_sensed_within_3_sigma_with_its_plane():
+    truth = offline.true_edge(SCENE, LIBRARY, "box_1", 4, 5, "face_1")
+    run = sense(goal_for(sp.EDGE, offline.perturbed(truth, OFF_POSITION, OFF_ANGLE),
+                         length=0.16), seed=2)
+    assert run.error is None and run.contacts == 0
+    edge = run.outcome.feature
+    assert_within_3_sigma(sp.EDGE, edge, truth)
+    # x from the first point towards the second, as the hypothesis runs
+    assert sp.angles_to_rotation(edge.x[3:])[:, 0] @ sp.angles_to_rotation(truth[3:])[:, 0] > 0.99
+    (plane,) = run.outcome.by_products
+    assert_within_3_sigma(sp.PLANE, plane, offline.true_face(SCENE, LIBRARY, "box_1", "face_1"))
+    crossings = [m for m in run.outcome.motions if m.startswith("guarded motion across")]
+    assert len(crossings) == 2
+
+
+def test_a_vertex_is_located_from_its_two_edges_and_face():
+    truth = offline.true_vertex(SCENE, LIBRARY, "box_1", 4, 5, 7, "face_1")
+    run = sense(goal_for(sp.VERTEX, offline.perturbed(truth, OFF_POSITION, OFF_ANGLE),
+                         length=0.12), seed=3)
+    assert run.error is None and run.contacts == 0
+    vertex = run.outcome.feature
+    assert_within_3_sigma(sp.VERTEX, vertex, np.concatenate([truth[:3], np.zeros(3)]))
+    assert [f.kind for f in run.outcome.by_products] == [sp.PLANE, sp.EDGE, sp.EDGE]
+    assert len(vertex.points) == 4
+
+
+def test_a_second_observation_is_fused_and_a_wrong_previous_is_refused_unfused():
+    truth = offline.true_face(SCENE, LIBRARY, "box_1", "face_1")
+    first = sense(goal_for(sp.PLANE, truth), seed=4).outcome.feature
+    position, quaternion, _ = sp.to_pose_with_covariance(first.x, first.cov)
+    previous = (sp.PLANE, position, quaternion, first.cov.ravel())
+    run = sense(goal_for(sp.PLANE, truth, previous=previous), seed=5)
+    assert run.error is None and "fused with the previous estimate" in run.outcome.message
+    b = sp.binding_matrix(sp.PLANE)
+    fused, observed = run.outcome.feature, run.outcome.observed
+    assert np.all(np.diag(b @ fused.cov @ b.T) < np.diag(b @ observed.cov @ b.T))
+    assert_within_3_sigma(sp.PLANE, fused, truth)
+    wrong = sp.oplus(first.x, [0.0, 0.0, 0.03, 0.0, 0.0, 0.0])     # 3 cm higher
+    position, quaternion, _ = sp.to_pose_with_covariance(wrong, first.cov)
+    run = sense(goal_for(sp.PLANE, truth,
+                         previous=(sp.PLANE, position, quaternion, first.cov.ravel())), seed=6)
+    assert run.error.cause == mo.INCONSISTENT and "returned unfused" in str(run.error)
+    assert run.outcome.feature is run.outcome.observed      # nothing lost
+
+
+def test_a_plane_where_there_is_none_is_not_found():
+    empty_spot = np.array([0.72, -0.25, 0.30, 0.0, 0.0, 0.0])   # 10 cm over the table
+    run = sense(goal_for(sp.PLANE, empty_spot), seed=7)
+    assert run.error.cause == mo.NOT_FOUND and "no surface within" in str(run.error)
+    assert run.contacts == 0
+
+
+def test_a_face_smaller_than_hypothesized_is_not_found():
+    """The box top hypothesized 5 mm from its -x end: one beam reaches the face, the other
+    misses it."""
+    top = offline.true_face(SCENE, LIBRARY, "box_1", "face_1")
+    run = sense(goal_for(sp.PLANE, sp.oplus(top, [-0.075, 0.0, 0.0, 0.0, 0.0, 0.0])), seed=8)
+    assert run.error.cause == mo.NOT_FOUND and "not on one face" in str(run.error)
+    assert run.contacts == 0
+
+
+def test_a_standoff_the_surface_cannot_be_seen_at_is_out_of_range(tmp_path):
+    """The default table is dark: seen up to about 0.18 m. The guarded approach finds it
+    there, and holding a 0.19 m standoff takes the beams out of their range."""
+    table = np.array([0.72, -0.25, 0.20, 0.0, 0.0, 0.0])
+    run = sense(goal_for(sp.PLANE, table, standoff=0.19), seed=9)
+    assert run.error.cause == mo.OUT_OF_RANGE and "+inf (no return)" in str(run.error)
+
+
+def test_a_goal_past_its_timeout_stops():
+    truth = offline.true_face(SCENE, LIBRARY, "box_1", "face_1")
+    run = sense(goal_for(sp.PLANE, truth, timeout=3.0), seed=10)
+    assert run.error.cause == mo.TIMEOUT and "longer than 3 s" in str(run.error)
+    assert run.sim_time < 3.2
+
+
+def test_a_robot_in_contact_aborts_the_goal_with_the_contact(tmp_path):
+    sim = make_sim(seed=11)
+    for _ in range(900):                     # drive the tool down onto the box
+        sim.command("nominal", [0.0, 0.0, 0.05, 0.0, 0.0, 0.0])
+        if sim.step().state == CONTACT:
+            break
+    truth = offline.true_face(SCENE, LIBRARY, "box_1", "face_1")
+    run = sense(goal_for(sp.PLANE, truth), sim=sim)
+    assert run.error.cause == mo.CONTACT and "touched box_1" in str(run.error)
+
+
+def test_another_surface_in_front_of_the_hypothesis_is_not_the_feature(tmp_path):
+    """The table hypothesized under a box: the sequence senses the box top, 6 cm above,
+    and says it is not the plane hypothesized (returning it: nothing is lost)."""
+    box = {"name": "b", "model": "box", "x": 0.65, "y": -0.05, "yaw": 0.0}
+    sim = make_sim(scene_path=scene_file(tmp_path, [box]), seed=12)
+    table = np.array([0.65, -0.05, 0.20, 0.0, 0.0, 0.0])
+    run = sense(goal_for(sp.PLANE, table), sim=sim)
+    assert run.error.cause == mo.NOT_FOUND and "not the one hypothesized" in str(run.error)
+    assert run.outcome.feature.x[2] == pytest.approx(0.26, abs=0.005)
+    assert run.contacts == 0
+
+
+def test_a_hypothesis_out_of_reach_fails_before_moving():
+    run = sense(goal_for(sp.PLANE, np.array([1.25, 0.0, 0.20, 0.0, 0.0, 0.0])), seed=13)
+    assert run.error.cause == mo.OUT_OF_REACH and run.steps == 1
+
+
+@pytest.mark.parametrize("speed", [0.008])
+def test_a_speed_limit_slows_the_motions(speed):
+    truth = offline.true_face(SCENE, LIBRARY, "box_1", "face_1")
+    fast = sense(goal_for(sp.PLANE, truth), seed=14)
+    slow = sense(goal_for(sp.PLANE, truth, speed_limit=speed), seed=14)
+    assert fast.error is None and slow.error is None
+    assert slow.sim_time > fast.sim_time + 2.0
