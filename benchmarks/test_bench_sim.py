@@ -61,7 +61,7 @@ def _lockstep_run(period: float) -> float:
     rclpy.init(context=context, domain_id=int(os.environ.get("ROS_DOMAIN_ID", "0")))
     try:
         node = CellSimNode(context=context, parameter_overrides=[
-            Parameter("control_period", value=period)])
+            Parameter("control_period", value=period), Parameter("time_mode", value="lockstep")])
         listener = Node("listener", context=context)
         received = [0]
 

@@ -22,11 +22,13 @@ cat <<'TXT'
    table, pointing down. The left front sensor sees the box's top 14 cm below (its noise
    is about 1 cm at that range, 1 mm at 5 cm); the robot is idle, with no contact.
 
-$ april run april_sim cell_sim &           # ros2 run april_sim cell_sim
+$ april run april_sim cell_sim --ros-args -p time_mode:=lockstep &
+#   (ros2 run april_sim cell_sim ...; lockstep: with no controller to wait for)
 $ april echo /april/range/lf --once        # ros2 topic echo --once /april/range/lf
 $ april echo /april/robot_status --once
 TXT
-"${RUN[@]}" april_sim cell_sim --ros-args --log-level warn > /tmp/april-demo-sim.log 2>&1 &
+"${RUN[@]}" april_sim cell_sim --ros-args --log-level warn -p time_mode:=lockstep \
+    > /tmp/april-demo-sim.log 2>&1 &
 SIM=$!
 trap 'kill "$SIM" 2>/dev/null || true; wait "$SIM" 2>/dev/null || true' EXIT
 if command -v april >/dev/null 2>&1; then
@@ -45,7 +47,7 @@ cat <<'TXT'
    -550: docs/control.md). A few seconds later the errors d_s - d_c are down to the
    sensors' noise (about 2 mm at 7 cm) and the correction is small.
 
-$ april run april_sim cell_sim --ros-args -p scene_file:=plane_far -p time_mode:=synchronous &
+$ april run april_sim cell_sim --ros-args -p scene_file:=plane_far &    # synchronous
 $ april run april_control compliance_controller --ros-args -p use_sim_time:=true &
 $ april call /april/set_compliance april_interfaces/srv/SetCompliance \
     '{enable: true, sensors: [rf, lf], setpoints: [0.07, 0.07],
@@ -55,7 +57,7 @@ TXT
 kill "$SIM" 2>/dev/null || true
 wait "$SIM" 2>/dev/null || true
 "${RUN[@]}" april_sim cell_sim --ros-args --log-level warn -p scene_file:=plane_far \
-    -p time_mode:=synchronous > /tmp/april-demo-sim.log 2>&1 &
+    > /tmp/april-demo-sim.log 2>&1 &
 SIM=$!
 "${RUN[@]}" april_control compliance_controller --ros-args --log-level warn \
     -p use_sim_time:=true > /tmp/april-demo-controller.log 2>&1 &
@@ -84,21 +86,20 @@ TXT
 
 cat <<'TXT'
 
-5. Active sensing (docs/sensing.md): the simulator (synchronous), the controller and the
+5. Active sensing (docs/sensing.md): the simulator, the controller and the
    sensing server; a SenseFeature goal for the box top from a hypothesis 1 cm and a few
    degrees off. The server transfers the tool above it, approaches guarded by the
    sensors, settles the frontal pair at 5 cm (F1), turns a quarter turn (F2) and returns
    the plane with its uncertainty. The box top is at z = 0.26 m, its normal straight up.
 
-$ april run april_sim cell_sim --ros-args -p time_mode:=synchronous &
+$ april run april_sim cell_sim &
 $ april run april_control compliance_controller --ros-args -p use_sim_time:=true &
 $ april run april_sensing sensing_server --ros-args -p use_sim_time:=true &
 $ april run april_sensing sense plane 0.625 -0.055 0.27 --direction 1 0.3 0
 TXT
 kill "$SIM" "$CONTROLLER" 2>/dev/null || true
 wait "$SIM" "$CONTROLLER" 2>/dev/null || true
-"${RUN[@]}" april_sim cell_sim --ros-args --log-level warn -p time_mode:=synchronous \
-    > /tmp/april-demo-sim.log 2>&1 &
+"${RUN[@]}" april_sim cell_sim --ros-args --log-level warn > /tmp/april-demo-sim.log 2>&1 &
 SIM=$!
 "${RUN[@]}" april_control compliance_controller --ros-args --log-level warn \
     -p use_sim_time:=true > /tmp/april-demo-controller.log 2>&1 &

@@ -174,14 +174,14 @@ def test_a_bad_goal_from_april_send_goal_is_aborted_naming_the_field(ros):
 
 
 def test_a_silent_driver_or_a_missing_controller_aborts_with_the_cause(ros):
-    node = server(ros, driver_timeout=0.5)
+    node = server(ros, driver_timeout=0.5, service_timeout=0.5)
     probe = ros.node("probe")
     client = ActionClient(probe, SenseFeature, names.SENSE_FEATURE)
     assert client.wait_for_server(timeout_sec=10.0)
     goal = goal_msg(sp.PLANE, np.array([0.62, -0.05, 0.26, 0.0, 0.0, 0.0]))
     answer = ros.result(send(ros, client, goal).get_result_async(), 10.0, "the result")
     assert answer.status == GoalStatus.STATUS_ABORTED
-    assert "no /april/set_compliance service" in answer.result.message
+    assert "no /april/set_compliance service within 0.5 s" in answer.result.message
     controller(ros)                               # a controller, but no driver publishing
     ros.wait_for(node.compliance_client.service_is_ready, 10.0, "the controller")
     answer = ros.result(send(ros, client, goal).get_result_async(), 10.0, "the result")

@@ -22,6 +22,8 @@ from april_sim.sim_node import CellSimNode
 
 
 def sim_node(ros, **parameters):
+    """The simulator node; lockstep unless the test asks for another time mode."""
+    parameters.setdefault("time_mode", "lockstep")
     overrides = [Parameter(k, value=v) for k, v in parameters.items()]
     return ros.add(CellSimNode(context=ros.context, parameter_overrides=overrides))
 
@@ -263,3 +265,15 @@ def test_synchronous_mode_waits_for_a_nominal_twist_that_keeps_step(ros):
     ros.wait_for(lambda: node.sim.step_count > 200, 30.0, "200 steps")
     assert lags[1:20] == pytest.approx([0.0] * 19, abs=1e-9)   # the node waited each time
     assert node.sync_misses == 0 and node.last_nominal_stamp == 0.0
+
+
+def test_synchronous_mode_starts_without_a_controller_after_start_timeout(ros):
+    waiting = sim_node(ros, time_mode="synchronous", start_timeout=600.0)
+    time.sleep(1.0)
+    assert waiting.sim.step_count == 0                   # still waiting for a controller
+    ros.executor.remove_node(waiting)
+    started = sim_node(ros, time_mode="synchronous", start_timeout=0.3)
+    ros.wait_for(lambda: started.sim.step_count > 10, 10.0, "steps without a controller")
+    ros.executor.remove_node(started)
+    default = ros.add(CellSimNode(context=ros.context))   # the default mode
+    assert default.get_parameter("time_mode").value == "synchronous"

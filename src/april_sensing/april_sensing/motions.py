@@ -474,8 +474,8 @@ def settle(run: Run, compliance: Compliance, phase: str, motion: str, hold=None,
             raise SensingError(TIMEOUT, f"the compliance did not settle the frontal pair at "
                                f"{compliance.setpoints[0]:g} m within {s.settle_timeout:g} s "
                                f"({motion}; mean readings over the last {s.settle_time:g} s: "
-                               f"{means}; with the simulator, synchronous mode closes the "
-                               "loop without transport delays)")
+                               f"{means}; with the simulator, its synchronous mode closes "
+                               "the loop without transport delays, lockstep does not)")
         twist = STOP
         if hold is not None:
             twist, _, _ = servo_twist(obs.tool, hold, run.speed, s.angular_speed,

@@ -135,7 +135,8 @@ class SensingServerNode(Node):
                                    goal_callback=self._on_goal,
                                    cancel_callback=self._on_cancel)
         # Wall clock: with use_sim_time a silent driver also stops simulated time.
-        self.create_timer(0.1, self._watchdog, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self.wall_clock = Clock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(0.1, self._watchdog, clock=self.wall_clock)
 
     def _declare_parameters(self) -> dict:
         d = mo.Settings(mounts={}, ranges={}, fields_of_view={}, tool_in_flange=np.eye(4))
@@ -338,11 +339,12 @@ class SensingServerNode(Node):
             self.busy = False
             handle.abort()
             return SenseFeature.Result(message=f"goal rejected, robot not moved: {error}")
-        if not self.compliance_client.service_is_ready():
+        if not await self._service_ready(self.service_timeout):
             self.busy = False
             handle.abort()
             return SenseFeature.Result(message=f"{mo.CONTROLLER_SILENT}: no "
-                                               f"{names.SET_COMPLIANCE} service; robot not "
+                                               f"{names.SET_COMPLIANCE} service within "
+                                               f"{self.service_timeout:g} s; robot not "
                                                "moved")
         a.sequencer = Sequencer(goal, self.settings)
         self.last_sample_wall = time.monotonic()
@@ -368,6 +370,20 @@ class SensingServerNode(Node):
             self.get_logger().warning
         log(message)
         return result
+
+    async def _service_ready(self, timeout: float) -> bool:
+        """Whether SetCompliance is there, waiting up to ``timeout`` s of wall time (a
+        controller started with the server may not be discovered yet)."""
+        deadline = time.monotonic() + timeout
+        while not self.compliance_client.service_is_ready():
+            if time.monotonic() >= deadline:
+                return False
+            tick = Future()
+            timer = self.create_timer(0.05, lambda t=tick: t.done() or t.set_result(True),
+                                      clock=self.wall_clock)
+            await tick
+            self.destroy_timer(timer)
+        return True
 
     def _finish(self, a: _Active, status: int, message: str, outcome=None) -> None:
         """End the goal: stop the robot (nominal zero, compliance off), report."""

@@ -60,15 +60,17 @@ class CellSimNode(Node):
         cell_file, models_file, scene_file (string, read-only): the cell, the model library,
             the scene (a file, or a packaged scene's name: default, plane_near, plane_far);
             empty for the packaged ones.
-        time_mode (string, read-only): ``lockstep`` (default; step as fast as possible,
-            publish /clock), ``synchronous`` (as lockstep, but start once a correction
-            publisher and a range subscriber are present, and let step k+1 wait, up to
+        time_mode (string, read-only): ``synchronous`` (default; step as fast as
+            possible and publish /clock, but start once a correction publisher and a range
+            subscriber are present, or after start_timeout, and let step k+1 wait, up to
             sync_timeout of wall time, for the correction stamped with step k's time, and
             for the nominal twist stamped so while the nominal twists come stamped with
-            each step's time, as the sensing server's do),
-            ``realtime`` (step every control_period / real_time_factor of wall time).
+            each step's time, as the sensing server's do), ``lockstep`` (step as fast as
+            possible, waiting for nobody), ``realtime`` (step every control_period /
+            real_time_factor of wall time).
         control_period (double, s), transport_delay_samples (int), lag_time_constant
             (double, s), command_timeout (double, s), sync_timeout (double, s),
+            start_timeout (double, s),
             real_time_factor (double), max_joint_velocity (double[6], rad/s),
             max_joint_acceleration (double[6], rad/s^2), damping (double),
             lower_singularity_threshold, hard_stop_singularity_threshold (double),
@@ -121,6 +123,8 @@ class CellSimNode(Node):
         self.sim = CellSimulation(self.cell, self.library, self.scene, config, gui=p["gui"])
         self.time_mode = p["time_mode"]
         self.sync_timeout = p["sync_timeout"]
+        self.start_timeout = p["start_timeout"]
+        self.created = time.monotonic()
         self.ground_truth = p["publish_ground_truth"]
         self.last_correction_stamp = -np.inf
         self.last_nominal_stamp = -np.inf
@@ -168,7 +172,7 @@ class CellSimNode(Node):
             "scene_file": ("", other(string, "Scene file, or the name of one of april_sim's "
                                              "config/scenes (default, plane_near, "
                                              "plane_far); empty: default")),
-            "time_mode": ("lockstep", other(string, "How the simulation is paced",
+            "time_mode": ("synchronous", other(string, "How the simulation is paced",
                                             "one of: " + ", ".join(TIME_MODES))),
             "control_period": (d.period, real(1e-4, 0.1, "Control period, s")),
             "transport_delay_samples": (d.delay_samples, integer(
@@ -179,6 +183,9 @@ class CellSimNode(Node):
                 1e-3, 10.0, "A twist older than this counts as zero, s")),
             "sync_timeout": (1.0, real(1e-3, 60.0, "synchronous mode: longest wall-clock "
                                                    "wait for a step's correction, s")),
+            "start_timeout": (5.0, real(0.0, 600.0, "synchronous mode: longest wall-clock "
+                                                    "wait for a compliance controller "
+                                                    "before the first step, s")),
             "real_time_factor": (1.0, real(0.01, 100.0, "realtime mode: simulated seconds "
                                                         "per wall second")),
             "max_joint_velocity": (list(d.max_joint_velocity), other(
@@ -243,7 +250,9 @@ class CellSimNode(Node):
         """Synchronous mode: whether the next step may run.
 
         Before the first step, wait for a correction publisher and a subscriber of the
-        ranges (so that no reading is lost to discovery); then wait for the correction
+        ranges (so that no reading is lost to discovery), at most start_timeout of wall
+        time (then step on: a controller that comes later is waited for from then on);
+        then wait for the correction
         stamped with the last step's time, up to sync_timeout of wall time. Without a
         correction publisher the node steps on, as in lockstep. The nominal twist is waited
         for the same way while its source keeps step (its last twist was stamped with the
@@ -253,6 +262,11 @@ class CellSimNode(Node):
         if self.sim.step_count == 0:
             listening = any(p.get_subscription_count() for p in self.range_pubs.values())
             if controller and listening:
+                return True
+            if time.monotonic() - self.created >= self.start_timeout:
+                self.get_logger().info(
+                    f"synchronous mode: no compliance controller after {self.start_timeout:g}"
+                    " s; stepping on, and waiting for its corrections once one publishes")
                 return True
             self.get_logger().info("synchronous mode: waiting for a compliance controller "
                                    f"(a publisher of {names.TWIST_CORRECTION})",
