@@ -265,3 +265,34 @@ def test_inverse_kinematics_reaches_a_pose_and_reports_its_margin():
     unreachable = target.copy()
     unreachable[:3, 3] = [2.0, 0.0, 0.5]
     assert not puma560.inverse_kinematics(unreachable, q0, tool)[1]
+
+
+def test_edge_points_keep_from_the_ends_as_the_hypothesis_requires():
+    sure = st.check_goal(**goal_fields(kind=sp.EDGE, length=0.16,
+                                       ros_covariance=np.eye(6).ravel() * 1e-6),
+                         settings=SETTINGS)
+    assert st.end_margin(SETTINGS, sure) == SETTINGS.end_margin          # 3 mm < 2 cm
+    unsure = st.check_goal(**goal_fields(kind=sp.EDGE, length=0.16), settings=SETTINGS)
+    assert st.end_margin(SETTINGS, unsure) == pytest.approx(0.03)        # 3 x 1 cm
+    short = st.check_goal(**goal_fields(kind=sp.EDGE, length=0.12), settings=SETTINGS)
+    assert st.end_margin(SETTINGS, short) == pytest.approx(0.5 * (0.12 - SETTINGS.pair_span))
+
+
+def test_goal_and_feature_messages_round_trip_through_the_conversions():
+    from april_sensing import conversions
+    x = np.array([0.62, -0.05, 0.26, 0.01, -0.02, 0.3])
+    cov = np.diag([1e-6, 2e-6, 3e-6, 4e-6, 5e-6, 6e-6])
+    goal = conversions.goal_msg(sp.PLANE, x, cov, 0.1, 0.06, 0.02, 30.0)
+    feature = st.Feature(sp.PLANE, x, cov, np.zeros((4, 3)))
+    goal.has_previous = True
+    goal.previous = conversions.feature_msg(feature, 7, goal.timeout)
+    checked = conversions.goal_from_msg(goal, SETTINGS)
+    np.testing.assert_allclose(checked.hypothesis, x, atol=1e-12)
+    np.testing.assert_allclose(checked.hypothesis_cov, cov, atol=1e-15)
+    assert (checked.length, checked.standoff, checked.speed_limit, checked.timeout) == (
+        0.1, 0.06, 0.02, 30.0)
+    np.testing.assert_allclose(checked.previous[0], x, atol=1e-12)
+    np.testing.assert_allclose(checked.previous[1], cov, atol=1e-15)
+    kind, x_back, cov_back = conversions.feature_from_msg(goal.previous)
+    assert kind == sp.PLANE and goal.previous.id == 7 and len(goal.previous.support_points) == 4
+    np.testing.assert_allclose(x_back, x, atol=1e-12)

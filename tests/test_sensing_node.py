@@ -7,16 +7,19 @@ from pathlib import Path
 
 import numpy as np
 from action_msgs.msg import GoalStatus
-from geometry_msgs.msg import PoseWithCovarianceStamped
+from geometry_msgs.msg import PoseWithCovarianceStamped, TwistStamped
 from rclpy.action import ActionClient
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile
 from ros_harness import april_command
+from sensor_msgs.msg import JointState, Range
+from std_msgs.msg import Header
 from test_control_node import controller
 from test_sensing_sim import assert_within_3_sigma
 from test_sim_node import Inbox, sim_node
 
-from april_description import names
+from april_description import names, puma560
+from april_description.cell import SENSOR_NAMES
 from april_description.models import load_models
 from april_interfaces.action import SenseFeature
 from april_interfaces.msg import Feature, ObjectPoseArray, RobotStatus
@@ -197,3 +200,36 @@ def test_docs_describe_every_parameter_of_the_server(ros):
     described = node.describe_parameter("crossing_speed")
     assert described.read_only and "across an edge" in described.description
     assert described.floating_point_range[0].to_value == 0.05
+
+
+def test_a_bad_observation_from_the_driver_stops_the_goal_naming_it(ros):
+    """A driver that reports a NaN tool pose: the goal aborts, the robot is told to stop."""
+    server(ros)
+    controller(ros)
+    probe = ros.node("driver")
+    ranges = {s: probe.create_publisher(Range, names.range_topic(s), 10) for s in SENSOR_NAMES}
+    pose = probe.create_publisher(PoseWithCovarianceStamped, names.TOOL_POSE, 10)
+    status = probe.create_publisher(RobotStatus, names.ROBOT_STATUS, 10)
+    joints = probe.create_publisher(JointState, names.JOINT_STATES, 10)
+    nominal = Inbox(probe, TwistStamped, names.NOMINAL_TWIST)
+    client = ActionClient(probe, SenseFeature, names.SENSE_FEATURE)
+    assert client.wait_for_server(timeout_sec=10.0)
+    handle = send(ros, client, goal_msg(sp.PLANE, np.array([0.62, -0.05, 0.26, 0, 0, 0])))
+    stamp = probe.get_clock().now().to_msg()
+    ros.wait_for(lambda: pose.get_subscription_count() > 0, 10.0, "the server")
+    header = Header(stamp=stamp, frame_id=names.WORLD_FRAME)
+    bad = PoseWithCovarianceStamped(header=header)
+    bad.pose.pose.position.x = float("nan")
+    bad.pose.pose.orientation.w = 1.0
+    pose.publish(bad)
+    status.publish(RobotStatus(header=header))
+    joints.publish(JointState(header=header, name=list(puma560.JOINT_NAMES),
+                              position=[0.0] * 6))
+    for sensor, pub in ranges.items():
+        pub.publish(Range(header=Header(stamp=stamp, frame_id=names.sensor_frame(sensor)),
+                          range=0.1))
+    answer = ros.result(handle.get_result_async(), 10.0, "the result")
+    assert answer.status == GoalStatus.STATUS_ABORTED
+    assert "the driver sent a bad observation (position" in answer.result.message
+    ros.wait_for(lambda: len(nominal) > 0, 5.0, "the stop")
+    assert nominal.last.twist.linear.z == 0.0 and nominal.last.header.stamp.sec == 0

@@ -257,6 +257,11 @@ class SensingServerNode(Node):
             return
         try:
             obs = self._observation(stamp, parts)
+        except ValueError as error:        # a NaN pose, a covariance that is not PSD, ...
+            self._finish(a, GoalStatus.STATUS_ABORTED, f"{mo.ROBOT_STOPPED}: the driver sent "
+                         f"a bad observation ({error}); robot stopped")
+            return
+        try:
             if a.just_applied:
                 a.sequencer.compliance_applied(obs)
                 a.just_applied = False

@@ -313,6 +313,14 @@ def sense_plane(run: Run, goal: Goal, face, phase: str = "plane"):
     return plane
 
 
+def end_margin(s: Settings, goal: Goal) -> float:
+    """How far from each hypothesized end of an edge its points are taken (m): as near the
+    ends as the hypothesis allows (three of its position standard deviations along the
+    edge, at least ``end_margin``), and no nearer to each other than the pair's span."""
+    sigma = float(np.sqrt(max(goal.hypothesis_cov[0, 0], goal.hypothesis_cov[1, 1])))
+    return min(max(s.end_margin, 3.0 * sigma), 0.5 * (goal.length - s.pair_span))
+
+
 def _edge_plan(s: Settings, goal: Goal, edge, plane, r_tool, start: float):
     """For one tool orientation: per end, the watched sensor and the tool pose that puts
     its beam on the face ``start`` in from the edge, near that end; and how far inside
@@ -320,7 +328,8 @@ def _edge_plan(s: Settings, goal: Goal, edge, plane, r_tool, start: float):
     r_edge = rotation(edge)
     normal = rotation(plane.x)[:, 2]
     plans, inside = [], np.inf
-    for along in (s.end_margin, goal.length - s.end_margin):
+    margin = end_margin(s, goal)
+    for along in (margin, goal.length - margin):
         target = sp.oplus(edge, [along, start, 0.0, 0.0, 0.0, 0.0])[:3]
         target = target - ((target - plane.x[:3]) @ normal) * normal    # onto the plane
         best = None
