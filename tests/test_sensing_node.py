@@ -4,6 +4,7 @@ hypothesis off the truth, feedback and features, cancel, a second goal, bad goal
 silent driver or controller."""
 
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 from action_msgs.msg import GoalStatus
@@ -25,6 +26,7 @@ from april_interfaces.action import SenseFeature
 from april_interfaces.msg import Feature, ObjectPoseArray, RobotStatus
 from april_sensing import conversions
 from april_sensing import spmodel as sp
+from april_sensing import strategies as st
 from april_sensing.conversions import feature_from_msg
 from april_sensing.sensing_node import SensingServerNode
 from april_sim import offline
@@ -59,20 +61,15 @@ def true_scene(ros, objects):
     """The scene as the simulator's ground truth topic gives it."""
     ros.wait_for(lambda: len(objects) > 0, 10.0, "the ground truth")
 
-    class Scene:  # what offline.true_* read: objects with name, model, pose
-        pass
-
-    scene = Scene()
-    scene.objects = []
+    objects_in_world = []
     for o in objects.last.objects:
         x, _ = sp.from_pose_with_covariance(
             [o.pose.position.x, o.pose.position.y, o.pose.position.z],
             [o.pose.orientation.x, o.pose.orientation.y, o.pose.orientation.z,
              o.pose.orientation.w], np.zeros((6, 6)))
-        item = Scene()
-        item.name, item.model, item.pose = o.name, o.model, sp.location_to_matrix(x)
-        scene.objects.append(item)
-    return scene
+        objects_in_world.append(SimpleNamespace(name=o.name, model=o.model,
+                                                pose=sp.location_to_matrix(x)))
+    return SimpleNamespace(objects=objects_in_world)   # what offline.true_* read
 
 
 OFF = (0.01, np.radians(3.0))     # the hypotheses' standard deviations (m, rad)
@@ -102,7 +99,7 @@ def test_a_plane_is_sensed_over_ros_within_3_sigma_of_the_ground_truth(ros):
     assert answer.status == GoalStatus.STATUS_SUCCEEDED, result.message
     kind, x, cov = feature_from_msg(result.feature)
     assert kind == sp.PLANE and result.feature.header.frame_id == names.WORLD_FRAME
-    assert_within_3_sigma(sp.PLANE, type("F", (), {"x": x, "cov": cov}), truth)
+    assert_within_3_sigma(sp.PLANE, st.Feature(kind, x, cov, np.zeros((0, 3))), truth)
     assert len(result.feature.support_points) == 4
     assert result.motions[:3] == ["transfer", "descent", "guarded approach"]
     assert 5.0 < result.duration.sec < 60
@@ -132,8 +129,8 @@ def test_the_sense_client_senses_an_edge_and_prints_it(ros):
     ros.wait_for(lambda: len(inbox["features"]) == 2, 5.0, "the plane and the edge")
     plane_msg, edge_msg = inbox["features"].messages
     assert (plane_msg.kind, edge_msg.kind) == (sp.PLANE, sp.EDGE)
-    _, x, cov = feature_from_msg(edge_msg)
-    assert_within_3_sigma(sp.EDGE, type("F", (), {"x": x, "cov": cov}), truth)
+    kind, x, cov = feature_from_msg(edge_msg)
+    assert_within_3_sigma(sp.EDGE, st.Feature(kind, x, cov, np.zeros((0, 3))), truth)
     assert sim.sim.contact_count == 0
 
 

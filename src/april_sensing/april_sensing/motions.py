@@ -119,10 +119,14 @@ class Compliance:
     gain: np.ndarray = field(repr=False, compare=False)
     setpoints: tuple
 
-    def same_as(self, other) -> bool:
-        return (other is not None and self.sensors == other.sensors
-                and self.setpoints == other.setpoints
-                and np.array_equal(self.gain, other.gain))
+
+def same_compliance(a, b) -> bool:
+    """Whether two compliance requests (a ``Compliance`` or None for off) are the same,
+    so that the controller need not be asked again."""
+    if a is None or b is None:
+        return a is b
+    return (a.sensors == b.sensors and a.setpoints == b.setpoints
+            and np.array_equal(a.gain, b.gain))
 
 
 @dataclass(frozen=True)

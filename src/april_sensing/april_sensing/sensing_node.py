@@ -53,7 +53,6 @@ class _Active:
         self.applied = None             # the Compliance in force, None for off
         self.just_applied = False
         self.samples = 0
-        self.ranges = {}
 
 
 class SensingServerNode(Node):
@@ -279,7 +278,7 @@ class SensingServerNode(Node):
             self._finish(a, GoalStatus.STATUS_SUCCEEDED, result.message, result)
             return
         wanted = result.compliance
-        if not (wanted is a.applied or (wanted is not None and wanted.same_as(a.applied))):
+        if not mo.same_compliance(wanted, a.applied):
             self._request_compliance(a, wanted)
             self._publish_nominal(header, mo.STOP)
         else:

@@ -37,7 +37,6 @@ from april_sensing.motions import (
     NOT_FOUND,
     OUT_OF_RANGE,
     ROBOT_STOPPED,
-    STOP,
     TIMEOUT,
     Command,
     Observation,
@@ -276,7 +275,7 @@ def _turned(x, angle: float) -> np.ndarray:
     return sp.oplus(x, [0.0, 0.0, 0.0, 0.0, 0.0, angle])
 
 
-def sense_plane(run: Run, goal: Goal, face, phase: str = "plane"):
+def sense_plane(run: Run, goal: Goal, face):
     """Fig. 3 at the face point ``face`` (a location, z the outward normal): transfer
     above it, guarded approach, compliant approach (F1), a quarter turn about the tool z
     (F2), the plane. The first pair's direction is the one, among ``PLANE_YAWS`` about
@@ -561,6 +560,3 @@ class FusionError(SensingError):
         super().__init__(cause, message)
         self.outcome = Outcome(observed, tuple(by_products), tuple(motions),
                                f"{cause}: {message}", observed)
-
-
-STOPPED = Command(STOP, None, "stopped", 0)

@@ -16,7 +16,7 @@ import numpy as np
 
 from april_control import compliance as law
 from april_sensing import spmodel as sp
-from april_sensing.motions import Observation, Reading, SensingError
+from april_sensing.motions import Observation, Reading, SensingError, same_compliance
 from april_sensing.strategies import Outcome, Sequencer
 from april_sim import simulation as states
 
@@ -70,8 +70,7 @@ def run_goal(sim, sequencer: Sequencer, max_steps: int = 100_000, on_step=None) 
         command = sequencer.start(obs)
         for _ in range(max_steps):
             wanted = command.compliance
-            pending = not (wanted is applied or (wanted is not None
-                                                 and wanted.same_as(applied)))
+            pending = not same_compliance(wanted, applied)
             if pending:
                 applied = wanted
                 config = law.DISABLED_CONFIG if wanted is None else law.make_config(

@@ -235,7 +235,7 @@ class CellSimNode(Node):
         return response
 
     def _on_timer(self) -> None:
-        if self.time_mode == "synchronous" and not self._correction_ready():
+        if self.time_mode == "synchronous" and not self._commands_ready():
             return
         try:
             result = self.sim.step()
@@ -246,7 +246,7 @@ class CellSimNode(Node):
             return
         self._publish(result)
 
-    def _correction_ready(self) -> bool:
+    def _commands_ready(self) -> bool:
         """Synchronous mode: whether the next step may run.
 
         Before the first step, wait for a correction publisher and a subscriber of the
