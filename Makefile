@@ -35,7 +35,12 @@ $(VENV)/.april-ready: requirements.txt requirements-lock.txt scripts/setup_venv.
 
 build: install/.april-built
 
+# The Python packages are built afresh each time (a second each), so that a module removed
+# from src/ does not live on in build/ or install/; april_interfaces keeps its build.
+PY_PACKAGES := $(filter-out april_interfaces,$(notdir $(wildcard src/april_*)))
+
 install/.april-built: $(PREREQ) $(SOURCES)
+	rm -rf $(addprefix build/,$(PY_PACKAGES)) $(addprefix install/,$(PY_PACKAGES))
 	$(ENV) && colcon build --event-handlers console_cohesion- summary+
 	touch $@
 

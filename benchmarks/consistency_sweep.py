@@ -11,7 +11,7 @@ Run: python benchmarks/consistency_sweep.py   (the table of docs/spmodel.md)
 import numpy as np
 from scipy import stats
 
-from april_sensing import spmodel as sp
+import april_spmodel as sp
 
 SAMPLES = 10_000
 POS_STD, RANGE_STD = 1e-3, 1e-3

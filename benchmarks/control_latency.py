@@ -33,9 +33,10 @@ from sensor_msgs.msg import Range
 from april_cli import rosenv
 from april_control import compliance as law
 from april_control.controller_node import ComplianceControllerNode
-from april_description import messages, names
+from april_description import names
 from april_description.cell import SENSOR_NAMES
-from april_description.run_node import EXECUTORS
+from april_ros import messages
+from april_ros.run_node import EXECUTORS
 
 DOMAIN = int(os.environ.get("APRIL_BENCH_DOMAIN", "61"))
 #: (separate process, executor). The EventsExecutor of rclpy 7.1.6 does not answer

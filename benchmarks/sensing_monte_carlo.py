@@ -28,12 +28,13 @@ import numpy as np
 import yaml
 from scipy.stats import chi2
 
+import april_spmodel as sp
+from april_bringup import offline
 from april_description.cell import load_cell
 from april_description.models import load_models
-from april_sensing import spmodel as sp
 from april_sensing.motions import Settings
 from april_sensing.strategies import Sequencer, check_goal
-from april_sim import offline
+from april_sim import scene as scenes
 from april_sim.scene import load_scene
 from april_sim.simulation import CellSimulation, SimConfig
 
@@ -53,8 +54,8 @@ def scene_file(folder: Path, x: float, y: float, yaw: float) -> Path:
 
 def truth_of(name: str, scene, library) -> np.ndarray:
     if name == "plane":
-        return offline.true_face(scene, library, "box_1", "face_1")
-    return offline.true_edge(scene, library, "box_1", 4, 5, "face_1")
+        return scenes.true_face(scene, library, "box_1", "face_1")
+    return scenes.true_edge(scene, library, "box_1", 4, 5, "face_1")
 
 
 def trial(index: int) -> dict:
@@ -69,7 +70,7 @@ def trial(index: int) -> dict:
         for name, (kind, length) in FEATURES.items():
             sim = CellSimulation(cell, library, scene, SimConfig(seed=int(rng.integers(2**31))))
             truth = truth_of(name, scene, library)
-            hypothesis = offline.perturbed(truth, 0.01, np.radians(3.0), rng)
+            hypothesis = scenes.perturbed(truth, 0.01, np.radians(3.0), rng)
             position, quaternion, ros_cov = sp.to_pose_with_covariance(
                 hypothesis, np.diag([0.01**2] * 3 + [np.radians(3.0)**2] * 3))
             goal = check_goal(kind, position, quaternion, ros_cov.ravel(), length, 0.05, 0.0,

@@ -21,12 +21,13 @@ import rclpy
 from action_msgs.msg import GoalStatus
 from rclpy.action import ActionClient
 
-from april_description import messages, names
+import april_spmodel as sp
+from april_description import names
 from april_description.models import load_models
 from april_interfaces.action import SenseFeature
-from april_sensing import spmodel as sp
+from april_ros import messages
 from april_sensing.conversions import goal_msg
-from april_sim import offline
+from april_sim import scene as scenes
 from april_sim.scene import load_scene
 
 
@@ -49,8 +50,8 @@ def main() -> int:
     library = load_models()
     scene = load_scene(library)
     rng = np.random.default_rng(7)
-    features = [("plane", sp.PLANE, offline.true_face(scene, library, "box_1", "face_1"), 0.0),
-                ("edge", sp.EDGE, offline.true_edge(scene, library, "box_1", 4, 5, "face_1"),
+    features = [("plane", sp.PLANE, scenes.true_face(scene, library, "box_1", "face_1"), 0.0),
+                ("edge", sp.EDGE, scenes.true_edge(scene, library, "box_1", 4, 5, "face_1"),
                  0.16)]
     rclpy.init()
     node = rclpy.create_node("april_sensing_timing")
@@ -63,7 +64,7 @@ def main() -> int:
         time.sleep(2.0)                     # let the controller and the simulator connect
         for _ in range(args.repeats):
             for name, kind, truth, length in features:
-                hypothesis = offline.perturbed(truth, 0.01, np.radians(3.0), rng)
+                hypothesis = scenes.perturbed(truth, 0.01, np.radians(3.0), rng)
                 goal = goal_msg(kind, hypothesis, np.diag([1e-4] * 3 + [np.radians(3)**2] * 3),
                                 length)
                 start = time.perf_counter()

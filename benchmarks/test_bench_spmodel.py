@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from april_sensing import spmodel as sp
+import april_spmodel as sp
 
 RNG = np.random.default_rng(3)
 X1 = np.array([0.5, 0.1, 0.4, 0.2, -0.3, 0.3])

@@ -12,11 +12,12 @@ from test_sim_node import Inbox, sim_node
 
 from april_control import compliance as law
 from april_control.controller_node import ComplianceControllerNode
-from april_description import messages, names
+from april_description import names
 from april_description.cell import SENSOR_NAMES
 from april_description.config_file import share_file
 from april_interfaces.msg import ComplianceStatus, RobotStatus
 from april_interfaces.srv import SetCompliance
+from april_ros import messages
 from april_sim import scene as scene_module
 
 

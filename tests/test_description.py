@@ -12,7 +12,7 @@ from april_description import names, puma560
 from april_description.cell import SENSOR_NAMES, load_cell
 from april_description.config_file import ConfigError, share_file
 from april_description.models import load_models, triangulate_polygon
-from april_description.urdf import build_urdf, rotation_to_rpy
+from april_description.urdf import build_urdf
 
 CELL_FILE = share_file("april_description", puma560.__file__, "config", "cell.yaml")
 MODELS_FILE = share_file("april_description", puma560.__file__, "config", "models.yaml")
@@ -227,19 +227,6 @@ def test_urdf_has_the_chain_the_tool_and_a_frame_per_sensor():
     masses = [float(link.find("inertial/mass").get("value")) for link in robot.iter("link")
               if link.get("name").startswith("puma_link_")]
     np.testing.assert_allclose(masses, puma560.LINK_MASSES)
-
-
-def test_rpy_round_trips_through_urdf_convention(rng):
-    for _ in range(100):
-        roll, yaw = rng.uniform(-np.pi, np.pi, 2)
-        pitch = rng.uniform(-1.5, 1.5)
-        cr, sr, cp, sp, cy, sy = (np.cos(roll), np.sin(roll), np.cos(pitch), np.sin(pitch),
-                                  np.cos(yaw), np.sin(yaw))
-        rz = np.array([[cy, -sy, 0], [sy, cy, 0], [0, 0, 1]])
-        ry = np.array([[cp, 0, sp], [0, 1, 0], [-sp, 0, cp]])
-        rx = np.array([[1, 0, 0], [0, cr, -sr], [0, sr, cr]])
-        np.testing.assert_allclose(rotation_to_rpy(rz @ ry @ rx), (roll, pitch, yaw),
-                                   atol=1e-9)
 
 
 def test_puma560_urdf_prints_the_urdf_and_refuses_a_bad_cell(ros, tmp_path):

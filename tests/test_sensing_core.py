@@ -4,10 +4,10 @@ sequencer's checks, the error measures and the inverse kinematics it plans with.
 import numpy as np
 import pytest
 
+import april_spmodel as sp
 from april_description import puma560
 from april_description.cell import load_cell
 from april_sensing import motions as mo
-from april_sensing import spmodel as sp
 from april_sensing import strategies as st
 
 CELL = load_cell()
@@ -80,19 +80,6 @@ def test_servo_twist_points_at_the_target_and_respects_the_speed_limits():
     near = sp.oplus(DOWN, [0.001, -0.002, 0.0, 0.0, 0.0, 0.0])
     twist, _, _ = mo.servo_twist(DOWN, near, 0.05, 0.4, 2.0, free=mo.COMPLIANT_FREE)
     np.testing.assert_allclose(twist, [0.002, -0.004, 0, 0, 0, 0], atol=1e-12)
-
-
-def test_rotation_vector_inverts_the_rotation_of_any_angle():
-    rng = np.random.default_rng(3)
-    for angle in (1e-12, 0.3, 2.0, np.pi - 1e-9, np.pi):
-        axis = rng.normal(size=3)
-        axis /= np.linalg.norm(axis)
-        k = sp.skew(axis)
-        r = np.eye(3) + np.sin(angle) * k + (1 - np.cos(angle)) * k @ k
-        w = mo.rotation_vector(r)
-        assert np.linalg.norm(w) == pytest.approx(angle, abs=1e-9)
-        if angle > 1e-6:
-            assert abs(abs(w @ axis) - angle) < 1e-6
 
 
 def drive(generator, observations):
@@ -279,13 +266,14 @@ def test_edge_points_keep_from_the_ends_as_the_hypothesis_requires():
 
 
 def test_goal_and_feature_messages_round_trip_through_the_conversions():
+    from april_ros import messages
     from april_sensing import conversions
     x = np.array([0.62, -0.05, 0.26, 0.01, -0.02, 0.3])
     cov = np.diag([1e-6, 2e-6, 3e-6, 4e-6, 5e-6, 6e-6])
     goal = conversions.goal_msg(sp.PLANE, x, cov, 0.1, 0.06, 0.02, 30.0)
     feature = st.Feature(sp.PLANE, x, cov, np.zeros((4, 3)))
     goal.has_previous = True
-    goal.previous = conversions.feature_msg(feature, 7, goal.timeout)
+    goal.previous = messages.feature_msg(feature, 7, goal.timeout)
     checked = conversions.goal_from_msg(goal, SETTINGS)
     np.testing.assert_allclose(checked.hypothesis, x, atol=1e-12)
     np.testing.assert_allclose(checked.hypothesis_cov, cov, atol=1e-15)
@@ -293,6 +281,6 @@ def test_goal_and_feature_messages_round_trip_through_the_conversions():
         0.1, 0.06, 0.02, 30.0)
     np.testing.assert_allclose(checked.previous[0], x, atol=1e-12)
     np.testing.assert_allclose(checked.previous[1], cov, atol=1e-15)
-    kind, x_back, cov_back = conversions.feature_from_msg(goal.previous)
+    kind, x_back, cov_back = messages.feature_from_msg(goal.previous)
     assert kind == sp.PLANE and goal.previous.id == 7 and len(goal.previous.support_points) == 4
     np.testing.assert_allclose(x_back, x, atol=1e-12)

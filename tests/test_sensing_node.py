@@ -19,17 +19,17 @@ from test_control_node import controller
 from test_sensing_sim import assert_within_3_sigma
 from test_sim_node import Inbox, sim_node
 
+import april_spmodel as sp
 from april_description import names, puma560
 from april_description.cell import SENSOR_NAMES
 from april_description.models import load_models
 from april_interfaces.action import SenseFeature
 from april_interfaces.msg import Feature, ObjectPoseArray, RobotStatus
+from april_ros.messages import feature_from_msg
 from april_sensing import conversions
-from april_sensing import spmodel as sp
 from april_sensing import strategies as st
-from april_sensing.conversions import feature_from_msg
 from april_sensing.sensing_node import SensingServerNode
-from april_sim import offline
+from april_sim import scene as scenes
 
 LIBRARY = load_models()
 LATCHED = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
@@ -69,7 +69,7 @@ def true_scene(ros, objects):
              o.pose.orientation.w], np.zeros((6, 6)))
         objects_in_world.append(SimpleNamespace(name=o.name, model=o.model,
                                                 pose=sp.location_to_matrix(x)))
-    return SimpleNamespace(objects=objects_in_world)   # what offline.true_* read
+    return SimpleNamespace(objects=objects_in_world)   # what scenes.true_* read
 
 
 OFF = (0.01, np.radians(3.0))     # the hypotheses' standard deviations (m, rad)
@@ -88,9 +88,9 @@ def send(ros, client, goal, feedback=None):
 
 def test_a_plane_is_sensed_over_ros_within_3_sigma_of_the_ground_truth(ros):
     sim, node, probe, client, inbox = cell(ros, seed=3)
-    truth = offline.true_face(true_scene(ros, inbox["objects"]), LIBRARY, "box_1", "face_1")
+    truth = scenes.true_face(true_scene(ros, inbox["objects"]), LIBRARY, "box_1", "face_1")
     feedback = []
-    handle = send(ros, client, goal_msg(sp.PLANE, offline.perturbed(truth, 0.01,
+    handle = send(ros, client, goal_msg(sp.PLANE, scenes.perturbed(truth, 0.01,
                                                                    np.radians(3.0))),
                   feedback.append)
     assert handle.accepted
@@ -116,9 +116,9 @@ def test_a_plane_is_sensed_over_ros_within_3_sigma_of_the_ground_truth(ros):
 
 def test_the_sense_client_senses_an_edge_and_prints_it(ros):
     sim, node, probe, client, inbox = cell(ros, seed=4)
-    truth = offline.true_edge(true_scene(ros, inbox["objects"]), LIBRARY, "box_1", 4, 5,
+    truth = scenes.true_edge(true_scene(ros, inbox["objects"]), LIBRARY, "box_1", 4, 5,
                               "face_1")
-    hyp = offline.perturbed(truth, 0.01, np.radians(3.0))
+    hyp = scenes.perturbed(truth, 0.01, np.radians(3.0))
     direction = sp.angles_to_rotation(hyp[3:])[:, 0]
     out = ros.run([*april_command(), "run", "april_sensing", "sense", "edge",
                    *(f"{v:.5f}" for v in hyp[:3]), "--direction",
@@ -136,7 +136,7 @@ def test_the_sense_client_senses_an_edge_and_prints_it(ros):
 
 def test_cancel_stops_the_robot_and_a_second_goal_is_rejected(ros):
     sim, node, probe, client, inbox = cell(ros, seed=5)
-    truth = offline.true_face(true_scene(ros, inbox["objects"]), LIBRARY, "box_1", "face_1")
+    truth = scenes.true_face(true_scene(ros, inbox["objects"]), LIBRARY, "box_1", "face_1")
     feedback = []
     handle = send(ros, client, goal_msg(sp.PLANE, truth), feedback.append)
     ros.wait_for(lambda: any(f.feedback.motion_index >= 1 for f in feedback), 30.0,

@@ -7,12 +7,13 @@ import pytest
 from scipy.stats import chi2
 from sim_tools import make_sim, scene_file
 
+import april_spmodel as sp
+from april_bringup import offline
 from april_description.cell import load_cell
 from april_description.models import load_models
 from april_sensing import motions as mo
-from april_sensing import spmodel as sp
 from april_sensing import strategies as st
-from april_sim import offline
+from april_sim import scene as scenes
 from april_sim.scene import load_scene
 from april_sim.simulation import CONTACT
 
@@ -50,8 +51,8 @@ def assert_within_3_sigma(kind, feature, truth):
 
 
 def test_the_box_top_is_sensed_within_3_sigma_without_contact():
-    truth = offline.true_face(SCENE, LIBRARY, "box_1", "face_1")
-    run = sense(goal_for(sp.PLANE, offline.perturbed(truth, OFF_POSITION, OFF_ANGLE)))
+    truth = scenes.true_face(SCENE, LIBRARY, "box_1", "face_1")
+    run = sense(goal_for(sp.PLANE, scenes.perturbed(truth, OFF_POSITION, OFF_ANGLE)))
     assert run.error is None and run.contacts == 0
     plane = run.outcome.feature
     assert plane.kind == sp.PLANE and plane.points.shape == (4, 2, 3)[:0] + (4, 3)
@@ -62,8 +63,8 @@ def test_the_box_top_is_sensed_within_3_sigma_without_contact():
 
 
 def test_an_edge_of_the_box_top_is_sensed_within_3_sigma_with_its_plane():
-    truth = offline.true_edge(SCENE, LIBRARY, "box_1", 4, 5, "face_1")
-    run = sense(goal_for(sp.EDGE, offline.perturbed(truth, OFF_POSITION, OFF_ANGLE),
+    truth = scenes.true_edge(SCENE, LIBRARY, "box_1", 4, 5, "face_1")
+    run = sense(goal_for(sp.EDGE, scenes.perturbed(truth, OFF_POSITION, OFF_ANGLE),
                          length=0.16), seed=2)
     assert run.error is None and run.contacts == 0
     edge = run.outcome.feature
@@ -71,14 +72,14 @@ def test_an_edge_of_the_box_top_is_sensed_within_3_sigma_with_its_plane():
     # x from the first point towards the second, as the hypothesis runs
     assert sp.angles_to_rotation(edge.x[3:])[:, 0] @ sp.angles_to_rotation(truth[3:])[:, 0] > 0.99
     (plane,) = run.outcome.by_products
-    assert_within_3_sigma(sp.PLANE, plane, offline.true_face(SCENE, LIBRARY, "box_1", "face_1"))
+    assert_within_3_sigma(sp.PLANE, plane, scenes.true_face(SCENE, LIBRARY, "box_1", "face_1"))
     crossings = [m for m in run.outcome.motions if m.startswith("guarded motion across")]
     assert len(crossings) == 2
 
 
 def test_a_vertex_is_located_from_its_two_edges_and_face():
-    truth = offline.true_vertex(SCENE, LIBRARY, "box_1", 4, 5, 7, "face_1")
-    run = sense(goal_for(sp.VERTEX, offline.perturbed(truth, OFF_POSITION, OFF_ANGLE),
+    truth = scenes.true_vertex(SCENE, LIBRARY, "box_1", 4, 5, 7, "face_1")
+    run = sense(goal_for(sp.VERTEX, scenes.perturbed(truth, OFF_POSITION, OFF_ANGLE),
                          length=0.12), seed=3)
     assert run.error is None and run.contacts == 0
     vertex = run.outcome.feature
@@ -88,7 +89,7 @@ def test_a_vertex_is_located_from_its_two_edges_and_face():
 
 
 def test_a_second_observation_is_fused_and_a_wrong_previous_is_refused_unfused():
-    truth = offline.true_face(SCENE, LIBRARY, "box_1", "face_1")
+    truth = scenes.true_face(SCENE, LIBRARY, "box_1", "face_1")
     first = sense(goal_for(sp.PLANE, truth), seed=4).outcome.feature
     position, quaternion, _ = sp.to_pose_with_covariance(first.x, first.cov)
     previous = (sp.PLANE, position, quaternion, first.cov.ravel())
@@ -116,7 +117,7 @@ def test_a_plane_where_there_is_none_is_not_found():
 def test_a_face_smaller_than_hypothesized_is_not_found():
     """The box top hypothesized 5 mm from its -x end: one beam reaches the face, the other
     misses it."""
-    top = offline.true_face(SCENE, LIBRARY, "box_1", "face_1")
+    top = scenes.true_face(SCENE, LIBRARY, "box_1", "face_1")
     run = sense(goal_for(sp.PLANE, sp.oplus(top, [-0.075, 0.0, 0.0, 0.0, 0.0, 0.0])), seed=8)
     assert run.error.cause == mo.NOT_FOUND and "not on one face" in str(run.error)
     assert run.contacts == 0
@@ -131,7 +132,7 @@ def test_a_standoff_the_surface_cannot_be_seen_at_is_out_of_range(tmp_path):
 
 
 def test_a_goal_past_its_timeout_stops():
-    truth = offline.true_face(SCENE, LIBRARY, "box_1", "face_1")
+    truth = scenes.true_face(SCENE, LIBRARY, "box_1", "face_1")
     run = sense(goal_for(sp.PLANE, truth, timeout=3.0), seed=10)
     assert run.error.cause == mo.TIMEOUT and "longer than 3 s" in str(run.error)
     assert run.sim_time < 3.2
@@ -143,7 +144,7 @@ def test_a_robot_in_contact_aborts_the_goal_with_the_contact(tmp_path):
         sim.command("nominal", [0.0, 0.0, 0.05, 0.0, 0.0, 0.0])
         if sim.step().state == CONTACT:
             break
-    truth = offline.true_face(SCENE, LIBRARY, "box_1", "face_1")
+    truth = scenes.true_face(SCENE, LIBRARY, "box_1", "face_1")
     run = sense(goal_for(sp.PLANE, truth), sim=sim)
     assert run.error.cause == mo.CONTACT and "touched box_1" in str(run.error)
 
@@ -167,7 +168,7 @@ def test_a_hypothesis_out_of_reach_fails_before_moving():
 
 @pytest.mark.parametrize("speed", [0.008])
 def test_a_speed_limit_slows_the_motions(speed):
-    truth = offline.true_face(SCENE, LIBRARY, "box_1", "face_1")
+    truth = scenes.true_face(SCENE, LIBRARY, "box_1", "face_1")
     fast = sense(goal_for(sp.PLANE, truth), seed=14)
     slow = sense(goal_for(sp.PLANE, truth, speed_limit=speed), seed=14)
     assert fast.error is None and slow.error is None

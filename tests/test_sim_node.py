@@ -202,7 +202,7 @@ def test_synchronous_mode_gives_the_direct_run_whatever_the_delays(ros):
 
     controller.create_subscription(Range, names.range_topic("lf"), on_range, 10)
     ros.wait_for(lambda: len(seen) >= steps, 30.0, f"{steps} synchronous steps")
-    assert node.sync_misses == 0
+    assert node.pacer.misses == 0
 
     direct = make_sim(seed=5)
     try:
@@ -264,7 +264,7 @@ def test_synchronous_mode_waits_for_a_nominal_twist_that_keeps_step(ros):
     peer.create_timer(0.02, answer_late)
     ros.wait_for(lambda: node.sim.step_count > 200, 30.0, "200 steps")
     assert lags[1:20] == pytest.approx([0.0] * 19, abs=1e-9)   # the node waited each time
-    assert node.sync_misses == 0 and node.last_nominal_stamp == 0.0
+    assert node.pacer.misses == 0 and node.last_nominal_stamp == 0.0
 
 
 def test_synchronous_mode_starts_without_a_controller_after_start_timeout(ros):

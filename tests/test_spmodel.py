@@ -5,7 +5,10 @@ import zlib
 import numpy as np
 import pytest
 from geometry_msgs.msg import PoseWithCovariance
-from spmodel_tools import (
+
+import april_spmodel as sp
+from april_description.cell import load_cell
+from april_spmodel._testing import (
     differential,
     location_difference,
     mean_nees,
@@ -16,9 +19,6 @@ from spmodel_tools import (
     random_location,
     sample_differentials,
 )
-
-from april_description.cell import load_cell
-from april_sensing import spmodel as sp
 
 # Noise levels of the cell the Monte Carlo tests use, from the cell file:
 _CELL = load_cell()
@@ -87,6 +87,46 @@ def test_gimbal_lock_keeps_the_rotation():
     x = np.array([0.1, 0.2, 0.3, 0.4, np.pi / 2, 0.5])
     r = sp.angles_to_rotation(x[3:])
     np.testing.assert_allclose(sp.angles_to_rotation(sp.rotation_to_angles(r)), r, atol=1e-12)
+
+
+def test_angles_round_trip_as_urdf_rpy(rng):
+    # URDF's rpy is (psi, theta, phi) of R = Rz(yaw) Ry(pitch) Rx(roll): the same angles.
+    for _ in range(100):
+        angles = np.array([rng.uniform(-np.pi, np.pi), rng.uniform(-1.5, 1.5),
+                           rng.uniform(-np.pi, np.pi)])
+        np.testing.assert_allclose(sp.rotation_to_angles(sp.angles_to_rotation(angles)),
+                                   angles, atol=1e-12)
+
+
+@pytest.mark.parametrize("axis", range(3))
+def test_exp_map_is_the_rotation_about_each_axis(axis):
+    # Rodrigues of angle a about e_x, e_y, e_z is Rx(a), Ry(a), Rz(a): signs and all entries.
+    for angle in (-2.5, -0.3, 0.7, 3.0):
+        angles = np.zeros(3)
+        angles[axis] = angle
+        np.testing.assert_allclose(sp.rotation_vector_to_matrix(angle * np.eye(3)[axis]),
+                                   sp.angles_to_rotation(angles), atol=1e-15)
+    np.testing.assert_array_equal(sp.rotation_vector_to_matrix(np.zeros(3)), np.eye(3))
+
+
+def test_log_map_is_the_signed_rotation_vector_of_any_angle(rng):
+    # w = angle * axis with its sign, from a tiny angle to a half turn (where -w is the
+    # same rotation), and exp(log(R)) = R.
+    for angle in (1e-12, 1e-7, 0.3, 2.0, np.pi - 1e-7, np.pi - 1e-9):
+        axis = rng.normal(size=3)
+        axis /= np.linalg.norm(axis)
+        r = sp.rotation_vector_to_matrix(angle * axis)
+        w = sp.rotation_vector(r)
+        np.testing.assert_allclose(w, angle * axis, atol=1e-9 + 1e-7 * angle)
+        np.testing.assert_allclose(sp.rotation_vector_to_matrix(w), r, atol=1e-12)
+    half = sp.rotation_vector(sp.rotation_vector_to_matrix(np.pi * np.array([0, 0.6, 0.8])))
+    assert np.linalg.norm(half) == pytest.approx(np.pi)
+    assert abs(half @ [0, 0.6, 0.8]) == pytest.approx(np.pi)
+    for _ in range(200):     # random rotations: the log map inverts the exp map
+        w = rng.normal(size=3)
+        w *= rng.uniform(0.0, np.pi - 1e-3) / np.linalg.norm(w)
+        np.testing.assert_allclose(sp.rotation_vector(sp.rotation_vector_to_matrix(w)), w,
+                                   atol=1e-9)
 
 
 def test_pose_with_covariance_round_trip(rng):

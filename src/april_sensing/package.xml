@@ -3,10 +3,12 @@
 <package format="3">
   <name>april_sensing</name>
   <version>0.1.0</version>
-  <description>SPmodel geometry of uncertain features, the active-sensing action server and constraint-based recognition.</description>
+  <description>Active sensing: the SenseFeature action server that senses planes, edges and vertices with guarded and non-contact compliant motions (Sagues and Montano, Fig. 3 and 4), and its pure sequences.</description>
   <maintainer email="april@example.org">APRIL developers</maintainer>
   <license>Apache-2.0</license>
 
+  <exec_depend>april_spmodel</exec_depend>
+  <exec_depend>april_ros</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>april_interfaces</exec_depend>
   <exec_depend>april_description</exec_depend>

@@ -1,5 +1,3 @@
-from glob import glob
-
 from setuptools import find_packages, setup
 
 package_name = "april_sensing"
@@ -11,13 +9,12 @@ setup(
     data_files=[
         ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
         ("share/" + package_name, ["package.xml"]),
-        ("share/" + package_name + "/config", glob("config/*")),
     ],
     install_requires=["setuptools"],
     zip_safe=True,
     maintainer="APRIL developers",
     maintainer_email="april@example.org",
-    description="APRIL SPmodel geometry, active-sensing server and recognition.",
+    description="APRIL active sensing: the SenseFeature action server and its sequences.",
     license="Apache-2.0",
     entry_points={
         "console_scripts": [

@@ -7,12 +7,11 @@
   <maintainer email="april@example.org">APRIL developers</maintainer>
   <license>Apache-2.0</license>
 
+  <exec_depend>april_spmodel</exec_depend>
+  <exec_depend>april_ros</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>april_interfaces</exec_depend>
   <exec_depend>april_description</exec_depend>
-  <exec_depend>april_control</exec_depend>
-  <exec_depend>april_sensing</exec_depend>
-  <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>std_srvs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>

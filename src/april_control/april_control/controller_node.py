@@ -16,12 +16,13 @@ from sensor_msgs.msg import Range
 from std_msgs.msg import Header
 
 from april_control import compliance as law
-from april_description import messages, names
-from april_description import parameters as params
+from april_description import names
 from april_description.cell import load_cell
-from april_description.run_node import run
 from april_interfaces.msg import ComplianceStatus
 from april_interfaces.srv import SetCompliance
+from april_ros import messages
+from april_ros import parameters as params
+from april_ros.run_node import run
 
 
 class ComplianceControllerNode(Node):

@@ -18,16 +18,9 @@ import xml.etree.ElementTree as ET
 
 import numpy as np
 
+import april_spmodel as sp
 from april_description import names, puma560
 from april_description.cell import Cell, load_cell
-
-
-def rotation_to_rpy(r: np.ndarray) -> tuple:
-    """URDF roll, pitch, yaw (rad) of a rotation matrix: ``R = Rz(yaw) Ry(pitch) Rx(roll)``."""
-    pitch = np.arcsin(np.clip(-r[2, 0], -1.0, 1.0))
-    if abs(np.cos(pitch)) < 1e-9:
-        return 0.0, float(pitch), float(np.arctan2(-r[0, 1], r[1, 1]))
-    return float(np.arctan2(r[2, 1], r[2, 2])), float(pitch), float(np.arctan2(r[1, 0], r[0, 0]))
 
 
 def _fmt(values) -> str:
@@ -35,7 +28,7 @@ def _fmt(values) -> str:
 
 
 def _origin(parent: ET.Element, t: np.ndarray) -> None:
-    ET.SubElement(parent, "origin", xyz=_fmt(t[:3, 3]), rpy=_fmt(rotation_to_rpy(t[:3, :3])))
+    ET.SubElement(parent, "origin", xyz=_fmt(t[:3, 3]), rpy=_fmt(sp.rotation_to_angles(t[:3, :3])))
 
 
 def _translation(x, y, z) -> np.ndarray:

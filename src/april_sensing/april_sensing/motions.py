@@ -29,9 +29,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+import april_spmodel as sp
 from april_control import compliance as law
 from april_description import puma560
-from april_sensing import spmodel as sp
 
 #: Why a sensing goal ended without a feature; the first words of its message.
 NOT_FOUND = "feature not found"
@@ -45,15 +45,17 @@ DRIVER_SILENT = "driver silent"
 CONTROLLER_SILENT = "controller silent"
 BAD_GOAL = "bad goal"
 INCONSISTENT = "inconsistent with the previous estimate"
+ESTIMATE_FAILED = "estimate failed"
 
 
 class SensingError(Exception):
-    """A sensing goal cannot go on. ``cause`` is one of the constants above; the message
+    """A sensing goal cannot go on. ``cause`` is one of the constants above; ``detail``
     names what was wrong. The robot is to be stopped (nominal zero, compliance off)."""
 
-    def __init__(self, cause: str, message: str):
-        super().__init__(f"{cause}: {message}")
+    def __init__(self, cause: str, detail: str):
+        super().__init__(f"{cause}: {detail}")
         self.cause = cause
+        self.detail = detail
 
 
 @dataclass(frozen=True)
@@ -237,21 +239,6 @@ def location(r: np.ndarray, p) -> np.ndarray:
     return np.concatenate([np.asarray(p, dtype=float), sp.rotation_to_angles(r)])
 
 
-def rotation_vector(r: np.ndarray) -> np.ndarray:
-    """The rotation vector (axis times angle, rad) of a rotation matrix, shape (3,)."""
-    axis = np.array([r[2, 1] - r[1, 2], r[0, 2] - r[2, 0], r[1, 0] - r[0, 1]])
-    sin = 0.5 * float(np.linalg.norm(axis))
-    angle = float(np.arctan2(sin, (np.trace(r) - 1.0) / 2.0))
-    if angle < 1e-9:
-        return 0.5 * axis
-    if np.pi - angle < 1e-6:       # about a half turn: the axis from the symmetric part
-        m = (r + np.eye(3)) / 2.0
-        k = int(np.argmax(np.diag(m)))
-        u = m[:, k] / np.linalg.norm(m[:, k])
-        return angle * (u if u @ axis >= 0 else -u)
-    return angle * axis / (2.0 * sin)
-
-
 def servo_twist(tool, target, speed: float, angular_speed: float, gain: float,
                 free=ALL_FREE):
     """The tool-frame twist that takes ``tool`` towards ``target`` (both in world).
@@ -267,7 +254,7 @@ def servo_twist(tool, target, speed: float, angular_speed: float, gain: float,
         The remaining error over the free components (m, rad).
     """
     relative = sp.oplus(sp.ominus(tool), target)
-    error = np.concatenate([relative[:3], rotation_vector(rotation(relative))]) * free
+    error = np.concatenate([relative[:3], sp.rotation_vector(rotation(relative))]) * free
     twist = gain * error
     for part, limit in ((slice(0, 3), speed), (slice(3, 6), angular_speed)):
         norm = float(np.linalg.norm(twist[part]))

@@ -23,10 +23,12 @@ from action_msgs.msg import GoalStatus
 from rclpy.action import ActionClient
 from rclpy.signals import SignalHandlerOptions
 
-from april_description import messages, names
+import april_spmodel as sp
+from april_description import names
 from april_interfaces.action import SenseFeature
-from april_sensing import spmodel as sp
-from april_sensing.conversions import feature_from_msg, goal_msg
+from april_ros import messages
+from april_ros.messages import feature_from_msg
+from april_sensing.conversions import goal_msg
 
 KINDS = {"vertex": sp.VERTEX, "edge": sp.EDGE, "plane": sp.PLANE}
 STATUS = {GoalStatus.STATUS_SUCCEEDED: "SUCCEEDED", GoalStatus.STATUS_ABORTED: "ABORTED",

@@ -21,20 +21,20 @@ from rclpy.task import Future
 from sensor_msgs.msg import JointState, Range
 from std_msgs.msg import Header
 
-from april_description import messages, names, puma560
-from april_description import parameters as params
+from april_control import compliance as law
+from april_description import names, puma560
 from april_description.cell import load_cell
-from april_description.run_node import run
 from april_interfaces.action import SenseFeature
 from april_interfaces.msg import ComplianceStatus, Feature, RobotStatus
 from april_interfaces.srv import SetCompliance
+from april_ros import messages
+from april_ros import parameters as params
+from april_ros.run_node import run
 from april_sensing import motions as mo
-from april_sensing import spmodel as sp
-from april_sensing.conversions import feature_msg, feature_pose, goal_from_msg
-from april_sensing.strategies import FusionError, Outcome, Sequencer
+from april_sensing.conversions import goal_from_msg
+from april_sensing.runner import ABORTED, CANCELED, SUCCEEDED, DriverSample, GoalRunner
+from april_sensing.strategies import Sequencer
 
-#: Robot states that stop a goal; CONTACT is a contact.
-STOPPED_STATES = (RobotStatus.SINGULARITY, RobotStatus.JOINT_LIMIT, RobotStatus.BAD_COMMAND)
 #: Feedback is published every this many samples.
 FEEDBACK_EVERY = 10
 #: Samples that may be pending (incomplete) at once.
@@ -42,17 +42,14 @@ PENDING_DEPTH = 8
 
 
 class _Active:
-    """The goal being run."""
+    """The goal being run: its handle, its runner and when it started."""
 
-    def __init__(self, handle, started: float):
+    def __init__(self, handle, runner: GoalRunner, started: float):
         self.handle = handle
+        self.runner = runner
         self.started = started          # node clock, s
-        self.sequencer: Sequencer | None = None
         self.done = Future()
-        self.pending = None             # (future, wall time) of a SetCompliance call
-        self.applied = None             # the Compliance in force, None for off
-        self.just_applied = False
-        self.samples = 0
+        self.asked_at = None            # wall time of the SetCompliance call in flight
 
 
 class SensingServerNode(Node):
@@ -107,8 +104,8 @@ class SensingServerNode(Node):
         self.active: _Active | None = None
         self.busy = False
         self.feature_count = 0
-        self.pending: dict = {}
-        self.last_complete = None
+        self.parts = tuple(self.cell.sensors) + ("pose", "status", "joints")
+        self.assembler = law.SampleAssembler(self.parts, depth=PENDING_DEPTH)
         self.last_sample_wall = time.monotonic()
         self.compliance_time = None
         self.last_ranges: dict = {}
@@ -119,7 +116,7 @@ class SensingServerNode(Node):
                                                       names.FEATURE_POSES, 10)
         for name in self.cell.sensors:
             self.create_subscription(Range, names.range_topic(name),
-                                     lambda m, name=name: self._on_part(m, "range", name), 10)
+                                     lambda m, name=name: self._on_part(m, name), 10)
         self.create_subscription(PoseWithCovarianceStamped, names.TOOL_POSE,
                                  lambda m: self._on_part(m, "pose"), 10)
         self.create_subscription(RobotStatus, names.ROBOT_STATUS,
@@ -197,98 +194,55 @@ class SensingServerNode(Node):
         return params.declare(self, specs)
 
     # -- samples -----------------------------------------------------------------------------
-    def _on_part(self, msg, kind: str, sensor: str = "") -> None:
-        stamp = messages.nanoseconds(msg.header.stamp)
-        if self.last_complete is not None and stamp <= self.last_complete:
-            return
-        parts = self.pending.setdefault(stamp, {"range": {}})
-        if kind == "range":
-            parts["range"][sensor] = msg
-            self.last_ranges[sensor] = msg
-        else:
-            parts[kind] = msg
-        if len(parts["range"]) == len(self.cell.sensors) and all(
-                k in parts for k in ("pose", "status", "joints")):
-            for older in [s for s in self.pending if s <= stamp]:
-                del self.pending[older]
-            self.last_complete = stamp
-            self.last_sample_wall = time.monotonic()
-            self._on_sample(stamp, parts)
-        while len(self.pending) > PENDING_DEPTH:
-            del self.pending[min(self.pending)]
+    def _on_part(self, msg, part: str) -> None:
+        if part in self.cell.sensors:
+            self.last_ranges[part] = msg
+        for sample in self.assembler.add(part, messages.nanoseconds(msg.header.stamp), msg):
+            if not sample.missing:
+                self.last_sample_wall = time.monotonic()
+                self._on_sample(sample)
 
     def _on_compliance_status(self, msg: ComplianceStatus) -> None:
         self.compliance_time = messages.seconds(msg.header.stamp)
 
-    def _observation(self, stamp: int, parts) -> mo.Observation:
+    def _driver_sample(self, sample) -> DriverSample:
+        parts = sample.readings
         pose = parts["pose"].pose
         p, q = pose.pose.position, pose.pose.orientation
-        tool, tool_cov = sp.from_pose_with_covariance([p.x, p.y, p.z], [q.x, q.y, q.z, q.w],
-                                                      np.reshape(pose.covariance, (6, 6)))
-        status = parts["status"]
-        joints = parts["joints"]
+        status, joints = parts["status"], parts["joints"]
         order = {n: i for i, n in enumerate(joints.name)}
         q_joints = None
         if all(n in order for n in puma560.JOINT_NAMES):
             q_joints = np.array([joints.position[order[n]] for n in puma560.JOINT_NAMES])
-        fault = ""
-        if status.state in STOPPED_STATES:
-            fault = status.detail or "the robot stopped"
-        elif status.state == RobotStatus.CONTACT:
-            fault = status.detail or "the robot touched something"
-        return mo.Observation(
-            time=stamp * 1e-9, tool=tool, tool_cov=tool_cov,
-            ranges={n: mo.Reading(float(r.range), float(r.variance))
-                    for n, r in parts["range"].items()},
-            robot_fault=fault,
-            contact=status.state == RobotStatus.CONTACT,
-            compliance_time=self.compliance_time, joints=q_joints)
+        return DriverSample(
+            stamp=sample.stamp, position=[p.x, p.y, p.z], quaternion=[q.x, q.y, q.z, q.w],
+            pose_covariance=pose.covariance,
+            ranges={n: mo.Reading(float(parts[n].range), float(parts[n].variance))
+                    for n in self.cell.sensors},
+            robot_state=status.state, robot_detail=status.detail, joints=q_joints,
+            compliance_time=self.compliance_time)
 
-    def _on_sample(self, stamp: int, parts) -> None:
+    def _on_sample(self, sample) -> None:
         a = self.active
         if a is None or a.done.done():
             return
-        a.samples += 1
-        header = Header(stamp=messages.time_from_nanoseconds(stamp),
-                        frame_id=names.TOOL_FRAME)
-        if a.pending is not None:         # the controller has not taken the compliance yet
-            self._publish_nominal(header, mo.STOP)
+        self._take(a, a.runner.on_sample(self._driver_sample(sample)))
+
+    def _take(self, a: _Active, step) -> None:
+        """Do what the runner says for one sample: publish, ask, or end."""
+        if step.ending is not None:
+            self._finish(a, step.ending)
             return
-        try:
-            obs = self._observation(stamp, parts)
-        except ValueError as error:        # a NaN pose, a covariance that is not PSD, ...
-            self._finish(a, GoalStatus.STATUS_ABORTED, f"{mo.ROBOT_STOPPED}: the driver sent "
-                         f"a bad observation ({error}); robot stopped")
-            return
-        try:
-            if a.just_applied:
-                a.sequencer.compliance_applied(obs)
-                a.just_applied = False
-            if a.sequencer.command is None:
-                result = a.sequencer.start(obs)
-            else:
-                result = a.sequencer.step(obs)
-        except FusionError as error:
-            self._finish(a, GoalStatus.STATUS_ABORTED, str(error), error.outcome)
-            return
-        except (mo.SensingError, ValueError) as error:
-            self._finish(a, GoalStatus.STATUS_ABORTED, str(error))
-            return
-        if isinstance(result, Outcome):
-            self._finish(a, GoalStatus.STATUS_SUCCEEDED, result.message, result)
-            return
-        wanted = result.compliance
-        if not mo.same_compliance(wanted, a.applied):
-            self._request_compliance(a, wanted)
-            self._publish_nominal(header, mo.STOP)
-        else:
-            self._publish_nominal(header, result.twist)
-        if a.samples % FEEDBACK_EVERY == 0:
-            feedback = SenseFeature.Feedback(
-                phase=result.phase, motion_index=result.motion,
-                ranges=[self.last_ranges[n] for n in self.cell.sensors
-                        if n in self.last_ranges])
-            a.handle.publish_feedback(feedback)
+        if step.request is not None:
+            self._request_compliance(a, step.request.compliance)
+        if step.twist is not None:
+            self._publish_nominal(Header(stamp=messages.time_from_nanoseconds(step.stamp),
+                                         frame_id=names.TOOL_FRAME), step.twist)
+            if a.runner.samples % FEEDBACK_EVERY == 0:
+                a.handle.publish_feedback(SenseFeature.Feedback(
+                    phase=step.command.phase, motion_index=step.command.motion,
+                    ranges=[self.last_ranges[n] for n in self.cell.sensors
+                            if n in self.last_ranges]))
 
     def _publish_nominal(self, header: Header, twist) -> None:
         self.nominal_pub.publish(TwistStamped(header=header, twist=messages.twist_msg(twist)))
@@ -304,21 +258,18 @@ class SensingServerNode(Node):
 
     def _request_compliance(self, a: _Active, compliance) -> None:
         future = self.compliance_client.call_async(self._compliance_request(compliance))
-        a.pending = (future, time.monotonic())
-        future.add_done_callback(lambda f: self._on_compliance_answer(a, compliance, f))
+        a.asked_at = time.monotonic()
+        future.add_done_callback(lambda f: self._on_compliance_answer(a, f))
 
-    def _on_compliance_answer(self, a: _Active, compliance, future) -> None:
+    def _on_compliance_answer(self, a: _Active, future) -> None:
         if a is not self.active or a.done.done():
             return
-        a.pending = None
+        a.asked_at = None
         response = future.result()
-        if response is None or not response.success:
-            why = "no answer" if response is None else response.message
-            self._finish(a, GoalStatus.STATUS_ABORTED,
-                         f"{mo.CONTROLLER_SILENT}: SetCompliance failed: {why}")
-            return
-        a.applied = compliance
-        a.just_applied = True
+        success = response is not None and response.success
+        why = "no answer" if response is None else response.message
+        for step in a.runner.compliance_answered(success, why):
+            self._take(a, step)
 
     # -- the action --------------------------------------------------------------------------
     def _on_goal(self, _goal) -> GoalResponse:
@@ -332,11 +283,11 @@ class SensingServerNode(Node):
     def _on_cancel(self, _handle) -> CancelResponse:
         a = self.active
         if a is not None and not a.done.done():
-            self._finish(a, GoalStatus.STATUS_CANCELED, "canceled: robot stopped")
+            self._finish(a, a.runner.cancel())
         return CancelResponse.ACCEPT
 
     async def _execute(self, handle):
-        a = _Active(handle, self._now())
+        started = self._now()
         try:
             goal = goal_from_msg(handle.request, self.settings)
         except mo.SensingError as error:
@@ -350,12 +301,13 @@ class SensingServerNode(Node):
                                                f"{names.SET_COMPLIANCE} service within "
                                                f"{self.service_timeout:g} s; robot not "
                                                "moved")
-        a.sequencer = Sequencer(goal, self.settings)
+        a = _Active(handle, GoalRunner(Sequencer(goal, self.settings)), started)
         self.last_sample_wall = time.monotonic()
         self.active = a
-        status, message, outcome = await a.done
+        ending = await a.done
+        status, message, outcome = _STATUS[ending.status], ending.message, ending.outcome
         result = SenseFeature.Result(message=message)
-        result.motions = list(a.sequencer.motions)
+        result.motions = list(a.runner.sequencer.motions)
         result.duration = _duration(self._now() - a.started)
         if outcome is not None:
             stamp = self.get_clock().now().to_msg()
@@ -389,21 +341,21 @@ class SensingServerNode(Node):
             self.destroy_timer(timer)
         return True
 
-    def _finish(self, a: _Active, status: int, message: str, outcome=None) -> None:
+    def _finish(self, a: _Active, ending) -> None:
         """End the goal: stop the robot (nominal zero, compliance off), report."""
         if a.done.done():
             return
         self._publish_nominal(Header(frame_id=names.TOOL_FRAME), mo.STOP)
-        if a.applied is not None or a.pending is not None:
+        if ending.disable_compliance:
             self.compliance_client.call_async(self._compliance_request(None))
-        a.pending = None
-        a.done.set_result((status, message, outcome))
+        a.asked_at = None
+        a.done.set_result(ending)
 
     def _publish_feature(self, feature, stamp) -> Feature:
         self.feature_count += 1
-        msg = feature_msg(feature, self.feature_count, stamp)
+        msg = messages.feature_msg(feature, self.feature_count, stamp, names.WORLD_FRAME)
         self.feature_pub.publish(msg)
-        self.feature_pose_pub.publish(feature_pose(msg))
+        self.feature_pose_pub.publish(messages.feature_pose(msg))
         return msg
 
     def _watchdog(self) -> None:
@@ -411,18 +363,21 @@ class SensingServerNode(Node):
         if a is None or a.done.done():
             return
         now = time.monotonic()
-        if a.pending is not None and now - a.pending[1] > self.service_timeout:
-            self._finish(a, GoalStatus.STATUS_ABORTED,
-                         f"{mo.CONTROLLER_SILENT}: no answer to SetCompliance within "
-                         f"{self.service_timeout:g} s; robot stopped")
+        if a.asked_at is not None and now - a.asked_at > self.service_timeout:
+            self._finish(a, a.runner.abort(mo.CONTROLLER_SILENT, "no answer to SetCompliance "
+                                           f"within {self.service_timeout:g} s; robot "
+                                           "stopped"))
         elif now - self.last_sample_wall > self.driver_timeout:
-            self._finish(a, GoalStatus.STATUS_ABORTED,
-                         f"{mo.DRIVER_SILENT}: no complete sample (ranges, tool pose, "
-                         f"robot status, joint states) for {self.driver_timeout:g} s; "
-                         "robot stopped")
+            self._finish(a, a.runner.abort(mo.DRIVER_SILENT, "no complete sample (ranges, "
+                                           "tool pose, robot status, joint states) for "
+                                           f"{self.driver_timeout:g} s; robot stopped"))
 
     def _now(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
+
+
+_STATUS = {SUCCEEDED: GoalStatus.STATUS_SUCCEEDED, ABORTED: GoalStatus.STATUS_ABORTED,
+           CANCELED: GoalStatus.STATUS_CANCELED}
 
 
 def _duration(seconds: float) -> Duration:

@@ -14,8 +14,8 @@ import argparse
 
 import numpy as np
 
+import april_spmodel as sp
 from april_description.cell import load_cell
-from april_sensing import spmodel as sp
 
 # The cell's frontal sensors: their frames in the tool frame (x along the beam = tool z).
 CELL = load_cell()

@@ -27,7 +27,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.stats import chi2
 
-from april_sensing import spmodel as sp
+import april_spmodel as sp
 from april_sensing.motions import (
     BAD_GOAL,
     COMPLIANT_FREE,

@@ -20,6 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+import april_spmodel as sp
 from april_description import puma560
 from april_description.arrays import finite_vector
 
@@ -280,17 +281,6 @@ class PositioningError:
         return self.error
 
 
-def rotation_vector_to_matrix(w) -> np.ndarray:
-    """Rodrigues' formula: the rotation of angle ``|w|`` about ``w`` (rad), shape (3, 3)."""
-    w = np.asarray(w, dtype=float)
-    angle = np.linalg.norm(w)
-    if angle < 1e-12:
-        return np.eye(3)
-    k = w / angle
-    kx = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
-    return np.eye(3) + np.sin(angle) * kx + (1 - np.cos(angle)) * kx @ kx
-
-
 def perturb(pose: np.ndarray, error: np.ndarray) -> np.ndarray:
     """``pose`` composed with a small differential location (its own axes), (4, 4).
 
@@ -298,6 +288,6 @@ def perturb(pose: np.ndarray, error: np.ndarray) -> np.ndarray:
     SPmodel's ``x (+) e`` with ``e = error``.
     """
     t = np.eye(4)
-    t[:3, :3] = rotation_vector_to_matrix(error[3:])
+    t[:3, :3] = sp.rotation_vector_to_matrix(error[3:])
     t[:3, 3] = error[:3]
     return pose @ t

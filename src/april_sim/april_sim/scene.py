@@ -5,6 +5,11 @@ each on the table by the location of its model frame: ``x``, ``y`` (m, world) an
 ``yaw`` (rad, about world z); the object rests on the table top. The loader refuses, with
 the file and the field, an unknown model, an object off the table, two objects that
 overlap, and a start configuration outside the joint limits.
+
+The scene's true features, as location vectors in world (m, rad) in the conventions of
+the sensing goals' hypotheses (april_sensing.strategies), are here too (``true_face``,
+``true_edge``, ``true_vertex``, and ``perturbed`` for a hypothesis off the truth): for
+tests, benchmarks and the evaluation of estimates, never for the robot's own use.
 """
 
 from dataclasses import dataclass, field
@@ -12,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
+import april_spmodel as sp
 from april_description import puma560
 from april_description.config_file import Section, load_yaml, share_file
 from april_description.models import ModelLibrary
@@ -179,3 +185,59 @@ def load_scene(library: ModelLibrary, path=None) -> Scene:
     v.finish()
     top.finish()
     return Scene(table, tuple(objects), joints, vision, str(path))
+
+
+# --------------------------------------------------------------------------------------------
+# The scene's true features (for tests, benchmarks and evaluation)
+# --------------------------------------------------------------------------------------------
+
+def find_object(scene, name: str):
+    for obj in scene.objects:
+        if obj.name == name:
+            return obj
+    known = ", ".join(o.name for o in scene.objects)
+    raise ValueError(f"no object {name!r} in the scene (known: {known})")
+
+
+def true_face(scene, library, object_name: str, face: str) -> np.ndarray:
+    """A face of an object: origin at its centroid, z its outward normal (world)."""
+    obj = find_object(scene, object_name)
+    return sp.matrix_to_location(obj.pose @ library[obj.model].face(face).frame)
+
+
+def true_edge(scene, library, object_name: str, a: int, b: int, face: str) -> np.ndarray:
+    """The edge from vertex ``a`` to ``b`` of an object, as an EDGE hypothesis frame:
+    origin at ``a``, x towards ``b``, z the outward normal of ``face`` (which holds the
+    edge), y into that face (world)."""
+    obj = find_object(scene, object_name)
+    model = library[obj.model]
+    va, vb = (obj.pose[:3, :3] @ model.vertices[i] + obj.pose[:3, 3] for i in (a, b))
+    z = obj.pose[:3, :3] @ model.face(face).normal
+    x = (vb - va) / np.linalg.norm(vb - va)
+    return np.concatenate([va, sp.rotation_to_angles(np.column_stack([x, np.cross(z, x), z]))])
+
+
+def true_vertex(scene, library, object_name: str, vertex: int, along_x: int, along_y: int,
+                face: str) -> np.ndarray:
+    """A vertex as a VERTEX hypothesis frame: origin at it, x towards ``along_x``, z the
+    outward normal of ``face``, y = z cross x (towards ``along_y`` for a right angle)."""
+    frame = true_edge(scene, library, object_name, vertex, along_x, face)
+    obj = find_object(scene, object_name)
+    towards = obj.pose[:3, :3] @ (library[obj.model].vertices[along_y]
+                                  - library[obj.model].vertices[vertex])
+    if towards @ sp.angles_to_rotation(frame[3:])[:, 1] <= 0:
+        raise ValueError(f"vertex {along_y} is not on the +y side of the edge "
+                         f"{vertex}-{along_x} in {face}")
+    return frame
+
+
+def perturbed(x, position_error, angle_error, rng=None) -> np.ndarray:
+    """A hypothesis off the truth: ``x (+) e`` with ``e`` of the given size (m, rad) in
+    random directions (or along fixed ones without ``rng``: x, y, z and about x, y, z
+    equally)."""
+    if rng is None:
+        d, w = np.ones(3) / np.sqrt(3), np.ones(3) / np.sqrt(3)
+    else:
+        d, w = rng.normal(size=3), rng.normal(size=3)
+        d, w = d / np.linalg.norm(d), w / np.linalg.norm(w)
+    return sp.oplus(x, np.concatenate([position_error * d, angle_error * w]))

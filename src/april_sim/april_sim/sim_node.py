@@ -5,10 +5,9 @@ is in april_sim.simulation and the modules it uses; this node only wires them to
 """
 
 import sys
-import time
 
 import numpy as np
-from geometry_msgs.msg import Pose, PoseStamped, PoseWithCovarianceStamped, TwistStamped
+from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped, TwistStamped
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile
 from rosgraph_msgs.msg import Clock
@@ -16,12 +15,10 @@ from sensor_msgs.msg import JointState, Range
 from std_msgs.msg import Header
 from std_srvs.srv import Trigger
 
-from april_description import messages, names, puma560
-from april_description import parameters as params
+from april_description import names, puma560
 from april_description.cell import load_cell
 from april_description.config_file import share_file
 from april_description.models import load_models
-from april_description.run_node import run
 from april_interfaces.msg import (
     Footprint,
     FootprintArray,
@@ -29,21 +26,15 @@ from april_interfaces.msg import (
     ObjectPoseArray,
     RobotStatus,
 )
-from april_sensing import spmodel
+from april_ros import messages
+from april_ros import parameters as params
+from april_ros.run_node import run
+from april_sim.pacing import SynchronousPacer
 from april_sim.scene import load_scene
 from april_sim.simulation import CellSimulation, SimConfig
 
 TIME_MODES = ("lockstep", "synchronous", "realtime")
 _DEFAULTS = SimConfig()
-
-
-def _pose(t: np.ndarray) -> Pose:
-    pose = Pose()
-    pose.position.x, pose.position.y, pose.position.z = (float(v) for v in t[:3, 3])
-    q = spmodel.rotation_to_quaternion(t[:3, :3])
-    pose.orientation.x, pose.orientation.y, pose.orientation.z, pose.orientation.w = (
-        float(v) for v in q)
-    return pose
 
 
 def scene_path(value: str):
@@ -122,14 +113,10 @@ class CellSimNode(Node):
                              "lower_singularity_threshold")
         self.sim = CellSimulation(self.cell, self.library, self.scene, config, gui=p["gui"])
         self.time_mode = p["time_mode"]
-        self.sync_timeout = p["sync_timeout"]
-        self.start_timeout = p["start_timeout"]
-        self.created = time.monotonic()
+        self.pacer = SynchronousPacer(config.period, p["start_timeout"], p["sync_timeout"])
         self.ground_truth = p["publish_ground_truth"]
         self.last_correction_stamp = -np.inf
         self.last_nominal_stamp = -np.inf
-        self.waiting_since = None
-        self.sync_misses = 0
 
         self.clock_pub = self.create_publisher(Clock, names.CLOCK, 10)
         self.joint_pub = self.create_publisher(JointState, names.JOINT_STATES, 10)
@@ -247,56 +234,24 @@ class CellSimNode(Node):
         self._publish(result)
 
     def _commands_ready(self) -> bool:
-        """Synchronous mode: whether the next step may run.
-
-        Before the first step, wait for a correction publisher and a subscriber of the
-        ranges (so that no reading is lost to discovery), at most start_timeout of wall
-        time (then step on: a controller that comes later is waited for from then on);
-        then wait for the correction
-        stamped with the last step's time, up to sync_timeout of wall time. Without a
-        correction publisher the node steps on, as in lockstep. The nominal twist is waited
-        for the same way while its source keeps step (its last twist was stamped with the
-        step before); an unstamped one (stamp 0) ends that.
-        """
+        """Synchronous mode: whether the next step may run (april_sim.pacing)."""
         controller = self.count_publishers(names.TWIST_CORRECTION) > 0
-        if self.sim.step_count == 0:
-            listening = any(p.get_subscription_count() for p in self.range_pubs.values())
-            if controller and listening:
-                return True
-            if time.monotonic() - self.created >= self.start_timeout:
-                self.get_logger().info(
-                    f"synchronous mode: no compliance controller after {self.start_timeout:g}"
-                    " s; stepping on, and waiting for its corrections once one publishes")
-                return True
-            self.get_logger().info("synchronous mode: waiting for a compliance controller "
-                                   f"(a publisher of {names.TWIST_CORRECTION})",
-                                   throttle_duration_sec=5.0)
-            return False
-        period = self.sim.config.period
-        nominal_in_step = (self.last_nominal_stamp > 0.0
-                           and self.last_nominal_stamp >= self.sim.time - period - 1e-9)
-        correction_in = not controller or self.last_correction_stamp >= self.sim.time - 1e-9
-        nominal_in = not nominal_in_step or self.last_nominal_stamp >= self.sim.time - 1e-9
-        if correction_in and nominal_in:
-            self.waiting_since = None
-            return True
-        now = time.monotonic()
-        if self.waiting_since is None:
-            self.waiting_since = now
-            return False
-        if now - self.waiting_since < self.sync_timeout:
-            return False
-        self.sync_misses += 1
-        self.waiting_since = None
-        self.get_logger().warning(
-            f"no {'correction' if not correction_in else 'nominal twist'} for t = "
-            f"{self.sim.time:.3f} s within {self.sync_timeout:g} s; stepping on "
-            f"({self.sync_misses} missed)", throttle_duration_sec=5.0)
-        return True
+        listening = self.sim.step_count == 0 and any(
+            p.get_subscription_count() for p in self.range_pubs.values())
+        decision = self.pacer.ready(self.sim.step_count, self.sim.time, controller, listening,
+                                    self.last_correction_stamp, self.last_nominal_stamp)
+        if decision.log is not None:
+            level, text = decision.log
+            log = self.get_logger().warning if level == "warning" else self.get_logger().info
+            if decision.throttled:
+                log(text, throttle_duration_sec=5.0)
+            else:
+                log(text)
+        return decision.ready
 
     # -- publishing --------------------------------------------------------------------------
     def _publish(self, r) -> None:
-        stamp = messages.stamp(r.time)
+        stamp = messages.time_from_nanoseconds(r.stamp)
         self.clock_pub.publish(Clock(clock=stamp))
         joints = JointState(header=Header(stamp=stamp), name=list(puma560.JOINT_NAMES),
                             position=r.q.tolist(), velocity=r.qdot.tolist())
@@ -308,13 +263,10 @@ class CellSimNode(Node):
                 radiation_type=Range.INFRARED, field_of_view=float(model.field_of_view),
                 min_range=float(model.min_range), max_range=float(model.max_range),
                 range=float(reading.range), variance=float(reading.variance)))
-        reported = PoseWithCovarianceStamped(header=Header(stamp=stamp,
-                                                           frame_id=names.WORLD_FRAME))
-        reported.pose.pose = _pose(r.tool_reported)
-        _, _, ros_cov = spmodel.to_pose_with_covariance(
-            spmodel.matrix_to_location(r.tool_reported), self.cell.positioning_covariance)
-        reported.pose.covariance = ros_cov.ravel().tolist()
-        self.pose_pub.publish(reported)
+        position, quaternion, ros_cov = self.sim.reported_pose(r)
+        self.pose_pub.publish(PoseWithCovarianceStamped(
+            header=Header(stamp=stamp, frame_id=names.WORLD_FRAME),
+            pose=messages.pose_with_covariance_msg(position, quaternion, ros_cov)))
         self.status_pub.publish(RobotStatus(
             header=Header(stamp=stamp, frame_id=names.TOOL_FRAME), state=r.state,
             detail=r.detail, step=r.step, contacts=self.sim.contact_count,
@@ -323,7 +275,7 @@ class CellSimNode(Node):
         if self.ground_truth:
             self.true_pose_pub.publish(PoseStamped(
                 header=Header(stamp=stamp, frame_id=names.WORLD_FRAME),
-                pose=_pose(r.tool_true)))
+                pose=messages.pose_msg(r.tool_true)))
         if self.sim.footprints_due():
             self.footprint_pub.publish(FootprintArray(
                 header=Header(stamp=stamp, frame_id=names.WORLD_FRAME),
@@ -334,8 +286,9 @@ class CellSimNode(Node):
 
     def _publish_objects(self) -> None:
         self.true_objects_pub.publish(ObjectPoseArray(
-            header=Header(stamp=messages.stamp(self.sim.time), frame_id=names.WORLD_FRAME),
-            objects=[ObjectPose(name=o.name, model=o.model, pose=_pose(o.pose))
+            header=Header(stamp=messages.time_from_nanoseconds(self.sim.stamp),
+                          frame_id=names.WORLD_FRAME),
+            objects=[ObjectPose(name=o.name, model=o.model, pose=messages.pose_msg(o.pose))
                      for o in self.scene.objects]))
 
     def destroy_node(self):

@@ -23,16 +23,17 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from april_description import puma560
+import april_spmodel as sp
+from april_description import puma560, robot_states
 from april_sim import robot_controller as rc
 from april_sim.range_model import cone_rays, make_reading
 from april_sim.vision import footprint_of
 from april_sim.world import PyBulletWorld
 
-# Robot states (april_interfaces/msg/RobotStatus numbers them the same).
-IDLE, MOVING, SLOWED, SINGULARITY, JOINT_LIMIT, CONTACT, BAD_COMMAND = range(7)
-STATE_NAMES = ("idle", "moving", "slowed", "singularity", "joint_limit", "contact",
-               "bad_command")
+# The robot states, from the cell's one list of them (april_description.robot_states).
+IDLE, MOVING, SLOWED, SINGULARITY, JOINT_LIMIT, CONTACT, BAD_COMMAND = (
+    robot_states.IDLE, robot_states.MOVING, robot_states.SLOWED, robot_states.SINGULARITY,
+    robot_states.JOINT_LIMIT, robot_states.CONTACT, robot_states.BAD_COMMAND)
 _MOTION_STATES = {rc.MOVING: MOVING, rc.SLOWED: SLOWED, rc.SINGULARITY: SINGULARITY,
                   rc.JOINT_LIMIT: JOINT_LIMIT}
 
@@ -75,9 +76,11 @@ class SimConfig:
 
 @dataclass
 class StepResult:
-    """What one step produced. Poses are (4, 4) in world (m); twists (6,) in tool axes."""
+    """What one step produced. Poses are (4, 4) in world (m); twists (6,) in tool axes;
+    ``time`` in s and ``stamp`` the same in integer ns (what the node stamps with)."""
 
     time: float
+    stamp: int
     step: int
     q: np.ndarray
     qdot: np.ndarray
@@ -134,6 +137,7 @@ class CellSimulation:
                      for name, s in cell.sensors.items()}
         # Rays are traced a little past the longest max_range; the range model cuts each.
         self.ray_length = max(s.model.max_range for s in cell.sensors.values()) * 1.01
+        self.period_ns = int(round(config.period * 1e9))
         self.step_count = 0
         self.contact_count = 0
         self._vision_every = max(1, round(1.0 / (scene.vision.rate * config.period)))
@@ -150,6 +154,11 @@ class CellSimulation:
     def time(self) -> float:
         """Simulated time (s) of the state the last step left."""
         return self.step_count * self.config.period
+
+    @property
+    def stamp(self) -> int:
+        """The same time in integer nanoseconds: the stamp of what the step reports."""
+        return self.step_count * self.period_ns
 
     def command(self, source: str, twist) -> str:
         """Take a twist command from ``"nominal"`` or ``"correction"`` (tool frame).
@@ -235,11 +244,29 @@ class CellSimulation:
         self.step_count += 1
         tool = self.tool_pose()
         return StepResult(
-            time=self.time, step=self.step_count, q=self.q.copy(), qdot=self._qdot.copy(),
+            time=self.time, stamp=self.stamp, step=self.step_count, q=self.q.copy(),
+            qdot=self._qdot.copy(),
             ranges=self.read_sensors(tool), tool_true=tool,
             tool_reported=rc.perturb(tool, self.positioning.step()),
             commanded=commanded, applied=applied, state=state, detail=detail,
             condition=cond, velocity_scale=scale, contacts=contacts)
+
+    def reported_pose(self, result: StepResult) -> tuple:
+        """The reported tool pose of a step as the driver publishes it.
+
+        Returns
+        -------
+        position : ndarray, shape (3,)
+            The tool origin in world (m).
+        quaternion : ndarray, shape (4,)
+            ``(qx, qy, qz, qw)``.
+        ros_covariance : ndarray, shape (6, 6)
+            The cell's positioning error in the ROS form (world axes; m^2, m rad, rad^2).
+        """
+        t = result.tool_reported
+        _, _, ros_cov = sp.to_pose_with_covariance(sp.matrix_to_location(t),
+                                                   self.cell.positioning_covariance)
+        return t[:3, 3].copy(), sp.rotation_to_quaternion(t[:3, :3]), ros_cov
 
     def read_sensors(self, tool: np.ndarray) -> dict:
         """All six readings at the tool pose ``tool`` (world, (4, 4))."""

@@ -1,9 +1,13 @@
-"""Helpers of the SPmodel tests: random locations, numeric Jacobians, NEES and its bounds."""
+"""Helpers of the SPmodel tests: random locations, numeric Jacobians, NEES and its bounds.
+
+For the tests of this library and of the packages above it (as pytransform3d keeps
+``_testing`` beside its rotations); it needs scipy, which the library itself does not.
+"""
 
 import numpy as np
 from scipy import stats
 
-from april_sensing import spmodel as sp
+from april_spmodel.locations import ominus, oplus
 
 
 def random_location(rng, max_pitch_deg: float = 80.0, reach: float = 1.0) -> np.ndarray:
@@ -49,7 +53,7 @@ def location_difference(a, b) -> np.ndarray:
 
 def differential(x_hat, x) -> np.ndarray:
     """The differential location e with x = x_hat (+) e, (..., 6)."""
-    return sp.oplus(sp.ominus(x_hat), x)
+    return oplus(ominus(x_hat), x)
 
 
 def numeric_differential_jacobian(f, xs, index: int, h: float = 1e-6) -> np.ndarray:
@@ -58,7 +62,7 @@ def numeric_differential_jacobian(f, xs, index: int, h: float = 1e-6) -> np.ndar
 
     def g(e):
         args = list(xs)
-        args[index] = sp.oplus(xs[index], e)
+        args[index] = oplus(xs[index], e)
         return differential(base, f(*args))
 
     return numeric_jacobian(g, np.zeros(6), h)

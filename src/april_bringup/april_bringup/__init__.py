@@ -1,0 +1,1 @@
+"""Composes the APRIL cell: the ROS-free closed loop (``offline``); nothing depends on it."""

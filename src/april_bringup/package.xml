@@ -1,0 +1,22 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>april_bringup</name>
+  <version>0.1.0</version>
+  <description>Composes the APRIL cell: the ROS-free closed loop of simulator, compliance controller and sensing goal runner; nothing depends on it.</description>
+  <maintainer email="april@example.org">APRIL developers</maintainer>
+  <license>Apache-2.0</license>
+
+  <exec_depend>april_spmodel</exec_depend>
+  <exec_depend>april_description</exec_depend>
+  <exec_depend>april_sim</exec_depend>
+  <exec_depend>april_control</exec_depend>
+  <exec_depend>april_sensing</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
+
+  <test_depend>python3-pytest</test_depend>
+
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>

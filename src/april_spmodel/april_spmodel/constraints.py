@@ -1,0 +1,173 @@
+"""Geometric constraints between sensed features (Montano 1991b), with their variance.
+
+Each constraint is a scalar (a length, an angle, a distance) computed from two uncertain
+features and its first-order variance from both features' covariances (Cov(e), each in its
+own frame), for the statistical tests of recognition.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from april_spmodel.locations import point_position_jacobian
+from april_spmodel.rotations import angles_to_rotation, skew
+from april_spmodel.validation import check_covariance, check_location
+
+
+@dataclass(frozen=True)
+class Constraint:
+    """A geometric relation between sensed features, with its first-order variance.
+
+    Attributes
+    ----------
+    value : float
+        m for lengths and distances, rad for angles.
+    variance : float
+        m^2 or rad^2.
+    lower_bound : bool
+        True when ``value`` bounds the true value from below (an edge sensed only in part).
+    """
+
+    value: float
+    variance: float
+    lower_bound: bool = False
+
+    @property
+    def std(self) -> float:
+        return float(np.sqrt(self.variance))
+
+
+def _world_position_cov(x: np.ndarray, cov: np.ndarray) -> np.ndarray:
+    j = point_position_jacobian(x)
+    return j @ cov @ j.T
+
+
+def edge_length(x1, cov1, x2, cov2, whole_edge: bool = True) -> Constraint:
+    """The length between two sensed points of an edge.
+
+    Parameters
+    ----------
+    x1, x2 : array_like, shape (6,)
+        Point frames in W (m, rad); only the positions count.
+    cov1, cov2 : array_like, shape (6, 6)
+    whole_edge : bool
+        False when the points were not at the edge's ends: the length is then a lower
+        bound of the edge's.
+    """
+    x1, x2 = check_location(x1, "x1"), check_location(x2, "x2")
+    cov1, cov2 = check_covariance(cov1, "cov1"), check_covariance(cov2, "cov2")
+    d = x2[:3] - x1[:3]
+    length = float(np.linalg.norm(d))
+    if length < 1e-9:
+        raise ValueError("the two points of the edge coincide")
+    u = d / length
+    var = u @ (_world_position_cov(x1, cov1) + _world_position_cov(x2, cov2)) @ u
+    return Constraint(length, float(var), lower_bound=not whole_edge)
+
+
+def _axis_and_jacobian(x: np.ndarray, index: int):
+    """A frame axis in W and its derivative by the frame's differential location (3, 6)."""
+    r = angles_to_rotation(x[3:])
+    j = np.zeros((3, 6))
+    j[:, 3:] = -r @ skew(np.eye(3)[index])
+    return r[:, index], j
+
+
+def _angle_between(u1, j1, cov1, u2, j2, cov2, lines: bool) -> Constraint:
+    c = float(u1 @ u2)
+    sign = 1.0
+    if lines and c < 0.0:
+        c, sign = -c, -1.0
+    cross = np.cross(u1, u2)
+    s = float(np.linalg.norm(cross))
+    angle = float(np.arctan2(s, c))
+    if s > 1e-6:
+        # d(angle) = -(u2 du1 + u1 du2) / sin(angle), with the sign of a line flip
+        g1 = -sign * (u2 @ j1) / s
+        g2 = -sign * (u1 @ j2) / s
+        var = g1 @ cov1 @ g1 + g2 @ cov2 @ g2
+    else:
+        # Parallel: the angle is the norm of the small rotation between the axes; its
+        # first-order variance is the mean square of that 2-D vector.
+        cov_du = j1 @ cov1 @ j1.T + j2 @ cov2 @ j2.T
+        var = float(np.trace((np.eye(3) - np.outer(u1, u1)) @ cov_du))
+    return Constraint(angle, float(var))
+
+
+def angle_between_planes(x1, cov1, x2, cov2) -> Constraint:
+    """The angle between two planes' outward normals (rad, in [0, pi])."""
+    x1, x2 = check_location(x1, "x1"), check_location(x2, "x2")
+    cov1, cov2 = check_covariance(cov1, "cov1"), check_covariance(cov2, "cov2")
+    n1, j1 = _axis_and_jacobian(x1, 2)
+    n2, j2 = _axis_and_jacobian(x2, 2)
+    return _angle_between(n1, j1, cov1, n2, j2, cov2, lines=False)
+
+
+def angle_between_edges(x1, cov1, x2, cov2) -> Constraint:
+    """The angle between two edge lines (rad, in [0, pi/2]: an edge has no direction)."""
+    x1, x2 = check_location(x1, "x1"), check_location(x2, "x2")
+    cov1, cov2 = check_covariance(cov1, "cov1"), check_covariance(cov2, "cov2")
+    u1, j1 = _axis_and_jacobian(x1, 0)
+    u2, j2 = _axis_and_jacobian(x2, 0)
+    return _angle_between(u1, j1, cov1, u2, j2, cov2, lines=True)
+
+
+#: Largest angle (rad) between features still taken as parallel for a distance.
+PARALLEL_TOLERANCE = np.deg2rad(5.0)
+
+
+def _require_parallel(u1, u2, what: str, tolerance: float) -> None:
+    angle = float(np.arccos(np.clip(abs(u1 @ u2), -1.0, 1.0)))
+    if angle > tolerance:
+        raise ValueError(f"the {what} are not parallel ({np.rad2deg(angle):.2f} deg apart, "
+                         f"tolerance {np.rad2deg(tolerance):.2f} deg)")
+
+
+def distance_between_parallel_planes(x1, cov1, x2, cov2,
+                                     tolerance: float = PARALLEL_TOLERANCE) -> Constraint:
+    """The distance from plane 1 to the origin of plane 2 along plane 1's normal (m, >= 0).
+
+    Raises
+    ------
+    ValueError
+        If the normals are more than ``tolerance`` rad from parallel.
+    """
+    x1, x2 = check_location(x1, "x1"), check_location(x2, "x2")
+    cov1, cov2 = check_covariance(cov1, "cov1"), check_covariance(cov2, "cov2")
+    n1, jn1 = _axis_and_jacobian(x1, 2)
+    n2, _ = _axis_and_jacobian(x2, 2)
+    _require_parallel(n1, n2, "planes", tolerance)
+    w = x2[:3] - x1[:3]
+    signed = float(n1 @ w)
+    g1 = w @ jn1 - n1 @ point_position_jacobian(x1)
+    g2 = n1 @ point_position_jacobian(x2)
+    var = g1 @ cov1 @ g1 + g2 @ cov2 @ g2
+    return Constraint(abs(signed), float(var))
+
+
+def distance_between_parallel_edges(x1, cov1, x2, cov2,
+                                    tolerance: float = PARALLEL_TOLERANCE) -> Constraint:
+    """The distance from edge line 1 to the origin of edge 2 (m, > 0).
+
+    Raises
+    ------
+    ValueError
+        If the edges are more than ``tolerance`` rad from parallel, or the distance is 0.
+    """
+    x1, x2 = check_location(x1, "x1"), check_location(x2, "x2")
+    cov1, cov2 = check_covariance(cov1, "cov1"), check_covariance(cov2, "cov2")
+    u1, ju1 = _axis_and_jacobian(x1, 0)
+    u2, _ = _axis_and_jacobian(x2, 0)
+    _require_parallel(u1, u2, "edges", tolerance)
+    w = x2[:3] - x1[:3]
+    p1 = np.eye(3) - np.outer(u1, u1)
+    perp = p1 @ w
+    dist = float(np.linalg.norm(perp))
+    if dist < 1e-9:
+        raise ValueError("the edges lie on one line: their distance is 0")
+    k = perp / dist
+    # k . d(perp) = k P1 dw - (u1 . w)(k . du1), as k is normal to u1
+    g1 = -k @ p1 @ point_position_jacobian(x1) - (u1 @ w) * (k @ ju1)
+    g2 = k @ p1 @ point_position_jacobian(x2)
+    var = g1 @ cov1 @ g1 + g2 @ cov2 @ g2
+    return Constraint(dist, float(var))
