@@ -23,7 +23,7 @@ ENV := source $(VENV)/bin/activate && export CMAKE_PREFIX_PATH=$(CURDIR)/$(VENV)
 endif
 WS := $(ENV) && source install/setup.bash
 
-.PHONY: all venv build test lint demo benchmark clean lock
+.PHONY: all venv build test lint demo benchmark mutation clean lock
 all: build
 
 venv: $(PREREQ)
@@ -55,6 +55,11 @@ demo: build
 
 benchmark: build
 	$(WS) && python -m pytest benchmarks --benchmark-only -p no:cacheprovider
+
+# Mutation testing of the pure cores (scripts/mutation.py; about an hour on 2 cores).
+# MODULES=april_control/compliance.py or a package limits it.
+mutation: build
+	$(WS) && python scripts/mutation.py $(MODULES)
 
 # Regenerate the lock from requirements.txt in a scratch venv.
 lock:

@@ -6,7 +6,7 @@ Each trial places the box (models.yaml) at a random pose on the default table, d
 new simulator seed (sensor noise, robot positioning error), and senses its top face
 (PLANE) and its -y top edge (EDGE) from hypotheses 1 cm and 3 deg off the truth in
 random directions, with the sensing sequencer and the compliance law closing the loop on
-the simulator without ROS (april_sim.offline, the synchronous mode's timing). It reports:
+the simulator without ROS (april_bringup.offline, the synchronous mode's timing). It reports:
 
 - the mean NEES of each feature's bound components against the two-sided 95 % bounds of
   chi-square for that many trials (3 dof for a plane, 4 for an edge), and the fraction of

@@ -2,15 +2,12 @@
 
 import os
 import stat
-import threading
 
 import pytest
 import yaml
-from rclpy.action import ActionServer, CancelResponse, GoalResponse
-from rclpy.callback_groups import ReentrantCallbackGroup
+from node_tools import SenseFeatureStub
 from ros_harness import april_command
 
-from april_interfaces.action import SenseFeature
 from april_interfaces.msg import Feature
 
 APRIL = april_command()
@@ -116,24 +113,7 @@ def test_echo_times_out_when_nothing_comes(ros):
 @pytest.fixture
 def sense_server(ros_mt):
     """A SenseFeature server that echoes the goal back; rejects a negative standoff."""
-    node = ros_mt.node("sense_server")
-    goals = []
-
-    def execute(handle):
-        goals.append(handle.request)
-        handle.publish_feedback(SenseFeature.Feedback(phase="approach", motion_index=1))
-        handle.succeed()
-        result = SenseFeature.Result(motions=["guarded approach"], message="done")
-        result.feature.kind = handle.request.kind
-        result.feature.pose = handle.request.hypothesis
-        return result
-
-    def accept(goal):
-        return GoalResponse.REJECT if goal.standoff < 0 else GoalResponse.ACCEPT
-
-    ActionServer(node, SenseFeature, "/april/sense_feature", execute, goal_callback=accept,
-                 callback_group=ReentrantCallbackGroup())
-    return goals
+    return SenseFeatureStub(ros_mt.node("sense_server"), "echo").goals
 
 
 SEND = [*APRIL, "send-goal", "/april/sense_feature", "april_interfaces/action/SenseFeature"]
@@ -148,7 +128,7 @@ def test_send_goal_fills_the_goal_prints_feedback_and_result(ros_mt, sense_serve
     out = proc.stdout
     assert "Goal accepted with ID:" in out
     assert "Feedback:" in out and "phase: approach" in out
-    assert "Result:" in out and "- guarded approach" in out
+    assert "Result:" in out and "- guarded approach" in out and "standoff 0.05" in out
     assert out.strip().endswith("Goal finished with status: SUCCEEDED")
     (received,) = sense_server
     assert received.kind == Feature.EDGE and received.standoff == 0.05
@@ -194,20 +174,7 @@ def test_send_goal_without_server(ros):
 
 def test_send_goal_interrupted_cancels(ros_mt):
     """Ctrl-C while a goal runs cancels it, as ros2 action send_goal does."""
-    node = ros_mt.node("slow_server")
-    canceled = threading.Event()
-
-    def execute(handle):
-        while not handle.is_cancel_requested:
-            handle.publish_feedback(SenseFeature.Feedback(phase="approach"))
-            threading.Event().wait(0.05)
-        handle.canceled()
-        canceled.set()
-        return SenseFeature.Result(message="canceled")
-
-    ActionServer(node, SenseFeature, "/april/sense_feature", execute,
-                 cancel_callback=lambda _: CancelResponse.ACCEPT,
-                 callback_group=ReentrantCallbackGroup())
+    stub = SenseFeatureStub(ros_mt.node("slow_server"), "until_cancel")
     proc = ros_mt.popen([*SEND, "{}"])
     line = ""
     while "Feedback:" not in line:
@@ -215,6 +182,6 @@ def test_send_goal_interrupted_cancels(ros_mt):
         assert line, proc.stderr.read()
     proc.send_signal(2)  # SIGINT
     out, err = proc.communicate(timeout=20)
-    ros_mt.wait_for(canceled.is_set, timeout=10, what="the server to cancel")
+    ros_mt.wait_for(stub.canceled.is_set, timeout=10, what="the server to cancel")
     assert "Goal finished with status: CANCELED" in out, out + err
     assert "Traceback" not in err

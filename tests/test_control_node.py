@@ -5,37 +5,17 @@ import time
 import numpy as np
 import pytest
 from geometry_msgs.msg import TwistStamped
-from rclpy.parameter import Parameter
+from node_tools import Inbox, controller, set_compliance, sim_node
 from ros_harness import april_command
 from sensor_msgs.msg import Range
-from test_sim_node import Inbox, sim_node
 
 from april_control import compliance as law
-from april_control.controller_node import ComplianceControllerNode
 from april_description import names
 from april_description.cell import SENSOR_NAMES
 from april_description.config_file import share_file
 from april_interfaces.msg import ComplianceStatus, RobotStatus
-from april_interfaces.srv import SetCompliance
 from april_ros import messages
 from april_sim import scene as scene_module
-
-
-def controller(ros, **parameters):
-    overrides = [Parameter(k, value=v) for k, v in parameters.items()]
-    return ros.add(ComplianceControllerNode(context=ros.context,
-                                            parameter_overrides=overrides))
-
-
-def set_compliance(ros, node, enable=True, sensors=("rf", "lf"), gain=None,
-                   setpoints=(0.05, 0.05)):
-    client = node.create_client(SetCompliance, names.SET_COMPLIANCE)
-    assert client.wait_for_service(timeout_sec=10.0)
-    gain = law.frontal_gain(-5.0, -20.0).ravel() if gain is None else gain
-    request = SetCompliance.Request(enable=enable, sensors=list(sensors),
-                                    gain_matrix=[float(g) for g in gain],
-                                    setpoints=[float(d) for d in setpoints])
-    return ros.result(client.call_async(request), 10.0, "SetCompliance")
 
 
 class Ranges:

@@ -159,11 +159,33 @@ def test_models_are_closed_solids_with_their_features():
     assert len(concave) == 1 and concave[0].dihedral == pytest.approx(1.5 * np.pi)
     # Footprint centroid of the L: 2/3 of the area in a 10 x 4 bar, 1/3 in a 5 x 4 one.
     np.testing.assert_allclose(library["l_block"].footprint_origin, [0.25 / 6, 0.2 / 6])
-    for model in library.models.values():
-        # Divergence theorem: the triangles' volume equals the prism's for every model.
-        tri = model.vertices[model.triangles]
-        volume = np.einsum("ij,ij->i", tri[:, 0], np.cross(tri[:, 1], tri[:, 2])).sum() / 6
-        assert volume > 0
+
+
+#: The models' volumes by hand (m^3): prisms of their base over their height.
+VOLUMES = {
+    "block": 0.10 * 0.06 * 0.05,
+    "box": 0.16 * 0.12 * 0.06,
+    "wedge": 0.10 * 0.06 * 0.05 / 2,
+    "l_block": (0.10 * 0.08 - 0.05 * 0.04) * 0.05,
+}
+
+
+@pytest.mark.parametrize("name", sorted(VOLUMES))
+def test_the_mesh_of_each_model_is_its_closed_solid(name):
+    model = load_models()[name]
+    tri = model.vertices[model.triangles]
+    # Divergence theorem: the outward triangles enclose the model's volume exactly...
+    volume = np.einsum("ij,ij->i", tri[:, 0], np.cross(tri[:, 1], tri[:, 2])).sum() / 6
+    assert volume == pytest.approx(VOLUMES[name], rel=1e-12)
+    # ... cover its faces' area exactly ...
+    area = 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]),
+                                axis=1).sum()
+    assert area == pytest.approx(sum(f.area for f in model.faces), rel=1e-12)
+    # ... and close: every directed edge of a triangle runs the other way in another one.
+    directed = [(a, b) for t in model.triangles.tolist()
+                for a, b in zip(t, t[1:] + t[:1], strict=True)]
+    assert len(set(directed)) == len(directed)
+    assert {(b, a) for a, b in directed} == set(directed)
 
 
 def test_ear_clipping_covers_a_non_convex_polygon():

@@ -5,8 +5,8 @@ import sys
 import textwrap
 from pathlib import Path
 
-from rclpy.action import ActionClient, ActionServer
-from rclpy.callback_groups import ReentrantCallbackGroup
+from node_tools import SenseFeatureStub
+from rclpy.action import ActionClient
 
 from april_cli import rosenv
 from april_interfaces.action import SenseFeature
@@ -61,17 +61,7 @@ def test_publisher_and_subscriber_exchange_a_project_message(ros):
 def test_action_round_trip_with_feedback(ros_mt):
     server_node = ros_mt.node("server")
     client_node = ros_mt.node("client")
-
-    def execute(handle):
-        feedback = SenseFeature.Feedback(phase="approach", motion_index=0)
-        handle.publish_feedback(feedback)
-        handle.succeed()
-        result = SenseFeature.Result(message=f"standoff {handle.request.standoff}")
-        result.feature.kind = handle.request.kind
-        return result
-
-    ActionServer(server_node, SenseFeature, "/april/sense_feature", execute,
-                 callback_group=ReentrantCallbackGroup())
+    SenseFeatureStub(server_node, "echo")
     client = ActionClient(client_node, SenseFeature, "/april/sense_feature")
     ros_mt.wait_for(client.server_is_ready, what="the action server")
     feedback = []

@@ -5,10 +5,11 @@ import numpy as np
 import pytest
 
 import april_spmodel as sp
-from april_description import puma560
+from april_description import puma560, robot_states
 from april_description.cell import load_cell
 from april_sensing import motions as mo
 from april_sensing import strategies as st
+from april_sensing.runner import ABORTED, CANCELED, SUCCEEDED, DriverSample, GoalRunner
 
 CELL = load_cell()
 SETTINGS = mo.Settings.from_cell(CELL)
@@ -284,3 +285,136 @@ def test_goal_and_feature_messages_round_trip_through_the_conversions():
     kind, x_back, cov_back = messages.feature_from_msg(goal.previous)
     assert kind == sp.PLANE and goal.previous.id == 7 and len(goal.previous.support_points) == 4
     np.testing.assert_allclose(x_back, x, atol=1e-12)
+
+
+# --- the goal runner ------------------------------------------------------------------------
+
+class ScriptedSequencer:
+    """A stand-in for strategies.Sequencer: answers each observation with the next of its
+    commands (or raises, or returns, what the script says), and records what it saw."""
+
+    def __init__(self, *script):
+        self.script = list(script)
+        self.command = None
+        self.seen, self.applied_at = [], []
+        self.motions = ()
+
+    def start(self, obs):
+        return self.step(obs)
+
+    def compliance_applied(self, obs):
+        self.applied_at.append(obs.time)
+
+    def step(self, obs):
+        self.seen.append(obs)
+        item = self.script.pop(0)
+        if isinstance(item, Exception):
+            raise item
+        self.command = item
+        return item
+
+
+def sample(stamp_ns, state=robot_states.MOVING, detail="", position=(0.6, 0.0, 0.31)):
+    _, q, ros_cov = sp.to_pose_with_covariance(DOWN, TOOL_COV)
+    return DriverSample(stamp=stamp_ns, position=np.array(position), quaternion=q,
+                        pose_covariance=ros_cov.ravel(),
+                        ranges={n: mo.Reading(0.05, 1e-6) for n in CELL.sensors},
+                        robot_state=state, robot_detail=detail, joints=np.zeros(6))
+
+
+COMPLIANT = SETTINGS.frontal_compliance(0.05)
+MOVE = mo.Command(np.array([0.0, 0.0, 0.01, 0, 0, 0]), None, "approach", 0)
+HOLD = mo.Command(np.array([0.001, 0.0, 0.0, 0, 0, 0]), COMPLIANT, "align", 1)
+
+
+def test_the_runner_turns_driver_samples_into_the_sequencers_observations():
+    sequencer = ScriptedSequencer(MOVE)
+    step = GoalRunner(sequencer).on_sample(sample(12_340_000_000))
+    np.testing.assert_array_equal(step.twist, MOVE.twist)
+    assert step.stamp == 12_340_000_000 and step.request is None and step.command is MOVE
+    (obs,) = sequencer.seen
+    assert obs.time == 12.34 and obs.robot_fault == "" and not obs.contact
+    np.testing.assert_allclose(obs.tool, [0.6, 0.0, 0.31, 0.0, np.pi / 2, 0.0], atol=1e-12)
+    np.testing.assert_allclose(obs.tool_cov, TOOL_COV, atol=1e-18)
+
+
+def test_a_new_compliance_holds_the_robot_until_the_controller_takes_it():
+    sequencer = ScriptedSequencer(MOVE, HOLD, HOLD)
+    runner = GoalRunner(sequencer)
+    runner.on_sample(sample(10))
+    asking = runner.on_sample(sample(20))       # HOLD needs the frontal compliance
+    np.testing.assert_array_equal(asking.twist, mo.STOP)
+    assert asking.request.compliance is COMPLIANT and runner.waiting
+    waiting = runner.on_sample(sample(30))      # it waits for the answer
+    assert waiting.twist is None and waiting.request is None and len(sequencer.seen) == 2
+    (released,) = runner.compliance_answered(True, "ok")
+    assert released.stamp == 30 and released.request is None and not runner.waiting
+    np.testing.assert_array_equal(released.twist, HOLD.twist)
+    assert sequencer.seen[-1].time == 30e-9 and sequencer.applied_at == [30e-9]
+
+
+def test_no_answer_releases_nothing_when_no_sample_waited():
+    runner = GoalRunner(ScriptedSequencer(HOLD, HOLD))
+    assert runner.on_sample(sample(10)).request is not None
+    assert runner.compliance_answered(True) == []
+    assert runner.compliance_answered(True) == []         # no request in flight
+    step = runner.on_sample(sample(20))                    # the same compliance: no request
+    assert step.request is None and step.twist is not None
+
+
+def test_a_refused_compliance_ends_the_goal_and_switches_it_off():
+    runner = GoalRunner(ScriptedSequencer(HOLD))
+    runner.on_sample(sample(10))
+    (end,) = runner.compliance_answered(False, "gain_matrix[0] is nan")
+    assert end.ending.status == ABORTED and end.ending.cause == mo.CONTROLLER_SILENT
+    assert end.ending.message == ("controller silent: SetCompliance failed: "
+                                  "gain_matrix[0] is nan")
+    assert end.ending.disable_compliance                   # it was asked for
+    again = runner.on_sample(sample(20))
+    assert again.ending is end.ending and again.twist is None
+
+
+@pytest.mark.parametrize(("state", "detail", "cause"), [
+    (robot_states.CONTACT, "contact: left finger touched box_1", mo.CONTACT),
+    (robot_states.JOINT_LIMIT, "puma_joint_5 would pass its limit", mo.ROBOT_STOPPED),
+])
+def test_the_robots_faults_end_the_goal_with_their_cause(state, detail, cause):
+    goal = st.check_goal(**goal_fields(), settings=SETTINGS)
+    runner = GoalRunner(st.Sequencer(goal, SETTINGS))
+    runner.on_sample(sample(10))
+    end = runner.on_sample(sample(20, state=state, detail=detail)).ending
+    assert end.status == ABORTED and end.cause == cause and detail in end.message
+    assert not end.disable_compliance                       # it was never on
+
+
+def test_a_bad_driver_sample_ends_the_goal_naming_it():
+    runner = GoalRunner(ScriptedSequencer(MOVE))
+    end = runner.on_sample(sample(10, position=(0.6, float("nan"), 0.3))).ending
+    assert end.status == ABORTED and end.cause == mo.ROBOT_STOPPED
+    assert "the driver sent a bad observation (position has a NaN" in end.message
+
+
+def test_sensing_errors_outcomes_and_failed_estimates_end_the_goal():
+    outcome = st.Outcome(None, (), ("guarded approach",), "plane sensed with 1 motions")
+    end = GoalRunner(ScriptedSequencer(outcome)).on_sample(sample(10)).ending
+    assert end.status == SUCCEEDED and end.message == outcome.message and end.cause == ""
+    assert end.outcome is outcome
+    error = mo.SensingError(mo.NOT_FOUND, "no surface")
+    end = GoalRunner(ScriptedSequencer(error)).on_sample(sample(10)).ending
+    assert (end.status, end.message) == (ABORTED, "feature not found: no surface")
+    end = GoalRunner(ScriptedSequencer(ValueError("points coincide"))).on_sample(
+        sample(10)).ending
+    assert end.message == "estimate failed: points coincide"
+
+
+def test_cancel_and_the_shells_faults_end_the_goal_and_switch_the_compliance_off():
+    runner = GoalRunner(ScriptedSequencer(HOLD, HOLD))
+    runner.on_sample(sample(10))
+    runner.compliance_answered(True)
+    end = runner.cancel()
+    assert (end.status, end.message) == (CANCELED, "canceled: robot stopped")
+    assert end.disable_compliance
+    assert runner.abort(mo.DRIVER_SILENT, "no sample") is end     # the first end stays
+    other = GoalRunner(ScriptedSequencer(MOVE))
+    end = other.abort(mo.DRIVER_SILENT, "no sample for 2 s")
+    assert end.message == "driver silent: no sample for 2 s" and not end.disable_compliance

@@ -3,48 +3,45 @@ mode) and the compliance controller: a plane and an edge of the default scene fr
 hypothesis off the truth, feedback and features, cancel, a second goal, bad goals, and a
 silent driver or controller."""
 
+import time
 from pathlib import Path
 from types import SimpleNamespace
 
 import numpy as np
 from action_msgs.msg import GoalStatus
 from geometry_msgs.msg import PoseWithCovarianceStamped, TwistStamped
+from node_tools import Inbox, ReplayDriver, controller, sensing_server, sim_node
 from rclpy.action import ActionClient
-from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile
 from ros_harness import april_command
 from sensor_msgs.msg import JointState, Range
+from sim_tools import make_sim
 from std_msgs.msg import Header
-from test_control_node import controller
-from test_sensing_sim import assert_within_3_sigma
-from test_sim_node import Inbox, sim_node
 
 import april_spmodel as sp
+from april_bringup import offline
 from april_description import names, puma560
-from april_description.cell import SENSOR_NAMES
+from april_description.cell import SENSOR_NAMES, load_cell
 from april_description.models import load_models
 from april_interfaces.action import SenseFeature
 from april_interfaces.msg import Feature, ObjectPoseArray, RobotStatus
 from april_ros.messages import feature_from_msg
 from april_sensing import conversions
+from april_sensing import motions as mo
 from april_sensing import strategies as st
-from april_sensing.sensing_node import SensingServerNode
 from april_sim import scene as scenes
+from april_sim.scene import load_scene
+from april_spmodel._testing import assert_within_3_sigma
 
 LIBRARY = load_models()
 LATCHED = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
-
-
-def server(ros, **parameters):
-    overrides = [Parameter(k, value=v) for k, v in parameters.items()]
-    return ros.add(SensingServerNode(context=ros.context, parameter_overrides=overrides))
 
 
 def cell(ros, seed=1):
     """The simulator, the controller and the server; a probe node with inboxes."""
     sim = sim_node(ros, time_mode="synchronous", seed=seed)
     controller(ros, use_sim_time=True)
-    node = server(ros, use_sim_time=True)
+    node = sensing_server(ros, use_sim_time=True)
     probe = ros.node("probe")
     inboxes = {
         "objects": Inbox(probe, ObjectPoseArray, names.TRUE_OBJECTS, LATCHED),
@@ -160,12 +157,13 @@ def test_cancel_stops_the_robot_and_a_second_goal_is_rejected(ros):
 
 
 def test_a_bad_goal_from_april_send_goal_is_aborted_naming_the_field(ros):
-    server(ros)
+    sensing_server(ros)
     controller(ros)
     out = ros.run([*april_command(), "send-goal", names.SENSE_FEATURE,
                    "april_interfaces/action/SenseFeature",
                    "{kind: 2, standoff: 0.5, hypothesis: {pose: {orientation: {w: 1.0}}}}"])
-    assert out.returncode != 0 or "ABORTED" in out.stdout
+    assert out.returncode == 1, out.stderr     # accepted, aborted: not a success
+    assert "Goal finished with status: ABORTED" in out.stdout
     assert "goal rejected, robot not moved: bad goal: standoff 0.5 m is outside" in out.stdout
     out = ros.run([*april_command(), "send-goal", names.SENSE_FEATURE,
                    "april_interfaces/action/SenseFeature",
@@ -174,7 +172,7 @@ def test_a_bad_goal_from_april_send_goal_is_aborted_naming_the_field(ros):
 
 
 def test_a_silent_driver_or_a_missing_controller_aborts_with_the_cause(ros):
-    node = server(ros, driver_timeout=0.5, service_timeout=0.5)
+    node = sensing_server(ros, driver_timeout=0.5, service_timeout=0.5)
     probe = ros.node("probe")
     client = ActionClient(probe, SenseFeature, names.SENSE_FEATURE)
     assert client.wait_for_server(timeout_sec=10.0)
@@ -190,7 +188,7 @@ def test_a_silent_driver_or_a_missing_controller_aborts_with_the_cause(ros):
 
 
 def test_docs_describe_every_parameter_of_the_server(ros):
-    node = server(ros)
+    node = sensing_server(ros)
     docs = (Path(__file__).resolve().parents[1] / "docs" / "sensing.md").read_text()
     declared = set(node._parameters) - {"use_sim_time", "start_type_description_service"}
     assert declared and not [p for p in declared if f"`{p}`" not in docs]
@@ -201,7 +199,7 @@ def test_docs_describe_every_parameter_of_the_server(ros):
 
 def test_a_bad_observation_from_the_driver_stops_the_goal_naming_it(ros):
     """A driver that reports a NaN tool pose: the goal aborts, the robot is told to stop."""
-    server(ros)
+    sensing_server(ros)
     controller(ros)
     probe = ros.node("driver")
     ranges = {s: probe.create_publisher(Range, names.range_topic(s), 10) for s in SENSOR_NAMES}
@@ -230,3 +228,50 @@ def test_a_bad_observation_from_the_driver_stops_the_goal_naming_it(ros):
     assert "the driver sent a bad observation (position" in answer.result.message
     ros.wait_for(lambda: len(nominal) > 0, 5.0, "the stop")
     assert nominal.last.twist.linear.z == 0.0 and nominal.last.header.stamp.sec == 0
+
+
+def test_the_node_sends_the_commands_the_offline_loop_sends_for_the_same_samples(ros):
+    """One runner, two shells: a plane goal run without ROS on the simulator, recording
+    each sample as the simulator node publishes it and the nominal twist sent for it; then
+    the same samples played to the sensing server over ROS, one at a time, by a driver
+    that takes every SetCompliance at once. The server answers each sample with the same
+    twist, to the last bit, and senses the same plane."""
+    scene = load_scene(LIBRARY)
+    truth = scenes.true_face(scene, LIBRARY, "box_1", "face_1")
+    goal = goal_msg(sp.PLANE, scenes.perturbed(truth, 0.01, np.radians(3.0)))
+    settings = mo.Settings.from_cell(load_cell())
+    recorded = []
+    sim = make_sim(seed=3)
+    try:
+        run = offline.run_goal(sim, st.Sequencer(conversions.goal_from_msg(goal, settings),
+                                                 settings),
+                               on_step=lambda _step, sample, twist: recorded.append(
+                                   (sample, twist)))
+    finally:
+        sim.close()
+    assert run.error is None and len(recorded) > 500
+    held = sum(1 for _, twist in recorded[:-1] if not np.any(twist))
+    node = sensing_server(ros)
+    driver = ReplayDriver(ros.node("driver"))
+    client = ActionClient(driver.node, SenseFeature, names.SENSE_FEATURE)
+    assert client.wait_for_server(timeout_sec=10.0)
+    handle = send(ros, client, goal)
+    ros.wait_for(lambda: node.active is not None, 10.0, "the goal to start")
+    started = time.monotonic()
+    for k, (sample, twist) in enumerate(recorded[:-1]):
+        answered = driver.play(sample)
+        assert answered is not None, f"no twist for sample {k}"
+        np.testing.assert_array_equal(answered, twist, err_msg=f"sample {k}")
+    print(f"replayed {len(recorded)} samples in {time.monotonic() - started:.2f} s")
+    assert driver.play(recorded[-1][0], timeout=0.5) is None     # the goal ended there
+    answer = ros.result(handle.get_result_async(), 10.0, "the result")
+    assert answer.status == GoalStatus.STATUS_SUCCEEDED, answer.result.message
+    kind, x, cov = feature_from_msg(answer.result.feature)
+    np.testing.assert_allclose(x, run.outcome.feature.x, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(cov, run.outcome.feature.cov, rtol=1e-9, atol=0)
+    assert list(answer.result.motions) == list(run.outcome.motions)
+    # The frontal compliance was asked for once, the robot held still for it, and switched
+    # off at the end.
+    on, off = driver.requests
+    assert on.enable and list(on.sensors) == ["rf", "lf"] and list(on.setpoints) == [0.05] * 2
+    assert not off.enable and held == 1

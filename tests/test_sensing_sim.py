@@ -1,10 +1,9 @@
-"""The sensing strategies end to end on the simulated cell, without ROS (april_sim.offline:
+"""The sensing strategies end to end on the simulated cell, without ROS (april_bringup.offline:
 the simulator, the compliance law and the sequencer in one loop, with the synchronous
 mode's timing). The ROS shell is tested in test_sensing_node.py."""
 
 import numpy as np
 import pytest
-from scipy.stats import chi2
 from sim_tools import make_sim, scene_file
 
 import april_spmodel as sp
@@ -16,6 +15,7 @@ from april_sensing import strategies as st
 from april_sim import scene as scenes
 from april_sim.scene import load_scene
 from april_sim.simulation import CONTACT
+from april_spmodel._testing import assert_within_3_sigma
 
 CELL = load_cell()
 LIBRARY = load_models()
@@ -40,14 +40,6 @@ def sense(goal, seed=1, sim=None, **settings):
                                                                              **settings)))
     finally:
         sim.close()
-
-
-def assert_within_3_sigma(kind, feature, truth):
-    b = sp.binding_matrix(kind)
-    error = sp.bound_error(kind, feature.x, truth)
-    std = np.sqrt(np.diag(b @ feature.cov @ b.T))
-    assert np.all(np.abs(error) <= 3.0 * std), (error, std)
-    assert sp.nees(kind, feature.x, feature.cov, truth) < chi2.ppf(0.997, len(b))
 
 
 def test_the_box_top_is_sensed_within_3_sigma_without_contact():

@@ -3,7 +3,9 @@
 import numpy as np
 import pybullet
 import pytest
+import yaml
 from sim_tools import (
+    CELL_FILE,
     LOOKING_DOWN,
     make_sim,
     quiet_cell_file,
@@ -12,6 +14,7 @@ from sim_tools import (
     tool_at,
 )
 
+import april_spmodel as sp
 from april_description import names, puma560
 from april_description.config_file import ConfigError
 from april_sim import simulation as sim_states
@@ -188,17 +191,30 @@ def test_a_bad_command_stops_the_robot_and_says_what_was_wrong(sims, tmp_path):
     np.testing.assert_array_equal(step.applied, np.zeros(6))
 
 
-def test_the_reported_tool_pose_carries_the_positioning_error(sims):
-    sim = sims()
+def test_the_reported_tool_pose_carries_the_positioning_error(sims, tmp_path):
+    """reported = true (+) e, e ~ N(0, diag(positioning_std^2)) in the tool frame: with a
+    correlation time of 0 each step draws afresh, so the sample's mean and spread of every
+    component match the cell file's within 4.5 standard errors of N draws."""
+    data = yaml.safe_load(CELL_FILE.read_text())
+    data["robot"]["positioning_correlation_time"] = 0.0
+    cell = tmp_path / "cell.yaml"
+    cell.write_text(yaml.safe_dump(data))
+    sim = sims(cell)
+    draws = 400
     errors = []
-    for _ in range(300):
+    for _ in range(draws):
         step = sim.step()
         delta = np.linalg.inv(step.tool_true) @ step.tool_reported
-        errors.append(delta[:3, 3])
+        errors.append(np.concatenate([delta[:3, 3], sp.rotation_vector(delta[:3, :3])]))
     errors = np.array(errors)
-    std = sim.cell.positioning_std[:3]
-    assert np.all(np.abs(errors) < 5 * std)
-    assert np.all(errors.std(axis=0) > 0)
+    std = sim.cell.positioning_std
+    assert np.all(np.abs(errors.mean(axis=0)) < 4.5 * std / np.sqrt(draws))
+    # The sample std of N normal draws: relative standard error 1 / sqrt(2 (N - 1)).
+    np.testing.assert_allclose(errors.std(axis=0, ddof=1) / std, 1.0,
+                               atol=4.5 / np.sqrt(2 * (draws - 1)))
+    # Independent from step to step: the lag-1 correlation is 0 within 4.5 / sqrt(N).
+    lag1 = [np.corrcoef(errors[1:, i], errors[:-1, i])[0, 1] for i in range(6)]
+    assert np.all(np.abs(lag1) < 4.5 / np.sqrt(draws))
 
 
 # --- reproducibility ----------------------------------------------------------------------------

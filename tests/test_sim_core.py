@@ -139,12 +139,16 @@ def test_a_constant_twist_moves_the_tool_along_it_in_the_tool_frame():
         q, qdot = step.q, step.qdot
         assert step.outcome == rc.MOVING
     after = puma560.forward_kinematics(q, motion.tool_in_flange)
-    # In the tool frame the path is a helix; over 1 s at 0.05 rad/s the chord is within
-    # 0.1 mm of the integral of the linear velocity in the start frame.
+    # In the start frame the path is a helix: the chord after 1 s at w = 0.05 rad/s about z
+    # is the integral of Rz(w t) v. The damped least squares (lambda 0.02) and the Euler
+    # steps leave the robot within 0.1 mm of it, and within 0.1 mrad of the turn.
+    w, vx, vy, vz = twist[5], *twist[:3]
+    s, c = np.sin(w), np.cos(w)
+    helix = [(vx * s - vy * (1 - c)) / w, (vx * (1 - c) + vy * s) / w, vz]
     moved = before[:3, :3].T @ (after[:3, 3] - before[:3, 3])
-    np.testing.assert_allclose(moved, twist[:3], atol=1e-3)
+    np.testing.assert_allclose(moved, helix, atol=1e-4)
     turned = np.arctan2(after[:3, 0] @ before[:3, 1], after[:3, 0] @ before[:3, 0])
-    assert turned == pytest.approx(0.05, abs=1e-3)
+    assert turned == pytest.approx(0.05, abs=1e-4)
 
 
 def test_joint_velocity_and_acceleration_limits_hold():

@@ -7,6 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from geometry_msgs.msg import PoseWithCovarianceStamped, TwistStamped
+from node_tools import Inbox, sim_node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile
 from ros_harness import april_command
@@ -18,36 +19,8 @@ from std_srvs.srv import Trigger
 from april_description import names, puma560
 from april_description.cell import SENSOR_NAMES
 from april_interfaces.msg import FootprintArray, ObjectPoseArray, RobotStatus
+from april_ros import messages
 from april_sim.sim_node import CellSimNode
-
-
-def sim_node(ros, **parameters):
-    """The simulator node; lockstep unless the test asks for another time mode."""
-    parameters.setdefault("time_mode", "lockstep")
-    overrides = [Parameter(k, value=v) for k, v in parameters.items()]
-    return ros.add(CellSimNode(context=ros.context, parameter_overrides=overrides))
-
-
-class Inbox:
-    """The messages of one topic, kept by a subscription of ``node``."""
-
-    def __init__(self, node, kind, topic, qos=10):
-        self.messages = []
-        self._lock = threading.Lock()
-        node.create_subscription(kind, topic, self._take, qos)
-
-    def _take(self, msg):
-        with self._lock:
-            self.messages.append(msg)
-
-    def __len__(self):
-        with self._lock:
-            return len(self.messages)
-
-    @property
-    def last(self):
-        with self._lock:
-            return self.messages[-1]
 
 
 def twist(frame="tool", linear=(0.0, 0.0, 0.0), angular=(0.0, 0.0, 0.0), stamp=None):
@@ -73,16 +46,36 @@ def test_every_topic_is_published_as_documented(ros):
     node = sim_node(ros)
     ros.wait_for(lambda: all(len(i) > 5 for i in ranges.values()) and len(prints) > 0
                  and len(objects) > 0, 20.0, "every topic")
+    # The same cell and seed stepped directly, with no command, reads the same at each step:
+    # every Range carries the simulator's reading of the step its stamp names.
+    checked = [m for inbox in (*ranges.values(), pose) for m in inbox.messages[:5]]
+    last = max(messages.nanoseconds(m.header.stamp) for m in checked)
+    direct = make_sim(seed=0)
+    try:
+        readings = {}
+        while direct.stamp < last:
+            step = direct.step()
+            readings[step.stamp] = (step, direct.reported_pose(step))
+    finally:
+        direct.close()
     for name, inbox in ranges.items():
-        msg = inbox.last
         model = node.cell.sensor(name).model
-        assert msg.header.frame_id == names.sensor_frame(name)
-        assert msg.radiation_type == Range.INFRARED
-        assert msg.min_range == pytest.approx(model.min_range)
-        assert msg.max_range == pytest.approx(model.max_range)
-        assert msg.field_of_view == pytest.approx(model.field_of_view)
-        assert np.isinf(msg.range) or np.isnan(msg.range) \
-            or model.min_range <= msg.range <= model.max_range
+        for msg in inbox.messages[:5]:
+            assert msg.header.frame_id == names.sensor_frame(name)
+            assert msg.radiation_type == Range.INFRARED
+            assert msg.min_range == pytest.approx(model.min_range)
+            assert msg.max_range == pytest.approx(model.max_range)
+            assert msg.field_of_view == pytest.approx(model.field_of_view)
+            reading = readings[messages.nanoseconds(msg.header.stamp)][0].ranges[name]
+            np.testing.assert_array_equal([msg.range, msg.variance],
+                                          np.float32([reading.range, reading.variance]))
+    assert np.isfinite(ranges["lf"].last.range)   # the box top, 14 cm below the tool
+    for msg in pose.messages[:5]:
+        _, (position, quaternion, ros_cov) = readings[messages.nanoseconds(msg.header.stamp)]
+        p, q = msg.pose.pose.position, msg.pose.pose.orientation
+        np.testing.assert_array_equal([p.x, p.y, p.z, q.x, q.y, q.z, q.w],
+                                      np.concatenate([position, quaternion]))
+        np.testing.assert_array_equal(np.reshape(msg.pose.covariance, (6, 6)), ros_cov)
     assert joints.last.name == list(puma560.JOINT_NAMES)
     np.testing.assert_allclose(joints.messages[0].position, node.scene.initial_joints,
                                atol=1e-9)

@@ -637,3 +637,27 @@ GOOD_X, GOOD_C = np.zeros(6), np.eye(6) * 1e-6
 def test_bad_input_is_refused_with_a_message(call, message):
     with pytest.raises(ValueError, match=message):
         call()
+
+
+@pytest.mark.parametrize("scale", [1e-12, 1e-8, 1.0, 1e6])
+def test_covariance_checks_are_relative_to_the_matrix_at_any_scale(scale):
+    good = scale * np.diag([1.0, 2.0, 3.0, 4.0, 5.0, 6.0])
+    np.testing.assert_array_equal(sp.check_covariance(good), good)
+    negative = good.copy()
+    negative[2, 2] = -0.09 * scale                  # 1e-8 m^2 entries, a -9e-10 variance
+    with pytest.raises(ValueError, match="not positive semi-definite"):
+        sp.check_covariance(negative)
+    skewed = good.copy()
+    skewed[0, 1] = 1e-6 * scale                     # asymmetric by 1e-6 of the largest
+    with pytest.raises(ValueError, match="not symmetric"):
+        sp.check_covariance(skewed)
+    rounding = good.copy()
+    rounding[0, 1] = rounding[1, 0] = 0.0
+    rounding[3, 3] = -1e-12 * scale                 # rounding, far inside the tolerance
+    sp.check_covariance(rounding)
+
+
+def test_the_zero_covariance_is_positive_semi_definite():
+    np.testing.assert_array_equal(sp.check_covariance(np.zeros((6, 6))), np.zeros((6, 6)))
+    with pytest.raises(ValueError, match="not positive semi-definite"):
+        sp.check_covariance(np.diag([0.0, 0, 0, 0, 0, -1e-300]))

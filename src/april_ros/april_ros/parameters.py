@@ -3,7 +3,7 @@
 Each helper makes a ``ParameterDescriptor`` that ``ros2 param describe`` explains (type,
 description, range or constraints); ``declare`` declares a table of them and turns rclpy's
 refusals (a wrong type, a value out of range) into ``ValueError("parameter <name>: ...")``,
-which ``april_description.run_node.run`` prints as one line.
+which ``april_ros.run_node.run`` prints as one line.
 """
 
 from rcl_interfaces.msg import (

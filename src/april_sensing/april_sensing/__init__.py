@@ -1,2 +1,2 @@
-"""APRIL sensing: SPmodel geometry of uncertain features, the active-sensing action
-server and constraint-based recognition."""
+"""APRIL active sensing: the SenseFeature action server and its pure sequences (guarded and
+compliant motions, the strategies of Fig. 3 and 4, the goal runner)."""

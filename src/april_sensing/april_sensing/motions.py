@@ -7,7 +7,7 @@ node, or a test driving the simulator directly) only turns observations into the
 generator's input and its commands into a nominal twist and a compliance configuration.
 
 Frames and units: poses are location vectors ``(px, py, pz, psi, theta, phi)`` of the tool
-frame R in the world frame (m, rad; april_sensing.spmodel), twists are
+frame R in the world frame (m, rad; april_spmodel), twists are
 ``(vx, vy, vz, wx, wy, wz)`` in the tool frame (m/s, rad/s), ranges in m (REP 117:
 -inf too close, +inf no return, NaN no valid reading).
 
@@ -162,11 +162,41 @@ ALL_FREE = np.ones(6)
 
 @dataclass(frozen=True)
 class Settings:
-    """How the motions are made (m, m/s, rad, rad/s, s); the node's parameters.
+    """How the motions are made (m, m/s, rad, rad/s, s).
 
-    ``mounts`` (sensor -> ``^R x_S``, shape (6,)), ``ranges`` (sensor -> (min, max) m),
-    ``fields_of_view`` (sensor -> rad) and ``tool_in_flange`` ((4, 4), m) come from the
-    cell file.
+    From the cell file (``from_cell``): ``mounts`` (sensor -> ``^R x_S``, shape (6,)),
+    ``ranges`` (sensor -> (min, max), m), ``fields_of_view`` (sensor -> rad) and
+    ``tool_in_flange`` ((4, 4), m).
+
+    The sensing server's parameters (same names; docs/sensing.md): ``c1``, ``c2`` (the
+    frontal pair's gains, (m/s)/m and (rad/s)/m), ``speed``, ``approach_speed``,
+    ``crossing_speed`` (m/s), ``angular_speed`` (rad/s), ``clearance``,
+    ``transfer_height``, ``search``, ``guard_distance``, ``settle_tolerance``,
+    ``end_margin``, ``face_inset``, ``crossing_start``, ``jump_threshold`` (m),
+    ``settle_time``, ``settle_timeout``, ``controller_timeout``, ``goal_timeout`` (s).
+
+    Fixed here, not parameters:
+
+    pair
+        The frontal sensors the compliant motions hold at the standoff.
+    servo_gain
+        Proportional gain of the pose servo (1/s).
+    invalid_time
+        How long a compliant motion tolerates a frontal reading that is not a distance, or
+        off the surface, before it ends (s).
+    off_surface
+        A frontal reading this far from the standoff has left the surface (m).
+    edge_lateral_std
+        Standard deviation of an edge point across the beam (m), from the Monte Carlo of
+        docs/sensing.md.
+    jump_samples
+        Changed readings in a row that make an edge.
+    position_tolerance, angle_tolerance
+        When a pose servo has arrived (m, rad).
+    max_condition
+        Largest Jacobian condition number a planned pose may have.
+    joint_margin
+        Smallest distance a planned pose may keep from a joint limit (rad).
     """
 
     mounts: dict

@@ -92,8 +92,8 @@ class DriverSample:
 
     @property
     def time(self) -> float:
-        """The stamp in s."""
-        return self.stamp * 1e-9
+        """The stamp in s (correctly rounded)."""
+        return self.stamp / 1e9
 
 
 def observation(sample: DriverSample) -> Observation:
@@ -242,12 +242,12 @@ class GoalRunner:
         of the sample that waited for it, if one did)."""
         if not self.asking or self.ending is not None:
             return []
-        self.asking = False
-        deferred, self.deferred = self.deferred, None
+        deferred = self.deferred
         if not success:
             why = message or "no answer"
             stamp = None if deferred is None else deferred.stamp
             return [self._end(stamp, ABORTED, CONTROLLER_SILENT, f"SetCompliance failed: {why}")]
+        self.asking, self.deferred = False, None
         self.applied, self.just_applied = self.asked, True
         return [] if deferred is None else [self.on_sample(deferred)]
 

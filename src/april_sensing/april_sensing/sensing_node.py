@@ -2,7 +2,7 @@
 
 Run: ``ros2 run april_sensing sensing_server --ros-args -p use_sim_time:=true`` (here:
 ``april run april_sensing sensing_server ...``). The sequences and the estimation are in
-april_sensing.strategies, april_sensing.motions and april_sensing.spmodel; this node
+april_sensing.strategies, april_sensing.motions and april_spmodel; this node
 pairs the driver's messages by stamp into observations, runs the goal's sequencer on each,
 and publishes what it commands.
 """
@@ -60,9 +60,9 @@ class SensingServerNode(Node):
         c1, c2 (double, (m/s)/m and (rad/s)/m): the frontal pair's compliance gains.
         speed, approach_speed, crossing_speed (double, m/s), angular_speed (double,
             rad/s): the motions' speeds (a goal's speed_limit lowers them).
-        clearance, search, guard_distance, end_margin, face_inset, crossing_start
-            (double, m), settle_tolerance (double, m), settle_time, settle_timeout,
-            goal_timeout (double, s): see april_sensing.motions.Settings.
+        clearance, transfer_height, search, guard_distance, end_margin, face_inset,
+            crossing_start, jump_threshold, settle_tolerance (double, m), settle_time,
+            settle_timeout, goal_timeout (double, s): see april_sensing.motions.Settings.
         controller_timeout (double, s): no compliance status for this long, while a
             motion needs compliance, aborts the goal.
         driver_timeout, service_timeout (double, s, wall clock): no complete sample from
@@ -78,8 +78,10 @@ class SensingServerNode(Node):
 
     Published topics
         /april/nominal_twist (geometry_msgs/TwistStamped): Xs', frame ``tool``, one per
-            observation while a goal runs, stamped with its stamp (the simulator's
-            synchronous mode steps on it); a zero, unstamped one when a goal ends.
+            observation stepped while a goal runs, stamped with its stamp (the
+            simulator's synchronous mode steps on it); a zero one when the goal asks the
+            controller for a new compliance, and the next observation waits for its
+            answer (april_sensing.runner); a zero, unstamped one when a goal ends.
         /april/features (april_interfaces/Feature): every feature sensed (an edge's
             plane too).
         /april/feature_poses (geometry_msgs/PoseWithCovarianceStamped): the same, as poses.

@@ -1,7 +1,7 @@
 """The data-driven sensing strategies of Fig. 3 and 4, and the goal they run for.
 
 Pure Python (no rclpy, no pybullet): ``Sequencer`` runs one goal, sample by sample, over
-the motions of april_sensing.motions, and computes the feature with april_sensing.spmodel.
+the motions of april_sensing.motions, and computes the feature with april_spmodel.
 
 Hypothesis frames (world, m and rad), as the goal gives them:
 
@@ -422,7 +422,8 @@ def sense_vertex(run: Run, goal: Goal):
 
 
 def strategy(run: Run, goal: Goal):
-    """The whole goal: sense, then fuse with the previous estimate if there is one."""
+    """The whole goal's motions and estimate: the feature as sensed (the Sequencer fuses it
+    with a previous estimate, if the goal gave one)."""
     if goal.kind == sp.PLANE:
         feature = yield from sense_plane(run, goal, goal.hypothesis)
     elif goal.kind == sp.EDGE:
@@ -552,8 +553,9 @@ class Sequencer:
 
 
 class FusionError(SensingError):
-    """The sensed feature does not match the hypothesis (NOT_FOUND) or the previous
-    estimate (INCONSISTENT); it is kept, unfused, in ``outcome``."""
+    """A sensed feature that fails a gate: against the hypothesis (cause NOT_FOUND: it is
+    not the feature hypothesized) or against the previous estimate (cause INCONSISTENT:
+    they are not the same feature). The feature is kept, unfused, in ``outcome``."""
 
     def __init__(self, observed: Feature, by_products, motions, message: str,
                  cause: str = INCONSISTENT):

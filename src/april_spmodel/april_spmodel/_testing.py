@@ -7,6 +7,7 @@ For the tests of this library and of the packages above it (as pytransform3d kee
 import numpy as np
 from scipy import stats
 
+from april_spmodel.fusion import binding_matrix, bound_error, nees
 from april_spmodel.locations import ominus, oplus
 
 
@@ -91,3 +92,14 @@ def sample_differentials(rng, cov, samples: int) -> np.ndarray:
     w, v = np.linalg.eigh(cov)
     root = v * np.sqrt(np.clip(w, 0, None))
     return rng.normal(size=(samples, len(w))) @ root.T
+
+
+def assert_within_3_sigma(kind: int, feature, truth) -> None:
+    """A sensed feature (``x`` (6,), ``cov`` (6, 6)) has its bound components within 3 of
+    their standard deviations of the true frame ``truth`` (6,), and its NEES inside the
+    99.7 % chi-square bound."""
+    b = binding_matrix(kind)
+    error = bound_error(kind, feature.x, truth)
+    std = np.sqrt(np.diag(b @ feature.cov @ b.T))
+    assert np.all(np.abs(error) <= 3.0 * std), (error, std)
+    assert nees(kind, feature.x, feature.cov, truth) < stats.chi2.ppf(0.997, len(b))

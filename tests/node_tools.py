@@ -1,0 +1,196 @@
+"""Helpers and stubs the node tests share (no test file imports another).
+
+Nodes made on a harness's context (``sim_node``, ``controller``, ``sensing_server``), an
+inbox of one topic's messages, a SetCompliance call, a SenseFeature stub server, and a
+driver that replays recorded samples to the sensing server in lockstep.
+"""
+
+import threading
+
+import numpy as np
+from geometry_msgs.msg import PoseWithCovarianceStamped, TwistStamped
+from rclpy.action import ActionServer, CancelResponse, GoalResponse
+from rclpy.callback_groups import ReentrantCallbackGroup
+from rclpy.parameter import Parameter
+from sensor_msgs.msg import JointState, Range
+from std_msgs.msg import Header
+
+from april_control import compliance as law
+from april_control.controller_node import ComplianceControllerNode
+from april_description import names, puma560
+from april_description.cell import SENSOR_NAMES
+from april_interfaces.action import SenseFeature
+from april_interfaces.msg import ComplianceStatus, RobotStatus
+from april_interfaces.srv import SetCompliance
+from april_ros import messages
+from april_sensing.sensing_node import SensingServerNode
+from april_sim.sim_node import CellSimNode
+
+
+def _overrides(parameters: dict) -> list:
+    return [Parameter(k, value=v) for k, v in parameters.items()]
+
+
+def sim_node(ros, **parameters):
+    """The simulator node; lockstep unless the test asks for another time mode."""
+    parameters.setdefault("time_mode", "lockstep")
+    return ros.add(CellSimNode(context=ros.context, parameter_overrides=_overrides(parameters)))
+
+
+def controller(ros, **parameters):
+    """The compliance controller node."""
+    return ros.add(ComplianceControllerNode(context=ros.context,
+                                            parameter_overrides=_overrides(parameters)))
+
+
+def sensing_server(ros, **parameters):
+    """The SenseFeature server node."""
+    return ros.add(SensingServerNode(context=ros.context,
+                                     parameter_overrides=_overrides(parameters)))
+
+
+class Inbox:
+    """The messages of one topic, kept by a subscription of ``node``."""
+
+    def __init__(self, node, kind, topic, qos=10):
+        self.messages = []
+        self._lock = threading.Lock()
+        node.create_subscription(kind, topic, self._take, qos)
+
+    def _take(self, msg):
+        with self._lock:
+            self.messages.append(msg)
+
+    def __len__(self):
+        with self._lock:
+            return len(self.messages)
+
+    @property
+    def last(self):
+        with self._lock:
+            return self.messages[-1]
+
+
+def set_compliance(ros, node, enable=True, sensors=("rf", "lf"), gain=None,
+                   setpoints=(0.05, 0.05)):
+    """Call SetCompliance from ``node``; the response."""
+    client = node.create_client(SetCompliance, names.SET_COMPLIANCE)
+    assert client.wait_for_service(timeout_sec=10.0)
+    gain = law.frontal_gain(-5.0, -20.0).ravel() if gain is None else gain
+    request = SetCompliance.Request(enable=enable, sensors=list(sensors),
+                                    gain_matrix=[float(g) for g in gain],
+                                    setpoints=[float(d) for d in setpoints])
+    return ros.result(client.call_async(request), 10.0, "SetCompliance")
+
+
+class SenseFeatureStub:
+    """A SenseFeature server on ``node`` that does no sensing.
+
+    ``mode="echo"``: one feedback (phase ``approach``, motion 1), then success at once,
+    the result's feature of the goal's kind at its hypothesis, motions ``["guarded
+    approach"]`` and the message ``standoff <goal's standoff>``; a goal with a negative
+    standoff is rejected. ``mode="until_cancel"``: feedback every 50 ms until canceled.
+
+    Attributes
+    ----------
+    goals : list
+        The goals received.
+    canceled : threading.Event
+        Set when a goal was canceled.
+    """
+
+    def __init__(self, node, mode: str = "echo"):
+        self.goals = []
+        self.canceled = threading.Event()
+        execute = self._echo if mode == "echo" else self._until_cancel
+        self.server = ActionServer(node, SenseFeature, names.SENSE_FEATURE, execute,
+                                   goal_callback=self._accept,
+                                   cancel_callback=lambda _: CancelResponse.ACCEPT,
+                                   callback_group=ReentrantCallbackGroup())
+
+    @staticmethod
+    def _accept(goal):
+        return GoalResponse.REJECT if goal.standoff < 0 else GoalResponse.ACCEPT
+
+    def _echo(self, handle):
+        self.goals.append(handle.request)
+        handle.publish_feedback(SenseFeature.Feedback(phase="approach", motion_index=1))
+        handle.succeed()
+        result = SenseFeature.Result(motions=["guarded approach"],
+                                     message=f"standoff {handle.request.standoff}")
+        result.feature.kind = handle.request.kind
+        result.feature.pose = handle.request.hypothesis
+        return result
+
+    def _until_cancel(self, handle):
+        self.goals.append(handle.request)
+        while not handle.is_cancel_requested:
+            handle.publish_feedback(SenseFeature.Feedback(phase="approach"))
+            threading.Event().wait(0.05)
+        handle.canceled()
+        self.canceled.set()
+        return SenseFeature.Result(message="canceled")
+
+
+
+class ReplayDriver:
+    """The robot's driver and the compliance controller, played from recorded samples.
+
+    ``play(sample)`` publishes one april_sensing.runner.DriverSample as the simulator
+    node does (a compliance status first, then the six ranges, the tool pose, the robot
+    status and the joints, all stamped alike) and waits for the sensing server's nominal
+    twist of that stamp. SetCompliance calls are taken at once and recorded.
+
+    Attributes
+    ----------
+    requests : list
+        The SetCompliance requests received, in order.
+    """
+
+    def __init__(self, node):
+        self.node = node
+        self.ranges = {s: node.create_publisher(Range, names.range_topic(s), 10)
+                       for s in SENSOR_NAMES}
+        self.pose = node.create_publisher(PoseWithCovarianceStamped, names.TOOL_POSE, 10)
+        self.status = node.create_publisher(RobotStatus, names.ROBOT_STATUS, 10)
+        self.joints = node.create_publisher(JointState, names.JOINT_STATES, 10)
+        self.compliance = node.create_publisher(ComplianceStatus, names.COMPLIANCE_STATUS, 10)
+        self.requests = []
+        self.twists = {}
+        self._arrived = threading.Condition()
+        node.create_subscription(TwistStamped, names.NOMINAL_TWIST, self._on_twist, 10)
+        node.create_service(SetCompliance, names.SET_COMPLIANCE, self._on_set_compliance)
+
+    def _on_set_compliance(self, request, response):
+        self.requests.append(request)
+        response.success, response.message = True, "taken"
+        return response
+
+    def _on_twist(self, msg):
+        with self._arrived:
+            self.twists[messages.nanoseconds(msg.header.stamp)] = messages.twist_array(
+                msg.twist)
+            self._arrived.notify_all()
+
+    def play(self, sample, timeout: float = 5.0):
+        """Publish ``sample``; the nominal twist (6,) the server answered it with, or None
+        if none came within ``timeout`` s (the goal ended)."""
+        stamp = messages.time_from_nanoseconds(sample.stamp)
+        self.compliance.publish(ComplianceStatus(header=Header(stamp=stamp)))
+        for name, reading in sample.ranges.items():
+            self.ranges[name].publish(Range(
+                header=Header(stamp=stamp, frame_id=names.sensor_frame(name)),
+                radiation_type=Range.INFRARED, range=reading.range,
+                variance=reading.variance))
+        self.pose.publish(PoseWithCovarianceStamped(
+            header=Header(stamp=stamp, frame_id=names.WORLD_FRAME),
+            pose=messages.pose_with_covariance_msg(sample.position, sample.quaternion,
+                                                   np.reshape(sample.pose_covariance, 36))))
+        self.status.publish(RobotStatus(header=Header(stamp=stamp, frame_id=names.TOOL_FRAME),
+                                        state=sample.robot_state, detail=sample.robot_detail))
+        self.joints.publish(JointState(header=Header(stamp=stamp),
+                                       name=list(puma560.JOINT_NAMES),
+                                       position=[float(q) for q in sample.joints]))
+        with self._arrived:
+            self._arrived.wait_for(lambda: sample.stamp in self.twists, timeout)
+            return self.twists.get(sample.stamp)
