@@ -1,12 +1,16 @@
 """april_control's pure core: the damping law, sample pairing, stability, identification."""
 
 import json
+import os
+import shutil
+import subprocess
+import sys
 import zlib
 
 import numpy as np
 import pytest
-from ros_harness import april_command
 
+from april_cli import rosenv
 from april_control import compliance as law
 from april_control import stability as st
 from april_control.stability_cli import load_plant_models
@@ -216,9 +220,20 @@ def test_identification_refuses_bad_records():
 
 
 # --- the stability command -----------------------------------------------------------------------
-def test_stability_json_gives_the_limits_per_location(ros, tmp_path):
-    out = ros.run([*april_command(), "run", "april_control", "stability", "--json",
-                   "--plots", str(tmp_path)])
+def stability_command(*args) -> subprocess.CompletedProcess:
+    """``april run april_control stability ARGS`` as users run it, with the project's DDS
+    settings. The command starts no ROS node, so it needs no domain of its own (nor the node
+    harness, which the mutation runs of this file do not load)."""
+    script = shutil.which("april")
+    command = [script] if script else [sys.executable, "-m", "april_cli.main"]
+    env = dict(os.environ)
+    rosenv.apply(env)
+    return subprocess.run([*command, "run", "april_control", "stability", *args], env=env,
+                          capture_output=True, text=True, timeout=60, check=False)
+
+
+def test_stability_json_gives_the_limits_per_location(tmp_path):
+    out = stability_command("--json", "--plots", str(tmp_path))
     assert out.returncode == 0, out.stderr
     result = json.loads(out.stdout)
     assert set(result) == {"far", "near", "no_overshoot"}
@@ -230,21 +245,19 @@ def test_stability_json_gives_the_limits_per_location(ros, tmp_path):
         assert (tmp_path / name).read_bytes()[:4] == b"\x89PNG"
 
 
-def test_stability_reads_other_models_and_refuses_a_bad_file(ros, tmp_path):
+def test_stability_reads_other_models_and_refuses_a_bad_file(tmp_path):
     good = tmp_path / "models.yaml"
     good.write_text("somewhere:\n  z: {a: [-1.5, 0.52, 0.0], b: [0.02, 0.01, 0.0]}\n"
                     "  theta: {a: [-1.5, 0.52, 0.0], b: [-0.02, -0.01, 0.0]}\n")
     models = load_plant_models(good)
     assert st.stability_limit(models["somewhere"]["z"], "z") == pytest.approx(
         st.stability_limit(PLANT, "z"))
-    out = ros.run([*april_command(), "run", "april_control", "stability", "--json",
-                   "--models", str(good)])
+    out = stability_command("--json", "--models", str(good))
     assert out.returncode == 0 and "somewhere" in json.loads(out.stdout)
     bad = tmp_path / "bad.yaml"
     bad.write_text("far:\n  z: {a: [-1.5, 0.52], b: [0.02, 0.01, 0.0]}\n")
     with pytest.raises(ConfigError, match=r"far.z.a: expected a list of 3"):
         load_plant_models(bad)
-    out = ros.run([*april_command(), "run", "april_control", "stability", "--models",
-                   str(bad)])
+    out = stability_command("--models", str(bad))
     assert out.returncode == 1 and f"stability: error: {bad}: far.z.a" in out.stderr
     assert "Traceback" not in out.stderr
