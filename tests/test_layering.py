@@ -37,7 +37,8 @@ PURE = (
     "april_sim.range_model", "april_sim.robot_controller", "april_sim.scene",
     "april_sim.vision", "april_sim.pacing",
     "april_control.compliance", "april_control.stability",
-    "april_sensing.motions", "april_sensing.strategies", "april_sensing.runner",
+    "april_sensing.observations", "april_sensing.motions", "april_sensing.strategies",
+    "april_sensing.runner",
 )
 FORBIDDEN = ("rclpy", "pybullet", "rosidl_runtime_py", "april_interfaces", "april_ros")
 

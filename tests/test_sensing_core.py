@@ -8,6 +8,7 @@ import april_spmodel as sp
 from april_description import puma560, robot_states
 from april_description.cell import load_cell
 from april_sensing import motions as mo
+from april_sensing import observations as ob
 from april_sensing import strategies as st
 from april_sensing.runner import ABORTED, CANCELED, SUCCEEDED, DriverSample, GoalRunner
 
@@ -18,9 +19,9 @@ DOWN = np.array([0.6, 0.0, 0.31, 0.0, np.pi / 2, 0.0])   # a pose (only its numb
 
 
 def observation(time, tool=DOWN, reading=0.05, variance=1e-6, **kwargs):
-    ranges = {n: mo.Reading(reading, variance) for n in CELL.sensors}
+    ranges = {n: ob.Reading(reading, variance) for n in CELL.sensors}
     ranges.update(kwargs.pop("ranges", {}))
-    return mo.Observation(time=time, tool=np.asarray(tool, dtype=float), tool_cov=TOOL_COV,
+    return ob.Observation(time=time, tool=np.asarray(tool, dtype=float), tool_cov=TOOL_COV,
                           ranges=ranges, **kwargs)
 
 
@@ -55,19 +56,19 @@ def test_a_good_goal_is_taken_with_the_servers_defaults():
     ({"quaternion": [1.0, 0.0, 0.0, 0.0]}, "the face normal (frame z) points down"),
 ])
 def test_bad_goals_are_refused_naming_the_field(changes, message):
-    with pytest.raises(mo.SensingError) as error:
+    with pytest.raises(ob.SensingError) as error:
         st.check_goal(**goal_fields(**changes), settings=SETTINGS)
-    assert error.value.cause == mo.BAD_GOAL
+    assert error.value.cause == ob.BAD_GOAL
     assert message in str(error.value)
 
 
 def test_a_previous_estimate_must_be_of_the_same_kind_and_fusable():
     fields = goal_fields()
     previous = (sp.EDGE, fields["position"], fields["quaternion"], np.eye(6).ravel())
-    with pytest.raises(mo.SensingError, match="previous.kind 1 differs from kind 2"):
+    with pytest.raises(ob.SensingError, match="previous.kind 1 differs from kind 2"):
         st.check_goal(**fields, settings=SETTINGS, previous=previous)
     singular = (sp.PLANE, fields["position"], fields["quaternion"], np.zeros(36))
-    with pytest.raises(mo.SensingError, match="singular in the components the plane binds"):
+    with pytest.raises(ob.SensingError, match="singular in the components the plane binds"):
         st.check_goal(**fields, settings=SETTINGS, previous=singular)
     fine = (sp.PLANE, fields["position"], fields["quaternion"], np.eye(6).ravel() * 1e-6)
     assert st.check_goal(**fields, settings=SETTINGS, previous=fine).previous is not None
@@ -79,7 +80,7 @@ def test_servo_twist_points_at_the_target_and_respects_the_speed_limits():
     np.testing.assert_allclose(twist, [0.05, 0, 0, 0, 0, 0.4], atol=1e-12)
     assert distance == pytest.approx(0.3) and angle == pytest.approx(0.5)
     near = sp.oplus(DOWN, [0.001, -0.002, 0.0, 0.0, 0.0, 0.0])
-    twist, _, _ = mo.servo_twist(DOWN, near, 0.05, 0.4, 2.0, free=mo.COMPLIANT_FREE)
+    twist, _, _ = mo.servo_twist(DOWN, near, 0.05, 0.4, 2.0, free=ob.COMPLIANT_FREE)
     np.testing.assert_allclose(twist, [0.002, -0.004, 0, 0, 0, 0], atol=1e-12)
 
 
@@ -97,8 +98,8 @@ def drive(generator, observations):
 def test_a_guarded_approach_stops_when_both_frontal_sensors_are_in_reach():
     run = mo.Run(SETTINGS, observation(0.0, reading=float("inf")))
     far = [observation(0.01 * k, reading=float("inf")) for k in range(1, 5)]
-    near = observation(0.05, ranges={"rf": mo.Reading(0.06, 1e-6),
-                                     "lf": mo.Reading(0.062, 1e-6)})
+    near = observation(0.05, ranges={"rf": ob.Reading(0.06, 1e-6),
+                                     "lf": ob.Reading(0.062, 1e-6)})
     commands, last = drive(mo.guarded_approach(run, 0.05, 0.1, "approach"), [*far, near])
     assert last is near
     assert all(c.compliance is None and c.twist[2] == SETTINGS.approach_speed
@@ -110,19 +111,19 @@ def test_a_guarded_approach_that_meets_nothing_ends_not_found():
     run = mo.Run(SETTINGS, observation(0.0, reading=float("inf")))
     moving = (observation(0.01 * k, tool=DOWN + [0, 0, -0.005 * k, 0, 0, 0],
                           reading=float("inf")) for k in range(1, 100))
-    with pytest.raises(mo.SensingError) as error:
+    with pytest.raises(ob.SensingError) as error:
         drive(mo.guarded_approach(run, 0.05, 0.1, "approach"), moving)
-    assert error.value.cause == mo.NOT_FOUND
+    assert error.value.cause == ob.NOT_FOUND
     assert "no surface within 0.062 m of the frontal sensors" in str(error.value)
     assert "rf +inf (no return)" in str(error.value)
 
 
 def test_every_motion_stops_for_a_sensor_nearer_than_the_guard_distance():
     run = mo.Run(SETTINGS, observation(0.0, reading=float("inf")))
-    close = observation(0.01, reading=float("inf"), ranges={"re": mo.Reading(0.021, 1e-6)})
-    with pytest.raises(mo.SensingError) as error:
+    close = observation(0.01, reading=float("inf"), ranges={"re": ob.Reading(0.021, 1e-6)})
+    with pytest.raises(ob.SensingError) as error:
         drive(mo.guarded_approach(run, 0.05, 0.1, "approach"), [close])
-    assert error.value.cause == mo.OBSTACLE
+    assert error.value.cause == ob.OBSTACLE
     assert "re read 0.021 m, nearer than the guard distance 0.025 m" in str(error.value)
 
 
@@ -155,22 +156,22 @@ def test_a_crossing_stores_the_last_point_on_the_face_and_ignores_one_spike():
 def test_a_crossing_that_starts_off_the_face_or_finds_no_edge_is_not_found():
     run = mo.Run(SETTINGS, observation(0.0, reading=float("inf")))
     motion = mo.cross_edge(run, "rf", [1.0, 0.0, 0.0], 0.05, "cross edge", "crossing")
-    with pytest.raises(mo.SensingError, match="rf read \\+inf .* at the start of the crossing"):
+    with pytest.raises(ob.SensingError, match="rf read \\+inf .* at the start of the crossing"):
         drive(motion, [])
     run = mo.Run(SETTINGS, observation(0.0))
     motion = mo.cross_edge(run, "rf", [1.0, 0.0, 0.0], 0.05, "cross edge", "crossing")
-    with pytest.raises(mo.SensingError) as error:
+    with pytest.raises(ob.SensingError) as error:
         drive(motion, crossing_observations(edge_at=1000))
-    assert error.value.cause == mo.NOT_FOUND and "saw no edge in 0.05" in str(error.value)
+    assert error.value.cause == ob.NOT_FOUND and "saw no edge in 0.05" in str(error.value)
 
 
 def test_a_compliant_motion_ends_when_a_beam_leaves_the_surface_or_its_range():
     compliance = SETTINGS.frontal_compliance(0.05)
-    for reading, cause in ((0.09, mo.NOT_FOUND), (float("inf"), mo.OUT_OF_RANGE)):
+    for reading, cause in ((0.09, ob.NOT_FOUND), (float("inf"), ob.OUT_OF_RANGE)):
         run = mo.Run(SETTINGS, observation(0.0))
-        off = [observation(0.01 * k, ranges={"lf": mo.Reading(reading, 1e-6)})
+        off = [observation(0.01 * k, ranges={"lf": ob.Reading(reading, 1e-6)})
                for k in range(1, 40)]
-        with pytest.raises(mo.SensingError) as error:
+        with pytest.raises(ob.SensingError) as error:
             drive(mo.settle(run, compliance, "align", "compliant approach"), off)
         assert error.value.cause == cause and "lf read" in str(error.value)
 
@@ -192,26 +193,26 @@ def test_the_sequencer_stops_for_contact_a_stopped_robot_a_timeout_and_a_silent_
     goal = st.check_goal(**goal_fields(timeout=5.0), settings=SETTINGS)
     cases = [
         (observation(0.02, contact=True, robot_fault="contact: finger touched box_1"),
-         mo.CONTACT, "finger touched box_1"),
+         ob.CONTACT, "finger touched box_1"),
         (observation(0.02, robot_fault="puma_joint_5 would pass its limit"),
-         mo.ROBOT_STOPPED, "joint_5"),
-        (observation(6.0), mo.TIMEOUT, "longer than 5 s"),
+         ob.ROBOT_STOPPED, "joint_5"),
+        (observation(6.0), ob.TIMEOUT, "longer than 5 s"),
     ]
     for obs, cause, text in cases:
         sequencer = st.Sequencer(goal, SETTINGS)
         sequencer.start(observation(0.0, reading=float("inf")))
-        with pytest.raises(mo.SensingError) as error:
+        with pytest.raises(ob.SensingError) as error:
             sequencer.step(obs)
         assert error.value.cause == cause and text in str(error.value)
     sequencer = st.Sequencer(goal, SETTINGS)
     sequencer.start(observation(0.0))
     sequencer.step(observation(0.1, compliance_time=0.1))
     # as if the motion now needed compliance, and the controller took it at t = 0
-    sequencer.command = mo.Command(mo.STOP, SETTINGS.frontal_compliance(0.05), "align", 0)
+    sequencer.command = ob.Command(ob.STOP, SETTINGS.frontal_compliance(0.05), "align", 0)
     sequencer.compliance_applied(observation(0.0))
-    with pytest.raises(mo.SensingError) as error:
+    with pytest.raises(ob.SensingError) as error:
         sequencer.step(observation(0.7, compliance_time=0.1))
-    assert error.value.cause == mo.CONTROLLER_SILENT
+    assert error.value.cause == ob.CONTROLLER_SILENT
     assert "the last is 0.60 s old" in str(error.value)
 
 
@@ -219,9 +220,9 @@ def test_a_pose_out_of_reach_is_refused_before_any_motion():
     far = goal_fields(position=[1.3, 0.0, 0.3])
     sequencer = st.Sequencer(st.check_goal(**far, settings=SETTINGS), SETTINGS)
     start = np.radians([8.91, -48.85, -2.58, -14.11, -39.42, 10.99])
-    with pytest.raises(mo.SensingError) as error:
+    with pytest.raises(ob.SensingError) as error:
         sequencer.start(observation(0.0, joints=start))
-    assert error.value.cause == mo.OUT_OF_REACH
+    assert error.value.cause == ob.OUT_OF_REACH
 
 
 @pytest.mark.parametrize("kind", [sp.VERTEX, sp.EDGE, sp.PLANE])
@@ -318,13 +319,13 @@ def sample(stamp_ns, state=robot_states.MOVING, detail="", position=(0.6, 0.0, 0
     _, q, ros_cov = sp.to_pose_with_covariance(DOWN, TOOL_COV)
     return DriverSample(stamp=stamp_ns, position=np.array(position), quaternion=q,
                         pose_covariance=ros_cov.ravel(),
-                        ranges={n: mo.Reading(0.05, 1e-6) for n in CELL.sensors},
+                        ranges={n: ob.Reading(0.05, 1e-6) for n in CELL.sensors},
                         robot_state=state, robot_detail=detail, joints=np.zeros(6))
 
 
 COMPLIANT = SETTINGS.frontal_compliance(0.05)
-MOVE = mo.Command(np.array([0.0, 0.0, 0.01, 0, 0, 0]), None, "approach", 0)
-HOLD = mo.Command(np.array([0.001, 0.0, 0.0, 0, 0, 0]), COMPLIANT, "align", 1)
+MOVE = ob.Command(np.array([0.0, 0.0, 0.01, 0, 0, 0]), None, "approach", 0)
+HOLD = ob.Command(np.array([0.001, 0.0, 0.0, 0, 0, 0]), COMPLIANT, "align", 1)
 
 
 def test_the_runner_turns_driver_samples_into_the_sequencers_observations():
@@ -343,7 +344,7 @@ def test_a_new_compliance_holds_the_robot_until_the_controller_takes_it():
     runner = GoalRunner(sequencer)
     runner.on_sample(sample(10))
     asking = runner.on_sample(sample(20))       # HOLD needs the frontal compliance
-    np.testing.assert_array_equal(asking.twist, mo.STOP)
+    np.testing.assert_array_equal(asking.twist, ob.STOP)
     assert asking.request.compliance is COMPLIANT and runner.waiting
     waiting = runner.on_sample(sample(30))      # it waits for the answer
     assert waiting.twist is None and waiting.request is None and len(sequencer.seen) == 2
@@ -366,7 +367,7 @@ def test_a_refused_compliance_ends_the_goal_and_switches_it_off():
     runner = GoalRunner(ScriptedSequencer(HOLD))
     runner.on_sample(sample(10))
     (end,) = runner.compliance_answered(False, "gain_matrix[0] is nan")
-    assert end.ending.status == ABORTED and end.ending.cause == mo.CONTROLLER_SILENT
+    assert end.ending.status == ABORTED and end.ending.cause == ob.CONTROLLER_SILENT
     assert end.ending.message == ("controller silent: SetCompliance failed: "
                                   "gain_matrix[0] is nan")
     assert end.ending.disable_compliance                   # it was asked for
@@ -375,8 +376,8 @@ def test_a_refused_compliance_ends_the_goal_and_switches_it_off():
 
 
 @pytest.mark.parametrize(("state", "detail", "cause"), [
-    (robot_states.CONTACT, "contact: left finger touched box_1", mo.CONTACT),
-    (robot_states.JOINT_LIMIT, "puma_joint_5 would pass its limit", mo.ROBOT_STOPPED),
+    (robot_states.CONTACT, "contact: left finger touched box_1", ob.CONTACT),
+    (robot_states.JOINT_LIMIT, "puma_joint_5 would pass its limit", ob.ROBOT_STOPPED),
 ])
 def test_the_robots_faults_end_the_goal_with_their_cause(state, detail, cause):
     goal = st.check_goal(**goal_fields(), settings=SETTINGS)
@@ -390,7 +391,7 @@ def test_the_robots_faults_end_the_goal_with_their_cause(state, detail, cause):
 def test_a_bad_driver_sample_ends_the_goal_naming_it():
     runner = GoalRunner(ScriptedSequencer(MOVE))
     end = runner.on_sample(sample(10, position=(0.6, float("nan"), 0.3))).ending
-    assert end.status == ABORTED and end.cause == mo.ROBOT_STOPPED
+    assert end.status == ABORTED and end.cause == ob.ROBOT_STOPPED
     assert "the driver sent a bad observation (position has a NaN" in end.message
 
 
@@ -399,7 +400,7 @@ def test_sensing_errors_outcomes_and_failed_estimates_end_the_goal():
     end = GoalRunner(ScriptedSequencer(outcome)).on_sample(sample(10)).ending
     assert end.status == SUCCEEDED and end.message == outcome.message and end.cause == ""
     assert end.outcome is outcome
-    error = mo.SensingError(mo.NOT_FOUND, "no surface")
+    error = ob.SensingError(ob.NOT_FOUND, "no surface")
     end = GoalRunner(ScriptedSequencer(error)).on_sample(sample(10)).ending
     assert (end.status, end.message) == (ABORTED, "feature not found: no surface")
     end = GoalRunner(ScriptedSequencer(ValueError("points coincide"))).on_sample(
@@ -414,7 +415,7 @@ def test_cancel_and_the_shells_faults_end_the_goal_and_switch_the_compliance_off
     end = runner.cancel()
     assert (end.status, end.message) == (CANCELED, "canceled: robot stopped")
     assert end.disable_compliance
-    assert runner.abort(mo.DRIVER_SILENT, "no sample") is end     # the first end stays
+    assert runner.abort(ob.DRIVER_SILENT, "no sample") is end     # the first end stays
     other = GoalRunner(ScriptedSequencer(MOVE))
-    end = other.abort(mo.DRIVER_SILENT, "no sample for 2 s")
+    end = other.abort(ob.DRIVER_SILENT, "no sample for 2 s")
     assert end.message == "driver silent: no sample for 2 s" and not end.disable_compliance

@@ -11,6 +11,7 @@ from april_bringup import offline
 from april_description.cell import load_cell
 from april_description.models import load_models
 from april_sensing import motions as mo
+from april_sensing import observations as ob
 from april_sensing import strategies as st
 from april_sim import scene as scenes
 from april_sim.scene import load_scene
@@ -95,14 +96,14 @@ def test_a_second_observation_is_fused_and_a_wrong_previous_is_refused_unfused()
     position, quaternion, _ = sp.to_pose_with_covariance(wrong, first.cov)
     run = sense(goal_for(sp.PLANE, truth,
                          previous=(sp.PLANE, position, quaternion, first.cov.ravel())), seed=6)
-    assert run.error.cause == mo.INCONSISTENT and "returned unfused" in str(run.error)
+    assert run.error.cause == ob.INCONSISTENT and "returned unfused" in str(run.error)
     assert run.outcome.feature is run.outcome.observed      # nothing lost
 
 
 def test_a_plane_where_there_is_none_is_not_found():
     empty_spot = np.array([0.72, -0.25, 0.30, 0.0, 0.0, 0.0])   # 10 cm over the table
     run = sense(goal_for(sp.PLANE, empty_spot), seed=7)
-    assert run.error.cause == mo.NOT_FOUND and "no surface within" in str(run.error)
+    assert run.error.cause == ob.NOT_FOUND and "no surface within" in str(run.error)
     assert run.contacts == 0
 
 
@@ -111,7 +112,7 @@ def test_a_face_smaller_than_hypothesized_is_not_found():
     misses it."""
     top = scenes.true_face(SCENE, LIBRARY, "box_1", "face_1")
     run = sense(goal_for(sp.PLANE, sp.oplus(top, [-0.075, 0.0, 0.0, 0.0, 0.0, 0.0])), seed=8)
-    assert run.error.cause == mo.NOT_FOUND and "not on one face" in str(run.error)
+    assert run.error.cause == ob.NOT_FOUND and "not on one face" in str(run.error)
     assert run.contacts == 0
 
 
@@ -120,13 +121,13 @@ def test_a_standoff_the_surface_cannot_be_seen_at_is_out_of_range(tmp_path):
     there, and holding a 0.19 m standoff takes the beams out of their range."""
     table = np.array([0.72, -0.25, 0.20, 0.0, 0.0, 0.0])
     run = sense(goal_for(sp.PLANE, table, standoff=0.19), seed=9)
-    assert run.error.cause == mo.OUT_OF_RANGE and "+inf (no return)" in str(run.error)
+    assert run.error.cause == ob.OUT_OF_RANGE and "+inf (no return)" in str(run.error)
 
 
 def test_a_goal_past_its_timeout_stops():
     truth = scenes.true_face(SCENE, LIBRARY, "box_1", "face_1")
     run = sense(goal_for(sp.PLANE, truth, timeout=3.0), seed=10)
-    assert run.error.cause == mo.TIMEOUT and "longer than 3 s" in str(run.error)
+    assert run.error.cause == ob.TIMEOUT and "longer than 3 s" in str(run.error)
     assert run.sim_time < 3.2
 
 
@@ -138,7 +139,7 @@ def test_a_robot_in_contact_aborts_the_goal_with_the_contact(tmp_path):
             break
     truth = scenes.true_face(SCENE, LIBRARY, "box_1", "face_1")
     run = sense(goal_for(sp.PLANE, truth), sim=sim)
-    assert run.error.cause == mo.CONTACT and "touched box_1" in str(run.error)
+    assert run.error.cause == ob.CONTACT and "touched box_1" in str(run.error)
 
 
 def test_another_surface_in_front_of_the_hypothesis_is_not_the_feature(tmp_path):
@@ -148,14 +149,14 @@ def test_another_surface_in_front_of_the_hypothesis_is_not_the_feature(tmp_path)
     sim = make_sim(scene_path=scene_file(tmp_path, [box]), seed=12)
     table = np.array([0.65, -0.05, 0.20, 0.0, 0.0, 0.0])
     run = sense(goal_for(sp.PLANE, table), sim=sim)
-    assert run.error.cause == mo.NOT_FOUND and "not the one hypothesized" in str(run.error)
+    assert run.error.cause == ob.NOT_FOUND and "not the one hypothesized" in str(run.error)
     assert run.outcome.feature.x[2] == pytest.approx(0.26, abs=0.005)
     assert run.contacts == 0
 
 
 def test_a_hypothesis_out_of_reach_fails_before_moving():
     run = sense(goal_for(sp.PLANE, np.array([1.25, 0.0, 0.20, 0.0, 0.0, 0.0])), seed=13)
-    assert run.error.cause == mo.OUT_OF_REACH and run.steps == 1
+    assert run.error.cause == ob.OUT_OF_REACH and run.steps == 1
 
 
 @pytest.mark.parametrize("speed", [0.008])

@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from april_control import compliance as law
-from april_sensing.motions import TIMEOUT, Reading, SensingError
+from april_sensing.observations import TIMEOUT, Reading, SensingError
 from april_sensing.runner import SUCCEEDED, DriverSample, GoalRunner
 from april_sensing.strategies import Outcome, Sequencer
 

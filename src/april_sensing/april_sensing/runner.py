@@ -37,7 +37,7 @@ import numpy as np
 
 import april_spmodel as sp
 from april_description import robot_states
-from april_sensing.motions import (
+from april_sensing.observations import (
     CONTROLLER_SILENT,
     ESTIMATE_FAILED,
     ROBOT_STOPPED,

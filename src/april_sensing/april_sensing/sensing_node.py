@@ -2,9 +2,9 @@
 
 Run: ``ros2 run april_sensing sensing_server --ros-args -p use_sim_time:=true`` (here:
 ``april run april_sensing sensing_server ...``). The sequences and the estimation are in
-april_sensing.strategies, april_sensing.motions and april_spmodel; this node
-pairs the driver's messages by stamp into observations, runs the goal's sequencer on each,
-and publishes what it commands.
+april_sensing.strategies, april_sensing.motions and april_spmodel, and one goal runs in
+april_sensing.runner; this node pairs the driver's messages by stamp into driver samples,
+hands each to the goal's runner, and publishes and calls what it says.
 """
 
 import sys
@@ -31,6 +31,7 @@ from april_ros import messages
 from april_ros import parameters as params
 from april_ros.run_node import run
 from april_sensing import motions as mo
+from april_sensing import observations as ob
 from april_sensing.conversions import goal_from_msg
 from april_sensing.runner import ABORTED, CANCELED, SUCCEEDED, DriverSample, GoalRunner
 from april_sensing.strategies import Sequencer
@@ -219,7 +220,7 @@ class SensingServerNode(Node):
         return DriverSample(
             stamp=sample.stamp, position=[p.x, p.y, p.z], quaternion=[q.x, q.y, q.z, q.w],
             pose_covariance=pose.covariance,
-            ranges={n: mo.Reading(float(parts[n].range), float(parts[n].variance))
+            ranges={n: ob.Reading(float(parts[n].range), float(parts[n].variance))
                     for n in self.cell.sensors},
             robot_state=status.state, robot_detail=status.detail, joints=q_joints,
             compliance_time=self.compliance_time)
@@ -292,14 +293,14 @@ class SensingServerNode(Node):
         started = self._now()
         try:
             goal = goal_from_msg(handle.request, self.settings)
-        except mo.SensingError as error:
+        except ob.SensingError as error:
             self.busy = False
             handle.abort()
             return SenseFeature.Result(message=f"goal rejected, robot not moved: {error}")
         if not await self._service_ready(self.service_timeout):
             self.busy = False
             handle.abort()
-            return SenseFeature.Result(message=f"{mo.CONTROLLER_SILENT}: no "
+            return SenseFeature.Result(message=f"{ob.CONTROLLER_SILENT}: no "
                                                f"{names.SET_COMPLIANCE} service within "
                                                f"{self.service_timeout:g} s; robot not "
                                                "moved")
@@ -347,7 +348,7 @@ class SensingServerNode(Node):
         """End the goal: stop the robot (nominal zero, compliance off), report."""
         if a.done.done():
             return
-        self._publish_nominal(Header(frame_id=names.TOOL_FRAME), mo.STOP)
+        self._publish_nominal(Header(frame_id=names.TOOL_FRAME), ob.STOP)
         if ending.disable_compliance:
             self.compliance_client.call_async(self._compliance_request(None))
         a.asked_at = None
@@ -366,11 +367,11 @@ class SensingServerNode(Node):
             return
         now = time.monotonic()
         if a.asked_at is not None and now - a.asked_at > self.service_timeout:
-            self._finish(a, a.runner.abort(mo.CONTROLLER_SILENT, "no answer to SetCompliance "
+            self._finish(a, a.runner.abort(ob.CONTROLLER_SILENT, "no answer to SetCompliance "
                                            f"within {self.service_timeout:g} s; robot "
                                            "stopped"))
         elif now - self.last_sample_wall > self.driver_timeout:
-            self._finish(a, a.runner.abort(mo.DRIVER_SILENT, "no complete sample (ranges, "
+            self._finish(a, a.runner.abort(ob.DRIVER_SILENT, "no complete sample (ranges, "
                                            "tool pose, robot status, joint states) for "
                                            f"{self.driver_timeout:g} s; robot stopped"))
 

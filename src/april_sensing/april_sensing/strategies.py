@@ -29,6 +29,19 @@ from scipy.stats import chi2
 
 import april_spmodel as sp
 from april_sensing.motions import (
+    Run,
+    Settings,
+    cross_edge,
+    guarded_approach,
+    location,
+    most_reachable,
+    move_to,
+    rotation,
+    settle,
+    transfer,
+    turn_about_tool_z,
+)
+from april_sensing.observations import (
     BAD_GOAL,
     COMPLIANT_FREE,
     CONTACT,
@@ -40,18 +53,7 @@ from april_sensing.motions import (
     TIMEOUT,
     Command,
     Observation,
-    Run,
     SensingError,
-    Settings,
-    cross_edge,
-    guarded_approach,
-    location,
-    most_reachable,
-    move_to,
-    rotation,
-    settle,
-    transfer,
-    turn_about_tool_z,
 )
 
 KINDS = {sp.VERTEX: "vertex", sp.EDGE: "edge", sp.PLANE: "plane"}
