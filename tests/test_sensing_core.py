@@ -7,15 +7,19 @@ import pytest
 import april_spmodel as sp
 from april_description import puma560, robot_states
 from april_description.cell import load_cell
+from april_description.models import load_models
 from april_sensing import motions as mo
 from april_sensing import observations as ob
 from april_sensing import strategies as st
 from april_sensing.runner import ABORTED, CANCELED, SUCCEEDED, DriverSample, GoalRunner
+from april_sim.scene import load_scene
 
 CELL = load_cell()
 SETTINGS = mo.Settings.from_cell(CELL)
 TOOL_COV = np.diag([1e-6] * 3 + [4e-6] * 3)
 DOWN = np.array([0.6, 0.0, 0.31, 0.0, np.pi / 2, 0.0])   # a pose (only its numbers matter)
+#: The default scene's start: a goal planned from there reaches the box.
+START_JOINTS = load_scene(load_models()).initial_joints
 
 
 def observation(time, tool=DOWN, reading=0.05, variance=1e-6, **kwargs):
@@ -320,7 +324,8 @@ def sample(stamp_ns, state=robot_states.MOVING, detail="", position=(0.6, 0.0, 0
     return DriverSample(stamp=stamp_ns, position=np.array(position), quaternion=q,
                         pose_covariance=ros_cov.ravel(),
                         ranges={n: ob.Reading(0.05, 1e-6) for n in CELL.sensors},
-                        robot_state=state, robot_detail=detail, joints=np.zeros(6))
+                        robot_state=state, robot_detail=detail,
+                        joints=START_JOINTS.copy())
 
 
 COMPLIANT = SETTINGS.frontal_compliance(0.05)
