@@ -56,11 +56,48 @@ def test_corrections_saturate_keeping_their_direction():
     config = frontal(c1=-50.0, c2=-500.0)
     limits = law.Limits(max_linear=0.05, max_angular=0.5)
     out = law.correction(config, {"rf": 0.25, "lf": 0.2}, RANGES, limits)
-    assert out.outcome == law.SATURATED and "linear and angular" in out.detail
+    assert out.outcome == law.SATURATED
+    assert out.detail == "linear and angular correction saturated"
     assert np.linalg.norm(out.twist[:3]) == pytest.approx(0.05)
     assert np.linalg.norm(out.twist[3:]) == pytest.approx(0.5)
     raw = config.gain @ out.errors
     np.testing.assert_allclose(np.sign(out.twist), np.sign(raw))
+
+
+# Values exact in binary: setpoints 0.25, readings 0.125 or 0.25, so errors are 0.125 or 0 and
+# every product below is exact; a norm equal to its limit compares equal.
+EXACT = {"rf": 0.125, "lf": 0.25}          # e_rf = 0.125, e_lf = 0
+
+
+def exact_frontal(c1, c2):
+    return frontal(c1, c2, setpoints=(0.25, 0.25))
+
+
+def test_only_the_part_past_its_limit_is_saturated():
+    # vz = c1 e_rf = 0.5 m/s and wx = -c2 e_rf = -0.5 rad/s.
+    config = exact_frontal(c1=4.0, c2=4.0)
+    out = law.correction(config, EXACT, RANGES, law.Limits(max_linear=0.25, max_angular=1.0))
+    assert out.outcome == law.SATURATED and out.detail == "linear correction saturated"
+    np.testing.assert_array_equal(out.twist, [0, 0, 0.25, -0.5, 0, 0])
+    out = law.correction(config, EXACT, RANGES, law.Limits(max_linear=1.0, max_angular=0.125))
+    assert out.outcome == law.SATURATED and out.detail == "angular correction saturated"
+    np.testing.assert_array_equal(out.twist, [0, 0, 0.5, -0.125, 0, 0])
+
+
+def test_a_correction_exactly_at_its_limits_is_not_saturated():
+    out = law.correction(exact_frontal(c1=4.0, c2=4.0), EXACT, RANGES,
+                         law.Limits(max_linear=0.5, max_angular=0.5))
+    assert out.outcome == law.ACTIVE and out.detail == ""
+    np.testing.assert_array_equal(out.twist, [0, 0, 0.5, -0.5, 0, 0])
+    np.testing.assert_array_equal(out.errors, [0.125, 0.0])
+
+
+@pytest.mark.parametrize("reading", [0.02, 0.3])
+def test_readings_at_the_ends_of_the_range_are_distances(reading):
+    # RANGES is [0.02, 0.3] m for every sensor; a reading exactly at an end is valid.
+    out = law.correction(frontal(2.0, 30.0), {"rf": reading, "lf": reading}, RANGES, WIDE)
+    assert out.outcome == law.ACTIVE
+    assert out.twist[2] == 2.0 * 2 * (0.05 - reading)        # vz = c1 (e_rf + e_lf), exact
 
 
 @pytest.mark.parametrize(("reading", "named"), [
@@ -72,30 +109,81 @@ def test_an_invalid_reading_gives_a_zero_correction_and_says_why(reading, named)
     np.testing.assert_array_equal(out.twist, np.zeros(6))
     assert out.outcome == law.INVALID_READING
     assert out.detail == f"lf read {named}: zero correction"
+    # The errors d_s - d_c are reported all the same (NaN where the reading is NaN).
+    np.testing.assert_array_equal(out.errors, [0.0, 0.05 - reading])
+
+
+@pytest.mark.parametrize("reading", [0.3 + 1e-9, 0.02 - 1e-9])
+def test_a_reading_just_past_an_end_of_the_range_is_invalid(reading):
+    out = law.correction(frontal(2.0, 30.0), {"rf": reading, "lf": 0.05}, RANGES, WIDE)
+    assert out.outcome == law.INVALID_READING and out.detail.startswith("rf read ")
+    np.testing.assert_array_equal(out.twist, np.zeros(6))
 
 
 def test_disabled_gives_zero():
     out = law.correction(law.DISABLED_CONFIG, {"rf": 0.05}, RANGES, WIDE)
-    assert out.outcome == law.DISABLED and not np.any(out.twist)
+    assert out.outcome == law.DISABLED and out.detail == ""
+    np.testing.assert_array_equal(out.twist, np.zeros(6))
+    assert out.errors.shape == (0,)
+
+
+def test_sensor_ranges_come_from_the_cell():
+    assert set(RANGES) == {"rf", "lf", "rc", "lc", "re", "le"}
+    assert RANGES["rf"] == law.SensorRange(min_range=0.02, max_range=0.3)   # config/cell.yaml
+
+
+def test_a_configuration_describes_itself():
+    assert law.DISABLED_CONFIG.describe() == "compliance disabled: zero corrections"
+    assert frontal(2.0, 30.0, setpoints=(0.05, 0.06)).describe() == (
+        "compliance on rf, lf: setpoints rf 0.05 m, lf 0.06 m; "
+        "C rows vz [2.0, 2.0]; wx [-30.0, 30.0]")
+    gain = np.zeros((6, 2))
+    gain[1] = [1 / 3, -1 / 3]                                     # rounded to 6 decimals
+    config = law.make_config(True, ["rc", "lc"], gain.ravel(), [0.03, 0.04], RANGES)
+    assert config.describe() == ("compliance on rc, lc: setpoints rc 0.03 m, lc 0.04 m; "
+                                 "C rows vy [0.333333, -0.333333]")
+    config = law.make_config(True, ["re"], np.zeros(6), [0.1], RANGES)
+    assert config.describe() == "compliance on re: setpoints re 0.1 m; C rows all zero"
 
 
 @pytest.mark.parametrize(("kwargs", "message"), [
-    ({"sensors": ["rf", "xf"]}, "sensors: unknown sensor 'xf' .*rf, lf, rc, lc, re, le"),
+    ({"sensors": ["rf", "xf"]},
+     "sensors: unknown sensor 'xf' (the cell has rf, lf, rc, lc, re, le)"),
     ({"sensors": ["rf", "rf"]}, "sensors: rf given more than once"),
-    ({"gain_matrix": [1.0] * 10}, r"gain_matrix: 10 values; C is 6 rows .* = 12 values"),
+    ({"sensors": ["rf", "lf", "rf", "lf"], "gain_matrix": [0.0] * 24,
+      "setpoints": [0.05] * 4}, "sensors: lf, rf given more than once"),
+    ({"gain_matrix": [1.0] * 10}, "gain_matrix: 10 values; C is 6 rows (vx vy vz wx wy wz) "
+                                  "by 2 sensor column(s) = 12 values, row-major"),
     ({"gain_matrix": [0.0] * 5 + [np.nan] + [0.0] * 6},
-     r"gain_matrix\[5\] \(row vz, column lf\) is nan"),
-    ({"setpoints": [0.05]}, "setpoints: 1 values for 2 sensor"),
-    ({"setpoints": [0.05, 0.9]}, r"setpoints: 0.9 m for lf is outside its range \[0.02, 0.3\]"),
-    ({"setpoints": [0.05, np.nan]}, "setpoints: nan m for lf"),
-    ({"sensors": [], "gain_matrix": [], "setpoints": []}, "enabling needs at least one"),
+     "gain_matrix[5] (row vz, column lf) is nan: C must be finite"),
+    # A missing value (None, as YAML writes it) is not finite either: a ValueError, too.
+    ({"gain_matrix": [0.0] * 6 + [None] + [0.0] * 5},
+     "gain_matrix[6] (row wx, column rf) is nan: C must be finite"),
+    ({"setpoints": [0.05]}, "setpoints: 1 values for 2 sensor(s)"),
+    ({"setpoints": [0.05, 0.9]}, "setpoints: 0.9 m for lf is outside its range [0.02, 0.3] m"),
+    ({"setpoints": [0.019, 0.05]},
+     "setpoints: 0.019 m for rf is outside its range [0.02, 0.3] m"),
+    ({"setpoints": [0.05, np.nan]}, "setpoints: nan m for lf is outside its range [0.02, 0.3] m"),
+    ({"setpoints": [None, 0.05]}, "setpoints: nan m for rf is outside its range [0.02, 0.3] m"),
+    ({"sensors": [], "gain_matrix": [], "setpoints": []},
+     "sensors: enabling needs at least one sensor"),
 ])
 def test_bad_compliance_requests_are_refused_naming_the_field(kwargs, message):
     request = {"sensors": ["rf", "lf"], "gain_matrix": law.frontal_gain(1, 1).ravel(),
                "setpoints": [0.05, 0.05], **kwargs}
-    with pytest.raises(ValueError, match=message):
+    with pytest.raises(ValueError) as error:
         law.make_config(True, request["sensors"], request["gain_matrix"],
                         request["setpoints"], RANGES)
+    assert str(error.value) == message
+
+
+def test_a_request_becomes_the_configuration_it_asks_for():
+    # C row-major: entry 2 i + j is row i (vx ... wz), column j (rc, lc).
+    config = law.make_config(True, ["rc", "lc"], np.arange(12.0), [0.02, 0.3], RANGES)
+    assert config.enabled and config.sensors == ("rc", "lc")
+    np.testing.assert_array_equal(config.gain, np.arange(12.0).reshape(6, 2))
+    np.testing.assert_array_equal(config.setpoints, [0.02, 0.3])   # the ends are allowed
+    assert not law.DISABLED_CONFIG.enabled
 
 
 def test_disable_ignores_the_other_fields():
@@ -115,22 +203,54 @@ def test_a_sample_is_the_readings_of_one_stamp():
 def test_a_reading_that_never_comes_gives_up_its_sample_and_late_ones_are_dropped():
     pairing = law.SampleAssembler(["rf", "lf"])
     pairing.add("rf", 10, 0.05)                        # lf of stamp 10 is lost
-    pairing.add("rf", 20, 0.05)
-    given_up, complete = pairing.add("lf", 20, 0.05)
+    pairing.add("rf", 20, 0.06)
+    given_up, complete = pairing.add("lf", 20, 0.07)
     assert given_up.stamp == 10 and given_up.missing == ("lf",)
+    assert given_up.readings == {"rf": 0.05}
     assert complete.stamp == 20 and not complete.missing
+    assert complete.readings == {"rf": 0.06, "lf": 0.07}
     assert pairing.add("lf", 10, 0.05) == [] and pairing.late == 1   # old data: never used
+
+
+def test_pending_stamps_are_given_up_in_stamp_order():
+    pairing = law.SampleAssembler(["rf", "lf"])
+    pairing.add("rf", 30, 0.05)                        # stamps may arrive out of order
+    pairing.add("lf", 20, 0.05)
+    pairing.add("rf", 40, 0.05)
+    out = pairing.add("lf", 40, 0.05)
+    assert [(s.stamp, s.missing) for s in out] == [(20, ("rf",)), (30, ("lf",)), (40, ())]
+
+
+def test_readings_of_a_stamp_already_handed_out_are_late_if_selected():
+    pairing = law.SampleAssembler(["rf", "lf"])
+    pairing.add("rf", 10, 0.05)
+    pairing.add("lf", 10, 0.05)
+    assert pairing.add("rc", 10, 0.05) == [] and pairing.late == 0   # not selected: ignored
+    assert pairing.add("rf", 10, 0.05) == [] and pairing.late == 1   # a repeat: dropped
+    assert pairing.add("rc", 5, 0.05) == [] and pairing.late == 2    # older: late, any sensor
+    assert pairing.add("lf", 5, 0.05) == [] and pairing.late == 3
+    assert not pairing.pending
 
 
 def test_too_many_pending_stamps_are_given_up_oldest_first():
     pairing = law.SampleAssembler(["rf", "lf"], depth=2)
     out = [s for t in (1, 2, 3) for s in pairing.add("rf", t, 0.05)]
     assert [(s.stamp, s.missing) for s in out] == [(1, ("lf",))]
+    # Stamp 1 was handed out, incomplete: its missing reading is late when it comes.
+    assert pairing.add("lf", 1, 0.05) == [] and pairing.late == 1
+
+
+def test_four_stamps_may_be_pending_by_default():
+    pairing = law.SampleAssembler(["rf", "lf"])
+    assert [s for t in (1, 2, 3, 4) for s in pairing.add("rf", t, 0.05)] == []
+    (given_up,) = pairing.add("rf", 5, 0.05)
+    assert given_up.stamp == 1 and given_up.missing == ("lf",)
 
 
 def test_disabled_pairing_answers_every_stamp_once():
     pairing = law.SampleAssembler([])
-    assert [s.stamp for s in pairing.add("rf", 5, 0.05)] == [5]
+    (sample,) = pairing.add("rf", 5, 0.05)
+    assert sample.stamp == 5 and sample.readings == {"rf": 0.05} and not sample.missing
     assert pairing.add("lf", 5, 0.05) == []
     assert [s.stamp for s in pairing.add("lf", 6, 0.05)] == [6]
 

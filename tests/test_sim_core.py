@@ -12,7 +12,7 @@ from april_description.cell import load_cell
 from april_description.config_file import ConfigError, share_file
 from april_description.models import load_models
 from april_sim import robot_controller as rc
-from april_sim.range_model import cone_rays, make_reading
+from april_sim.range_model import Reading, cone_rays, make_reading
 from april_sim.scene import load_scene, polygons_overlap
 from april_sim.vision import fold_half_turn, footprint_of
 
@@ -45,6 +45,22 @@ def test_cone_has_unit_rays_within_half_the_field_of_view():
     assert weights[0] == 1.0 and weights.min() == pytest.approx(np.exp(-2))
 
 
+def test_cone_rings_are_staggered_around_the_axis():
+    # A 6 deg cone with 2 rings: ring 1, 6 rays at 1.5 deg off the axis, azimuths 0, 60, ...
+    # 300 deg, profile exp(-2 (1/2)^2); ring 2, 12 rays at 3 deg turned by half their
+    # spacing, 15, 45, ... 345 deg, profile exp(-2).
+    directions, weights = cone_rays(np.radians(6), 2)
+    np.testing.assert_array_equal(directions[0], [1.0, 0.0, 0.0])
+    off_axis = np.degrees(np.arctan2(np.hypot(directions[:, 1], directions[:, 2]),
+                                     directions[:, 0]))
+    np.testing.assert_allclose(off_axis[1:7], 1.5)
+    np.testing.assert_allclose(off_axis[7:], 3.0)
+    azimuth = np.degrees(np.arctan2(directions[:, 2], directions[:, 1])) % 360
+    np.testing.assert_allclose(np.sort(azimuth[1:7]), np.arange(0, 360, 60), atol=1e-9)
+    np.testing.assert_allclose(np.sort(azimuth[7:]), np.arange(15, 360, 30), atol=1e-9)
+    np.testing.assert_allclose(weights, [1.0] + [np.exp(-0.5)] * 6 + [np.exp(-2.0)] * 12)
+
+
 def test_a_plane_at_a_known_distance_reads_that_distance(rng):
     for d in (0.03, 0.1, 0.25):
         assert make_reading(QUIET, *beam(QUIET, d), rng).range == pytest.approx(d)
@@ -53,16 +69,88 @@ def test_a_plane_at_a_known_distance_reads_that_distance(rng):
 
 
 def test_rep_117_too_close_no_return_and_partial_spot(rng):
-    assert make_reading(QUIET, *beam(QUIET, 0.01), rng).range == -np.inf
-    assert make_reading(QUIET, *beam(QUIET, np.inf), rng).range == np.inf
-    assert make_reading(QUIET, *beam(QUIET, 0.35), rng).range == np.inf   # past max_range
+    # Readings that are not distances report no variance.
+    assert make_reading(QUIET, *beam(QUIET, 0.01), rng) == Reading(-np.inf, 0.0, 1.0)
+    assert make_reading(QUIET, *beam(QUIET, np.inf), rng) == Reading(np.inf, 0.0, 0.0)
+    # Past max_range: no ray returns.
+    assert make_reading(QUIET, *beam(QUIET, 0.35), rng) == Reading(np.inf, 0.0, 0.0)
     weights, d, cos, refl = beam(QUIET, 0.1)
     d[1:] = np.inf                              # only the axis ray returns: a partial spot
     reading = make_reading(QUIET, weights, d, cos, refl, rng)
-    assert np.isnan(reading.range)
+    assert np.isnan(reading.range) and reading.variance == 0.0
+    assert reading.returned_fraction == pytest.approx(1.0 / weights.sum())   # axis weight 1
     assert reading.returned_fraction < QUIET.partial_return
     d[1:10] = 0.1                               # over half the beam's weight: a reading
     assert make_reading(QUIET, weights, d, cos, refl, rng).range == pytest.approx(0.1)
+
+
+# Beams of four rays of equal weight, so that their means are exact in binary.
+FOUR = np.ones(4)
+
+
+def four_rays(model, rng, distances, reflectance=(1.0, 1.0, 1.0, 1.0)):
+    return make_reading(model, FOUR, np.asarray(distances, float), np.ones(4),
+                        np.asarray(reflectance, float), rng)
+
+
+def test_a_plane_exactly_at_an_end_of_the_range_reads_that_end(rng):
+    for d in (QUIET.min_range, QUIET.max_range):            # 0.02 m, 0.3 m
+        assert four_rays(QUIET, rng, [d] * 4) == Reading(d, 0.0, 1.0)
+
+
+def test_a_ray_returns_up_to_max_range_and_the_detection_threshold_inclusive(rng):
+    assert (QUIET.max_range, QUIET.detection_threshold) == (0.3, 1.0)   # config/cell.yaml
+    # Two rays at 0.1 m; the others exactly at max_range (signal 1 (0.3/0.3)^2 = 1) ...
+    assert four_rays(QUIET, rng, [0.1, 0.1, 0.3, 0.3]).returned_fraction == 1.0
+    # ... or at 0.15 m on reflectance 0.25 (0.25 (0.3/0.15)^2 = 1): all return.
+    at_threshold = four_rays(QUIET, rng, [0.1, 0.1, 0.15, 0.15], [1, 1, 0.25, 0.25])
+    assert at_threshold.returned_fraction == 1.0
+    # Just past either limit they do not: half the beam returns, and reads 0.1 m.
+    past = four_rays(QUIET, rng, [0.1, 0.1, 0.3 + 1e-9, 0.3 + 1e-9])
+    assert past.returned_fraction == 0.5 and past.range == pytest.approx(0.1)
+    dim = four_rays(QUIET, rng, [0.1, 0.1, 0.15, 0.15], [1, 1, 0.2499, 0.2499])
+    assert dim.returned_fraction == 0.5 and dim.range == pytest.approx(0.1)
+
+
+def test_a_hit_at_distance_zero_is_no_return(rng):
+    # pybullet's hit fraction 0 (the ray starts on a surface) gives distance 0: not a return,
+    # and the three other rays make the reading.
+    reading = four_rays(QUIET, rng, [0.0, 0.1, 0.1, 0.1])
+    assert reading.returned_fraction == 0.75 and reading.range == pytest.approx(0.1)
+
+
+def test_a_beam_returning_exactly_partial_return_of_its_weight_reads(rng):
+    half = dataclasses.replace(QUIET, partial_return=0.5)
+    assert four_rays(half, rng, [0.1, 0.1, np.inf, np.inf]).range == pytest.approx(0.1)
+    quarter = four_rays(half, rng, [0.1, np.inf, np.inf, np.inf])
+    assert np.isnan(quarter.range) and quarter.returned_fraction == 0.25
+
+
+def test_the_reading_is_the_intensity_weighted_mean_of_the_returning_rays(rng):
+    # Two rays of profile weight 1: 0.1 m on reflectance 0.5 and 0.2 m on reflectance 1, with
+    # intensities w r cos / d^2 = 50 and 25: (50 * 0.1 + 25 * 0.2) / 75 = 2/15 m.
+    reading = make_reading(QUIET, np.ones(2), np.array([0.1, 0.2]), np.ones(2),
+                           np.array([0.5, 1.0]), rng)
+    assert reading.range == pytest.approx(2 / 15, rel=1e-12)
+    # Profile weight 3 on the near ray: (150 * 0.1 + 25 * 0.2) / 175 = 4/35 m.
+    reading = make_reading(QUIET, np.array([3.0, 1.0]), np.array([0.1, 0.2]), np.ones(2),
+                           np.array([0.5, 1.0]), rng)
+    assert reading.range == pytest.approx(4 / 35, rel=1e-12)
+
+
+def test_a_reading_past_max_range_is_no_return_though_the_rays_return(rng):
+    # An intensity sensor (bias 1) with a lower threshold sees a plane at 0.25 m of reflectance
+    # 0.5 (0.5 (0.3/0.25)^2 = 0.72 >= 0.5) but reads it at 0.25 / sqrt(0.5) = 0.354 m.
+    model = dataclasses.replace(QUIET, intensity_bias=1.0, detection_threshold=0.5)
+    assert make_reading(model, *beam(model, 0.25, reflectance=0.5), rng) \
+        == Reading(np.inf, 0.0, 1.0)
+
+
+def test_a_noiseless_sensor_draws_no_random_numbers(rng):
+    # The six sensors share one generator: a quiet one must not shift the others' noise.
+    state = rng.bit_generator.state
+    assert make_reading(QUIET, *beam(QUIET, 0.1), rng).range == pytest.approx(0.1)
+    assert rng.bit_generator.state == state
 
 
 def test_dark_and_tilted_surfaces_are_seen_less_far(rng):
@@ -101,10 +189,24 @@ def test_command_hold_counts_a_stale_command_as_zero():
     hold.set([0, 0, 0.01, 0, 0, 0], now=1.0)
     assert hold.value(1.1)[2] == 0.01
     np.testing.assert_array_equal(hold.value(1.11), np.zeros(6))
-    with pytest.raises(ValueError, match="not finite"):
+    with pytest.raises(ValueError, match=r"^twist has a component that is not finite: "):
         hold.set([0, 0, np.nan, 0, 0, 0], now=2.0)
-    with pytest.raises(ValueError, match="6 components"):
+    with pytest.raises(ValueError, match=r"^twist must have 6 components, got shape \(3,\)$"):
         hold.set([0, 0, 1], now=2.0)
+
+
+def test_command_hold_freshness_at_its_edges():
+    hold = rc.CommandHold(timeout=0.5)
+    assert not hold.fresh(0.0)                              # no command yet
+    hold.set([0, 0, 0.01, 0, 0, 0], now=0.0)
+    # An age of exactly the timeout is fresh, with 1e-9 s of slack for rounded stamps.
+    assert hold.fresh(0.5) and hold.fresh(0.5 + 1e-9)
+    assert not hold.fresh(0.5 + 2e-9)
+    hold.clear()
+    assert not hold.fresh(0.0)
+    np.testing.assert_array_equal(hold.value(0.0), np.zeros(6))
+    # A hold that never times out still gives zero before its first command.
+    np.testing.assert_array_equal(rc.CommandHold(timeout=np.inf).value(0.0), np.zeros(6))
 
 
 def test_servo_response_delays_by_whole_samples_and_lags_first_order():
@@ -117,6 +219,32 @@ def test_servo_response_delays_by_whole_samples_and_lags_first_order():
     np.testing.assert_allclose(out[-1], 1 - np.exp(-5 * 0.01 / 0.05))  # 63 % at one tau
     lagged.reset()
     assert lagged.step(np.zeros(6))[0] == 0.0
+
+
+def test_a_decaying_lag_comes_to_rest_once_under_settled():
+    servo = rc.ServoResponse(delay_samples=0, lag=0.05, period=0.01)   # pole p = exp(-0.2)
+    for _ in range(300):
+        start = servo.step(np.ones(6))[0]
+    assert start == pytest.approx(1.0)
+    # With no command the output decays as p^k: p^80 = 1.1e-7 is still above SETTLED = 1e-7,
+    # p^81 = 9.2e-8 is under it, and the robot is at rest.
+    out = np.array([servo.step(np.zeros(6))[0] for _ in range(81)])
+    np.testing.assert_allclose(out[:80], start * np.exp(-0.2 * np.arange(1, 81)), rtol=1e-9)
+    assert out[80] == 0.0
+
+
+def test_settled_is_strict_and_only_applies_with_no_command():
+    # Pole exactly 1/2 (lag = period / ln 2): from a command of 4 SETTLED the output is 2 SETTLED,
+    # then exactly SETTLED, which is not under it, then zero.
+    servo = rc.ServoResponse(delay_samples=0, lag=0.01 / np.log(2), period=0.01)
+    assert servo.pole == 0.5
+    command = np.r_[4 * rc.SETTLED, np.zeros(5)]
+    assert [servo.step(c)[0] for c in (command, np.zeros(6), np.zeros(6))] \
+        == [2 * rc.SETTLED, rc.SETTLED, 0.0]
+    # A command under SETTLED is no decaying output: it acts.
+    tiny = np.r_[0.5 * rc.SETTLED, np.zeros(5)]
+    assert rc.ServoResponse(delay_samples=0, lag=0.0, period=0.01).step(tiny)[0] \
+        == 0.5 * rc.SETTLED
 
 
 # --- resolved rate ------------------------------------------------------------------------------
@@ -149,6 +277,28 @@ def test_a_constant_twist_moves_the_tool_along_it_in_the_tool_frame():
     np.testing.assert_allclose(moved, helix, atol=1e-4)
     turned = np.arctan2(after[:3, 0] @ before[:3, 1], after[:3, 0] @ before[:3, 0])
     assert turned == pytest.approx(0.05, abs=1e-4)
+
+
+def test_damping_slows_but_never_reverses_motion_near_the_wrist_singularity():
+    # Joint 5 at 0.02 rad from the wrist singularity (joints 4 and 6 almost aligned): the
+    # Jacobian's smallest singular value s (about 0.009) is under the damping lambda = 0.02.
+    # Damped least squares makes a twist along that direction u by s^2 / (s^2 + lambda^2),
+    # about 0.16 of it, and never backwards.
+    motion = resolved_rate()
+    q = START.copy()
+    q[4] = 0.02
+    jac, tool = puma560.jacobian(q, motion.tool_in_flange)
+    u, s, _ = np.linalg.svd(jac)
+    weakest, sigma, lam = u[:, -1], s[-1], motion.limits.damping
+    rot = tool[:3, :3]
+    twist_tool = 0.01 * np.concatenate([rot.T @ weakest[:3], rot.T @ weakest[3:]])
+    qdot, condition = motion.joint_velocity(q, twist_tool)
+    followed = weakest @ (jac @ qdot) / 0.01
+    # rel 1e-9: the damped system's condition number is about 1e4, so rounding stays ~1e-12.
+    assert followed == pytest.approx(sigma**2 / (sigma**2 + lam**2), rel=1e-9)
+    assert 0.1 < followed < 0.2
+    assert condition == pytest.approx(s[0] / s[-1], rel=1e-9)
+    assert motion.condition(q) == condition
 
 
 def test_joint_velocity_and_acceleration_limits_hold():
