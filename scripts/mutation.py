@@ -51,6 +51,10 @@ TARGETS = {
 CONFTEST = '"""Mutation runs: the fast test files need none of the node-test harness."""\n'
 
 
+class MutationError(RuntimeError):
+    """mutmut could not run a module's mutants; the message says where to look."""
+
+
 def _prepare(module: str, tests: list) -> Path:
     package, name = module.split("/")
     work = SCRATCH / f"{package}_{Path(name).stem}"
@@ -121,11 +125,16 @@ def mutate(module: str, tests: list, max_children: int, sample: int, seed: int) 
                        cwd=work, env=env, capture_output=True, text=True)
         names = sorted(_results(work, env))
         names = sorted(random.Random(seed).sample(names, min(sample, len(names))))
-    subprocess.run(["mutmut", "run", "--max-children", str(max_children), *names], cwd=work,
-                   env=env, capture_output=True, text=True)
+    run = subprocess.run(["mutmut", "run", "--max-children", str(max_children), *names],
+                         cwd=work, env=env, capture_output=True, text=True)
     results = _results(work, env)
     if names:
         results = {n: results[n] for n in names}
+    if run.returncode != 0 or not results or all(s == "not checked" for s in results.values()):
+        tail = "\n".join((run.stdout + run.stderr).strip().splitlines()[-15:])
+        raise MutationError(f"{module}: mutmut did not test the mutants (exit "
+                            f"{run.returncode}; the clean run of {' '.join(tests)} in {work} "
+                            f"may fail there). Its last lines:\n{tail}")
     survivors = [n for n, status in results.items() if status in ("survived", "no tests")]
     rechecked = [n for n in survivors if _killed_in_a_fresh_process(work, env, n, tests)]
     survivors = [n for n in survivors if n not in rechecked]
@@ -174,7 +183,11 @@ def main(argv=None) -> int:
         return 1
     reports = []
     for module in chosen:
-        report = mutate(module, TARGETS[module], args.max_children, args.sample, args.seed)
+        try:
+            report = mutate(module, TARGETS[module], args.max_children, args.sample, args.seed)
+        except MutationError as error:
+            print(f"mutation: error: {error}", file=sys.stderr)
+            return 1
         reports.append(report)
         print(f"{module}: {report['killed']} of {report['mutants']} killed "
               f"({100 * report['score']:.1f} %), {len(report['survivors'])} survive "

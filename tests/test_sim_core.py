@@ -96,6 +96,9 @@ def four_rays(model, rng, distances, reflectance=(1.0, 1.0, 1.0, 1.0)):
 def test_a_plane_exactly_at_an_end_of_the_range_reads_that_end(rng):
     for d in (QUIET.min_range, QUIET.max_range):            # 0.02 m, 0.3 m
         assert four_rays(QUIET, rng, [d] * 4) == Reading(d, 0.0, 1.0)
+    # The cell's own 19-ray beam too, whose weights do not sum exactly in binary.
+    for d in (QUIET.min_range, QUIET.max_range, 0.1):
+        assert make_reading(QUIET, *beam(QUIET, d), rng) == Reading(d, 0.0, 1.0)
 
 
 def test_a_ray_returns_up_to_max_range_and_the_detection_threshold_inclusive(rng):

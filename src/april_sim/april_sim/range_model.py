@@ -102,7 +102,9 @@ def make_reading(model, weights, distances, cos_incidence, reflectance, rng) -> 
     d, s, w = safe[returns], signal[returns], weights[returns]
     apparent = d * s ** (-model.intensity_bias / 2.0)
     intensity = w * s / d**2
-    mean = float((intensity * apparent).sum() / intensity.sum())
+    # The weighted mean as an offset from one ray's distance: exactly that distance when
+    # every ray reads it (a plane at max_range reads max_range, not +inf).
+    mean = float(apparent[0] + (intensity * (apparent - apparent[0])).sum() / intensity.sum())
     mean_signal = float((intensity * s).sum() / intensity.sum())
     std = model.nominal_std(mean) / np.sqrt(mean_signal)
     value = mean + float(rng.normal(0.0, std)) if std > 0 else mean
