@@ -24,7 +24,32 @@ def rng(request):
 
 
 def random_joints(rng, fraction=0.9):
-    return rng.uniform(-fraction, fraction, 6) * puma560.JOINT_LIMITS
+    """Joints drawn uniformly from the middle ``fraction`` of each joint's range (rad)."""
+    middle = (puma560.JOINT_LOWER + puma560.JOINT_UPPER) / 2
+    half = (puma560.JOINT_UPPER - puma560.JOINT_LOWER) / 2
+    return middle + rng.uniform(-fraction, fraction, 6) * half
+
+
+def test_the_joint_limits_are_the_puma_560s_published_ones():
+    # Corke's Robotics Toolbox for Python, models.DH.Puma560 (Wang & Chen 1991), deg.
+    published = [(-160, 160), (-45, 225), (-225, 45), (-110, 170), (-100, 100), (-266, 266)]
+    np.testing.assert_array_equal(np.degrees(puma560.JOINT_LOWER).round(9),
+                                  [low for low, _ in published])
+    np.testing.assert_array_equal(np.degrees(puma560.JOINT_UPPER).round(9),
+                                  [high for _, high in published])
+
+
+def test_limit_checks_know_each_joints_lower_and_upper_limit():
+    q = np.zeros(6)
+    assert puma560.limit_margin(q) == pytest.approx(np.radians(45.0))   # joints 2 and 3
+    q[1] = np.radians(220.0)                    # inside joint 2's 225, past a symmetric 45
+    assert puma560.limit_margin(q) == pytest.approx(np.radians(5.0))
+    assert puma560.within_limits(q).all()
+    assert not puma560.within_limits(q, margin=np.radians(6.0))[1]
+    q[1] = np.radians(-50.0)
+    assert puma560.limit_margin(q) == pytest.approx(np.radians(-5.0))
+    np.testing.assert_array_equal(puma560.within_limits(q), [1, 0, 1, 1, 1, 1])
+    assert puma560.describe_limit(2) == "-225 to 45 deg"
 
 
 # --- kinematics --------------------------------------------------------------------------------
@@ -244,8 +269,10 @@ def test_urdf_has_the_chain_the_tool_and_a_frame_per_sensor():
     assert {names.sensor_frame(s) for s in SENSOR_NAMES} <= links
     revolute = [j for j in robot.iter("joint") if j.get("type") == "revolute"]
     assert [j.get("name") for j in revolute] == list(puma560.JOINT_NAMES)
-    for joint, limit in zip(revolute, puma560.JOINT_LIMITS, strict=True):
-        assert float(joint.find("limit").get("upper")) == pytest.approx(limit)
+    lower = [float(j.find("limit").get("lower")) for j in revolute]
+    upper = [float(j.find("limit").get("upper")) for j in revolute]
+    np.testing.assert_allclose(lower, puma560.JOINT_LOWER, rtol=1e-11, atol=0)  # 12 digits
+    np.testing.assert_allclose(upper, puma560.JOINT_UPPER, rtol=1e-11, atol=0)
     masses = [float(link.find("inertial/mass").get("value")) for link in robot.iter("link")
               if link.get("name").startswith("puma_link_")]
     np.testing.assert_allclose(masses, puma560.LINK_MASSES)

@@ -223,7 +223,7 @@ def test_the_sequencer_stops_for_contact_a_stopped_robot_a_timeout_and_a_silent_
 def test_a_pose_out_of_reach_is_refused_before_any_motion():
     far = goal_fields(position=[1.3, 0.0, 0.3])
     sequencer = st.Sequencer(st.check_goal(**far, settings=SETTINGS), SETTINGS)
-    start = np.radians([8.91, -48.85, -2.58, -14.11, -39.42, 10.99])
+    start = np.radians([8.91, 35.93, -172.03, 0.0, -43.90, 8.91])
     with pytest.raises(ob.SensingError) as error:
         sequencer.start(observation(0.0, joints=start))
     assert error.value.cause == ob.OUT_OF_REACH
@@ -247,14 +247,14 @@ def test_bound_error_is_the_bound_part_of_a_small_differential_location(kind):
 
 
 def test_inverse_kinematics_reaches_a_pose_and_reports_its_margin():
-    q0 = np.radians([8.91, -48.85, -2.58, -14.11, -39.42, 10.99])
+    q0 = np.radians([8.91, 35.93, -172.03, 0.0, -43.90, 8.91])
     tool = CELL.gripper.tool_in_flange
     target = puma560.forward_kinematics(q0 + np.radians([5, -4, 6, 10, 8, -20]), tool)
     q, converged = puma560.inverse_kinematics(target, q0, tool)
     assert converged
     np.testing.assert_allclose(puma560.forward_kinematics(q, tool), target, atol=1e-6)
     assert puma560.limit_margin(q) == pytest.approx(
-        np.min(puma560.JOINT_LIMITS - np.abs(q)))
+        np.min(np.minimum(q - puma560.JOINT_LOWER, puma560.JOINT_UPPER - q)))
     unreachable = target.copy()
     unreachable[:3, 3] = [2.0, 0.0, 0.5]
     assert not puma560.inverse_kinematics(unreachable, q0, tool)[1]

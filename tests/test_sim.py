@@ -43,7 +43,8 @@ def test_pybullet_urdf_frames_match_the_dh_product(sims):
     sim = sims()
     rng = np.random.default_rng(7)
     for _ in range(20):
-        q = rng.uniform(-0.9, 0.9, 6) * puma560.JOINT_LIMITS
+        q = puma560.JOINT_LOWER + rng.uniform(0.05, 0.95, 6) * (puma560.JOINT_UPPER
+                                                                 - puma560.JOINT_LOWER)
         sim.world.set_joints(q)
         frames = puma560.link_frames(q)
         for i in range(1, 7):
@@ -141,16 +142,20 @@ def test_the_robot_halts_when_the_command_is_older_than_the_timeout(sims, tmp_pa
 
 def test_joint_limits_hold_under_a_command_that_pushes_past_them(sims, tmp_path):
     sim = sims(quiet_cell_file(tmp_path))
-    states, worst = [], 0.0
+    states, worst = [], np.inf
     for _ in range(600):
         sim.command("nominal", [0.0, 0.0, 0.0, 0.0, 0.0, 2.0])
         step = sim.step()
         states.append(step.state)
-        worst = max(worst, float(np.max(np.abs(step.q) / puma560.JOINT_LIMITS)))
+        worst = min(worst, puma560.limit_margin(step.q))
     assert sim_states.JOINT_LIMIT in states
-    # On the bracket a turn about the tool z also bends the wrist: a wrist joint stops.
-    assert states[-1] == sim_states.JOINT_LIMIT and "would pass its limit" in step.detail
-    assert worst <= 1.0
+    # With the gripper on the flange a turn about the tool z is joint 6 alone: it stops.
+    assert states[-1] == sim_states.JOINT_LIMIT
+    assert "puma_joint_6 would pass its limit" in step.detail
+    assert "-266 to 266 deg" in step.detail
+    # It stopped short of the limit by the controller's margin of 1 deg, and within one
+    # step of it (2 rad/s for 0.01 s at most).
+    assert np.radians(1.0) <= worst < np.radians(1.0) + 2.0 * 0.01
     np.testing.assert_array_equal(step.qdot, np.zeros(6))
 
 

@@ -319,7 +319,7 @@ def test_joint_velocity_and_acceleration_limits_hold():
 def test_a_joint_stops_at_its_limit_and_may_move_back():
     motion = resolved_rate()
     q = START.copy()
-    q[5] = puma560.JOINT_LIMITS[5] - np.radians(1.05)   # just inside the 1 deg margin
+    q[5] = puma560.JOINT_UPPER[5] - np.radians(1.05)    # just inside the 1 deg margin
     # Turning about the tool z is mostly joint 6.
     step = motion.step(q, np.zeros(6), [0, 0, 0, 0, 0, 2.0])
     direction = np.sign(motion.joint_velocity(q, np.array([0, 0, 0, 0, 0, 2.0]))[0][5])
@@ -385,7 +385,8 @@ def test_the_default_scene_loads_with_its_objects_on_the_table():
     ("model: box,", "model: cube,", r"objects\[0\].model: unknown value 'cube'"),
     ("x: 0.62, y: -0.05", "x: 0.92, y: -0.05", r"objects\[0\]: .*not wholly on the table"),
     ("x: 0.72, y: 0.16", "x: 0.63, y: -0.04", r"objects\[1\]: the object overlaps 'box_1'"),
-    ("deg(-39.42)", "deg(-120)", "initial_joints: joint 5 at -120.0 deg is past its limit"),
+    ("deg(35.93)", "deg(-50)",          # past the lower limit, which is not -225 deg
+     "initial_joints: joint 2 at -50.0 deg is outside its limits, -45 to 225 deg"),
     ("name: wedge_1", "name: box_1", r"objects\[1\].name: a second object"),
     ("  height: 0.20", "  hieght: 0.20", r"table.height: missing"),
     ("yaw: deg(20)", "yaw: twenty", r"objects\[0\].yaw: expected a number"),

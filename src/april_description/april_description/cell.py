@@ -76,7 +76,8 @@ class Sensor:
 @dataclass(frozen=True)
 class Gripper:
     """The parallel-jaw gripper (m, rad). ``palm`` is the (x, y, z) size of the palm block;
-    ``mount_pitch`` turns the gripper's bracket about the flange y axis."""
+    ``mount_pitch`` turns the gripper on a bracket about the flange y axis (0: straight
+    on the flange, as in the paper's Fig. 1)."""
 
     mount_pitch: float
     flange_to_tool: float

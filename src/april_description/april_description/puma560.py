@@ -12,6 +12,7 @@ the wrist centre (``d6 = 0``). Units: m, rad, kg, kg m^2.
 
 import numpy as np
 
+import april_spmodel as sp
 from april_description.arrays import finite_vector
 
 JOINT_NAMES = tuple(f"puma_joint_{i}" for i in range(1, 7))
@@ -21,8 +22,13 @@ DH_D = np.array([0.67183, 0.0, 0.15005, 0.4318, 0.0, 0.0])
 DH_A = np.array([0.0, 0.4318, 0.0203, 0.0, 0.0, 0.0])
 DH_ALPHA = np.radians([90.0, 0.0, -90.0, 90.0, -90.0, 0.0])
 
-#: Joint position limits (rad), symmetric: +-160, +-110, +-135, +-266, +-100, +-266 deg.
-JOINT_LIMITS = np.radians([160.0, 110.0, 135.0, 266.0, 100.0, 266.0])
+#: Joint position limits (rad), lower and upper, in this DH convention: the PUMA 560's
+#: published ones, -160..160, -45..225, -225..45, -110..170, -100..100, -266..266 deg, as
+#: Corke's Robotics Toolbox for Python gives them (roboticstoolbox-python 1.5.0,
+#: models.DH.Puma560, after Wang & Chen, "A combined optimization method for solving the
+#: inverse kinematics problem", IEEE Trans. Robotics and Automation 7(4), 1991).
+JOINT_LOWER = np.radians([-160.0, -45.0, -225.0, -110.0, -100.0, -266.0])
+JOINT_UPPER = np.radians([160.0, 225.0, 45.0, 170.0, 100.0, 266.0])
 
 #: Link masses (kg), centres of mass in DH frame i (m), principal inertias about the centre
 #: of mass along DH frame i's axes (kg m^2): Corke's mdl_puma560.
@@ -142,16 +148,23 @@ def jacobian(q, flange_to_tool=None) -> tuple:
 
 def within_limits(q, margin: float = 0.0) -> np.ndarray:
     """Which joints are inside their limits shrunk by ``margin`` (rad), shape (6,) bool."""
-    return np.abs(check_joints(q)) <= JOINT_LIMITS - margin
+    q = check_joints(q)
+    return (q >= JOINT_LOWER + margin) & (q <= JOINT_UPPER - margin)
+
+
+def describe_limit(i: int) -> str:
+    """Joint ``i``'s (0-based) limits in words: ``"-45 to 225 deg"``."""
+    return f"{np.degrees(JOINT_LOWER[i]):.0f} to {np.degrees(JOINT_UPPER[i]):.0f} deg"
 
 
 def inverse_kinematics(target, q_seed, flange_to_tool=None, iterations: int = 200,
                        tolerance: float = 1e-6, damping: float = 1e-3):
     """Joint positions that put the tool at ``target``, found from ``q_seed``.
 
-    Damped least squares on the geometric Jacobian, each step limited to 0.2 rad: it
-    follows the branch the seed is on (as a resolved-rate motion from the seed would), so
-    it answers "where would the joints be", not "is there any solution".
+    Damped least squares on the geometric Jacobian, each step limited to 0.2 rad, towards
+    the rotation by the shortest way: it follows the branch the seed is on and turns the
+    way a resolved-rate motion from the seed would, so it answers "where would the joints
+    be", not "is there any solution".
 
     Parameters
     ----------
@@ -169,7 +182,8 @@ def inverse_kinematics(target, q_seed, flange_to_tool=None, iterations: int = 20
     Returns
     -------
     q : numpy.ndarray, shape (6,)
-        The joints reached (rad), wrapped to (-pi, pi] for joints whose limits allow it.
+        The joints reached (rad), continuous from the seed (not wrapped: a joint may
+        have turned past +-pi on its way, as the robot would).
     converged : bool
         Whether the pose error fell below ``tolerance``; the joint limits are not checked.
     """
@@ -177,9 +191,9 @@ def inverse_kinematics(target, q_seed, flange_to_tool=None, iterations: int = 20
     q = check_joints(q_seed).copy()
     for _ in range(iterations):
         jac, tool = jacobian(q, flange_to_tool)
-        r_err = target[:3, :3] @ tool[:3, :3].T
-        w = 0.5 * np.array([r_err[2, 1] - r_err[1, 2], r_err[0, 2] - r_err[2, 0],
-                            r_err[1, 0] - r_err[0, 1]])
+        # The rotation still to make, by the shortest way (the log map), as a pose servo
+        # turns: so that the joints found are those a motion to the pose would reach.
+        w = sp.rotation_vector(target[:3, :3] @ tool[:3, :3].T)
         error = np.concatenate([target[:3, 3] - tool[:3, 3], w])
         if np.linalg.norm(error) < tolerance:
             return q, True
@@ -191,4 +205,5 @@ def inverse_kinematics(target, q_seed, flange_to_tool=None, iterations: int = 20
 
 def limit_margin(q) -> float:
     """The smallest distance of any joint from its limit (rad); negative past one."""
-    return float(np.min(JOINT_LIMITS - np.abs(check_joints(q))))
+    q = check_joints(q)
+    return float(np.min(np.minimum(q - JOINT_LOWER, JOINT_UPPER - q)))

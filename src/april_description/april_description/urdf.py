@@ -71,14 +71,14 @@ def _inertial(link: ET.Element, pose: np.ndarray, mass: float, principal) -> Non
                   iyz="0", izz=_fmt([izz]))
 
 
-def _joint(robot, name, kind, parent, child, origin, limit=None) -> None:
+def _joint(robot, name, kind, parent, child, origin, limits=None) -> None:
     joint = ET.SubElement(robot, "joint", name=name, type=kind)
     ET.SubElement(joint, "parent", link=parent)
     ET.SubElement(joint, "child", link=child)
     _origin(joint, origin)
-    if limit is not None:
+    if limits is not None:
         ET.SubElement(joint, "axis", xyz="0 0 1")
-        ET.SubElement(joint, "limit", lower=_fmt([-limit]), upper=_fmt([limit]),
+        ET.SubElement(joint, "limit", lower=_fmt([limits[0]]), upper=_fmt([limits[1]]),
                       effort="100", velocity="3")
 
 
@@ -129,7 +129,7 @@ def build_urdf(cell: Cell) -> str:
     for i in range(1, 7):
         child = f"puma_link_{i}"
         _joint(robot, puma560.JOINT_NAMES[i - 1], "revolute", parent, child, origin,
-               limit=puma560.JOINT_LIMITS[i - 1])
+               limits=(puma560.JOINT_LOWER[i - 1], puma560.JOINT_UPPER[i - 1]))
         link = ET.SubElement(robot, "link", name=child)
         fixed = puma560.dh_fixed_part(i - 1)  # DH frame i in this link's frame
         com = fixed @ _translation(*puma560.LINK_COMS[i - 1])

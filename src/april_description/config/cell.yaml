@@ -6,12 +6,12 @@
 # finger opening from the right finger to the left, x = y cross z.
 
 gripper:
-  # The gripper sits on an angle bracket turned by mount_pitch about the flange y axis, so
-  # that within the PUMA's joint limits (joint 5: +-100 deg) the tool can point straight
-  # down over the table and turn there about its own z through the quarter turn of Fig. 3
-  # (a right-angle bracket: 165-210 deg of tool yaw over the box, 45 deg: 120-135 deg;
-  # benchmarks/reachability.py). The tool origin is flange_to_tool along the bracket's z.
-  mount_pitch: deg(90)
+  # The gripper sits straight on the flange, as in Fig. 1 of the paper: within the PUMA's
+  # published joint limits the tool points straight down over the whole table and turns
+  # there through 300-360 deg of yaw (benchmarks/reachability.py). mount_pitch would turn
+  # it on a bracket about the flange y axis (45 deg: 225-360 deg of yaw; 90 deg: 165-240);
+  # the tool origin is flange_to_tool along the gripper's z.
+  mount_pitch: 0.0
   flange_to_tool: 0.20      # wrist centre to the finger tips
   palm: [0.05, 0.10, 0.06]  # x, y, z size of the palm block, which ends where the fingers begin
   opening: 0.06             # between the fingers' inner faces (fixed: the cell is non-contact)

@@ -86,6 +86,9 @@ class Settings:
         Largest Jacobian condition number a planned pose may have.
     joint_margin
         Smallest distance a planned pose may keep from a joint limit (rad).
+    max_turn
+        Largest turn a plan may ask of the tool between two poses (rad): a pose servo
+        turns by the shortest way, which is ambiguous near a half turn.
     """
 
     mounts: dict
@@ -121,6 +124,7 @@ class Settings:
     goal_timeout: float = 180.0
     max_condition: float = 25.0
     joint_margin: float = np.radians(5.0)
+    max_turn: float = np.radians(150.0)
 
     @classmethod
     def from_cell(cls, cell, **values):
@@ -182,15 +186,28 @@ def servo_twist(tool, target, speed: float, angular_speed: float, gain: float,
     return twist, float(np.linalg.norm(error[:3])), float(np.linalg.norm(error[3:]))
 
 
-def reachability(settings: Settings, joints, poses) -> float:
+def turn_angle(a, b) -> float:
+    """The angle (rad) of the rotation between the orientations of two locations."""
+    return float(np.linalg.norm(sp.rotation_vector(rotation(a).T @ rotation(b))))
+
+
+def reachability(settings: Settings, joints, poses, tool=None) -> float:
     """How well the robot reaches a sequence of tool poses (world) from ``joints``.
 
     Inverse kinematics from ``joints`` to each pose in turn, each from the previous
     solution, as the motions would go. Returns the smallest joint-limit margin (rad) over
     the poses, or -inf if a pose is not reached, or the Jacobian's condition number
-    passes ``max_condition`` (near a singularity the robot slows and stops).
+    passes ``max_condition`` (near a singularity the robot slows and stops). With
+    ``tool`` (the reported pose the motions start from), also -inf if a turn from one
+    pose to the next passes ``max_turn``: the servo turns by the shortest way from the
+    reported (noisy) pose, the plan from the joints, and near a half turn the two could
+    turn opposite ways.
     """
     q = np.asarray(joints, dtype=float)
+    if tool is not None:
+        path = [tool, *poses]
+        if any(turn_angle(a, b) > settings.max_turn for a, b in zip(path, path[1:], strict=False)):
+            return -np.inf
     worst = np.inf
     for pose in poses:
         q, converged = puma560.inverse_kinematics(sp.location_to_matrix(pose), q,
@@ -205,19 +222,21 @@ def reachability(settings: Settings, joints, poses) -> float:
     return float(worst)
 
 
-def most_reachable(settings: Settings, joints, candidates, what: str):
+def most_reachable(settings: Settings, joints, candidates, what: str, tool=None):
     """The index of the candidate (a sequence of tool poses) best within the joint
-    limits; raises OUT_OF_REACH if none keeps ``joint_margin``. Without ``joints`` (not
-    known) the first candidate."""
+    limits (``reachability``, with ``tool`` the pose the motions start from); raises
+    OUT_OF_REACH if none keeps ``joint_margin``. Without ``joints`` (not known) the first
+    candidate."""
     if joints is None:
         return 0
-    margins = [reachability(settings, joints, poses) for poses in candidates]
+    margins = [reachability(settings, joints, poses, tool) for poses in candidates]
     best = int(np.argmax(margins))
     if margins[best] < settings.joint_margin:
         raise SensingError(OUT_OF_REACH, f"no tool orientation for the {what} keeps the "
                            f"joints {np.degrees(settings.joint_margin):g} deg inside their "
                            f"limits and the Jacobian's condition number under "
-                           f"{settings.max_condition:g}")
+                           f"{settings.max_condition:g}, with turns of at most "
+                           f"{np.degrees(settings.max_turn):g} deg")
     return best
 
 

@@ -295,7 +295,8 @@ def sense_plane(run: Run, goal: Goal, face):
         at = above.copy()
         at[:3] = spot + normal * goal.standoff
         candidates.append([above, at, _turned(at, np.pi / 4), _turned(at, np.pi / 2)])
-    above = candidates[most_reachable(s, run.obs.joints, candidates, "plane")][0]
+    above = candidates[most_reachable(s, run.obs.joints, candidates, "plane",
+                                      run.obs.tool)][0]
     yield from transfer(run, above, "approach", face[2])
     travel = s.clearance + 2 * _search_distance(s, goal, 2)
     yield from guarded_approach(run, goal.standoff, travel, "approach")
@@ -377,12 +378,20 @@ def sense_edge(run: Run, goal: Goal, edge, plane=None):
         raise SensingError(BAD_GOAL, f"the edge, {length} m, is too short for the frontal "
                            f"pair ({s.pair_span:.3f} m apart) to stay on the face")
     chosen = most_reachable(s, run.obs.joints, [[p for _, p in plans] for _, plans in options],
-                            "edge")
+                            "edge", run.obs.tool)
     r_tool, plans = options[chosen]
     across = -(r_tool.T @ inward)
     across[2] = 0.0
     across /= np.linalg.norm(across)
     points = []
+    # Turn to the pair's orientation over the middle of the face region (where the plane
+    # was sensed), before moving along the face: turning on the way would sweep a beam
+    # over an edge.
+    centre = plane.x[:3] + normal * goal.standoff
+    yield from move_to(run, location(rotation(run.obs.tool), centre), "move along the face",
+                       "compliant motion over the face", compliance, COMPLIANT_FREE)
+    yield from move_to(run, location(r_tool, run.obs.tool[:3]), "move along the face",
+                       "compliant turn over the face", compliance, COMPLIANT_FREE)
     for end, (sensor, pose) in enumerate(plans, start=1):
         yield from move_to(run, pose, "move along the face", f"compliant motion to end {end}",
                            compliance, COMPLIANT_FREE)

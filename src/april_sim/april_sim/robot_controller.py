@@ -238,14 +238,16 @@ class ResolvedRate:
         if reach.max() > 1.0:
             qdot = qdot_previous + change / reach.max()
         q_next = q + qdot * dt
-        bound = puma560.JOINT_LIMITS - lim.limit_margin
-        past = np.flatnonzero((np.abs(q_next) > bound) & (np.sign(qdot) == np.sign(q_next)))
+        # A joint stops short of a limit it moves towards; moving away is allowed.
+        past = np.flatnonzero(
+            ((q_next > puma560.JOINT_UPPER - lim.limit_margin) & (qdot > 0))
+            | ((q_next < puma560.JOINT_LOWER + lim.limit_margin) & (qdot < 0)))
         if past.size:
             i = int(past[0])
             return MotionStep(q, np.zeros(6), JOINT_LIMIT, cond, 0.0,
                               f"{puma560.JOINT_NAMES[i]} would pass its limit "
-                              f"({np.degrees(q_next[i]):.1f} deg of "
-                              f"+-{np.degrees(puma560.JOINT_LIMITS[i]):.0f})")
+                              f"({np.degrees(q_next[i]):.1f} deg; limits "
+                              f"{puma560.describe_limit(i)})")
         if outcome == SINGULARITY:
             return MotionStep(q, np.zeros(6), outcome, cond, 0.0, detail)
         return MotionStep(q_next, qdot, outcome, cond, scale, detail)

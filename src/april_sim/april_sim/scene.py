@@ -148,11 +148,11 @@ def load_scene(library: ModelLibrary, path=None) -> Scene:
 
     r = top.section("robot")
     joints = np.array(r.vector("initial_joints", 6))
-    outside = np.flatnonzero(np.abs(joints) > puma560.JOINT_LIMITS)
+    outside = np.flatnonzero(~puma560.within_limits(joints))
     if outside.size:
         i = int(outside[0])
-        r.fail(f"joint {i + 1} at {np.degrees(joints[i]):.1f} deg is past its limit of "
-               f"+-{np.degrees(puma560.JOINT_LIMITS[i]):.0f} deg", "initial_joints")
+        r.fail(f"joint {i + 1} at {np.degrees(joints[i]):.1f} deg is outside its limits, "
+               f"{puma560.describe_limit(i)}", "initial_joints")
     r.finish()
 
     objects = []

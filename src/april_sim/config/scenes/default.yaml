@@ -9,7 +9,7 @@ table:
 
 robot:
   # The tool 0.40 m up at (0.65, -0.05), pointing straight down, y along world y.
-  initial_joints: [deg(8.91), deg(-48.85), deg(-2.58), deg(-14.11), deg(-39.42), deg(10.99)]
+  initial_joints: [deg(8.91), deg(35.93), deg(-172.03), deg(0.0), deg(-43.90), deg(8.91)]
 
 objects:
   - {name: box_1, model: box, x: 0.62, y: -0.05, yaw: deg(20)}

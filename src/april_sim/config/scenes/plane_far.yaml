@@ -8,8 +8,7 @@ table:
   reflectance: 0.8
 
 robot:
-  # The tool at (0.78, 0.0, 0.25), pointing straight down, y at 75 deg from world x (with
-  # y along world y the wrist is near its singularity here: condition number 29.5).
-  initial_joints: [deg(11.09), deg(-38.91), deg(-41.83), deg(-71.82), deg(-27.57), deg(69.67)]
+  # The tool at (0.78, 0.0, 0.25), pointing straight down, y along world y.
+  initial_joints: [deg(11.09), deg(6.59), deg(-132.78), deg(0.0), deg(-53.81), deg(11.09)]
 
 objects: []

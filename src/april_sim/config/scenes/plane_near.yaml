@@ -9,6 +9,6 @@ table:
 
 robot:
   # The tool at (0.52, 0.0, 0.25), pointing straight down, y along world y.
-  initial_joints: [deg(16.77), deg(-74.94), deg(14.47), deg(-31.45), deg(-33.58), deg(27.00)]
+  initial_joints: [deg(16.77), deg(26.91), deg(-189.09), deg(0.0), deg(-17.82), deg(16.77)]
 
 objects: []
