@@ -260,6 +260,35 @@ def test_inverse_kinematics_reaches_a_pose_and_reports_its_margin():
     assert not puma560.inverse_kinematics(unreachable, q0, tool)[1]
 
 
+@pytest.mark.parametrize("turn", [170.0, -170.0])
+def test_inverse_kinematics_turns_the_tool_the_shortest_way(turn):
+    """A turn of 170 deg about the tool axis, on the flange joint 6: the joints turn by
+    170 deg the way a pose servo would, not 190 deg the other way."""
+    tool = CELL.gripper.tool_in_flange
+    start = puma560.forward_kinematics(START_JOINTS, tool)
+    target = start.copy()
+    target[:3, :3] = start[:3, :3] @ sp.rotation_vector_to_matrix([0, 0, np.radians(turn)])
+    q, converged = puma560.inverse_kinematics(target, START_JOINTS, tool)
+    assert converged
+    assert np.degrees(q[5] - START_JOINTS[5]) == pytest.approx(turn, abs=1e-3)
+
+
+def test_a_plan_with_a_turn_past_max_turn_is_out_of_reach():
+    tool_pose = sp.matrix_to_location(puma560.forward_kinematics(START_JOINTS,
+                                                                  CELL.gripper.tool_in_flange))
+    near = sp.oplus(tool_pose, [0, 0, 0, 0, 0, np.radians(140.0)])
+    far = sp.oplus(tool_pose, [0, 0, 0, 0, 0, np.radians(160.0)])
+    assert SETTINGS.max_turn == pytest.approx(np.radians(150.0))
+    assert mo.reachability(SETTINGS, START_JOINTS, [far]) > SETTINGS.joint_margin
+    assert mo.reachability(SETTINGS, START_JOINTS, [far], tool=tool_pose) == -np.inf
+    assert mo.reachability(SETTINGS, START_JOINTS, [near], tool=tool_pose) > 0
+    assert mo.reachability(SETTINGS, START_JOINTS, [near, far], tool=tool_pose) > 0
+    assert mo.most_reachable(SETTINGS, START_JOINTS, [[far], [near]], "plane", tool_pose) == 1
+    with pytest.raises(ob.SensingError, match="turns of at most 150 deg"):
+        mo.most_reachable(SETTINGS, START_JOINTS, [[far]], "plane", tool_pose)
+    assert mo.turn_angle(tool_pose, far) == pytest.approx(np.radians(160.0))
+
+
 def test_edge_points_keep_from_the_ends_as_the_hypothesis_requires():
     sure = st.check_goal(**goal_fields(kind=sp.EDGE, length=0.16,
                                        ros_covariance=np.eye(6).ravel() * 1e-6),
