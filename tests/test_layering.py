@@ -39,6 +39,9 @@ PURE = (
     "april_control.compliance", "april_control.stability",
     "april_sensing.observations", "april_sensing.motions", "april_sensing.strategies",
     "april_sensing.runner",
+    "april_recognition.models", "april_recognition.sensed", "april_recognition.location",
+    "april_recognition.recognizer", "april_recognition.synthetic", "april_recognition.files",
+    "april_recognition.cli",
 )
 FORBIDDEN = ("rclpy", "pybullet", "rosidl_runtime_py", "april_interfaces", "april_ros")
 

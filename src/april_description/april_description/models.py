@@ -10,9 +10,14 @@ shared by exactly two faces, in opposite directions), that each face is planar a
 simple, that no two faces sharing an edge are coplanar, and that the solid rests on
 ``z = 0`` with a base face there.
 
-Derived here, for every model: outward face planes as SPmodel plane frames (z along the
-normal), edges with their two faces and dihedral angle, the triangles of a mesh, and the
-footprint the fixed 2D vision sees (centroid of the base face).
+Derived here, once, for every model: its features in the SPmodel conventions (frames in
+the model frame, m): faces as plane frames (z along the outward normal) with their
+polygons; edges with their two faces, length, dihedral angle and an edge frame (x along
+the edge); vertices with their edges and faces (a vertex frame has the model's axes:
+its orientation is free). Also the triangles of a mesh, the footprint the fixed 2D vision
+sees (centroid of the base face), and the model's rotational symmetries: the rigid
+motions that map the solid onto itself, so that recognition reports one physical answer
+once.
 """
 
 from dataclasses import dataclass, field
@@ -30,7 +35,8 @@ COPLANAR_TOLERANCE = 1e-6  # rad
 @dataclass(frozen=True)
 class Face:
     """A planar face. ``frame`` (4, 4): origin at the face centroid, z along the outward
-    normal, x along the face's first edge, in the model frame (m)."""
+    normal, x along the face's first edge, in the model frame (m). ``polygon`` (n, 3): its
+    vertices, counter-clockwise seen from outside (m)."""
 
     name: str
     vertices: tuple
@@ -38,6 +44,22 @@ class Face:
     centroid: np.ndarray = field(repr=False)
     area: float
     frame: np.ndarray = field(repr=False)
+    polygon: np.ndarray = field(repr=False)
+
+    def contains(self, point, tolerance: float = 0.0) -> bool:
+        """Whether ``point`` (3,), model frame (m), projected on the face's plane, lies in
+        its polygon or within ``tolerance`` (m) of it."""
+        return self.outside_distance(point) <= tolerance
+
+    def outside_distance(self, point) -> float:
+        """How far (m) ``point``'s projection on the face's plane lies outside its polygon
+        (0 inside)."""
+        local = (np.asarray(point, dtype=float) - self.frame[:3, 3]) @ self.frame[:3, :3]
+        ring = (self.polygon - self.frame[:3, 3]) @ self.frame[:3, :3]
+        if _inside_polygon(local[:2], ring[:, :2]):
+            return 0.0
+        return float(min(_segment_distance(local[:2], ring[i, :2], ring[i - 1, :2])
+                         for i in range(len(ring))))
 
 
 @dataclass(frozen=True)
@@ -55,10 +77,29 @@ class Edge:
     length: float
     direction: np.ndarray = field(repr=False)
     dihedral: float
+    frame: np.ndarray = field(repr=False)
 
     @property
     def convex(self) -> bool:
         return self.dihedral < np.pi
+
+
+@dataclass(frozen=True)
+class Vertex:
+    """A vertex, ``position`` (3,) in the model frame (m), with the edges and faces that
+    meet there. ``frame`` (4, 4): origin at the vertex, the model's axes."""
+
+    name: str
+    index: int
+    position: np.ndarray = field(repr=False)
+    edges: tuple
+    faces: tuple
+
+    @property
+    def frame(self) -> np.ndarray:
+        t = np.eye(4)
+        t[:3, 3] = self.position
+        return t
 
 
 @dataclass(frozen=True)
@@ -73,6 +114,8 @@ class Model:
     edges: tuple
     triangles: np.ndarray = field(repr=False)
     footprint_origin: np.ndarray = field(repr=False)
+    corners: tuple = ()
+    symmetries: tuple = field(default=(), repr=False)
 
     @property
     def height(self) -> float:
@@ -88,6 +131,13 @@ class Model:
             if f.name == name:
                 return f
         raise ValueError(f"model {self.name!r} has no face {name!r}")
+
+    @property
+    def volume(self) -> float:
+        """The solid's volume (m^3), from its mesh (divergence theorem)."""
+        tri = self.vertices[self.triangles]
+        return float(np.einsum("ij,ij->i", tri[:, 0], np.cross(tri[:, 1], tri[:, 2])).sum()
+                     / 6.0)
 
 
 @dataclass(frozen=True)
@@ -169,6 +219,104 @@ def triangulate_polygon(points_2d: np.ndarray) -> list:
     return triangles
 
 
+def _inside_polygon(point, ring) -> bool:
+    """Even-odd rule for a 2-D point in a polygon (n, 2)."""
+    x, y = point
+    inside = False
+    for (x1, y1), (x2, y2) in zip(ring, np.roll(ring, -1, axis=0), strict=True):
+        if (y1 > y) != (y2 > y) and x < x1 + (y - y1) * (x2 - x1) / (y2 - y1):
+            inside = not inside
+    return inside
+
+
+def _segment_distance(p, a, b) -> float:
+    ab = b - a
+    s = np.clip((p - a) @ ab / (ab @ ab), 0.0, 1.0)
+    return float(np.linalg.norm(p - a - s * ab))
+
+
+def _edge_frame(origin, direction, normals_sum) -> np.ndarray:
+    """An edge frame: origin at ``origin``, x along ``direction``, z along the sum of the
+    two faces' outward normals made normal to x (the frame's roll is the edge's free
+    degree: any z normal to x would do; this one is the same for every copy)."""
+    z = normals_sum - (normals_sum @ direction) * direction
+    z /= np.linalg.norm(z)
+    t = np.eye(4)
+    t[:3, :3] = np.column_stack([direction, np.cross(z, direction), z])
+    t[:3, 3] = origin
+    return t
+
+
+#: Largest misfit (m) of a vertex mapped by a symmetry onto another one.
+SYMMETRY_TOLERANCE = 1e-7
+
+
+def find_symmetries(vertices: np.ndarray, faces) -> tuple:
+    """The proper rigid motions that map a solid onto itself, identity first.
+
+    A candidate maps three vertices that span the solid (the first, the farthest from it,
+    the farthest from their line) onto any three with the same distances between them; it
+    is a symmetry if it maps every vertex onto a vertex and every face onto a face.
+
+    Parameters
+    ----------
+    vertices : numpy.ndarray, shape (n, 3)
+        Model frame (m).
+    faces : sequence of sequences of int
+        Each face's vertex indices.
+
+    Returns
+    -------
+    tuple of numpy.ndarray, shape (4, 4)
+        Homogeneous transforms T with ``T v`` a vertex for every vertex ``v``.
+    """
+    v = np.asarray(vertices, dtype=float)
+    i0 = 0
+    i1 = int(np.argmax(np.linalg.norm(v - v[i0], axis=1)))
+    line = v[i1] - v[i0]
+    off = np.linalg.norm(np.cross(v - v[i0], line), axis=1)
+    i2 = int(np.argmax(off))
+    ref = v[[i0, i1, i2]]
+    dist = np.linalg.norm(v[:, None] - v[None], axis=2)
+    face_sets = {frozenset(f) for f in faces}
+    found = [np.eye(4)]
+    n = len(v)
+    for j0 in range(n):
+        for j1 in range(n):
+            if abs(dist[j0, j1] - dist[i0, i1]) > SYMMETRY_TOLERANCE:
+                continue
+            for j2 in range(n):
+                if (abs(dist[j0, j2] - dist[i0, i2]) > SYMMETRY_TOLERANCE
+                        or abs(dist[j1, j2] - dist[i1, i2]) > SYMMETRY_TOLERANCE):
+                    continue
+                t = _kabsch(ref, v[[j0, j1, j2]])
+                if t is None or any(np.allclose(t, other, atol=1e-9) for other in found):
+                    continue
+                mapped = v @ t[:3, :3].T + t[:3, 3]
+                images = np.argmin(np.linalg.norm(mapped[:, None] - v[None], axis=2), axis=1)
+                if (np.max(np.linalg.norm(mapped - v[images], axis=1)) > SYMMETRY_TOLERANCE
+                        or len(set(images.tolist())) != n):
+                    continue
+                if all(frozenset(int(images[i]) for i in f) in face_sets for f in faces):
+                    found.append(t)
+    return tuple(found)
+
+
+def _kabsch(source: np.ndarray, target: np.ndarray):
+    """The proper rigid motion taking points ``source`` (k, 3) onto ``target``, or None if
+    only a reflection does."""
+    cs, ct = source.mean(axis=0), target.mean(axis=0)
+    u, _, vt = np.linalg.svd((source - cs).T @ (target - ct))
+    d = np.sign(np.linalg.det(vt.T @ u.T))
+    r = vt.T @ np.diag([1.0, 1.0, d]) @ u.T
+    if np.linalg.det(r) < 0 or not np.allclose((source - cs) @ r.T, target - ct, atol=1e-7):
+        return None
+    t = np.eye(4)
+    t[:3, :3] = r
+    t[:3, 3] = ct - r @ cs
+    return t
+
+
 def _face_frame(points: np.ndarray, normal: np.ndarray, centroid: np.ndarray) -> np.ndarray:
     x = points[1] - points[0]
     x = x - normal * (x @ normal)
@@ -237,7 +385,8 @@ def _build_model(name: str, m: Section) -> Model:
                        f"this one: faces must all be counter-clockwise seen from outside",
                        where)
             directed[(a, b)] = fi
-        faces.append(Face(f"face_{fi}", tuple(raw), normal, centroid, float(area), frame))
+        faces.append(Face(f"face_{fi}", tuple(raw), normal, centroid, float(area), frame,
+                          points.copy()))
     edges = []
     for (a, b), fi in sorted(directed.items()):
         if (b, a) not in directed:
@@ -259,7 +408,8 @@ def _build_model(name: str, m: Section) -> Model:
         convex = np.cross(n1, n2) @ direction > 0
         dihedral = np.pi - between if convex else np.pi + between
         edges.append(Edge(f"edge_{a}_{b}", a, b, (faces[fi].name, faces[fj].name), length,
-                          direction, float(dihedral)))
+                          direction, float(dihedral),
+                          _edge_frame(vertices[a], direction, n1 + n2)))
     used = {i for f in faces for i in f.vertices}
     unused = [i for i in range(len(vertices)) if i not in used]
     if unused:
@@ -277,8 +427,14 @@ def _build_model(name: str, m: Section) -> Model:
     if len(base) != 1:
         m.fail("needs exactly one base face: in z = 0 with its normal along -z", "faces")
     m.finish()
+    corners = tuple(
+        Vertex(f"vertex_{i}", i, vertices[i].copy(),
+               tuple(e.name for e in edges if i in (e.a, e.b)),
+               tuple(f.name for f in faces if i in f.vertices))
+        for i in range(len(vertices)))
     return Model(name, description, reflectance, vertices, tuple(faces), tuple(edges), tri,
-                 base[0].centroid[:2].copy())
+                 base[0].centroid[:2].copy(), corners,
+                 find_symmetries(vertices, [f.vertices for f in faces]))
 
 
 def load_models(path=None) -> ModelLibrary:

@@ -27,6 +27,8 @@ COMPLIANCE_STATUS = "/april/compliance_status"
 FOOTPRINTS = "/april/vision/footprints"
 FEATURES = "/april/features"
 FEATURE_POSES = "/april/feature_poses"
+HYPOTHESES = "/april/hypotheses"
+RECOGNITION_PRIOR = "/april/recognition/prior"
 TRUE_TOOL_POSE = "/april/ground_truth/tool_pose"
 TRUE_OBJECTS = "/april/ground_truth/objects"
 
@@ -39,5 +41,6 @@ def range_topic(sensor: str) -> str:
 # Services and actions.
 SET_COMPLIANCE = "/april/set_compliance"
 SIM_RESET = "/april/sim/reset"
+RECOGNITION_RESET = "/april/recognition/reset"
 SENSE_FEATURE = "/april/sense_feature"
 RECOGNIZE = "/april/recognize"

@@ -11,8 +11,11 @@ geometry_msgs/PoseWithCovariance pose
 # row-major; m^2, m rad, rad^2.
 float64[36] spmodel_covariance
 
-# Which sensed features were paired with which model features.
+# Which sensed features were paired with which model features; a sensed feature taken as
+# spurious (the null branch) has an empty model_feature.
 FeaturePairing[] pairings
 
-# Consistency of the pairings: higher is better; ranking of hypotheses uses it.
+# The log evidence of the hypothesis (natural log; higher is better, comparable between
+# the hypotheses of one array), and its probability among them (equal model priors).
 float64 score
+float64 probability

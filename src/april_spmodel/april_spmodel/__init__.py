@@ -48,10 +48,14 @@ points, non-parallel features for a distance) raises ``ValueError`` saying which
 from april_spmodel.constraints import (
     PARALLEL_TOLERANCE,
     Constraint,
+    angle_between_edge_and_plane,
     angle_between_edges,
     angle_between_planes,
     distance_between_parallel_edges,
     distance_between_parallel_planes,
+    distance_between_points,
+    distance_from_line,
+    distance_from_plane,
     edge_length,
 )
 from april_spmodel.features import (
@@ -112,10 +116,12 @@ from april_spmodel.validation import (
 __all__ = [
     "BOUND_COMPONENTS", "COVARIANCE_TOLERANCE", "Constraint", "EDGE", "Fusion", "HALF_TURN_X",
     "HALF_TURN_Z", "KIND_NAMES", "PARALLEL_TOLERANCE", "PLANE", "QUARTER_TURN_Z",
-    "SINGULAR_COS", "VERTEX", "angle_between_edges", "angle_between_planes",
+    "SINGULAR_COS", "VERTEX", "angle_between_edge_and_plane", "angle_between_edges",
+    "angle_between_planes",
     "angles_to_rotation", "binding_matrix", "bound_error", "check_array", "check_covariance",
     "check_location", "check_not_singular", "differential_jacobian",
-    "distance_between_parallel_edges", "distance_between_parallel_planes", "edge_from_points",
+    "distance_between_parallel_edges", "distance_between_parallel_planes",
+    "distance_between_points", "distance_from_line", "distance_from_plane", "edge_from_points",
     "edge_jacobians", "edge_length", "ekf_fuse", "frame_from_point_pair",
     "from_pose_with_covariance", "j1_oplus", "j2_oplus", "j_ominus", "location_to_matrix",
     "matrix_to_location", "move_frame", "nees", "ominus", "oplus", "plane_from_frames",

@@ -171,3 +171,64 @@ def distance_between_parallel_edges(x1, cov1, x2, cov2,
     g2 = k @ p1 @ point_position_jacobian(x2)
     var = g1 @ cov1 @ g1 + g2 @ cov2 @ g2
     return Constraint(dist, float(var))
+
+
+def angle_between_edge_and_plane(x_edge, cov_edge, x_plane, cov_plane) -> Constraint:
+    """The angle between an edge line and a plane's outward normal (rad, in [0, pi/2]:
+    an edge has no direction); pi/2 when the edge is parallel to the plane."""
+    x_edge, x_plane = check_location(x_edge, "x_edge"), check_location(x_plane, "x_plane")
+    cov_edge = check_covariance(cov_edge, "cov_edge")
+    cov_plane = check_covariance(cov_plane, "cov_plane")
+    u, ju = _axis_and_jacobian(x_edge, 0)
+    n, jn = _axis_and_jacobian(x_plane, 2)
+    return _angle_between(u, ju, cov_edge, n, jn, cov_plane, lines=True)
+
+
+def distance_from_plane(x_plane, cov_plane, x_point, cov_point) -> Constraint:
+    """The signed distance of a frame's origin (a vertex, a point of an edge) from a plane,
+    along the plane's outward normal (m; positive outside the solid the face bounds).
+
+    For an edge parallel to the plane it is the edge's distance from the plane: every
+    point of the edge gives it.
+    """
+    x_plane, x_point = check_location(x_plane, "x_plane"), check_location(x_point, "x_point")
+    cov_plane = check_covariance(cov_plane, "cov_plane")
+    cov_point = check_covariance(cov_point, "cov_point")
+    n, jn = _axis_and_jacobian(x_plane, 2)
+    w = x_point[:3] - x_plane[:3]
+    g_plane = w @ jn - n @ point_position_jacobian(x_plane)
+    g_point = n @ point_position_jacobian(x_point)
+    var = g_plane @ cov_plane @ g_plane + g_point @ cov_point @ g_point
+    return Constraint(float(n @ w), float(var))
+
+
+def distance_between_points(x1, cov1, x2, cov2) -> Constraint:
+    """The distance between two frames' origins (two vertices; m, > 0)."""
+    x1, x2 = check_location(x1, "x1"), check_location(x2, "x2")
+    cov1, cov2 = check_covariance(cov1, "cov1"), check_covariance(cov2, "cov2")
+    d = x2[:3] - x1[:3]
+    length = float(np.linalg.norm(d))
+    if length < 1e-9:
+        raise ValueError("the two points coincide: their distance has no direction")
+    u = d / length
+    g1, g2 = -u @ point_position_jacobian(x1), u @ point_position_jacobian(x2)
+    return Constraint(length, float(g1 @ cov1 @ g1 + g2 @ cov2 @ g2))
+
+
+def distance_from_line(x_edge, cov_edge, x_point, cov_point) -> Constraint:
+    """The distance of a frame's origin (a vertex) from an edge line (m, > 0)."""
+    x_edge, x_point = check_location(x_edge, "x_edge"), check_location(x_point, "x_point")
+    cov_edge = check_covariance(cov_edge, "cov_edge")
+    cov_point = check_covariance(cov_point, "cov_point")
+    u, ju = _axis_and_jacobian(x_edge, 0)
+    w = x_point[:3] - x_edge[:3]
+    p = np.eye(3) - np.outer(u, u)
+    perp = p @ w
+    dist = float(np.linalg.norm(perp))
+    if dist < 1e-9:
+        raise ValueError("the point lies on the line: its distance has no direction")
+    k = perp / dist
+    g_edge = -k @ p @ point_position_jacobian(x_edge) - (u @ w) * (k @ ju)
+    g_point = k @ p @ point_position_jacobian(x_point)
+    var = g_edge @ cov_edge @ g_edge + g_point @ cov_point @ g_point
+    return Constraint(dist, float(var))

@@ -1,0 +1,424 @@
+"""Where an interpretation puts the object: its location, verification and score (numpy).
+
+Given pairings of sensed features with model features, the object's location ``x_WM`` (the
+model frame in the world) is the SPmodel estimate that makes each paired sensed feature
+agree with where the located model puts its feature, in the components the sensed
+feature binds (Tardós's pairing constraint; the iterated, batch form of the SPmodel EKF):
+
+    r_i = B_i e_i,   x_WM (+) x_MF_i = x_WS_i (+) e_i,   Cov(r_i) = B_i Cov(e_Si) B_i^T
+
+(``april_spmodel.bound_error``: e_i is the model feature's frame seen from the sensed one,
+its free components matched), with the fixed vision's footprint (x, y, yaw modulo pi of
+the footprint) and the support the object rests on (its height, roll and pitch) as more
+measurements when given. Gauss-Newton on the object's differential location
+``e_M`` (model frame; ``x_WM <- x_WM (+) e_M``) minimises the sum of ``r^T Cov(r)^-1 r``
+from every starting guess the pairings allow; a broad prior (``PRIOR_STD``) keeps the
+directions no measurement fixes at the guess. ``Cov(e_M)`` is the inverse of the
+information matrix at the optimum.
+
+Verification: every pairing (and the footprint, and the support) within its chi-square
+gate at the located pose, and every sensed support point of a plane inside its model
+face, within its uncertainty. The score is the log of the evidence for the hypothesis:
+the likelihood of the measurements at the located pose, with a spurious feature's
+density for each feature left unexplained (``clutter_density``), and the Laplace term
+``1/2 log det(2 pi Cov(e_M)) - 1/2 log det(2 pi Cov_prior)`` for the location fitted.
+"""
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+import april_spmodel as sp
+
+#: Standard deviations of the broad prior on the object's location (m, rad).
+PRIOR_STD = np.array([1.0, 1.0, 1.0, 1.0, 1.0, 1.0])
+ITERATIONS = 10
+#: A Gauss-Newton step smaller than this (m and rad together) has converged.
+STEP_TOLERANCE = 1e-7
+
+
+def clutter_density(kind: int, workspace: float) -> float:
+    """The density of a spurious feature's bound components, uniform over a workspace of
+    side ``workspace`` (m) and every direction: a plane's offset and normal (1/(m sr)), an
+    edge's line position and direction (1/(m^2 sr)), a vertex's position (1/m^3)."""
+    if kind == sp.PLANE:
+        return 1.0 / (workspace * 4.0 * np.pi)
+    if kind == sp.EDGE:
+        return 1.0 / (workspace**2 * 2.0 * np.pi)
+    return 1.0 / workspace**3
+
+
+def _exp(w: np.ndarray) -> np.ndarray:
+    return sp.rotation_vector_to_matrix(w)
+
+
+def _yaw(r: np.ndarray) -> float:
+    return float(np.arctan2(r[1, 0], r[0, 0]))
+
+
+def _wrap_half_turn(a):
+    return (np.asarray(a) + np.pi / 2) % np.pi - np.pi / 2
+
+
+@dataclass
+class Problem:
+    """The measurements of one interpretation, by kind, as arrays (world frame)."""
+
+    planes: list = field(default_factory=list)      # (sensed index, model feature index)
+    edges: list = field(default_factory=list)
+    vertices: list = field(default_factory=list)
+    footprint: object = None
+    support: object = None
+
+
+class Locator:
+    """Locates, verifies and scores interpretations for one model and one set of sensed
+    features (the arrays are built once per query).
+
+    Parameters
+    ----------
+    model : april_recognition.models.RecognitionModel
+    sensed : sequence of april_recognition.sensed.SensedFeature
+    footprint : april_recognition.sensed.Footprint, optional
+    support : april_recognition.sensed.Support, optional
+    """
+
+    def __init__(self, model, sensed, footprint=None, support=None):
+        self.model, self.sensed = model, list(sensed)
+        self.footprint, self.support = footprint, support
+        self.kinds = np.array([f.kind for f in self.sensed], dtype=int)
+        self.rs = np.array([sp.angles_to_rotation(f.x[3:]) for f in self.sensed]).reshape(
+            -1, 3, 3)
+        self.os = np.array([f.x[:3] for f in self.sensed]).reshape(-1, 3)
+        self.noise = []
+        for f in self.sensed:
+            b = sp.binding_matrix(f.kind)
+            s = b @ f.cov @ b.T
+            self.noise.append((s, np.linalg.inv(s), float(np.linalg.slogdet(2 * np.pi * s)[1])))
+        frames = [sp.angles_to_rotation(mf.x[3:]) for mf in model.features]
+        self.m_axis = np.array([r[:, 2] if mf.kind == sp.PLANE else r[:, 0]
+                                for r, mf in zip(frames, model.features, strict=True)])
+        self.m_origin = np.array([mf.x[:3] for mf in model.features])
+        origin = model.model.footprint_origin
+        self.m_footprint = np.array([origin[0], origin[1], 0.0])
+
+    def problem(self, pairs) -> dict:
+        """The pairings sorted by kind, as index arrays, with their information matrix."""
+        pairs = sorted(pairs, key=lambda p: (-self.sensed[p[0]].kind, p[0]))
+        prob = {"pairs": pairs}
+        for kind in (sp.PLANE, sp.EDGE, sp.VERTEX):
+            chosen = [(i, j) for i, j in pairs if self.sensed[i].kind == kind]
+            prob[kind] = (np.array([i for i, _ in chosen], dtype=int),
+                          np.array([j for _, j in chosen], dtype=int))
+        prob["weights"], prob["logdets"] = self.weights(pairs)
+        return prob
+
+    # -- residuals --------------------------------------------------------------------------
+    def residuals(self, prob, r, t) -> np.ndarray:
+        """The bound residuals of every pairing (planes, edges, vertices, in the order of
+        ``prob["pairs"]``), then the footprint's and the support's."""
+        out = []
+        i, j = prob[sp.PLANE]
+        if len(i):
+            rs = self.rs[i]
+            n = np.einsum("pab,pa->pb", rs, self.m_axis[j] @ r.T)
+            w = np.einsum("pab,pa->pb", rs, self.m_origin[j] @ r.T + t - self.os[i])
+            out.append(np.stack([np.einsum("pa,pa->p", w, n) / n[:, 2],
+                                 np.arctan2(-n[:, 1], np.hypot(n[:, 0], n[:, 2])),
+                                 np.arctan2(n[:, 0], n[:, 2])], axis=1).ravel())
+        i, j = prob[sp.EDGE]
+        if len(i):
+            rs = self.rs[i]
+            u = np.einsum("pab,pa->pb", rs, self.m_axis[j] @ r.T)
+            u = np.where(u[:, :1] >= 0, u, -u)
+            line = np.einsum("pab,pa->pb", rs, self.m_origin[j] @ r.T + t - self.os[i])
+            perp = line - np.einsum("pa,pa->p", line, u)[:, None] * u
+            out.append(np.stack([perp[:, 1], perp[:, 2],
+                                 np.arctan2(-u[:, 2], np.hypot(u[:, 0], u[:, 1])),
+                                 np.arctan2(u[:, 1], u[:, 0])], axis=1).ravel())
+        i, j = prob[sp.VERTEX]
+        if len(i):
+            out.append(np.einsum("pab,pa->pb", self.rs[i],
+                                 self.m_origin[j] @ r.T + t - self.os[i]).ravel())
+        if self.footprint is not None:
+            fp = self.footprint
+            c = r @ self.m_footprint + t
+            out.append([c[0] - fp.x, c[1] - fp.y, float(_wrap_half_turn(_yaw(r) - fp.yaw))])
+        if self.support is not None:
+            out.append([t[2] - self.support.height, np.arctan2(r[2, 1], r[2, 2]),
+                        np.arcsin(np.clip(-r[2, 0], -1.0, 1.0))])
+        return np.concatenate([np.ravel(o) for o in out]) if out else np.zeros(0)
+
+    def weights(self, pairs) -> tuple:
+        """The block-diagonal information matrix of the residuals and the log det terms,
+        for ``pairs`` sorted as ``problem`` sorts them."""
+        blocks, logdets = [], []
+        for i, _ in pairs:
+            _s, w, logdet = self.noise[i]
+            blocks.append(w)
+            logdets.append(logdet)
+        if self.footprint is not None:
+            blocks.append(np.linalg.inv(self.footprint.cov))
+            logdets.append(float(np.linalg.slogdet(2 * np.pi * self.footprint.cov)[1]))
+        if self.support is not None:
+            s = np.diag([self.support.height_std**2] + [self.support.tilt_std**2] * 2)
+            blocks.append(np.linalg.inv(s))
+            logdets.append(float(np.linalg.slogdet(2 * np.pi * s)[1]))
+        size = sum(len(b) for b in blocks)
+        w = np.zeros((size, size))
+        k = 0
+        for b in blocks:
+            w[k:k + len(b), k:k + len(b)] = b
+            k += len(b)
+        return w, logdets
+
+    def numeric_jacobian(self, prob, r, t, h: float = 1e-7) -> np.ndarray:
+        """Central differences of ``residuals`` by the object's differential location (for
+        testing ``jacobian``)."""
+        cols = []
+        wrapped = None
+        if self.footprint is not None:                   # its yaw residual wraps modulo pi
+            wrapped = -(3 if self.support is None else 6) + 2
+        for k in range(6):
+            e = np.zeros(6)
+            e[k] = h
+            plus = self.residuals(prob, r @ _exp(e[3:]), t + r @ e[:3])
+            e[k] = -h
+            minus = self.residuals(prob, r @ _exp(e[3:]), t + r @ e[:3])
+            d = plus - minus
+            if wrapped is not None:
+                d[wrapped] = _wrap_half_turn(d[wrapped])
+            cols.append(d / (2 * h))
+        return np.stack(cols, axis=1)
+
+    def jacobian(self, prob, r, t) -> np.ndarray:
+        """d residuals / d e_M, analytic: ``x_WM (+) e_M`` moves the object by ``R dp``
+        and turns it to ``R exp([dtheta])``, shape (len(residuals), 6)."""
+        blocks = []
+        i, j = prob[sp.PLANE]
+        if len(i):
+            m = np.einsum("pba,bc->pac", self.rs[i], r)          # Rs^T R
+            nm, om = self.m_axis[j], self.m_origin[j]
+            n = np.einsum("pab,pb->pa", m, nm)
+            w = np.einsum("pba,pb->pa", self.rs[i], om @ r.T + t - self.os[i])
+            jn = np.concatenate([np.zeros((len(i), 3, 3)), -m @ sp.skew(nm)], axis=2)
+            jw = np.concatenate([m, -m @ sp.skew(om)], axis=2)
+            nz = n[:, 2]
+            wn = np.einsum("pa,pa->p", w, n)
+            d_dz = (np.einsum("pa,pak->pk", n / nz[:, None], jw)
+                    + np.einsum("pa,pak->pk", w / nz[:, None], jn)
+                    - (wn / nz**2)[:, None] * jn[:, 2])
+            nn = np.einsum("pa,pa->p", n, n)
+            h = np.hypot(n[:, 0], n[:, 2])
+            g_psi = np.stack([n[:, 1] * n[:, 0] / h, -h, n[:, 1] * n[:, 2] / h], 1) / nn[:, None]
+            xz = n[:, 0] ** 2 + n[:, 2] ** 2
+            g_theta = np.stack([n[:, 2], np.zeros(len(i)), -n[:, 0]], 1) / xz[:, None]
+            blocks.append(np.stack([d_dz, np.einsum("pa,pak->pk", g_psi, jn),
+                                    np.einsum("pa,pak->pk", g_theta, jn)], 1).reshape(-1, 6))
+        i, j = prob[sp.EDGE]
+        if len(i):
+            m = np.einsum("pba,bc->pac", self.rs[i], r)
+            um, am = self.m_axis[j], self.m_origin[j]
+            u = np.einsum("pab,pb->pa", m, um)
+            s = np.where(u[:, 0] >= 0, 1.0, -1.0)
+            u = u * s[:, None]
+            line = np.einsum("pba,pb->pa", self.rs[i], am @ r.T + t - self.os[i])
+            ju = np.concatenate([np.zeros((len(i), 3, 3)),
+                                 -s[:, None, None] * (m @ sp.skew(um))], axis=2)
+            jl = np.concatenate([m, -m @ sp.skew(am)], axis=2)
+            lu = np.einsum("pa,pa->p", line, u)
+            eye = np.eye(3)[None]
+            d_perp = (np.einsum("pab,pbk->pak", eye - np.einsum("pa,pb->pab", u, u), jl)
+                      - np.einsum("pab,pbk->pak", np.einsum("pa,pb->pab", u, line)
+                                  + lu[:, None, None] * eye, ju))
+            uu = np.einsum("pa,pa->p", u, u)
+            g = np.hypot(u[:, 0], u[:, 1])
+            g_theta = np.stack([u[:, 2] * u[:, 0] / g, u[:, 2] * u[:, 1] / g, -g], 1) / uu[:, None]
+            xy = u[:, 0] ** 2 + u[:, 1] ** 2
+            g_phi = np.stack([-u[:, 1], u[:, 0], np.zeros(len(i))], 1) / xy[:, None]
+            blocks.append(np.stack([d_perp[:, 1], d_perp[:, 2],
+                                    np.einsum("pa,pak->pk", g_theta, ju),
+                                    np.einsum("pa,pak->pk", g_phi, ju)], 1).reshape(-1, 6))
+        i, j = prob[sp.VERTEX]
+        if len(i):
+            m = np.einsum("pba,bc->pac", self.rs[i], r)
+            blocks.append(np.concatenate([m, -m @ sp.skew(self.m_origin[j])],
+                                         axis=2).reshape(-1, 6))
+        if self.footprint is not None:
+            jc = np.concatenate([r, -r @ sp.skew(self.m_footprint)], axis=1)[:2]
+            den = r[0, 0] ** 2 + r[1, 0] ** 2
+            yaw = np.array([0.0, 0.0, 0.0, 0.0, (r[1, 0] * r[0, 2] - r[0, 0] * r[1, 2]) / den,
+                            (r[0, 0] * r[1, 1] - r[1, 0] * r[0, 1]) / den])
+            blocks.append(np.vstack([jc, yaw]))
+        if self.support is not None:
+            den = r[2, 1] ** 2 + r[2, 2] ** 2
+            c = np.sqrt(max(1.0 - r[2, 0] ** 2, 1e-12))
+            blocks.append(np.array([
+                [*r[2], 0.0, 0.0, 0.0],
+                [0.0, 0.0, 0.0, 1.0, -r[2, 1] * r[2, 0] / den, -r[2, 2] * r[2, 0] / den],
+                [0.0, 0.0, 0.0, 0.0, r[2, 2] / c, -r[2, 1] / c]]))
+        return np.vstack(blocks) if blocks else np.zeros((0, 6))
+
+    def refine(self, prob, r, t, iterations: int = ITERATIONS):
+        """Gauss-Newton from (r, t); returns (r, t, cost, information)."""
+        w = prob["weights"]
+        prior = np.diag(1.0 / PRIOR_STD**2)
+        for _ in range(iterations):
+            res = self.residuals(prob, r, t)
+            jac = self.jacobian(prob, r, t)
+            info = jac.T @ w @ jac + prior
+            step = -np.linalg.solve(info, jac.T @ w @ res)
+            r, t = r @ _exp(step[3:]), t + r @ step[:3]
+            if np.linalg.norm(step) < STEP_TOLERANCE:
+                break
+        res = self.residuals(prob, r, t)
+        jac = self.jacobian(prob, r, t)
+        return r, t, float(res @ w @ res), jac.T @ w @ jac + prior
+
+    # -- starting guesses -------------------------------------------------------------------
+    def guesses(self, pairs) -> list:
+        """Candidate (rotation, translation) starting points for the pairings."""
+        signed, unsigned = [], []
+        for i, j in pairs:
+            kind = self.sensed[i].kind
+            if kind == sp.PLANE:
+                signed.append((self.m_axis[j], self.rs[i][:, 2]))
+            elif kind == sp.EDGE:
+                unsigned.append((self.m_axis[j], self.rs[i][:, 0]))
+        verts = [(self.m_origin[j], self.os[i]) for i, j in pairs
+                 if self.sensed[i].kind == sp.VERTEX]
+        for (ma, sa), (mb, sb) in zip(verts, verts[1:], strict=False):
+            d_m, d_s = mb - ma, sb - sa
+            if np.linalg.norm(d_m) > 1e-6 and np.linalg.norm(d_s) > 1e-6:
+                signed.append((d_m / np.linalg.norm(d_m), d_s / np.linalg.norm(d_s)))
+        if self.support is not None:
+            signed.append((np.array([0.0, 0.0, 1.0]), np.array([0.0, 0.0, 1.0])))
+        rotations = _rotations(signed, unsigned)
+        if not rotations:            # fixed at most up to a turn about one direction
+            directions = signed + unsigned
+            align = _align(*directions[0]) if directions else np.eye(3)
+            axis = directions[0][1] if directions else np.array([0.0, 0.0, 1.0])
+            yaws = [None] if self.footprint is None else [self.footprint.yaw,
+                                                          self.footprint.yaw + np.pi]
+            rotations = [_turned_to_yaw(align, axis, yaw) for yaw in yaws]
+        return [(r, self._translation(pairs, r)) for r in rotations]
+
+    def _translation(self, pairs, r) -> np.ndarray:
+        rows, rhs = [], []
+        for i, j in pairs:
+            kind = self.sensed[i].kind
+            p = self.os[i] - r @ self.m_origin[j]
+            if kind == sp.PLANE:
+                n = self.rs[i][:, 2]
+                rows.append(n[None])
+                rhs.append([n @ p])
+            elif kind == sp.EDGE:
+                u = self.rs[i][:, 0]
+                q = np.eye(3) - np.outer(u, u)
+                rows.append(q)
+                rhs.append(q @ p)
+            else:
+                rows.append(np.eye(3))
+                rhs.append(p)
+        if self.footprint is not None:
+            c = r @ self.m_footprint
+            rows.append(np.eye(3)[:2])
+            rhs.append([self.footprint.x - c[0], self.footprint.y - c[1]])
+        if self.support is not None:
+            rows.append(np.eye(3)[2:])
+            rhs.append([self.support.height])
+        centre = self.os[[i for i, _ in pairs]].mean(axis=0) if pairs else np.zeros(3)
+        rows.append(1e-3 * np.eye(3))                    # weakly at the features' centre
+        rhs.append(1e-3 * centre)
+        a, b = np.vstack(rows), np.concatenate([np.ravel(x) for x in rhs])
+        return np.linalg.lstsq(a, b, rcond=None)[0]
+
+    # -- the whole of one interpretation ----------------------------------------------------
+    def locate(self, pairs, give_up: float = np.inf) -> list:
+        """The locations the starting guesses converge to: more than one when the pairings
+        leave a choice (a face alone, with the footprint's yaw and its half turn).
+
+        A guess whose cost passes ``give_up`` is not refined; of guesses whose costs differ
+        by more than four times, only the better. Returns a list of ``(x_WM (6,), Cov(e_M)
+        (6, 6), residuals, cost, problem)``, best first; empty when nothing converged.
+        """
+        prob = self.problem(pairs)
+        w = prob["weights"]
+        starts = []
+        for r0, t0 in self.guesses(prob["pairs"]):
+            res = self.residuals(prob, r0, t0)
+            cost = float(res @ w @ res)
+            if cost <= give_up:
+                starts.append((cost, r0, t0))
+        starts.sort(key=lambda s: s[0])
+        starts = [s for s in starts if s[0] <= 4.0 * starts[0][0] + 1e-9]
+        out = []
+        for _cost, r0, t0 in starts:
+            r, t, cost, info = self.refine(prob, r0, t0)
+            if not np.isfinite(cost):
+                continue
+            x = np.concatenate([t, sp.rotation_to_angles(r)])
+            if any(np.allclose(x, other[0], atol=1e-6) for other in out):
+                continue
+            cov = np.linalg.inv(info)
+            out.append((x, 0.5 * (cov + cov.T), self.residuals(prob, r, t), cost, prob))
+        return sorted(out, key=lambda o: o[3])
+
+
+def _rotations(signed, unsigned) -> list:
+    """Rotations R with R a = b for the direction pairs: signed ones as given, unsigned
+    ones either way; every sign choice that two non-parallel directions allow."""
+    pairs = list(signed)
+    if _spanning(pairs):
+        return [_kabsch(pairs)]
+    candidates = [[]]
+    for a, b in unsigned[:3]:
+        candidates = [c + [(a, s * b)] for c in candidates for s in (1.0, -1.0)]
+    out = []
+    for extra in candidates:
+        trial = pairs + extra
+        if _spanning(trial):
+            r = _kabsch(trial)
+            if not any(np.allclose(r, o, atol=1e-9) for o in out):
+                out.append(r)
+    return out
+
+
+def _spanning(pairs) -> bool:
+    axes = [a for a, _ in pairs]
+    return any(np.linalg.norm(np.cross(axes[0], a)) > 0.1 for a in axes[1:]) if axes else False
+
+
+def _kabsch(pairs) -> np.ndarray:
+    a = np.array([p for p, _ in pairs])
+    b = np.array([q for _, q in pairs])
+    u, _, vt = np.linalg.svd(a.T @ b)
+    d = np.sign(np.linalg.det(vt.T @ u.T))
+    return vt.T @ np.diag([1.0, 1.0, d]) @ u.T
+
+
+def _align(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """The smallest rotation taking unit direction ``a`` onto ``b``."""
+    axis = np.cross(a, b)
+    s, c = np.linalg.norm(axis), float(np.clip(a @ b, -1.0, 1.0))
+    if s < 1e-12:
+        if c > 0:
+            return np.eye(3)
+        return sp.rotation_vector_to_matrix(np.pi * _any_normal(a))
+    return sp.rotation_vector_to_matrix(axis / s * np.arctan2(s, c))
+
+
+def _turned_to_yaw(align: np.ndarray, axis: np.ndarray, yaw) -> np.ndarray:
+    """``align`` turned about ``axis`` (world) so that the model frame's yaw is ``yaw``
+    (the best of 72 turns), or as it is for ``yaw`` None."""
+    if yaw is None:
+        return align
+    turns = [sp.rotation_vector_to_matrix(axis * g) @ align
+             for g in np.linspace(0.0, 2 * np.pi, 72, endpoint=False)]
+    return min(turns, key=lambda r: abs(np.angle(np.exp(1j * (_yaw(r) - yaw)))))
+
+
+def _any_normal(a: np.ndarray) -> np.ndarray:
+    v = np.array([1.0, 0.0, 0.0]) if abs(a[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    v = v - (v @ a) * a
+    return v / np.linalg.norm(v)

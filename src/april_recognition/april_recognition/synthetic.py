@@ -1,0 +1,103 @@
+"""Synthetic sensed features of a model at a pose, for tests and benchmarks (pure numpy).
+
+A feature of the model, placed in the world by the object's location, is observed as the
+sensing strategies would report it: its frame moved along its free components (a plane's
+origin somewhere on the face and turned about its normal, an edge's origin somewhere on
+it and either way along it), then perturbed by a draw of its covariance (``x (+) e``,
+``e ~ N(0, Cov)``). A plane comes with support points on its face; an edge with a sensed
+length, a part of its own.
+"""
+
+import numpy as np
+
+import april_spmodel as sp
+from april_recognition.sensed import SensedFeature
+
+#: Standard deviations of a sensed feature's differential location (m, rad), close to
+#: what the sensing server reports (docs/sensing.md): plane, edge, vertex.
+STD = {
+    sp.PLANE: np.array([0.002, 0.002, 0.001, 0.005, 0.005, 0.005]),
+    sp.EDGE: np.array([0.002, 0.001, 0.001, 0.002, 0.014, 0.015]),
+    sp.VERTEX: np.array([0.0015, 0.0015, 0.0015, 0.0, 0.0, 0.0]),
+}
+
+
+def random_resting_pose(rng, x=(0.5, 0.8), y=(-0.25, 0.25), height=0.20) -> np.ndarray:
+    """A model frame resting on a table at ``height`` (m), at a random x, y and yaw."""
+    return np.array([rng.uniform(*x), rng.uniform(*y), height, 0.0, 0.0,
+                     rng.uniform(-np.pi, np.pi)])
+
+
+def observe(model, name: str, pose, rng, std=None, fraction=(0.6, 1.0),
+            ident: str = "") -> SensedFeature:
+    """One feature ``name`` of a RecognitionModel at ``pose`` (x_WM, (6,)), observed.
+
+    ``std`` overrides the kind's standard deviations (6,); ``fraction`` is the range of the
+    part of an edge its sensed length covers.
+    """
+    f = model.features[model.index[name]]
+    std = STD[f.kind] if std is None else np.asarray(std, dtype=float)
+    cov = np.diag(std**2)
+    frame = sp.oplus(pose, f.x)
+    points = np.zeros((0, 3))
+    length = 0.0
+    if f.kind == sp.PLANE:
+        local = _points_on_face(f.face, rng, 4)          # model frame, on the face
+        t = sp.location_to_matrix(pose)
+        points = local @ t[:3, :3].T + t[:3, 3]
+        in_plane = sp.oplus(sp.ominus(sp.oplus(pose, f.x)), np.r_[points[0], 0, 0, 0])[:3]
+        frame = sp.oplus(frame, [in_plane[0], in_plane[1], 0.0, 0.0, 0.0,
+                                 rng.uniform(-np.pi, np.pi)])
+    elif f.kind == sp.EDGE:
+        part = rng.uniform(*fraction) * f.length
+        start = rng.uniform(0.0, f.length - part)
+        frame = sp.oplus(frame, [start, 0.0, 0.0, rng.uniform(-np.pi, np.pi), 0.0, 0.0])
+        if rng.random() < 0.5:
+            frame = sp.oplus(frame, [part, 0.0, 0.0, 0.0, 0.0, np.pi])
+        length = part
+    elif f.kind == sp.VERTEX:
+        frame = sp.oplus(frame, [0.0, 0.0, 0.0, *rng.uniform(-np.pi, np.pi, 3)])
+    e = rng.normal(0.0, 1.0, 6) * std
+    free = np.ones(6, bool)
+    free[list(sp.BOUND_COMPONENTS[f.kind])] = False
+    e[free] = 0.0                          # the free components are the choice above
+    cov[np.ix_(free, free)] = np.diag(np.where(std[free] > 0, std[free], 0.1) ** 2)
+    if f.kind == sp.EDGE and length:
+        length = max(length + rng.normal(0.0, np.sqrt(2) * std[1]), 1e-3)
+    return SensedFeature(f.kind, sp.oplus(frame, e), cov, length, points, ident)
+
+
+def spurious_plane(rng, centre, ident: str = "") -> SensedFeature:
+    """A plane that belongs to no model feature: somewhere within 0.3 m of ``centre``
+    (3,), tilted at random, with a plane's covariance."""
+    normal = rng.normal(size=3)
+    normal[2] = abs(normal[2])
+    angles = sp.rotation_to_angles(_frame_with_z(normal / np.linalg.norm(normal)))
+    x = np.r_[np.asarray(centre) + rng.uniform(-0.3, 0.3, 3), angles]
+    return SensedFeature(sp.PLANE, x, np.diag(STD[sp.PLANE] ** 2), 0.0, np.zeros((0, 3)),
+                         ident)
+
+
+def _frame_with_z(z: np.ndarray) -> np.ndarray:
+    a = np.array([1.0, 0.0, 0.0]) if abs(z[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    x = a - (a @ z) * z
+    x /= np.linalg.norm(x)
+    return np.column_stack([x, np.cross(z, x), z])
+
+
+def _points_on_face(face, rng, count: int) -> np.ndarray:
+    """``count`` points spread over a face (model frame): towards its corners, 85 % of
+    the way from the centroid, as a sensing of the whole face would put them; a random
+    point inside it where that falls off a non-convex face."""
+    centre = face.polygon.mean(axis=0)
+    corners = face.polygon[rng.permutation(len(face.polygon))]
+    out = []
+    for k in range(count):
+        p = centre + 0.85 * (corners[k % len(corners)] - centre)
+        while not face.contains(p):
+            a, b = rng.choice(len(face.polygon), 2, replace=False)
+            w = rng.dirichlet([1.0, 1.0, 1.0])
+            p = centre + 0.8 * (w[0] * centre + w[1] * face.polygon[a]
+                                + w[2] * face.polygon[b] - centre)
+        out.append(p)
+    return np.array(out)
