@@ -9,14 +9,14 @@ import pytest
 from scipy.stats import chi2
 
 import april_spmodel as sp
-from april_description.config_file import ConfigError
+from april_description.config_file import ConfigError, share_file
 from april_description.models import load_models
 from april_recognition import cli
 from april_recognition import synthetic as syn
 from april_recognition.files import load_query, query_text
 from april_recognition.location import Locator
 from april_recognition.models import compile_library
-from april_recognition.recognizer import Recognizer
+from april_recognition.recognizer import Recognizer, _values
 from april_recognition.sensed import Footprint, InputError, Support, sensed_feature
 
 LIBRARY = load_models()
@@ -138,18 +138,68 @@ def test_with_one_or_two_features_the_true_model_survives(name, rng):
         assert len({h.model for h in result.hypotheses}) >= 1
 
 
-def test_a_spurious_plane_goes_to_the_null_branch_and_the_winner_stays(rng):
-    model = MODELS["l_block"]
+def test_one_answer_is_reported_once(rng):
+    """A sensed edge on the line of two collinear model edges (the T block's crossbar,
+    either side of the stem) may be either: the two interpretations put the model at one
+    location, and that location is one hypothesis."""
+    model = MODELS["t_block"]
+    edges = model.by_kind[sp.EDGE]
+    pair = model.pairs[sp.EDGE, sp.EDGE]
+    i, k = next((i, k) for i, k in np.argwhere((pair["angle"][0] < 1e-6)
+                                               & (pair["distance"][0] < 1e-6)) if i < k)
+    twins = {model.features[edges[i]].name, model.features[edges[k]].name}
     pose = syn.random_resting_pose(rng)
     sensed = [syn.observe(model, f, pose, rng) for f in faces_but_base(model)]
-    fp = footprint_of(model, pose, rng)
-    clean = RECOGNIZER.recognize(sensed, fp, TABLE).best
-    spurious = syn.spurious_plane(rng, pose[:3])
-    with_it = RECOGNIZER.recognize([sensed[0], spurious, *sensed[1:]], fp, TABLE).best
-    assert with_it.model == clean.model == "l_block"
-    assert with_it.pairings[1] is None                # the spurious plane: no model feature
-    assert with_it.pairings[:1] + with_it.pairings[2:] == clean.pairings
-    np.testing.assert_allclose(with_it.x, clean.x, atol=1e-9)
+    sensed.append(syn.observe(model, sorted(twins)[0], pose, rng))
+    result = RECOGNIZER.recognize(sensed, footprint_of(model, pose, rng), TABLE)
+    assert result.best.model == "t_block" and result.best.pairings[-1] in twins
+    mine = [h for h in result.hypotheses if h.model == "t_block"]
+    for a in range(len(mine)):
+        for b in range(a):
+            e = sp.oplus(sp.ominus(mine[a].x), mine[b].x)
+            assert float(e @ np.linalg.solve(mine[a].cov, e)) > 1.0
+
+
+@pytest.mark.parametrize("target", [0.0, np.pi])
+def test_a_true_parallel_pair_fails_its_angle_gate_at_the_gate_rate(rng, target):
+    """Planes of a model at an angle of 0 (or pi): the sensed angle is the norm of a 2-D
+    error there, and its test (2 dof, as its 1-dof equivalent) rejects a true pair at the
+    rate 1 - gate, within three binomial standard deviations of the sample size."""
+    model = MODELS["l_block"]
+    angle = model.pairs[sp.PLANE, sp.PLANE]["angle"][0]
+    planes = model.by_kind[sp.PLANE]
+    i, k = next((i, k) for i, k in np.argwhere(np.abs(angle - target) < 1e-6) if i != k)
+    names = [model.features[planes[i]].name, model.features[planes[k]].name]
+    samples, gate = 2000, chi2.ppf(0.99, 1)
+    fails = 0
+    for _ in range(samples):
+        pose = syn.random_resting_pose(rng)
+        a, b = (syn.observe(model, n, pose, rng) for n in names)
+        fails += _values((sp.PLANE, sp.PLANE), a, b)["angle"][2][target] > gate
+    bound = 3 * np.sqrt(0.01 * 0.99 / samples)
+    assert abs(fails / samples - 0.01) < bound      # 1 dof would reject 3.6 % of them
+
+
+def test_a_spurious_plane_goes_to_the_null_branch_and_the_winner_stays(rng):
+    """With a plane of no model among the faces, the winner is the same model, the plane
+    goes to the null branch and every other pairing and the location stay as they were."""
+    for name in ("t_block", "chamfered_box", "l_block"):
+        model = MODELS[name]
+        pose = syn.random_resting_pose(rng)
+        sensed = [syn.observe(model, f, pose, rng) for f in faces_but_base(model)]
+        fp = footprint_of(model, pose, rng)
+        clean = RECOGNIZER.recognize(sensed, fp, TABLE).best
+        # A true interpretation passes all its gates with probability 0.99 or more (the
+        # Bonferroni quantile): these draws, fixed by the seed, do.
+        assert clean.model == name and None not in clean.pairings
+        spurious = syn.spurious_plane(rng, pose[:3])
+        with_it = RECOGNIZER.recognize([sensed[0], spurious, *sensed[1:]], fp, TABLE).best
+        assert with_it.model == name
+        assert with_it.pairings == (clean.pairings[0], None, *clean.pairings[1:])
+        # The null branch adds no measurement: the same location, to a small fraction of
+        # its uncertainty.
+        e = sp.oplus(sp.ominus(clean.x), with_it.x)
+        assert float(e @ np.linalg.solve(clean.cov, e)) < 1e-3
 
 
 def test_mirror_images_are_told_apart_once_a_feature_breaks_the_symmetry(rng):
@@ -285,6 +335,17 @@ def test_recognize_prints_a_table_a_person_reads(tmp_path, rng, capsys):
     assert cli.main([str(path), "--support-height", "0.2"]) == 0
     out = capsys.readouterr().out
     assert " 1. ramp: probability" in out and "features 0: face_" in out
+
+
+def test_the_installed_example_is_the_l_block_where_its_comment_says(capsys):
+    """share/april_recognition/examples/l_block.yaml, the file the docs point to: three
+    faces of the L block at x 0.62, y -0.05, yaw 0.35 rad."""
+    example = share_file("april_recognition", cli.__file__, "examples", "l_block.yaml")
+    assert cli.main([str(example), "--json", "--support-height", "0.20"]) == 0
+    best = json.loads(capsys.readouterr().out)["hypotheses"][0]
+    assert best["model"] == "l_block"
+    np.testing.assert_allclose(best["location"][:2], [0.62, -0.05], atol=0.01)
+    assert best["location"][5] == pytest.approx(0.35, abs=0.02)
 
 
 @pytest.mark.parametrize(("text", "message"), [

@@ -17,6 +17,7 @@ ran, whatever it found; 1 with one error line for bad input.
 
 import argparse
 import json
+import os
 import sys
 
 import numpy as np
@@ -91,10 +92,11 @@ def main(argv=None) -> int:
     except (ConfigError, InputError, ValueError) as error:
         print(f"recognize: error: {error}", file=sys.stderr)
         return 1
-    if args.json:
-        print(json.dumps(as_json(result)))
-    else:
-        print(_table(result, features))
+    try:
+        print(json.dumps(as_json(result)) if args.json else _table(result, features),
+              flush=True)
+    except BrokenPipeError:            # a reader that stopped early (| head): not an error
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
     return 0
 
 

@@ -18,9 +18,11 @@ PSD) with its index.
 """
 
 import numpy as np
+import yaml
 
 from april_description.config_file import ConfigError, Section, load_yaml
 from april_recognition.sensed import InputError, footprint, sensed_feature
+from april_spmodel import KIND_NAMES
 
 
 def load_query(path) -> tuple:
@@ -35,7 +37,7 @@ def load_query(path) -> tuple:
     features = []
     for i, raw in enumerate(top.sequence("features", [])):
         f = Section(raw, top.file, f"features[{i}]")
-        kind = f.string("kind", choices=("plane", "edge", "vertex"))
+        kind = f.string("kind", choices=tuple(KIND_NAMES.values()))
         location = f.vector("location", 6)
         covariance = f.vector("covariance", 36)
         length = f.number("length", 0.0, low=0.0) if f.has("length") else 0.0
@@ -64,11 +66,9 @@ def load_query(path) -> tuple:
 def query_text(features, prior=None) -> str:
     """A query file's text for ``features`` (SensedFeature) and a footprint (for tests and
     for writing what a node saw)."""
-    import yaml
-
     data = {"features": []}
     for f in features:
-        item = {"kind": {0: "vertex", 1: "edge", 2: "plane"}[f.kind],
+        item = {"kind": KIND_NAMES[f.kind],
                 "location": [float(v) for v in f.x],
                 "covariance": [float(v) for v in np.ravel(f.cov)]}
         if f.length:
@@ -79,7 +79,7 @@ def query_text(features, prior=None) -> str:
     if prior is not None:
         data["prior"] = {"x": float(prior.x), "y": float(prior.y), "yaw": float(prior.yaw),
                          "covariance": [float(v) for v in np.ravel(prior.cov)]}
-    return yaml.safe_dump(data, sort_keys=False)
+    return yaml.safe_dump(data, sort_keys=False, default_flow_style=None, width=99)
 
 
 __all__ = ["ConfigError", "load_query", "query_text"]

@@ -114,32 +114,34 @@ class Locator:
         return prob
 
     # -- residuals --------------------------------------------------------------------------
-    def residuals(self, prob, r, t) -> np.ndarray:
-        """The bound residuals of every pairing (planes, edges, vertices, in the order of
-        ``prob["pairs"]``), then the footprint's and the support's."""
-        out = []
-        i, j = prob[sp.PLANE]
-        if len(i):
-            rs = self.rs[i]
+    def pairing_residuals(self, kind: int, i, j, r, t) -> np.ndarray:
+        """The bound residuals of pairings of sensed features ``i`` (indices, all of
+        ``kind``) with model features ``j``, the object at (r, t): shape (n, dof)."""
+        rs = self.rs[i]
+        if kind == sp.PLANE:
             n = np.einsum("pab,pa->pb", rs, self.m_axis[j] @ r.T)
             w = np.einsum("pab,pa->pb", rs, self.m_origin[j] @ r.T + t - self.os[i])
-            out.append(np.stack([np.einsum("pa,pa->p", w, n) / n[:, 2],
-                                 np.arctan2(-n[:, 1], np.hypot(n[:, 0], n[:, 2])),
-                                 np.arctan2(n[:, 0], n[:, 2])], axis=1).ravel())
-        i, j = prob[sp.EDGE]
-        if len(i):
-            rs = self.rs[i]
+            return np.stack([np.einsum("pa,pa->p", w, n) / n[:, 2],
+                             np.arctan2(-n[:, 1], np.hypot(n[:, 0], n[:, 2])),
+                             np.arctan2(n[:, 0], n[:, 2])], axis=1)
+        if kind == sp.EDGE:
             u = np.einsum("pab,pa->pb", rs, self.m_axis[j] @ r.T)
             u = np.where(u[:, :1] >= 0, u, -u)
             line = np.einsum("pab,pa->pb", rs, self.m_origin[j] @ r.T + t - self.os[i])
             perp = line - np.einsum("pa,pa->p", line, u)[:, None] * u
-            out.append(np.stack([perp[:, 1], perp[:, 2],
-                                 np.arctan2(-u[:, 2], np.hypot(u[:, 0], u[:, 1])),
-                                 np.arctan2(u[:, 1], u[:, 0])], axis=1).ravel())
-        i, j = prob[sp.VERTEX]
-        if len(i):
-            out.append(np.einsum("pab,pa->pb", self.rs[i],
-                                 self.m_origin[j] @ r.T + t - self.os[i]).ravel())
+            return np.stack([perp[:, 1], perp[:, 2],
+                             np.arctan2(-u[:, 2], np.hypot(u[:, 0], u[:, 1])),
+                             np.arctan2(u[:, 1], u[:, 0])], axis=1)
+        return np.einsum("pab,pa->pb", rs, self.m_origin[j] @ r.T + t - self.os[i])
+
+    def residuals(self, prob, r, t) -> np.ndarray:
+        """The bound residuals of every pairing (planes, edges, vertices, in the order of
+        ``prob["pairs"]``), then the footprint's and the support's."""
+        out = []
+        for kind in (sp.PLANE, sp.EDGE, sp.VERTEX):
+            i, j = prob[kind]
+            if len(i):
+                out.append(self.pairing_residuals(kind, i, j, r, t).ravel())
         if self.footprint is not None:
             fp = self.footprint
             c = r @ self.m_footprint + t
@@ -191,13 +193,11 @@ class Locator:
             cols.append(d / (2 * h))
         return np.stack(cols, axis=1)
 
-    def jacobian(self, prob, r, t) -> np.ndarray:
-        """d residuals / d e_M, analytic: ``x_WM (+) e_M`` moves the object by ``R dp``
-        and turns it to ``R exp([dtheta])``, shape (len(residuals), 6)."""
-        blocks = []
-        i, j = prob[sp.PLANE]
-        if len(i):
-            m = np.einsum("pba,bc->pac", self.rs[i], r)          # Rs^T R
+    def pairing_jacobian(self, kind: int, i, j, r, t) -> np.ndarray:
+        """d pairing_residuals / d e_M, analytic: ``x_WM (+) e_M`` moves the object by
+        ``R dp`` and turns it to ``R exp([dtheta])``; shape (n, dof, 6)."""
+        m = np.einsum("pba,bc->pac", self.rs[i], r)              # Rs^T R
+        if kind == sp.PLANE:
             nm, om = self.m_axis[j], self.m_origin[j]
             n = np.einsum("pab,pb->pa", m, nm)
             w = np.einsum("pba,pb->pa", self.rs[i], om @ r.T + t - self.os[i])
@@ -213,11 +213,9 @@ class Locator:
             g_psi = np.stack([n[:, 1] * n[:, 0] / h, -h, n[:, 1] * n[:, 2] / h], 1) / nn[:, None]
             xz = n[:, 0] ** 2 + n[:, 2] ** 2
             g_theta = np.stack([n[:, 2], np.zeros(len(i)), -n[:, 0]], 1) / xz[:, None]
-            blocks.append(np.stack([d_dz, np.einsum("pa,pak->pk", g_psi, jn),
-                                    np.einsum("pa,pak->pk", g_theta, jn)], 1).reshape(-1, 6))
-        i, j = prob[sp.EDGE]
-        if len(i):
-            m = np.einsum("pba,bc->pac", self.rs[i], r)
+            return np.stack([d_dz, np.einsum("pa,pak->pk", g_psi, jn),
+                             np.einsum("pa,pak->pk", g_theta, jn)], 1)
+        if kind == sp.EDGE:
             um, am = self.m_axis[j], self.m_origin[j]
             u = np.einsum("pab,pb->pa", m, um)
             s = np.where(u[:, 0] >= 0, 1.0, -1.0)
@@ -236,14 +234,18 @@ class Locator:
             g_theta = np.stack([u[:, 2] * u[:, 0] / g, u[:, 2] * u[:, 1] / g, -g], 1) / uu[:, None]
             xy = u[:, 0] ** 2 + u[:, 1] ** 2
             g_phi = np.stack([-u[:, 1], u[:, 0], np.zeros(len(i))], 1) / xy[:, None]
-            blocks.append(np.stack([d_perp[:, 1], d_perp[:, 2],
-                                    np.einsum("pa,pak->pk", g_theta, ju),
-                                    np.einsum("pa,pak->pk", g_phi, ju)], 1).reshape(-1, 6))
-        i, j = prob[sp.VERTEX]
-        if len(i):
-            m = np.einsum("pba,bc->pac", self.rs[i], r)
-            blocks.append(np.concatenate([m, -m @ sp.skew(self.m_origin[j])],
-                                         axis=2).reshape(-1, 6))
+            return np.stack([d_perp[:, 1], d_perp[:, 2],
+                             np.einsum("pa,pak->pk", g_theta, ju),
+                             np.einsum("pa,pak->pk", g_phi, ju)], 1)
+        return np.concatenate([m, -m @ sp.skew(self.m_origin[j])], axis=2)
+
+    def jacobian(self, prob, r, t) -> np.ndarray:
+        """d residuals / d e_M, shape (len(residuals), 6)."""
+        blocks = []
+        for kind in (sp.PLANE, sp.EDGE, sp.VERTEX):
+            i, j = prob[kind]
+            if len(i):
+                blocks.append(self.pairing_jacobian(kind, i, j, r, t).reshape(-1, 6))
         if self.footprint is not None:
             jc = np.concatenate([r, -r @ sp.skew(self.m_footprint)], axis=1)[:2]
             den = r[0, 0] ** 2 + r[1, 0] ** 2
@@ -334,18 +336,21 @@ class Locator:
         return np.linalg.lstsq(a, b, rcond=None)[0]
 
     # -- the whole of one interpretation ----------------------------------------------------
-    def locate(self, pairs, give_up: float = np.inf) -> list:
+    def locate(self, pairs, give_up: float = np.inf, start=None) -> list:
         """The locations the starting guesses converge to: more than one when the pairings
         leave a choice (a face alone, with the footprint's yaw and its half turn).
 
         A guess whose cost passes ``give_up`` is not refined; of guesses whose costs differ
-        by more than four times, only the better. Returns a list of ``(x_WM (6,), Cov(e_M)
-        (6, 6), residuals, cost, problem)``, best first; empty when nothing converged.
+        by more than four times, only the better. ``start`` (r, t), a location already
+        found (by the interpretation tree), is refined alone. Returns a list of ``(x_WM (6,),
+        Cov(e_M) (6, 6), residuals, cost, problem)``, best first; empty when nothing
+        converged.
         """
         prob = self.problem(pairs)
         w = prob["weights"]
         starts = []
-        for r0, t0 in self.guesses(prob["pairs"]):
+        guesses = [start] if start is not None else self.guesses(prob["pairs"])
+        for r0, t0 in guesses:
             res = self.residuals(prob, r0, t0)
             cost = float(res @ w @ res)
             if cost <= give_up:

@@ -22,10 +22,17 @@ STD = {
 }
 
 
-def random_resting_pose(rng, x=(0.5, 0.8), y=(-0.25, 0.25), height=0.20) -> np.ndarray:
-    """A model frame resting on a table at ``height`` (m), at a random x, y and yaw."""
-    return np.array([rng.uniform(*x), rng.uniform(*y), height, 0.0, 0.0,
+def random_resting_pose(rng, x=(0.5, 0.8), y=(-0.25, 0.25), height=0.20,
+                        support=None) -> np.ndarray:
+    """A model frame resting on a table at ``height`` (m), at a random x, y and yaw; with
+    ``support`` (april_recognition.sensed.Support), its height and tilt drawn from that
+    support's standard deviations, so that the support is a measurement with that error."""
+    pose = np.array([rng.uniform(*x), rng.uniform(*y), height, 0.0, 0.0,
                      rng.uniform(-np.pi, np.pi)])
+    if support is not None:
+        pose[2] = support.height + rng.normal(0.0, support.height_std)
+        pose[3:5] = rng.normal(0.0, support.tilt_std, 2)
+    return pose
 
 
 def observe(model, name: str, pose, rng, std=None, fraction=(0.6, 1.0),

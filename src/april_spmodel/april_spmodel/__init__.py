@@ -57,6 +57,10 @@ from april_spmodel.constraints import (
     distance_from_line,
     distance_from_plane,
     edge_length,
+    misalignment_between_edge_and_normal,
+    misalignment_between_edges,
+    misalignment_between_planes,
+    offset_from_line,
 )
 from april_spmodel.features import (
     BOUND_COMPONENTS,
@@ -124,7 +128,9 @@ __all__ = [
     "distance_between_points", "distance_from_line", "distance_from_plane", "edge_from_points",
     "edge_jacobians", "edge_length", "ekf_fuse", "frame_from_point_pair",
     "from_pose_with_covariance", "j1_oplus", "j2_oplus", "j_ominus", "location_to_matrix",
-    "matrix_to_location", "move_frame", "nees", "ominus", "oplus", "plane_from_frames",
+    "matrix_to_location", "misalignment_between_edge_and_normal",
+    "misalignment_between_edges", "misalignment_between_planes", "move_frame", "nees",
+    "offset_from_line", "ominus", "oplus", "plane_from_frames",
     "point_position_jacobian", "quaternion_to_rotation", "rotation_to_angles",
     "rotation_to_quaternion", "rotation_vector", "rotation_vector_to_matrix", "sensed_frame",
     "sensor_point", "skew", "symmetric_alternative", "to_pose_with_covariance",

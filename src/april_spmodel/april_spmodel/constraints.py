@@ -94,6 +94,65 @@ def _angle_between(u1, j1, cov1, u2, j2, cov2, lines: bool) -> Constraint:
     return Constraint(angle, float(var))
 
 
+def _perpendicular_mahalanobis2(v: np.ndarray, cov: np.ndarray, axis: np.ndarray) -> float:
+    """The squared Mahalanobis distance of a 3-vector from 0 in the plane normal to
+    ``axis`` (2 degrees of freedom): ``v`` and its covariance ``cov`` taken there."""
+    other = np.eye(3)[int(np.argmin(np.abs(axis)))]
+    b1 = np.cross(axis, other)
+    b1 /= np.linalg.norm(b1)
+    basis = np.stack([b1, np.cross(axis, b1)])                      # (2, 3)
+    v2, c2 = basis @ v, basis @ cov @ basis.T
+    return float(v2 @ np.linalg.pinv(c2, hermitian=True) @ v2)
+
+
+def _misalignment(u1, j1, cov1, u2, j2, cov2, lines: bool) -> float:
+    # The small rotation from u1 to u2 is u1 x u2 (its norm the sine of the angle), normal
+    # to u1: d(u1 x u2) = -[u2]x du1 + [u1]x du2.
+    if lines and u1 @ u2 < 0.0:
+        u2, j2 = -u2, -j2
+    g1, g2 = -skew(u2) @ j1, skew(u1) @ j2
+    cov = g1 @ cov1 @ g1.T + g2 @ cov2 @ g2.T
+    return _perpendicular_mahalanobis2(np.cross(u1, u2), cov, u1)
+
+
+def misalignment_between_planes(x1, cov1, x2, cov2, antiparallel: bool = False) -> float:
+    """How far two planes are from parallel (their outward normals the same), or from
+    antiparallel (opposite), as the squared Mahalanobis distance of the small rotation
+    between the normals, with 2 degrees of freedom.
+
+    The test of an angle of 0 or pi: there the sensed angle is the norm of a 2-D error
+    (Rayleigh, not Gaussian), and ``angle**2 / variance`` is not chi-square of 1 dof.
+    """
+    x1, x2 = check_location(x1, "x1"), check_location(x2, "x2")
+    cov1, cov2 = check_covariance(cov1, "cov1"), check_covariance(cov2, "cov2")
+    n1, j1 = _axis_and_jacobian(x1, 2)
+    n2, j2 = _axis_and_jacobian(x2, 2)
+    if antiparallel:
+        n2, j2 = -n2, -j2
+    return _misalignment(n1, j1, cov1, n2, j2, cov2, lines=False)
+
+
+def misalignment_between_edges(x1, cov1, x2, cov2) -> float:
+    """How far two edge lines are from parallel: the squared Mahalanobis distance (2 dof)
+    of the small rotation between them (see misalignment_between_planes)."""
+    x1, x2 = check_location(x1, "x1"), check_location(x2, "x2")
+    cov1, cov2 = check_covariance(cov1, "cov1"), check_covariance(cov2, "cov2")
+    u1, j1 = _axis_and_jacobian(x1, 0)
+    u2, j2 = _axis_and_jacobian(x2, 0)
+    return _misalignment(u1, j1, cov1, u2, j2, cov2, lines=True)
+
+
+def misalignment_between_edge_and_normal(x_edge, cov_edge, x_plane, cov_plane) -> float:
+    """How far an edge line is from a plane's normal (the edge square to the plane): the
+    squared Mahalanobis distance (2 dof) of the small rotation between them."""
+    x_edge, x_plane = check_location(x_edge, "x_edge"), check_location(x_plane, "x_plane")
+    cov_edge = check_covariance(cov_edge, "cov_edge")
+    cov_plane = check_covariance(cov_plane, "cov_plane")
+    u, ju = _axis_and_jacobian(x_edge, 0)
+    n, jn = _axis_and_jacobian(x_plane, 2)
+    return _misalignment(u, ju, cov_edge, n, jn, cov_plane, lines=True)
+
+
 def angle_between_planes(x1, cov1, x2, cov2) -> Constraint:
     """The angle between two planes' outward normals (rad, in [0, pi])."""
     x1, x2 = check_location(x1, "x1"), check_location(x2, "x2")
@@ -232,3 +291,23 @@ def distance_from_line(x_edge, cov_edge, x_point, cov_point) -> Constraint:
     g_point = k @ p @ point_position_jacobian(x_point)
     var = g_edge @ cov_edge @ g_edge + g_point @ cov_point @ g_point
     return Constraint(dist, float(var))
+
+
+def offset_from_line(x_edge, cov_edge, x_point, cov_point) -> float:
+    """How far a frame's origin (a vertex) is from lying on an edge line: the squared
+    Mahalanobis distance (2 dof) of its offset across the line.
+
+    The test of a distance of 0, where distance_from_line's value is the norm of a 2-D
+    error (Rayleigh) and has no direction to take a variance along.
+    """
+    x_edge, x_point = check_location(x_edge, "x_edge"), check_location(x_point, "x_point")
+    cov_edge = check_covariance(cov_edge, "cov_edge")
+    cov_point = check_covariance(cov_point, "cov_point")
+    u, ju = _axis_and_jacobian(x_edge, 0)
+    w = x_point[:3] - x_edge[:3]
+    p = np.eye(3) - np.outer(u, u)
+    # d(P w) = P dw - (u . w) du - u (du . w); the last term is along u and drops out.
+    g_edge = -p @ point_position_jacobian(x_edge) - (u @ w) * ju
+    g_point = p @ point_position_jacobian(x_point)
+    cov = g_edge @ cov_edge @ g_edge.T + g_point @ cov_point @ g_point.T
+    return _perpendicular_mahalanobis2(p @ w, cov, u)

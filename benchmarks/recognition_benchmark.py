@@ -1,0 +1,230 @@
+"""Recognition's cost and its rates, on synthetic features (april_recognition.synthetic).
+
+    python benchmarks/recognition_benchmark.py cost [--sizes 8 25 50 100]
+        [--features 2 4 8 12] [--spurious 0 1 2] [--trials 10] [--jobs 2] [--json FILE]
+    python benchmarks/recognition_benchmark.py rates [--cases 1000] [--jobs 2] [--json FILE]
+
+``cost``: recognition time (wall, one core) and interpretation-tree nodes expanded
+against the library's size and the number of sensed features, some of them spurious.
+Libraries past the 9 models of models.yaml add generated variants of its shapes (each
+scaled by a random factor of 0.7 to 1.4 along each axis). A case draws a model of the
+library at a random pose on the table, senses ``features - spurious`` of its features
+(faces but the base first, then edges, then vertices, in a random order) and adds
+``spurious`` planes that belong to no model; the fixed vision's footprint and the table
+are given, as in the cell. Median, p95 and largest over the trials.
+
+``rates``: over ``cases`` cases on models.yaml, each a random model at a random pose with a
+random number (1 to all) of its faces but the base and up to one spurious plane, the rate
+at which the true model is the top hypothesis, is among the hypotheses, and is located
+within 3 sigma (its location's NEES, the smallest over the model's symmetries, under the
+99.7 % chi-square quantile of 6 dof), with the mean NEES against its 95 % bounds.
+"""
+
+import argparse
+import concurrent.futures
+import json
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+import yaml
+from scipy.stats import chi2
+
+import april_spmodel as sp
+from april_description import models as models_module
+from april_description.config_file import share_file
+from april_description.models import load_models
+from april_recognition import synthetic as syn
+from april_recognition.models import compile_library
+from april_recognition.recognizer import Recognizer
+from april_recognition.sensed import Footprint, Support
+
+TABLE = Support(0.20)
+FOOTPRINT_COV = np.diag([0.005**2, 0.005**2, np.radians(2.0) ** 2])
+_CACHE = {}
+
+
+def library_file(size: int, folder: Path) -> Path:
+    """A model library of ``size`` models: models.yaml and generated variants."""
+    source = share_file("april_description", models_module.__file__, "config", "models.yaml")
+    data = yaml.safe_load(Path(source).read_text())
+    base = dict(data["models"])
+    rng = np.random.default_rng(size)
+    names = list(base)
+    k = 0
+    while len(data["models"]) < size:
+        name = names[k % len(names)]
+        scale = rng.uniform(0.7, 1.4, 3)
+        model = dict(base[name])
+        model["vertices"] = [[float(v[0] * scale[0]), float(v[1] * scale[1]),
+                              float(v[2] * scale[2])] for v in base[name]["vertices"]]
+        model["description"] = f"{name} scaled by {np.round(scale, 3).tolist()}"
+        data["models"][f"{name}_v{k}"] = model
+        k += 1
+    path = folder / f"models_{size}.yaml"
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
+def recognizer(size: int) -> Recognizer:
+    if size not in _CACHE:
+        with tempfile.TemporaryDirectory() as folder:
+            library = load_models(library_file(size, Path(folder)))
+        _CACHE[size] = Recognizer(compile_library(library))
+    return _CACHE[size]
+
+
+def footprint_of(model, pose, rng) -> Footprint:
+    centre = sp.oplus(pose, np.r_[model.model.footprint_origin, 0.0, 0, 0, 0])[:2]
+    noise = rng.multivariate_normal(np.zeros(3), FOOTPRINT_COV)
+    yaw = (pose[5] + noise[2] + np.pi / 2) % np.pi - np.pi / 2
+    return Footprint(centre[0] + noise[0], centre[1] + noise[1], yaw, FOOTPRINT_COV)
+
+
+def sensable(model, rng) -> list:
+    """The model's features but those on its base, faces first, each kind shuffled."""
+    base = model.model.base_face
+    on_base = set(base.vertices)
+    faces = [f.name for f in model.model.faces if f is not base]
+    edges = [e.name for e in model.model.edges if not {e.a, e.b} <= on_base]
+    corners = [v.name for v in model.model.corners if v.index not in on_base]
+    return [n for group in (faces, edges, corners) for n in rng.permutation(group)]
+
+
+def cost_case(args) -> dict:
+    size, features, spurious, seed = args
+    rec = recognizer(size)
+    rng = np.random.default_rng(seed)
+    name = rng.choice(sorted(rec.models))
+    model = rec.models[name]
+    pose = syn.random_resting_pose(rng)
+    chosen = sensable(model, rng)[:features - spurious]
+    sensed = [syn.observe(model, n, pose, rng) for n in chosen]
+    for _ in range(spurious):
+        sensed.insert(int(rng.integers(len(sensed) + 1)), syn.spurious_plane(rng, pose[:3]))
+    start = time.perf_counter()
+    result = rec.recognize(sensed, footprint_of(model, pose, rng), TABLE)
+    return {"size": size, "features": features, "spurious": spurious,
+            "seconds": time.perf_counter() - start, "nodes": result.nodes_expanded,
+            "top": bool(result.best is not None and result.best.model == name)}
+
+
+def location_nees(model, hyp, pose) -> float:
+    best = np.inf
+    for s, up in zip(model.model.symmetries, model.upright, strict=True):
+        if not up:
+            continue
+        truth = sp.matrix_to_location(sp.location_to_matrix(pose) @ s)
+        e = sp.oplus(sp.ominus(hyp.x), truth)
+        best = min(best, float(e @ np.linalg.solve(hyp.cov, e)))
+    return best
+
+
+def rates_case(seed: int) -> dict:
+    rec = recognizer(9)
+    rng = np.random.default_rng(10_000 + seed)
+    name = rng.choice(sorted(rec.models))
+    model = rec.models[name]
+    pose = syn.random_resting_pose(rng, support=TABLE)      # the table's error drawn too
+    faces = [f.name for f in model.model.faces if f is not model.model.base_face]
+    count = int(rng.integers(1, len(faces) + 1))
+    sensed = [syn.observe(model, n, pose, rng) for n in rng.permutation(faces)[:count]]
+    spurious = int(rng.random() < 0.3)
+    if spurious:
+        sensed.insert(int(rng.integers(len(sensed) + 1)), syn.spurious_plane(rng, pose[:3]))
+    result = rec.recognize(sensed, footprint_of(model, pose, rng), TABLE)
+    mine = [h for h in result.hypotheses if h.model == name]
+    nees = location_nees(model, mine[0], pose) if mine else None
+    return {"model": name, "faces": count, "all_faces": count == len(faces),
+            "spurious": spurious,
+            "top": bool(result.best is not None and result.best.model == name),
+            "survives": bool(mine), "nees": nees,
+            "top_nees": location_nees(model, result.best, pose)
+            if result.best is not None and result.best.model == name else None,
+            "nearest_nees": min(location_nees(model, h, pose) for h in mine) if mine else None}
+
+
+def summarise_cost(rows) -> list:
+    out = []
+    keys = sorted({(r["size"], r["features"], r["spurious"]) for r in rows})
+    for size, features, spurious in keys:
+        sel = [r for r in rows if (r["size"], r["features"], r["spurious"]) ==
+               (size, features, spurious)]
+        seconds = np.array([r["seconds"] for r in sel])
+        nodes = np.array([r["nodes"] for r in sel])
+        out.append({"models": size, "features": features, "spurious": spurious,
+                    "trials": len(sel), "seconds_median": float(np.median(seconds)),
+                    "seconds_p95": float(np.percentile(seconds, 95)),
+                    "seconds_max": float(seconds.max()),
+                    "nodes_median": float(np.median(nodes)),
+                    "nodes_p95": float(np.percentile(nodes, 95)), "nodes_max": int(nodes.max()),
+                    "top_rate": float(np.mean([r["top"] for r in sel]))})
+    return out
+
+
+def summarise_rates(rows) -> dict:
+    n = len(rows)
+    located = [r["top_nees"] for r in rows if r["top_nees"] is not None]
+    quantile = chi2.ppf(0.997, 6)
+    within = [v < quantile for v in located]
+    # The mean NEES over the tops located in the right mode (within the 99.7 % quantile):
+    # a top in the other mode of a half-turn the features leave open is counted above.
+    right = [v for v in located if v < quantile]
+    low, high = chi2.ppf([0.025, 0.975], 6 * len(right)) / max(len(right), 1)
+    nearest = [r["nearest_nees"] for r in rows if r["nearest_nees"] is not None]
+    every = [r["top"] for r in rows if r["all_faces"]]
+    return {"cases": n, "top_rate": float(np.mean([r["top"] for r in rows])),
+            "top_rate_with_every_face_but_the_base": float(np.mean(every)) if every else None,
+            "cases_with_every_face_but_the_base": len(every),
+            "survival_rate": float(np.mean([r["survives"] for r in rows])),
+            "located_within_3_sigma": float(np.mean(within)) if within else None,
+            "true_pose_among_the_true_models_hypotheses": float(np.mean(
+                [v < quantile for v in nearest])) if nearest else None,
+            "median_nees_of_the_top": float(np.median(located)) if located else None,
+            "mean_nees_of_the_tops_within": float(np.mean(right)) if right else None,
+            "nees_bounds_95": [float(low), float(high)],
+            "by_model": {m: float(np.mean([r["top"] for r in rows if r["model"] == m]))
+                         for m in sorted({r["model"] for r in rows})}}
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(prog="recognition_benchmark",
+                                     description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="what", required=True)
+    c = sub.add_parser("cost")
+    c.add_argument("--sizes", type=int, nargs="+", default=[8, 25, 50, 100])
+    c.add_argument("--features", type=int, nargs="+", default=[2, 4, 8, 12])
+    c.add_argument("--spurious", type=int, nargs="+", default=[0, 1, 2])
+    c.add_argument("--trials", type=int, default=10)
+    r = sub.add_parser("rates")
+    r.add_argument("--cases", type=int, default=1000)
+    for p in (c, r):
+        p.add_argument("--jobs", type=int, default=2)
+        p.add_argument("--json", help="also write the figures to this file")
+    args = parser.parse_args(argv)
+    with concurrent.futures.ProcessPoolExecutor(args.jobs) as pool:
+        if args.what == "cost":
+            cases = [(size, f, s, 1000 * size + 100 * f + 10 * s + t)
+                     for size in args.sizes for f in args.features for s in args.spurious
+                     if s < f for t in range(args.trials)]
+            summary = summarise_cost(list(pool.map(cost_case, cases, chunksize=4)))
+            print("models features spurious | seconds median p95 max | nodes median p95 "
+                  "max | true model top")
+            for row in summary:
+                print(f"{row['models']:6d} {row['features']:8d} {row['spurious']:8d} | "
+                      f"{row['seconds_median']:7.3f} {row['seconds_p95']:6.3f} "
+                      f"{row['seconds_max']:6.3f} | {row['nodes_median']:8.0f} "
+                      f"{row['nodes_p95']:8.0f} {row['nodes_max']:8d} | "
+                      f"{row['top_rate']:.2f}")
+        else:
+            summary = summarise_rates(list(pool.map(rates_case, range(args.cases),
+                                                    chunksize=8)))
+            print(json.dumps(summary, indent=1))
+    if args.json:
+        Path(args.json).write_text(json.dumps(summary, indent=1) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
