@@ -257,8 +257,10 @@ def test_a_model_not_resting_on_z_zero_is_refused(tmp_path):
 
 
 def test_unknown_model_names_the_library():
-    with pytest.raises(ValueError, match="unknown model 'cube'.*block, box, l_block, wedge"):
-        load_models()["cube"]
+    library = load_models()
+    known = ", ".join(sorted(library.names()))
+    with pytest.raises(ValueError, match=rf"unknown model 'cube' \(the library .* has {known}\)"):
+        library["cube"]
 
 
 # --- the URDF ---------------------------------------------------------------------------------

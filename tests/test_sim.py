@@ -17,6 +17,7 @@ from sim_tools import (
 import april_spmodel as sp
 from april_description import names, puma560
 from april_description.config_file import ConfigError
+from april_description.models import load_models
 from april_sim import simulation as sim_states
 
 
@@ -252,6 +253,7 @@ def test_a_bad_scene_file_is_refused_naming_it(tmp_path):
     path.write_text("table: {centre: [0.65, 0.0], size: [0.5, 0.7], height: 0.2}\n"
                     "robot: {initial_joints: [0, 0, 0, 0, 0, 0]}\n"
                     "objects:\n  - {name: a, model: sphere, x: 0.6, y: 0.0}\n")
+    known = ", ".join(sorted(load_models().names()))
     with pytest.raises(ConfigError, match=rf"{path}: objects\[0\].model: unknown value "
-                                          r"'sphere' \(known: block, box, l_block, wedge\)"):
+                                          rf"'sphere' \(known: {known}\)"):
         make_sim(scene_path=path)
