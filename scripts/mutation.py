@@ -45,7 +45,13 @@ TARGETS = {
     "april_spmodel/sensor.py": ["tests/test_spmodel.py"],
     "april_spmodel/features.py": ["tests/test_spmodel.py"],
     "april_spmodel/fusion.py": ["tests/test_spmodel.py"],
-    "april_spmodel/constraints.py": ["tests/test_spmodel.py"],
+    "april_spmodel/constraints.py": ["tests/test_spmodel.py",
+                                     "tests/test_spmodel_constraints.py"],
+    "april_recognition/models.py": ["tests/test_recognition.py"],
+    "april_recognition/sensed.py": ["tests/test_recognition.py"],
+    "april_recognition/files.py": ["tests/test_recognition.py"],
+    "april_recognition/location.py": ["tests/test_recognition.py"],
+    "april_recognition/recognizer.py": ["tests/test_recognition.py"],
 }
 
 CONFTEST = '"""Mutation runs: the fast test files need none of the node-test harness."""\n'
