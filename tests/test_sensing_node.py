@@ -72,9 +72,9 @@ def true_scene(ros, objects):
 OFF = (0.01, np.radians(3.0))     # the hypotheses' standard deviations (m, rad)
 
 
-def goal_msg(kind, hypothesis, length=0.0):
+def goal_msg(kind, hypothesis, length=0.0, timeout=0.0):
     return conversions.goal_msg(kind, hypothesis, np.diag([OFF[0]**2] * 3 + [OFF[1]**2] * 3),
-                                length)
+                                length, timeout=timeout)
 
 
 def send(ros, client, goal, feedback=None):
@@ -172,19 +172,63 @@ def test_a_bad_goal_from_april_send_goal_is_aborted_naming_the_field(ros):
 
 
 def test_a_silent_driver_or_a_missing_controller_aborts_with_the_cause(ros):
+    """Waited for as long as the goal's own timeout (wall time), then the cause named; the
+    feedback says what the goal waits for; a cancel ends the wait."""
     node = sensing_server(ros, driver_timeout=0.5, service_timeout=0.5)
     probe = ros.node("probe")
     client = ActionClient(probe, SenseFeature, names.SENSE_FEATURE)
     assert client.wait_for_server(timeout_sec=10.0)
-    goal = goal_msg(sp.PLANE, np.array([0.62, -0.05, 0.26, 0.0, 0.0, 0.0]))
-    answer = ros.result(send(ros, client, goal).get_result_async(), 10.0, "the result")
+    plane = np.array([0.62, -0.05, 0.26, 0.0, 0.0, 0.0])
+    phases = []
+    started = time.monotonic()
+    handle = send(ros, client, goal_msg(sp.PLANE, plane, timeout=1.5),
+                  lambda f: phases.append(f.feedback.phase))
+    answer = ros.result(handle.get_result_async(), 10.0, "the result")
+    assert time.monotonic() - started >= 1.5                  # it waited the goal's timeout
     assert answer.status == GoalStatus.STATUS_ABORTED
-    assert "no /april/set_compliance service within 0.5 s" in answer.result.message
+    assert answer.result.message == ("controller silent: no /april/set_compliance service "
+                                     "within 1.5 s (the goal's timeout); robot not moved")
+    assert phases == ["waiting for /april/set_compliance (the compliance controller)"]
+    handle = send(ros, client, goal_msg(sp.PLANE, plane))      # the default: 180 s
+    ros.wait_for(lambda: node.busy, 5.0, "the goal to wait")
+    ros.result(handle.cancel_goal_async(), 5.0, "the cancel")
+    answer = ros.result(handle.get_result_async(), 5.0, "the result")
+    assert answer.status == GoalStatus.STATUS_CANCELED
+    assert "canceled while waiting for /april/set_compliance" in answer.result.message
     controller(ros)                               # a controller, but no driver publishing
     ros.wait_for(node.compliance_client.service_is_ready, 10.0, "the controller")
-    answer = ros.result(send(ros, client, goal).get_result_async(), 10.0, "the result")
+    phases.clear()
+    handle = send(ros, client, goal_msg(sp.PLANE, plane, timeout=1.5),
+                  lambda f: phases.append(f.feedback.phase))
+    answer = ros.result(handle.get_result_async(), 10.0, "the result")
     assert answer.status == GoalStatus.STATUS_ABORTED
-    assert answer.result.message.startswith("driver silent: no complete sample")
+    assert answer.result.message == (
+        "driver silent: no complete sample (ranges, tool pose, robot status, joint states) "
+        "within 1.5 s (the goal's timeout); robot not moved")
+    assert phases == ["waiting for the driver (ranges, tool pose, robot status, joint "
+                      "states)"]
+
+
+def test_a_goal_sent_before_the_controller_and_the_driver_are_up_waits_for_them(ros):
+    """Cold start: the server and a goal first; the controller and the simulator 1 s
+    later. The goal says what it waits for, then senses the plane."""
+    sensing_server(ros, use_sim_time=True)
+    probe = ros.node("probe")
+    client = ActionClient(probe, SenseFeature, names.SENSE_FEATURE)
+    assert client.wait_for_server(timeout_sec=10.0)
+    truth = scenes.true_face(load_scene(LIBRARY), LIBRARY, "box_1", "face_1")
+    phases = []
+    handle = send(ros, client, goal_msg(sp.PLANE, scenes.perturbed(truth, *OFF), timeout=60),
+                  lambda f: phases.append(f.feedback.phase))
+    assert handle.accepted
+    ros.wait_for(lambda: phases, 5.0, "the feedback")
+    time.sleep(1.0)
+    controller(ros, use_sim_time=True)
+    sim_node(ros, time_mode="synchronous", seed=1)
+    answer = ros.result(handle.get_result_async(), 60.0, "the result")
+    assert answer.status == GoalStatus.STATUS_SUCCEEDED, answer.result.message
+    assert phases[0] == "waiting for /april/set_compliance (the compliance controller)"
+    assert len(set(phases)) > 2           # then the sequence's own phases
 
 
 def test_docs_describe_every_parameter_of_the_server(ros):

@@ -40,15 +40,21 @@ from april_sensing.strategies import Sequencer
 FEEDBACK_EVERY = 10
 #: Samples that may be pending (incomplete) at once.
 PENDING_DEPTH = 8
+#: Wall s without a first sample before the feedback says the goal waits for the driver.
+TELL_WAITING = 0.5
+#: What a complete sample from the driver is made of, in words.
+DRIVER_PARTS = "ranges, tool pose, robot status, joint states"
 
 
 class _Active:
     """The goal being run: its handle, its runner and when it started."""
 
-    def __init__(self, handle, runner: GoalRunner, started: float):
+    def __init__(self, handle, runner: GoalRunner, started: float, wait: float):
         self.handle = handle
         self.runner = runner
         self.started = started          # node clock, s
+        self.wait = wait                # wall s the first sample may take (goal's timeout)
+        self.told_waiting = False
         self.done = Future()
         self.asked_at = None            # wall time of the SetCompliance call in flight
 
@@ -67,7 +73,11 @@ class SensingServerNode(Node):
         controller_timeout (double, s): no compliance status for this long, while a
             motion needs compliance, aborts the goal.
         driver_timeout, service_timeout (double, s, wall clock): no complete sample from
-            the driver, or no SetCompliance answer, for this long aborts the goal.
+            the driver, or no SetCompliance answer, for this long aborts a running goal.
+            Before it starts, a goal waits for the SetCompliance service and the
+            driver's first sample as long as its own timeout (``goal_timeout`` when the
+            goal gives none), saying in feedback what it waits for: nodes started
+            together and a goal sent at once work.
         use_sim_time (bool): true with the simulator.
 
     Subscribed topics (paired by stamp into one observation per control period)
@@ -297,14 +307,20 @@ class SensingServerNode(Node):
             self.busy = False
             handle.abort()
             return SenseFeature.Result(message=f"goal rejected, robot not moved: {error}")
-        if not await self._service_ready(self.service_timeout):
+        wait = goal.timeout or self.settings.goal_timeout
+        ready = await self._service_ready(handle, wait)
+        if ready is not True:
             self.busy = False
+            if ready == "canceled":
+                handle.canceled()
+                return SenseFeature.Result(message="canceled while waiting for "
+                                                   f"{names.SET_COMPLIANCE}; robot not moved")
             handle.abort()
             return SenseFeature.Result(message=f"{ob.CONTROLLER_SILENT}: no "
                                                f"{names.SET_COMPLIANCE} service within "
-                                               f"{self.service_timeout:g} s; robot not "
-                                               "moved")
-        a = _Active(handle, GoalRunner(Sequencer(goal, self.settings)), started)
+                                               f"{wait:g} s (the goal's timeout); robot "
+                                               "not moved")
+        a = _Active(handle, GoalRunner(Sequencer(goal, self.settings)), started, wait)
         self.last_sample_wall = time.monotonic()
         self.active = a
         ending = await a.done
@@ -330,19 +346,31 @@ class SensingServerNode(Node):
         log(message)
         return result
 
-    async def _service_ready(self, timeout: float) -> bool:
-        """Whether SetCompliance is there, waiting up to ``timeout`` s of wall time (a
-        controller started with the server may not be discovered yet)."""
+    async def _service_ready(self, handle, timeout: float):
+        """Wait for SetCompliance, up to ``timeout`` s of wall time (the goal's own: a
+        controller started with the server may not be up or discovered yet), saying so in
+        feedback. True when it is there, ``"canceled"`` or False (timed out) when not."""
         deadline = time.monotonic() + timeout
+        told = False
         while not self.compliance_client.service_is_ready():
+            if handle.is_cancel_requested:
+                return "canceled"
             if time.monotonic() >= deadline:
                 return False
+            if not told:
+                told = True
+                self._waiting(handle, f"{names.SET_COMPLIANCE} (the compliance controller)")
             tick = Future()
             timer = self.create_timer(0.05, lambda t=tick: t.done() or t.set_result(True),
                                       clock=self.wall_clock)
             await tick
             self.destroy_timer(timer)
         return True
+
+    def _waiting(self, handle, what: str) -> None:
+        """Say in feedback and in the log what the goal waits for before it can start."""
+        self.get_logger().info(f"goal waits for {what}")
+        handle.publish_feedback(SenseFeature.Feedback(phase=f"waiting for {what}"))
 
     def _finish(self, a: _Active, ending) -> None:
         """End the goal: stop the robot (nominal zero, compliance off), report."""
@@ -370,10 +398,18 @@ class SensingServerNode(Node):
             self._finish(a, a.runner.abort(ob.CONTROLLER_SILENT, "no answer to SetCompliance "
                                            f"within {self.service_timeout:g} s; robot "
                                            "stopped"))
+        elif a.runner.samples == 0:           # not started: the driver may be coming up
+            if now - self.last_sample_wall > a.wait:
+                self._finish(a, a.runner.abort(ob.DRIVER_SILENT, "no complete sample "
+                                               f"({DRIVER_PARTS}) within {a.wait:g} s (the "
+                                               "goal's timeout); robot not moved"))
+            elif now - self.last_sample_wall > TELL_WAITING and not a.told_waiting:
+                a.told_waiting = True
+                self._waiting(a.handle, f"the driver ({DRIVER_PARTS})")
         elif now - self.last_sample_wall > self.driver_timeout:
-            self._finish(a, a.runner.abort(ob.DRIVER_SILENT, "no complete sample (ranges, "
-                                           "tool pose, robot status, joint states) for "
-                                           f"{self.driver_timeout:g} s; robot stopped"))
+            self._finish(a, a.runner.abort(ob.DRIVER_SILENT, f"no complete sample "
+                                           f"({DRIVER_PARTS}) for {self.driver_timeout:g} "
+                                           "s; robot stopped"))
 
     def _now(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
