@@ -20,6 +20,7 @@ from april_description import names, puma560
 from april_description.cell import SENSOR_NAMES
 from april_interfaces.msg import FootprintArray, ObjectPoseArray, RobotStatus
 from april_ros import messages
+from april_sim.pacing import Decision
 from april_sim.sim_node import CellSimNode
 
 
@@ -270,3 +271,28 @@ def test_synchronous_mode_starts_without_a_controller_after_start_timeout(ros):
     ros.executor.remove_node(started)
     default = ros.add(CellSimNode(context=ros.context))   # the default mode
     assert default.get_parameter("time_mode").value == "synchronous"
+
+
+def test_pacing_logs_at_two_severities_without_stopping_the_node(ros):
+    """The pacer logs a throttled info (waiting for a controller) and later a throttled
+    warning (a step's correction late). rclpy keys a throttled call by its file and line
+    and raises ValueError when one line logs at two severities: that exception, raised in
+    the step timer, used to end the executor's spin (seen as a hung cell). Both decisions
+    now log and the step still runs."""
+    node = CellSimNode(context=ros.context,       # not spun: the test calls its timer
+                       parameter_overrides=[Parameter("time_mode", value="synchronous")])
+    decisions = iter([Decision(False, ("info", "waiting"), throttled=True),
+                      Decision(True, ("warning", "late"), throttled=True)])
+
+    class Scripted:
+        def ready(self, *_args):
+            return next(decisions)
+
+    try:
+        node.pacer = Scripted()
+        steps = node.sim.step_count
+        node._on_timer()
+        node._on_timer()
+        assert node.sim.step_count == steps + 1
+    finally:
+        node.destroy_node()

@@ -241,13 +241,21 @@ class CellSimNode(Node):
         decision = self.pacer.ready(self.sim.step_count, self.sim.time, controller, listening,
                                     self.last_correction_stamp, self.last_nominal_stamp)
         if decision.log is not None:
-            level, text = decision.log
-            log = self.get_logger().warning if level == "warning" else self.get_logger().info
-            if decision.throttled:
-                log(text, throttle_duration_sec=5.0)
-            else:
-                log(text)
+            self._log_pacing(*decision.log, decision.throttled)
         return decision.ready
+
+    def _log_pacing(self, level: str, text: str, throttled: bool) -> None:
+        # One call site per severity: rclpy keys a call's throttling and "once" state by
+        # its file and line, and raises when one site logs at two severities.
+        logger = self.get_logger()
+        if level == "warning" and throttled:
+            logger.warning(text, throttle_duration_sec=5.0)
+        elif level == "warning":
+            logger.warning(text)
+        elif throttled:
+            logger.info(text, throttle_duration_sec=5.0)
+        else:
+            logger.info(text)
 
     # -- publishing --------------------------------------------------------------------------
     def _publish(self, r) -> None:
