@@ -108,13 +108,17 @@ class RosHarness:
         self.nodes: list[Node] = []
         self.processes: list[subprocess.Popen] = []
         self._stop = threading.Event()
+        self.spin_error: BaseException | None = None
         self._in_callback = threading.Event()
         self._thread = threading.Thread(target=self._spin, name="ros-harness-spin", daemon=True)
         self._thread.start()
 
     def _spin(self):
-        while not self._stop.is_set() and self.context.ok():
-            self.executor.spin_once(timeout_sec=0.05)
+        try:
+            while not self._stop.is_set() and self.context.ok():
+                self.executor.spin_once(timeout_sec=0.05)
+        except BaseException as error:      # a callback raised: no node is spun any more;
+            self.spin_error = error         # the waits and the teardown report it
 
     @property
     def env(self) -> dict[str, str]:
@@ -152,6 +156,9 @@ class RosHarness:
         """Poll ``predicate`` until true; fail the test after ``timeout`` s naming ``what``."""
         deadline = time.monotonic() + timeout
         while not predicate():
+            if self.spin_error is not None:
+                pytest.fail(f"a callback raised {self.spin_error!r} and ended the spin while "
+                            f"waiting for {what}")
             if time.monotonic() > deadline:
                 pytest.fail(f"timed out after {timeout:g} s waiting for {what}")
             time.sleep(0.01)
@@ -197,6 +204,8 @@ class RosHarness:
                         waitable.destroy()
                 node.destroy_node()
         self.context.try_shutdown()
+        if self.spin_error is not None:
+            problems.append(f"a callback raised {self.spin_error!r} and ended the spin")
         return problems
 
 

@@ -3,8 +3,10 @@
 import os
 import sys
 import textwrap
+import time
 from pathlib import Path
 
+import pytest
 from node_tools import SenseFeatureStub
 from rclpy.action import ActionClient
 
@@ -122,3 +124,20 @@ def test_a_hang_fails_by_timeout_instead_of_hanging_the_suite(pytester, monkeypa
     )
     assert result.ret != 0
     result.stdout.fnmatch_lines(["*Timeout*"])
+
+
+def test_a_callback_that_raises_fails_the_wait_at_once_naming_the_error(ros):
+    """An exception in a callback ends the executor's spin; a test waiting on anything
+    then fails at once with that exception, not by its timeout, and teardown reports it."""
+    node = ros.node("raiser")
+
+    def boom():
+        raise RuntimeError("boom in a timer")
+
+    node.create_timer(0.01, boom)
+    started = time.monotonic()
+    with pytest.raises(pytest.fail.Exception, match=r"RuntimeError\('boom in a timer'\) and "
+                                                    "ended the spin while waiting for never"):
+        ros.wait_for(lambda: False, 30.0, "never")
+    assert time.monotonic() - started < 5.0
+    ros.spin_error = None                 # seen: teardown need not report it again
