@@ -109,6 +109,13 @@ def test_a_plane_is_sensed_over_ros_within_3_sigma_of_the_ground_truth(ros):
     assert inbox["features"].last.id == result.feature.id
     np.testing.assert_allclose(inbox["poses"].last.pose.covariance,
                                result.feature.pose.covariance)
+    # A goal that aborts after one that succeeded ends with its own message: rclpy raises
+    # when one logging line is used at two severities, which used to end this goal with
+    # an empty message and an error in the action server.
+    short = send(ros, client, goal_msg(sp.PLANE, truth, timeout=0.05))
+    answer = ros.result(short.get_result_async(), 30.0, "the short goal")
+    assert answer.status == GoalStatus.STATUS_ABORTED
+    assert answer.result.message == "timeout: the goal took longer than 0.05 s"
 
 
 def test_the_sense_client_senses_an_edge_and_prints_it(ros):

@@ -341,9 +341,11 @@ class SensingServerNode(Node):
             handle.canceled()
         else:
             handle.abort()
-        log = self.get_logger().info if status == GoalStatus.STATUS_SUCCEEDED else \
-            self.get_logger().warning
-        log(message)
+        # One call site per severity: rclpy raises when a site logs at a second one.
+        if status == GoalStatus.STATUS_SUCCEEDED:
+            self.get_logger().info(message)
+        else:
+            self.get_logger().warning(message)
         return result
 
     async def _service_ready(self, handle, timeout: float):
