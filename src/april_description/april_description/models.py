@@ -122,6 +122,18 @@ class Model:
         return float(self.vertices[:, 2].max())
 
     @property
+    def footprint_size(self) -> np.ndarray:
+        """The base's extent along the model frame's x and y (m), shape (2,): what the
+        fixed vision sees of the footprint's length and width."""
+        base = self.vertices[list(self.base_face.vertices)][:, :2]
+        return base.max(axis=0) - base.min(axis=0)
+
+    @property
+    def footprint_area(self) -> float:
+        """The base's area (m^2): what the fixed vision sees of the footprint's area."""
+        return float(self.base_face.area)
+
+    @property
     def base_face(self) -> Face:
         """The face the model rests on: in z = 0, normal along -z."""
         return next(f for f in self.faces if _is_base(f))
@@ -161,6 +173,13 @@ class ModelLibrary:
 
     def names(self) -> list:
         return sorted(self.models)
+
+
+def footprint_area_std(size, size_std: float) -> float:
+    """The standard deviation of a footprint's area (m^2) when its length and width,
+    ``size`` (2,) (m), are measured each with the standard deviation ``size_std`` (m):
+    to first order, that of their product."""
+    return float(size_std * np.hypot(size[0], size[1]))
 
 
 def _is_base(face: Face) -> bool:

@@ -16,3 +16,12 @@ float64 yaw
 
 # 3x3 row-major covariance of (x, y, yaw); m^2, m rad, rad^2.
 float64[9] covariance
+
+# The footprint's extent (m): its length along the principal axis and its width across it
+# (the model frame's x and y extents of its base), and their standard deviation (m; 0 when
+# the vision does not measure them); its area (m^2), with the standard deviation that
+# size_std gives it (an L or a T covers less of its extent than a rectangle).
+float64 length
+float64 width
+float64 area
+float64 size_std

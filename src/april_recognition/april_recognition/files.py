@@ -10,7 +10,9 @@
                                    # bound)
         support_points: [[x, y, z], ...]   # optional
     prior:                         # optional: the fixed vision's footprint
-      {x: 0.62, y: -0.05, yaw: 0.35, covariance: [9 numbers]}
+      {x: 0.62, y: -0.05, yaw: 0.35, covariance: [9 numbers],
+       size: [0.16, 0.12], size_std: 0.005,   # optional: its length and width, m,
+       area: 0.0192}                          #   and area, m^2
 
 Read through april_description.config_file, so a bad file fails with
 ``<file>: <field>: <problem>``; a feature that is not one (a NaN, a covariance that is not
@@ -54,9 +56,13 @@ def load_query(path) -> tuple:
     if top.has("prior"):
         p = top.section("prior")
         values = (p.number("x"), p.number("y"), p.number("yaw"), p.vector("covariance", 9))
+        size = p.vector("size", 2, low=0.0) if p.has("size") else None
+        size_std = p.number("size_std", 0.005, low=0.0, low_open=True) if size else 0.0
+        area = p.number("area", 0.0, low=0.0) if size else 0.0
         p.finish()
         try:
-            prior = footprint(*values, name=f"{top.file}: prior")
+            prior = footprint(*values, name=f"{top.file}: prior", size=size,
+                              size_std=size_std, area=area)
         except InputError as error:
             raise ConfigError(str(error)) from None
     top.finish()
@@ -79,6 +85,11 @@ def query_text(features, prior=None) -> str:
     if prior is not None:
         data["prior"] = {"x": float(prior.x), "y": float(prior.y), "yaw": float(prior.yaw),
                          "covariance": [float(v) for v in np.ravel(prior.cov)]}
+        if prior.size is not None:
+            data["prior"]["size"] = [float(v) for v in prior.size]
+            data["prior"]["size_std"] = float(prior.size_std)
+            if prior.area:
+                data["prior"]["area"] = float(prior.area)
     return yaml.safe_dump(data, sort_keys=False, default_flow_style=None, width=99)
 
 

@@ -22,12 +22,13 @@ that pass are the hypotheses, ranked by score, with probabilities over them.
 """
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from scipy.stats import chi2
 
 import april_spmodel as sp
+from april_description.models import footprint_area_std
 from april_recognition.location import PRIOR_STD, Locator, clutter_density
 from april_recognition.models import RecognitionModel
 
@@ -130,9 +131,13 @@ class Recognizer:
         q1 = self.test_quantile(sensed, pairs_sensed)
         for name in names:
             model = self.models[name]
+            size_term = self.size_evidence(model, footprint)
+            if size_term is None:           # the footprint's size is not this model's
+                continue
             locator = Locator(model, sensed, footprint, support)
             if not sensed:
-                found += self._prior_hypotheses(model, locator)
+                found += [replace(h, score=h.score + size_term)
+                          for h in self._prior_hypotheses(model, locator)]
                 continue
             interpretations, expanded = self.search(model, sensed, pairs_sensed, locator, q1)
             nodes += expanded
@@ -147,7 +152,17 @@ class Recognizer:
                 if hyps:
                     verified.append(pairing)
                 for hyp in hyps:
-                    _keep(mine, hyp, model, locator.support is not None)
+                    _keep(mine, replace(hyp, score=hyp.score + size_term), model,
+                          locator.support is not None)
+            if not verified and len(sensed) <= self.max_nulls:
+                # Every feature to the null branch: the object where the prior alone puts
+                # it, each feature scored as clutter (a spurious or biased feature must
+                # not kill the hypotheses the prior holds).
+                clutter = sum(np.log(clutter_density(f.kind, self.workspace))
+                              for f in sensed)
+                mine += [replace(h, pairings=(None,) * len(sensed),
+                                 score=h.score + size_term + clutter)
+                         for h in self._prior_hypotheses(model, locator)]
             found += mine
         found.sort(key=lambda h: -h.score)
         found = found[:self.max_hypotheses]
@@ -159,6 +174,25 @@ class Recognizer:
                                 h.mahalanobis2) for h, p in zip(found, probabilities,
                                                                 strict=True)]
         return Result(tuple(found), nodes, time.perf_counter() - start)
+
+    def size_evidence(self, model: RecognitionModel, footprint) -> float | None:
+        """The log likelihood of the footprint's measured size (length, width and, when
+        measured, area) for the model's base (``Model.footprint_size``,
+        ``footprint_area``), or None when it fails its chi-square gate (``gate``, a degree
+        of freedom each); 0 without a measured size."""
+        if footprint is None or footprint.size is None:
+            return 0.0
+        m = model.model
+        values = list(np.asarray(footprint.size) - m.footprint_size)
+        stds = [footprint.size_std] * 2
+        if footprint.area > 0.0:
+            values.append(footprint.area - m.footprint_area)
+            stds.append(footprint_area_std(m.footprint_size, footprint.size_std))
+        d = np.array(values) / np.array(stds)
+        d2 = float(d @ d)
+        if d2 > self.gates[len(d)]:
+            return None
+        return -0.5 * d2 - float(np.sum(np.log(np.sqrt(2 * np.pi) * np.array(stds))))
 
     def test_quantile(self, sensed, pairs_sensed) -> float:
         """The chi-square quantile (1 dof) each unary and pairwise test of a query is made

@@ -105,17 +105,26 @@ class Footprint:
     """The fixed vision's footprint of an object (world frame).
 
     ``x, y`` (m): the footprint's centroid (the model's base face centroid); ``yaw``
-    (rad): the model frame's yaw, modulo pi; ``cov`` (3, 3): of (x, y, yaw).
+    (rad): the model frame's yaw, modulo pi; ``cov`` (3, 3): of (x, y, yaw). ``size``
+    (2,), when the vision measures it: the footprint's length along its principal axis
+    and width across it (m; the base's extents along the model's x and y), each with the
+    standard deviation ``size_std`` (m), and ``area`` its area (m^2; 0 when not measured).
     """
 
     x: float
     y: float
     yaw: float
     cov: np.ndarray = field(repr=False)
+    size: np.ndarray | None = field(default=None, repr=False)
+    size_std: float = 0.0
+    area: float = 0.0
 
 
-def footprint(x, y, yaw, cov, name: str = "prior") -> Footprint:
-    """A checked Footprint; InputError naming ``name`` for a NaN or a bad covariance."""
+def footprint(x, y, yaw, cov, name: str = "prior", size=None, size_std=0.0,
+              area=0.0) -> Footprint:
+    """A checked Footprint; InputError naming ``name`` for a NaN, a bad covariance or a
+    size that is not two positive lengths with a positive standard deviation. ``size``
+    None (or a ``size_std`` of 0) leaves the size unknown."""
     values = np.array([x, y, yaw], dtype=float)
     if not np.all(np.isfinite(values)):
         raise InputError(f"{name}: x, y and yaw must be finite, got {values.tolist()}")
@@ -126,7 +135,17 @@ def footprint(x, y, yaw, cov, name: str = "prior") -> Footprint:
         raise InputError(f"{name}: {error}") from None
     if np.linalg.eigvalsh(c).min() <= 0.0:
         raise InputError(f"{name}: covariance must be positive definite")
-    return Footprint(float(x), float(y), float(yaw), c)
+    if size is None or size_std == 0.0:
+        return Footprint(float(x), float(y), float(yaw), c)
+    size = np.asarray(size, dtype=float)
+    if size.shape != (2,) or not np.all(np.isfinite(size)) or np.any(size <= 0.0):
+        raise InputError(f"{name}: size must be two positive lengths (m), got "
+                         f"{np.ravel(size).tolist()}")
+    if not (np.isfinite(size_std) and size_std > 0.0):
+        raise InputError(f"{name}: size_std must be > 0 m, got {size_std}")
+    if not (np.isfinite(area) and area >= 0.0):
+        raise InputError(f"{name}: area must be >= 0 m^2 (0: not measured), got {area}")
+    return Footprint(float(x), float(y), float(yaw), c, size, float(size_std), float(area))
 
 
 @dataclass(frozen=True)
@@ -137,3 +156,15 @@ class Support:
     height: float
     height_std: float = 0.001
     tilt_std: float = 0.005
+
+
+def from_sensing(kind, x, cov, points=(), name: str = "") -> SensedFeature:
+    """A checked SensedFeature of what the sensing server gives (its Feature: kind, frame,
+    Cov(e), the sensed points, world, m): a plane's points are its support points; an
+    edge's length is the distance between its first and last points (the sensed part of
+    it, a lower bound of the edge's length)."""
+    points = np.asarray(points, dtype=float).reshape(-1, 3)
+    length = 0.0
+    if kind == sp.EDGE and len(points) >= 2:
+        length = float(np.linalg.norm(points[-1] - points[0]))
+    return sensed_feature(kind, x, cov, length, points if kind == sp.PLANE else (), name)

@@ -65,6 +65,7 @@ class Vision:
     rate: float
     position_std: float
     yaw_std: float
+    size_std: float = 0.005
 
 
 @dataclass(frozen=True)
@@ -181,6 +182,7 @@ def load_scene(library: ModelLibrary, path=None) -> Scene:
         rate=v.number("rate", 2.0, low=0.0, low_open=True, high=100.0),
         position_std=v.number("position_std", 0.005, low=0.0),
         yaw_std=v.number("yaw_std", 0.03, low=0.0),
+        size_std=v.number("size_std", 0.005, low=0.0),
     )
     v.finish()
     top.finish()

@@ -289,7 +289,9 @@ class CellSimNode(Node):
                 header=Header(stamp=stamp, frame_id=names.WORLD_FRAME),
                 footprints=[Footprint(header=Header(stamp=stamp, frame_id=names.WORLD_FRAME),
                                       id=f.id, x=f.x, y=f.y, yaw=f.yaw,
-                                      covariance=f.covariance.ravel().tolist())
+                                      covariance=f.covariance.ravel().tolist(),
+                                      length=f.length, width=f.width, area=f.area,
+                                      size_std=f.size_std)
                             for f in self.sim.footprints()]))
 
     def _publish_objects(self) -> None:

@@ -20,3 +20,4 @@ vision:
   rate: 2.0             # Hz
   position_std: 0.005   # m, per footprint axis
   yaw_std: deg(2)
+  size_std: 0.005       # m, on the footprint's length and width
