@@ -10,6 +10,9 @@
   <exec_depend>april_spmodel</exec_depend>
   <exec_depend>april_description</exec_depend>
   <exec_depend>april_ros</exec_depend>
+  <exec_depend>april_sensing</exec_depend>
+  <exec_depend>action_msgs</exec_depend>
+  <exec_depend>builtin_interfaces</exec_depend>
   <exec_depend>april_interfaces</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>std_msgs</exec_depend>

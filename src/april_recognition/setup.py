@@ -23,6 +23,7 @@ setup(
         "console_scripts": [
             "recognition_node = april_recognition.recognition_node:main",
             "recognize = april_recognition.cli:main",
+            "recognize_server = april_recognition.recognize_server:main",
         ],
     },
 )

@@ -7,54 +7,25 @@ features that arrive and publishes the hypotheses after each.
 
 import sys
 
-import numpy as np
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile
 from std_msgs.msg import Header
 from std_srvs.srv import Trigger
 
-import april_spmodel as sp
 from april_description import names
-from april_description.models import load_models
-from april_interfaces.msg import (
-    Feature,
-    FeaturePairing,
-    Footprint,
-    ObjectHypothesis,
-    ObjectHypothesisArray,
+from april_interfaces.msg import Feature, Footprint, ObjectHypothesisArray
+from april_recognition.conversions import (
+    RECOGNIZER_PARAMETERS,
+    hypothesis_msg,
+    prior_from_msg,
+    recognizer_from,
+    sensed_from_msg,
 )
-from april_recognition.models import compile_library
-from april_recognition.recognizer import Recognizer
-from april_recognition.sensed import InputError, Support, footprint, sensed_feature
-from april_ros import messages
+from april_recognition.sensed import InputError
 from april_ros import parameters as params
 from april_ros.run_node import run
 
 LATCHED = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
-
-
-def hypothesis_msg(h, sensed_ids) -> ObjectHypothesis:
-    """A recognizer Hypothesis as april_interfaces/ObjectHypothesis (world frame)."""
-    msg = ObjectHypothesis(model=h.model, score=float(h.score),
-                           probability=float(h.probability),
-                           pose=messages.pose_with_covariance_msg(
-                               *sp.to_pose_with_covariance(h.x, h.cov)))
-    msg.spmodel_covariance = [float(v) for v in np.ravel(h.cov)]
-    msg.pairings = [FeaturePairing(sensed_id=int(i), model_feature=name or "")
-                    for i, name in zip(sensed_ids, h.pairings, strict=True)]
-    return msg
-
-
-def sensed_from_msg(msg: Feature):
-    """A SensedFeature of a Feature message; an edge's length is the distance between its
-    two support points (the sensed points, a lower bound of the edge's)."""
-    kind, x, cov = messages.feature_from_msg(msg)
-    points = np.array([[p.x, p.y, p.z] for p in msg.support_points]).reshape(-1, 3)
-    length = 0.0
-    if kind == sp.EDGE and len(points) >= 2:
-        length = float(np.linalg.norm(points[-1] - points[0]))
-    return sensed_feature(kind, x, cov, length, points if kind == sp.PLANE else (),
-                          f"feature id {msg.id}")
 
 
 class RecognitionNode(Node):
@@ -86,23 +57,12 @@ class RecognitionNode(Node):
     def __init__(self, **kwargs):
         super().__init__("april_recognition", **kwargs)
         p = params.declare(self, {
-            "models_file": ("", params.plain(params.STRING, "Object model library; empty: "
-                                                            "april_description's")),
-            "gate": (0.99, params.double(0.5, 0.999999, "Confidence of the chi-square "
-                                                        "gates of the constraints")),
-            "max_nulls": (2, params.integer(0, 20, "Sensed features that may be spurious "
-                                                   "(the null branch)")),
-            "support_height": (0.20, params.double(-1.0, 2.0, "World height of the surface "
-                                                              "objects rest on, m; negative: "
-                                                              "not known")),
+            **RECOGNIZER_PARAMETERS,
             "prior_topic": (names.RECOGNITION_PRIOR, params.plain(
                 params.STRING, "Footprint prior topic (april_interfaces/Footprint); "
                                "empty: none")),
         })
-        self.library = load_models(p["models_file"] or None)
-        self.recognizer = Recognizer(compile_library(self.library), gate=p["gate"],
-                                     max_nulls=p["max_nulls"])
-        self.support = Support(p["support_height"]) if p["support_height"] >= 0 else None
+        self.library, self.recognizer, self.support = recognizer_from(p)
         self.features, self.ids, self.prior = [], [], None
         self.hypotheses_pub = self.create_publisher(ObjectHypothesisArray, names.HYPOTHESES,
                                                     LATCHED)
@@ -124,8 +84,7 @@ class RecognitionNode(Node):
 
     def _on_prior(self, msg: Footprint) -> None:
         try:
-            self.prior = footprint(msg.x, msg.y, msg.yaw, msg.covariance,
-                                   f"footprint {msg.id}")
+            self.prior = prior_from_msg(msg)
         except InputError as error:
             self.get_logger().error(f"prior refused, hypotheses kept: {error}")
             return

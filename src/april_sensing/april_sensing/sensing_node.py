@@ -27,7 +27,7 @@ from april_description.cell import load_cell
 from april_interfaces.action import SenseFeature
 from april_interfaces.msg import ComplianceStatus, Feature, RobotStatus
 from april_interfaces.srv import SetCompliance
-from april_ros import messages
+from april_ros import messages, waits
 from april_ros import parameters as params
 from april_ros.run_node import run
 from april_sensing import motions as mo
@@ -330,9 +330,9 @@ class SensingServerNode(Node):
         result.duration = _duration(self._now() - a.started)
         if outcome is not None:
             stamp = self.get_clock().now().to_msg()
-            for feature in (*outcome.by_products, outcome.feature):
-                msg = self._publish_feature(feature, stamp)
-            result.feature = msg
+            result.by_products = [self._publish_feature(f, stamp)
+                                  for f in outcome.by_products]
+            result.feature = self._publish_feature(outcome.feature, stamp)
         self.active = None
         self.busy = False
         if status == GoalStatus.STATUS_SUCCEEDED:
@@ -362,11 +362,7 @@ class SensingServerNode(Node):
             if not told:
                 told = True
                 self._waiting(handle, f"{names.SET_COMPLIANCE} (the compliance controller)")
-            tick = Future()
-            timer = self.create_timer(0.05, lambda t=tick: t.done() or t.set_result(True),
-                                      clock=self.wall_clock)
-            await tick
-            self.destroy_timer(timer)
+            await waits.sleep(self, 0.05, self.wall_clock)
         return True
 
     def _waiting(self, handle, what: str) -> None:

@@ -1,0 +1,790 @@
+"""What to sense next, and when to stop: active recognition (pure numpy; no rclpy).
+
+From the hypotheses left (april_recognition.recognizer), each a model at a location with
+its covariance and a probability, the next sensing goal is the model feature whose
+observation best separates them. For a candidate, hypothesis h's feature f at its
+predicted place ``G = x_h (+) g_f`` (world), every hypothesis h' predicts what the
+sensing strategy would find there: the feature of its own model that a guarded approach
+to G meets (a face of about G's normal that G's point projects into, within reach along
+it; an edge of about G's direction near G's line), or nothing. Two hypotheses that
+predict Gaussian observations ``N(mu, S)`` and ``N(mu', S')`` (the predicted feature's
+covariance, ``J P J^T`` from the location's, plus the sensing noise, in the bound
+components) are told apart by the observation with a Bayes error at most
+``sqrt(p p') exp(-D_B)``, ``D_B`` their Bhattacharyya distance
+
+    D_B = 1/8 d^T S_m^-1 d + 1/2 ln(det S_m / sqrt(det S det S')),  S_m = (S + S') / 2,
+
+``d`` the bound error between the two predicted features; a hypothesis that predicts
+nothing there is told apart for certain. The candidate chosen is the one that most lowers
+the union bound on confusing any two hypotheses,
+
+    E = sum over pairs h < h' of sqrt(p_h p_h') exp(-D_B(h, h')),
+
+from its value before sensing (``D_B = 0``). With one hypothesis left (its probability at
+least ``confidence``) but its location less precise than asked, the candidate is the one
+whose observation carries the most information on the location, ``1/2 ln det(I + S R^-1)``
+over the bound components (S the predicted feature's covariance from the location's, R
+the sensing noise's).
+
+A sensing goal that ends without the feature (not found where predicted) is evidence: the
+hypotheses that predicted a feature there have their probability multiplied by
+``miss_rate``; one that could not run (out of reach, a bad goal) rules the candidate out.
+``ActiveRecognition`` holds one recognition's state; the Recognize action server and the
+ROS-free loop (april_bringup.active) both drive it.
+"""
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.stats import chi2
+
+import april_spmodel as sp
+from april_recognition.recognizer import Recognizer
+from april_recognition.sensed import SensedFeature
+from april_sensing import observations as ob
+
+#: The standard deviations of a sensed feature's differential location (m, rad) the
+#: chooser expects: plane, edge, vertex (close to what the sensing server reports,
+#: docs/sensing.md; april_recognition.synthetic draws from them).
+SENSING_STD = {
+    sp.PLANE: np.array([0.002, 0.002, 0.001, 0.005, 0.005, 0.005]),
+    sp.EDGE: np.array([0.002, 0.001, 0.001, 0.002, 0.014, 0.015]),
+    sp.VERTEX: np.array([0.0015, 0.0015, 0.0015, 0.0, 0.0, 0.0]),
+}
+#: A face whose outward normal, in the model frame, points further down than this (its z
+#: below) is not sensed: the gripper cannot look up at it.
+LOWEST_NORMAL_Z = -0.2
+#: A feature of another hypothesis is the one a goal finds when its direction is within
+#: this of the goal's (rad).
+MATCH_ANGLE = np.radians(20.0)
+#: The largest interior angle (rad) of an edge a guarded crossing finds by the jump of
+#: the range.
+SHARPEST = np.radians(100.0)
+#: Beams round the circle the frontal pair sweeps, for the straddle test.
+RING = 12
+#: Goal spots spread over each face.
+SPOTS = 5
+#: Candidates whose gain is below this are not worth a motion (nats for the location;
+#: for discrimination, this fraction of the confusion bound).
+NEGLIGIBLE = 0.02
+#: What a goal of each kind costs, relative to a plane's (the simulated time the sensing
+#: strategies take: about 10 s for a plane, 35 s for an edge, which senses its face too;
+#: docs/sensing.md): candidates are ranked by gain per cost.
+COST = {sp.PLANE: 1.0, sp.EDGE: 3.5, sp.VERTEX: 9.0}
+#: A feature found elsewhere than hypothesized is taken when its direction is within this
+#: of the goal's (rad).
+USABLE_ANGLE = np.radians(5.0)
+#: Hypotheses of one model whose locations differ by less than this chi-square quantile (6
+#: dof, their covariances summed) are one answer.
+SAME_ANSWER = 0.99
+#: Hypotheses at least this probable are weighed for the safety of a goal.
+PLAUSIBLE = 1e-3
+#: A goal that failed rules out the goals of the same model feature within this of it
+#: (m): the same place.
+SAME_PLACE = 0.02
+
+
+@dataclass(frozen=True)
+class SensingLimits:
+    """What the sensing strategies need of a feature (m), and how far they look for it.
+
+    Attributes
+    ----------
+    pair_span : float
+        Distance between the frontal pair's beams: a plane's spot needs half of it (and a
+        margin) of face all round, for the quarter turn.
+    end_margin : float
+        An edge's points are sensed this far from its ends.
+    face_inset : float
+        An edge's face is sensed this far in from the edge.
+    reach : float
+        How far from the hypothesized spot, along its normal, a guarded approach finds a
+        face, and how far from the hypothesized line a crossing finds an edge.
+    plane_region : float
+        The largest region side a plane goal asks for.
+    margin : float
+        Room kept from a face's boundary beyond what the beams need.
+    step : float
+        Surfaces under the pair's circle further apart than this along the approach are
+        a step the fingers could come down on (the sensing's ``off_surface``).
+    """
+
+    pair_span: float = 0.072
+    end_margin: float = 0.02
+    face_inset: float = 0.055
+    reach: float = 0.05
+    plane_region: float = 0.10
+    margin: float = 0.005
+    step: float = 0.02
+
+    @classmethod
+    def from_settings(cls, settings, **values) -> "SensingLimits":
+        """The limits of april_sensing.motions.Settings (the sensing server's)."""
+        return cls(pair_span=settings.pair_span, end_margin=settings.end_margin,
+                   face_inset=settings.face_inset,
+                   reach=settings.search + settings.crossing_start,
+                   step=settings.off_surface, **values)
+
+
+@dataclass(frozen=True)
+class Target:
+    """A model feature a sensing goal can be made for, in the model frame.
+
+    ``frame`` (6,) is the goal's hypothesis frame in the model frame (m, rad), in the
+    conventions of april_sensing.strategies (a plane: origin a spot on the face with room
+    for the frontal pair, z the outward normal; an edge: origin at one end, x along it, z
+    the normal of the face the sensors follow, y into that face); ``length`` the goal's
+    (a plane's region side, an edge's length, m).
+    """
+
+    feature: str
+    kind: int
+    frame: np.ndarray = field(repr=False)
+    length: float
+    spot: int = 0
+
+    @property
+    def label(self) -> str:
+        """``face_1`` or, for a face's other spots, ``face_1 (spot 2)``."""
+        return self.feature if self.spot == 0 else f"{self.feature} (spot {self.spot})"
+
+
+@dataclass(frozen=True)
+class Candidate:
+    """One sensing goal: a hypothesis's target at its predicted place in the world.
+
+    ``x`` (6,) the goal frame in world (m, rad) and ``cov`` (6, 6) its Cov(e) from the
+    hypothesis's location; ``gain`` what it is worth (the fall of the confusion bound, or
+    nats of location information); ``reason`` says why, in words; ``label`` the feature
+    and its spot.
+    """
+
+    model: str
+    feature: str
+    label: str
+    kind: int
+    x: np.ndarray = field(repr=False)
+    cov: np.ndarray = field(repr=False)
+    length: float
+    gain: float
+    reason: str
+
+
+def _room(face, point: np.ndarray) -> float:
+    """How far ``point`` (model frame) lies inside the face's polygon, from its nearest
+    side (m); negative outside."""
+    outside = face.outside_distance(point)
+    if outside > 0.0:
+        return -outside
+    local = (point - face.frame[:3, 3]) @ face.frame[:3, :3]
+    ring = ((face.polygon - face.frame[:3, 3]) @ face.frame[:3, :3])[:, :2]
+    return float(min(_segment_distance(local[:2], ring[i], ring[i - 1])
+                     for i in range(len(ring))))
+
+
+def _segment_distance(p, a, b) -> float:
+    ab = b - a
+    t = np.clip((p - a) @ ab / max(ab @ ab, 1e-18), 0.0, 1.0)
+    return float(np.linalg.norm(p - (a + t * ab)))
+
+
+def spots(face, room: float, count: int = SPOTS, step: float = 0.005) -> list:
+    """Up to ``count`` points of the face (model frame) with at least ``room`` (m) of face
+    all round, spread over it: the roomiest first, then each the farthest from those
+    chosen (on a grid of ``step`` m); each with its room, ``[(point (3,), room), ...]``."""
+    r, o = face.frame[:3, :3], face.frame[:3, 3]
+    ring = (face.polygon - o) @ r
+    lo, hi = ring[:, :2].min(axis=0), ring[:, :2].max(axis=0)
+    grid = [o + r[:, 0] * u + r[:, 1] * v for u in np.arange(lo[0], hi[0] + step / 2, step)
+            for v in np.arange(lo[1], hi[1] + step / 2, step)]
+    rooms = np.array([_room(face, p) for p in grid])
+    ok = np.flatnonzero(rooms >= room)
+    if not len(ok):
+        return []
+    points = np.array(grid)[ok]
+    chosen = [int(np.argmax(rooms[ok]))]
+    while len(chosen) < count:
+        far = np.min(np.linalg.norm(points[:, None] - points[chosen][None], axis=2), axis=1)
+        k = int(np.argmax(far))
+        if far[k] < 2 * step:
+            break
+        chosen.append(k)
+    return [(points[k], float(rooms[ok][k])) for k in chosen]
+
+
+def sharp(edge) -> bool:
+    """Whether a crossing finds the edge: convex, and sharp enough for the range to jump
+    as a beam passes it (a chamfer's edges, at 135 deg, only bend it)."""
+    return edge.dihedral <= SHARPEST
+
+
+def targets(model, limits: SensingLimits) -> tuple:
+    """The model's features the strategies can sense, resting on its base: its faces (not
+    the base, not facing down) with room for the frontal pair, and its convex edges long
+    enough for the pair within ``end_margin`` of each end, along a face the sensors can
+    follow (the upper one) with room at ``face_inset`` from the edge."""
+    m = model.model
+    base = m.base_face
+    faces = {f.name: f for f in m.faces}
+    half = limits.pair_span / 2 + limits.margin
+    out = []
+    for f in m.faces:
+        if f is base or f.normal[2] < LOWEST_NORMAL_Z:
+            continue
+        for k, (spot, room) in enumerate(spots(f, half)):
+            frame = sp.matrix_to_location(np.vstack([np.column_stack([f.frame[:3, :3],
+                                                                      spot]),
+                                                     [0.0, 0.0, 0.0, 1.0]]))
+            out.append(Target(f.name, sp.PLANE, frame,
+                              float(min(limits.plane_region, 2 * room)), k))
+    need = limits.pair_span + 2 * limits.end_margin
+    for e in m.edges:
+        if not sharp(e) or e.length < need:
+            continue
+        followed = sorted((faces[n] for n in e.faces), key=lambda f: -f.normal[2])[0]
+        if followed is base or followed.normal[2] < LOWEST_NORMAL_Z:
+            continue
+        a, b = m.vertices[e.a], m.vertices[e.b]
+        x = (b - a) / np.linalg.norm(b - a)
+        z = followed.normal
+        y = np.cross(z, x)
+        mid = (a + b) / 2
+        if not followed.contains(mid + 0.005 * y):       # the face is on the other side
+            a, x, y = b, -x, -y
+        if _room(followed, mid + limits.face_inset * y) < half:
+            continue
+        frame = sp.matrix_to_location(np.vstack([np.column_stack([x, y, z, a]),
+                                                 [0.0, 0.0, 0.0, 1.0]]))
+        out.append(Target(e.name, sp.EDGE, frame, float(e.length)))
+    return tuple(out)
+
+
+# -- predictions ----------------------------------------------------------------------------
+def predicted(x_model, cov_model, frame) -> tuple:
+    """A frame given in the model frame (``frame`` (6,)) at the model's location
+    ``x_model`` (6,) with Cov(e) ``cov_model`` (6, 6), model frame: its location in the
+    world and its Cov(e) in its own frame, ``(x (6,), cov (6, 6))``."""
+    return sp.move_frame(x_model, cov_model, frame)
+
+
+def _noise(kind: int) -> np.ndarray:
+    b = sp.binding_matrix(kind)
+    return b @ np.diag(SENSING_STD[kind] ** 2) @ b.T
+
+
+def _found_by(model, hyp, kind: int, goal_x: np.ndarray, length: float, limits):
+    """What a goal at ``goal_x`` (world) finds on hypothesis ``hyp``'s object: the
+    predicted feature ``(x (6,), cov (6, 6))`` in world, or None."""
+    m = model.model
+    t = sp.location_to_matrix(hyp.x)
+    r_goal = sp.angles_to_rotation(goal_x[3:])
+    spot = goal_x[:3]
+    best, best_key = None, -np.inf
+    if kind == sp.PLANE:
+        normal = r_goal[:, 2]
+        for f in m.faces:
+            n = t[:3, :3] @ f.normal
+            if n @ normal < np.cos(MATCH_ANGLE):
+                continue
+            origin = t[:3, :3] @ f.centroid + t[:3, 3]
+            d = float(n @ (spot - origin))
+            if abs(d) > limits.reach:
+                continue
+            foot = (spot - d * n - t[:3, 3]) @ t[:3, :3]           # model frame
+            if f.outside_distance(foot) > limits.margin:
+                continue
+            if d > best_key:                # the face nearest the sensors along the normal
+                local = (foot - f.frame[:3, 3]) @ f.frame[:3, :3]
+                best_key = d
+                best = predicted(hyp.x, hyp.cov, sp.oplus(sp.matrix_to_location(f.frame),
+                                                          [local[0], local[1], 0, 0, 0, 0]))
+        return best
+    direction = r_goal[:, 0]
+    middle = spot + direction * length / 2
+    for e in m.edges:
+        if not sharp(e):
+            continue
+        a = t[:3, :3] @ m.vertices[e.a] + t[:3, 3]
+        u = t[:3, :3] @ e.direction
+        if abs(u @ direction) < np.cos(MATCH_ANGLE):
+            continue
+        along = float(u @ (middle - a))
+        if not 0.0 <= along <= e.length:
+            continue
+        off = middle - a - along * u
+        distance = float(np.linalg.norm(off))
+        if distance > limits.reach or -distance <= best_key:
+            continue
+        best_key = -distance
+        sign = 1.0 if u @ direction > 0 else -1.0
+        # The edge's frame with x the goal's way, its origin at the foot of the goal's.
+        foot = float(u @ (spot - a))
+        frame = sp.oplus(sp.matrix_to_location(e.frame), [foot, 0, 0, 0, 0, 0])
+        if sign < 0:
+            frame = sp.oplus(frame, sp.HALF_TURN_Z)
+        best = predicted(hyp.x, hyp.cov, frame)
+    return best
+
+
+def first_hits(model, hyp, origins: np.ndarray, direction: np.ndarray) -> tuple:
+    """Where rays from ``origins`` (n, 3) along ``direction`` (3,) (world, m) first meet
+    hypothesis ``hyp``'s object: per ray the face's index in ``model.model.faces`` (-1:
+    none) and the distance along the ray (m; inf for none), ``(faces (n,), t (n,))``."""
+    t_wm = sp.location_to_matrix(hyp.x)
+    r, p = t_wm[:3, :3], t_wm[:3, 3]
+    local_o = (origins - p) @ r                       # model frame
+    local_d = r.T @ direction
+    faces = np.full(len(origins), -1)
+    best = np.full(len(origins), np.inf)
+    for i, f in enumerate(model.model.faces):
+        facing = float(f.normal @ local_d)
+        if facing >= -1e-9:                          # seen from behind or edge-on
+            continue
+        t = ((f.centroid - local_o) @ f.normal) / facing
+        for k in np.flatnonzero((t > 0.0) & (t < best)):
+            if f.outside_distance(local_o[k] + t[k] * local_d) <= 0.0:
+                faces[k], best[k] = i, t[k]
+    return faces, best
+
+
+def straddles(model, hyp, kind: int, goal_x: np.ndarray, length: float, limits) -> bool:
+    """Whether, on hypothesis ``hyp``'s object, the frontal pair would come down across a
+    face's boundary at the goal's spot (a plane's, or an edge's face point): of the beams
+    round the circle the pair sweeps in its quarter turn, some meet a surface within reach
+    of the spot and others nothing, or neighbouring beams meet surfaces more than ``step``
+    apart (a step, not a slope). A finger beside a beam that sees the lower one could come
+    down on the higher: such a goal is not sent."""
+    r_goal = sp.angles_to_rotation(goal_x[3:])
+    normal = r_goal[:, 2]
+    spot = goal_x[:3]
+    if kind == sp.EDGE:
+        spot = sp.oplus(goal_x, [length / 2, limits.face_inset, 0, 0, 0, 0])[:3]
+    radius = limits.pair_span / 2 + limits.margin
+    angles = np.linspace(0.0, 2 * np.pi, RING, endpoint=False)
+    ring = (np.cos(angles)[:, None] * r_goal[:, 0] + np.sin(angles)[:, None] * r_goal[:, 1])
+    above = spot + 2 * limits.reach * normal
+    origins = np.vstack([above, above + radius * ring])
+    faces, t = first_hits(model, hyp, origins, -normal)
+    near = np.abs(t - 2 * limits.reach) <= limits.reach      # within reach of the spot
+    if not near.any():
+        return False                                # nothing there: a clean miss
+    # Some beams on a surface and some past it, or a step between neighbouring beams (a
+    # slope or a convex edge changes the depth smoothly).
+    ring_t = t[1:]
+    return bool(not near.all() or np.max(np.abs(ring_t - np.roll(ring_t, 1))) > limits.step)
+
+
+def _bhattacharyya(kind: int, mine: tuple, theirs: tuple) -> float:
+    """The Bhattacharyya distance of two predicted observations ``(x, cov)`` of one kind,
+    in the bound components, each with the sensing noise added."""
+    x1, c1 = mine
+    x2, c2 = theirs
+    b = sp.binding_matrix(kind)
+    d = sp.bound_error(kind, x1, x2)
+    # The second's covariance carried into the first's frame.
+    rel = sp.oplus(sp.ominus(x1), x2)
+    j = np.linalg.inv(sp.differential_jacobian(rel))
+    s1 = b @ c1 @ b.T + _noise(kind)
+    s2 = b @ (j @ c2 @ j.T) @ b.T + _noise(kind)
+    s = 0.5 * (s1 + s2)
+    mahalanobis = float(d @ np.linalg.solve(s, d))
+    _, ld = np.linalg.slogdet(s)
+    _, ld1 = np.linalg.slogdet(s1)
+    _, ld2 = np.linalg.slogdet(s2)
+    return 0.125 * mahalanobis + 0.5 * (ld - 0.5 * (ld1 + ld2))
+
+
+def _information(kind: int, cov: np.ndarray) -> float:
+    """Nats an observation of a feature with predicted Cov(e) ``cov`` carries on the
+    location: ``1/2 ln det(I + S R^-1)`` in the bound components."""
+    b = sp.binding_matrix(kind)
+    s = b @ cov @ b.T
+    noise = _noise(kind)
+    return 0.5 * float(np.linalg.slogdet(np.eye(len(b)) + s @ np.linalg.inv(noise))[1])
+
+
+def confusion(probabilities) -> float:
+    """The union bound on confusing two of the hypotheses before sensing: the sum over
+    pairs of ``sqrt(p p')``."""
+    p = np.sqrt(np.asarray(probabilities, dtype=float))
+    return float(0.5 * (p.sum() ** 2 - (p**2).sum()))
+
+
+def discrimination(models, hypotheses, probabilities, target_of, limits) -> tuple:
+    """The confusion bound after sensing hypothesis ``target_of = (k, Target)``'s
+    target, and the hypothesis pair it separates least: ``(bound, worst pair)``."""
+    k, target = target_of
+    mine = hypotheses[k]
+    goal = predicted(mine.x, mine.cov, target.frame)
+    observations = [goal if i == k else _found_by(models[h.model], h, target.kind, goal[0],
+                                                  target.length, limits)
+                    for i, h in enumerate(hypotheses)]
+    bound, worst, worst_term = 0.0, None, -1.0
+    for i in range(len(hypotheses)):
+        for j in range(i):
+            pi, pj = probabilities[i], probabilities[j]
+            oi, oj = observations[i], observations[j]
+            if oi is None and oj is None:
+                distance = 0.0
+            elif oi is None or oj is None:
+                distance = np.inf
+            else:
+                distance = _bhattacharyya(target.kind, oi, oj)
+            term = float(np.sqrt(pi * pj) * np.exp(-distance))
+            bound += term
+            if term > worst_term:
+                worst, worst_term = (i, j), term
+    return bound, worst
+
+
+def _grouped(hypotheses: list, probabilities: np.ndarray) -> tuple:
+    """Hypotheses of one model at one location within their uncertainty (interpretations
+    that differ in a feature left spurious) as one: the most probable stands for them,
+    with their summed probability. Best first, as given."""
+    kept, mass = [], []
+    gate = float(chi2.ppf(SAME_ANSWER, 6))
+    for h, p in zip(hypotheses, probabilities, strict=True):
+        for k, other in enumerate(kept):
+            if other.model != h.model:
+                continue
+            e = sp.oplus(sp.ominus(other.x), h.x)
+            if float(e @ np.linalg.solve(other.cov + h.cov, e)) < gate:
+                mass[k] += p
+                break
+        else:
+            kept.append(h)
+            mass.append(p)
+    return tuple(kept), np.array(mass)
+
+
+# -- what a failed goal says --------------------------------------------------------------
+#: A sensing goal that ended for one of these found nothing where it looked: evidence.
+MISSED_CAUSES = (ob.NOT_FOUND, ob.OUT_OF_RANGE)
+#: One that ended for one of these says the cell cannot go on: recognition stops too (a
+#: robot stopped at a joint limit or a singularity moves again on the next goal).
+FATAL_CAUSES = (ob.CONTACT, ob.DRIVER_SILENT, ob.CONTROLLER_SILENT)
+SENSED, MISSED, COULD_NOT_RUN, FATAL = "sensed", "missed", "could not run", "fatal"
+
+
+def failure_kind(cause: str) -> str:
+    """What a sensing goal's failure (its cause, april_sensing.observations) means for
+    recognition: MISSED (evidence on the object), FATAL (stop) or COULD_NOT_RUN (out of
+    reach, a bad goal, a timeout, an obstacle, an estimate that failed: try another)."""
+    if cause in MISSED_CAUSES:
+        return MISSED
+    if cause in FATAL_CAUSES:
+        return FATAL
+    return COULD_NOT_RUN
+
+
+def usable(kind: int, sensed_x, goal_x) -> bool:
+    """Whether a plane sensed by a goal that found it elsewhere than hypothesized is
+    still an estimate to take: its normal within USABLE_ANGLE of the goal's, so that the
+    motions met it square, as planned (a face higher than hypothesized, say); a face met
+    at a slant gives a biased estimate. An edge found elsewhere is not taken: a crossing
+    over a chamfer or a slope marks a jump where there is no edge."""
+    if kind != sp.PLANE:
+        return False
+    a = sp.angles_to_rotation(np.asarray(sensed_x, dtype=float)[3:])[:, 2]
+    b = sp.angles_to_rotation(np.asarray(goal_x, dtype=float)[3:])[:, 2]
+    return bool(a @ b >= np.cos(USABLE_ANGLE))
+
+
+def cause_of(message: str) -> str:
+    """The cause a sensing goal's message starts with (its first words, before ':')."""
+    head = message.split(":", 1)[0].strip()
+    known = (ob.NOT_FOUND, ob.OUT_OF_REACH, ob.OUT_OF_RANGE, ob.TIMEOUT, ob.CONTACT,
+             ob.ROBOT_STOPPED, ob.OBSTACLE, ob.DRIVER_SILENT, ob.CONTROLLER_SILENT,
+             ob.BAD_GOAL, ob.INCONSISTENT, ob.ESTIMATE_FAILED)
+    return head if head in known else ""
+
+
+# -- one recognition ------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Sense:
+    """Decision: sense this candidate next."""
+
+    candidate: Candidate
+
+
+@dataclass(frozen=True)
+class Finish:
+    """Decision: stop. ``recognized`` when one hypothesis is left (at least
+    ``confidence``); ``message`` says which stop it is, and whether the location is as
+    precise as asked."""
+
+    recognized: bool
+    message: str
+
+
+RECOGNIZED, BUDGET_SPENT, NOTHING_DISCRIMINATES, NO_HYPOTHESIS = (
+    "recognized", "feature budget spent", "no sensable feature discriminates",
+    "no hypothesis")
+
+
+class ActiveRecognition:
+    """One recognition: the features sensed, the goals that failed, the next decision.
+
+    Parameters
+    ----------
+    recognizer : Recognizer
+    limits : SensingLimits
+    footprint : april_recognition.sensed.Footprint or None
+    support : april_recognition.sensed.Support or None
+    budget : int
+        The largest number of sensing goals.
+    confidence : float
+        A hypothesis with at least this probability is the one left.
+    position_precision, angle_precision : float
+        The largest position (m) and angle (rad) standard deviation of the location asked
+        for.
+    miss_rate : float
+        The probability that a goal misses a feature that is where it was predicted.
+    considered : int
+        The hypotheses, best first, whose targets are candidates (all are weighed).
+    """
+
+    def __init__(self, recognizer: Recognizer, limits: SensingLimits, footprint=None,
+                 support=None, budget: int = 6, confidence: float = 0.99,
+                 position_precision: float = 0.01, angle_precision: float = 0.035,
+                 miss_rate: float = 0.05, considered: int = 6):
+        if budget < 0:
+            raise ValueError(f"budget must be >= 0, got {budget}")
+        if not 0.0 < confidence < 1.0:
+            raise ValueError(f"confidence must be in (0, 1), got {confidence}")
+        self.recognizer, self.limits = recognizer, limits
+        self.footprint, self.support = footprint, support
+        self.budget, self.confidence = int(budget), confidence
+        self.position_precision, self.angle_precision = position_precision, angle_precision
+        self.miss_rate, self.considered = miss_rate, considered
+        self.features: list = []
+        self.goals = 0
+        self.misses: list = []          # (kind, goal x, length) of goals that found nothing
+        self.ruled_out: list = []       # (model, feature, goal x) of goals that failed
+        self._targets = {name: targets(m, limits) for name, m in recognizer.models.items()}
+        self.result = None
+        self.hypotheses: tuple = ()
+        self.probabilities = np.zeros(0)
+        self.history: list = []         # per decision: (hypotheses, probabilities, decision)
+        self._recognize()
+
+    # -- evidence ----------------------------------------------------------------------------
+    def sensed(self, features, candidate: Candidate | None = None) -> None:
+        """The features a goal sensed (april_recognition.sensed.SensedFeature; an edge's
+        face too). With ``candidate``: the goal ended with a feature that is not the one
+        hypothesized but lies square to it (``usable``): evidence as it is, and the
+        candidate is not tried again."""
+        self.goals += 1
+        self.features += [f for f in features if isinstance(f, SensedFeature)]
+        if candidate is not None:
+            self.ruled_out.append((candidate.model, candidate.label, candidate.x))
+        self._recognize()
+
+    def missed(self, candidate: Candidate, features=()) -> None:
+        """A goal that ran and did not find its feature where predicted (nothing there, a
+        boundary under the pair, or a feature not the one hypothesized and not ``usable``):
+        the hypotheses that predicted one there lose ``miss_rate`` of their weight.
+        ``features``: what the goal sensed as planned on the way (an edge's face)."""
+        self.goals += 1
+        self.misses.append((candidate.kind, candidate.x, candidate.length))
+        self.ruled_out.append((candidate.model, candidate.label, candidate.x))
+        self.features += [f for f in features if isinstance(f, SensedFeature)]
+        self._recognize()
+
+    def goal_ended(self, candidate: Candidate, cause: str | None, by_products=(),
+                   feature=None) -> str:
+        """Take the end of the sensing goal sent for ``candidate`` as evidence: the one
+        mapping the Recognize server and the offline loop share.
+
+        Parameters
+        ----------
+        candidate : Candidate
+        cause : str or None
+            None when the goal succeeded; else its failure's cause
+            (april_sensing.observations, see ``cause_of``).
+        by_products : sequence of SensedFeature
+            What the goal sensed on the way (an edge's face).
+        feature : SensedFeature or None
+            What it sensed last: the feature asked for when it succeeded; for a goal
+            that failed, what it found instead, if anything.
+
+        Returns
+        -------
+        str
+            ``"sensed"``, or the failure's kind (MISSED, COULD_NOT_RUN, FATAL): a found
+            feature not the one hypothesized is taken when it is ``usable`` (still
+            ``MISSED`` then, since the goal did not find its feature).
+        """
+        everything = [*by_products, *([feature] if feature is not None else [])]
+        if cause is None:
+            self.sensed(everything)
+            return SENSED
+        kind = failure_kind(cause)
+        if kind == MISSED and feature is not None and usable(candidate.kind, feature.x,
+                                                             candidate.x):
+            self.sensed(everything, candidate=candidate)      # found square, elsewhere
+        elif kind == MISSED:
+            self.missed(candidate, by_products)
+        elif kind == COULD_NOT_RUN:
+            self.could_not_run(candidate)
+        return kind
+
+    def could_not_run(self, candidate: Candidate) -> None:
+        """A goal refused or out of reach: no evidence on the object; not tried again."""
+        self.ruled_out.append((candidate.model, candidate.label, candidate.x))
+
+    def _recognize(self) -> None:
+        self.result = self.recognizer.recognize(self.features, self.footprint, self.support)
+        hyps = self.result.hypotheses
+        p = np.array([h.probability for h in hyps])
+        for kind, x, length in self.misses:
+            for i, h in enumerate(hyps):
+                if _found_by(self.recognizer.models[h.model], h, kind, x, length,
+                             self.limits) is not None:
+                    p[i] *= self.miss_rate
+        if len(p):
+            p = p / p.sum()
+            order = np.argsort(-p, kind="stable")
+            hyps, p = _grouped([hyps[i] for i in order], p[order])
+        self.hypotheses, self.probabilities = tuple(hyps), p
+
+    # -- the decision ------------------------------------------------------------------------
+    @property
+    def best(self):
+        return self.hypotheses[0] if self.hypotheses else None
+
+    def precise(self, hyp) -> bool:
+        """Whether a hypothesis's location is as precise as asked."""
+        std = np.sqrt(np.clip(np.diag(hyp.cov), 0.0, None))
+        return bool(std[:3].max() <= self.position_precision
+                    and std[3:].max() <= self.angle_precision)
+
+    def decide(self):
+        """The next decision: ``Sense(candidate)`` or ``Finish(recognized, message)``."""
+        decision = self._decide()
+        self.history.append((self.hypotheses, self.probabilities.copy(), decision))
+        return decision
+
+    def _decide(self):
+        if not self.hypotheses:
+            return Finish(False, f"{NO_HYPOTHESIS}: no model of the library fits the "
+                                 f"{len(self.features)} features sensed")
+        best, p = self.best, float(self.probabilities[0])
+        alone = p >= self.confidence
+        named = f"{best.model}, probability {p:.3f}, {self._precision_text(best)}"
+        if alone and self.precise(best):
+            return Finish(True, f"{RECOGNIZED}: {named}")
+        if self.goals >= self.budget:
+            if alone:
+                return Finish(True, f"{RECOGNIZED}: {named}; the {BUDGET_SPENT} "
+                                    f"({self.budget} goals) before the precision asked")
+            return Finish(False, f"{BUDGET_SPENT} ({self.budget} goals): {self._state()}")
+        candidate = self.locating() if alone else self.discriminating()
+        if candidate is None:
+            if alone:
+                return Finish(True, f"{RECOGNIZED}: {named}; no sensable feature narrows "
+                                    "the location further")
+            return Finish(False, f"{NOTHING_DISCRIMINATES}: {self._state()}")
+        return Sense(candidate)
+
+    def candidates(self):
+        """``(k, Target)`` for the considered hypotheses' targets not ruled out nor
+        already paired in their hypothesis."""
+        out = []
+        weighed = [(self.recognizer.models[h.model], h) for h, p in
+                   zip(self.hypotheses, self.probabilities, strict=True) if p >= PLAUSIBLE]
+        for k, h in enumerate(self.hypotheses[:self.considered]):
+            paired = set(h.pairings)
+            for target in self._targets[h.model]:
+                if target.feature in paired:
+                    continue
+                place = sp.oplus(h.x, target.frame)
+                if any(model == h.model and feature == target.label
+                       and np.linalg.norm(x[:3] - place[:3]) < SAME_PLACE
+                       for model, feature, x in self.ruled_out):
+                    continue
+                if self._sensed_there(target.kind, place):
+                    continue
+                if any(straddles(m, other, target.kind, place, target.length, self.limits)
+                       for m, other in weighed):
+                    continue
+                out.append((k, target))
+        return out
+
+    def _sensed_there(self, kind: int, place: np.ndarray) -> bool:
+        """Whether a feature of ``kind`` was sensed where ``place`` (a goal frame, world)
+        puts one: within SAME_PLACE (m) and MATCH_ANGLE in the components it binds."""
+        for f in self.features:
+            if f.kind != kind:
+                continue
+            e = sp.bound_error(kind, place, f.x)
+            b = list(sp.BOUND_COMPONENTS[kind])
+            lengths = [abs(v) for i, v in zip(b, e, strict=True) if i < 3]
+            angles = [abs(v) for i, v in zip(b, e, strict=True) if i >= 3]
+            if max(lengths, default=0.0) < SAME_PLACE and max(angles, default=0.0) < MATCH_ANGLE:
+                return True
+        return False
+
+    def discriminating(self):
+        """The candidate that most lowers the bound on confusing the hypotheses, or None
+        when none lowers it by a worthwhile fraction."""
+        hyps, p = self.hypotheses, self.probabilities
+        before = confusion(p)
+        best, best_after, worst, best_rate = None, before, None, 0.0
+        for k, target in self.candidates():
+            after, pair = discrimination(self.recognizer.models, hyps, p, (k, target),
+                                         self.limits)
+            if before - after < NEGLIGIBLE * before:
+                continue
+            rate = (before - after) / COST[target.kind]
+            if rate > best_rate:
+                best, best_after, worst, best_rate = (k, target), after, pair, rate
+        if best is None:
+            return None
+        k, target = best
+        h = hyps[k]
+        x, cov = predicted(h.x, h.cov, target.frame)
+        others = [f"{hyps[i].model} ({p[i]:.2f})" for i in range(1, min(len(hyps), 4))]
+        reason = (f"{sp.KIND_NAMES[target.kind]} {target.label} of {h.model} "
+                  f"(probability {p[k]:.2f}) tells apart the {len(hyps)} hypotheses best "
+                  f"for its cost: "
+                  f"the bound on confusing them falls from {before:.3f} to "
+                  f"{best_after:.3f}; the best's rivals {', '.join(others) or 'none'}")
+        if worst is not None and best_after > 0:
+            reason += f"; least told apart: {hyps[worst[0]].model} and {hyps[worst[1]].model}"
+        return Candidate(h.model, target.feature, target.label, target.kind, x, cov,
+                         target.length, before - best_after, reason)
+
+    def locating(self):
+        """The best hypothesis's candidate that carries the most information on its
+        location, or None when none carries a worthwhile amount."""
+        h = self.best
+        best, best_gain = None, NEGLIGIBLE
+        for k, target in self.candidates():
+            if k != 0:
+                continue
+            x, cov = predicted(h.x, h.cov, target.frame)
+            gain = _information(target.kind, cov)
+            if gain / COST[target.kind] > best_gain / COST[best[0].kind if best else sp.PLANE]:
+                best, best_gain = (target, x, cov), gain
+        if best is None:
+            return None
+        target, x, cov = best
+        reason = (f"{sp.KIND_NAMES[target.kind]} {target.label} of {h.model}, the one "
+                  f"hypothesis left: it narrows the location most ({best_gain:.2f} nats); "
+                  f"now {self._precision_text(h)}")
+        return Candidate(h.model, target.feature, target.label, target.kind, x, cov,
+                         target.length, best_gain, reason)
+
+    def _precision_text(self, hyp) -> str:
+        std = np.sqrt(np.clip(np.diag(hyp.cov), 0.0, None))
+        return (f"location std {1e3 * std[:3].max():.1f} mm, "
+                f"{np.degrees(std[3:].max()):.2f} deg (asked {1e3 * self.position_precision:.1f}"
+                f" mm, {np.degrees(self.angle_precision):.2f} deg)")
+
+    def _state(self) -> str:
+        if not self.hypotheses:
+            return "no hypothesis"
+        shown = ", ".join(f"{h.model} {p:.2f}" for h, p in
+                          zip(self.hypotheses[:4], self.probabilities[:4], strict=True))
+        return f"{len(self.hypotheses)} hypotheses left ({shown})"

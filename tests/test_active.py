@@ -1,0 +1,350 @@
+"""Active recognition without ROS: what can be sensed, what is safe to sense, what tells
+the hypotheses apart, and one recognition run to the end against a sensing oracle; the
+footprint's size as the fixed vision measures it."""
+
+import zlib
+
+import numpy as np
+import pytest
+from scipy.stats import chi2
+
+import april_spmodel as sp
+from april_description.models import footprint_area_std, load_models
+from april_recognition import active as ac
+from april_recognition import synthetic as syn
+from april_recognition.files import load_query, query_text
+from april_recognition.models import compile_library
+from april_recognition.recognizer import Hypothesis, Recognizer
+from april_recognition.sensed import Footprint, InputError, Support, footprint
+from april_sensing import observations as ob
+
+LIBRARY = load_models()
+MODELS = compile_library(LIBRARY)
+RECOGNIZER = Recognizer(MODELS)
+TABLE = Support(0.20)
+LIMITS = ac.SensingLimits()            # the cell's frontal pair: 72 mm apart
+FOOTPRINT_COV = np.diag([0.005**2, 0.005**2, np.radians(2.0) ** 2])
+SIZE_STD = 0.005
+
+
+@pytest.fixture
+def rng(request):
+    return np.random.default_rng(zlib.crc32(request.node.name.encode()))
+
+
+def measured_footprint(model, pose, rng) -> Footprint:
+    """The fixed vision's footprint of a model at ``pose``: centre, yaw modulo pi, size and
+    area, each with its noise (as april_sim.vision draws them)."""
+    m = model.model
+    centre = sp.oplus(pose, np.r_[m.footprint_origin, 0.0, 0, 0, 0])[:2]
+    noise = rng.multivariate_normal(np.zeros(3), FOOTPRINT_COV)
+    yaw = (pose[5] + noise[2] + np.pi / 2) % np.pi - np.pi / 2
+    size = m.footprint_size + rng.normal(0.0, SIZE_STD, 2)
+    area = m.footprint_area + rng.normal(0.0, footprint_area_std(m.footprint_size, SIZE_STD))
+    return footprint(centre[0] + noise[0], centre[1] + noise[1], yaw, FOOTPRINT_COV,
+                     size=size, size_std=SIZE_STD, area=area)
+
+
+def exact(name, pose) -> Hypothesis:
+    """A hypothesis of model ``name`` at ``pose`` with a tiny covariance."""
+    return Hypothesis(name, np.asarray(pose, float), np.eye(6) * 1e-10, (), 0.0)
+
+
+POSE = np.array([0.62, -0.05, 0.20, 0.0, 0.0, 0.35])
+
+
+# --- the footprint's size ------------------------------------------------------------------
+
+def test_the_footprint_size_keeps_the_models_of_that_base_only(rng):
+    """Box, tall box, ramp and chamfered box share one base (16 x 12 cm); the block, the
+    Ls, the wedge and the T do not (other extents, or the T's smaller area)."""
+    fp = measured_footprint(MODELS["box"], POSE, rng)
+    result = RECOGNIZER.recognize([], fp, TABLE)
+    assert {h.model for h in result.hypotheses} == {"box", "tall_box", "ramp",
+                                                    "chamfered_box"}
+    for name in ("t_block", "block", "l_block"):
+        assert RECOGNIZER.size_evidence(MODELS[name], fp) is None
+    # Without a measured size, every model stays.
+    plain = Footprint(fp.x, fp.y, fp.yaw, fp.cov)
+    assert len({h.model for h in RECOGNIZER.recognize([], plain, TABLE).hypotheses}) == 9
+
+
+def test_the_size_gate_passes_the_true_model_at_the_gate_rate(rng):
+    """Over draws of the vision's noise, the true model's size (3 measurements, 3 dof)
+    fails its 99 % gate at 1 %, within three binomial standard deviations."""
+    model, samples = MODELS["box"], 3000
+    fails = sum(RECOGNIZER.size_evidence(model, measured_footprint(model, POSE, rng))
+                is None for _ in range(samples))
+    assert abs(fails / samples - 0.01) < 3 * np.sqrt(0.01 * 0.99 / samples)
+
+
+def test_a_bad_size_is_refused_naming_it():
+    with pytest.raises(InputError, match="prior: size must be two positive lengths"):
+        footprint(0.6, 0.0, 0.1, FOOTPRINT_COV, size=[0.16, -0.1], size_std=0.005)
+    with pytest.raises(InputError, match="prior: size_std must be > 0 m"):
+        footprint(0.6, 0.0, 0.1, FOOTPRINT_COV, size=[0.16, 0.12], size_std=np.nan)
+    with pytest.raises(InputError, match="prior: area must be >= 0"):
+        footprint(0.6, 0.0, 0.1, FOOTPRINT_COV, size=[0.16, 0.12], size_std=0.005,
+                  area=-1.0)
+
+
+def test_the_query_file_carries_the_size(tmp_path, rng):
+    fp = measured_footprint(MODELS["ramp"], POSE, rng)
+    path = tmp_path / "q.yaml"
+    path.write_text(query_text([], fp))
+    _, back = load_query(path)
+    np.testing.assert_allclose(back.size, fp.size)
+    assert back.size_std == fp.size_std and back.area == pytest.approx(fp.area)
+
+
+# --- what can be sensed, and safely --------------------------------------------------------
+
+def test_targets_need_room_for_the_frontal_pair():
+    """A plane's spot has the pair's half span and the margin of face all round; the
+    models narrower than that (the block's top is 6 cm wide) have no plane target."""
+    half = LIMITS.pair_span / 2 + LIMITS.margin
+    box = ac.targets(MODELS["box"], LIMITS)
+    planes = [t for t in box if t.kind == sp.PLANE]
+    assert {t.feature for t in planes} >= {"face_1"}           # the top
+    top = MODELS["box"].model.face("face_1")
+    for t in planes:
+        if t.feature == "face_1":
+            assert ac._room(top, t.frame[:3]) >= half - 1e-9
+            assert 2 * half <= t.length <= LIMITS.plane_region
+    assert not [t for t in ac.targets(MODELS["block"], LIMITS) if t.kind == sp.PLANE]
+
+
+def test_edge_targets_are_sharp_and_their_face_is_on_the_y_side():
+    """An edge goal's frame: origin at an end, x along the edge, z the upper face's normal,
+    y into that face; a chamfer's 135 deg edges are not targets."""
+    model = MODELS["chamfered_box"]
+    m = model.model
+    edges = {e.name: e for e in m.edges}
+    for t in ac.targets(model, LIMITS):
+        if t.kind != sp.EDGE:
+            continue
+        e = edges[t.feature]
+        assert e.dihedral <= ac.SHARPEST
+        r = sp.angles_to_rotation(t.frame[3:])
+        assert np.isclose(abs(r[:, 0] @ e.direction), 1.0)
+        face = max((m.face(n) for n in e.faces), key=lambda f: f.normal[2])
+        np.testing.assert_allclose(r[:, 2], face.normal, atol=1e-9)
+        mid = t.frame[:3] + r[:, 0] * e.length / 2
+        assert face.contains(mid + 0.01 * r[:, 1]) and not face.contains(mid - 0.01 * r[:, 1])
+    chamfer_edges = [e.name for e in m.edges if e.dihedral > ac.SHARPEST]
+    assert chamfer_edges and not {t.feature for t in ac.targets(model, LIMITS)} & set(
+        chamfer_edges)
+
+
+def test_a_spot_over_a_narrower_top_straddles_its_boundary():
+    """The box's top centre is safe over the box itself; over the block (6 cm wide, the
+    pair 7.2 cm apart) the beams would come down partly on its top and partly past it."""
+    goal = sp.oplus(POSE, [0.0, 0.0, 0.06, 0.0, 0.0, 0.0])
+    assert not ac.straddles(MODELS["box"], exact("box", POSE), sp.PLANE, goal, 0.1, LIMITS)
+    assert ac.straddles(MODELS["block"], exact("block", POSE), sp.PLANE, goal, 0.1, LIMITS)
+    # Far from the object, nothing under the beams: a clean miss, not a straddle.
+    away = goal.copy()
+    away[:2] += 0.4
+    assert not ac.straddles(MODELS["block"], exact("block", POSE), sp.PLANE, away, 0.1,
+                            LIMITS)
+
+
+def test_a_slope_is_not_a_step():
+    """Over the ramp's sloping top the depth under the beams changes smoothly: safe."""
+    goal = sp.oplus(POSE, [0.0, 0.0, 0.06, 0.0, 0.0, 0.0])
+    assert not ac.straddles(MODELS["ramp"], exact("ramp", POSE), sp.PLANE, goal, 0.1, LIMITS)
+
+
+def test_a_goal_finds_the_face_of_another_hypothesis_within_reach():
+    """The box's top goal, on a tall box (3 cm higher), finds the tall box's top; on the
+    block's pose turned aside, nothing."""
+    goal = sp.oplus(POSE, [0.0, 0.0, 0.06, 0.0, 0.0, 0.0])
+    found = ac._found_by(MODELS["tall_box"], exact("tall_box", POSE), sp.PLANE, goal, 0.1,
+                         LIMITS)
+    assert found is not None
+    assert found[0][2] == pytest.approx(0.29, abs=1e-9)
+    assert ac._found_by(MODELS["box"], exact("box", POSE + [0.5, 0, 0, 0, 0, 0]), sp.PLANE,
+                        goal, 0.1, LIMITS) is None
+
+
+# --- what tells hypotheses apart -----------------------------------------------------------
+
+def test_the_top_tells_the_box_from_the_tall_box_but_not_from_itself_turned():
+    """The confusion bound after sensing the box's top: near 0 between the box and the tall
+    box (tops 3 cm apart, mm noise); unchanged between the box and its half turn (the
+    same top)."""
+    top = next(t for t in ac.targets(MODELS["box"], LIMITS) if t.feature == "face_1")
+    cov = np.diag([0.005, 0.005, 0.001, 0.005, 0.005, 0.035]) ** 2
+    box = Hypothesis("box", POSE, cov, (), 0.0)
+    tall = Hypothesis("tall_box", POSE, cov, (), 0.0)
+    turned = Hypothesis("box", sp.oplus(POSE, sp.HALF_TURN_Z), cov, (), 0.0)
+    p = np.array([0.5, 0.5])
+    before = ac.confusion(p)
+    assert before == pytest.approx(0.5)
+    after, _ = ac.discrimination(MODELS, (box, tall), p, (0, top), LIMITS)
+    assert after < 1e-6 * before
+    same, _ = ac.discrimination(MODELS, (box, turned), p, (0, top), LIMITS)
+    assert same == pytest.approx(before, rel=1e-3)
+
+
+def test_the_location_information_of_a_feature_is_positive_and_grows_with_uncertainty():
+    """1/2 ln det(I + S R^-1): 0 for a known location, more the less it is known."""
+    noise = np.diag(ac.SENSING_STD[sp.PLANE] ** 2)
+    assert ac._information(sp.PLANE, np.zeros((6, 6))) == pytest.approx(0.0, abs=1e-12)
+    small = ac._information(sp.PLANE, noise)
+    large = ac._information(sp.PLANE, 100 * noise)
+    assert 0.0 < small < large
+    assert small == pytest.approx(1.5 * np.log(2.0), rel=1e-9)   # S = R in 3 components
+
+
+# --- the runner ----------------------------------------------------------------------------
+
+def test_failures_mean_what_their_causes_say():
+    assert ac.failure_kind(ob.NOT_FOUND) == ac.MISSED
+    assert ac.failure_kind(ob.OUT_OF_RANGE) == ac.MISSED
+    assert ac.failure_kind(ob.CONTACT) == ac.FATAL
+    assert ac.failure_kind(ob.CONTROLLER_SILENT) == ac.FATAL
+    for cause in (ob.OUT_OF_REACH, ob.BAD_GOAL, ob.TIMEOUT, ob.ROBOT_STOPPED, ob.OBSTACLE):
+        assert ac.failure_kind(cause) == ac.COULD_NOT_RUN
+    assert ac.cause_of("feature not found: no surface within 0.06 m") == ob.NOT_FOUND
+    assert ac.cause_of("goal rejected, robot not moved: bad goal: kind 7") == ""
+
+
+def test_a_plane_found_square_is_usable_and_a_slanted_one_is_not():
+    goal = sp.oplus(POSE, [0, 0, 0.06, 0, 0, 0])
+    higher = sp.oplus(goal, [0.01, 0.0, 0.03, 0.0, np.radians(2.0), 0.0])
+    slanted = sp.oplus(goal, [0.0, 0.0, 0.0, 0.0, np.radians(20.0), 0.0])
+    assert ac.usable(sp.PLANE, higher, goal)
+    assert not ac.usable(sp.PLANE, slanted, goal)
+    assert not ac.usable(sp.EDGE, goal, goal)          # an edge found elsewhere: no
+
+
+def test_a_goals_end_is_taken_as_its_kind_of_evidence(rng):
+    """The one mapping the server and the offline loop share: a success adds what it
+    sensed; a miss that found a square plane adds it and rules the candidate out; a miss
+    weighs down, counts a goal and keeps the face it sensed on the way; a goal that could
+    not run only rules its candidate out; a fatal end changes nothing."""
+    fp = measured_footprint(MODELS["box"], POSE, rng)
+
+    def fresh():
+        runner = ac.ActiveRecognition(RECOGNIZER, LIMITS, fp, TABLE)
+        return runner, runner.decide().candidate
+
+    top = syn.SensedFeature(sp.PLANE, sp.oplus(POSE, [0, 0, 0.06, 0, 0, 0]),
+                            np.eye(6) * 1e-6)
+    slanted = syn.SensedFeature(sp.PLANE, sp.oplus(top.x, [0, 0, 0, 0, 0.5, 0]),
+                                np.eye(6) * 1e-6)
+    runner, c = fresh()
+    assert runner.goal_ended(c, None, (), top) == ac.SENSED
+    assert (runner.goals, runner.features, runner.ruled_out) == (1, [top], [])
+    runner, c = fresh()
+    assert c.kind == sp.PLANE                      # the first choice: a plane
+    square = syn.SensedFeature(sp.PLANE, sp.oplus(c.x, [0.01, 0, 0.02, 0, 0, 0]),
+                               np.eye(6) * 1e-6)
+    assert runner.goal_ended(c, ob.NOT_FOUND, (), square) == ac.MISSED
+    assert runner.features == [square] and runner.misses == []
+    assert [r[:2] for r in runner.ruled_out] == [(c.model, c.label)]
+    runner, c = fresh()
+    assert runner.goal_ended(c, ob.NOT_FOUND, (top,), slanted) == ac.MISSED
+    assert runner.goals == 1 and runner.features == [top] and len(runner.misses) == 1
+    runner, c = fresh()
+    assert runner.goal_ended(c, ob.OUT_OF_REACH, (top,), None) == ac.COULD_NOT_RUN
+    assert runner.goals == 0 and runner.features == [] and len(runner.ruled_out) == 1
+    runner, c = fresh()
+    before = runner.probabilities.copy()
+    assert runner.goal_ended(c, ob.CONTACT, (top,), top) == ac.FATAL
+    assert (runner.goals, runner.features, runner.ruled_out) == (0, [], [])
+    np.testing.assert_array_equal(runner.probabilities, before)
+
+
+def test_a_miss_weighs_down_the_hypotheses_that_predicted_a_feature_there(rng):
+    """A goal at the tall box's side face, 7.5 cm up: the tall box predicts a face there,
+    the box (6 cm high) none. After it finds nothing, the tall box's weight against the
+    box's has fallen by the miss rate; a goal where no hypothesis predicts a face
+    changes no weight."""
+    fp = measured_footprint(MODELS["box"], POSE, rng)
+    runner = ac.ActiveRecognition(RECOGNIZER, LIMITS, fp, TABLE)
+
+    def weights():
+        return {h.model: p for h, p in zip(runner.hypotheses, runner.probabilities,
+                                           strict=True)}
+
+    before = weights()
+    tall = next(h for h in runner.hypotheses if h.model == "tall_box")
+    box = next(h for h in runner.hypotheses if h.model == "box")
+    side = MODELS["tall_box"].model.face("face_2")
+    assert abs(side.normal[2]) < 1e-9                         # a vertical side
+    frame = sp.matrix_to_location(side.frame)
+    frame = sp.oplus(frame, sp.oplus(sp.ominus(frame), np.r_[side.centroid[:2], 0.075,
+                                                              frame[3:]]))
+    x, cov = ac.predicted(tall.x, tall.cov, frame)
+    assert ac._found_by(MODELS["tall_box"], tall, sp.PLANE, x, 0.1, LIMITS) is not None
+    assert ac._found_by(MODELS["box"], box, sp.PLANE, x, 0.1, LIMITS) is None
+    aside = x.copy()
+    aside[:2] += 0.4
+    runner.missed(ac.Candidate("tall_box", "face_2", "face_2", sp.PLANE, aside, cov, 0.1,
+                               0.0, ""))
+    for name, p in weights().items():
+        assert p == pytest.approx(before[name], rel=1e-9)
+    runner.missed(ac.Candidate("tall_box", "face_2", "face_2", sp.PLANE, x, cov, 0.1, 0.0,
+                               ""))
+    after = weights()
+    ratio = (after["tall_box"] / after["box"]) / (before["tall_box"] / before["box"])
+    assert ratio == pytest.approx(runner.miss_rate, rel=1e-9)
+
+
+def oracle(model, pose, rng):
+    """Sensing as the strategies would do it on the true object: the feature a goal finds
+    (on the exact model at ``pose``), observed with the sensing noise; None for nothing."""
+    truth = exact(model.name, pose)
+
+    def sense(candidate):
+        found = ac._found_by(model, truth, candidate.kind, candidate.x, candidate.length,
+                             LIMITS)
+        if found is None:
+            return None
+        std = syn.STD[candidate.kind]
+        e = rng.normal(0.0, 1.0, 6) * std
+        e[[i for i in range(6) if i not in sp.BOUND_COMPONENTS[candidate.kind]]] = 0.0
+        return syn.SensedFeature(candidate.kind, sp.oplus(found[0], e), np.diag(std**2))
+
+    return sense
+
+
+@pytest.mark.parametrize("name", ["box", "tall_box", "ramp", "chamfered_box"])
+def test_active_recognition_finds_the_model_against_a_sensing_oracle(rng, name):
+    """From the footprint alone, choosing and sensing (the oracle's observations), the
+    runner ends recognized on the true model, within the budget, its location within the
+    99.7 % gate of the truth."""
+    model = MODELS[name]
+    pose = syn.random_resting_pose(rng, support=TABLE)
+    runner = ac.ActiveRecognition(RECOGNIZER, LIMITS, measured_footprint(model, pose, rng),
+                                  TABLE, budget=6)
+    sense = oracle(model, pose, rng)
+    for _ in range(10):
+        decision = runner.decide()
+        if isinstance(decision, ac.Finish):
+            break
+        feature = sense(decision.candidate)
+        if feature is None:
+            runner.missed(decision.candidate)
+        else:
+            runner.sensed([feature])
+    assert isinstance(decision, ac.Finish) and decision.recognized, decision.message
+    assert runner.best.model == name and runner.goals <= 6
+    best = runner.best
+    nees = min(float(e @ np.linalg.solve(best.cov, e)) for e in (
+        sp.oplus(sp.ominus(best.x), sp.matrix_to_location(sp.location_to_matrix(pose) @ s))
+        for s, up in zip(model.model.symmetries, model.upright, strict=True) if up))
+    assert nees < chi2.ppf(0.997, 6)
+
+
+def test_same_model_interpretations_at_one_location_are_one_answer():
+    cov = np.eye(6) * 1e-6
+    a = Hypothesis("box", POSE, cov, ("face_1",), 2.0)
+    b = Hypothesis("box", sp.oplus(POSE, [1e-4, 0, 0, 0, 0, 0]), cov, (None,), 1.0)
+    c = Hypothesis("box", sp.oplus(POSE, [0.05, 0, 0, 0, 0, 0]), cov, ("face_1",), 0.5)
+    d = Hypothesis("ramp", POSE, cov, ("face_1",), 0.5)
+    kept, p = ac._grouped([a, b, c, d], np.array([0.4, 0.3, 0.2, 0.1]))
+    assert [h is x for h, x in zip(kept, (a, c, d), strict=True)] == [True] * 3
+    np.testing.assert_allclose(p, [0.7, 0.2, 0.1])
