@@ -23,7 +23,7 @@ ENV := source $(VENV)/bin/activate && export CMAKE_PREFIX_PATH=$(CURDIR)/$(VENV)
 endif
 WS := $(ENV) && source install/setup.bash
 
-.PHONY: all venv build test lint demo benchmark mutation clean lock
+.PHONY: all venv build test lint demo tour benchmark mutation clean lock
 all: build
 
 venv: $(PREREQ)
@@ -52,6 +52,9 @@ test: build lint
 
 demo: build
 	$(WS) && scripts/demo.sh
+
+tour: build
+	$(WS) && scripts/tour.sh
 
 benchmark: build
 	$(WS) && python -m pytest benchmarks --benchmark-only -p no:cacheprovider

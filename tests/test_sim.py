@@ -257,3 +257,23 @@ def test_a_bad_scene_file_is_refused_naming_it(tmp_path):
     with pytest.raises(ConfigError, match=rf"{path}: objects\[0\].model: unknown value "
                                           rf"'sphere' \(known: {known}\)"):
         make_sim(scene_path=path)
+
+
+def test_a_render_shows_the_table_and_the_objects_where_the_camera_looks(sims):
+    """From 1.5 m over the table, looking down, the image is the size asked and a large
+    part of it is table (its brown, shaded: red > green > blue) with the objects' blue on
+    it; looking up from the table, into the empty sky, neither."""
+    sim = sims()
+
+    def shares(image):
+        rgb = image.reshape(-1, 3).astype(int)
+        brown = (rgb[:, 0] > rgb[:, 1] + 10) & (rgb[:, 1] > rgb[:, 2] + 10)
+        blue = (rgb[:, 2] > rgb[:, 0] + 40)
+        return brown.mean(), blue.mean()
+
+    down = sim.world.render([0.65, 0.0, 1.5], [0.65, 0.0, 0.0], width=160, height=120)
+    assert down.shape == (120, 160, 3) and down.dtype == np.uint8
+    brown, blue = shares(down)
+    assert brown > 0.1 and blue > 0.01        # the table is about a fifth of the view
+    up = sim.world.render([0.65, 0.0, 0.5], [0.65, 0.0, 3.0], width=160, height=120)
+    assert shares(up) == (0.0, 0.0)

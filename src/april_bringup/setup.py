@@ -9,6 +9,7 @@ setup(
     data_files=[
         ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
         ("share/" + package_name, ["package.xml"]),
+        ("share/" + package_name + "/config", ["config/cell.yaml"]),
     ],
     install_requires=["setuptools"],
     zip_safe=True,
@@ -16,5 +17,8 @@ setup(
     maintainer_email="april@example.org",
     description="Composes the APRIL cell; nothing depends on it.",
     license="Apache-2.0",
-    entry_points={"console_scripts": []},
+    entry_points={"console_scripts": [
+        "cell = april_bringup.cell:main",
+        "demo = april_bringup.demo:main",
+    ]},
 )

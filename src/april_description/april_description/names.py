@@ -31,6 +31,7 @@ HYPOTHESES = "/april/hypotheses"
 RECOGNITION_PRIOR = "/april/recognition/prior"
 TRUE_TOOL_POSE = "/april/ground_truth/tool_pose"
 TRUE_OBJECTS = "/april/ground_truth/objects"
+MARKERS = "/april/markers"
 
 
 def range_topic(sensor: str) -> str:

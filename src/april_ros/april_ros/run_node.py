@@ -28,10 +28,6 @@ EXECUTORS = {
 SIGNAL_POLL = 0.1
 
 
-def _interrupt(_signum, _frame):
-    raise KeyboardInterrupt
-
-
 def run(make_node, program: str, args=None, executor: str = "single") -> int:
     """Run the node ``make_node()`` makes, on the executor named ``executor``.
 
@@ -51,17 +47,35 @@ def run(make_node, program: str, args=None, executor: str = "single") -> int:
     int
         The exit status: 0, or 1 when the node could not start.
     """
+    return run_nodes(lambda nodes: nodes.append(make_node()), program, args, executor)
+
+
+def run_nodes(make_nodes, program: str, args=None, executor: str = "single") -> int:
+    """Run several nodes in this process, on one executor.
+
+    The same as ``run`` for several nodes: ``make_nodes(nodes)`` appends each node to the
+    list ``nodes`` as it makes it (so that those made before one that cannot start are
+    destroyed too). Until Ctrl-C or SIGTERM (exit 0); a node that cannot start for bad
+    input, or a callback that raises ValueError, prints one line ``<program>: error:
+    <why>`` and exits 1.
+    """
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    signal.signal(signal.SIGTERM, _interrupt)
-    node = None
+    # Ctrl-C and SIGTERM only ask: the loop ends after the callback in progress. A handler
+    # that raised would raise inside whatever runs, a message being taken in rclpy's C++
+    # among them, and turn into a RuntimeError there.
+    asked = []
+    for number in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(number, lambda _number, _frame: asked.append(_number))
+    nodes = []
     try:
-        node = make_node()
+        make_nodes(nodes)
         spinner = EXECUTORS[executor]()
-        spinner.add_node(node)
+        for node in nodes:
+            spinner.add_node(node)
         # Not spin(): its wait has no timeout, and a Python signal handler runs only when
         # the wait returns. A node whose timers run on a stopped /clock (use_sim_time, the
         # simulator gone) would never wake, and would ignore SIGTERM.
-        while rclpy.ok():
+        while rclpy.ok() and not asked:
             spinner.spin_once(timeout_sec=SIGNAL_POLL)
     except ValueError as error:  # includes ConfigError: a bad file or parameter
         print(f"{program}: error: {error}", file=sys.stderr)
@@ -69,7 +83,8 @@ def run(make_node, program: str, args=None, executor: str = "single") -> int:
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
-        if node is not None:
+        for node in reversed(nodes):
             node.destroy_node()
         rclpy.try_shutdown()
     return 0
+

@@ -187,6 +187,28 @@ class PyBulletWorld:
         t[:3, 3] = position
         return t
 
+    def render(self, eye, target, width: int = 960, height: int = 720,
+               fov: float = 45.0) -> np.ndarray:
+        """The cell as a camera at ``eye`` looking at ``target`` sees it (world, m; world
+        z up in the image, or world x for a camera looking straight down), by pybullet's
+        tiny renderer (no display needed).
+
+        Returns
+        -------
+        numpy.ndarray, shape (height, width, 3), uint8
+            The RGB image.
+        """
+        eye, target = np.asarray(eye, dtype=float), np.asarray(target, dtype=float)
+        sight = (target - eye) / np.linalg.norm(target - eye)
+        up = [0.0, 0.0, 1.0] if abs(sight[2]) < 0.99 else [1.0, 0.0, 0.0]   # looking down
+        view = pybullet.computeViewMatrix(eye.tolist(), target.tolist(), up, **self._call)
+        projection = pybullet.computeProjectionMatrixFOV(fov, width / height, 0.05, 10.0,
+                                                         **self._call)
+        _, _, rgba, _, _ = pybullet.getCameraImage(
+            width, height, view, projection, renderer=pybullet.ER_TINY_RENDERER,
+            **self._call)
+        return np.reshape(np.asarray(rgba, dtype=np.uint8), (height, width, 4))[:, :, :3]
+
     def close(self) -> None:
         if self.client >= 0:
             try:

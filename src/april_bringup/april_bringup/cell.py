@@ -1,0 +1,192 @@
+"""``cell``: the whole APRIL cell from one configuration file.
+
+Run: ``ros2 run april_bringup cell [--config FILE] [--scene NAME_OR_FILE] [--seed N]
+[--processes]`` (here: ``april run april_bringup cell ...``). It reads
+config/cell.yaml of april_bringup (april_bringup.cell_config), checks the scene, and
+starts the simulator, the compliance controller, the sensing server, the recognition node
+and the Recognize server: in this one process on one executor, or with ``--processes``
+each in a process of its own, which it supervises. Ctrl-C or SIGTERM ends every node
+(exit 0); a bad file, a domain where another cell already runs, or a node that ends on
+its own stop the cell with one line saying why (exit 1).
+"""
+
+import argparse
+import importlib
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import rclpy
+import yaml
+from rclpy.context import Context
+from rclpy.parameter import Parameter
+from rclpy.utilities import remove_ros_args
+
+from april_bringup.cell_config import NODES, CellConfig, load_cell_config, node_parameters
+from april_description.config_file import ConfigError, share_file
+from april_description.models import load_models
+from april_ros.run_node import run_nodes
+from april_sim import sim_node
+from april_sim.scene import load_scene
+from april_sim.sim_node import scene_path
+
+PROGRAM = "cell"
+#: How long the cell listens for other APRIL nodes in its domain before it starts (s).
+DISCOVERY_WAIT = 1.5
+#: How long a node process is given to end after SIGTERM (s).
+STOP_WAIT = 10.0
+
+
+def default_config() -> str:
+    return share_file("april_bringup", __file__, "config", "cell.yaml")
+
+
+def parse(argv) -> argparse.Namespace:
+    parser = argparse.ArgumentParser(prog=PROGRAM, description=__doc__.splitlines()[0])
+    parser.add_argument("--config", help="a cell file (default: april_bringup's "
+                                         "config/cell.yaml)")
+    parser.add_argument("--scene", help="a scene of april_sim by name, or a scene file")
+    parser.add_argument("--seed", type=int, help="the simulator's seed")
+    parser.add_argument("--processes", action="store_true", default=None,
+                        help="each node in a process of its own, supervised")
+    return parser.parse_args(argv)
+
+
+def configure(argv) -> tuple:
+    """``(config, parameters by node)`` from the command line, the file and the scene;
+    raises ConfigError naming what is wrong."""
+    args = parse(argv)
+    config = load_cell_config(args.config or default_config(), args.scene, args.seed,
+                              args.processes)
+    path = Path(scene_path(config.scene))
+    if not path.is_file():
+        scenes = share_file("april_sim", sim_node.__file__, "config", "scenes")
+        known = ", ".join(sorted(p.stem for p in Path(scenes).glob("*.yaml")))
+        raise ConfigError(f"{config.file}: scene: {config.scene!r} is neither a scene of "
+                          f"april_sim ({known}) nor a file")
+    scene = load_scene(load_models(), path)
+    return config, node_parameters(config, float(scene.table.height))
+
+
+def others_in_domain(context: Context | None = None, wait: float = DISCOVERY_WAIT) -> list:
+    """The APRIL nodes (named ``april_*``) already running in this domain."""
+    node = rclpy.create_node("april_cell_probe", context=context,
+                             start_parameter_services=False)
+    try:
+        deadline = time.monotonic() + wait
+        found = set()
+        while time.monotonic() < deadline:
+            found |= {name for name, _ in node.get_node_names_and_namespaces()
+                      if name.startswith("april_") and name != "april_cell_probe"}
+            time.sleep(0.1)
+        return sorted(found)
+    finally:
+        node.destroy_node()
+
+
+def _domain_error(names: list) -> str:
+    domain = os.environ.get("ROS_DOMAIN_ID", "0")
+    return (f"ROS domain {domain} already runs {', '.join(names)} (another cell?): stop it "
+            "or give this one another ROS_DOMAIN_ID")
+
+
+def make_nodes(config: CellConfig, parameters: dict, nodes: list) -> None:
+    """Make the nodes of ``config`` (after rclpy.init), appending each to ``nodes``."""
+    for name in config.nodes:
+        module, cls, _ = NODES[name]
+        make_node = getattr(importlib.import_module(module), cls)
+        nodes.append(make_node(parameter_overrides=[
+            Parameter(k, value=v) for k, v in parameters[name].items()]))
+
+
+def in_one_process(config: CellConfig, parameters: dict, argv: list) -> int:
+    """Every node in this process, on the configured executor; ``argv`` the command line
+    (its ROS arguments, ``--ros-args ...``, go to rclpy.init)."""
+
+    def make(nodes):
+        others = others_in_domain()
+        if others:
+            raise ValueError(_domain_error(others))
+        make_nodes(config, parameters, nodes)
+        nodes[0].get_logger().info(
+            f"cell up: {', '.join(config.nodes)} in one process ({config.executor} "
+            f"executor), scene {config.scene}, seed {config.seed}, {config.time_mode}")
+
+    return run_nodes(make, PROGRAM, args=argv, executor=config.executor)
+
+
+def command(name: str, parameters: dict) -> list:
+    """The command line of node ``name`` in a process of its own."""
+    module = NODES[name][0]
+    out = [sys.executable, "-m", module, "--ros-args"]
+    for key, value in parameters.items():
+        out += ["-p", f"{key}:={yaml.safe_dump(value, default_flow_style=True).strip()}"
+                      .replace("\n...", "")]
+    return out
+
+
+def in_processes(config: CellConfig, parameters: dict) -> int:
+    """Each node in a process of its own; the cell ends with the first that ends."""
+    rclpy.init(args=[PROGRAM])
+    try:
+        others = others_in_domain()
+    finally:
+        rclpy.try_shutdown()
+    if others:
+        print(f"{PROGRAM}: error: {_domain_error(others)}", file=sys.stderr)
+        return 1
+    asked = []                       # a signal came: end every node
+    for number in (signal.SIGTERM, signal.SIGINT):
+        signal.signal(number, lambda _n, _f: asked.append(True))
+    children = {}
+    status = 0
+    try:
+        for name in config.nodes:
+            children[name] = subprocess.Popen(command(name, parameters[name]))
+        print(f"{PROGRAM}: {', '.join(f'{n} (pid {p.pid})' for n, p in children.items())}; "
+              f"scene {config.scene}, seed {config.seed}, {config.time_mode}", flush=True)
+        while not asked:
+            ended = [(n, p) for n, p in children.items() if p.poll() is not None]
+            if ended:
+                name, proc = ended[0]
+                print(f"{PROGRAM}: error: node {name} (pid {proc.pid}) ended with status "
+                      f"{proc.returncode}; stopping the cell", file=sys.stderr, flush=True)
+                status = 1
+                break
+            time.sleep(0.1)
+    finally:
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)
+        for proc in children.values():
+            if proc.poll() is None:
+                proc.terminate()
+        for name, proc in children.items():
+            try:
+                proc.wait(STOP_WAIT)
+            except subprocess.TimeoutExpired:
+                print(f"{PROGRAM}: node {name} (pid {proc.pid}) ignored SIGTERM; killed",
+                      file=sys.stderr)
+                proc.kill()
+                proc.wait()
+                status = 1
+    return status
+
+
+def main(args=None) -> int:
+    """``ros2 run april_bringup cell``."""
+    argv = sys.argv if args is None else [PROGRAM, *args]
+    try:
+        config, parameters = configure(remove_ros_args(argv)[1:])
+    except ConfigError as error:
+        print(f"{PROGRAM}: error: {error}", file=sys.stderr)
+        return 1
+    if config.processes:
+        return in_processes(config, parameters)
+    return in_one_process(config, parameters, argv)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

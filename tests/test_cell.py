@@ -1,0 +1,179 @@
+"""The cell executable (april_bringup.cell): its configuration, a recognition through it
+in one process, its supervision of separate processes, and its refusals (a bad file, an
+unknown scene, a domain another cell runs in)."""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+import yaml
+from action_msgs.msg import GoalStatus
+from rclpy.action import ActionClient
+
+from april_bringup.active import one_object_scene
+from april_bringup.cell import default_config
+from april_bringup.cell_config import NODES, CellConfig, load_cell_config, node_parameters
+from april_description import names
+from april_description.config_file import ConfigError, share_file
+from april_interfaces.action import Recognize
+from april_sim import scene as scenes
+
+BASE = share_file("april_sim", scenes.__file__, "config", "scenes", "default.yaml")
+
+
+def write(tmp_path, text: str):
+    path = tmp_path / "cell.yaml"
+    path.write_text(text)
+    return path
+
+
+def test_the_packaged_cell_file_starts_every_node_in_one_process():
+    config = load_cell_config(default_config())
+    assert config.nodes == tuple(NODES) and not config.processes
+    assert (config.scene, config.seed, config.time_mode) == ("default", 1, "synchronous")
+    overridden = load_cell_config(default_config(), scene="plane_far", seed=7, processes=True)
+    assert (overridden.scene, overridden.seed, overridden.processes) == ("plane_far", 7, True)
+
+
+def test_each_node_gets_the_scene_the_clock_and_the_table():
+    config = CellConfig(scene="plane_far", seed=3, nodes=("sim", "sensing", "recognize"),
+                        parameters={"sensing": {"speed": 0.04}})
+    params = node_parameters(config, 0.25)
+    assert params == {
+        "sim": {"scene_file": "plane_far", "seed": 3, "time_mode": "synchronous"},
+        "sensing": {"use_sim_time": True, "speed": 0.04},
+        "recognize": {"support_height": 0.25},
+    }
+
+
+@pytest.mark.parametrize(("text", "message"), [
+    ("scene: [", "cannot read the cell file"),
+    ("- a list", "a cell file is a mapping of scene, seed"),
+    ("sceen: default", "unknown field(s) sceen; the fields are scene, seed"),
+    ("seed: -1", "seed: an integer >= 0, got -1"),
+    ("seed: true", "seed: an integer >= 0, got True"),
+    ("time_mode: fast", "time_mode: one of synchronous, lockstep, realtime, got 'fast'"),
+    ("executor: async", "executor: one of single, multi, events, got 'async'"),
+    ("nodes: [sim, planner]", "nodes: unknown node(s) planner; the nodes are sim, "),
+    ("nodes: [sim, sim]", "nodes: a node is named twice"),
+    ("nodes: []", "nodes: a list of some of sim, controller"),
+    ("processes: 2", "processes: true or false, got 2"),
+    ("parameters: {planner: {a: 1}}", "parameters: unknown node(s) planner"),
+    ("parameters: {sim: 3}", "parameters: a mapping from node names to mappings"),
+])
+def test_a_bad_cell_file_is_refused_naming_the_file_and_the_field(tmp_path, text, message):
+    path = write(tmp_path, text)
+    with pytest.raises(ConfigError) as info:
+        load_cell_config(path)
+    assert str(info.value).startswith(f"{path}: ") and message in str(info.value)
+
+
+def cell_command(*args) -> list:
+    return [sys.executable, "-m", "april_bringup.cell", *args]
+
+
+def start(ros, tmp_path, *args):
+    """The cell as a process of this test (its output to a file: its nodes log a lot)."""
+    out = open(tmp_path / f"cell-{len(ros.processes)}.log", "w")   # noqa: SIM115
+    proc = subprocess.Popen(cell_command(*args), env=ros.env, stdout=out,
+                            stderr=subprocess.STDOUT, text=True)
+    ros.processes.append(proc)
+    return proc
+
+
+def log_of(tmp_path, index: int) -> str:
+    return (tmp_path / f"cell-{index}.log").read_text()
+
+
+def one_object(tmp_path, seed: int):
+    path = tmp_path / "scene.yaml"
+    path.write_text(yaml.safe_dump(one_object_scene(BASE, seed)))
+    return path
+
+
+def stopped_within(proc, seconds: float) -> int | None:
+    try:
+        return proc.wait(seconds)
+    except subprocess.TimeoutExpired:
+        return None
+
+
+def test_a_recognition_through_the_cell_in_one_process_then_a_clean_stop(ros, tmp_path):
+    """Seed 1's tall box; the goal sent as soon as the Recognize server answers (the
+    other nodes may not be up yet: the servers wait for what they need)."""
+    proc = start(ros, tmp_path, "--scene", str(one_object(tmp_path, 1)), "--seed", "1")
+    probe = ros.node("probe")
+    client = ActionClient(probe, Recognize, names.RECOGNIZE)
+    assert client.wait_for_server(timeout_sec=30.0), log_of(tmp_path, 0)
+    sent = ros.result(client.send_goal_async(Recognize.Goal()), 10.0, "the acceptance")
+    answer = ros.result(sent.get_result_async(), 110.0, "the recognition")
+    assert answer.status == GoalStatus.STATUS_SUCCEEDED, answer.result.message
+    assert answer.result.hypotheses[0].model == "tall_box"
+    proc.send_signal(signal.SIGTERM)
+    assert stopped_within(proc, 10.0) == 0, log_of(tmp_path, 0)
+    assert "cell up: sim, controller, sensing, recognition, recognize in one process" in \
+        log_of(tmp_path, 0)
+
+
+def started_in_processes(ros, tmp_path, probe) -> tuple:
+    """A cell in processes, up to its sensing server: (process, pids by node, log index)."""
+    index = len(ros.processes)
+    proc = start(ros, tmp_path, "--processes", "--scene", "plane_far")
+    deadline = time.monotonic() + 30.0
+    while "(pid " not in log_of(tmp_path, index) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    first = log_of(tmp_path, index)
+    pids = {name: int(first.split(f"{name} (pid ")[1].split(")")[0]) for name in NODES}
+    ros.wait_for(lambda: {"april_sensing_server", "april_recognize_server"} <= {
+        n for n, _ in probe.get_node_names_and_namespaces()}, 30.0, "the servers")
+    return proc, pids, index
+
+
+def gone(pids) -> bool:
+    """Whether none of the processes ``pids`` is left (the cell reaped each)."""
+    for pid in pids.values():
+        try:
+            os.kill(pid, 0)
+        except ProcessLookupError:
+            continue
+        return False
+    return True
+
+
+def test_the_cell_in_processes_ends_on_sigterm_and_when_a_node_dies(ros, tmp_path):
+    probe = ros.node("probe")
+    proc, pids, index = started_in_processes(ros, tmp_path, probe)
+    proc.send_signal(signal.SIGTERM)                         # a clean stop
+    assert stopped_within(proc, 15.0) == 0, log_of(tmp_path, index)
+    assert gone(pids)
+    ros.wait_for(lambda: not any(n.startswith("april_") and n != "april_cell_probe" for n, _
+                                 in probe.get_node_names_and_namespaces()), 20.0,
+                 "the nodes to leave the graph")
+    proc, pids, index = started_in_processes(ros, tmp_path, probe)
+    os.kill(pids["sensing"], signal.SIGKILL)                # a node dies
+    assert stopped_within(proc, 15.0) == 1, log_of(tmp_path, index)
+    assert f"cell: error: node sensing (pid {pids['sensing']}) ended with status -9; " \
+           "stopping the cell" in log_of(tmp_path, index)
+    assert gone(pids)                                       # every other node ended too
+
+
+def test_an_unknown_scene_or_a_domain_in_use_ends_the_cell_with_one_line(ros, tmp_path):
+    out = subprocess.run(cell_command("--scene", "nosuch"), env=ros.env, capture_output=True,
+                         text=True, timeout=60)
+    assert out.returncode == 1
+    assert "scene: 'nosuch' is neither a scene of april_sim (default, plane_far" in out.stderr
+    assert "Traceback" not in out.stderr
+    first = start(ros, tmp_path, "--scene", "plane_far", "--seed", "2")
+    probe = ros.node("probe")
+    ros.wait_for(lambda: "april_cell_sim" in {n for n, _ in
+                                              probe.get_node_names_and_namespaces()},
+                 30.0, "the first cell")
+    out = subprocess.run(cell_command("--scene", "plane_far"), env=ros.env,
+                         capture_output=True, text=True, timeout=60)
+    assert out.returncode == 1, out.stderr
+    assert f"cell: error: ROS domain {ros.domain_id} already runs april_cell_sim" in out.stderr
+    first.send_signal(signal.SIGTERM)
+    assert stopped_within(first, 10.0) == 0

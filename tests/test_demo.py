@@ -1,0 +1,94 @@
+"""The demo (april_bringup.demo), end to end: seed 1's tall box recognized and located
+within 3 sigma; the pictures, the bag and the result it leaves; its markers; and the
+pure parts (the error in sigmas, the bag writer) on their own."""
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import yaml
+from rclpy.serialization import serialize_message
+from rosbags.highlevel import AnyReader
+from std_msgs.msg import String
+
+import april_spmodel as sp
+from april_bringup.demo import error_in_sigmas
+from april_bringup.markers import cell_markers
+from april_bringup.record import write_bag
+from april_description.models import load_models
+from april_ros import messages
+
+
+def test_the_demo_recognizes_seed_1s_object_and_leaves_its_record(ros, tmp_path):
+    out = subprocess.run([sys.executable, "-m", "april_bringup.demo", "--seed", "1",
+                          "--out", str(tmp_path / "demo")], env=ros.env, capture_output=True,
+                         text=True, timeout=110)
+    assert out.returncode == 0, out.stdout[-3000:] + out.stderr[-3000:]
+    text = out.stdout
+    assert "sensing plane face_1 of box" in text and "why: " in text
+    assert "result: recognized: tall_box" in text
+    assert "model tall_box (the object is a tall_box)" in text and ": within" in text
+    folder = tmp_path / "demo"
+    for picture in ("cell.png", "scene.png", "hypotheses.png"):
+        assert (folder / picture).stat().st_size > 10_000, picture
+    result = yaml.safe_load((folder / "result.yaml").read_text())
+    assert result["model"] == result["seed_object"] == "tall_box"
+    assert result["within_3_sigma"] and result["nees"] < 19.8
+    with AnyReader([folder / "run"]) as reader:
+        topics = {c.topic: c.msgcount for c in reader.connections}
+        assert topics["/april/features"] >= 1 and topics["/april/markers"] >= 1
+        assert topics["/april/tool_pose"] > 100
+        assert sum(topics.values()) == sum(result["bag_messages"].values())
+        features = [c for c in reader.connections if c.topic == "/april/features"]
+        first = next(reader.messages(connections=features))
+        feature = reader.deserialize(first[2], first[0].msgtype)
+        assert feature.kind == 2 and feature.id >= 1              # a plane, the top
+
+
+def test_the_error_in_sigmas_takes_the_nearest_symmetric_frame():
+    """A box answered half a turn from the truth, 1 sigma off in x: the half-turn
+    symmetry brings it to NEES 1 and +1 sigma (the error in the answer's frame)."""
+    cov = np.diag([0.01**2] * 3 + [0.02**2] * 3)
+    truth = np.array([0.6, 0.0, 0.2, 0.0, 0.0, 0.3])
+    answer = sp.oplus(truth, [0, 0, 0, 0, 0, np.pi])
+    answer = sp.oplus(answer, [-0.01, 0, 0, 0, 0, 0])        # 1 sigma along its own x
+    half_turn = sp.location_to_matrix(np.array([0, 0, 0, 0, 0, np.pi]))
+    nees, sigmas = error_in_sigmas(truth, answer, cov, [np.eye(4), half_turn])
+    assert nees == pytest.approx(1.0, rel=1e-9)
+    np.testing.assert_allclose(sigmas, [1, 0, 0, 0, 0, 0], atol=1e-9)
+    alone, _ = error_in_sigmas(truth, answer, cov, [np.eye(4)])
+    assert alone > 1000.0                                      # half a turn is 157 sigma
+
+
+def test_the_bag_keeps_every_message_in_time_order(tmp_path):
+    kept = [("/b", "std_msgs/msg/String", 20, serialize_message(String(data="second"))),
+            ("/a", "std_msgs/msg/String", 10, serialize_message(String(data="first")))]
+    assert write_bag(tmp_path / "bag", kept) == {"/b": 1, "/a": 1}
+    with AnyReader([tmp_path / "bag"]) as reader:
+        read = [(c.topic, t, reader.deserialize(raw, c.msgtype).data)
+                for c, t, raw in reader.messages()]
+    assert read == [("/a", 10, "first"), ("/b", 20, "second")]
+
+
+def test_markers_clear_then_draw_objects_hypotheses_and_features():
+    library = load_models()
+    shapes = {n: (m.vertices, tuple(f.vertices for f in m.faces))
+              for n, m in library.models.items()}
+    x = np.array([0.6, 0.0, 0.2, 0.0, 0.0, 0.3])
+    box = library["box"]
+    markers = cell_markers(messages.stamp(1.0), shapes, [("box", x)],
+                           [("box", 0.7, x), ("tall_box", 0.3, x)],
+                           [(2, sp.oplus(x, [0, 0, box.height, 0, 0, 0]),
+                             np.diag([1e-6, 4e-6, 9e-6, 1e-4, 1e-4, 1e-4]))]).markers
+    assert markers[0].action == markers[0].DELETEALL
+    assert [(m.ns, m.type) for m in markers[1:]] == [
+        ("objects", 11), ("hypotheses", 11), ("hypotheses", 9), ("hypotheses", 11),
+        ("hypotheses", 9), ("features", 2), ("features", 0)]
+    triangles = sum(len(f.vertices) - 2 for f in box.faces)
+    assert len(markers[1].points) == 3 * triangles
+    assert markers[3].text == "box 0.70"
+    ellipsoid = markers[6]                          # 3-sigma: 6 std across, sorted axes
+    np.testing.assert_allclose(sorted([ellipsoid.scale.x, ellipsoid.scale.y,
+                                       ellipsoid.scale.z]), [0.006, 0.012, 0.018],
+                               rtol=1e-6)
