@@ -14,10 +14,39 @@ from april_description.models import load_models
 from april_recognition import cli
 from april_recognition import synthetic as syn
 from april_recognition.files import load_query, query_text
-from april_recognition.location import Locator
-from april_recognition.models import compile_library
-from april_recognition.recognizer import Recognizer, _values
-from april_recognition.sensed import Footprint, InputError, Support, sensed_feature
+from april_recognition.location import (
+    Locator,
+    _align,
+    _any_normal,
+    _kabsch,
+    _rotations,
+    _spanning,
+    _turned_to_yaw,
+    _wrap_half_turn,
+    _yaw,
+    clutter_density,
+)
+from april_recognition.models import _angles, compile_library
+from april_recognition.recognizer import (
+    Hypothesis,
+    Recognizer,
+    _keep,
+    _kind_key,
+    _length_std,
+    _one_dof,
+    _sensed_pairs,
+    _values,
+    _within,
+)
+from april_recognition.sensed import (
+    KIND_BY_NAME,
+    Footprint,
+    InputError,
+    SensedFeature,
+    Support,
+    footprint,
+    sensed_feature,
+)
 
 LIBRARY = load_models()
 MODELS = compile_library(LIBRARY)
@@ -382,3 +411,928 @@ def test_a_malformed_model_file_is_refused_naming_it(tmp_path, rng, capsys):
 def test_a_query_file_that_is_no_file_is_refused():
     with pytest.raises(ConfigError, match="cannot read"):
         load_query("/nonexistent/query.yaml")
+
+
+# --- the recognizer's parts, on exact features of the box ----------------------------------
+
+#: The box (16 x 12 x 6 cm, its frame at the centre of its base) on the table, where the
+#: exact features below put it.
+BOX_POSE = np.array([0.6, 0.05, 0.20, 0.0, 0.0, 0.4])
+BOX_FOOTPRINT = Footprint(0.6, 0.05, 0.4, FOOTPRINT_COV)
+Q1 = float(chi2.ppf(0.99, 1))
+
+
+def exact_feature(name, std=None, move=None, model="box", pose=BOX_POSE) -> SensedFeature:
+    """Model feature ``name`` at ``pose``, without noise, with the covariance diag(std^2)
+    (the kind's synthetic one by default); ``move`` (6,), in the feature's own frame."""
+    model = MODELS[model]
+    f = model.features[model.index[name]]
+    std = syn.STD[f.kind] if std is None else np.asarray(std, dtype=float)
+    x = sp.oplus(pose, f.x)
+    if move is not None:
+        x = sp.oplus(x, move)
+    return SensedFeature(f.kind, x, np.diag(std**2))
+
+
+def turned(f, axis, angle) -> SensedFeature:
+    """``f`` turned by ``angle`` about the world ``axis`` through its origin."""
+    r = sp.rotation_vector_to_matrix(angle * np.asarray(axis, dtype=float))
+    x = np.r_[f.x[:3], sp.rotation_to_angles(r @ sp.angles_to_rotation(f.x[3:]))]
+    return SensedFeature(f.kind, x, f.cov, f.length, f.support_points)
+
+
+def shifted(f, d) -> SensedFeature:
+    """``f`` moved by ``d`` (3,), world."""
+    return SensedFeature(f.kind, np.r_[f.x[:3] + d, f.x[3:]], f.cov, f.length,
+                         f.support_points)
+
+
+def names_of(model, mask, kind) -> set:
+    return {model.features[i].name for i in model.by_kind[kind] if mask[i]}
+
+
+def box_edges(horizontal: bool, z=None, along=None) -> set:
+    """The box's edges, horizontal or vertical, at model height ``z``, along model x or y."""
+    box = MODELS["box"]
+    out = set()
+    for i in box.by_kind[sp.EDGE]:
+        f = box.features[i]
+        u = sp.angles_to_rotation(f.x[3:])[:, 0]
+        if (abs(u[2]) < 1e-9) != horizontal:
+            continue
+        if z is not None and abs(f.x[2] - z) > 1e-9:
+            continue
+        if along is not None and abs(abs(u[along]) - 1.0) > 1e-9:
+            continue
+        out.add(f.name)
+    return out
+
+
+def test_the_recognizers_settings_are_checked_and_its_gates_tabled():
+    for gate in (0.0, 1.0, 1.5):
+        with pytest.raises(ValueError) as error:
+            Recognizer(MODELS, gate=gate)
+        assert str(error.value) == f"gate must be in (0, 1), got {gate}"
+    with pytest.raises(ValueError) as error:
+        Recognizer(MODELS, max_nulls=-1)
+    assert str(error.value) == "max_nulls must be >= 0, got -1"
+    assert (RECOGNIZER.gate, RECOGNIZER.max_nulls, RECOGNIZER.workspace,
+            RECOGNIZER.max_hypotheses) == (0.99, 2, 1.0, 20)
+    r = Recognizer(MODELS, gate=0.95, max_nulls=0, workspace=2.0, max_hypotheses=3)
+    assert (r.gate, r.max_nulls, r.workspace, r.max_hypotheses) == (0.95, 0, 2.0, 3)
+    assert r.models == MODELS and r.models is not MODELS
+    assert sorted(r.gates) == [1, 2, 3, 4, 5, 6]
+    for k, g in r.gates.items():
+        assert g == pytest.approx(chi2.ppf(0.95, k), rel=1e-12)
+    # The gate of d dof at index d, for d up to 399; none (inf) for 0 dof.
+    assert r.thresholds.shape == (400,) and r.thresholds[0] == np.inf
+    np.testing.assert_allclose(r.thresholds[1:], chi2.ppf(0.95, np.arange(1, 400)), rtol=1e-12)
+
+
+def test_the_test_quantile_is_bonferronis_over_a_querys_tests():
+    """M = one test per constraint of each pair of sensed features + 4 unary tests per
+    feature; each at the 1-dof quantile 1 - (1 - gate) / M, M at least 1."""
+    assert RECOGNIZER.test_quantile([], {}) == pytest.approx(chi2.ppf(0.99, 1), rel=1e-12)
+    one = [exact_feature("face_1")]
+    assert RECOGNIZER.test_quantile(one, {}) == pytest.approx(chi2.ppf(1 - 0.01 / 4, 1),
+                                                              rel=1e-12)
+    three = [exact_feature("vertex_4"), exact_feature("vertex_5"), exact_feature("face_1")]
+    pairs = _sensed_pairs(three)     # a distance and two signed distances: 3 + 4 * 3 = 15
+    assert sum(len(v) for v in pairs.values()) == 3
+    assert RECOGNIZER.test_quantile(three, pairs) == pytest.approx(
+        chi2.ppf(1 - 0.01 / 15, 1), rel=1e-12)
+
+
+def test_the_pair_tables_are_keyed_later_kind_first():
+    P, E, V = sp.PLANE, sp.EDGE, sp.VERTEX
+    expected = {(P, P): ((P, P), False), (E, E): ((E, E), False), (V, V): ((V, V), False),
+                (E, P): ((E, P), False), (P, E): ((E, P), True),
+                (V, P): ((V, P), False), (P, V): ((V, P), True),
+                (V, E): ((V, E), False), (E, V): ((V, E), True)}
+    for (a, b), want in expected.items():
+        assert _kind_key(a, b) == want
+        assert want[0] in MODELS["box"].pairs
+
+
+def test_the_small_helpers_compute_what_they_say():
+    # An edge's length std: sqrt(2 * the mean of its two across variances), at least 1e-6 m.
+    edge = SensedFeature(sp.EDGE, GOOD_X, np.diag([0, 4e-6, 2e-6, 0, 0, 0]))
+    assert _length_std(edge) == pytest.approx(np.sqrt(6e-6), rel=1e-12)
+    assert _length_std(SensedFeature(sp.EDGE, GOOD_X, np.zeros((6, 6)))) == \
+        pytest.approx(np.sqrt(2e-12), rel=1e-12)
+    # The 2-dof gate is the 1-dof gate at the same confidence; 0 is 0.
+    assert _one_dof(chi2.ppf(0.99, 2)) == pytest.approx(chi2.ppf(0.99, 1), rel=1e-9)
+    assert _one_dof(0.0) == 0.0
+    # Whether the second pairing makes every pairing the first makes, and more.
+    assert _within((0, None), (0, 1)) and _within((None, None), (0, 1))
+    assert not _within((0, 1), (0, 1)) and not _within((0, 1), (0, None))
+    assert not _within((1, None), (0, 1)) and not _within((None, 2), (0, 1))
+
+
+def test_the_sensed_values_of_each_pair_of_kinds(rng):
+    """Exact values by hand: the plane z = 0 (normal +z), vertices, an edge along x."""
+    cov = np.diag([1e-6] * 6)
+    plane = SensedFeature(sp.PLANE, np.zeros(6), cov)
+    high = SensedFeature(sp.PLANE, np.array([0.0, 0.0, 0.05, 0.0, 0.0, 0.0]), cov)
+    tilted = SensedFeature(sp.PLANE, np.array([0.0, 0.0, 0.05, np.radians(20), 0.0, 0.0]),
+                           cov)
+    wall = SensedFeature(sp.PLANE, np.array([0.0, 0.0, 0.0, np.pi / 2, 0.0, 0.0]), cov)
+    edge = SensedFeature(sp.EDGE, np.array([0.0, 0.1, 0.3, 0.0, 0.0, 0.0]), cov)
+    edge2 = SensedFeature(sp.EDGE, np.array([0.0, 0.1, 0.35, 0.0, 0.0, np.radians(20)]), cov)
+    v0 = SensedFeature(sp.VERTEX, np.zeros(6), cov)
+    v1 = SensedFeature(sp.VERTEX, np.array([0.3, 0.4, -0.2, 0.0, 0.0, 0.0]), cov)
+    P, E, V = sp.PLANE, sp.EDGE, sp.VERTEX
+
+    def check(key, a, b, want: dict):
+        got = _values(key, a, b)
+        assert set(got) == set(want)
+        for name, (value, at) in want.items():
+            assert got[name][0] == pytest.approx(value, abs=1e-9), name
+            assert got[name][1] > 0 and set(got[name][2]) == set(at), name
+
+    check((P, P), plane, high, {"angle": (0.0, {0.0, np.pi}), "distance": (0.05, set())})
+    # 20 degrees apart: still parallel for the sensed distance (to 30 degrees)
+    assert set(_values((P, P), plane, tilted)) == {"angle", "distance"}
+    assert _values((P, P), plane, tilted)["angle"][0] == pytest.approx(np.radians(20))
+    check((P, P), plane, wall, {"angle": (np.pi / 2, {0.0, np.pi})})
+    check((E, E), edge, edge2, {"angle": (np.radians(20), {0.0}), "distance": (0.05, set())})
+    check((E, P), edge, plane, {"angle": (np.pi / 2, {0.0}), "signed distance": (0.3, set())})
+    check((V, P), v1, plane, {"signed distance": (-0.2, set())})
+    check((V, E), v0, edge, {"distance": (np.hypot(0.1, 0.3), {0.0})})
+    check((V, V), v0, v1, {"distance": (np.sqrt(0.29), set())})
+    # The 2-dof tests at 0 (and pi) are the misalignments' 1-dof equivalents.
+    d2 = sp.misalignment_between_planes(plane.x, plane.cov, tilted.x, tilted.cov)
+    assert _values((P, P), plane, tilted)["angle"][2][0.0] == pytest.approx(_one_dof(d2))
+    d2 = sp.misalignment_between_planes(plane.x, plane.cov, tilted.x, tilted.cov,
+                                        antiparallel=True)
+    assert _values((P, P), plane, tilted)["angle"][2][np.pi] == pytest.approx(_one_dof(d2))
+    # Every pair of a query, i < k, the later kind first.
+    pairs = _sensed_pairs([v1, plane, edge])
+    assert sorted(pairs) == [(0, 1), (0, 2), (1, 2)]
+    assert set(pairs[0, 2]) == {"distance"}
+    assert pairs[0, 1]["signed distance"][0] == pytest.approx(-0.2)
+    assert pairs[1, 2]["signed distance"][0] == pytest.approx(0.3)     # the edge's, swapped
+    assert pairs[1, 2]["angle"][0] == pytest.approx(np.pi / 2)
+
+
+def test_the_tree_expands_the_nodes_it_says():
+    """One top face of the box: with the footprint and the support, one located start (the
+    box's half turn makes yaw and yaw + pi one), the root, its one candidate (the top) and
+    the null child when allowed; without them, the root, one child per orbit of the box's
+    planes under its symmetries (top/base, +-y, +-x: 3) and the null child."""
+    top = [exact_feature("face_1")]
+    for nulls, located, free in ((0, 2, 4), (1, 3, 5), (2, 3, 5)):
+        r = Recognizer(MODELS, max_nulls=nulls)
+        result = r.recognize(top, BOX_FOOTPRINT, TABLE, models=["box"])
+        assert result.nodes_expanded == located
+        assert {h.model for h in result.hypotheses} == {"box"}
+        assert r.recognize(top, models=["box"]).nodes_expanded == free
+    assert 0.0 < result.seconds < 10.0
+
+
+def test_the_support_alone_merges_only_the_symmetries_that_keep_the_base_down():
+    """The T block's other symmetry turns it over: on the table, a sensed side face may be
+    each of its eight side faces, eight interpretations."""
+    model = MODELS["t_block"]
+    side = exact_feature("face_3", model="t_block")
+    locator = Locator(model, [side], None, TABLE)
+    leaves, _nodes = RECOGNIZER.search(model, [side], {}, locator)
+    sides = {model.features[i].name for i in model.by_kind[sp.PLANE]} - {"face_0", "face_1"}
+    assert sorted(model.features[p[0]].name for p, _ in leaves) == sorted(sides)
+
+
+def test_the_scores_are_the_laplace_evidence_by_hand():
+    """With the prior alone, the six measurements (footprint, support) fix the six dof of
+    the location: the evidence is that of the broad prior, -1/2 log det(2 pi I) =
+    -3 log(2 pi), for every model. A top face more measures what the support measures
+    (height, roll, pitch): -3 log(2 pi) - 1/2 log det(2 pi (R_support + R_face)); moved
+    up by 2 mm (its std and the height's 1 mm each), chi^2 = 4 / 2 less half that, and the
+    face's own Mahalanobis distance at the compromise is 1. (To 2e-3: the broad prior.)"""
+    alone = RECOGNIZER.recognize([], BOX_FOOTPRINT, TABLE)
+    assert len(alone.hypotheses) > len(LIBRARY.names())
+    for h in alone.hypotheses:
+        assert h.score == pytest.approx(-3 * np.log(2 * np.pi), abs=2e-3)
+        assert h.pairings == () and h.mahalanobis2 == 0.0
+    r_support = np.diag([TABLE.height_std**2] + [TABLE.tilt_std**2] * 2)
+    r_face = np.diag(syn.STD[sp.PLANE][[2, 3, 4]] ** 2)
+    expected = -3 * np.log(2 * np.pi) - 0.5 * np.linalg.slogdet(
+        2 * np.pi * (r_support + r_face))[1]
+    for dz, chi2_, face_d2 in ((0.0, 0.0, 0.0), (0.002, 2.0, 1.0)):
+        top = exact_feature("face_1", move=[0, 0, dz, 0, 0, 0])
+        result = RECOGNIZER.recognize([top], BOX_FOOTPRINT, TABLE, models=["box"])
+        assert len(result.hypotheses) == 1 and result.best.probability == 1.0
+        assert result.best.pairings == ("face_1",)
+        assert result.best.score == pytest.approx(expected - chi2_ / 2, abs=2e-3)
+        assert result.best.mahalanobis2 == pytest.approx(face_d2, abs=1e-6)
+
+
+def test_an_interpretation_passes_the_joint_gate_of_its_dof():
+    """The top face, the footprint and the support: 9 residuals, 6 taken by the location,
+    so the joint gate has 3 dof; a cost c lowers the score by c / 2 exactly."""
+    box = MODELS["box"]
+    sensed = [exact_feature("face_1")]
+    locator = Locator(box, sensed, BOX_FOOTPRINT, TABLE)
+    pairs = [(0, box.index["face_1"])]
+    x, cov, residuals, cost, prob = locator.locate(pairs)[0]
+    assert len(residuals) == 9
+    verify = RECOGNIZER._verified
+    clean = verify(box, sensed, (pairs[0][1],), pairs, locator, (x, cov, residuals, cost, prob))
+    for c in (RECOGNIZER.thresholds[3] - 1e-6, 0.5 * sum(RECOGNIZER.thresholds[2:4])):
+        hyp = verify(box, sensed, (pairs[0][1],), pairs, locator, (x, cov, residuals, c, prob))
+        assert hyp.score == pytest.approx(clean.score - (c - cost) / 2, rel=1e-12)
+        assert hyp.probability == 0.0 and hyp.pairings == ("face_1",)
+    assert verify(box, sensed, (pairs[0][1],), pairs, locator,
+                  (x, cov, residuals, RECOGNIZER.thresholds[3] + 1e-6, prob)) is None
+
+
+def test_a_joint_step_is_the_ekf_update_in_its_information_form():
+    """From the located start (footprint and support), the top face 1 mm high and turned
+    4 mrad: its squared distance is about (1 / sqrt(2))^2 + (4 / (5 sqrt(2)))^2 = 0.82 (it
+    and the support err alike), and the step is the EKF's, P' = (P^-1 + J^T R^-1 J)^-1;
+    a side face is far outside its gate."""
+    box = MODELS["box"]
+    sensed = [exact_feature("face_1", move=[0, 0, 0.001, 0.004, 0, 0])]
+    locator = Locator(box, sensed, BOX_FOOTPRINT, TABLE)
+    (state,) = RECOGNIZER._root_states(box, locator)
+    r, t, p, d2_sum, dof_sum = state
+    assert (d2_sum, dof_sum) == (0.0, 0)
+    top, side = box.index["face_1"], box.index["face_3"]
+    assert RECOGNIZER._joint(locator, 0, [], state) == []
+    children = RECOGNIZER._joint(locator, 0, [top, side], state)
+    assert [a for a, _ in children] == [top]
+    r1, t1, p1, d2, dof = children[0][1]
+    assert dof == 3 and d2 == pytest.approx(0.5 + 0.32, rel=0.02)
+    i, j = np.array([0]), np.array([top])
+    res = locator.pairing_residuals(sp.PLANE, i, j, r, t)[0]
+    jac = locator.pairing_jacobian(sp.PLANE, i, j, r, t)[0]
+    noise = locator.noise[0][0]
+    assert d2 == pytest.approx(res @ np.linalg.solve(noise + jac @ p @ jac.T, res), rel=1e-9)
+    info = np.linalg.inv(p) + jac.T @ np.linalg.solve(noise, jac)
+    np.testing.assert_allclose(p1, np.linalg.inv(info), rtol=1e-6, atol=1e-14)
+    np.testing.assert_array_equal(p1, p1.T)
+    step = -np.linalg.solve(info, jac.T @ np.linalg.solve(noise, res))
+    np.testing.assert_allclose(t1, t + r @ step[:3], atol=1e-12)
+    np.testing.assert_allclose(r1, r @ sp.rotation_vector_to_matrix(step[3:]), atol=1e-12)
+    # The running distance adds up; past 399 dof, the gate is that of 399.
+    gates = RECOGNIZER.thresholds
+    mid = 0.5 * (gates[398] + gates[399])
+    (a, (*_, total, dof)), = RECOGNIZER._joint(locator, 0, [top], (r, t, p, mid - d2, 400))
+    assert a == top and dof == 403 and total == pytest.approx(mid, rel=1e-12)
+    assert RECOGNIZER._joint(locator, 0, [top], (r, t, p, gates[399] - d2 + 1e-6, 400)) == []
+
+
+def test_the_unary_tests_bound_an_edges_length_and_a_faces_extent():
+    """A sensed length is a lower bound of the model edge's (16, 12 or 6 cm), to sqrt(q1)
+    of its std; the largest distance between a plane's support points, of the face's
+    (20 cm for the top and the base, less for the sides)."""
+    box = MODELS["box"]
+    edge = exact_feature(sorted(box_edges(True, 0.06, along=0))[0])
+    long_edges = {box.features[i].name for i in box.by_kind[sp.EDGE]
+                  if box.features[i].length > 0.15}
+    margin = np.sqrt(Q1) * _length_std(edge)
+    for length, want in ((0.1, {n for n in box_edges(True) | box_edges(False)
+                                if box.features[box.index[n]].length > 0.1}),
+                         (0.16 + 0.9 * margin, long_edges), (0.16 + 1.1 * margin, set()),
+                         (0.2, set())):
+        f = SensedFeature(sp.EDGE, edge.x, edge.cov, length)
+        ok = RECOGNIZER._unary(box, f, Q1)
+        assert names_of(box, ok, sp.EDGE) == want and ok.sum() == len(want)
+    top = exact_feature("face_1", std=[0.002, 0.002, 0.0015, 0.005, 0.005, 0.1])
+    margin = np.sqrt(Q1) * np.sqrt(2) * 0.0015
+    for extent, want in ((0.15, {"face_0", "face_1", "face_2", "face_4"}),
+                         (0.2 + 0.9 * margin, {"face_0", "face_1"}),
+                         (0.2 + 1.1 * margin, set())):
+        points = np.array([[0.0, 0.0, 0.26], [extent, 0.0, 0.26]])
+        f = SensedFeature(sp.PLANE, top.x, top.cov, 0.0, points)
+        ok = RECOGNIZER._unary(box, f, Q1)
+        assert names_of(box, ok, sp.PLANE) == want and ok.sum() == len(want)
+    # one support point, or a length of 0: no bound; a vertex may be any vertex
+    f = SensedFeature(sp.PLANE, top.x, top.cov, 0.0, points[:1])
+    assert names_of(box, RECOGNIZER._unary(box, f, Q1), sp.PLANE) == set(faces_but_base(box)) \
+        | {"face_0"}
+    ok = RECOGNIZER._unary(box, exact_feature("vertex_0"), Q1)
+    np.testing.assert_array_equal(np.flatnonzero(ok), box.by_kind[sp.VERTEX])
+
+
+def _fixed_point(k, lever0, base, s):
+    """d with d^2 = k q1 (base + (lever0 + d)^2 s): a shift k times its gate, the lever of
+    the footprint's yaw growing with it."""
+    d = 0.0
+    for _ in range(100):
+        d = np.sqrt(k * Q1 * (base + (lever0 + d) ** 2 * s))
+    return d
+
+
+def _outward(f) -> np.ndarray:
+    """The horizontal unit vector from the footprint's centre to ``f``'s origin."""
+    v = f.x[:2] - [BOX_FOOTPRINT.x, BOX_FOOTPRINT.y]
+    return np.r_[v / np.linalg.norm(v), 0.0]
+
+
+PLANE_STD = np.array([0.002, 0.002, 0.0015, 0.004, 0.006, 0.1])
+EDGE_STD = np.array([0.002, 0.001, 0.0015, 0.002, 0.010, 0.016])
+
+
+def _prior_cases():
+    """(sensed feature, factor k of its gate, the box's candidates it leaves): each test of
+    the support and the footprint, the feature moved k = 0.9 (it passes) or 1.1 (it fails)
+    times the gate of that test, the others passed."""
+    box = MODELS["box"]
+    h2, t2 = TABLE.height_std**2, TABLE.tilt_std**2
+    yaw2, xy2 = FOOTPRINT_COV[2, 2], FOOTPRINT_COV[0, 0]
+    g2 = float(chi2.isf(chi2.sf(Q1, 1), 2))          # 2 dof: the tilt of an upright axis
+    p_ang = 0.5 * (PLANE_STD[3] ** 2 + PLANE_STD[4] ** 2)
+    e_ang = 0.5 * (EDGE_STD[4] ** 2 + EDGE_STD[5] ** 2)
+    e_pos = 0.5 * (EDGE_STD[1] ** 2 + EDGE_STD[2] ** 2)
+    top = exact_feature("face_1", PLANE_STD)
+    side = exact_feature("face_2", PLANE_STD)
+    out_side = _outward(side)
+    in_side = np.cross([0.0, 0.0, 1.0], out_side)
+    x_edges = box_edges(True, 0.06, along=0)
+    name = sorted(x_edges)[0]
+    mid = exact_feature(name, EDGE_STD, move=[0.08, 0, 0, 0, 0, 0])
+    out_edge = _outward(mid)
+    vertical = box_edges(False)
+    upright = exact_feature(sorted(vertical)[0], EDGE_STD)
+    top_vertices = {box.features[i].name for i in box.by_kind[sp.VERTEX]
+                    if box.features[i].x[2] > 0.05}
+    corner = exact_feature(sorted(top_vertices)[0], [0.0015] * 3 + [0.0] * 3)
+    pair = {"face_2", "face_4"}          # the -y and +y sides: one yaw modulo pi, one offset
+    cases = [(exact_feature("face_0", PLANE_STD), 0, {"face_0"}),       # facing down
+             (exact_feature(sorted(box_edges(True, 0.0, along=1))[0], EDGE_STD), 0,
+              box_edges(True, 0.0, along=1))]
+    for k in (0.9, 1.1):
+        def keep(names, k=k):
+            return names if k < 1 else set()
+        cases += [
+            (turned(top, [1, 0, 0], np.sqrt(k * g2 * (p_ang + t2))), k, keep({"face_1"})),
+            (turned(side, in_side, np.sqrt(k * Q1 * (p_ang + t2))), k, keep(pair)),
+            (shifted(top, [0, 0, np.sqrt(k * Q1 * (PLANE_STD[2] ** 2 + h2))]), k,
+             keep({"face_1"})),
+            (turned(side, [0, 0, 1], np.sqrt(k * Q1 * (p_ang + yaw2))), k, keep(pair)),
+            (shifted(side, _fixed_point(k, 0.06, PLANE_STD[2] ** 2 + xy2, p_ang + yaw2)
+                     * out_side), k, keep(pair)),
+            (turned(mid, out_edge, np.sqrt(k * Q1 * (e_ang + t2))), k, keep(x_edges)),
+            (shifted(mid, [0, 0, np.sqrt(k * Q1 * (e_pos + h2))]), k, keep(x_edges)),
+            (turned(mid, [0, 0, 1], np.sqrt(k * Q1 * (e_ang + yaw2))), k, keep(x_edges)),
+            (shifted(mid, _fixed_point(k, 0.06, e_pos + xy2, e_ang + yaw2) * out_edge), k,
+             keep(x_edges)),
+            (turned(upright, [1, 0, 0], np.sqrt(k * g2 * (e_ang + t2))), k, keep(vertical)),
+            (shifted(upright, np.sqrt(k * Q1 * (e_pos + xy2)) * _outward(upright)), k,
+             keep(vertical)),
+            (shifted(corner, [0, 0, np.sqrt(k * Q1 * (0.0015**2 + h2))]), k,
+             keep(top_vertices)),
+            (shifted(corner, np.sqrt(k * Q1 * (0.0015**2 + xy2)) * _outward(corner)), k,
+             keep(top_vertices)),
+        ]
+    return cases
+
+
+def test_each_prior_test_passes_inside_its_gate_and_fails_outside():
+    box = MODELS["box"]
+    for n, (f, k, want) in enumerate(_prior_cases()):
+        ok = RECOGNIZER._prior_unary(box, f, BOX_FOOTPRINT, TABLE, Q1)
+        assert names_of(box, ok, f.kind) == want, (n, k)
+        others = np.setdiff1d(np.arange(len(box.features)), box.by_kind[f.kind])
+        assert ok[others].all()
+    # Without the footprint, only the support's tests: the four sides, the four top
+    # x and y edges; without the support, none.
+    side, edge = exact_feature("face_2", PLANE_STD), exact_feature("edge_4_5", EDGE_STD)
+    assert names_of(box, RECOGNIZER._prior_unary(box, side, None, TABLE, Q1), sp.PLANE) == \
+        {"face_2", "face_3", "face_4", "face_5"}
+    assert names_of(box, RECOGNIZER._prior_unary(box, edge, None, TABLE, Q1), sp.EDGE) == \
+        box_edges(True, 0.06)
+    assert RECOGNIZER._prior_unary(box, side, BOX_FOOTPRINT, None, Q1).all()
+
+
+def test_of_two_hypotheses_at_one_location_the_better_stays():
+    box = MODELS["box"]
+    turned_x = sp.oplus(BOX_POSE, [0, 0, 0, 0, 0, np.pi])      # the box's half turn
+    h = [Hypothesis("box", x, np.eye(6), (), s)
+         for x, s in ((BOX_POSE, 1.0), (turned_x, 2.0), (BOX_POSE, 0.5),
+                      (BOX_POSE + [0.1, 0, 0, 0, 0, 0], 0.0))]
+    kept = []
+    for hyp in h:
+        _keep(kept, hyp, box, True)
+    assert [k.score for k in kept] == [2.0, 0.0]
+    assert RECOGNIZER.recognize([], None, TABLE).best is None
+
+
+# --- location: residuals, weights, starting guesses, Gauss-Newton ---------------------------
+
+def test_a_spurious_features_density_is_its_clutter_density_by_hand():
+    """Uniform over a workspace of side w and every direction: a plane's offset and normal
+    1 / (4 pi w), an edge's line 1 / (2 pi w^2), a vertex 1 / w^3. Left to the null branch,
+    far from the box, each lowers the best score by the log of its density, exactly: the
+    location is the same."""
+    w = 1.5
+    assert clutter_density(sp.PLANE, w) == pytest.approx(1 / (4 * np.pi * w), rel=1e-12)
+    assert clutter_density(sp.EDGE, w) == pytest.approx(1 / (2 * np.pi * w**2), rel=1e-12)
+    assert clutter_density(sp.VERTEX, w) == pytest.approx(1 / w**3, rel=1e-12)
+    r = Recognizer(MODELS, workspace=w)
+    sensed = [exact_feature("face_1"), exact_feature("face_2"), exact_feature("face_3")]
+    clean = r.recognize(sensed, BOX_FOOTPRINT, TABLE, models=["box"]).best
+    far = np.array([0.0, 0.0, 0.9, 0.3, -0.2, 0.1])
+    for kind in (sp.PLANE, sp.EDGE, sp.VERTEX):
+        spurious = SensedFeature(kind, far, np.diag(syn.STD[kind] ** 2 + 1e-4))
+        best = r.recognize([*sensed, spurious], BOX_FOOTPRINT, TABLE, models=["box"]).best
+        assert best.pairings == (*clean.pairings, None)
+        assert best.score - clean.score == pytest.approx(np.log(clutter_density(kind, w)),
+                                                         rel=1e-9)
+
+
+def test_the_footprints_yaw_wraps_modulo_a_half_turn():
+    np.testing.assert_allclose(_wrap_half_turn([0.0, np.pi / 2, 3.0, -np.pi / 2, -3.0]),
+                               [0.0, -np.pi / 2, 3.0 - np.pi, -np.pi / 2, np.pi - 3.0],
+                               atol=1e-15)
+    for yaw in (2.5, -2.5, 0.3):
+        assert _yaw(sp.angles_to_rotation([0.0, 0.0, yaw])) == pytest.approx(yaw, rel=1e-12)
+
+
+def test_the_residuals_are_zero_at_the_truth_and_what_a_move_makes_them():
+    """Three faces, the footprint and the support: 15 residuals, 0 at the box's pose; the
+    box 1 cm along x, -2 cm along y and 3 mm up, turned 10 mrad about its x (roll) or
+    20 mrad about its y (pitch), or by a half turn about z, in the residuals by hand."""
+    box = MODELS["box"]
+    names = ("face_1", "face_2", "face_3")
+    sensed = [exact_feature(n) for n in names]
+    locator = Locator(box, sensed, BOX_FOOTPRINT, TABLE)
+    prob = locator.problem([(k, box.index[n]) for k, n in enumerate(names)])
+    r, t = sp.angles_to_rotation(BOX_POSE[3:]), BOX_POSE[:3]
+    res = locator.residuals(prob, r, t)
+    assert res.shape == (15,)
+    np.testing.assert_allclose(res, 0.0, atol=1e-12)
+    moved = locator.residuals(prob, r, t + [0.01, -0.02, 0.003])
+    np.testing.assert_allclose(moved[9:], [0.01, -0.02, 0.0, 0.003, 0.0, 0.0], atol=1e-12)
+    assert abs(moved[0]) == pytest.approx(0.003, rel=1e-9)          # the top's offset
+    np.testing.assert_allclose(moved[1:3], 0.0, atol=1e-12)          # its normal, unmoved
+    for axis, k in (([0.01, 0, 0], 13), ([0, 0.02, 0], 14)):
+        tilted = locator.residuals(prob, r @ sp.rotation_vector_to_matrix(axis), t)
+        assert tilted[k] == pytest.approx(sum(axis), rel=1e-6)
+        assert abs(tilted[11]) < 1e-3 and tilted[12] == pytest.approx(0.0, abs=1e-12)
+        # the box's footprint centre is its frame's origin: a turn about it moves it not
+        np.testing.assert_allclose(tilted[9:11], 0.0, atol=1e-12)
+    half = locator.residuals(prob, r @ sp.rotation_vector_to_matrix([0, 0, np.pi]), t)
+    np.testing.assert_allclose(half[9:], 0.0, atol=1e-12)            # yaw modulo pi
+    vertices = Locator(box, [exact_feature("vertex_0")])
+    p = vertices.problem([(0, box.index["vertex_0"])])
+    np.testing.assert_allclose(vertices.residuals(p, r, t + [0.0, 0.0, 0.002]),
+                               sp.angles_to_rotation(vertices.sensed[0].x[3:]).T
+                               @ [0.0, 0.0, 0.002], atol=1e-12)
+    assert Locator(box, []).residuals(Locator(box, []).problem([]), r, t).shape == (0,)
+
+
+def test_the_footprint_residual_of_a_model_whose_footprint_is_off_its_frame():
+    """The T block's footprint centre is at (8, 7.4) cm in its frame: at its pose, it is
+    there in the world, and the residual is 0."""
+    model = MODELS["t_block"]
+    origin = model.model.footprint_origin
+    locator_ = Locator(model, [], Footprint(0.0, 0.0, 0.0, FOOTPRINT_COV))
+    np.testing.assert_array_equal(locator_.m_footprint, [origin[0], origin[1], 0.0])
+    r = sp.angles_to_rotation(BOX_POSE[3:] + [0.02, -0.01, 0.0])
+    c = BOX_POSE[:3] + r @ [origin[0], origin[1], 0.0]
+    locator_ = Locator(model, [], Footprint(c[0], c[1], 0.4, FOOTPRINT_COV))
+    res = locator_.residuals(locator_.problem([]), r, BOX_POSE[:3])
+    np.testing.assert_allclose(res, 0.0, atol=1e-12)
+
+
+def test_the_weights_are_the_inverse_covariances_block_by_block():
+    box = MODELS["box"]
+    sensed = [exact_feature("vertex_0"), exact_feature("face_1", PLANE_STD)]
+    locator = Locator(box, sensed, BOX_FOOTPRINT, TABLE)
+    prob = locator.problem([(0, box.index["vertex_0"]), (1, box.index["face_1"])])
+    assert prob["pairs"] == [(1, box.index["face_1"]), (0, box.index["vertex_0"])]
+    np.testing.assert_array_equal(prob[sp.PLANE][0], [1])
+    np.testing.assert_array_equal(prob[sp.VERTEX][1], [box.index["vertex_0"]])
+    assert len(prob[sp.EDGE][0]) == 0
+    w, logdets = prob["weights"], prob["logdets"]
+    plane = PLANE_STD[[2, 3, 4]] ** 2
+    vertex = np.full(3, syn.STD[sp.VERTEX][0] ** 2)
+    support = np.array([TABLE.height_std, TABLE.tilt_std, TABLE.tilt_std]) ** 2
+    expected = np.zeros((12, 12))
+    expected[:3, :3] = np.diag(1 / plane)
+    expected[3:6, 3:6] = np.diag(1 / vertex)
+    expected[6:9, 6:9] = np.linalg.inv(FOOTPRINT_COV)
+    expected[9:, 9:] = np.diag(1 / support)
+    np.testing.assert_allclose(w, expected, rtol=1e-9)
+    np.testing.assert_allclose(logdets, [np.sum(np.log(2 * np.pi * v)) for v in
+                                         (plane, vertex, np.diag(FOOTPRINT_COV), support)],
+                               rtol=1e-12)
+    w, logdets = Locator(box, sensed).weights([])
+    assert w.shape == (0, 0) and logdets == []
+
+
+@pytest.mark.parametrize(("off", "far"), [(0.0, False), (np.pi / 2, False), (0.0, True)])
+def test_the_jacobian_of_every_kind_without_the_support(off, far):
+    """A face, an edge and a vertex, and the footprint alone; the footprint's yaw a
+    quarter turn off too, where its residual wraps (modulo a half turn); and far from the
+    truth (0.5 rad, 5 cm), where no term of the derivative is negligible."""
+    box = MODELS["box"]
+    pose = BOX_POSE
+    names = ("face_2", "edge_4_5", "vertex_2")
+    sensed = [exact_feature(n, pose=pose) for n in names]
+    fp = Footprint(pose[0], pose[1], pose[5] + off, FOOTPRINT_COV)
+    locator = Locator(box, sensed, fp)
+    prob = locator.problem([(k, box.index[n]) for k, n in enumerate(names)])
+    r = sp.angles_to_rotation(pose[3:] + ([0.3, -0.4, 0.5] if far else [0.01, -0.02, 0.0]))
+    t = pose[:3] + ([0.05, -0.04, 0.03] if far else [0.003, -0.002, 0.004])
+    if not far:
+        assert abs(locator.residuals(prob, r, t)[-1]) == pytest.approx(off, abs=0.03)
+    analytic, numeric = locator.jacobian(prob, r, t), locator.numeric_jacobian(prob, r, t)
+    assert analytic.shape == (3 + 4 + 3 + 3, 6)
+    np.testing.assert_array_less(np.abs(analytic - numeric), 1e-6)
+    assert Locator(box, []).jacobian(Locator(box, []).problem([]), r, t).shape == (0, 6)
+
+
+def test_gauss_newton_converges_to_the_truth_from_near_it():
+    box = MODELS["box"]
+    names = ("face_1", "face_2", "face_3")
+    sensed = [exact_feature(n) for n in names]
+    locator = Locator(box, sensed, BOX_FOOTPRINT, TABLE)
+    prob = locator.problem([(k, box.index[n]) for k, n in enumerate(names)])
+    r0 = sp.angles_to_rotation(BOX_POSE[3:] + [0.02, -0.03, 0.05])
+    t0 = BOX_POSE[:3] + [0.01, -0.01, 0.005]
+    r, t, cost, info = locator.refine(prob, r0, t0)
+    np.testing.assert_allclose(t, BOX_POSE[:3], atol=1e-9)
+    np.testing.assert_allclose(r, sp.angles_to_rotation(BOX_POSE[3:]), atol=1e-9)
+    assert cost < 1e-12
+    jac = locator.jacobian(prob, r, t)
+    np.testing.assert_allclose(info, jac.T @ prob["weights"] @ jac + np.eye(6), rtol=1e-9)
+    r1, t1, cost1, _ = locator.refine(prob, r0, t0, iterations=0)     # no step taken
+    assert np.array_equal(r1, r0) and np.array_equal(t1, t0)
+    res = locator.residuals(prob, r0, t0)
+    assert cost1 == pytest.approx(res @ prob["weights"] @ res, rel=1e-12) and cost1 > 1.0
+    r2, t2, _, _ = locator.refine(prob, r0, t0, iterations=1)        # one step, not there
+    assert 1e-6 < np.linalg.norm(t2 - BOX_POSE[:3]) < np.linalg.norm(t0 - BOX_POSE[:3])
+
+
+def test_the_starting_guesses_the_pairings_allow():
+    box = MODELS["box"]
+    top, side, front = (exact_feature(n) for n in ("face_1", "face_2", "face_3"))
+    pairs = [(0, box.index["face_1"]), (1, box.index["face_2"])]
+    truth = sp.angles_to_rotation(BOX_POSE[3:])
+    # Two faces fix the rotation: one guess, the truth; three faces the translation too,
+    # wherever on them their frames were sensed (the free components: along the face and
+    # about its normal).
+    (r, t), = Locator(box, [top, side]).guesses(pairs)
+    np.testing.assert_allclose(r, truth, atol=1e-12)
+    np.testing.assert_allclose(t, BOX_POSE[:3], atol=1e-6)
+    names = ("face_1", "face_2", "face_3")
+    slid = [exact_feature(n, move=[0.02 * k, -0.01, 0, 0, 0, 0.7 * k])
+            for k, n in enumerate(names, 1)]
+    (r, t), = Locator(box, slid).guesses([(k, box.index[n]) for k, n in enumerate(names)])
+    np.testing.assert_allclose(r, truth, atol=1e-12)
+    np.testing.assert_allclose(t, BOX_POSE[:3], atol=1e-6)
+    # The top alone: turned to the footprint's yaw and its half turn (to the nearest of 72
+    # turns, 25 deg for 0.4 rad), at the footprint's centre and the support's height.
+    guesses = Locator(box, [top], BOX_FOOTPRINT, TABLE).guesses(pairs[:1])
+    assert len(guesses) == 2
+    yaws = sorted(_yaw(r) for r, _ in guesses)
+    np.testing.assert_allclose(yaws, [np.radians(25) - np.pi, np.radians(25)], atol=1e-9)
+    for r, t in guesses:
+        np.testing.assert_allclose(r[:, 2], [0, 0, 1], atol=1e-12)
+        np.testing.assert_allclose(t, BOX_POSE[:3], atol=1e-5)
+    # Without the footprint: the top aligned, unturned, weakly at the face's centre.
+    (r, t), = Locator(box, [top]).guesses(pairs[:1])
+    np.testing.assert_allclose(r, np.eye(3), atol=1e-12)
+    np.testing.assert_allclose(t, BOX_POSE[:3], atol=1e-6)
+    # Nothing: the identity at the origin; the support alone: its height.
+    (r, t), = Locator(box, []).guesses([])
+    assert np.array_equal(r, np.eye(3)) and np.allclose(t, 0.0, atol=1e-12)
+    (r, t), = Locator(box, [], None, TABLE).guesses([])
+    assert np.allclose(t, [0.0, 0.0, TABLE.height], atol=1e-6)
+    # Two vertices and the support: the rotation from their direction and the vertical.
+    v = [(0, box.index["vertex_0"]), (1, box.index["vertex_1"])]
+    sensed = [exact_feature("vertex_0"), exact_feature("vertex_1")]
+    (r, t), = Locator(box, sensed, None, TABLE).guesses(v)
+    np.testing.assert_allclose(r, truth, atol=1e-9)
+    np.testing.assert_allclose(t, BOX_POSE[:3], atol=1e-6)
+    # Two edges: either way along each, the truth among the guesses.
+    names = sorted(box_edges(True, 0.06, along=0))[:1] + sorted(box_edges(False))[:1]
+    sensed = [exact_feature(n, move=[0.01 * k, 0, 0, 0.5 * k, 0, 0])   # slid, turned about
+              for k, n in enumerate(names, 1)]                       # themselves
+    guesses = Locator(box, sensed).guesses([(k, box.index[n]) for k, n in enumerate(names)])
+    assert 2 <= len(guesses) <= 4
+    (t,) = [t for r, t in guesses if np.allclose(r, truth, atol=1e-9)]
+    np.testing.assert_allclose(t, BOX_POSE[:3], atol=1e-6)
+
+
+def test_locate_gives_up_past_its_cost_and_returns_the_best_first():
+    box = MODELS["box"]
+    top = exact_feature("face_1", move=[0, 0, 0.002, 0, 0, 0])
+    locator = Locator(box, [top], BOX_FOOTPRINT, TABLE)
+    pairs = [(0, box.index["face_1"])]
+    located = locator.locate(pairs)
+    assert len(located) == 2                 # the footprint's yaw and its half turn
+    costs = [o[3] for o in located]
+    assert costs == sorted(costs) and costs[0] == pytest.approx(2.0, rel=1e-3)
+    for x, cov, residuals, cost, prob in located:
+        assert x.shape == (6,) and residuals.shape == (9,) and prob["pairs"] == pairs
+        np.testing.assert_array_equal(cov, cov.T)
+        assert cost == pytest.approx(residuals @ prob["weights"] @ residuals, rel=1e-9)
+    assert {round(_yaw(sp.angles_to_rotation(o[0][3:])) % np.pi, 6) for o in located} == \
+        {round(0.4, 6)}
+    # The height measured twice, by the face and by the support, 1 mm each: 1 / sqrt(2) mm.
+    assert located[0][1][2, 2] == pytest.approx(0.5e-6, rel=1e-3)
+    # Of two guesses whose costs differ more than four times, only the better is refined:
+    # 1 mm too high costs 2 (the face's and the support's 1 mm), sqrt(4.5) mm 9, sqrt(3.5)
+    # mm 7.
+    right = sp.angles_to_rotation(BOX_POSE[3:])
+    half = sp.angles_to_rotation(BOX_POSE[3:] + [0.0, 0.0, np.pi])
+    for dz, count in ((np.sqrt(4.5e-6), 1), (np.sqrt(3.5e-6), 2)):
+        guesses = [(right, BOX_POSE[:3] + [0.0, 0.0, 0.001]), (half, BOX_POSE[:3] + [0, 0, dz])]
+        exact = Locator(box, [exact_feature("face_1")], BOX_FOOTPRINT, TABLE)
+        exact.guesses = lambda _pairs, guesses=guesses: guesses
+        assert len(exact.locate(pairs)) == count
+    # Each guess costs 4 (2 mm, 1 mm std, the face's): past give_up 3, none is refined.
+    assert locator.locate(pairs, give_up=3.0) == []
+    assert len(locator.locate(pairs, give_up=5.0)) == 2
+    # From a start, that start alone.
+    start = (sp.angles_to_rotation(BOX_POSE[3:]), BOX_POSE[:3])
+    (x, *_), = locator.locate(pairs, start=start)
+    np.testing.assert_allclose(x[:2], BOX_POSE[:2], atol=1e-9)
+    assert x[5] == pytest.approx(0.4, abs=1e-9)
+
+
+def test_the_rotation_helpers(rng):
+    for _ in range(5):
+        a, b = (v / np.linalg.norm(v) for v in rng.normal(size=(2, 3)))
+        r = _align(a, b)
+        np.testing.assert_allclose(r @ a, b, atol=1e-12)
+        angle = np.arccos(np.clip((np.trace(r) - 1) / 2, -1, 1))
+        assert angle == pytest.approx(np.arccos(a @ b), rel=1e-9)        # the smallest
+        for v in (a, [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]):
+            n = _any_normal(np.asarray(v))
+            assert abs(n @ v) < 1e-12 and np.linalg.norm(n) == pytest.approx(1.0)
+    z = np.array([0.0, 0.0, 1.0])
+    assert np.array_equal(_align(z, z), np.eye(3))
+    flip = _align(z, -z)
+    np.testing.assert_allclose(flip @ z, -z, atol=1e-12)
+    assert np.linalg.det(flip) == pytest.approx(1.0)
+    # The best of 72 turns about the axis: within 2.5 deg of the yaw.
+    for yaw in (0.4, -2.0, 3.1):
+        r = _turned_to_yaw(np.eye(3), z, yaw)
+        assert abs(np.angle(np.exp(1j * (_yaw(r) - yaw)))) <= np.radians(2.5) + 1e-12
+    assert _turned_to_yaw(flip, z, None) is flip
+    # Kabsch: the rotation that maps the directions; a proper one.
+    truth = sp.angles_to_rotation(rng.uniform(-np.pi, np.pi, 3))
+    dirs = [v / np.linalg.norm(v) for v in rng.normal(size=(3, 3))]
+    np.testing.assert_allclose(_kabsch([(d, truth @ d) for d in dirs]), truth, atol=1e-12)
+    mirrored = _kabsch([(d, -(truth @ d)) for d in dirs])
+    assert np.linalg.det(mirrored) == pytest.approx(1.0)
+    # Spanning: two directions more than 0.1 (the sine) apart.
+    x, y = np.array([1.0, 0.0, 0.0]), np.array([0.0, 1.0, 0.0])
+    assert not _spanning([]) and not _spanning([(x, x)]) and not _spanning([(x, x), (x, x)])
+    assert not _spanning([(x, x), (np.array([np.cos(0.09), np.sin(0.09), 0.0]), x)])
+    assert _spanning([(x, x), (np.array([np.cos(0.11), np.sin(0.11), 0.0]), x)])
+    # An unsigned direction either way: two rotations with a signed one, none without.
+    assert len(_rotations([(z, z)], [(x, x)])) == 2 and _rotations([], [(x, x)]) == []
+    assert len(_rotations([(z, z), (x, x)], [(y, y)])) == 1
+    # Inconsistent directions: each sign of the unsigned one, fitted with equal weights.
+    zs = np.array([0.05, 0.0, 1.0]) / np.hypot(0.05, 1.0)   # no turn takes z, x to zs, x
+    got = _rotations([(z, zs)], [(x, x)])
+    for r, sign in zip(got, (1.0, -1.0), strict=True):
+        np.testing.assert_allclose(r, _kabsch([(z, zs), (x, sign * x)]), atol=1e-12)
+
+
+# --- the compiled box, by hand ------------------------------------------------------------------
+
+def test_the_angles_between_directions_and_between_lines():
+    x, y = np.array([[1.0, 0.0, 0.0]]), np.array([[0.0, 1.0, 0.0]])
+    dirs = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [-1.0, 0.0, 0.0],
+                     [np.cos(0.3), np.sin(0.3), 0.0]])
+    np.testing.assert_allclose(_angles(x, dirs, lines=False), [[0, np.pi / 2, np.pi, 0.3]],
+                               atol=1e-7)
+    np.testing.assert_allclose(_angles(dirs, x, lines=True), [[0], [np.pi / 2], [0], [0.3]],
+                               atol=1e-7)
+    assert _angles(x * (1 + 1e-12), x, lines=False)[0, 0] == 0.0         # clipped, no NaN
+    assert _angles(-x * (1 + 1e-12), x, lines=False)[0, 0] == np.pi
+    assert _angles(y, x, lines=False).shape == (1, 1)
+
+
+def test_the_box_compiles_to_its_features_by_kind():
+    box = MODELS["box"]
+    np.testing.assert_array_equal(box.by_kind[sp.PLANE], np.arange(6))
+    np.testing.assert_array_equal(box.by_kind[sp.EDGE], np.arange(6, 18))
+    np.testing.assert_array_equal(box.by_kind[sp.VERTEX], np.arange(18, 26))
+    assert box.name == "box" and box.model is LIBRARY["box"]
+    assert [box.index[f.name] for f in box.features] == list(range(26))
+    assert sorted(box.lengths) == [0.06] * 4 + [0.12] * 4 + [0.16] * 4
+    np.testing.assert_allclose(sorted(box.diameters), sorted(
+        [0.2, 0.2] + [np.hypot(0.12, 0.06)] * 2 + [np.hypot(0.16, 0.06)] * 2))
+    for i, f in enumerate(box.features):
+        r = sp.angles_to_rotation(f.x[3:])
+        if f.kind == sp.PLANE:
+            assert f.length == 0.0 and f.face is not None and f.face.name == f.name
+            np.testing.assert_allclose(box.axis[sp.PLANE][i], r[:, 2], atol=1e-12)
+        elif f.kind == sp.EDGE:
+            assert f.diameter == 0.0 and f.face is None and f.length > 0
+            np.testing.assert_allclose(box.axis[sp.EDGE][i - 6], r[:, 0], atol=1e-12)
+        else:
+            assert (f.length, f.diameter, f.face) == (0.0, 0.0, None)
+        np.testing.assert_array_equal(box.origin[f.kind][list(box.by_kind[f.kind]).index(i)],
+                                      f.x[:3])
+    assert box.axis[sp.PLANE].shape == (6, 3) and box.axis[sp.EDGE].shape == (12, 3)
+    assert set(box.axis) == {sp.PLANE, sp.EDGE}
+
+
+def test_the_boxs_pair_tables_by_hand():
+    """16 x 12 x 6 cm: the top and the base 6 cm apart, the +-y sides 12, the +-x 16."""
+    box = MODELS["box"]
+    name = {f.name: k for k, f in enumerate(box.features)}
+    base, top, my, px, py, mx = (name[f"face_{k}"] for k in range(6))
+    angle, always = box.pairs[sp.PLANE, sp.PLANE]["angle"]
+    gap, parallel = box.pairs[sp.PLANE, sp.PLANE]["distance"]
+    assert always.all() and angle.shape == (6, 6)
+    assert angle[top, base] == pytest.approx(np.pi) and angle[top, px] == pytest.approx(np.pi / 2)
+    np.testing.assert_allclose(np.diag(angle), 0.0, atol=1e-7)
+    assert parallel.sum() == 12 and parallel[top, base] and not parallel[top, px]
+    for (i, j), d in (((top, base), 0.06), ((my, py), 0.12), ((px, mx), 0.16),
+                      ((base, top), 0.06), ((top, top), 0.0)):
+        assert gap[i, j] == pytest.approx(d, abs=1e-12)
+    e = {n: name[n] - 6 for n in name if n.startswith("edge")}
+    v = {n: name[n] - 18 for n in name if n.startswith("vertex")}
+    angle, always = box.pairs[sp.EDGE, sp.EDGE]["angle"]
+    gap, parallel = box.pairs[sp.EDGE, sp.EDGE]["distance"]
+    # edge_0_1 (bottom, along x at y = -6 cm), edge_2_3 (bottom, along -x at y = +6 cm),
+    # edge_4_5 (top, along x at y = -6 cm), edge_6_7 (top, along -x, y = +6 cm)
+    a, b, c, d = e["edge_0_1"], e["edge_2_3"], e["edge_4_5"], e["edge_6_7"]
+    assert always.all() and angle[a, b] == pytest.approx(0.0, abs=1e-7)
+    assert angle[a, e["edge_0_3"]] == pytest.approx(np.pi / 2)
+    assert parallel[a, b] and parallel[a, c] and not parallel[a, e["edge_0_3"]]
+    assert parallel.sum() == 3 * 16
+    for other, want in ((b, 0.12), (c, 0.06), (d, np.hypot(0.12, 0.06)), (a, 0.0)):
+        assert gap[a, other] == pytest.approx(want, abs=1e-12)
+    angle, _ = box.pairs[sp.EDGE, sp.PLANE]["angle"]
+    signed, parallel = box.pairs[sp.EDGE, sp.PLANE]["signed distance"]
+    assert angle[a, top] == pytest.approx(np.pi / 2) and angle[a, px] == pytest.approx(0.0)
+    assert parallel[a, top] and not parallel[a, px]
+    assert signed[a, top] == pytest.approx(-0.06) and signed[a, base] == pytest.approx(0.0)
+    assert signed[a, py] == pytest.approx(-0.12) and signed[c, base] == pytest.approx(-0.06)
+    signed, always = box.pairs[sp.VERTEX, sp.PLANE]["signed distance"]
+    assert always.all() and signed.shape == (8, 6)
+    v0, v6 = v["vertex_0"], v["vertex_6"]          # (-8, -6, 0) and (8, 6, 6) cm
+    np.testing.assert_allclose(signed[v0], [0.0, -0.06, 0.0, -0.16, -0.12, 0.0], atol=1e-12)
+    np.testing.assert_allclose(signed[v6], [-0.06, 0.0, -0.12, 0.0, 0.0, -0.16], atol=1e-12)
+    gap, always = box.pairs[sp.VERTEX, sp.EDGE]["distance"]
+    assert always.all() and gap.shape == (8, 12)
+    assert gap[v0, a] == 0.0 and gap[v0, d] == pytest.approx(np.hypot(0.12, 0.06))
+    assert gap[v6, a] == pytest.approx(np.hypot(0.12, 0.06))
+    gap, always = box.pairs[sp.VERTEX, sp.VERTEX]["distance"]
+    assert always.all() and gap[v0, v0] == 0.0
+    assert gap[v0, v6] == pytest.approx(np.sqrt(0.16**2 + 0.12**2 + 0.06**2))
+    np.testing.assert_allclose(gap, gap.T)
+    assert set(box.pairs) == {(sp.PLANE, sp.PLANE), (sp.EDGE, sp.EDGE), (sp.EDGE, sp.PLANE),
+                              (sp.VERTEX, sp.PLANE), (sp.VERTEX, sp.EDGE),
+                              (sp.VERTEX, sp.VERTEX)}
+
+
+def test_the_boxs_symmetries_permute_its_features():
+    """The identity, the half turn about z (+-x and +-y swap), and two turn-overs (top and
+    base swap): as permutations of the features, and the orbits and canonical forms."""
+    box = MODELS["box"]
+    n = len(box.features)
+    perms = box.permutations
+    assert perms.shape == (4, n) and perms.dtype.kind == "i"
+    np.testing.assert_array_equal(perms[0], np.arange(n))
+    for perm in perms:
+        np.testing.assert_array_equal(np.sort(perm), np.arange(n))
+        for i, j in enumerate(perm):
+            assert box.features[i].kind == box.features[j].kind
+    name = [f.name for f in box.features]
+    half = {name[i]: name[j] for i, j in enumerate(perms[1])}
+    assert [half[f"face_{k}"] for k in range(6)] == [f"face_{k}" for k in (0, 1, 4, 5, 2, 3)]
+    assert half["vertex_0"] == "vertex_2" and half["edge_0_1"] == "edge_2_3"
+    np.testing.assert_array_equal(box.upright, [True, True, False, False])
+    np.testing.assert_array_equal(box.orbits[:6], [0, 0, 2, 3, 2, 3])
+    np.testing.assert_array_equal(box.upright_orbits[:6], [0, 1, 2, 3, 2, 3])
+    np.testing.assert_array_equal(box.orbits, perms.min(axis=0))
+    np.testing.assert_array_equal(box.upright_orbits, perms[:2].min(axis=0))
+    # the half turn takes face_4 to face_2, a turn-over takes face_1 (the top) to face_0
+    assert box.canonical((4, None, 1)) == (2, -1, 0)
+    assert box.canonical((4, None, 1), upright=True) == (2, -1, 1)
+    assert box.canonical((None,), upright=True) == (-1,)
+    assert set(MODELS) == set(LIBRARY.names())
+    lone = MODELS["l_block"]
+    np.testing.assert_array_equal(lone.permutations, [np.arange(len(lone.features))])
+    np.testing.assert_array_equal(lone.orbits, np.arange(len(lone.features)))
+
+
+# --- the input: sensed features, the footprint, the query file --------------------------------
+
+def test_a_sensed_feature_is_refused_with_its_exact_message():
+    plane = "feature 3: covariance is singular in the components a plane binds: an exact " \
+            "feature cannot be gated"
+    for kwargs, message in [
+        ({"kind": "cylinder"}, "feature 3: unknown kind 'cylinder' (known: plane, edge, vertex)"),
+        ({"kind": 7}, "feature 3: unknown kind 7 (VERTEX=0, EDGE=1, PLANE=2)"),
+        ({"kind": True}, "feature 3: unknown kind True (VERTEX=0, EDGE=1, PLANE=2)"),
+        ({"cov": np.zeros((6, 6))}, plane),
+        ({"cov": np.diag([1.0, 1.0, 0.0, 1.0, 1.0, 1.0])}, plane),
+        ({"kind": "plane", "length": 0.1}, "feature 3: a plane has no length"),
+        ({"kind": "vertex", "length": 0.1}, "feature 3: a vertex has no length"),
+        ({"kind": "edge", "length": -0.1},
+         "feature 3: length must be a finite number >= 0 m, got -0.1"),
+        ({"kind": "edge", "length": float("inf")},
+         "feature 3: length must be a finite number >= 0 m, got inf"),
+        ({"support_points": [0, 0, 0, 1, 1, 1, 2]},
+         "feature 3: support_points must be points of 3 coordinates, got 7 numbers"),
+        ({"x": [1, 2, 3]}, "feature 3: location must have shape (6,), got (3,)"),
+        ({"cov": np.ones(35)}, "feature 3: covariance must have shape (6, 6), got (35,)"),
+    ]:
+        args = {"kind": "plane", "x": GOOD_X, "cov": GOOD_COV, **kwargs}
+        with pytest.raises(InputError) as error:
+            sensed_feature(args.pop("kind"), args.pop("x"), args.pop("cov"), name="feature 3",
+                           **args)
+        assert str(error.value) == message
+
+
+def test_a_sensed_feature_is_taken_as_given():
+    assert KIND_BY_NAME == {"vertex": sp.VERTEX, "edge": sp.EDGE, "plane": sp.PLANE}
+    f = sensed_feature("edge", list(GOOD_X), np.ravel(GOOD_COV).tolist(), length=0.1,
+                       support_points=[0, 0, 0, 1, 2, 3], name="#2")
+    assert (f.kind, f.length, f.id) == (sp.EDGE, 0.1, "#2") and isinstance(f.length, float)
+    np.testing.assert_array_equal(f.x, GOOD_X)
+    np.testing.assert_array_equal(f.cov, GOOD_COV)
+    np.testing.assert_array_equal(f.support_points, [[0, 0, 0], [1, 2, 3]])
+    # The components a kind leaves free may be exact (a vertex's orientation): accepted.
+    vertex = sensed_feature(sp.VERTEX, GOOD_X, np.diag([1e-6] * 3 + [0.0] * 3))
+    assert vertex.kind == sp.VERTEX and vertex.length == 0.0 and vertex.id == ""
+    assert vertex.support_points.shape == (0, 3)
+    bare = SensedFeature(sp.PLANE, GOOD_X, GOOD_COV)
+    assert (bare.length, bare.id, bare.support_points.shape) == (0.0, "", (0, 3))
+    assert (TABLE.height, TABLE.height_std, TABLE.tilt_std) == (0.20, 0.001, 0.005)
+
+
+def test_a_footprint_is_checked_naming_it():
+    fp = footprint(1, 2, 0.5, np.ravel(FOOTPRINT_COV).tolist())
+    assert (fp.x, fp.y, fp.yaw) == (1.0, 2.0, 0.5) and isinstance(fp.x, float)
+    np.testing.assert_array_equal(fp.cov, FOOTPRINT_COV)
+    for args, name, message in [
+        ((float("nan"), 0, 0, np.eye(3)), "prior",
+         "prior: x, y and yaw must be finite, got [nan, 0.0, 0.0]"),
+        ((0, float("inf"), 0, np.eye(3)), "fp", "fp: x, y and yaw must be finite, got "
+         "[0.0, inf, 0.0]"),
+        ((0, 0, 0, -np.eye(3)), "prior",
+         "prior: covariance is not positive semi-definite (smallest eigenvalue -1)"),
+        ((0, 0, 0, np.zeros((3, 3))), "fp", "fp: covariance must be positive definite"),
+        ((0, 0, 0, np.ones(4)), "prior", "prior: covariance must have shape (3, 3), got (4,)"),
+    ]:
+        with pytest.raises(InputError) as error:
+            footprint(*args, name=name)
+        assert str(error.value) == message
+    with pytest.raises(InputError) as error:
+        footprint(0, 0, float("nan"), np.eye(3))
+    assert str(error.value).startswith("prior: ")
+
+
+def test_the_query_file_round_trips_every_field(tmp_path):
+    edge = SensedFeature(sp.EDGE, GOOD_X, GOOD_COV * 2, 0.125, np.zeros((0, 3)))
+    plane = SensedFeature(sp.PLANE, GOOD_X + 0.1, GOOD_COV, 0.0,
+                          np.array([[0.1, 0.2, 0.3], [0.4, 0.5, 0.6]]))
+    vertex = SensedFeature(sp.VERTEX, -GOOD_X, GOOD_COV * 3)
+    fp = Footprint(0.62, -0.05, 0.35, FOOTPRINT_COV)
+    text = query_text([edge, plane, vertex], fp)
+    assert "length: 0.125" in text and text.count("length") == 1
+    assert text.count("support_points") == 1 and "prior:" in text
+    path = tmp_path / "q.yaml"
+    path.write_text(text)
+    features, prior = load_query(path)
+    for got, want in zip(features, (edge, plane, vertex), strict=True):
+        assert got.kind == want.kind and got.length == want.length
+        np.testing.assert_array_equal(got.x, want.x)
+        np.testing.assert_array_equal(got.cov, want.cov)
+        np.testing.assert_array_equal(got.support_points, want.support_points)
+    assert [f.id for f in features] == [f"{path}: features[{i}]" for i in range(3)]
+    assert (prior.x, prior.y, prior.yaw) == (0.62, -0.05, 0.35)
+    np.testing.assert_array_equal(prior.cov, FOOTPRINT_COV)
+    path.write_text(query_text([vertex]))
+    features, prior = load_query(path)
+    assert prior is None and len(features) == 1 and features[0].length == 0.0
+    assert "prior" not in query_text([vertex])
+    path.write_text(query_text([]))
+    assert load_query(path) == ([], None)
+    path.write_text("")
+    assert load_query(path) == ([], None)
+
+
+def test_a_bad_query_file_is_refused_with_its_exact_message(tmp_path):
+    eye = np.eye(6).ravel().tolist()
+    path = tmp_path / "q.yaml"
+    for text, message in [
+        (f"features: [{{kind: edge, location: [0, 0, 0, 0, 0, 0], covariance: {eye}, "
+         "length: 0.1}, {kind: plane, location: [0, 0, 0, 0, 0, 0], covariance: "
+         f"{eye}, length: 0.1}}]", "features[1]: a plane has no length"),
+        (f"features: [{{kind: plane, location: [0, 0, 0, 0, 0, 0], covariance: {eye}, "
+         "support_points: [[0, 0, 0], [0, 0]]}]",
+         "features[0].support_points[1]: expected a list of 3 numbers, got a list of 2"),
+        ("prior: {x: 0, y: 0, yaw: 0, covariance: [0, 0, 0, 0, 0, 0, 0, 0, 0]}",
+         "prior: covariance must be positive definite"),
+        ("prior: {x: 0, y: 0, yaw: 0, covariance: [1, 0, 0, 0, 1, 0, 0, 0, 1], z: 1}",
+         "prior: unknown field(s): z"),
+        ("featurez: []", "(top level): unknown field(s): featurez"),
+    ]:
+        path.write_text(text)
+        with pytest.raises(ConfigError) as error:
+            load_query(path)
+        assert str(error.value) == f"{path}: {message}"
