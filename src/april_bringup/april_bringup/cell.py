@@ -35,7 +35,7 @@ from april_sim.sim_node import scene_path
 
 PROGRAM = "cell"
 #: How long the cell listens for other APRIL nodes in its domain before it starts (s).
-DISCOVERY_WAIT = 1.5
+DISCOVERY_WAIT = 3.0
 #: How long a node process is given to end after SIGTERM (s).
 STOP_WAIT = 10.0
 

@@ -70,6 +70,8 @@ RECORDED = {
     names.MARKERS: MarkerArray,
     **{names.range_topic(s): Range for s in SENSOR_NAMES},
 }
+#: The least probability of a hypothesis the progress lines name.
+PLAUSIBLE = 0.01
 #: Where the rendering camera stands and looks (world, m).
 CAMERA = ((1.35, -0.85, 0.85), (0.62, 0.0, 0.25))
 
@@ -143,14 +145,16 @@ class DemoClient(Node):
             return
         self.last_told = told
         at = f"[{time.monotonic() - self.started:6.1f} s]"
-        shown = ", ".join(f"{m} {p:.2f}" for m, p, _ in hyps)
+        plausible = [(m, p) for m, p, _ in hyps if p >= PLAUSIBLE]
+        shown = ", ".join(f"{m} {p:.2f}" for m, p in plausible)
         if f.phase == "sensing":
             print(f"{at} sensing {f.feature}\n{' ' * 11}why: {f.reason}", flush=True)
         elif f.phase == "recognizing" and f.hypotheses:
             label = "footprint" if not self.steps else f"goal {len(self.steps)}"
             self.steps.append((label, [(m, p) for m, p, _ in hyps]))
-            print(f"{at} {f.hypotheses_left} hypotheses left after {len(self.steps) - 1} "
-                  f"goals, {f.features_sensed} features: {shown}", flush=True)
+            print(f"{at} after {len(self.steps) - 1} goals, {f.features_sensed} features: "
+                  f"{f.hypotheses_left} hypotheses, {len(plausible)} of them at least "
+                  f"{PLAUSIBLE:g} likely: {shown}", flush=True)
         else:
             print(f"{at} {f.phase}", flush=True)
         self._markers()
@@ -161,7 +165,7 @@ def parse(argv) -> argparse.Namespace:
     parser.add_argument("--seed", type=int, default=1, help="the object's model and place, "
                                                             "and the simulator's noise")
     parser.add_argument("--out", help="the folder to write (default: april-demo-SEED)")
-    parser.add_argument("--timeout", type=float, default=120.0,
+    parser.add_argument("--timeout", type=float, default=600.0,
                         help="the longest the recognition may take (s, wall)")
     return parser.parse_args(argv)
 
