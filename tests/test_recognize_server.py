@@ -129,6 +129,14 @@ def test_a_budget_of_one_goal_is_spent_and_said(ros, tmp_path):
     assert answer.status == GoalStatus.STATUS_ABORTED, answer.result.message
     assert answer.result.message.startswith("feature budget spent (1 goals)")
     assert answer.result.goals == 1 and len(answer.result.hypotheses) > 1
+    # The one goal, for the box's top, found no face there: the box, which predicted one,
+    # lost weight against the ramp, which did not (the probabilities are the runner's,
+    # after the miss, not the recognizer's from the footprint alone).
+    assert answer.result.goal_outcomes[0].startswith("plane face_1 of box: missed")
+    hyps = answer.result.hypotheses
+    assert sum(h.probability for h in hyps) == pytest.approx(1.0, abs=1e-9)
+    best = {m: max(h.probability for h in hyps if h.model == m) for m in ("box", "ramp")}
+    assert best["box"] / best["ramp"] == pytest.approx(0.05, rel=1e-6)   # the miss rate
 
 
 @pytest.mark.parametrize(("goal", "message"), [

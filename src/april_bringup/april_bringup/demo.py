@@ -140,21 +140,22 @@ class DemoClient(Node):
         hyps = [(h.model, h.probability, location(h.pose.pose)) for h in f.hypotheses]
         if f.hypotheses:
             self.hypotheses = hyps
-        told = (f.phase, f.feature, f.hypotheses_left)
+        plausible = [(m, p) for m, p, _ in hyps if p >= PLAUSIBLE]
+        shown = ", ".join(f"{m} {p:.2f}" for m, p in plausible)
+        told = (f.phase, f.feature, f.goals, shown)
         if told == self.last_told:
             return
         self.last_told = told
         at = f"[{time.monotonic() - self.started:6.1f} s]"
-        plausible = [(m, p) for m, p, _ in hyps if p >= PLAUSIBLE]
-        shown = ", ".join(f"{m} {p:.2f}" for m, p in plausible)
         if f.phase == "sensing":
             print(f"{at} sensing {f.feature}\n{' ' * 11}why: {f.reason}", flush=True)
         elif f.phase == "recognizing" and f.hypotheses:
-            label = "footprint" if not self.steps else f"goal {len(self.steps)}"
+            label = "footprint" if f.goals == 0 else f"goal {f.goals}"
+            if self.steps and self.steps[-1][0] == label:
+                self.steps.pop()                   # the same goal's evidence, again
             self.steps.append((label, [(m, p) for m, p, _ in hyps]))
-            print(f"{at} after {len(self.steps) - 1} goals, {f.features_sensed} features: "
-                  f"{f.hypotheses_left} hypotheses, {len(plausible)} of them at least "
-                  f"{PLAUSIBLE:g} likely: {shown}", flush=True)
+            print(f"{at} after {f.goals} goals, {f.features_sensed} features: "
+                  f"{f.hypotheses_left} hypotheses; the likeliest: {shown}", flush=True)
         else:
             print(f"{at} {f.phase}", flush=True)
         self._markers()

@@ -58,6 +58,18 @@ def feature_text(candidate: ac.Candidate) -> str:
     return f"{sp.KIND_NAMES[candidate.kind]} {candidate.label} of {candidate.model}"
 
 
+def hypothesis_msgs(runner: ac.ActiveRecognition, count: int | None = None) -> list:
+    """The runner's hypotheses, best first, as messages carrying its probabilities (the
+    recognizer's, weighed by the goals that missed and merged per answer)."""
+    ids = list(range(1, len(runner.features) + 1))
+    out = []
+    for h, p in zip(runner.hypotheses[:count], runner.probabilities[:count], strict=True):
+        msg = hypothesis_msg(h, ids)
+        msg.probability = float(p)
+        out.append(msg)
+    return out
+
+
 def _duration(seconds: float) -> Duration:
     return messages.time_from_nanoseconds(int(round(max(seconds, 0.0) * 1e9)))
 
@@ -186,8 +198,7 @@ class RecognizeServerNode(Node):
             self.busy = False
             self.sensing = None
         if runner is not None:
-            ids = list(range(1, len(runner.features) + 1))
-            result.hypotheses = [hypothesis_msg(h, ids) for h in runner.hypotheses]
+            result.hypotheses = hypothesis_msgs(runner)
             result.goals = runner.goals
         result.duration = _duration(time.monotonic() - started)
         {"succeeded": handle.succeed, "canceled": handle.canceled,
@@ -303,10 +314,10 @@ class RecognizeServerNode(Node):
                   reason: str = "") -> None:
         fb = Recognize.Feedback(phase=phase, feature=feature, reason=reason)
         if runner is not None:
-            ids = list(range(1, len(runner.features) + 1))
             fb.features_sensed = len(runner.features)
+            fb.goals = runner.goals
             fb.hypotheses_left = len(runner.hypotheses)
-            fb.hypotheses = [hypothesis_msg(h, ids) for h in runner.hypotheses[:SHOWN]]
+            fb.hypotheses = hypothesis_msgs(runner, SHOWN)
         handle.publish_feedback(fb)
 
 
