@@ -34,8 +34,9 @@ from april_sim.scene import load_scene
 from april_sim.sim_node import scene_path
 
 PROGRAM = "cell"
-#: How long the cell listens for other APRIL nodes in its domain before it starts (s).
-DISCOVERY_WAIT = 3.0
+#: How long the cell listens for other APRIL nodes in its domain before it starts (s): a
+#: busy cell's DDS discovery answers slowly on a loaded machine (3 s missed one here).
+DISCOVERY_WAIT = 5.0
 #: How long a node process is given to end after SIGTERM (s).
 STOP_WAIT = 10.0
 
@@ -72,17 +73,19 @@ def configure(argv) -> tuple:
 
 
 def others_in_domain(context: Context | None = None, wait: float = DISCOVERY_WAIT) -> list:
-    """The APRIL nodes (named ``april_*``) already running in this domain."""
+    """The APRIL nodes (named ``april_*``) already running in this domain, as soon as
+    discovery shows one; empty after ``wait`` s without."""
     node = rclpy.create_node("april_cell_probe", context=context,
                              start_parameter_services=False)
     try:
         deadline = time.monotonic() + wait
-        found = set()
         while time.monotonic() < deadline:
-            found |= {name for name, _ in node.get_node_names_and_namespaces()
-                      if name.startswith("april_") and name != "april_cell_probe"}
+            found = {name for name, _ in node.get_node_names_and_namespaces()
+                     if name.startswith("april_") and name != "april_cell_probe"}
+            if found:
+                return sorted(found)
             time.sleep(0.1)
-        return sorted(found)
+        return []
     finally:
         node.destroy_node()
 
