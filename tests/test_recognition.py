@@ -10,7 +10,7 @@ from scipy.stats import chi2
 
 import april_spmodel as sp
 from april_description.config_file import ConfigError, share_file
-from april_description.models import load_models
+from april_description.models import footprint_area_std, load_models
 from april_recognition import cli
 from april_recognition import synthetic as syn
 from april_recognition.files import load_query, query_text
@@ -1336,3 +1336,53 @@ def test_a_bad_query_file_is_refused_with_its_exact_message(tmp_path):
         with pytest.raises(ConfigError) as error:
             load_query(path)
         assert str(error.value) == f"{path}: {message}"
+
+
+def test_features_that_no_model_explains_leave_the_prior_hypotheses_as_clutter(rng):
+    """Up to ``max_nulls`` sensed features that fit no model (spurious planes): every
+    feature goes to the null branch and each model stays where the prior alone puts it,
+    its score that of the prior alone plus the log clutter density of each feature; one
+    feature more than ``max_nulls`` leaves nothing."""
+    model = MODELS["box"]
+    fp = footprint_of(model, BOX_POSE, rng)
+    alone = {(h.model, round(h.x[5], 6)): h for h in RECOGNIZER.recognize([], fp, TABLE)
+             .hypotheses}
+    spurious = [syn.spurious_plane(rng, BOX_POSE[:3] + [0, 0, 0.5]) for _ in range(3)]
+    for count in (1, 2):
+        result = RECOGNIZER.recognize(spurious[:count], fp, TABLE)
+        assert {(h.model, round(h.x[5], 6)) for h in result.hypotheses} == set(alone)
+        clutter = count * np.log(clutter_density(sp.PLANE, RECOGNIZER.workspace))
+        for h in result.hypotheses:
+            assert h.pairings == (None,) * count
+            assert h.score == pytest.approx(alone[h.model, round(h.x[5], 6)].score + clutter,
+                                            abs=1e-9)
+    assert RECOGNIZER.recognize(spurious, fp, TABLE).hypotheses == ()
+
+
+def test_two_spurious_planes_among_true_faces_go_to_the_null_branch(rng):
+    """Two nulls are allowed (max_nulls 2): with two spurious planes beside the box's
+    top, the box is located by its top, both planes null."""
+    top = syn.observe(MODELS["box"], "face_1", BOX_POSE, rng)
+    planes = [syn.spurious_plane(rng, BOX_POSE[:3] + [0, 0, 0.5]) for _ in range(2)]
+    best = RECOGNIZER.recognize([top, *planes], footprint_of(MODELS["box"], BOX_POSE, rng),
+                                TABLE).best
+    assert best.model in ("box", "chamfered_box") and best.pairings[1:] == (None, None)
+    assert best.pairings[0] is not None
+
+
+def test_the_size_evidence_is_the_gaussian_log_likelihood_of_the_size():
+    """At the model's exact size and area the log likelihood is that of three Gaussians at
+    their mean, -sum(log(sqrt(2 pi) std)); a size 3 std off in length costs 4.5 more; past
+    the gate, None; a footprint without a size weighs 0."""
+    box = MODELS["box"]
+    size, area = box.model.footprint_size, box.model.footprint_area
+    std = 0.005
+    area_std = footprint_area_std(size, std)
+    exact = Footprint(0.6, 0.0, 0.0, FOOTPRINT_COV, np.array(size), std, area)
+    expected = -float(np.sum(np.log(np.sqrt(2 * np.pi) * np.array([std, std, area_std]))))
+    assert RECOGNIZER.size_evidence(box, exact) == pytest.approx(expected, rel=1e-12)
+    off = Footprint(0.6, 0.0, 0.0, FOOTPRINT_COV, np.array(size) + [3 * std, 0], std, area)
+    assert RECOGNIZER.size_evidence(box, off) == pytest.approx(expected - 4.5, rel=1e-12)
+    far = Footprint(0.6, 0.0, 0.0, FOOTPRINT_COV, np.array(size) + [10 * std, 0], std, area)
+    assert RECOGNIZER.size_evidence(box, far) is None
+    assert RECOGNIZER.size_evidence(box, Footprint(0.6, 0.0, 0.0, FOOTPRINT_COV)) == 0.0
