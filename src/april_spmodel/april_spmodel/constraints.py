@@ -218,17 +218,25 @@ def distance_between_parallel_edges(x1, cov1, x2, cov2,
     u1, ju1 = _axis_and_jacobian(x1, 0)
     u2, _ = _axis_and_jacobian(x2, 0)
     _require_parallel(u1, u2, "edges", tolerance)
-    w = x2[:3] - x1[:3]
-    p1 = np.eye(3) - np.outer(u1, u1)
-    perp = p1 @ w
+    return _line_to_point(x1, cov1, u1, ju1, x2, cov2,
+                          "the edges lie on one line: their distance is 0")
+
+
+def _line_to_point(x_line, cov_line, u, ju, x_point, cov_point, on_line: str) -> Constraint:
+    """The distance from the line through ``x_line``'s origin along ``u`` (its x axis,
+    with the Jacobian ``ju``) to ``x_point``'s origin, with its variance; ValueError
+    ``on_line`` when the point is on the line."""
+    w = x_point[:3] - x_line[:3]
+    p = np.eye(3) - np.outer(u, u)
+    perp = p @ w
     dist = float(np.linalg.norm(perp))
     if dist < 1e-9:
-        raise ValueError("the edges lie on one line: their distance is 0")
+        raise ValueError(on_line)
     k = perp / dist
-    # k . d(perp) = k P1 dw - (u1 . w)(k . du1), as k is normal to u1
-    g1 = -k @ p1 @ point_position_jacobian(x1) - (u1 @ w) * (k @ ju1)
-    g2 = k @ p1 @ point_position_jacobian(x2)
-    var = g1 @ cov1 @ g1 + g2 @ cov2 @ g2
+    # k . d(perp) = k P dw - (u . w)(k . du), as k is normal to u
+    g_line = -k @ p @ point_position_jacobian(x_line) - (u @ w) * (k @ ju)
+    g_point = k @ p @ point_position_jacobian(x_point)
+    var = g_line @ cov_line @ g_line + g_point @ cov_point @ g_point
     return Constraint(dist, float(var))
 
 
@@ -280,17 +288,8 @@ def distance_from_line(x_edge, cov_edge, x_point, cov_point) -> Constraint:
     cov_edge = check_covariance(cov_edge, "cov_edge")
     cov_point = check_covariance(cov_point, "cov_point")
     u, ju = _axis_and_jacobian(x_edge, 0)
-    w = x_point[:3] - x_edge[:3]
-    p = np.eye(3) - np.outer(u, u)
-    perp = p @ w
-    dist = float(np.linalg.norm(perp))
-    if dist < 1e-9:
-        raise ValueError("the point lies on the line: its distance has no direction")
-    k = perp / dist
-    g_edge = -k @ p @ point_position_jacobian(x_edge) - (u @ w) * (k @ ju)
-    g_point = k @ p @ point_position_jacobian(x_point)
-    var = g_edge @ cov_edge @ g_edge + g_point @ cov_point @ g_point
-    return Constraint(dist, float(var))
+    return _line_to_point(x_edge, cov_edge, u, ju, x_point, cov_point,
+                          "the point lies on the line: its distance has no direction")
 
 
 def offset_from_line(x_edge, cov_edge, x_point, cov_point) -> float:
