@@ -37,6 +37,15 @@ class Constraint:
         return float(np.sqrt(self.variance))
 
 
+def _checked(x1, cov1, x2, cov2, first: str = "x1", second: str = "x2") -> tuple:
+    """Two features' locations and covariances, validated (the locations first), each
+    named in a refusal as its argument is (``x1`` and ``cov1``, ``x_edge`` and
+    ``cov_edge``): ``(x1, cov1, x2, cov2)``."""
+    x1, x2 = check_location(x1, first), check_location(x2, second)
+    return (x1, check_covariance(cov1, "cov" + first[1:]), x2,
+            check_covariance(cov2, "cov" + second[1:]))
+
+
 def _world_position_cov(x: np.ndarray, cov: np.ndarray) -> np.ndarray:
     j = point_position_jacobian(x)
     return j @ cov @ j.T
@@ -54,8 +63,7 @@ def edge_length(x1, cov1, x2, cov2, whole_edge: bool = True) -> Constraint:
         False when the points were not at the edge's ends: the length is then a lower
         bound of the edge's.
     """
-    x1, x2 = check_location(x1, "x1"), check_location(x2, "x2")
-    cov1, cov2 = check_covariance(cov1, "cov1"), check_covariance(cov2, "cov2")
+    x1, cov1, x2, cov2 = _checked(x1, cov1, x2, cov2)
     d = x2[:3] - x1[:3]
     length = float(np.linalg.norm(d))
     if length < 1e-9:
@@ -123,8 +131,7 @@ def misalignment_between_planes(x1, cov1, x2, cov2, antiparallel: bool = False) 
     The test of an angle of 0 or pi: there the sensed angle is the norm of a 2-D error
     (Rayleigh, not Gaussian), and ``angle**2 / variance`` is not chi-square of 1 dof.
     """
-    x1, x2 = check_location(x1, "x1"), check_location(x2, "x2")
-    cov1, cov2 = check_covariance(cov1, "cov1"), check_covariance(cov2, "cov2")
+    x1, cov1, x2, cov2 = _checked(x1, cov1, x2, cov2)
     n1, j1 = _axis_and_jacobian(x1, 2)
     n2, j2 = _axis_and_jacobian(x2, 2)
     if antiparallel:
@@ -135,8 +142,7 @@ def misalignment_between_planes(x1, cov1, x2, cov2, antiparallel: bool = False) 
 def misalignment_between_edges(x1, cov1, x2, cov2) -> float:
     """How far two edge lines are from parallel: the squared Mahalanobis distance (2 dof)
     of the small rotation between them (see misalignment_between_planes)."""
-    x1, x2 = check_location(x1, "x1"), check_location(x2, "x2")
-    cov1, cov2 = check_covariance(cov1, "cov1"), check_covariance(cov2, "cov2")
+    x1, cov1, x2, cov2 = _checked(x1, cov1, x2, cov2)
     u1, j1 = _axis_and_jacobian(x1, 0)
     u2, j2 = _axis_and_jacobian(x2, 0)
     return _misalignment(u1, j1, cov1, u2, j2, cov2, lines=True)
@@ -145,9 +151,8 @@ def misalignment_between_edges(x1, cov1, x2, cov2) -> float:
 def misalignment_between_edge_and_normal(x_edge, cov_edge, x_plane, cov_plane) -> float:
     """How far an edge line is from a plane's normal (the edge square to the plane): the
     squared Mahalanobis distance (2 dof) of the small rotation between them."""
-    x_edge, x_plane = check_location(x_edge, "x_edge"), check_location(x_plane, "x_plane")
-    cov_edge = check_covariance(cov_edge, "cov_edge")
-    cov_plane = check_covariance(cov_plane, "cov_plane")
+    x_edge, cov_edge, x_plane, cov_plane = _checked(
+        x_edge, cov_edge, x_plane, cov_plane, "x_edge", "x_plane")
     u, ju = _axis_and_jacobian(x_edge, 0)
     n, jn = _axis_and_jacobian(x_plane, 2)
     return _misalignment(u, ju, cov_edge, n, jn, cov_plane, lines=True)
@@ -155,8 +160,7 @@ def misalignment_between_edge_and_normal(x_edge, cov_edge, x_plane, cov_plane) -
 
 def angle_between_planes(x1, cov1, x2, cov2) -> Constraint:
     """The angle between two planes' outward normals (rad, in [0, pi])."""
-    x1, x2 = check_location(x1, "x1"), check_location(x2, "x2")
-    cov1, cov2 = check_covariance(cov1, "cov1"), check_covariance(cov2, "cov2")
+    x1, cov1, x2, cov2 = _checked(x1, cov1, x2, cov2)
     n1, j1 = _axis_and_jacobian(x1, 2)
     n2, j2 = _axis_and_jacobian(x2, 2)
     return _angle_between(n1, j1, cov1, n2, j2, cov2, lines=False)
@@ -164,8 +168,7 @@ def angle_between_planes(x1, cov1, x2, cov2) -> Constraint:
 
 def angle_between_edges(x1, cov1, x2, cov2) -> Constraint:
     """The angle between two edge lines (rad, in [0, pi/2]: an edge has no direction)."""
-    x1, x2 = check_location(x1, "x1"), check_location(x2, "x2")
-    cov1, cov2 = check_covariance(cov1, "cov1"), check_covariance(cov2, "cov2")
+    x1, cov1, x2, cov2 = _checked(x1, cov1, x2, cov2)
     u1, j1 = _axis_and_jacobian(x1, 0)
     u2, j2 = _axis_and_jacobian(x2, 0)
     return _angle_between(u1, j1, cov1, u2, j2, cov2, lines=True)
@@ -191,8 +194,7 @@ def distance_between_parallel_planes(x1, cov1, x2, cov2,
     ValueError
         If the normals are more than ``tolerance`` rad from parallel.
     """
-    x1, x2 = check_location(x1, "x1"), check_location(x2, "x2")
-    cov1, cov2 = check_covariance(cov1, "cov1"), check_covariance(cov2, "cov2")
+    x1, cov1, x2, cov2 = _checked(x1, cov1, x2, cov2)
     n1, jn1 = _axis_and_jacobian(x1, 2)
     n2, _ = _axis_and_jacobian(x2, 2)
     _require_parallel(n1, n2, "planes", tolerance)
@@ -213,8 +215,7 @@ def distance_between_parallel_edges(x1, cov1, x2, cov2,
     ValueError
         If the edges are more than ``tolerance`` rad from parallel, or the distance is 0.
     """
-    x1, x2 = check_location(x1, "x1"), check_location(x2, "x2")
-    cov1, cov2 = check_covariance(cov1, "cov1"), check_covariance(cov2, "cov2")
+    x1, cov1, x2, cov2 = _checked(x1, cov1, x2, cov2)
     u1, ju1 = _axis_and_jacobian(x1, 0)
     u2, _ = _axis_and_jacobian(x2, 0)
     _require_parallel(u1, u2, "edges", tolerance)
@@ -243,9 +244,8 @@ def _line_to_point(x_line, cov_line, u, ju, x_point, cov_point, on_line: str) ->
 def angle_between_edge_and_plane(x_edge, cov_edge, x_plane, cov_plane) -> Constraint:
     """The angle between an edge line and a plane's outward normal (rad, in [0, pi/2]:
     an edge has no direction); pi/2 when the edge is parallel to the plane."""
-    x_edge, x_plane = check_location(x_edge, "x_edge"), check_location(x_plane, "x_plane")
-    cov_edge = check_covariance(cov_edge, "cov_edge")
-    cov_plane = check_covariance(cov_plane, "cov_plane")
+    x_edge, cov_edge, x_plane, cov_plane = _checked(
+        x_edge, cov_edge, x_plane, cov_plane, "x_edge", "x_plane")
     u, ju = _axis_and_jacobian(x_edge, 0)
     n, jn = _axis_and_jacobian(x_plane, 2)
     return _angle_between(u, ju, cov_edge, n, jn, cov_plane, lines=True)
@@ -258,9 +258,8 @@ def distance_from_plane(x_plane, cov_plane, x_point, cov_point) -> Constraint:
     For an edge parallel to the plane it is the edge's distance from the plane: every
     point of the edge gives it.
     """
-    x_plane, x_point = check_location(x_plane, "x_plane"), check_location(x_point, "x_point")
-    cov_plane = check_covariance(cov_plane, "cov_plane")
-    cov_point = check_covariance(cov_point, "cov_point")
+    x_plane, cov_plane, x_point, cov_point = _checked(
+        x_plane, cov_plane, x_point, cov_point, "x_plane", "x_point")
     n, jn = _axis_and_jacobian(x_plane, 2)
     w = x_point[:3] - x_plane[:3]
     g_plane = w @ jn - n @ point_position_jacobian(x_plane)
@@ -271,8 +270,7 @@ def distance_from_plane(x_plane, cov_plane, x_point, cov_point) -> Constraint:
 
 def distance_between_points(x1, cov1, x2, cov2) -> Constraint:
     """The distance between two frames' origins (two vertices; m, > 0)."""
-    x1, x2 = check_location(x1, "x1"), check_location(x2, "x2")
-    cov1, cov2 = check_covariance(cov1, "cov1"), check_covariance(cov2, "cov2")
+    x1, cov1, x2, cov2 = _checked(x1, cov1, x2, cov2)
     d = x2[:3] - x1[:3]
     length = float(np.linalg.norm(d))
     if length < 1e-9:
@@ -284,9 +282,8 @@ def distance_between_points(x1, cov1, x2, cov2) -> Constraint:
 
 def distance_from_line(x_edge, cov_edge, x_point, cov_point) -> Constraint:
     """The distance of a frame's origin (a vertex) from an edge line (m, > 0)."""
-    x_edge, x_point = check_location(x_edge, "x_edge"), check_location(x_point, "x_point")
-    cov_edge = check_covariance(cov_edge, "cov_edge")
-    cov_point = check_covariance(cov_point, "cov_point")
+    x_edge, cov_edge, x_point, cov_point = _checked(
+        x_edge, cov_edge, x_point, cov_point, "x_edge", "x_point")
     u, ju = _axis_and_jacobian(x_edge, 0)
     return _line_to_point(x_edge, cov_edge, u, ju, x_point, cov_point,
                           "the point lies on the line: its distance has no direction")
@@ -299,9 +296,8 @@ def offset_from_line(x_edge, cov_edge, x_point, cov_point) -> float:
     The test of a distance of 0, where distance_from_line's value is the norm of a 2-D
     error (Rayleigh) and has no direction to take a variance along.
     """
-    x_edge, x_point = check_location(x_edge, "x_edge"), check_location(x_point, "x_point")
-    cov_edge = check_covariance(cov_edge, "cov_edge")
-    cov_point = check_covariance(cov_point, "cov_point")
+    x_edge, cov_edge, x_point, cov_point = _checked(
+        x_edge, cov_edge, x_point, cov_point, "x_edge", "x_point")
     u, ju = _axis_and_jacobian(x_edge, 0)
     w = x_point[:3] - x_edge[:3]
     p = np.eye(3) - np.outer(u, u)
