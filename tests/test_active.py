@@ -11,6 +11,7 @@ from scipy.stats import chi2
 import april_spmodel as sp
 from april_description.models import footprint_area_std, load_models
 from april_recognition import active as ac
+from april_recognition import sensable as sn
 from april_recognition import synthetic as syn
 from april_recognition.files import load_query, query_text
 from april_recognition.models import compile_library
@@ -22,7 +23,7 @@ LIBRARY = load_models()
 MODELS = compile_library(LIBRARY)
 RECOGNIZER = Recognizer(MODELS)
 TABLE = Support(0.20)
-LIMITS = ac.SensingLimits()            # the cell's frontal pair: 72 mm apart
+LIMITS = sn.SensingLimits()            # the cell's frontal pair: 72 mm apart
 FOOTPRINT_COV = np.diag([0.005**2, 0.005**2, np.radians(2.0) ** 2])
 SIZE_STD = 0.005
 
@@ -103,15 +104,15 @@ def test_targets_need_room_for_the_frontal_pair():
     """A plane's spot has the pair's half span and the margin of face all round; the
     models narrower than that (the block's top is 6 cm wide) have no plane target."""
     half = LIMITS.pair_span / 2 + LIMITS.margin
-    box = ac.targets(MODELS["box"], LIMITS)
+    box = sn.targets(MODELS["box"], LIMITS)
     planes = [t for t in box if t.kind == sp.PLANE]
     assert {t.feature for t in planes} >= {"face_1"}           # the top
     top = MODELS["box"].model.face("face_1")
     for t in planes:
         if t.feature == "face_1":
-            assert ac._room(top, t.frame[:3]) >= half - 1e-9
+            assert sn._room(top, t.frame[:3]) >= half - 1e-9
             assert 2 * half <= t.length <= LIMITS.plane_region
-    assert not [t for t in ac.targets(MODELS["block"], LIMITS) if t.kind == sp.PLANE]
+    assert not [t for t in sn.targets(MODELS["block"], LIMITS) if t.kind == sp.PLANE]
 
 
 def test_edge_targets_are_sharp_and_their_face_is_on_the_y_side():
@@ -120,19 +121,19 @@ def test_edge_targets_are_sharp_and_their_face_is_on_the_y_side():
     model = MODELS["chamfered_box"]
     m = model.model
     edges = {e.name: e for e in m.edges}
-    for t in ac.targets(model, LIMITS):
+    for t in sn.targets(model, LIMITS):
         if t.kind != sp.EDGE:
             continue
         e = edges[t.feature]
-        assert e.dihedral <= ac.SHARPEST
+        assert e.dihedral <= sn.SHARPEST
         r = sp.angles_to_rotation(t.frame[3:])
         assert np.isclose(abs(r[:, 0] @ e.direction), 1.0)
         face = max((m.face(n) for n in e.faces), key=lambda f: f.normal[2])
         np.testing.assert_allclose(r[:, 2], face.normal, atol=1e-9)
         mid = t.frame[:3] + r[:, 0] * e.length / 2
         assert face.contains(mid + 0.01 * r[:, 1]) and not face.contains(mid - 0.01 * r[:, 1])
-    chamfer_edges = [e.name for e in m.edges if e.dihedral > ac.SHARPEST]
-    assert chamfer_edges and not {t.feature for t in ac.targets(model, LIMITS)} & set(
+    chamfer_edges = [e.name for e in m.edges if e.dihedral > sn.SHARPEST]
+    assert chamfer_edges and not {t.feature for t in sn.targets(model, LIMITS)} & set(
         chamfer_edges)
 
 
@@ -140,30 +141,30 @@ def test_a_spot_over_a_narrower_top_straddles_its_boundary():
     """The box's top centre is safe over the box itself; over the block (6 cm wide, the
     pair 7.2 cm apart) the beams would come down partly on its top and partly past it."""
     goal = sp.oplus(POSE, [0.0, 0.0, 0.06, 0.0, 0.0, 0.0])
-    assert not ac.straddles(MODELS["box"], exact("box", POSE), sp.PLANE, goal, 0.1, LIMITS)
-    assert ac.straddles(MODELS["block"], exact("block", POSE), sp.PLANE, goal, 0.1, LIMITS)
+    assert not sn.straddles(MODELS["box"], exact("box", POSE), sp.PLANE, goal, 0.1, LIMITS)
+    assert sn.straddles(MODELS["block"], exact("block", POSE), sp.PLANE, goal, 0.1, LIMITS)
     # Far from the object, nothing under the beams: a clean miss, not a straddle.
     away = goal.copy()
     away[:2] += 0.4
-    assert not ac.straddles(MODELS["block"], exact("block", POSE), sp.PLANE, away, 0.1,
+    assert not sn.straddles(MODELS["block"], exact("block", POSE), sp.PLANE, away, 0.1,
                             LIMITS)
 
 
 def test_a_slope_is_not_a_step():
     """Over the ramp's sloping top the depth under the beams changes smoothly: safe."""
     goal = sp.oplus(POSE, [0.0, 0.0, 0.06, 0.0, 0.0, 0.0])
-    assert not ac.straddles(MODELS["ramp"], exact("ramp", POSE), sp.PLANE, goal, 0.1, LIMITS)
+    assert not sn.straddles(MODELS["ramp"], exact("ramp", POSE), sp.PLANE, goal, 0.1, LIMITS)
 
 
 def test_a_goal_finds_the_face_of_another_hypothesis_within_reach():
     """The box's top goal, on a tall box (3 cm higher), finds the tall box's top; on the
     block's pose turned aside, nothing."""
     goal = sp.oplus(POSE, [0.0, 0.0, 0.06, 0.0, 0.0, 0.0])
-    found = ac._found_by(MODELS["tall_box"], exact("tall_box", POSE), sp.PLANE, goal, 0.1,
+    found = sn.found_by(MODELS["tall_box"], exact("tall_box", POSE), sp.PLANE, goal, 0.1,
                          LIMITS)
     assert found is not None
     assert found[0][2] == pytest.approx(0.29, abs=1e-9)
-    assert ac._found_by(MODELS["box"], exact("box", POSE + [0.5, 0, 0, 0, 0, 0]), sp.PLANE,
+    assert sn.found_by(MODELS["box"], exact("box", POSE + [0.5, 0, 0, 0, 0, 0]), sp.PLANE,
                         goal, 0.1, LIMITS) is None
 
 
@@ -173,7 +174,7 @@ def test_the_top_tells_the_box_from_the_tall_box_but_not_from_itself_turned():
     """The confusion bound after sensing the box's top: near 0 between the box and the tall
     box (tops 3 cm apart, mm noise); unchanged between the box and its half turn (the
     same top)."""
-    top = next(t for t in ac.targets(MODELS["box"], LIMITS) if t.feature == "face_1")
+    top = next(t for t in sn.targets(MODELS["box"], LIMITS) if t.feature == "face_1")
     cov = np.diag([0.005, 0.005, 0.001, 0.005, 0.005, 0.035]) ** 2
     box = Hypothesis("box", POSE, cov, (), 0.0)
     tall = Hypothesis("tall_box", POSE, cov, (), 0.0)
@@ -189,7 +190,7 @@ def test_the_top_tells_the_box_from_the_tall_box_but_not_from_itself_turned():
 
 def test_the_location_information_of_a_feature_is_positive_and_grows_with_uncertainty():
     """1/2 ln det(I + S R^-1): 0 for a known location, more the less it is known."""
-    noise = np.diag(ac.SENSING_STD[sp.PLANE] ** 2)
+    noise = np.diag(sn.SENSING_STD[sp.PLANE] ** 2)
     assert ac._information(sp.PLANE, np.zeros((6, 6))) == pytest.approx(0.0, abs=1e-12)
     small = ac._information(sp.PLANE, noise)
     large = ac._information(sp.PLANE, 100 * noise)
@@ -277,9 +278,9 @@ def test_a_miss_weighs_down_the_hypotheses_that_predicted_a_feature_there(rng):
     frame = sp.matrix_to_location(side.frame)
     frame = sp.oplus(frame, sp.oplus(sp.ominus(frame), np.r_[side.centroid[:2], 0.075,
                                                               frame[3:]]))
-    x, cov = ac.predicted(tall.x, tall.cov, frame)
-    assert ac._found_by(MODELS["tall_box"], tall, sp.PLANE, x, 0.1, LIMITS) is not None
-    assert ac._found_by(MODELS["box"], box, sp.PLANE, x, 0.1, LIMITS) is None
+    x, cov = sn.predicted(tall.x, tall.cov, frame)
+    assert sn.found_by(MODELS["tall_box"], tall, sp.PLANE, x, 0.1, LIMITS) is not None
+    assert sn.found_by(MODELS["box"], box, sp.PLANE, x, 0.1, LIMITS) is None
     aside = x.copy()
     aside[:2] += 0.4
     runner.missed(ac.Candidate("tall_box", "face_2", "face_2", sp.PLANE, aside, cov, 0.1,
@@ -299,7 +300,7 @@ def oracle(model, pose, rng):
     truth = exact(model.name, pose)
 
     def sense(candidate):
-        found = ac._found_by(model, truth, candidate.kind, candidate.x, candidate.length,
+        found = sn.found_by(model, truth, candidate.kind, candidate.x, candidate.length,
                              LIMITS)
         if found is None:
             return None

@@ -41,7 +41,8 @@ PURE = (
     "april_sensing.runner",
     "april_recognition.models", "april_recognition.sensed", "april_recognition.location",
     "april_recognition.recognizer", "april_recognition.synthetic", "april_recognition.files",
-    "april_recognition.cli",
+    "april_recognition.cli", "april_recognition.active", "april_recognition.sensable",
+    "april_bringup.cell_config", "april_bringup.pictures",
 )
 FORBIDDEN = ("rclpy", "pybullet", "rosidl_runtime_py", "april_interfaces", "april_ros")
 

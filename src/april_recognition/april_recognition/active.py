@@ -30,7 +30,8 @@ A sensing goal that ends without the feature (not found where predicted) is evid
 hypotheses that predicted a feature there have their probability multiplied by
 ``miss_rate``; one that could not run (out of reach, a bad goal) rules the candidate out.
 ``ActiveRecognition`` holds one recognition's state; the Recognize action server and the
-ROS-free loop (april_bringup.active) both drive it.
+ROS-free loop (april_bringup.active) both drive it. What a goal can look for and what it
+would find there, the targets and the predictions, are april_recognition.sensable.
 """
 
 from dataclasses import dataclass, field
@@ -40,30 +41,18 @@ from scipy.stats import chi2
 
 import april_spmodel as sp
 from april_recognition.recognizer import Recognizer
+from april_recognition.sensable import (
+    MATCH_ANGLE,
+    SensingLimits,
+    found_by,
+    noise,
+    predicted,
+    straddles,
+    targets,
+)
 from april_recognition.sensed import SensedFeature
 from april_sensing import observations as ob
 
-#: The standard deviations of a sensed feature's differential location (m, rad) the
-#: chooser expects: plane, edge, vertex (close to what the sensing server reports,
-#: docs/sensing.md; april_recognition.synthetic draws from them).
-SENSING_STD = {
-    sp.PLANE: np.array([0.002, 0.002, 0.001, 0.005, 0.005, 0.005]),
-    sp.EDGE: np.array([0.002, 0.001, 0.001, 0.002, 0.014, 0.015]),
-    sp.VERTEX: np.array([0.0015, 0.0015, 0.0015, 0.0, 0.0, 0.0]),
-}
-#: A face whose outward normal, in the model frame, points further down than this (its z
-#: below) is not sensed: the gripper cannot look up at it.
-LOWEST_NORMAL_Z = -0.2
-#: A feature of another hypothesis is the one a goal finds when its direction is within
-#: this of the goal's (rad).
-MATCH_ANGLE = np.radians(20.0)
-#: The largest interior angle (rad) of an edge a guarded crossing finds by the jump of
-#: the range.
-SHARPEST = np.radians(100.0)
-#: Beams round the circle the frontal pair sweeps, for the straddle test.
-RING = 12
-#: Goal spots spread over each face.
-SPOTS = 5
 #: Candidates whose gain is below this are not worth a motion (nats for the location;
 #: for discrimination, this fraction of the confusion bound).
 NEGLIGIBLE = 0.02
@@ -83,70 +72,6 @@ PLAUSIBLE = 1e-3
 #: (m): the same place.
 SAME_PLACE = 0.02
 
-
-@dataclass(frozen=True)
-class SensingLimits:
-    """What the sensing strategies need of a feature (m), and how far they look for it.
-
-    Attributes
-    ----------
-    pair_span : float
-        Distance between the frontal pair's beams: a plane's spot needs half of it (and a
-        margin) of face all round, for the quarter turn.
-    end_margin : float
-        An edge's points are sensed this far from its ends.
-    face_inset : float
-        An edge's face is sensed this far in from the edge.
-    reach : float
-        How far from the hypothesized spot, along its normal, a guarded approach finds a
-        face, and how far from the hypothesized line a crossing finds an edge.
-    plane_region : float
-        The largest region side a plane goal asks for.
-    margin : float
-        Room kept from a face's boundary beyond what the beams need.
-    step : float
-        Surfaces under the pair's circle further apart than this along the approach are
-        a step the fingers could come down on (the sensing's ``off_surface``).
-    """
-
-    pair_span: float = 0.072
-    end_margin: float = 0.02
-    face_inset: float = 0.055
-    reach: float = 0.05
-    plane_region: float = 0.10
-    margin: float = 0.005
-    step: float = 0.02
-
-    @classmethod
-    def from_settings(cls, settings, **values) -> "SensingLimits":
-        """The limits of april_sensing.motions.Settings (the sensing server's)."""
-        return cls(pair_span=settings.pair_span, end_margin=settings.end_margin,
-                   face_inset=settings.face_inset,
-                   reach=settings.search + settings.crossing_start,
-                   step=settings.off_surface, **values)
-
-
-@dataclass(frozen=True)
-class Target:
-    """A model feature a sensing goal can be made for, in the model frame.
-
-    ``frame`` (6,) is the goal's hypothesis frame in the model frame (m, rad), in the
-    conventions of april_sensing.strategies (a plane: origin a spot on the face with room
-    for the frontal pair, z the outward normal; an edge: origin at one end, x along it, z
-    the normal of the face the sensors follow, y into that face); ``length`` the goal's
-    (a plane's region side, an edge's length, m).
-    """
-
-    feature: str
-    kind: int
-    frame: np.ndarray = field(repr=False)
-    length: float
-    spot: int = 0
-
-    @property
-    def label(self) -> str:
-        """``face_1`` or, for a face's other spots, ``face_1 (spot 2)``."""
-        return self.feature if self.spot == 0 else f"{self.feature} (spot {self.spot})"
 
 
 @dataclass(frozen=True)
@@ -170,209 +95,6 @@ class Candidate:
     reason: str
 
 
-def _room(face, point: np.ndarray) -> float:
-    """How far ``point`` (model frame) lies inside the face's polygon, from its nearest
-    side (m); negative outside."""
-    outside = face.outside_distance(point)
-    if outside > 0.0:
-        return -outside
-    local = (point - face.frame[:3, 3]) @ face.frame[:3, :3]
-    ring = ((face.polygon - face.frame[:3, 3]) @ face.frame[:3, :3])[:, :2]
-    return float(min(_segment_distance(local[:2], ring[i], ring[i - 1])
-                     for i in range(len(ring))))
-
-
-def _segment_distance(p, a, b) -> float:
-    ab = b - a
-    t = np.clip((p - a) @ ab / max(ab @ ab, 1e-18), 0.0, 1.0)
-    return float(np.linalg.norm(p - (a + t * ab)))
-
-
-def spots(face, room: float, count: int = SPOTS, step: float = 0.005) -> list:
-    """Up to ``count`` points of the face (model frame) with at least ``room`` (m) of face
-    all round, spread over it: the roomiest first, then each the farthest from those
-    chosen (on a grid of ``step`` m); each with its room, ``[(point (3,), room), ...]``."""
-    r, o = face.frame[:3, :3], face.frame[:3, 3]
-    ring = (face.polygon - o) @ r
-    lo, hi = ring[:, :2].min(axis=0), ring[:, :2].max(axis=0)
-    grid = [o + r[:, 0] * u + r[:, 1] * v for u in np.arange(lo[0], hi[0] + step / 2, step)
-            for v in np.arange(lo[1], hi[1] + step / 2, step)]
-    rooms = np.array([_room(face, p) for p in grid])
-    ok = np.flatnonzero(rooms >= room)
-    if not len(ok):
-        return []
-    points = np.array(grid)[ok]
-    chosen = [int(np.argmax(rooms[ok]))]
-    while len(chosen) < count:
-        far = np.min(np.linalg.norm(points[:, None] - points[chosen][None], axis=2), axis=1)
-        k = int(np.argmax(far))
-        if far[k] < 2 * step:
-            break
-        chosen.append(k)
-    return [(points[k], float(rooms[ok][k])) for k in chosen]
-
-
-def sharp(edge) -> bool:
-    """Whether a crossing finds the edge: convex, and sharp enough for the range to jump
-    as a beam passes it (a chamfer's edges, at 135 deg, only bend it)."""
-    return edge.dihedral <= SHARPEST
-
-
-def targets(model, limits: SensingLimits) -> tuple:
-    """The model's features the strategies can sense, resting on its base: its faces (not
-    the base, not facing down) with room for the frontal pair, and its convex edges long
-    enough for the pair within ``end_margin`` of each end, along a face the sensors can
-    follow (the upper one) with room at ``face_inset`` from the edge."""
-    m = model.model
-    base = m.base_face
-    faces = {f.name: f for f in m.faces}
-    half = limits.pair_span / 2 + limits.margin
-    out = []
-    for f in m.faces:
-        if f is base or f.normal[2] < LOWEST_NORMAL_Z:
-            continue
-        for k, (spot, room) in enumerate(spots(f, half)):
-            frame = sp.matrix_to_location(np.vstack([np.column_stack([f.frame[:3, :3],
-                                                                      spot]),
-                                                     [0.0, 0.0, 0.0, 1.0]]))
-            out.append(Target(f.name, sp.PLANE, frame,
-                              float(min(limits.plane_region, 2 * room)), k))
-    need = limits.pair_span + 2 * limits.end_margin
-    for e in m.edges:
-        if not sharp(e) or e.length < need:
-            continue
-        followed = sorted((faces[n] for n in e.faces), key=lambda f: -f.normal[2])[0]
-        if followed is base or followed.normal[2] < LOWEST_NORMAL_Z:
-            continue
-        a, b = m.vertices[e.a], m.vertices[e.b]
-        x = (b - a) / np.linalg.norm(b - a)
-        z = followed.normal
-        y = np.cross(z, x)
-        mid = (a + b) / 2
-        if not followed.contains(mid + 0.005 * y):       # the face is on the other side
-            a, x, y = b, -x, -y
-        if _room(followed, mid + limits.face_inset * y) < half:
-            continue
-        frame = sp.matrix_to_location(np.vstack([np.column_stack([x, y, z, a]),
-                                                 [0.0, 0.0, 0.0, 1.0]]))
-        out.append(Target(e.name, sp.EDGE, frame, float(e.length)))
-    return tuple(out)
-
-
-# -- predictions ----------------------------------------------------------------------------
-def predicted(x_model, cov_model, frame) -> tuple:
-    """A frame given in the model frame (``frame`` (6,)) at the model's location
-    ``x_model`` (6,) with Cov(e) ``cov_model`` (6, 6), model frame: its location in the
-    world and its Cov(e) in its own frame, ``(x (6,), cov (6, 6))``."""
-    return sp.move_frame(x_model, cov_model, frame)
-
-
-def _noise(kind: int) -> np.ndarray:
-    b = sp.binding_matrix(kind)
-    return b @ np.diag(SENSING_STD[kind] ** 2) @ b.T
-
-
-def _found_by(model, hyp, kind: int, goal_x: np.ndarray, length: float, limits):
-    """What a goal at ``goal_x`` (world) finds on hypothesis ``hyp``'s object: the
-    predicted feature ``(x (6,), cov (6, 6))`` in world, or None."""
-    m = model.model
-    t = sp.location_to_matrix(hyp.x)
-    r_goal = sp.angles_to_rotation(goal_x[3:])
-    spot = goal_x[:3]
-    best, best_key = None, -np.inf
-    if kind == sp.PLANE:
-        normal = r_goal[:, 2]
-        for f in m.faces:
-            n = t[:3, :3] @ f.normal
-            if n @ normal < np.cos(MATCH_ANGLE):
-                continue
-            origin = t[:3, :3] @ f.centroid + t[:3, 3]
-            d = float(n @ (spot - origin))
-            if abs(d) > limits.reach:
-                continue
-            foot = (spot - d * n - t[:3, 3]) @ t[:3, :3]           # model frame
-            if f.outside_distance(foot) > limits.margin:
-                continue
-            if d > best_key:                # the face nearest the sensors along the normal
-                local = (foot - f.frame[:3, 3]) @ f.frame[:3, :3]
-                best_key = d
-                best = predicted(hyp.x, hyp.cov, sp.oplus(sp.matrix_to_location(f.frame),
-                                                          [local[0], local[1], 0, 0, 0, 0]))
-        return best
-    direction = r_goal[:, 0]
-    middle = spot + direction * length / 2
-    for e in m.edges:
-        if not sharp(e):
-            continue
-        a = t[:3, :3] @ m.vertices[e.a] + t[:3, 3]
-        u = t[:3, :3] @ e.direction
-        if abs(u @ direction) < np.cos(MATCH_ANGLE):
-            continue
-        along = float(u @ (middle - a))
-        if not 0.0 <= along <= e.length:
-            continue
-        off = middle - a - along * u
-        distance = float(np.linalg.norm(off))
-        if distance > limits.reach or -distance <= best_key:
-            continue
-        best_key = -distance
-        sign = 1.0 if u @ direction > 0 else -1.0
-        # The edge's frame with x the goal's way, its origin at the foot of the goal's.
-        foot = float(u @ (spot - a))
-        frame = sp.oplus(sp.matrix_to_location(e.frame), [foot, 0, 0, 0, 0, 0])
-        if sign < 0:
-            frame = sp.oplus(frame, sp.HALF_TURN_Z)
-        best = predicted(hyp.x, hyp.cov, frame)
-    return best
-
-
-def first_hits(model, hyp, origins: np.ndarray, direction: np.ndarray) -> tuple:
-    """Where rays from ``origins`` (n, 3) along ``direction`` (3,) (world, m) first meet
-    hypothesis ``hyp``'s object: per ray the face's index in ``model.model.faces`` (-1:
-    none) and the distance along the ray (m; inf for none), ``(faces (n,), t (n,))``."""
-    t_wm = sp.location_to_matrix(hyp.x)
-    r, p = t_wm[:3, :3], t_wm[:3, 3]
-    local_o = (origins - p) @ r                       # model frame
-    local_d = r.T @ direction
-    faces = np.full(len(origins), -1)
-    best = np.full(len(origins), np.inf)
-    for i, f in enumerate(model.model.faces):
-        facing = float(f.normal @ local_d)
-        if facing >= -1e-9:                          # seen from behind or edge-on
-            continue
-        t = ((f.centroid - local_o) @ f.normal) / facing
-        for k in np.flatnonzero((t > 0.0) & (t < best)):
-            if f.outside_distance(local_o[k] + t[k] * local_d) <= 0.0:
-                faces[k], best[k] = i, t[k]
-    return faces, best
-
-
-def straddles(model, hyp, kind: int, goal_x: np.ndarray, length: float, limits) -> bool:
-    """Whether, on hypothesis ``hyp``'s object, the frontal pair would come down across a
-    face's boundary at the goal's spot (a plane's, or an edge's face point): of the beams
-    round the circle the pair sweeps in its quarter turn, some meet a surface within reach
-    of the spot and others nothing, or neighbouring beams meet surfaces more than ``step``
-    apart (a step, not a slope). A finger beside a beam that sees the lower one could come
-    down on the higher: such a goal is not sent."""
-    r_goal = sp.angles_to_rotation(goal_x[3:])
-    normal = r_goal[:, 2]
-    spot = goal_x[:3]
-    if kind == sp.EDGE:
-        spot = sp.oplus(goal_x, [length / 2, limits.face_inset, 0, 0, 0, 0])[:3]
-    radius = limits.pair_span / 2 + limits.margin
-    angles = np.linspace(0.0, 2 * np.pi, RING, endpoint=False)
-    ring = (np.cos(angles)[:, None] * r_goal[:, 0] + np.sin(angles)[:, None] * r_goal[:, 1])
-    above = spot + 2 * limits.reach * normal
-    origins = np.vstack([above, above + radius * ring])
-    faces, t = first_hits(model, hyp, origins, -normal)
-    near = np.abs(t - 2 * limits.reach) <= limits.reach      # within reach of the spot
-    if not near.any():
-        return False                                # nothing there: a clean miss
-    # Some beams on a surface and some past it, or a step between neighbouring beams (a
-    # slope or a convex edge changes the depth smoothly).
-    ring_t = t[1:]
-    return bool(not near.all() or np.max(np.abs(ring_t - np.roll(ring_t, 1))) > limits.step)
-
 
 def _bhattacharyya(kind: int, mine: tuple, theirs: tuple) -> float:
     """The Bhattacharyya distance of two predicted observations ``(x, cov)`` of one kind,
@@ -384,8 +106,8 @@ def _bhattacharyya(kind: int, mine: tuple, theirs: tuple) -> float:
     # The second's covariance carried into the first's frame.
     rel = sp.oplus(sp.ominus(x1), x2)
     j = np.linalg.inv(sp.differential_jacobian(rel))
-    s1 = b @ c1 @ b.T + _noise(kind)
-    s2 = b @ (j @ c2 @ j.T) @ b.T + _noise(kind)
+    s1 = b @ c1 @ b.T + noise(kind)
+    s2 = b @ (j @ c2 @ j.T) @ b.T + noise(kind)
     s = 0.5 * (s1 + s2)
     mahalanobis = float(d @ np.linalg.solve(s, d))
     _, ld = np.linalg.slogdet(s)
@@ -399,8 +121,8 @@ def _information(kind: int, cov: np.ndarray) -> float:
     location: ``1/2 ln det(I + S R^-1)`` in the bound components."""
     b = sp.binding_matrix(kind)
     s = b @ cov @ b.T
-    noise = _noise(kind)
-    return 0.5 * float(np.linalg.slogdet(np.eye(len(b)) + s @ np.linalg.inv(noise))[1])
+    r = noise(kind)
+    return 0.5 * float(np.linalg.slogdet(np.eye(len(b)) + s @ np.linalg.inv(r))[1])
 
 
 def confusion(probabilities) -> float:
@@ -416,7 +138,7 @@ def discrimination(models, hypotheses, probabilities, target_of, limits) -> tupl
     k, target = target_of
     mine = hypotheses[k]
     goal = predicted(mine.x, mine.cov, target.frame)
-    observations = [goal if i == k else _found_by(models[h.model], h, target.kind, goal[0],
+    observations = [goal if i == k else found_by(models[h.model], h, target.kind, goal[0],
                                                   target.length, limits)
                     for i, h in enumerate(hypotheses)]
     bound, worst, worst_term = 0.0, None, -1.0
@@ -639,7 +361,7 @@ class ActiveRecognition:
         p = np.array([h.probability for h in hyps])
         for kind, x, length in self.misses:
             for i, h in enumerate(hyps):
-                if _found_by(self.recognizer.models[h.model], h, kind, x, length,
+                if found_by(self.recognizer.models[h.model], h, kind, x, length,
                              self.limits) is not None:
                     p[i] *= self.miss_rate
         if len(p):

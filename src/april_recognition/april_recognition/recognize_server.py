@@ -30,6 +30,7 @@ from april_recognition.conversions import (
     recognizer_from,
     sensed_from_msg,
 )
+from april_recognition.sensable import SensingLimits
 from april_recognition.sensed import InputError
 from april_ros import messages, waits
 from april_ros import parameters as params
@@ -140,7 +141,7 @@ class RecognizeServerNode(Node):
         })
         _, self.recognizer, self.support = recognizer_from(p)
         settings = mo.Settings.from_cell(load_cell(p["cell_file"] or None))
-        self.limits = ac.SensingLimits.from_settings(settings)
+        self.limits = SensingLimits.from_settings(settings)
         self.defaults = p
         self.footprints: FootprintArray | None = None
         self.busy = False
