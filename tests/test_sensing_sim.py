@@ -4,11 +4,13 @@ mode's timing). The ROS shell is tested in test_sensing_node.py."""
 
 import numpy as np
 import pytest
+import yaml
 from sim_tools import make_sim, scene_file
 
 import april_spmodel as sp
 from april_bringup import offline
 from april_description.cell import load_cell
+from april_description.config_file import share_file
 from april_description.models import load_models
 from april_sensing import motions as mo
 from april_sensing import observations as ob
@@ -166,3 +168,31 @@ def test_a_speed_limit_slows_the_motions(speed):
     slow = sense(goal_for(sp.PLANE, truth, speed_limit=speed), seed=14)
     assert fast.error is None and slow.error is None
     assert slow.sim_time > fast.sim_time + 2.0
+
+
+def test_a_goal_that_starts_near_a_wrist_singularity_first_moves_out_of_it(tmp_path):
+    """The robot where an earlier goal stopped it, the wrist -5 deg from straight (the
+    Jacobian's condition number about 54, the hard stop 60): the goal moves the joints
+    down the condition's gradient until it is under max_condition, then senses the top
+    as from anywhere else; without that motion the first one would head into the stop."""
+    data = yaml.safe_load(share_file("april_sim", scenes.__file__, "config", "scenes",
+                                     "default.yaml").read_text())
+    joints = SCENE.initial_joints.copy()
+    joints[4] = np.radians(-5.0)
+    data["robot"]["initial_joints"] = joints.tolist()
+    path = tmp_path / "near_singular.yaml"
+    path.write_text(yaml.safe_dump(data))
+    sim = make_sim(scene_path=path, seed=3)
+    assert mo.condition(SETTINGS, sim.q) > 2 * SETTINGS.max_condition
+    seen = []
+    truth = scenes.true_face(SCENE, LIBRARY, "box_1", "face_1")
+    goal = goal_for(sp.PLANE, scenes.perturbed(truth, OFF_POSITION, OFF_ANGLE))
+    try:
+        run = offline.run_goal(sim, st.Sequencer(goal, SETTINGS), on_step=lambda step, s, t:
+                               seen.append(mo.condition(SETTINGS, sim.q)))
+    finally:
+        sim.close()
+    assert run.error is None and run.contacts == 0
+    assert run.outcome.motions[0] == mo.LEAVING
+    assert_within_3_sigma(sp.PLANE, run.outcome.feature, truth)
+    assert max(seen) < 60.0                                 # never at the hard stop

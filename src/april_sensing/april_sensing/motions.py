@@ -40,6 +40,7 @@ from april_sensing.observations import (
     OBSTACLE,
     OUT_OF_RANGE,
     OUT_OF_REACH,
+    ROBOT_STOPPED,
     STOP,
     TIMEOUT,
     Command,
@@ -542,6 +543,48 @@ def _crossing(s: Settings, sensor: str, history: list, run_length: int, ref: flo
     return Crossing(on_face, history[-1], float(values.mean()),
                     float(variances.mean() / len(values)),
                     float(np.linalg.norm(on_face.tool[:3] - start)))
+
+
+#: Joint speed of the motion out of a singularity (rad/s, over the six joints).
+LEAVE_SPEED = 0.1
+#: Its name.
+LEAVING = "motion out of the singularity"
+#: Where it ends, as a fraction of ``max_condition``: well clear, so that the next motion
+#: (a retreat that keeps the tool's orientation) does not go straight back.
+LEAVE_TO = 0.5
+
+
+def condition(settings: Settings, joints) -> float:
+    """The Jacobian's condition number at ``joints`` (rad), the cell's tool."""
+    return float(np.linalg.cond(puma560.jacobian(joints, settings.tool_in_flange)[0]))
+
+
+def leave_singularity(run: Run, phase: str):
+    """Out of a singularity an earlier motion stopped at (the Jacobian's condition number
+    past ``max_condition``): the joints turned down the condition's gradient at
+    LEAVE_SPEED, as the tool twist (tool frame) that makes that joint velocity, guarded,
+    until the condition is under LEAVE_TO ``max_condition``. Nothing to do elsewhere, or without
+    the joints. Raises ROBOT_STOPPED when it is still past after ``settle_timeout``."""
+    s = run.settings
+    start = run.obs.time
+    while run.obs.joints is not None:
+        q = np.asarray(run.obs.joints, dtype=float)
+        now = condition(s, q)
+        if now <= s.max_condition * (LEAVE_TO if run.motions[-1:] == [LEAVING] else 1.0):
+            return
+        if run.obs.time - start > s.settle_timeout:
+            raise SensingError(ROBOT_STOPPED, f"the Jacobian's condition number is still "
+                               f"{now:.1f} after {s.settle_timeout:g} s of motion out of "
+                               f"the singularity (planned poses keep it under "
+                               f"{s.max_condition:g})")
+        grad = np.array([(condition(s, q + 1e-5 * e) - now) / 1e-5 for e in np.eye(6)])
+        dq = -LEAVE_SPEED * grad / max(np.linalg.norm(grad), 1e-12)
+        jac, tool = puma560.jacobian(q, s.tool_in_flange)
+        v = jac @ dq                                       # base frame: linear, angular
+        r = tool[:3, :3]
+        obs = yield from run.command(np.concatenate([r.T @ v[:3], r.T @ v[3:]]), None,
+                                     phase, LEAVING)
+        run.guard(obs, LEAVING)
 
 
 def transfer(run: Run, target, phase: str, reference_height: float):

@@ -29,10 +29,12 @@ from scipy.stats import chi2
 
 import april_spmodel as sp
 from april_sensing.motions import (
+    LEAVING,
     Run,
     Settings,
     cross_edge,
     guarded_approach,
+    leave_singularity,
     location,
     most_reachable,
     move_to,
@@ -294,7 +296,9 @@ def sense_plane(run: Run, goal: Goal, face):
         above = location(rotation(tool_facing(normal, hint, spot)), spot + normal * height)
         at = above.copy()
         at[:3] = spot + normal * goal.standoff
-        candidates.append([above, at, _turned(at, np.pi / 4), _turned(at, np.pi / 2)])
+        # The quarter turn sampled every 1/8 turn: the wrist can pass its singularity
+        # between two samples a quarter apart.
+        candidates.append([above, at, *(_turned(at, k * np.pi / 8) for k in (1, 2, 3, 4))])
     above = candidates[most_reachable(s, run.obs.joints, candidates, "plane",
                                       run.obs.tool)][0]
     yield from transfer(run, above, "approach", face[2])
@@ -434,7 +438,9 @@ def sense_vertex(run: Run, goal: Goal):
 
 def strategy(run: Run, goal: Goal):
     """The whole goal's motions and estimate: the feature as sensed (the Sequencer fuses it
-    with a previous estimate, if the goal gave one)."""
+    with a previous estimate, if the goal gave one). A robot an earlier goal left at a
+    singularity is first moved out of it."""
+    yield from leave_singularity(run, "start")
     if goal.kind == sp.PLANE:
         feature = yield from sense_plane(run, goal, goal.hypothesis)
     elif goal.kind == sp.EDGE:
@@ -481,7 +487,7 @@ class Sequencer:
         self.start_time = obs.time
         self.run = Run(self.settings, obs, self.goal.speed_limit)
         self.generator = strategy(self.run, self.goal)
-        self._check(obs)
+        self._check(obs, starting=True)
         self.command = next(self.generator)
         return self.command
 
@@ -498,10 +504,13 @@ class Sequencer:
         """Tell the sequencer the controller took the current command's compliance."""
         self.compliance_since = obs.time
 
-    def _check(self, obs: Observation) -> None:
+    def _check(self, obs: Observation, starting: bool = False) -> None:
         if obs.contact:
             raise SensingError(CONTACT, obs.robot_fault or "the robot touched something")
-        if obs.robot_fault:
+        # A robot an earlier goal left stopped at a singularity reports it until the
+        # motion out of it (leave_singularity) moves it: not this goal's fault.
+        leaving = self.run.motions[-1:] == [LEAVING] if self.run else False
+        if obs.robot_fault and not starting and not leaving:
             raise SensingError(ROBOT_STOPPED, obs.robot_fault)
         elapsed = obs.time - self.start_time
         if elapsed > self.timeout:
