@@ -3,6 +3,7 @@ the hypotheses apart, and one recognition run to the end against a sensing oracl
 footprint's size as the fixed vision measures it."""
 
 import zlib
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -11,6 +12,7 @@ from scipy.stats import chi2
 import april_spmodel as sp
 from april_description.models import footprint_area_std, load_models
 from april_recognition import active as ac
+from april_recognition import models as rm
 from april_recognition import sensable as sn
 from april_recognition import synthetic as syn
 from april_recognition.files import load_query, query_text
@@ -115,26 +117,45 @@ def test_targets_need_room_for_the_frontal_pair():
     assert not [t for t in sn.targets(MODELS["block"], LIMITS) if t.kind == sp.PLANE]
 
 
-def test_edge_targets_are_sharp_and_their_face_is_on_the_y_side():
+def test_edge_targets_are_where_a_crossing_finds_them_with_their_face_on_the_y_side():
     """An edge goal's frame: origin at an end, x along the edge, z the upper face's normal,
-    y into that face; a chamfer's 135 deg edges are not targets."""
-    model = MODELS["chamfered_box"]
+    y into that face; a box's edges where the model has them, a chamfer's 135 deg edge a
+    crossing offset (jump / tan 45 deg = the jump) out across it."""
+    jump = 0.005
+    model = rm.RecognitionModel(load_models()["chamfered_box"], crossing_jump=jump)
     m = model.model
     edges = {e.name: e for e in m.edges}
+    offsets = {}
     for t in sn.targets(model, LIMITS):
         if t.kind != sp.EDGE:
             continue
         e = edges[t.feature]
-        assert e.dihedral <= sn.SHARPEST
+        assert rm.findable(e)
         r = sp.angles_to_rotation(t.frame[3:])
         assert np.isclose(abs(r[:, 0] @ e.direction), 1.0)
-        face = max((m.face(n) for n in e.faces), key=lambda f: f.normal[2])
+        face = rm.upper_face(m, e)
         np.testing.assert_allclose(r[:, 2], face.normal, atol=1e-9)
         mid = t.frame[:3] + r[:, 0] * e.length / 2
+        geometric = (m.vertices[e.a] + m.vertices[e.b]) / 2
+        offsets[t.feature] = float((geometric - mid) @ r[:, 1])      # out across the edge
         assert face.contains(mid + 0.01 * r[:, 1]) and not face.contains(mid - 0.01 * r[:, 1])
-    chamfer_edges = [e.name for e in m.edges if e.dihedral > sn.SHARPEST]
-    assert chamfer_edges and not {t.feature for t in sn.targets(model, LIMITS)} & set(
-        chamfer_edges)
+    chamfer_top = next(e.name for e in m.edges if {e.a, e.b} == {6, 7})
+    assert offsets.pop(chamfer_top) == pytest.approx(jump)
+    assert offsets and all(abs(v) < 1e-12 for v in offsets.values())     # the square ones
+
+
+def test_a_crossing_finds_a_square_edge_at_once_and_a_slope_further_out():
+    """The crossing offset: 0 at 90 deg (and sharper), jump / tan(pi - angle) beyond; a
+    convex edge flatter than FLATTEST and a concave one are not found."""
+    def edge(angle):
+        return SimpleNamespace(dihedral=angle, convex=angle < np.pi)
+    assert rm.crossing_offset(edge(np.pi / 2), 0.005) == 0.0
+    assert rm.crossing_offset(edge(np.radians(80)), 0.005) == 0.0
+    assert rm.crossing_offset(edge(np.radians(135)), 0.005) == pytest.approx(0.005)
+    assert rm.crossing_offset(edge(np.radians(120)), 0.004) == pytest.approx(
+        0.004 / np.tan(np.radians(60)))
+    assert rm.findable(edge(rm.FLATTEST)) and not rm.findable(edge(rm.FLATTEST + 1e-6))
+    assert not rm.findable(edge(1.5 * np.pi))
 
 
 def test_a_spot_over_a_narrower_top_straddles_its_boundary():
@@ -217,7 +238,18 @@ def test_a_plane_found_square_is_usable_and_a_slanted_one_is_not():
     slanted = sp.oplus(goal, [0.0, 0.0, 0.0, 0.0, np.radians(20.0), 0.0])
     assert ac.usable(sp.PLANE, higher, goal)
     assert not ac.usable(sp.PLANE, slanted, goal)
-    assert not ac.usable(sp.EDGE, goal, goal)          # an edge found elsewhere: no
+
+
+def test_an_edge_found_along_the_goals_line_is_usable_either_way_and_a_crossing_one_not():
+    """A chamfer's edge found 1.5 cm in from the box's: along the goal's line, as planned
+    (its x either way); one at 20 deg to it was met at a slant; a vertex never."""
+    goal = sp.oplus(POSE, [0.08, -0.06, 0.06, 0, 0, 0])
+    inside = sp.oplus(goal, [0.02, 0.015, 0.0, 0.0, 0.0, np.radians(2.0)])
+    reversed_ = sp.oplus(inside, sp.HALF_TURN_Z)
+    crossing = sp.oplus(goal, [0.0, 0.0, 0.0, 0.0, 0.0, np.radians(20.0)])
+    assert ac.usable(sp.EDGE, inside, goal) and ac.usable(sp.EDGE, reversed_, goal)
+    assert not ac.usable(sp.EDGE, crossing, goal)
+    assert not ac.usable(sp.VERTEX, goal, goal)
 
 
 def test_a_goals_end_is_taken_as_its_kind_of_evidence(rng):
@@ -256,6 +288,19 @@ def test_a_goals_end_is_taken_as_its_kind_of_evidence(rng):
     assert runner.goal_ended(c, ob.CONTACT, (top,), top) == ac.FATAL
     assert (runner.goals, runner.features, runner.ruled_out) == (0, [], [])
     np.testing.assert_array_equal(runner.probabilities, before)
+
+
+def test_a_robot_that_stops_again_at_once_ends_the_recognition(rng):
+    """A robot stopped (a singularity, a joint limit) is given the next goal, which could
+    move it away; stopped in STOPS_IN_A_ROW goals in a row, it cannot: FATAL. A goal that
+    ends otherwise in between starts the count again."""
+    runner = ac.ActiveRecognition(RECOGNIZER, LIMITS, measured_footprint(MODELS["box"], POSE,
+                                                                         rng), TABLE)
+    ends = []
+    for cause in (ob.ROBOT_STOPPED, ob.OUT_OF_REACH, ob.ROBOT_STOPPED, ob.ROBOT_STOPPED):
+        ends.append(runner.goal_ended(runner.decide().candidate, cause))
+    assert ac.STOPS_IN_A_ROW == 2
+    assert ends == [ac.COULD_NOT_RUN, ac.COULD_NOT_RUN, ac.COULD_NOT_RUN, ac.FATAL]
 
 
 def test_a_miss_weighs_down_the_hypotheses_that_predicted_a_feature_there(rng):
@@ -349,3 +394,30 @@ def test_same_model_interpretations_at_one_location_are_one_answer():
     kept, p = ac._grouped([a, b, c, d], np.array([0.4, 0.3, 0.2, 0.1]))
     assert [h is x for h, x in zip(kept, (a, c, d), strict=True)] == [True] * 3
     np.testing.assert_allclose(p, [0.7, 0.2, 0.1])
+
+
+def test_one_model_in_two_places_nothing_tells_apart_is_recognized_and_said_so(rng):
+    """The chamfered box at 0.96 and turned half a turn at 0.04: one model left (1.00 over
+    its places), recognized, the message giving both figures; a box at 0.04 instead is
+    another model, not recognized; with the budget spent likewise."""
+    fp = measured_footprint(MODELS["chamfered_box"], POSE, rng)
+    cov = np.diag([0.005**2] * 3 + [0.01**2] * 3)
+
+    def decided(models, budget=6):
+        runner = ac.ActiveRecognition(RECOGNIZER, LIMITS, fp, TABLE, budget=budget)
+        runner.considered = 0                                    # no candidate to sense
+        places = (POSE, sp.oplus(POSE, sp.HALF_TURN_Z))
+        runner.hypotheses = tuple(Hypothesis(m, x, cov, (), 0.0)
+                                  for m, x in zip(models, places, strict=True))
+        runner.probabilities = np.array([0.96, 0.04])
+        return runner.decide()
+
+    same = decided(("chamfered_box", "chamfered_box"))
+    assert same.recognized
+    assert "chamfered_box, probability 1.000 over 2 places, the likeliest 0.960" in same.message
+    assert "no sensable feature tells its places apart" in same.message
+    other = decided(("chamfered_box", "box"))
+    assert not other.recognized and other.message.startswith(ac.NOTHING_DISCRIMINATES)
+    spent = decided(("chamfered_box", "chamfered_box"), budget=0)
+    assert spent.recognized and "before the one place asked" in spent.message
+    assert not decided(("chamfered_box", "box"), budget=0).recognized

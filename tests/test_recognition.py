@@ -1386,3 +1386,46 @@ def test_the_size_evidence_is_the_gaussian_log_likelihood_of_the_size():
     far = Footprint(0.6, 0.0, 0.0, FOOTPRINT_COV, np.array(size) + [10 * std, 0], std, area)
     assert RECOGNIZER.size_evidence(box, far) is None
     assert RECOGNIZER.size_evidence(box, Footprint(0.6, 0.0, 0.0, FOOTPRINT_COV)) == 0.0
+
+
+def test_a_top_alone_keeps_a_model_without_the_half_turn_in_both_places():
+    """The footprint gives the yaw modulo a half turn; the chamfered box's top alone does
+    not say which way its chamfer points, so both places stay (equally likely), each the
+    footprint's yaw or its half turn; the box, the same either way, is one answer."""
+    top = exact_feature("face_1", model="chamfered_box")
+    result = RECOGNIZER.recognize([top], BOX_FOOTPRINT, TABLE, models=["chamfered_box",
+                                                                       "box"])
+    chamfered = [h for h in result.hypotheses if h.model == "chamfered_box"]
+    assert len(chamfered) == 2
+    yaws = sorted(np.degrees(h.x[5]) % 360.0 for h in chamfered)
+    assert yaws[1] - yaws[0] == pytest.approx(180.0, abs=0.5)
+    assert any(abs((np.degrees(h.x[5]) - np.degrees(BOX_POSE[5]) + 180) % 360 - 180) < 0.5
+               for h in chamfered)
+    assert chamfered[0].probability == pytest.approx(chamfered[1].probability, rel=0.05)
+    assert sum(h.model == "box" for h in result.hypotheses) == 1
+
+
+def test_a_chamfers_edge_pairs_where_a_crossing_finds_it():
+    """Compiled with the sensing's jump threshold, the chamfered box's chamfer edge lies
+    the crossing offset (5 mm) out across it: an edge sensed there pairs with it and the
+    location is not pulled; compiled without, the same edge is 5 mm off its model edge and
+    pulls the location out (the model's y) towards it."""
+    jump = 0.005
+    crossed = compile_library(LIBRARY, crossing_jump=jump)["chamfered_box"]
+    plain = MODELS["chamfered_box"]
+    name = next(e.name for e in plain.model.edges if {e.a, e.b} == {6, 7})
+    moved = crossed.features[crossed.index[name]].x[:3] - plain.features[plain.index[name]].x[:3]
+    np.testing.assert_allclose(moved, [0.0, jump, 0.0], atol=1e-12)    # out, the +y side
+    edge = SensedFeature(sp.EDGE, sp.oplus(BOX_POSE, crossed.features[crossed.index[name]].x),
+                         np.diag(syn.STD[sp.EDGE] ** 2))
+    sensed = [exact_feature(f, model="chamfered_box") for f in ("face_1", "face_2", "face_3")]
+    best = Recognizer({"chamfered_box": crossed}).recognize([*sensed, edge], BOX_FOOTPRINT,
+                                                            TABLE).best
+    assert best.pairings[3] == name
+    e = sp.oplus(sp.ominus(best.x), BOX_POSE)
+    assert float(e @ np.linalg.solve(best.cov, e)) < chi2.ppf(0.99, 6)
+    assert float(np.abs(e).max()) < 1e-9 and best.mahalanobis2 < 1e-9
+    pulled = Recognizer({"chamfered_box": plain}).recognize([*sensed, edge], BOX_FOOTPRINT,
+                                                           TABLE).best
+    assert pulled.pairings[3] == name and pulled.mahalanobis2 > chi2.ppf(0.99, 2)
+    assert sp.oplus(sp.ominus(BOX_POSE), pulled.x)[1] > 0.001      # towards the edge sensed

@@ -6,7 +6,8 @@ observation best separates them. For a candidate, hypothesis h's feature f at it
 predicted place ``G = x_h (+) g_f`` (world), every hypothesis h' predicts what the
 sensing strategy would find there: the feature of its own model that a guarded approach
 to G meets (a face of about G's normal that G's point projects into, within reach along
-it; an edge of about G's direction near G's line), or nothing. Two hypotheses that
+it; an edge of about G's direction near G's line, where a crossing finds it:
+april_recognition.models.crossing_offset), or nothing. Two hypotheses that
 predict Gaussian observations ``N(mu, S)`` and ``N(mu', S')`` (the predicted feature's
 covariance, ``J P J^T`` from the location's, plus the sensing noise, in the bound
 components) are told apart by the observation with a Bayes error at most
@@ -24,7 +25,8 @@ from its value before sensing (``D_B = 0``). With one hypothesis left (its proba
 least ``confidence``) but its location less precise than asked, the candidate is the one
 whose observation carries the most information on the location, ``1/2 ln det(I + S R^-1)``
 over the bound components (S the predicted feature's covariance from the location's, R
-the sensing noise's).
+the sensing noise's). One model left in two places that nothing sensable tells apart (its
+hypotheses summing to ``confidence``) is recognized, the message saying so.
 
 A sensing goal that ends without the feature (not found where predicted) is evidence: the
 hypotheses that predicted a feature there have their probability multiplied by
@@ -183,9 +185,13 @@ def _grouped(hypotheses: list, probabilities: np.ndarray) -> tuple:
 #: A sensing goal that ended for one of these found nothing where it looked: evidence.
 MISSED_CAUSES = (ob.NOT_FOUND, ob.OUT_OF_RANGE)
 #: One that ended for one of these says the cell cannot go on: recognition stops too (a
-#: robot stopped at a joint limit or a singularity moves again on the next goal).
+#: robot stopped at a joint limit or a singularity is given the next goal: a motion away
+#: from it goes on; STOPS_IN_A_ROW).
 FATAL_CAUSES = (ob.CONTACT, ob.DRIVER_SILENT, ob.CONTROLLER_SILENT)
 SENSED, MISSED, COULD_NOT_RUN, FATAL = "sensed", "missed", "could not run", "fatal"
+#: A robot stopped (at a singularity, a joint limit) that the next goal leaves where it is
+#: has stopped again at once: after this many such goals in a row, recognition stops too.
+STOPS_IN_A_ROW = 2
 
 
 def failure_kind(cause: str) -> str:
@@ -200,16 +206,18 @@ def failure_kind(cause: str) -> str:
 
 
 def usable(kind: int, sensed_x, goal_x) -> bool:
-    """Whether a plane sensed by a goal that found it elsewhere than hypothesized is
-    still an estimate to take: its normal within USABLE_ANGLE of the goal's, so that the
-    motions met it square, as planned (a face higher than hypothesized, say); a face met
-    at a slant gives a biased estimate. An edge found elsewhere is not taken: a crossing
-    over a chamfer or a slope marks a jump where there is no edge."""
-    if kind != sp.PLANE:
-        return False
-    a = sp.angles_to_rotation(np.asarray(sensed_x, dtype=float)[3:])[:, 2]
-    b = sp.angles_to_rotation(np.asarray(goal_x, dtype=float)[3:])[:, 2]
-    return bool(a @ b >= np.cos(USABLE_ANGLE))
+    """Whether a feature sensed by a goal that found it elsewhere than hypothesized is
+    still an estimate to take: its direction within USABLE_ANGLE of the goal's (a plane's
+    normal; an edge's line, either way), so that the motions met it as planned (a face
+    higher than hypothesized, an edge a chamfer's width in from the box's); a face met at
+    a slant gives a biased estimate."""
+    a = sp.angles_to_rotation(np.asarray(sensed_x, dtype=float)[3:])
+    b = sp.angles_to_rotation(np.asarray(goal_x, dtype=float)[3:])
+    if kind == sp.PLANE:
+        return bool(a[:, 2] @ b[:, 2] >= np.cos(USABLE_ANGLE))
+    if kind == sp.EDGE:
+        return bool(abs(a[:, 0] @ b[:, 0]) >= np.cos(USABLE_ANGLE))
+    return False
 
 
 def cause_of(message: str) -> str:
@@ -231,9 +239,10 @@ class Sense:
 
 @dataclass(frozen=True)
 class Finish:
-    """Decision: stop. ``recognized`` when one hypothesis is left (at least
-    ``confidence``); ``message`` says which stop it is, and whether the location is as
-    precise as asked."""
+    """Decision: stop. ``recognized`` when one model is left (its hypotheses' probabilities
+    summing to at least ``confidence``); ``message`` says which stop it is, whether one
+    place of it is left (its hypothesis at least ``confidence``), and whether the
+    location is as precise as asked."""
 
     recognized: bool
     message: str
@@ -256,7 +265,8 @@ class ActiveRecognition:
     budget : int
         The largest number of sensing goals.
     confidence : float
-        A hypothesis with at least this probability is the one left.
+        A model whose hypotheses' probabilities sum to at least this is the one left; a
+        hypothesis with at least this, its one place.
     position_precision, angle_precision : float
         The largest position (m) and angle (rad) standard deviation of the location asked
         for.
@@ -283,6 +293,7 @@ class ActiveRecognition:
         self.goals = 0
         self.misses: list = []          # (kind, goal x, length) of goals that found nothing
         self.ruled_out: list = []       # (model, feature, goal x) of goals that failed
+        self.stops_in_a_row = 0         # goals in a row the robot stopped in (ROBOT_STOPPED)
         self._targets = {name: targets(m, limits) for name, m in recognizer.models.items()}
         self.result = None
         self.hypotheses: tuple = ()
@@ -338,10 +349,13 @@ class ActiveRecognition:
             ``MISSED`` then, since the goal did not find its feature).
         """
         everything = [*by_products, *([feature] if feature is not None else [])]
+        self.stops_in_a_row = self.stops_in_a_row + 1 if cause == ob.ROBOT_STOPPED else 0
         if cause is None:
             self.sensed(everything)
             return SENSED
         kind = failure_kind(cause)
+        if self.stops_in_a_row >= STOPS_IN_A_ROW:
+            return FATAL              # stopped again where it stood: it cannot get out
         if kind == MISSED and feature is not None and usable(candidate.kind, feature.x,
                                                              candidate.x):
             self.sensed(everything, candidate=candidate)      # found square, elsewhere
@@ -392,22 +406,35 @@ class ActiveRecognition:
             return Finish(False, f"{NO_HYPOTHESIS}: no model of the library fits the "
                                  f"{len(self.features)} features sensed")
         best, p = self.best, float(self.probabilities[0])
-        alone = p >= self.confidence
+        mine = np.array([h.model == best.model for h in self.hypotheses])
+        model_p = float(self.probabilities[mine].sum())
+        placed = p >= self.confidence                 # one place of one model left
+        alone = model_p >= self.confidence            # one model left, in one place or more
         named = f"{best.model}, probability {p:.3f}, {self._precision_text(best)}"
-        if alone and self.precise(best):
+        if placed and self.precise(best):
             return Finish(True, f"{RECOGNIZED}: {named}")
         if self.goals >= self.budget:
             if alone:
-                return Finish(True, f"{RECOGNIZED}: {named}; the {BUDGET_SPENT} "
-                                    f"({self.budget} goals) before the precision asked")
+                return Finish(True, f"{RECOGNIZED}: {self._named(best, p, model_p)}; the "
+                                    f"{BUDGET_SPENT} ({self.budget} goals) before the "
+                                    f"{'precision' if placed else 'one place'} asked")
             return Finish(False, f"{BUDGET_SPENT} ({self.budget} goals): {self._state()}")
-        candidate = self.locating() if alone else self.discriminating()
+        candidate = self.locating() if placed else self.discriminating()
         if candidate is None:
-            if alone:
+            if placed:
                 return Finish(True, f"{RECOGNIZED}: {named}; no sensable feature narrows "
                                     "the location further")
+            if alone:
+                return Finish(True, f"{RECOGNIZED}: {self._named(best, p, model_p)}; no "
+                                    "sensable feature tells its places apart")
             return Finish(False, f"{NOTHING_DISCRIMINATES}: {self._state()}")
         return Sense(candidate)
+
+    def _named(self, best, p: float, model_p: float) -> str:
+        """The best hypothesis named with its model's probability over its places."""
+        places = sum(h.model == best.model for h in self.hypotheses)
+        return (f"{best.model}, probability {model_p:.3f} over {places} places, the "
+                f"likeliest {p:.3f} ({self._precision_text(best)})")
 
     def candidates(self):
         """``(k, Target)`` for the considered hypotheses' targets not ruled out nor

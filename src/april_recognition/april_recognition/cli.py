@@ -77,11 +77,18 @@ def main(argv=None) -> int:
                         help="sensed features that may be spurious (default 2)")
     parser.add_argument("--support-height", type=float,
                         help="the object rests on its base at this world height (m)")
+    parser.add_argument("--crossing-jump", type=float, default=0.0,
+                        help="edges where a crossing watching for this jump finds them (m; "
+                             "the sensing server's jump_threshold for the edges it sensed; "
+                             "default 0: where the models have them)")
     args, _ros = parser.parse_known_args(argv)
     try:
         features, prior = load_query(args.file)
         library = load_models(args.models)
-        recognizer = Recognizer(compile_library(library), gate=args.gate,
+        if not 0.0 <= args.crossing_jump < 0.1:
+            raise InputError(f"--crossing-jump must be in [0, 0.1) m, got "
+                             f"{args.crossing_jump}")
+        recognizer = Recognizer(compile_library(library, args.crossing_jump), gate=args.gate,
                                 max_nulls=args.max_nulls)
         support = None
         if args.support_height is not None:

@@ -12,6 +12,7 @@ from april_recognition.recognizer import Recognizer
 from april_recognition.sensed import Support, footprint, from_sensing
 from april_ros import messages
 from april_ros import parameters as params
+from april_sensing.motions import Settings
 
 #: The recognizer's parameters, as both nodes declare them (name: (default, descriptor)).
 RECOGNIZER_PARAMETERS = {
@@ -23,13 +24,16 @@ RECOGNIZER_PARAMETERS = {
                                            "null branch)")),
     "support_height": (0.20, params.double(-1.0, 2.0, "World height of the surface objects "
                                                       "rest on, m; negative: not known")),
+    "crossing_jump": (Settings.jump_threshold, params.double(
+        0.0, 0.1, "The sensing server's jump_threshold, m: a model's edges are where its "
+                  "crossings find them (0: where the model has them)")),
 }
 
 
 def recognizer_from(p: dict) -> tuple:
     """``(library, Recognizer, Support or None)`` of the declared RECOGNIZER_PARAMETERS."""
     library = load_models(p["models_file"] or None)
-    recognizer = Recognizer(compile_library(library), gate=p["gate"],
+    recognizer = Recognizer(compile_library(library, p["crossing_jump"]), gate=p["gate"],
                             max_nulls=p["max_nulls"])
     support = Support(p["support_height"]) if p["support_height"] >= 0 else None
     return library, recognizer, support

@@ -17,6 +17,16 @@ features of two kinds is one numpy expression:
 The model's rotational symmetries (april_description.models.find_symmetries) act on the
 features as permutations: two interpretations that one maps onto the other are one
 physical answer.
+
+An edge is where a guarded crossing finds it (``crossing_offset``): the sensors follow
+the edge's upper face outwards and watch for the range to jump by the sensing's
+``jump_threshold``. Past a box's edge the range jumps at once; past a chamfer's (an
+interior angle of 135 deg) the face beyond slopes down, the range grows by
+``tan(pi - angle)`` per metre out, and the crossing finds the edge ``jump / tan(pi -
+angle)`` out across it (5 mm for a 45 deg chamfer and the 5 mm threshold; 4-6 mm measured
+in the cell). A model compiled with the sensing's threshold (``crossing_jump``) has its
+edges there, so that a sensed edge pairs with the model edge it is; edges flatter than
+FLATTEST are not found at all (``findable``).
 """
 
 from dataclasses import dataclass, field
@@ -28,6 +38,38 @@ import april_spmodel as sp
 KINDS = (sp.PLANE, sp.EDGE, sp.VERTEX)
 #: Below this sine two directions count as parallel in a model (exact geometry).
 PARALLEL_SINE = 1e-6
+#: The largest interior angle (rad) of a convex edge a guarded crossing finds: past it the
+#: face beyond falls away too gently (under 30 deg) for the range to jump near the edge.
+FLATTEST = np.radians(150.0)
+
+
+def upper_face(model, edge):
+    """The face of ``edge`` (april_description Edge of ``model``) the sensors follow to
+    cross it: the one whose outward normal points up most (model frame)."""
+    return max((model.face(n) for n in edge.faces), key=lambda f: f.normal[2])
+
+
+def into_face(model, edge) -> np.ndarray:
+    """The unit direction (3,), model frame, square to ``edge`` in its upper face and into
+    that face from the edge."""
+    face = upper_face(model, edge)
+    y = np.cross(face.normal, edge.direction)
+    mid = (model.vertices[edge.a] + model.vertices[edge.b]) / 2
+    return y if face.contains(mid + 0.005 * y) else -y
+
+
+def findable(edge) -> bool:
+    """Whether a guarded crossing finds ``edge``: convex, and no flatter than FLATTEST."""
+    return edge.convex and edge.dihedral <= FLATTEST
+
+
+def crossing_offset(edge, jump: float) -> float:
+    """How far out across a findable ``edge``, along its upper face, a crossing that
+    watches for a jump of ``jump`` (m) in the range finds it (m): 0 where the face beyond
+    falls away at once (an interior angle of 90 deg or less), else ``jump / tan(pi -
+    angle)``."""
+    drop = np.pi - edge.dihedral
+    return 0.0 if drop >= np.pi / 2 else float(jump / np.tan(drop))
 
 
 @dataclass(frozen=True)
@@ -73,6 +115,9 @@ class RecognitionModel:
     Parameters
     ----------
     model : april_description.models.Model
+    crossing_jump : float
+        The sensing's ``jump_threshold`` (m): the edges are where a crossing finds them
+        (``crossing_offset``); 0 puts them where the model has them.
 
     Attributes
     ----------
@@ -88,14 +133,15 @@ class RecognitionModel:
         Where each symmetry takes each feature (the identity first).
     """
 
-    def __init__(self, model):
+    def __init__(self, model, crossing_jump: float = 0.0):
         self.name, self.model = model.name, model
+        self.crossing_jump = float(crossing_jump)
         features = [ModelFeature(f.name, sp.PLANE, sp.matrix_to_location(f.frame),
                                  diameter=float(np.max(np.linalg.norm(
                                      f.polygon[:, None] - f.polygon[None], axis=2))),
                                  face=f) for f in model.faces]
-        features += [ModelFeature(e.name, sp.EDGE, sp.matrix_to_location(e.frame),
-                                  length=e.length) for e in model.edges]
+        features += [ModelFeature(e.name, sp.EDGE, self._as_crossed(e), length=e.length)
+                     for e in model.edges]
         features += [ModelFeature(v.name, sp.VERTEX, sp.matrix_to_location(v.frame))
                      for v in model.corners]
         self.features = tuple(features)
@@ -117,6 +163,13 @@ class RecognitionModel:
                                       and abs(s[2, 3]) < 1e-9) for s in model.symmetries])
         self.orbits = self.permutations.min(axis=0)
         self.upright_orbits = self.permutations[self.upright].min(axis=0)
+
+    def _as_crossed(self, edge) -> np.ndarray:
+        """An edge's frame (6,), model frame, moved out across it by its crossing offset."""
+        t = edge.frame.copy()
+        if findable(edge) and self.crossing_jump > 0.0:
+            t[:3, 3] -= crossing_offset(edge, self.crossing_jump) * into_face(self.model, edge)
+        return sp.matrix_to_location(t)
 
     # -- pair values ------------------------------------------------------------------------
     def _pair_values(self) -> dict:
@@ -182,6 +235,7 @@ class RecognitionModel:
                    for perm in perms)
 
 
-def compile_library(library) -> dict:
-    """``name -> RecognitionModel`` for every model of an april_description ModelLibrary."""
-    return {name: RecognitionModel(library[name]) for name in library.names()}
+def compile_library(library, crossing_jump: float = 0.0) -> dict:
+    """``name -> RecognitionModel`` for every model of an april_description ModelLibrary,
+    its edges where a crossing watching for ``crossing_jump`` (m) finds them."""
+    return {name: RecognitionModel(library[name], crossing_jump) for name in library.names()}

@@ -225,12 +225,14 @@ class Recognizer:
         nodes = 0
         assignment = []
 
-        def grow(k: int, nulls: int, any_paired: bool, state):
+        def grow(k: int, nulls: int, any_paired: bool, state, root_index: int):
             nonlocal nodes
             nodes += 1
             if k == n:
                 if any_paired:
-                    key = model.canonical(tuple(assignment), upright)
+                    # One pairing from two located starts (the footprint's yaw and its half
+                    # turn, on a model without that symmetry) is two places of the object.
+                    key = (root_index, model.canonical(tuple(assignment), upright))
                     if key not in seen:
                         seen.add(key)
                         leaves.append((tuple(assignment), None if state is None
@@ -252,15 +254,15 @@ class Recognizer:
                     if child is False:              # located, and not jointly compatible
                         assignment.pop()
                         continue
-                grow(k + 1, nulls, True, child)
+                grow(k + 1, nulls, True, child, root_index)
                 assignment.pop()
             if nulls < self.max_nulls:
                 assignment.append(None)
-                grow(k + 1, nulls + 1, any_paired, state)
+                grow(k + 1, nulls + 1, any_paired, state, root_index)
                 assignment.pop()
 
-        for root in roots:
-            grow(0, 0, False, root)
+        for root_index, root in enumerate(roots):
+            grow(0, 0, False, root, root_index)
         return leaves, nodes
 
     # -- joint compatibility (Neira & Tardós) ----------------------------------------------

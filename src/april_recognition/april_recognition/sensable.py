@@ -1,8 +1,9 @@
 """What a sensing goal can look for, and what it would find (pure numpy; no rclpy).
 
 The targets of a model (april_recognition.models) that the sensing strategies can sense:
-spots on a face with room for the frontal pair's quarter turn, sharp convex edges with
-their face (``targets``, ``SensingLimits``). For a goal at a place in the world, what a
+spots on a face with room for the frontal pair's quarter turn, the convex edges a
+crossing finds (april_recognition.models.findable, where it finds them) with their face
+(``targets``, ``SensingLimits``). For a goal at a place in the world, what a
 hypothesis (a model at a location) predicts the goal finds there, as an observation with
 its covariance (``predicted``, ``found_by``, the sensing ``noise``), and whether the
 goal's beams would straddle a boundary of that hypothesis's model, where a sensed plane
@@ -15,6 +16,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 import april_spmodel as sp
+from april_recognition.models import findable, into_face, upper_face
 
 #: The standard deviations of a sensed feature's differential location (m, rad) the
 #: chooser expects: plane, edge, vertex (close to what the sensing server reports,
@@ -30,9 +32,6 @@ LOWEST_NORMAL_Z = -0.2
 #: A feature of another hypothesis is the one a goal finds when its direction is within
 #: this of the goal's (rad).
 MATCH_ANGLE = np.radians(20.0)
-#: The largest interior angle (rad) of an edge a guarded crossing finds by the jump of
-#: the range.
-SHARPEST = np.radians(100.0)
 #: Beams round the circle the frontal pair sweeps, for the straddle test.
 RING = 12
 #: Goal spots spread over each face.
@@ -146,12 +145,6 @@ def spots(face, room: float, count: int = SPOTS, step: float = 0.005) -> list:
     return [(points[k], float(rooms[ok][k])) for k in chosen]
 
 
-def sharp(edge) -> bool:
-    """Whether a crossing finds the edge: convex, and sharp enough for the range to jump
-    as a beam passes it (a chamfer's edges, at 135 deg, only bend it)."""
-    return edge.dihedral <= SHARPEST
-
-
 def targets(model, limits: SensingLimits) -> tuple:
     """The model's features the strategies can sense, resting on its base: its faces (not
     the base, not facing down) with room for the frontal pair, and its convex edges long
@@ -159,7 +152,6 @@ def targets(model, limits: SensingLimits) -> tuple:
     follow (the upper one) with room at ``face_inset`` from the edge."""
     m = model.model
     base = m.base_face
-    faces = {f.name: f for f in m.faces}
     half = limits.pair_span / 2 + limits.margin
     out = []
     for f in m.faces:
@@ -173,18 +165,19 @@ def targets(model, limits: SensingLimits) -> tuple:
                               float(min(limits.plane_region, 2 * room)), k))
     need = limits.pair_span + 2 * limits.end_margin
     for e in m.edges:
-        if not sharp(e) or e.length < need:
+        if not findable(e) or e.length < need:
             continue
-        followed = sorted((faces[n] for n in e.faces), key=lambda f: -f.normal[2])[0]
+        followed = upper_face(m, e)
         if followed is base or followed.normal[2] < LOWEST_NORMAL_Z:
             continue
-        a, b = m.vertices[e.a], m.vertices[e.b]
-        x = (b - a) / np.linalg.norm(b - a)
-        z = followed.normal
-        y = np.cross(z, x)
-        mid = (a + b) / 2
-        if not followed.contains(mid + 0.005 * y):       # the face is on the other side
-            a, x, y = b, -x, -y
+        # Where the crossing finds it (the recognizer's edge, moved out by its offset),
+        # from the end the face lies to the left of, seen from above.
+        crossed = sp.location_to_matrix(model.features[model.index[e.name]].x)[:3, 3]
+        x, y, z = e.direction, into_face(m, e), followed.normal
+        a = crossed
+        if np.cross(z, x) @ y < 0:                       # the face is on the other side
+            a, x = crossed + e.length * x, -x
+        mid = a + x * e.length / 2
         if _room(followed, mid + limits.face_inset * y) < half:
             continue
         frame = sp.matrix_to_location(np.vstack([np.column_stack([x, y, z, a]),
@@ -236,9 +229,10 @@ def found_by(model, hyp, kind: int, goal_x: np.ndarray, length: float, limits):
     direction = r_goal[:, 0]
     middle = spot + direction * length / 2
     for e in m.edges:
-        if not sharp(e):
+        if not findable(e):
             continue
-        a = t[:3, :3] @ m.vertices[e.a] + t[:3, 3]
+        crossed = model.features[model.index[e.name]].x           # where a crossing finds it
+        a = t[:3, :3] @ sp.location_to_matrix(crossed)[:3, 3] + t[:3, 3]
         u = t[:3, :3] @ e.direction
         if abs(u @ direction) < np.cos(MATCH_ANGLE):
             continue
@@ -253,7 +247,7 @@ def found_by(model, hyp, kind: int, goal_x: np.ndarray, length: float, limits):
         sign = 1.0 if u @ direction > 0 else -1.0
         # The edge's frame with x the goal's way, its origin at the foot of the goal's.
         foot = float(u @ (spot - a))
-        frame = sp.oplus(sp.matrix_to_location(e.frame), [foot, 0, 0, 0, 0, 0])
+        frame = sp.oplus(crossed, [foot, 0, 0, 0, 0, 0])
         if sign < 0:
             frame = sp.oplus(frame, sp.HALF_TURN_Z)
         best = predicted(hyp.x, hyp.cov, frame)
