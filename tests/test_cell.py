@@ -34,8 +34,11 @@ def test_the_packaged_cell_file_starts_every_node_in_one_process():
     config = load_cell_config(default_config())
     assert config.nodes == tuple(NODES) and not config.processes
     assert (config.scene, config.seed, config.time_mode) == ("default", 1, "synchronous")
-    overridden = load_cell_config(default_config(), scene="plane_far", seed=7, processes=True)
-    assert (overridden.scene, overridden.seed, overridden.processes) == ("plane_far", 7, True)
+    assert config.executor == "events"
+    overridden = load_cell_config(default_config(), scene="plane_far", seed=7, processes=True,
+                                  executor="single")
+    assert (overridden.scene, overridden.seed, overridden.processes, overridden.executor) == (
+        "plane_far", 7, True, "single")
 
 
 def test_each_node_gets_the_scene_the_clock_and_the_table():
@@ -101,10 +104,13 @@ def stopped_within(proc, seconds: float) -> int | None:
         return None
 
 
-def test_a_recognition_through_the_cell_in_one_process_then_a_clean_stop(ros, tmp_path):
-    """Seed 1's tall box; the goal sent as soon as the Recognize server answers (the
-    other nodes may not be up yet: the servers wait for what they need)."""
-    proc = start(ros, tmp_path, "--scene", str(one_object(tmp_path, 1)), "--seed", "1")
+@pytest.mark.parametrize("executor", ["events", "single"])
+def test_a_recognition_through_the_cell_in_one_process_then_a_clean_stop(ros, tmp_path,
+                                                                         executor):
+    """Seed 1's tall box, on each executor; the goal sent as soon as the Recognize server
+    answers (the other nodes may not be up yet: the servers wait for what they need)."""
+    proc = start(ros, tmp_path, "--scene", str(one_object(tmp_path, 1)), "--seed", "1",
+                 "--executor", executor)
     probe = ros.node("probe")
     client = ActionClient(probe, Recognize, names.RECOGNIZE)
     assert client.wait_for_server(timeout_sec=30.0), log_of(tmp_path, 0)
@@ -114,8 +120,8 @@ def test_a_recognition_through_the_cell_in_one_process_then_a_clean_stop(ros, tm
     assert answer.result.hypotheses[0].model == "tall_box"
     proc.send_signal(signal.SIGTERM)
     assert stopped_within(proc, 10.0) == 0, log_of(tmp_path, 0)
-    assert "cell up: sim, controller, sensing, recognition, recognize in one process" in \
-        log_of(tmp_path, 0)
+    assert ("cell up: sim, controller, sensing, recognition, recognize in one process "
+            f"({executor} executor)") in log_of(tmp_path, 0)
 
 
 def started_in_processes(ros, tmp_path, probe) -> tuple:

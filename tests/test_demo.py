@@ -10,11 +10,11 @@ import pytest
 import yaml
 from rclpy.serialization import serialize_message
 from rosbags.highlevel import AnyReader
-from std_msgs.msg import String
+from std_msgs.msg import Header, String
 
 import april_spmodel as sp
 from april_bringup.demo import error_in_sigmas
-from april_bringup.markers import cell_markers
+from april_bringup.markers import beam_marker, beams_of, cell_markers
 from april_bringup.record import write_bag
 from april_description.models import load_models
 from april_ros import messages
@@ -92,3 +92,27 @@ def test_markers_clear_then_draw_objects_hypotheses_and_features():
     np.testing.assert_allclose(sorted([ellipsoid.scale.x, ellipsoid.scale.y,
                                        ellipsoid.scale.z]), [0.006, 0.012, 0.018],
                                rtol=1e-6)
+
+
+def test_beams_run_from_each_window_along_its_x_to_the_reading_or_the_maximum_range():
+    """A sensor 1 cm along the tool's x, its beam along the tool's z; the tool 0.3 m up
+    looking down (its z is world -z): a 0.05 m reading ends 0.05 m below the window, red;
+    no return (inf) is drawn grey to the maximum range, 0.2 m."""
+    mount = np.eye(4)
+    mount[:3, :3] = [[0.0, 0.0, -1.0], [0.0, 1.0, 0.0], [1.0, 0.0, 0.0]]     # x = tool z
+    mount[:3, 3] = [0.01, 0.0, 0.0]
+    tool = np.array([0.6, 0.0, 0.3, np.pi, 0.0, 0.0])                       # z down
+    beams = beams_of(tool, {"rf": mount, "lf": mount}, {"rf": 0.05, "lf": np.inf},
+                     {"rf": 0.2, "lf": 0.2})
+    (o1, d1, l1, hit1), (_, _, l2, hit2) = beams
+    np.testing.assert_allclose(o1, [0.61, 0.0, 0.3], atol=1e-12)
+    np.testing.assert_allclose(d1, [0.0, 0.0, -1.0], atol=1e-12)
+    assert (l1, hit1, l2, hit2) == (0.05, True, 0.2, False)
+    marker = beam_marker(beams, Header(frame_id="world"))
+    assert (marker.ns, marker.type, len(marker.points)) == ("beams", marker.LINE_LIST, 4)
+    assert marker.points[1].z == pytest.approx(0.25) and marker.points[3].z == pytest.approx(0.1)
+    assert marker.colors[0].r > 0.8 and marker.colors[0].g < 0.2              # a return: red
+    assert marker.colors[2].r == pytest.approx(marker.colors[2].g)            # none: grey
+    with_beams = cell_markers(messages.stamp(1.0), {}, beams=beams).markers
+    assert [m.ns for m in with_beams[1:]] == ["beams"]
+    assert len(cell_markers(messages.stamp(1.0), {}).markers) == 1           # no beams: none

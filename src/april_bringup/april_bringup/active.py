@@ -8,7 +8,8 @@ the failure, and goes on until the runner says stop. For tests, the demo's figur
 Monte-Carlo studies of recognition.
 
 ``one_object_scene`` writes the demo's scene: the default table and start with one object
-of a model drawn among the confusable ones, at a random place and yaw.
+of a model drawn among the confusable ones, at a random place and yaw; ``recognize_offline``
+runs the demo's recognition on a scene without ROS, with the servers' defaults.
 """
 
 import time
@@ -19,11 +20,18 @@ import numpy as np
 import yaml
 
 from april_bringup import offline
+from april_description.cell import load_cell
+from april_description.models import load_models
 from april_recognition import active as ac
-from april_recognition.sensed import from_sensing
+from april_recognition.conversions import RECOGNIZER_PARAMETERS, recognizer_from
+from april_recognition.sensable import SensingLimits
+from april_recognition.sensed import footprint, from_sensing
 from april_sensing.conversions import goal_from_msg, goal_msg
+from april_sensing.motions import Settings
 from april_sensing.observations import SensingError
 from april_sensing.strategies import Sequencer
+from april_sim import scene as scenes
+from april_sim.simulation import CellSimulation, SimConfig
 
 #: Models the fixed vision cannot tell apart (one footprint: the same height or not, a
 #: sloped top, a chamfer) and the frontal pair can sense: the smaller models' faces are
@@ -127,3 +135,29 @@ def one_object_scene(base_file, seed: int, models=CONFUSABLE, region=REGION) -> 
                         "y": round(float(rng.uniform(y0, y1)), 4),
                         "yaw": round(float(rng.uniform(-np.pi, np.pi)), 4)}]
     return data
+
+
+def recognize_offline(scene_file, seed: int, on_goal=None) -> tuple:
+    """The demo's recognition of the one object of ``scene_file`` on a CellSimulation with
+    ``seed``, without ROS: the vision's footprint as the prior, the table as the support,
+    the recognizer, the sensing and the runner with the servers' defaults. Returns
+    ``(RecognitionRun, ActiveRecognition, Scene)``."""
+    library, cell = load_models(), load_cell()
+    scene = scenes.load_scene(library, scene_file)
+    settings = Settings.from_cell(cell)
+    parameters = {name: default for name, (default, _) in RECOGNIZER_PARAMETERS.items()}
+    parameters["support_height"] = float(scene.table.height)
+    _, recognizer, support = recognizer_from(parameters)
+    sim = CellSimulation(cell, library, scene, SimConfig(seed=seed))
+    try:
+        seen = sim.footprints()
+        if len(seen) != 1:
+            raise ValueError(f"{scene_file}: the vision sees {len(seen)} footprints, not one")
+        f = seen[0]
+        prior = footprint(f.x, f.y, f.yaw, f.covariance, f"footprint {f.id}",
+                          [f.length, f.width], f.size_std, f.area)
+        runner = ac.ActiveRecognition(recognizer, SensingLimits.from_settings(settings),
+                                      prior, support)
+        return run_recognition(sim, runner, settings, on_goal=on_goal), runner, scene
+    finally:
+        sim.close()

@@ -1,13 +1,13 @@
 """``cell``: the whole APRIL cell from one configuration file.
 
 Run: ``ros2 run april_bringup cell [--config FILE] [--scene NAME_OR_FILE] [--seed N]
-[--processes]`` (here: ``april run april_bringup cell ...``). It reads
-config/cell.yaml of april_bringup (april_bringup.cell_config), checks the scene, and
-starts the simulator, the compliance controller, the sensing server, the recognition node
-and the Recognize server: in this one process on one executor, or with ``--processes``
-each in a process of its own, which it supervises. Ctrl-C or SIGTERM ends every node
-(exit 0); a bad file, a domain where another cell already runs, or a node that ends on
-its own stop the cell with one line saying why (exit 1).
+[--processes] [--executor single|multi|events]`` (here: ``april run april_bringup cell
+...``). It reads config/cell.yaml of april_bringup (april_bringup.cell_config), checks
+the scene, and starts the simulator, the compliance controller, the sensing server, the
+recognition node and the Recognize server: in this one process on one executor, or with
+``--processes`` each in a process of its own, which it supervises. Ctrl-C or SIGTERM ends
+every node (exit 0); a bad file, a domain where another cell already runs, or a node that
+ends on its own stop the cell with one line saying why (exit 1).
 """
 
 import argparse
@@ -53,6 +53,8 @@ def parse(argv) -> argparse.Namespace:
     parser.add_argument("--seed", type=int, help="the simulator's seed")
     parser.add_argument("--processes", action="store_true", default=None,
                         help="each node in a process of its own, supervised")
+    parser.add_argument("--executor", help="the one process's executor: single, multi or "
+                                           "events (default: the file's)")
     return parser.parse_args(argv)
 
 
@@ -61,7 +63,7 @@ def configure(argv) -> tuple:
     raises ConfigError naming what is wrong."""
     args = parse(argv)
     config = load_cell_config(args.config or default_config(), args.scene, args.seed,
-                              args.processes)
+                              args.processes, args.executor)
     path = Path(scene_path(config.scene))
     if not path.is_file():
         scenes = share_file("april_sim", sim_node.__file__, "config", "scenes")

@@ -44,7 +44,7 @@ class CellConfig:
 
 
 def load_cell_config(path, scene: str | None = None, seed: int | None = None,
-                     processes: bool | None = None) -> CellConfig:
+                     processes: bool | None = None, executor: str | None = None) -> CellConfig:
     """Read a cell file and apply the overrides (None: the file's).
 
     Raises
@@ -71,6 +71,8 @@ def load_cell_config(path, scene: str | None = None, seed: int | None = None,
         data["seed"] = seed
     if processes is not None:
         data["processes"] = processes
+    if executor is not None:
+        data["executor"] = executor
     config = CellConfig(file=str(path), **{k: v for k, v in data.items()
                                             if k in ("scene", "time_mode", "executor")})
 

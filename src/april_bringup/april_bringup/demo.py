@@ -32,7 +32,6 @@ import rclpy
 import yaml
 from geometry_msgs.msg import PoseWithCovarianceStamped
 from rclpy.action import ActionClient
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile
 from rclpy.serialization import deserialize_message
@@ -44,18 +43,19 @@ from visualization_msgs.msg import MarkerArray
 import april_spmodel as sp
 from april_bringup import pictures
 from april_bringup.active import CONFUSABLE, one_object_scene
-from april_bringup.cell import make_nodes
-from april_bringup.cell_config import CellConfig, node_parameters
-from april_bringup.markers import cell_markers
+from april_bringup.cell import default_config, make_nodes
+from april_bringup.cell_config import load_cell_config, node_parameters
+from april_bringup.markers import beams_of, cell_markers
 from april_bringup.record import write_bag
 from april_description import names
-from april_description.cell import SENSOR_NAMES
+from april_description.cell import SENSOR_NAMES, load_cell
 from april_description.config_file import share_file
 from april_description.models import load_models
 from april_interfaces.action import Recognize
 from april_interfaces.msg import Feature, FootprintArray, ObjectPoseArray
 from april_recognition.models import compile_library
 from april_ros import messages
+from april_ros.run_node import EXECUTORS
 from april_sim import scene as scenes
 
 PROGRAM = "demo"
@@ -72,6 +72,8 @@ RECORDED = {
 }
 #: The least probability of a hypothesis the progress lines name.
 PLAUSIBLE = 0.01
+#: How often the markers are drawn again for the beams (s of wall time).
+BEAMS_PERIOD = 0.1
 #: Where the rendering camera stands and looks (world, m).
 CAMERA = ((1.35, -0.85, 0.85), (0.62, 0.0, 0.25))
 
@@ -94,12 +96,16 @@ class DemoClient(Node):
     need, and publishes the markers.
 
     Subscribed topics: those of RECORDED (kept serialized). Published topics:
-    /april/markers (visualization_msgs/MarkerArray). Action clients: /april/recognize.
+    /april/markers (visualization_msgs/MarkerArray: objects, hypotheses, features, and
+    the beams, drawn again every BEAMS_PERIOD). Action clients: /april/recognize.
     """
 
-    def __init__(self, shapes: dict, on_first_feature, **kwargs):
+    def __init__(self, shapes: dict, on_first_feature, cell, **kwargs):
         super().__init__("april_demo", **kwargs)
         self.shapes = shapes
+        self.mounts = {n: s.mount for n, s in cell.sensors.items()}
+        self.max_ranges = {n: s.model.max_range for n, s in cell.sensors.items()}
+        self.latest: dict = {}             # topic -> its latest message, serialized
         self.on_first_feature = on_first_feature
         self.kept: list = []
         self.features: list = []
@@ -114,9 +120,13 @@ class DemoClient(Node):
             self.create_subscription(cls, topic, lambda data, t=topic, c=cls:
                                      self._keep(t, c, data), qos, raw=True)
         self.client = ActionClient(self, Recognize, names.RECOGNIZE)
+        # The beams drawn ten times a second of wall time, from the latest tool pose and
+        # ranges (deserialized then only: they come a hundred times a second of sim time).
+        self.create_timer(BEAMS_PERIOD, self._markers)
 
     def _keep(self, topic: str, cls, data: bytes) -> None:
         self.kept.append((topic, _type_name(cls), time.time_ns(), data))
+        self.latest[topic] = data
         if topic == names.FEATURES:
             msg = deserialize_message(data, cls)
             kind, x, cov = messages.feature_from_msg(msg)
@@ -130,10 +140,19 @@ class DemoClient(Node):
             self.objects = [(o.model, location(o.pose)) for o in msg.objects]
             self._markers()
 
+    def _beams(self) -> list:
+        tool = self.latest.get(names.TOOL_POSE)
+        if tool is None:
+            return []
+        x = location(deserialize_message(tool, PoseWithCovarianceStamped).pose.pose)
+        readings = {s: deserialize_message(self.latest[names.range_topic(s)], Range).range
+                    for s in SENSOR_NAMES if names.range_topic(s) in self.latest}
+        return beams_of(x, self.mounts, readings, self.max_ranges)
+
     def _markers(self) -> None:
         self.markers_pub.publish(cell_markers(
             self.get_clock().now().to_msg(), self.shapes, self.objects, self.hypotheses,
-            [(f.kind, f.x, f.cov) for f in self.features]))
+            [(f.kind, f.x, f.cov) for f in self.features], self._beams()))
 
     def feedback(self, message) -> None:
         f = message.feedback
@@ -198,7 +217,8 @@ def main(args=None) -> int:
     truth_object = scene.objects[0]
     shapes = {name: (m.vertices, tuple(f.vertices for f in m.faces))
               for name, m in library.models.items()}
-    config = CellConfig(scene=str(out / "scene.yaml"), seed=options.seed)
+    config = load_cell_config(default_config(), scene=str(out / "scene.yaml"),
+                              seed=options.seed)
     parameters = node_parameters(config, float(scene.table.height))
     print(f"APRIL demo, seed {options.seed}: one object on the table (which, the cell does "
           f"not know); writing to {out}", flush=True)
@@ -213,9 +233,9 @@ def main(args=None) -> int:
         def render():
             rendered.append(sim.world.render(*CAMERA))
 
-        demo = DemoClient(shapes, render)
+        demo = DemoClient(shapes, render, load_cell())
         nodes.append(demo)
-        executor = SingleThreadedExecutor()
+        executor = EXECUTORS[config.executor]()
         for node in nodes:
             executor.add_node(node)
         wall0, sim0 = time.monotonic(), sim.time

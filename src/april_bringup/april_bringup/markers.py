@@ -3,7 +3,9 @@
 Namespaces: ``objects`` (the scene's objects, grey meshes), ``hypotheses`` (each model
 hypothesis left, a translucent blue mesh at its location, with its name and probability),
 ``features`` (each sensed feature: its 3-sigma position ellipsoid and an arrow along its
-normal, a plane's z, or its direction, an edge's x).
+normal, a plane's z, or its direction, an edge's x), ``beams`` (each proximity sensor's
+beam from its window to what it reads: red to a return, grey to its maximum range
+without one).
 """
 
 import numpy as np
@@ -74,7 +76,44 @@ def feature_markers(marker_id: int, kind: int, x, cov, header: Header) -> list:
     return [ellipsoid, arrow]
 
 
-def cell_markers(stamp, shapes: dict, objects=(), hypotheses=(), features=()) -> MarkerArray:
+#: A beam's colour with a return and without (RGBA).
+HIT_RGBA, MISS_RGBA = (0.9, 0.1, 0.1, 0.9), (0.5, 0.5, 0.5, 0.5)
+
+
+def beam_marker(beams, header: Header) -> Marker:
+    """The beams as one line list: each ``(origin (3,), direction (3,), distance, hit)``
+    (world, m; a unit direction; ``hit`` False for a reading without a return, drawn to
+    ``distance`` its maximum range)."""
+    points, colours = [], []
+    for origin, direction, distance, hit in beams:
+        o = np.asarray(origin, float)
+        end = o + float(distance) * np.asarray(direction, float)
+        rgba = HIT_RGBA if hit else MISS_RGBA
+        for p in (o, end):
+            points.append(Point(x=float(p[0]), y=float(p[1]), z=float(p[2])))
+            colours.append(ColorRGBA(r=rgba[0], g=rgba[1], b=rgba[2], a=rgba[3]))
+    marker = Marker(header=header, ns="beams", id=0, type=Marker.LINE_LIST,
+                    action=Marker.ADD, scale=Vector3(x=0.002), points=points,
+                    colors=colours, color=ColorRGBA(r=1.0, g=1.0, b=1.0, a=1.0))
+    marker.pose.orientation.w = 1.0
+    return marker
+
+
+def beams_of(tool_x, mounts: dict, readings: dict, max_ranges: dict) -> list:
+    """The beams of the sensors read (``readings``: name -> range, m; inf or nan for no
+    return) from the tool at ``tool_x`` (6,), world, each ``mounts[name]`` (4, 4) in the
+    tool frame (the beam along the sensor's x): ``[(origin, direction, distance, hit)]``."""
+    t = sp.location_to_matrix(np.asarray(tool_x, float))
+    out = []
+    for name, value in readings.items():
+        s = t @ mounts[name]
+        hit = bool(np.isfinite(value)) and value > 0.0
+        out.append((s[:3, 3], s[:3, 0], float(value) if hit else max_ranges[name], hit))
+    return out
+
+
+def cell_markers(stamp, shapes: dict, objects=(), hypotheses=(), features=(),
+                 beams=()) -> MarkerArray:
     """Everything at once (a DELETEALL first, so that pruned hypotheses disappear).
 
     Parameters
@@ -87,6 +126,8 @@ def cell_markers(stamp, shapes: dict, objects=(), hypotheses=(), features=()) ->
     hypotheses : iterable of (model, probability, x)
     features : iterable of (kind, x, cov)
         x (6,) in world, cov (6, 6) the SPmodel Cov(e).
+    beams : list of (origin, direction, distance, hit)
+        As ``beam_marker`` draws them (``beams_of``); none: no beams marker.
     """
     header = Header(stamp=stamp, frame_id=names.WORLD_FRAME)
     out = [Marker(header=header, action=Marker.DELETEALL)]
@@ -103,4 +144,6 @@ def cell_markers(stamp, shapes: dict, objects=(), hypotheses=(), features=()) ->
         out.append(label)
     for k, (kind, x, cov) in enumerate(features):
         out += feature_markers(k, kind, x, cov, header)
+    if beams:
+        out.append(beam_marker(beams, header))
     return MarkerArray(markers=out)

@@ -13,8 +13,10 @@ time_mode: synchronous
 # The nodes to start, by their names here: sim, controller, sensing, recognition,
 # recognize.
 nodes: [sim, controller, sensing, recognition, recognize]
-# The executor of the one process: single, multi or events.
-executor: single
+# The executor of the one process: single, multi or events (rclpy.experimental's
+# EventsExecutor, the fastest in synchronous mode: README, "The cell"). `--executor`
+# overrides it.
+executor: events
 # false: every node in this one process, on one executor; true: each node in a process of
 # its own, supervised (one that ends stops the cell).
 processes: false
