@@ -108,11 +108,12 @@ def stopped_within(proc, seconds: float) -> int | None:
 def test_a_recognition_through_the_cell_in_one_process_then_a_clean_stop(ros, tmp_path,
                                                                          executor):
     """Seed 1's tall box, on each executor; the goal sent as soon as the Recognize server
-    answers (the other nodes may not be up yet: the servers wait for what they need)."""
+    answers (the other nodes may not be up yet: the servers wait for what they need), by
+    a client that was there first, named as `april send-goal`'s (a node of no cell)."""
+    probe = ros.node("april_send_goal")
+    client = ActionClient(probe, Recognize, names.RECOGNIZE)
     proc = start(ros, tmp_path, "--scene", str(one_object(tmp_path, 1)), "--seed", "1",
                  "--executor", executor)
-    probe = ros.node("probe")
-    client = ActionClient(probe, Recognize, names.RECOGNIZE)
     assert client.wait_for_server(timeout_sec=30.0), log_of(tmp_path, 0)
     sent = ros.result(client.send_goal_async(Recognize.Goal()), 10.0, "the acceptance")
     answer = ros.result(sent.get_result_async(), 110.0, "the recognition")
@@ -133,7 +134,7 @@ def started_in_processes(ros, tmp_path, probe) -> tuple:
         time.sleep(0.1)
     first = log_of(tmp_path, index)
     pids = {name: int(first.split(f"{name} (pid ")[1].split(")")[0]) for name in NODES}
-    ros.wait_for(lambda: {"april_sensing_server", "april_recognize_server"} <= {
+    ros.wait_for(lambda: {names.SENSING_NODE, names.RECOGNIZE_NODE} <= {
         n for n, _ in probe.get_node_names_and_namespaces()}, 30.0, "the servers")
     return proc, pids, index
 
@@ -174,7 +175,7 @@ def test_an_unknown_scene_or_a_domain_in_use_ends_the_cell_with_one_line(ros, tm
     assert "Traceback" not in out.stderr
     first = start(ros, tmp_path, "--scene", "plane_far", "--seed", "2")
     probe = ros.node("probe")
-    ros.wait_for(lambda: "april_cell_sim" in {n for n, _ in
+    ros.wait_for(lambda: names.SIM_NODE in {n for n, _ in
                                               probe.get_node_names_and_namespaces()},
                  30.0, "the first cell")
     out = subprocess.run(cell_command("--scene", "plane_far"), env=ros.env,

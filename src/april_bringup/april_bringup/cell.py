@@ -26,6 +26,7 @@ from rclpy.parameter import Parameter
 from rclpy.utilities import remove_ros_args
 
 from april_bringup.cell_config import NODES, CellConfig, load_cell_config, node_parameters
+from april_description import names
 from april_description.config_file import ConfigError, share_file
 from april_description.models import load_models
 from april_ros.run_node import run_nodes
@@ -75,15 +76,16 @@ def configure(argv) -> tuple:
 
 
 def others_in_domain(context: Context | None = None, wait: float = DISCOVERY_WAIT) -> list:
-    """The APRIL nodes (named ``april_*``) already running in this domain, as soon as
-    discovery shows one; empty after ``wait`` s without."""
+    """The nodes of a cell (april_description.names.CELL_NODES) already running in this
+    domain, as soon as discovery shows one; empty after ``wait`` s without. Other nodes
+    (a client sending it a goal, say) are no cell."""
     node = rclpy.create_node("april_cell_probe", context=context,
                              start_parameter_services=False)
     try:
         deadline = time.monotonic() + wait
         while time.monotonic() < deadline:
             found = {name for name, _ in node.get_node_names_and_namespaces()
-                     if name.startswith("april_") and name != "april_cell_probe"}
+                     if name in names.CELL_NODES}
             if found:
                 return sorted(found)
             time.sleep(0.1)
@@ -92,9 +94,9 @@ def others_in_domain(context: Context | None = None, wait: float = DISCOVERY_WAI
         node.destroy_node()
 
 
-def _domain_error(names: list) -> str:
+def _domain_error(found: list) -> str:
     domain = os.environ.get("ROS_DOMAIN_ID", "0")
-    return (f"ROS domain {domain} already runs {', '.join(names)} (another cell?): stop it "
+    return (f"ROS domain {domain} already runs {', '.join(found)} (another cell?): stop it "
             "or give this one another ROS_DOMAIN_ID")
 
 

@@ -53,7 +53,7 @@ class ComplianceControllerNode(Node):
     """
 
     def __init__(self, **kwargs):
-        super().__init__("april_compliance_controller", **kwargs)
+        super().__init__(names.CONTROLLER_NODE, **kwargs)
         p = self._declare_parameters()
         self.cell = load_cell(p["cell_file"] or None)
         self.ranges = law.sensor_ranges(self.cell)

@@ -1,7 +1,16 @@
-"""The names of the APRIL node graph: topics, services, actions and frames, in one place.
+"""The names of the APRIL node graph: nodes, topics, services, actions and frames, in one
+place.
 
 docs/interfaces.md mirrors this module; every node and test reads its names from here.
 """
+
+# Nodes: the cell's (april_bringup.cell looks for these before it starts one).
+SIM_NODE = "april_cell_sim"
+CONTROLLER_NODE = "april_compliance_controller"
+SENSING_NODE = "april_sensing_server"
+RECOGNITION_NODE = "april_recognition"
+RECOGNIZE_NODE = "april_recognize_server"
+CELL_NODES = (SIM_NODE, CONTROLLER_NODE, SENSING_NODE, RECOGNITION_NODE, RECOGNIZE_NODE)
 
 # Frames (REP 103: x forward, y left, z up; m, rad).
 WORLD_FRAME = "world"

@@ -55,7 +55,7 @@ class RecognitionNode(Node):
     """
 
     def __init__(self, **kwargs):
-        super().__init__("april_recognition", **kwargs)
+        super().__init__(names.RECOGNITION_NODE, **kwargs)
         p = params.declare(self, {
             **RECOGNIZER_PARAMETERS,
             "prior_topic": (names.RECOGNITION_PRIOR, params.plain(

@@ -117,7 +117,7 @@ class RecognizeServerNode(Node):
     """
 
     def __init__(self, **kwargs):
-        super().__init__("april_recognize_server", **kwargs)
+        super().__init__(names.RECOGNIZE_NODE, **kwargs)
         p = params.declare(self, {
             **RECOGNIZER_PARAMETERS,
             "cell_file": ("", params.plain(params.STRING, "Cell description (sensor "

@@ -108,7 +108,7 @@ class SensingServerNode(Node):
     """
 
     def __init__(self, **kwargs):
-        super().__init__("april_sensing_server", **kwargs)
+        super().__init__(names.SENSING_NODE, **kwargs)
         p = self._declare_parameters()
         self.cell = load_cell(p.pop("cell_file") or None)
         self.driver_timeout = p.pop("driver_timeout")

@@ -94,7 +94,7 @@ class CellSimNode(Node):
     """
 
     def __init__(self, **kwargs):
-        super().__init__("april_cell_sim", **kwargs)
+        super().__init__(names.SIM_NODE, **kwargs)
         p = self._declare_parameters()
         self.cell = load_cell(p["cell_file"] or None)
         self.library = load_models(p["models_file"] or None)
