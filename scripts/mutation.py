@@ -47,7 +47,7 @@ TARGETS = {
     "april_spmodel/fusion.py": ["tests/test_spmodel.py"],
     "april_spmodel/constraints.py": ["tests/test_spmodel.py",
                                      "tests/test_spmodel_constraints.py"],
-    "april_recognition/models.py": ["tests/test_recognition.py"],
+    "april_recognition/models.py": ["tests/test_recognition.py", "tests/test_active.py"],
     "april_recognition/sensed.py": ["tests/test_recognition.py"],
     "april_recognition/files.py": ["tests/test_recognition.py"],
     "april_recognition/location.py": ["tests/test_recognition.py"],

@@ -80,6 +80,20 @@ def dh_transform(i: int, qi: float) -> np.ndarray:
     return rot_z(qi) @ dh_fixed_part(i)
 
 
+#: ``dh_fixed_part`` of every link, shape (6, 4, 4).
+DH_FIXED = np.array([dh_fixed_part(i) for i in range(6)])
+
+
+def dh_transforms(q) -> np.ndarray:
+    """``dh_transform(i, q[i])`` of every link at once, shape (6, 4, 4): ``Rz(q_i)`` mixes
+    the first two rows of the fixed part and keeps the last two."""
+    c, s = np.cos(q)[:, None], np.sin(q)[:, None]
+    t = DH_FIXED.copy()
+    t[:, 0] = c * DH_FIXED[:, 0] - s * DH_FIXED[:, 1]
+    t[:, 1] = s * DH_FIXED[:, 0] + c * DH_FIXED[:, 1]
+    return t
+
+
 def link_frames(q) -> np.ndarray:
     """DH frames 0..6 in the base frame.
 
@@ -93,11 +107,11 @@ def link_frames(q) -> np.ndarray:
     numpy.ndarray, shape (7, 4, 4)
         ``frames[i]`` is DH frame ``i`` in ``base``; ``frames[6]`` is the flange.
     """
-    q = check_joints(q)
+    links = dh_transforms(check_joints(q))
     frames = np.empty((7, 4, 4))
     frames[0] = np.eye(4)
     for i in range(6):
-        frames[i + 1] = frames[i] @ dh_transform(i, q[i])
+        frames[i + 1] = frames[i] @ links[i]
     return frames
 
 

@@ -135,6 +135,15 @@ class CellSimulation:
                                                config.period, positioning_rng)
         self.rays = {name: cone_rays(s.model.field_of_view, s.model.ray_rings)
                      for name, s in cell.sensors.items()}
+        # Every sensor's rays in one array, in its mount's frame turned to the tool's, and
+        # each ray's mount origin (tool frame): one product a step turns them to the world.
+        mounts = [s.mount for s in cell.sensors.values()]
+        self._tool_rays = np.concatenate([self.rays[n][0] @ m[:3, :3].T
+                                          for n, m in zip(cell.sensors, mounts, strict=True)])
+        self._tool_origins = np.concatenate([np.repeat(m[None, :3, 3], len(self.rays[n][0]),
+                                                       axis=0)
+                                             for n, m in zip(cell.sensors, mounts, strict=True)])
+        self._ray_spans = np.cumsum([0] + [len(self.rays[n][0]) for n in cell.sensors])
         # Rays are traced a little past the longest max_range; the range model cuts each.
         self.ray_length = max(s.model.max_range for s in cell.sensors.values()) * 1.01
         self.period_ns = int(round(config.period * 1e9))
@@ -270,21 +279,14 @@ class CellSimulation:
 
     def read_sensors(self, tool: np.ndarray) -> dict:
         """All six readings at the tool pose ``tool`` (world, (4, 4))."""
-        origins, directions, spans = [], [], []
-        for name, sensor in self.cell.sensors.items():
-            frame = tool @ sensor.mount
-            dirs = self.rays[name][0] @ frame[:3, :3].T
-            origins.append(np.repeat(frame[None, :3, 3], len(dirs), axis=0))
-            directions.append(dirs)
-            spans.append(len(dirs))
+        r, p = tool[:3, :3], tool[:3, 3]
         distances, cosines, reflectance, _ = self.world.cast(
-            np.concatenate(origins), np.concatenate(directions), self.ray_length)
-        readings, start = {}, 0
-        for (name, sensor), n in zip(self.cell.sensors.items(), spans, strict=True):
-            part = slice(start, start + n)
+            self._tool_origins @ r.T + p, self._tool_rays @ r.T, self.ray_length)
+        readings = {}
+        for k, (name, sensor) in enumerate(self.cell.sensors.items()):
+            part = slice(self._ray_spans[k], self._ray_spans[k + 1])
             readings[name] = make_reading(sensor.model, self.rays[name][1], distances[part],
                                           cosines[part], reflectance[part], self.range_rng)
-            start += n
         return readings
 
     def footprints_due(self) -> bool:

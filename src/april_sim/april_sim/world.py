@@ -82,6 +82,10 @@ class PyBulletWorld:
                                              **self._call)
         self.body_names[body] = name
         self.reflectance[body] = reflectance
+        # By body id, and 1 (no body) last: the cast's lookup.
+        self._reflectance_of = np.ones(max(self.reflectance) + 2)
+        for b, value in self.reflectance.items():
+            self._reflectance_of[b] = value
         return body
 
     def _load_table(self, table) -> None:
@@ -153,18 +157,18 @@ class PyBulletWorld:
         """
         ends = origins + directions * length
         hits = []
+        # Arrays go to pybullet as they are: a .tolist() first cost more than the rays.
         for start in range(0, len(origins), pybullet.MAX_RAY_INTERSECTION_BATCH_SIZE):
             stop = start + pybullet.MAX_RAY_INTERSECTION_BATCH_SIZE
-            hits += pybullet.rayTestBatch(origins[start:stop].tolist(),
-                                          ends[start:stop].tolist(),
+            hits += pybullet.rayTestBatch(origins[start:stop], ends[start:stop],
                                           collisionFilterMask=WORLD_GROUP, **self._call)
-        bodies = np.array([h[0] for h in hits])
-        fraction = np.array([h[2] for h in hits])
-        normals = np.array([h[4] for h in hits])
+        table = np.array([(h[0], h[2], *h[4]) for h in hits], dtype=float).reshape(-1, 5)
+        bodies = table[:, 0].astype(int)
         hit = bodies >= 0
-        distances = np.where(hit, fraction * length, np.inf)
-        cos_incidence = np.where(hit, np.abs(np.einsum("ij,ij->i", normals, directions)), 0.0)
-        reflectance = np.array([self.reflectance.get(b, 1.0) for b in bodies])
+        distances = np.where(hit, table[:, 1] * length, np.inf)
+        cos_incidence = np.where(hit, np.abs(np.einsum("ij,ij->i", table[:, 2:],
+                                                       directions)), 0.0)
+        reflectance = self._reflectance_of[np.where(hit, bodies, len(self._reflectance_of) - 1)]
         return distances, cos_incidence, reflectance, bodies
 
     def contacts(self) -> list:
