@@ -421,3 +421,57 @@ def test_one_model_in_two_places_nothing_tells_apart_is_recognized_and_said_so(r
     spent = decided(("chamfered_box", "chamfered_box"), budget=0)
     assert spent.recognized and "before the one place asked" in spent.message
     assert not decided(("chamfered_box", "box"), budget=0).recognized
+
+
+def test_no_hypothesis_left_is_not_recognized():
+    runner = ac.ActiveRecognition(RECOGNIZER, LIMITS, None, TABLE)
+    runner.hypotheses, runner.probabilities = (), np.zeros(0)
+    finish = runner.decide()
+    assert finish.recognized is False and finish.message.startswith(ac.NO_HYPOTHESIS)
+
+
+def test_one_hypothesis_left_but_loose_is_located_by_the_most_informative_goal(rng):
+    """The box alone (probability 1) known to 2 cm: the next goal is the box's target
+    whose observation carries the most location information per cost, its covariance
+    the hypothesis's carried to the target, its gain those nats."""
+    runner = ac.ActiveRecognition(RECOGNIZER, LIMITS, measured_footprint(MODELS["box"], POSE,
+                                                                         rng), TABLE)
+    loose = Hypothesis("box", POSE, np.diag([0.02**2] * 3 + [0.05**2] * 3), (), 0.0)
+    runner.hypotheses, runner.probabilities = (loose,), np.array([1.0])
+    c = runner.decide().candidate
+    target = next(t for t in sn.targets(MODELS["box"], LIMITS) if t.label == c.label)
+    x, cov = sn.predicted(loose.x, loose.cov, target.frame)
+    np.testing.assert_allclose(c.x, x, atol=1e-12)
+    np.testing.assert_allclose(c.cov, cov, atol=1e-15)
+    assert c.gain == pytest.approx(ac._information(c.kind, cov)) and c.gain > ac.NEGLIGIBLE
+    assert "the one hypothesis left" in c.reason
+    gains = [ac._information(t.kind, sn.predicted(loose.x, loose.cov, t.frame)[1])
+             / ac.COST[t.kind] for t in sn.targets(MODELS["box"], LIMITS)]
+    assert c.gain / ac.COST[c.kind] == pytest.approx(max(gains))
+
+
+def test_a_failed_goal_rules_out_that_feature_of_that_model_there_only(rng):
+    """After the box's top could not be sensed, the box's top there is no candidate, but
+    the tall box's top (the same label, another model) and the box's other targets are."""
+    runner = ac.ActiveRecognition(RECOGNIZER, LIMITS, measured_footprint(MODELS["box"], POSE,
+                                                                         rng), TABLE)
+    before = {(runner.hypotheses[k].model, t.label) for k, t in runner.candidates()}
+    c = runner.decide().candidate
+    runner.could_not_run(c)
+    after = {(runner.hypotheses[k].model, t.label) for k, t in runner.candidates()}
+    assert (c.model, c.label) in before and (c.model, c.label) not in after
+    others = {(m, label) for m, label in before if m != c.model and label == c.label}
+    assert others and others <= after
+    assert {(m, label) for m, label in before if m == c.model and label != c.label} <= after
+
+
+def test_the_reason_names_the_best_hypothesiss_rivals_not_itself(rng):
+    runner = ac.ActiveRecognition(RECOGNIZER, LIMITS, measured_footprint(MODELS["box"], POSE,
+                                                                         rng), TABLE)
+    cov = np.diag([0.005**2] * 3 + [0.01**2] * 3)
+    runner.hypotheses = (Hypothesis("box", POSE, cov, (), 0.0),
+                         Hypothesis("tall_box", POSE, cov, (), 0.0))
+    runner.probabilities = np.array([0.6, 0.4])
+    c = runner.decide().candidate
+    assert "the best's rivals tall_box (0.40)" in c.reason
+    assert "box (0.60)" not in c.reason

@@ -12,7 +12,7 @@ from april_description.cell import load_cell
 from april_description.config_file import ConfigError, share_file
 from april_description.models import load_models
 from april_sim import robot_controller as rc
-from april_sim.range_model import Reading, cone_rays, make_reading
+from april_sim.range_model import Reading, cone_rays, make_reading, make_readings
 from april_sim.scene import load_scene, polygons_overlap
 from april_sim.vision import fold_half_turn, footprint_of
 
@@ -35,6 +35,32 @@ def beam(model, distances, cos=1.0, reflectance=1.0):
 
 
 # --- range model ------------------------------------------------------------------------------
+def test_beams_read_at_once_read_as_one_at_a_time_with_the_same_draws():
+    """Six beams in one call: a plane at 5 cm, one past max_range, one too close, one
+    mostly past an edge (nan), one dark and tilted, one at 12 cm; each the reading of its own call
+    from the same generator state, noise draws in row order."""
+    weights, _, _, _ = beam(MODEL, 0.05)
+    n = len(weights)
+    half = np.where(np.arange(n) < 1, 0.08, np.inf)            # the axis ray alone: 16 %
+    rows = [np.full(n, 0.05), np.full(n, 0.5), np.full(n, 0.005), half,
+            np.full(n, 0.07), np.linspace(0.118, 0.122, n)]
+    cos = np.ones((6, n))
+    cos[4] = 0.5
+    refl = np.ones((6, n))
+    refl[4] = 0.3
+    together = make_readings(MODEL, weights, rows, cos, refl, np.random.default_rng(7))
+    draws = np.random.default_rng(7)
+    alone = [make_reading(MODEL, weights, d, c, r, draws) for d, c, r in zip(rows, cos, refl,
+                                                                             strict=True)]
+    assert len(together) == 6
+    for a, b in zip(together, alone, strict=True):
+        np.testing.assert_allclose([a.range, a.variance, a.returned_fraction],
+                                   [b.range, b.variance, b.returned_fraction], rtol=1e-12)
+    assert together[1].range == np.inf and together[2].range == -np.inf
+    assert np.isnan(together[3].range)
+    assert 0.04 < together[0].range < 0.06 and 0.11 < together[5].range < 0.13
+
+
 def test_cone_has_unit_rays_within_half_the_field_of_view():
     directions, weights = cone_rays(np.radians(6), 2)
     assert len(directions) == 1 + 6 + 12

@@ -532,8 +532,7 @@ class ActiveRecognition:
                 f" mm, {np.degrees(self.angle_precision):.2f} deg)")
 
     def _state(self) -> str:
-        if not self.hypotheses:
-            return "no hypothesis"
+        """The hypotheses left, in words (there is one at least: ``_decide`` said so)."""
         shown = ", ".join(f"{h.model} {p:.2f}" for h, p in
                           zip(self.hypotheses[:4], self.probabilities[:4], strict=True))
         return f"{len(self.hypotheses)} hypotheses left ({shown})"

@@ -88,28 +88,43 @@ def make_reading(model, weights, distances, cos_incidence, reflectance, rng) -> 
     -------
     Reading
     """
+    return make_readings(model, weights, [distances], [cos_incidence], [reflectance], rng)[0]
+
+
+def make_readings(model, weights, distances, cos_incidence, reflectance, rng) -> list:
+    """``make_reading`` for k beams of one model and one ray pattern at once: the arrays
+    of shape (k, n), a beam a row; the readings in row order, the noise drawn in that
+    order (the same draws as k calls)."""
     distances = np.asarray(distances, dtype=float)
     signal = np.clip(np.asarray(reflectance) * np.asarray(cos_incidence), 0.0, None)
     finite = np.isfinite(distances) & (distances > 0.0)
     safe = np.where(finite, distances, 1.0)
     returns = (finite & (distances <= model.max_range)
                & (signal * (model.max_range / safe) ** 2 >= model.detection_threshold))
-    fraction = float(weights[returns].sum() / weights.sum())
-    if fraction == 0.0:
-        return Reading(np.inf, 0.0, 0.0)
-    if fraction < model.partial_return:
-        return Reading(np.nan, 0.0, fraction)
-    d, s, w = safe[returns], signal[returns], weights[returns]
-    apparent = d * s ** (-model.intensity_bias / 2.0)
-    intensity = w * s / d**2
-    # The weighted mean as an offset from one ray's distance: exactly that distance when
-    # every ray reads it (a plane at max_range reads max_range, not +inf).
-    mean = float(apparent[0] + (intensity * (apparent - apparent[0])).sum() / intensity.sum())
-    mean_signal = float((intensity * s).sum() / intensity.sum())
-    std = model.nominal_std(mean) / np.sqrt(mean_signal)
-    value = mean + float(rng.normal(0.0, std)) if std > 0 else mean
-    if value < model.min_range:
-        return Reading(-np.inf, 0.0, fraction)
-    if value > model.max_range:
-        return Reading(np.inf, 0.0, fraction)
-    return Reading(value, float(model.nominal_std(value) ** 2), fraction)
+    fractions = (returns * weights).sum(axis=1) / weights.sum()
+    s = np.where(returns, signal, 1.0)                 # 1 where no return: no 0 ** -b
+    apparent = safe * s ** (-model.intensity_bias / 2.0)
+    intensity = np.where(returns, weights * s / safe**2, 0.0)
+    total = intensity.sum(axis=1)
+    out = []
+    for k, fraction in enumerate(fractions.tolist()):
+        if fraction == 0.0:
+            out.append(Reading(np.inf, 0.0, 0.0))
+            continue
+        if fraction < model.partial_return:
+            out.append(Reading(np.nan, 0.0, fraction))
+            continue
+        # The weighted mean as an offset from the first returning ray's distance: exactly
+        # that distance when every ray reads it (a plane at max_range reads max_range).
+        first = apparent[k, int(np.argmax(returns[k]))]
+        mean = float(first + (intensity[k] * (apparent[k] - first)).sum() / total[k])
+        mean_signal = float((intensity[k] * s[k]).sum() / total[k])
+        std = model.nominal_std(mean) / np.sqrt(mean_signal)
+        value = mean + float(rng.normal(0.0, std)) if std > 0 else mean
+        if value < model.min_range:
+            out.append(Reading(-np.inf, 0.0, fraction))
+        elif value > model.max_range:
+            out.append(Reading(np.inf, 0.0, fraction))
+        else:
+            out.append(Reading(value, float(model.nominal_std(value) ** 2), fraction))
+    return out

@@ -26,7 +26,7 @@ import numpy as np
 import april_spmodel as sp
 from april_description import puma560, robot_states
 from april_sim import robot_controller as rc
-from april_sim.range_model import cone_rays, make_reading
+from april_sim.range_model import cone_rays, make_reading, make_readings
 from april_sim.vision import footprint_of
 from april_sim.world import PyBulletWorld
 
@@ -144,6 +144,8 @@ class CellSimulation:
                                                        axis=0)
                                              for n, m in zip(cell.sensors, mounts, strict=True)])
         self._ray_spans = np.cumsum([0] + [len(self.rays[n][0]) for n in cell.sensors])
+        models = [s.model for s in cell.sensors.values()]
+        self._one_pattern = all(m == models[0] for m in models)
         # Rays are traced a little past the longest max_range; the range model cuts each.
         self.ray_length = max(s.model.max_range for s in cell.sensors.values()) * 1.01
         self.period_ns = int(round(config.period * 1e9))
@@ -282,6 +284,13 @@ class CellSimulation:
         r, p = tool[:3, :3], tool[:3, 3]
         distances, cosines, reflectance, _ = self.world.cast(
             self._tool_origins @ r.T + p, self._tool_rays @ r.T, self.ray_length)
+        if self._one_pattern:                 # one model and ray pattern: every beam at once
+            rows = (len(self.cell.sensors), -1)
+            first = next(iter(self.cell.sensors))
+            values = make_readings(self.cell.sensors[first].model, self.rays[first][1],
+                                   distances.reshape(rows), cosines.reshape(rows),
+                                   reflectance.reshape(rows), self.range_rng)
+            return dict(zip(self.cell.sensors, values, strict=True))
         readings = {}
         for k, (name, sensor) in enumerate(self.cell.sensors.items()):
             part = slice(self._ray_spans[k], self._ray_spans[k + 1])
