@@ -37,6 +37,9 @@ class RecognitionNode(Node):
         max_nulls (integer): sensed features that may be spurious (2).
         support_height (double, m): world height of the surface objects rest on (0.20,
             the cell's table); negative: not known.
+        crossing_jump (double, m): the sensing server's jump_threshold (0.005): the
+            models' edges are where its crossings find them; 0: where the models have
+            them.
         prior_topic (string): where the fixed vision's footprint of the object comes from
             (april_interfaces/Footprint, world); empty: no prior.
 

@@ -83,11 +83,12 @@ class RecognizeServerNode(Node):
         models_file (string): the model library; empty for april_description's.
         cell_file (string): the cell (the frontal pair's span, the sensing margins);
             empty for the packaged one.
-        gate (double, 0-1), max_nulls (integer), support_height (double, m): the
-            recognizer's, as recognition_node's.
+        gate (double, 0-1), max_nulls (integer), support_height (double, m),
+            crossing_jump (double, m): the recognizer's, as recognition_node's.
         feature_budget (integer): sensing goals a recognition may send (a goal's own
             budget, when it gives one, replaces it).
-        confidence (double, 0-1): a hypothesis this probable is the one left.
+        confidence (double, 0-1): a model whose hypotheses are this probable together is
+            the one left; a hypothesis this probable, its one place.
         position_precision (double, m), angle_precision (double, rad): the location
             standard deviations asked for (a goal's own, when it gives them).
         standoff (double, m): the sensing goals' standoff.
@@ -126,7 +127,9 @@ class RecognizeServerNode(Node):
             "feature_budget": (6, params.integer(1, 50, "Sensing goals a recognition may "
                                                         "send")),
             "confidence": (0.99, params.double(0.5, 0.999999, "Probability at which a "
-                                                              "hypothesis is the one left")),
+                                                              "model (its hypotheses "
+                                                              "summed) and a place of it "
+                                                              "are the one left")),
             "position_precision": (0.01, params.double(1e-4, 0.5, "Largest position "
                                                                   "standard deviation asked "
                                                                   "for, m")),
