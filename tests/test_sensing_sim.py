@@ -9,6 +9,7 @@ from sim_tools import make_sim, scene_file
 
 import april_spmodel as sp
 from april_bringup import offline
+from april_description import puma560
 from april_description.cell import load_cell
 from april_description.config_file import share_file
 from april_description.models import load_models
@@ -173,7 +174,7 @@ def test_a_speed_limit_slows_the_motions(speed):
 def test_a_goal_that_starts_near_a_wrist_singularity_first_moves_out_of_it(tmp_path):
     """The robot where an earlier goal stopped it, the wrist -5 deg from straight (the
     Jacobian's condition number about 54, the hard stop 60): the goal moves the joints
-    down the condition's gradient until it is under max_condition, then senses the top
+    down the condition's gradient until it is well under max_condition, then senses the top
     as from anywhere else; without that motion the first one would head into the stop."""
     data = yaml.safe_load(share_file("april_sim", scenes.__file__, "config", "scenes",
                                      "default.yaml").read_text())
@@ -183,13 +184,13 @@ def test_a_goal_that_starts_near_a_wrist_singularity_first_moves_out_of_it(tmp_p
     path = tmp_path / "near_singular.yaml"
     path.write_text(yaml.safe_dump(data))
     sim = make_sim(scene_path=path, seed=3)
-    assert mo.condition(SETTINGS, sim.q) > 2 * SETTINGS.max_condition
+    assert puma560.condition(sim.q, SETTINGS.tool_in_flange) > 2 * SETTINGS.max_condition
     seen = []
     truth = scenes.true_face(SCENE, LIBRARY, "box_1", "face_1")
     goal = goal_for(sp.PLANE, scenes.perturbed(truth, OFF_POSITION, OFF_ANGLE))
     try:
         run = offline.run_goal(sim, st.Sequencer(goal, SETTINGS), on_step=lambda step, s, t:
-                               seen.append(mo.condition(SETTINGS, sim.q)))
+                               seen.append(puma560.condition(sim.q, SETTINGS.tool_in_flange)))
     finally:
         sim.close()
     assert run.error is None and run.contacts == 0

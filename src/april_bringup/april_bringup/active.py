@@ -23,9 +23,13 @@ from april_bringup import offline
 from april_description.cell import load_cell
 from april_description.models import load_models
 from april_recognition import active as ac
-from april_recognition.conversions import RECOGNIZER_PARAMETERS, recognizer_from
+from april_recognition.conversions import (
+    RECOGNIZER_PARAMETERS,
+    prior_from_msg,
+    recognizer_from,
+)
 from april_recognition.sensable import SensingLimits
-from april_recognition.sensed import footprint, from_sensing
+from april_recognition.sensed import from_sensing
 from april_sensing.conversions import goal_from_msg, goal_msg
 from april_sensing.motions import Settings
 from april_sensing.observations import SensingError
@@ -153,11 +157,8 @@ def recognize_offline(scene_file, seed: int, on_goal=None) -> tuple:
         seen = sim.footprints()
         if len(seen) != 1:
             raise ValueError(f"{scene_file}: the vision sees {len(seen)} footprints, not one")
-        f = seen[0]
-        prior = footprint(f.x, f.y, f.yaw, f.covariance, f"footprint {f.id}",
-                          [f.length, f.width], f.size_std, f.area)
         runner = ac.ActiveRecognition(recognizer, SensingLimits.from_settings(settings),
-                                      prior, support)
+                                      prior_from_msg(seen[0]), support)
         return run_recognition(sim, runner, settings, on_goal=on_goal), runner, scene
     finally:
         sim.close()

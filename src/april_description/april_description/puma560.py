@@ -56,14 +56,6 @@ def check_joints(q) -> np.ndarray:
     return finite_vector(q, 6, "joint positions")
 
 
-def rot_z(angle: float) -> np.ndarray:
-    """Homogeneous rotation about z, shape (4, 4)."""
-    c, s = np.cos(angle), np.sin(angle)
-    t = np.eye(4)
-    t[:2, :2] = [[c, -s], [s, c]]
-    return t
-
-
 def dh_fixed_part(i: int) -> np.ndarray:
     """``Tz(d_i) Tx(a_i) Rx(alpha_i)`` of link ``i`` (0-based), shape (4, 4)."""
     ca, sa = np.cos(DH_ALPHA[i]), np.sin(DH_ALPHA[i])
@@ -75,18 +67,14 @@ def dh_fixed_part(i: int) -> np.ndarray:
     ])
 
 
-def dh_transform(i: int, qi: float) -> np.ndarray:
-    """The DH product ``T_{i-1,i}(q_i)`` of link ``i`` (0-based), shape (4, 4)."""
-    return rot_z(qi) @ dh_fixed_part(i)
-
-
 #: ``dh_fixed_part`` of every link, shape (6, 4, 4).
 DH_FIXED = np.array([dh_fixed_part(i) for i in range(6)])
 
 
 def dh_transforms(q) -> np.ndarray:
-    """``dh_transform(i, q[i])`` of every link at once, shape (6, 4, 4): ``Rz(q_i)`` mixes
-    the first two rows of the fixed part and keeps the last two."""
+    """The DH products ``T_{i-1,i}(q_i) = Rz(q_i) dh_fixed_part(i)`` of every link at once,
+    shape (6, 4, 4): ``Rz(q_i)`` mixes the first two rows of the fixed part and keeps the
+    last two."""
     c, s = np.cos(q)[:, None], np.sin(q)[:, None]
     t = DH_FIXED.copy()
     t[:, 0] = c * DH_FIXED[:, 0] - s * DH_FIXED[:, 1]
@@ -158,6 +146,12 @@ def jacobian(q, flange_to_tool=None) -> tuple:
     arm = tool[:3, 3] - frames[:6, :3, 3]
     jac = np.vstack([np.cross(z, arm).T, z.T])
     return jac, tool
+
+
+def condition(q, flange_to_tool=None) -> float:
+    """The condition number of the geometric Jacobian at ``q`` (rad): how near a
+    singularity the arm is (1 far from one, growing without bound at one)."""
+    return float(np.linalg.cond(jacobian(q, flange_to_tool)[0]))
 
 
 def within_limits(q, margin: float = 0.0) -> np.ndarray:

@@ -60,7 +60,8 @@ def sensed_from_msg(msg: Feature):
 
 
 def prior_from_msg(msg: Footprint):
-    """The recognition prior of a Footprint message (its size when it has one)."""
+    """The recognition prior of a Footprint message (its size when it has one), or of
+    anything with its fields (april_sim.vision.Footprint, the simulator's own)."""
     size = [msg.length, msg.width] if msg.size_std > 0.0 else None
     return footprint(msg.x, msg.y, msg.yaw, msg.covariance, f"footprint {msg.id}", size,
                      msg.size_std, msg.area)

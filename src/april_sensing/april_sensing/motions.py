@@ -216,8 +216,7 @@ def reachability(settings: Settings, joints, poses, tool=None) -> float:
                                                   tolerance=1e-5)
         if not converged:
             return -np.inf
-        jac, _ = puma560.jacobian(q, settings.tool_in_flange)
-        if np.linalg.cond(jac) > settings.max_condition:
+        if puma560.condition(q, settings.tool_in_flange) > settings.max_condition:
             return -np.inf
         worst = min(worst, puma560.limit_margin(q))
     return float(worst)
@@ -554,11 +553,6 @@ LEAVING = "motion out of the singularity"
 LEAVE_TO = 0.5
 
 
-def condition(settings: Settings, joints) -> float:
-    """The Jacobian's condition number at ``joints`` (rad), the cell's tool."""
-    return float(np.linalg.cond(puma560.jacobian(joints, settings.tool_in_flange)[0]))
-
-
 def leave_singularity(run: Run, phase: str):
     """Out of a singularity an earlier motion stopped at (the Jacobian's condition number
     past ``max_condition``): the joints turned down the condition's gradient at
@@ -567,24 +561,27 @@ def leave_singularity(run: Run, phase: str):
     the joints. Raises ROBOT_STOPPED when it is still past after ``settle_timeout``."""
     s = run.settings
     start = run.obs.time
+    limit = s.max_condition                      # to start; once moving, LEAVE_TO of it
     while run.obs.joints is not None:
         q = np.asarray(run.obs.joints, dtype=float)
-        now = condition(s, q)
-        if now <= s.max_condition * (LEAVE_TO if run.motions[-1:] == [LEAVING] else 1.0):
+        jac, tool = puma560.jacobian(q, s.tool_in_flange)
+        now = float(np.linalg.cond(jac))
+        if now <= limit:
             return
         if run.obs.time - start > s.settle_timeout:
             raise SensingError(ROBOT_STOPPED, f"the Jacobian's condition number is still "
                                f"{now:.1f} after {s.settle_timeout:g} s of motion out of "
                                f"the singularity (planned poses keep it under "
                                f"{s.max_condition:g})")
-        grad = np.array([(condition(s, q + 1e-5 * e) - now) / 1e-5 for e in np.eye(6)])
+        grad = np.array([(puma560.condition(q + 1e-5 * e, s.tool_in_flange) - now) / 1e-5
+                         for e in np.eye(6)])
         dq = -LEAVE_SPEED * grad / max(np.linalg.norm(grad), 1e-12)
-        jac, tool = puma560.jacobian(q, s.tool_in_flange)
         v = jac @ dq                                       # base frame: linear, angular
         r = tool[:3, :3]
         obs = yield from run.command(np.concatenate([r.T @ v[:3], r.T @ v[3:]]), None,
                                      phase, LEAVING)
         run.guard(obs, LEAVING)
+        limit = LEAVE_TO * s.max_condition
 
 
 def transfer(run: Run, target, phase: str, reference_height: float):

@@ -191,7 +191,7 @@ class ResolvedRate:
         return qdot, float(np.linalg.cond(jac))
 
     def condition(self, q) -> float:
-        return float(np.linalg.cond(puma560.jacobian(q, self.tool_in_flange)[0]))
+        return puma560.condition(q, self.tool_in_flange)
 
     def step(self, q, qdot_previous, twist_tool) -> MotionStep:
         """Move one period towards ``twist_tool`` from ``q``.

@@ -26,7 +26,7 @@ import numpy as np
 import april_spmodel as sp
 from april_description import puma560, robot_states
 from april_sim import robot_controller as rc
-from april_sim.range_model import cone_rays, make_reading, make_readings
+from april_sim.range_model import cone_rays, make_readings
 from april_sim.vision import footprint_of
 from april_sim.world import PyBulletWorld
 
@@ -143,9 +143,18 @@ class CellSimulation:
         self._tool_origins = np.concatenate([np.repeat(m[None, :3, 3], len(self.rays[n][0]),
                                                        axis=0)
                                              for n, m in zip(cell.sensors, mounts, strict=True)])
-        self._ray_spans = np.cumsum([0] + [len(self.rays[n][0]) for n in cell.sensors])
-        models = [s.model for s in cell.sensors.values()]
-        self._one_pattern = all(m == models[0] for m in models)
+        # Consecutive sensors of one range model (so one ray pattern), read at once:
+        # (model, weights, names, first ray, end ray); one run in the packaged cell.
+        self._beam_runs = []
+        start = 0
+        for name, sensor in cell.sensors.items():
+            end = start + len(self.rays[name][0])
+            if self._beam_runs and self._beam_runs[-1][0] == sensor.model:
+                model, weights, run, first, _ = self._beam_runs[-1]
+                self._beam_runs[-1] = (model, weights, (*run, name), first, end)
+            else:
+                self._beam_runs.append((sensor.model, self.rays[name][1], (name,), start, end))
+            start = end
         # Rays are traced a little past the longest max_range; the range model cuts each.
         self.ray_length = max(s.model.max_range for s in cell.sensors.values()) * 1.01
         self.period_ns = int(round(config.period * 1e9))
@@ -284,18 +293,13 @@ class CellSimulation:
         r, p = tool[:3, :3], tool[:3, 3]
         distances, cosines, reflectance, _ = self.world.cast(
             self._tool_origins @ r.T + p, self._tool_rays @ r.T, self.ray_length)
-        if self._one_pattern:                 # one model and ray pattern: every beam at once
-            rows = (len(self.cell.sensors), -1)
-            first = next(iter(self.cell.sensors))
-            values = make_readings(self.cell.sensors[first].model, self.rays[first][1],
-                                   distances.reshape(rows), cosines.reshape(rows),
-                                   reflectance.reshape(rows), self.range_rng)
-            return dict(zip(self.cell.sensors, values, strict=True))
         readings = {}
-        for k, (name, sensor) in enumerate(self.cell.sensors.items()):
-            part = slice(self._ray_spans[k], self._ray_spans[k + 1])
-            readings[name] = make_reading(sensor.model, self.rays[name][1], distances[part],
-                                          cosines[part], reflectance[part], self.range_rng)
+        for model, weights, run, first, end in self._beam_runs:
+            rows = (len(run), -1)
+            readings.update(zip(run, make_readings(
+                model, weights, distances[first:end].reshape(rows),
+                cosines[first:end].reshape(rows), reflectance[first:end].reshape(rows),
+                self.range_rng), strict=True))
         return readings
 
     def footprints_due(self) -> bool:
