@@ -3,13 +3,17 @@ it holds without a missed sample, for each rclpy executor.
 
     python benchmarks/control_latency.py latency [--samples 2000]
     python benchmarks/control_latency.py rate [--seconds 60] [--rates 100 200 500 1000]
+        [--executors single events] [--relay]
+
+``--relay`` puts a bare relay (RelayNode: six ranges in, a zero twist with the last one's
+stamp out) in place of the controller: the floor rclpy itself sets.
 
 A stand-in driver publishes the six ranges of one sample (one stamp) and waits for the
 correction stamped with it. ``latency``: the round trip from the first range published to
 the correction received, in one process (driver and controller on one executor of the kind
 tried) and across processes (the controller run as `compliance_controller --executor X`,
-the driver on a SingleThreadedExecutor); median and p99. The EventsExecutor (rclpy 7.1.6)
-does not answer services, so it is tried in one process only. ``rate``: the driver publishes a
+the driver on the same executor, or the SingleThreadedExecutor beside a multi-threaded
+controller); median and p99. ``rate``: the driver publishes a
 sample every 1/rate s of wall time for the given time; a sample whose correction has not
 come when the next is due is missed. The highest rate with no miss is reported.
 
@@ -39,11 +43,9 @@ from april_ros import messages
 from april_ros.run_node import EXECUTORS
 
 DOMAIN = int(os.environ.get("APRIL_BENCH_DOMAIN", "61"))
-#: (separate process, executor). The EventsExecutor of rclpy 7.1.6 does not answer
-#: services (SetCompliance), so a controller process on it cannot be configured: it is
-#: measured in one process only, configured directly.
+#: (separate process, executor).
 CONFIGURATIONS = ((False, "single"), (False, "multi"), (False, "events"), (True, "single"),
-                  (True, "multi"))
+                  (True, "multi"), (True, "events"))
 
 
 class Driver:
@@ -92,6 +94,47 @@ class Driver:
                              if k in self.answered])
 
 
+class RelayNode(Node):
+    """The floor rclpy sets: a node that takes the six ranges of a sample and answers
+    the last with a zero TwistStamped carrying its stamp, on the correction topic; no
+    compliance law, no checks."""
+
+    def __init__(self, **kwargs):
+        super().__init__("bench_relay", **kwargs)
+        self.pub = self.create_publisher(TwistStamped, names.TWIST_CORRECTION, 10)
+        for name in SENSOR_NAMES:
+            self.create_subscription(Range, names.range_topic(name),
+                                     self._on_last if name == SENSOR_NAMES[-1]
+                                     else self._on_other, 10)
+
+    def _on_other(self, msg):
+        pass
+
+    def _on_last(self, msg):
+        out = TwistStamped()
+        out.header.stamp = msg.header.stamp
+        self.pub.publish(out)
+
+
+def relay_main(executor: str) -> None:
+    """Spin a RelayNode on ``executor`` until SIGTERM (the separate-process relay)."""
+    import signal
+
+    rclpy.init()
+    stop = []
+    signal.signal(signal.SIGTERM, lambda *_: stop.append(True))
+    node = RelayNode()
+    spinner = EXECUTORS[executor]()
+    spinner.add_node(node)
+    try:
+        while not stop:
+            spinner.spin_once(timeout_sec=0.1)
+    finally:
+        spinner.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown()
+
+
 def _configure(controller: ComplianceControllerNode) -> None:
     controller.configure(law.make_config(True, ["rf", "lf"], law.frontal_gain(-5.0, -100.0)
                                          .ravel(), [0.05, 0.05], controller.ranges))
@@ -100,7 +143,7 @@ def _configure(controller: ComplianceControllerNode) -> None:
 class Setup:
     """A driver, and a controller in this process or another, on one domain."""
 
-    def __init__(self, executor: str, separate: bool, domain: int):
+    def __init__(self, executor: str, separate: bool, domain: int, relay: bool = False):
         env = dict(os.environ)
         rosenv.apply(env)
         env["ROS_DOMAIN_ID"] = str(domain)
@@ -110,15 +153,21 @@ class Setup:
         driver_node = Node("bench_driver", context=self.context)
         self.driver = Driver(driver_node)
         if separate:
-            self.spinner = EXECUTORS["single"](context=self.context)
-            self.process = subprocess.Popen(
-                [sys.executable, "-m", "april_control.controller_node", "--executor", executor],
-                env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+            self.spinner = EXECUTORS["single" if executor == "multi" else executor](
+                context=self.context)
+            command = ([sys.executable, __file__, "relay-node", "--executor", executor]
+                       if relay else [sys.executable, "-m", "april_control.controller_node",
+                                      "--executor", executor])
+            self.process = subprocess.Popen(command, env=env, stdout=subprocess.DEVNULL,
+                                            stderr=subprocess.DEVNULL)
             self.controller = None
         else:
             self.spinner = EXECUTORS[executor](context=self.context)
-            self.controller = ComplianceControllerNode(context=self.context)
-            _configure(self.controller)
+            if relay:
+                self.controller = RelayNode(context=self.context)
+            else:
+                self.controller = ComplianceControllerNode(context=self.context)
+                _configure(self.controller)
             self.spinner.add_node(self.controller)
         self.spinner.add_node(driver_node)
         self.stop = threading.Event()
@@ -130,7 +179,7 @@ class Setup:
             if time.monotonic() > deadline:
                 raise RuntimeError("the controller did not come up")
             time.sleep(0.05)
-        if separate:
+        if separate and not relay:
             self._configure_remote(driver_node)
         time.sleep(0.5)
 
@@ -164,55 +213,80 @@ class Setup:
         self.context.try_shutdown()
 
 
-def latency(samples: int) -> None:
+def measure_latency(separate: bool, executor: str, samples: int, domain: int,
+                    relay: bool = False) -> dict:
+    """The round trip of ``samples`` samples, one at a time: median and p99 (ms)."""
+    setup = Setup(executor, separate, domain, relay)
+    try:
+        for k in range(samples):
+            setup.driver.wait(setup.driver.send(k), 1.0)
+        lat = setup.driver.latencies() * 1e3
+    finally:
+        setup.close()
+    return {"median_ms": float(np.median(lat)), "p99_ms": float(np.percentile(lat, 99)),
+            "answered": int(len(lat)), "n": samples}
+
+
+def measure_rate(separate: bool, executor: str, hz: int, seconds: float, domain: int,
+                 relay: bool = False) -> dict:
+    """A sample every 1/hz s of wall time for ``seconds``; those whose correction had not
+    come when the next was due are missed."""
+    setup = Setup(executor, separate, domain, relay)
+    missed, total = 0, 0
+    try:
+        period = 1.0 / hz
+        start = time.perf_counter()
+        previous = None
+        while time.perf_counter() - start < seconds:
+            due = start + total * period
+            if previous is not None and not setup.driver.wait(
+                    previous, max(0.0, due - time.perf_counter())):
+                missed += 1
+            time.sleep(max(0.0, due - time.perf_counter()))
+            previous = setup.driver.send(total)
+            total += 1
+    finally:
+        setup.close()
+    return {"hz": hz, "missed": missed, "n": total}
+
+
+def held_rate(separate: bool, executor: str, rates: list, seconds: float, domain: int,
+              relay: bool = False, report=print) -> dict:
+    """The rates tried in order until one misses a sample; the highest held (or None)."""
+    tried, held = [], None
+    for k, hz in enumerate(rates):
+        r = measure_rate(separate, executor, hz, seconds, domain + k, relay)
+        tried.append(r)
+        report(f"  {'two processes' if separate else 'one process':<13} {executor:<7} "
+               f"{'relay ' if relay else ''}{hz:5d} Hz: {r['missed']} missed of {r['n']}")
+        if r["missed"]:
+            break
+        held = hz
+    return {"held_hz": held, "tried": tried, "seconds": seconds}
+
+
+def latency(samples: int, relay: bool) -> None:
     print("Range -> correction round trip (ms): median, p99, samples answered")
-    domain = DOMAIN
-    for separate, executor in CONFIGURATIONS:
-        setup = Setup(executor, separate, domain)
-        domain += 1
-        try:
-            for k in range(samples):
-                setup.driver.wait(setup.driver.send(k), 1.0)
-            lat = setup.driver.latencies() * 1e3
-        finally:
-            setup.close()
+    for k, (separate, executor) in enumerate(CONFIGURATIONS):
+        r = measure_latency(separate, executor, samples, DOMAIN + k, relay)
         where = "two processes" if separate else "one process  "
-        print(f"  {where} {executor:<7} median {np.median(lat):6.3f}  "
-              f"p99 {np.percentile(lat, 99):7.3f}  {len(lat)}/{samples}")
+        print(f"  {where} {executor:<7} {'relay ' if relay else ''}median "
+              f"{r['median_ms']:6.3f}  p99 {r['p99_ms']:7.3f}  {r['answered']}/{samples}",
+              flush=True)
 
 
-def rate(seconds: float, rates: list) -> None:
+def rate(seconds: float, rates: list, configurations=CONFIGURATIONS,
+         relay: bool = False) -> None:
     print(f"Highest rate held for {seconds:g} s without a missed sample")
     domain = DOMAIN + 10
-    for separate, executor in CONFIGURATIONS:
+    for separate, executor in configurations:
         if executor == "multi":   # its latency (see `latency`) already misses at 50 Hz
             continue
-        held = None
+        r = held_rate(separate, executor, rates, seconds, domain, relay,
+                      report=lambda text: print(text, flush=True))
+        domain += len(rates)
         where = "two processes" if separate else "one process"
-        for hz in rates:
-            setup = Setup(executor, separate, domain)
-            domain += 1
-            missed, total = 0, 0
-            try:
-                period = 1.0 / hz
-                start = time.perf_counter()
-                previous = None
-                while time.perf_counter() - start < seconds:
-                    due = start + total * period
-                    if previous is not None and not setup.driver.wait(
-                            previous, max(0.0, due - time.perf_counter())):
-                        missed += 1
-                    time.sleep(max(0.0, due - time.perf_counter()))
-                    previous = setup.driver.send(total)
-                    total += 1
-            finally:
-                setup.close()
-            print(f"  {where:<13} {executor:<7} {hz:5d} Hz: {missed} missed of {total}",
-                  flush=True)
-            if missed:
-                break
-            held = hz
-        print(f"  -> {executor}, {where}: {held} Hz held", flush=True)
+        print(f"  -> {executor}, {where}: {r['held_hz']} Hz held", flush=True)
 
 
 def main():
@@ -220,15 +294,25 @@ def main():
     sub = parser.add_subparsers(dest="what", required=True)
     lat = sub.add_parser("latency")
     lat.add_argument("--samples", type=int, default=2000)
+    relay = sub.add_parser("relay-node", help="spin the relay (for a separate process)")
+    relay.add_argument("--executor", choices=tuple(EXECUTORS), default="events")
     hold = sub.add_parser("rate")
     hold.add_argument("--seconds", type=float, default=60.0)
     hold.add_argument("--rates", type=int, nargs="+", default=[50, 100, 200, 500, 1000])
+    hold.add_argument("--executors", nargs="+", choices=tuple(EXECUTORS),
+                      default=list(EXECUTORS))
+    for p in (lat, hold):
+        p.add_argument("--relay", action="store_true",
+                       help="a bare relay in place of the controller: the floor rclpy sets")
     args = parser.parse_args()
     rosenv.apply(os.environ)
-    if args.what == "latency":
-        latency(args.samples)
+    if args.what == "relay-node":
+        relay_main(args.executor)
+    elif args.what == "latency":
+        latency(args.samples, args.relay)
     else:
-        rate(args.seconds, args.rates)
+        rate(args.seconds, args.rates,
+             [c for c in CONFIGURATIONS if c[1] in args.executors], args.relay)
 
 
 if __name__ == "__main__":

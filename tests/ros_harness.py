@@ -24,9 +24,15 @@ import rclpy
 from domain_coordinator import domain_id as reserve_domain_id
 from rclpy.context import Context
 from rclpy.executors import Executor, MultiThreadedExecutor, SingleThreadedExecutor
+from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 
 from april_cli import rosenv
+
+#: The executors every node test runs under: rclpy's default and the EventsExecutor the
+#: cell runs on (rclpy.experimental, 3x cheaper per message).
+SPIN_EXECUTORS = ("single", "events")
+EXECUTORS = {"single": SingleThreadedExecutor, "events": EventsExecutor}
 
 #: How long teardown waits for the spin thread and running callbacks, s.
 TEARDOWN_TIMEOUT = 5.0
@@ -97,13 +103,14 @@ class RosHarness:
     executor : rclpy.executors.Executor
     """
 
-    def __init__(self, domain_id: int, multithreaded: bool):
+    def __init__(self, domain_id: int, executor: str):
         self.domain_id = domain_id
         self.context = Context()
         rclpy.init(context=self.context, domain_id=domain_id)
+        self.executor_kind = executor
         self.executor: Executor = (
-            HarnessMultiThreadedExecutor(4, context=self.context) if multithreaded
-            else SingleThreadedExecutor(context=self.context)
+            HarnessMultiThreadedExecutor(4, context=self.context) if executor == "multi"
+            else EXECUTORS[executor](context=self.context)
         )
         self.nodes: list[Node] = []
         self.processes: list[subprocess.Popen] = []
@@ -209,9 +216,9 @@ class RosHarness:
         return problems
 
 
-def _make_harness(request, multithreaded: bool):
+def _make_harness(request, executor: str):
     with reserve_domain_id() as domain:
-        harness = RosHarness(domain, multithreaded)
+        harness = RosHarness(domain, executor)
         try:
             yield harness
         finally:
@@ -220,16 +227,16 @@ def _make_harness(request, multithreaded: bool):
                 pytest.fail("harness teardown: " + "; ".join(problems))
 
 
-@pytest.fixture
+@pytest.fixture(params=SPIN_EXECUTORS)
 def ros(request):
-    """A RosHarness with a SingleThreadedExecutor."""
-    yield from _make_harness(request, multithreaded=False)
+    """A RosHarness on each executor the nodes run on (the test runs once per executor)."""
+    yield from _make_harness(request, request.param)
 
 
 @pytest.fixture
 def ros_mt(request):
     """A RosHarness with a MultiThreadedExecutor (for servers that wait on other callbacks)."""
-    yield from _make_harness(request, multithreaded=True)
+    yield from _make_harness(request, "multi")
 
 
 @pytest.hookimpl(wrapper=True)

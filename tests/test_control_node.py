@@ -1,6 +1,5 @@
 """The compliance controller over ROS: SetCompliance, samples, bad data, the closed loop."""
 
-import time
 
 import numpy as np
 import pytest
@@ -186,13 +185,26 @@ def test_no_samples_for_max_sample_age_is_reported_stale(ros):
     assert described.floating_point_range[0].to_value == pytest.approx(10.0)
 
 
-def test_the_controller_ends_on_sigterm_with_no_clock_to_wake_it(ros):
-    """On sim time with no simulator, its timers never fire; SIGTERM still ends it."""
+@pytest.mark.parametrize("executor", ["events", "single", "multi"])
+def test_a_controller_process_answers_set_compliance_and_ends_on_sigterm(ros, executor):
+    """On each executor a controller process offers (ros2/rclpy#1473 breaks only async
+    service callbacks): SetCompliance is answered, and SIGTERM ends the process with status
+    0 even on sim time with no simulator, where its timers never fire."""
     proc = ros.popen([*april_command(), "run", "april_control", "compliance_controller",
-                      "--ros-args", "-p", "use_sim_time:=true"])
+                      "--executor", executor, "--ros-args", "-p", "use_sim_time:=true"])
     seer = ros.node("seer")
     ros.wait_for(lambda: seer.count_publishers(names.TWIST_CORRECTION) > 0
                  or proc.poll() is not None, 20.0, "the controller")
-    time.sleep(0.5)
+    assert proc.poll() is None, proc.communicate()[1]
+    response = set_compliance(ros, seer)
+    assert response.success and "rf" in response.message, response.message
     proc.terminate()
     assert proc.wait(timeout=5.0) == 0
+
+
+def test_an_unknown_executor_is_refused_naming_the_choices(ros):
+    """``--executor`` takes the executors rclpy has; anything else exits 2 naming them."""
+    done = ros.run([*april_command(), "run", "april_control", "compliance_controller",
+                    "--executor", "async"])
+    assert done.returncode == 2
+    assert "invalid choice: 'async'" in done.stderr and "events" in done.stderr

@@ -21,7 +21,7 @@ from april_description.cell import SENSOR_NAMES
 from april_interfaces.msg import FootprintArray, ObjectPoseArray, RobotStatus
 from april_ros import messages
 from april_sim.pacing import Decision
-from april_sim.sim_node import CellSimNode
+from april_sim.sim_node import SYNC_WATCH_PERIOD, CellSimNode
 
 
 def twist(frame="tool", linear=(0.0, 0.0, 0.0), angular=(0.0, 0.0, 0.0), stamp=None):
@@ -261,6 +261,37 @@ def test_synchronous_mode_waits_for_a_nominal_twist_that_keeps_step(ros):
     assert node.pacer.misses == 0 and node.last_nominal_stamp == 0.0
 
 
+def test_synchronous_mode_steps_when_the_awaited_correction_arrives_not_on_a_poll(ros):
+    """With a controller present the step timer stops after each step (no polling); the
+    step waits (sync_timeout 5 s) until the correction stamped with its time arrives, and
+    that arrival makes the next step. A correction stamped earlier does not."""
+    node = sim_node(ros, time_mode="synchronous", sync_timeout=5.0)
+    peer = ros.node("peer")
+    correction = peer.create_publisher(TwistStamped, names.TWIST_CORRECTION, 10)
+    ranges = Inbox(peer, Range, names.range_topic("rf"))
+    ros.wait_for(lambda: len(ranges) >= 1, 10.0, "the first step's ranges")
+    time.sleep(0.3)
+    assert node.sim.step_count == 1 and node.step_timer.is_canceled()
+    correction.publish(twist(stamp=messages.time_from_nanoseconds(0)))   # before: no step
+    time.sleep(0.3)
+    assert node.sim.step_count == 1
+    correction.publish(twist(stamp=ranges.last.header.stamp))
+    ros.wait_for(lambda: node.sim.step_count == 2, 2.0, "the step its correction makes")
+    time.sleep(0.3)
+    assert node.sim.step_count == 2 and node.pacer.misses == 0
+
+
+def test_synchronous_mode_runs_free_once_its_controller_is_gone(ros):
+    """Without a correction publisher synchronous mode steps on as lockstep does, by the
+    step timer: hundreds of steps in a second, where the 10 ms watch alone would make
+    about 100 (a bound with a factor 3 of slack for a loaded machine)."""
+    node = sim_node(ros, time_mode="synchronous", start_timeout=0.0)
+    ros.wait_for(lambda: node.sim.step_count > 0, 10.0, "the first step")
+    start = node.sim.step_count
+    time.sleep(1.0)
+    assert node.sim.step_count - start > 3 / SYNC_WATCH_PERIOD
+
+
 def test_synchronous_mode_starts_without_a_controller_after_start_timeout(ros):
     waiting = sim_node(ros, time_mode="synchronous", start_timeout=600.0)
     time.sleep(1.0)
@@ -282,7 +313,8 @@ def test_pacing_logs_at_two_severities_without_stopping_the_node(ros):
     node = CellSimNode(context=ros.context,       # not spun: the test calls its timer
                        parameter_overrides=[Parameter("time_mode", value="synchronous")])
     decisions = iter([Decision(False, ("info", "waiting"), throttled=True),
-                      Decision(True, ("warning", "late"), throttled=True)])
+                      Decision(True, ("warning", "late"), throttled=True),
+                      Decision(False)])    # after the step: wait for its commands
 
     class Scripted:
         def ready(self, *_args):
@@ -291,8 +323,9 @@ def test_pacing_logs_at_two_severities_without_stopping_the_node(ros):
     try:
         node.pacer = Scripted()
         steps = node.sim.step_count
-        node._on_timer()
-        node._on_timer()
+        node._advance()
+        node._advance()
         assert node.sim.step_count == steps + 1
+        assert node.step_timer.is_canceled()   # waiting: the commands' arrival steps
     finally:
         node.destroy_node()

@@ -5,9 +5,10 @@ Run: ``ros2 run april_bringup cell [--config FILE] [--scene NAME_OR_FILE] [--see
 ...``). It reads config/cell.yaml of april_bringup (april_bringup.cell_config), checks
 the scene, and starts the simulator, the compliance controller, the sensing server, the
 recognition node and the Recognize server: in this one process on one executor, or with
-``--processes`` each in a process of its own, which it supervises. Ctrl-C or SIGTERM ends
-every node (exit 0); a bad file, a domain where another cell already runs, or a node that
-ends on its own stop the cell with one line saying why (exit 1).
+``--processes`` each in a process of its own on that executor, which it supervises.
+Ctrl-C or SIGTERM ends every node (exit 0); a bad file, a domain where another cell
+already runs, or a node that ends on its own stop the cell with one line saying why
+(exit 1).
 """
 
 import argparse
@@ -125,10 +126,10 @@ def in_one_process(config: CellConfig, parameters: dict, argv: list) -> int:
     return run_nodes(make, PROGRAM, args=argv, executor=config.executor)
 
 
-def command(name: str, parameters: dict) -> list:
-    """The command line of node ``name`` in a process of its own."""
+def command(name: str, parameters: dict, executor: str) -> list:
+    """The command line of node ``name`` in a process of its own, on ``executor``."""
     module = NODES[name][0]
-    out = [sys.executable, "-m", module, "--ros-args"]
+    out = [sys.executable, "-m", module, "--executor", executor, "--ros-args"]
     for key, value in parameters.items():
         out += ["-p", f"{key}:={yaml.safe_dump(value, default_flow_style=True).strip()}"
                       .replace("\n...", "")]
@@ -152,7 +153,8 @@ def in_processes(config: CellConfig, parameters: dict) -> int:
     status = 0
     try:
         for name in config.nodes:
-            children[name] = subprocess.Popen(command(name, parameters[name]))
+            children[name] = subprocess.Popen(command(name, parameters[name],
+                                                       config.executor))
         print(f"{PROGRAM}: {', '.join(f'{n} (pid {p.pid})' for n, p in children.items())}; "
               f"scene {config.scene}, seed {config.seed}, {config.time_mode}", flush=True)
         while not asked:

@@ -13,8 +13,8 @@ time_mode: synchronous
 # The nodes to start, by their names here: sim, controller, sensing, recognition,
 # recognize.
 nodes: [sim, controller, sensing, recognition, recognize]
-# The executor of the one process: single, multi or events (rclpy.experimental's
-# EventsExecutor, the fastest in synchronous mode: README, "The cell"). `--executor`
+# The executor of the process, or of each process: single, multi or events
+# (rclpy.experimental's EventsExecutor, the fastest: README, "The cell"). `--executor`
 # overrides it.
 executor: events
 # false: every node in this one process, on one executor; true: each node in a process of

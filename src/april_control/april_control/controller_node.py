@@ -5,13 +5,11 @@ Run: ``ros2 run april_control compliance_controller --ros-args -p use_sim_time:=
 april_control.compliance; this node pairs the ranges by stamp, applies it, publishes.
 """
 
-import argparse
 import sys
 
 import numpy as np
 from geometry_msgs.msg import TwistStamped
 from rclpy.node import Node
-from rclpy.utilities import remove_ros_args
 from sensor_msgs.msg import Range
 from std_msgs.msg import Header
 
@@ -161,16 +159,8 @@ class ComplianceControllerNode(Node):
 
 
 def main(args=None) -> int:
-    """``ros2 run april_control compliance_controller [--executor single|multi]``."""
-    argv = sys.argv if args is None else args
-    parser = argparse.ArgumentParser(prog="compliance_controller")
-    # rclpy 7.1.6's EventsExecutor is faster but does not answer services (SetCompliance),
-    # so it cannot be offered here (docs/control.md, "Executors").
-    parser.add_argument("--executor", choices=("single", "multi"), default="single",
-                        help="rclpy executor (default: single, the fastest that serves "
-                             "SetCompliance)")
-    options = parser.parse_args(remove_ros_args(argv)[1:])
-    return run(ComplianceControllerNode, "compliance_controller", argv, options.executor)
+    """``ros2 run april_control compliance_controller [--executor single|multi|events]``."""
+    return run(ComplianceControllerNode, "compliance_controller", args)
 
 
 if __name__ == "__main__":

@@ -5,6 +5,7 @@ constructor; the program then prints one line ``<program>: error: <why>`` and ex
 without a traceback.
 """
 
+import argparse
 import signal
 import sys
 
@@ -16,6 +17,7 @@ from rclpy.executors import (
 )
 from rclpy.experimental import EventsExecutor
 from rclpy.signals import SignalHandlerOptions
+from rclpy.utilities import remove_ros_args
 
 EXECUTORS = {
     "single": SingleThreadedExecutor,
@@ -24,12 +26,22 @@ EXECUTORS = {
 }
 
 
+#: The executor a node runs on unless ``--executor`` says otherwise: the EventsExecutor,
+#: about 3x cheaper per message than the SingleThreadedExecutor. Its services answer and
+#: SIGTERM ends it (tests/test_control_node.py shows both for this rclpy); async service
+#: callbacks would not (ros2/rclpy#1473, fixed after 7.1.6), so every service callback
+#: of the project is synchronous.
+DEFAULT_EXECUTOR = "events"
+
 #: The longest a node waits in the executor before it sees a signal (s).
 SIGNAL_POLL = 0.1
 
 
-def run(make_node, program: str, args=None, executor: str = "single") -> int:
+def run(make_node, program: str, args=None, executor: str | None = None) -> int:
     """Run the node ``make_node()`` makes, on the executor named ``executor``.
+
+    The command line takes ``--executor single|multi|events`` (default DEFAULT_EXECUTOR)
+    besides its ROS arguments; an ``executor`` given here overrides it.
 
     Parameters
     ----------
@@ -39,7 +51,7 @@ def run(make_node, program: str, args=None, executor: str = "single") -> int:
         The executable's name, for messages.
     args : list of str, optional
         Command line (ROS arguments included); ``sys.argv`` if omitted.
-    executor : str
+    executor : str, optional
         ``single``, ``multi`` or ``events`` (rclpy.experimental.EventsExecutor).
 
     Returns
@@ -47,10 +59,22 @@ def run(make_node, program: str, args=None, executor: str = "single") -> int:
     int
         The exit status: 0, or 1 when the node could not start.
     """
-    return run_nodes(lambda nodes: nodes.append(make_node()), program, args, executor)
+    argv = sys.argv if args is None else args
+    if executor is None:
+        executor = executor_option(program, argv)
+    return run_nodes(lambda nodes: nodes.append(make_node()), program, argv, executor)
 
 
-def run_nodes(make_nodes, program: str, args=None, executor: str = "single") -> int:
+def executor_option(program: str, argv: list) -> str:
+    """The ``--executor`` of a node's command line ``argv`` (its ROS arguments ignored);
+    argparse exits with status 2 naming what is wrong for anything else."""
+    parser = argparse.ArgumentParser(prog=program)
+    parser.add_argument("--executor", choices=tuple(EXECUTORS), default=DEFAULT_EXECUTOR,
+                        help="the rclpy executor (default: %(default)s)")
+    return parser.parse_args(remove_ros_args(argv)[1:]).executor
+
+
+def run_nodes(make_nodes, program: str, args=None, executor: str = DEFAULT_EXECUTOR) -> int:
     """Run several nodes in this process, on one executor.
 
     The same as ``run`` for several nodes: ``make_nodes(nodes)`` appends each node to the

@@ -34,6 +34,10 @@ from april_sim.scene import load_scene
 from april_sim.simulation import CellSimulation, SimConfig
 
 TIME_MODES = ("lockstep", "synchronous", "realtime")
+#: Synchronous mode: the wall-clock period (s) at which the simulator looks at what it
+#: waits for without a message to wake it: the first step's controller, sync_timeout, a
+#: controller gone.
+SYNC_WATCH_PERIOD = 0.01
 _DEFAULTS = SimConfig()
 
 
@@ -56,7 +60,8 @@ class CellSimNode(Node):
             subscriber are present, or after start_timeout, and let step k+1 wait, up to
             sync_timeout of wall time, for the correction stamped with step k's time, and
             for the nominal twist stamped so while the nominal twists come stamped with
-            each step's time, as the sensing server's do), ``lockstep`` (step as fast as
+            each step's time, as the sensing server's do; the step is made when they
+            arrive, not on a polling timer), ``lockstep`` (step as fast as
             possible, waiting for nobody), ``realtime`` (step every control_period /
             real_time_factor of wall time).
         control_period (double, s), transport_delay_samples (int), lag_time_constant
@@ -140,8 +145,14 @@ class CellSimNode(Node):
         period = 0.0
         if self.time_mode == "realtime":
             period = config.period / p["real_time_factor"]
-        # A wall-clock timer: the node is the time source, it does not run on /clock.
-        self.step_timer = self.create_timer(period, self._on_timer)
+        # Wall-clock timers: the node is the time source, it does not run on /clock. In
+        # synchronous mode the step timer runs only while nobody is waited for; a step
+        # that waits for its commands is made when they arrive (_on_twist), and the watch
+        # timer sees to the start and to sync_timeout.
+        self.controller_present = False   # synchronous mode: seen by the watch timer
+        self.step_timer = self.create_timer(period, self._advance)
+        if self.time_mode == "synchronous":
+            self.watch_timer = self.create_timer(SYNC_WATCH_PERIOD, self._on_watch)
         self.get_logger().info(
             f"cell ready: {len(self.scene.objects)} objects from {self.scene.file}, "
             f"{1.0 / config.period:g} Hz control, {self.time_mode}, seed {config.seed}")
@@ -212,8 +223,11 @@ class CellSimNode(Node):
             self.get_logger().error(problem)
         if source == "correction":
             self.last_correction_stamp = messages.seconds(msg.header.stamp)
+            self.controller_present = True
         else:
             self.last_nominal_stamp = messages.seconds(msg.header.stamp)
+        if self.time_mode == "synchronous":
+            self._advance()
 
     def _on_reset(self, _request, response):
         self.sim.reset()
@@ -221,8 +235,16 @@ class CellSimNode(Node):
         self.get_logger().info(response.message)
         return response
 
-    def _on_timer(self) -> None:
-        if self.time_mode == "synchronous" and not self._commands_ready():
+    def _on_watch(self) -> None:
+        # The graph is asked here, not at each step: a query costs about 30 us.
+        self.controller_present = self.count_publishers(names.TWIST_CORRECTION) > 0
+        self._advance()
+
+    def _advance(self) -> None:
+        """Make the next step if it may run; in synchronous mode, run the step timer only
+        while the step after waits for nobody."""
+        synchronous = self.time_mode == "synchronous"
+        if synchronous and not self._commands_ready():
             return
         try:
             result = self.sim.step()
@@ -232,10 +254,15 @@ class CellSimNode(Node):
                                     throttle_duration_sec=5.0)
             return
         self._publish(result)
+        if synchronous:
+            if self._commands_ready():
+                self.step_timer.reset()
+            else:
+                self.step_timer.cancel()
 
     def _commands_ready(self) -> bool:
         """Synchronous mode: whether the next step may run (april_sim.pacing)."""
-        controller = self.count_publishers(names.TWIST_CORRECTION) > 0
+        controller = self.controller_present
         listening = self.sim.step_count == 0 and any(
             p.get_subscription_count() for p in self.range_pubs.values())
         decision = self.pacer.ready(self.sim.step_count, self.sim.time, controller, listening,

@@ -1,0 +1,288 @@
+"""The synchronous closed loop's cost per step, over ROS and without (the floor).
+
+    python benchmarks/closed_loop.py [--repeats 5] [--kinds plane edge] [--json FILE]
+
+The same goal (the default scene's box top, PLANE, its -y top edge, EDGE, or the vertex
+at that edge's end, VERTEX, from one hypothesis 1 cm and 3 deg off, the same seed) is
+sensed, interleaved, repeat by repeat:
+
+- ``floor``: without ROS, april_bringup.offline.run_goal (the one loop the node graph
+  closes, in one Python loop);
+- ``one process``: the simulator (synchronous mode), the compliance controller and the
+  sensing server in this process on one executor, ``single`` or ``events``, a client
+  node beside them;
+- ``three processes``: the same three nodes as ``april run`` processes on that executor
+  (``--executor``), the client in this process.
+
+Each goal is sent once the simulator steps. For each: the wall time from the goal sent
+to its result, the simulator's steps meanwhile (/april/robot_status) and their ratio, ms
+per step; medians over the repeats, and each configuration's median against the floor's
+of the same run.
+Every ROS configuration runs on a ROS_DOMAIN_ID of its own (APRIL_BENCH_DOMAIN, default
+64, and up), discovery on localhost; the processes it starts it ends, by their ids.
+"""
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import time
+
+import numpy as np
+import rclpy
+from action_msgs.msg import GoalStatus
+from rclpy.action import ActionClient
+from rclpy.context import Context
+from rclpy.parameter import Parameter
+
+import april_spmodel as sp
+from april_bringup import offline
+from april_cli import rosenv
+from april_control.controller_node import ComplianceControllerNode
+from april_description import names
+from april_description.cell import load_cell
+from april_description.models import load_models
+from april_interfaces.action import SenseFeature
+from april_interfaces.msg import RobotStatus
+from april_ros.run_node import EXECUTORS
+from april_sensing.conversions import goal_msg
+from april_sensing.motions import Settings
+from april_sensing.sensing_node import SensingServerNode
+from april_sensing.strategies import Sequencer, check_goal
+from april_sim import scene as scenes
+from april_sim.scene import load_scene
+from april_sim.sim_node import CellSimNode
+from april_sim.simulation import CellSimulation, SimConfig
+
+DOMAIN = int(os.environ.get("APRIL_BENCH_DOMAIN", "64"))
+SEED = 3
+#: Kind, edge length (m) of the goals sensed.
+KINDS = {"plane": (sp.PLANE, 0.0), "edge": (sp.EDGE, 0.16), "vertex": (sp.VERTEX, 0.12)}
+HYPOTHESIS_COV = np.diag([0.01**2] * 3 + [np.radians(3.0)**2] * 3)
+RESULT_TIMEOUT = 600.0
+
+
+def hypothesis(kind_name: str) -> np.ndarray:
+    """The goal's hypothesis (a location vector in ``world``, m and rad), the same every
+    run: the true feature moved 1 cm and 3 deg by a seeded draw."""
+    library = load_models()
+    scene = load_scene(library)
+    truth = {"plane": lambda: scenes.true_face(scene, library, "box_1", "face_1"),
+             "edge": lambda: scenes.true_edge(scene, library, "box_1", 4, 5, "face_1"),
+             "vertex": lambda: scenes.true_vertex(scene, library, "box_1", 4, 5, 7,
+                                                  "face_1")}[kind_name]()
+    return scenes.perturbed(truth, 0.01, np.radians(3.0), np.random.default_rng(7))
+
+
+def floor(kind_name: str) -> dict:
+    """The goal without ROS: wall s, steps, ms per step."""
+    cell, library = load_cell(), load_models()
+    settings = Settings.from_cell(cell)
+    kind, length = KINDS[kind_name]
+    position, quaternion, ros_cov = sp.to_pose_with_covariance(hypothesis(kind_name),
+                                                               HYPOTHESIS_COV)
+    goal = check_goal(kind, position, quaternion, ros_cov.ravel(), length, 0.05, 0.0, 0.0,
+                      settings)
+    sim = CellSimulation(cell, library, load_scene(library), SimConfig(seed=SEED))
+    try:
+        start = time.perf_counter()
+        run = offline.run_goal(sim, Sequencer(goal, settings))
+        wall = time.perf_counter() - start
+    finally:
+        sim.close()
+    ok = run.error is None
+    return row(wall, run.steps, ok, "" if ok else str(run.error))
+
+
+def row(wall: float, steps: int, ok: bool, message: str) -> dict:
+    return {"wall_s": wall, "steps": int(steps), "ms_per_step": 1e3 * wall / max(steps, 1),
+            "ok": bool(ok), "message": message}
+
+
+class StepWatch:
+    """The simulator's step count, from /april/robot_status."""
+
+    def __init__(self, node):
+        self.step = None
+        node.create_subscription(RobotStatus, names.ROBOT_STATUS, self._on_status, 10)
+
+    def _on_status(self, msg):
+        self.step = msg.step
+
+
+def send_and_time(node, client, kind_name: str, spin, spin_once) -> dict:
+    """Once the simulator steps, send the goal from ``node``'s ``client``;
+    ``spin(future, timeout)`` until done. The steps are the simulator's from the goal
+    sent to its result."""
+    kind, length = KINDS[kind_name]
+    goal = goal_msg(kind, hypothesis(kind_name), HYPOTHESIS_COV, length)
+    watch = StepWatch(node)
+    deadline = time.monotonic() + 60.0
+    while (watch.step is None or not client.server_is_ready()) \
+            and time.monotonic() < deadline:
+        spin_once()
+    if watch.step is None:
+        return row(0.0, 0, False, "the simulator did not step in 60 s")
+    first = watch.step
+    start = time.perf_counter()
+    sent = client.send_goal_async(goal)
+    spin(sent, 30.0)
+    handle = sent.result()
+    if handle is None or not handle.accepted:
+        return row(time.perf_counter() - start, 0, False, "goal not accepted")
+    result = handle.get_result_async()
+    spin(result, RESULT_TIMEOUT)
+    wall = time.perf_counter() - start
+    answer = result.result()
+    if answer is None:
+        return row(wall, 0, False, f"no result in {RESULT_TIMEOUT:g} s")
+    ok = answer.status == GoalStatus.STATUS_SUCCEEDED
+    return row(wall, watch.step - first, ok, answer.result.message)
+
+
+def one_process(kind_name: str, executor_name: str, domain: int) -> dict:
+    """The three nodes and the client in this process on one executor."""
+    context = Context()
+    rclpy.init(context=context, domain_id=domain)
+    executor = EXECUTORS[executor_name](context=context)
+    quiet = Parameter("use_sim_time", value=True)
+    nodes = [CellSimNode(context=context, parameter_overrides=[
+                 Parameter("time_mode", value="synchronous"), Parameter("seed", value=SEED),
+                 Parameter("publish_ground_truth", value=False)]),
+             ComplianceControllerNode(context=context, parameter_overrides=[quiet]),
+             SensingServerNode(context=context, parameter_overrides=[quiet])]
+    return client_run(context, executor, nodes, kind_name)
+
+
+def client_run(context, executor, nodes: list, kind_name: str) -> dict:
+    """Add a client node and ``nodes`` to ``executor``, sense ``kind_name`` with it, then
+    shut the executor, the nodes and ``context`` down."""
+    client_node = rclpy.create_node("april_bench_client", context=context)
+    nodes.append(client_node)
+    for node in nodes:
+        node.get_logger().set_level(rclpy.logging.LoggingSeverity.WARN)
+        executor.add_node(node)
+
+    def spin(future, timeout):
+        deadline = time.monotonic() + timeout
+        while not future.done() and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.1)
+
+    try:
+        client = ActionClient(client_node, SenseFeature, names.SENSE_FEATURE)
+        return send_and_time(client_node, client, kind_name, spin,
+                             lambda: executor.spin_once(timeout_sec=0.05))
+    finally:
+        executor.shutdown()
+        for node in reversed(nodes):
+            node.destroy_node()
+        context.try_shutdown()
+
+
+def three_processes(kind_name: str, executor_name: str, domain: int) -> dict:
+    """The three nodes as processes on ``executor_name``; the client here."""
+    env = dict(os.environ)
+    rosenv.apply(env)
+    env["ROS_DOMAIN_ID"] = str(domain)
+    quiet = ["--ros-args", "--log-level", "warn"]
+    run = [sys.executable, "-m", "april_cli.main", "run"]
+    commands = [[*run, "april_sim", "cell_sim", "--executor", executor_name, *quiet,
+                 "-p", "time_mode:=synchronous", "-p", f"seed:={SEED}",
+                 "-p", "publish_ground_truth:=false"],
+                [*run, "april_control", "compliance_controller", "--executor",
+                 executor_name, *quiet, "-p", "use_sim_time:=true"],
+                [*run, "april_sensing", "sensing_server", "--executor", executor_name,
+                 *quiet, "-p", "use_sim_time:=true"]]
+    procs = [subprocess.Popen(c, env=env) for c in commands]
+    try:
+        context = Context()
+        rclpy.init(context=context, domain_id=domain)
+        return client_run(context, EXECUTORS[executor_name](context=context), [], kind_name)
+    finally:
+        end_processes(procs)
+
+
+def end_processes(procs) -> None:
+    """SIGTERM to each process started here; kill (and say so) one that ignores it."""
+    for p in procs:
+        p.terminate()
+    for p in procs:
+        try:
+            p.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            print(f"process {p.pid} ignored SIGTERM for 10 s; killed", file=sys.stderr)
+            p.kill()
+            p.wait()
+
+
+CONFIGURATIONS = (("floor", None), ("one process", "events"), ("one process", "single"),
+                  ("three processes", "events"), ("three processes", "single"))
+
+
+def measure(kinds, repeats: int, configurations=CONFIGURATIONS) -> dict:
+    """Every configuration on every kind, interleaved, ``repeats`` times; the rows and
+    their medians."""
+    rows = []
+    domain = DOMAIN
+    for repeat in range(repeats):
+        for kind_name in kinds:
+            for where, executor in configurations:
+                if where == "floor":
+                    r = floor(kind_name)
+                elif where == "one process":
+                    r = one_process(kind_name, executor, domain)
+                else:
+                    r = three_processes(kind_name, executor, domain)
+                domain += 1
+                r.update(kind=kind_name, where=where, executor=executor or "",
+                         repeat=repeat)
+                rows.append(r)
+                print(f"{kind_name:5s} {where:15s} {executor or '':6s} "
+                      f"{r['wall_s']:7.2f} s {r['steps']:6d} steps "
+                      f"{r['ms_per_step']:6.3f} ms/step {'ok' if r['ok'] else r['message']}",
+                      flush=True)
+    return {"rows": rows, "summary": summarise(rows, kinds, configurations)}
+
+
+def summarise(rows, kinds, configurations) -> list:
+    out = []
+    for kind_name in kinds:
+        floor_rows = [r for r in rows if r["kind"] == kind_name and r["where"] == "floor"]
+        floor_ms = float(np.median([r["ms_per_step"] for r in floor_rows]))
+        for where, executor in configurations:
+            mine = [r for r in rows if r["kind"] == kind_name and r["where"] == where
+                    and r["executor"] == (executor or "")]
+            ms = float(np.median([r["ms_per_step"] for r in mine]))
+            out.append({"kind": kind_name, "where": where, "executor": executor or "",
+                        "n": len(mine), "ok": sum(r["ok"] for r in mine),
+                        "median_ms_per_step": ms,
+                        "p95_ms_per_step": float(np.percentile(
+                            [r["ms_per_step"] for r in mine], 95)),
+                        "median_wall_s": float(np.median([r["wall_s"] for r in mine])),
+                        "median_steps": float(np.median([r["steps"] for r in mine])),
+                        "ratio_to_floor": ms / floor_ms})
+    return out
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--kinds", nargs="+", choices=tuple(KINDS), default=["plane"])
+    parser.add_argument("--json", help="write the rows and the summary to this file")
+    args = parser.parse_args()
+    results = measure(args.kinds, args.repeats)
+    print(f"\n{'kind':5s} {'where':15s} {'executor':8s} {'ms/step':>8s} {'x floor':>8s} "
+          f"{'wall s':>7s} ok/n")
+    for s in results["summary"]:
+        print(f"{s['kind']:5s} {s['where']:15s} {s['executor']:8s} "
+              f"{s['median_ms_per_step']:8.3f} {s['ratio_to_floor']:8.2f} "
+              f"{s['median_wall_s']:7.2f} {s['ok']}/{s['n']}")
+    if args.json:
+        with open(args.json, "w") as out:
+            json.dump(results, out, indent=1)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
