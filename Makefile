@@ -23,7 +23,7 @@ ENV := source $(VENV)/bin/activate && export CMAKE_PREFIX_PATH=$(CURDIR)/$(VENV)
 endif
 WS := $(ENV) && source install/setup.bash
 
-.PHONY: all venv build test lint demo tour benchmark mutation clean lock
+.PHONY: all venv build test lint demo tour benchmark bench mutation clean lock
 all: build
 
 venv: $(PREREQ)
@@ -58,6 +58,12 @@ tour: build
 
 benchmark: build
 	$(WS) && python -m pytest benchmarks --benchmark-only -p no:cacheprovider
+
+# Every figure against its goal: docs/benchmarks.md and benchmarks/results.json (about 20
+# min; QUICK=1 the same tables at smaller n, about 3). BENCH_ARGS="--scheduler tcp://H:P"
+# runs the trials on a Dask cluster, "--jobs N" on N local processes.
+bench: build
+	$(WS) && python benchmarks/bench.py $(if $(QUICK),--quick) $(BENCH_ARGS)
 
 # Mutation testing of the pure cores (scripts/mutation.py; about an hour on 2 cores).
 # MODULES=april_control/compliance.py or a package limits it.

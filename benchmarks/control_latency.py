@@ -227,41 +227,44 @@ def measure_latency(separate: bool, executor: str, samples: int, domain: int,
             "answered": int(len(lat)), "n": samples}
 
 
-def measure_rate(separate: bool, executor: str, hz: int, seconds: float, domain: int,
-                 relay: bool = False) -> dict:
-    """A sample every 1/hz s of wall time for ``seconds``; those whose correction had not
-    come when the next was due are missed."""
-    setup = Setup(executor, separate, domain, relay)
+def measure_rate(setup: "Setup", hz: int, seconds: float) -> dict:
+    """On ``setup``, a sample every 1/hz s of wall time for ``seconds``; those whose
+    correction had not come when the next was due are missed."""
     missed, total = 0, 0
-    try:
-        period = 1.0 / hz
-        start = time.perf_counter()
-        previous = None
-        while time.perf_counter() - start < seconds:
-            due = start + total * period
-            if previous is not None and not setup.driver.wait(
-                    previous, max(0.0, due - time.perf_counter())):
-                missed += 1
-            time.sleep(max(0.0, due - time.perf_counter()))
-            previous = setup.driver.send(total)
-            total += 1
-    finally:
-        setup.close()
+    period = 1.0 / hz
+    start = time.perf_counter()
+    previous = None
+    while time.perf_counter() - start < seconds:
+        due = start + total * period
+        if previous is not None and not setup.driver.wait(
+                previous, max(0.0, due - time.perf_counter())):
+            missed += 1
+        time.sleep(max(0.0, due - time.perf_counter()))
+        previous = setup.driver.send(total)
+        total += 1
+    if previous is not None:        # the last sample's correction, before the next run
+        setup.driver.wait(previous, 1.0)
     return {"hz": hz, "missed": missed, "n": total}
 
 
 def held_rate(separate: bool, executor: str, rates: list, seconds: float, domain: int,
               relay: bool = False, report=print) -> dict:
-    """The rates tried in order until one misses a sample; the highest held (or None)."""
+    """The rates tried in order, on one setup, until one misses a sample; the highest
+    held (or None)."""
     tried, held = [], None
-    for k, hz in enumerate(rates):
-        r = measure_rate(separate, executor, hz, seconds, domain + k, relay)
-        tried.append(r)
-        report(f"  {'two processes' if separate else 'one process':<13} {executor:<7} "
-               f"{'relay ' if relay else ''}{hz:5d} Hz: {r['missed']} missed of {r['n']}")
-        if r["missed"]:
-            break
-        held = hz
+    setup = Setup(executor, separate, domain, relay)
+    try:
+        for hz in rates:
+            r = measure_rate(setup, hz, seconds)
+            tried.append(r)
+            report(f"  {'two processes' if separate else 'one process':<13} {executor:<7} "
+                   f"{'relay ' if relay else ''}{hz:5d} Hz: {r['missed']} missed of "
+                   f"{r['n']}")
+            if r["missed"]:
+                break
+            held = hz
+    finally:
+        setup.close()
     return {"held_hz": held, "tried": tried, "seconds": seconds}
 
 
@@ -284,7 +287,7 @@ def rate(seconds: float, rates: list, configurations=CONFIGURATIONS,
             continue
         r = held_rate(separate, executor, rates, seconds, domain, relay,
                       report=lambda text: print(text, flush=True))
-        domain += len(rates)
+        domain += 1
         where = "two processes" if separate else "one process"
         print(f"  -> {executor}, {where}: {r['held_hz']} Hz held", flush=True)
 

@@ -140,51 +140,70 @@ def _model_text(m: st.PlantModel) -> str:
                                                             (*m.a_std, *m.b_std), strict=True))
 
 
+def identify(samples: int, seed: int, steps: int = 8) -> list:
+    """Every location and axis: the fitted models, the limits they predict, the observed.
+
+    Returns a list of dicts: ``location``, ``axis``, ``gain`` (c1 or c2), ``least_squares``,
+    ``output_error`` and ``as_built`` (the predicted limits), ``observed_large`` and
+    ``observed_small`` (``(converges at, diverges at)``, after ``steps`` bisections),
+    and the fitted ``models``.
+    """
+    rng = np.random.default_rng(seed)
+    rows = []
+    for location in ("near", "far"):
+        sim = simulation(location, seed)
+        quiet = simulation(location, seed, noise=False)
+        try:
+            for axis in AXES:
+                u, y = experiment(sim, axis, samples, rng)
+                ls = st.identify_arx(u, y, f"{location} {axis} LS")
+                oe = st.identify_output_error(u, y, f"{location} {axis} OE")
+                built = built_plant(sim, axis)
+                limits = {m: st.stability_limit(model, axis) for m, model in
+                          (("ls", ls), ("oe", oe), ("built", built))}
+                seen = {size: observed_limit(quiet, axis, limits["built"], offset, steps)
+                        for size, offset in OFFSETS[axis].items()}
+                rows.append({"location": location, "axis": axis,
+                             "gain": "c1" if axis == "z" else "c2",
+                             "least_squares": limits["ls"], "output_error": limits["oe"],
+                             "as_built": limits["built"],
+                             "observed_large": list(seen["large"]),
+                             "observed_small": list(seen["small"]),
+                             "models": {"ls": ls, "oe": oe}})
+        finally:
+            sim.close()
+            quiet.close()
+    return rows
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--samples", type=int, default=3000)
     parser.add_argument("--seed", type=int, default=1)
     args = parser.parse_args()
-    rng = np.random.default_rng(args.seed)
-    rows, models = [], {}
-    for location in ("near", "far"):
-        sim = simulation(location, args.seed)
-        quiet = simulation(location, args.seed, noise=False)
-        models[location] = {}
-        try:
-            for axis in AXES:
-                u, y = experiment(sim, axis, args.samples, rng)
-                ls = st.identify_arx(u, y, f"{location} {axis} LS")
-                oe = st.identify_output_error(u, y, f"{location} {axis} OE")
-                models[location][axis] = oe
-                built = built_plant(sim, axis)
-                limits = {m: st.stability_limit(model, axis) for m, model in
-                          (("ls", ls), ("oe", oe), ("built", built))}
-                seen = {size: observed_limit(quiet, axis, limits["built"], offset)
-                        for size, offset in OFFSETS[axis].items()}
-                rows.append((location, axis, ls, oe, limits, seen))
-        finally:
-            sim.close()
-            quiet.close()
+    rows = identify(args.samples, args.seed)
     print(f"Identification on the simulated cell: {args.samples} samples per experiment, "
           f"seed {args.seed}\n")
-    for location, axis, ls, oe, limits, seen in rows:
-        gain = "c1" if axis == "z" else "c2"
-        print(f"{location} {axis}:")
+    for r in rows:
+        ls, oe = r["models"]["ls"], r["models"]["oe"]
+        print(f"{r['location']} {r['axis']}:")
         print(f"  LS (ARX)      a1 a2 a3 b1 b2 b3 (sd): {_model_text(ls)}")
         print(f"  output error  a1 a2 a3 b1 b2 b3 (sd): {_model_text(oe)}")
-        print(f"  {gain} limit predicted: LS {limits['ls']:.4g}, output error "
-              f"{limits['oe']:.4g}, plant as built {limits['built']:.4g}")
-        for size, (inside, outside) in seen.items():
-            print(f"  {gain} limit observed, setpoint {OFFSETS[axis][size] * 1e3:g} mm off: "
-                  f"converges at {inside:.4g}, diverges at {outside:.4g}")
+        print(f"  {r['gain']} limit predicted: LS {r['least_squares']:.4g}, output error "
+              f"{r['output_error']:.4g}, plant as built {r['as_built']:.4g}")
+        for size in ("large", "small"):
+            inside, outside = r[f"observed_{size}"]
+            print(f"  {r['gain']} limit observed, setpoint {OFFSETS[r['axis']][size] * 1e3:g} "
+                  f"mm off: converges at {inside:.4g}, diverges at {outside:.4g}")
     print("\nModels file of the output-error fits (for `stability --models`):\n")
-    print(yaml.safe_dump({loc: {ax: {"a": [round(float(v), 6) for v in m.a],
-                                     "b": [round(float(v), 8) for v in m.b],
-                                     "a_std": [round(float(v), 6) for v in m.a_std],
-                                     "b_std": [round(float(v), 8) for v in m.b_std]}
-                                for ax, m in axes.items()}
-                          for loc, axes in models.items()}, default_flow_style=None))
+    models: dict = {}
+    for r in rows:
+        m = r["models"]["oe"]
+        models.setdefault(r["location"], {})[r["axis"]] = {
+            "a": [round(float(v), 6) for v in m.a], "b": [round(float(v), 8) for v in m.b],
+            "a_std": [round(float(v), 6) for v in m.a_std],
+            "b_std": [round(float(v), 8) for v in m.b_std]}
+    print(yaml.safe_dump(models, default_flow_style=None))
 
 
 if __name__ == "__main__":

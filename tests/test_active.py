@@ -357,6 +357,21 @@ def oracle(model, pose, rng):
     return sense
 
 
+def recognize_with(runner, sense, rounds: int):
+    """Decide and sense (``sense(candidate)``: a feature or None) until the runner
+    finishes or ``rounds`` decisions were made; the last decision."""
+    for _ in range(rounds):
+        decision = runner.decide()
+        if isinstance(decision, ac.Finish):
+            return decision
+        feature = sense(decision.candidate)
+        if feature is None:
+            runner.missed(decision.candidate)
+        else:
+            runner.sensed([feature])
+    return decision
+
+
 @pytest.mark.parametrize("name", ["box", "tall_box", "ramp", "chamfered_box"])
 def test_active_recognition_finds_the_model_against_a_sensing_oracle(rng, name):
     """From the footprint alone, choosing and sensing (the oracle's observations), the
@@ -366,16 +381,7 @@ def test_active_recognition_finds_the_model_against_a_sensing_oracle(rng, name):
     pose = syn.random_resting_pose(rng, support=TABLE)
     runner = ac.ActiveRecognition(RECOGNIZER, LIMITS, measured_footprint(model, pose, rng),
                                   TABLE, budget=6)
-    sense = oracle(model, pose, rng)
-    for _ in range(10):
-        decision = runner.decide()
-        if isinstance(decision, ac.Finish):
-            break
-        feature = sense(decision.candidate)
-        if feature is None:
-            runner.missed(decision.candidate)
-        else:
-            runner.sensed([feature])
+    decision = recognize_with(runner, oracle(model, pose, rng), 10)
     assert isinstance(decision, ac.Finish) and decision.recognized, decision.message
     assert runner.best.model == name and runner.goals <= 6
     best = runner.best
@@ -475,3 +481,46 @@ def test_the_reason_names_the_best_hypothesiss_rivals_not_itself(rng):
     c = runner.decide().candidate
     assert "the best's rivals tall_box (0.40)" in c.reason
     assert "box (0.60)" not in c.reason
+
+
+def test_the_fixed_choice_takes_the_first_candidate_and_the_random_one_any_by_its_seed(rng):
+    """The baselines of the information-driven choice: ``fixed`` senses the first
+    candidate of the hypotheses' targets, ``random`` any of them, the same for one seed
+    and not always the same over seeds."""
+    model = MODELS["box"]
+    footprint = measured_footprint(model, syn.random_resting_pose(rng, support=TABLE), rng)
+
+    def first_choice(choice, seed=0):
+        runner = ac.ActiveRecognition(RECOGNIZER, LIMITS, footprint, TABLE, choice=choice,
+                                      seed=seed)
+        decision = runner.decide()
+        assert isinstance(decision, ac.Sense), decision
+        c = decision.candidate
+        found = [(runner.hypotheses[k].model, t.feature) for k, t in runner.candidates()]
+        return (c.model, c.feature), found, c.reason
+
+    chosen, found, reason = first_choice("fixed")
+    assert len(found) > 3 and chosen == found[0] and reason.endswith("the fixed choice")
+    randoms = {first_choice("random", seed)[0] for seed in range(12)}
+    assert randoms <= set(found) and len(randoms) > 1
+    assert first_choice("random", 5)[0] == first_choice("random", 5)[0]
+    informed, _, reason = first_choice("information")
+    assert "tells apart" in reason and informed in found
+
+
+def test_an_unknown_choice_is_refused_naming_the_choices():
+    with pytest.raises(ValueError, match="choice must be one of information, fixed, random"):
+        ac.ActiveRecognition(RECOGNIZER, LIMITS, choice="greedy")
+
+
+@pytest.mark.parametrize("choice", ["fixed", "random"])
+def test_the_baseline_choices_still_recognize_against_the_oracle(rng, choice):
+    """The baselines change only what is sensed next, not when a model is recognized: with
+    budget enough, the tall box is recognized as itself."""
+    model = MODELS["tall_box"]
+    pose = syn.random_resting_pose(rng, support=TABLE)
+    runner = ac.ActiveRecognition(RECOGNIZER, LIMITS, measured_footprint(model, pose, rng),
+                                  TABLE, budget=20, choice=choice, seed=3)
+    decision = recognize_with(runner, oracle(model, pose, rng), 25)
+    assert isinstance(decision, ac.Finish) and decision.recognized, decision.message
+    assert runner.best.model == "tall_box"

@@ -40,6 +40,7 @@ def test_a_chamfered_box_is_told_from_the_box_by_the_edge_its_chamfer_moves(tmp_
     assert run.finish.recognized, run.finish.message
     assert runner.best.model == "chamfered_box" and nees < chi2.ppf(0.997, 6)
     assert any(r.candidate.kind == sp.EDGE for r in run.goals)
+    assert all(r.contacts == 0 and r.steps > 0 for r in run.goals)   # each goal's own count
     assert "box" not in {h.model for h, p in zip(runner.hypotheses, runner.probabilities,
                                                  strict=True) if p > 0.01}
 

@@ -131,6 +131,30 @@ def test_every_motion_stops_for_a_sensor_nearer_than_the_guard_distance():
     assert "re read 0.021 m, nearer than the guard distance 0.025 m" in str(error.value)
 
 
+def test_a_retreat_that_starts_inside_the_guard_distance_moves_off_unless_it_comes_nearer():
+    """A motion that stopped at the guard leaves a sensor inside it: the retreat of the
+    next goal still moves off (up, in world z), and stops only for a sensor nearer than
+    where it started by more than RETREAT_SLACK; others keep the guard distance."""
+    stuck = {"re": ob.Reading(0.022, 1e-6)}
+    run = mo.Run(SETTINGS, observation(0.0, ranges=stuck))
+    assert mo.retreat_floors(run.obs, SETTINGS.guard_distance) == pytest.approx(
+        {"re": 0.022 - mo.RETREAT_SLACK})
+    target = DOWN + np.array([0.05, 0.0, 0.0, 0.0, 0.0, 0.0])
+    motion = mo.transfer(run, target, "approach", reference_height=DOWN[2])
+    noisy = [observation(0.01 * k, ranges={"re": ob.Reading(0.022 - 0.0005 * (k % 2), 1e-6)})
+             for k in range(1, 6)]
+    commands = [next(motion)] + [motion.send(o) for o in noisy]
+    assert run.motions == ["retreat"] and all(c.twist[:3] @ c.twist[:3] > 0 for c in commands)
+    for reading, sensor in ((0.022 - mo.RETREAT_SLACK - 0.0005, "re"), (0.024, "rf")):
+        run = mo.Run(SETTINGS, observation(0.0, ranges=stuck))
+        motion = mo.transfer(run, target, "approach", reference_height=DOWN[2])
+        next(motion)
+        with pytest.raises(ob.SensingError) as error:
+            motion.send(observation(0.01, ranges={**stuck, sensor: ob.Reading(reading, 1e-6)}))
+        assert error.value.cause == ob.OBSTACLE and f"{sensor} read" in str(error.value)
+        assert "during the retreat" in str(error.value)
+
+
 def crossing_observations(edge_at: float, spike_at=None, noise=0.0, seed=0):
     """The rf reading over a guarded crossing at 1 mm per sample: the face (5 cm) until
     ``edge_at`` mm, then the table (11 cm); a single spike at ``spike_at``."""

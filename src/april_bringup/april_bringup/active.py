@@ -56,6 +56,7 @@ class GoalRecord:
     steps: int = 0
     sim_time: float = 0.0
     tool_path: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)), repr=False)
+    contacts: int = 0                # the robot's contacts during the goal (goal: none)
 
 
 @dataclass
@@ -112,7 +113,7 @@ def run_recognition(sim, runner: ac.ActiveRecognition, settings, standoff: float
             status = runner.goal_ended(c, cause, mine[:-1], mine[-1] if mine else None)
             message = run.outcome.message if run.error is None else str(run.error)
             record = GoalRecord(c, status, message, sensed, run.steps, run.sim_time,
-                                tool_path)
+                                tool_path, run.contacts)
             if status == ac.FATAL:
                 records.append(record)
                 if on_goal is not None:
@@ -141,11 +142,13 @@ def one_object_scene(base_file, seed: int, models=CONFUSABLE, region=REGION) -> 
     return data
 
 
-def recognize_offline(scene_file, seed: int, on_goal=None) -> tuple:
+def recognize_offline(scene_file, seed: int, on_goal=None,
+                      choice: str = "information") -> tuple:
     """The demo's recognition of the one object of ``scene_file`` on a CellSimulation with
     ``seed``, without ROS: the vision's footprint as the prior, the table as the support,
-    the recognizer, the sensing and the runner with the servers' defaults. Returns
-    ``(RecognitionRun, ActiveRecognition, Scene)``."""
+    the recognizer, the sensing and the runner with the servers' defaults, the next
+    feature chosen by ``choice`` (april_recognition.active.CHOICES; the random one seeded
+    with ``seed``). Returns ``(RecognitionRun, ActiveRecognition, Scene)``."""
     library, cell = load_models(), load_cell()
     scene = scenes.load_scene(library, scene_file)
     settings = Settings.from_cell(cell)
@@ -158,7 +161,8 @@ def recognize_offline(scene_file, seed: int, on_goal=None) -> tuple:
         if len(seen) != 1:
             raise ValueError(f"{scene_file}: the vision sees {len(seen)} footprints, not one")
         runner = ac.ActiveRecognition(recognizer, SensingLimits.from_settings(settings),
-                                      prior_from_msg(seen[0]), support)
+                                      prior_from_msg(seen[0]), support, choice=choice,
+                                      seed=seed)
         return run_recognition(sim, runner, settings, on_goal=on_goal), runner, scene
     finally:
         sim.close()

@@ -62,6 +62,9 @@ NEGLIGIBLE = 0.02
 #: strategies take: about 10 s for a plane, 35 s for an edge, which senses its face too;
 #: docs/sensing.md): candidates are ranked by gain per cost.
 COST = {sp.PLANE: 1.0, sp.EDGE: 3.5, sp.VERTEX: 9.0}
+#: How the next feature may be chosen (ActiveRecognition's ``choice``): the information-
+#: driven choice, and the two baselines it is measured against (docs/benchmarks.md).
+CHOICES = ("information", "fixed", "random")
 #: A feature found elsewhere than hypothesized is taken when its direction is within this
 #: of the goal's (rad).
 USABLE_ANGLE = np.radians(5.0)
@@ -274,14 +277,26 @@ class ActiveRecognition:
         The probability that a goal misses a feature that is where it was predicted.
     considered : int
         The hypotheses, best first, whose targets are candidates (all are weighed).
+    choice : str
+        How the next feature is chosen while models or places are still confused:
+        ``information`` (the one that most lowers the bound on confusing them for its
+        cost), or, the baselines it is measured against, ``fixed`` (the first candidate
+        in a fixed order: the hypotheses best first, each model's targets in their
+        order) and ``random`` (any candidate, uniformly). Locating the one place left is
+        information-driven for all three.
+    seed : int
+        Of the ``random`` choice.
     """
 
     def __init__(self, recognizer: Recognizer, limits: SensingLimits, footprint=None,
                  support=None, budget: int = 6, confidence: float = 0.99,
                  position_precision: float = 0.01, angle_precision: float = 0.035,
-                 miss_rate: float = 0.05, considered: int = 6):
+                 miss_rate: float = 0.05, considered: int = 6, choice: str = "information",
+                 seed: int = 0):
         if budget < 0:
             raise ValueError(f"budget must be >= 0, got {budget}")
+        if choice not in CHOICES:
+            raise ValueError(f"choice must be one of {', '.join(CHOICES)}, got {choice!r}")
         if not 0.0 < confidence < 1.0:
             raise ValueError(f"confidence must be in (0, 1), got {confidence}")
         self.recognizer, self.limits = recognizer, limits
@@ -289,6 +304,7 @@ class ActiveRecognition:
         self.budget, self.confidence = int(budget), confidence
         self.position_precision, self.angle_precision = position_precision, angle_precision
         self.miss_rate, self.considered = miss_rate, considered
+        self.choice, self._rng = choice, np.random.default_rng(seed)
         self.features: list = []
         self.goals = 0
         self.misses: list = []          # (kind, goal x, length) of goals that found nothing
@@ -419,7 +435,8 @@ class ActiveRecognition:
                                     f"{BUDGET_SPENT} ({self.budget} goals) before the "
                                     f"{'precision' if placed else 'one place'} asked")
             return Finish(False, f"{BUDGET_SPENT} ({self.budget} goals): {self._state()}")
-        candidate = self.locating() if placed else self.discriminating()
+        candidate = (self.locating() if placed else self.discriminating()
+                     if self.choice == "information" else self.baseline())
         if candidate is None:
             if placed:
                 return Finish(True, f"{RECOGNIZED}: {named}; no sensable feature narrows "
@@ -503,6 +520,21 @@ class ActiveRecognition:
             reason += f"; least told apart: {hyps[worst[0]].model} and {hyps[worst[1]].model}"
         return Candidate(h.model, target.feature, target.label, target.kind, x, cov,
                          target.length, before - best_after, reason)
+
+    def baseline(self):
+        """The next candidate by the ``fixed`` or the ``random`` choice, or None when
+        there is none."""
+        found = self.candidates()
+        if not found:
+            return None
+        k, target = (found[0] if self.choice == "fixed"
+                     else found[int(self._rng.integers(len(found)))])
+        h = self.hypotheses[k]
+        x, cov = predicted(h.x, h.cov, target.frame)
+        reason = (f"{sp.KIND_NAMES[target.kind]} {target.label} of {h.model} "
+                  f"(probability {self.probabilities[k]:.2f}): the {self.choice} choice")
+        return Candidate(h.model, target.feature, target.label, target.kind, x, cov,
+                         target.length, 0.0, reason)
 
     def locating(self):
         """The best hypothesis's candidate that carries the most information on its

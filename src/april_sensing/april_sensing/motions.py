@@ -267,11 +267,13 @@ class Run:
         return self.obs
 
     # -- checks of every motion -------------------------------------------------------------
-    def guard(self, obs: Observation, motion: str, sensors=None) -> None:
+    def guard(self, obs: Observation, motion: str, sensors=None, floors=None) -> None:
         """Stop for a sensor nearer than the guard distance (the sensors guard every
-        motion, so that nothing is touched)."""
-        limit = self.settings.guard_distance
+        motion, so that nothing is touched). ``floors`` (m, by sensor) lowers the limit of
+        a sensor that started the motion inside it: the motion stops when it comes
+        nearer than that."""
         for name in sensors or obs.ranges:
+            limit = min(self.settings.guard_distance, (floors or {}).get(name, np.inf))
             value = obs.ranges[name].range
             if value == -np.inf or (np.isfinite(value) and value < limit):
                 raise SensingError(OBSTACLE, f"{name} read {describe_reading(value)} m, "
@@ -280,11 +282,11 @@ class Run:
 
 
 def move_to(run: Run, target, phase: str, motion: str, compliance=None,
-            free=ALL_FREE, guarded=True):
+            free=ALL_FREE, guarded=True, floors=None):
     """A motion to a tool pose (world), compliant or not; returns the last observation.
 
     With ``compliance``, only the ``free`` components are servoed (the controller holds
-    the others) and the frontal readings must stay valid.
+    the others) and the frontal readings must stay valid. ``floors``: see ``Run.guard``.
     """
     s = run.settings
     invalid = InvalidReadings(s, motion, compliance)
@@ -296,7 +298,7 @@ def move_to(run: Run, target, phase: str, motion: str, compliance=None,
             return obs
         obs = yield from run.command(twist, compliance, phase, motion)
         if guarded:
-            run.guard(obs, motion)
+            run.guard(obs, motion, floors=floors)
         if compliance is not None:
             invalid.check(obs, compliance.sensors)
 
@@ -544,6 +546,10 @@ def _crossing(s: Settings, sensor: str, history: list, run_length: int, ref: flo
                     float(np.linalg.norm(on_face.tool[:3] - start)))
 
 
+#: How much nearer than where it started a sensor inside the guard distance may read
+#: during a retreat before the retreat stops (m): well past the readings' noise (0.25 mm
+#: standard deviation at 2.5 cm, square to a white face: april_description's cell.yaml).
+RETREAT_SLACK = 0.002
 #: Joint speed of the motion out of a singularity (rad/s, over the six joints).
 LEAVE_SPEED = 0.1
 #: Its name.
@@ -584,17 +590,28 @@ def leave_singularity(run: Run, phase: str):
         limit = LEAVE_TO * s.max_condition
 
 
+def retreat_floors(obs: Observation, guard_distance: float) -> dict:
+    """The guard of a retreat that starts with sensors inside the guard distance (left
+    there by the motion before, which stopped at it): each such sensor's reading less
+    RETREAT_SLACK (m, by sensor). The retreat moves away; it still stops for a sensor
+    that comes nearer than where it started (beyond the readings' noise)."""
+    return {name: reading.range - RETREAT_SLACK for name, reading in obs.ranges.items()
+            if np.isfinite(reading.range) and reading.range < guard_distance}
+
+
 def transfer(run: Run, target, phase: str, reference_height: float):
     """Get to ``target`` (a tool pose in world) from wherever the tool is, guarded: up to
     a safe height first (``transfer_height`` above ``reference_height``, or the current
-    height if higher), across above the target, then down to it."""
+    height if higher), across above the target, then down to it. A retreat that starts
+    inside the guard distance is guarded from where it starts (``retreat_floors``)."""
     s = run.settings
     here = run.obs.tool
     height = max(here[2], target[2], reference_height + s.transfer_height)
     if here[2] < height - s.position_tolerance:
         up = here.copy()
         up[2] = height
-        yield from move_to(run, up, phase, "retreat")
+        yield from move_to(run, up, phase, "retreat",
+                           floors=retreat_floors(run.obs, s.guard_distance))
     above = np.array(target, dtype=float)
     above[2] = height
     yield from move_to(run, above, phase, "transfer")

@@ -1,0 +1,460 @@
+"""``make bench``: the figures that say how well the cell works, against its goals.
+
+    python benchmarks/bench.py [--quick] [--jobs N | --scheduler tcp://HOST:PORT]
+        [--tables control simulator ...] [--asked] [--json benchmarks/results.json]
+        [--markdown docs/benchmarks.md]
+
+Runs every table (TABLES) and writes them, with the machine, the date and the command
+that reruns each figure, to ``docs/benchmarks.md`` and ``benchmarks/results.json``. Each
+figure is a distribution (median, p95 or p99, n) or a ratio measured in the same run;
+each table has a goal column and says where the goal is missed. ``--quick`` runs the same
+tables at smaller n (SIZES); ``--asked`` at the n the goals ask (ASKED: 200 Monte Carlo
+trials per kind, 50 placements of each confusable model, 60 s per rate held), which on
+this 2-core machine takes over an hour, so it is meant for ``--scheduler``.
+
+The independent trials (the sensing Monte Carlo, the recognition cases, the active
+recognitions) run through a ``concurrent.futures.Executor``: a local process pool of
+``--jobs`` workers by default, or a Dask cluster with ``--scheduler`` (the executor of a
+``distributed.Client``); the same seeds give the same figures on either. The ROS figures
+(latency, rates, wall times over ROS) run one at a time in this process and the
+processes it starts, each on a ROS_DOMAIN_ID of its own from APRIL_BENCH_DOMAIN (default
+64), discovery on localhost; the processes it starts it ends, by their ids.
+"""
+
+import argparse
+import concurrent.futures
+import json
+import os
+import platform
+import subprocess
+import sys
+import tempfile
+import time
+from datetime import UTC, datetime
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE))
+
+import closed_loop  # noqa: E402
+import control_latency  # noqa: E402
+import identify_cell  # noqa: E402
+import recognition_benchmark  # noqa: E402
+import sensing_monte_carlo  # noqa: E402
+import sim_speed  # noqa: E402
+
+from april_cli import rosenv  # noqa: E402
+
+#: The n of each table, full and quick.
+SIZES = {
+    "full": {"latency_samples": 1000, "rate_probe_s": 3.0, "rate_hold_s": 60.0,
+             "sim_steps": 2000, "goal_repeats": 2, "monte_carlo_trials": 40,
+             "identify_samples": 3000, "cost_trials": 3, "rate_cases": 1000,
+             "placements": 3},
+    "quick": {"latency_samples": 100, "rate_probe_s": 0.5, "rate_hold_s": 2.0,
+              "sim_steps": 300, "goal_repeats": 1, "monte_carlo_trials": 4,
+              "identify_samples": 400, "cost_trials": 1, "rate_cases": 60,
+              "placements": 1},
+}
+#: The n the issue asks of the full run (docs/benchmarks.md says where a run used less).
+ASKED = {"monte_carlo_trials": 200, "placements": 50, "rate_cases": 1000,
+         "rate_hold_s": 60.0}
+RATES = (1000, 500, 200, 100, 50)
+MAX_HOLDS = 2
+DOMAIN = int(os.environ.get("APRIL_BENCH_DOMAIN", "64"))
+
+
+class Context:
+    """What every table gets: the sizes, the executor of trials, the next free domain."""
+
+    def __init__(self, quick: bool, executor: concurrent.futures.Executor, where: str,
+                 asked: bool = False):
+        self.quick = quick
+        self.n = dict(SIZES["quick" if quick else "full"])
+        if asked:                   # the n the goals ask: for a cluster, hours here
+            self.n.update({k: max(v, self.n[k]) for k, v in ASKED.items()})
+        self.executor = executor
+        self.where = where
+        self._domain = DOMAIN
+
+    def domain(self, count: int = 1) -> int:
+        first = self._domain
+        self._domain += count
+        return first
+
+    def map(self, function, items) -> list:
+        return list(self.executor.map(function, items))
+
+
+def stats(values) -> dict:
+    """Median, p95, p99, mean and n of ``values`` (NaN-free)."""
+    v = np.asarray([x for x in values if x is not None], dtype=float)
+    if not len(v):
+        return {"n": 0, "median": None, "p95": None, "p99": None, "mean": None}
+    return {"n": int(len(v)), "median": float(np.median(v)),
+            "p95": float(np.percentile(v, 95)), "p99": float(np.percentile(v, 99)),
+            "mean": float(np.mean(v))}
+
+
+# -- tables ----------------------------------------------------------------------------------
+
+def control_table(ctx: Context) -> dict:
+    """Range to correction latency and the highest rate held, controller and relay."""
+    n = ctx.n
+    latency = []
+    for separate in (False, True):
+        for executor in ("events", "single"):
+            for relay in (False, True):
+                r = control_latency.measure_latency(separate, executor,
+                                                    n["latency_samples"], ctx.domain(), relay)
+                latency.append({"where": "two processes" if separate else "one process",
+                                "executor": executor, "node": "relay" if relay
+                                else "controller", **r})
+    rates = []
+    for separate in (False, True):
+        for relay in (False, True):
+            held, tried = search_rate(ctx, separate, "events", relay)
+            rates.append({"where": "two processes" if separate else "one process",
+                          "executor": "events", "node": "relay" if relay else "controller",
+                          "held_hz": held, "tried": tried})
+    goals = {
+        "p99_across_processes_ms": 1.0, "rate_one_process_hz": 1000,
+        "rate_across_processes_hz": 500}
+    controller = {(r["where"], r["executor"]): r for r in latency if r["node"] == "controller"}
+    held = {r["where"]: r["held_hz"] for r in rates if r["node"] == "controller"}
+    return {"latency": latency, "rates": rates, "goals": goals, "met": {
+        "p99_across_processes": controller[("two processes", "events")]["p99_ms"]
+        < goals["p99_across_processes_ms"],
+        "rate_one_process": (held["one process"] or 0) >= goals["rate_one_process_hz"],
+        "rate_across_processes": (held["two processes"] or 0)
+        >= goals["rate_across_processes_hz"]},
+        "command": "python benchmarks/control_latency.py latency|rate [--relay]"}
+
+
+def search_rate(ctx: Context, separate: bool, executor: str, relay: bool) -> tuple:
+    """The highest of RATES held for ``rate_hold_s`` with no late correction: each rate,
+    highest first, probed for ``rate_probe_s``; the first that passes is held for the
+    whole time, and the next lower one too if that misses (at most two holds, to keep
+    the bench's time). None when no hold passed. One driver and controller for all."""
+    n, tried, holds = ctx.n, [], 0
+    setup = control_latency.Setup(executor, separate, ctx.domain(), relay)
+    try:
+        passed_probe = False
+        for hz in RATES:
+            if not passed_probe:
+                r = control_latency.measure_rate(setup, hz, n["rate_probe_s"])
+                tried.append({**r, "seconds": n["rate_probe_s"]})
+                if r["missed"]:
+                    continue
+                passed_probe = True
+            r = control_latency.measure_rate(setup, hz, n["rate_hold_s"])
+            tried.append({**r, "seconds": n["rate_hold_s"]})
+            holds += 1
+            if not r["missed"]:
+                return hz, tried
+            if holds == MAX_HOLDS:
+                break
+        return None, tried
+    finally:
+        setup.close()
+
+
+def simulator_table(ctx: Context) -> dict:
+    """Real-time factor in lockstep and in the synchronous closed loop; a step's cost."""
+    rows = []
+    for hz in (100, 1000):
+        for mode in ("lockstep", "synchronous"):
+            r = sim_speed.run(1.0 / hz, mode, ctx.n["sim_steps"], ctx.domain())
+            rows.append({"rate_hz": hz, "mode": mode, **r})
+    return {"rows": rows, "goals": {"real_time_factor_at_1khz": 1.0},
+            "met": {"real_time_factor_at_1khz": all(
+                r["real_time_factor"] >= 1.0 for r in rows if r["rate_hz"] == 1000)},
+            "command": "python benchmarks/sim_speed.py --rate 100|1000 "
+                       "--mode lockstep|synchronous"}
+
+
+def _monte_carlo_trial(index: int) -> dict:
+    return sensing_monte_carlo.trial(index)
+
+
+def sensing_table(ctx: Context) -> dict:
+    """Wall and simulated time per feature over ROS and without; the Monte Carlo."""
+    timing = []
+    kinds = ("plane", "edge", "vertex")
+    # Three processes for the plane and the edge (for the plane alone in QUICK): the
+    # vertex, the longest goal, over ROS in one process.
+    across = ("plane",) if ctx.quick else ("plane", "edge")
+    for _ in range(ctx.n["goal_repeats"]):
+        for kind in kinds:
+            for where in ("without ROS", "one process", "three processes"):
+                if where == "three processes" and kind not in across:
+                    continue
+                if where == "without ROS":
+                    r = closed_loop.floor(kind)
+                elif where == "one process":
+                    r = closed_loop.one_process(kind, "events", ctx.domain())
+                else:
+                    r = closed_loop.three_processes(kind, "events", ctx.domain())
+                timing.append({"kind": kind, "where": where, **r})
+    summary = []
+    for kind in kinds:
+        for where in ("without ROS", "one process", "three processes"):
+            mine = [r for r in timing if r["kind"] == kind and r["where"] == where]
+            if mine:
+                summary.append({"kind": kind, "where": where,
+                                "wall_s": stats(r["wall_s"] for r in mine),
+                                "sim_s": stats(r["steps"] * 0.01 for r in mine),
+                                "ms_per_step": stats(r["ms_per_step"] for r in mine),
+                                "ok": sum(r["ok"] for r in mine), "n": len(mine)})
+    trials = ctx.map(_monte_carlo_trial, range(ctx.n["monte_carlo_trials"]))
+    mc = sensing_monte_carlo.summarise(trials)
+    for name, s in mc.items():
+        s["wall"] = stats(t[name]["wall"] for t in trials)
+        s["sim_time"] = stats(t[name]["sim_time"] for t in trials)
+        s["failures_by_cause"] = _causes(t[name].get("error") for t in trials)
+    one = {r["kind"]: r["wall_s"]["median"] for r in summary if r["where"] == "one process"}
+    goals = {"plane_wall_s": 3.0, "edge_wall_s": 7.0, "contacts": 0}
+    return {"timing": summary, "monte_carlo": mc, "goals": goals, "met": {
+        "plane_wall": one["plane"] < goals["plane_wall_s"],
+        "edge_wall": one["edge"] < goals["edge_wall_s"],
+        "nees_inside_95": all(s["nees_bounds_95"] is not None and s["nees_bounds_95"][0]
+                              <= s["mean_nees"] <= s["nees_bounds_95"][1]
+                              for s in mc.values()),
+        "no_contact": all(s["contacts"] == 0 for s in mc.values())},
+        "command": "python benchmarks/closed_loop.py --kinds plane edge vertex; "
+                   "python benchmarks/sensing_monte_carlo.py --trials N"}
+
+
+def _causes(errors) -> dict:
+    out: dict = {}
+    for e in errors:
+        if e:
+            cause = e.split(":")[0]
+            out[cause] = out.get(cause, 0) + 1
+    return out
+
+
+def stability_table(ctx: Context) -> dict:
+    """c1 and c2 limits: Table 1, the identified plant (LS and OE), the closed loop."""
+    from april_control import stability as st
+
+    rows = identify_cell.identify(ctx.n["identify_samples"], seed=1,
+                                  steps=5 if ctx.quick else 8)
+    paper = {loc: {axis: st.stability_limit(m, axis) for axis, m in axes.items()}
+             for loc, axes in st.TABLE_1.items()}
+    for r in rows:
+        r["table_1"] = paper[r["location"]][r["axis"]]
+        r["models"] = {fit: {k: [float(v) for v in getattr(m, k)]
+                             for k in ("a", "b", "a_std", "b_std")}
+                       for fit, m in r["models"].items()}
+    for r in rows:
+        inside, outside = r["observed_small"]
+        r["observed_over_as_built"] = 0.5 * (inside + outside) / r["as_built"]
+    tolerance = 0.25
+    return {"rows": rows, "paper_c_far": st.PAPER_C_FAR, "goals": {
+        "observed_over_as_built": f"the limit observed from a small step within "
+                                  f"{tolerance:.0%} of the one the analysis predicts for "
+                                  f"the plant as the simulator builds it"},
+            "met": {f"{r['location']}_{r['gain']}": bool(
+                abs(r["observed_over_as_built"] - 1.0) <= tolerance) for r in rows},
+            "command": f"python benchmarks/identify_cell.py --samples "
+                       f"{ctx.n['identify_samples']}"}
+
+
+def recognition_table(ctx: Context) -> dict:
+    """Time and nodes against library size and features; the rates over synthetic cases."""
+    cases = [(size, f, s, 1000 * size + 100 * f + 10 * s + t)
+             for size in (8, 25, 50, 100) for f in (2, 4, 8, 12) for s in (0, 1, 2)
+             if s < f for t in range(ctx.n["cost_trials"])]
+    cost = recognition_benchmark.summarise_cost(ctx.map(recognition_benchmark.cost_case,
+                                                        cases))
+    rates = recognition_benchmark.summarise_rates(
+        ctx.map(recognition_benchmark.rates_case, range(ctx.n["rate_cases"])))
+    goals = {"top_rate_with_every_face": 0.95, "located_within_3_sigma": 0.95}
+    return {"cost": cost, "rates": rates, "goals": goals, "met": {
+        "top_rate_with_every_face": (rates["top_rate_with_every_face_but_the_base"] or 0)
+        >= goals["top_rate_with_every_face"],
+        "located_within_3_sigma": (rates["located_within_3_sigma"] or 0)
+        >= goals["located_within_3_sigma"]},
+        "command": "python benchmarks/recognition_benchmark.py cost|rates"}
+
+
+def _active_trial(args) -> dict:
+    seed, choice = args
+    from april_bringup.active import one_object_scene, recognize_offline
+    from april_description.config_file import share_file
+    from april_recognition import active as ac
+    from april_sim import scene as scenes
+
+    base = share_file("april_sim", scenes.__file__, "config", "scenes", "default.yaml")
+    with tempfile.TemporaryDirectory() as folder:
+        path = Path(folder) / "scene.yaml"
+        path.write_text(yaml.safe_dump(one_object_scene(base, seed)))
+        run, runner, scene = recognize_offline(path, seed, choice=choice)
+    truth = scene.objects[0].model
+    best = runner.best
+    return {"seed": seed, "choice": choice, "model": truth,
+            "recognized": bool(run.finish.recognized),
+            "right": bool(run.finish.recognized and best is not None and best.model == truth),
+            "features": len(run.goals), "sim_time": run.sim_time, "wall_time": run.wall_time,
+            "contacts": sum(g.contacts for g in run.goals),
+            "halts": sum(g.status == ac.FATAL for g in run.goals),
+            "message": run.finish.message}
+
+
+def active_table(ctx: Context) -> dict:
+    """Information-driven against fixed-order and random choice, on the same placements."""
+    from april_recognition.active import CHOICES
+
+    # about n placements of each of the 4 confusable models (QUICK: 2 in all)
+    seeds = range(1000, 1000 + (2 if ctx.quick else ctx.n["placements"] * 4))
+    rows = ctx.map(_active_trial, [(s, c) for s in seeds for c in CHOICES])
+    summary = []
+    for choice in CHOICES:
+        mine = [r for r in rows if r["choice"] == choice]
+        summary.append({"choice": choice, "n": len(mine),
+                        "right_rate": float(np.mean([r["right"] for r in mine])),
+                        "features": stats(r["features"] for r in mine),
+                        "wall_s": stats(r["wall_time"] for r in mine),
+                        "sim_s": stats(r["sim_time"] for r in mine),
+                        "by_model": {m: int(sum(r["model"] == m for r in mine))
+                                     for m in sorted({r["model"] for r in mine})}})
+    by = {s["choice"]: s for s in summary}
+    fewer = 1.0 - by["information"]["features"]["mean"] / by["fixed"]["features"]["mean"]
+    return {"rows": rows, "summary": summary, "fewer_features_than_fixed": fewer,
+            "goals": {"right_rate": 1.0, "fewer_features_than_fixed": 0.4}, "met": {
+                "right_every_time": by["information"]["right_rate"] == 1.0,
+                "fewer_features": fewer >= 0.4},
+            "command": "python benchmarks/bench.py --tables active_recognition"}
+
+
+def safety_table(ctx: Context, results: dict) -> dict:
+    """Contacts and halts over every trial of this run."""
+    contacts, halts, trials = 0, 0, 0
+    mc = results.get("sensing", {}).get("monte_carlo", {})
+    for s in mc.values():
+        contacts += s["contacts"]
+        halts += sum(1 for f in s["failed"] if "stopped" in f)
+        trials += s["trials"]
+    for r in results.get("active_recognition", {}).get("rows", []):
+        contacts += r["contacts"]
+        halts += r["halts"]
+        trials += 1
+    return {"trials": trials, "contacts": contacts, "halts": halts,
+            "goals": {"contacts": 0, "halts": 0},
+            "met": {"no_contact": contacts == 0, "no_halt": halts == 0},
+            "command": "the sensing and active recognition tables' trials"}
+
+
+TABLES = {
+    "control": control_table, "simulator": simulator_table, "sensing": sensing_table,
+    "stability": stability_table, "recognition": recognition_table,
+    "active_recognition": active_table,
+}
+#: The keys each table of results.json has (tests/test_bench.py checks them).
+TABLE_KEYS = {
+    "control": ("latency", "rates", "goals", "met", "command"),
+    "simulator": ("rows", "goals", "met", "command"),
+    "sensing": ("timing", "monte_carlo", "goals", "met", "command"),
+    "stability": ("rows", "paper_c_far", "goals", "met", "command"),
+    "recognition": ("cost", "rates", "goals", "met", "command"),
+    "active_recognition": ("rows", "summary", "fewer_features_than_fixed", "goals", "met",
+                           "command"),
+    "safety": ("trials", "contacts", "halts", "goals", "met", "command"),
+}
+
+
+def machine() -> dict:
+    """The machine and the versions the figures were taken with."""
+    from importlib.metadata import version
+
+    cpu = next((line.split(":", 1)[1].strip() for line in
+                Path("/proc/cpuinfo").read_text().splitlines()
+                if line.startswith("model name")), platform.processor())
+    commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=HERE,
+                            capture_output=True, text=True, check=False).stdout.strip()
+    return {"cpu": cpu, "cores": os.cpu_count(), "python": platform.python_version(),
+            "rclpy": version("ros-jazzy-rclpy") if _has("ros-jazzy-rclpy") else "system",
+            "pybullet": version("pybullet"), "numpy": np.__version__,
+            "system": platform.platform(), "commit": commit,
+            "date": datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC")}
+
+
+def _has(distribution: str) -> bool:
+    from importlib.metadata import PackageNotFoundError, version
+    try:
+        version(distribution)
+        return True
+    except PackageNotFoundError:
+        return False
+
+
+def trial_executor(jobs: int, scheduler: str | None):
+    """The executor of the independent trials: a Dask cluster's, or a local pool's."""
+    if scheduler:
+        from distributed import Client
+
+        client = Client(scheduler)
+        return client.get_executor(), client, f"Dask cluster {scheduler}"
+    return (concurrent.futures.ProcessPoolExecutor(jobs), None,
+            f"local process pool of {jobs}")
+
+
+def run(tables, quick: bool, executor, where: str, report=print, asked: bool = False) -> dict:
+    """Every table of ``tables`` (names of TABLES; safety always), timed."""
+    ctx = Context(quick, executor, where, asked)
+    results: dict = {}
+    timings = {}
+    for name in tables:
+        start = time.perf_counter()
+        report(f"bench: {name} ...")
+        try:
+            results[name] = TABLES[name](ctx)
+        except Exception as error:  # noqa: BLE001  (one table's failure loses no other)
+            results[name] = {"error": f"{type(error).__name__}: {error}"}
+            report(f"bench: {name} FAILED: {results[name]['error']}")
+        timings[name] = time.perf_counter() - start
+        report(f"bench: {name} done in {timings[name]:.0f} s")
+    results["safety"] = safety_table(ctx, results)
+    return {"machine": machine(), "quick": quick, "sizes": ctx.n, "asked": ASKED,
+            "trials_on": where, "seconds": timings, "tables": results}
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(prog="bench", description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="the same tables, smaller n")
+    parser.add_argument("--jobs", type=int, default=os.cpu_count() or 1)
+    parser.add_argument("--scheduler", help="a Dask scheduler, tcp://HOST:PORT")
+    parser.add_argument("--tables", nargs="+", choices=tuple(TABLES), default=list(TABLES))
+    parser.add_argument("--asked", action="store_true",
+                        help="the n the goals ask (ASKED): hours on 2 cores, for a cluster")
+    parser.add_argument("--json", type=Path, default=HERE / "results.json")
+    parser.add_argument("--markdown", type=Path, default=HERE.parent / "docs" / "benchmarks.md")
+    args = parser.parse_args(argv)
+    rosenv.apply(os.environ)
+    executor, client, where = trial_executor(args.jobs, args.scheduler)
+    started = time.perf_counter()
+    try:
+        results = run(args.tables, args.quick, executor, where,
+                      report=lambda text: print(text, flush=True), asked=args.asked)
+    finally:
+        executor.shutdown()
+        if client is not None:
+            client.close()
+    results["total_seconds"] = time.perf_counter() - started
+    results["command"] = "make bench" + (" QUICK=1" if args.quick else "") + (
+        ' BENCH_ARGS="--asked"' if args.asked else "")
+    args.json.write_text(json.dumps(results, indent=1, default=float) + "\n")
+    import bench_report
+
+    args.markdown.write_text(bench_report.markdown(results))
+    print(f"bench: wrote {args.json} and {args.markdown} in "
+          f"{results['total_seconds'] / 60:.1f} min")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

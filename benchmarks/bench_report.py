@@ -1,0 +1,218 @@
+"""docs/benchmarks.md from the results of benchmarks/bench.py (``markdown(results)``)."""
+
+import math
+
+
+def _f(value, digits: int = 2, scale: float = 1.0) -> str:
+    if value is None or (isinstance(value, float) and math.isnan(value)):
+        return "—"
+    return f"{value * scale:.{digits}f}"
+
+
+def _met(flag) -> str:
+    return "met" if flag else "**missed**"
+
+
+def _dist(d: dict, digits: int = 2, scale: float = 1.0) -> str:
+    """``median (p95), n``."""
+    if not d or not d.get("n"):
+        return "—"
+    return f"{_f(d['median'], digits, scale)} ({_f(d['p95'], digits, scale)}), n {d['n']}"
+
+
+def _control(t: dict) -> list:
+    out = ["Range to correction: the six ranges of a sample published, the correction "
+           "stamped with it received (ms); the relay (six ranges in, a zero twist out, no "
+           "law) is the floor rclpy sets.", "",
+           "| where | executor | node | median | p99 | n | goal |",
+           "|---|---|---|---|---|---|---|"]
+    goal = t["goals"]["p99_across_processes_ms"]
+    for r in t["latency"]:
+        mark = ""
+        if r["where"] == "two processes" and r["executor"] == "events" \
+                and r["node"] == "controller":
+            mark = f"p99 < {goal:g} ms: {_met(r['p99_ms'] < goal)}"
+        out.append(f"| {r['where']} | {r['executor']} | {r['node']} | {_f(r['median_ms'])} "
+                   f"| {_f(r['p99_ms'])} | {r['n']} | {mark} |")
+    out += ["", "The highest control rate held with no late correction (a correction late "
+            "when the next sample is due), EventsExecutor; each rate probed first, the first "
+            "that passes held for the whole time:", "",
+            "| where | node | held | tried (Hz: missed of n, over s) | goal |",
+            "|---|---|---|---|---|"]
+    goals = {"one process": t["goals"]["rate_one_process_hz"],
+             "two processes": t["goals"]["rate_across_processes_hz"]}
+    for r in t["rates"]:
+        tried = "; ".join(f"{x['hz']}: {x['missed']} of {x['n']} over {x['seconds']:g} s"
+                          for x in r["tried"])
+        held = f"{r['held_hz']} Hz" if r["held_hz"] else "none of them"
+        goal = ""
+        if r["node"] == "controller":
+            goal = f"{goals[r['where']]} Hz: {_met((r['held_hz'] or 0) >= goals[r['where']])}"
+        out.append(f"| {r['where']} | {r['node']} | {held} | {tried} | {goal} |")
+    return out
+
+
+def _simulator(t: dict) -> list:
+    out = ["One process, EventsExecutor; lockstep with a listener on each range, synchronous "
+           "closed with the compliance controller and a stamped nominal twist per step. "
+           "Simulation and publishing: medians of each call (µs).", "",
+           "| control rate | mode | real-time factor | ms per step | simulation µs | "
+           "publishing µs | steps | goal |", "|---|---|---|---|---|---|---|---|"]
+    for r in t["rows"]:
+        goal = (f"≥ 1: {_met(r['real_time_factor'] >= 1.0)}" if r["rate_hz"] == 1000 else "")
+        out.append(f"| {r['rate_hz']} Hz | {r['mode']} | {_f(r['real_time_factor'])} | "
+                   f"{_f(r['ms_per_step'], 3)} | {_f(r['simulation_us'], 0)} | "
+                   f"{_f(r['publishing_us'], 0)} | {r['steps']} | {goal} |")
+    return out
+
+
+def _sensing(t: dict) -> list:
+    goals = {"plane": t["goals"]["plane_wall_s"], "edge": t["goals"]["edge_wall_s"]}
+    out = ["The same goal (the default scene's box, hypotheses 1 cm and 3 deg off, one "
+           "seed): wall and simulated time (median (p95), n) and ms per simulated step; "
+           "one process and three processes on the EventsExecutor.", "",
+           "| feature | where | wall s | simulated s | ms per step | succeeded | goal |",
+           "|---|---|---|---|---|---|---|"]
+    for r in t["timing"]:
+        goal = ""
+        if r["where"] == "one process" and r["kind"] in goals:
+            goal = f"< {goals[r['kind']]:g} s: {_met(r['wall_s']['median'] < goals[r['kind']])}"
+        out.append(f"| {r['kind']} | {r['where']} | {_dist(r['wall_s'])} | "
+                   f"{_dist(r['sim_s'], 1)} | {_dist(r['ms_per_step'], 3)} | "
+                   f"{r['ok']}/{r['n']} | {goal} |")
+    out += ["", "Monte Carlo without ROS (random box poses, hypotheses 1 cm and 3 deg off in "
+            "random directions, a new simulator seed each): mean NEES of the bound "
+            "components against the chi-square 95 % bounds for that many trials; errors "
+            "(rms) beside the predicted standard deviations (rms).", "",
+            "| feature | trials | sensed | mean NEES (dof) | 95 % bounds | position rms mm | "
+            "angle rms mrad | predicted std (rms) | contacts | failures | wall s | goal |",
+            "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    for name, s in t["monte_carlo"].items():
+        bounds = s["nees_bounds_95"]
+        inside = bounds is not None and bounds[0] <= s["mean_nees"] <= bounds[1]
+        std = ", ".join(_f(v, 2, 1e3) for v in (s["rms_std"] or []))
+        fails = ", ".join(f"{k}: {v}" for k, v in s["failures_by_cause"].items()) or "none"
+        out.append(f"| {name} | {s['trials']} | {s['sensed']} | {_f(s['mean_nees'])} "
+                   f"({s['dof']}) | {_f(bounds[0]) if bounds else '—'}–"
+                   f"{_f(bounds[1]) if bounds else '—'} | {_f(s['position_rms_mm'])} | "
+                   f"{_f(s['angle_rms_mrad'])} | {std} (mm, mrad) | {s['contacts']} | "
+                   f"{fails} | {_dist(s['wall'])} | NEES inside: {_met(inside)}; "
+                   f"≥ 200 trials: {_met(s['trials'] >= 200)} |")
+    return out
+
+
+def _stability(t: dict) -> list:
+    out = ["Signed gains (the stable ones are negative in this cell: docs/control.md). "
+           "Predicted: from the paper's Table 1 models, from the plant identified on the "
+           "simulated cell (least squares, the paper's method, and output error), and the "
+           "plant as the simulator builds it; observed: closed-loop runs, the gain bisected "
+           "between converging and diverging, from a large and a small setpoint step.", "",
+           "| location | gain | Table 1 | identified LS | identified OE | as built | "
+           "observed (large step) | observed (small step) | goal |",
+           "|---|---|---|---|---|---|---|---|---|"]
+    for r in t["rows"]:
+        met = t["met"][f"{r['location']}_{r['gain']}"]
+        out.append(f"| {r['location']} | {r['gain']} | {_f(r['table_1'], 4)} | "
+                   f"{_f(r['least_squares'], 4)} | {_f(r['output_error'], 4)} | "
+                   f"{_f(r['as_built'], 4)} | {_f(r['observed_large'][0], 4)} to "
+                   f"{_f(r['observed_large'][1], 4)} | {_f(r['observed_small'][0], 4)} to "
+                   f"{_f(r['observed_small'][1], 4)} | "
+                   f"{_f(r['observed_over_as_built'])} x as built: {_met(met)} |")
+    out += ["", f"The paper's own limits (far): c1 {t['paper_c_far']['c1']}, c2 "
+            f"{t['paper_c_far']['c2']} (its plant's sign convention). Goal: "
+            f"{t['goals']['observed_over_as_built']}."]
+    return out
+
+
+def _recognition(t: dict) -> list:
+    out = ["Cost against library size and sensed features (some spurious): one core, "
+           "median (p95) over the trials.", "",
+           "| models | features | spurious | trials | seconds | nodes expanded | true top |",
+           "|---|---|---|---|---|---|---|"]
+    for r in t["cost"]:
+        out.append(f"| {r['models']} | {r['features']} | {r['spurious']} | {r['trials']} | "
+                   f"{_f(r['seconds_median'], 4)} ({_f(r['seconds_p95'], 4)}) | "
+                   f"{_f(r['nodes_median'], 0)} ({_f(r['nodes_p95'], 0)}) | "
+                   f"{_f(r['top_rate'])} |")
+    r = t["rates"]
+    g = t["goals"]
+    out += ["", f"Over {r['cases']} synthetic cases (a random model of models.yaml at a "
+            "random pose, 1 to all of its faces but the base, up to one spurious plane):", "",
+            "| figure | value | goal |", "|---|---|---|",
+            f"| true model top | {_f(r['top_rate'], 3)} | |",
+            f"| top, with every face but the base ({r['cases_with_every_face_but_the_base']}"
+            f" cases) | {_f(r['top_rate_with_every_face_but_the_base'], 3)} | ≥ "
+            f"{g['top_rate_with_every_face']}: {_met(t['met']['top_rate_with_every_face'])} |",
+            f"| true model survives | {_f(r['survival_rate'], 3)} | |",
+            f"| top located within 3 sigma | {_f(r['located_within_3_sigma'], 3)} | ≥ "
+            f"{g['located_within_3_sigma']}: {_met(t['met']['located_within_3_sigma'])} |",
+            f"| mean NEES of the tops located (6 dof) | "
+            f"{_f(r['mean_nees_of_the_tops_within'])} (95 % bounds "
+            f"{_f(r['nees_bounds_95'][0])}–{_f(r['nees_bounds_95'][1])}) | |"]
+    return out
+
+
+def _active(t: dict) -> list:
+    out = ["Without ROS (april_bringup.active.recognize_offline, the runner the Recognize "
+           "server drives, on the simulated cell): the same random placements of the "
+           "confusable models for each way of choosing the next feature.", "",
+           "| choice | recognitions | right object | features sensed | wall s | simulated s "
+           "| models |", "|---|---|---|---|---|---|---|"]
+    for s in t["summary"]:
+        models = ", ".join(f"{m} {n}" for m, n in s["by_model"].items())
+        out.append(f"| {s['choice']} | {s['n']} | {_f(s['right_rate'], 3)} | "
+                   f"{_dist(s['features'], 1)} (mean {_f(s['features']['mean'], 2)}) | "
+                   f"{_dist(s['wall_s'], 1)} | {_dist(s['sim_s'], 0)} | {models} |")
+    out += ["", f"Features, information-driven against fixed order: "
+            f"{_f(100 * t['fewer_features_than_fixed'], 0)} % fewer (goal ≥ 40 %: "
+            f"{_met(t['met']['fewer_features'])}); the right object every time: "
+            f"{_met(t['met']['right_every_time'])}."]
+    return out
+
+
+def _safety(t: dict) -> list:
+    return [f"Over {t['trials']} trials of this run (the sensing Monte Carlo's goals and the "
+            f"active recognitions): {t['contacts']} contacts (goal 0: "
+            f"{_met(t['met']['no_contact'])}), {t['halts']} halts (goal 0: "
+            f"{_met(t['met']['no_halt'])})."]
+
+
+SECTIONS = (("control", "Control loop", _control), ("simulator", "Simulator", _simulator),
+            ("sensing", "Sensing", _sensing), ("stability", "Stability", _stability),
+            ("recognition", "Recognition", _recognition),
+            ("active_recognition", "Active recognition", _active),
+            ("safety", "Safety", _safety))
+
+
+def markdown(results: dict) -> str:
+    m = results["machine"]
+    lines = ["# Benchmarks", "",
+             f"Written by `{results['command']}` (benchmarks/bench.py) on {m['date']}, commit "
+             f"{m['commit']}, in {results['total_seconds'] / 60:.1f} min: {m['cpu']}, "
+             f"{m['cores']} cores, Python {m['python']}, rclpy {m['rclpy']}, pybullet "
+             f"{m['pybullet']}, numpy {m['numpy']} ({m['system']}). The trials ran on a "
+             f"{results['trials_on']}. The machines are shared: every figure is a "
+             "distribution or a ratio taken in the same run. The figures, and every trial "
+             "behind the tables, are in benchmarks/results.json.", ""]
+    sizes, asked = results["sizes"], results["asked"]
+    short = [f"{k} {sizes[k]:g} of {v:g}" for k, v in asked.items() if sizes[k] < v]
+    if short:
+        lines += [f"This run used smaller n than the goals ask ({'; '.join(short)}): "
+                  "`make bench` keeps to 20 minutes on this 2-core machine; `BENCH_ARGS="
+                  "\"--asked --scheduler tcp://HOST:PORT\"` runs them at the n asked, on a "
+                  "Dask cluster.", ""]
+    tables = results["tables"]
+    for key, title, render in SECTIONS:
+        lines += [f"## {title}", ""]
+        if key not in tables:
+            lines += ["Not run in this bench (`--tables`).", ""]
+            continue
+        t = tables[key]
+        if "error" in t:
+            lines += [f"**Failed in this run**: {t['error']}", ""]
+            continue
+        lines += render(t)
+        seconds = results["seconds"].get(key)
+        lines += ["", f"Rerun: `{t['command']}`" + (f" ({seconds:.0f} s here)."
+                                                   if seconds else "."), ""]
+    return "\n".join(lines) + "\n"

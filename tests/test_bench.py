@@ -1,0 +1,105 @@
+"""`make bench` (benchmarks/bench.py): its results keep every table's keys, its trials give
+the same figures on a Dask cluster as on the local pool, and its report says where a goal
+is missed."""
+
+import concurrent.futures
+import json
+import os
+import sys
+from pathlib import Path
+
+import pytest
+
+BENCHMARKS = Path(__file__).resolve().parents[1] / "benchmarks"
+sys.path.insert(0, str(BENCHMARKS))
+
+import bench  # noqa: E402
+import bench_report  # noqa: E402
+import recognition_benchmark  # noqa: E402
+
+RESULTS = BENCHMARKS / "results.json"
+
+
+def test_every_table_has_its_keys_in_the_results_of_the_last_bench():
+    """benchmarks/results.json, written by the last `make bench`, has every table the
+    bench runs with the keys its report reads: a table dropped or renamed fails here."""
+    assert set(bench.TABLE_KEYS) == set(bench.TABLES) | {"safety"}
+    results = json.loads(RESULTS.read_text())
+    assert {"machine", "sizes", "tables", "seconds", "command", "total_seconds"} <= set(results)
+    assert {"cpu", "cores", "python", "rclpy", "pybullet", "date", "commit"} <= set(
+        results["machine"])
+    for table, keys in bench.TABLE_KEYS.items():
+        assert table in results["tables"], f"results.json has no table {table!r}"
+        missing = set(keys) - set(results["tables"][table])
+        assert not missing, f"table {table!r} lacks {sorted(missing)}"
+        assert all(isinstance(v, bool) for v in results["tables"][table]["met"].values())
+
+
+def test_the_report_of_the_last_results_renders_every_table_and_names_misses():
+    """docs/benchmarks.md is rendered from results.json: every section, its rerun command,
+    and a goal missed said as missed (the results carry at least one: the floor)."""
+    results = json.loads(RESULTS.read_text())
+    text = bench_report.markdown(results)
+    for _, title, _ in bench_report.SECTIONS:
+        assert f"## {title}" in text
+    assert text.count("Rerun: `") == len(bench_report.SECTIONS)
+    missed = sum(not v for t in results["tables"].values() for v in t["met"].values())
+    assert (text.count("**missed**") > 0) == (missed > 0)
+    docs = Path(__file__).resolve().parents[1] / "docs" / "benchmarks.md"
+    assert docs.read_text() == text, "docs/benchmarks.md is not the report of results.json"
+
+
+@pytest.mark.slow
+def test_trials_on_a_local_dask_cluster_give_the_figures_of_the_local_pool(monkeypatch):
+    """The recognition rates of six seeded cases, through the concurrent.futures interface
+    of a Dask LocalCluster on loopback and of a local process pool: the same figures."""
+    from distributed import Client, LocalCluster
+
+    monkeypatch.setenv("PYTHONPATH", f"{BENCHMARKS}{os.pathsep}"
+                                     f"{os.environ.get('PYTHONPATH', '')}")
+    seeds = range(6)
+    with concurrent.futures.ProcessPoolExecutor(2) as pool:
+        local = bench.Context(True, pool, "pool").map(recognition_benchmark.rates_case, seeds)
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
+                      dashboard_address=None) as cluster, Client(cluster) as client:
+        assert cluster.scheduler_address.startswith("tcp://127.0.0.1:")
+        remote = bench.Context(True, client.get_executor(), "dask").map(
+            recognition_benchmark.rates_case, seeds)
+    assert remote == local
+    assert recognition_benchmark.summarise_rates(remote) == \
+        recognition_benchmark.summarise_rates(local)
+
+
+def test_a_rate_search_holds_the_highest_rate_that_passes_its_probe_and_its_hold(monkeypatch):
+    """Rates highest first, each probed; the first that passes its probe is held for the
+    whole time, and if that misses the next lower one is held without a probe; at most
+    two holds, then no rate is held."""
+    calls = []
+
+    def fake_rate(setup, hz, seconds, misses_at=(1000, 500, (200, 60.0))):
+        calls.append((hz, seconds))
+        missed = 1 if hz in misses_at or (hz, seconds) in misses_at else 0
+        return {"hz": hz, "missed": missed, "n": int(hz * seconds)}
+
+    class NoSetup:
+        closed = 0
+
+        def __init__(self, *args):
+            pass
+
+        def close(self):
+            NoSetup.closed += 1
+
+    monkeypatch.setattr(bench.control_latency, "measure_rate", fake_rate)
+    monkeypatch.setattr(bench.control_latency, "Setup", NoSetup)
+    ctx = bench.Context(False, None, "none")
+    held, tried = bench.search_rate(ctx, False, "events", False)
+    assert held == 100 and NoSetup.closed == 1
+    assert calls == [(1000, 3.0), (500, 3.0), (200, 3.0), (200, 60.0), (100, 60.0)]
+    assert [t["missed"] for t in tried] == [1, 1, 0, 1, 0]
+    calls.clear()
+    monkeypatch.setattr(bench.control_latency, "measure_rate",
+                        lambda setup, hz, seconds: fake_rate(setup, hz, seconds, (
+                            1000, (500, 60.0), (200, 60.0))))
+    held, tried = bench.search_rate(ctx, False, "events", False)
+    assert held is None and calls[-2:] == [(500, 60.0), (200, 60.0)]
