@@ -24,6 +24,7 @@ processes it starts, each on a ROS_DOMAIN_ID of its own from APRIL_BENCH_DOMAIN 
 import argparse
 import concurrent.futures
 import json
+import multiprocessing
 import os
 import platform
 import subprocess
@@ -54,8 +55,8 @@ SIZES = {
              "sim_steps": 2000, "goal_repeats": 2, "monte_carlo_trials": 40,
              "identify_samples": 3000, "cost_trials": 3, "rate_cases": 1000,
              "placements": 3},
-    "quick": {"latency_samples": 100, "rate_probe_s": 0.5, "rate_hold_s": 2.0,
-              "sim_steps": 300, "goal_repeats": 1, "monte_carlo_trials": 4,
+    "quick": {"latency_samples": 80, "rate_probe_s": 0.5, "rate_hold_s": 2.0,
+              "sim_steps": 300, "goal_repeats": 1, "monte_carlo_trials": 2,
               "identify_samples": 400, "cost_trials": 1, "rate_cases": 60,
               "placements": 1},
 }
@@ -399,8 +400,15 @@ def trial_executor(jobs: int, scheduler: str | None):
 
         client = Client(scheduler)
         return client.get_executor(), client, f"Dask cluster {scheduler}"
-    return (concurrent.futures.ProcessPoolExecutor(jobs), None,
-            f"local process pool of {jobs}")
+    return local_pool(jobs), None, f"local process pool of {jobs}"
+
+
+def local_pool(jobs: int) -> concurrent.futures.ProcessPoolExecutor:
+    """A process pool whose workers are spawned, not forked: a fork of this process after
+    rclpy's and DDS's threads started (the control table) can inherit a lock one of them
+    held and hang (seen: a worker stuck in numpy's eigvalsh)."""
+    return concurrent.futures.ProcessPoolExecutor(
+        jobs, mp_context=multiprocessing.get_context("spawn"))
 
 
 def run(tables, quick: bool, executor, where: str, report=print, asked: bool = False) -> dict:

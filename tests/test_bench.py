@@ -2,7 +2,6 @@
 the same figures on a Dask cluster as on the local pool, and its report says where a goal
 is missed."""
 
-import concurrent.futures
 import json
 import os
 import sys
@@ -58,7 +57,7 @@ def test_trials_on_a_local_dask_cluster_give_the_figures_of_the_local_pool(monke
     monkeypatch.setenv("PYTHONPATH", f"{BENCHMARKS}{os.pathsep}"
                                      f"{os.environ.get('PYTHONPATH', '')}")
     seeds = range(6)
-    with concurrent.futures.ProcessPoolExecutor(2) as pool:
+    with bench.local_pool(2) as pool:
         local = bench.Context(True, pool, "pool").map(recognition_benchmark.rates_case, seeds)
     with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
                       dashboard_address=None) as cluster, Client(cluster) as client:
