@@ -44,7 +44,8 @@ def _control(t: dict) -> list:
     for r in t["rates"]:
         tried = "; ".join(f"{x['hz']}: {x['missed']} of {x['n']} over {x['seconds']:g} s"
                           for x in r["tried"])
-        held = f"{r['held_hz']} Hz" if r["held_hz"] else "none of them"
+        held = (f"{r['held_hz']} Hz" if r["held_hz"] else
+                f"none held for {max(x['seconds'] for x in r['tried']):g} s")
         goal = ""
         if r["node"] == "controller":
             goal = f"{goals[r['where']]} Hz: {_met((r['held_hz'] or 0) >= goals[r['where']])}"
