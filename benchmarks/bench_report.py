@@ -9,6 +9,11 @@ def _f(value, digits: int = 2, scale: float = 1.0) -> str:
     return f"{value * scale:.{digits}f}"
 
 
+def _head(columns: str) -> list:
+    """A markdown table's header row ``columns`` and the rule under it."""
+    return [columns, "|" + "---|" * (columns.count("|") - 1)]
+
+
 def _met(flag) -> str:
     return "met" if flag else "**missed**"
 
@@ -24,8 +29,7 @@ def _control(t: dict) -> list:
     out = ["Range to correction: the six ranges of a sample published, the correction "
            "stamped with it received (ms); the relay (six ranges in, a zero twist out, no "
            "law) is the floor rclpy sets.", "",
-           "| where | executor | node | median | p99 | n | goal |",
-           "|---|---|---|---|---|---|---|"]
+           *_head("| where | executor | node | median | p99 | n | goal |")]
     goal = t["goals"]["p99_across_processes_ms"]
     for r in t["latency"]:
         mark = ""
@@ -37,8 +41,7 @@ def _control(t: dict) -> list:
     out += ["", "The highest control rate held with no late correction (a correction late "
             "when the next sample is due), EventsExecutor; each rate probed first, the first "
             "that passes held for the whole time:", "",
-            "| where | node | held | tried (Hz: missed of n, over s) | goal |",
-            "|---|---|---|---|---|"]
+            *_head("| where | node | held | tried (Hz: missed of n, over s) | goal |")]
     goals = {"one process": t["goals"]["rate_one_process_hz"],
              "two processes": t["goals"]["rate_across_processes_hz"]}
     for r in t["rates"]:
@@ -57,8 +60,8 @@ def _simulator(t: dict) -> list:
     out = ["One process, EventsExecutor; lockstep with a listener on each range, synchronous "
            "closed with the compliance controller and a stamped nominal twist per step. "
            "Simulation and publishing: medians of each call (µs).", "",
-           "| control rate | mode | real-time factor | ms per step | simulation µs | "
-           "publishing µs | steps | goal |", "|---|---|---|---|---|---|---|---|"]
+           *_head("| control rate | mode | real-time factor | ms per step | simulation µs | "
+                  "publishing µs | steps | goal |")]
     for r in t["rows"]:
         goal = (f"≥ 1: {_met(r['real_time_factor'] >= 1.0)}" if r["rate_hz"] == 1000 else "")
         out.append(f"| {r['rate_hz']} Hz | {r['mode']} | {_f(r['real_time_factor'])} | "
@@ -72,8 +75,7 @@ def _sensing(t: dict) -> list:
     out = ["The same goal (the default scene's box, hypotheses 1 cm and 3 deg off, one "
            "seed): wall and simulated time (median (p95), n) and ms per simulated step; "
            "one process and three processes on the EventsExecutor.", "",
-           "| feature | where | wall s | simulated s | ms per step | succeeded | goal |",
-           "|---|---|---|---|---|---|---|"]
+           *_head("| feature | where | wall s | simulated s | ms per step | succeeded | goal |")]
     for r in t["timing"]:
         goal = ""
         if r["where"] == "one process" and r["kind"] in goals:
@@ -85,9 +87,9 @@ def _sensing(t: dict) -> list:
             "random directions, a new simulator seed each): mean NEES of the bound "
             "components against the chi-square 95 % bounds for that many trials; errors "
             "(rms) beside the predicted standard deviations (rms).", "",
-            "| feature | trials | sensed | mean NEES (dof) | 95 % bounds | position rms mm | "
-            "angle rms mrad | predicted std (rms) | contacts | failures | wall s | goal |",
-            "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+            *_head("| feature | trials | sensed | mean NEES (dof) | 95 % bounds | position "
+                   "rms mm | angle rms mrad | predicted std (rms) | contacts | failures | "
+                   "wall s | goal |")]
     for name, s in t["monte_carlo"].items():
         bounds = s["nees_bounds_95"]
         inside = bounds is not None and bounds[0] <= s["mean_nees"] <= bounds[1]
@@ -108,9 +110,8 @@ def _stability(t: dict) -> list:
            "simulated cell (least squares, the paper's method, and output error), and the "
            "plant as the simulator builds it; observed: closed-loop runs, the gain bisected "
            "between converging and diverging, from a large and a small setpoint step.", "",
-           "| location | gain | Table 1 | identified LS | identified OE | as built | "
-           "observed (large step) | observed (small step) | goal |",
-           "|---|---|---|---|---|---|---|---|---|"]
+           *_head("| location | gain | Table 1 | identified LS | identified OE | as built | "
+                  "observed (large step) | observed (small step) | goal |")]
     for r in t["rows"]:
         met = t["met"][f"{r['location']}_{r['gain']}"]
         out.append(f"| {r['location']} | {r['gain']} | {_f(r['table_1'], 4)} | "
@@ -128,8 +129,8 @@ def _stability(t: dict) -> list:
 def _recognition(t: dict) -> list:
     out = ["Cost against library size and sensed features (some spurious): one core, "
            "median (p95) over the trials.", "",
-           "| models | features | spurious | trials | seconds | nodes expanded | true top |",
-           "|---|---|---|---|---|---|---|"]
+           *_head("| models | features | spurious | trials | seconds | nodes expanded | "
+                  "true top |")]
     for r in t["cost"]:
         out.append(f"| {r['models']} | {r['features']} | {r['spurious']} | {r['trials']} | "
                    f"{_f(r['seconds_median'], 4)} ({_f(r['seconds_p95'], 4)}) | "
@@ -139,7 +140,7 @@ def _recognition(t: dict) -> list:
     g = t["goals"]
     out += ["", f"Over {r['cases']} synthetic cases (a random model of models.yaml at a "
             "random pose, 1 to all of its faces but the base, up to one spurious plane):", "",
-            "| figure | value | goal |", "|---|---|---|",
+            *_head("| figure | value | goal |"),
             f"| true model top | {_f(r['top_rate'], 3)} | |",
             f"| top, with every face but the base ({r['cases_with_every_face_but_the_base']}"
             f" cases) | {_f(r['top_rate_with_every_face_but_the_base'], 3)} | ≥ "
@@ -157,8 +158,8 @@ def _active(t: dict) -> list:
     out = ["Without ROS (april_bringup.active.recognize_offline, the runner the Recognize "
            "server drives, on the simulated cell): the same random placements of the "
            "confusable models for each way of choosing the next feature.", "",
-           "| choice | recognitions | right object | features sensed | wall s | simulated s "
-           "| models |", "|---|---|---|---|---|---|---|"]
+           *_head("| choice | recognitions | right object | features sensed | wall s | "
+                  "simulated s | models |")]
     for s in t["summary"]:
         models = ", ".join(f"{m} {n}" for m, n in s["by_model"].items())
         out.append(f"| {s['choice']} | {s['n']} | {_f(s['right_rate'], 3)} | "

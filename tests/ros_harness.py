@@ -23,16 +23,15 @@ import pytest
 import rclpy
 from domain_coordinator import domain_id as reserve_domain_id
 from rclpy.context import Context
-from rclpy.executors import Executor, MultiThreadedExecutor, SingleThreadedExecutor
-from rclpy.experimental import EventsExecutor
+from rclpy.executors import Executor, MultiThreadedExecutor
 from rclpy.node import Node
 
 from april_cli import rosenv
+from april_ros.run_node import EXECUTORS
 
 #: The executors every node test runs under: rclpy's default and the EventsExecutor the
 #: cell runs on (rclpy.experimental, 3x cheaper per message).
 SPIN_EXECUTORS = ("single", "events")
-EXECUTORS = {"single": SingleThreadedExecutor, "events": EventsExecutor}
 
 #: How long teardown waits for the spin thread and running callbacks, s.
 TEARDOWN_TIMEOUT = 5.0

@@ -256,6 +256,16 @@ RECOGNIZED, BUDGET_SPENT, NOTHING_DISCRIMINATES, NO_HYPOTHESIS = (
     "no hypothesis")
 
 
+def _candidate(h, target, gain: float, why: str) -> Candidate:
+    """Hypothesis ``h``'s ``target`` as the candidate to sense, at the place ``h``
+    predicts it (world) with that prediction's covariance; its reason names the feature
+    and goes on with ``why``."""
+    x, cov = predicted(h.x, h.cov, target.frame)
+    reason = f"{sp.KIND_NAMES[target.kind]} {target.label} of {h.model}{why}"
+    return Candidate(h.model, target.feature, target.label, target.kind, x, cov,
+                     target.length, gain, reason)
+
+
 class ActiveRecognition:
     """One recognition: the features sensed, the goals that failed, the next decision.
 
@@ -508,18 +518,14 @@ class ActiveRecognition:
         if best is None:
             return None
         k, target = best
-        h = hyps[k]
-        x, cov = predicted(h.x, h.cov, target.frame)
         others = [f"{hyps[i].model} ({p[i]:.2f})" for i in range(1, min(len(hyps), 4))]
-        reason = (f"{sp.KIND_NAMES[target.kind]} {target.label} of {h.model} "
-                  f"(probability {p[k]:.2f}) tells apart the {len(hyps)} hypotheses best "
+        reason = (f" (probability {p[k]:.2f}) tells apart the {len(hyps)} hypotheses best "
                   f"for its cost: "
                   f"the bound on confusing them falls from {before:.3f} to "
                   f"{best_after:.3f}; the best's rivals {', '.join(others) or 'none'}")
         if worst is not None and best_after > 0:
             reason += f"; least told apart: {hyps[worst[0]].model} and {hyps[worst[1]].model}"
-        return Candidate(h.model, target.feature, target.label, target.kind, x, cov,
-                         target.length, before - best_after, reason)
+        return _candidate(hyps[k], target, before - best_after, reason)
 
     def baseline(self):
         """The next candidate by the ``fixed`` or the ``random`` choice, or None when
@@ -529,12 +535,9 @@ class ActiveRecognition:
             return None
         k, target = (found[0] if self.choice == "fixed"
                      else found[int(self._rng.integers(len(found)))])
-        h = self.hypotheses[k]
-        x, cov = predicted(h.x, h.cov, target.frame)
-        reason = (f"{sp.KIND_NAMES[target.kind]} {target.label} of {h.model} "
-                  f"(probability {self.probabilities[k]:.2f}): the {self.choice} choice")
-        return Candidate(h.model, target.feature, target.label, target.kind, x, cov,
-                         target.length, 0.0, reason)
+        return _candidate(self.hypotheses[k], target, 0.0,
+                          f" (probability {self.probabilities[k]:.2f}): the {self.choice} "
+                          "choice")
 
     def locating(self):
         """The best hypothesis's candidate that carries the most information on its
@@ -544,18 +547,14 @@ class ActiveRecognition:
         for k, target in self.candidates():
             if k != 0:
                 continue
-            x, cov = predicted(h.x, h.cov, target.frame)
-            gain = _information(target.kind, cov)
-            if gain / COST[target.kind] > best_gain / COST[best[0].kind if best else sp.PLANE]:
-                best, best_gain = (target, x, cov), gain
+            gain = _information(target.kind, predicted(h.x, h.cov, target.frame)[1])
+            if gain / COST[target.kind] > best_gain / COST[best.kind if best else sp.PLANE]:
+                best, best_gain = target, gain
         if best is None:
             return None
-        target, x, cov = best
-        reason = (f"{sp.KIND_NAMES[target.kind]} {target.label} of {h.model}, the one "
-                  f"hypothesis left: it narrows the location most ({best_gain:.2f} nats); "
-                  f"now {self._precision_text(h)}")
-        return Candidate(h.model, target.feature, target.label, target.kind, x, cov,
-                         target.length, best_gain, reason)
+        return _candidate(h, best, best_gain,
+                          f", the one hypothesis left: it narrows the location most "
+                          f"({best_gain:.2f} nats); now {self._precision_text(h)}")
 
     def _precision_text(self, hyp) -> str:
         std = np.sqrt(np.clip(np.diag(hyp.cov), 0.0, None))
