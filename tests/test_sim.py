@@ -19,6 +19,7 @@ from april_description import names, puma560
 from april_description.config_file import ConfigError
 from april_description.models import load_models
 from april_sim import simulation as sim_states
+from april_sim.world import WORLD_GROUP
 
 
 @pytest.fixture
@@ -59,6 +60,58 @@ def test_pybullet_urdf_frames_match_the_dh_product(sims):
                                        sim.tool_pose(q) @ sensor.mount, atol=1e-6)
 
 
+def bullet_cast(world, origins, directions, length):
+    """pybullet's rayTestBatch on the table and the objects (not the robot): distances (inf
+    for none), the body."""
+    hits = []
+    for start in range(0, len(origins), 1000):
+        hits += pybullet.rayTestBatch(origins[start:start + 1000],
+                                      (origins + directions * length)[start:start + 1000],
+                                      collisionFilterMask=WORLD_GROUP,
+                                      physicsClientId=world.client)
+    bodies = np.array([h[0] for h in hits])
+    return np.where(bodies >= 0, np.array([h[2] for h in hits]) * length, np.inf), bodies
+
+
+def test_the_numpy_ray_cast_agrees_with_pybullets_on_the_objects(sims):
+    """6,000 rays (5,400 from outside every body), aimed near the default scene's objects: where
+    pybullet's rayTestBatch hits an object the numpy cast hits that object at the same
+    distance (1e-9 m); where pybullet sees the table (a box with a collision margin: off
+    by up to mm at grazing incidence) the numpy cast does too on 99 %, within 1e-6 m on
+    95 %; where pybullet sees nothing so does the numpy cast but for under 1 % (the table's
+    edges); each cast's reflectance is its body's."""
+    sim = sims()
+    world, rng = sim.world, np.random.default_rng(11)
+    targets = np.concatenate([obj.pose[:3, 3] + [0, 0, 0.03] + rng.uniform(-0.1, 0.1, (2000, 3))
+                              for obj in sim.scene.objects])
+    origins = targets + rng.normal(0.0, 0.15, targets.shape)
+    outside = np.ones(len(origins), bool)
+    for body in np.unique(world.sensed.bodies):
+        corners = world.sensed.triangles[world.sensed.bodies == body].reshape(-1, 3)
+        outside &= ~np.all((origins > corners.min(axis=0) - 1e-3)
+                           & (origins < corners.max(axis=0) + 1e-3), axis=1)
+    origins, targets = origins[outside], targets[outside]
+    directions = (targets - origins) / np.linalg.norm(targets - origins, axis=1)[:, None]
+    dist, cos, reflectance, bodies = world.cast(origins, directions, 0.4)
+    expected, expected_bodies = bullet_cast(world, origins, directions, 0.4)
+    on_object = (expected_bodies >= 0) & (expected_bodies != world.table)
+    assert on_object.sum() > 500
+    np.testing.assert_array_equal(bodies[on_object], expected_bodies[on_object])
+    np.testing.assert_allclose(dist[on_object], expected[on_object], rtol=0, atol=1e-9)
+    on_table = expected_bodies == world.table
+    assert on_table.sum() > 500
+    agree = bodies[on_table] == world.table
+    assert agree.mean() > 0.99
+    close = np.abs(dist[on_table][agree] - expected[on_table][agree]) < 1e-6
+    assert close.mean() > 0.95
+    missed = expected_bodies < 0
+    extra = bodies[missed][bodies[missed] >= 0]             # hits pybullet does not see:
+    assert np.all(extra == world.table) and len(extra) < 0.01 * missed.sum()   # the box's
+    hit = bodies >= 0
+    assert np.all((cos[hit] > 0) & (cos[hit] <= 1)) and np.all(cos[~hit] == 0)
+    assert reflectance[hit].tolist() == [world.reflectance[b] for b in bodies[hit].tolist()]
+
+
 # --- ranges against known geometry --------------------------------------------------------------
 def test_a_plane_at_a_known_distance_and_tilt(sims, tmp_path):
     sim = sims(quiet_cell_file(tmp_path), scene_file(tmp_path))
@@ -93,18 +146,23 @@ def test_an_edge_under_the_beam(sims, tmp_path):
 
 
 def test_an_internal_sensor_sees_a_wall_between_the_fingers(sims, tmp_path):
-    """A block's side between the fingers: RC reads the distance across to it."""
+    """A block between the fingers: RC reads the distance across to the block's side."""
     block = {"name": "b", "model": "block", "x": 0.65, "y": 0.0, "yaw": np.pi / 2,
-             "reflectance": 1.0}       # 6 cm along world x, 10 cm along y
-    sim = sims(quiet_cell_file(tmp_path), scene_file(tmp_path, [block]))
-    # Tool turned a quarter about its z: the fingers close along world x, on the block's
-    # 6 cm width, fingertips 2 cm below its top (z 0.23).
+             "reflectance": 1.0}       # 6 cm along world x (0.62 to 0.68), 10 cm along y
+    cell = quiet_cell_file(tmp_path)
+    data = yaml.safe_load(cell.read_text())
+    data["gripper"]["opening"] = 0.12  # the 6 cm block fits between the fingers
+    cell.write_text(yaml.safe_dump(data))
+    sim = sims(cell, scene_file(tmp_path, [block]))
+    # Tool turned a quarter about its z: the fingers close along world x, across the
+    # block's 6 cm width, 5 mm off its middle, fingertips 2 cm below its top (z 0.23).
     quarter = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
-    rotation = LOOKING_DOWN @ quarter
-    tool = tool_at([0.65 + 0.01, 0.0, 0.23], rotation)
+    tool = tool_at([0.65 + 0.005, 0.0, 0.23], LOOKING_DOWN @ quarter)
     frame = tool @ sim.cell.sensor("rc").mount
-    wall_x = 0.65 + 0.03 if frame[0, 0] > 0 else 0.65 - 0.03
+    assert abs(frame[0, 0]) == pytest.approx(1.0)           # RC looks along world x
+    wall_x = 0.65 - 0.03 if frame[0, 0] > 0 else 0.65 + 0.03   # the side facing it
     expected = (wall_x - frame[0, 3]) / frame[0, 0]
+    assert 0.02 < expected < 0.04                            # the finger is outside
     assert sim.read_sensors(tool)["rc"].range == pytest.approx(expected, abs=5e-4)
 
 

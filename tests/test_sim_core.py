@@ -13,6 +13,7 @@ from april_description.config_file import ConfigError, share_file
 from april_description.models import load_models
 from april_sim import robot_controller as rc
 from april_sim.range_model import Reading, cone_rays, make_reading, make_readings
+from april_sim.raycast import EDGE_TOLERANCE, TriangleScene, box_triangles
 from april_sim.scene import load_scene, polygons_overlap
 from april_sim.vision import fold_half_turn, footprint_of
 
@@ -32,6 +33,83 @@ def beam(model, distances, cos=1.0, reflectance=1.0):
     n = len(weights)
     return weights, np.broadcast_to(np.asarray(distances, float), (n,)).copy(), \
         np.full(n, cos), np.full(n, reflectance)
+
+
+# --- ray cast --------------------------------------------------------------------------------
+def signed_volume(triangles) -> float:
+    return float(np.einsum("ij,ij->i", triangles[:, 0],
+                           np.cross(triangles[:, 1], triangles[:, 2])).sum() / 6.0)
+
+
+def test_box_triangles_close_the_box_wound_outwards():
+    """12 triangles whose signed volume is the box's (outward winding), each on a face."""
+    tri = box_triangles([0.3, -0.2, 0.1], [0.05, 0.1, 0.02])
+    assert tri.shape == (12, 3, 3)
+    assert signed_volume(tri) == pytest.approx(0.1 * 0.2 * 0.04, rel=1e-12)
+    on_face = np.isclose(np.abs(tri - [0.3, -0.2, 0.1]), [0.05, 0.1, 0.02]).all(axis=1)
+    assert on_face.any(axis=1).all()           # the three vertices share a face coordinate
+
+
+def test_rays_meet_the_first_front_face_at_its_distance_and_incidence():
+    """A 10 cm cube at the origin, body 7: straight down from 0.3 m meets the top at 0.25 m;
+    tilted 30 deg (from 10 cm aside) at cos 30; from beside the cube nothing; past
+    ``length`` nothing; from inside the cube nothing (its faces are hit from outside
+    only)."""
+    scene = TriangleScene(box_triangles([0, 0, 0], [0.05] * 3), np.full(12, 7))
+    tilt = np.radians(30.0)
+    origins = np.array([[0.01, 0.02, 0.3], [-0.1, 0.0, 0.3], [0.2, 0.0, 0.3],
+                        [0.0, 0.0, 0.3], [0.0, 0.0, 0.0]])
+    directions = np.array([[0, 0, -1], [np.sin(tilt), 0, -np.cos(tilt)], [0, 0, -1],
+                           [0, 0, -1], [0, 0, -1]], float)
+    lengths = [0.3, 0.3, 0.3, 0.2, 0.3]
+    for o, d, length, expected in zip(origins, directions, lengths,
+                                      [0.25, 0.25 / np.cos(tilt), np.inf, np.inf, np.inf],
+                                      strict=True):
+        dist, cos, body = scene.cast(o[None], d[None], length)
+        assert dist[0] == pytest.approx(expected, abs=1e-12)
+        if np.isfinite(expected):
+            assert body[0] == 7
+            assert cos[0] == pytest.approx(abs(d[2]), abs=1e-12)
+        else:
+            assert (body[0], cos[0]) == (-1, 0.0)
+
+
+def test_a_ray_through_the_diagonal_two_triangles_share_does_not_slip_through():
+    """The top face's two triangles share a diagonal: rays on it, and within the tolerance
+    of it, hit; a ray just outside the face's edge misses."""
+    scene = TriangleScene(box_triangles([0, 0, 0], [0.05] * 3), np.zeros(12))
+    cube = box_triangles([0, 0, 0], [0.05] * 3)
+    top = cube[np.all(cube[:, :, 2] == 0.05, axis=1)]       # the +z face's pair
+    assert len(top) == 2
+    shared = [v for v in top[0].tolist() if v in top[1].tolist()]
+    assert len(shared) == 2                                 # the diagonal
+    a, b = np.array(shared)
+    along = np.linspace(0.0, 1.0, 11)[:, None]
+    points = a + along * (b - a)
+    down = np.tile([0.0, 0.0, -1.0], (len(points), 1))
+    dist, _, body = scene.cast(points + [0, 0, 0.1], down, 0.3)
+    assert np.all(body == 0) and dist == pytest.approx(np.full(len(points), 0.1))
+    outside = np.array([[0.05 + 10 * EDGE_TOLERANCE, 0.0, 0.2],
+                        [0.05 - 10 * EDGE_TOLERANCE, 0.0, 0.2]])
+    dist, _, body = scene.cast(outside, down[:2], 0.3)
+    assert body.tolist() == [-1, 0]
+
+
+def test_the_nearest_body_along_a_ray_is_the_one_reported():
+    """Two cubes one behind the other along the ray: the near one (body 1) is hit, and
+    without it the far one (body 2) at its own distance."""
+    near = box_triangles([0, 0, 0.2], [0.02] * 3)
+    far = box_triangles([0, 0, 0.0], [0.05] * 3)
+    both = TriangleScene(np.concatenate([far, near]), np.repeat([2, 1], 12))
+    dist, _, body = both.cast([[0, 0, 0.5]], [[0, 0, -1]], 1.0)
+    assert (body[0], dist[0]) == (1, pytest.approx(0.28))
+    dist, _, body = TriangleScene(far, np.full(12, 2)).cast([[0, 0, 0.5]], [[0, 0, -1]], 1.0)
+    assert (body[0], dist[0]) == (2, pytest.approx(0.45))
+
+
+def test_a_triangle_scene_refuses_mismatched_body_ids():
+    with pytest.raises(ValueError, match="12 triangles but 3 body ids"):
+        TriangleScene(box_triangles([0, 0, 0], [1, 1, 1]), [0, 1, 2])
 
 
 # --- range model ------------------------------------------------------------------------------

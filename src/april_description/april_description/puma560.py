@@ -95,12 +95,22 @@ def link_frames(q) -> np.ndarray:
     numpy.ndarray, shape (7, 4, 4)
         ``frames[i]`` is DH frame ``i`` in ``base``; ``frames[6]`` is the flange.
     """
-    links = dh_transforms(check_joints(q))
+    q = check_joints(q)
+    key = q.tobytes()
+    if key == _last_frames[0]:      # the simulator's Jacobian at the pose it just reported
+        return _last_frames[1].copy()
+    links = dh_transforms(q)
     frames = np.empty((7, 4, 4))
     frames[0] = np.eye(4)
     for i in range(6):
         frames[i + 1] = frames[i] @ links[i]
+    _last_frames[:] = key, frames.copy()
     return frames
+
+
+#: The joints (their bytes) and frames of the last ``link_frames``: a control step asks for
+#: the frames at one configuration twice (the tool pose it reports, then the Jacobian).
+_last_frames = [b"", None]
 
 
 def forward_kinematics(q, flange_to_tool=None) -> np.ndarray:
@@ -144,7 +154,12 @@ def jacobian(q, flange_to_tool=None) -> tuple:
     tool = frames[6] if flange_to_tool is None else frames[6] @ np.asarray(flange_to_tool)
     z = frames[:6, :3, 2]
     arm = tool[:3, 3] - frames[:6, :3, 3]
-    jac = np.vstack([np.cross(z, arm).T, z.T])
+    jac = np.empty((6, 6))
+    # z_i x arm_i, row by row (numpy's cross costs more than the rest of the Jacobian).
+    jac[0] = z[:, 1] * arm[:, 2] - z[:, 2] * arm[:, 1]
+    jac[1] = z[:, 2] * arm[:, 0] - z[:, 0] * arm[:, 2]
+    jac[2] = z[:, 0] * arm[:, 1] - z[:, 1] * arm[:, 0]
+    jac[3:] = z.T
     return jac, tool
 
 

@@ -185,13 +185,16 @@ class ResolvedRate:
         """
         jac, tool = puma560.jacobian(q, self.tool_in_flange)
         rot = tool[:3, :3]
-        twist_base = np.concatenate([rot @ twist_tool[:3], rot @ twist_tool[3:]])
-        lam2 = self.limits.damping**2
-        qdot = jac.T @ np.linalg.solve(jac @ jac.T + lam2 * np.eye(6), twist_base)
-        return qdot, float(np.linalg.cond(jac))
+        twist_base = (rot @ np.reshape(twist_tool, (2, 3)).T).T.ravel()
+        # J^T (J J^T + lambda^2 I)^-1 = V diag(s / (s^2 + lambda^2)) U^T, and the condition
+        # number s_max / s_min, from one SVD.
+        u, s, vt = np.linalg.svd(jac)
+        qdot = vt.T @ (s / (s * s + self.limits.damping**2) * (u.T @ twist_base))
+        return qdot, float(s[0] / s[-1]) if s[-1] > 0 else np.inf
 
     def condition(self, q) -> float:
-        return puma560.condition(q, self.tool_in_flange)
+        """The Jacobian's condition number at ``q`` (rad), as ``joint_velocity`` gives it."""
+        return self.joint_velocity(q, ZERO_TWIST)[1]
 
     def step(self, q, qdot_previous, twist_tool) -> MotionStep:
         """Move one period towards ``twist_tool`` from ``q``.

@@ -284,9 +284,9 @@ class CellSimulation:
             The cell's positioning error in the ROS form (world axes; m^2, m rad, rad^2).
         """
         t = result.tool_reported
-        _, _, ros_cov = sp.to_pose_with_covariance(sp.matrix_to_location(t),
-                                                   self.cell.positioning_covariance)
-        return t[:3, 3].copy(), sp.rotation_to_quaternion(t[:3, :3]), ros_cov
+        # The cell's covariance was checked when the cell was loaded: not again each step.
+        return (t[:3, 3].copy(), sp.rotation_to_quaternion(t[:3, :3]),
+                sp.covariance_to_ros(t[:3, :3], self.cell.positioning_covariance))
 
     def read_sensors(self, tool: np.ndarray) -> dict:
         """All six readings at the tool pose ``tool`` (world, (4, 4))."""

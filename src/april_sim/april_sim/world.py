@@ -2,9 +2,11 @@
 
 The only module of april_sim that imports pybullet. The robot is kinematic: its joints are
 set each period from the resolved-rate integration (april_sim.robot_controller), and
-pybullet serves forward kinematics of the URDF, ray casting for the proximity sensors and
-contact detection. Objects and the table are static bodies. The robot's links are in a
-collision group the sensor rays do not see, so a sensor never reads its own finger.
+pybullet serves forward kinematics of the URDF, contact detection and rendering. Objects and
+the table are static bodies; the sensors' rays are cast against the same triangles in numpy
+(april_sim.raycast, checked against pybullet's ``rayTestBatch`` in the tests: for the six
+beams' 114 rays, 56 us a step against 220 us for ``rayTestBatch`` and reading its tuples).
+The robot's links are not among those triangles, so a sensor never reads its own finger.
 """
 
 import os
@@ -16,6 +18,7 @@ import pybullet
 
 from april_description import names
 from april_description.urdf import build_urdf
+from april_sim.raycast import TriangleScene, box_triangles
 
 ROBOT_GROUP, WORLD_GROUP = 0b10, 0b01
 
@@ -50,10 +53,13 @@ class PyBulletWorld:
         self._call = {"physicsClientId": self.client}
         self.body_names = {}
         self.reflectance = {}
+        self._triangles, self._triangle_bodies = [], []
         self._load_robot(cell)
         self._load_table(scene.table)
         for obj in scene.objects:
             self._load_object(obj, library[obj.model])
+        self.sensed = TriangleScene(np.concatenate(self._triangles),
+                                    np.concatenate(self._triangle_bodies))
 
     # -- building ----------------------------------------------------------------------------
     def _load_robot(self, cell) -> None:
@@ -75,9 +81,14 @@ class PyBulletWorld:
                                                  **self._call)
         self.joint_index = [self.link_index[f"puma_link_{i}"] for i in range(1, 7)]
 
-    def _static_body(self, name, collision, visual, position, orientation, reflectance):
+    def _static_body(self, name, collision, visual, position, orientation, reflectance,
+                     triangles):
+        """A static body; ``triangles`` (k, 3, 3) are its surface in world (m), wound
+        counter-clockwise seen from outside, for the rays (april_sim.raycast)."""
         body = pybullet.createMultiBody(0.0, collision, visual, position, orientation,
                                         **self._call)
+        self._triangles.append(triangles)
+        self._triangle_bodies.append(np.full(len(triangles), body))
         pybullet.setCollisionFilterGroupMask(body, -1, WORLD_GROUP, ROBOT_GROUP | WORLD_GROUP,
                                              **self._call)
         self.body_names[body] = name
@@ -96,7 +107,7 @@ class PyBulletWorld:
                                             rgbaColor=[0.45, 0.35, 0.25, 1], **self._call)
         centre = [table.centre[0], table.centre[1], table.height - table.thickness / 2]
         self.table = self._static_body("table", collision, visual, centre, [0, 0, 0, 1],
-                                       table.reflectance)
+                                       table.reflectance, box_triangles(centre, half))
 
     def _load_object(self, obj, model) -> None:
         vertices = model.vertices.tolist()
@@ -108,14 +119,16 @@ class PyBulletWorld:
                                             indices=indices, rgbaColor=[0.2, 0.5, 0.8, 1],
                                             **self._call)
         quaternion = pybullet.getQuaternionFromEuler([0.0, 0.0, obj.yaw], **self._call)
+        in_world = model.vertices[model.triangles] @ obj.pose[:3, :3].T + obj.pose[:3, 3]
         self._static_body(obj.name, collision, visual, obj.pose[:3, 3].tolist(), quaternion,
-                          obj.reflectance)
+                          obj.reflectance, in_world)
 
     # -- state -------------------------------------------------------------------------------
     def set_joints(self, q) -> None:
         """Put the robot at joint positions ``q`` (rad), shape (6,)."""
-        for j, qj in zip(self.joint_index, q, strict=True):
-            pybullet.resetJointState(self.robot, j, float(qj), **self._call)
+        pybullet.resetJointStatesMultiDof(self.robot, self.joint_index,
+                                          [[value] for value in np.asarray(q).tolist()],
+                                          **self._call)
 
     def link_pose(self, link: str) -> np.ndarray:
         """A robot link's URDF frame in world, shape (4, 4) (m)."""
@@ -135,7 +148,8 @@ class PyBulletWorld:
 
     # -- sensing -----------------------------------------------------------------------------
     def cast(self, origins: np.ndarray, directions: np.ndarray, length: float) -> tuple:
-        """Trace rays against the table and the objects (never the robot).
+        """Trace rays against the table and the objects (never the robot), in numpy
+        (april_sim.raycast) on the triangles pybullet holds.
 
         Parameters
         ----------
@@ -155,20 +169,9 @@ class PyBulletWorld:
         bodies : numpy.ndarray, shape (n,)
             pybullet id of the body hit, -1 for none.
         """
-        ends = origins + directions * length
-        hits = []
-        # Arrays go to pybullet as they are: a .tolist() first cost more than the rays.
-        for start in range(0, len(origins), pybullet.MAX_RAY_INTERSECTION_BATCH_SIZE):
-            stop = start + pybullet.MAX_RAY_INTERSECTION_BATCH_SIZE
-            hits += pybullet.rayTestBatch(origins[start:stop], ends[start:stop],
-                                          collisionFilterMask=WORLD_GROUP, **self._call)
-        table = np.array([(h[0], h[2], *h[4]) for h in hits], dtype=float).reshape(-1, 5)
-        bodies = table[:, 0].astype(int)
-        hit = bodies >= 0
-        distances = np.where(hit, table[:, 1] * length, np.inf)
-        cos_incidence = np.where(hit, np.abs(np.einsum("ij,ij->i", table[:, 2:],
-                                                       directions)), 0.0)
-        reflectance = self._reflectance_of[np.where(hit, bodies, len(self._reflectance_of) - 1)]
+        distances, cos_incidence, bodies = self.sensed.cast(origins, directions, length)
+        reflectance = self._reflectance_of[np.where(bodies >= 0, bodies,
+                                                    len(self._reflectance_of) - 1)]
         return distances, cos_incidence, reflectance, bodies
 
     def contacts(self) -> list:

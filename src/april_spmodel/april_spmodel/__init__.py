@@ -97,7 +97,11 @@ from april_spmodel.locations import (
     oplus,
     point_position_jacobian,
 )
-from april_spmodel.poses import from_pose_with_covariance, to_pose_with_covariance
+from april_spmodel.poses import (
+    covariance_to_ros,
+    from_pose_with_covariance,
+    to_pose_with_covariance,
+)
 from april_spmodel.rotations import (
     angles_to_rotation,
     quaternion_to_rotation,
@@ -123,7 +127,7 @@ __all__ = [
     "SINGULAR_COS", "VERTEX", "angle_between_edge_and_plane", "angle_between_edges",
     "angle_between_planes",
     "angles_to_rotation", "binding_matrix", "bound_error", "check_array", "check_covariance",
-    "check_location", "check_not_singular", "differential_jacobian",
+    "check_location", "check_not_singular", "covariance_to_ros", "differential_jacobian",
     "distance_between_parallel_edges", "distance_between_parallel_planes",
     "distance_between_points", "distance_from_line", "distance_from_plane", "edge_from_points",
     "edge_jacobians", "edge_length", "ekf_fuse", "frame_from_point_pair",

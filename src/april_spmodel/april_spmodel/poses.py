@@ -7,6 +7,8 @@ Cov(e) A^T`` with ``A = diag(R, R)``: a linear, exact and invertible map. Pure n
 message packages are the nodes' business (april_ros.messages fills the messages).
 """
 
+import math
+
 import numpy as np
 
 from april_spmodel.rotations import (
@@ -23,6 +25,28 @@ def _rotation_blocks(r: np.ndarray) -> np.ndarray:
     a[:3, :3] = r
     a[3:, 3:] = r
     return a
+
+
+def covariance_to_ros(rotation, cov) -> np.ndarray:
+    """``A Cov(e) A^T``, ``A = diag(R, R)``: the ROS form of a covariance of a frame's
+    differential location, without the checks of ``to_pose_with_covariance`` (for a
+    covariance already checked, as the cell's positioning error a driver reports every
+    period).
+
+    Parameters
+    ----------
+    rotation : ndarray, shape (3, 3)
+        The frame's rotation R in the header frame W.
+    cov : ndarray, shape (6, 6)
+        Cov(e) in the frame's own axes (m^2, m rad, rad^2).
+
+    Returns
+    -------
+    ndarray, shape (6, 6)
+        In W's fixed axes.
+    """
+    a = _rotation_blocks(rotation)
+    return a @ cov @ a.T
 
 
 def to_pose_with_covariance(x, cov):
@@ -48,8 +72,7 @@ def to_pose_with_covariance(x, cov):
     x = check_location(x, "x")
     cov = check_covariance(cov, "cov")
     r = angles_to_rotation(x[3:])
-    a = _rotation_blocks(r)
-    return x[:3].copy(), rotation_to_quaternion(r), a @ cov @ a.T
+    return x[:3].copy(), rotation_to_quaternion(r), covariance_to_ros(r, cov)
 
 
 def from_pose_with_covariance(position, quaternion, ros_covariance):
@@ -70,7 +93,7 @@ def from_pose_with_covariance(position, quaternion, ros_covariance):
     """
     p = check_array(position, (3,), "position")
     q = check_array(quaternion, (4,), "quaternion")
-    norm = float(np.linalg.norm(q))
+    norm = math.sqrt(float(q @ q))
     if abs(norm - 1.0) > 1e-3:
         raise ValueError(f"quaternion {q} is not a unit quaternion (norm {norm:.6g})")
     c = np.asarray(ros_covariance, dtype=float)

@@ -10,6 +10,8 @@ Rx(psi)`` (rad), the same as URDF's ``rpy = (psi, theta, phi)``. Quaternions are
 the angle, the log map of SO(3); ``rotation_vector_to_matrix`` is its exp map.
 """
 
+import math
+
 import numpy as np
 
 
@@ -26,6 +28,13 @@ def skew(v) -> np.ndarray:
 def angles_to_rotation(angles) -> np.ndarray:
     """``Rz(phi) Ry(theta) Rx(psi)`` of ``angles = (psi, theta, phi)``, (..., 3) -> (..., 3, 3)."""
     a = np.asarray(angles, dtype=float)
+    if a.shape == (3,):             # one rotation: in floats, five times faster than arrays
+        cx, sx = math.cos(a[0]), math.sin(a[0])
+        cy, sy = math.cos(a[1]), math.sin(a[1])
+        cz, sz = math.cos(a[2]), math.sin(a[2])
+        return np.array([[cz * cy, cz * sy * sx - sz * cx, cz * sy * cx + sz * sx],
+                         [sz * cy, sz * sy * sx + cz * cx, sz * sy * cx - cz * sx],
+                         [-sy, cy * sx, cy * cx]])
     cx, sx = np.cos(a[..., 0]), np.sin(a[..., 0])
     cy, sy = np.cos(a[..., 1]), np.sin(a[..., 1])
     cz, sz = np.cos(a[..., 2]), np.sin(a[..., 2])
@@ -48,6 +57,12 @@ def rotation_to_angles(r) -> np.ndarray:
     At pitch +-90 deg (gimbal lock) psi is set to 0 and phi carries the rotation.
     """
     r = np.asarray(r, dtype=float)
+    if r.shape == (3, 3):           # one rotation: in floats
+        (r00, r01, _), (r10, r11, _), (r20, r21, r22) = r.tolist()
+        cy = math.hypot(r00, r10)
+        if cy < 1e-12:
+            return np.array([0.0, math.atan2(-r20, cy), math.atan2(-r01, r11)])
+        return np.array([math.atan2(r21, r22), math.atan2(-r20, cy), math.atan2(r10, r00)])
     cy = np.hypot(r[..., 0, 0], r[..., 1, 0])
     theta = np.arctan2(-r[..., 2, 0], cy)
     locked = cy < 1e-12
@@ -59,28 +74,27 @@ def rotation_to_angles(r) -> np.ndarray:
 
 def rotation_to_quaternion(r) -> np.ndarray:
     """Unit quaternion ``(qx, qy, qz, qw)`` of a rotation matrix (qw >= 0)."""
-    r = np.asarray(r, dtype=float)
-    trace = np.trace(r)
+    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = np.asarray(r, dtype=float).tolist()
+    trace = r00 + r11 + r22
     if trace > 0.0:
-        s = 2.0 * np.sqrt(1.0 + trace)
-        q = [(r[2, 1] - r[1, 2]) / s, (r[0, 2] - r[2, 0]) / s, (r[1, 0] - r[0, 1]) / s, s / 4]
-    elif r[0, 0] > r[1, 1] and r[0, 0] > r[2, 2]:
-        s = 2.0 * np.sqrt(1.0 + r[0, 0] - r[1, 1] - r[2, 2])
-        q = [s / 4, (r[0, 1] + r[1, 0]) / s, (r[0, 2] + r[2, 0]) / s, (r[2, 1] - r[1, 2]) / s]
-    elif r[1, 1] > r[2, 2]:
-        s = 2.0 * np.sqrt(1.0 + r[1, 1] - r[0, 0] - r[2, 2])
-        q = [(r[0, 1] + r[1, 0]) / s, s / 4, (r[1, 2] + r[2, 1]) / s, (r[0, 2] - r[2, 0]) / s]
+        s = 2.0 * math.sqrt(1.0 + trace)
+        q = [(r21 - r12) / s, (r02 - r20) / s, (r10 - r01) / s, s / 4]
+    elif r00 > r11 and r00 > r22:
+        s = 2.0 * math.sqrt(1.0 + r00 - r11 - r22)
+        q = [s / 4, (r01 + r10) / s, (r02 + r20) / s, (r21 - r12) / s]
+    elif r11 > r22:
+        s = 2.0 * math.sqrt(1.0 + r11 - r00 - r22)
+        q = [(r01 + r10) / s, s / 4, (r12 + r21) / s, (r02 - r20) / s]
     else:
-        s = 2.0 * np.sqrt(1.0 + r[2, 2] - r[0, 0] - r[1, 1])
-        q = [(r[0, 2] + r[2, 0]) / s, (r[1, 2] + r[2, 1]) / s, s / 4, (r[1, 0] - r[0, 1]) / s]
-    q = np.array(q)
-    q /= np.linalg.norm(q)
-    return -q if q[3] < 0 else q
+        s = 2.0 * math.sqrt(1.0 + r22 - r00 - r11)
+        q = [(r02 + r20) / s, (r12 + r21) / s, s / 4, (r10 - r01) / s]
+    norm = math.sqrt(sum(v * v for v in q))
+    return np.array([v / norm for v in q] if q[3] >= 0 else [-v / norm for v in q])
 
 
 def quaternion_to_rotation(q) -> np.ndarray:
     """Rotation matrix of a unit quaternion ``(qx, qy, qz, qw)``."""
-    x, y, z, w = np.asarray(q, dtype=float)
+    x, y, z, w = np.asarray(q, dtype=float).tolist()
     return np.array([
         [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
         [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
@@ -132,9 +146,13 @@ def rotation_vector_to_matrix(w) -> np.ndarray:
     -------
     ndarray, shape (3, 3)
     """
-    w = np.asarray(w, dtype=float)
-    angle = float(np.linalg.norm(w))
+    x, y, z = np.asarray(w, dtype=float).tolist()
+    angle = math.sqrt(x * x + y * y + z * z)
     if angle < 1e-12:
         return np.eye(3)
-    k = skew(w / angle)
-    return np.eye(3) + np.sin(angle) * k + (1.0 - np.cos(angle)) * (k @ k)
+    x, y, z = x / angle, y / angle, z / angle
+    # I + sin K + (1 - cos) K^2 with K = [k]x and K^2 = k k^T - I, in floats.
+    s, c = math.sin(angle), 1.0 - math.cos(angle)
+    return np.array([[1.0 + c * (x * x - 1.0), c * x * y - s * z, c * x * z + s * y],
+                     [c * x * y + s * z, 1.0 + c * (y * y - 1.0), c * y * z - s * x],
+                     [c * x * z - s * y, c * y * z + s * x, 1.0 + c * (z * z - 1.0)]])

@@ -32,7 +32,7 @@ def check_array(value, shape_tail: tuple, name: str, batch: bool = False) -> np.
         expected = str(shape_tail)
     if not ok:
         raise ValueError(f"{name} must have shape {expected}, got {arr.shape}")
-    if not np.all(np.isfinite(arr)):
+    if not np.isfinite(arr).all():
         raise ValueError(f"{name} has a NaN or infinite value: {arr}")
     return arr
 
@@ -70,12 +70,12 @@ def check_covariance(cov, name: str = "covariance", size: int = 6) -> np.ndarray
     c = check_array(cov, (size, size), name)
     if c.size == 0:
         return c
-    tolerance = COVARIANCE_TOLERANCE * float(np.max(np.abs(c)))
-    asym = float(np.max(np.abs(c - c.T)))
+    tolerance = COVARIANCE_TOLERANCE * float(np.abs(c).max())
+    asym = float(np.abs(c - c.T).max())
     if asym > tolerance:
         raise ValueError(f"{name} is not symmetric (largest |C - C^T| = {asym:.3g})")
     symmetric = 0.5 * (c + c.T)
-    lowest = float(np.min(np.linalg.eigvalsh(symmetric)))
+    lowest = float(np.linalg.eigvalsh(symmetric)[0])       # eigvalsh sorts them ascending
     if lowest < -tolerance:
         raise ValueError(
             f"{name} is not positive semi-definite (smallest eigenvalue {lowest:.3g})"
