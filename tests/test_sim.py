@@ -19,7 +19,7 @@ from april_description import names, puma560
 from april_description.config_file import ConfigError
 from april_description.models import load_models
 from april_sim import simulation as sim_states
-from april_sim.world import WORLD_GROUP
+from april_sim.world import ROBOT_GROUP, WORLD_GROUP
 
 
 @pytest.fixture
@@ -62,7 +62,13 @@ def test_pybullet_urdf_frames_match_the_dh_product(sims):
 
 def bullet_cast(world, origins, directions, length):
     """pybullet's rayTestBatch on the table and the objects (not the robot): distances (inf
-    for none), the body."""
+    for none), the body. Its rays are in collision group 1 (WORLD_GROUP), which the static
+    bodies' masks leave out in the world (they collide with the robot only): let them in."""
+    for body in world.body_names:
+        if body != world.robot:
+            pybullet.setCollisionFilterGroupMask(body, -1, WORLD_GROUP,
+                                                 WORLD_GROUP | ROBOT_GROUP,
+                                                 physicsClientId=world.client)
     hits = []
     for start in range(0, len(origins), 1000):
         hits += pybullet.rayTestBatch(origins[start:start + 1000],
@@ -230,6 +236,10 @@ def test_a_contact_stops_the_robot_and_is_counted_until_reset(sims):
     hit = results[-1]
     assert hit.state == sim_states.CONTACT and sim.contact_count == 1
     assert "touched box_1" in hit.detail
+    # The only contacts pybullet made are the robot's: the objects resting on the table
+    # are not checked against it (static bodies collide with the robot only).
+    touching = pybullet.getContactPoints(physicsClientId=sim.world.client)
+    assert touching and all(sim.world.robot in (p[1], p[2]) for p in touching)
     assert hit.contacts and hit.contacts[0].distance <= 0.0
     frozen = sim.q.copy()
     for _ in range(20):      # commands are ignored while stopped

@@ -123,6 +123,7 @@ class CellSimNode(Node):
         self.last_correction_stamp = -np.inf
         self.last_nominal_stamp = -np.inf
 
+        self._outgoing = _StepMessages(self.cell)
         self.clock_pub = self.create_publisher(Clock, names.CLOCK, 10)
         self.joint_pub = self.create_publisher(JointState, names.JOINT_STATES, 10)
         self.range_pubs = {name: self.create_publisher(Range, names.range_topic(name), 10)
@@ -286,27 +287,14 @@ class CellSimNode(Node):
 
     # -- publishing --------------------------------------------------------------------------
     def _publish(self, r) -> None:
+        out = self._outgoing
         stamp = messages.time_from_nanoseconds(r.stamp)
-        self.clock_pub.publish(Clock(clock=stamp))
-        joints = JointState(header=Header(stamp=stamp), name=list(puma560.JOINT_NAMES),
-                            position=r.q.tolist(), velocity=r.qdot.tolist())
-        self.joint_pub.publish(joints)
+        self.clock_pub.publish(out.clock_of(stamp))
+        self.joint_pub.publish(out.joints_of(stamp, r))
         for name, reading in r.ranges.items():
-            model = self.cell.sensors[name].model
-            self.range_pubs[name].publish(Range(
-                header=Header(stamp=stamp, frame_id=names.sensor_frame(name)),
-                radiation_type=Range.INFRARED, field_of_view=float(model.field_of_view),
-                min_range=float(model.min_range), max_range=float(model.max_range),
-                range=float(reading.range), variance=float(reading.variance)))
-        position, quaternion, ros_cov = self.sim.reported_pose(r)
-        self.pose_pub.publish(PoseWithCovarianceStamped(
-            header=Header(stamp=stamp, frame_id=names.WORLD_FRAME),
-            pose=messages.pose_with_covariance_msg(position, quaternion, ros_cov)))
-        self.status_pub.publish(RobotStatus(
-            header=Header(stamp=stamp, frame_id=names.TOOL_FRAME), state=r.state,
-            detail=r.detail, step=r.step, contacts=self.sim.contact_count,
-            jacobian_condition=float(r.condition), velocity_scale=float(r.velocity_scale),
-            commanded=messages.twist_msg(r.commanded), applied=messages.twist_msg(r.applied)))
+            self.range_pubs[name].publish(out.range_of(stamp, name, reading))
+        self.pose_pub.publish(out.pose_of(stamp, *self.sim.reported_pose(r)))
+        self.status_pub.publish(out.status_of(stamp, r, self.sim.contact_count))
         if self.ground_truth:
             self.true_pose_pub.publish(PoseStamped(
                 header=Header(stamp=stamp, frame_id=names.WORLD_FRAME),
@@ -331,6 +319,61 @@ class CellSimNode(Node):
     def destroy_node(self):
         self.sim.close()
         return super().destroy_node()
+
+
+class _StepMessages:
+    """The messages a step publishes, built once and refilled each step: their constant
+    fields (frames, names, the sensors' fields of view and limits) set once, which halves
+    the cost of making them (rclpy serializes a message when it is published, so the next
+    step may refill it)."""
+
+    def __init__(self, cell):
+        self.clock = Clock()
+        self.joints = JointState(header=Header(), name=list(puma560.JOINT_NAMES))
+        self.ranges = {name: Range(header=Header(frame_id=names.sensor_frame(name)),
+                                   radiation_type=Range.INFRARED,
+                                   field_of_view=float(s.model.field_of_view),
+                                   min_range=float(s.model.min_range),
+                                   max_range=float(s.model.max_range))
+                       for name, s in cell.sensors.items()}
+        self.pose = PoseWithCovarianceStamped(header=Header(frame_id=names.WORLD_FRAME))
+        self.status = RobotStatus(header=Header(frame_id=names.TOOL_FRAME))
+
+    def clock_of(self, stamp) -> Clock:
+        self.clock.clock = stamp
+        return self.clock
+
+    def joints_of(self, stamp, r) -> JointState:
+        self.joints.header.stamp = stamp
+        self.joints.position = r.q.tolist()
+        self.joints.velocity = r.qdot.tolist()
+        return self.joints
+
+    def range_of(self, stamp, name: str, reading) -> Range:
+        msg = self.ranges[name]
+        msg.header.stamp = stamp
+        msg.range, msg.variance = float(reading.range), float(reading.variance)
+        return msg
+
+    def pose_of(self, stamp, position, quaternion, ros_cov) -> PoseWithCovarianceStamped:
+        msg = self.pose
+        msg.header.stamp = stamp
+        p, q = msg.pose.pose.position, msg.pose.pose.orientation
+        p.x, p.y, p.z = position.tolist()
+        q.x, q.y, q.z, q.w = quaternion.tolist()
+        msg.pose.covariance = np.ravel(ros_cov)
+        return msg
+
+    def status_of(self, stamp, r, contacts: int) -> RobotStatus:
+        msg = self.status
+        msg.header.stamp = stamp
+        msg.state, msg.detail, msg.step, msg.contacts = r.state, r.detail, r.step, contacts
+        msg.jacobian_condition = float(r.condition)
+        msg.velocity_scale = float(r.velocity_scale)
+        for twist, v in ((msg.commanded, r.commanded), (msg.applied, r.applied)):
+            (twist.linear.x, twist.linear.y, twist.linear.z,
+             twist.angular.x, twist.angular.y, twist.angular.z) = np.asarray(v).tolist()
+        return msg
 
 
 def main(args=None) -> int:

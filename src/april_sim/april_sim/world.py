@@ -89,8 +89,10 @@ class PyBulletWorld:
                                         **self._call)
         self._triangles.append(triangles)
         self._triangle_bodies.append(np.full(len(triangles), body))
-        pybullet.setCollisionFilterGroupMask(body, -1, WORLD_GROUP, ROBOT_GROUP | WORLD_GROUP,
-                                             **self._call)
+        # Static bodies collide with the robot only: the objects standing on the table
+        # would otherwise make three mesh-box contacts each step (24 of 27 us of the
+        # contact check).
+        pybullet.setCollisionFilterGroupMask(body, -1, WORLD_GROUP, ROBOT_GROUP, **self._call)
         self.body_names[body] = name
         self.reflectance[body] = reflectance
         # By body id, and 1 (no body) last: the cast's lookup.
