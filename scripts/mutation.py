@@ -38,6 +38,7 @@ TARGETS = {
     "april_control/compliance.py": ["tests/test_control.py"],
     "april_sim/range_model.py": ["tests/test_sim_core.py"],
     "april_sim/robot_controller.py": ["tests/test_sim_core.py"],
+    "april_sim/raycast.py": ["tests/test_sim_core.py"],
     "april_spmodel/validation.py": ["tests/test_spmodel.py"],
     "april_spmodel/rotations.py": ["tests/test_spmodel.py"],
     "april_spmodel/locations.py": ["tests/test_spmodel.py"],

@@ -1,12 +1,14 @@
 """april_sim's pure core: range model, controller response, resolved rate, scenes, vision."""
 
 import dataclasses
+import warnings
 import zlib
 
 import numpy as np
 import pytest
 from file_tools import edited_copy
 
+import april_spmodel as sp
 from april_description import puma560
 from april_description.cell import load_cell
 from april_description.config_file import ConfigError, share_file
@@ -89,10 +91,13 @@ def test_a_ray_through_the_diagonal_two_triangles_share_does_not_slip_through():
     down = np.tile([0.0, 0.0, -1.0], (len(points), 1))
     dist, _, body = scene.cast(points + [0, 0, 0.1], down, 0.3)
     assert np.all(body == 0) and dist == pytest.approx(np.full(len(points), 0.1))
-    outside = np.array([[0.05 + 10 * EDGE_TOLERANCE, 0.0, 0.2],
-                        [0.05 - 10 * EDGE_TOLERANCE, 0.0, 0.2]])
-    dist, _, body = scene.cast(outside, down[:2], 0.3)
-    assert body.tolist() == [-1, 0]
+    # Beside the face's x = 0.05 edge: 1.2 tolerances out misses, half a tolerance out
+    # and ten in hit (the tolerance is a distance, m, whatever the edge's length).
+    near_edge = np.array([[0.05 + 1.2 * EDGE_TOLERANCE, 0.0, 0.2],
+                          [0.05 + 0.5 * EDGE_TOLERANCE, 0.0, 0.2],
+                          [0.05 - 10 * EDGE_TOLERANCE, 0.0, 0.2]])
+    dist, _, body = scene.cast(near_edge, down[:3], 0.3)
+    assert body.tolist() == [-1, 0, 0]
 
 
 def test_the_nearest_body_along_a_ray_is_the_one_reported():
@@ -105,6 +110,79 @@ def test_the_nearest_body_along_a_ray_is_the_one_reported():
     assert (body[0], dist[0]) == (1, pytest.approx(0.28))
     dist, _, body = TriangleScene(far, np.full(12, 2)).cast([[0, 0, 0.5]], [[0, 0, -1]], 1.0)
     assert (body[0], dist[0]) == (2, pytest.approx(0.45))
+
+
+def slab_cast(centre, half, rotation, origin, direction, length):
+    """The distance and incidence cosine along a ray to a rotated box, by slabs."""
+    o = rotation.T @ (origin - centre)
+    d = rotation.T @ direction
+    with np.errstate(divide="ignore"):
+        t1, t2 = (-half - o) / d, (half - o) / d
+    near, far = np.minimum(t1, t2), np.maximum(t1, t2)
+    enter, leave = near.max(), far.min()
+    if enter < 0 or enter > leave or enter > length:
+        return np.inf, 0.0
+    return enter, abs(d[int(np.argmax(near))])
+
+
+def test_rays_in_every_direction_meet_a_turned_box_where_its_slabs_say(rng):
+    """2,000 rays from random points outside a box turned about a random axis, aimed at
+    random points near it: hit or miss, distance and incidence as the slab method gives
+    them (to 1e-9), the box's faces made of the triangles turned with it."""
+    axis = rng.normal(size=3)
+    rotation = sp.rotation_vector_to_matrix(axis / np.linalg.norm(axis) * 0.7)
+    centre, half = np.array([0.4, -0.2, 0.3]), np.array([0.05, 0.08, 0.03])
+    scene = TriangleScene(box_triangles([0, 0, 0], half) @ rotation.T + centre, np.full(12, 3))
+    aims = centre + rng.uniform(-0.12, 0.12, (2000, 3))
+    origins = centre + rng.normal(0.0, 0.2, (2000, 3))
+    inside = np.all(np.abs((origins - centre) @ rotation) < half, axis=1)
+    origins, aims = origins[~inside], aims[~inside]
+    directions = (aims - origins) / np.linalg.norm(aims - origins, axis=1)[:, None]
+    dist, cos, body = scene.cast(origins, directions, 0.3)
+    expected = np.array([slab_cast(centre, half, rotation, o, d, 0.3)
+                         for o, d in zip(origins, directions, strict=True)])
+    hit = np.isfinite(expected[:, 0])
+    assert 300 < hit.sum() < len(hit) - 300                 # both kinds, many of each
+    np.testing.assert_array_equal(np.isfinite(dist), hit)
+    np.testing.assert_allclose(dist[hit], expected[hit, 0], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(cos[hit], expected[hit, 1], rtol=0, atol=1e-9)
+    assert np.all(body[hit] == 3) and np.all(body[~hit] == -1) and np.all(cos[~hit] == 0)
+
+
+def test_a_ray_in_a_face_plane_meets_nothing_there_and_warns_of_nothing():
+    """Along the top face, in its plane (n . d = 0, a division by zero inside), a ray
+    meets only the far side face; numpy's warnings are errors here."""
+    scene = TriangleScene(box_triangles([0, 0, 0], [0.05] * 3), np.zeros(12))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        dist, cos, _ = scene.cast([[-0.2, 0.0, 0.05]], [[1.0, 0.0, 0.0]], 0.3)
+        assert dist[0] == pytest.approx(0.15) and cos[0] == pytest.approx(1.0)
+        dist, _, body = scene.cast([[-0.2, 0.3, 0.05]], [[1.0, 0.0, 0.0]], 0.3)
+        assert (dist[0], body[0]) == (np.inf, -1)
+
+
+def test_the_ends_of_a_ray_count_a_face_at_zero_and_at_its_length():
+    """A ray that starts on the top face, into the cube, meets it at 0; a face exactly
+    ``length`` away is met; a hair less long, not."""
+    scene = TriangleScene(box_triangles([0, 0, 0], [0.05] * 3), np.zeros(12))
+    down = [[0.0, 0.0, -1.0]]
+    assert scene.cast([[0.01, 0.0, 0.05]], down, 0.3)[0][0] == 0.0
+    length = 0.3 - 0.05                          # as the cast computes it, to the bit
+    assert scene.cast([[0.01, 0.0, 0.3]], down, length)[0][0] == length
+    assert scene.cast([[0.01, 0.0, 0.3]], down, np.nextafter(length, 0.0))[0][0] == np.inf
+
+
+def test_no_rays_or_no_triangles_cast_to_nothing():
+    """Zero rays give empty arrays; a scene without triangles (or only degenerate ones)
+    gives every ray no hit."""
+    scene = TriangleScene(box_triangles([0, 0, 0], [0.05] * 3), np.zeros(12))
+    dist, cos, body = scene.cast(np.empty((0, 3)), np.empty((0, 3)), 0.3)
+    assert dist.shape == cos.shape == body.shape == (0,)
+    flat = TriangleScene([[[0, 0, 0], [1, 0, 0], [2, 0, 0]]], [5])     # collinear
+    assert len(flat.bodies) == 0
+    dist, cos, body = flat.cast([[0, 0, 1.0], [0, 1, 1.0]], [[0, 0, -1.0]] * 2, 2.0)
+    assert dist.tolist() == [np.inf] * 2 and cos.tolist() == [0.0] * 2
+    assert body.tolist() == [-1, -1]
 
 
 def test_a_triangle_scene_refuses_mismatched_body_ids():

@@ -873,6 +873,33 @@ def test_rotation_to_angles_locks_only_below_its_limit():
     np.testing.assert_allclose(sp.rotation_to_angles(r), [0.0, theta, -psi], atol=1e-9)
 
 
+def test_a_stack_of_rotations_reads_as_each_rotation_alone(rng):
+    """The batch forms (here (2, 4, ...)) of angles_to_rotation and rotation_to_angles
+    give each element what the one-rotation form gives it: random rotations, one locked
+    at pitch 90 deg and the two sides of the lock's limit (psi read, psi 0)."""
+    angles = np.column_stack([rng.uniform(-np.pi, np.pi, 8), rng.uniform(-1.5, 1.5, 8),
+                              rng.uniform(-np.pi, np.pi, 8)])
+    angles[1] = [0.4, np.pi / 2, 0.5]
+    rotations = sp.angles_to_rotation(angles.reshape(2, 4, 3))
+    assert rotations.shape == (2, 4, 3, 3)
+    np.testing.assert_allclose(rotations.reshape(8, 3, 3),
+                               [sp.angles_to_rotation(a) for a in angles], atol=1e-15)
+    at_limit = sp.angles_to_rotation([0.3, np.pi / 2 - 1e-12, 0.0])
+    at_limit[0, 0], at_limit[1, 0] = 1e-12, 0.0
+    past_limit = at_limit.copy()
+    past_limit[0, 0] = np.nextafter(1e-12, 0.0)
+    stack = rotations.reshape(8, 3, 3).copy()
+    stack[2], stack[3] = at_limit, past_limit
+    read = sp.rotation_to_angles(stack.reshape(2, 4, 3, 3))
+    assert read.shape == (2, 4, 3)
+    one_by_one = np.array([sp.rotation_to_angles(r) for r in stack])
+    np.testing.assert_allclose(read.reshape(8, 3), one_by_one, atol=1e-15)
+    np.testing.assert_allclose(one_by_one[2], [0.3, np.pi / 2 - 1e-12, 0.0], atol=1e-9)
+    np.testing.assert_allclose(one_by_one[3], [0.0, np.pi / 2 - 1e-12, -0.3], atol=1e-9)
+    assert one_by_one[1][0] == 0.0                          # locked: psi 0, phi carries it
+    np.testing.assert_allclose(sp.angles_to_rotation(one_by_one[1]), stack[1], atol=1e-12)
+
+
 # --- locations: which input's singularity each Jacobian refuses -----------------------------
 
 PITCHED = np.array([0.0, 0, 0, 0, np.pi / 2, 0])         # x axis along -z: singular angles

@@ -96,14 +96,14 @@ def make_readings(model, weights, distances, cos_incidence, reflectance, rng) ->
     of shape (k, n), a beam a row; the readings in row order, the noise drawn in that
     order (the same draws as k calls)."""
     distances = np.asarray(distances, dtype=float)
-    signal = np.clip(np.asarray(reflectance) * np.asarray(cos_incidence), 0.0, None)
+    signal = np.maximum(np.asarray(reflectance) * np.asarray(cos_incidence), 0.0)
     finite = np.isfinite(distances) & (distances > 0.0)
     safe = np.where(finite, distances, 1.0)
     returns = (finite & (distances <= model.max_range)
                & (signal * (model.max_range / safe) ** 2 >= model.detection_threshold))
     fractions = (returns * weights).sum(axis=1) / weights.sum()
     s = np.where(returns, signal, 1.0)                 # 1 where no return: no 0 ** -b
-    apparent = safe * s ** (-model.intensity_bias / 2.0)
+    apparent = safe * s ** (-model.intensity_bias / 2.0) if model.intensity_bias else safe
     intensity = np.where(returns, weights * s / safe**2, 0.0)
     total = intensity.sum(axis=1)
     out = []
