@@ -43,11 +43,16 @@ sys.path.insert(0, str(HERE))
 import closed_loop  # noqa: E402
 import control_latency  # noqa: E402
 import identify_cell  # noqa: E402
+import message_floor  # noqa: E402
 import recognition_benchmark  # noqa: E402
 import sensing_monte_carlo  # noqa: E402
 import sim_speed  # noqa: E402
 
 from april_cli import rosenv  # noqa: E402
+
+#: Floors (the closed loop without ROS, each in a fresh process) per round of the sensing
+#: table's goals over ROS.
+FLOORS_PER_ROUND = 3
 
 #: The n of each table, full and quick.
 SIZES = {
@@ -193,9 +198,12 @@ def sensing_table(ctx: Context) -> dict:
             for where in ("without ROS", "one process", "three processes"):
                 if where == "three processes" and kind not in across:
                     continue
-                if where == "without ROS":
-                    r = closed_loop.floor(kind)
-                elif where == "one process":
+                if where == "without ROS":     # cheap, and the noisiest: three a round
+                    for _ in range(FLOORS_PER_ROUND):
+                        timing.append({"kind": kind, "where": where,
+                                       **closed_loop.floor_process(kind)})
+                    continue
+                if where == "one process":
                     r = closed_loop.one_process(kind, "events", ctx.domain())
                 else:
                     r = closed_loop.three_processes(kind, "events", ctx.domain())
@@ -210,6 +218,11 @@ def sensing_table(ctx: Context) -> dict:
                                 "sim_s": stats(r["steps"] * 0.01 for r in mine),
                                 "ms_per_step": stats(r["ms_per_step"] for r in mine),
                                 "ok": sum(r["ok"] for r in mine), "n": len(mine)})
+    # The same messages with nothing behind them: the part of a step rclpy takes.
+    messages_only = {"one process": message_floor.one_process(ctx.n["sim_steps"], "events",
+                                                              ctx.domain()),
+                     "three processes": message_floor.three_processes(
+                         ctx.n["sim_steps"], "events", ctx.domain())}
     trials = ctx.map(_monte_carlo_trial, range(ctx.n["monte_carlo_trials"]))
     mc = sensing_monte_carlo.summarise(trials)
     for name, s in mc.items():
@@ -217,15 +230,26 @@ def sensing_table(ctx: Context) -> dict:
         s["sim_time"] = stats(t[name]["sim_time"] for t in trials)
         s["failures_by_cause"] = _causes(t[name].get("error") for t in trials)
     one = {r["kind"]: r["wall_s"]["median"] for r in summary if r["where"] == "one process"}
-    goals = {"plane_wall_s": 3.0, "edge_wall_s": 7.0, "contacts": 0}
-    return {"timing": summary, "monte_carlo": mc, "goals": goals, "met": {
+    per_step = {(r["kind"], r["where"]): r["ms_per_step"]["median"] for r in summary}
+    for r in summary:       # each configuration's ms per step over the floor's, same run
+        r["over_floor"] = per_step[r["kind"], r["where"]] / per_step[r["kind"], "without ROS"]
+    goals = {"plane_wall_s": 3.0, "edge_wall_s": 7.0, "contacts": 0, "floor_ms": 0.5,
+             "over_floor": {"one process": 2.0, "three processes": 3.0}}
+    over = {where: [r["over_floor"] for r in summary if r["where"] == where]
+            for where in goals["over_floor"]}
+    return {"timing": summary, "messages_only": messages_only, "monte_carlo": mc,
+            "goals": goals, "met": {
         "plane_wall": one["plane"] < goals["plane_wall_s"],
         "edge_wall": one["edge"] < goals["edge_wall_s"],
+        "floor": all(per_step[k, "without ROS"] < goals["floor_ms"] for k in kinds),
+        **{f"{where} over floor": all(v <= limit for v in over[where])
+           for where, limit in goals["over_floor"].items()},
         "nees_inside_95": all(s["nees_bounds_95"] is not None and s["nees_bounds_95"][0]
                               <= s["mean_nees"] <= s["nees_bounds_95"][1]
                               for s in mc.values()),
         "no_contact": all(s["contacts"] == 0 for s in mc.values())},
         "command": "python benchmarks/closed_loop.py --kinds plane edge vertex; "
+                   "python benchmarks/message_floor.py [--processes]; "
                    "python benchmarks/sensing_monte_carlo.py --trials N"}
 
 
@@ -359,7 +383,7 @@ TABLES = {
 TABLE_KEYS = {
     "control": ("latency", "rates", "goals", "met", "command"),
     "simulator": ("rows", "goals", "met", "command"),
-    "sensing": ("timing", "monte_carlo", "goals", "met", "command"),
+    "sensing": ("timing", "messages_only", "monte_carlo", "goals", "met", "command"),
     "stability": ("rows", "paper_c_far", "goals", "met", "command"),
     "recognition": ("cost", "rates", "goals", "met", "command"),
     "active_recognition": ("rows", "summary", "fewer_features_than_fixed", "goals", "met",

@@ -73,16 +73,41 @@ def _simulator(t: dict) -> list:
 def _sensing(t: dict) -> list:
     goals = {"plane": t["goals"]["plane_wall_s"], "edge": t["goals"]["edge_wall_s"]}
     out = ["The same goal (the default scene's box, hypotheses 1 cm and 3 deg off, one "
-           "seed): wall and simulated time (median (p95), n) and ms per simulated step; "
-           "one process and three processes on the EventsExecutor.", "",
+           "seed): wall and simulated time (median (p95), n) and ms per simulated step "
+           "(over ROS: its median over the floor's, without ROS, of the same run); one "
+           "process and three processes on the EventsExecutor.", "",
            *_head("| feature | where | wall s | simulated s | ms per step | succeeded | goal |")]
     for r in t["timing"]:
-        goal = ""
+        goal = []
+        if r["where"] == "without ROS":
+            floor = t["goals"]["floor_ms"]
+            goal.append(f"< {floor:g} ms per step: "
+                        f"{_met(r['ms_per_step']['median'] < floor)}")
+        else:
+            limit = t["goals"]["over_floor"][r["where"]]
+            goal.append(f"≤ {limit:g}x the floor: {_met(r['over_floor'] <= limit)}")
         if r["where"] == "one process" and r["kind"] in goals:
-            goal = f"< {goals[r['kind']]:g} s: {_met(r['wall_s']['median'] < goals[r['kind']])}"
+            goal.append(f"< {goals[r['kind']]:g} s: "
+                        f"{_met(r['wall_s']['median'] < goals[r['kind']])}")
+        ratio = "" if r["where"] == "without ROS" else f" ({r['over_floor']:.1f}x)"
         out.append(f"| {r['kind']} | {r['where']} | {_dist(r['wall_s'])} | "
-                   f"{_dist(r['sim_s'], 1)} | {_dist(r['ms_per_step'], 3)} | "
-                   f"{r['ok']}/{r['n']} | {goal} |")
+                   f"{_dist(r['sim_s'], 1)} | {_dist(r['ms_per_step'], 3)}{ratio} | "
+                   f"{r['ok']}/{r['n']} | {'; '.join(goal)} |")
+    floors = [r["ms_per_step"]["median"] for r in t["timing"] if r["where"] == "without ROS"]
+    floor = sorted(floors)[len(floors) // 2]
+    out += ["", "The same messages with no work behind them (benchmarks/message_floor.py: "
+            "stand-ins of the three nodes with their topics, types and subscriptions, "
+            "answering each other in the synchronous loop's order): what rclpy takes of a "
+            "step here, which no faster simulation, law or sequencer takes away. The floor "
+            "plus it against the ratio goal:", "",
+            *_head("| where | messages only, ms per step | steps | floor + messages "
+                   "| over the floor | goal |")]
+    for where, m in t.get("messages_only", {}).items():
+        limit = t["goals"]["over_floor"][where]
+        least = (floor + m["ms_per_step"]) / floor
+        out.append(f"| {where} | {m['ms_per_step']:.3f} | {m['steps']} | "
+                   f"{floor + m['ms_per_step']:.3f} | {least:.1f}x | ≤ {limit:g}x: "
+                   f"{'within reach' if least <= limit else 'out of reach with rclpy'} |")
     out += ["", "Monte Carlo without ROS (random box poses, hypotheses 1 cm and 3 deg off in "
             "random directions, a new simulator seed each): mean NEES of the bound "
             "components against the chi-square 95 % bounds for that many trials; errors "

@@ -1,13 +1,14 @@
 """The synchronous closed loop's cost per step, over ROS and without (the floor).
 
     python benchmarks/closed_loop.py [--repeats 5] [--kinds plane edge] [--json FILE]
+    python benchmarks/closed_loop.py --split [--kinds edge]   # one process, by callback
 
 The same goal (the default scene's box top, PLANE, its -y top edge, EDGE, or the vertex
 at that edge's end, VERTEX, from one hypothesis 1 cm and 3 deg off, the same seed) is
 sensed, interleaved, repeat by repeat:
 
 - ``floor``: without ROS, april_bringup.offline.run_goal (the one loop the node graph
-  closes, in one Python loop);
+  closes, in one Python loop), in a fresh process each time (``--floor KIND``);
 - ``one process``: the simulator (synchronous mode), the compliance controller and the
   sensing server in this process on one executor, ``single`` or ``events``, a client
   node beside them;
@@ -35,6 +36,7 @@ from action_msgs.msg import GoalStatus
 from rclpy.action import ActionClient
 from rclpy.context import Context
 from rclpy.parameter import Parameter
+from rclpy.publisher import Publisher
 
 import april_spmodel as sp
 from april_bringup import offline
@@ -48,6 +50,7 @@ from april_interfaces.msg import RobotStatus
 from april_ros.run_node import EXECUTORS
 from april_sensing.conversions import goal_msg
 from april_sensing.motions import Settings
+from april_sensing.runner import GoalRunner
 from april_sensing.sensing_node import SensingServerNode
 from april_sensing.strategies import Sequencer, check_goal
 from april_sim import scene as scenes
@@ -93,6 +96,17 @@ def floor(kind_name: str) -> dict:
         sim.close()
     ok = run.error is None
     return row(wall, run.steps, ok, "" if ok else str(run.error))
+
+
+def floor_process(kind_name: str) -> dict:
+    """``floor`` in a fresh Python process: one that never ran ROS (a process that did
+    keeps Fast DDS's threads and rclpy's objects, and its floor reads ~10 % slower)."""
+    done = subprocess.run([sys.executable, __file__, "--floor", kind_name],
+                          capture_output=True, text=True, timeout=RESULT_TIMEOUT)
+    if done.returncode != 0:
+        return row(0.0, 0, False, f"floor process exited {done.returncode}: "
+                                  f"{done.stderr.strip().splitlines()[-1:]}")
+    return json.loads(done.stdout.strip().splitlines()[-1])
 
 
 def row(wall: float, steps: int, ok: bool, message: str) -> dict:
@@ -153,6 +167,49 @@ def one_process(kind_name: str, executor_name: str, domain: int) -> dict:
              ComplianceControllerNode(context=context, parameter_overrides=[quiet]),
              SensingServerNode(context=context, parameter_overrides=[quiet])]
     return client_run(context, executor, nodes, kind_name)
+
+
+#: What ``split`` times in the one-process run: (owner, method, label).
+SPLIT = (
+    (CellSimNode, "_on_twist", "simulator: the twist callbacks, a step's work in them"),
+    (CellSimulation, "step", "  of which CellSimulation.step"),
+    (CellSimNode, "_publish", "  of which building and publishing its messages"),
+    (SensingServerNode, "_on_part", "sensing server: its nine part callbacks"),
+    (GoalRunner, "on_sample", "  of which the goal runner"),
+    (ComplianceControllerNode, "_on_range", "controller: its six range callbacks"),
+    (Publisher, "publish", "every publish, all nodes"),
+)
+
+
+def split(kind_name: str, executor_name: str = "events", domain: int = DOMAIN) -> dict:
+    """``one_process`` with the nodes' callbacks timed (each call's wall time, summed):
+    µs per step in each, and what is left of the wall time (the executor taking and
+    dispatching the messages, the /clock callbacks)."""
+    spent: dict = {}
+    originals = [(owner, name, getattr(owner, name)) for owner, name, _ in SPLIT]
+
+    def timed(function, label):
+        def call(*args, **kwargs):
+            start = time.perf_counter()
+            try:
+                return function(*args, **kwargs)
+            finally:
+                spent[label] = spent.get(label, 0.0) + time.perf_counter() - start
+        return call
+
+    for (owner, name, label), (_, _, function) in zip(SPLIT, originals, strict=True):
+        setattr(owner, name, timed(function, label))
+    try:
+        r = one_process(kind_name, executor_name, domain)
+    finally:
+        for owner, name, function in originals:
+            setattr(owner, name, function)
+    per_step = {label: 1e6 * spent.get(label, 0.0) / max(r["steps"], 1)
+                for _, _, label in SPLIT}
+    callbacks = sum(per_step[label] for _, _, label in SPLIT if not label.startswith((" ",
+                                                                                     "every")))
+    per_step["left: the executor and /clock"] = 1e3 * r["ms_per_step"] - callbacks
+    return {**r, "us_per_step": per_step}
 
 
 def client_run(context, executor, nodes: list, kind_name: str) -> dict:
@@ -229,7 +286,7 @@ def measure(kinds, repeats: int, configurations=CONFIGURATIONS) -> dict:
         for kind_name in kinds:
             for where, executor in configurations:
                 if where == "floor":
-                    r = floor(kind_name)
+                    r = floor_process(kind_name)
                 elif where == "one process":
                     r = one_process(kind_name, executor, domain)
                 else:
@@ -270,7 +327,20 @@ def main() -> int:
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--kinds", nargs="+", choices=tuple(KINDS), default=["plane"])
     parser.add_argument("--json", help="write the rows and the summary to this file")
+    parser.add_argument("--split", action="store_true",
+                        help="one process on events, its step split by callback")
+    parser.add_argument("--floor", choices=tuple(KINDS),
+                        help="only the floor of this kind, as one JSON line")
     args = parser.parse_args()
+    if args.floor:
+        print(json.dumps(floor(args.floor)))
+        return 0
+    if args.split:
+        r = split(args.kinds[0])
+        print(f"{args.kinds[0]}, one process, events: {r['ms_per_step']:.3f} ms per step")
+        for label, us in r["us_per_step"].items():
+            print(f"{us:8.1f} us  {label}")
+        return 0
     results = measure(args.kinds, args.repeats)
     print(f"\n{'kind':5s} {'where':15s} {'executor':8s} {'ms/step':>8s} {'x floor':>8s} "
           f"{'wall s':>7s} ok/n")

@@ -14,6 +14,7 @@ sys.path.insert(0, str(BENCHMARKS))
 
 import bench  # noqa: E402
 import bench_report  # noqa: E402
+import message_floor  # noqa: E402
 import recognition_benchmark  # noqa: E402
 
 RESULTS = BENCHMARKS / "results.json"
@@ -102,3 +103,27 @@ def test_a_rate_search_holds_the_highest_rate_that_passes_its_probe_and_its_hold
                             1000, (500, 60.0), (200, 60.0))))
     held, tried = bench.search_rate(ctx, False, "events", False)
     assert held is None and calls[-2:] == [(500, 60.0), (200, 60.0)]
+
+
+def test_a_stamp_is_complete_once_all_its_parts_came_whatever_their_order():
+    """message_floor.Gather: complete once per stamp, on its last part, stamps apart."""
+    gather = message_floor.Gather(("a", "b", "c"))
+    assert [gather.add(1, "b"), gather.add(2, "a"), gather.add(1, "a"), gather.add(1, "b")] \
+        == [False, False, False, False]
+    assert gather.add(1, "c") and not gather.pending.get(1)
+    assert not gather.add(2, "b") and gather.add(2, "c")
+
+
+@pytest.mark.parametrize("where", ["one process", "three processes"])
+def test_the_message_floor_steps_only_when_both_stand_ins_answer(where):
+    """The driver stand-in makes a step only on the nominal twist and the correction of
+    the last: 60 steps made means the sensing and controller stand-ins answered 60 times
+    (a missing answer would stop it: ok False); ms per step from the steps' times."""
+    from domain_coordinator import domain_id
+
+    run = {"one process": message_floor.one_process,
+           "three processes": message_floor.three_processes}[where]
+    with domain_id() as domain:
+        r = run(60, "events", domain)
+    assert r["ok"] and r["steps"] == 60
+    assert 0.0 < r["ms_per_step"] < 1000.0

@@ -1,0 +1,255 @@
+"""The cell's messages with no work behind them: what rclpy costs the closed loop a step.
+
+    python benchmarks/message_floor.py [--steps 2000] [--executor events] [--processes]
+
+Three stand-ins of the cell's nodes keep the real ones' topics, message types,
+subscriptions and the synchronous closed loop's order, and do nothing else:
+
+- the driver: when the nominal twist and the correction stamped with step k have come,
+  publishes step k+1's messages (/clock, /joint_states, the six ranges, the tool pose, the
+  robot status), refilled as the simulator node refills its own;
+- the controller (use_sim_time, as in the cell): when the six ranges of a stamp have come,
+  publishes a correction (zero) and a compliance status;
+- the sensing server (use_sim_time): subscribed to the ranges, the tool pose, the robot
+  status, the joints and the compliance status; when the six ranges, the pose, the status
+  and the joints of a stamp have come, publishes the nominal twist (zero).
+
+ms per step is the driver's steps over the wall time they took; the same in one process
+(one executor) or, with ``--processes``, each stand-in its own process. Against the
+closed loop's ms per step over ROS (benchmarks/closed_loop.py), it is the part no faster
+simulation, law or sequencer can take away. Discovery on localhost, a ROS_DOMAIN_ID of its
+own (APRIL_BENCH_DOMAIN, default 64, plus 40); the processes it starts it ends.
+"""
+
+import argparse
+import os
+import subprocess
+import sys
+import time
+
+import rclpy
+from closed_loop import end_processes
+from geometry_msgs.msg import PoseWithCovarianceStamped, TwistStamped
+from rclpy.context import Context
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState, Range
+from std_msgs.msg import Header
+
+from april_cli import rosenv
+from april_description import names, puma560
+from april_description.cell import load_cell
+from april_interfaces.msg import ComplianceStatus, RobotStatus
+from april_ros import messages
+from april_ros.run_node import EXECUTORS
+
+DOMAIN = int(os.environ.get("APRIL_BENCH_DOMAIN", "64")) + 40
+SENSORS = tuple(load_cell().sensors)
+PERIOD_NS = 10_000_000
+
+
+class Gather:
+    """The parts of each stamp as they come; ``add`` says when a stamp has them all."""
+
+    def __init__(self, parts):
+        self.parts, self.pending = frozenset(parts), {}
+
+    def add(self, stamp: int, part: str) -> bool:
+        have = self.pending.setdefault(stamp, set())
+        have.add(part)
+        if have >= self.parts:
+            del self.pending[stamp]
+            return True
+        return False
+
+
+def stamp_ns(header) -> int:
+    return messages.nanoseconds(header.stamp)
+
+
+class Driver(Node):
+    """Publishes a step's messages once both twists of the last step have come."""
+
+    def __init__(self, steps: int, **kwargs):
+        super().__init__("april_floor_driver", **kwargs)
+        self.steps, self.step, self.times = steps, 0, []
+        self.clock_pub = self.create_publisher(Clock, names.CLOCK, 10)
+        self.joint_pub = self.create_publisher(JointState, names.JOINT_STATES, 10)
+        self.range_pubs = {n: self.create_publisher(Range, names.range_topic(n), 10)
+                           for n in SENSORS}
+        self.pose_pub = self.create_publisher(PoseWithCovarianceStamped, names.TOOL_POSE, 10)
+        self.status_pub = self.create_publisher(RobotStatus, names.ROBOT_STATUS, 10)
+        self.clock = Clock()
+        self.joints = JointState(header=Header(), name=list(puma560.JOINT_NAMES))
+        self.ranges = {n: Range(header=Header(frame_id=names.sensor_frame(n))) for n in SENSORS}
+        self.pose = PoseWithCovarianceStamped(header=Header(frame_id=names.WORLD_FRAME))
+        self.status = RobotStatus(header=Header(frame_id=names.TOOL_FRAME))
+        self.gather = Gather(("nominal", "correction"))
+        for topic, part in ((names.NOMINAL_TWIST, "nominal"),
+                            (names.TWIST_CORRECTION, "correction")):
+            self.create_subscription(TwistStamped, topic,
+                                     lambda m, part=part: self._on_twist(m, part), 10)
+        self.start = self.create_timer(0.2, self._publish)     # until the graph answers
+
+    def _on_twist(self, msg, part: str) -> None:
+        if stamp_ns(msg.header) == self.step * PERIOD_NS and \
+                self.gather.add(self.step, part) and self.step < self.steps:
+            self.start.cancel()
+            self.step += 1
+            self._publish()
+
+    def _publish(self) -> None:
+        self.times.append(time.perf_counter())
+        stamp = messages.time_from_nanoseconds(self.step * PERIOD_NS)
+        self.clock.clock = stamp
+        self.clock_pub.publish(self.clock)
+        self.joints.header.stamp = stamp
+        self.joints.position = [0.1 * self.step] * 6
+        self.joints.velocity = [0.0] * 6
+        self.joint_pub.publish(self.joints)
+        for name, msg in self.ranges.items():
+            msg.header.stamp = stamp
+            msg.range = 0.05
+            self.range_pubs[name].publish(msg)
+        self.pose.header.stamp = stamp
+        self.pose_pub.publish(self.pose)
+        self.status.header.stamp = stamp
+        self.status.step = self.step
+        self.status_pub.publish(self.status)
+
+
+class Controller(Node):
+    """A zero correction and a status for each complete set of ranges."""
+
+    def __init__(self, **kwargs):
+        super().__init__("april_floor_controller", parameter_overrides=[
+            Parameter("use_sim_time", value=True)], **kwargs)
+        self.gather = Gather(SENSORS)
+        self.correction_pub = self.create_publisher(TwistStamped, names.TWIST_CORRECTION, 10)
+        self.status_pub = self.create_publisher(ComplianceStatus, names.COMPLIANCE_STATUS, 10)
+        for name in SENSORS:
+            self.create_subscription(Range, names.range_topic(name),
+                                     lambda m, name=name: self._on_range(m, name), 10)
+
+    def _on_range(self, msg, name: str) -> None:
+        if self.gather.add(stamp_ns(msg.header), name):
+            header = Header(frame_id=names.TOOL_FRAME, stamp=msg.header.stamp)
+            self.correction_pub.publish(TwistStamped(header=header))
+            self.status_pub.publish(ComplianceStatus(header=header, sensors=list(SENSORS)))
+
+
+class Sensing(Node):
+    """A zero nominal twist for each complete sample (ranges, pose, status, joints)."""
+
+    def __init__(self, **kwargs):
+        super().__init__("april_floor_sensing", parameter_overrides=[
+            Parameter("use_sim_time", value=True)], **kwargs)
+        self.gather = Gather((*SENSORS, "pose", "status", "joints"))
+        self.nominal_pub = self.create_publisher(TwistStamped, names.NOMINAL_TWIST, 10)
+        subscriptions = [(Range, names.range_topic(n), n) for n in SENSORS] + [
+            (PoseWithCovarianceStamped, names.TOOL_POSE, "pose"),
+            (RobotStatus, names.ROBOT_STATUS, "status"),
+            (JointState, names.JOINT_STATES, "joints")]
+        for kind, topic, part in subscriptions:
+            self.create_subscription(kind, topic,
+                                     lambda m, part=part: self._on_part(m, part), 10)
+        self.create_subscription(ComplianceStatus, names.COMPLIANCE_STATUS,
+                                 lambda m: None, 10)
+
+    def _on_part(self, msg, part: str) -> None:
+        if self.gather.add(stamp_ns(msg.header), part):
+            self.nominal_pub.publish(TwistStamped(header=msg.header))
+
+
+def _spin(context, executor: str, nodes, until) -> None:
+    spinner = EXECUTORS[executor](context=context)
+    for node in nodes:
+        spinner.add_node(node)
+    try:
+        while not until():
+            spinner.spin_once(timeout_sec=0.1)
+    finally:
+        spinner.shutdown()
+        for node in nodes:
+            node.destroy_node()
+
+
+def ms_per_step(driver: Driver) -> float:
+    """The driver's wall ms per step, from its first answered step to its last."""
+    t = driver.times[-(driver.steps):]
+    return 1e3 * (t[-1] - t[0]) / max(len(t) - 1, 1)
+
+
+def one_process(steps: int, executor: str = "events", domain: int = DOMAIN) -> dict:
+    """The three stand-ins on one executor: ms per step."""
+    return _drive(steps, executor, domain, stand_ins=True)
+
+
+def three_processes(steps: int, executor: str = "events", domain: int = DOMAIN) -> dict:
+    """The controller and the sensing stand-ins as processes, the driver here."""
+    env = dict(os.environ)
+    rosenv.apply(env)
+    env["ROS_DOMAIN_ID"] = str(domain)
+    procs = [subprocess.Popen([sys.executable, __file__, "--node", role, "--executor",
+                               executor], env=env) for role in ("controller", "sensing")]
+    try:
+        return _drive(steps, executor, domain, stand_ins=False)
+    finally:
+        end_processes(procs)
+
+
+def _drive(steps: int, executor: str, domain: int, stand_ins: bool) -> dict:
+    """The driver (with the other two stand-ins beside it if ``stand_ins``) until it has
+    made ``steps`` steps, or a minute more than they should take."""
+    rosenv.apply(os.environ)
+    context = Context()
+    rclpy.init(context=context, domain_id=domain)
+    try:
+        driver = Driver(steps, context=context)
+        others = [Controller(context=context), Sensing(context=context)] if stand_ins else []
+        deadline = time.monotonic() + 60.0 + steps * 0.05
+        _spin(context, executor, [driver, *others],
+              lambda: driver.step >= steps or time.monotonic() > deadline)
+        return {"ms_per_step": ms_per_step(driver), "steps": driver.step,
+                "ok": driver.step >= steps}
+    finally:
+        context.try_shutdown()
+
+
+def _serve(role: str, executor: str) -> int:
+    """One stand-in until SIGTERM (for ``three_processes``)."""
+    import signal
+
+    rosenv.apply(os.environ)
+    asked = []
+    signal.signal(signal.SIGTERM, lambda *_: asked.append(1))
+    context = Context()
+    rclpy.init(context=context)
+    try:
+        node = {"controller": Controller, "sensing": Sensing}[role](context=context)
+        _spin(context, executor, [node], lambda: bool(asked))
+    finally:
+        context.try_shutdown()
+    return 0
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--steps", type=int, default=2000)
+    parser.add_argument("--executor", choices=tuple(EXECUTORS), default="events")
+    parser.add_argument("--processes", action="store_true",
+                        help="the controller and the sensing stand-ins in processes")
+    parser.add_argument("--node", choices=("controller", "sensing"), help=argparse.SUPPRESS)
+    args = parser.parse_args()
+    if args.node:
+        return _serve(args.node, args.executor)
+    run = three_processes if args.processes else one_process
+    r = run(args.steps, args.executor)
+    print(f"{'three processes' if args.processes else 'one process'} {args.executor}: "
+          f"{r['ms_per_step']:.3f} ms per step over {r['steps']} steps")
+    return 0 if r["ok"] else 1
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
