@@ -7,7 +7,7 @@ subscriptions and the synchronous closed loop's order, and do nothing else:
 
 - the driver: when the nominal twist and the correction stamped with step k have come,
   publishes step k+1's messages (/clock, /joint_states, the six ranges, the tool pose, the
-  robot status), refilled as the simulator node refills its own;
+  robot status), with the simulator node's own StepMessages;
 - the controller (use_sim_time, as in the cell): when the six ranges of a stamp have come,
   publishes a correction (zero) and a compliance status;
 - the sensing server (use_sim_time): subscribed to the ranges, the tool pose, the robot
@@ -27,6 +27,7 @@ import subprocess
 import sys
 import time
 
+import numpy as np
 import rclpy
 from closed_loop import end_processes
 from geometry_msgs.msg import PoseWithCovarianceStamped, TwistStamped
@@ -38,11 +39,14 @@ from sensor_msgs.msg import JointState, Range
 from std_msgs.msg import Header
 
 from april_cli import rosenv
-from april_description import names, puma560
+from april_description import names
 from april_description.cell import load_cell
 from april_interfaces.msg import ComplianceStatus, RobotStatus
 from april_ros import messages
 from april_ros.run_node import EXECUTORS
+from april_sim.range_model import Reading
+from april_sim.sim_node import StepMessages
+from april_sim.simulation import StepResult
 
 DOMAIN = int(os.environ.get("APRIL_BENCH_DOMAIN", "64")) + 40
 SENSORS = tuple(load_cell().sensors)
@@ -69,7 +73,8 @@ def stamp_ns(header) -> int:
 
 
 class Driver(Node):
-    """Publishes a step's messages once both twists of the last step have come."""
+    """Publishes a step's messages (april_sim.sim_node.StepMessages, as the simulator node
+    does) once both twists of the last step have come."""
 
     def __init__(self, steps: int, **kwargs):
         super().__init__("april_floor_driver", **kwargs)
@@ -80,11 +85,13 @@ class Driver(Node):
                            for n in SENSORS}
         self.pose_pub = self.create_publisher(PoseWithCovarianceStamped, names.TOOL_POSE, 10)
         self.status_pub = self.create_publisher(RobotStatus, names.ROBOT_STATUS, 10)
-        self.clock = Clock()
-        self.joints = JointState(header=Header(), name=list(puma560.JOINT_NAMES))
-        self.ranges = {n: Range(header=Header(frame_id=names.sensor_frame(n))) for n in SENSORS}
-        self.pose = PoseWithCovarianceStamped(header=Header(frame_id=names.WORLD_FRAME))
-        self.status = RobotStatus(header=Header(frame_id=names.TOOL_FRAME))
+        self.outgoing = StepMessages(load_cell())
+        # One step's content, the same every step but its stamp: none of it is read.
+        self.result = StepResult(
+            time=0.0, stamp=0, step=0, q=np.zeros(6), qdot=np.zeros(6),
+            ranges={n: Reading(0.05, 1e-6, 1.0) for n in SENSORS}, tool_true=np.eye(4),
+            tool_reported=np.eye(4), commanded=np.zeros(6), applied=np.zeros(6), state=0,
+            detail="", condition=1.0, velocity_scale=1.0)
         self.gather = Gather(("nominal", "correction"))
         for topic, part in ((names.NOMINAL_TWIST, "nominal"),
                             (names.TWIST_CORRECTION, "correction")):
@@ -102,21 +109,15 @@ class Driver(Node):
     def _publish(self) -> None:
         self.times.append(time.perf_counter())
         stamp = messages.time_from_nanoseconds(self.step * PERIOD_NS)
-        self.clock.clock = stamp
-        self.clock_pub.publish(self.clock)
-        self.joints.header.stamp = stamp
-        self.joints.position = [0.1 * self.step] * 6
-        self.joints.velocity = [0.0] * 6
-        self.joint_pub.publish(self.joints)
-        for name, msg in self.ranges.items():
-            msg.header.stamp = stamp
-            msg.range = 0.05
-            self.range_pubs[name].publish(msg)
-        self.pose.header.stamp = stamp
-        self.pose_pub.publish(self.pose)
-        self.status.header.stamp = stamp
-        self.status.step = self.step
-        self.status_pub.publish(self.status)
+        r, out = self.result, self.outgoing
+        r.step = self.step
+        self.clock_pub.publish(out.clock_of(stamp))
+        self.joint_pub.publish(out.joints_of(stamp, r))
+        for name, reading in r.ranges.items():
+            self.range_pubs[name].publish(out.range_of(stamp, name, reading))
+        self.pose_pub.publish(out.pose_of(stamp, np.zeros(3), np.array([0.0, 0, 0, 1]),
+                                          np.zeros((6, 6))))
+        self.status_pub.publish(out.status_of(stamp, r, 0))
 
 
 class Controller(Node):

@@ -36,9 +36,13 @@ def time_from_nanoseconds(ns: int) -> Time:
 
 def twist_msg(v) -> Twist:
     """A geometry_msgs/Twist of a (6,) array."""
-    msg = Twist()
-    msg.linear.x, msg.linear.y, msg.linear.z = (float(x) for x in v[:3])
-    msg.angular.x, msg.angular.y, msg.angular.z = (float(x) for x in v[3:])
+    return fill_twist(Twist(), v)
+
+
+def fill_twist(msg: Twist, v) -> Twist:
+    """Set a geometry_msgs/Twist's six components from a (6,) array; returns ``msg``."""
+    (msg.linear.x, msg.linear.y, msg.linear.z,
+     msg.angular.x, msg.angular.y, msg.angular.z) = np.asarray(v, dtype=float).tolist()
     return msg
 
 

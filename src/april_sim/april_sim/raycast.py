@@ -20,8 +20,8 @@ so a ray that starts inside a body meets nothing of it, and a ray in a triangle'
 meets nothing there. Every triangle is tried: the packaged scene has 52; a scene of
 thousands would want a broadphase first. ``tests/test_sim.py`` checks the result against
 pybullet's ``rayTestBatch`` on the packaged scene (pybullet's box, a convex shape with a
-collision margin, is off by up to millimetres at grazing incidence; its meshes agree to
-1e-12 m).
+collision margin, is off by up to millimetres at grazing incidence; its meshes agree within
+the test's 1e-9 m, by 3e-15 m measured).
 """
 
 import numpy as np

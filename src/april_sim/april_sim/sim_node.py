@@ -123,7 +123,7 @@ class CellSimNode(Node):
         self.last_correction_stamp = -np.inf
         self.last_nominal_stamp = -np.inf
 
-        self._outgoing = _StepMessages(self.cell)
+        self._outgoing = StepMessages(self.cell)
         self.clock_pub = self.create_publisher(Clock, names.CLOCK, 10)
         self.joint_pub = self.create_publisher(JointState, names.JOINT_STATES, 10)
         self.range_pubs = {name: self.create_publisher(Range, names.range_topic(name), 10)
@@ -321,11 +321,11 @@ class CellSimNode(Node):
         return super().destroy_node()
 
 
-class _StepMessages:
+class StepMessages:
     """The messages a step publishes, built once and refilled each step: their constant
-    fields (frames, names, the sensors' fields of view and limits) set once, which halves
-    the cost of making them (rclpy serializes a message when it is published, so the next
-    step may refill it)."""
+    fields (frames, names, the sensors' fields of view and limits) set once, a fifth of the
+    cost of making them anew (rclpy serializes a message when it is published, so the next
+    step may refill it). benchmarks/message_floor.py publishes the same."""
 
     def __init__(self, cell):
         self.clock = Clock()
@@ -370,9 +370,8 @@ class _StepMessages:
         msg.state, msg.detail, msg.step, msg.contacts = r.state, r.detail, r.step, contacts
         msg.jacobian_condition = float(r.condition)
         msg.velocity_scale = float(r.velocity_scale)
-        for twist, v in ((msg.commanded, r.commanded), (msg.applied, r.applied)):
-            (twist.linear.x, twist.linear.y, twist.linear.z,
-             twist.angular.x, twist.angular.y, twist.angular.z) = np.asarray(v).tolist()
+        messages.fill_twist(msg.commanded, r.commanded)
+        messages.fill_twist(msg.applied, r.applied)
         return msg
 
 
