@@ -26,9 +26,9 @@ def _dist(d: dict, digits: int = 2, scale: float = 1.0) -> str:
 
 
 def _control(t: dict) -> list:
-    out = ["Range to correction: the six ranges of a sample published, the correction "
-           "stamped with it received (ms); the relay (six ranges in, a zero twist out, no "
-           "law) is the floor rclpy sets.", "",
+    out = ["Range to correction: a sample of the six ranges published (one RangeSample), "
+           "the correction stamped with it received (ms); the relay (a sample in, a zero "
+           "twist out, no law) is the floor rclpy sets.", "",
            *_head("| where | executor | node | median | p99 | n | goal |")]
     goal = t["goals"]["p99_across_processes_ms"]
     for r in t["latency"]:
@@ -39,8 +39,9 @@ def _control(t: dict) -> list:
         out.append(f"| {r['where']} | {r['executor']} | {r['node']} | {_f(r['median_ms'])} "
                    f"| {_f(r['p99_ms'])} | {r['n']} | {mark} |")
     out += ["", "The highest control rate held with no late correction (a correction late "
-            "when the next sample is due), EventsExecutor; each rate probed first, the first "
-            "that passes held for the whole time:", "",
+            "when it comes more than a period after its sample; the samples paced by a wall "
+            "timer on the driver's executor), EventsExecutor; each rate probed first, the "
+            "first that passes held for the whole time:", "",
             *_head("| where | node | held | tried (Hz: missed of n, over s) | goal |")]
     goals = {"one process": t["goals"]["rate_one_process_hz"],
              "two processes": t["goals"]["rate_across_processes_hz"]}

@@ -37,6 +37,7 @@ from rclpy.action import ActionClient
 from rclpy.context import Context
 from rclpy.parameter import Parameter
 from rclpy.publisher import Publisher
+from rosgraph_msgs.msg import Clock
 
 import april_spmodel as sp
 from april_bringup import offline
@@ -46,7 +47,7 @@ from april_description import names
 from april_description.cell import load_cell
 from april_description.models import load_models
 from april_interfaces.action import SenseFeature
-from april_interfaces.msg import RobotStatus
+from april_ros import messages
 from april_ros.run_node import EXECUTORS
 from april_sensing.conversions import goal_msg
 from april_sensing.motions import Settings
@@ -115,14 +116,16 @@ def row(wall: float, steps: int, ok: bool, message: str) -> dict:
 
 
 class StepWatch:
-    """The simulator's step count, from /april/robot_status."""
+    """The simulator's step count, from /clock (a step a control period): the lightest
+    message the simulator publishes anyway, so that watching costs the loop the least."""
 
-    def __init__(self, node):
+    def __init__(self, node, period: float = SimConfig().period):
         self.step = None
-        node.create_subscription(RobotStatus, names.ROBOT_STATUS, self._on_status, 10)
+        self.period_ns = round(period * 1e9)
+        node.create_subscription(Clock, names.CLOCK, self._on_clock, 10)
 
-    def _on_status(self, msg):
-        self.step = msg.step
+    def _on_clock(self, msg):
+        self.step = round(messages.nanoseconds(msg.clock) / self.period_ns)
 
 
 def send_and_time(node, client, kind_name: str, spin, spin_once) -> dict:
@@ -174,9 +177,11 @@ SPLIT = (
     (CellSimNode, "_on_twist", "simulator: the twist callbacks, a step's work in them"),
     (CellSimulation, "step", "  of which CellSimulation.step"),
     (CellSimNode, "_publish", "  of which building and publishing its messages"),
-    (SensingServerNode, "_on_part", "sensing server: its nine part callbacks"),
+    (SensingServerNode, "_on_state", "sensing server: its driver state callback"),
+    (SensingServerNode, "_on_compliance_status", "sensing server: its compliance status "
+                                                 "callback"),
     (GoalRunner, "on_sample", "  of which the goal runner"),
-    (ComplianceControllerNode, "_on_range", "controller: its six range callbacks"),
+    (ComplianceControllerNode, "_on_ranges", "controller: its range array callback"),
     (Publisher, "publish", "every publish, all nodes"),
 )
 

@@ -5,17 +5,18 @@ it holds without a missed sample, for each rclpy executor.
     python benchmarks/control_latency.py rate [--seconds 60] [--rates 100 200 500 1000]
         [--executors single events] [--relay]
 
-``--relay`` puts a bare relay (RelayNode: six ranges in, a zero twist with the last one's
-stamp out) in place of the controller: the floor rclpy itself sets.
+``--relay`` puts a bare relay (RelayNode: a range sample in, a zero twist with its stamp
+out) in place of the controller: the floor rclpy itself sets.
 
-A stand-in driver publishes the six ranges of one sample (one stamp) and waits for the
-correction stamped with it. ``latency``: the round trip from the first range published to
-the correction received, in one process (driver and controller on one executor of the kind
-tried) and across processes (the controller run as `compliance_controller --executor X`,
-the driver on the same executor, or the SingleThreadedExecutor beside a multi-threaded
-controller); median and p99. ``rate``: the driver publishes a
-sample every 1/rate s of wall time for the given time; a sample whose correction has not
-come when the next is due is missed. The highest rate with no miss is reported.
+A stand-in driver publishes the six ranges of one sample (one april_interfaces/RangeSample
+on /april/ranges, as the simulator does) and waits for the correction stamped with it.
+``latency``: the round trip from the sample published to the correction received, in one
+process (driver and controller on one executor of the kind tried) and across processes
+(the controller run as `compliance_controller --executor X`, the driver on the same
+executor, or the SingleThreadedExecutor beside a multi-threaded controller); median and
+p99. ``rate``: the driver publishes a sample every 1/rate s of wall time for the given
+time, on a wall timer of its executor; a sample whose correction has not come within a
+period of it is missed. The highest rate with no miss is reported.
 
 Each configuration runs on a ROS_DOMAIN_ID of its own, discovery on localhost.
 """
@@ -32,13 +33,13 @@ import rclpy
 from geometry_msgs.msg import TwistStamped
 from rclpy.context import Context
 from rclpy.node import Node
-from sensor_msgs.msg import Range
 
 from april_cli import rosenv
 from april_control import compliance as law
 from april_control.controller_node import ComplianceControllerNode
 from april_description import names
 from april_description.cell import SENSOR_NAMES
+from april_interfaces.msg import RangeSample
 from april_ros import messages
 from april_ros.run_node import EXECUTORS
 
@@ -53,8 +54,9 @@ class Driver:
 
     def __init__(self, node: Node):
         self.node = node
-        self.pubs = [node.create_publisher(Range, names.range_topic(s), 10)
-                     for s in SENSOR_NAMES]
+        self.pub = node.create_publisher(RangeSample, names.RANGES, 10)
+        self.msg = RangeSample(sensors=list(SENSOR_NAMES), range=[0.05] * len(SENSOR_NAMES),
+                               variance=[1e-6] * len(SENSOR_NAMES))
         self.answered = {}
         self.sent = {}
         self.lock = threading.Lock()
@@ -70,13 +72,10 @@ class Driver:
     def send(self, k: int) -> int:
         """Publish sample ``k``, stamped now (so that it is never stale); its stamp (ns)."""
         stamp_ns = time.time_ns() // 1000 * 1000 + k % 1000
-        msg = Range(radiation_type=Range.INFRARED, min_range=0.02, max_range=0.3, range=0.05)
-        msg.header.stamp = messages.time_from_nanoseconds(stamp_ns)
+        self.msg.header.stamp = messages.time_from_nanoseconds(stamp_ns)
         with self.lock:
             self.sent[stamp_ns] = time.perf_counter()
-        for name, pub in zip(SENSOR_NAMES, self.pubs, strict=True):
-            msg.header.frame_id = names.sensor_frame(name)
-            pub.publish(msg)
+        self.pub.publish(self.msg)
         return stamp_ns
 
     def done(self, stamp_ns: int) -> bool:
@@ -95,22 +94,16 @@ class Driver:
 
 
 class RelayNode(Node):
-    """The floor rclpy sets: a node that takes the six ranges of a sample and answers
-    the last with a zero TwistStamped carrying its stamp, on the correction topic; no
-    compliance law, no checks."""
+    """The floor rclpy sets: a node that takes a range sample and answers it with a zero
+    TwistStamped carrying its stamp, on the correction topic; no compliance law, no
+    checks."""
 
     def __init__(self, **kwargs):
         super().__init__("bench_relay", **kwargs)
         self.pub = self.create_publisher(TwistStamped, names.TWIST_CORRECTION, 10)
-        for name in SENSOR_NAMES:
-            self.create_subscription(Range, names.range_topic(name),
-                                     self._on_last if name == SENSOR_NAMES[-1]
-                                     else self._on_other, 10)
+        self.create_subscription(RangeSample, names.RANGES, self._on_sample, 10)
 
-    def _on_other(self, msg):
-        pass
-
-    def _on_last(self, msg):
+    def _on_sample(self, msg):
         out = TwistStamped()
         out.header.stamp = msg.header.stamp
         self.pub.publish(out)
@@ -174,7 +167,7 @@ class Setup:
         self.thread = threading.Thread(target=self._spin, daemon=True)
         self.thread.start()
         deadline = time.monotonic() + 20
-        while driver_node.count_subscribers(names.range_topic("rf")) == 0 or \
+        while driver_node.count_subscribers(names.RANGES) == 0 or \
                 driver_node.count_publishers(names.TWIST_CORRECTION) == 0:
             if time.monotonic() > deadline:
                 raise RuntimeError("the controller did not come up")
@@ -228,23 +221,46 @@ def measure_latency(separate: bool, executor: str, samples: int, domain: int,
 
 
 def measure_rate(setup: "Setup", hz: int, seconds: float) -> dict:
-    """On ``setup``, a sample every 1/hz s of wall time for ``seconds``; those whose
-    correction had not come when the next was due are missed."""
-    missed, total = 0, 0
-    period = 1.0 / hz
-    start = time.perf_counter()
-    previous = None
-    while time.perf_counter() - start < seconds:
-        due = start + total * period
-        if previous is not None and not setup.driver.wait(
-                previous, max(0.0, due - time.perf_counter())):
-            missed += 1
-        time.sleep(max(0.0, due - time.perf_counter()))
-        previous = setup.driver.send(total)
-        total += 1
-    if previous is not None:        # the last sample's correction, before the next run
-        setup.driver.wait(previous, 1.0)
-    return {"hz": hz, "missed": missed, "n": total}
+    """On ``setup``, a sample every 1/hz s of wall time for ``seconds``, published by a
+    wall timer of the driver's node on its executor (as a driver paced by its control
+    period runs: in one process the controller shares that executor, and no other thread
+    takes the interpreter); a sample is missed when its correction came more than a
+    period after it was sent, or never."""
+    pacer = RatePacer(setup.driver, hz, round(seconds * hz) + 1)
+    timer = setup.driver.node.create_timer(1.0 / hz, pacer.tick)
+    try:
+        if not pacer.finished.wait(seconds + 30.0):
+            raise RuntimeError(f"the {hz} Hz run did not end in {seconds + 30.0:g} s")
+        setup.driver.wait(pacer.previous, 1.0)   # the last one's, before the next run
+    finally:
+        setup.driver.node.destroy_timer(timer)
+    return {"hz": hz, "missed": pacer.missed_count(), "n": pacer.sent}
+
+
+class RatePacer:
+    """The driver's timer callback: publish sample k at its tick, and count the samples
+    whose correction came more than a period after they were sent (or not at all)."""
+
+    def __init__(self, driver: Driver, hz: int, samples: int):
+        self.driver, self.period, self.samples = driver, 1.0 / hz, samples
+        self.sent, self.previous, self.stamps = 0, None, []
+        self.finished = threading.Event()
+
+    def tick(self) -> None:
+        if self.sent >= self.samples:
+            self.finished.set()
+            return
+        self.previous = self.driver.send(self.sent)
+        self.stamps.append(self.previous)
+        self.sent += 1
+
+    def missed_count(self) -> int:
+        """The samples whose correction came more than a period after they were sent, or
+        never (the driver's clock: perf_counter)."""
+        with self.driver.lock:
+            answered, sent = dict(self.driver.answered), dict(self.driver.sent)
+        return sum(1 for stamp in self.stamps
+                   if answered.get(stamp, np.inf) > sent[stamp] + self.period)
 
 
 def held_rate(separate: bool, executor: str, rates: list, seconds: float, domain: int,

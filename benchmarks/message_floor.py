@@ -6,13 +6,13 @@ Three stand-ins of the cell's nodes keep the real ones' topics, message types,
 subscriptions and the synchronous closed loop's order, and do nothing else:
 
 - the driver: when the nominal twist and the correction stamped with step k have come,
-  publishes step k+1's messages (/clock, /joint_states, the six ranges, the tool pose, the
-  robot status), with the simulator node's own StepMessages;
-- the controller (use_sim_time, as in the cell): when the six ranges of a stamp have come,
-  publishes a correction (zero) and a compliance status;
-- the sensing server (use_sim_time): subscribed to the ranges, the tool pose, the robot
-  status, the joints and the compliance status; when the six ranges, the pose, the status
-  and the joints of a stamp have come, publishes the nominal twist (zero).
+  publishes step k+1's messages with the simulator node's own StepMessages and
+  StepPublishers (/clock, /april/ranges, /april/driver_state, and the standard topics
+  while somebody subscribes to them: here nobody);
+- the controller (use_sim_time, as in the cell): for each range sample, publishes a
+  correction (zero) and a compliance status;
+- the sensing server (use_sim_time): subscribed to the driver state and the compliance
+  status; for each driver state, publishes the nominal twist (zero).
 
 ms per step is the driver's steps over the wall time they took; the same in one process
 (one executor) or, with ``--processes``, each stand-in its own process. Against the
@@ -30,22 +30,20 @@ import time
 import numpy as np
 import rclpy
 from closed_loop import end_processes
-from geometry_msgs.msg import PoseWithCovarianceStamped, TwistStamped
+from geometry_msgs.msg import TwistStamped
 from rclpy.context import Context
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rosgraph_msgs.msg import Clock
-from sensor_msgs.msg import JointState, Range
 from std_msgs.msg import Header
 
 from april_cli import rosenv
 from april_description import names
 from april_description.cell import load_cell
-from april_interfaces.msg import ComplianceStatus, RobotStatus
+from april_interfaces.msg import ComplianceStatus, DriverState, RangeSample
 from april_ros import messages
 from april_ros.run_node import EXECUTORS
 from april_sim.range_model import Reading
-from april_sim.sim_node import StepMessages
+from april_sim.sim_node import StepMessages, StepPublishers
 from april_sim.simulation import StepResult
 
 DOMAIN = int(os.environ.get("APRIL_BENCH_DOMAIN", "64")) + 40
@@ -73,19 +71,15 @@ def stamp_ns(header) -> int:
 
 
 class Driver(Node):
-    """Publishes a step's messages (april_sim.sim_node.StepMessages, as the simulator node
-    does) once both twists of the last step have come."""
+    """Publishes a step's messages (april_sim.sim_node.StepMessages and StepPublishers,
+    as the simulator node does) once both twists of the last step have come."""
 
     def __init__(self, steps: int, **kwargs):
         super().__init__("april_floor_driver", **kwargs)
         self.steps, self.step, self.times = steps, 0, []
-        self.clock_pub = self.create_publisher(Clock, names.CLOCK, 10)
-        self.joint_pub = self.create_publisher(JointState, names.JOINT_STATES, 10)
-        self.range_pubs = {n: self.create_publisher(Range, names.range_topic(n), 10)
-                           for n in SENSORS}
-        self.pose_pub = self.create_publisher(PoseWithCovarianceStamped, names.TOOL_POSE, 10)
-        self.status_pub = self.create_publisher(RobotStatus, names.ROBOT_STATUS, 10)
         self.outgoing = StepMessages(load_cell())
+        self.publishers_ = StepPublishers(self, load_cell())
+        self.pose = (np.zeros(3), np.array([0.0, 0, 0, 1]), np.zeros((6, 6)))
         # One step's content, the same every step but its stamp: none of it is read.
         self.result = StepResult(
             time=0.0, stamp=0, step=0, q=np.zeros(6), qdot=np.zeros(6),
@@ -109,58 +103,39 @@ class Driver(Node):
     def _publish(self) -> None:
         self.times.append(time.perf_counter())
         stamp = messages.time_from_nanoseconds(self.step * PERIOD_NS)
-        r, out = self.result, self.outgoing
-        r.step = self.step
-        self.clock_pub.publish(out.clock_of(stamp))
-        self.joint_pub.publish(out.joints_of(stamp, r))
-        for name, reading in r.ranges.items():
-            self.range_pubs[name].publish(out.range_of(stamp, name, reading))
-        self.pose_pub.publish(out.pose_of(stamp, np.zeros(3), np.array([0.0, 0, 0, 1]),
-                                          np.zeros((6, 6))))
-        self.status_pub.publish(out.status_of(stamp, r, 0))
+        self.result.step = self.step
+        self.publishers_.publish(self.outgoing, stamp, self.result, self.pose, 0)
 
 
 class Controller(Node):
-    """A zero correction and a status for each complete set of ranges."""
+    """A zero correction and a status for each range sample."""
 
     def __init__(self, **kwargs):
         super().__init__("april_floor_controller", parameter_overrides=[
             Parameter("use_sim_time", value=True)], **kwargs)
-        self.gather = Gather(SENSORS)
         self.correction_pub = self.create_publisher(TwistStamped, names.TWIST_CORRECTION, 10)
         self.status_pub = self.create_publisher(ComplianceStatus, names.COMPLIANCE_STATUS, 10)
-        for name in SENSORS:
-            self.create_subscription(Range, names.range_topic(name),
-                                     lambda m, name=name: self._on_range(m, name), 10)
+        self.create_subscription(RangeSample, names.RANGES, self._on_ranges, 10)
 
-    def _on_range(self, msg, name: str) -> None:
-        if self.gather.add(stamp_ns(msg.header), name):
-            header = Header(frame_id=names.TOOL_FRAME, stamp=msg.header.stamp)
-            self.correction_pub.publish(TwistStamped(header=header))
-            self.status_pub.publish(ComplianceStatus(header=header, sensors=list(SENSORS)))
+    def _on_ranges(self, msg) -> None:
+        header = Header(frame_id=names.TOOL_FRAME, stamp=msg.header.stamp)
+        self.correction_pub.publish(TwistStamped(header=header))
+        self.status_pub.publish(ComplianceStatus(header=header, sensors=list(SENSORS)))
 
 
 class Sensing(Node):
-    """A zero nominal twist for each complete sample (ranges, pose, status, joints)."""
+    """A zero nominal twist for each driver state."""
 
     def __init__(self, **kwargs):
         super().__init__("april_floor_sensing", parameter_overrides=[
             Parameter("use_sim_time", value=True)], **kwargs)
-        self.gather = Gather((*SENSORS, "pose", "status", "joints"))
         self.nominal_pub = self.create_publisher(TwistStamped, names.NOMINAL_TWIST, 10)
-        subscriptions = [(Range, names.range_topic(n), n) for n in SENSORS] + [
-            (PoseWithCovarianceStamped, names.TOOL_POSE, "pose"),
-            (RobotStatus, names.ROBOT_STATUS, "status"),
-            (JointState, names.JOINT_STATES, "joints")]
-        for kind, topic, part in subscriptions:
-            self.create_subscription(kind, topic,
-                                     lambda m, part=part: self._on_part(m, part), 10)
+        self.create_subscription(DriverState, names.DRIVER_STATE, self._on_state, 10)
         self.create_subscription(ComplianceStatus, names.COMPLIANCE_STATUS,
                                  lambda m: None, 10)
 
-    def _on_part(self, msg, part: str) -> None:
-        if self.gather.add(stamp_ns(msg.header), part):
-            self.nominal_pub.publish(TwistStamped(header=msg.header))
+    def _on_state(self, msg) -> None:
+        self.nominal_pub.publish(TwistStamped(header=msg.header))
 
 
 def _spin(context, executor: str, nodes, until) -> None:

@@ -8,19 +8,17 @@ driver that replays recorded samples to the sensing server in lockstep.
 import threading
 
 import numpy as np
-from geometry_msgs.msg import PoseWithCovarianceStamped, TwistStamped
+from geometry_msgs.msg import TwistStamped
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.parameter import Parameter
-from sensor_msgs.msg import JointState, Range
 from std_msgs.msg import Header
 
 from april_control import compliance as law
 from april_control.controller_node import ComplianceControllerNode
-from april_description import names, puma560
-from april_description.cell import SENSOR_NAMES
+from april_description import names
 from april_interfaces.action import SenseFeature
-from april_interfaces.msg import ComplianceStatus, RobotStatus
+from april_interfaces.msg import ComplianceStatus, DriverState, RangeSample
 from april_interfaces.srv import SetCompliance
 from april_ros import messages
 from april_sensing.sensing_node import SensingServerNode
@@ -137,9 +135,9 @@ class ReplayDriver:
     """The robot's driver and the compliance controller, played from recorded samples.
 
     ``play(sample)`` publishes one april_sensing.runner.DriverSample as the simulator
-    node does (a compliance status first, then the six ranges, the tool pose, the robot
-    status and the joints, all stamped alike) and waits for the sensing server's nominal
-    twist of that stamp. SetCompliance calls are taken at once and recorded.
+    node does (a compliance status first, then the driver state: the six ranges, the tool
+    pose, the robot status and the joints, stamped alike) and waits for the sensing
+    server's nominal twist of that stamp. SetCompliance calls are taken at once and recorded.
 
     Attributes
     ----------
@@ -149,11 +147,7 @@ class ReplayDriver:
 
     def __init__(self, node):
         self.node = node
-        self.ranges = {s: node.create_publisher(Range, names.range_topic(s), 10)
-                       for s in SENSOR_NAMES}
-        self.pose = node.create_publisher(PoseWithCovarianceStamped, names.TOOL_POSE, 10)
-        self.status = node.create_publisher(RobotStatus, names.ROBOT_STATUS, 10)
-        self.joints = node.create_publisher(JointState, names.JOINT_STATES, 10)
+        self.state = node.create_publisher(DriverState, names.DRIVER_STATE, 10)
         self.compliance = node.create_publisher(ComplianceStatus, names.COMPLIANCE_STATUS, 10)
         self.requests = []
         self.twists = {}
@@ -177,20 +171,17 @@ class ReplayDriver:
         if none came within ``timeout`` s (the goal ended)."""
         stamp = messages.time_from_nanoseconds(sample.stamp)
         self.compliance.publish(ComplianceStatus(header=Header(stamp=stamp)))
-        for name, reading in sample.ranges.items():
-            self.ranges[name].publish(Range(
-                header=Header(stamp=stamp, frame_id=names.sensor_frame(name)),
-                radiation_type=Range.INFRARED, range=reading.range,
-                variance=reading.variance))
-        self.pose.publish(PoseWithCovarianceStamped(
-            header=Header(stamp=stamp, frame_id=names.WORLD_FRAME),
-            pose=messages.pose_with_covariance_msg(sample.position, sample.quaternion,
-                                                   np.reshape(sample.pose_covariance, 36))))
-        self.status.publish(RobotStatus(header=Header(stamp=stamp, frame_id=names.TOOL_FRAME),
-                                        state=sample.robot_state, detail=sample.robot_detail))
-        self.joints.publish(JointState(header=Header(stamp=stamp),
-                                       name=list(puma560.JOINT_NAMES),
-                                       position=[float(q) for q in sample.joints]))
+        header = Header(stamp=stamp)
+        state = DriverState(
+            header=header,
+            ranges=RangeSample(header=header, sensors=list(sample.ranges),
+                               range=[r.range for r in sample.ranges.values()],
+                               variance=[r.variance for r in sample.ranges.values()]),
+            tool_pose=messages.pose_from(sample.position, sample.quaternion),
+            tool_pose_covariance=np.ravel(sample.pose_covariance),
+            robot_state=sample.robot_state, robot_detail=sample.robot_detail,
+            joint_position=[float(q) for q in sample.joints])
+        self.state.publish(state)
         with self._arrived:
             self._arrived.wait_for(lambda: sample.stamp in self.twists, timeout)
             return self.twists.get(sample.stamp)

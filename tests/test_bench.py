@@ -127,3 +127,30 @@ def test_the_message_floor_steps_only_when_both_stand_ins_answer(where):
         r = run(60, "events", domain)
     assert r["ok"] and r["steps"] == 60
     assert 0.0 < r["ms_per_step"] < 1000.0
+
+
+def test_the_rate_pacer_counts_a_correction_later_than_a_period_or_none_as_missed():
+    """control_latency.RatePacer: samples sent at each tick, up to its count (then the run
+    is finished); one answered within a period is held, one a period and a bit late or
+    never answered is missed."""
+    import threading
+
+    import control_latency
+
+    class FakeDriver:
+        def __init__(self):
+            self.lock, self.sent, self.answered = threading.Lock(), {}, {}
+
+        def send(self, k):
+            self.sent[k] = 10.0 * k          # sent at 10 s a sample, stamped k
+            return k
+
+    driver = FakeDriver()
+    pacer = control_latency.RatePacer(driver, 100, 4)       # a period of 10 ms
+    for _ in range(5):
+        pacer.tick()
+    assert pacer.sent == 4 and pacer.stamps == [0, 1, 2, 3] and pacer.finished.is_set()
+    driver.answered = {0: 0.0099, 1: 10.0101, 3: 30.0}      # 2 never answered
+    assert pacer.missed_count() == 2
+    driver.answered[2] = 20.01                              # exactly a period: held
+    assert pacer.missed_count() == 1

@@ -190,69 +190,25 @@ def test_disable_ignores_the_other_fields():
     assert law.make_config(False, ["nonsense"], [np.nan], [], RANGES) is law.DISABLED_CONFIG
 
 
-# --- pairing by stamp ---------------------------------------------------------------------------
-def test_a_sample_is_the_readings_of_one_stamp():
-    pairing = law.SampleAssembler(["rf", "lf"])
-    assert pairing.add("rf", 10, 0.05) == []
-    assert pairing.add("rc", 10, 0.1) == []            # not selected: ignored
-    (sample,) = pairing.add("lf", 10, 0.06)
-    assert sample.stamp == 10 and sample.readings == {"rf": 0.05, "lf": 0.06}
-    assert not sample.missing
+# --- samples in stamp order ---------------------------------------------------------------------
+def test_a_sample_holds_the_selected_readings_and_names_the_missing_ones():
+    order = law.SampleOrder()
+    sample = order.take(10, {"rf": 0.05, "rc": 0.1, "lf": 0.06}, ("rf", "lf"))
+    assert sample.stamp == 10 and sample.readings == {"rf": 0.05, "lf": 0.06}   # rc: not
+    assert sample.missing == ()                                                 # selected
+    lost = order.take(20, {"rf": 0.05}, ("rf", "lf"))
+    assert lost.readings == {"rf": 0.05} and lost.missing == ("lf",)
+    nothing = order.take(30, {}, ())                   # disabled: every stamp answered
+    assert nothing.stamp == 30 and nothing.readings == {} and nothing.missing == ()
 
 
-def test_a_reading_that_never_comes_gives_up_its_sample_and_late_ones_are_dropped():
-    pairing = law.SampleAssembler(["rf", "lf"])
-    pairing.add("rf", 10, 0.05)                        # lf of stamp 10 is lost
-    pairing.add("rf", 20, 0.06)
-    given_up, complete = pairing.add("lf", 20, 0.07)
-    assert given_up.stamp == 10 and given_up.missing == ("lf",)
-    assert given_up.readings == {"rf": 0.05}
-    assert complete.stamp == 20 and not complete.missing
-    assert complete.readings == {"rf": 0.06, "lf": 0.07}
-    assert pairing.add("lf", 10, 0.05) == [] and pairing.late == 1   # old data: never used
-
-
-def test_pending_stamps_are_given_up_in_stamp_order():
-    pairing = law.SampleAssembler(["rf", "lf"])
-    pairing.add("rf", 30, 0.05)                        # stamps may arrive out of order
-    pairing.add("lf", 20, 0.05)
-    pairing.add("rf", 40, 0.05)
-    out = pairing.add("lf", 40, 0.05)
-    assert [(s.stamp, s.missing) for s in out] == [(20, ("rf",)), (30, ("lf",)), (40, ())]
-
-
-def test_readings_of_a_stamp_already_handed_out_are_late_if_selected():
-    pairing = law.SampleAssembler(["rf", "lf"])
-    pairing.add("rf", 10, 0.05)
-    pairing.add("lf", 10, 0.05)
-    assert pairing.add("rc", 10, 0.05) == [] and pairing.late == 0   # not selected: ignored
-    assert pairing.add("rf", 10, 0.05) == [] and pairing.late == 1   # a repeat: dropped
-    assert pairing.add("rc", 5, 0.05) == [] and pairing.late == 2    # older: late, any sensor
-    assert pairing.add("lf", 5, 0.05) == [] and pairing.late == 3
-    assert not pairing.pending
-
-
-def test_too_many_pending_stamps_are_given_up_oldest_first():
-    pairing = law.SampleAssembler(["rf", "lf"], depth=2)
-    out = [s for t in (1, 2, 3) for s in pairing.add("rf", t, 0.05)]
-    assert [(s.stamp, s.missing) for s in out] == [(1, ("lf",))]
-    # Stamp 1 was handed out, incomplete: its missing reading is late when it comes.
-    assert pairing.add("lf", 1, 0.05) == [] and pairing.late == 1
-
-
-def test_four_stamps_may_be_pending_by_default():
-    pairing = law.SampleAssembler(["rf", "lf"])
-    assert [s for t in (1, 2, 3, 4) for s in pairing.add("rf", t, 0.05)] == []
-    (given_up,) = pairing.add("rf", 5, 0.05)
-    assert given_up.stamp == 1 and given_up.missing == ("lf",)
-
-
-def test_disabled_pairing_answers_every_stamp_once():
-    pairing = law.SampleAssembler([])
-    (sample,) = pairing.add("rf", 5, 0.05)
-    assert sample.stamp == 5 and sample.readings == {"rf": 0.05} and not sample.missing
-    assert pairing.add("lf", 5, 0.05) == []
-    assert [s.stamp for s in pairing.add("lf", 6, 0.05)] == [6]
+def test_repeated_and_older_stamps_are_late_and_give_no_sample():
+    order = law.SampleOrder()
+    assert order.take(10, {"rf": 0.05}, ("rf",)).stamp == 10
+    assert order.take(10, {"rf": 0.05}, ("rf",)) is None and order.late == 1   # a repeat
+    assert order.take(5, {"rf": 0.05}, ("rf",)) is None and order.late == 2    # older
+    assert order.take(11, {"rf": 0.05}, ("rf",)).stamp == 11 and order.late == 2
+    assert order.last == 11
 
 
 # --- stability of Table 1 -----------------------------------------------------------------------

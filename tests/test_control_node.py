@@ -6,32 +6,30 @@ import pytest
 from geometry_msgs.msg import TwistStamped
 from node_tools import Inbox, controller, set_compliance, sim_node
 from ros_harness import april_command
-from sensor_msgs.msg import Range
+from std_msgs.msg import Header
 
 from april_control import compliance as law
 from april_description import names
-from april_description.cell import SENSOR_NAMES
 from april_description.config_file import share_file
-from april_interfaces.msg import ComplianceStatus, RobotStatus
+from april_interfaces.msg import ComplianceStatus, RangeSample, RobotStatus
 from april_ros import messages
 from april_sim import scene as scene_module
 
 
 class Ranges:
-    """Publishes readings of one sample, stamped alike."""
+    """Publishes the readings of one sample as the driver does: one RangeSample."""
 
     def __init__(self, node):
-        self.pubs = {s: node.create_publisher(Range, names.range_topic(s), 10)
-                     for s in SENSOR_NAMES}
+        self.pub = node.create_publisher(RangeSample, names.RANGES, 10)
 
-    def send(self, stamp_ns, **readings):
-        """Publish ``sensor=distance`` readings, all stamped ``stamp_ns``."""
-        for sensor, distance in readings.items():
-            msg = Range(radiation_type=Range.INFRARED, min_range=0.02, max_range=0.3,
-                        range=float(distance))
-            msg.header.stamp = messages.time_from_nanoseconds(stamp_ns)
-            msg.header.frame_id = names.sensor_frame(sensor)
-            self.pubs[sensor].publish(msg)
+    def send(self, stamp_ns, variances=None, **readings):
+        """Publish ``sensor=distance`` readings stamped ``stamp_ns`` (variances: one per
+        reading, 1e-6 m^2 each by default)."""
+        stamp = messages.time_from_nanoseconds(stamp_ns)
+        self.pub.publish(RangeSample(
+            header=Header(stamp=stamp), sensors=list(readings),
+            range=[float(d) for d in readings.values()],
+            variance=[1e-6] * len(readings) if variances is None else variances))
 
 
 def wired(ros, configure=False, **compliance):
@@ -43,8 +41,8 @@ def wired(ros, configure=False, **compliance):
     ranges = Ranges(probe)
     if configure:
         assert set_compliance(ros, probe, **compliance).success
-        ros.wait_for(lambda: all(p.get_subscription_count() for p in ranges.pubs.values()),
-                     10.0, "the controller's subscriptions")
+        ros.wait_for(lambda: ranges.pub.get_subscription_count() > 0, 10.0,
+                     "the controller's subscription")
     return probe, ranges, corrections, status
 
 
@@ -95,17 +93,25 @@ def test_invalid_and_missing_readings_give_zero_and_a_status(ros):
     ranges.send(now + 2, rf=0.06)                         # lf never comes for this stamp
     ranges.send(now + 3, rf=float("nan"), lf=0.05)
     ranges.send(now + 4, rf=0.06, lf=0.05)
-    ros.wait_for(lambda: len(status) == 4, 10.0, "four statuses")
+    ranges.send(now + 4, rf=0.07, lf=0.05)                # a repeat: late, no correction
+    ranges.send(now + 5, variances=[1e-6], rf=0.06, lf=0.05)     # malformed
+    ranges.send(now + 6, rf=0.06, lf=0.05)
+    ros.wait_for(lambda: len(status) == 6, 10.0, "six statuses")
     states = [m.state for m in status.messages]
     assert states == [ComplianceStatus.INVALID_READING, ComplianceStatus.MISSING_READING,
-                      ComplianceStatus.INVALID_READING, ComplianceStatus.ACTIVE]
+                      ComplianceStatus.INVALID_READING, ComplianceStatus.ACTIVE,
+                      ComplianceStatus.MISSING_READING, ComplianceStatus.ACTIVE]
     assert "lf read +inf (no return)" in status.messages[0].detail
     assert "no reading of lf" in status.messages[1].detail
-    assert status.last.zeroed == 3
-    ros.wait_for(lambda: len(corrections) == 4, 10.0, "four corrections")
-    for msg in corrections.messages[:3]:
+    assert ("no reading of rf, lf for this sample (RangeSample: 2 sensors, 2 ranges and 1 "
+            "variances)") in status.messages[4].detail
+    assert status.last.zeroed == 4 and node.order.late == 1
+    ros.wait_for(lambda: len(corrections) == 6, 10.0, "six corrections")
+    for msg in corrections.messages[:3] + corrections.messages[4:5]:
         assert msg.twist.linear.z == 0.0 and msg.twist.angular.x == 0.0
+    assert corrections.messages[3].twist.linear.z != 0.0
     assert corrections.last.twist.linear.z != 0.0
+    assert "(" not in status.last.detail        # the malformed one's cause is not kept
 
 
 def test_a_stale_sample_gives_zero(ros):

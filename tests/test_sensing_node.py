@@ -8,23 +8,23 @@ from pathlib import Path
 from types import SimpleNamespace
 
 import numpy as np
+import pytest
 from action_msgs.msg import GoalStatus
 from geometry_msgs.msg import PoseWithCovarianceStamped, TwistStamped
 from node_tools import Inbox, ReplayDriver, controller, sensing_server, sim_node
 from rclpy.action import ActionClient
 from rclpy.qos import DurabilityPolicy, QoSProfile
 from ros_harness import april_command
-from sensor_msgs.msg import JointState, Range
 from sim_tools import make_sim
 from std_msgs.msg import Header
 
 import april_spmodel as sp
 from april_bringup import offline
-from april_description import names, puma560
+from april_description import names
 from april_description.cell import SENSOR_NAMES, load_cell
 from april_description.models import load_models
 from april_interfaces.action import SenseFeature
-from april_interfaces.msg import Feature, ObjectPoseArray, RobotStatus
+from april_interfaces.msg import DriverState, Feature, ObjectPoseArray, RangeSample, RobotStatus
 from april_ros.messages import feature_from_msg
 from april_sensing import conversions
 from april_sensing import motions as mo
@@ -103,7 +103,7 @@ def test_a_plane_is_sensed_over_ros_within_3_sigma_of_the_ground_truth(ros):
     assert sim.sim.contact_count == 0 and inbox["status"].last.contacts == 0
     phases = {f.feedback.phase for f in feedback}
     assert {"approach", "align", "rotate"} <= phases
-    assert all(len(f.feedback.ranges) == 6 for f in feedback)
+    assert all(list(f.feedback.ranges.sensors) == list(SENSOR_NAMES) for f in feedback)
     ros.wait_for(lambda: len(inbox["features"]) == 1 and len(inbox["poses"]) == 1, 5.0,
                  "the feature on both topics")
     assert inbox["features"].last.id == result.feature.id
@@ -210,10 +210,9 @@ def test_a_silent_driver_or_a_missing_controller_aborts_with_the_cause(ros):
     answer = ros.result(handle.get_result_async(), 10.0, "the result")
     assert answer.status == GoalStatus.STATUS_ABORTED
     assert answer.result.message == (
-        "driver silent: no complete sample (ranges, tool pose, robot status, joint states) "
-        "within 1.5 s (the goal's timeout); robot not moved")
-    assert phases == ["waiting for the driver (ranges, tool pose, robot status, joint "
-                      "states)"]
+        "driver silent: no driver state on /april/driver_state within 1.5 s (the goal's "
+        "timeout); robot not moved")
+    assert phases == ["waiting for the driver (/april/driver_state)"]
 
 
 def test_a_goal_sent_before_the_controller_and_the_driver_are_up_waits_for_them(ros):
@@ -248,35 +247,37 @@ def test_docs_describe_every_parameter_of_the_server(ros):
     assert described.floating_point_range[0].to_value == 0.05
 
 
-def test_a_bad_observation_from_the_driver_stops_the_goal_naming_it(ros):
-    """A driver that reports a NaN tool pose: the goal aborts, the robot is told to stop."""
+@pytest.mark.parametrize(("bad_part", "says"), [
+    ("pose", "the driver sent a bad observation (position"),
+    ("ranges", "the driver sent a bad observation (RangeSample: 6 sensors, 5 ranges and 6 "
+               "variances); robot stopped"),
+])
+def test_a_bad_observation_from_the_driver_stops_the_goal_naming_it(ros, bad_part, says):
+    """A driver that reports a NaN tool pose, or range arrays of different lengths: the
+    goal aborts naming it, the robot is told to stop."""
     sensing_server(ros)
     controller(ros)
     probe = ros.node("driver")
-    ranges = {s: probe.create_publisher(Range, names.range_topic(s), 10) for s in SENSOR_NAMES}
-    pose = probe.create_publisher(PoseWithCovarianceStamped, names.TOOL_POSE, 10)
-    status = probe.create_publisher(RobotStatus, names.ROBOT_STATUS, 10)
-    joints = probe.create_publisher(JointState, names.JOINT_STATES, 10)
+    state = probe.create_publisher(DriverState, names.DRIVER_STATE, 10)
     nominal = Inbox(probe, TwistStamped, names.NOMINAL_TWIST)
     client = ActionClient(probe, SenseFeature, names.SENSE_FEATURE)
     assert client.wait_for_server(timeout_sec=10.0)
     handle = send(ros, client, goal_msg(sp.PLANE, np.array([0.62, -0.05, 0.26, 0, 0, 0])))
     stamp = probe.get_clock().now().to_msg()
-    ros.wait_for(lambda: pose.get_subscription_count() > 0, 10.0, "the server")
-    header = Header(stamp=stamp, frame_id=names.WORLD_FRAME)
-    bad = PoseWithCovarianceStamped(header=header)
-    bad.pose.pose.position.x = float("nan")
-    bad.pose.pose.orientation.w = 1.0
-    pose.publish(bad)
-    status.publish(RobotStatus(header=header))
-    joints.publish(JointState(header=header, name=list(puma560.JOINT_NAMES),
-                              position=[0.0] * 6))
-    for sensor, pub in ranges.items():
-        pub.publish(Range(header=Header(stamp=stamp, frame_id=names.sensor_frame(sensor)),
-                          range=0.1))
+    ros.wait_for(lambda: state.get_subscription_count() > 0, 10.0, "the server")
+    bad = DriverState(header=Header(stamp=stamp),
+                      ranges=RangeSample(sensors=list(SENSOR_NAMES), range=[0.1] * 6,
+                                         variance=[1e-6] * 6),
+                      joint_position=[0.0] * 6)
+    bad.tool_pose.orientation.w = 1.0
+    if bad_part == "pose":
+        bad.tool_pose.position.x = float("nan")
+    else:
+        bad.ranges.range = [0.1] * 5
+    state.publish(bad)
     answer = ros.result(handle.get_result_async(), 10.0, "the result")
     assert answer.status == GoalStatus.STATUS_ABORTED
-    assert "the driver sent a bad observation (position" in answer.result.message
+    assert says in answer.result.message
     ros.wait_for(lambda: len(nominal) > 0, 5.0, "the stop")
     assert nominal.last.twist.linear.z == 0.0 and nominal.last.header.stamp.sec == 0
 

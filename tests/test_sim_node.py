@@ -18,7 +18,13 @@ from std_srvs.srv import Trigger
 
 from april_description import names, puma560
 from april_description.cell import SENSOR_NAMES
-from april_interfaces.msg import FootprintArray, ObjectPoseArray, RobotStatus
+from april_interfaces.msg import (
+    DriverState,
+    FootprintArray,
+    ObjectPoseArray,
+    RangeSample,
+    RobotStatus,
+)
 from april_ros import messages
 from april_sim.pacing import Decision
 from april_sim.sim_node import SYNC_WATCH_PERIOD, CellSimNode
@@ -44,12 +50,15 @@ def test_every_topic_is_published_as_documented(ros):
     status = Inbox(probe, RobotStatus, names.ROBOT_STATUS)
     prints = Inbox(probe, FootprintArray, names.FOOTPRINTS)
     objects = Inbox(probe, ObjectPoseArray, names.TRUE_OBJECTS, latched)
+    samples = Inbox(probe, RangeSample, names.RANGES)
+    states = Inbox(probe, DriverState, names.DRIVER_STATE)
     node = sim_node(ros)
-    ros.wait_for(lambda: all(len(i) > 5 for i in ranges.values()) and len(prints) > 0
-                 and len(objects) > 0, 20.0, "every topic")
+    ros.wait_for(lambda: all(len(i) > 5 for i in (*ranges.values(), samples, states))
+                 and len(prints) > 0 and len(objects) > 0, 20.0, "every topic")
     # The same cell and seed stepped directly, with no command, reads the same at each step:
     # every Range carries the simulator's reading of the step its stamp names.
-    checked = [m for inbox in (*ranges.values(), pose) for m in inbox.messages[:5]]
+    checked = [m for inbox in (*ranges.values(), pose, samples, states)
+               for m in inbox.messages[:5]]
     last = max(messages.nanoseconds(m.header.stamp) for m in checked)
     direct = make_sim(seed=0)
     try:
@@ -71,6 +80,24 @@ def test_every_topic_is_published_as_documented(ros):
             np.testing.assert_array_equal([msg.range, msg.variance],
                                           np.float32([reading.range, reading.variance]))
     assert np.isfinite(ranges["lf"].last.range)   # the box top, 14 cm below the tool
+    # The one-message topics say the same of their step, to the bit.
+    for msg in [*samples.messages[:5], *(m.ranges for m in states.messages[:5])]:
+        step = readings[messages.nanoseconds(msg.header.stamp)][0]
+        assert list(msg.sensors) == list(SENSOR_NAMES)
+        np.testing.assert_array_equal(msg.range, np.float32([step.ranges[n].range
+                                                             for n in SENSOR_NAMES]))
+        np.testing.assert_array_equal(msg.variance, np.float32([step.ranges[n].variance
+                                                                for n in SENSOR_NAMES]))
+    for msg in states.messages[:5]:
+        step, (position, quaternion, ros_cov) = readings[messages.nanoseconds(
+            msg.header.stamp)]
+        assert msg.ranges.header.stamp == msg.header.stamp
+        p, q = msg.tool_pose.position, msg.tool_pose.orientation
+        np.testing.assert_array_equal([p.x, p.y, p.z, q.x, q.y, q.z, q.w],
+                                      np.concatenate([position, quaternion]))
+        np.testing.assert_array_equal(np.reshape(msg.tool_pose_covariance, (6, 6)), ros_cov)
+        np.testing.assert_array_equal(msg.joint_position, step.q)
+        assert (msg.robot_state, msg.robot_detail) == (step.state, step.detail)
     for msg in pose.messages[:5]:
         _, (position, quaternion, ros_cov) = readings[messages.nanoseconds(msg.header.stamp)]
         p, q = msg.pose.pose.position, msg.pose.pose.orientation
@@ -89,6 +116,28 @@ def test_every_topic_is_published_as_documented(ros):
     assert status.last.state == RobotStatus.IDLE and status.last.contacts == 0
     assert len(prints.last.footprints) == 3
     assert [o.name for o in objects.last.objects] == ["box_1", "wedge_1", "l_block_1"]
+
+
+def test_the_standard_topics_flow_only_while_somebody_listens(ros):
+    """Lockstep, nobody on /april/range/rf: the simulator neither fills nor publishes it,
+    while /april/ranges flows; once subscribed, each reading equals rf's in the sample of
+    its stamp."""
+    node = sim_node(ros, time_mode="lockstep")
+    probe = ros.node("probe")
+    samples = Inbox(probe, RangeSample, names.RANGES)
+    ros.wait_for(lambda: len(samples) > 20, 20.0, "range samples")
+    assert node._step_publishers.ranges["rf"].get_subscription_count() == 0
+    assert messages.nanoseconds(node._outgoing.ranges["rf"].header.stamp) == 0   # unfilled
+    assert messages.nanoseconds(node._outgoing.pose.header.stamp) == 0
+    rf = Inbox(probe, Range, names.range_topic("rf"))
+    ros.wait_for(lambda: len(rf) > 5, 20.0, "rf, once subscribed")
+    wanted = {messages.nanoseconds(m.header.stamp) for m in rf.messages[:5]}
+    ros.wait_for(lambda: wanted <= {messages.nanoseconds(m.header.stamp)
+                                    for m in samples.messages}, 10.0, "their samples")
+    by_stamp = {messages.nanoseconds(m.header.stamp): m for m in samples.messages}
+    for msg in rf.messages[:5]:
+        sample = by_stamp[messages.nanoseconds(msg.header.stamp)]
+        assert msg.range == sample.range[list(sample.sensors).index("rf")]
 
 
 def test_nominal_twist_moves_the_robot_and_a_stale_one_halts_it(ros):

@@ -10,6 +10,7 @@ find_package(sensor_msgs REQUIRED)
 
 rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/ComplianceStatus.msg"
+  "msg/DriverState.msg"
   "msg/Feature.msg"
   "msg/FeaturePairing.msg"
   "msg/Footprint.msg"
@@ -18,6 +19,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/ObjectHypothesisArray.msg"
   "msg/ObjectPose.msg"
   "msg/ObjectPoseArray.msg"
+  "msg/RangeSample.msg"
   "msg/RobotStatus.msg"
   "srv/SetCompliance.srv"
   "action/SenseFeature.action"

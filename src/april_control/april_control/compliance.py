@@ -11,7 +11,8 @@ correction to the nominal velocity. The paper's frontal pair correcting the appr
 the rotation about x is ``frontal_gain(c1, c2)``; the internal pair centring the gripper
 on an edge and the external pair are other configurations of the same law.
 
-A sample is the set of readings with one stamp (``SampleAssembler``). A missing reading,
+A sample is the set of readings with one stamp, one message of the driver's
+(``SampleOrder``). A missing reading,
 an invalid one (REP 117 ``+-inf``, NaN, or outside the sensor's range) or a sample older
 than the allowed age gives a zero correction and says why, never a correction from old
 data. Corrections are saturated: the linear and the angular parts are scaled down, each
@@ -228,55 +229,24 @@ class Sample:
     missing: tuple = ()
 
 
-class SampleAssembler:
-    """Pairs the readings of the selected sensors by stamp.
+class SampleOrder:
+    """Makes samples of the driver's range arrays (one message a sample), in stamp order.
 
-    A sample is complete when every selected sensor has a reading with its stamp; it is
-    given up (``missing`` set) when a later stamp completes first or when more than
-    ``depth`` stamps are pending. Readings older than the last sample handed out are late
-    and dropped. With no sensor selected, the first reading of each new stamp makes a
-    sample (so that a disabled controller still answers every sample).
-
-    Parameters
-    ----------
-    sensors : sequence of str
-        The selected sensors.
-    depth : int
-        How many stamps may be pending at once.
+    A sample holds the readings of the selected sensors; those the message does not carry
+    are ``missing``. A message stamped no later than the last sample handed out is late (a
+    repeat, or older data) and gives no sample, so no correction ever comes from old data.
     """
 
-    def __init__(self, sensors, depth: int = 4):
-        self.sensors = tuple(sensors)
-        self.depth = depth
-        self.pending: dict = {}
+    def __init__(self):
         self.last = None
         self.late = 0
 
-    def add(self, sensor: str, stamp: int, distance: float) -> list:
-        """Take one reading; returns the samples it completes or gives up, oldest first."""
+    def take(self, stamp: int, readings: dict, sensors) -> Sample | None:
+        """The sample of one message stamped ``stamp`` (ns) with ``readings`` (sensor name
+        -> m) for the selected ``sensors``, or None if it is late."""
         if self.last is not None and stamp <= self.last:
-            if stamp < self.last or sensor in self.sensors:
-                self.late += 1
-            return []
-        if not self.sensors:
-            self.last = stamp
-            return [Sample(stamp, {sensor: distance})]
-        if sensor not in self.sensors:
-            return []
-        self.pending.setdefault(stamp, {})[sensor] = distance
-        out = []
-        if len(self.pending[stamp]) == len(self.sensors):
-            for older in sorted(s for s in self.pending if s < stamp):
-                out.append(self._give_up(older))
-            out.append(Sample(stamp, self.pending.pop(stamp)))
-            self.last = stamp
-        while len(self.pending) > self.depth:
-            oldest = min(self.pending)
-            out.append(self._give_up(oldest))
-            self.last = oldest
-        return out
-
-    def _give_up(self, stamp: int) -> Sample:
-        readings = self.pending.pop(stamp)
-        missing = tuple(s for s in self.sensors if s not in readings)
-        return Sample(stamp, readings, missing)
+            self.late += 1
+            return None
+        self.last = stamp
+        return Sample(stamp, {s: readings[s] for s in sensors if s in readings},
+                      tuple(s for s in sensors if s not in readings))

@@ -2,21 +2,22 @@
 
 Run: ``ros2 run april_control compliance_controller --ros-args -p use_sim_time:=true``
 (here: ``april run april_control compliance_controller ...``). The law is in
-april_control.compliance; this node pairs the ranges by stamp, applies it, publishes.
+april_control.compliance; this node takes the driver's range arrays, one a sample, applies
+it, publishes.
 """
 
+import array
 import sys
 
 import numpy as np
 from geometry_msgs.msg import TwistStamped
 from rclpy.node import Node
-from sensor_msgs.msg import Range
 from std_msgs.msg import Header
 
 from april_control import compliance as law
 from april_description import names
 from april_description.cell import load_cell
-from april_interfaces.msg import ComplianceStatus
+from april_interfaces.msg import ComplianceStatus, RangeSample
 from april_interfaces.srv import SetCompliance
 from april_ros import messages
 from april_ros import parameters as params
@@ -35,7 +36,9 @@ class ComplianceControllerNode(Node):
         use_sim_time (bool): true with the simulator.
 
     Subscribed topics
-        /april/range/{rf,lf,rc,lc,re,le} (sensor_msgs/Range): paired by stamp into samples.
+        /april/ranges (april_interfaces/RangeSample): one sample each; a selected sensor
+            with no reading in it is a MISSING_READING, a message stamped no later than the
+            last is dropped.
 
     Published topics
         /april/twist_correction (geometry_msgs/TwistStamped): one per sample, frame
@@ -58,15 +61,16 @@ class ComplianceControllerNode(Node):
         self.limits = law.Limits(p["max_linear_correction"], p["max_angular_correction"])
         self.max_sample_age = p["max_sample_age"]
         self.config = law.DISABLED_CONFIG
-        self.assembler = law.SampleAssembler(())
+        self.order = law.SampleOrder()
+        self._correction = TwistStamped(header=Header(frame_id=names.TOOL_FRAME))
+        self._status = ComplianceStatus(header=self._correction.header,
+                                        correction=self._correction.twist)
         self.samples = 0
         self.zeroed = 0
         self.last_sample_time = None
         self.correction_pub = self.create_publisher(TwistStamped, names.TWIST_CORRECTION, 10)
         self.status_pub = self.create_publisher(ComplianceStatus, names.COMPLIANCE_STATUS, 10)
-        for name in self.cell.sensors:
-            self.create_subscription(Range, names.range_topic(name),
-                                     lambda msg, name=name: self._on_range(name, msg), 10)
+        self.create_subscription(RangeSample, names.RANGES, self._on_ranges, 10)
         self.create_service(SetCompliance, names.SET_COMPLIANCE, self._on_set_compliance)
         self.create_timer(self.max_sample_age, self._watchdog)
 
@@ -101,25 +105,29 @@ class ComplianceControllerNode(Node):
 
     def configure(self, config: law.ComplianceConfig) -> None:
         """Put ``config`` in force from the next sample on."""
-        last = self.assembler.last
         self.config = config
-        self.assembler = law.SampleAssembler(config.sensors)
-        self.assembler.last = last
 
     # -- samples -----------------------------------------------------------------------------
-    def _on_range(self, sensor: str, msg: Range) -> None:
-        for sample in self.assembler.add(sensor, messages.nanoseconds(msg.header.stamp),
-                                         msg.range):
-            self._handle(sample)
+    def _on_ranges(self, msg: RangeSample) -> None:
+        unreadable = ""
+        try:
+            readings = {s: r for s, (r, _) in messages.readings(msg).items()}
+        except ValueError as error:             # malformed: a sample with no reading
+            readings, unreadable = {}, f" ({error})"
+        sample = self.order.take(messages.nanoseconds(msg.header.stamp), readings,
+                                 self.config.sensors)
+        if sample is not None:
+            self._handle(sample, unreadable)
 
-    def _handle(self, sample: law.Sample) -> None:
+    def _handle(self, sample: law.Sample, unreadable: str = "") -> None:
+        """Answer one sample; ``unreadable`` says why its message could not be read."""
         self.samples += 1
         now = self.get_clock().now().nanoseconds
         age = (now - sample.stamp) * 1e-9
         if sample.missing:
             result = law.Correction(np.zeros(6), law.MISSING_READING,
                                     f"no reading of {', '.join(sample.missing)} for this "
-                                    "sample: zero correction",
+                                    f"sample{unreadable}: zero correction",
                                     np.full(len(self.config.sensors), np.nan))
         elif self.config.enabled and now > 0 and age > self.max_sample_age:
             result = law.Correction(np.zeros(6), law.STALE,
@@ -131,14 +139,17 @@ class ComplianceControllerNode(Node):
         if result.outcome in (law.MISSING_READING, law.STALE, law.INVALID_READING):
             self.zeroed += 1
         self.last_sample_time = now
-        header = Header(frame_id=names.TOOL_FRAME,
-                        stamp=messages.time_from_nanoseconds(sample.stamp))
-        twist = messages.twist_msg(result.twist)
-        self.correction_pub.publish(TwistStamped(header=header, twist=twist))
-        self.status_pub.publish(ComplianceStatus(
-            header=header, state=result.outcome, detail=result.detail,
-            sensors=list(self.config.sensors), errors=[float(e) for e in result.errors],
-            correction=twist, samples=self.samples, zeroed=self.zeroed))
+        # Refilled, not made anew (rclpy serializes at publish): the status's correction
+        # and header are the correction message's own.
+        out, status = self._correction, self._status
+        out.header.stamp = messages.time_from_nanoseconds(sample.stamp)
+        messages.fill_twist(out.twist, result.twist)
+        self.correction_pub.publish(out)
+        status.state, status.detail = result.outcome, result.detail
+        status.sensors = list(self.config.sensors)
+        status.errors = array.array("d", result.errors.tolist())
+        status.samples, status.zeroed = self.samples, self.zeroed
+        self.status_pub.publish(status)
 
     def _watchdog(self) -> None:
         """STALE when the enabled law has had no complete sample for max_sample_age."""

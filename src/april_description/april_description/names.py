@@ -28,6 +28,8 @@ def sensor_frame(sensor: str) -> str:
 JOINT_STATES = "/joint_states"
 CLOCK = "/clock"
 RANGE_PREFIX = "/april/range/"
+RANGES = "/april/ranges"
+DRIVER_STATE = "/april/driver_state"
 TOOL_POSE = "/april/tool_pose"
 NOMINAL_TWIST = "/april/nominal_twist"
 TWIST_CORRECTION = "/april/twist_correction"

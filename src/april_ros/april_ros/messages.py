@@ -34,6 +34,24 @@ def time_from_nanoseconds(ns: int) -> Time:
     return Time(sec=sec, nanosec=nanosec)
 
 
+def readings(sample) -> dict:
+    """``sensor name -> (range m, variance m^2)`` of an april_interfaces/RangeSample.
+
+    Raises
+    ------
+    ValueError
+        Its arrays differ in length, or a sensor is named twice.
+    """
+    names_, ranges, variances = sample.sensors, sample.range, sample.variance
+    if not len(names_) == len(ranges) == len(variances):
+        raise ValueError(f"RangeSample: {len(names_)} sensors, {len(ranges)} ranges and "
+                         f"{len(variances)} variances")
+    out = {n: (float(r), float(v)) for n, r, v in zip(names_, ranges, variances, strict=True)}
+    if len(out) < len(names_):
+        raise ValueError(f"RangeSample: a sensor named twice in {list(names_)}")
+    return out
+
+
 def twist_msg(v) -> Twist:
     """A geometry_msgs/Twist of a (6,) array."""
     return fill_twist(Twist(), v)

@@ -5,10 +5,50 @@ through april_ros.messages, which the recognition reads them with too.
 """
 
 
+import numpy as np
+
 import april_spmodel as sp
+from april_description import puma560
 from april_interfaces.action import SenseFeature
 from april_ros import messages
+from april_sensing import observations as ob
+from april_sensing.runner import DriverSample
 from april_sensing.strategies import Goal, check_goal
+
+#: A sensor of the cell that a driver state does not carry reads this (REP 117: no valid
+#: reading), as a beam that returned too little does.
+NOT_REPORTED = ob.Reading(float("nan"), float("nan"))
+
+
+def driver_sample(state, sensors, compliance_time: float | None = None) -> DriverSample:
+    """The runner's view of one april_interfaces/DriverState message.
+
+    Parameters
+    ----------
+    state : april_interfaces.msg.DriverState
+        The driver's report of one control period.
+    sensors : iterable of str
+        The cell's sensors; one the state carries no reading of reads NaN (NOT_REPORTED).
+    compliance_time : float or None
+        Stamp (s) of the compliance controller's latest status.
+
+    Raises
+    ------
+    ValueError
+        The state's range arrays differ in length or name a sensor twice.
+    """
+    p, q = state.tool_pose.position, state.tool_pose.orientation
+    reported = messages.readings(state.ranges)
+    joints = None
+    if len(state.joint_position) == len(puma560.JOINT_NAMES):
+        joints = np.array(state.joint_position)
+    return DriverSample(
+        stamp=messages.nanoseconds(state.header.stamp), position=[p.x, p.y, p.z],
+        quaternion=[q.x, q.y, q.z, q.w], pose_covariance=state.tool_pose_covariance,
+        ranges={n: ob.Reading(*reported[n]) if n in reported else NOT_REPORTED
+                for n in sensors},
+        robot_state=state.robot_state, robot_detail=state.robot_detail, joints=joints,
+        compliance_time=compliance_time)
 
 
 def goal_from_msg(goal, settings) -> Goal:

@@ -143,8 +143,9 @@ def _run(node, goal, args, interrupted) -> int:
         if shown and shown[-1] == (fb.motion_index, fb.phase):
             return
         shown.append((fb.motion_index, fb.phase))
-        ranges = " ".join(f"{r.header.frame_id.removeprefix('april_')} {r.range:.4f} m"
-                          for r in fb.ranges[:2])
+        ranges = " ".join(f"{name} {r:.4f} m"
+                          for name, r in zip(fb.ranges.sensors[:2], fb.ranges.range[:2],
+                                             strict=False))
         print(f"feedback: motion {fb.motion_index} ({fb.phase}); {ranges}", flush=True)
 
     sent = client.send_goal_async(goal, feedback_callback=on_feedback)

@@ -3,8 +3,8 @@
 Run: ``ros2 run april_sensing sensing_server --ros-args -p use_sim_time:=true`` (here:
 ``april run april_sensing sensing_server ...``). The sequences and the estimation are in
 april_sensing.strategies, april_sensing.motions and april_spmodel, and one goal runs in
-april_sensing.runner; this node pairs the driver's messages by stamp into driver samples,
-hands each to the goal's runner, and publishes and calls what it says.
+april_sensing.runner; this node hands each of the driver's states (one a control period) to
+the goal's runner, and publishes and calls what it says.
 """
 
 import sys
@@ -12,38 +12,32 @@ import time
 
 import numpy as np
 from action_msgs.msg import GoalStatus
-from builtin_interfaces.msg import Duration
+from builtin_interfaces.msg import Duration, Time
 from geometry_msgs.msg import PoseWithCovarianceStamped, TwistStamped
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.task import Future
-from sensor_msgs.msg import JointState, Range
 from std_msgs.msg import Header
 
-from april_control import compliance as law
-from april_description import names, puma560
+from april_description import names
 from april_description.cell import load_cell
 from april_interfaces.action import SenseFeature
-from april_interfaces.msg import ComplianceStatus, Feature, RobotStatus
+from april_interfaces.msg import ComplianceStatus, DriverState, Feature, RangeSample
 from april_interfaces.srv import SetCompliance
 from april_ros import messages, waits
 from april_ros import parameters as params
 from april_ros.run_node import run
 from april_sensing import motions as mo
 from april_sensing import observations as ob
-from april_sensing.conversions import goal_from_msg
-from april_sensing.runner import ABORTED, CANCELED, SUCCEEDED, DriverSample, GoalRunner
+from april_sensing.conversions import driver_sample, goal_from_msg
+from april_sensing.runner import ABORTED, CANCELED, SUCCEEDED, GoalRunner
 from april_sensing.strategies import Sequencer
 
 #: Feedback is published every this many samples.
 FEEDBACK_EVERY = 10
-#: Samples that may be pending (incomplete) at once.
-PENDING_DEPTH = 8
 #: Wall s without a first sample before the feedback says the goal waits for the driver.
 TELL_WAITING = 0.5
-#: What a complete sample from the driver is made of, in words.
-DRIVER_PARTS = "ranges, tool pose, robot status, joint states"
 
 
 class _Active:
@@ -72,20 +66,20 @@ class SensingServerNode(Node):
             settle_timeout, goal_timeout (double, s): see april_sensing.motions.Settings.
         controller_timeout (double, s): no compliance status for this long, while a
             motion needs compliance, aborts the goal.
-        driver_timeout, service_timeout (double, s, wall clock): no complete sample from
-            the driver, or no SetCompliance answer, for this long aborts a running goal.
+        driver_timeout, service_timeout (double, s, wall clock): no driver state, or no
+            SetCompliance answer, for this long aborts a running goal.
             Before it starts, a goal waits for the SetCompliance service and the
             driver's first sample as long as its own timeout (``goal_timeout`` when the
             goal gives none), saying in feedback what it waits for: nodes started
             together and a goal sent at once work.
         use_sim_time (bool): true with the simulator.
 
-    Subscribed topics (paired by stamp into one observation per control period)
-        /april/range/{rf,lf,rc,lc,re,le} (sensor_msgs/Range), /april/tool_pose
-        (geometry_msgs/PoseWithCovarianceStamped, world), /april/robot_status
-        (april_interfaces/RobotStatus), /joint_states (sensor_msgs/JointState);
+    Subscribed topics
+        /april/driver_state (april_interfaces/DriverState): one observation per control
+            period (ranges, tool pose in world, robot status, joints); a sensor of the
+            cell it carries no range of reads NaN.
         /april/compliance_status (april_interfaces/ComplianceStatus): to see the
-        controller answer.
+            controller answer.
 
     Published topics
         /april/nominal_twist (geometry_msgs/TwistStamped): Xs', frame ``tool``, one per
@@ -117,25 +111,16 @@ class SensingServerNode(Node):
         self.active: _Active | None = None
         self.busy = False
         self.feature_count = 0
-        self.parts = tuple(self.cell.sensors) + ("pose", "status", "joints")
-        self.assembler = law.SampleAssembler(self.parts, depth=PENDING_DEPTH)
         self.last_sample_wall = time.monotonic()
         self.compliance_time = None
-        self.last_ranges: dict = {}
+        self.last_ranges = RangeSample()
 
         self.nominal_pub = self.create_publisher(TwistStamped, names.NOMINAL_TWIST, 10)
+        self._nominal = TwistStamped(header=Header(frame_id=names.TOOL_FRAME))
         self.feature_pub = self.create_publisher(Feature, names.FEATURES, 10)
         self.feature_pose_pub = self.create_publisher(PoseWithCovarianceStamped,
                                                       names.FEATURE_POSES, 10)
-        for name in self.cell.sensors:
-            self.create_subscription(Range, names.range_topic(name),
-                                     lambda m, name=name: self._on_part(m, name), 10)
-        self.create_subscription(PoseWithCovarianceStamped, names.TOOL_POSE,
-                                 lambda m: self._on_part(m, "pose"), 10)
-        self.create_subscription(RobotStatus, names.ROBOT_STATUS,
-                                 lambda m: self._on_part(m, "status"), 10)
-        self.create_subscription(JointState, names.JOINT_STATES,
-                                 lambda m: self._on_part(m, "joints"), 10)
+        self.create_subscription(DriverState, names.DRIVER_STATE, self._on_state, 10)
         self.create_subscription(ComplianceStatus, names.COMPLIANCE_STATUS,
                                  self._on_compliance_status, 10)
         self.compliance_client = self.create_client(SetCompliance, names.SET_COMPLIANCE)
@@ -198,7 +183,7 @@ class SensingServerNode(Node):
                                                                           "s")),
             "goal_timeout": (d.goal_timeout, real(1.0, 3600.0, "Longest a goal may take "
                                                                "unless it says, s")),
-            "driver_timeout": (2.0, real(0.05, 60.0, "No complete sample from the driver "
+            "driver_timeout": (2.0, real(0.05, 60.0, "No driver state "
                                                      "for this long (wall clock) aborts, "
                                                      "s")),
             "service_timeout": (2.0, real(0.05, 60.0, "No SetCompliance answer for this "
@@ -207,39 +192,22 @@ class SensingServerNode(Node):
         return params.declare(self, specs)
 
     # -- samples -----------------------------------------------------------------------------
-    def _on_part(self, msg, part: str) -> None:
-        if part in self.cell.sensors:
-            self.last_ranges[part] = msg
-        for sample in self.assembler.add(part, messages.nanoseconds(msg.header.stamp), msg):
-            if not sample.missing:
-                self.last_sample_wall = time.monotonic()
-                self._on_sample(sample)
-
-    def _on_compliance_status(self, msg: ComplianceStatus) -> None:
-        self.compliance_time = messages.seconds(msg.header.stamp)
-
-    def _driver_sample(self, sample) -> DriverSample:
-        parts = sample.readings
-        pose = parts["pose"].pose
-        p, q = pose.pose.position, pose.pose.orientation
-        status, joints = parts["status"], parts["joints"]
-        order = {n: i for i, n in enumerate(joints.name)}
-        q_joints = None
-        if all(n in order for n in puma560.JOINT_NAMES):
-            q_joints = np.array([joints.position[order[n]] for n in puma560.JOINT_NAMES])
-        return DriverSample(
-            stamp=sample.stamp, position=[p.x, p.y, p.z], quaternion=[q.x, q.y, q.z, q.w],
-            pose_covariance=pose.covariance,
-            ranges={n: ob.Reading(float(parts[n].range), float(parts[n].variance))
-                    for n in self.cell.sensors},
-            robot_state=status.state, robot_detail=status.detail, joints=q_joints,
-            compliance_time=self.compliance_time)
-
-    def _on_sample(self, sample) -> None:
+    def _on_state(self, msg: DriverState) -> None:
+        self.last_ranges = msg.ranges
+        self.last_sample_wall = time.monotonic()
         a = self.active
         if a is None or a.done.done():
             return
-        self._take(a, a.runner.on_sample(self._driver_sample(sample)))
+        try:
+            sample = driver_sample(msg, self.cell.sensors, self.compliance_time)
+        except ValueError as error:
+            self._finish(a, a.runner.abort(ob.ROBOT_STOPPED, "the driver sent a bad "
+                                           f"observation ({error}); robot stopped"))
+            return
+        self._take(a, a.runner.on_sample(sample))
+
+    def _on_compliance_status(self, msg: ComplianceStatus) -> None:
+        self.compliance_time = messages.seconds(msg.header.stamp)
 
     def _take(self, a: _Active, step) -> None:
         """Do what the runner says for one sample: publish, ask, or end."""
@@ -249,16 +217,19 @@ class SensingServerNode(Node):
         if step.request is not None:
             self._request_compliance(a, step.request.compliance)
         if step.twist is not None:
-            self._publish_nominal(Header(stamp=messages.time_from_nanoseconds(step.stamp),
-                                         frame_id=names.TOOL_FRAME), step.twist)
+            self._publish_nominal(messages.time_from_nanoseconds(step.stamp), step.twist)
             if a.runner.samples % FEEDBACK_EVERY == 0:
                 a.handle.publish_feedback(SenseFeature.Feedback(
                     phase=step.command.phase, motion_index=step.command.motion,
-                    ranges=[self.last_ranges[n] for n in self.cell.sensors
-                            if n in self.last_ranges]))
+                    ranges=self.last_ranges))
 
-    def _publish_nominal(self, header: Header, twist) -> None:
-        self.nominal_pub.publish(TwistStamped(header=header, twist=messages.twist_msg(twist)))
+    def _publish_nominal(self, stamp, twist) -> None:
+        """Publish ``twist`` (6,) (tool frame; m/s, rad/s) stamped ``stamp``
+        (builtin_interfaces/Time; unstamped when a goal ends). Refilled, not made anew."""
+        msg = self._nominal
+        msg.header.stamp = stamp
+        messages.fill_twist(msg.twist, twist)
+        self.nominal_pub.publish(msg)
 
     # -- compliance --------------------------------------------------------------------------
     def _compliance_request(self, compliance) -> SetCompliance.Request:
@@ -374,7 +345,7 @@ class SensingServerNode(Node):
         """End the goal: stop the robot (nominal zero, compliance off), report."""
         if a.done.done():
             return
-        self._publish_nominal(Header(frame_id=names.TOOL_FRAME), ob.STOP)
+        self._publish_nominal(Time(), ob.STOP)
         if ending.disable_compliance:
             self.compliance_client.call_async(self._compliance_request(None))
         a.asked_at = None
@@ -398,15 +369,15 @@ class SensingServerNode(Node):
                                            "stopped"))
         elif a.runner.samples == 0:           # not started: the driver may be coming up
             if now - self.last_sample_wall > a.wait:
-                self._finish(a, a.runner.abort(ob.DRIVER_SILENT, "no complete sample "
-                                               f"({DRIVER_PARTS}) within {a.wait:g} s (the "
+                self._finish(a, a.runner.abort(ob.DRIVER_SILENT, "no driver state on "
+                                               f"{names.DRIVER_STATE} within {a.wait:g} s (the "
                                                "goal's timeout); robot not moved"))
             elif now - self.last_sample_wall > TELL_WAITING and not a.told_waiting:
                 a.told_waiting = True
-                self._waiting(a.handle, f"the driver ({DRIVER_PARTS})")
+                self._waiting(a.handle, f"the driver ({names.DRIVER_STATE})")
         elif now - self.last_sample_wall > self.driver_timeout:
-            self._finish(a, a.runner.abort(ob.DRIVER_SILENT, f"no complete sample "
-                                           f"({DRIVER_PARTS}) for {self.driver_timeout:g} "
+            self._finish(a, a.runner.abort(ob.DRIVER_SILENT, f"no driver state on "
+                                           f"{names.DRIVER_STATE} for {self.driver_timeout:g} "
                                            "s; robot stopped"))
 
     def _now(self) -> float:

@@ -4,6 +4,7 @@ Run: ``ros2 run april_sim cell_sim`` (here: ``april run april_sim cell_sim``). T
 is in april_sim.simulation and the modules it uses; this node only wires them to ROS.
 """
 
+import array
 import sys
 
 import numpy as np
@@ -20,10 +21,12 @@ from april_description.cell import load_cell
 from april_description.config_file import share_file
 from april_description.models import load_models
 from april_interfaces.msg import (
+    DriverState,
     Footprint,
     FootprintArray,
     ObjectPose,
     ObjectPoseArray,
+    RangeSample,
     RobotStatus,
 )
 from april_ros import messages
@@ -79,8 +82,12 @@ class CellSimNode(Node):
             controller's correction, frame ``tool``, stamped with the time of the ranges it
             was computed from.
 
-    Published topics (every control period unless said)
+    Published topics (every control period unless said, in this order)
         /clock (rosgraph_msgs/Clock): simulated time.
+        /april/ranges (april_interfaces/RangeSample): the six readings below, in one
+            message (the compliance controller's input).
+        /april/driver_state (april_interfaces/DriverState): the ranges, tool pose, robot
+            state and joints below, in one message (the sensing server's input).
         /joint_states (sensor_msgs/JointState): puma_joint_1..6, rad and rad/s.
         /april/range/{rf,lf,rc,lc,re,le} (sensor_msgs/Range): INFRARED, frame april_<name>,
             REP 117 readings.
@@ -92,6 +99,8 @@ class CellSimNode(Node):
         /april/ground_truth/tool_pose (geometry_msgs/PoseStamped): the true tool pose.
         /april/ground_truth/objects (april_interfaces/ObjectPoseArray, transient local):
             the scene's objects. Both ground truth topics are for evaluation only.
+        The standard topics (/joint_states, the six ranges, the tool pose, the robot status)
+        and the true tool pose are filled and published only while somebody subscribes.
 
     Services
         /april/sim/reset (std_srvs/Trigger): back to the scene's start, clearing a contact
@@ -124,12 +133,7 @@ class CellSimNode(Node):
         self.last_nominal_stamp = -np.inf
 
         self._outgoing = StepMessages(self.cell)
-        self.clock_pub = self.create_publisher(Clock, names.CLOCK, 10)
-        self.joint_pub = self.create_publisher(JointState, names.JOINT_STATES, 10)
-        self.range_pubs = {name: self.create_publisher(Range, names.range_topic(name), 10)
-                           for name in self.cell.sensors}
-        self.pose_pub = self.create_publisher(PoseWithCovarianceStamped, names.TOOL_POSE, 10)
-        self.status_pub = self.create_publisher(RobotStatus, names.ROBOT_STATUS, 10)
+        self._step_publishers = StepPublishers(self, self.cell)
         self.footprint_pub = self.create_publisher(FootprintArray, names.FOOTPRINTS, 10)
         if self.ground_truth:
             self.true_pose_pub = self.create_publisher(PoseStamped, names.TRUE_TOOL_POSE, 10)
@@ -264,8 +268,7 @@ class CellSimNode(Node):
     def _commands_ready(self) -> bool:
         """Synchronous mode: whether the next step may run (april_sim.pacing)."""
         controller = self.controller_present
-        listening = self.sim.step_count == 0 and any(
-            p.get_subscription_count() for p in self.range_pubs.values())
+        listening = self.sim.step_count == 0 and self._step_publishers.listened()
         decision = self.pacer.ready(self.sim.step_count, self.sim.time, controller, listening,
                                     self.last_correction_stamp, self.last_nominal_stamp)
         if decision.log is not None:
@@ -287,15 +290,10 @@ class CellSimNode(Node):
 
     # -- publishing --------------------------------------------------------------------------
     def _publish(self, r) -> None:
-        out = self._outgoing
         stamp = messages.time_from_nanoseconds(r.stamp)
-        self.clock_pub.publish(out.clock_of(stamp))
-        self.joint_pub.publish(out.joints_of(stamp, r))
-        for name, reading in r.ranges.items():
-            self.range_pubs[name].publish(out.range_of(stamp, name, reading))
-        self.pose_pub.publish(out.pose_of(stamp, *self.sim.reported_pose(r)))
-        self.status_pub.publish(out.status_of(stamp, r, self.sim.contact_count))
-        if self.ground_truth:
+        self._step_publishers.publish(self._outgoing, stamp, r, self.sim.reported_pose(r),
+                                      self.sim.contact_count)
+        if self.ground_truth and self.true_pose_pub.get_subscription_count():
             self.true_pose_pub.publish(PoseStamped(
                 header=Header(stamp=stamp, frame_id=names.WORLD_FRAME),
                 pose=messages.pose_msg(r.tool_true)))
@@ -325,10 +323,14 @@ class StepMessages:
     """The messages a step publishes, built once and refilled each step: their constant
     fields (frames, names, the sensors' fields of view and limits) set once, a fifth of the
     cost of making them anew (rclpy serializes a message when it is published, so the next
-    step may refill it). benchmarks/message_floor.py publishes the same."""
+    step may refill it). The DriverState holds the very RangeSample /april/ranges carries.
+    benchmarks/message_floor.py publishes the same."""
 
     def __init__(self, cell):
         self.clock = Clock()
+        sensors = list(cell.sensors)
+        self.range_sample = RangeSample(header=Header(), sensors=sensors)
+        self.state = DriverState(header=Header(), ranges=self.range_sample)
         self.joints = JointState(header=Header(), name=list(puma560.JOINT_NAMES))
         self.ranges = {name: Range(header=Header(frame_id=names.sensor_frame(name)),
                                    radiation_type=Range.INFRARED,
@@ -339,32 +341,46 @@ class StepMessages:
         self.pose = PoseWithCovarianceStamped(header=Header(frame_id=names.WORLD_FRAME))
         self.status = RobotStatus(header=Header(frame_id=names.TOOL_FRAME))
 
-    def clock_of(self, stamp) -> Clock:
+    def fill_samples(self, stamp, r, reported_pose) -> None:
+        """Refill /clock, the RangeSample and the DriverState for step result ``r``
+        (april_sim.simulation.StepResult), stamped ``stamp`` (builtin_interfaces/Time);
+        ``reported_pose`` is CellSimulation.reported_pose's (position (3,) m, quaternion
+        (4,), ROS covariance (6, 6)), in world."""
         self.clock.clock = stamp
-        return self.clock
+        sample, state = self.range_sample, self.state
+        sample.header.stamp = state.header.stamp = stamp
+        sample.range = array.array("f", [r.ranges[n].range for n in sample.sensors])
+        sample.variance = array.array("f", [r.ranges[n].variance for n in sample.sensors])
+        position, quaternion, ros_cov = reported_pose
+        p, q = state.tool_pose.position, state.tool_pose.orientation
+        p.x, p.y, p.z = position.tolist()
+        q.x, q.y, q.z, q.w = quaternion.tolist()
+        state.tool_pose_covariance = np.ravel(ros_cov)
+        state.robot_state, state.robot_detail = r.state, r.detail
+        state.joint_position = array.array("d", r.q.tolist())
 
-    def joints_of(self, stamp, r) -> JointState:
+    def fill_joints(self, stamp, r) -> JointState:
         self.joints.header.stamp = stamp
         self.joints.position = r.q.tolist()
         self.joints.velocity = r.qdot.tolist()
         return self.joints
 
-    def range_of(self, stamp, name: str, reading) -> Range:
+    def fill_range(self, stamp, name: str, r) -> Range:
         msg = self.ranges[name]
         msg.header.stamp = stamp
+        reading = r.ranges[name]
         msg.range, msg.variance = float(reading.range), float(reading.variance)
         return msg
 
-    def pose_of(self, stamp, position, quaternion, ros_cov) -> PoseWithCovarianceStamped:
-        msg = self.pose
+    def fill_pose(self, stamp) -> PoseWithCovarianceStamped:
+        """The tool pose as fill_samples last filled it, stamped ``stamp``."""
+        msg, state = self.pose, self.state
         msg.header.stamp = stamp
-        p, q = msg.pose.pose.position, msg.pose.pose.orientation
-        p.x, p.y, p.z = position.tolist()
-        q.x, q.y, q.z, q.w = quaternion.tolist()
-        msg.pose.covariance = np.ravel(ros_cov)
+        msg.pose.pose = state.tool_pose
+        msg.pose.covariance = state.tool_pose_covariance
         return msg
 
-    def status_of(self, stamp, r, contacts: int) -> RobotStatus:
+    def fill_status(self, stamp, r, contacts: int) -> RobotStatus:
         msg = self.status
         msg.header.stamp = stamp
         msg.state, msg.detail, msg.step, msg.contacts = r.state, r.detail, r.step, contacts
@@ -373,6 +389,47 @@ class StepMessages:
         messages.fill_twist(msg.commanded, r.commanded)
         messages.fill_twist(msg.applied, r.applied)
         return msg
+
+
+class StepPublishers:
+    """The publishers of a step's messages, and the order they go out in: /clock, then
+    the controller's input (/april/ranges) and the sensing server's (/april/driver_state),
+    then the standard topics for every other client (/joint_states, the six Range topics,
+    /april/tool_pose, /april/robot_status), each filled and published only while somebody
+    subscribes to it (a subscriber's count is a microsecond to ask; a Range message 5 to
+    fill and publish to nobody). benchmarks/message_floor.py publishes with these too."""
+
+    def __init__(self, node, cell):
+        self.clock = node.create_publisher(Clock, names.CLOCK, 10)
+        self.range_sample = node.create_publisher(RangeSample, names.RANGES, 10)
+        self.state = node.create_publisher(DriverState, names.DRIVER_STATE, 10)
+        self.joints = node.create_publisher(JointState, names.JOINT_STATES, 10)
+        self.ranges = {name: node.create_publisher(Range, names.range_topic(name), 10)
+                       for name in cell.sensors}
+        self.pose = node.create_publisher(PoseWithCovarianceStamped, names.TOOL_POSE, 10)
+        self.status = node.create_publisher(RobotStatus, names.ROBOT_STATUS, 10)
+
+    def listened(self) -> bool:
+        """Whether anybody subscribes to the ranges, in one message or one by one."""
+        return any(p.get_subscription_count()
+                   for p in (self.range_sample, *self.ranges.values()))
+
+    def publish(self, out: StepMessages, stamp, r, reported_pose, contacts: int) -> None:
+        """Fill and publish the messages of step result ``r`` (StepMessages.fill_samples'
+        arguments; ``contacts`` for the robot status)."""
+        out.fill_samples(stamp, r, reported_pose)
+        self.clock.publish(out.clock)
+        self.range_sample.publish(out.range_sample)
+        self.state.publish(out.state)
+        if self.joints.get_subscription_count():
+            self.joints.publish(out.fill_joints(stamp, r))
+        for name, pub in self.ranges.items():
+            if pub.get_subscription_count():
+                pub.publish(out.fill_range(stamp, name, r))
+        if self.pose.get_subscription_count():
+            self.pose.publish(out.fill_pose(stamp))
+        if self.status.get_subscription_count():
+            self.status.publish(out.fill_status(stamp, r, contacts))
 
 
 def main(args=None) -> int:
