@@ -129,15 +129,16 @@ def control_table(ctx: Context) -> dict:
     goals = {
         "p99_across_processes_ms": 1.0, "rate_one_process_hz": 1000,
         "rate_across_processes_hz": 500}
+    wakeups = control_latency.wakeups(goals["rate_one_process_hz"], n["rate_hold_s"])
     controller = {(r["where"], r["executor"]): r for r in latency if r["node"] == "controller"}
     held = {r["where"]: r["held_hz"] for r in rates if r["node"] == "controller"}
-    return {"latency": latency, "rates": rates, "goals": goals, "met": {
+    return {"latency": latency, "rates": rates, "wakeups": wakeups, "goals": goals, "met": {
         "p99_across_processes": controller[("two processes", "events")]["p99_ms"]
         < goals["p99_across_processes_ms"],
         "rate_one_process": (held["one process"] or 0) >= goals["rate_one_process_hz"],
         "rate_across_processes": (held["two processes"] or 0)
         >= goals["rate_across_processes_hz"]},
-        "command": "python benchmarks/control_latency.py latency|rate [--relay]"}
+        "command": "python benchmarks/control_latency.py latency|rate [--relay]|wakeups"}
 
 
 def search_rate(ctx: Context, separate: bool, executor: str, relay: bool) -> tuple:
@@ -381,7 +382,7 @@ TABLES = {
 }
 #: The keys each table of results.json has (tests/test_bench.py checks them).
 TABLE_KEYS = {
-    "control": ("latency", "rates", "goals", "met", "command"),
+    "control": ("latency", "rates", "wakeups", "goals", "met", "command"),
     "simulator": ("rows", "goals", "met", "command"),
     "sensing": ("timing", "messages_only", "monte_carlo", "goals", "met", "command"),
     "stability": ("rows", "paper_c_far", "goals", "met", "command"),

@@ -54,6 +54,15 @@ def _control(t: dict) -> list:
         if r["node"] == "controller":
             goal = f"{goals[r['where']]} Hz: {_met((r['held_hz'] or 0) >= goals[r['where']])}"
         out.append(f"| {r['where']} | {r['node']} | {held} | {tried} | {goal} |")
+    w = t["wakeups"]
+    out += ["", f"The machine's own floor, no ROS (a bare Python loop woken every "
+            f"{1e3 / w['hz']:g} ms for {w['seconds']:g} s, as a driver's timer): late by "
+            f"median {_f(w['median_ms'], 3)}, p99 {_f(w['p99_ms'], 3)}, p99.9 "
+            f"{_f(w['p999_ms'], 3)}, at most {_f(w['max_ms'])} ms; later than "
+            + ", ".join(f"{b} ms {c} times" for b, c in w["late"].items())
+            + f" of {w['n']}. A correction comes a round trip (the median above) after its "
+            "sample: a wakeup later than the period less that makes it late, whatever the "
+            "middleware."]
     return out
 
 

@@ -4,6 +4,7 @@ it holds without a missed sample, for each rclpy executor.
     python benchmarks/control_latency.py latency [--samples 2000]
     python benchmarks/control_latency.py rate [--seconds 60] [--rates 100 200 500 1000]
         [--executors single events] [--relay]
+    python benchmarks/control_latency.py wakeups [--hz 1000] [--seconds 60]
 
 ``--relay`` puts a bare relay (RelayNode: a range sample in, a zero twist with its stamp
 out) in place of the controller: the floor rclpy itself sets.
@@ -284,6 +285,38 @@ def held_rate(separate: bool, executor: str, rates: list, seconds: float, domain
     return {"held_hz": held, "tried": tried, "seconds": seconds}
 
 
+#: How late a wakeup may be (s) in the counts of ``wakeups``.
+LATE_BY = (0.0005, 0.001, 0.002)
+
+
+def wakeups(hz: int, seconds: float) -> dict:
+    """The machine's own floor, with no ROS: a Python loop that sleeps to each tick of
+    ``hz`` for ``seconds`` (absolute deadlines, as a driver's timer) and records how late
+    it woke. A wakeup later than a period less the round trip already makes a late
+    correction, whatever the middleware.
+
+    Returns
+    -------
+    dict
+        ``n`` ticks, ``median_ms``, ``p99_ms``, ``p999_ms``, ``max_ms`` of the lateness, and
+        ``late`` (``{"0.5": count, "1": ..., "2": ...}``: wakeups later than LATE_BY ms).
+    """
+    period, n = 1.0 / hz, int(round(seconds * hz))
+    late = np.empty(n)
+    start = time.perf_counter() + period
+    for k in range(n):
+        due = start + k * period
+        pause = due - time.perf_counter()
+        if pause > 0:
+            time.sleep(pause)
+        late[k] = time.perf_counter() - due
+    ms = late * 1e3
+    return {"hz": hz, "n": n, "seconds": seconds, "median_ms": float(np.median(ms)),
+            "p99_ms": float(np.percentile(ms, 99)), "p999_ms": float(np.percentile(ms, 99.9)),
+            "max_ms": float(ms.max()),
+            "late": {f"{1e3 * b:g}": int(np.sum(late > b)) for b in LATE_BY}}
+
+
 def latency(samples: int, relay: bool) -> None:
     print("Range -> correction round trip (ms): median, p99, samples answered")
     for k, (separate, executor) in enumerate(CONFIGURATIONS):
@@ -315,6 +348,10 @@ def main():
     lat.add_argument("--samples", type=int, default=2000)
     relay = sub.add_parser("relay-node", help="spin the relay (for a separate process)")
     relay.add_argument("--executor", choices=tuple(EXECUTORS), default="events")
+    wake = sub.add_parser("wakeups", help="the machine's own floor: a bare Python loop "
+                                          "woken every period, no ROS")
+    wake.add_argument("--hz", type=int, default=1000)
+    wake.add_argument("--seconds", type=float, default=60.0)
     hold = sub.add_parser("rate")
     hold.add_argument("--seconds", type=float, default=60.0)
     hold.add_argument("--rates", type=int, nargs="+", default=[50, 100, 200, 500, 1000])
@@ -329,6 +366,12 @@ def main():
         relay_main(args.executor)
     elif args.what == "latency":
         latency(args.samples, args.relay)
+    elif args.what == "wakeups":
+        r = wakeups(args.hz, args.seconds)
+        print(f"{r['n']} wakeups at {args.hz} Hz over {args.seconds:g} s, no ROS: late by "
+              f"median {r['median_ms']:.3f}, p99 {r['p99_ms']:.3f}, p99.9 "
+              f"{r['p999_ms']:.3f}, max {r['max_ms']:.3f} ms; later than "
+              + ", ".join(f"{b} ms: {c}" for b, c in r["late"].items()))
     else:
         rate(args.seconds, args.rates,
              [c for c in CONFIGURATIONS if c[1] in args.executors], args.relay)

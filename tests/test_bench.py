@@ -154,3 +154,15 @@ def test_the_rate_pacer_counts_a_correction_later_than_a_period_or_none_as_misse
     assert pacer.missed_count() == 2
     driver.answered[2] = 20.01                              # exactly a period: held
     assert pacer.missed_count() == 1
+
+
+def test_the_machines_wakeups_are_counted_from_their_deadlines():
+    """control_latency.wakeups: one tick a period, never early (absolute deadlines), and
+    the counts of late ones nested (later than 2 ms is later than 1 ms)."""
+    import control_latency
+
+    r = control_latency.wakeups(1000, 0.05)
+    assert r["n"] == 50 and r["hz"] == 1000
+    assert 0.0 <= r["median_ms"] <= r["p99_ms"] <= r["p999_ms"] <= r["max_ms"]
+    late = r["late"]
+    assert list(late) == ["0.5", "1", "2"] and late["0.5"] >= late["1"] >= late["2"] >= 0
