@@ -224,6 +224,11 @@ def sensing_table(ctx: Context) -> dict:
                                                               ctx.domain()),
                      "three processes": message_floor.three_processes(
                          ctx.n["sim_steps"], "events", ctx.domain())}
+    # The floor's own calls, timed without ROS and inside the one-process run.
+    labels = [label for _, _, label in closed_loop.CORE]
+    inside = closed_loop.split("edge", "events", ctx.domain())["us_per_step"]
+    core = {"kind": "edge", "without ROS": closed_loop.core_floor_process("edge")["us_per_step"],
+            "one process": {label: inside[label] for label in labels}}
     trials = ctx.map(_monte_carlo_trial, range(ctx.n["monte_carlo_trials"]))
     mc = sensing_monte_carlo.summarise(trials)
     for name, s in mc.items():
@@ -238,7 +243,8 @@ def sensing_table(ctx: Context) -> dict:
              "over_floor": {"one process": 2.0, "three processes": 3.0}}
     over = {where: [r["over_floor"] for r in summary if r["where"] == where]
             for where in goals["over_floor"]}
-    return {"timing": summary, "messages_only": messages_only, "monte_carlo": mc,
+    return {"timing": summary, "messages_only": messages_only, "core": core,
+            "monte_carlo": mc,
             "goals": goals, "met": {
         "plane_wall": one["plane"] < goals["plane_wall_s"],
         "edge_wall": one["edge"] < goals["edge_wall_s"],
@@ -251,6 +257,8 @@ def sensing_table(ctx: Context) -> dict:
         "no_contact": all(s["contacts"] == 0 for s in mc.values())},
         "command": "python benchmarks/closed_loop.py --kinds plane edge vertex; "
                    "python benchmarks/message_floor.py [--processes]; "
+                   "python benchmarks/closed_loop.py --kinds edge --split; "
+                   "python benchmarks/closed_loop.py --floor edge --core; "
                    "python benchmarks/sensing_monte_carlo.py --trials N"}
 
 
@@ -384,7 +392,8 @@ TABLES = {
 TABLE_KEYS = {
     "control": ("latency", "rates", "wakeups", "goals", "met", "command"),
     "simulator": ("rows", "goals", "met", "command"),
-    "sensing": ("timing", "messages_only", "monte_carlo", "goals", "met", "command"),
+    "sensing": ("timing", "messages_only", "core", "monte_carlo", "goals", "met",
+                "command"),
     "stability": ("rows", "paper_c_far", "goals", "met", "command"),
     "recognition": ("cost", "rates", "goals", "met", "command"),
     "active_recognition": ("rows", "summary", "fewer_features_than_fixed", "goals", "met",

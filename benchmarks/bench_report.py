@@ -52,7 +52,12 @@ def _control(t: dict) -> list:
                 f"none held for {max(x['seconds'] for x in r['tried']):g} s")
         goal = ""
         if r["node"] == "controller":
-            goal = f"{goals[r['where']]} Hz: {_met((r['held_hz'] or 0) >= goals[r['where']])}"
+            hz = goals[r["where"]]
+            goal = f"{hz} Hz: {_met((r['held_hz'] or 0) >= hz)}"
+            late = t["wakeups"]["late"].get(f"{1e3 / hz:g}", 0)
+            if (r["held_hz"] or 0) < hz and late:
+                goal += (f"; out of reach here: the machine held a bare loop up more "
+                         f"than {1e3 / hz:g} ms {late} times in {t['wakeups']['seconds']:g} s")
         out.append(f"| {r['where']} | {r['node']} | {held} | {tried} | {goal} |")
     w = t["wakeups"]
     out += ["", f"The machine's own floor, no ROS (a bare Python loop woken every "
@@ -60,10 +65,29 @@ def _control(t: dict) -> list:
             f"median {_f(w['median_ms'], 3)}, p99 {_f(w['p99_ms'], 3)}, p99.9 "
             f"{_f(w['p999_ms'], 3)}, at most {_f(w['max_ms'])} ms; later than "
             + ", ".join(f"{b} ms {c} times" for b, c in w["late"].items())
-            + f" of {w['n']}. A correction comes a round trip (the median above) after its "
-            "sample: a wakeup later than the period less that makes it late, whatever the "
-            "middleware."]
+            + f" of {w['n']}. Such a stall during a round trip makes its correction late, "
+            "whatever the middleware: a goal's rate is out of reach here when the machine "
+            "stalls a bare loop longer than its period."]
     return out
+
+
+def _core(t: dict, floor: float) -> list:
+    """The floor's own calls without ROS and inside the one-process run: the floor as it
+    runs beside rclpy, and that plus the messages only against the ratio goal."""
+    core = t.get("core")
+    if not core:
+        return []
+    alone, inside = sum(core["without ROS"].values()), sum(core["one process"].values())
+    slowed = floor * inside / alone + t["messages_only"]["one process"]["ms_per_step"]
+    limit = t["goals"]["over_floor"]["one process"]
+    least = slowed / floor
+    return ["", f"The floor's own code (CellSimulation.step and the goal runner, timed by "
+                f"call, the {core['kind']} goal): {alone:.0f} µs a step without ROS, "
+                f"{inside:.0f} µs inside the one-process run ({inside / alone:.2f}x: the "
+                "same calls, beside rclpy and Fast DDS in one process). The floor so "
+                f"slowed plus the messages only: {slowed:.3f} ms a step, {least:.1f}x the "
+                f"floor: ≤ {limit:g}x "
+                f"{'within reach' if least <= limit else 'out of reach with rclpy here'}."]
 
 
 def _simulator(t: dict) -> list:
@@ -118,6 +142,7 @@ def _sensing(t: dict) -> list:
         out.append(f"| {where} | {m['ms_per_step']:.3f} | {m['steps']} | "
                    f"{floor + m['ms_per_step']:.3f} | {least:.1f}x | ≤ {limit:g}x: "
                    f"{'within reach' if least <= limit else 'out of reach with rclpy'} |")
+    out += _core(t, floor)
     out += ["", "Monte Carlo without ROS (random box poses, hypotheses 1 cm and 3 deg off in "
             "random directions, a new simulator seed each): mean NEES of the bound "
             "components against the chi-square 95 % bounds for that many trials; errors "

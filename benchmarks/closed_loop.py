@@ -186,12 +186,16 @@ SPLIT = (
 )
 
 
-def split(kind_name: str, executor_name: str = "events", domain: int = DOMAIN) -> dict:
-    """``one_process`` with the nodes' callbacks timed (each call's wall time, summed):
-    µs per step in each, and what is left of the wall time (the executor taking and
-    dispatching the messages, the /clock callbacks)."""
+#: The floor's own work, timed the same way without ROS and in ``split``'s run.
+CORE = ((CellSimulation, "step", "  of which CellSimulation.step"),
+        (GoalRunner, "on_sample", "  of which the goal runner"))
+
+
+def timed_calls(pairs, run):
+    """``run()`` with the methods of ``pairs`` ((owner, method, label), ...) timed (each
+    call's wall time, summed by label): its result and ``label -> s``."""
     spent: dict = {}
-    originals = [(owner, name, getattr(owner, name)) for owner, name, _ in SPLIT]
+    originals = [(owner, name, getattr(owner, name)) for owner, name, _ in pairs]
 
     def timed(function, label):
         def call(*args, **kwargs):
@@ -202,13 +206,37 @@ def split(kind_name: str, executor_name: str = "events", domain: int = DOMAIN) -
                 spent[label] = spent.get(label, 0.0) + time.perf_counter() - start
         return call
 
-    for (owner, name, label), (_, _, function) in zip(SPLIT, originals, strict=True):
+    for (owner, name, label), (_, _, function) in zip(pairs, originals, strict=True):
         setattr(owner, name, timed(function, label))
     try:
-        r = one_process(kind_name, executor_name, domain)
+        return run(), spent
     finally:
         for owner, name, function in originals:
             setattr(owner, name, function)
+
+
+def core_floor(kind_name: str) -> dict:
+    """``floor`` with its own work timed by call (CORE): µs per step in each."""
+    r, spent = timed_calls(CORE, lambda: floor(kind_name))
+    return {**r, "us_per_step": {label: 1e6 * spent.get(label, 0.0) / max(r["steps"], 1)
+                                 for _, _, label in CORE}}
+
+
+def core_floor_process(kind_name: str) -> dict:
+    """``core_floor`` in a fresh process (as ``floor_process``)."""
+    done = subprocess.run([sys.executable, __file__, "--floor", kind_name, "--core"],
+                          capture_output=True, text=True, timeout=RESULT_TIMEOUT)
+    if done.returncode != 0:
+        raise RuntimeError(f"core floor process exited {done.returncode}: "
+                           f"{done.stderr.strip().splitlines()[-1:]}")
+    return json.loads(done.stdout.strip().splitlines()[-1])
+
+
+def split(kind_name: str, executor_name: str = "events", domain: int = DOMAIN) -> dict:
+    """``one_process`` with the nodes' callbacks timed (each call's wall time, summed):
+    µs per step in each, and what is left of the wall time (the executor taking and
+    dispatching the messages, the /clock callbacks)."""
+    r, spent = timed_calls(SPLIT, lambda: one_process(kind_name, executor_name, domain))
     per_step = {label: 1e6 * spent.get(label, 0.0) / max(r["steps"], 1)
                 for _, _, label in SPLIT}
     callbacks = sum(per_step[label] for _, _, label in SPLIT if not label.startswith((" ",
@@ -336,9 +364,11 @@ def main() -> int:
                         help="one process on events, its step split by callback")
     parser.add_argument("--floor", choices=tuple(KINDS),
                         help="only the floor of this kind, as one JSON line")
+    parser.add_argument("--core", action="store_true",
+                        help="with --floor: its step and runner timed by call")
     args = parser.parse_args()
     if args.floor:
-        print(json.dumps(floor(args.floor)))
+        print(json.dumps(core_floor(args.floor) if args.core else floor(args.floor)))
         return 0
     if args.split:
         r = split(args.kinds[0])

@@ -166,3 +166,28 @@ def test_the_machines_wakeups_are_counted_from_their_deadlines():
     assert 0.0 <= r["median_ms"] <= r["p99_ms"] <= r["p999_ms"] <= r["max_ms"]
     late = r["late"]
     assert list(late) == ["0.5", "1", "2"] and late["0.5"] >= late["1"] >= late["2"] >= 0
+
+
+def test_timed_calls_sum_each_labels_calls_and_put_the_methods_back():
+    """closed_loop.timed_calls: the run's result, the wall time of every call summed by
+    label (a call that sleeps 10 ms twice: about 20 ms), and the class as it was after."""
+    import time
+
+    import closed_loop
+
+    class Worker:
+        def slow(self):
+            time.sleep(0.01)
+            return "slow"
+
+        def quick(self):
+            return "quick"
+
+    original = Worker.slow
+    worker = Worker()
+    result, spent = closed_loop.timed_calls(
+        ((Worker, "slow", "s"), (Worker, "quick", "q")),
+        lambda: [worker.slow(), worker.slow(), worker.quick()])
+    assert result == ["slow", "slow", "quick"]
+    assert 0.02 <= spent["s"] < 0.2 and 0.0 <= spent["q"] < spent["s"]
+    assert Worker.slow is original
