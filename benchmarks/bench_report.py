@@ -85,7 +85,7 @@ def _core(t: dict, floor: float) -> list:
                 f"call, the {core['kind']} goal): {alone:.0f} µs a step without ROS, "
                 f"{inside:.0f} µs inside the one-process run ({inside / alone:.2f}x: the "
                 "same calls, beside rclpy and Fast DDS in one process). The floor so "
-                f"slowed plus the messages only: {slowed:.3f} ms a step, {least:.1f}x the "
+                f"slowed plus the messages only: {slowed:.3f} ms a step, {least:.2f}x the "
                 f"floor: ≤ {limit:g}x "
                 f"{'within reach' if least <= limit else 'out of reach with rclpy here'}."]
 
