@@ -1,6 +1,11 @@
 """The cell's messages with no work behind them: what rclpy costs the closed loop a step.
 
     python benchmarks/message_floor.py [--steps 2000] [--executor events] [--processes]
+    python benchmarks/message_floor.py --read-cost
+
+``--read-cost`` times what rclpy spends on each message a step sends: serializing it and
+reading it back into Python objects (rclpy.serialization, the conversions a publish and
+a take make), µs each, the simulator node's own filled messages.
 
 Three stand-ins of the cell's nodes keep the real ones' topics, message types,
 subscriptions and the synchronous closed loop's order, and do nothing else:
@@ -210,16 +215,62 @@ def _serve(role: str, executor: str) -> int:
     return 0
 
 
+def read_costs(repeats: int = 5000) -> dict:
+    """``message -> (serialize µs, deserialize µs, bytes)`` for a filled step's messages
+    (StepMessages), and the nine the sensing server read before /april/driver_state."""
+    from rclpy.serialization import deserialize_message, serialize_message
+
+    out = StepMessages(load_cell())
+    result = StepResult(
+        time=0.0, stamp=0, step=0, q=np.zeros(6), qdot=np.zeros(6),
+        ranges={n: Reading(0.05, 1e-6, 1.0) for n in SENSORS}, tool_true=np.eye(4),
+        tool_reported=np.eye(4), commanded=np.zeros(6), applied=np.zeros(6), state=0,
+        detail="", condition=1.0, velocity_scale=1.0)
+    stamp = messages.time_from_nanoseconds(PERIOD_NS)
+    pose = (np.zeros(3), np.array([0.0, 0, 0, 1]), np.eye(6) * 1e-6)
+    out.fill_samples(stamp, result, pose)
+    out.fill_joints(stamp, result)
+    out.fill_pose(stamp)
+    out.fill_status(stamp, result, 0)
+    for name in SENSORS:
+        out.fill_range(stamp, name, result)
+    costs = {}
+    for name, msg in (("RangeSample", out.range_sample), ("DriverState", out.state),
+                      ("Range", out.ranges[SENSORS[0]]), ("JointState", out.joints),
+                      ("PoseWithCovarianceStamped", out.pose), ("RobotStatus", out.status),
+                      ("Clock", out.clock)):
+        start = time.perf_counter()
+        for _ in range(repeats):
+            data = serialize_message(msg)
+        written = time.perf_counter() - start
+        start = time.perf_counter()
+        for _ in range(repeats):
+            deserialize_message(data, type(msg))
+        read = time.perf_counter() - start
+        costs[name] = (1e6 * written / repeats, 1e6 * read / repeats, len(data))
+    nine = 6 * costs["Range"][1] + sum(costs[n][1] for n in (
+        "JointState", "PoseWithCovarianceStamped", "RobotStatus"))
+    costs["the nine (six Range, joints, pose, status), read"] = (float("nan"), nine, 0)
+    return costs
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=2000)
     parser.add_argument("--executor", choices=tuple(EXECUTORS), default="events")
     parser.add_argument("--processes", action="store_true",
                         help="the controller and the sensing stand-ins in processes")
+    parser.add_argument("--read-cost", action="store_true",
+                        help="µs to serialize and to read back each message of a step")
     parser.add_argument("--node", choices=("controller", "sensing"), help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.node:
         return _serve(args.node, args.executor)
+    if args.read_cost:
+        for name, (written, read, size) in read_costs().items():
+            print(f"{name:48s} serialize {written:6.1f} us  read {read:6.1f} us  "
+                  f"{size} bytes")
+        return 0
     run = three_processes if args.processes else one_process
     r = run(args.steps, args.executor)
     print(f"{'three processes' if args.processes else 'one process'} {args.executor}: "

@@ -191,3 +191,17 @@ def test_timed_calls_sum_each_labels_calls_and_put_the_methods_back():
     assert result == ["slow", "slow", "quick"]
     assert 0.02 <= spent["s"] < 0.2 and 0.0 <= spent["q"] < spent["s"]
     assert Worker.slow is original
+
+
+def test_the_read_costs_cover_each_message_of_a_step_and_the_nine_it_replaced():
+    """message_floor.read_costs: every message a step sends, serialized and read back
+    (positive times, its size in bytes), and the nine the sensing server read before."""
+    costs = message_floor.read_costs(repeats=5)
+    assert set(costs) == {"RangeSample", "DriverState", "Range", "JointState",
+                          "PoseWithCovarianceStamped", "RobotStatus", "Clock",
+                          "the nine (six Range, joints, pose, status), read"}
+    for name, (written, read, size) in costs.items():
+        assert read > 0
+        if not name.startswith("the nine"):
+            assert written > 0 and size > 0
+    assert costs["RangeSample"][2] < costs["DriverState"][2]      # it holds a RangeSample
