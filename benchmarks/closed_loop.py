@@ -102,11 +102,20 @@ def floor(kind_name: str) -> dict:
 def floor_process(kind_name: str) -> dict:
     """``floor`` in a fresh Python process: one that never ran ROS (a process that did
     keeps Fast DDS's threads and rclpy's objects, and its floor reads ~10 % slower)."""
-    done = subprocess.run([sys.executable, __file__, "--floor", kind_name],
+    try:
+        return _fresh_floor(kind_name)
+    except RuntimeError as error:
+        return row(0.0, 0, False, str(error))
+
+
+def _fresh_floor(kind_name: str, *flags: str) -> dict:
+    """The JSON line of ``closed_loop.py --floor KIND [flags]`` run in a fresh process;
+    RuntimeError naming its exit status and last line of stderr if it failed."""
+    done = subprocess.run([sys.executable, __file__, "--floor", kind_name, *flags],
                           capture_output=True, text=True, timeout=RESULT_TIMEOUT)
     if done.returncode != 0:
-        return row(0.0, 0, False, f"floor process exited {done.returncode}: "
-                                  f"{done.stderr.strip().splitlines()[-1:]}")
+        raise RuntimeError(f"floor process exited {done.returncode}: "
+                           f"{done.stderr.strip().splitlines()[-1:]}")
     return json.loads(done.stdout.strip().splitlines()[-1])
 
 
@@ -223,13 +232,9 @@ def core_floor(kind_name: str) -> dict:
 
 
 def core_floor_process(kind_name: str) -> dict:
-    """``core_floor`` in a fresh process (as ``floor_process``)."""
-    done = subprocess.run([sys.executable, __file__, "--floor", kind_name, "--core"],
-                          capture_output=True, text=True, timeout=RESULT_TIMEOUT)
-    if done.returncode != 0:
-        raise RuntimeError(f"core floor process exited {done.returncode}: "
-                           f"{done.stderr.strip().splitlines()[-1:]}")
-    return json.loads(done.stdout.strip().splitlines()[-1])
+    """``core_floor`` in a fresh process (as ``floor_process``); RuntimeError if it
+    failed."""
+    return _fresh_floor(kind_name, "--core")
 
 
 def split(kind_name: str, executor_name: str = "events", domain: int = DOMAIN) -> dict:

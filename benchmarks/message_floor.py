@@ -71,6 +71,16 @@ class Gather:
         return False
 
 
+def still_step() -> StepResult:
+    """One step's content, the same every step but its stamp (the robot still, every beam
+    at 5 cm): what the stand-ins publish, and none of it is read."""
+    return StepResult(
+        time=0.0, stamp=0, step=0, q=np.zeros(6), qdot=np.zeros(6),
+        ranges={n: Reading(0.05, 1e-6, 1.0) for n in SENSORS}, tool_true=np.eye(4),
+        tool_reported=np.eye(4), commanded=np.zeros(6), applied=np.zeros(6), state=0,
+        detail="", condition=1.0, velocity_scale=1.0)
+
+
 def stamp_ns(header) -> int:
     return messages.nanoseconds(header.stamp)
 
@@ -82,15 +92,9 @@ class Driver(Node):
     def __init__(self, steps: int, **kwargs):
         super().__init__("april_floor_driver", **kwargs)
         self.steps, self.step, self.times = steps, 0, []
-        self.outgoing = StepMessages(load_cell())
         self.publishers_ = StepPublishers(self, load_cell())
         self.pose = (np.zeros(3), np.array([0.0, 0, 0, 1]), np.zeros((6, 6)))
-        # One step's content, the same every step but its stamp: none of it is read.
-        self.result = StepResult(
-            time=0.0, stamp=0, step=0, q=np.zeros(6), qdot=np.zeros(6),
-            ranges={n: Reading(0.05, 1e-6, 1.0) for n in SENSORS}, tool_true=np.eye(4),
-            tool_reported=np.eye(4), commanded=np.zeros(6), applied=np.zeros(6), state=0,
-            detail="", condition=1.0, velocity_scale=1.0)
+        self.result = still_step()
         self.gather = Gather(("nominal", "correction"))
         for topic, part in ((names.NOMINAL_TWIST, "nominal"),
                             (names.TWIST_CORRECTION, "correction")):
@@ -109,7 +113,7 @@ class Driver(Node):
         self.times.append(time.perf_counter())
         stamp = messages.time_from_nanoseconds(self.step * PERIOD_NS)
         self.result.step = self.step
-        self.publishers_.publish(self.outgoing, stamp, self.result, self.pose, 0)
+        self.publishers_.publish(stamp, self.result, self.pose, 0)
 
 
 class Controller(Node):
@@ -221,11 +225,7 @@ def read_costs(repeats: int = 5000) -> dict:
     from rclpy.serialization import deserialize_message, serialize_message
 
     out = StepMessages(load_cell())
-    result = StepResult(
-        time=0.0, stamp=0, step=0, q=np.zeros(6), qdot=np.zeros(6),
-        ranges={n: Reading(0.05, 1e-6, 1.0) for n in SENSORS}, tool_true=np.eye(4),
-        tool_reported=np.eye(4), commanded=np.zeros(6), applied=np.zeros(6), state=0,
-        detail="", condition=1.0, velocity_scale=1.0)
+    result = still_step()
     stamp = messages.time_from_nanoseconds(PERIOD_NS)
     pose = (np.zeros(3), np.array([0.0, 0, 0, 1]), np.eye(6) * 1e-6)
     out.fill_samples(stamp, result, pose)

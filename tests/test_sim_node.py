@@ -127,7 +127,7 @@ def test_the_standard_topics_flow_only_while_somebody_listens(ros):
     samples = Inbox(probe, RangeSample, names.RANGES)
     ros.wait_for(lambda: len(samples) > 20, 20.0, "range samples")
     assert node._step_publishers.ranges["rf"].get_subscription_count() == 0
-    out = node._outgoing                      # nobody listens to the standard topics:
+    out = node._step_publishers.messages      # nobody listens to the standard topics:
     for msg in (out.ranges["rf"], out.pose, out.joints, out.status):        # never filled
         assert messages.nanoseconds(msg.header.stamp) == 0
     assert node.true_pose_pub.get_subscription_count() == 0

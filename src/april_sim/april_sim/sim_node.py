@@ -132,7 +132,6 @@ class CellSimNode(Node):
         self.last_correction_stamp = -np.inf
         self.last_nominal_stamp = -np.inf
 
-        self._outgoing = StepMessages(self.cell)
         self._step_publishers = StepPublishers(self, self.cell)
         self.footprint_pub = self.create_publisher(FootprintArray, names.FOOTPRINTS, 10)
         if self.ground_truth:
@@ -291,7 +290,7 @@ class CellSimNode(Node):
     # -- publishing --------------------------------------------------------------------------
     def _publish(self, r) -> None:
         stamp = messages.time_from_nanoseconds(r.stamp)
-        self._step_publishers.publish(self._outgoing, stamp, r, self.sim.reported_pose(r),
+        self._step_publishers.publish(stamp, r, self.sim.reported_pose(r),
                                       self.sim.contact_count)
         if self.ground_truth and self.true_pose_pub.get_subscription_count():
             self.true_pose_pub.publish(PoseStamped(
@@ -397,9 +396,11 @@ class StepPublishers:
     then the standard topics for every other client (/joint_states, the six Range topics,
     /april/tool_pose, /april/robot_status), each filled and published only while somebody
     subscribes to it (a subscriber's count is a microsecond to ask; a Range message 5 to
-    fill and publish to nobody). benchmarks/message_floor.py publishes with these too."""
+    fill and publish to nobody). ``messages`` (StepMessages) are the ones it refills.
+    benchmarks/message_floor.py publishes with these too."""
 
     def __init__(self, node, cell):
+        self.messages = StepMessages(cell)
         self.clock = node.create_publisher(Clock, names.CLOCK, 10)
         self.range_sample = node.create_publisher(RangeSample, names.RANGES, 10)
         self.state = node.create_publisher(DriverState, names.DRIVER_STATE, 10)
@@ -414,9 +415,10 @@ class StepPublishers:
         return any(p.get_subscription_count()
                    for p in (self.range_sample, *self.ranges.values()))
 
-    def publish(self, out: StepMessages, stamp, r, reported_pose, contacts: int) -> None:
+    def publish(self, stamp, r, reported_pose, contacts: int) -> None:
         """Fill and publish the messages of step result ``r`` (StepMessages.fill_samples'
         arguments; ``contacts`` for the robot status)."""
+        out = self.messages
         out.fill_samples(stamp, r, reported_pose)
         self.clock.publish(out.clock)
         self.range_sample.publish(out.range_sample)
