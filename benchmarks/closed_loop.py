@@ -47,7 +47,7 @@ from april_description import names
 from april_description.cell import load_cell
 from april_description.models import load_models
 from april_interfaces.action import SenseFeature
-from april_ros import messages
+from april_ros import messages, processes
 from april_ros.run_node import EXECUTORS
 from april_sensing.conversions import goal_msg
 from april_sensing.motions import Settings
@@ -299,16 +299,9 @@ def three_processes(kind_name: str, executor_name: str, domain: int) -> dict:
 
 
 def end_processes(procs) -> None:
-    """SIGTERM to each process started here; kill (and say so) one that ignores it."""
-    for p in procs:
-        p.terminate()
-    for p in procs:
-        try:
-            p.wait(timeout=10)
-        except subprocess.TimeoutExpired:
-            print(f"process {p.pid} ignored SIGTERM for 10 s; killed", file=sys.stderr)
-            p.kill()
-            p.wait()
+    """End the processes started here (april_ros.processes), saying which were killed."""
+    for name, _ in processes.end_processes(procs, 10.0):
+        print(f"process {name} ignored SIGTERM for 10 s; killed", file=sys.stderr)
 
 
 CONFIGURATIONS = (("floor", None), ("one process", "events"), ("one process", "single"),

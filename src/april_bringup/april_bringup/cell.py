@@ -30,6 +30,7 @@ from april_bringup.cell_config import NODES, CellConfig, load_cell_config, node_
 from april_description import names
 from april_description.config_file import ConfigError, share_file
 from april_description.models import load_models
+from april_ros.processes import end_processes
 from april_ros.run_node import run_nodes
 from april_sim import sim_node
 from april_sim.scene import load_scene
@@ -169,18 +170,10 @@ def in_processes(config: CellConfig, parameters: dict) -> int:
     finally:
         signal.signal(signal.SIGINT, signal.SIG_IGN)
         signal.signal(signal.SIGTERM, signal.SIG_IGN)
-        for proc in children.values():
-            if proc.poll() is None:
-                proc.terminate()
-        for name, proc in children.items():
-            try:
-                proc.wait(STOP_WAIT)
-            except subprocess.TimeoutExpired:
-                print(f"{PROGRAM}: node {name} (pid {proc.pid}) ignored SIGTERM; killed",
-                      file=sys.stderr)
-                proc.kill()
-                proc.wait()
-                status = 1
+        for name, proc in end_processes(children, STOP_WAIT):
+            print(f"{PROGRAM}: node {name} (pid {proc.pid}) ignored SIGTERM; killed",
+                  file=sys.stderr)
+            status = 1
     return status
 
 

@@ -21,9 +21,11 @@ once.
 """
 
 from dataclasses import dataclass, field
+from functools import cached_property
 from pathlib import Path
 
 import numpy as np
+import shapely
 
 from april_description.config_file import Section, load_yaml, share_file
 
@@ -46,20 +48,42 @@ class Face:
     frame: np.ndarray = field(repr=False)
     polygon: np.ndarray = field(repr=False)
 
-    def contains(self, point, tolerance: float = 0.0) -> bool:
-        """Whether ``point`` (3,), model frame (m), projected on the face's plane, lies in
-        its polygon or within ``tolerance`` (m) of it."""
+    @cached_property
+    def outline(self) -> shapely.Polygon:
+        """The face's polygon in its own frame's x, y (m): made once, prepared for the
+        vectorized point tests."""
+        ring = (self.polygon - self.frame[:3, 3]) @ self.frame[:3, :3]
+        outline = shapely.Polygon(ring[:, :2])
+        shapely.prepare(outline)
+        return outline
+
+    def local_xy(self, points) -> np.ndarray:
+        """``points`` (n, 3) or (3,), model frame (m), projected on the face's plane: their
+        x, y in the face's frame (m), shape (n, 2) or (2,)."""
+        p = np.asarray(points, dtype=float)
+        return ((p - self.frame[:3, 3]) @ self.frame[:3, :3])[..., :2]
+
+    def contains(self, point, tolerance: float = 0.0):
+        """Whether ``point`` ((3,) or (n, 3), model frame, m), projected on the face's
+        plane, lies in its polygon or within ``tolerance`` (m) of it: a bool, or (n,)."""
         return self.outside_distance(point) <= tolerance
 
-    def outside_distance(self, point) -> float:
+    def outside_distance(self, point):
         """How far (m) ``point``'s projection on the face's plane lies outside its polygon
-        (0 inside)."""
-        local = (np.asarray(point, dtype=float) - self.frame[:3, 3]) @ self.frame[:3, :3]
-        ring = (self.polygon - self.frame[:3, 3]) @ self.frame[:3, :3]
-        if _inside_polygon(local[:2], ring[:, :2]):
-            return 0.0
-        return float(min(_segment_distance(local[:2], ring[i, :2], ring[i - 1, :2])
-                         for i in range(len(ring))))
+        (0 inside and on it): a float for a (3,) point, (n,) for (n, 3)."""
+        d = np.maximum(-self.room(point), 0.0)
+        return float(d) if d.ndim == 0 else d
+
+    def room(self, point):
+        """The signed distance (m) of ``point``'s projection on the face's plane from the
+        polygon's boundary: positive inside (the room it has all round), negative outside
+        (a float for a (3,) point, (n,) for (n, 3))."""
+        xy = self.local_xy(point)
+        flat = xy.reshape(-1, 2)
+        inside = shapely.contains_xy(self.outline, flat[:, 0], flat[:, 1])
+        d = shapely.distance(self.outline.exterior, shapely.points(flat))
+        out = np.where(inside, d, -d)
+        return out.reshape(xy.shape[:-1]) if xy.ndim > 1 else out[0]
 
 
 @dataclass(frozen=True)
@@ -236,22 +260,6 @@ def triangulate_polygon(points_2d: np.ndarray) -> list:
             raise ValueError("the face is not a simple polygon")
     triangles.append(tuple(index))
     return triangles
-
-
-def _inside_polygon(point, ring) -> bool:
-    """Even-odd rule for a 2-D point in a polygon (n, 2)."""
-    x, y = point
-    inside = False
-    for (x1, y1), (x2, y2) in zip(ring, np.roll(ring, -1, axis=0), strict=True):
-        if (y1 > y) != (y2 > y) and x < x1 + (y - y1) * (x2 - x1) / (y2 - y1):
-            inside = not inside
-    return inside
-
-
-def _segment_distance(p, a, b) -> float:
-    ab = b - a
-    s = np.clip((p - a) @ ab / (ab @ ab), 0.0, 1.0)
-    return float(np.linalg.norm(p - a - s * ab))
 
 
 def _edge_frame(origin, direction, normals_sum) -> np.ndarray:

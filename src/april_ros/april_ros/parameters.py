@@ -1,9 +1,12 @@
 """Read-only ROS parameters with descriptors, declared the same way by every APRIL node.
 
-Each helper makes a ``ParameterDescriptor`` that ``ros2 param describe`` explains (type,
-description, range or constraints); ``declare`` declares a table of them and turns rclpy's
-refusals (a wrong type, a value out of range) into ``ValueError("parameter <name>: ...")``,
-which ``april_ros.run_node.run`` prints as one line.
+A node's parameters are a table of april_description.parameters.Parameter (default,
+range, description), kept beside the pure settings they configure; ``declare_table``
+declares it with a ``ParameterDescriptor`` each (type, description, range or
+constraints: what ``ros2 param describe`` shows) and turns rclpy's refusals (a wrong
+type, a value out of range, a string not among its choices) into
+``ValueError("parameter <name>: ...")``, which ``april_ros.run_node.run`` prints as one
+line.
 """
 
 from rcl_interfaces.msg import (
@@ -14,6 +17,51 @@ from rcl_interfaces.msg import (
 )
 from rclpy.exceptions import ParameterException
 
+from april_description.parameters import Parameter, check_choices
+
+_TYPES = {"double": ParameterType.PARAMETER_DOUBLE, "integer": ParameterType.PARAMETER_INTEGER,
+          "string": ParameterType.PARAMETER_STRING, "bool": ParameterType.PARAMETER_BOOL,
+          "double[]": ParameterType.PARAMETER_DOUBLE_ARRAY}
+
+
+def descriptor(p: Parameter) -> ParameterDescriptor:
+    """The read-only descriptor of one parameter: its type, description and range (or
+    choices and constraints, in words)."""
+    d = ParameterDescriptor(type=_TYPES[p.kind], description=p.description, read_only=True)
+    if p.low is not None and p.kind == "double":
+        d.floating_point_range = [FloatingPointRange(from_value=float(p.low),
+                                                     to_value=float(p.high))]
+    elif p.low is not None:
+        d.integer_range = [IntegerRange(from_value=int(p.low), to_value=int(p.high), step=1)]
+    elif p.choices or p.constraints:
+        d.additional_constraints = p.limits
+    return d
+
+
+def declare_table(node, table: dict) -> dict:
+    """Declare ``{name: Parameter}`` on ``node``; returns ``{name: value}`` (an array as a
+    tuple, as the table's defaults are).
+
+    Raises
+    ------
+    ValueError
+        ``parameter <name>: <why>`` when a given value has the wrong type, is out of
+        range or is not among its choices.
+    """
+    values = {}
+    for name, p in table.items():
+        default = list(p.default) if isinstance(p.default, tuple) else p.default
+        try:
+            value = node.declare_parameter(name, default, descriptor(p)).value
+        except ParameterException as error:  # wrong type, out of range
+            reason = str(error).removesuffix(f": {name}")
+            raise ValueError(f"parameter {name}: {reason}") from None
+        values[name] = tuple(value) if isinstance(p.default, tuple) else value
+    check_choices(table, values)
+    return values
+
+
+# -- the declaration by hand, until every node declares a table -----------------------------
 STRING = ParameterType.PARAMETER_STRING
 BOOL = ParameterType.PARAMETER_BOOL
 DOUBLE_ARRAY = ParameterType.PARAMETER_DOUBLE_ARRAY
@@ -21,16 +69,12 @@ DOUBLE_ARRAY = ParameterType.PARAMETER_DOUBLE_ARRAY
 
 def double(low: float, high: float, text: str) -> ParameterDescriptor:
     """A read-only double in ``[low, high]``."""
-    return ParameterDescriptor(
-        type=ParameterType.PARAMETER_DOUBLE, description=text, read_only=True,
-        floating_point_range=[FloatingPointRange(from_value=low, to_value=high)])
+    return descriptor(Parameter(float(low), text, float(low), float(high)))
 
 
 def integer(low: int, high: int, text: str) -> ParameterDescriptor:
     """A read-only integer in ``[low, high]``."""
-    return ParameterDescriptor(
-        type=ParameterType.PARAMETER_INTEGER, description=text, read_only=True,
-        integer_range=[IntegerRange(from_value=low, to_value=high, step=1)])
+    return descriptor(Parameter(int(low), text, int(low), int(high)))
 
 
 def plain(kind: int, text: str, constraints: str = "") -> ParameterDescriptor:
@@ -40,18 +84,11 @@ def plain(kind: int, text: str, constraints: str = "") -> ParameterDescriptor:
 
 
 def declare(node, specs: dict) -> dict:
-    """Declare ``{name: (default, descriptor)}`` on ``node``; returns ``{name: value}``.
-
-    Raises
-    ------
-    ValueError
-        ``parameter <name>: <why>`` when a given value has the wrong type or is out of
-        range.
-    """
+    """Declare ``{name: (default, descriptor)}`` on ``node``; returns ``{name: value}``."""
     values = {}
-    for name, (default, descriptor) in specs.items():
+    for name, (default, d) in specs.items():
         try:
-            values[name] = node.declare_parameter(name, default, descriptor).value
+            values[name] = node.declare_parameter(name, default, d).value
         except ParameterException as error:  # wrong type, out of range
             reason = str(error).removesuffix(f": {name}")
             raise ValueError(f"parameter {name}: {reason}") from None

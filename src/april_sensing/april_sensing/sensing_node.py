@@ -277,7 +277,8 @@ class SensingServerNode(Node):
         except ob.SensingError as error:
             self.busy = False
             handle.abort()
-            return SenseFeature.Result(message=f"goal rejected, robot not moved: {error}")
+            return SenseFeature.Result(message=f"goal rejected, robot not moved: {error}",
+                                       cause=error.cause)
         wait = goal.timeout or self.settings.goal_timeout
         ready = await self._service_ready(handle, wait)
         if ready is not True:
@@ -285,18 +286,19 @@ class SensingServerNode(Node):
             if ready == "canceled":
                 handle.canceled()
                 return SenseFeature.Result(message="canceled while waiting for "
-                                                   f"{names.SET_COMPLIANCE}; robot not moved")
+                                                   f"{names.SET_COMPLIANCE}; robot not moved",
+                                           cause=CANCELED)
             handle.abort()
             return SenseFeature.Result(message=f"{ob.CONTROLLER_SILENT}: no "
                                                f"{names.SET_COMPLIANCE} service within "
                                                f"{wait:g} s (the goal's timeout); robot "
-                                               "not moved")
+                                               "not moved", cause=ob.CONTROLLER_SILENT)
         a = _Active(handle, GoalRunner(Sequencer(goal, self.settings)), started, wait)
         self.last_sample_wall = time.monotonic()
         self.active = a
         ending = await a.done
         status, message, outcome = _STATUS[ending.status], ending.message, ending.outcome
-        result = SenseFeature.Result(message=message)
+        result = SenseFeature.Result(message=message, cause=ending.cause)
         result.motions = list(a.runner.sequencer.motions)
         result.duration = _duration(self._now() - a.started)
         if outcome is not None:

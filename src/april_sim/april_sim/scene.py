@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+import shapely
 
 import april_spmodel as sp
 from april_description import puma560
@@ -86,31 +87,12 @@ def object_pose(x: float, y: float, yaw: float, height: float) -> np.ndarray:
     return t
 
 
-def _segments_cross(p1, p2, q1, q2) -> bool:
-    def orient(a, b, c):
-        return np.sign((b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0]))
-
-    return (orient(p1, p2, q1) * orient(p1, p2, q2) < 0
-            and orient(q1, q2, p1) * orient(q1, q2, p2) < 0)
-
-
-def point_in_polygon(point, polygon: np.ndarray) -> bool:
-    """Even-odd rule; ``polygon`` (n, 2)."""
-    x, y = point
-    inside = False
-    for (x1, y1), (x2, y2) in zip(polygon, np.roll(polygon, -1, axis=0), strict=True):
-        if (y1 > y) != (y2 > y) and x < x1 + (y - y1) * (x2 - x1) / (y2 - y1):
-            inside = not inside
-    return inside
-
-
 def polygons_overlap(a: np.ndarray, b: np.ndarray) -> bool:
-    """Whether two simple polygons (n, 2) overlap (edges cross or one holds the other)."""
-    for i in range(len(a)):
-        for j in range(len(b)):
-            if _segments_cross(a[i], a[(i + 1) % len(a)], b[j], b[(j + 1) % len(b)]):
-                return True
-    return point_in_polygon(a.mean(axis=0), b) or point_in_polygon(b.mean(axis=0), a)
+    """Whether two simple polygons (n, 2) overlap: their interiors share some area (edges
+    that cross, or one inside the other); touching along an edge or at a corner is not
+    overlapping."""
+    pa, pb = shapely.Polygon(a), shapely.Polygon(b)
+    return bool(shapely.intersects(pa, pb) and not shapely.touches(pa, pb))
 
 
 def load_scene(library: ModelLibrary, path=None) -> Scene:
