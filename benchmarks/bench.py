@@ -320,7 +320,7 @@ def _active_trial(args) -> dict:
     seed, choice = args
     from april_bringup.active import one_object_scene, recognize_offline
     from april_description.config_file import share_file
-    from april_recognition import active as ac
+    from april_recognition import evidence as ev
     from april_sim import scene as scenes
 
     base = share_file("april_sim", scenes.__file__, "config", "scenes", "default.yaml")
@@ -334,14 +334,14 @@ def _active_trial(args) -> dict:
             "recognized": bool(run.finish.recognized),
             "right": bool(run.finish.recognized and best is not None and best.model == truth),
             "features": len(run.goals), "sim_time": run.sim_time, "wall_time": run.wall_time,
-            "contacts": sum(g.contacts for g in run.goals),
-            "halts": sum(g.status == ac.FATAL for g in run.goals),
+            "contacts": sum(g.contacts for g in run.runs),
+            "halts": sum(g.status == ev.FATAL for g in run.goals),
             "message": run.finish.message}
 
 
 def active_table(ctx: Context) -> dict:
     """Information-driven against fixed-order and random choice, on the same placements."""
-    from april_recognition.active import CHOICES
+    from april_recognition.choice import CHOICES
 
     # about n placements of each of the 4 confusable models (QUICK: 2 in all)
     seeds = range(1000, 1000 + (2 if ctx.quick else ctx.n["placements"] * 4))

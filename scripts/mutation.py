@@ -53,8 +53,13 @@ TARGETS = {
     "april_recognition/files.py": ["tests/test_recognition.py"],
     "april_recognition/location.py": ["tests/test_recognition.py"],
     "april_recognition/recognizer.py": ["tests/test_recognition.py"],
+    "april_recognition/pruning.py": ["tests/test_recognition.py"],
     "april_recognition/sensable.py": ["tests/test_active.py"],
     "april_recognition/active.py": ["tests/test_active.py"],
+    "april_recognition/choice.py": ["tests/test_active.py"],
+    "april_recognition/evidence.py": ["tests/test_active.py"],
+    "april_recognition/loop.py": ["tests/test_active.py"],
+    "april_recognition/wording.py": ["tests/test_active.py"],
 }
 
 CONFTEST = '"""Mutation runs: the fast test files need none of the node-test harness."""\n'

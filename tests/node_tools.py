@@ -1,26 +1,30 @@
 """Helpers and stubs the node tests share (no test file imports another).
 
 Nodes made on a harness's context (``sim_node``, ``controller``, ``sensing_server``), an
-inbox of one topic's messages, a SetCompliance call, a SenseFeature stub server, and a
-driver that replays recorded samples to the sensing server in lockstep.
+inbox of one topic's messages, a SetCompliance call, a SenseFeature stub server and one
+whose goals end as a script says, and a driver that replays recorded samples to the
+sensing server in lockstep.
 """
 
 import threading
+from types import SimpleNamespace
 
 import numpy as np
+from builtin_interfaces.msg import Time
 from geometry_msgs.msg import TwistStamped
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.parameter import Parameter
 from std_msgs.msg import Header
 
+import april_spmodel as sp
 from april_control import compliance as law
 from april_control.controller_node import ComplianceControllerNode
 from april_description import names
 from april_interfaces.action import SenseFeature
 from april_interfaces.msg import ComplianceStatus, DriverState, RangeSample
 from april_interfaces.srv import SetCompliance
-from april_ros import messages
+from april_ros import messages, waits
 from april_sensing.sensing_node import SensingServerNode
 from april_sim.sim_node import CellSimNode
 
@@ -129,6 +133,61 @@ class SenseFeatureStub:
         self.canceled.set()
         return SenseFeature.Result(message="canceled")
 
+
+
+class ScriptedSensing:
+    """A SenseFeature server on ``node`` whose goals end as ``answer(kind, x, length)``
+    says (an april_recognition.loop.SensingEnd, e.g. a SensingOracle's ``sense``: x the
+    goal's hypothesis (6,), world): succeeded when its cause is empty, else aborted with
+    its cause and message; its feature and by-products in the result. With ``answer``
+    None, each goal runs until it is canceled.
+
+    Attributes
+    ----------
+    goals : list
+        The goals received (SenseFeature.Goal).
+    canceled : threading.Event
+        Set when a goal was canceled.
+    """
+
+    def __init__(self, node, answer=None):
+        self.node, self.goals, self.answer = node, [], answer
+        self.canceled = threading.Event()
+        self.server = ActionServer(node, SenseFeature, names.SENSE_FEATURE, self._execute,
+                                   cancel_callback=lambda _: CancelResponse.ACCEPT,
+                                   callback_group=ReentrantCallbackGroup())
+
+    async def _execute(self, handle):
+        goal = handle.request
+        self.goals.append(goal)
+        if self.answer is None:             # yields to the executor while it waits
+            while not handle.is_cancel_requested:
+                handle.publish_feedback(SenseFeature.Feedback(phase="approach"))
+                await waits.sleep(self.node, 0.02)
+            handle.canceled()
+            self.canceled.set()
+            return SenseFeature.Result(message="canceled: robot stopped", cause="canceled")
+        p, q = goal.hypothesis.pose.position, goal.hypothesis.pose.orientation
+        x, _ = sp.from_pose_with_covariance([p.x, p.y, p.z], [q.x, q.y, q.z, q.w],
+                                            np.zeros((6, 6)))
+        end = self.answer(goal.kind, x, goal.length)
+        result = SenseFeature.Result(message=end.message, cause=end.cause)
+        ident = 10 * len(self.goals)
+        stamp = Time()
+        result.by_products = [messages.feature_msg(_as_sensed(f), ident + k + 1, stamp)
+                              for k, f in enumerate(end.by_products)]
+        if end.feature is not None:
+            result.feature = messages.feature_msg(_as_sensed(end.feature), ident, stamp)
+        if end.cause:
+            handle.abort()
+        else:
+            handle.succeed()
+        return result
+
+
+def _as_sensed(f):
+    """A SensedFeature with the ``points`` april_ros.messages.feature_msg reads."""
+    return SimpleNamespace(kind=f.kind, x=f.x, cov=f.cov, points=f.support_points)
 
 
 class ReplayDriver:

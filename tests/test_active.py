@@ -12,11 +12,16 @@ from scipy.stats import chi2
 import april_spmodel as sp
 from april_description.models import footprint_area_std, load_models
 from april_recognition import active as ac
+from april_recognition import choice as ch
+from april_recognition import evidence as ev
+from april_recognition import loop as lp
 from april_recognition import models as rm
 from april_recognition import sensable as sn
 from april_recognition import synthetic as syn
+from april_recognition import wording
 from april_recognition.files import load_query, query_text
 from april_recognition.models import compile_library
+from april_recognition.pruning import size_evidence
 from april_recognition.recognizer import Hypothesis, Recognizer
 from april_recognition.sensed import Footprint, InputError, Support, footprint
 from april_sensing import observations as ob
@@ -26,6 +31,7 @@ MODELS = compile_library(LIBRARY)
 RECOGNIZER = Recognizer(MODELS)
 TABLE = Support(0.20)
 LIMITS = sn.SensingLimits()            # the cell's frontal pair: 72 mm apart
+SENSABLE = sn.Sensable(MODELS, LIMITS)
 FOOTPRINT_COV = np.diag([0.005**2, 0.005**2, np.radians(2.0) ** 2])
 SIZE_STD = 0.005
 
@@ -66,7 +72,7 @@ def test_the_footprint_size_keeps_the_models_of_that_base_only(rng):
     assert {h.model for h in result.hypotheses} == {"box", "tall_box", "ramp",
                                                     "chamfered_box"}
     for name in ("t_block", "block", "l_block"):
-        assert RECOGNIZER.size_evidence(MODELS[name], fp) is None
+        assert size_evidence(MODELS[name], fp, RECOGNIZER.gate) is None
     # Without a measured size, every model stays.
     plain = Footprint(fp.x, fp.y, fp.yaw, fp.cov)
     assert len({h.model for h in RECOGNIZER.recognize([], plain, TABLE).hypotheses}) == 9
@@ -76,7 +82,7 @@ def test_the_size_gate_passes_the_true_model_at_the_gate_rate(rng):
     """Over draws of the vision's noise, the true model's size (3 measurements, 3 dof)
     fails its 99 % gate at 1 %, within three binomial standard deviations."""
     model, samples = MODELS["box"], 3000
-    fails = sum(RECOGNIZER.size_evidence(model, measured_footprint(model, POSE, rng))
+    fails = sum(size_evidence(model, measured_footprint(model, POSE, rng), RECOGNIZER.gate)
                 is None for _ in range(samples))
     assert abs(fails / samples - 0.01) < 3 * np.sqrt(0.01 * 0.99 / samples)
 
@@ -112,7 +118,7 @@ def test_targets_need_room_for_the_frontal_pair():
     top = MODELS["box"].model.face("face_1")
     for t in planes:
         if t.feature == "face_1":
-            assert sn._room(top, t.frame[:3]) >= half - 1e-9
+            assert top.room(t.frame[:3]) >= half - 1e-9
             assert 2 * half <= t.length <= LIMITS.plane_region
     assert not [t for t in sn.targets(MODELS["block"], LIMITS) if t.kind == sp.PLANE]
 
@@ -201,20 +207,20 @@ def test_the_top_tells_the_box_from_the_tall_box_but_not_from_itself_turned():
     tall = Hypothesis("tall_box", POSE, cov, (), 0.0)
     turned = Hypothesis("box", sp.oplus(POSE, sp.HALF_TURN_Z), cov, (), 0.0)
     p = np.array([0.5, 0.5])
-    before = ac.confusion(p)
+    before = ch.confusion(p)
     assert before == pytest.approx(0.5)
-    after, _ = ac.discrimination(MODELS, (box, tall), p, (0, top), LIMITS)
+    after, _ = ch.discrimination(MODELS, (box, tall), p, (0, top), LIMITS)
     assert after < 1e-6 * before
-    same, _ = ac.discrimination(MODELS, (box, turned), p, (0, top), LIMITS)
+    same, _ = ch.discrimination(MODELS, (box, turned), p, (0, top), LIMITS)
     assert same == pytest.approx(before, rel=1e-3)
 
 
 def test_the_location_information_of_a_feature_is_positive_and_grows_with_uncertainty():
     """1/2 ln det(I + S R^-1): 0 for a known location, more the less it is known."""
     noise = np.diag(sn.SENSING_STD[sp.PLANE] ** 2)
-    assert ac._information(sp.PLANE, np.zeros((6, 6))) == pytest.approx(0.0, abs=1e-12)
-    small = ac._information(sp.PLANE, noise)
-    large = ac._information(sp.PLANE, 100 * noise)
+    assert ch.information(sp.PLANE, np.zeros((6, 6))) == pytest.approx(0.0, abs=1e-12)
+    small = ch.information(sp.PLANE, noise)
+    large = ch.information(sp.PLANE, 100 * noise)
     assert 0.0 < small < large
     assert small == pytest.approx(1.5 * np.log(2.0), rel=1e-9)   # S = R in 3 components
 
@@ -222,22 +228,20 @@ def test_the_location_information_of_a_feature_is_positive_and_grows_with_uncert
 # --- the runner ----------------------------------------------------------------------------
 
 def test_failures_mean_what_their_causes_say():
-    assert ac.failure_kind(ob.NOT_FOUND) == ac.MISSED
-    assert ac.failure_kind(ob.OUT_OF_RANGE) == ac.MISSED
-    assert ac.failure_kind(ob.CONTACT) == ac.FATAL
-    assert ac.failure_kind(ob.CONTROLLER_SILENT) == ac.FATAL
+    assert ev.failure_kind(ob.NOT_FOUND) == ev.MISSED
+    assert ev.failure_kind(ob.OUT_OF_RANGE) == ev.MISSED
+    assert ev.failure_kind(ob.CONTACT) == ev.FATAL
+    assert ev.failure_kind(ob.CONTROLLER_SILENT) == ev.FATAL
     for cause in (ob.OUT_OF_REACH, ob.BAD_GOAL, ob.TIMEOUT, ob.ROBOT_STOPPED, ob.OBSTACLE):
-        assert ac.failure_kind(cause) == ac.COULD_NOT_RUN
-    assert ac.cause_of("feature not found: no surface within 0.06 m") == ob.NOT_FOUND
-    assert ac.cause_of("goal rejected, robot not moved: bad goal: kind 7") == ""
+        assert ev.failure_kind(cause) == ev.COULD_NOT_RUN
 
 
 def test_a_plane_found_square_is_usable_and_a_slanted_one_is_not():
     goal = sp.oplus(POSE, [0, 0, 0.06, 0, 0, 0])
     higher = sp.oplus(goal, [0.01, 0.0, 0.03, 0.0, np.radians(2.0), 0.0])
     slanted = sp.oplus(goal, [0.0, 0.0, 0.0, 0.0, np.radians(20.0), 0.0])
-    assert ac.usable(sp.PLANE, higher, goal)
-    assert not ac.usable(sp.PLANE, slanted, goal)
+    assert ev.usable(sp.PLANE, higher, goal)
+    assert not ev.usable(sp.PLANE, slanted, goal)
 
 
 def test_an_edge_found_along_the_goals_line_is_usable_either_way_and_a_crossing_one_not():
@@ -247,9 +251,9 @@ def test_an_edge_found_along_the_goals_line_is_usable_either_way_and_a_crossing_
     inside = sp.oplus(goal, [0.02, 0.015, 0.0, 0.0, 0.0, np.radians(2.0)])
     reversed_ = sp.oplus(inside, sp.HALF_TURN_Z)
     crossing = sp.oplus(goal, [0.0, 0.0, 0.0, 0.0, 0.0, np.radians(20.0)])
-    assert ac.usable(sp.EDGE, inside, goal) and ac.usable(sp.EDGE, reversed_, goal)
-    assert not ac.usable(sp.EDGE, crossing, goal)
-    assert not ac.usable(sp.VERTEX, goal, goal)
+    assert ev.usable(sp.EDGE, inside, goal) and ev.usable(sp.EDGE, reversed_, goal)
+    assert not ev.usable(sp.EDGE, crossing, goal)
+    assert not ev.usable(sp.VERTEX, goal, goal)
 
 
 def test_a_goals_end_is_taken_as_its_kind_of_evidence(rng):
@@ -260,7 +264,7 @@ def test_a_goals_end_is_taken_as_its_kind_of_evidence(rng):
     fp = measured_footprint(MODELS["box"], POSE, rng)
 
     def fresh():
-        runner = ac.ActiveRecognition(RECOGNIZER, LIMITS, fp, TABLE)
+        runner = ac.ActiveRecognition(RECOGNIZER, SENSABLE, fp, TABLE)
         return runner, runner.decide().candidate
 
     top = syn.SensedFeature(sp.PLANE, sp.oplus(POSE, [0, 0, 0.06, 0, 0, 0]),
@@ -268,25 +272,25 @@ def test_a_goals_end_is_taken_as_its_kind_of_evidence(rng):
     slanted = syn.SensedFeature(sp.PLANE, sp.oplus(top.x, [0, 0, 0, 0, 0.5, 0]),
                                 np.eye(6) * 1e-6)
     runner, c = fresh()
-    assert runner.goal_ended(c, None, (), top) == ac.SENSED
-    assert (runner.goals, runner.features, runner.ruled_out) == (1, [top], [])
+    assert runner.goal_ended(c, None, (), top) == ev.SENSED
+    assert (runner.goals, runner.features, runner.evidence.ruled_out) == (1, [top], [])
     runner, c = fresh()
     assert c.kind == sp.PLANE                      # the first choice: a plane
     square = syn.SensedFeature(sp.PLANE, sp.oplus(c.x, [0.01, 0, 0.02, 0, 0, 0]),
                                np.eye(6) * 1e-6)
-    assert runner.goal_ended(c, ob.NOT_FOUND, (), square) == ac.MISSED
-    assert runner.features == [square] and runner.misses == []
-    assert [r[:2] for r in runner.ruled_out] == [(c.model, c.label)]
+    assert runner.goal_ended(c, ob.NOT_FOUND, (), square) == ev.MISSED
+    assert runner.features == [square] and runner.evidence.misses == []
+    assert [(r.model, r.label) for r in runner.evidence.ruled_out] == [(c.model, c.label)]
     runner, c = fresh()
-    assert runner.goal_ended(c, ob.NOT_FOUND, (top,), slanted) == ac.MISSED
-    assert runner.goals == 1 and runner.features == [top] and len(runner.misses) == 1
+    assert runner.goal_ended(c, ob.NOT_FOUND, (top,), slanted) == ev.MISSED
+    assert runner.goals == 1 and runner.features == [top] and len(runner.evidence.misses) == 1
     runner, c = fresh()
-    assert runner.goal_ended(c, ob.OUT_OF_REACH, (top,), None) == ac.COULD_NOT_RUN
-    assert runner.goals == 0 and runner.features == [] and len(runner.ruled_out) == 1
+    assert runner.goal_ended(c, ob.OUT_OF_REACH, (top,), None) == ev.COULD_NOT_RUN
+    assert runner.goals == 0 and runner.features == [] and len(runner.evidence.ruled_out) == 1
     runner, c = fresh()
     before = runner.probabilities.copy()
-    assert runner.goal_ended(c, ob.CONTACT, (top,), top) == ac.FATAL
-    assert (runner.goals, runner.features, runner.ruled_out) == (0, [], [])
+    assert runner.goal_ended(c, ob.CONTACT, (top,), top) == ev.FATAL
+    assert (runner.goals, runner.features, runner.evidence.ruled_out) == (0, [], [])
     np.testing.assert_array_equal(runner.probabilities, before)
 
 
@@ -294,13 +298,13 @@ def test_a_robot_that_stops_again_at_once_ends_the_recognition(rng):
     """A robot stopped (a singularity, a joint limit) is given the next goal, which could
     move it away; stopped in STOPS_IN_A_ROW goals in a row, it cannot: FATAL. A goal that
     ends otherwise in between starts the count again."""
-    runner = ac.ActiveRecognition(RECOGNIZER, LIMITS, measured_footprint(MODELS["box"], POSE,
+    runner = ac.ActiveRecognition(RECOGNIZER, SENSABLE, measured_footprint(MODELS["box"], POSE,
                                                                          rng), TABLE)
     ends = []
     for cause in (ob.ROBOT_STOPPED, ob.OUT_OF_REACH, ob.ROBOT_STOPPED, ob.ROBOT_STOPPED):
         ends.append(runner.goal_ended(runner.decide().candidate, cause))
-    assert ac.STOPS_IN_A_ROW == 2
-    assert ends == [ac.COULD_NOT_RUN, ac.COULD_NOT_RUN, ac.COULD_NOT_RUN, ac.FATAL]
+    assert ev.STOPS_IN_A_ROW == 2
+    assert ends == [ev.COULD_NOT_RUN, ev.COULD_NOT_RUN, ev.COULD_NOT_RUN, ev.FATAL]
 
 
 def test_a_miss_weighs_down_the_hypotheses_that_predicted_a_feature_there(rng):
@@ -309,7 +313,7 @@ def test_a_miss_weighs_down_the_hypotheses_that_predicted_a_feature_there(rng):
     box's has fallen by the miss rate; a goal where no hypothesis predicts a face
     changes no weight."""
     fp = measured_footprint(MODELS["box"], POSE, rng)
-    runner = ac.ActiveRecognition(RECOGNIZER, LIMITS, fp, TABLE)
+    runner = ac.ActiveRecognition(RECOGNIZER, SENSABLE, fp, TABLE)
 
     def weights():
         return {h.model: p for h, p in zip(runner.hypotheses, runner.probabilities,
@@ -328,11 +332,11 @@ def test_a_miss_weighs_down_the_hypotheses_that_predicted_a_feature_there(rng):
     assert sn.found_by(MODELS["box"], box, sp.PLANE, x, 0.1, LIMITS) is None
     aside = x.copy()
     aside[:2] += 0.4
-    runner.missed(ac.Candidate("tall_box", "face_2", "face_2", sp.PLANE, aside, cov, 0.1,
+    runner.missed(sn.Candidate("tall_box", "face_2", "face_2", sp.PLANE, aside, cov, 0.1,
                                0.0, ""))
     for name, p in weights().items():
         assert p == pytest.approx(before[name], rel=1e-9)
-    runner.missed(ac.Candidate("tall_box", "face_2", "face_2", sp.PLANE, x, cov, 0.1, 0.0,
+    runner.missed(sn.Candidate("tall_box", "face_2", "face_2", sp.PLANE, x, cov, 0.1, 0.0,
                                ""))
     after = weights()
     ratio = (after["tall_box"] / after["box"]) / (before["tall_box"] / before["box"])
@@ -379,7 +383,7 @@ def test_active_recognition_finds_the_model_against_a_sensing_oracle(rng, name):
     99.7 % gate of the truth."""
     model = MODELS[name]
     pose = syn.random_resting_pose(rng, support=TABLE)
-    runner = ac.ActiveRecognition(RECOGNIZER, LIMITS, measured_footprint(model, pose, rng),
+    runner = ac.ActiveRecognition(RECOGNIZER, SENSABLE, measured_footprint(model, pose, rng),
                                   TABLE, budget=6)
     decision = recognize_with(runner, oracle(model, pose, rng), 10)
     assert isinstance(decision, ac.Finish) and decision.recognized, decision.message
@@ -397,7 +401,7 @@ def test_same_model_interpretations_at_one_location_are_one_answer():
     b = Hypothesis("box", sp.oplus(POSE, [1e-4, 0, 0, 0, 0, 0]), cov, (None,), 1.0)
     c = Hypothesis("box", sp.oplus(POSE, [0.05, 0, 0, 0, 0, 0]), cov, ("face_1",), 0.5)
     d = Hypothesis("ramp", POSE, cov, ("face_1",), 0.5)
-    kept, p = ac._grouped([a, b, c, d], np.array([0.4, 0.3, 0.2, 0.1]))
+    kept, p = ev.grouped([a, b, c, d], np.array([0.4, 0.3, 0.2, 0.1]))
     assert [h is x for h, x in zip(kept, (a, c, d), strict=True)] == [True] * 3
     np.testing.assert_allclose(p, [0.7, 0.2, 0.1])
 
@@ -410,7 +414,7 @@ def test_one_model_in_two_places_nothing_tells_apart_is_recognized_and_said_so(r
     cov = np.diag([0.005**2] * 3 + [0.01**2] * 3)
 
     def decided(models, budget=6):
-        runner = ac.ActiveRecognition(RECOGNIZER, LIMITS, fp, TABLE, budget=budget)
+        runner = ac.ActiveRecognition(RECOGNIZER, SENSABLE, fp, TABLE, budget=budget)
         runner.considered = 0                                    # no candidate to sense
         places = (POSE, sp.oplus(POSE, sp.HALF_TURN_Z))
         runner.hypotheses = tuple(Hypothesis(m, x, cov, (), 0.0)
@@ -423,24 +427,24 @@ def test_one_model_in_two_places_nothing_tells_apart_is_recognized_and_said_so(r
     assert "chamfered_box, probability 1.000 over 2 places, the likeliest 0.960" in same.message
     assert "no sensable feature tells its places apart" in same.message
     other = decided(("chamfered_box", "box"))
-    assert not other.recognized and other.message.startswith(ac.NOTHING_DISCRIMINATES)
+    assert not other.recognized and other.message.startswith(wording.NOTHING_DISCRIMINATES)
     spent = decided(("chamfered_box", "chamfered_box"), budget=0)
     assert spent.recognized and "before the one place asked" in spent.message
     assert not decided(("chamfered_box", "box"), budget=0).recognized
 
 
 def test_no_hypothesis_left_is_not_recognized():
-    runner = ac.ActiveRecognition(RECOGNIZER, LIMITS, None, TABLE)
+    runner = ac.ActiveRecognition(RECOGNIZER, SENSABLE, None, TABLE)
     runner.hypotheses, runner.probabilities = (), np.zeros(0)
     finish = runner.decide()
-    assert finish.recognized is False and finish.message.startswith(ac.NO_HYPOTHESIS)
+    assert finish.recognized is False and finish.message.startswith(wording.NO_HYPOTHESIS)
 
 
 def test_one_hypothesis_left_but_loose_is_located_by_the_most_informative_goal(rng):
     """The box alone (probability 1) known to 2 cm: the next goal is the box's target
     whose observation carries the most location information per cost, its covariance
     the hypothesis's carried to the target, its gain those nats."""
-    runner = ac.ActiveRecognition(RECOGNIZER, LIMITS, measured_footprint(MODELS["box"], POSE,
+    runner = ac.ActiveRecognition(RECOGNIZER, SENSABLE, measured_footprint(MODELS["box"], POSE,
                                                                          rng), TABLE)
     loose = Hypothesis("box", POSE, np.diag([0.02**2] * 3 + [0.05**2] * 3), (), 0.0)
     runner.hypotheses, runner.probabilities = (loose,), np.array([1.0])
@@ -449,17 +453,17 @@ def test_one_hypothesis_left_but_loose_is_located_by_the_most_informative_goal(r
     x, cov = sn.predicted(loose.x, loose.cov, target.frame)
     np.testing.assert_allclose(c.x, x, atol=1e-12)
     np.testing.assert_allclose(c.cov, cov, atol=1e-15)
-    assert c.gain == pytest.approx(ac._information(c.kind, cov)) and c.gain > ac.NEGLIGIBLE
+    assert c.gain == pytest.approx(ch.information(c.kind, cov)) and c.gain > ch.NEGLIGIBLE
     assert "the one hypothesis left" in c.reason
-    gains = [ac._information(t.kind, sn.predicted(loose.x, loose.cov, t.frame)[1])
-             / ac.COST[t.kind] for t in sn.targets(MODELS["box"], LIMITS)]
-    assert c.gain / ac.COST[c.kind] == pytest.approx(max(gains))
+    gains = [ch.information(t.kind, sn.predicted(loose.x, loose.cov, t.frame)[1])
+             / ch.COST[t.kind] for t in sn.targets(MODELS["box"], LIMITS)]
+    assert c.gain / ch.COST[c.kind] == pytest.approx(max(gains))
 
 
 def test_a_failed_goal_rules_out_that_feature_of_that_model_there_only(rng):
     """After the box's top could not be sensed, the box's top there is no candidate, but
     the tall box's top (the same label, another model) and the box's other targets are."""
-    runner = ac.ActiveRecognition(RECOGNIZER, LIMITS, measured_footprint(MODELS["box"], POSE,
+    runner = ac.ActiveRecognition(RECOGNIZER, SENSABLE, measured_footprint(MODELS["box"], POSE,
                                                                          rng), TABLE)
     before = {(runner.hypotheses[k].model, t.label) for k, t in runner.candidates()}
     c = runner.decide().candidate
@@ -472,7 +476,7 @@ def test_a_failed_goal_rules_out_that_feature_of_that_model_there_only(rng):
 
 
 def test_the_reason_names_the_best_hypothesiss_rivals_not_itself(rng):
-    runner = ac.ActiveRecognition(RECOGNIZER, LIMITS, measured_footprint(MODELS["box"], POSE,
+    runner = ac.ActiveRecognition(RECOGNIZER, SENSABLE, measured_footprint(MODELS["box"], POSE,
                                                                          rng), TABLE)
     cov = np.diag([0.005**2] * 3 + [0.01**2] * 3)
     runner.hypotheses = (Hypothesis("box", POSE, cov, (), 0.0),
@@ -491,7 +495,7 @@ def test_the_fixed_choice_takes_the_first_candidate_and_the_random_one_any_by_it
     footprint = measured_footprint(model, syn.random_resting_pose(rng, support=TABLE), rng)
 
     def first_choice(choice, seed=0):
-        runner = ac.ActiveRecognition(RECOGNIZER, LIMITS, footprint, TABLE, choice=choice,
+        runner = ac.ActiveRecognition(RECOGNIZER, SENSABLE, footprint, TABLE, choice=choice,
                                       seed=seed)
         decision = runner.decide()
         assert isinstance(decision, ac.Sense), decision
@@ -510,7 +514,7 @@ def test_the_fixed_choice_takes_the_first_candidate_and_the_random_one_any_by_it
 
 def test_an_unknown_choice_is_refused_naming_the_choices():
     with pytest.raises(ValueError, match="choice must be one of information, fixed, random"):
-        ac.ActiveRecognition(RECOGNIZER, LIMITS, choice="greedy")
+        ac.ActiveRecognition(RECOGNIZER, SENSABLE, choice="greedy")
 
 
 @pytest.mark.parametrize("choice", ["fixed", "random"])
@@ -519,8 +523,75 @@ def test_the_baseline_choices_still_recognize_against_the_oracle(rng, choice):
     budget enough, the tall box is recognized as itself."""
     model = MODELS["tall_box"]
     pose = syn.random_resting_pose(rng, support=TABLE)
-    runner = ac.ActiveRecognition(RECOGNIZER, LIMITS, measured_footprint(model, pose, rng),
+    runner = ac.ActiveRecognition(RECOGNIZER, SENSABLE, measured_footprint(model, pose, rng),
                                   TABLE, budget=20, choice=choice, seed=3)
     decision = recognize_with(runner, oracle(model, pose, rng), 25)
     assert isinstance(decision, ac.Finish) and decision.recognized, decision.message
     assert runner.best.model == "tall_box"
+
+
+# --- the loop the server and the offline recognition drive ---------------------------------
+
+def test_the_loop_sends_one_goal_at_a_time_and_keeps_each_goals_record(rng):
+    """A tall box answered by the sensing oracle: each request carries its candidate, the
+    standoff and the sensing timeout; ``next`` refuses a second goal while one is in
+    flight and ``ended`` one that was not asked; each end is kept as a record with its
+    evidence kind and its outcome in words, until the loop finishes recognized."""
+    model = MODELS["tall_box"]
+    pose = syn.random_resting_pose(rng, support=TABLE)
+    runner = ac.ActiveRecognition(RECOGNIZER, SENSABLE, measured_footprint(model, pose, rng),
+                                  TABLE)
+    loop = lp.RecognitionLoop(runner, 0.05, 42.0)
+    oracle = syn.SensingOracle(model, pose, LIMITS, rng)
+    with pytest.raises(RuntimeError, match="no goal in flight"):
+        loop.ended(lp.SensingEnd("", "sensed"))
+    request = loop.next()
+    assert isinstance(request, lp.GoalRequest)
+    assert (request.standoff, request.timeout) == (0.05, 42.0)
+    assert request.text == f"plane {request.candidate.label} of {request.candidate.model}"
+    with pytest.raises(RuntimeError, match="the goal in flight has not ended"):
+        loop.next()
+    while isinstance(request, lp.GoalRequest):
+        end = oracle(request)
+        record = loop.ended(end)
+        assert record.candidate is request.candidate and record.end is end
+        assert record.status == (ev.SENSED if not end.cause else ev.MISSED)
+        assert record.outcome.startswith(f"{request.text}: {record.status}")
+        assert (end.message in record.outcome) == bool(end.cause)
+        request = loop.next()
+    assert isinstance(request, ac.Finish) and request.recognized, request.message
+    assert loop.next() is request and loop.finish is request
+    assert [r.candidate for r in loop.records] and runner.goals == len(loop.records)
+
+
+def test_a_fatal_end_finishes_the_loop_naming_it(rng):
+    """A contact ends the recognition at once: the record is FATAL, the loop's Finish
+    is not recognized and quotes the sensing goal's message, and it stays finished."""
+    fp = measured_footprint(MODELS["box"], POSE, rng)
+    loop = lp.RecognitionLoop(ac.ActiveRecognition(RECOGNIZER, SENSABLE, fp, TABLE), 0.05,
+                              120.0)
+    loop.next()
+    record = loop.ended(lp.SensingEnd(ob.CONTACT, "contact: the gripper touched the box"))
+    assert record.status == ev.FATAL
+    assert record.outcome.endswith("fatal (contact: the gripper touched the box)")
+    finish = loop.next()
+    assert finish == ac.Finish(False, "the cell stopped: contact: the gripper touched the "
+                                      "box")
+    assert loop.next() is finish and len(loop.records) == 1
+
+
+def test_the_sensing_oracle_finds_what_a_goal_would_find_on_the_true_object(rng):
+    """On the box, a goal at its top finds the top, observed with the plane's noise in its
+    bound components only; a goal 10 cm above it finds nothing, said NOT_FOUND."""
+    oracle = syn.SensingOracle(MODELS["box"], POSE, LIMITS, rng)
+    top = next(t for t in SENSABLE.targets["box"] if t.feature == "face_1")
+    at = sp.oplus(POSE, top.frame)
+    end = oracle.sense(sp.PLANE, at, top.length)
+    assert end.cause == "" and end.feature.kind == sp.PLANE
+    e = sp.bound_error(sp.PLANE, at, end.feature.x)
+    assert np.all(np.abs(e) < 5 * syn.STD[sp.PLANE][list(sp.BOUND_COMPONENTS[sp.PLANE])])
+    np.testing.assert_array_equal(end.feature.cov, np.diag(syn.STD[sp.PLANE] ** 2))
+    above = sp.oplus(at, [0, 0, 0.10, 0, 0, 0])
+    missed = oracle.sense(sp.PLANE, above, top.length)
+    assert missed.cause == ob.NOT_FOUND and missed.feature is None
+    assert missed.message.startswith(ob.NOT_FOUND)

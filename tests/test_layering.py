@@ -43,6 +43,8 @@ PURE = (
     "april_recognition.models", "april_recognition.sensed", "april_recognition.location",
     "april_recognition.recognizer", "april_recognition.synthetic", "april_recognition.files",
     "april_recognition.cli", "april_recognition.active", "april_recognition.sensable",
+    "april_recognition.pruning", "april_recognition.choice", "april_recognition.evidence",
+    "april_recognition.loop", "april_recognition.wording",
     "april_bringup.cell_config", "april_bringup.pictures",
 )
 FORBIDDEN = ("rclpy", "pybullet", "rosidl_runtime_py", "april_interfaces", "april_ros")

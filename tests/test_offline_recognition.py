@@ -1,4 +1,4 @@
-"""The demo's recognition without ROS (april_bringup.active.recognize_offline, the runner
+"""The demo's recognition without ROS (april_bringup.active.recognize_offline, the loop
 the Recognize server drives, on the simulated cell): the seeds whose objects it once got
 wrong, each recognized and located within 3 sigma of the simulator's truth."""
 
@@ -11,7 +11,7 @@ from april_bringup.active import one_object_scene, recognize_offline
 from april_bringup.demo import error_in_sigmas
 from april_description.config_file import share_file
 from april_description.models import load_models
-from april_recognition import active as ac
+from april_recognition import evidence as ev
 from april_recognition.models import compile_library
 from april_sim import scene as scenes
 
@@ -40,7 +40,8 @@ def test_a_chamfered_box_is_told_from_the_box_by_the_edge_its_chamfer_moves(tmp_
     assert run.finish.recognized, run.finish.message
     assert runner.best.model == "chamfered_box" and nees < chi2.ppf(0.997, 6)
     assert any(r.candidate.kind == sp.EDGE for r in run.goals)
-    assert all(r.contacts == 0 and r.steps > 0 for r in run.goals)   # each goal's own count
+    assert len(run.runs) == len(run.goals)
+    assert all(g.contacts == 0 and g.steps > 0 for g in run.runs)    # each goal's own count
     assert "box" not in {h.model for h, p in zip(runner.hypotheses, runner.probabilities,
                                                  strict=True) if p > 0.01}
 
@@ -52,7 +53,7 @@ def test_a_robot_left_at_a_singularity_is_moved_out_and_the_ramp_recognized(tmp_
     run, runner, truth, nees = recognized(tmp_path, 8)
     assert truth.model == "ramp"
     stopped = [k for k, r in enumerate(run.goals) if "robot stopped" in r.message]
-    assert stopped and any(r.status == ac.SENSED for r in run.goals[stopped[0] + 1:])
+    assert stopped and any(r.status == ev.SENSED for r in run.goals[stopped[0] + 1:])
     assert run.finish.recognized, run.finish.message
     assert runner.best.model == "ramp" and nees < chi2.ppf(0.997, 6)
     assert float(runner.probabilities[0]) >= 0.99                    # one place left

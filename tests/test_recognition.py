@@ -27,17 +27,19 @@ from april_recognition.location import (
     clutter_density,
 )
 from april_recognition.models import _angles, compile_library
-from april_recognition.recognizer import (
-    Hypothesis,
-    Recognizer,
-    _keep,
-    _kind_key,
-    _length_std,
-    _one_dof,
-    _sensed_pairs,
-    _values,
-    _within,
+from april_recognition.pruning import (
+    chi2_gate,
+    kind_key,
+    length_std,
+    one_dof,
+    pair_values,
+    prior_unary,
+    query_quantile,
+    sensed_pairs,
+    size_evidence,
+    unary,
 )
+from april_recognition.recognizer import Hypothesis, Recognizer, _keep, _within
 from april_recognition.sensed import (
     KIND_BY_NAME,
     Footprint,
@@ -204,7 +206,7 @@ def test_a_true_parallel_pair_fails_its_angle_gate_at_the_gate_rate(rng, target)
     for _ in range(samples):
         pose = syn.random_resting_pose(rng)
         a, b = (syn.observe(model, n, pose, rng) for n in names)
-        fails += _values((sp.PLANE, sp.PLANE), a, b)["angle"][2][target] > gate
+        fails += pair_values((sp.PLANE, sp.PLANE), a, b)["angle"][2][target] > gate
     bound = 3 * np.sqrt(0.01 * 0.99 / samples)
     assert abs(fails / samples - 0.01) < bound      # 1 dof would reject 3.6 % of them
 
@@ -481,9 +483,8 @@ def test_the_recognizers_settings_are_checked_and_its_gates_tabled():
     r = Recognizer(MODELS, gate=0.95, max_nulls=0, workspace=2.0, max_hypotheses=3)
     assert (r.gate, r.max_nulls, r.workspace, r.max_hypotheses) == (0.95, 0, 2.0, 3)
     assert r.models == MODELS and r.models is not MODELS
-    assert sorted(r.gates) == [1, 2, 3, 4, 5, 6]
-    for k, g in r.gates.items():
-        assert g == pytest.approx(chi2.ppf(0.95, k), rel=1e-12)
+    for k in range(1, 7):                   # the size gate's quantiles, cached
+        assert chi2_gate(0.95, k) == pytest.approx(chi2.ppf(0.95, k), rel=1e-12)
     # The gate of d dof at index d, for d up to 399; none (inf) for 0 dof.
     assert r.thresholds.shape == (400,) and r.thresholds[0] == np.inf
     np.testing.assert_allclose(r.thresholds[1:], chi2.ppf(0.95, np.arange(1, 400)), rtol=1e-12)
@@ -492,14 +493,14 @@ def test_the_recognizers_settings_are_checked_and_its_gates_tabled():
 def test_the_test_quantile_is_bonferronis_over_a_querys_tests():
     """M = one test per constraint of each pair of sensed features + 4 unary tests per
     feature; each at the 1-dof quantile 1 - (1 - gate) / M, M at least 1."""
-    assert RECOGNIZER.test_quantile([], {}) == pytest.approx(chi2.ppf(0.99, 1), rel=1e-12)
+    assert query_quantile(RECOGNIZER.gate, [], {}) == pytest.approx(chi2.ppf(0.99, 1), rel=1e-12)
     one = [exact_feature("face_1")]
-    assert RECOGNIZER.test_quantile(one, {}) == pytest.approx(chi2.ppf(1 - 0.01 / 4, 1),
+    assert query_quantile(RECOGNIZER.gate, one, {}) == pytest.approx(chi2.ppf(1 - 0.01 / 4, 1),
                                                               rel=1e-12)
     three = [exact_feature("vertex_4"), exact_feature("vertex_5"), exact_feature("face_1")]
-    pairs = _sensed_pairs(three)     # a distance and two signed distances: 3 + 4 * 3 = 15
+    pairs = sensed_pairs(three)     # a distance and two signed distances: 3 + 4 * 3 = 15
     assert sum(len(v) for v in pairs.values()) == 3
-    assert RECOGNIZER.test_quantile(three, pairs) == pytest.approx(
+    assert query_quantile(RECOGNIZER.gate, three, pairs) == pytest.approx(
         chi2.ppf(1 - 0.01 / 15, 1), rel=1e-12)
 
 
@@ -510,19 +511,19 @@ def test_the_pair_tables_are_keyed_later_kind_first():
                 (V, P): ((V, P), False), (P, V): ((V, P), True),
                 (V, E): ((V, E), False), (E, V): ((V, E), True)}
     for (a, b), want in expected.items():
-        assert _kind_key(a, b) == want
+        assert kind_key(a, b) == want
         assert want[0] in MODELS["box"].pairs
 
 
 def test_the_small_helpers_compute_what_they_say():
     # An edge's length std: sqrt(2 * the mean of its two across variances), at least 1e-6 m.
     edge = SensedFeature(sp.EDGE, GOOD_X, np.diag([0, 4e-6, 2e-6, 0, 0, 0]))
-    assert _length_std(edge) == pytest.approx(np.sqrt(6e-6), rel=1e-12)
-    assert _length_std(SensedFeature(sp.EDGE, GOOD_X, np.zeros((6, 6)))) == \
+    assert length_std(edge) == pytest.approx(np.sqrt(6e-6), rel=1e-12)
+    assert length_std(SensedFeature(sp.EDGE, GOOD_X, np.zeros((6, 6)))) == \
         pytest.approx(np.sqrt(2e-12), rel=1e-12)
     # The 2-dof gate is the 1-dof gate at the same confidence; 0 is 0.
-    assert _one_dof(chi2.ppf(0.99, 2)) == pytest.approx(chi2.ppf(0.99, 1), rel=1e-9)
-    assert _one_dof(0.0) == 0.0
+    assert one_dof(chi2.ppf(0.99, 2)) == pytest.approx(chi2.ppf(0.99, 1), rel=1e-9)
+    assert one_dof(0.0) == 0.0
     # Whether the second pairing makes every pairing the first makes, and more.
     assert _within((0, None), (0, 1)) and _within((None, None), (0, 1))
     assert not _within((0, 1), (0, 1)) and not _within((0, 1), (0, None))
@@ -544,7 +545,7 @@ def test_the_sensed_values_of_each_pair_of_kinds(rng):
     P, E, V = sp.PLANE, sp.EDGE, sp.VERTEX
 
     def check(key, a, b, want: dict):
-        got = _values(key, a, b)
+        got = pair_values(key, a, b)
         assert set(got) == set(want)
         for name, (value, at) in want.items():
             assert got[name][0] == pytest.approx(value, abs=1e-9), name
@@ -552,8 +553,8 @@ def test_the_sensed_values_of_each_pair_of_kinds(rng):
 
     check((P, P), plane, high, {"angle": (0.0, {0.0, np.pi}), "distance": (0.05, set())})
     # 20 degrees apart: still parallel for the sensed distance (to 30 degrees)
-    assert set(_values((P, P), plane, tilted)) == {"angle", "distance"}
-    assert _values((P, P), plane, tilted)["angle"][0] == pytest.approx(np.radians(20))
+    assert set(pair_values((P, P), plane, tilted)) == {"angle", "distance"}
+    assert pair_values((P, P), plane, tilted)["angle"][0] == pytest.approx(np.radians(20))
     check((P, P), plane, wall, {"angle": (np.pi / 2, {0.0, np.pi})})
     check((E, E), edge, edge2, {"angle": (np.radians(20), {0.0}), "distance": (0.05, set())})
     check((E, P), edge, plane, {"angle": (np.pi / 2, {0.0}), "signed distance": (0.3, set())})
@@ -562,12 +563,12 @@ def test_the_sensed_values_of_each_pair_of_kinds(rng):
     check((V, V), v0, v1, {"distance": (np.sqrt(0.29), set())})
     # The 2-dof tests at 0 (and pi) are the misalignments' 1-dof equivalents.
     d2 = sp.misalignment_between_planes(plane.x, plane.cov, tilted.x, tilted.cov)
-    assert _values((P, P), plane, tilted)["angle"][2][0.0] == pytest.approx(_one_dof(d2))
+    assert pair_values((P, P), plane, tilted)["angle"][2][0.0] == pytest.approx(one_dof(d2))
     d2 = sp.misalignment_between_planes(plane.x, plane.cov, tilted.x, tilted.cov,
                                         antiparallel=True)
-    assert _values((P, P), plane, tilted)["angle"][2][np.pi] == pytest.approx(_one_dof(d2))
+    assert pair_values((P, P), plane, tilted)["angle"][2][np.pi] == pytest.approx(one_dof(d2))
     # Every pair of a query, i < k, the later kind first.
-    pairs = _sensed_pairs([v1, plane, edge])
+    pairs = sensed_pairs([v1, plane, edge])
     assert sorted(pairs) == [(0, 1), (0, 2), (1, 2)]
     assert set(pairs[0, 2]) == {"distance"}
     assert pairs[0, 1]["signed distance"][0] == pytest.approx(-0.2)
@@ -689,13 +690,13 @@ def test_the_unary_tests_bound_an_edges_length_and_a_faces_extent():
     edge = exact_feature(sorted(box_edges(True, 0.06, along=0))[0])
     long_edges = {box.features[i].name for i in box.by_kind[sp.EDGE]
                   if box.features[i].length > 0.15}
-    margin = np.sqrt(Q1) * _length_std(edge)
+    margin = np.sqrt(Q1) * length_std(edge)
     for length, want in ((0.1, {n for n in box_edges(True) | box_edges(False)
                                 if box.features[box.index[n]].length > 0.1}),
                          (0.16 + 0.9 * margin, long_edges), (0.16 + 1.1 * margin, set()),
                          (0.2, set())):
         f = SensedFeature(sp.EDGE, edge.x, edge.cov, length)
-        ok = RECOGNIZER._unary(box, f, Q1)
+        ok = unary(box, f, Q1)
         assert names_of(box, ok, sp.EDGE) == want and ok.sum() == len(want)
     top = exact_feature("face_1", std=[0.002, 0.002, 0.0015, 0.005, 0.005, 0.1])
     margin = np.sqrt(Q1) * np.sqrt(2) * 0.0015
@@ -704,13 +705,13 @@ def test_the_unary_tests_bound_an_edges_length_and_a_faces_extent():
                          (0.2 + 1.1 * margin, set())):
         points = np.array([[0.0, 0.0, 0.26], [extent, 0.0, 0.26]])
         f = SensedFeature(sp.PLANE, top.x, top.cov, 0.0, points)
-        ok = RECOGNIZER._unary(box, f, Q1)
+        ok = unary(box, f, Q1)
         assert names_of(box, ok, sp.PLANE) == want and ok.sum() == len(want)
     # one support point, or a length of 0: no bound; a vertex may be any vertex
     f = SensedFeature(sp.PLANE, top.x, top.cov, 0.0, points[:1])
-    assert names_of(box, RECOGNIZER._unary(box, f, Q1), sp.PLANE) == set(faces_but_base(box)) \
+    assert names_of(box, unary(box, f, Q1), sp.PLANE) == set(faces_but_base(box)) \
         | {"face_0"}
-    ok = RECOGNIZER._unary(box, exact_feature("vertex_0"), Q1)
+    ok = unary(box, exact_feature("vertex_0"), Q1)
     np.testing.assert_array_equal(np.flatnonzero(ok), box.by_kind[sp.VERTEX])
 
 
@@ -791,18 +792,18 @@ def _prior_cases():
 def test_each_prior_test_passes_inside_its_gate_and_fails_outside():
     box = MODELS["box"]
     for n, (f, k, want) in enumerate(_prior_cases()):
-        ok = RECOGNIZER._prior_unary(box, f, BOX_FOOTPRINT, TABLE, Q1)
+        ok = prior_unary(box, f, BOX_FOOTPRINT, TABLE, Q1)
         assert names_of(box, ok, f.kind) == want, (n, k)
         others = np.setdiff1d(np.arange(len(box.features)), box.by_kind[f.kind])
         assert ok[others].all()
     # Without the footprint, only the support's tests: the four sides, the four top
     # x and y edges; without the support, none.
     side, edge = exact_feature("face_2", PLANE_STD), exact_feature("edge_4_5", EDGE_STD)
-    assert names_of(box, RECOGNIZER._prior_unary(box, side, None, TABLE, Q1), sp.PLANE) == \
+    assert names_of(box, prior_unary(box, side, None, TABLE, Q1), sp.PLANE) == \
         {"face_2", "face_3", "face_4", "face_5"}
-    assert names_of(box, RECOGNIZER._prior_unary(box, edge, None, TABLE, Q1), sp.EDGE) == \
+    assert names_of(box, prior_unary(box, edge, None, TABLE, Q1), sp.EDGE) == \
         box_edges(True, 0.06)
-    assert RECOGNIZER._prior_unary(box, side, BOX_FOOTPRINT, None, Q1).all()
+    assert prior_unary(box, side, BOX_FOOTPRINT, None, Q1).all()
 
 
 def test_of_two_hypotheses_at_one_location_the_better_stays():
@@ -1380,12 +1381,12 @@ def test_the_size_evidence_is_the_gaussian_log_likelihood_of_the_size():
     area_std = footprint_area_std(size, std)
     exact = Footprint(0.6, 0.0, 0.0, FOOTPRINT_COV, np.array(size), std, area)
     expected = -float(np.sum(np.log(np.sqrt(2 * np.pi) * np.array([std, std, area_std]))))
-    assert RECOGNIZER.size_evidence(box, exact) == pytest.approx(expected, rel=1e-12)
+    assert size_evidence(box, exact, RECOGNIZER.gate) == pytest.approx(expected, rel=1e-12)
     off = Footprint(0.6, 0.0, 0.0, FOOTPRINT_COV, np.array(size) + [3 * std, 0], std, area)
-    assert RECOGNIZER.size_evidence(box, off) == pytest.approx(expected - 4.5, rel=1e-12)
+    assert size_evidence(box, off, RECOGNIZER.gate) == pytest.approx(expected - 4.5, rel=1e-12)
     far = Footprint(0.6, 0.0, 0.0, FOOTPRINT_COV, np.array(size) + [10 * std, 0], std, area)
-    assert RECOGNIZER.size_evidence(box, far) is None
-    assert RECOGNIZER.size_evidence(box, Footprint(0.6, 0.0, 0.0, FOOTPRINT_COV)) == 0.0
+    assert size_evidence(box, far, RECOGNIZER.gate) is None
+    assert size_evidence(box, Footprint(0.6, 0.0, 0.0, FOOTPRINT_COV), RECOGNIZER.gate) == 0.0
 
 
 def test_a_top_alone_keeps_a_model_without_the_half_turn_in_both_places():

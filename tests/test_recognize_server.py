@@ -1,34 +1,49 @@
-"""The Recognize action over ROS with the simulator (synchronous mode), the compliance
-controller and the sensing server: an object recognized and located from the vision's
-footprint, a cancel mid-goal, a budget spent, bad goals."""
+"""The Recognize action over ROS: an object recognized and located with the simulator
+(synchronous mode), the compliance controller and the sensing server; the same goals and
+the same answer as the offline loop for the same sensing; a cancel mid-goal; a budget
+spent; the goal's timeout kept while it waits and while it computes; bad goals."""
+
+import time
 
 import numpy as np
 import pytest
 import yaml
 from action_msgs.msg import GoalStatus
-from node_tools import Inbox, controller, sensing_server, sim_node
+from node_tools import Inbox, ScriptedSensing, controller, sensing_server, sim_node
 from rclpy.action import ActionClient
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile
 from scipy.stats import chi2
 
 import april_spmodel as sp
-from april_bringup.active import one_object_scene
+from april_bringup.active import OracleSensing, one_object_scene, run_recognition
 from april_description import names
 from april_description.config_file import share_file
 from april_description.models import load_models
 from april_interfaces.action import Recognize
 from april_interfaces.msg import Footprint, ObjectPoseArray, RobotStatus
-from april_recognition.recognize_server import RecognizeServerNode
+from april_recognition import active as ac
+from april_recognition import loop as lp
+from april_recognition import synthetic as syn
+from april_recognition.conversions import prior_from_msg, recognizer_from
+from april_recognition.recognize_server import PARAMETERS, RecognizeServerNode
+from april_recognition.sensable import Sensable, SensingLimits
 from april_sim import scene as scenes
 
 LATCHED = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 BASE = share_file("april_sim", scenes.__file__, "config", "scenes", "default.yaml")
+DEFAULTS = {name: p.default for name, p in PARAMETERS.items()}
 
 
 def recognize_server(ros, **parameters):
     overrides = [Parameter(k, value=v) for k, v in parameters.items()]
     return ros.add(RecognizeServerNode(context=ros.context, parameter_overrides=overrides))
+
+
+def client_of(ros):
+    client = ActionClient(ros.node("probe"), Recognize, names.RECOGNIZE)
+    assert client.wait_for_server(timeout_sec=10.0)
+    return client
 
 
 def cell(ros, tmp_path, seed, **server):
@@ -54,14 +69,21 @@ def send(ros, client, goal, feedback):
     return handle
 
 
-def box_footprint() -> Footprint:
-    """The box's footprint at (0.62, 0, yaw 0) as the vision would measure it."""
-    box = load_models()["box"]
-    (length, width), std = box.footprint_size, 0.005
-    return Footprint(x=0.62, y=0.0, yaw=0.0, covariance=[2.5e-5, 0, 0, 0, 2.5e-5, 0, 0, 0,
-                                                         1.2e-3],
+def footprint_of(name: str, pose) -> Footprint:
+    """Model ``name``'s footprint at ``pose`` (x, y, yaw of the model frame, world) as the
+    vision would measure it: exact, with the vision's covariance and size noise."""
+    model = load_models()[name]
+    (length, width), std = model.footprint_size, 0.005
+    x, y, _ = sp.oplus(np.r_[pose[0], pose[1], 0.2, 0, 0, pose[2]],
+                       np.r_[model.footprint_origin, 0.0, 0, 0, 0])[:3]
+    return Footprint(x=float(x), y=float(y), yaw=float(pose[2]),
+                     covariance=[2.5e-5, 0, 0, 0, 2.5e-5, 0, 0, 0, 1.2e-3],
                      length=float(length), width=float(width),
-                     area=float(box.footprint_area), size_std=std)
+                     area=float(model.footprint_area), size_std=std)
+
+
+BOX = (0.62, 0.0, 0.0)
+BOX_FOOTPRINT = footprint_of("box", BOX)
 
 
 def location_of(pose) -> np.ndarray:
@@ -74,7 +96,7 @@ def location_of(pose) -> np.ndarray:
 
 def test_the_tall_box_is_recognized_and_located_within_3_sigma(ros, tmp_path):
     """Seed 1: a tall box. From the vision's footprint (the goal's prior left empty), the
-    server senses until one hypothesis is left, past a sensing goal that failed; the
+    server senses until one hypothesis is left, from a sensing goal that failed; the
     feedback names the feature chosen and why; the result's location is within the
     99.7 % gate of the ground truth, for one of the model's symmetric frames."""
     _, client, inboxes = cell(ros, tmp_path, seed=1)
@@ -85,10 +107,10 @@ def test_the_tall_box_is_recognized_and_located_within_3_sigma(ros, tmp_path):
     assert answer.status == GoalStatus.STATUS_SUCCEEDED, result.message
     assert result.recognized and result.message.startswith("recognized: tall_box")
     best = result.hypotheses[0]
-    assert best.model == "tall_box" and result.goals >= 1
-    assert len(result.goal_outcomes) == result.goals and len(result.features) >= 1
-    # The box's top, sought first, is not where the box would have it (the tall box's
-    # is higher): a failed sensing goal, taken as evidence, and the recognition went on.
+    # One goal: the box's top, sought first, is not where the box would have it; the
+    # face found square to it, 3 cm higher, is the tall box's top, taken as evidence.
+    assert best.model == "tall_box" and result.goals == 1 and len(result.features) == 1
+    assert len(result.goal_outcomes) == 1
     assert result.goal_outcomes[0].startswith("plane face_1 of box: missed (feature not "
                                               "found")
     sensing = [f for f in feedback if f.phase == "sensing"]
@@ -104,39 +126,119 @@ def test_the_tall_box_is_recognized_and_located_within_3_sigma(ros, tmp_path):
     assert nees < chi2.ppf(0.997, 6)
 
 
-def test_cancel_mid_goal_stops_the_sensing_and_the_robot(ros, tmp_path):
-    node, client, inboxes = cell(ros, tmp_path, seed=1)
+def test_the_server_and_the_offline_loop_send_the_same_goals_and_answer_alike(ros):
+    """One recognition of a ramp, each goal answered by the same sensing oracle (the true
+    object, the same noise draws): through the Recognize server over ROS (a SenseFeature
+    server that asks the oracle) and through the ROS-free loop (april_bringup.active).
+    Both send the same goals, in the same order, to the same places, and end with the
+    same answer: one loop, driven twice."""
+    pose, name = np.array([0.60, 0.03, 0.2, 0.0, 0.0, 0.4]), "ramp"
+    prior = footprint_of(name, pose[[0, 1, 5]])
+    _, recognizer, support = recognizer_from(DEFAULTS)
+    limits = SensingLimits()
+    sensable = Sensable(recognizer.models, limits)
+    oracle = syn.SensingOracle(recognizer.models[name], pose, limits,
+                               np.random.default_rng(5))
+    runner = ac.ActiveRecognition(recognizer, sensable, prior_from_msg(prior), support)
+    offline = run_recognition(lp.RecognitionLoop(runner, DEFAULTS["standoff"],
+                                                 DEFAULTS["sense_timeout"]),
+                              OracleSensing(oracle))
+    assert offline.finish.recognized and len(offline.goals) >= 2, offline.finish.message
+
+    stand_in = ScriptedSensing(ros.node("sensing"), syn.SensingOracle(
+        recognizer.models[name], pose, limits, np.random.default_rng(5)).sense)
+    recognize_server(ros)
+    handle = send(ros, client_of(ros), Recognize.Goal(prior=prior), lambda f: None)
+    answer = ros.result(handle.get_result_async(), 30.0, "the recognition")
+    assert [g.kind for g in stand_in.goals] == [r.candidate.kind for r in offline.goals]
+    for goal, record in zip(stand_in.goals, offline.goals, strict=True):
+        np.testing.assert_allclose(location_of(goal.hypothesis.pose), record.candidate.x,
+                                   atol=1e-9)
+        assert goal.length == pytest.approx(record.candidate.length, abs=1e-12)
+        assert goal.standoff == DEFAULTS["standoff"]
+    result = answer.result
+    assert answer.status == GoalStatus.STATUS_SUCCEEDED
+    assert result.message == offline.finish.message
+    assert result.goal_outcomes == [r.outcome for r in offline.goals]
+    best = result.hypotheses[0]
+    assert best.model == runner.best.model == name
+    np.testing.assert_allclose(location_of(best.pose.pose), runner.best.x, atol=1e-7)
+
+
+def test_cancel_mid_goal_cancels_the_sensing_goal(ros):
+    """Cancel while a sensing goal runs: the server cancels that goal (whose server stops
+    the robot) and ends canceled, saying what it was sensing; the next goal is served."""
+    stand_in = ScriptedSensing(ros.node("sensing"))
+    node = recognize_server(ros)
+    client = client_of(ros)
     feedback = []
-    handle = send(ros, client, Recognize.Goal(), lambda f: feedback.append(f.feedback))
-    ros.wait_for(lambda: any(f.phase == "sensing" for f in feedback), 60.0, "a sensing goal")
-    ros.wait_for(lambda: len(inboxes["status"]) > 0, 10.0, "the robot's status")
+    handle = send(ros, client, Recognize.Goal(prior=BOX_FOOTPRINT),
+                  lambda f: feedback.append(f.feedback))
+    ros.wait_for(lambda: any(f.phase == "sensing" for f in feedback), 10.0, "a sensing goal")
     ros.result(handle.cancel_goal_async(), 10.0, "the cancel")
-    answer = ros.result(handle.get_result_async(), 30.0, "the result")
+    answer = ros.result(handle.get_result_async(), 10.0, "the result")
     assert answer.status == GoalStatus.STATUS_CANCELED
-    assert answer.result.message.startswith("canceled while sensing")
-    count = len(inboxes["status"])
-    ros.wait_for(lambda: len(inboxes["status"]) > count + 5, 10.0, "more status")
-    commanded = inboxes["status"].last.commanded
-    assert commanded.linear.x == commanded.linear.y == commanded.linear.z == 0.0
-    assert not node.busy
+    assert answer.result.message.startswith("canceled while sensing plane face_1 of box")
+    assert stand_in.canceled.is_set() and not node.gate.busy
+    again = send(ros, client, Recognize.Goal(prior=BOX_FOOTPRINT, feature_budget=1),
+                 lambda f: None)
+    ros.result(again.cancel_goal_async(), 10.0, "the second cancel")
+    assert ros.result(again.get_result_async(), 10.0, "the second result").status == \
+        GoalStatus.STATUS_CANCELED
 
 
-def test_a_budget_of_one_goal_is_spent_and_said(ros, tmp_path):
-    """Seed 4: a ramp, which one plane does not tell from the box and the tall box."""
-    _, client, _ = cell(ros, tmp_path, seed=4)
-    handle = send(ros, client, Recognize.Goal(feature_budget=1), lambda f: None)
-    answer = ros.result(handle.get_result_async(), 120.0, "the result")
+def test_a_budget_of_one_goal_is_spent_and_said(ros):
+    """The box's footprint; the one goal, for the box's top, finds nothing there: the box,
+    which predicted a face there, lost weight against the ramp, which did not, by the miss
+    rate (the result's probabilities are the loop's, after the miss)."""
+    ScriptedSensing(ros.node("sensing"),
+                    lambda *_: lp.SensingEnd("feature not found", "feature not found: no "
+                                                                  "surface within 0.06 m"))
+    recognize_server(ros)
+    handle = send(ros, client_of(ros), Recognize.Goal(prior=BOX_FOOTPRINT, feature_budget=1),
+                  lambda f: None)
+    answer = ros.result(handle.get_result_async(), 10.0, "the result")
     assert answer.status == GoalStatus.STATUS_ABORTED, answer.result.message
     assert answer.result.message.startswith("feature budget spent (1 goals)")
     assert answer.result.goals == 1 and len(answer.result.hypotheses) > 1
-    # The one goal, for the box's top, found no face there: the box, which predicted one,
-    # lost weight against the ramp, which did not (the probabilities are the runner's,
-    # after the miss, not the recognizer's from the footprint alone).
-    assert answer.result.goal_outcomes[0].startswith("plane face_1 of box: missed")
+    assert answer.result.goal_outcomes == ["plane face_1 of box: missed (feature not found: "
+                                           "no surface within 0.06 m)"]
     hyps = answer.result.hypotheses
     assert sum(h.probability for h in hyps) == pytest.approx(1.0, abs=1e-9)
     best = {m: max(h.probability for h in hyps if h.model == m) for m in ("box", "ramp")}
-    assert best["box"] / best["ramp"] == pytest.approx(0.05, rel=1e-6)   # the miss rate
+    assert best["box"] / best["ramp"] == pytest.approx(DEFAULTS["miss_rate"], rel=1e-6)
+
+
+def test_a_goal_keeps_its_timeout_while_the_recognition_computes(ros, monkeypatch):
+    """A decision that takes 2 s and a goal of 1 s: the goal ends aborted within 1.5 s,
+    saying what it was doing; the server serves the next goal."""
+    decide = ac.ActiveRecognition.decide
+
+    def slow(self):
+        time.sleep(2.0)
+        return decide(self)
+
+    monkeypatch.setattr(ac.ActiveRecognition, "decide", slow)
+    ScriptedSensing(ros.node("sensing"))
+    recognize_server(ros)
+    client = client_of(ros)
+    goal = Recognize.Goal(prior=BOX_FOOTPRINT)
+    goal.timeout.sec = 1
+    started = time.monotonic()
+    handle = send(ros, client, goal, lambda f: None)
+    answer = ros.result(handle.get_result_async(), 10.0, "the result")
+    took = time.monotonic() - started
+    assert answer.status == GoalStatus.STATUS_ABORTED
+    assert answer.result.message == ("timeout: the goal's 1 s passed while choosing the "
+                                     "next feature")
+    assert took < 1.5
+    monkeypatch.setattr(ac.ActiveRecognition, "decide", decide)
+    goal.timeout.sec = 0
+    goal.feature_budget = 1
+    again = send(ros, client, goal, lambda f: None)
+    ros.result(again.cancel_goal_async(), 10.0, "the cancel")
+    assert ros.result(again.get_result_async(), 10.0, "the next result").status == \
+        GoalStatus.STATUS_CANCELED
 
 
 @pytest.mark.parametrize(("goal", "message"), [
@@ -145,12 +247,9 @@ def test_a_budget_of_one_goal_is_spent_and_said(ros, tmp_path):
 ])
 def test_a_bad_goal_is_aborted_naming_the_field(ros, goal, message):
     recognize_server(ros)
-    probe = ros.node("probe")
-    client = ActionClient(probe, Recognize, names.RECOGNIZE)
-    assert client.wait_for_server(timeout_sec=10.0)
     goal.prior.covariance = [1e-4, 0, 0, 0, 1e-4, 0, 0, 0, 1e-3]
     goal.prior.x, goal.prior.y = 0.6, 0.0
-    handle = send(ros, client, goal, lambda f: None)
+    handle = send(ros, client_of(ros), goal, lambda f: None)
     answer = ros.result(handle.get_result_async(), 10.0, "the result")
     assert answer.status == GoalStatus.STATUS_ABORTED
     assert answer.result.message == message
@@ -158,22 +257,24 @@ def test_a_bad_goal_is_aborted_naming_the_field(ros, goal, message):
 
 def test_no_footprint_and_no_sensing_server_wait_within_the_goals_timeout(ros):
     recognize_server(ros)
-    probe = ros.node("probe")
-    client = ActionClient(probe, Recognize, names.RECOGNIZE)
-    assert client.wait_for_server(timeout_sec=10.0)
+    client = client_of(ros)
     phases = []
     goal = Recognize.Goal()
     goal.timeout.sec = 1
+    started = time.monotonic()
     handle = send(ros, client, goal, lambda f: phases.append(f.feedback.phase))
     answer = ros.result(handle.get_result_async(), 10.0, "the result")
+    assert time.monotonic() - started < 1.5
     assert answer.status == GoalStatus.STATUS_ABORTED
-    assert answer.result.message == ("timeout: no footprint on /april/vision/footprints "
-                                     "within 1 s")
-    assert phases == ["waiting for /april/vision/footprints"]
-    goal.prior = box_footprint()
+    assert answer.result.message == ("timeout: still waiting for a footprint on "
+                                     "/april/vision/footprints after 1 s (the goal's "
+                                     "timeout)")
+    assert phases == ["waiting for a footprint on /april/vision/footprints"]
+    goal.prior = BOX_FOOTPRINT
     phases.clear()
     handle = send(ros, client, goal, lambda f: phases.append(f.feedback.phase))
     answer = ros.result(handle.get_result_async(), 10.0, "the result")
     assert answer.status == GoalStatus.STATUS_ABORTED
-    assert answer.result.message == ("timeout: no /april/sense_feature server within 1 s")
-    assert "waiting for /april/sense_feature" in phases
+    assert answer.result.message == ("timeout: still waiting for the /april/sense_feature "
+                                     "server after 1 s (the goal's timeout)")
+    assert "waiting for the /april/sense_feature server" in phases

@@ -1,11 +1,13 @@
 """Active recognition against the simulated cell without ROS: the whole loop in one.
 
-``run_recognition`` does what the Recognize action server does over ROS, on a
-CellSimulation: it asks april_recognition.active.ActiveRecognition for the next decision,
-makes the SenseFeature goal the server would send (the same message, checked by the same
-conversion), runs it with april_bringup.offline.run_goal, gives the runner the features or
-the failure, and goes on until the runner says stop. For tests, the demo's figures and
-Monte-Carlo studies of recognition.
+``run_recognition`` drives the loop the Recognize action server drives over ROS
+(april_recognition.loop.RecognitionLoop), each goal it asks for run by a sensing of its
+own instead of the sensing server: ``SimulatedSensing`` makes it into the SenseFeature
+goal the server would send (the same message, checked by the same conversion) and runs
+it on a CellSimulation (april_bringup.offline.run_goal); ``OracleSensing`` answers it on
+the true object without a simulator (april_recognition.synthetic.SensingOracle). Its end
+(cause, message, features) goes back to the loop, until the loop finishes. For tests,
+the demo's figures and Monte-Carlo studies of recognition.
 
 ``one_object_scene`` writes the demo's scene: the default table and start with one object
 of a model drawn among the confusable ones, at a random place and yaw; ``recognize_offline``
@@ -23,12 +25,11 @@ from april_bringup import offline
 from april_description.cell import load_cell
 from april_description.models import load_models
 from april_recognition import active as ac
-from april_recognition.conversions import (
-    RECOGNIZER_PARAMETERS,
-    prior_from_msg,
-    recognizer_from,
-)
-from april_recognition.sensable import SensingLimits
+from april_recognition import loop as lp
+from april_recognition.conversions import prior_from_msg, recognizer_from
+from april_recognition.loop import GoalRequest, RecognitionLoop, SensingEnd
+from april_recognition.recognizer import PARAMETERS as RECOGNIZER_PARAMETERS
+from april_recognition.sensable import Sensable, SensingLimits
 from april_recognition.sensed import from_sensing
 from april_sensing.conversions import goal_from_msg, goal_msg
 from april_sensing.motions import Settings
@@ -46,84 +47,114 @@ REGION = ((0.56, 0.68), (-0.10, 0.10))
 
 
 @dataclass
-class GoalRecord:
-    """One sensing goal of a recognition: the candidate, how it ended, what it gave."""
+class GoalRun:
+    """What one sensing goal did on the simulator: the features as sensed
+    (april_sensing.strategies.Feature), its steps, the simulator's clock when it ended
+    (s), the tool's true path (n, 3) in world (m), and the robot's contacts (goal:
+    none)."""
 
-    candidate: ac.Candidate
-    status: str                      # "sensed", or a failure kind of april_recognition.active
-    message: str
-    features: tuple = ()             # april_sensing.strategies.Feature, as sensed
+    features: tuple = ()
     steps: int = 0
     sim_time: float = 0.0
     tool_path: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)), repr=False)
-    contacts: int = 0                # the robot's contacts during the goal (goal: none)
+    contacts: int = 0
 
 
 @dataclass
 class RecognitionRun:
-    """What ``run_recognition`` saw: the final decision, the goals, the times."""
+    """What ``run_recognition`` saw: the final decision, each goal's record
+    (april_recognition.loop.GoalRecord) and run on the simulator (``GoalRun``, the same
+    order), the times."""
 
     finish: ac.Finish
     goals: list
+    runs: list
     sim_time: float
     wall_time: float
 
 
-def run_recognition(sim, runner: ac.ActiveRecognition, settings, standoff: float = 0.05,
-                    on_goal=None) -> RecognitionRun:
-    """Run one recognition on a CellSimulation until the runner finishes.
+class SimulatedSensing:
+    """Sensing goals run on a CellSimulation as the sensing server would run them: the
+    same SenseFeature message, checked by the same conversion, the goal's runner closed
+    over the simulator (april_bringup.offline.run_goal).
 
     Parameters
     ----------
     sim : april_sim.simulation.CellSimulation
-    runner : april_recognition.active.ActiveRecognition
-        Made with the footprint the vision gives and the table as the support.
     settings : april_sensing.motions.Settings
         The sensing server's.
-    standoff : float
-        The goals' standoff (m).
-    on_goal : callable, optional
-        ``on_goal(record)`` after each goal.
     """
-    started, sim_start = time.perf_counter(), sim.time
-    records = []
-    while True:
-        decision = runner.decide()
-        if isinstance(decision, ac.Finish):
-            return RecognitionRun(decision, records, sim.time - sim_start,
-                                  time.perf_counter() - started)
-        c = decision.candidate
-        msg = goal_msg(c.kind, c.x, c.cov, c.length, standoff)
+
+    def __init__(self, sim, settings):
+        self.sim, self.settings = sim, settings
+
+    @property
+    def time(self) -> float:
+        """The simulator's clock (s)."""
+        return self.sim.time
+
+    def __call__(self, request: GoalRequest, name: str) -> tuple:
+        """Run the goal of ``request``; its features are named ``name``:
+        ``(SensingEnd, GoalRun)``."""
+        c = request.candidate
+        msg = goal_msg(c.kind, c.x, c.cov, c.length, request.standoff,
+                       timeout=request.timeout)
         try:
-            goal = goal_from_msg(msg, settings)
+            goal = goal_from_msg(msg, self.settings)
         except SensingError as error:
-            runner.could_not_run(c)
-            record = GoalRecord(c, ac.COULD_NOT_RUN, str(error))
-        else:
-            path = []
-            run = offline.run_goal(sim, Sequencer(goal, settings),
-                                   on_step=lambda step, _s, _t, path=path: path.append(
-                                       step.tool_true[:3, 3].copy()))
-            tool_path = np.array(path).reshape(-1, 3)
-            name = f"goal {len(records) + 1}"
-            sensed = () if run.outcome is None else (*run.outcome.by_products,
-                                                     run.outcome.feature)
-            mine = [from_sensing(f.kind, f.x, f.cov, f.points, name) for f in sensed]
-            cause = None if run.error is None else run.error.cause
-            status = runner.goal_ended(c, cause, mine[:-1], mine[-1] if mine else None)
-            message = run.outcome.message if run.error is None else str(run.error)
-            record = GoalRecord(c, status, message, sensed, run.steps, run.sim_time,
-                                tool_path, run.contacts)
-            if status == ac.FATAL:
-                records.append(record)
-                if on_goal is not None:
-                    on_goal(record)
-                return RecognitionRun(ac.Finish(False, f"the cell stopped: {run.error}"),
-                                      records, sim.time - sim_start,
-                                      time.perf_counter() - started)
-        records.append(record)
+            return (SensingEnd(error.cause, f"goal rejected, robot not moved: {error}"),
+                    GoalRun())
+        path = []
+        run = offline.run_goal(self.sim, Sequencer(goal, self.settings),
+                               on_step=lambda step, _s, _t: path.append(
+                                   step.tool_true[:3, 3].copy()))
+        sensed = () if run.outcome is None else (*run.outcome.by_products,
+                                                 run.outcome.feature)
+        mine = [from_sensing(f.kind, f.x, f.cov, f.points, name) for f in sensed]
+        last, by = (mine[-1], tuple(mine[:-1])) if mine else (None, ())
+        end = (SensingEnd("", run.outcome.message, last, by) if run.error is None
+               else SensingEnd(run.error.cause, str(run.error), last, by))
+        return end, GoalRun(sensed, run.steps, run.sim_time, np.array(path).reshape(-1, 3),
+                            run.contacts)
+
+
+class OracleSensing:
+    """Sensing goals answered by an april_recognition.synthetic.SensingOracle (the true
+    object, no simulator): what ``SimulatedSensing`` gives, in no time."""
+
+    time = 0.0
+
+    def __init__(self, oracle):
+        self.oracle = oracle
+
+    def __call__(self, request: GoalRequest, name: str) -> tuple:
+        return self.oracle(request), GoalRun()
+
+
+def run_recognition(loop: RecognitionLoop, sensing, on_goal=None) -> RecognitionRun:
+    """Run one recognition until its loop finishes, each goal by ``sensing``.
+
+    Parameters
+    ----------
+    loop : april_recognition.loop.RecognitionLoop
+        Of an ActiveRecognition made with the footprint the vision gives and the table as
+        the support.
+    sensing : SimulatedSensing or OracleSensing
+        ``sensing(request, name) -> (SensingEnd, GoalRun)``, with its clock ``time``
+        (s).
+    on_goal : callable, optional
+        ``on_goal(record, goal_run)`` after each goal.
+    """
+    started, sim_start = time.perf_counter(), sensing.time
+    runs = []
+    while not isinstance(step := loop.next(), ac.Finish):
+        end, goal_run = sensing(step, f"goal {len(runs) + 1}")
+        record = loop.ended(end)
+        runs.append(goal_run)
         if on_goal is not None:
-            on_goal(record)
+            on_goal(record, goal_run)
+    return RecognitionRun(step, list(loop.records), runs, sensing.time - sim_start,
+                          time.perf_counter() - started)
 
 
 def one_object_scene(base_file, seed: int, models=CONFUSABLE, region=REGION) -> dict:
@@ -152,17 +183,20 @@ def recognize_offline(scene_file, seed: int, on_goal=None,
     library, cell = load_models(), load_cell()
     scene = scenes.load_scene(library, scene_file)
     settings = Settings.from_cell(cell)
-    parameters = {name: default for name, (default, _) in RECOGNIZER_PARAMETERS.items()}
+    parameters = {name: p.default for name, p in RECOGNIZER_PARAMETERS.items()}
     parameters["support_height"] = float(scene.table.height)
     _, recognizer, support = recognizer_from(parameters)
+    sensable = Sensable(recognizer.models, SensingLimits.from_settings(settings))
+    server = {name: p.default for name, p in lp.PARAMETERS.items()}
     sim = CellSimulation(cell, library, scene, SimConfig(seed=seed))
     try:
         seen = sim.footprints()
         if len(seen) != 1:
             raise ValueError(f"{scene_file}: the vision sees {len(seen)} footprints, not one")
-        runner = ac.ActiveRecognition(recognizer, SensingLimits.from_settings(settings),
-                                      prior_from_msg(seen[0]), support, choice=choice,
-                                      seed=seed)
-        return run_recognition(sim, runner, settings, on_goal=on_goal), runner, scene
+        runner = ac.ActiveRecognition(recognizer, sensable, prior_from_msg(seen[0]), support,
+                                      choice=choice, seed=seed)
+        loop = RecognitionLoop(runner, server["standoff"], server["sense_timeout"])
+        return (run_recognition(loop, SimulatedSensing(sim, settings), on_goal=on_goal),
+                runner, scene)
     finally:
         sim.close()

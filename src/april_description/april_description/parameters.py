@@ -112,3 +112,16 @@ def _shown(value) -> str:
     if isinstance(value, float):
         return f"{value:g}"
     return str(value).lower() if isinstance(value, bool) else str(value)
+
+
+def documented(table: dict, indent: str = " " * 8):
+    """A class decorator: the ``{parameters}`` place of the class's docstring filled with
+    the table (``describe``), so that the docstring lists the parameters the node
+    declares from it (nothing to fill under ``python -OO``)."""
+
+    def fill(cls):
+        if cls.__doc__:
+            cls.__doc__ = cls.__doc__.replace("{parameters}", describe(table, indent))
+        return cls
+
+    return fill

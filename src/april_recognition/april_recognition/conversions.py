@@ -1,6 +1,6 @@
-"""What the recognition shells share: the recognizer's parameters, and the messages of
-hypotheses, sensed features and footprints to and from ROS (world frame); used by
-recognition_node and recognize_server."""
+"""What the recognition shells share: the recognizer made from its parameters, and the
+messages of hypotheses, sensed features and footprints to and from ROS (world frame);
+used by recognition_node and recognize_server."""
 
 import numpy as np
 
@@ -11,27 +11,11 @@ from april_recognition.models import compile_library
 from april_recognition.recognizer import Recognizer
 from april_recognition.sensed import Support, footprint, from_sensing
 from april_ros import messages
-from april_ros import parameters as params
-from april_sensing.motions import Settings
-
-#: The recognizer's parameters, as both nodes declare them (name: (default, descriptor)).
-RECOGNIZER_PARAMETERS = {
-    "models_file": ("", params.plain(params.STRING, "Object model library; empty: "
-                                                    "april_description's")),
-    "gate": (0.99, params.double(0.5, 0.999999, "Confidence of the chi-square gates of "
-                                                "the constraints")),
-    "max_nulls": (2, params.integer(0, 20, "Sensed features that may be spurious (the "
-                                           "null branch)")),
-    "support_height": (0.20, params.double(-1.0, 2.0, "World height of the surface objects "
-                                                      "rest on, m; negative: not known")),
-    "crossing_jump": (Settings.jump_threshold, params.double(
-        0.0, 0.1, "The sensing server's jump_threshold, m: a model's edges are where its "
-                  "crossings find them (0: where the model has them)")),
-}
 
 
 def recognizer_from(p: dict) -> tuple:
-    """``(library, Recognizer, Support or None)`` of the declared RECOGNIZER_PARAMETERS."""
+    """``(library, Recognizer, Support or None)`` of the values of
+    april_recognition.recognizer.PARAMETERS."""
     library = load_models(p["models_file"] or None)
     recognizer = Recognizer(compile_library(library, p["crossing_jump"]), gate=p["gate"],
                             max_nulls=p["max_nulls"])

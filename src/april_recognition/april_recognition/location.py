@@ -24,8 +24,6 @@ density for each feature left unexplained (``clutter_density``), and the Laplace
 ``1/2 log det(2 pi Cov(e_M)) - 1/2 log det(2 pi Cov_prior)`` for the location fitted.
 """
 
-from dataclasses import dataclass, field
-
 import numpy as np
 
 import april_spmodel as sp
@@ -48,6 +46,23 @@ def clutter_density(kind: int, workspace: float) -> float:
     return 1.0 / workspace**3
 
 
+def spurious(features, workspace: float) -> float:
+    """The log density of ``features`` left unexplained (the null branch), each a spurious
+    feature anywhere in the workspace (``clutter_density``)."""
+    return float(sum(np.log(clutter_density(f.kind, workspace)) for f in features))
+
+
+def log_evidence(cost: float, logdets, cov: np.ndarray) -> float:
+    """The log evidence of a located interpretation (Laplace): the measurements' log
+    likelihood at the located pose, ``-1/2 cost - 1/2 sum log det(2 pi Cov(r_i))``
+    (``logdets``, those of the measurements' covariances), and ``1/2 log det(2 pi
+    Cov(e_M)) - 1/2 log det(2 pi Cov_prior)`` for the location fitted (``cov`` (6, 6),
+    ``PRIOR_STD``). Add ``spurious`` for the features left unexplained."""
+    return float(-0.5 * cost - 0.5 * sum(logdets)
+                 + 0.5 * np.linalg.slogdet(2 * np.pi * cov)[1]
+                 - 0.5 * np.sum(np.log(2 * np.pi * PRIOR_STD**2)))
+
+
 def _exp(w: np.ndarray) -> np.ndarray:
     return sp.rotation_vector_to_matrix(w)
 
@@ -58,17 +73,6 @@ def _yaw(r: np.ndarray) -> float:
 
 def _wrap_half_turn(a):
     return (np.asarray(a) + np.pi / 2) % np.pi - np.pi / 2
-
-
-@dataclass
-class Problem:
-    """The measurements of one interpretation, by kind, as arrays (world frame)."""
-
-    planes: list = field(default_factory=list)      # (sensed index, model feature index)
-    edges: list = field(default_factory=list)
-    vertices: list = field(default_factory=list)
-    footprint: object = None
-    support: object = None
 
 
 class Locator:

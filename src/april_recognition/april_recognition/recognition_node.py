@@ -13,35 +13,37 @@ from std_msgs.msg import Header
 from std_srvs.srv import Trigger
 
 from april_description import names
+from april_description.parameters import Parameter, documented
 from april_interfaces.msg import Feature, Footprint, ObjectHypothesisArray
 from april_recognition.conversions import (
-    RECOGNIZER_PARAMETERS,
     hypothesis_msg,
     prior_from_msg,
     recognizer_from,
     sensed_from_msg,
 )
+from april_recognition.recognizer import PARAMETERS as RECOGNIZER_PARAMETERS
 from april_recognition.sensed import InputError
-from april_ros import parameters as params
+from april_ros.parameters import declare_table
 from april_ros.run_node import run
 
 LATCHED = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+#: The node's parameters: the recognizer's (april_recognition.recognizer.PARAMETERS) and
+#: where the prior comes from.
+PARAMETERS = {
+    **RECOGNIZER_PARAMETERS,
+    "prior_topic": Parameter(names.RECOGNITION_PRIOR, "Where the fixed vision's footprint "
+                                                      "of the object comes from "
+                                                      "(april_interfaces/Footprint, world); "
+                                                      "empty: no prior"),
+}
 
 
+@documented(PARAMETERS)
 class RecognitionNode(Node):
     """Recognizes and locates an object from the features sensed so far.
 
-    Parameters (read-only; ``ros2 param describe`` explains each)
-        models_file (string): the model library; empty for april_description's.
-        gate (double, 0-1): confidence of the chi-square gates (0.99).
-        max_nulls (integer): sensed features that may be spurious (2).
-        support_height (double, m): world height of the surface objects rest on (0.20,
-            the cell's table); negative: not known.
-        crossing_jump (double, m): the sensing server's jump_threshold (0.005): the
-            models' edges are where its crossings find them; 0: where the models have
-            them.
-        prior_topic (string): where the fixed vision's footprint of the object comes from
-            (april_interfaces/Footprint, world); empty: no prior.
+    Parameters (read-only; ``ros2 param describe`` explains each), from ``PARAMETERS``
+{parameters}
 
     Subscribed topics
         /april/features (april_interfaces/Feature): each sensed feature, world frame. A
@@ -59,12 +61,7 @@ class RecognitionNode(Node):
 
     def __init__(self, **kwargs):
         super().__init__(names.RECOGNITION_NODE, **kwargs)
-        p = params.declare(self, {
-            **RECOGNIZER_PARAMETERS,
-            "prior_topic": (names.RECOGNITION_PRIOR, params.plain(
-                params.STRING, "Footprint prior topic (april_interfaces/Footprint); "
-                               "empty: none")),
-        })
+        p = declare_table(self, PARAMETERS)
         self.library, self.recognizer, self.support = recognizer_from(p)
         self.features, self.ids, self.prior = [], [], None
         self.hypotheses_pub = self.create_publisher(ObjectHypothesisArray, names.HYPOTHESES,

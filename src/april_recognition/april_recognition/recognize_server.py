@@ -1,62 +1,57 @@
 """The Recognize action: sense, over ROS, the features that tell the hypotheses apart.
 
 Run: ``ros2 run april_recognition recognize_server`` (here: ``april run april_recognition
-recognize_server``). The choice of what to sense and when to stop is
-april_recognition.active.ActiveRecognition, the runner the offline loop
-(april_bringup.active) drives too; this node only carries its decisions to the sensing
-server as SenseFeature goals and their results back.
+recognize_server``). The recognition goal by goal is april_recognition.loop.RecognitionLoop,
+the loop the offline recognition (april_bringup.active) drives too; this node only
+carries its sensing goals to the sensing server as SenseFeature goals and their ends
+back, and keeps the goal's deadline while it waits and while the loop computes.
 """
 
 import concurrent.futures
 import sys
-import time
 
 import numpy as np
 from action_msgs.msg import GoalStatus
-from builtin_interfaces.msg import Duration
-from rclpy.action import ActionClient, ActionServer, CancelResponse, GoalResponse
+from rclpy.action import ActionClient, ActionServer, CancelResponse
 from rclpy.node import Node
 
-import april_spmodel as sp
 from april_description import names
 from april_description.cell import load_cell
+from april_description.parameters import Parameter, documented
 from april_interfaces.action import Recognize, SenseFeature
 from april_interfaces.msg import FootprintArray
 from april_recognition import active as ac
+from april_recognition import loop as lp
 from april_recognition.conversions import (
-    RECOGNIZER_PARAMETERS,
     hypothesis_msg,
     prior_from_msg,
     recognizer_from,
     sensed_from_msg,
 )
-from april_recognition.sensable import SensingLimits
+from april_recognition.recognizer import PARAMETERS as RECOGNIZER_PARAMETERS
+from april_recognition.sensable import Sensable, SensingLimits
 from april_recognition.sensed import InputError
-from april_ros import messages, waits
-from april_ros import parameters as params
+from april_ros import actions, messages
+from april_ros.actions import ABORTED, CANCELED, SUCCEEDED, Deadline, GoalEndError
+from april_ros.parameters import declare_table
 from april_ros.run_node import run
 from april_sensing import motions as mo
 from april_sensing.conversions import goal_msg
 
-#: How often a waiting goal looks again (s, wall).
-POLL = 0.05
-#: How often the goal looks whether the recognizer's work is done (s, wall).
-WORK_POLL = 0.01
 #: Hypotheses the feedback carries, best first.
 SHOWN = 4
-
-
-class GoalEndError(Exception):
-    """A recognition that cannot go on: ``status`` ("aborted" or "canceled"), why."""
-
-    def __init__(self, status: str, message: str):
-        super().__init__(message)
-        self.status = status
-
-
-def feature_text(candidate: ac.Candidate) -> str:
-    """``plane face_1 of box``: a candidate in words."""
-    return f"{sp.KIND_NAMES[candidate.kind]} {candidate.label} of {candidate.model}"
+#: The node's parameters: the recognizer's, the recognition's, its sensing goals', and
+#: the node's own.
+PARAMETERS = {
+    **RECOGNIZER_PARAMETERS,
+    "cell_file": Parameter("", "Cell description (the frontal pair's span, the sensing "
+                               "margins); empty: the packaged one"),
+    **ac.PARAMETERS,
+    **lp.PARAMETERS,
+    "goal_timeout": Parameter(600.0, "Longest a recognition may take, waiting for its "
+                                     "footprint and the sensing server included, s of wall "
+                                     "time (a goal's own timeout replaces it)", 1.0, 36000.0),
+}
 
 
 def hypothesis_msgs(runner: ac.ActiveRecognition, count: int | None = None) -> list:
@@ -71,32 +66,27 @@ def hypothesis_msgs(runner: ac.ActiveRecognition, count: int | None = None) -> l
     return out
 
 
-def _duration(seconds: float) -> Duration:
-    return messages.time_from_nanoseconds(int(round(max(seconds, 0.0) * 1e9)))
+def sensing_end(result, status: int) -> lp.SensingEnd:
+    """A SenseFeature result as the loop takes it.
+
+    Raises
+    ------
+    InputError, ValueError
+        A feature of the result that is not one (a NaN, a covariance not PSD).
+    """
+    by = tuple(sensed_from_msg(f) for f in result.by_products)
+    main = sensed_from_msg(result.feature) if result.feature.id > 0 else None
+    cause = "" if status == GoalStatus.STATUS_SUCCEEDED else result.cause or ABORTED
+    return lp.SensingEnd(cause, result.message, main, by)
 
 
+@documented(PARAMETERS)
 class RecognizeServerNode(Node):
     """Recognizes and locates one object, choosing and sensing features until one
     hypothesis is left (Sagues & Montano's active sensing; docs/recognition.md).
 
-    Parameters (read-only; ``ros2 param describe`` explains each)
-        models_file (string): the model library; empty for april_description's.
-        cell_file (string): the cell (the frontal pair's span, the sensing margins);
-            empty for the packaged one.
-        gate (double, 0-1), max_nulls (integer), support_height (double, m),
-            crossing_jump (double, m): the recognizer's, as recognition_node's.
-        feature_budget (integer): sensing goals a recognition may send (a goal's own
-            budget, when it gives one, replaces it).
-        confidence (double, 0-1): a model whose hypotheses are this probable together is
-            the one left; a hypothesis this probable, its one place.
-        position_precision (double, m), angle_precision (double, rad): the location
-            standard deviations asked for (a goal's own, when it gives them).
-        standoff (double, m): the sensing goals' standoff.
-        sense_timeout (double, s): each sensing goal's timeout (the sensing server's
-            time: simulated with the simulator).
-        goal_timeout (double, s, wall): the longest a recognition may take, waiting for
-            its footprint and the sensing server included (a goal's own timeout replaces
-            it).
+    Parameters (read-only; ``ros2 param describe`` explains each), from ``PARAMETERS``
+{parameters}
 
     Subscribed topics
         /april/vision/footprints (april_interfaces/FootprintArray): the latest is the
@@ -114,178 +104,140 @@ class RecognizeServerNode(Node):
             phase, the feature chosen and why, the hypotheses left. A sensing goal that
             finds nothing or cannot run is evidence and the next best feature is tried;
             one that stops the cell (contact, a silent driver or controller) ends the
-            recognition. Cancel cancels the sensing goal, which stops the robot.
+            recognition. The goal's timeout (wall time) is kept while it waits for its
+            footprint or the sensing server and while the recognition computes: past
+            it, the goal aborts saying what it was doing. Cancel cancels the sensing
+            goal, which stops the robot.
     """
 
     def __init__(self, **kwargs):
         super().__init__(names.RECOGNIZE_NODE, **kwargs)
-        p = params.declare(self, {
-            **RECOGNIZER_PARAMETERS,
-            "cell_file": ("", params.plain(params.STRING, "Cell description (sensor "
-                                                          "mounts); empty: the packaged "
-                                                          "one")),
-            "feature_budget": (6, params.integer(1, 50, "Sensing goals a recognition may "
-                                                        "send")),
-            "confidence": (0.99, params.double(0.5, 0.999999, "Probability at which a "
-                                                              "model (its hypotheses "
-                                                              "summed) and a place of it "
-                                                              "are the one left")),
-            "position_precision": (0.01, params.double(1e-4, 0.5, "Largest position "
-                                                                  "standard deviation asked "
-                                                                  "for, m")),
-            "angle_precision": (0.035, params.double(1e-4, 1.0, "Largest angle standard "
-                                                                "deviation asked for, rad")),
-            "standoff": (0.05, params.double(0.03, 0.09, "Standoff of the sensing goals, "
-                                                         "m")),
-            "sense_timeout": (120.0, params.double(1.0, 3600.0, "Timeout of each sensing "
-                                                                "goal, s")),
-            "goal_timeout": (600.0, params.double(1.0, 36000.0, "Longest a recognition may "
-                                                                "take, s of wall time")),
-        })
+        p = declare_table(self, PARAMETERS)
         _, self.recognizer, self.support = recognizer_from(p)
         settings = mo.Settings.from_cell(load_cell(p["cell_file"] or None))
-        self.limits = SensingLimits.from_settings(settings)
+        self.sensable = Sensable(self.recognizer.models, SensingLimits.from_settings(settings))
         self.defaults = p
         self.footprints: FootprintArray | None = None
-        self.busy = False
+        self.gate = actions.SingleGoal(self, "a recognition")
         self.sensing = None              # the SenseFeature goal handle in flight
-        # The recognizer's work (a second or two) runs beside the executor, so that the
-        # nodes sharing it (the cell's one process) keep their pace meanwhile.
+        # The recognition's computing runs beside the executor, so that the nodes sharing
+        # it (the cell's one process) keep their pace meanwhile.
         self.worker = concurrent.futures.ThreadPoolExecutor(1, "recognizer")
         self.create_subscription(FootprintArray, names.FOOTPRINTS, self._on_footprints, 10)
         self.sense_client = ActionClient(self, SenseFeature, names.SENSE_FEATURE)
         self.action = ActionServer(self, Recognize, names.RECOGNIZE,
                                    execute_callback=self._execute,
-                                   goal_callback=self._on_goal,
+                                   goal_callback=self.gate.on_goal,
                                    cancel_callback=self._on_cancel)
 
     def _on_footprints(self, msg: FootprintArray) -> None:
         self.footprints = msg
 
-    # -- the action --------------------------------------------------------------------------
-    def _on_goal(self, _goal) -> GoalResponse:
-        if self.busy:
-            self.get_logger().warning("goal rejected: a recognition is running (one at a "
-                                      "time; cancel it first)")
-            return GoalResponse.REJECT
-        self.busy = True
-        return GoalResponse.ACCEPT
+    def destroy_node(self):
+        self.worker.shutdown(wait=True, cancel_futures=True)
+        return super().destroy_node()
 
+    # -- the action --------------------------------------------------------------------------
     def _on_cancel(self, _handle) -> CancelResponse:
         if self.sensing is not None:
             self.sensing.cancel_goal_async()
         return CancelResponse.ACCEPT
 
     async def _execute(self, handle):
-        started = time.monotonic()
         result = Recognize.Result()
-        runner = None
+        goal = handle.request
+        deadline = Deadline(messages.seconds(goal.timeout) or self.defaults["goal_timeout"])
+        loop = None
         try:
-            goal = handle.request
-            timeout = messages.seconds(goal.timeout) or self.defaults["goal_timeout"]
-            deadline = started + timeout
-            prior = await self._prior(handle, goal, deadline, timeout)
-            runner = await self._work(self._runner, goal, prior)
+            prior = await self._prior(handle, goal, deadline)
+            loop = await self._work(handle, deadline, "forming the hypotheses from the "
+                                                      "footprint", self._loop, goal, prior)
             while True:
-                decision = await self._work(runner.decide)
-                self._feedback(handle, runner, "recognizing")
-                if isinstance(decision, ac.Finish):
+                step = await self._work(handle, deadline, "choosing the next feature",
+                                        loop.next)
+                self._feedback(handle, loop.recognition, "recognizing")
+                if isinstance(step, ac.Finish):
                     break
-                await self._sense(handle, runner, decision.candidate, deadline, timeout,
-                                  result)
-            result.recognized = decision.recognized
-            result.message = decision.message
-            status = "succeeded" if decision.recognized else "aborted"
+                end, sent_back = await self._sense(handle, deadline, loop.recognition, step)
+                record = await self._work(handle, deadline, "taking the sensing goal's "
+                                                            f"end ({step.text})",
+                                          loop.ended, end)
+                result.features += sent_back
+                result.goal_outcomes.append(record.outcome)
+                self.get_logger().info(f"{step.text}: {record.status}; {end.message}")
+            result.recognized = step.recognized
+            result.message = step.message
+            status = SUCCEEDED if step.recognized else ABORTED
         except GoalEndError as stop:
             status, result.message = stop.status, str(stop)
         finally:
-            self.busy = False
+            self.gate.release()
             self.sensing = None
-        if runner is not None:
-            result.hypotheses = hypothesis_msgs(runner)
-            result.goals = runner.goals
-        result.duration = _duration(time.monotonic() - started)
-        {"succeeded": handle.succeed, "canceled": handle.canceled,
-         "aborted": handle.abort}[status]()
-        if status == "succeeded":       # one call site per severity (rclpy requires it)
-            self.get_logger().info(result.message)
-        else:
-            self.get_logger().warning(result.message)
+        if loop is not None:
+            result.hypotheses = hypothesis_msgs(loop.recognition)
+            result.goals = loop.recognition.goals
+        result.duration = actions.duration(deadline.elapsed)
+        actions.end_goal(handle, status)
+        actions.log_end(self.get_logger(), status, result.message)
         return result
 
-    async def _work(self, function, *args):
-        """``function(*args)`` on the worker thread, the executor free meanwhile."""
-        job = self.worker.submit(function, *args)
-        while not job.done():
-            await waits.sleep(self, WORK_POLL)
-        return job.result()
+    async def _work(self, handle, deadline, doing: str, function, *args):
+        """``function(*args)`` off the executor, within the goal's deadline."""
+        return await actions.off_executor(self, self.worker, handle, deadline, doing,
+                                          function, *args)
 
-    def destroy_node(self):
-        self.worker.shutdown(wait=True, cancel_futures=True)
-        return super().destroy_node()
-
-    def _runner(self, goal, prior) -> ac.ActiveRecognition:
+    def _loop(self, goal, prior) -> lp.RecognitionLoop:
         d = self.defaults
         for name in ("position_precision", "angle_precision"):
             value = getattr(goal, name)
             if not np.isfinite(value) or value < 0.0:
-                raise GoalEndError("aborted", f"bad goal: {name} {value} is not a finite "
-                                              "value >= 0")
-        return ac.ActiveRecognition(
-            self.recognizer, self.limits, prior, self.support,
+                raise GoalEndError(ABORTED, f"bad goal: {name} {value} is not a finite "
+                                            "value >= 0")
+        runner = ac.ActiveRecognition(
+            self.recognizer, self.sensable, prior, self.support,
             budget=goal.feature_budget or d["feature_budget"], confidence=d["confidence"],
             position_precision=goal.position_precision or d["position_precision"],
-            angle_precision=goal.angle_precision or d["angle_precision"])
+            angle_precision=goal.angle_precision or d["angle_precision"],
+            miss_rate=d["miss_rate"], choice=d["choice"])
+        return lp.RecognitionLoop(runner, d["standoff"], d["sense_timeout"])
 
-    async def _prior(self, handle, goal, deadline: float, timeout: float):
+    async def _prior(self, handle, goal, deadline: Deadline):
         """The goal's footprint, or the latest the vision published (waited for)."""
         msg = goal.prior
         if np.any(np.asarray(msg.covariance) != 0.0):
             where = "the goal's prior"
         else:
-            told = False
-            while self.footprints is None:
-                if not told:
-                    told = True
-                    self._feedback(handle, None, f"waiting for {names.FOOTPRINTS}")
-                await self._tick(handle, deadline, f"no footprint on {names.FOOTPRINTS} "
-                                                   f"within {timeout:g} s")
+            await actions.wait_until(
+                self, handle, lambda: self.footprints is not None, deadline,
+                f"a footprint on {names.FOOTPRINTS}",
+                on_wait=lambda text: self._feedback(handle, None, text))
             seen = self.footprints.footprints
             if len(seen) != 1:
-                raise GoalEndError("aborted", f"bad goal: the prior is empty and the vision sees "
-                                      f"{len(seen)} footprints; give the goal the one to "
-                                      "recognize")
+                raise GoalEndError(ABORTED, f"bad goal: the prior is empty and the vision "
+                                            f"sees {len(seen)} footprints; give the goal the "
+                                            "one to recognize")
             msg, where = seen[0], f"the footprint on {names.FOOTPRINTS}"
         try:
             return prior_from_msg(msg)
         except (InputError, ValueError) as error:
-            raise GoalEndError("aborted", f"bad goal: {where}: {error}") from None
+            raise GoalEndError(ABORTED, f"bad goal: {where}: {error}") from None
 
-    async def _tick(self, handle, deadline: float, late: str) -> None:
-        """Yield for POLL s; GoalEndError on a cancel or past the deadline."""
-        if handle.is_cancel_requested:
-            raise GoalEndError("canceled", "canceled; robot stopped")
-        if time.monotonic() >= deadline:
-            raise GoalEndError("aborted", f"timeout: {late}")
-        await waits.sleep(self, POLL)
-
-    async def _sense(self, handle, runner, candidate, deadline, timeout, result) -> None:
-        """One SenseFeature goal for ``candidate``; its end given to the runner."""
-        text = feature_text(candidate)
-        told = False
-        while not self.sense_client.server_is_ready():
-            if not told:
-                told = True
-                self._feedback(handle, runner, f"waiting for {names.SENSE_FEATURE}")
-            await self._tick(handle, deadline, f"no {names.SENSE_FEATURE} server within "
-                                               f"{timeout:g} s")
-        self._feedback(handle, runner, "sensing", text, candidate.reason)
-        msg = goal_msg(candidate.kind, candidate.x, candidate.cov, candidate.length,
-                       self.defaults["standoff"], timeout=self.defaults["sense_timeout"])
+    async def _sense(self, handle, deadline, runner, request: lp.GoalRequest) -> tuple:
+        """One SenseFeature goal for ``request``: how it ended, and the features of its
+        result as the sensing server sent them, ``(SensingEnd, [Feature, ...])``."""
+        text = request.text
+        await actions.wait_until(
+            self, handle, self.sense_client.server_is_ready, deadline,
+            f"the {names.SENSE_FEATURE} server",
+            on_wait=lambda wait: self._feedback(handle, runner, wait))
+        c = request.candidate
+        self._feedback(handle, runner, "sensing", text, c.reason)
+        msg = goal_msg(c.kind, c.x, c.cov, c.length, request.standoff,
+                       timeout=request.timeout)
         sent = await self.sense_client.send_goal_async(msg)
         if not sent.accepted:
-            raise GoalEndError("aborted", f"the sensing server rejected the goal for {text} (it "
-                                  "runs another goal)")
+            raise GoalEndError(ABORTED, f"the sensing server rejected the goal for {text} "
+                                        "(it runs another goal)")
         self.sensing = sent
         if handle.is_cancel_requested:         # canceled while the goal was being sent
             sent.cancel_goal_async()
@@ -293,26 +245,17 @@ class RecognizeServerNode(Node):
         self.sensing = None
         status, sensed = answer.status, answer.result
         if handle.is_cancel_requested:
-            raise GoalEndError("canceled", f"canceled while sensing {text}; robot stopped "
-                                   f"({sensed.message})")
+            raise GoalEndError(CANCELED, f"canceled while sensing {text}; robot stopped "
+                                         f"({sensed.message})")
         if status == GoalStatus.STATUS_CANCELED:
-            raise GoalEndError("aborted", f"the sensing goal for {text} was canceled by another "
-                                  f"client: {sensed.message}")
-        by, main = [], None
+            raise GoalEndError(ABORTED, f"the sensing goal for {text} was canceled by "
+                                        f"another client: {sensed.message}")
         try:
-            by = [sensed_from_msg(f) for f in sensed.by_products]
-            main = sensed_from_msg(sensed.feature) if sensed.feature.id > 0 else None
+            end = sensing_end(sensed, status)
         except (InputError, ValueError) as error:
-            raise GoalEndError("aborted", f"the sensing server sent a bad feature for {text}: "
-                                  f"{error}") from None
-        cause = None if status == GoalStatus.STATUS_SUCCEEDED else ac.cause_of(sensed.message)
-        ended = await self._work(runner.goal_ended, candidate, cause, by, main)
-        result.features += [*sensed.by_products] + ([sensed.feature] if main else [])
-        result.goal_outcomes.append(f"{text}: {ended}" + ("" if cause is None else
-                                                           f" ({sensed.message})"))
-        self.get_logger().info(f"{text}: {ended}; {sensed.message}")
-        if ended == ac.FATAL:
-            raise GoalEndError("aborted", f"the cell stopped: {sensed.message}")
+            raise GoalEndError(ABORTED, f"the sensing server sent a bad feature for {text}: "
+                                        f"{error}") from None
+        return end, [*sensed.by_products] + ([sensed.feature] if end.feature else [])
 
     def _feedback(self, handle, runner, phase: str, feature: str = "",
                   reason: str = "") -> None:

@@ -3,17 +3,19 @@
 The targets of a model (april_recognition.models) that the sensing strategies can sense:
 spots on a face with room for the frontal pair's quarter turn, the convex edges a
 crossing finds (april_recognition.models.findable, where it finds them) with their face
-(``targets``, ``SensingLimits``). For a goal at a place in the world, what a
-hypothesis (a model at a location) predicts the goal finds there, as an observation with
-its covariance (``predicted``, ``found_by``, the sensing ``noise``), and whether the
-goal's beams would straddle a boundary of that hypothesis's model, where a sensed plane
-is biased (``straddles``, by ray casting ``first_hits``). april_recognition.active
-chooses among them.
+(``targets``, ``SensingLimits``), made once for a library (``Sensable``). A
+``Candidate`` is one of them at the place a hypothesis predicts it in the world. For a
+goal there, what a hypothesis (a model at a location) predicts the goal finds, as an
+observation with its covariance (``predicted``, ``found_by``, the sensing ``noise``),
+and whether the goal's beams would straddle a boundary of that hypothesis's model, where
+a sensed plane is biased (``straddling``, every candidate of a decision at once, by ray
+casting ``first_hits``). april_recognition.choice chooses among them.
 """
 
 from dataclasses import dataclass, field
 
 import numpy as np
+import shapely
 
 import april_spmodel as sp
 from april_recognition.models import findable, into_face, upper_face
@@ -103,22 +105,24 @@ class Target:
         return self.feature if self.spot == 0 else f"{self.feature} (spot {self.spot})"
 
 
-def _room(face, point: np.ndarray) -> float:
-    """How far ``point`` (model frame) lies inside the face's polygon, from its nearest
-    side (m); negative outside."""
-    outside = face.outside_distance(point)
-    if outside > 0.0:
-        return -outside
-    local = (point - face.frame[:3, 3]) @ face.frame[:3, :3]
-    ring = ((face.polygon - face.frame[:3, 3]) @ face.frame[:3, :3])[:, :2]
-    return float(min(_segment_distance(local[:2], ring[i], ring[i - 1])
-                     for i in range(len(ring))))
+@dataclass(frozen=True)
+class Candidate:
+    """One sensing goal: a hypothesis's target at its predicted place in the world.
 
+    ``x`` (6,) the goal frame in world (m, rad) and ``cov`` (6, 6) its Cov(e) from the
+    hypothesis's location; ``gain`` what it is worth (april_recognition.choice); ``reason``
+    says why, in words; ``label`` the feature and its spot.
+    """
 
-def _segment_distance(p, a, b) -> float:
-    ab = b - a
-    t = np.clip((p - a) @ ab / max(ab @ ab, 1e-18), 0.0, 1.0)
-    return float(np.linalg.norm(p - (a + t * ab)))
+    model: str
+    feature: str
+    label: str
+    kind: int
+    x: np.ndarray = field(repr=False)
+    cov: np.ndarray = field(repr=False)
+    length: float
+    gain: float
+    reason: str
 
 
 def spots(face, room: float, count: int = SPOTS, step: float = 0.005) -> list:
@@ -126,15 +130,16 @@ def spots(face, room: float, count: int = SPOTS, step: float = 0.005) -> list:
     all round, spread over it: the roomiest first, then each the farthest from those
     chosen (on a grid of ``step`` m); each with its room, ``[(point (3,), room), ...]``."""
     r, o = face.frame[:3, :3], face.frame[:3, 3]
-    ring = (face.polygon - o) @ r
-    lo, hi = ring[:, :2].min(axis=0), ring[:, :2].max(axis=0)
-    grid = [o + r[:, 0] * u + r[:, 1] * v for u in np.arange(lo[0], hi[0] + step / 2, step)
-            for v in np.arange(lo[1], hi[1] + step / 2, step)]
-    rooms = np.array([_room(face, p) for p in grid])
+    ring = face.local_xy(face.polygon)
+    lo, hi = ring.min(axis=0), ring.max(axis=0)
+    u, v = np.meshgrid(np.arange(lo[0], hi[0] + step / 2, step),
+                       np.arange(lo[1], hi[1] + step / 2, step), indexing="ij")
+    grid = o + r[:, 0] * u.reshape(-1, 1) + r[:, 1] * v.reshape(-1, 1)
+    rooms = face.room(grid)
     ok = np.flatnonzero(rooms >= room)
     if not len(ok):
         return []
-    points = np.array(grid)[ok]
+    points = grid[ok]
     chosen = [int(np.argmax(rooms[ok]))]
     while len(chosen) < count:
         far = np.min(np.linalg.norm(points[:, None] - points[chosen][None], axis=2), axis=1)
@@ -178,12 +183,33 @@ def targets(model, limits: SensingLimits) -> tuple:
         if np.cross(z, x) @ y < 0:                       # the face is on the other side
             a, x = crossed + e.length * x, -x
         mid = a + x * e.length / 2
-        if _room(followed, mid + limits.face_inset * y) < half:
+        if followed.room(mid + limits.face_inset * y) < half:
             continue
         frame = sp.matrix_to_location(np.vstack([np.column_stack([x, y, z, a]),
                                                  [0.0, 0.0, 0.0, 1.0]]))
         out.append(Target(e.name, sp.EDGE, frame, float(e.length)))
     return tuple(out)
+
+
+class Sensable:
+    """What the sensing strategies can sense of every model of a library, made once with
+    the library and the sensing limits (a model's targets depend on it alone).
+
+    Parameters
+    ----------
+    models : dict
+        ``name -> RecognitionModel`` (april_recognition.models.compile_library).
+    limits : SensingLimits
+
+    Attributes
+    ----------
+    targets : dict
+        ``name -> tuple of Target`` (``targets``), in their fixed order.
+    """
+
+    def __init__(self, models: dict, limits: SensingLimits):
+        self.models, self.limits = dict(models), limits
+        self.targets = {name: targets(m, limits) for name, m in self.models.items()}
 
 
 # -- predictions ----------------------------------------------------------------------------
@@ -254,49 +280,95 @@ def found_by(model, hyp, kind: int, goal_x: np.ndarray, length: float, limits):
     return best
 
 
-def first_hits(model, hyp, origins: np.ndarray, direction: np.ndarray) -> tuple:
-    """Where rays from ``origins`` (n, 3) along ``direction`` (3,) (world, m) first meet
-    hypothesis ``hyp``'s object: per ray the face's index in ``model.model.faces`` (-1:
-    none) and the distance along the ray (m; inf for none), ``(faces (n,), t (n,))``."""
+def first_hits(model, hyp, origins: np.ndarray, directions: np.ndarray) -> tuple:
+    """Where rays from ``origins`` (n, 3) along ``directions`` ((n, 3) or (3,), unit)
+    (world, m) first meet hypothesis ``hyp``'s object: per ray the face's index in
+    ``model.model.faces`` (-1: none) and the distance along the ray (m; inf for none),
+    ``(faces (n,), t (n,))``. A face is met from outside only (seen from behind or edge-on
+    it is not), its boundary included."""
     t_wm = sp.location_to_matrix(hyp.x)
     r, p = t_wm[:3, :3], t_wm[:3, 3]
-    local_o = (origins - p) @ r                       # model frame
-    local_d = r.T @ direction
-    faces = np.full(len(origins), -1)
-    best = np.full(len(origins), np.inf)
+    local_o = (np.asarray(origins, dtype=float) - p) @ r          # model frame
+    local_d = np.broadcast_to(np.asarray(directions, dtype=float) @ r, local_o.shape)
+    faces = np.full(len(local_o), -1)
+    best = np.full(len(local_o), np.inf)
     for i, f in enumerate(model.model.faces):
-        facing = float(f.normal @ local_d)
-        if facing >= -1e-9:                          # seen from behind or edge-on
+        facing = local_d @ f.normal
+        front = facing < -1e-9
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t = np.where(front, ((f.centroid - local_o) @ f.normal) / facing, np.inf)
+        k = np.flatnonzero((t > 0.0) & (t < best))
+        if not len(k):
             continue
-        t = ((f.centroid - local_o) @ f.normal) / facing
-        for k in np.flatnonzero((t > 0.0) & (t < best)):
-            if f.outside_distance(local_o[k] + t[k] * local_d) <= 0.0:
-                faces[k], best[k] = i, t[k]
+        xy = f.local_xy(local_o[k] + t[k, None] * local_d[k])
+        met = k[shapely.intersects_xy(f.outline, xy[:, 0], xy[:, 1])]
+        faces[met], best[met] = i, t[met]
     return faces, best
+
+
+def beam_spots(kinds, goals: np.ndarray, lengths, limits) -> np.ndarray:
+    """Where the frontal pair comes down for each goal (world, m), shape (n, 3): a plane
+    goal's origin; an edge goal's face point, half its length along it and ``face_inset``
+    into the face. ``goals`` (n, 6) in world (m, rad)."""
+    goals = np.asarray(goals, dtype=float).reshape(-1, 6)
+    out = goals[:, :3].copy()
+    edges = np.flatnonzero(np.asarray(kinds) == sp.EDGE)
+    for i in edges:
+        out[i] = sp.oplus(goals[i], [lengths[i] / 2, limits.face_inset, 0, 0, 0, 0])[:3]
+    return out
 
 
 def straddles(model, hyp, kind: int, goal_x: np.ndarray, length: float, limits) -> bool:
     """Whether, on hypothesis ``hyp``'s object, the frontal pair would come down across a
-    face's boundary at the goal's spot (a plane's, or an edge's face point): of the beams
-    round the circle the pair sweeps in its quarter turn, some meet a surface within reach
-    of the spot and others nothing, or neighbouring beams meet surfaces more than ``step``
-    apart (a step, not a slope). A finger beside a beam that sees the lower one could come
-    down on the higher: such a goal is not sent."""
-    r_goal = sp.angles_to_rotation(goal_x[3:])
-    normal = r_goal[:, 2]
-    spot = goal_x[:3]
-    if kind == sp.EDGE:
-        spot = sp.oplus(goal_x, [length / 2, limits.face_inset, 0, 0, 0, 0])[:3]
+    face's boundary at the goal's spot: ``straddling`` for one goal."""
+    return bool(straddling(model, hyp, [kind], np.asarray(goal_x)[None], [length],
+                           limits)[0])
+
+
+def straddling(model, hyp, kinds, goals: np.ndarray, lengths, limits) -> np.ndarray:
+    """Which goals' frontal pair, on hypothesis ``hyp``'s object, would come down across a
+    face's boundary at the goal's spot (a plane's, or an edge's face point:
+    ``beam_spots``): of the beams round the circle the pair sweeps in its quarter turn,
+    some meet a surface within reach of the spot and others nothing, or neighbouring
+    beams meet surfaces more than ``step`` apart (a step, not a slope). A finger beside a
+    beam that sees the lower one could come down on the higher: such a goal is not sent.
+
+    Parameters
+    ----------
+    model : april_recognition.models.RecognitionModel
+        Hypothesis ``hyp``'s model.
+    hyp : april_recognition.recognizer.Hypothesis
+    kinds : sequence of int, length n
+    goals : numpy.ndarray, shape (n, 6)
+        The goals' frames in world (m, rad); their z is the approach's normal.
+    lengths : sequence of float, length n
+        The goals' lengths (m).
+    limits : SensingLimits
+
+    Returns
+    -------
+    numpy.ndarray, shape (n,), bool
+    """
+    goals = np.asarray(goals, dtype=float).reshape(-1, 6)
+    n = len(goals)
+    if not n:
+        return np.zeros(0, dtype=bool)
+    rotations = np.array([sp.angles_to_rotation(g[3:]) for g in goals])       # (n, 3, 3)
+    normals = rotations[:, :, 2]
+    spots_ = beam_spots(kinds, goals, lengths, limits)
     radius = limits.pair_span / 2 + limits.margin
     angles = np.linspace(0.0, 2 * np.pi, RING, endpoint=False)
-    ring = (np.cos(angles)[:, None] * r_goal[:, 0] + np.sin(angles)[:, None] * r_goal[:, 1])
-    above = spot + 2 * limits.reach * normal
-    origins = np.vstack([above, above + radius * ring])
-    faces, t = first_hits(model, hyp, origins, -normal)
+    ring = (np.cos(angles)[None, :, None] * rotations[:, None, :, 0]
+            + np.sin(angles)[None, :, None] * rotations[:, None, :, 1])        # (n, RING, 3)
+    above = spots_ + 2 * limits.reach * normals                               # (n, 3)
+    origins = np.concatenate([above[:, None], above[:, None] + radius * ring], axis=1)
+    directions = np.repeat(-normals[:, None], RING + 1, axis=1)
+    _, t = first_hits(model, hyp, origins.reshape(-1, 3), directions.reshape(-1, 3))
+    t = t.reshape(n, RING + 1)
     near = np.abs(t - 2 * limits.reach) <= limits.reach      # within reach of the spot
-    if not near.any():
-        return False                                # nothing there: a clean miss
-    # Some beams on a surface and some past it, or a step between neighbouring beams (a
-    # slope or a convex edge changes the depth smoothly).
-    ring_t = t[1:]
-    return bool(not near.all() or np.max(np.abs(ring_t - np.roll(ring_t, 1))) > limits.step)
+    ring_t = t[:, 1:]
+    with np.errstate(invalid="ignore"):
+        step = np.abs(ring_t - np.roll(ring_t, 1, axis=1)).max(axis=1)
+    # Nothing there is a clean miss; some beams on a surface and some past it, or a step
+    # between neighbouring beams (a slope or a convex edge changes the depth smoothly).
+    return near.any(axis=1) & (~near.all(axis=1) | (step > limits.step))

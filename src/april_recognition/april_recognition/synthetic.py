@@ -6,20 +6,23 @@ origin somewhere on the face and turned about its normal, an edge's origin somew
 it and either way along it), then perturbed by a draw of its covariance (``x (+) e``,
 ``e ~ N(0, Cov)``). A plane comes with support points on its face; an edge with a sensed
 length, a part of its own.
+
+``SensingOracle`` answers a recognition's sensing goals (april_recognition.loop) without a
+simulator: what the goal would find on the true object, so observed, or nothing.
 """
 
 import numpy as np
 
 import april_spmodel as sp
+from april_recognition.loop import SensingEnd
+from april_recognition.recognizer import Hypothesis
+from april_recognition.sensable import SENSING_STD, found_by
 from april_recognition.sensed import SensedFeature
+from april_sensing.observations import NOT_FOUND
 
-#: Standard deviations of a sensed feature's differential location (m, rad), close to
-#: what the sensing server reports (docs/sensing.md): plane, edge, vertex.
-STD = {
-    sp.PLANE: np.array([0.002, 0.002, 0.001, 0.005, 0.005, 0.005]),
-    sp.EDGE: np.array([0.002, 0.001, 0.001, 0.002, 0.014, 0.015]),
-    sp.VERTEX: np.array([0.0015, 0.0015, 0.0015, 0.0, 0.0, 0.0]),
-}
+#: Standard deviations of a sensed feature's differential location (m, rad): the ones the
+#: choice of what to sense expects (april_recognition.sensable.SENSING_STD).
+STD = SENSING_STD
 
 
 def random_resting_pose(rng, x=(0.5, 0.8), y=(-0.25, 0.25), height=0.20,
@@ -108,3 +111,43 @@ def _points_on_face(face, rng, count: int) -> np.ndarray:
                                 + w[2] * face.polygon[b] - centre)
         out.append(p)
     return np.array(out)
+
+
+class SensingOracle:
+    """Sensing goals answered on the true object without a simulator: the feature a goal
+    finds on the exact model at ``pose`` (april_recognition.sensable.found_by, where the
+    strategies would find it), observed with the sensing noise (``STD``), or nothing.
+
+    Parameters
+    ----------
+    model : april_recognition.models.RecognitionModel
+        The true object's model.
+    pose : numpy.ndarray, shape (6,)
+        Its model frame in world (m, rad).
+    limits : april_recognition.sensable.SensingLimits
+    rng : numpy.random.Generator
+    """
+
+    def __init__(self, model, pose, limits, rng):
+        self.model, self.limits, self.rng = model, limits, rng
+        self.truth = Hypothesis(model.name, np.asarray(pose, dtype=float), np.eye(6) * 1e-12,
+                                (), 0.0)
+
+    def __call__(self, request) -> SensingEnd:
+        """How the goal of ``request`` (april_recognition.loop.GoalRequest) ends."""
+        c = request.candidate
+        return self.sense(c.kind, c.x, c.length)
+
+    def sense(self, kind: int, x, length: float) -> SensingEnd:
+        """How a goal for a feature of ``kind`` hypothesized at ``x`` (6,) (world, m,
+        rad), of ``length`` (m), ends."""
+        found = found_by(self.model, self.truth, kind, np.asarray(x, dtype=float), length,
+                         self.limits)
+        if found is None:
+            return SensingEnd(NOT_FOUND, f"{NOT_FOUND}: no {sp.KIND_NAMES[kind]} where "
+                                         "hypothesized")
+        std = STD[kind]
+        e = self.rng.normal(0.0, 1.0, 6) * std
+        e[[i for i in range(6) if i not in sp.BOUND_COMPONENTS[kind]]] = 0.0
+        feature = SensedFeature(kind, sp.oplus(found[0], e), np.diag(std**2))
+        return SensingEnd("", f"{sp.KIND_NAMES[kind]} sensed", feature)

@@ -96,8 +96,8 @@ async def wait_until(node, handle, ready, deadline: Deadline, waiting_for: str,
         ``on_wait(text)`` once, the first time it is not ready: the server says so in
         feedback (``text`` is ``"waiting for <waiting_for>"``).
     late : str, optional
-        The abort's message past the deadline (default: ``timeout: no <waiting_for>
-        within <seconds> s (the goal's timeout)``).
+        The abort's message past the deadline (default: ``timeout: still waiting for
+        <waiting_for> after <seconds> s (the goal's timeout)``).
 
     Raises
     ------
@@ -109,8 +109,9 @@ async def wait_until(node, handle, ready, deadline: Deadline, waiting_for: str,
         if handle.is_cancel_requested:
             raise GoalEndError(CANCELED, f"canceled while waiting for {waiting_for}")
         if deadline.passed:
-            raise GoalEndError(ABORTED, late or f"timeout: no {waiting_for} within "
-                                           f"{deadline.seconds:g} s (the goal's timeout)")
+            raise GoalEndError(ABORTED, late or f"timeout: still waiting for {waiting_for} "
+                                                f"after {deadline.seconds:g} s (the goal's "
+                                                "timeout)")
         if not told:
             told = True
             if on_wait is not None:

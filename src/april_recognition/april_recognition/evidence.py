@@ -1,0 +1,205 @@
+"""What the sensing goals of one recognition have said (pure numpy; no rclpy).
+
+A goal's end is evidence of one of four kinds (``failure_kind``, ``Evidence.goal_ended``):
+
+sensed
+    the feature asked for, and what the goal sensed on the way (an edge's face): the
+    recognizer pairs them with the models' features;
+missed
+    the goal ran and did not find its feature where predicted (nothing there, a boundary
+    under the pair, or another feature that is not ``usable``): the hypotheses that
+    predicted a feature there have their probability multiplied by ``miss_rate``
+    (``weigh``); a feature found square to the goal, elsewhere, is taken as sensed;
+could not run
+    out of reach, a bad goal, a timeout, an obstacle, an estimate that failed: no evidence
+    on the object, and the candidate is not tried again;
+fatal
+    a contact, a silent driver or controller, or a robot stopped again where it stood:
+    the recognition stops.
+
+The hypotheses the recognizer gives for the features sensed, weighed by the misses,
+become the belief (``belief``): those of one model at one location within their
+uncertainty are one answer (``grouped``).
+"""
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.stats import chi2
+
+import april_spmodel as sp
+from april_recognition.sensable import Candidate, found_by
+from april_recognition.sensed import SensedFeature
+from april_sensing import observations as ob
+
+SENSED, MISSED, COULD_NOT_RUN, FATAL = "sensed", "missed", "could not run", "fatal"
+#: A sensing goal that ended for one of these found nothing where it looked: evidence.
+MISSED_CAUSES = (ob.NOT_FOUND, ob.OUT_OF_RANGE)
+#: One that ended for one of these says the cell cannot go on: recognition stops too (a
+#: robot stopped at a joint limit or a singularity is given the next goal: a motion away
+#: from it goes on; STOPS_IN_A_ROW).
+FATAL_CAUSES = (ob.CONTACT, ob.DRIVER_SILENT, ob.CONTROLLER_SILENT)
+#: A robot stopped (at a singularity, a joint limit) that the next goal leaves where it is
+#: has stopped again at once: after this many such goals in a row, recognition stops too.
+STOPS_IN_A_ROW = 2
+#: A feature found elsewhere than hypothesized is taken when its direction is within this
+#: of the goal's (rad).
+USABLE_ANGLE = np.radians(5.0)
+#: Hypotheses of one model whose locations differ by less than this chi-square quantile (6
+#: dof, their covariances summed) are one answer.
+SAME_ANSWER = 0.99
+
+
+def failure_kind(cause: str) -> str:
+    """What a sensing goal's failure (its cause, april_sensing.observations) means for
+    recognition: MISSED (evidence on the object), FATAL (stop) or COULD_NOT_RUN (out of
+    reach, a bad goal, a timeout, an obstacle, an estimate that failed: try another)."""
+    if cause in MISSED_CAUSES:
+        return MISSED
+    if cause in FATAL_CAUSES:
+        return FATAL
+    return COULD_NOT_RUN
+
+
+def usable(kind: int, sensed_x, goal_x) -> bool:
+    """Whether a feature sensed by a goal that found it elsewhere than hypothesized is
+    still an estimate to take: its direction within USABLE_ANGLE of the goal's (a plane's
+    normal; an edge's line, either way), so that the motions met it as planned (a face
+    higher than hypothesized, an edge a chamfer's width in from the box's); a face met at
+    a slant gives a biased estimate."""
+    a = sp.angles_to_rotation(np.asarray(sensed_x, dtype=float)[3:])
+    b = sp.angles_to_rotation(np.asarray(goal_x, dtype=float)[3:])
+    if kind == sp.PLANE:
+        return bool(a[:, 2] @ b[:, 2] >= np.cos(USABLE_ANGLE))
+    if kind == sp.EDGE:
+        return bool(abs(a[:, 0] @ b[:, 0]) >= np.cos(USABLE_ANGLE))
+    return False
+
+
+@dataclass
+class Evidence:
+    """The features sensed and the goals that failed, goal by goal.
+
+    Attributes
+    ----------
+    features : list of SensedFeature
+        In the order sensed.
+    goals : int
+        Sensing goals that ran (those that could not run are not counted).
+    misses : list of april_recognition.sensable.Candidate
+        The goals that found nothing where their feature was predicted.
+    ruled_out : list of april_recognition.sensable.Candidate
+        The goals not to try again (missed, could not run, or found square elsewhere).
+    stops_in_a_row : int
+        Goals in a row that ended with the robot stopped (ROBOT_STOPPED).
+    """
+
+    features: list = field(default_factory=list)
+    goals: int = 0
+    misses: list = field(default_factory=list)
+    ruled_out: list = field(default_factory=list)
+    stops_in_a_row: int = 0
+
+    def sensed(self, features, goal: Candidate | None = None) -> None:
+        """A goal that sensed ``features`` (its feature and its by-products). With
+        ``goal``: the features are not the one hypothesized but lie square to it
+        (``usable``), and the goal is not tried again."""
+        self.goals += 1
+        self.features += [f for f in features if isinstance(f, SensedFeature)]
+        if goal is not None:
+            self.ruled_out.append(goal)
+
+    def missed(self, goal: Candidate, features=()) -> None:
+        """A goal that ran and did not find its feature where predicted; ``features``:
+        what it sensed as planned on the way (an edge's face)."""
+        self.goals += 1
+        self.misses.append(goal)
+        self.ruled_out.append(goal)
+        self.features += [f for f in features if isinstance(f, SensedFeature)]
+
+    def could_not_run(self, goal: Candidate) -> None:
+        """A goal refused or out of reach: no evidence on the object; not tried again."""
+        self.ruled_out.append(goal)
+
+    def goal_ended(self, goal: Candidate, cause: str | None, by_products=(),
+                   feature=None) -> str:
+        """Take the end of a sensing goal as evidence.
+
+        Parameters
+        ----------
+        goal : april_recognition.sensable.Candidate
+            The goal's candidate.
+        cause : str or None
+            None when the goal succeeded; else its failure's cause
+            (april_sensing.observations; the SenseFeature result's ``cause``).
+        by_products : sequence of SensedFeature
+            What the goal sensed on the way (an edge's face).
+        feature : SensedFeature or None
+            What it sensed last: the feature asked for when it succeeded; for a goal
+            that failed, what it found instead, if anything.
+
+        Returns
+        -------
+        str
+            SENSED, or the failure's kind (MISSED, COULD_NOT_RUN, FATAL): a found
+            feature not the one hypothesized is taken when it is ``usable`` (still
+            MISSED then, since the goal did not find its feature).
+        """
+        everything = [*by_products, *([feature] if feature is not None else [])]
+        self.stops_in_a_row = self.stops_in_a_row + 1 if cause == ob.ROBOT_STOPPED else 0
+        if cause is None:
+            self.sensed(everything)
+            return SENSED
+        kind = failure_kind(cause)
+        if self.stops_in_a_row >= STOPS_IN_A_ROW:
+            return FATAL              # stopped again where it stood: it cannot get out
+        if kind == MISSED and feature is not None and usable(goal.kind, feature.x, goal.x):
+            self.sensed(everything, goal=goal)                # found square, elsewhere
+        elif kind == MISSED:
+            self.missed(goal, by_products)
+        elif kind == COULD_NOT_RUN:
+            self.could_not_run(goal)
+        return kind
+
+
+def weigh(models: dict, hypotheses, misses, limits, miss_rate: float) -> np.ndarray:
+    """The hypotheses' probabilities after the goals that missed: each is multiplied by
+    ``miss_rate`` for every missed goal whose feature it predicted there
+    (april_recognition.sensable.found_by), and the whole normalized."""
+    p = np.array([h.probability for h in hypotheses], dtype=float)
+    for goal in misses:
+        for i, h in enumerate(hypotheses):
+            if found_by(models[h.model], h, goal.kind, goal.x, goal.length,
+                        limits) is not None:
+                p[i] *= miss_rate
+    return p / p.sum() if len(p) else p
+
+
+def grouped(hypotheses: list, probabilities: np.ndarray) -> tuple:
+    """Hypotheses of one model at one location within their uncertainty (interpretations
+    that differ in a feature left spurious) as one: the most probable stands for them,
+    with their summed probability. Best first, as given."""
+    kept, mass = [], []
+    gate = float(chi2.ppf(SAME_ANSWER, 6))
+    for h, p in zip(hypotheses, probabilities, strict=True):
+        for k, other in enumerate(kept):
+            if other.model != h.model:
+                continue
+            e = sp.oplus(sp.ominus(other.x), h.x)
+            if float(e @ np.linalg.solve(other.cov + h.cov, e)) < gate:
+                mass[k] += p
+                break
+        else:
+            kept.append(h)
+            mass.append(p)
+    return tuple(kept), np.array(mass)
+
+
+def belief(models: dict, hypotheses, misses, limits, miss_rate: float) -> tuple:
+    """The recognizer's hypotheses weighed by the misses (``weigh``), best first, one per
+    answer (``grouped``): ``(hypotheses, probabilities)``."""
+    p = weigh(models, hypotheses, misses, limits, miss_rate)
+    if not len(p):
+        return (), p
+    order = np.argsort(-p, kind="stable")
+    return grouped([hypotheses[i] for i in order], p[order])

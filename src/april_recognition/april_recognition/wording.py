@@ -1,0 +1,80 @@
+"""What a recognition says, in words: why a feature is sensed, how it stopped (pure).
+
+The texts of the decisions of april_recognition.active and april_recognition.choice, so
+that the Recognize server's feedback and result, the demo's progress lines and the
+offline loop's records say the same things the same way.
+"""
+
+import numpy as np
+
+import april_spmodel as sp
+
+#: The stops of a recognition, as its Finish message starts.
+RECOGNIZED, BUDGET_SPENT, NOTHING_DISCRIMINATES, NO_HYPOTHESIS = (
+    "recognized", "feature budget spent", "no sensable feature discriminates",
+    "no hypothesis")
+
+
+def target_text(model: str, target) -> str:
+    """``plane face_1 of box``: a model's target (april_recognition.sensable.Target)."""
+    return f"{sp.KIND_NAMES[target.kind]} {target.label} of {model}"
+
+
+def feature_text(candidate) -> str:
+    """``plane face_1 of box``: a candidate (april_recognition.sensable.Candidate)."""
+    return f"{sp.KIND_NAMES[candidate.kind]} {candidate.label} of {candidate.model}"
+
+
+def discriminating_reason(hypotheses, probabilities, k: int, before: float, after: float,
+                          worst) -> str:
+    """Why hypothesis ``k``'s target is the information-driven choice: the fall of the
+    confusion bound, the best hypothesis's rivals and the pair told apart least."""
+    others = [f"{hypotheses[i].model} ({probabilities[i]:.2f})"
+              for i in range(1, min(len(hypotheses), 4))]
+    reason = (f" (probability {probabilities[k]:.2f}) tells apart the {len(hypotheses)} "
+              f"hypotheses best for its cost: the bound on confusing them falls from "
+              f"{before:.3f} to {after:.3f}; the best's rivals {', '.join(others) or 'none'}")
+    if worst is not None and after > 0:
+        reason += (f"; least told apart: {hypotheses[worst[0]].model} and "
+                   f"{hypotheses[worst[1]].model}")
+    return reason
+
+
+def baseline_reason(probability: float, choice: str) -> str:
+    return f" (probability {probability:.2f}): the {choice} choice"
+
+
+def locating_reason(gain: float, precision: str) -> str:
+    return (f", the one hypothesis left: it narrows the location most ({gain:.2f} nats); "
+            f"now {precision}")
+
+
+def precision_text(hypothesis, position_precision: float, angle_precision: float) -> str:
+    """A hypothesis's location standard deviations against those asked for."""
+    std = np.sqrt(np.clip(np.diag(hypothesis.cov), 0.0, None))
+    return (f"location std {1e3 * std[:3].max():.1f} mm, "
+            f"{np.degrees(std[3:].max()):.2f} deg (asked {1e3 * position_precision:.1f}"
+            f" mm, {np.degrees(angle_precision):.2f} deg)")
+
+
+def named(hypothesis, p: float, precision: str) -> str:
+    """The best hypothesis, its probability and its precision."""
+    return f"{hypothesis.model}, probability {p:.3f}, {precision}"
+
+
+def named_over_places(hypotheses, best, p: float, model_p: float, precision: str) -> str:
+    """The best hypothesis named with its model's probability over its places."""
+    places = sum(h.model == best.model for h in hypotheses)
+    return (f"{best.model}, probability {model_p:.3f} over {places} places, the "
+            f"likeliest {p:.3f} ({precision})")
+
+
+def state(hypotheses, probabilities) -> str:
+    """The hypotheses left, in words (at least one)."""
+    shown = ", ".join(f"{h.model} {p:.2f}" for h, p in
+                      zip(hypotheses[:4], probabilities[:4], strict=True))
+    return f"{len(hypotheses)} hypotheses left ({shown})"
+
+
+def no_hypothesis(features: int) -> str:
+    return f"{NO_HYPOTHESIS}: no model of the library fits the {features} features sensed"
