@@ -27,10 +27,12 @@ from rclpy.executors import Executor, MultiThreadedExecutor
 from rclpy.node import Node
 
 from april_cli import rosenv
-from april_ros.run_node import EXECUTORS
+from april_ros.run_node import DEFAULT_EXECUTOR, EXECUTORS
 
-#: The executors every node test runs under: rclpy's default and the EventsExecutor the
-#: cell runs on (rclpy.experimental, 3x cheaper per message).
+#: The executors the nodes run on: rclpy's default and the EventsExecutor
+#: (rclpy.experimental), the cell's default (april_ros.run_node.DEFAULT_EXECUTOR). Every
+#: node test runs on the latter; tests/test_ros_surface.py holds each node's ROS surface
+#: to both.
 SPIN_EXECUTORS = ("single", "events")
 
 #: How long teardown waits for the spin thread and running callbacks, s.
@@ -226,9 +228,16 @@ def _make_harness(request, executor: str):
                 pytest.fail("harness teardown: " + "; ".join(problems))
 
 
-@pytest.fixture(params=SPIN_EXECUTORS)
+@pytest.fixture
 def ros(request):
-    """A RosHarness on each executor the nodes run on (the test runs once per executor)."""
+    """A RosHarness on the executor the nodes run on by default."""
+    yield from _make_harness(request, DEFAULT_EXECUTOR)
+
+
+@pytest.fixture(params=SPIN_EXECUTORS)
+def ros_each(request):
+    """A RosHarness on each executor the nodes run on (the test runs once per executor):
+    for the tests of what the executor changes."""
     yield from _make_harness(request, request.param)
 
 

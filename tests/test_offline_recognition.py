@@ -1,60 +1,92 @@
-"""The demo's recognition without ROS (april_bringup.active.recognize_offline, the loop
-the Recognize server drives, on the simulated cell): the seeds whose objects it once got
-wrong, each recognized and located within 3 sigma of the simulator's truth."""
+"""The recognition without ROS on the simulated cell (april_bringup.active: the loop the
+Recognize server drives, each goal run on the simulator as the sensing server runs it):
+the README's seed recognized and located within 3 sigma of the simulator's truth, and a
+chamfer's edge sensed where a crossing finds it. The demo's ten seeds and the
+information-driven choice against its baselines over many placements are make bench's
+(benchmarks/bench.py, the active-recognition table)."""
 
 import numpy as np
 import yaml
 from scipy.stats import chi2
 
 import april_spmodel as sp
-from april_bringup.active import one_object_scene, recognize_offline
+from april_bringup.active import SimulatedSensing, one_object_scene, recognize_offline
 from april_bringup.demo import error_in_sigmas
+from april_description.cell import load_cell
 from april_description.config_file import share_file
 from april_description.models import load_models
+from april_recognition import choice as ch
 from april_recognition import evidence as ev
+from april_recognition import loop as lp
 from april_recognition.models import compile_library
+from april_recognition.recognizer import Hypothesis
+from april_recognition.sensable import Sensable, SensingLimits, found_by
+from april_sensing.motions import Settings
 from april_sim import scene as scenes
+from april_sim.simulation import CellSimulation, SimConfig
 
 BASE = share_file("april_sim", scenes.__file__, "config", "scenes", "default.yaml")
-MODELS = compile_library(load_models())
+LIBRARY = load_models()
+SETTINGS = Settings.from_cell(load_cell())
+MODELS = compile_library(LIBRARY, SETTINGS.jump_threshold)
+LIMITS = SensingLimits.from_settings(SETTINGS)
 
 
-def recognized(tmp_path, seed: int) -> tuple:
-    """The run, the runner, the true object, and the answer's NEES against the truth."""
+def test_the_readmes_seed_is_recognized_offline_within_3_sigma(tmp_path):
+    """Seed 1, a tall box: the box's top, sought first, is not where the box has it; the
+    face found square to it 3 cm higher is the tall box's, and one goal recognizes it,
+    located within the 99.7 % gate of the truth, without a contact."""
     path = tmp_path / "scene.yaml"
-    path.write_text(yaml.safe_dump(one_object_scene(BASE, seed)))
-    run, runner, scene = recognize_offline(path, seed)
+    path.write_text(yaml.safe_dump(one_object_scene(BASE, 1)))
+    run, runner, scene = recognize_offline(path, 1)
     truth = scene.objects[0]
+    assert truth.model == "tall_box"
+    assert run.finish.recognized, run.finish.message
+    assert [r.outcome.split(" (")[0] for r in run.goals] == ["plane face_1 of box: missed"]
+    assert run.goals[0].end.cause == "feature not found" and len(runner.features) == 1
+    assert len(run.runs) == 1 and run.runs[0].contacts == 0 and run.runs[0].steps > 0
+    assert run.runs[0].tool_path.shape == (run.runs[0].steps, 3)
+    assert 0.0 < run.sim_time == run.runs[0].sim_time
     best = runner.best
     nees, _ = error_in_sigmas(sp.matrix_to_location(truth.pose), best.x, best.cov,
                               MODELS[best.model].model.symmetries)
-    return run, runner, truth, nees
+    assert best.model == "tall_box" and nees < chi2.ppf(0.997, 6)
 
 
-def test_a_chamfered_box_is_told_from_the_box_by_the_edge_its_chamfer_moves(tmp_path):
-    """Seed 0: the top fits the box and the chamfered box alike; crossing the box's edge
-    on the chamfer's side finds the chamfer's edge 1.5 cm in (where a crossing finds it),
-    which only the chamfered box explains."""
-    run, runner, truth, nees = recognized(tmp_path, 0)
-    assert truth.model == "chamfered_box"
-    assert run.finish.recognized, run.finish.message
-    assert runner.best.model == "chamfered_box" and nees < chi2.ppf(0.997, 6)
-    assert any(r.candidate.kind == sp.EDGE for r in run.goals)
-    assert len(run.runs) == len(run.goals)
-    assert all(g.contacts == 0 and g.steps > 0 for g in run.runs)    # each goal's own count
-    assert "box" not in {h.model for h, p in zip(runner.hypotheses, runner.probabilities,
-                                                 strict=True) if p > 0.01}
-
-
-def test_a_robot_left_at_a_singularity_is_moved_out_and_the_ramp_recognized(tmp_path):
-    """Seed 8: a plane goal on the ramp's slope, turned the other way than hypothesized,
-    stops the robot at its wrist singularity; the next goal moves it out and senses the
-    slope, which tells the ramp's two places apart."""
-    run, runner, truth, nees = recognized(tmp_path, 8)
-    assert truth.model == "ramp"
-    stopped = [k for k, r in enumerate(run.goals) if "robot stopped" in r.message]
-    assert stopped and any(r.status == ev.SENSED for r in run.goals[stopped[0] + 1:])
-    assert run.finish.recognized, run.finish.message
-    assert runner.best.model == "ramp" and nees < chi2.ppf(0.997, 6)
-    assert float(runner.probabilities[0]) >= 0.99                    # one place left
-    assert np.isfinite(run.sim_time) and run.sim_time > 0.0
+def test_a_chamfers_edge_is_sensed_where_a_crossing_finds_it(tmp_path):
+    """The chamfered box's edge between its top and the chamfer (135 deg): crossing it
+    from the top, the range jumps only once the chamfer has fallen by the jump threshold,
+    5 mm out; the edge is sensed there (the recognition model's edge), within 3 sigma, its
+    face with it, without a contact."""
+    pose = np.array([0.62, -0.02, 0.20, 0.0, 0.0, 0.3])
+    data = yaml.safe_load(BASE.read_text())
+    data["objects"] = [{"name": "chamfered_box_1", "model": "chamfered_box",
+                        "x": float(pose[0]), "y": float(pose[1]), "yaw": float(pose[5])}]
+    path = tmp_path / "scene.yaml"
+    path.write_text(yaml.safe_dump(data))
+    model = MODELS["chamfered_box"]
+    target = next(t for t in Sensable(MODELS, LIMITS).targets["chamfered_box"]
+                  if t.feature == "edge_6_7")
+    prior = Hypothesis("chamfered_box", pose, np.diag([0.004**2] * 3 + [0.02**2] * 3),
+                       (), 0.0)
+    candidate = ch.candidate(prior, target, 0.0, "")
+    request = lp.GoalRequest(candidate, 0.05, 120.0)
+    sim = CellSimulation(load_cell(), LIBRARY, scenes.load_scene(LIBRARY, path),
+                         SimConfig(seed=2))
+    try:
+        end, run = SimulatedSensing(sim, SETTINGS)(request, "goal 1")
+    finally:
+        sim.close()
+    assert end.cause == "", end.message
+    assert run.contacts == 0 and [f.kind for f in run.features] == [sp.PLANE, sp.EDGE]
+    truth = Hypothesis("chamfered_box", pose, np.zeros((6, 6)), (), 0.0)
+    crossed, _ = found_by(model, truth, sp.EDGE, candidate.x, candidate.length, LIMITS)
+    e = sp.bound_error(sp.EDGE, crossed, end.feature.x)
+    b = sp.binding_matrix(sp.EDGE)
+    assert float(e @ np.linalg.solve(b @ end.feature.cov @ b.T, e)) < chi2.ppf(0.997, 4)
+    # Where the model has the edge is 5 mm off across it: not where it is sensed.
+    edge = next(e for e in model.model.edges if e.name == "edge_6_7")
+    as_modelled = sp.oplus(pose, sp.matrix_to_location(edge.frame))
+    offset = sp.bound_error(sp.EDGE, as_modelled, end.feature.x)
+    assert np.hypot(offset[0], offset[1]) > 0.003
+    assert ev.usable(sp.EDGE, end.feature.x, candidate.x)
