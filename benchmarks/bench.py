@@ -343,8 +343,9 @@ def active_table(ctx: Context) -> dict:
     """Information-driven against fixed-order and random choice, on the same placements."""
     from april_recognition.choice import CHOICES
 
-    # about n placements of each of the 4 confusable models (QUICK: 2 in all)
-    seeds = range(1000, 1000 + (2 if ctx.quick else ctx.n["placements"] * 4))
+    # The demo's ten seeds (the README's claim), then about n placements of each of the 4
+    # confusable models (QUICK: 2 in all)
+    seeds = [0, 1] if ctx.quick else [*range(10), *range(1000, 1000 + ctx.n["placements"] * 4)]
     rows = ctx.map(_active_trial, [(s, c) for s in seeds for c in CHOICES])
     summary = []
     for choice in CHOICES:
