@@ -157,16 +157,22 @@ def test_with_every_face_but_the_base_the_true_model_wins_at_its_pose(name, rng)
 
 @pytest.mark.parametrize("name", ["box", "wedge", "l_block", "t_block"])
 def test_with_one_or_two_features_the_true_model_survives(name, rng):
+    """The top, then the top and a side: the true model is among the hypotheses each
+    time, and each feature added leaves no more models than before (a feature only
+    prunes), down to those every face but the base leaves."""
     model = MODELS[name]
     pose = syn.random_resting_pose(rng)
+    fp = footprint_of(model, pose, rng)
     top = next(f.name for f in model.model.faces if f.normal[2] > 0.5)
     side = next(f.name for f in model.model.faces if abs(f.normal[2]) < 1e-9)
-    for chosen in ([top], [top, side]):
+    survivors = []
+    for chosen in ([top], [top, side], faces_but_base(model)):
         sensed = [syn.observe(model, f, pose, rng) for f in chosen]
-        result = RECOGNIZER.recognize(sensed, footprint_of(model, pose, rng), TABLE)
-        assert name in {h.model for h in result.hypotheses}
-        # and fewer features leave more models than every face does
-        assert len({h.model for h in result.hypotheses}) >= 1
+        result = RECOGNIZER.recognize(sensed, fp, TABLE)
+        survivors.append({h.model for h in result.hypotheses})
+        assert name in survivors[-1]
+    assert len(survivors[0]) >= len(survivors[1]) >= len(survivors[2])
+    assert len(survivors[0]) > len(survivors[2]) or survivors[0] == {name}
 
 
 def test_one_answer_is_reported_once(rng):

@@ -1,6 +1,7 @@
 """The recognition node over ROS: features in one by one, hypotheses out, narrowing."""
 
 import time
+from pathlib import Path
 from types import SimpleNamespace
 
 import numpy as np
@@ -12,7 +13,10 @@ from std_srvs.srv import Trigger
 import april_spmodel as sp
 from april_description import names
 from april_description.models import load_models
+from april_description.parameters import markdown
 from april_interfaces.msg import Feature, Footprint, ObjectHypothesisArray
+from april_recognition import recognition_node as node_module
+from april_recognition import recognize_server
 from april_recognition import synthetic as syn
 from april_recognition.models import compile_library
 from april_recognition.recognition_node import RecognitionNode
@@ -128,3 +132,16 @@ def test_parameters_are_described(ros):
     assert described.read_only and "chi-square" in described.description
     assert node.recognizer.gate == 0.95 and node.recognizer.max_nulls == 1
     assert node.describe_parameter("support_height").floating_point_range[0].from_value == -1.0
+
+
+def test_the_docs_and_the_docstrings_list_the_parameters_from_their_tables():
+    """docs/recognition.md carries each recognition node's parameter table as rendered from
+    the node's PARAMETERS, and the nodes' docstrings list every parameter they declare."""
+    doc = (Path(__file__).resolve().parents[1] / "docs" / "recognition.md").read_text()
+    for module in (node_module, recognize_server):
+        assert markdown(module.PARAMETERS) in doc, module.__name__
+    for cls, table in ((node_module.RecognitionNode, node_module.PARAMETERS),
+                       (recognize_server.RecognizeServerNode, recognize_server.PARAMETERS)):
+        assert "{parameters}" not in cls.__doc__
+        for name, p in table.items():
+            assert f"{name} ({p.kind}" in cls.__doc__ and p.description in cls.__doc__

@@ -386,7 +386,7 @@ class Recognizer:
             face = model.features[a].face
             local = (f.support_points - t[:3, 3]) @ t[:3, :3]
             std = float(np.sqrt(np.max(np.linalg.eigvalsh(f.cov[:3, :3])))) + location_std
-            if any(face.outside_distance(p) > k * std for p in local):
+            if np.any(face.outside_distance(local) > k * std):
                 return False
         return True
 
