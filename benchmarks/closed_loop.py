@@ -50,7 +50,7 @@ from april_interfaces.action import SenseFeature
 from april_ros import messages, processes
 from april_ros.run_node import EXECUTORS
 from april_sensing.conversions import goal_msg
-from april_sensing.motions import Settings
+from april_sensing.planning import Settings
 from april_sensing.runner import GoalRunner
 from april_sensing.sensing_node import SensingServerNode
 from april_sensing.strategies import Sequencer, check_goal

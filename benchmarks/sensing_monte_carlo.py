@@ -32,7 +32,7 @@ import april_spmodel as sp
 from april_bringup import offline
 from april_description.cell import load_cell
 from april_description.models import load_models
-from april_sensing.motions import Settings
+from april_sensing.planning import Settings
 from april_sensing.strategies import Sequencer, check_goal
 from april_sim import scene as scenes
 from april_sim.scene import load_scene

@@ -10,12 +10,13 @@ from april_description.cell import load_cell
 from april_description.models import load_models
 from april_sensing import motions as mo
 from april_sensing import observations as ob
+from april_sensing import planning as pl
 from april_sensing import strategies as st
 from april_sensing.runner import ABORTED, CANCELED, SUCCEEDED, DriverSample, GoalRunner
 from april_sim.scene import load_scene
 
 CELL = load_cell()
-SETTINGS = mo.Settings.from_cell(CELL)
+SETTINGS = pl.Settings.from_cell(CELL)
 TOOL_COV = np.diag([1e-6] * 3 + [4e-6] * 3)
 DOWN = np.array([0.6, 0.0, 0.31, 0.0, np.pi / 2, 0.0])   # a pose (only its numbers matter)
 #: The default scene's start: a goal planned from there reaches the box.
@@ -80,11 +81,11 @@ def test_a_previous_estimate_must_be_of_the_same_kind_and_fusable():
 
 def test_servo_twist_points_at_the_target_and_respects_the_speed_limits():
     target = sp.oplus(DOWN, [0.3, 0.0, 0.0, 0.0, 0.0, 0.5])
-    twist, distance, angle = mo.servo_twist(DOWN, target, 0.05, 0.4, 2.0)
+    twist, distance, angle = pl.servo_twist(DOWN, target, 0.05, 0.4, 2.0)
     np.testing.assert_allclose(twist, [0.05, 0, 0, 0, 0, 0.4], atol=1e-12)
     assert distance == pytest.approx(0.3) and angle == pytest.approx(0.5)
     near = sp.oplus(DOWN, [0.001, -0.002, 0.0, 0.0, 0.0, 0.0])
-    twist, _, _ = mo.servo_twist(DOWN, near, 0.05, 0.4, 2.0, free=ob.COMPLIANT_FREE)
+    twist, _, _ = pl.servo_twist(DOWN, near, 0.05, 0.4, 2.0, free=ob.COMPLIANT_FREE)
     np.testing.assert_allclose(twist, [0.002, -0.004, 0, 0, 0, 0], atol=1e-12)
 
 
@@ -303,14 +304,14 @@ def test_a_plan_with_a_turn_past_max_turn_is_out_of_reach():
     near = sp.oplus(tool_pose, [0, 0, 0, 0, 0, np.radians(140.0)])
     far = sp.oplus(tool_pose, [0, 0, 0, 0, 0, np.radians(160.0)])
     assert SETTINGS.max_turn == pytest.approx(np.radians(150.0))
-    assert mo.reachability(SETTINGS, START_JOINTS, [far]) > SETTINGS.joint_margin
-    assert mo.reachability(SETTINGS, START_JOINTS, [far], tool=tool_pose) == -np.inf
-    assert mo.reachability(SETTINGS, START_JOINTS, [near], tool=tool_pose) > 0
-    assert mo.reachability(SETTINGS, START_JOINTS, [near, far], tool=tool_pose) > 0
-    assert mo.most_reachable(SETTINGS, START_JOINTS, [[far], [near]], "plane", tool_pose) == 1
+    assert pl.reachability(SETTINGS, START_JOINTS, [far]) > SETTINGS.joint_margin
+    assert pl.reachability(SETTINGS, START_JOINTS, [far], tool=tool_pose) == -np.inf
+    assert pl.reachability(SETTINGS, START_JOINTS, [near], tool=tool_pose) > 0
+    assert pl.reachability(SETTINGS, START_JOINTS, [near, far], tool=tool_pose) > 0
+    assert pl.most_reachable(SETTINGS, START_JOINTS, [[far], [near]], "plane", tool_pose) == 1
     with pytest.raises(ob.SensingError, match="turns of at most 150 deg"):
-        mo.most_reachable(SETTINGS, START_JOINTS, [[far]], "plane", tool_pose)
-    assert mo.turn_angle(tool_pose, far) == pytest.approx(np.radians(160.0))
+        pl.most_reachable(SETTINGS, START_JOINTS, [[far]], "plane", tool_pose)
+    assert pl.turn_angle(tool_pose, far) == pytest.approx(np.radians(160.0))
 
 
 def test_edge_points_keep_from_the_ends_as_the_hypothesis_requires():

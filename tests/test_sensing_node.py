@@ -27,7 +27,7 @@ from april_interfaces.action import SenseFeature
 from april_interfaces.msg import DriverState, Feature, ObjectPoseArray, RangeSample, RobotStatus
 from april_ros.messages import feature_from_msg
 from april_sensing import conversions
-from april_sensing import motions as mo
+from april_sensing import planning as pl
 from april_sensing import strategies as st
 from april_sim import scene as scenes
 from april_sim.scene import load_scene
@@ -291,7 +291,7 @@ def test_the_node_sends_the_commands_the_offline_loop_sends_for_the_same_samples
     scene = load_scene(LIBRARY)
     truth = scenes.true_face(scene, LIBRARY, "box_1", "face_1")
     goal = goal_msg(sp.PLANE, scenes.perturbed(truth, 0.01, np.radians(3.0)))
-    settings = mo.Settings.from_cell(load_cell())
+    settings = pl.Settings.from_cell(load_cell())
     recorded = []
     sim = make_sim(seed=3)
     try:

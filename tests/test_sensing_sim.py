@@ -15,6 +15,7 @@ from april_description.config_file import share_file
 from april_description.models import load_models
 from april_sensing import motions as mo
 from april_sensing import observations as ob
+from april_sensing import planning as pl
 from april_sensing import strategies as st
 from april_sim import scene as scenes
 from april_sim.scene import load_scene
@@ -24,7 +25,7 @@ from april_spmodel._testing import assert_within_3_sigma
 CELL = load_cell()
 LIBRARY = load_models()
 SCENE = load_scene(LIBRARY)
-SETTINGS = mo.Settings.from_cell(CELL)
+SETTINGS = pl.Settings.from_cell(CELL)
 OFF_POSITION, OFF_ANGLE = 0.01, np.radians(3.0)   # how far off the hypotheses are
 
 
@@ -40,7 +41,7 @@ def goal_for(kind, hypothesis, length=0.0, standoff=0.05, previous=None, **field
 def sense(goal, seed=1, sim=None, **settings):
     sim = sim or make_sim(seed=seed)
     try:
-        return offline.run_goal(sim, st.Sequencer(goal, mo.Settings.from_cell(CELL,
+        return offline.run_goal(sim, st.Sequencer(goal, pl.Settings.from_cell(CELL,
                                                                              **settings)))
     finally:
         sim.close()

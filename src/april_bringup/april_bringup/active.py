@@ -31,8 +31,8 @@ from april_recognition.conversions import (
 from april_recognition.sensable import SensingLimits
 from april_recognition.sensed import from_sensing
 from april_sensing.conversions import goal_from_msg, goal_msg
-from april_sensing.motions import Settings
 from april_sensing.observations import SensingError
+from april_sensing.planning import Settings
 from april_sensing.strategies import Sequencer
 from april_sim import scene as scenes
 from april_sim.simulation import CellSimulation, SimConfig
@@ -78,7 +78,7 @@ def run_recognition(sim, runner: ac.ActiveRecognition, settings, standoff: float
     sim : april_sim.simulation.CellSimulation
     runner : april_recognition.active.ActiveRecognition
         Made with the footprint the vision gives and the table as the support.
-    settings : april_sensing.motions.Settings
+    settings : april_sensing.planning.Settings
         The sensing server's.
     standoff : float
         The goals' standoff (m).

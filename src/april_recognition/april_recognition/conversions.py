@@ -12,7 +12,7 @@ from april_recognition.recognizer import Recognizer
 from april_recognition.sensed import Support, footprint, from_sensing
 from april_ros import messages
 from april_ros import parameters as params
-from april_sensing.motions import Settings
+from april_sensing.planning import Settings
 
 #: The recognizer's parameters, as both nodes declare them (name: (default, descriptor)).
 RECOGNIZER_PARAMETERS = {

@@ -35,8 +35,8 @@ from april_recognition.sensed import InputError
 from april_ros import messages, waits
 from april_ros import parameters as params
 from april_ros.run_node import run
-from april_sensing import motions as mo
 from april_sensing.conversions import goal_msg
+from april_sensing.planning import Settings
 
 #: How often a waiting goal looks again (s, wall).
 POLL = 0.05
@@ -143,7 +143,7 @@ class RecognizeServerNode(Node):
                                                                 "take, s of wall time")),
         })
         _, self.recognizer, self.support = recognizer_from(p)
-        settings = mo.Settings.from_cell(load_cell(p["cell_file"] or None))
+        settings = Settings.from_cell(load_cell(p["cell_file"] or None))
         self.limits = SensingLimits.from_settings(settings)
         self.defaults = p
         self.footprints: FootprintArray | None = None

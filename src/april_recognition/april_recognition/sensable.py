@@ -73,7 +73,7 @@ class SensingLimits:
 
     @classmethod
     def from_settings(cls, settings, **values) -> "SensingLimits":
-        """The limits of april_sensing.motions.Settings (the sensing server's)."""
+        """The limits of april_sensing.planning.Settings (the sensing server's)."""
         return cls(pair_span=settings.pair_span, end_margin=settings.end_margin,
                    face_inset=settings.face_inset,
                    reach=settings.search + settings.crossing_start,

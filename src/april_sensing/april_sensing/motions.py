@@ -2,10 +2,14 @@
 
 No rclpy, no pybullet. A sensing strategy (april_sensing.strategies) is a Python generator
 that yields one ``Command`` per sample and is sent the next ``Observation``
-(april_sensing.observations); the motions
-here are generators it delegates to with ``yield from``. Whatever runs the loop (the ROS
-node, or a test driving the simulator directly) only turns observations into the
-generator's input and its commands into a nominal twist and a compliance configuration.
+(april_sensing.observations); the motions here are generators it delegates to with
+``yield from``: ``move_to`` (a pose servo, compliant or not), ``transfer`` (up, across,
+down), ``guarded_approach``, ``settle``, ``turn_about_tool_z``, ``cross_edge`` and
+``leave_singularity``, sharing one goal's ``Run`` and its checks (the guard distance,
+``InvalidReadings``). How they are made, and the poses they are planned with, are
+april_sensing.planning's. Whatever runs the loop (april_sensing.runner) only turns
+observations into the generator's input and its commands into a nominal twist and a
+compliance configuration.
 
 Frames and units: poses are location vectors ``(px, py, pz, psi, theta, phi)`` of the tool
 frame R in the world frame (m, rad; april_spmodel), twists are
@@ -30,8 +34,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-import april_spmodel as sp
-from april_control import compliance as law
 from april_description import puma560
 from april_sensing.observations import (
     ALL_FREE,
@@ -39,7 +41,6 @@ from april_sensing.observations import (
     NOT_FOUND,
     OBSTACLE,
     OUT_OF_RANGE,
-    OUT_OF_REACH,
     ROBOT_STOPPED,
     STOP,
     TIMEOUT,
@@ -48,199 +49,11 @@ from april_sensing.observations import (
     Observation,
     SensingError,
 )
-
-
-@dataclass(frozen=True)
-class Settings:
-    """How the motions are made (m, m/s, rad, rad/s, s).
-
-    From the cell file (``from_cell``): ``mounts`` (sensor -> ``^R x_S``, shape (6,)),
-    ``ranges`` (sensor -> (min, max), m), ``fields_of_view`` (sensor -> rad) and
-    ``tool_in_flange`` ((4, 4), m).
-
-    The sensing server's parameters (same names; docs/sensing.md): ``c1``, ``c2`` (the
-    frontal pair's gains, (m/s)/m and (rad/s)/m), ``speed``, ``approach_speed``,
-    ``crossing_speed`` (m/s), ``angular_speed`` (rad/s), ``clearance``,
-    ``transfer_height``, ``search``, ``guard_distance``, ``settle_tolerance``,
-    ``end_margin``, ``face_inset``, ``crossing_start``, ``jump_threshold`` (m),
-    ``settle_time``, ``settle_timeout``, ``controller_timeout``, ``goal_timeout`` (s).
-
-    Fixed here, not parameters:
-
-    pair
-        The frontal sensors the compliant motions hold at the standoff.
-    servo_gain
-        Proportional gain of the pose servo (1/s).
-    invalid_time
-        How long a compliant motion tolerates a frontal reading that is not a distance, or
-        off the surface, before it ends (s).
-    off_surface
-        A frontal reading this far from the standoff has left the surface (m).
-    edge_lateral_std
-        Standard deviation of an edge point across the beam (m), from the Monte Carlo of
-        docs/sensing.md.
-    jump_samples
-        Changed readings in a row that make an edge.
-    position_tolerance, angle_tolerance
-        When a pose servo has arrived (m, rad).
-    max_condition
-        Largest Jacobian condition number a planned pose may have.
-    joint_margin
-        Smallest distance a planned pose may keep from a joint limit (rad).
-    max_turn
-        Largest turn a plan may ask of the tool between two poses (rad): a pose servo
-        turns by the shortest way, which is ambiguous near a half turn.
-    """
-
-    mounts: dict
-    ranges: dict
-    fields_of_view: dict
-    tool_in_flange: np.ndarray
-    pair: tuple = ("rf", "lf")
-    c1: float = -8.0
-    c2: float = -100.0
-    speed: float = 0.05
-    angular_speed: float = 0.4
-    approach_speed: float = 0.02
-    crossing_speed: float = 0.004
-    servo_gain: float = 2.0
-    clearance: float = 0.04
-    transfer_height: float = 0.12
-    search: float = 0.03
-    guard_distance: float = 0.025
-    settle_tolerance: float = 0.001
-    settle_time: float = 0.2
-    settle_timeout: float = 8.0
-    invalid_time: float = 0.2
-    edge_lateral_std: float = 0.0005
-    off_surface: float = 0.02
-    jump_threshold: float = 0.005
-    jump_samples: int = 3
-    end_margin: float = 0.02
-    face_inset: float = 0.055
-    crossing_start: float = 0.02
-    controller_timeout: float = 0.5
-    position_tolerance: float = 0.001
-    angle_tolerance: float = 0.003
-    goal_timeout: float = 180.0
-    max_condition: float = 25.0
-    joint_margin: float = np.radians(5.0)
-    max_turn: float = np.radians(150.0)
-
-    @classmethod
-    def from_cell(cls, cell, **values):
-        """Settings for an april_description Cell, with ``values`` overriding defaults."""
-        return cls(
-            mounts={n: sp.matrix_to_location(s.mount) for n, s in cell.sensors.items()},
-            ranges={n: (s.model.min_range, s.model.max_range)
-                    for n, s in cell.sensors.items()},
-            fields_of_view={n: s.model.field_of_view for n, s in cell.sensors.items()},
-            tool_in_flange=cell.gripper.tool_in_flange, **values)
-
-    @property
-    def pair_span(self) -> float:
-        """Distance between the frontal pair's beams (m)."""
-        a, b = (self.mounts[s][:3] for s in self.pair)
-        return float(np.linalg.norm(a - b))
-
-    def frontal_compliance(self, standoff: float) -> Compliance:
-        """The paper's C for the frontal pair (april_control.compliance.frontal_gain)."""
-        return Compliance(tuple(self.pair), law.frontal_gain(self.c1, self.c2),
-                          (float(standoff), float(standoff)))
-
-    def spot(self, sensor: str, distance: float) -> np.ndarray:
-        """Where a sensor's beam is ``distance`` away, in the tool frame (m), shape (3,)."""
-        return sp.oplus(self.mounts[sensor], [distance, 0, 0, 0, 0, 0])[:3]
-
-
-def rotation(x) -> np.ndarray:
-    """The rotation matrix (3, 3) of a location vector."""
-    return sp.angles_to_rotation(np.asarray(x, dtype=float)[3:])
-
-
-def location(r: np.ndarray, p) -> np.ndarray:
-    """The location vector of a frame with axes ``r`` (3, 3) and origin ``p`` (3,)."""
-    return np.concatenate([np.asarray(p, dtype=float), sp.rotation_to_angles(r)])
-
-
-def servo_twist(tool, target, speed: float, angular_speed: float, gain: float,
-                free=ALL_FREE):
-    """The tool-frame twist that takes ``tool`` towards ``target`` (both in world).
-
-    Proportional in the tool frame (``gain``, 1/s), the linear and angular parts each
-    limited in norm to ``speed`` (m/s) and ``angular_speed`` (rad/s). ``free`` (shape (6,),
-    0 or 1) masks the components a compliance controller is holding.
-
-    Returns
-    -------
-    twist : ndarray, shape (6,)
-    distance, angle : float
-        The remaining error over the free components (m, rad).
-    """
-    relative = sp.oplus(sp.ominus(tool), target)
-    error = np.concatenate([relative[:3], sp.rotation_vector(rotation(relative))]) * free
-    twist = gain * error
-    for part, limit in ((slice(0, 3), speed), (slice(3, 6), angular_speed)):
-        norm = float(np.linalg.norm(twist[part]))
-        if norm > limit:
-            twist[part] *= limit / norm
-    return twist, float(np.linalg.norm(error[:3])), float(np.linalg.norm(error[3:]))
-
-
-def turn_angle(a, b) -> float:
-    """The angle (rad) of the rotation between the orientations of two locations."""
-    return float(np.linalg.norm(sp.rotation_vector(rotation(a).T @ rotation(b))))
-
-
-def reachability(settings: Settings, joints, poses, tool=None) -> float:
-    """How well the robot reaches a sequence of tool poses (world) from ``joints``.
-
-    Inverse kinematics from ``joints`` to each pose in turn, each from the previous
-    solution, as the motions would go. Returns the smallest joint-limit margin (rad) over
-    the poses, or -inf if a pose is not reached, or the Jacobian's condition number
-    passes ``max_condition`` (near a singularity the robot slows and stops). With
-    ``tool`` (the reported pose the motions start from), also -inf if a turn from one
-    pose to the next passes ``max_turn``: the servo turns by the shortest way from the
-    reported (noisy) pose, the plan from the joints, and near a half turn the two could
-    turn opposite ways.
-    """
-    q = np.asarray(joints, dtype=float)
-    if tool is not None:
-        path = [tool, *poses]
-        if any(turn_angle(a, b) > settings.max_turn for a, b in zip(path, path[1:], strict=False)):
-            return -np.inf
-    worst = np.inf
-    for pose in poses:
-        q, converged = puma560.inverse_kinematics(sp.location_to_matrix(pose), q,
-                                                  settings.tool_in_flange, iterations=100,
-                                                  tolerance=1e-5)
-        if not converged:
-            return -np.inf
-        if puma560.condition(q, settings.tool_in_flange) > settings.max_condition:
-            return -np.inf
-        worst = min(worst, puma560.limit_margin(q))
-    return float(worst)
-
-
-def most_reachable(settings: Settings, joints, candidates, what: str, tool=None):
-    """The index of the candidate (a sequence of tool poses) best within the joint
-    limits (``reachability``, with ``tool`` the pose the motions start from); raises
-    OUT_OF_REACH if none keeps ``joint_margin``. Without ``joints`` (not known) the first
-    candidate."""
-    if joints is None:
-        return 0
-    margins = [reachability(settings, joints, poses, tool) for poses in candidates]
-    best = int(np.argmax(margins))
-    if margins[best] < settings.joint_margin:
-        raise SensingError(OUT_OF_REACH, f"no tool orientation for the {what} keeps the "
-                           f"joints {np.degrees(settings.joint_margin):g} deg inside their "
-                           f"limits and the Jacobian's condition number under "
-                           f"{settings.max_condition:g}, with turns of at most "
-                           f"{np.degrees(settings.max_turn):g} deg")
-    return best
+from april_sensing.planning import Settings, rotation, servo_twist
 
 
 def describe_reading(value: float) -> str:
+    """A range (m, REP 117) in words."""
     return {np.inf: "+inf (no return)", -np.inf: "-inf (too close)"}.get(value, f"{value}")
 
 

@@ -2,9 +2,9 @@
 
 Run: ``ros2 run april_sensing sensing_server --ros-args -p use_sim_time:=true`` (here:
 ``april run april_sensing sensing_server ...``). The sequences and the estimation are in
-april_sensing.strategies, april_sensing.motions and april_spmodel, and one goal runs in
-april_sensing.runner; this node hands each of the driver's states (one a control period) to
-the goal's runner, and publishes and calls what it says.
+april_sensing.strategies, april_sensing.motions, april_sensing.planning and april_spmodel,
+and one goal runs in april_sensing.runner; this node hands each of the driver's states
+(one a control period) to the goal's runner, and publishes and calls what it says.
 """
 
 import sys
@@ -28,8 +28,8 @@ from april_interfaces.srv import SetCompliance
 from april_ros import messages, waits
 from april_ros import parameters as params
 from april_ros.run_node import run
-from april_sensing import motions as mo
 from april_sensing import observations as ob
+from april_sensing import planning
 from april_sensing.conversions import driver_sample, goal_from_msg
 from april_sensing.runner import ABORTED, CANCELED, SUCCEEDED, GoalRunner
 from april_sensing.strategies import Sequencer
@@ -63,7 +63,7 @@ class SensingServerNode(Node):
             rad/s): the motions' speeds (a goal's speed_limit lowers them).
         clearance, transfer_height, search, guard_distance, end_margin, face_inset,
             crossing_start, jump_threshold, settle_tolerance (double, m), settle_time,
-            settle_timeout, goal_timeout (double, s): see april_sensing.motions.Settings.
+            settle_timeout, goal_timeout (double, s): see april_sensing.planning.Settings.
         controller_timeout (double, s): no compliance status for this long, while a
             motion needs compliance, aborts the goal.
         driver_timeout, service_timeout (double, s, wall clock): no driver state, or no
@@ -107,7 +107,7 @@ class SensingServerNode(Node):
         self.cell = load_cell(p.pop("cell_file") or None)
         self.driver_timeout = p.pop("driver_timeout")
         self.service_timeout = p.pop("service_timeout")
-        self.settings = mo.Settings.from_cell(self.cell, **p)
+        self.settings = planning.Settings.from_cell(self.cell, **p)
         self.active: _Active | None = None
         self.busy = False
         self.feature_count = 0
@@ -133,7 +133,7 @@ class SensingServerNode(Node):
         self.create_timer(0.1, self._watchdog, clock=self.wall_clock)
 
     def _declare_parameters(self) -> dict:
-        d = mo.Settings(mounts={}, ranges={}, fields_of_view={}, tool_in_flange=np.eye(4))
+        d = planning.Settings(mounts={}, ranges={}, fields_of_view={}, tool_in_flange=np.eye(4))
         real = params.double
         specs = {
             "cell_file": ("", params.plain(params.STRING, "Cell file (sensor mounts and "

@@ -31,14 +31,10 @@ import april_spmodel as sp
 from april_sensing.motions import (
     LEAVING,
     Run,
-    Settings,
     cross_edge,
     guarded_approach,
     leave_singularity,
-    location,
-    most_reachable,
     move_to,
-    rotation,
     settle,
     transfer,
     turn_about_tool_z,
@@ -57,6 +53,7 @@ from april_sensing.observations import (
     Observation,
     SensingError,
 )
+from april_sensing.planning import Settings, location, most_reachable, rotation
 
 KINDS = {sp.VERTEX: "vertex", sp.EDGE: "edge", sp.PLANE: "plane"}
 #: A fused observation further than this quantile of chi-square from the previous
