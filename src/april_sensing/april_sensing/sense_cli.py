@@ -30,7 +30,8 @@ from april_ros import messages
 from april_ros.messages import feature_from_msg
 from april_sensing.conversions import goal_msg
 
-KINDS = {"vertex": sp.VERTEX, "edge": sp.EDGE, "plane": sp.PLANE}
+#: The feature kinds by the names the command line takes.
+KIND_BY_NAME = {name: kind for kind, name in sp.KIND_NAMES.items()}
 STATUS = {GoalStatus.STATUS_SUCCEEDED: "SUCCEEDED", GoalStatus.STATUS_ABORTED: "ABORTED",
           GoalStatus.STATUS_CANCELED: "CANCELED"}
 LABELS = ("dpx", "dpy", "dpz", "dpsi", "dtheta", "dphi")
@@ -54,13 +55,13 @@ def hypothesis_frame(origin, normal, direction) -> np.ndarray:
 def make_goal(args) -> SenseFeature.Goal:
     x = hypothesis_frame(args.origin, args.normal, args.direction)
     std = np.array([args.position_std] * 3 + [args.angle_std] * 3)
-    return goal_msg(KINDS[args.kind], x, np.diag(std**2), args.length, args.standoff,
+    return goal_msg(KIND_BY_NAME[args.kind], x, np.diag(std**2), args.length, args.standoff,
                     args.speed, args.timeout)
 
 
 def parse(argv):
     parser = argparse.ArgumentParser(prog="sense", description=__doc__.splitlines()[0])
-    parser.add_argument("kind", choices=tuple(KINDS), help="the feature to sense")
+    parser.add_argument("kind", choices=tuple(KIND_BY_NAME), help="the feature to sense")
     parser.add_argument("origin", nargs=3, type=float, metavar=("X", "Y", "Z"),
                         help="hypothesis origin in world (m)")
     parser.add_argument("--normal", nargs=3, type=float, default=(0.0, 0.0, 1.0),

@@ -55,7 +55,6 @@ from april_sensing.observations import (
 )
 from april_sensing.planning import Settings, location, most_reachable, rotation
 
-KINDS = {sp.VERTEX: "vertex", sp.EDGE: "edge", sp.PLANE: "plane"}
 #: A fused observation further than this quantile of chi-square from the previous
 #: estimate is not the same feature.
 FUSION_GATE = 0.999
@@ -133,7 +132,7 @@ def check_goal(kind, position, quaternion, ros_covariance, length, standoff, spe
     def bad(message):
         return SensingError(BAD_GOAL, message)
 
-    if kind not in KINDS:
+    if kind not in sp.KIND_NAMES:
         raise bad(f"kind {kind}: unknown (VERTEX=0, EDGE=1, PLANE=2)")
     values = {"hypothesis.pose.position": position, "hypothesis.pose.orientation": quaternion,
               "hypothesis.covariance": ros_covariance,
@@ -172,8 +171,8 @@ def check_goal(kind, position, quaternion, ros_covariance, length, standoff, spe
     else:
         need = span + 2 * settings.end_margin
         if length < need:
-            raise bad(f"length {length} m: an {KINDS[kind]} needs the edge length, at least "
-                      f"{need:.3f} m (the frontal pair, {span:.3f} m apart, within "
+            raise bad(f"length {length} m: an {sp.KIND_NAMES[kind]} needs the edge length, at "
+                      f"least {need:.3f} m (the frontal pair, {span:.3f} m apart, within "
                       f"{settings.end_margin:g} m of each end)")
     if rotation(x)[2, 2] < -0.2:
         raise bad("hypothesis: the face normal (frame z) points down; the gripper cannot "
@@ -192,7 +191,7 @@ def check_goal(kind, position, quaternion, ros_covariance, length, standoff, spe
         b = sp.binding_matrix(kind)
         if np.linalg.matrix_rank(b @ p_cov @ b.T) < len(b):
             raise bad("previous.spmodel_covariance: singular in the components the "
-                      f"{KINDS[kind]} binds, so it cannot be fused")
+                      f"{sp.KIND_NAMES[kind]} binds, so it cannot be fused")
         fused = (p_x, p_cov)
     return Goal(kind, x, cov, float(length), float(standoff), float(speed_limit),
                 float(timeout), fused)
@@ -528,7 +527,7 @@ class Sequencer:
         self._check_hypothesis(observed, by_products)
         if goal.previous is None:
             return Outcome(observed, by_products, self.motions,
-                           f"{KINDS[goal.kind]} sensed with {len(self.motions)} motions")
+                           f"{sp.KIND_NAMES[goal.kind]} sensed with {len(self.motions)} motions")
         x_prev, cov_prev = goal.previous
         try:
             fusion = sp.ekf_fuse(goal.kind, x_prev, cov_prev, observed.x, observed.cov)
@@ -542,7 +541,7 @@ class Sequencer:
                                 f"({fusion.dof} dof); the observation is returned unfused")
         fused = Feature(goal.kind, fusion.x, fusion.cov, observed.points)
         return Outcome(fused, by_products, self.motions,
-                       f"{KINDS[goal.kind]} sensed with {len(self.motions)} motions and "
+                       f"{sp.KIND_NAMES[goal.kind]} sensed with {len(self.motions)} motions and "
                        f"fused with the previous estimate (squared Mahalanobis distance "
                        f"{fusion.mahalanobis2:.2f}, {fusion.dof} dof)", observed)
 
@@ -563,7 +562,7 @@ class Sequencer:
         gate = chi2.ppf(FUSION_GATE, len(b))
         if d2 > gate:
             raise FusionError(observed, by_products, self.motions,
-                              f"the {KINDS[kind]} sensed is not the one hypothesized: "
+                              f"the {sp.KIND_NAMES[kind]} sensed is not the one hypothesized: "
                               f"squared Mahalanobis distance {d2:.1f} over the "
                               f"{FUSION_GATE:.1%} gate {gate:.1f} (another surface?); the "
                               "sensed feature is returned", cause=NOT_FOUND)
