@@ -33,7 +33,8 @@ from april_bringup import offline
 from april_description.cell import load_cell
 from april_description.models import load_models
 from april_sensing.planning import Settings
-from april_sensing.strategies import Sequencer, check_goal
+from april_sensing.runner import Sequencer
+from april_sensing.strategies import check_goal
 from april_sim import scene as scenes
 from april_sim.scene import load_scene
 from april_sim.simulation import CellSimulation, SimConfig

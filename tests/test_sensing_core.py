@@ -12,7 +12,7 @@ from april_sensing import motions as mo
 from april_sensing import observations as ob
 from april_sensing import planning as pl
 from april_sensing import strategies as st
-from april_sensing.runner import ABORTED, CANCELED, SUCCEEDED, DriverSample, GoalRunner
+from april_sensing.runner import ABORTED, CANCELED, SUCCEEDED, DriverSample, GoalRunner, Sequencer
 from april_sim.scene import load_scene
 
 CELL = load_cell()
@@ -228,12 +228,12 @@ def test_the_sequencer_stops_for_contact_a_stopped_robot_a_timeout_and_a_silent_
         (observation(6.0), ob.TIMEOUT, "longer than 5 s"),
     ]
     for obs, cause, text in cases:
-        sequencer = st.Sequencer(goal, SETTINGS)
+        sequencer = Sequencer(goal, SETTINGS)
         sequencer.start(observation(0.0, reading=float("inf")))
         with pytest.raises(ob.SensingError) as error:
             sequencer.step(obs)
         assert error.value.cause == cause and text in str(error.value)
-    sequencer = st.Sequencer(goal, SETTINGS)
+    sequencer = Sequencer(goal, SETTINGS)
     sequencer.start(observation(0.0))
     sequencer.step(observation(0.1, compliance_time=0.1))
     # as if the motion now needed compliance, and the controller took it at t = 0
@@ -247,7 +247,7 @@ def test_the_sequencer_stops_for_contact_a_stopped_robot_a_timeout_and_a_silent_
 
 def test_a_pose_out_of_reach_is_refused_before_any_motion():
     far = goal_fields(position=[1.3, 0.0, 0.3])
-    sequencer = st.Sequencer(st.check_goal(**far, settings=SETTINGS), SETTINGS)
+    sequencer = Sequencer(st.check_goal(**far, settings=SETTINGS), SETTINGS)
     start = np.radians([8.91, 35.93, -172.03, 0.0, -43.90, 8.91])
     with pytest.raises(ob.SensingError) as error:
         sequencer.start(observation(0.0, joints=start))
@@ -349,7 +349,7 @@ def test_goal_and_feature_messages_round_trip_through_the_conversions():
 # --- the goal runner ------------------------------------------------------------------------
 
 class ScriptedSequencer:
-    """A stand-in for strategies.Sequencer: answers each observation with the next of its
+    """A stand-in for runner.Sequencer: answers each observation with the next of its
     commands (or raises, or returns, what the script says), and records what it saw."""
 
     def __init__(self, *script):
@@ -440,7 +440,7 @@ def test_a_refused_compliance_ends_the_goal_and_switches_it_off():
 ])
 def test_the_robots_faults_end_the_goal_with_their_cause(state, detail, cause):
     goal = st.check_goal(**goal_fields(), settings=SETTINGS)
-    runner = GoalRunner(st.Sequencer(goal, SETTINGS))
+    runner = GoalRunner(Sequencer(goal, SETTINGS))
     runner.on_sample(sample(10))
     end = runner.on_sample(sample(20, state=state, detail=detail)).ending
     assert end.status == ABORTED and end.cause == cause and detail in end.message

@@ -29,6 +29,7 @@ from april_ros.messages import feature_from_msg
 from april_sensing import conversions
 from april_sensing import planning as pl
 from april_sensing import strategies as st
+from april_sensing.runner import Sequencer
 from april_sim import scene as scenes
 from april_sim.scene import load_scene
 from april_spmodel._testing import assert_within_3_sigma
@@ -295,7 +296,7 @@ def test_the_node_sends_the_commands_the_offline_loop_sends_for_the_same_samples
     recorded = []
     sim = make_sim(seed=3)
     try:
-        run = offline.run_goal(sim, st.Sequencer(conversions.goal_from_msg(goal, settings),
+        run = offline.run_goal(sim, Sequencer(conversions.goal_from_msg(goal, settings),
                                                  settings),
                                on_step=lambda _step, sample, twist: recorded.append(
                                    (sample, twist)))

@@ -17,6 +17,7 @@ from april_sensing import motions as mo
 from april_sensing import observations as ob
 from april_sensing import planning as pl
 from april_sensing import strategies as st
+from april_sensing.runner import Sequencer
 from april_sim import scene as scenes
 from april_sim.scene import load_scene
 from april_sim.simulation import CONTACT
@@ -41,7 +42,7 @@ def goal_for(kind, hypothesis, length=0.0, standoff=0.05, previous=None, **field
 def sense(goal, seed=1, sim=None, **settings):
     sim = sim or make_sim(seed=seed)
     try:
-        return offline.run_goal(sim, st.Sequencer(goal, pl.Settings.from_cell(CELL,
+        return offline.run_goal(sim, Sequencer(goal, pl.Settings.from_cell(CELL,
                                                                              **settings)))
     finally:
         sim.close()
@@ -190,7 +191,7 @@ def test_a_goal_that_starts_near_a_wrist_singularity_first_moves_out_of_it(tmp_p
     truth = scenes.true_face(SCENE, LIBRARY, "box_1", "face_1")
     goal = goal_for(sp.PLANE, scenes.perturbed(truth, OFF_POSITION, OFF_ANGLE))
     try:
-        run = offline.run_goal(sim, st.Sequencer(goal, SETTINGS), on_step=lambda step, s, t:
+        run = offline.run_goal(sim, Sequencer(goal, SETTINGS), on_step=lambda step, s, t:
                                seen.append(puma560.condition(sim.q, SETTINGS.tool_in_flange)))
     finally:
         sim.close()

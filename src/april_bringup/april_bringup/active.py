@@ -33,7 +33,7 @@ from april_recognition.sensed import from_sensing
 from april_sensing.conversions import goal_from_msg, goal_msg
 from april_sensing.observations import SensingError
 from april_sensing.planning import Settings
-from april_sensing.strategies import Sequencer
+from april_sensing.runner import Sequencer
 from april_sim import scene as scenes
 from april_sim.simulation import CellSimulation, SimConfig
 

@@ -22,8 +22,8 @@ import numpy as np
 
 from april_control import compliance as law
 from april_sensing.observations import TIMEOUT, Reading, SensingError
-from april_sensing.runner import SUCCEEDED, DriverSample, GoalRunner
-from april_sensing.strategies import Outcome, Sequencer
+from april_sensing.runner import SUCCEEDED, DriverSample, GoalRunner, Sequencer
+from april_sensing.strategies import Outcome
 
 #: The correction limits of the compliance controller node's defaults.
 LIMITS = law.Limits(0.05, 0.5)

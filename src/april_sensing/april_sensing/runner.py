@@ -1,12 +1,23 @@
-"""One sensing goal, sample by sample: the loop the node and the offline harness share.
+"""One sensing goal, sample by sample: the loop the node and the offline harness share, in
+its two halves.
 
-Pure Python (no rclpy, no pybullet). What the driver said at one stamp goes in (a
-``DriverSample``: the tool pose as it reports it, with its ROS covariance, the readings,
-the robot's state, the joints); what to do comes out (a ``Step``: the nominal twist for
-that stamp, a SetCompliance request when the compliance a motion needs changes, and at
-the end how the goal ended). The ROS node (april_sensing.sensing_node) and the ROS-free
-loop (april_bringup.offline) both drive a ``GoalRunner``, so what a Monte Carlo measures
-offline is what the node does.
+Pure Python (no rclpy, no pybullet).
+
+``Sequencer``
+    Runs the goal's strategy (april_sensing.strategies.strategy) over observations: an
+    ``Observation`` in, the next ``Command`` out, until the feature is sensed. It checks
+    every observation for a contact, a stopped robot, the goal's timeout and a silent
+    compliance controller, gates the sensed feature against the hypothesis, fuses it with
+    a previous estimate by the EKF, and makes the ``Outcome``; a gate that fails raises a
+    ``FusionError``, which keeps the feature.
+``GoalRunner``
+    Drives a Sequencer over what the driver said at one stamp (a ``DriverSample``: the
+    tool pose as it reports it, with its ROS covariance, the readings, the robot's state,
+    the joints); what to do comes out (a ``Step``: the nominal twist for that stamp, a
+    SetCompliance request when the compliance a motion needs changes, and at the end how
+    the goal ended). The ROS node (april_sensing.sensing_node) and the ROS-free loop
+    (april_bringup.offline) both drive a ``GoalRunner``, so what a Monte Carlo measures
+    offline is what the node does.
 
 The compliance handshake
     A command whose compliance differs from the one in force is not sent: its step asks
@@ -34,23 +45,168 @@ world X, Y, Z; m^2, m rad, rad^2); twists in the tool frame (m/s, rad/s); times 
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.stats import chi2
 
 import april_spmodel as sp
 from april_description import robot_states
+from april_sensing.motions import LEAVING, Run
 from april_sensing.observations import (
+    CONTACT,
     CONTROLLER_SILENT,
     ESTIMATE_FAILED,
+    INCONSISTENT,
+    NOT_FOUND,
     ROBOT_STOPPED,
     STOP,
+    TIMEOUT,
     Command,
     Compliance,
     Observation,
     SensingError,
     same_compliance,
 )
-from april_sensing.strategies import Outcome, Sequencer
+from april_sensing.planning import Settings
+from april_sensing.strategies import Feature, Goal, Outcome, strategy
 
+#: How a goal ends (the words of april_ros.actions' statuses).
 SUCCEEDED, ABORTED, CANCELED = "succeeded", "aborted", "canceled"
+#: A sensed feature further than this quantile of chi-square from the hypothesis, or from
+#: the previous estimate it is to be fused with, is not the same feature.
+FUSION_GATE = 0.999
+
+
+# -- the sequencer: one goal's strategy, an observation in, a command out ------------------
+
+class Sequencer:
+    """One goal, sample by sample.
+
+    ``start(obs)`` gives the first command; each ``step(obs)`` the next, until it returns
+    an ``Outcome``. It raises ``SensingError`` for a contact, a robot that stopped, a goal
+    past its timeout, a silent compliance controller, and whatever the motions find.
+
+    Parameters
+    ----------
+    goal : Goal
+    settings : Settings
+    """
+
+    def __init__(self, goal: Goal, settings: Settings):
+        self.goal, self.settings = goal, settings
+        self.run = None
+        self.generator = None
+        self.command: Command | None = None
+        self.start_time = None
+        self.compliance_since = None
+
+    @property
+    def timeout(self) -> float:
+        return self.goal.timeout or self.settings.goal_timeout
+
+    @property
+    def motions(self) -> tuple:
+        return tuple(self.run.motions) if self.run else ()
+
+    def start(self, obs: Observation) -> Command:
+        self.start_time = obs.time
+        self.run = Run(self.settings, obs, self.goal.speed_limit)
+        self.generator = strategy(self.run, self.goal)
+        self._check(obs, starting=True)
+        self.command = next(self.generator)
+        return self.command
+
+    def step(self, obs: Observation):
+        """The next command, or the ``Outcome`` when the feature is sensed."""
+        self._check(obs)
+        try:
+            self.command = self.generator.send(obs)
+        except StopIteration as done:
+            return self._finish(done.value)
+        return self.command
+
+    def compliance_applied(self, obs: Observation) -> None:
+        """Tell the sequencer the controller took the current command's compliance."""
+        self.compliance_since = obs.time
+
+    def _check(self, obs: Observation, starting: bool = False) -> None:
+        if obs.contact:
+            raise SensingError(CONTACT, obs.robot_fault or "the robot touched something")
+        # A robot an earlier goal left stopped at a singularity reports it until the
+        # motion out of it (leave_singularity) moves it: not this goal's fault.
+        leaving = self.run.motions[-1:] == [LEAVING] if self.run else False
+        if obs.robot_fault and not starting and not leaving:
+            raise SensingError(ROBOT_STOPPED, obs.robot_fault)
+        elapsed = obs.time - self.start_time
+        if elapsed > self.timeout:
+            raise SensingError(TIMEOUT, f"the goal took longer than {self.timeout:g} s")
+        command = self.command
+        if command is not None and command.compliance is not None:
+            since = self.compliance_since if self.compliance_since is not None else obs.time
+            last = obs.compliance_time
+            limit = self.settings.controller_timeout
+            if obs.time - since > limit and (last is None or obs.time - last > limit):
+                age = "none came" if last is None else f"the last is {obs.time - last:.2f} s old"
+                raise SensingError(CONTROLLER_SILENT, "no compliance status for "
+                                   f"{limit:g} s while the motion needs compliance ({age})")
+
+    def _finish(self, observed: Feature) -> Outcome:
+        by_products = tuple(f for f in self.run.features if f is not observed)
+        goal = self.goal
+        self._check_hypothesis(observed, by_products)
+        if goal.previous is None:
+            return Outcome(observed, by_products, self.motions,
+                           f"{sp.KIND_NAMES[goal.kind]} sensed with {len(self.motions)} motions")
+        x_prev, cov_prev = goal.previous
+        try:
+            fusion = sp.ekf_fuse(goal.kind, x_prev, cov_prev, observed.x, observed.cov)
+        except ValueError as error:
+            raise FusionError(observed, by_products, self.motions, str(error)) from None
+        gate = chi2.ppf(FUSION_GATE, fusion.dof)
+        if fusion.mahalanobis2 > gate:
+            raise FusionError(observed, by_products, self.motions,
+                              f"squared Mahalanobis distance {fusion.mahalanobis2:.1f} "
+                              f"over the {FUSION_GATE:.1%} gate {gate:.1f} "
+                              f"({fusion.dof} dof); the observation is returned unfused")
+        fused = Feature(goal.kind, fusion.x, fusion.cov, observed.points)
+        return Outcome(fused, by_products, self.motions,
+                       f"{sp.KIND_NAMES[goal.kind]} sensed with {len(self.motions)} motions and "
+                       f"fused with the previous estimate (squared Mahalanobis distance "
+                       f"{fusion.mahalanobis2:.2f}, {fusion.dof} dof)", observed)
+
+    def _check_hypothesis(self, observed: Feature, by_products) -> None:
+        """NOT_FOUND when the sensed feature is not the hypothesized one: its bound
+        components farther from the hypothesis than the gate allows, given both
+        covariances (skipped when the goal gave no covariance for them)."""
+        goal, kind = self.goal, self.goal.kind
+        b = sp.binding_matrix(kind)
+        relative = sp.oplus(sp.ominus(goal.hypothesis), observed.x)
+        j = sp.differential_jacobian(relative)
+        hyp_cov = b @ j @ goal.hypothesis_cov @ j.T @ b.T
+        if np.linalg.matrix_rank(hyp_cov, tol=1e-15) < len(b):
+            return
+        error = sp.bound_error(kind, observed.x, goal.hypothesis)
+        d2 = float(error @ np.linalg.solve(hyp_cov + b @ observed.cov @ b.T, error))
+        gate = chi2.ppf(FUSION_GATE, len(b))
+        if d2 > gate:
+            raise FusionError(observed, by_products, self.motions,
+                              f"the {sp.KIND_NAMES[kind]} sensed is not the one hypothesized: "
+                              f"squared Mahalanobis distance {d2:.1f} over the "
+                              f"{FUSION_GATE:.1%} gate {gate:.1f} (another surface?); the "
+                              "sensed feature is returned", cause=NOT_FOUND)
+
+
+class FusionError(SensingError):
+    """A sensed feature that fails a gate: against the hypothesis (cause NOT_FOUND: it is
+    not the feature hypothesized) or against the previous estimate (cause INCONSISTENT:
+    they are not the same feature). The feature is kept, unfused, in ``outcome``."""
+
+    def __init__(self, observed: Feature, by_products, motions, message: str,
+                 cause: str = INCONSISTENT):
+        super().__init__(cause, message)
+        self.outcome = Outcome(observed, tuple(by_products), tuple(motions),
+                               f"{cause}: {message}", observed)
+
+
+# -- the runner: a driver sample in, a step out --------------------------------------------
 
 
 @dataclass(frozen=True)
@@ -69,7 +225,7 @@ class DriverSample:
     pose_covariance : array_like, shape (36,) or (6, 6)
         Its ROS covariance, world axes (geometry_msgs/PoseWithCovariance).
     ranges : dict
-        ``sensor name -> motions.Reading`` (m, REP 117; variance m^2).
+        ``sensor name -> observations.Reading`` (m, REP 117; variance m^2).
     robot_state : int
         april_description.robot_states (RobotStatus.state).
     robot_detail : str
@@ -130,7 +286,7 @@ class Ending:
     status : str
         SUCCEEDED, ABORTED or CANCELED.
     cause : str
-        Why an abort ended it (one of april_sensing.motions' causes), ``"canceled"``, or
+        Why an abort ended it (one of april_sensing.observations' causes), ``"canceled"``, or
         ``""`` for a success.
     detail : str
         What happened, in words.
@@ -165,7 +321,7 @@ class Step:
         The nominal twist (tool frame; m/s, rad/s); None: nothing to send yet.
     request : Request or None
         A SetCompliance call to make now.
-    command : motions.Command or None
+    command : observations.Command or None
         The command the twist comes from (phase and motion, for feedback).
     ending : Ending or None
         The goal ended: stop the robot (a zero nominal twist, the compliance off if
@@ -184,7 +340,7 @@ class GoalRunner:
 
     Parameters
     ----------
-    sequencer : strategies.Sequencer
+    sequencer : Sequencer
         Not started.
     """
 

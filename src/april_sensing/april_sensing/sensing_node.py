@@ -31,8 +31,7 @@ from april_ros.run_node import run
 from april_sensing import observations as ob
 from april_sensing import planning
 from april_sensing.conversions import driver_sample, goal_from_msg
-from april_sensing.runner import ABORTED, CANCELED, SUCCEEDED, GoalRunner
-from april_sensing.strategies import Sequencer
+from april_sensing.runner import ABORTED, CANCELED, SUCCEEDED, GoalRunner, Sequencer
 
 #: Feedback is published every this many samples.
 FEEDBACK_EVERY = 10

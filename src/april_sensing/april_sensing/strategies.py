@@ -1,7 +1,11 @@
 """The data-driven sensing strategies of Fig. 3 and 4, and the goal they run for.
 
-Pure Python (no rclpy, no pybullet): ``Sequencer`` runs one goal, sample by sample, over
-the motions of april_sensing.motions, and computes the feature with april_spmodel.
+Pure Python (no rclpy, no pybullet). ``check_goal`` makes a ``Goal`` of a SenseFeature
+goal's fields, or refuses it naming the field. ``strategy`` is the goal's motions
+(april_sensing.motions) and estimate (april_spmodel) as one generator (``sense_plane``,
+``sense_edge`` or ``sense_vertex``): it yields a command per sample, is sent the next
+observation, and returns the ``Feature`` sensed. april_sensing.runner's ``Sequencer`` runs
+it and makes the goal's ``Outcome``.
 
 Hypothesis frames (world, m and rad), as the goal gives them:
 
@@ -25,11 +29,9 @@ axes.
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.stats import chi2
 
 import april_spmodel as sp
 from april_sensing.motions import (
-    LEAVING,
     Run,
     cross_edge,
     guarded_approach,
@@ -39,25 +41,9 @@ from april_sensing.motions import (
     transfer,
     turn_about_tool_z,
 )
-from april_sensing.observations import (
-    BAD_GOAL,
-    COMPLIANT_FREE,
-    CONTACT,
-    CONTROLLER_SILENT,
-    INCONSISTENT,
-    NOT_FOUND,
-    OUT_OF_RANGE,
-    ROBOT_STOPPED,
-    TIMEOUT,
-    Command,
-    Observation,
-    SensingError,
-)
+from april_sensing.observations import BAD_GOAL, COMPLIANT_FREE, OUT_OF_RANGE, SensingError
 from april_sensing.planning import Settings, location, most_reachable, rotation
 
-#: A fused observation further than this quantile of chi-square from the previous
-#: estimate is not the same feature.
-FUSION_GATE = 0.999
 #: The region a plane is sensed in when the goal leaves ``length`` at 0 (m).
 DEFAULT_PLANE_REGION = 0.10
 
@@ -433,9 +419,9 @@ def sense_vertex(run: Run, goal: Goal):
 
 
 def strategy(run: Run, goal: Goal):
-    """The whole goal's motions and estimate: the feature as sensed (the Sequencer fuses it
-    with a previous estimate, if the goal gave one). A robot an earlier goal left at a
-    singularity is first moved out of it."""
+    """The whole goal's motions and estimate: the feature as sensed (the runner's
+    Sequencer fuses it with a previous estimate, if the goal gave one). A robot an earlier
+    goal left at a singularity is first moved out of it."""
     yield from leave_singularity(run, "start")
     if goal.kind == sp.PLANE:
         feature = yield from sense_plane(run, goal, goal.hypothesis)
@@ -444,137 +430,3 @@ def strategy(run: Run, goal: Goal):
     else:
         feature = yield from sense_vertex(run, goal)
     return feature
-
-
-# --------------------------------------------------------------------------------------------
-# Running a goal
-# --------------------------------------------------------------------------------------------
-
-class Sequencer:
-    """One goal, sample by sample.
-
-    ``start(obs)`` gives the first command; each ``step(obs)`` the next, until it returns
-    an ``Outcome``. It raises ``SensingError`` for a contact, a robot that stopped, a goal
-    past its timeout, a silent compliance controller, and whatever the motions find.
-
-    Parameters
-    ----------
-    goal : Goal
-    settings : Settings
-    """
-
-    def __init__(self, goal: Goal, settings: Settings):
-        self.goal, self.settings = goal, settings
-        self.run = None
-        self.generator = None
-        self.command: Command | None = None
-        self.start_time = None
-        self.compliance_since = None
-
-    @property
-    def timeout(self) -> float:
-        return self.goal.timeout or self.settings.goal_timeout
-
-    @property
-    def motions(self) -> tuple:
-        return tuple(self.run.motions) if self.run else ()
-
-    def start(self, obs: Observation) -> Command:
-        self.start_time = obs.time
-        self.run = Run(self.settings, obs, self.goal.speed_limit)
-        self.generator = strategy(self.run, self.goal)
-        self._check(obs, starting=True)
-        self.command = next(self.generator)
-        return self.command
-
-    def step(self, obs: Observation):
-        """The next command, or the ``Outcome`` when the feature is sensed."""
-        self._check(obs)
-        try:
-            self.command = self.generator.send(obs)
-        except StopIteration as done:
-            return self._finish(done.value)
-        return self.command
-
-    def compliance_applied(self, obs: Observation) -> None:
-        """Tell the sequencer the controller took the current command's compliance."""
-        self.compliance_since = obs.time
-
-    def _check(self, obs: Observation, starting: bool = False) -> None:
-        if obs.contact:
-            raise SensingError(CONTACT, obs.robot_fault or "the robot touched something")
-        # A robot an earlier goal left stopped at a singularity reports it until the
-        # motion out of it (leave_singularity) moves it: not this goal's fault.
-        leaving = self.run.motions[-1:] == [LEAVING] if self.run else False
-        if obs.robot_fault and not starting and not leaving:
-            raise SensingError(ROBOT_STOPPED, obs.robot_fault)
-        elapsed = obs.time - self.start_time
-        if elapsed > self.timeout:
-            raise SensingError(TIMEOUT, f"the goal took longer than {self.timeout:g} s")
-        command = self.command
-        if command is not None and command.compliance is not None:
-            since = self.compliance_since if self.compliance_since is not None else obs.time
-            last = obs.compliance_time
-            limit = self.settings.controller_timeout
-            if obs.time - since > limit and (last is None or obs.time - last > limit):
-                age = "none came" if last is None else f"the last is {obs.time - last:.2f} s old"
-                raise SensingError(CONTROLLER_SILENT, "no compliance status for "
-                                   f"{limit:g} s while the motion needs compliance ({age})")
-
-    def _finish(self, observed: Feature) -> Outcome:
-        by_products = tuple(f for f in self.run.features if f is not observed)
-        goal = self.goal
-        self._check_hypothesis(observed, by_products)
-        if goal.previous is None:
-            return Outcome(observed, by_products, self.motions,
-                           f"{sp.KIND_NAMES[goal.kind]} sensed with {len(self.motions)} motions")
-        x_prev, cov_prev = goal.previous
-        try:
-            fusion = sp.ekf_fuse(goal.kind, x_prev, cov_prev, observed.x, observed.cov)
-        except ValueError as error:
-            raise FusionError(observed, by_products, self.motions, str(error)) from None
-        gate = chi2.ppf(FUSION_GATE, fusion.dof)
-        if fusion.mahalanobis2 > gate:
-            raise FusionError(observed, by_products, self.motions,
-                                f"squared Mahalanobis distance {fusion.mahalanobis2:.1f} "
-                                f"over the {FUSION_GATE:.1%} gate {gate:.1f} "
-                                f"({fusion.dof} dof); the observation is returned unfused")
-        fused = Feature(goal.kind, fusion.x, fusion.cov, observed.points)
-        return Outcome(fused, by_products, self.motions,
-                       f"{sp.KIND_NAMES[goal.kind]} sensed with {len(self.motions)} motions and "
-                       f"fused with the previous estimate (squared Mahalanobis distance "
-                       f"{fusion.mahalanobis2:.2f}, {fusion.dof} dof)", observed)
-
-
-    def _check_hypothesis(self, observed: Feature, by_products) -> None:
-        """NOT_FOUND when the sensed feature is not the hypothesized one: its bound
-        components farther from the hypothesis than the gate allows, given both
-        covariances (skipped when the goal gave no covariance for them)."""
-        goal, kind = self.goal, self.goal.kind
-        b = sp.binding_matrix(kind)
-        relative = sp.oplus(sp.ominus(goal.hypothesis), observed.x)
-        j = sp.differential_jacobian(relative)
-        hyp_cov = b @ j @ goal.hypothesis_cov @ j.T @ b.T
-        if np.linalg.matrix_rank(hyp_cov, tol=1e-15) < len(b):
-            return
-        error = sp.bound_error(kind, observed.x, goal.hypothesis)
-        d2 = float(error @ np.linalg.solve(hyp_cov + b @ observed.cov @ b.T, error))
-        gate = chi2.ppf(FUSION_GATE, len(b))
-        if d2 > gate:
-            raise FusionError(observed, by_products, self.motions,
-                              f"the {sp.KIND_NAMES[kind]} sensed is not the one hypothesized: "
-                              f"squared Mahalanobis distance {d2:.1f} over the "
-                              f"{FUSION_GATE:.1%} gate {gate:.1f} (another surface?); the "
-                              "sensed feature is returned", cause=NOT_FOUND)
-
-
-class FusionError(SensingError):
-    """A sensed feature that fails a gate: against the hypothesis (cause NOT_FOUND: it is
-    not the feature hypothesized) or against the previous estimate (cause INCONSISTENT:
-    they are not the same feature). The feature is kept, unfused, in ``outcome``."""
-
-    def __init__(self, observed: Feature, by_products, motions, message: str,
-                 cause: str = INCONSISTENT):
-        super().__init__(cause, message)
-        self.outcome = Outcome(observed, tuple(by_products), tuple(motions),
-                               f"{cause}: {message}", observed)
