@@ -1,6 +1,9 @@
 """The sensing core without a simulator: goals, motions on synthetic observations, the
 sequencer's checks, the error measures and the inverse kinematics it plans with."""
 
+import inspect
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -8,6 +11,7 @@ import april_spmodel as sp
 from april_description import puma560, robot_states
 from april_description.cell import load_cell
 from april_description.models import load_models
+from april_description.parameters import defaults, describe, markdown
 from april_sensing import motions as mo
 from april_sensing import observations as ob
 from april_sensing import planning as pl
@@ -21,6 +25,7 @@ TOOL_COV = np.diag([1e-6] * 3 + [4e-6] * 3)
 DOWN = np.array([0.6, 0.0, 0.31, 0.0, np.pi / 2, 0.0])   # a pose (only its numbers matter)
 #: The default scene's start: a goal planned from there reaches the box.
 START_JOINTS = load_scene(load_models()).initial_joints
+DOCS = Path(__file__).resolve().parents[1] / "docs"
 
 
 def observation(time, tool=DOWN, reading=0.05, variance=1e-6, **kwargs):
@@ -77,6 +82,28 @@ def test_a_previous_estimate_must_be_of_the_same_kind_and_fusable():
         st.check_goal(**fields, settings=SETTINGS, previous=singular)
     fine = (sp.PLANE, fields["position"], fields["quaternion"], np.eye(6).ravel() * 1e-6)
     assert st.check_goal(**fields, settings=SETTINGS, previous=fine).previous is not None
+
+
+def test_the_settings_defaults_are_the_parameter_tables():
+    settings = pl.Settings.from_cell(CELL)
+    assert {name: getattr(settings, name) for name in pl.PARAMETERS} == defaults(pl.PARAMETERS)
+    changed = pl.Settings.from_cell(CELL, c1=-5.0, goal_timeout=30.0)
+    assert (changed.c1, changed.goal_timeout, changed.c2) == (-5.0, 30.0, settings.c2)
+
+
+def test_the_docs_and_the_servers_docstring_list_the_parameters_from_their_tables():
+    """docs/sensing.md's parameter table is the tables rendered, row for row, and the
+    node's docstring lists each parameter as ``describe`` renders it."""
+    from april_sensing.sensing_node import NODE_PARAMETERS, SERVER_PARAMETERS, SensingServerNode
+    assert SERVER_PARAMETERS == {**NODE_PARAMETERS, **pl.PARAMETERS}
+    section = (DOCS / "sensing.md").read_text().split("\n## Parameters\n", 1)[1]
+    section = section.split("\n## ", 1)[0]
+    table = "\n".join(line for line in section.splitlines() if line.startswith("|"))
+    assert table == markdown(SERVER_PARAMETERS)
+    doc = inspect.getdoc(SensingServerNode)
+    assert all(line in doc for line in describe(SERVER_PARAMETERS, indent="").splitlines())
+    assert ("crossing_speed (double, 0.0001 to 0.05; default 0.004): Speed of the guarded "
+            "motion across an edge, m/s") in doc
 
 
 def test_servo_twist_points_at_the_target_and_respects_the_speed_limits():

@@ -30,6 +30,7 @@ from april_sensing import conversions
 from april_sensing import planning as pl
 from april_sensing import strategies as st
 from april_sensing.runner import Sequencer
+from april_sensing.sensing_node import SERVER_PARAMETERS
 from april_sim import scene as scenes
 from april_sim.scene import load_scene
 from april_spmodel._testing import assert_within_3_sigma
@@ -239,12 +240,18 @@ def test_a_goal_sent_before_the_controller_and_the_driver_are_up_waits_for_them(
 
 
 def test_docs_describe_every_parameter_of_the_server(ros):
+    """The server declares its two tables, each parameter read-only with the table's
+    description and range (what ``ros2 param describe`` shows), and the docs name each."""
     node = sensing_server(ros)
     docs = (Path(__file__).resolve().parents[1] / "docs" / "sensing.md").read_text()
     declared = set(node._parameters) - {"use_sim_time", "start_type_description_service"}
-    assert declared and not [p for p in declared if f"`{p}`" not in docs]
+    assert declared == set(SERVER_PARAMETERS)
+    assert not [p for p in declared if f"`{p}`" not in docs]
+    for name, parameter in SERVER_PARAMETERS.items():
+        described = node.describe_parameter(name)
+        assert described.read_only and described.description == parameter.description
     described = node.describe_parameter("crossing_speed")
-    assert described.read_only and "across an edge" in described.description
+    assert "across an edge" in described.description
     assert described.floating_point_range[0].to_value == 0.05
 
 

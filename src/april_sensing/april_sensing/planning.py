@@ -2,9 +2,11 @@
 and the tool poses the robot reaches (pure: no rclpy, no pybullet).
 
 ``Settings`` is how the motions are made: from the cell file (sensor mounts, ranges and
-fields of view, the gripper on the flange) and from the sensing server's parameters.
-``servo_twist`` is the pose servo every motion of april_sensing.motions steps with;
-``reachability`` and ``most_reachable`` choose among candidate tool orientations by
+fields of view, the gripper on the flange) and from the sensing server's parameters,
+whose one table, ``PARAMETERS``, gives each one's default, range and meaning: ``Settings``
+takes its defaults from it, the server declares it, its docstring and docs/sensing.md
+list it. ``servo_twist`` is the pose servo every motion of april_sensing.motions steps
+with; ``reachability`` and ``most_reachable`` choose among candidate tool orientations by
 inverse kinematics from the current joints, before anything moves.
 
 Frames and units: poses are location vectors ``(px, py, pz, psi, theta, phi)`` of the tool
@@ -19,7 +21,53 @@ import numpy as np
 import april_spmodel as sp
 from april_control import compliance as law
 from april_description import puma560
+from april_description.parameters import Parameter
 from april_sensing.observations import ALL_FREE, OUT_OF_REACH, Compliance, SensingError
+
+#: The sensing server's parameters that configure ``Settings`` (same names): the default,
+#: range and meaning of each. The server (april_sensing.sensing_node) declares them
+#: read-only with these descriptors, beside its own NODE_PARAMETERS.
+PARAMETERS = {
+    "c1": Parameter(-8.0, "Frontal pair gain on vz, (m/s)/m (negative is stable in this "
+                          "cell, down to about -20: docs/control.md)", -100.0, 100.0),
+    "c2": Parameter(-100.0, "Frontal pair gain on wx, (rad/s)/m (negative is stable in "
+                            "this cell, down to about -550: docs/control.md)", -2000.0,
+                    2000.0),
+    "speed": Parameter(0.05, "Largest tool speed of the motions, m/s (a goal's speed_limit "
+                             "lowers all linear speeds)", 1e-3, 0.25),
+    "angular_speed": Parameter(0.4, "Largest tool turn rate, rad/s", 1e-3, 2.0),
+    "approach_speed": Parameter(0.02, "Speed of the guarded approach, m/s", 1e-3, 0.1),
+    "crossing_speed": Parameter(0.004, "Speed of the guarded motion across an edge, m/s",
+                                1e-4, 0.05),
+    "clearance": Parameter(0.04, "The guarded approach starts this far from the face beyond "
+                                 "standoff and search, m", 0.0, 0.3),
+    "transfer_height": Parameter(0.12, "Transfers pass this high over the feature, m", 0.0,
+                                 0.5),
+    "search": Parameter(0.03, "How far past the hypothesis to look, at least (or three of "
+                              "its standard deviations), m", 0.0, 0.3),
+    "guard_distance": Parameter(0.025, "A sensor reading nearer stops the motion, m", 0.0,
+                                0.3),
+    "settle_tolerance": Parameter(0.001, "Mean standoff error that counts as settled, m",
+                                  1e-5, 0.05),
+    "settle_time": Parameter(0.2, "Settled for this long before storing a frame; its "
+                                  "readings are averaged, s", 0.01, 5.0),
+    "settle_timeout": Parameter(8.0, "Longest wait to settle, s", 0.1, 60.0),
+    "end_margin": Parameter(0.02, "Edge points at least this far from the hypothesized "
+                                  "ends, m", 0.0, 0.2),
+    "face_inset": Parameter(0.055, "An edge's face is sensed this far in from the edge, m",
+                            0.0, 0.3),
+    "crossing_start": Parameter(0.02, "Guarded crossings start this far in from the "
+                                      "hypothesized edge, m", 0.0, 0.2),
+    "jump_threshold": Parameter(0.005, "Smallest change of distance that marks an edge, m",
+                                1e-4, 0.1),
+    "controller_timeout": Parameter(0.5, "No compliance status for this long, while a "
+                                         "motion needs compliance, aborts the goal, s of "
+                                         "sim time", 0.01, 10.0),
+    "goal_timeout": Parameter(180.0, "Longest a goal may take unless it gives its own "
+                                     "timeout, s of sim time (and of wall time waiting for "
+                                     "the controller and the driver before it starts)", 1.0,
+                              3600.0),
+}
 
 
 @dataclass(frozen=True)
@@ -30,12 +78,8 @@ class Settings:
     ``ranges`` (sensor -> (min, max), m), ``fields_of_view`` (sensor -> rad) and
     ``tool_in_flange`` ((4, 4), m).
 
-    The sensing server's parameters (same names; docs/sensing.md): ``c1``, ``c2`` (the
-    frontal pair's gains, (m/s)/m and (rad/s)/m), ``speed``, ``approach_speed``,
-    ``crossing_speed`` (m/s), ``angular_speed`` (rad/s), ``clearance``,
-    ``transfer_height``, ``search``, ``guard_distance``, ``settle_tolerance``,
-    ``end_margin``, ``face_inset``, ``crossing_start``, ``jump_threshold`` (m),
-    ``settle_time``, ``settle_timeout``, ``controller_timeout``, ``goal_timeout`` (s).
+    The sensing server's parameters: the fields named in ``PARAMETERS``, their defaults
+    from it (its descriptions give each one's meaning and unit).
 
     Fixed here, not parameters:
 
@@ -69,32 +113,32 @@ class Settings:
     fields_of_view: dict
     tool_in_flange: np.ndarray
     pair: tuple = ("rf", "lf")
-    c1: float = -8.0
-    c2: float = -100.0
-    speed: float = 0.05
-    angular_speed: float = 0.4
-    approach_speed: float = 0.02
-    crossing_speed: float = 0.004
+    c1: float = PARAMETERS["c1"].default
+    c2: float = PARAMETERS["c2"].default
+    speed: float = PARAMETERS["speed"].default
+    angular_speed: float = PARAMETERS["angular_speed"].default
+    approach_speed: float = PARAMETERS["approach_speed"].default
+    crossing_speed: float = PARAMETERS["crossing_speed"].default
     servo_gain: float = 2.0
-    clearance: float = 0.04
-    transfer_height: float = 0.12
-    search: float = 0.03
-    guard_distance: float = 0.025
-    settle_tolerance: float = 0.001
-    settle_time: float = 0.2
-    settle_timeout: float = 8.0
+    clearance: float = PARAMETERS["clearance"].default
+    transfer_height: float = PARAMETERS["transfer_height"].default
+    search: float = PARAMETERS["search"].default
+    guard_distance: float = PARAMETERS["guard_distance"].default
+    settle_tolerance: float = PARAMETERS["settle_tolerance"].default
+    settle_time: float = PARAMETERS["settle_time"].default
+    settle_timeout: float = PARAMETERS["settle_timeout"].default
     invalid_time: float = 0.2
     edge_lateral_std: float = 0.0005
     off_surface: float = 0.02
-    jump_threshold: float = 0.005
+    jump_threshold: float = PARAMETERS["jump_threshold"].default
     jump_samples: int = 3
-    end_margin: float = 0.02
-    face_inset: float = 0.055
-    crossing_start: float = 0.02
-    controller_timeout: float = 0.5
+    end_margin: float = PARAMETERS["end_margin"].default
+    face_inset: float = PARAMETERS["face_inset"].default
+    crossing_start: float = PARAMETERS["crossing_start"].default
+    controller_timeout: float = PARAMETERS["controller_timeout"].default
     position_tolerance: float = 0.001
     angle_tolerance: float = 0.003
-    goal_timeout: float = 180.0
+    goal_timeout: float = PARAMETERS["goal_timeout"].default
     max_condition: float = 25.0
     joint_margin: float = np.radians(5.0)
     max_turn: float = np.radians(150.0)

@@ -22,17 +22,30 @@ from std_msgs.msg import Header
 
 from april_description import names
 from april_description.cell import load_cell
+from april_description.parameters import Parameter, describe
 from april_interfaces.action import SenseFeature
 from april_interfaces.msg import ComplianceStatus, DriverState, Feature, RangeSample
 from april_interfaces.srv import SetCompliance
 from april_ros import messages, waits
-from april_ros import parameters as params
+from april_ros.parameters import declare_table
 from april_ros.run_node import run
 from april_sensing import observations as ob
 from april_sensing import planning
 from april_sensing.conversions import driver_sample, goal_from_msg
 from april_sensing.runner import ABORTED, CANCELED, SUCCEEDED, GoalRunner, Sequencer
 
+#: The node's own parameters; the others configure the motions (planning.PARAMETERS).
+NODE_PARAMETERS = {
+    "cell_file": Parameter("", "The cell file (sensor mounts and ranges, the gripper on the "
+                               "flange); empty: april_description's"),
+    "driver_timeout": Parameter(2.0, "No driver state for this long aborts a running goal, s "
+                                     "of wall time (with sim time, a silent driver also "
+                                     "stops the clock)", 0.05, 60.0),
+    "service_timeout": Parameter(2.0, "No answer to a SetCompliance call for this long aborts "
+                                      "the goal, s of wall time", 0.05, 60.0),
+}
+#: Every parameter the server declares, as its docstring and docs/sensing.md list them.
+SERVER_PARAMETERS = {**NODE_PARAMETERS, **planning.PARAMETERS}
 #: Feedback is published every this many samples.
 FEEDBACK_EVERY = 10
 #: Wall s without a first sample before the feedback says the goal waits for the driver.
@@ -53,24 +66,12 @@ class _Active:
 
 
 class SensingServerNode(Node):
-    """Senses planes, edges and vertices with guarded and compliant motions (Fig. 3, 4).
+    # The docstring lists the parameters from their tables (SERVER_PARAMETERS), where
+    # each one's default, range and meaning are written once.
+    __doc__ = f"""Senses planes, edges and vertices with guarded and compliant motions (Fig. 3, 4).
 
     Parameters (read-only; ``ros2 param describe`` explains each)
-        cell_file (string): the cell (sensor mounts, ranges); empty for the packaged one.
-        c1, c2 (double, (m/s)/m and (rad/s)/m): the frontal pair's compliance gains.
-        speed, approach_speed, crossing_speed (double, m/s), angular_speed (double,
-            rad/s): the motions' speeds (a goal's speed_limit lowers them).
-        clearance, transfer_height, search, guard_distance, end_margin, face_inset,
-            crossing_start, jump_threshold, settle_tolerance (double, m), settle_time,
-            settle_timeout, goal_timeout (double, s): see april_sensing.planning.Settings.
-        controller_timeout (double, s): no compliance status for this long, while a
-            motion needs compliance, aborts the goal.
-        driver_timeout, service_timeout (double, s, wall clock): no driver state, or no
-            SetCompliance answer, for this long aborts a running goal.
-            Before it starts, a goal waits for the SetCompliance service and the
-            driver's first sample as long as its own timeout (``goal_timeout`` when the
-            goal gives none), saying in feedback what it waits for: nodes started
-            together and a goal sent at once work.
+        {describe(SERVER_PARAMETERS, indent=" " * 8).lstrip()}
         use_sim_time (bool): true with the simulator.
 
     Subscribed topics
@@ -97,16 +98,21 @@ class SensingServerNode(Node):
         /april/sense_feature (april_interfaces/action/SenseFeature): one goal at a time; a
             goal that arrives while one runs is rejected. A goal with bad input is
             accepted and aborted at once, before any motion, with a message naming the
-            field. Cancel stops the robot (nominal zero, compliance off) at once.
+            field. Before it starts, a goal waits for the SetCompliance service and the
+            driver's first sample as long as its own timeout (``goal_timeout`` when the
+            goal gives none), saying in feedback what it waits for: nodes started
+            together and a goal sent at once work. Cancel stops the robot (nominal zero,
+            compliance off) at once.
     """
 
     def __init__(self, **kwargs):
         super().__init__(names.SENSING_NODE, **kwargs)
-        p = self._declare_parameters()
-        self.cell = load_cell(p.pop("cell_file") or None)
-        self.driver_timeout = p.pop("driver_timeout")
-        self.service_timeout = p.pop("service_timeout")
-        self.settings = planning.Settings.from_cell(self.cell, **p)
+        own = declare_table(self, NODE_PARAMETERS)
+        self.cell = load_cell(own["cell_file"] or None)
+        self.driver_timeout = own["driver_timeout"]
+        self.service_timeout = own["service_timeout"]
+        self.settings = planning.Settings.from_cell(self.cell,
+                                                    **declare_table(self, planning.PARAMETERS))
         self.active: _Active | None = None
         self.busy = False
         self.feature_count = 0
@@ -130,65 +136,6 @@ class SensingServerNode(Node):
         # Wall clock: with use_sim_time a silent driver also stops simulated time.
         self.wall_clock = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(0.1, self._watchdog, clock=self.wall_clock)
-
-    def _declare_parameters(self) -> dict:
-        d = planning.Settings(mounts={}, ranges={}, fields_of_view={}, tool_in_flange=np.eye(4))
-        real = params.double
-        specs = {
-            "cell_file": ("", params.plain(params.STRING, "Cell file (sensor mounts and "
-                                                          "ranges); empty: "
-                                                          "april_description's")),
-            "c1": (d.c1, real(-100.0, 100.0, "Frontal pair gain on vz, (m/s)/m (negative "
-                                             "is stable in this cell: docs/control.md)")),
-            "c2": (d.c2, real(-2000.0, 2000.0, "Frontal pair gain on wx, (rad/s)/m")),
-            "speed": (d.speed, real(1e-3, 0.25, "Largest tool speed of the motions, m/s")),
-            "angular_speed": (d.angular_speed, real(1e-3, 2.0, "Largest tool turn rate, "
-                                                               "rad/s")),
-            "approach_speed": (d.approach_speed, real(1e-3, 0.1, "Speed of the guarded "
-                                                                 "approach, m/s")),
-            "crossing_speed": (d.crossing_speed, real(1e-4, 0.05, "Speed of the guarded "
-                                                                  "motion across an edge, "
-                                                                  "m/s")),
-            "clearance": (d.clearance, real(0.0, 0.3, "Start of the guarded approach, "
-                                                      "beyond standoff and search, m")),
-            "transfer_height": (d.transfer_height, real(0.0, 0.5, "Transfers pass this "
-                                                                  "high over the feature, "
-                                                                  "m")),
-            "search": (d.search, real(0.0, 0.3, "How far past the hypothesis to look, at "
-                                                "least, m")),
-            "guard_distance": (d.guard_distance, real(0.0, 0.3, "A sensor reading nearer "
-                                                                "stops the motion, m")),
-            "settle_tolerance": (d.settle_tolerance, real(1e-5, 0.05, "Mean standoff error "
-                                                                      "that counts as "
-                                                                      "settled, m")),
-            "settle_time": (d.settle_time, real(0.01, 5.0, "Settled for this long before "
-                                                           "storing a frame; its readings "
-                                                           "are averaged, s")),
-            "settle_timeout": (d.settle_timeout, real(0.1, 60.0, "Longest wait to settle, "
-                                                                 "s")),
-            "end_margin": (d.end_margin, real(0.0, 0.2, "Edge points this far from the "
-                                                        "hypothesized ends, m")),
-            "face_inset": (d.face_inset, real(0.0, 0.3, "An edge's face is sensed this "
-                                                        "far in from the edge, m")),
-            "crossing_start": (d.crossing_start, real(0.0, 0.2, "Guarded crossings start "
-                                                                "this far in from the "
-                                                                "hypothesized edge, m")),
-            "jump_threshold": (d.jump_threshold, real(1e-4, 0.1, "Smallest change of "
-                                                                 "distance that marks an "
-                                                                 "edge, m")),
-            "controller_timeout": (d.controller_timeout, real(0.01, 10.0, "No compliance "
-                                                                          "status this "
-                                                                          "long aborts, "
-                                                                          "s")),
-            "goal_timeout": (d.goal_timeout, real(1.0, 3600.0, "Longest a goal may take "
-                                                               "unless it says, s")),
-            "driver_timeout": (2.0, real(0.05, 60.0, "No driver state "
-                                                     "for this long (wall clock) aborts, "
-                                                     "s")),
-            "service_timeout": (2.0, real(0.05, 60.0, "No SetCompliance answer for this "
-                                                      "long (wall clock) aborts, s")),
-        }
-        return params.declare(self, specs)
 
     # -- samples -----------------------------------------------------------------------------
     def _on_state(self, msg: DriverState) -> None:
