@@ -494,6 +494,13 @@ def test_sensing_errors_outcomes_and_failed_estimates_end_the_goal():
     assert end.message == "estimate failed: points coincide"
 
 
+def test_the_runners_ends_are_the_action_statuses_the_server_ends_goals_with():
+    from april_ros import actions
+    from april_sensing import runner
+    assert (runner.SUCCEEDED, runner.ABORTED, runner.CANCELED) == (
+        actions.SUCCEEDED, actions.ABORTED, actions.CANCELED)
+
+
 def test_cancel_and_the_shells_faults_end_the_goal_and_switch_the_compliance_off():
     runner = GoalRunner(ScriptedSequencer(HOLD, HOLD))
     runner.on_sample(sample(10))

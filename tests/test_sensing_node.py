@@ -199,7 +199,7 @@ def test_a_silent_driver_or_a_missing_controller_aborts_with_the_cause(ros):
                                      "within 1.5 s (the goal's timeout); robot not moved")
     assert phases == ["waiting for /april/set_compliance (the compliance controller)"]
     handle = send(ros, client, goal_msg(sp.PLANE, plane))      # the default: 180 s
-    ros.wait_for(lambda: node.busy, 5.0, "the goal to wait")
+    ros.wait_for(lambda: node.gate.busy, 5.0, "the goal to wait")
     ros.result(handle.cancel_goal_async(), 5.0, "the cancel")
     answer = ros.result(handle.get_result_async(), 5.0, "the result")
     assert answer.status == GoalStatus.STATUS_CANCELED

@@ -4,17 +4,18 @@ Run: ``ros2 run april_sensing sensing_server --ros-args -p use_sim_time:=true`` 
 ``april run april_sensing sensing_server ...``). The sequences and the estimation are in
 april_sensing.strategies, april_sensing.motions, april_sensing.planning and april_spmodel,
 and one goal runs in april_sensing.runner; this node hands each of the driver's states
-(one a control period) to the goal's runner, and publishes and calls what it says.
+(one a control period) to the goal's runner, and publishes and calls what it says. What
+every APRIL action server shares (one goal at a time, a wait within the goal's deadline,
+its end and its log line) is april_ros.actions'.
 """
 
 import sys
 import time
 
 import numpy as np
-from action_msgs.msg import GoalStatus
-from builtin_interfaces.msg import Duration, Time
+from builtin_interfaces.msg import Time
 from geometry_msgs.msg import PoseWithCovarianceStamped, TwistStamped
-from rclpy.action import ActionServer, CancelResponse, GoalResponse
+from rclpy.action import ActionServer, CancelResponse
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.task import Future
@@ -26,13 +27,24 @@ from april_description.parameters import Parameter, describe
 from april_interfaces.action import SenseFeature
 from april_interfaces.msg import ComplianceStatus, DriverState, Feature, RangeSample
 from april_interfaces.srv import SetCompliance
-from april_ros import messages, waits
+from april_ros import messages
+from april_ros.actions import (
+    ABORTED,
+    CANCELED,
+    Deadline,
+    GoalEndError,
+    SingleGoal,
+    duration,
+    end_goal,
+    log_end,
+    wait_until,
+)
 from april_ros.parameters import declare_table
 from april_ros.run_node import run
 from april_sensing import observations as ob
 from april_sensing import planning
 from april_sensing.conversions import driver_sample, goal_from_msg
-from april_sensing.runner import ABORTED, CANCELED, SUCCEEDED, GoalRunner, Sequencer
+from april_sensing.runner import GoalRunner, Sequencer
 
 #: The node's own parameters; the others configure the motions (planning.PARAMETERS).
 NODE_PARAMETERS = {
@@ -114,7 +126,7 @@ class SensingServerNode(Node):
         self.settings = planning.Settings.from_cell(self.cell,
                                                     **declare_table(self, planning.PARAMETERS))
         self.active: _Active | None = None
-        self.busy = False
+        self.gate = SingleGoal(self, "a sensing goal")
         self.feature_count = 0
         self.last_sample_wall = time.monotonic()
         self.compliance_time = None
@@ -131,7 +143,7 @@ class SensingServerNode(Node):
         self.compliance_client = self.create_client(SetCompliance, names.SET_COMPLIANCE)
         self.action = ActionServer(self, SenseFeature, names.SENSE_FEATURE,
                                    execute_callback=self._execute,
-                                   goal_callback=self._on_goal,
+                                   goal_callback=self.gate.on_goal,
                                    cancel_callback=self._on_cancel)
         # Wall clock: with use_sim_time a silent driver also stops simulated time.
         self.wall_clock = Clock(clock_type=ClockType.STEADY_TIME)
@@ -202,14 +214,6 @@ class SensingServerNode(Node):
             self._take(a, step)
 
     # -- the action --------------------------------------------------------------------------
-    def _on_goal(self, _goal) -> GoalResponse:
-        if self.busy:
-            self.get_logger().warning("goal rejected: a sensing goal is running (one at a "
-                                      "time; cancel it first)")
-            return GoalResponse.REJECT
-        self.busy = True
-        return GoalResponse.ACCEPT
-
     def _on_cancel(self, _handle) -> CancelResponse:
         a = self.active
         if a is not None and not a.done.done():
@@ -217,77 +221,58 @@ class SensingServerNode(Node):
         return CancelResponse.ACCEPT
 
     async def _execute(self, handle):
+        """Run one goal to its end and report it: the result's ``cause`` says why it ended
+        (empty for a success); the gate opens for the next goal whatever the end."""
+        try:
+            status, result = await self._sense(handle)
+        finally:
+            self.active = None
+            self.gate.release()
+        end_goal(handle, status)
+        log_end(self.get_logger(), status, result.message)
+        return result
+
+    async def _sense(self, handle) -> tuple:
+        """Check the goal, wait for the controller, run it; ``(status, SenseFeature.Result)``
+        of its end."""
         started = self._now()
         try:
             goal = goal_from_msg(handle.request, self.settings)
         except ob.SensingError as error:
-            self.busy = False
-            handle.abort()
-            return SenseFeature.Result(message=f"goal rejected, robot not moved: {error}",
-                                       cause=error.cause)
+            return ABORTED, SenseFeature.Result(
+                message=f"goal rejected, robot not moved: {error}", cause=error.cause)
+        # Wall time: a controller started with the server may not be up or discovered yet.
         wait = goal.timeout or self.settings.goal_timeout
-        ready = await self._service_ready(handle, wait)
-        if ready is not True:
-            self.busy = False
-            if ready == "canceled":
-                handle.canceled()
-                return SenseFeature.Result(message="canceled while waiting for "
-                                                   f"{names.SET_COMPLIANCE}; robot not moved",
-                                           cause=CANCELED)
-            handle.abort()
-            return SenseFeature.Result(message=f"{ob.CONTROLLER_SILENT}: no "
-                                               f"{names.SET_COMPLIANCE} service within "
-                                               f"{wait:g} s (the goal's timeout); robot "
-                                               "not moved", cause=ob.CONTROLLER_SILENT)
+        controller = f"{names.SET_COMPLIANCE} (the compliance controller)"
+        try:
+            await wait_until(self, handle, self.compliance_client.service_is_ready,
+                             Deadline(wait), controller,
+                             on_wait=lambda phase: self._waiting(handle, phase),
+                             late=f"{ob.CONTROLLER_SILENT}: no {names.SET_COMPLIANCE} "
+                                  f"service within {wait:g} s (the goal's timeout)")
+        except GoalEndError as end:
+            cause = CANCELED if end.status == CANCELED else ob.CONTROLLER_SILENT
+            return end.status, SenseFeature.Result(message=f"{end}; robot not moved",
+                                                   cause=cause)
         a = _Active(handle, GoalRunner(Sequencer(goal, self.settings)), started, wait)
         self.last_sample_wall = time.monotonic()
         self.active = a
         ending = await a.done
-        status, message, outcome = _STATUS[ending.status], ending.message, ending.outcome
-        result = SenseFeature.Result(message=message, cause=ending.cause)
+        result = SenseFeature.Result(message=ending.message, cause=ending.cause)
         result.motions = list(a.runner.sequencer.motions)
-        result.duration = _duration(self._now() - a.started)
-        if outcome is not None:
+        result.duration = duration(self._now() - a.started)
+        if ending.outcome is not None:
             stamp = self.get_clock().now().to_msg()
             result.by_products = [self._publish_feature(f, stamp)
-                                  for f in outcome.by_products]
-            result.feature = self._publish_feature(outcome.feature, stamp)
-        self.active = None
-        self.busy = False
-        if status == GoalStatus.STATUS_SUCCEEDED:
-            handle.succeed()
-        elif status == GoalStatus.STATUS_CANCELED:
-            handle.canceled()
-        else:
-            handle.abort()
-        # One call site per severity: rclpy raises when a site logs at a second one.
-        if status == GoalStatus.STATUS_SUCCEEDED:
-            self.get_logger().info(message)
-        else:
-            self.get_logger().warning(message)
-        return result
+                                  for f in ending.outcome.by_products]
+            result.feature = self._publish_feature(ending.outcome.feature, stamp)
+        return ending.status, result
 
-    async def _service_ready(self, handle, timeout: float):
-        """Wait for SetCompliance, up to ``timeout`` s of wall time (the goal's own: a
-        controller started with the server may not be up or discovered yet), saying so in
-        feedback. True when it is there, ``"canceled"`` or False (timed out) when not."""
-        deadline = time.monotonic() + timeout
-        told = False
-        while not self.compliance_client.service_is_ready():
-            if handle.is_cancel_requested:
-                return "canceled"
-            if time.monotonic() >= deadline:
-                return False
-            if not told:
-                told = True
-                self._waiting(handle, f"{names.SET_COMPLIANCE} (the compliance controller)")
-            await waits.sleep(self, 0.05, self.wall_clock)
-        return True
-
-    def _waiting(self, handle, what: str) -> None:
-        """Say in feedback and in the log what the goal waits for before it can start."""
-        self.get_logger().info(f"goal waits for {what}")
-        handle.publish_feedback(SenseFeature.Feedback(phase=f"waiting for {what}"))
+    def _waiting(self, handle, phase: str) -> None:
+        """Say in feedback (``phase``, "waiting for ...") and in the log what the goal
+        waits for before it can start."""
+        self.get_logger().info(f"goal {phase}")
+        handle.publish_feedback(SenseFeature.Feedback(phase=phase))
 
     def _finish(self, a: _Active, ending) -> None:
         """End the goal: stop the robot (nominal zero, compliance off), report."""
@@ -322,7 +307,7 @@ class SensingServerNode(Node):
                                                "goal's timeout); robot not moved"))
             elif now - self.last_sample_wall > TELL_WAITING and not a.told_waiting:
                 a.told_waiting = True
-                self._waiting(a.handle, f"the driver ({names.DRIVER_STATE})")
+                self._waiting(a.handle, f"waiting for the driver ({names.DRIVER_STATE})")
         elif now - self.last_sample_wall > self.driver_timeout:
             self._finish(a, a.runner.abort(ob.DRIVER_SILENT, f"no driver state on "
                                            f"{names.DRIVER_STATE} for {self.driver_timeout:g} "
@@ -330,16 +315,6 @@ class SensingServerNode(Node):
 
     def _now(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
-
-
-_STATUS = {SUCCEEDED: GoalStatus.STATUS_SUCCEEDED, ABORTED: GoalStatus.STATUS_ABORTED,
-           CANCELED: GoalStatus.STATUS_CANCELED}
-
-
-def _duration(seconds: float) -> Duration:
-    seconds = max(seconds, 0.0)
-    whole = int(seconds)
-    return Duration(sec=whole, nanosec=min(int((seconds - whole) * 1e9), 999_999_999))
 
 
 def main(args=None) -> int:
