@@ -27,6 +27,7 @@ from april_interfaces.action import SenseFeature
 from april_interfaces.msg import DriverState, Feature, ObjectPoseArray, RangeSample, RobotStatus
 from april_ros.messages import feature_from_msg
 from april_sensing import conversions
+from april_sensing import observations as ob
 from april_sensing import planning as pl
 from april_sensing import strategies as st
 from april_sensing.runner import Sequencer
@@ -96,6 +97,7 @@ def test_a_plane_is_sensed_over_ros_within_3_sigma_of_the_ground_truth(ros):
     answer = ros.result(handle.get_result_async(), 100.0, "the plane")
     result = answer.result
     assert answer.status == GoalStatus.STATUS_SUCCEEDED, result.message
+    assert result.cause == ""
     kind, x, cov = feature_from_msg(result.feature)
     assert kind == sp.PLANE and result.feature.header.frame_id == names.WORLD_FRAME
     assert_within_3_sigma(sp.PLANE, st.Feature(kind, x, cov, np.zeros((0, 3))), truth)
@@ -118,6 +120,7 @@ def test_a_plane_is_sensed_over_ros_within_3_sigma_of_the_ground_truth(ros):
     answer = ros.result(short.get_result_async(), 30.0, "the short goal")
     assert answer.status == GoalStatus.STATUS_ABORTED
     assert answer.result.message == "timeout: the goal took longer than 0.05 s"
+    assert answer.result.cause == ob.TIMEOUT
 
 
 def test_the_sense_client_senses_an_edge_and_prints_it(ros):
@@ -155,6 +158,7 @@ def test_cancel_stops_the_robot_and_a_second_goal_is_rejected(ros):
     answer = ros.result(handle.get_result_async(), 10.0, "the canceled result")
     assert answer.status == GoalStatus.STATUS_CANCELED
     assert "canceled: robot stopped" in answer.result.message
+    assert answer.result.cause == "canceled"
     ros.wait_for(lambda: inbox["status"].last.state == RobotStatus.IDLE, 10.0, "a stop")
     stopped = inbox["status"].last
     commanded = stopped.commanded
@@ -174,6 +178,7 @@ def test_a_bad_goal_from_april_send_goal_is_aborted_naming_the_field(ros):
     assert out.returncode == 1, out.stderr     # accepted, aborted: not a success
     assert "Goal finished with status: ABORTED" in out.stdout
     assert "goal rejected, robot not moved: bad goal: standoff 0.5 m is outside" in out.stdout
+    assert f"cause: {ob.BAD_GOAL}\n" in out.stdout
     out = ros.run([*april_command(), "send-goal", names.SENSE_FEATURE,
                    "april_interfaces/action/SenseFeature",
                    "{kind: 2, standoff: 0.05, hypothesis: {pose: {orientation: {w: 0.5}}}}"])
@@ -197,6 +202,7 @@ def test_a_silent_driver_or_a_missing_controller_aborts_with_the_cause(ros):
     assert answer.status == GoalStatus.STATUS_ABORTED
     assert answer.result.message == ("controller silent: no /april/set_compliance service "
                                      "within 1.5 s (the goal's timeout); robot not moved")
+    assert answer.result.cause == ob.CONTROLLER_SILENT
     assert phases == ["waiting for /april/set_compliance (the compliance controller)"]
     handle = send(ros, client, goal_msg(sp.PLANE, plane))      # the default: 180 s
     ros.wait_for(lambda: node.gate.busy, 5.0, "the goal to wait")
@@ -204,6 +210,7 @@ def test_a_silent_driver_or_a_missing_controller_aborts_with_the_cause(ros):
     answer = ros.result(handle.get_result_async(), 5.0, "the result")
     assert answer.status == GoalStatus.STATUS_CANCELED
     assert "canceled while waiting for /april/set_compliance" in answer.result.message
+    assert answer.result.cause == "canceled"
     controller(ros)                               # a controller, but no driver publishing
     ros.wait_for(node.compliance_client.service_is_ready, 10.0, "the controller")
     phases.clear()
@@ -214,6 +221,7 @@ def test_a_silent_driver_or_a_missing_controller_aborts_with_the_cause(ros):
     assert answer.result.message == (
         "driver silent: no driver state on /april/driver_state within 1.5 s (the goal's "
         "timeout); robot not moved")
+    assert answer.result.cause == ob.DRIVER_SILENT
     assert phases == ["waiting for the driver (/april/driver_state)"]
 
 
@@ -285,7 +293,7 @@ def test_a_bad_observation_from_the_driver_stops_the_goal_naming_it(ros, bad_par
     state.publish(bad)
     answer = ros.result(handle.get_result_async(), 10.0, "the result")
     assert answer.status == GoalStatus.STATUS_ABORTED
-    assert says in answer.result.message
+    assert says in answer.result.message and answer.result.cause == ob.ROBOT_STOPPED
     ros.wait_for(lambda: len(nominal) > 0, 5.0, "the stop")
     assert nominal.last.twist.linear.z == 0.0 and nominal.last.header.stamp.sec == 0
 
