@@ -73,6 +73,8 @@ def test_bad_goals_are_refused_naming_the_field(changes, message):
 
 
 def test_a_previous_estimate_must_be_of_the_same_kind_and_fusable():
+    """Refused when of another kind or singular where the kind binds; else taken as the
+    estimate to fuse with, its location and SPmodel covariance as given."""
     fields = goal_fields()
     previous = (sp.EDGE, fields["position"], fields["quaternion"], np.eye(6).ravel())
     with pytest.raises(ob.SensingError, match="previous.kind 1 differs from kind 2"):
@@ -81,7 +83,10 @@ def test_a_previous_estimate_must_be_of_the_same_kind_and_fusable():
     with pytest.raises(ob.SensingError, match="singular in the components the plane binds"):
         st.check_goal(**fields, settings=SETTINGS, previous=singular)
     fine = (sp.PLANE, fields["position"], fields["quaternion"], np.eye(6).ravel() * 1e-6)
-    assert st.check_goal(**fields, settings=SETTINGS, previous=fine).previous is not None
+    x_previous, cov_previous = st.check_goal(**fields, settings=SETTINGS,
+                                             previous=fine).previous
+    np.testing.assert_allclose(x_previous, [0.62, -0.05, 0.26, 0.0, 0.0, 0.3], atol=1e-12)
+    np.testing.assert_array_equal(cov_previous, np.eye(6) * 1e-6)
 
 
 def test_the_settings_defaults_are_the_parameter_tables():
@@ -441,12 +446,18 @@ def test_a_new_compliance_holds_the_robot_until_the_controller_takes_it():
 
 
 def test_no_answer_releases_nothing_when_no_sample_waited():
+    """An answer that comes before the next sample releases no step, a second one (no
+    request in flight) neither; the next sample, needing the compliance now in force,
+    asks for nothing and moves."""
     runner = GoalRunner(ScriptedSequencer(HOLD, HOLD))
-    assert runner.on_sample(sample(10)).request is not None
-    assert runner.compliance_answered(True) == []
+    asking = runner.on_sample(sample(10))
+    assert asking.request.compliance is COMPLIANT
+    np.testing.assert_array_equal(asking.twist, ob.STOP)
+    assert runner.compliance_answered(True) == [] and not runner.waiting
     assert runner.compliance_answered(True) == []         # no request in flight
     step = runner.on_sample(sample(20))                    # the same compliance: no request
-    assert step.request is None and step.twist is not None
+    assert step.request is None and step.stamp == 20
+    np.testing.assert_array_equal(step.twist, HOLD.twist)
 
 
 def test_a_refused_compliance_ends_the_goal_and_switches_it_off():
