@@ -29,10 +29,9 @@ from april_sensing.observations import ALL_FREE, OUT_OF_REACH, Compliance, Sensi
 #: read-only with these descriptors, beside its own NODE_PARAMETERS.
 PARAMETERS = {
     "c1": Parameter(-8.0, "Frontal pair gain on vz, (m/s)/m (negative is stable in this "
-                          "cell, down to about -20: docs/control.md)", -100.0, 100.0),
+                          "cell: docs/control.md)", -100.0, 100.0),
     "c2": Parameter(-100.0, "Frontal pair gain on wx, (rad/s)/m (negative is stable in "
-                            "this cell, down to about -550: docs/control.md)", -2000.0,
-                    2000.0),
+                            "this cell: docs/control.md)", -2000.0, 2000.0),
     "speed": Parameter(0.05, "Largest tool speed of the motions, m/s (a goal's speed_limit "
                              "lowers all linear speeds)", 1e-3, 0.25),
     "angular_speed": Parameter(0.4, "Largest tool turn rate, rad/s", 1e-3, 2.0),
