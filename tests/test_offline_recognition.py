@@ -21,7 +21,7 @@ from april_recognition import loop as lp
 from april_recognition.models import compile_library
 from april_recognition.recognizer import Hypothesis
 from april_recognition.sensable import Sensable, SensingLimits, found_by
-from april_sensing.motions import Settings
+from april_sensing.planning import Settings
 from april_sim import scene as scenes
 from april_sim.simulation import CellSimulation, SimConfig
 

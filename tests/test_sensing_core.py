@@ -1,6 +1,9 @@
 """The sensing core without a simulator: goals, motions on synthetic observations, the
 sequencer's checks, the error measures and the inverse kinematics it plans with."""
 
+import inspect
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -8,18 +11,21 @@ import april_spmodel as sp
 from april_description import puma560, robot_states
 from april_description.cell import load_cell
 from april_description.models import load_models
+from april_description.parameters import defaults, describe, markdown
 from april_sensing import motions as mo
 from april_sensing import observations as ob
+from april_sensing import planning as pl
 from april_sensing import strategies as st
-from april_sensing.runner import ABORTED, CANCELED, SUCCEEDED, DriverSample, GoalRunner
+from april_sensing.runner import ABORTED, CANCELED, SUCCEEDED, DriverSample, GoalRunner, Sequencer
 from april_sim.scene import load_scene
 
 CELL = load_cell()
-SETTINGS = mo.Settings.from_cell(CELL)
+SETTINGS = pl.Settings.from_cell(CELL)
 TOOL_COV = np.diag([1e-6] * 3 + [4e-6] * 3)
 DOWN = np.array([0.6, 0.0, 0.31, 0.0, np.pi / 2, 0.0])   # a pose (only its numbers matter)
 #: The default scene's start: a goal planned from there reaches the box.
 START_JOINTS = load_scene(load_models()).initial_joints
+DOCS = Path(__file__).resolve().parents[1] / "docs"
 
 
 def observation(time, tool=DOWN, reading=0.05, variance=1e-6, **kwargs):
@@ -67,6 +73,8 @@ def test_bad_goals_are_refused_naming_the_field(changes, message):
 
 
 def test_a_previous_estimate_must_be_of_the_same_kind_and_fusable():
+    """Refused when of another kind or singular where the kind binds; else taken as the
+    estimate to fuse with, its location and SPmodel covariance as given."""
     fields = goal_fields()
     previous = (sp.EDGE, fields["position"], fields["quaternion"], np.eye(6).ravel())
     with pytest.raises(ob.SensingError, match="previous.kind 1 differs from kind 2"):
@@ -75,16 +83,41 @@ def test_a_previous_estimate_must_be_of_the_same_kind_and_fusable():
     with pytest.raises(ob.SensingError, match="singular in the components the plane binds"):
         st.check_goal(**fields, settings=SETTINGS, previous=singular)
     fine = (sp.PLANE, fields["position"], fields["quaternion"], np.eye(6).ravel() * 1e-6)
-    assert st.check_goal(**fields, settings=SETTINGS, previous=fine).previous is not None
+    x_previous, cov_previous = st.check_goal(**fields, settings=SETTINGS,
+                                             previous=fine).previous
+    np.testing.assert_allclose(x_previous, [0.62, -0.05, 0.26, 0.0, 0.0, 0.3], atol=1e-12)
+    np.testing.assert_array_equal(cov_previous, np.eye(6) * 1e-6)
+
+
+def test_the_settings_defaults_are_the_parameter_tables():
+    settings = pl.Settings.from_cell(CELL)
+    assert {name: getattr(settings, name) for name in pl.PARAMETERS} == defaults(pl.PARAMETERS)
+    changed = pl.Settings.from_cell(CELL, c1=-5.0, goal_timeout=30.0)
+    assert (changed.c1, changed.goal_timeout, changed.c2) == (-5.0, 30.0, settings.c2)
+
+
+def test_the_docs_and_the_servers_docstring_list_the_parameters_from_their_tables():
+    """docs/sensing.md's parameter table is the tables rendered, row for row, and the
+    node's docstring lists each parameter as ``describe`` renders it."""
+    from april_sensing.sensing_node import NODE_PARAMETERS, SERVER_PARAMETERS, SensingServerNode
+    assert SERVER_PARAMETERS == {**NODE_PARAMETERS, **pl.PARAMETERS}
+    section = (DOCS / "sensing.md").read_text().split("\n## Parameters\n", 1)[1]
+    section = section.split("\n## ", 1)[0]
+    table = "\n".join(line for line in section.splitlines() if line.startswith("|"))
+    assert table == markdown(SERVER_PARAMETERS)
+    doc = inspect.getdoc(SensingServerNode)
+    assert all(line in doc for line in describe(SERVER_PARAMETERS, indent="").splitlines())
+    assert ("crossing_speed (double, 0.0001 to 0.05; default 0.004): Speed of the guarded "
+            "motion across an edge, m/s") in doc
 
 
 def test_servo_twist_points_at_the_target_and_respects_the_speed_limits():
     target = sp.oplus(DOWN, [0.3, 0.0, 0.0, 0.0, 0.0, 0.5])
-    twist, distance, angle = mo.servo_twist(DOWN, target, 0.05, 0.4, 2.0)
+    twist, distance, angle = pl.servo_twist(DOWN, target, 0.05, 0.4, 2.0)
     np.testing.assert_allclose(twist, [0.05, 0, 0, 0, 0, 0.4], atol=1e-12)
     assert distance == pytest.approx(0.3) and angle == pytest.approx(0.5)
     near = sp.oplus(DOWN, [0.001, -0.002, 0.0, 0.0, 0.0, 0.0])
-    twist, _, _ = mo.servo_twist(DOWN, near, 0.05, 0.4, 2.0, free=ob.COMPLIANT_FREE)
+    twist, _, _ = pl.servo_twist(DOWN, near, 0.05, 0.4, 2.0, free=ob.COMPLIANT_FREE)
     np.testing.assert_allclose(twist, [0.002, -0.004, 0, 0, 0, 0], atol=1e-12)
 
 
@@ -227,12 +260,12 @@ def test_the_sequencer_stops_for_contact_a_stopped_robot_a_timeout_and_a_silent_
         (observation(6.0), ob.TIMEOUT, "longer than 5 s"),
     ]
     for obs, cause, text in cases:
-        sequencer = st.Sequencer(goal, SETTINGS)
+        sequencer = Sequencer(goal, SETTINGS)
         sequencer.start(observation(0.0, reading=float("inf")))
         with pytest.raises(ob.SensingError) as error:
             sequencer.step(obs)
         assert error.value.cause == cause and text in str(error.value)
-    sequencer = st.Sequencer(goal, SETTINGS)
+    sequencer = Sequencer(goal, SETTINGS)
     sequencer.start(observation(0.0))
     sequencer.step(observation(0.1, compliance_time=0.1))
     # as if the motion now needed compliance, and the controller took it at t = 0
@@ -246,7 +279,7 @@ def test_the_sequencer_stops_for_contact_a_stopped_robot_a_timeout_and_a_silent_
 
 def test_a_pose_out_of_reach_is_refused_before_any_motion():
     far = goal_fields(position=[1.3, 0.0, 0.3])
-    sequencer = st.Sequencer(st.check_goal(**far, settings=SETTINGS), SETTINGS)
+    sequencer = Sequencer(st.check_goal(**far, settings=SETTINGS), SETTINGS)
     start = np.radians([8.91, 35.93, -172.03, 0.0, -43.90, 8.91])
     with pytest.raises(ob.SensingError) as error:
         sequencer.start(observation(0.0, joints=start))
@@ -303,14 +336,14 @@ def test_a_plan_with_a_turn_past_max_turn_is_out_of_reach():
     near = sp.oplus(tool_pose, [0, 0, 0, 0, 0, np.radians(140.0)])
     far = sp.oplus(tool_pose, [0, 0, 0, 0, 0, np.radians(160.0)])
     assert SETTINGS.max_turn == pytest.approx(np.radians(150.0))
-    assert mo.reachability(SETTINGS, START_JOINTS, [far]) > SETTINGS.joint_margin
-    assert mo.reachability(SETTINGS, START_JOINTS, [far], tool=tool_pose) == -np.inf
-    assert mo.reachability(SETTINGS, START_JOINTS, [near], tool=tool_pose) > 0
-    assert mo.reachability(SETTINGS, START_JOINTS, [near, far], tool=tool_pose) > 0
-    assert mo.most_reachable(SETTINGS, START_JOINTS, [[far], [near]], "plane", tool_pose) == 1
+    assert pl.reachability(SETTINGS, START_JOINTS, [far]) > SETTINGS.joint_margin
+    assert pl.reachability(SETTINGS, START_JOINTS, [far], tool=tool_pose) == -np.inf
+    assert pl.reachability(SETTINGS, START_JOINTS, [near], tool=tool_pose) > 0
+    assert pl.reachability(SETTINGS, START_JOINTS, [near, far], tool=tool_pose) > 0
+    assert pl.most_reachable(SETTINGS, START_JOINTS, [[far], [near]], "plane", tool_pose) == 1
     with pytest.raises(ob.SensingError, match="turns of at most 150 deg"):
-        mo.most_reachable(SETTINGS, START_JOINTS, [[far]], "plane", tool_pose)
-    assert mo.turn_angle(tool_pose, far) == pytest.approx(np.radians(160.0))
+        pl.most_reachable(SETTINGS, START_JOINTS, [[far]], "plane", tool_pose)
+    assert pl.turn_angle(tool_pose, far) == pytest.approx(np.radians(160.0))
 
 
 def test_edge_points_keep_from_the_ends_as_the_hypothesis_requires():
@@ -348,7 +381,7 @@ def test_goal_and_feature_messages_round_trip_through_the_conversions():
 # --- the goal runner ------------------------------------------------------------------------
 
 class ScriptedSequencer:
-    """A stand-in for strategies.Sequencer: answers each observation with the next of its
+    """A stand-in for runner.Sequencer: answers each observation with the next of its
     commands (or raises, or returns, what the script says), and records what it saw."""
 
     def __init__(self, *script):
@@ -413,12 +446,18 @@ def test_a_new_compliance_holds_the_robot_until_the_controller_takes_it():
 
 
 def test_no_answer_releases_nothing_when_no_sample_waited():
+    """An answer that comes before the next sample releases no step, a second one (no
+    request in flight) neither; the next sample, needing the compliance now in force,
+    asks for nothing and moves."""
     runner = GoalRunner(ScriptedSequencer(HOLD, HOLD))
-    assert runner.on_sample(sample(10)).request is not None
-    assert runner.compliance_answered(True) == []
+    asking = runner.on_sample(sample(10))
+    assert asking.request.compliance is COMPLIANT
+    np.testing.assert_array_equal(asking.twist, ob.STOP)
+    assert runner.compliance_answered(True) == [] and not runner.waiting
     assert runner.compliance_answered(True) == []         # no request in flight
     step = runner.on_sample(sample(20))                    # the same compliance: no request
-    assert step.request is None and step.twist is not None
+    assert step.request is None and step.stamp == 20
+    np.testing.assert_array_equal(step.twist, HOLD.twist)
 
 
 def test_a_refused_compliance_ends_the_goal_and_switches_it_off():
@@ -439,7 +478,7 @@ def test_a_refused_compliance_ends_the_goal_and_switches_it_off():
 ])
 def test_the_robots_faults_end_the_goal_with_their_cause(state, detail, cause):
     goal = st.check_goal(**goal_fields(), settings=SETTINGS)
-    runner = GoalRunner(st.Sequencer(goal, SETTINGS))
+    runner = GoalRunner(Sequencer(goal, SETTINGS))
     runner.on_sample(sample(10))
     end = runner.on_sample(sample(20, state=state, detail=detail)).ending
     assert end.status == ABORTED and end.cause == cause and detail in end.message
@@ -464,6 +503,13 @@ def test_sensing_errors_outcomes_and_failed_estimates_end_the_goal():
     end = GoalRunner(ScriptedSequencer(ValueError("points coincide"))).on_sample(
         sample(10)).ending
     assert end.message == "estimate failed: points coincide"
+
+
+def test_the_runners_ends_are_the_action_statuses_the_server_ends_goals_with():
+    from april_ros import actions
+    from april_sensing import runner
+    assert (runner.SUCCEEDED, runner.ABORTED, runner.CANCELED) == (
+        actions.SUCCEEDED, actions.ABORTED, actions.CANCELED)
 
 
 def test_cancel_and_the_shells_faults_end_the_goal_and_switch_the_compliance_off():

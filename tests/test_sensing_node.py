@@ -27,8 +27,11 @@ from april_interfaces.action import SenseFeature
 from april_interfaces.msg import DriverState, Feature, ObjectPoseArray, RangeSample, RobotStatus
 from april_ros.messages import feature_from_msg
 from april_sensing import conversions
-from april_sensing import motions as mo
+from april_sensing import observations as ob
+from april_sensing import planning as pl
 from april_sensing import strategies as st
+from april_sensing.runner import Sequencer
+from april_sensing.sensing_node import SERVER_PARAMETERS
 from april_sim import scene as scenes
 from april_sim.scene import load_scene
 from april_spmodel._testing import assert_within_3_sigma
@@ -94,6 +97,7 @@ def test_a_plane_is_sensed_over_ros_within_3_sigma_of_the_ground_truth(ros):
     answer = ros.result(handle.get_result_async(), 100.0, "the plane")
     result = answer.result
     assert answer.status == GoalStatus.STATUS_SUCCEEDED, result.message
+    assert result.cause == ""
     kind, x, cov = feature_from_msg(result.feature)
     assert kind == sp.PLANE and result.feature.header.frame_id == names.WORLD_FRAME
     assert_within_3_sigma(sp.PLANE, st.Feature(kind, x, cov, np.zeros((0, 3))), truth)
@@ -116,6 +120,7 @@ def test_a_plane_is_sensed_over_ros_within_3_sigma_of_the_ground_truth(ros):
     answer = ros.result(short.get_result_async(), 30.0, "the short goal")
     assert answer.status == GoalStatus.STATUS_ABORTED
     assert answer.result.message == "timeout: the goal took longer than 0.05 s"
+    assert answer.result.cause == ob.TIMEOUT
 
 
 def test_the_sense_client_senses_an_edge_and_prints_it(ros):
@@ -153,6 +158,7 @@ def test_cancel_stops_the_robot_and_a_second_goal_is_rejected(ros):
     answer = ros.result(handle.get_result_async(), 10.0, "the canceled result")
     assert answer.status == GoalStatus.STATUS_CANCELED
     assert "canceled: robot stopped" in answer.result.message
+    assert answer.result.cause == "canceled"
     ros.wait_for(lambda: inbox["status"].last.state == RobotStatus.IDLE, 10.0, "a stop")
     stopped = inbox["status"].last
     commanded = stopped.commanded
@@ -172,6 +178,7 @@ def test_a_bad_goal_from_april_send_goal_is_aborted_naming_the_field(ros):
     assert out.returncode == 1, out.stderr     # accepted, aborted: not a success
     assert "Goal finished with status: ABORTED" in out.stdout
     assert "goal rejected, robot not moved: bad goal: standoff 0.5 m is outside" in out.stdout
+    assert f"cause: {ob.BAD_GOAL}\n" in out.stdout
     out = ros.run([*april_command(), "send-goal", names.SENSE_FEATURE,
                    "april_interfaces/action/SenseFeature",
                    "{kind: 2, standoff: 0.05, hypothesis: {pose: {orientation: {w: 0.5}}}}"])
@@ -195,13 +202,15 @@ def test_a_silent_driver_or_a_missing_controller_aborts_with_the_cause(ros):
     assert answer.status == GoalStatus.STATUS_ABORTED
     assert answer.result.message == ("controller silent: no /april/set_compliance service "
                                      "within 1.5 s (the goal's timeout); robot not moved")
+    assert answer.result.cause == ob.CONTROLLER_SILENT
     assert phases == ["waiting for /april/set_compliance (the compliance controller)"]
     handle = send(ros, client, goal_msg(sp.PLANE, plane))      # the default: 180 s
-    ros.wait_for(lambda: node.busy, 5.0, "the goal to wait")
+    ros.wait_for(lambda: node.gate.busy, 5.0, "the goal to wait")
     ros.result(handle.cancel_goal_async(), 5.0, "the cancel")
     answer = ros.result(handle.get_result_async(), 5.0, "the result")
     assert answer.status == GoalStatus.STATUS_CANCELED
     assert "canceled while waiting for /april/set_compliance" in answer.result.message
+    assert answer.result.cause == "canceled"
     controller(ros)                               # a controller, but no driver publishing
     ros.wait_for(node.compliance_client.service_is_ready, 10.0, "the controller")
     phases.clear()
@@ -212,6 +221,7 @@ def test_a_silent_driver_or_a_missing_controller_aborts_with_the_cause(ros):
     assert answer.result.message == (
         "driver silent: no driver state on /april/driver_state within 1.5 s (the goal's "
         "timeout); robot not moved")
+    assert answer.result.cause == ob.DRIVER_SILENT
     assert phases == ["waiting for the driver (/april/driver_state)"]
 
 
@@ -238,12 +248,18 @@ def test_a_goal_sent_before_the_controller_and_the_driver_are_up_waits_for_them(
 
 
 def test_docs_describe_every_parameter_of_the_server(ros):
+    """The server declares its two tables, each parameter read-only with the table's
+    description and range (what ``ros2 param describe`` shows), and the docs name each."""
     node = sensing_server(ros)
     docs = (Path(__file__).resolve().parents[1] / "docs" / "sensing.md").read_text()
     declared = set(node._parameters) - {"use_sim_time", "start_type_description_service"}
-    assert declared and not [p for p in declared if f"`{p}`" not in docs]
+    assert declared == set(SERVER_PARAMETERS)
+    assert not [p for p in declared if f"`{p}`" not in docs]
+    for name, parameter in SERVER_PARAMETERS.items():
+        described = node.describe_parameter(name)
+        assert described.read_only and described.description == parameter.description
     described = node.describe_parameter("crossing_speed")
-    assert described.read_only and "across an edge" in described.description
+    assert "across an edge" in described.description
     assert described.floating_point_range[0].to_value == 0.05
 
 
@@ -277,7 +293,7 @@ def test_a_bad_observation_from_the_driver_stops_the_goal_naming_it(ros, bad_par
     state.publish(bad)
     answer = ros.result(handle.get_result_async(), 10.0, "the result")
     assert answer.status == GoalStatus.STATUS_ABORTED
-    assert says in answer.result.message
+    assert says in answer.result.message and answer.result.cause == ob.ROBOT_STOPPED
     ros.wait_for(lambda: len(nominal) > 0, 5.0, "the stop")
     assert nominal.last.twist.linear.z == 0.0 and nominal.last.header.stamp.sec == 0
 
@@ -291,11 +307,11 @@ def test_the_node_sends_the_commands_the_offline_loop_sends_for_the_same_samples
     scene = load_scene(LIBRARY)
     truth = scenes.true_face(scene, LIBRARY, "box_1", "face_1")
     goal = goal_msg(sp.PLANE, scenes.perturbed(truth, 0.01, np.radians(3.0)))
-    settings = mo.Settings.from_cell(load_cell())
+    settings = pl.Settings.from_cell(load_cell())
     recorded = []
     sim = make_sim(seed=3)
     try:
-        run = offline.run_goal(sim, st.Sequencer(conversions.goal_from_msg(goal, settings),
+        run = offline.run_goal(sim, Sequencer(conversions.goal_from_msg(goal, settings),
                                                  settings),
                                on_step=lambda _step, sample, twist: recorded.append(
                                    (sample, twist)))

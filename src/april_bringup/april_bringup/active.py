@@ -32,9 +32,9 @@ from april_recognition.recognizer import PARAMETERS as RECOGNIZER_PARAMETERS
 from april_recognition.sensable import Sensable, SensingLimits
 from april_recognition.sensed import from_sensing
 from april_sensing.conversions import goal_from_msg, goal_msg
-from april_sensing.motions import Settings
 from april_sensing.observations import SensingError
-from april_sensing.strategies import Sequencer
+from april_sensing.planning import Settings
+from april_sensing.runner import Sequencer
 from april_sim import scene as scenes
 from april_sim.simulation import CellSimulation, SimConfig
 
@@ -81,7 +81,7 @@ class SimulatedSensing:
     Parameters
     ----------
     sim : april_sim.simulation.CellSimulation
-    settings : april_sensing.motions.Settings
+    settings : april_sensing.planning.Settings
         The sensing server's.
     """
 

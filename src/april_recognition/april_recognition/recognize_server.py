@@ -35,8 +35,8 @@ from april_ros import actions, messages
 from april_ros.actions import ABORTED, CANCELED, SUCCEEDED, Deadline, GoalEndError
 from april_ros.parameters import declare_table
 from april_ros.run_node import run
-from april_sensing import motions as mo
 from april_sensing.conversions import goal_msg
+from april_sensing.planning import Settings
 
 #: Hypotheses the feedback carries, best first.
 SHOWN = 4
@@ -114,7 +114,7 @@ class RecognizeServerNode(Node):
         super().__init__(names.RECOGNIZE_NODE, **kwargs)
         p = declare_table(self, PARAMETERS)
         _, self.recognizer, self.support = recognizer_from(p)
-        settings = mo.Settings.from_cell(load_cell(p["cell_file"] or None))
+        settings = Settings.from_cell(load_cell(p["cell_file"] or None))
         self.sensable = Sensable(self.recognizer.models, SensingLimits.from_settings(settings))
         self.defaults = p
         self.footprints: FootprintArray | None = None

@@ -28,7 +28,7 @@ from april_description.parameters import Parameter
 from april_recognition import pruning as pr
 from april_recognition.location import Locator, log_evidence, spurious
 from april_recognition.models import RecognitionModel
-from april_sensing.motions import Settings
+from april_sensing.planning import PARAMETERS as SENSING_PARAMETERS
 
 #: The recognition's settings (both recognition nodes' parameters): the library, the
 #: Recognizer's gates, the support, and where the sensing's crossings find edges.
@@ -40,7 +40,7 @@ PARAMETERS = {
                            0, 20),
     "support_height": Parameter(0.20, "World height of the surface objects rest on, m; "
                                       "negative: not known", -1.0, 2.0),
-    "crossing_jump": Parameter(Settings.jump_threshold,
+    "crossing_jump": Parameter(SENSING_PARAMETERS["jump_threshold"].default,
                                "The sensing server's jump_threshold, m: a model's edges are "
                                "where its crossings find them (0: where the model has them)",
                                0.0, 0.1),
