@@ -523,3 +523,17 @@ def test_cancel_and_the_shells_faults_end_the_goal_and_switch_the_compliance_off
     other = GoalRunner(ScriptedSequencer(MOVE))
     end = other.abort(ob.DRIVER_SILENT, "no sample for 2 s")
     assert end.message == "driver silent: no sample for 2 s" and not end.disable_compliance
+
+
+def test_the_sense_commands_help_names_its_arguments(capsys):
+    """``sense --help`` prints its usage (a tuple metavar on a positional once crashed
+    argparse's help) and exits 0; the origin's three values parse as x, y, z."""
+    from april_sensing import sense_cli
+
+    with pytest.raises(SystemExit) as done:
+        sense_cli.parse(["--help"])
+    assert done.value.code == 0
+    usage = capsys.readouterr().out
+    assert "{vertex,edge,plane} x y z" in usage.replace("\n", " ").replace("  ", " ")
+    args = sense_cli.parse(["plane", "0.6", "-0.05", "0.26"])
+    assert (args.kind, args.x, args.y, args.z) == ("plane", 0.6, -0.05, 0.26)

@@ -53,7 +53,7 @@ def hypothesis_frame(origin, normal, direction) -> np.ndarray:
 
 
 def make_goal(args) -> SenseFeature.Goal:
-    x = hypothesis_frame(args.origin, args.normal, args.direction)
+    x = hypothesis_frame((args.x, args.y, args.z), args.normal, args.direction)
     std = np.array([args.position_std] * 3 + [args.angle_std] * 3)
     return goal_msg(KIND_BY_NAME[args.kind], x, np.diag(std**2), args.length, args.standoff,
                     args.speed, args.timeout)
@@ -62,8 +62,10 @@ def make_goal(args) -> SenseFeature.Goal:
 def parse(argv):
     parser = argparse.ArgumentParser(prog="sense", description=__doc__.splitlines()[0])
     parser.add_argument("kind", choices=tuple(KIND_BY_NAME), help="the feature to sense")
-    parser.add_argument("origin", nargs=3, type=float, metavar=("X", "Y", "Z"),
-                        help="hypothesis origin in world (m)")
+    # Three positionals, not one of nargs=3: argparse cannot print a positional's help
+    # with a tuple metavar.
+    for axis in "xyz":
+        parser.add_argument(axis, type=float, help=f"hypothesis origin's {axis} in world (m)")
     parser.add_argument("--normal", nargs=3, type=float, default=(0.0, 0.0, 1.0),
                         metavar=("NX", "NY", "NZ"), help="face outward normal (default up)")
     parser.add_argument("--direction", nargs=3, type=float, default=(1.0, 0.0, 0.0),
