@@ -35,8 +35,9 @@ from april_ros.run_node import DEFAULT_EXECUTOR, EXECUTORS
 #: to both.
 SPIN_EXECUTORS = ("single", "events")
 
-#: How long teardown waits for the spin thread and running callbacks, s.
-TEARDOWN_TIMEOUT = 5.0
+#: How long teardown waits for the spin thread and running callbacks, s (the harness's
+#: own tests shorten it for the sessions they run, where a callback hangs on purpose).
+TEARDOWN_TIMEOUT = float(os.environ.get("APRIL_TEARDOWN_TIMEOUT", "5.0"))
 
 
 class DaemonThreadPool:

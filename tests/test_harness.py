@@ -1,6 +1,7 @@
 """The node-test harness itself: isolation, messaging, actions, bounded waits."""
 
 import os
+import subprocess
 import sys
 import textwrap
 import time
@@ -106,24 +107,26 @@ INNER_TESTS = """
 """
 
 
-def test_a_hang_fails_by_timeout_instead_of_hanging_the_suite(pytester, monkeypatch):
+def test_a_hang_fails_by_timeout_instead_of_hanging_the_suite(pytester):
+    """A callback that hangs fails its test by the bounded wait (and teardown, which waits
+    for it, gives up); a test body that hangs is stopped by pytest-timeout (the thread
+    method ends the whole process with os._exit, so each runs in a session of its own:
+    the two at once)."""
     pytester.makepyfile(test_inner=textwrap.dedent(INNER_TESTS))
-    monkeypatch.setenv("PYTHONPATH", os.pathsep.join(
-        [str(REPO / "tests"), os.environ.get("PYTHONPATH", "")]))
-    result = pytester.runpytest_subprocess(
-        "-p", "ros_harness", "-p", "no:cacheprovider", "-o", "timeout_method=thread",
-        "-k", "bounded_wait", timeout=60,
-    )
-    result.assert_outcomes(failed=1)
-    result.stdout.fnmatch_lines(["*timed out after 1 s waiting for the hanging callback*"])
-    # The whole process is ended by pytest-timeout's thread method (os._exit), so it is run
-    # on its own: it must report the timeout, not hang.
-    result = pytester.runpytest_subprocess(
-        "-p", "ros_harness", "-p", "no:cacheprovider", "-o", "timeout_method=thread",
-        "-k", "pytest_timeout", timeout=60,
-    )
-    assert result.ret != 0
-    result.stdout.fnmatch_lines(["*Timeout*"])
+    env = dict(os.environ, APRIL_TEARDOWN_TIMEOUT="0.5",
+               PYTHONPATH=os.pathsep.join([str(REPO / "tests"),
+                                           os.environ.get("PYTHONPATH", "")]))
+    sessions = [subprocess.Popen(
+        [sys.executable, "-m", "pytest", "-p", "ros_harness", "-p", "no:cacheprovider",
+         "-o", "timeout_method=thread", "-k", selected, "test_inner.py"],
+        cwd=pytester.path, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+        text=True) for selected in ("bounded_wait", "pytest_timeout")]
+    (waited, waited_out), (stopped, stopped_out) = [
+        (p, p.communicate(timeout=60)[0]) for p in sessions]
+    assert waited.returncode == 1, waited_out
+    assert "1 failed" in waited_out
+    assert "timed out after 1 s waiting for the hanging callback" in waited_out
+    assert stopped.returncode != 0 and "Timeout" in stopped_out, stopped_out
 
 
 def test_a_callback_that_raises_fails_the_wait_at_once_naming_the_error(ros):
