@@ -6,9 +6,11 @@ import shutil
 import subprocess
 import sys
 import zlib
+from pathlib import Path
 
 import numpy as np
 import pytest
+from file_tools import parameter_table
 
 from april_cli import rosenv
 from april_control import compliance as law
@@ -16,6 +18,7 @@ from april_control import stability as st
 from april_control.stability_cli import load_plant_models
 from april_description.cell import load_cell
 from april_description.config_file import ConfigError
+from april_description.parameters import markdown
 
 RANGES = law.sensor_ranges(load_cell())
 WIDE = law.Limits(max_linear=10.0, max_angular=100.0)
@@ -191,6 +194,22 @@ def test_disable_ignores_the_other_fields():
 
 
 # --- samples in stamp order ---------------------------------------------------------------------
+def test_the_limits_default_to_the_controllers_parameters():
+    """Limits() is the node's saturation when nothing is set: the table's defaults."""
+    table = law.PARAMETERS
+    assert law.Limits() == law.Limits(table["max_linear_correction"].default,
+                                      table["max_angular_correction"].default)
+    assert (law.Limits().max_linear, law.Limits().max_angular) == (0.05, 0.5)
+    assert table["max_sample_age"].default == 0.05
+    assert (table["max_sample_age"].low, table["max_sample_age"].high) == (1e-3, 10.0)
+
+
+def test_docs_list_the_controllers_parameter_table():
+    """docs/control.md carries the controller's parameter table as rendered from it."""
+    doc = Path(__file__).resolve().parents[1] / "docs" / "control.md"
+    assert parameter_table(doc) == markdown(law.PARAMETERS)
+
+
 def test_a_sample_holds_the_selected_readings_and_names_the_missing_ones():
     order = law.SampleOrder()
     sample = order.take(10, {"rf": 0.05, "rc": 0.1, "lf": 0.06}, ("rf", "lf"))

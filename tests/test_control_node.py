@@ -9,8 +9,10 @@ from ros_harness import april_command
 from std_msgs.msg import Header
 
 from april_control import compliance as law
+from april_control.controller_node import ComplianceControllerNode
 from april_description import names
 from april_description.config_file import share_file
+from april_description.parameters import describe
 from april_interfaces.msg import ComplianceStatus, RangeSample, RobotStatus
 from april_ros import messages
 from april_sim import scene as scene_module
@@ -189,6 +191,22 @@ def test_no_samples_for_max_sample_age_is_reported_stale(ros):
     described = node.describe_parameter("max_sample_age")
     assert described.read_only and "zero correction" in described.description
     assert described.floating_point_range[0].to_value == pytest.approx(10.0)
+
+
+def test_the_controller_declares_and_lists_its_parameter_table(ros):
+    """Every parameter of april_control.compliance.PARAMETERS is declared read-only with
+    its default and description (what ``ros2 param describe`` shows), and the class
+    docstring lists the table as rendered from it."""
+    node = controller(ros)
+    declared = set(node._parameters) - {"use_sim_time", "start_type_description_service"}
+    assert declared == set(law.PARAMETERS)
+    for name, p in law.PARAMETERS.items():
+        described = node.describe_parameter(name)
+        assert described.read_only and described.description == p.description, name
+        assert node.get_parameter(name).value == p.default, name
+    assert node.limits == law.Limits()
+    assert describe(law.PARAMETERS, indent="        ") in ComplianceControllerNode.__doc__
+    assert "max_sample_age (double, 0.001 to 10; default 0.05)" in ComplianceControllerNode.__doc__
 
 
 @pytest.mark.parametrize("executor", ["events", "single", "multi"])

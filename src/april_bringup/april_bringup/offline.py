@@ -25,8 +25,9 @@ from april_sensing.observations import TIMEOUT, Reading, SensingError
 from april_sensing.runner import SUCCEEDED, DriverSample, GoalRunner
 from april_sensing.strategies import Outcome, Sequencer
 
-#: The correction limits of the compliance controller node's defaults.
-LIMITS = law.Limits(0.05, 0.5)
+#: The correction limits of the compliance controller node's defaults
+#: (april_control.compliance.PARAMETERS).
+LIMITS = law.Limits()
 
 
 def driver_sample(sim, step) -> DriverSample:

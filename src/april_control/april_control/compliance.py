@@ -17,11 +17,17 @@ an invalid one (REP 117 ``+-inf``, NaN, or outside the sensor's range) or a samp
 than the allowed age gives a zero correction and says why, never a correction from old
 data. Corrections are saturated: the linear and the angular parts are scaled down, each
 keeping its direction, to the configured norms.
+
+``PARAMETERS`` is the compliance controller node's parameter table (default, range,
+meaning): ``Limits`` takes its defaults from it, april_control.controller_node declares
+it, and docs/control.md lists it.
 """
 
 from dataclasses import dataclass, field
 
 import numpy as np
+
+from april_description.parameters import Parameter
 
 TWIST_COMPONENTS = ("vx", "vy", "vz", "wx", "wy", "wz")
 
@@ -155,12 +161,26 @@ def frontal_gain(c1: float, c2: float) -> np.ndarray:
     return gain
 
 
+#: The compliance controller node's parameters, read-only (april_control.controller_node).
+PARAMETERS = {
+    "cell_file": Parameter("", "Cell file (sensor names and ranges); empty: "
+                               "april_description's config/cell.yaml"),
+    "max_linear_correction": Parameter(0.05, "Largest linear correction, m/s (norm)",
+                                       1e-4, 1.0),
+    "max_angular_correction": Parameter(0.5, "Largest angular correction, rad/s (norm)",
+                                        1e-4, 10.0),
+    "max_sample_age": Parameter(0.05, "A sample older than this gives a zero correction, s",
+                                1e-3, 10.0),
+}
+
+
 @dataclass(frozen=True)
 class Limits:
-    """Saturation of corrections: largest linear (m/s) and angular (rad/s) norms."""
+    """Saturation of corrections: largest linear (m/s) and angular (rad/s) norms; by
+    default the node's (PARAMETERS ``max_linear_correction``, ``max_angular_correction``)."""
 
-    max_linear: float
-    max_angular: float
+    max_linear: float = PARAMETERS["max_linear_correction"].default
+    max_angular: float = PARAMETERS["max_angular_correction"].default
 
 
 @dataclass

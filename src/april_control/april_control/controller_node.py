@@ -17,22 +17,21 @@ from std_msgs.msg import Header
 from april_control import compliance as law
 from april_description import names
 from april_description.cell import load_cell
+from april_description.parameters import describe
 from april_interfaces.msg import ComplianceStatus, RangeSample
 from april_interfaces.srv import SetCompliance
 from april_ros import messages
-from april_ros import parameters as params
+from april_ros.parameters import declare_table
 from april_ros.run_node import run
 
 
 class ComplianceControllerNode(Node):
-    """The damping control of Fig. 2: ``dXc' = C (d_s - d_c)`` each sample.
+    # The docstring's parameter list is rendered from april_control.compliance.PARAMETERS,
+    # the table the node declares: written once, there.
+    __doc__ = """The damping control of Fig. 2: ``dXc' = C (d_s - d_c)`` each sample.
 
     Parameters (read-only; ``ros2 param describe`` explains each)
-        cell_file (string): the cell (sensor names and ranges); empty for the packaged one.
-        max_linear_correction (double, m/s), max_angular_correction (double, rad/s): the
-            norms corrections are saturated to.
-        max_sample_age (double, s): a sample older than this on the node's clock gives a
-            zero correction (STALE).
+""" + describe(law.PARAMETERS, indent="        ") + """
         use_sim_time (bool): true with the simulator.
 
     Subscribed topics
@@ -55,7 +54,7 @@ class ComplianceControllerNode(Node):
 
     def __init__(self, **kwargs):
         super().__init__(names.CONTROLLER_NODE, **kwargs)
-        p = self._declare_parameters()
+        p = declare_table(self, law.PARAMETERS)
         self.cell = load_cell(p["cell_file"] or None)
         self.ranges = law.sensor_ranges(self.cell)
         self.limits = law.Limits(p["max_linear_correction"], p["max_angular_correction"])
@@ -73,19 +72,6 @@ class ComplianceControllerNode(Node):
         self.create_subscription(RangeSample, names.RANGES, self._on_ranges, 10)
         self.create_service(SetCompliance, names.SET_COMPLIANCE, self._on_set_compliance)
         self.create_timer(self.max_sample_age, self._watchdog)
-
-    def _declare_parameters(self) -> dict:
-        return params.declare(self, {
-            "cell_file": ("", params.plain(params.STRING, "Cell file (sensor names and "
-                                                          "ranges); empty: april_description's "
-                                                          "config/cell.yaml")),
-            "max_linear_correction": (0.05, params.double(
-                1e-4, 1.0, "Largest linear correction, m/s (norm)")),
-            "max_angular_correction": (0.5, params.double(
-                1e-4, 10.0, "Largest angular correction, rad/s (norm)")),
-            "max_sample_age": (0.05, params.double(
-                1e-3, 10.0, "A sample older than this gives a zero correction, s")),
-        })
 
     # -- configuration ----------------------------------------------------------------------
     def _on_set_compliance(self, request, response):
