@@ -56,8 +56,9 @@ from april_sensing.sensing_node import SensingServerNode
 from april_sensing.strategies import Sequencer, check_goal
 from april_sim import scene as scenes
 from april_sim.scene import load_scene
+from april_sim.settings import SimConfig
 from april_sim.sim_node import CellSimNode
-from april_sim.simulation import CellSimulation, SimConfig
+from april_sim.simulation import CellSimulation
 
 DOMAIN = int(os.environ.get("APRIL_BENCH_DOMAIN", "64"))
 SEED = 3

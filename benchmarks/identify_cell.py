@@ -37,7 +37,8 @@ from april_description.models import load_models
 from april_sim import scene as scene_module
 from april_sim import simulation as sim_states
 from april_sim.scene import load_scene
-from april_sim.simulation import CellSimulation, SimConfig
+from april_sim.settings import SimConfig
+from april_sim.simulation import CellSimulation
 
 AXES = {"z": (2, -3.0, 0.02), "theta": (3, 40.0, 0.3)}  # twist row, hold gain, PRBS level
 #: Setpoint offsets (m) of the closed-loop runs: large ones drive the joints into their

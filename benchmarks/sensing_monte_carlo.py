@@ -36,7 +36,8 @@ from april_sensing.motions import Settings
 from april_sensing.strategies import Sequencer, check_goal
 from april_sim import scene as scenes
 from april_sim.scene import load_scene
-from april_sim.simulation import CellSimulation, SimConfig
+from april_sim.settings import SimConfig
+from april_sim.simulation import CellSimulation
 
 DEFAULT_SCENE = load_scene(load_models())
 FEATURES = {"plane": (sp.PLANE, 0.0), "edge": (sp.EDGE, 0.16)}

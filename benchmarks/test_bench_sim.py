@@ -27,8 +27,9 @@ from april_description import names
 from april_description.cell import load_cell
 from april_description.models import load_models
 from april_sim.scene import load_scene
+from april_sim.settings import SimConfig
 from april_sim.sim_node import CellSimNode
-from april_sim.simulation import CellSimulation, SimConfig
+from april_sim.simulation import CellSimulation
 
 SIM_SECONDS = 2.0
 

@@ -8,7 +8,8 @@ from april_description.cell import load_cell
 from april_description.config_file import share_file
 from april_description.models import load_models
 from april_sim.scene import load_scene
-from april_sim.simulation import CellSimulation, SimConfig
+from april_sim.settings import SimConfig
+from april_sim.simulation import CellSimulation
 
 CELL_FILE = share_file("april_description", puma560.__file__, "config", "cell.yaml")
 DEFAULT_SCENE = load_scene(load_models())

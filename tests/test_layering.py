@@ -36,7 +36,7 @@ PURE = (
     "april_description.puma560",
     "april_description.robot_states", "april_description.urdf",
     "april_sim.range_model", "april_sim.raycast", "april_sim.robot_controller", "april_sim.scene",
-    "april_sim.vision", "april_sim.pacing",
+    "april_sim.vision", "april_sim.pacing", "april_sim.settings",
     "april_control.compliance", "april_control.stability",
     "april_sensing.observations", "april_sensing.motions", "april_sensing.strategies",
     "april_sensing.runner",

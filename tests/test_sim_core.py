@@ -3,17 +3,20 @@
 import dataclasses
 import warnings
 import zlib
+from pathlib import Path
 
 import numpy as np
 import pytest
-from file_tools import edited_copy
+from file_tools import edited_copy, parameter_table
 
 import april_spmodel as sp
 from april_description import puma560
 from april_description.cell import load_cell
 from april_description.config_file import ConfigError, share_file
 from april_description.models import load_models
+from april_description.parameters import defaults, markdown
 from april_sim import robot_controller as rc
+from april_sim import settings
 from april_sim.range_model import Reading, cone_rays, make_reading, make_readings
 from april_sim.raycast import EDGE_TOLERANCE, TriangleScene, box_triangles
 from april_sim.scene import load_scene, polygons_overlap
@@ -41,6 +44,41 @@ def beam(model, distances, cos=1.0, reflectance=1.0):
 def signed_volume(triangles) -> float:
     return float(np.einsum("ij,ij->i", triangles[:, 0],
                            np.cross(triangles[:, 1], triangles[:, 2])).sum() / 6.0)
+
+
+def test_the_simulators_settings_default_to_its_parameters():
+    """SimConfig() is the node's configuration when nothing is set: every field is set by
+    one parameter and defaults to it; sim_config of the defaults is SimConfig()."""
+    fields = {f.name for f in dataclasses.fields(settings.SimConfig)}
+    assert set(settings.CONFIG_FIELDS.values()) == fields
+    assert set(settings.CONFIG_FIELDS) <= set(settings.PARAMETERS)
+    config = settings.SimConfig()
+    for name, field in settings.CONFIG_FIELDS.items():
+        assert getattr(config, field) == settings.PARAMETERS[name].default, name
+    assert settings.sim_config(defaults(settings.PARAMETERS)) == config
+    assert (config.period, config.delay_samples, config.max_joint_velocity) == (
+        0.01, 3, (1.0, 1.0, 1.0, 2.0, 2.0, 2.0))
+    assert settings.PARAMETERS["time_mode"].choices == ("lockstep", "synchronous", "realtime")
+
+
+@pytest.mark.parametrize(("changes", "message"), [
+    ({"max_joint_velocity": (1.0,) * 5}, r"parameter max_joint_velocity: expected 6 finite "
+                                         r"values > 0, got \[1.0, 1.0, 1.0, 1.0, 1.0\]"),
+    ({"max_joint_acceleration": (5.0,) * 5 + (float("inf"),)},
+     "parameter max_joint_acceleration: expected 6 finite values > 0, got"),
+    ({"max_joint_velocity": (1.0,) * 5 + (0.0,)}, "parameter max_joint_velocity: expected"),
+    ({"hard_stop_singularity_threshold": 30.0},
+     "hard_stop_singularity_threshold must exceed lower_singularity_threshold"),
+])
+def test_sim_config_refuses_what_the_ranges_cannot_say(changes, message):
+    with pytest.raises(ValueError, match=message):
+        settings.sim_config({**defaults(settings.PARAMETERS), **changes})
+
+
+def test_docs_list_the_simulators_parameter_table():
+    """docs/sim.md carries the simulator's parameter table as rendered from it."""
+    doc = Path(__file__).resolve().parents[1] / "docs" / "sim.md"
+    assert parameter_table(doc) == markdown(settings.PARAMETERS)
 
 
 def test_box_triangles_close_the_box_wound_outwards():

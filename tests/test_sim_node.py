@@ -2,7 +2,6 @@
 
 import threading
 import time
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -18,6 +17,7 @@ from std_srvs.srv import Trigger
 
 from april_description import names, puma560
 from april_description.cell import SENSOR_NAMES
+from april_description.parameters import describe
 from april_interfaces.msg import (
     DriverState,
     FootprintArray,
@@ -27,6 +27,7 @@ from april_interfaces.msg import (
 )
 from april_ros import messages
 from april_sim.pacing import Decision
+from april_sim.settings import PARAMETERS, SimConfig
 from april_sim.sim_node import SYNC_WATCH_PERIOD, CellSimNode
 
 
@@ -202,7 +203,8 @@ def test_parameters_are_described_and_bad_ones_refused(ros):
     assert described.floating_point_range[0].from_value == pytest.approx(1e-4)
     assert node.sim.config.period == 0.005
     assert "lockstep" in node.describe_parameter("time_mode").additional_constraints
-    with pytest.raises(ValueError, match="parameter time_mode: unknown mode 'fast'"):
+    with pytest.raises(ValueError, match="parameter time_mode: 'fast' is not one of "
+                                         "lockstep, synchronous, realtime"):
         CellSimNode(context=ros.context,
                     parameter_overrides=[Parameter("time_mode", value="fast")])
 
@@ -271,11 +273,24 @@ def test_realtime_mode_paces_the_steps_by_the_wall_clock(ros):
     assert 0.3 * wall < simulated < 1.5 * wall
 
 
-def test_docs_describe_every_parameter_of_the_node(ros):
+def test_the_node_declares_and_lists_its_parameter_table(ros):
+    """Every parameter of april_sim.settings.PARAMETERS is declared read-only with its
+    default and description (what ``ros2 param describe`` shows), nothing else is, and the
+    class docstring lists the table as rendered from it (docs/sim.md too:
+    tests/test_sim_core.py)."""
     node = sim_node(ros)
-    docs = (Path(__file__).resolve().parents[1] / "docs" / "sim.md").read_text()
     declared = set(node._parameters) - {"use_sim_time", "start_type_description_service"}
-    assert declared and not [p for p in declared if f"`{p}`" not in docs]
+    assert declared == set(PARAMETERS)
+    for name, p in PARAMETERS.items():
+        described = node.describe_parameter(name)
+        assert described.read_only and described.description == p.description, name
+        expected = "lockstep" if name == "time_mode" else p.default   # the test's mode
+        assert node.get_parameter(name).value == (
+            list(expected) if isinstance(expected, tuple) else expected), name
+    assert node.describe_parameter("max_joint_velocity").additional_constraints == (
+        "6 values > 0")
+    assert describe(PARAMETERS, indent="        ") in CellSimNode.__doc__
+    assert node.sim.config == SimConfig()
 
 
 def test_synchronous_mode_waits_for_a_nominal_twist_that_keeps_step(ros):

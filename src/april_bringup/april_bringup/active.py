@@ -35,7 +35,8 @@ from april_sensing.motions import Settings
 from april_sensing.observations import SensingError
 from april_sensing.strategies import Sequencer
 from april_sim import scene as scenes
-from april_sim.simulation import CellSimulation, SimConfig
+from april_sim.settings import SimConfig
+from april_sim.simulation import CellSimulation
 
 #: Models the fixed vision cannot tell apart (one footprint: the same height or not, a
 #: sloped top, a chamfer) and the frontal pair can sense: the smaller models' faces are

@@ -20,6 +20,7 @@ from april_description import names, puma560
 from april_description.cell import load_cell
 from april_description.config_file import share_file
 from april_description.models import load_models
+from april_description.parameters import describe
 from april_interfaces.msg import (
     DriverState,
     Footprint,
@@ -30,18 +31,17 @@ from april_interfaces.msg import (
     RobotStatus,
 )
 from april_ros import messages
-from april_ros import parameters as params
+from april_ros.parameters import declare_table
 from april_ros.run_node import run
 from april_sim.pacing import SynchronousPacer
 from april_sim.scene import load_scene
-from april_sim.simulation import CellSimulation, SimConfig
+from april_sim.settings import PARAMETERS, sim_config
+from april_sim.simulation import CellSimulation
 
-TIME_MODES = ("lockstep", "synchronous", "realtime")
 #: Synchronous mode: the wall-clock period (s) at which the simulator looks at what it
 #: waits for without a message to wake it: the first step's controller, sync_timeout, a
 #: controller gone.
 SYNC_WATCH_PERIOD = 0.01
-_DEFAULTS = SimConfig()
 
 
 def scene_path(value: str):
@@ -52,28 +52,22 @@ def scene_path(value: str):
 
 
 class CellSimNode(Node):
-    """The PUMA 560 cell with its six infrared proximity sensors, stepped in pybullet.
+    # The docstring's parameter list is rendered from april_sim.settings.PARAMETERS, the
+    # table the node declares: written once, there.
+    __doc__ = """The PUMA 560 cell with its six infrared proximity sensors, stepped in pybullet.
 
-    Parameters (``ros2 param describe`` explains each)
-        cell_file, models_file, scene_file (string, read-only): the cell, the model library,
-            the scene (a file, or a packaged scene's name: default, plane_near, plane_far);
-            empty for the packaged ones.
-        time_mode (string, read-only): ``synchronous`` (default; step as fast as
-            possible and publish /clock, but start once a correction publisher and a range
-            subscriber are present, or after start_timeout, and let step k+1 wait, up to
-            sync_timeout of wall time, for the correction stamped with step k's time, and
-            for the nominal twist stamped so while the nominal twists come stamped with
-            each step's time, as the sensing server's do; the step is made when they
-            arrive, not on a polling timer), ``lockstep`` (step as fast as
-            possible, waiting for nobody), ``realtime`` (step every control_period /
-            real_time_factor of wall time).
-        control_period (double, s), transport_delay_samples (int), lag_time_constant
-            (double, s), command_timeout (double, s), sync_timeout (double, s),
-            start_timeout (double, s),
-            real_time_factor (double), max_joint_velocity (double[6], rad/s),
-            max_joint_acceleration (double[6], rad/s^2), damping (double),
-            lower_singularity_threshold, hard_stop_singularity_threshold (double),
-            seed (int), gui (bool), publish_ground_truth (bool): all read-only.
+    Parameters (read-only; ``ros2 param describe`` explains each)
+""" + describe(PARAMETERS, indent="        ") + """
+
+    Time modes (``time_mode``)
+        ``synchronous`` (default): step as fast as possible and publish /clock, but start
+            once a correction publisher and a range subscriber are present, or after
+            start_timeout, and let step k+1 wait, up to sync_timeout of wall time, for the
+            correction stamped with step k's time, and for the nominal twist stamped so
+            while the nominal twists come stamped with each step's time, as the sensing
+            server's do; the step is made when they arrive, not on a polling timer.
+        ``lockstep``: step as fast as possible, waiting for nobody.
+        ``realtime``: step every control_period / real_time_factor of wall time.
 
     Subscribed topics
         /april/nominal_twist (geometry_msgs/TwistStamped): Xs', the motion sequencer's
@@ -109,22 +103,11 @@ class CellSimNode(Node):
 
     def __init__(self, **kwargs):
         super().__init__(names.SIM_NODE, **kwargs)
-        p = self._declare_parameters()
+        p = declare_table(self, PARAMETERS)
+        config = sim_config(p)
         self.cell = load_cell(p["cell_file"] or None)
         self.library = load_models(p["models_file"] or None)
         self.scene = load_scene(self.library, scene_path(p["scene_file"]))
-        config = SimConfig(
-            period=p["control_period"], delay_samples=p["transport_delay_samples"],
-            lag=p["lag_time_constant"], command_timeout=p["command_timeout"],
-            max_joint_velocity=tuple(p["max_joint_velocity"]),
-            max_joint_acceleration=tuple(p["max_joint_acceleration"]),
-            damping=p["damping"],
-            lower_singularity_threshold=p["lower_singularity_threshold"],
-            hard_stop_singularity_threshold=p["hard_stop_singularity_threshold"],
-            seed=p["seed"])
-        if config.hard_stop_singularity_threshold <= config.lower_singularity_threshold:
-            raise ValueError("hard_stop_singularity_threshold must exceed "
-                             "lower_singularity_threshold")
         self.sim = CellSimulation(self.cell, self.library, self.scene, config, gui=p["gui"])
         self.time_mode = p["time_mode"]
         self.pacer = SynchronousPacer(config.period, p["start_timeout"], p["sync_timeout"])
@@ -160,60 +143,6 @@ class CellSimNode(Node):
         self.get_logger().info(
             f"cell ready: {len(self.scene.objects)} objects from {self.scene.file}, "
             f"{1.0 / config.period:g} Hz control, {self.time_mode}, seed {config.seed}")
-
-    # -- parameters --------------------------------------------------------------------------
-    def _declare_parameters(self) -> dict:
-        d = _DEFAULTS
-        real, integer, other = params.double, params.integer, params.plain
-        string, boolean, array = params.STRING, params.BOOL, params.DOUBLE_ARRAY
-        specs = {
-            "cell_file": ("", other(string, "Cell file (gripper, sensors, robot error); "
-                                            "empty: april_description's config/cell.yaml")),
-            "models_file": ("", other(string, "Object model library; empty: "
-                                              "april_description's config/models.yaml")),
-            "scene_file": ("", other(string, "Scene file, or the name of one of april_sim's "
-                                             "config/scenes (default, plane_near, "
-                                             "plane_far); empty: default")),
-            "time_mode": ("synchronous", other(string, "How the simulation is paced",
-                                            "one of: " + ", ".join(TIME_MODES))),
-            "control_period": (d.period, real(1e-4, 0.1, "Control period, s")),
-            "transport_delay_samples": (d.delay_samples, integer(
-                0, 100, "Delay of the robot controller, control periods")),
-            "lag_time_constant": (d.lag, real(0.0, 1.0, "First-order lag of the robot "
-                                                        "controller, s (0: none)")),
-            "command_timeout": (d.command_timeout, real(
-                1e-3, 10.0, "A twist older than this counts as zero, s")),
-            "sync_timeout": (1.0, real(1e-3, 60.0, "synchronous mode: longest wall-clock "
-                                                   "wait for a step's correction, s")),
-            "start_timeout": (5.0, real(0.0, 600.0, "synchronous mode: longest wall-clock "
-                                                    "wait for a compliance controller "
-                                                    "before the first step, s")),
-            "real_time_factor": (1.0, real(0.01, 100.0, "realtime mode: simulated seconds "
-                                                        "per wall second")),
-            "max_joint_velocity": (list(d.max_joint_velocity), other(
-                array, "Joint velocity limits, rad/s", "6 values > 0")),
-            "max_joint_acceleration": (list(d.max_joint_acceleration), other(
-                array, "Joint acceleration limits, rad/s^2", "6 values > 0")),
-            "damping": (d.damping, real(0.0, 1.0, "Damped least-squares lambda")),
-            "lower_singularity_threshold": (d.lower_singularity_threshold, real(
-                1.0, 1e6, "Jacobian condition number where slowing down starts")),
-            "hard_stop_singularity_threshold": (d.hard_stop_singularity_threshold, real(
-                1.0, 1e6, "Jacobian condition number where motion towards it stops")),
-            "seed": (d.seed, integer(0, 2**31 - 1, "Seed of every random draw")),
-            "gui": (False, other(boolean, "Open pybullet's window (needs a display)")),
-            "publish_ground_truth": (True, other(boolean, "Publish the true tool pose and "
-                                                          "objects, for evaluation")),
-        }
-        values = params.declare(self, specs)
-        if values["time_mode"] not in TIME_MODES:
-            raise ValueError(f"parameter time_mode: unknown mode {values['time_mode']!r} "
-                             f"(known: {', '.join(TIME_MODES)})")
-        for name in ("max_joint_velocity", "max_joint_acceleration"):
-            limits = values[name]
-            if len(limits) != 6 or not all(np.isfinite(v) and v > 0 for v in limits):
-                raise ValueError(f"parameter {name}: expected 6 finite values > 0, got "
-                                 f"{list(limits)}")
-        return values
 
     # -- callbacks ---------------------------------------------------------------------------
     def _on_twist(self, source: str, msg: TwistStamped) -> None:

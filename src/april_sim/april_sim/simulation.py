@@ -27,6 +27,7 @@ import april_spmodel as sp
 from april_description import puma560, robot_states
 from april_sim import robot_controller as rc
 from april_sim.range_model import cone_rays, make_readings
+from april_sim.settings import SimConfig
 from april_sim.vision import footprint_of
 from april_sim.world import PyBulletWorld
 
@@ -36,42 +37,6 @@ IDLE, MOVING, SLOWED, SINGULARITY, JOINT_LIMIT, CONTACT, BAD_COMMAND = (
     robot_states.JOINT_LIMIT, robot_states.CONTACT, robot_states.BAD_COMMAND)
 _MOTION_STATES = {rc.MOVING: MOVING, rc.SLOWED: SLOWED, rc.SINGULARITY: SINGULARITY,
                   rc.JOINT_LIMIT: JOINT_LIMIT}
-
-
-@dataclass
-class SimConfig:
-    """The simulator's settings that are not the cell's or the scene's (SI units).
-
-    Attributes
-    ----------
-    period : float
-        Control period (s).
-    delay_samples : int
-        Transport delay of the robot controller (control periods).
-    lag : float
-        Time constant of the controller's first-order lag (s).
-    command_timeout : float
-        A command older than this (s) counts as zero.
-    max_joint_velocity, max_joint_acceleration : tuple of 6 float
-        rad/s and rad/s^2 per joint.
-    damping : float
-        Damped least-squares lambda.
-    lower_singularity_threshold, hard_stop_singularity_threshold : float
-        Jacobian condition numbers where slowing starts and where motion stops.
-    seed : int
-        Seed of every random draw (sensor noise, positioning error, vision).
-    """
-
-    period: float = 0.01
-    delay_samples: int = 3
-    lag: float = 0.015
-    command_timeout: float = 0.1
-    max_joint_velocity: tuple = (1.0, 1.0, 1.0, 2.0, 2.0, 2.0)
-    max_joint_acceleration: tuple = (5.0, 5.0, 5.0, 10.0, 10.0, 10.0)
-    damping: float = 0.02
-    lower_singularity_threshold: float = 30.0
-    hard_stop_singularity_threshold: float = 60.0
-    seed: int = 0
 
 
 @dataclass
@@ -104,7 +69,7 @@ class CellSimulation:
     cell : april_description.cell.Cell
     library : april_description.models.ModelLibrary
     scene : april_sim.scene.Scene
-    config : SimConfig
+    config : april_sim.settings.SimConfig
     gui : bool
         Show pybullet's window.
     """
