@@ -48,8 +48,9 @@ from april_interfaces.msg import ComplianceStatus, DriverState, RangeSample
 from april_ros import messages
 from april_ros.run_node import EXECUTORS
 from april_sim.range_model import Reading
-from april_sim.sim_node import StepMessages, StepPublishers
+from april_sim.sim_node import StepPublishers
 from april_sim.simulation import StepResult
+from april_sim.step_messages import StepMessages
 
 DOMAIN = int(os.environ.get("APRIL_BENCH_DOMAIN", "64")) + 40
 SENSORS = tuple(load_cell().sensors)
@@ -86,8 +87,9 @@ def stamp_ns(header) -> int:
 
 
 class Driver(Node):
-    """Publishes a step's messages (april_sim.sim_node.StepMessages and StepPublishers,
-    as the simulator node does) once both twists of the last step have come."""
+    """Publishes a step's messages (april_sim.step_messages.StepMessages and
+    april_sim.sim_node.StepPublishers, as the simulator node does) once both twists of
+    the last step have come."""
 
     def __init__(self, steps: int, **kwargs):
         super().__init__("april_floor_driver", **kwargs)

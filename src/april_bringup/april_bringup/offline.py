@@ -4,9 +4,10 @@ For tests, benchmarks and Monte-Carlo studies: ``run_goal`` closes the loop the 
 closes (simulator, compliance controller, sensing goal runner) in one Python loop, the way
 the simulator's synchronous mode does over ROS. It drives the same
 ``april_sensing.runner.GoalRunner`` the sensing server drives, with the driver's samples
-as the simulator node publishes them (the tool pose as a quaternion with its ROS
-covariance, the ranges rounded to the float32 of sensor_msgs/Range, integer-nanosecond
-stamps), so that the same goal gives the same commands both ways. Per step ``k``:
+made by the nodes' own code: each step's DriverState filled as the simulator node fills
+it (april_sim.step_messages.StepMessages) and read as the sensing server reads it
+(april_sensing.conversions.driver_sample), so that the same goal gives the same commands
+both ways. Per step ``k``:
 
 1. the controller computes the correction from step k's readings with the compliance in
    force (april_control.compliance, as the controller node does on the ranges);
@@ -21,24 +22,37 @@ from dataclasses import dataclass
 import numpy as np
 
 from april_control import compliance as law
-from april_sensing.observations import TIMEOUT, Reading, SensingError
+from april_ros.messages import time_from_nanoseconds
+from april_sensing import conversions
+from april_sensing.observations import TIMEOUT, SensingError
 from april_sensing.runner import SUCCEEDED, DriverSample, GoalRunner
 from april_sensing.strategies import Outcome, Sequencer
+from april_sim.step_messages import StepMessages
 
 #: The correction limits of the compliance controller node's defaults
 #: (april_control.compliance.PARAMETERS).
 LIMITS = law.Limits()
 
 
-def driver_sample(sim, step) -> DriverSample:
-    """One simulator step as the simulator node publishes it (april_sim.sim_node)."""
-    position, quaternion, ros_cov = sim.reported_pose(step)
-    ranges = {name: Reading(float(np.float32(r.range)), float(np.float32(r.variance)))
-              for name, r in step.ranges.items()}
-    return DriverSample(stamp=step.stamp, position=position, quaternion=quaternion,
-                        pose_covariance=ros_cov, ranges=ranges, robot_state=step.state,
-                        robot_detail=step.detail, joints=step.q.copy(),
-                        compliance_time=step.time)
+def driver_sample(sim, step, out: StepMessages) -> DriverSample:
+    """One simulator step as the sensing server sees it over ROS.
+
+    Parameters
+    ----------
+    sim : april_sim.simulation.CellSimulation
+    step : april_sim.simulation.StepResult
+        What ``sim`` made last.
+    out : april_sim.step_messages.StepMessages
+        The messages the simulator node would publish for it, refilled here.
+
+    Returns
+    -------
+    DriverSample
+        ``out``'s DriverState read by april_sensing.conversions.driver_sample, the
+        controller's status stamped with the step's time (it answered before this step).
+    """
+    out.fill_samples(time_from_nanoseconds(step.stamp), step, sim.reported_pose(step))
+    return conversions.driver_sample(out.state, sim.cell.sensors, compliance_time=step.time)
 
 
 @dataclass
@@ -69,11 +83,12 @@ def run_goal(sim, sequencer: Sequencer, max_steps: int = 100_000, on_step=None) 
     ranges = law.sensor_ranges(sim.cell)
     config = law.DISABLED_CONFIG
     runner = GoalRunner(sequencer)
+    out = StepMessages(sim.cell)
     contacts0, start = sim.contact_count, sim.step_count
     step = sim.step()
     ending = None
     for _ in range(max_steps):
-        sample = driver_sample(sim, step)
+        sample = driver_sample(sim, step, out)
         readings = {n: r.range for n, r in sample.ranges.items()}
         correction = law.correction(config, readings, ranges, LIMITS).twist
         answer = runner.on_sample(sample)

@@ -4,7 +4,6 @@ Run: ``ros2 run april_sim cell_sim`` (here: ``april run april_sim cell_sim``). T
 is in april_sim.simulation and the modules it uses; this node only wires them to ROS.
 """
 
-import array
 import sys
 
 import numpy as np
@@ -16,7 +15,7 @@ from sensor_msgs.msg import JointState, Range
 from std_msgs.msg import Header
 from std_srvs.srv import Trigger
 
-from april_description import names, puma560
+from april_description import names
 from april_description.cell import load_cell
 from april_description.config_file import share_file
 from april_description.models import load_models
@@ -37,6 +36,7 @@ from april_sim.pacing import SynchronousPacer
 from april_sim.scene import load_scene
 from april_sim.settings import PARAMETERS, sim_config
 from april_sim.simulation import CellSimulation
+from april_sim.step_messages import StepMessages
 
 #: Synchronous mode: the wall-clock period (s) at which the simulator looks at what it
 #: waits for without a message to wake it: the first step's controller, sync_timeout, a
@@ -245,78 +245,6 @@ class CellSimNode(Node):
     def destroy_node(self):
         self.sim.close()
         return super().destroy_node()
-
-
-class StepMessages:
-    """The messages a step publishes, built once and refilled each step: their constant
-    fields (frames, names, the sensors' fields of view and limits) set once, a fifth of the
-    cost of making them anew (rclpy serializes a message when it is published, so the next
-    step may refill it). The DriverState holds the very RangeSample /april/ranges carries.
-    benchmarks/message_floor.py publishes the same."""
-
-    def __init__(self, cell):
-        self.clock = Clock()
-        sensors = list(cell.sensors)
-        self.range_sample = RangeSample(header=Header(), sensors=sensors)
-        self.state = DriverState(header=Header(), ranges=self.range_sample)
-        self.joints = JointState(header=Header(), name=list(puma560.JOINT_NAMES))
-        self.ranges = {name: Range(header=Header(frame_id=names.sensor_frame(name)),
-                                   radiation_type=Range.INFRARED,
-                                   field_of_view=float(s.model.field_of_view),
-                                   min_range=float(s.model.min_range),
-                                   max_range=float(s.model.max_range))
-                       for name, s in cell.sensors.items()}
-        self.pose = PoseWithCovarianceStamped(header=Header(frame_id=names.WORLD_FRAME))
-        self.status = RobotStatus(header=Header(frame_id=names.TOOL_FRAME))
-
-    def fill_samples(self, stamp, r, reported_pose) -> None:
-        """Refill /clock, the RangeSample and the DriverState for step result ``r``
-        (april_sim.simulation.StepResult), stamped ``stamp`` (builtin_interfaces/Time);
-        ``reported_pose`` is CellSimulation.reported_pose's (position (3,) m, quaternion
-        (4,), ROS covariance (6, 6)), in world."""
-        self.clock.clock = stamp
-        sample, state = self.range_sample, self.state
-        sample.header.stamp = state.header.stamp = stamp
-        sample.range = array.array("f", [r.ranges[n].range for n in sample.sensors])
-        sample.variance = array.array("f", [r.ranges[n].variance for n in sample.sensors])
-        position, quaternion, ros_cov = reported_pose
-        p, q = state.tool_pose.position, state.tool_pose.orientation
-        p.x, p.y, p.z = position.tolist()
-        q.x, q.y, q.z, q.w = quaternion.tolist()
-        state.tool_pose_covariance = np.ravel(ros_cov)
-        state.robot_state, state.robot_detail = r.state, r.detail
-        state.joint_position = array.array("d", r.q.tolist())
-
-    def fill_joints(self, stamp, r) -> JointState:
-        self.joints.header.stamp = stamp
-        self.joints.position = r.q.tolist()
-        self.joints.velocity = r.qdot.tolist()
-        return self.joints
-
-    def fill_range(self, stamp, name: str, r) -> Range:
-        msg = self.ranges[name]
-        msg.header.stamp = stamp
-        reading = r.ranges[name]
-        msg.range, msg.variance = float(reading.range), float(reading.variance)
-        return msg
-
-    def fill_pose(self, stamp) -> PoseWithCovarianceStamped:
-        """The tool pose as fill_samples last filled it, stamped ``stamp``."""
-        msg, state = self.pose, self.state
-        msg.header.stamp = stamp
-        msg.pose.pose = state.tool_pose
-        msg.pose.covariance = state.tool_pose_covariance
-        return msg
-
-    def fill_status(self, stamp, r, contacts: int) -> RobotStatus:
-        msg = self.status
-        msg.header.stamp = stamp
-        msg.state, msg.detail, msg.step, msg.contacts = r.state, r.detail, r.step, contacts
-        msg.jacobian_condition = float(r.condition)
-        msg.velocity_scale = float(r.velocity_scale)
-        messages.fill_twist(msg.commanded, r.commanded)
-        messages.fill_twist(msg.applied, r.applied)
-        return msg
 
 
 class StepPublishers:
