@@ -102,7 +102,7 @@ def floor(kind_name: str) -> dict:
 
 def floor_process(kind_name: str) -> dict:
     """``floor`` in a fresh Python process: one that never ran ROS (a process that did
-    keeps Fast DDS's threads and rclpy's objects, and its floor reads ~10 % slower)."""
+    keeps Fast DDS's threads and rclpy's objects, which slow the floor down)."""
     try:
         return _fresh_floor(kind_name)
     except RuntimeError as error:

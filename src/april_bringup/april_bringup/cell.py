@@ -37,8 +37,9 @@ from april_sim.scene import load_scene
 from april_sim.sim_node import scene_path
 
 PROGRAM = "cell"
-#: How long the cell listens for other APRIL nodes in its domain before it starts (s): a
-#: busy cell's DDS discovery answers slowly on a loaded machine (3 s missed one here).
+#: How long the cell looks for another cell's nodes in its domain before it starts (s): a
+#: second cell would share the first's topics, and DDS discovery shows a running cell's
+#: nodes the later the busier the machine, so the wait is long enough for a loaded one.
 DISCOVERY_WAIT = 5.0
 #: How long a node process is given to end after SIGTERM (s).
 STOP_WAIT = 10.0

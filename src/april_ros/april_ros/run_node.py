@@ -27,10 +27,10 @@ EXECUTORS = {
 
 
 #: The executor a node runs on unless ``--executor`` says otherwise: the EventsExecutor,
-#: about 3x cheaper per message than the SingleThreadedExecutor. Its services answer and
-#: SIGTERM ends it (tests/test_control_node.py shows both for this rclpy); async service
-#: callbacks would not (ros2/rclpy#1473, fixed after 7.1.6), so every service callback
-#: of the project is synchronous.
+#: the one that costs a message least (docs/control.md, "Executors", has the figures). It
+#: answers services and ends on SIGTERM (tests/test_control_node.py checks both on every
+#: executor), but in this rclpy it does not answer async service callbacks
+#: (docs/control.md, "Executors"), so every service callback of the project is synchronous.
 DEFAULT_EXECUTOR = "events"
 
 #: The longest a node waits in the executor before it sees a signal (s).

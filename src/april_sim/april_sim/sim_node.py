@@ -169,7 +169,9 @@ class CellSimNode(Node):
         return response
 
     def _on_watch(self) -> None:
-        # The graph is asked here, not at each step: a query costs about 30 us.
+        # The graph is asked on this timer, not before each step: a graph query costs
+        # several times a publisher's subscription count (docs/sim.md, "Time"), and a
+        # controller that comes or goes needs no quicker answer than SYNC_WATCH_PERIOD.
         self.controller_present = self.count_publishers(names.TWIST_CORRECTION) > 0
         self._advance()
 
@@ -252,9 +254,10 @@ class StepPublishers:
     the controller's input (/april/ranges) and the sensing server's (/april/driver_state),
     then the standard topics for every other client (/joint_states, the six Range topics,
     /april/tool_pose, /april/robot_status), each filled and published only while somebody
-    subscribes to it (a subscriber's count is a microsecond to ask; a Range message 5 to
-    fill and publish to nobody). ``messages`` (StepMessages) are the ones it refills.
-    benchmarks/message_floor.py publishes with these too."""
+    subscribes to it: asking a publisher for its subscription count costs less than
+    filling a message and publishing it to nobody (docs/sim.md, "Sensors").
+    ``messages`` (StepMessages) are the ones it refills. benchmarks/message_floor.py
+    publishes with these too."""
 
     def __init__(self, node, cell):
         self.messages = StepMessages(cell)

@@ -23,10 +23,11 @@ from april_ros import messages
 
 class StepMessages:
     """The messages a step publishes, built once and refilled each step: their constant
-    fields (frames, names, the sensors' fields of view and limits) set once, a fifth of the
-    cost of making them anew (rclpy serializes a message when it is published, so the next
-    step may refill it). The DriverState holds the very RangeSample /april/ranges carries.
-    benchmarks/message_floor.py publishes the same."""
+    fields (frames, names, the sensors' fields of view and limits) are set once, so that a
+    step writes only what changes (rclpy serializes a message when it is published, so the
+    next step may refill it; docs/sim.md gives what it saves). The DriverState holds the
+    very RangeSample /april/ranges carries. benchmarks/message_floor.py publishes the
+    same."""
 
     def __init__(self, cell):
         self.clock = Clock()
