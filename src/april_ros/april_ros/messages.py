@@ -52,11 +52,6 @@ def readings(sample) -> dict:
     return out
 
 
-def twist_msg(v) -> Twist:
-    """A geometry_msgs/Twist of a (6,) array."""
-    return fill_twist(Twist(), v)
-
-
 def fill_twist(msg: Twist, v) -> Twist:
     """Set a geometry_msgs/Twist's six components from a (6,) array; returns ``msg``."""
     (msg.linear.x, msg.linear.y, msg.linear.z,
