@@ -62,8 +62,8 @@ from april_sim.simulation import CellSimulation
 
 DOMAIN = int(os.environ.get("APRIL_BENCH_DOMAIN", "64"))
 SEED = 3
-#: Kind, edge length (m) of the goals sensed.
-KINDS = {"plane": (sp.PLANE, 0.0), "edge": (sp.EDGE, 0.16), "vertex": (sp.VERTEX, 0.12)}
+#: The goals sensed, by name: (feature kind, edge length m).
+GOALS = {"plane": (sp.PLANE, 0.0), "edge": (sp.EDGE, 0.16), "vertex": (sp.VERTEX, 0.12)}
 HYPOTHESIS_COV = np.diag([0.01**2] * 3 + [np.radians(3.0)**2] * 3)
 RESULT_TIMEOUT = 600.0
 
@@ -84,7 +84,7 @@ def floor(kind_name: str) -> dict:
     """The goal without ROS: wall s, steps, ms per step."""
     cell, library = load_cell(), load_models()
     settings = Settings.from_cell(cell)
-    kind, length = KINDS[kind_name]
+    kind, length = GOALS[kind_name]
     position, quaternion, ros_cov = sp.to_pose_with_covariance(hypothesis(kind_name),
                                                                HYPOTHESIS_COV)
     goal = check_goal(kind, position, quaternion, ros_cov.ravel(), length, 0.05, 0.0, 0.0,
@@ -142,7 +142,7 @@ def send_and_time(node, client, kind_name: str, spin, spin_once) -> dict:
     """Once the simulator steps, send the goal from ``node``'s ``client``;
     ``spin(future, timeout)`` until done. The steps are the simulator's from the goal
     sent to its result."""
-    kind, length = KINDS[kind_name]
+    kind, length = GOALS[kind_name]
     goal = goal_msg(kind, hypothesis(kind_name), HYPOTHESIS_COV, length)
     watch = StepWatch(node)
     deadline = time.monotonic() + 60.0
@@ -357,11 +357,11 @@ def summarise(rows, kinds, configurations) -> list:
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=5)
-    parser.add_argument("--kinds", nargs="+", choices=tuple(KINDS), default=["plane"])
+    parser.add_argument("--kinds", nargs="+", choices=tuple(GOALS), default=["plane"])
     parser.add_argument("--json", help="write the rows and the summary to this file")
     parser.add_argument("--split", action="store_true",
                         help="one process on events, its step split by callback")
-    parser.add_argument("--floor", choices=tuple(KINDS),
+    parser.add_argument("--floor", choices=tuple(GOALS),
                         help="only the floor of this kind, as one JSON line")
     parser.add_argument("--core", action="store_true",
                         help="with --floor: its step and runner timed by call")

@@ -8,6 +8,7 @@ import yaml
 from node_tools import SenseFeatureStub
 from ros_harness import april_command
 
+from april_cli.interfaces import INTERFACE_KINDS, get_interface
 from april_interfaces.msg import Feature
 
 APRIL = april_command()
@@ -101,6 +102,16 @@ def test_echo_unknown_type(ros):
     assert_one_line_error(
         ros.run([*APRIL, "echo", "/x", "april_interfaces/msg/Nope", "--timeout", "1"]),
         "no msg 'Nope'")
+
+
+def test_an_interface_is_looked_up_as_one_of_its_kinds_only():
+    """get_interface takes a msg, srv or action type name; any other kind is a caller's
+    mistake, refused before the name is read."""
+    assert INTERFACE_KINDS == ("msg", "srv", "action")
+    assert get_interface("april_interfaces/msg/Feature", "msg") is Feature
+    assert get_interface("april_interfaces/Feature", "msg") is Feature
+    with pytest.raises(ValueError, match="kind 'idl': one of msg, srv, action"):
+        get_interface("april_interfaces/idl/Feature", "idl")
 
 
 def test_echo_times_out_when_nothing_comes(ros):

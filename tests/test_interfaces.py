@@ -14,7 +14,7 @@ from april_sim import simulation
 
 ROBOT = ("IDLE", "MOVING", "SLOWED", "SINGULARITY", "JOINT_LIMIT", "CONTACT", "BAD_COMMAND")
 OUTCOMES = ("DISABLED", "ACTIVE", "SATURATED", "INVALID_READING", "MISSING_READING", "STALE")
-KINDS = ("VERTEX", "EDGE", "PLANE")
+FEATURE_CONSTANTS = ("VERTEX", "EDGE", "PLANE")
 
 
 @pytest.mark.parametrize("name", ROBOT)
@@ -30,7 +30,7 @@ def test_compliance_outcomes_are_compliance_status_states(name):
     assert compliance.OUTCOME_NAMES[getattr(ComplianceStatus, name)] == name.lower()
 
 
-@pytest.mark.parametrize("name", KINDS)
+@pytest.mark.parametrize("name", FEATURE_CONSTANTS)
 def test_feature_kinds_are_feature_kinds(name):
     assert getattr(sp, name) == getattr(Feature, name)
     assert sp.KIND_NAMES[getattr(Feature, name)] == name.lower()
@@ -42,7 +42,7 @@ def test_every_constant_of_the_messages_is_covered():
 
     assert constants(RobotStatus) == set(ROBOT)
     assert constants(ComplianceStatus) == set(OUTCOMES)
-    assert constants(Feature) == set(KINDS)
+    assert constants(Feature) == set(FEATURE_CONSTANTS)
 
 
 def test_robot_faults_name_a_stop_and_leave_a_moving_robot_alone():

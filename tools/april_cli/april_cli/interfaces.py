@@ -14,7 +14,8 @@ from rosidl_parser import definition
 
 from april_cli.errors import CliError
 
-KINDS = ("msg", "srv", "action")
+#: The kinds of interface a type name may name (its middle part: ``pkg/msg/Name``).
+INTERFACE_KINDS = ("msg", "srv", "action")
 
 
 def get_interface(type_name: str, kind: str):
@@ -24,14 +25,18 @@ def get_interface(type_name: str, kind: str):
     ----------
     type_name : str
         For example ``april_interfaces/action/SenseFeature``.
-    kind : {"msg", "srv", "action"}
-        What the caller needs.
+    kind : str
+        What the caller needs: one of INTERFACE_KINDS.
 
     Raises
     ------
     CliError
         If the name is malformed, the package is unknown or has no such interface.
+    ValueError
+        If ``kind`` is not one of INTERFACE_KINDS.
     """
+    if kind not in INTERFACE_KINDS:
+        raise ValueError(f"kind {kind!r}: one of {', '.join(INTERFACE_KINDS)}")
     parts = type_name.split("/")
     if len(parts) == 2:
         parts = [parts[0], kind, parts[1]]
