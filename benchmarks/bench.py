@@ -65,11 +65,9 @@ SIZES = {
               "identify_samples": 400, "cost_trials": 1, "rate_cases": 60,
               "placements": 1},
 }
-#: The n the issue asks of the full run (docs/benchmarks.md says where a run used less).
+#: The n the goals ask of the full run (docs/benchmarks.md says where a run used less).
 ASKED = {"monte_carlo_trials": 200, "placements": 50, "rate_cases": 1000,
          "rate_hold_s": 60.0}
-RATES = (1000, 500, 200, 100, 50)
-MAX_HOLDS = 2
 DOMAIN = int(os.environ.get("APRIL_BENCH_DOMAIN", "64"))
 
 
@@ -80,7 +78,7 @@ class Context:
                  asked: bool = False):
         self.quick = quick
         self.n = dict(SIZES["quick" if quick else "full"])
-        if asked:                   # the n the goals ask: for a cluster, hours here
+        if asked:                   # the n the goals ask: a run for a cluster
             self.n.update({k: max(v, self.n[k]) for k, v in ASKED.items()})
         self.executor = executor
         self.where = where
@@ -122,7 +120,8 @@ def control_table(ctx: Context) -> dict:
     rates = []
     for separate in (False, True):
         for relay in (False, True):
-            held, tried = search_rate(ctx, separate, "events", relay)
+            held, tried = control_latency.search_rate(
+                separate, "events", ctx.domain(), relay, n["rate_probe_s"], n["rate_hold_s"])
             rates.append({"where": "two processes" if separate else "one process",
                           "executor": "events", "node": "relay" if relay else "controller",
                           "held_hz": held, "tried": tried})
@@ -139,34 +138,6 @@ def control_table(ctx: Context) -> dict:
         "rate_across_processes": (held["two processes"] or 0)
         >= goals["rate_across_processes_hz"]},
         "command": "python benchmarks/control_latency.py latency|rate [--relay]|wakeups"}
-
-
-def search_rate(ctx: Context, separate: bool, executor: str, relay: bool) -> tuple:
-    """The highest of RATES held for ``rate_hold_s`` with no late correction: each rate,
-    highest first, probed for ``rate_probe_s``; the first that passes is held for the
-    whole time, and the next lower one too if that misses (at most two holds, to keep
-    the bench's time). None when no hold passed. One driver and controller for all."""
-    n, tried, holds = ctx.n, [], 0
-    setup = control_latency.Setup(executor, separate, ctx.domain(), relay)
-    try:
-        passed_probe = False
-        for hz in RATES:
-            if not passed_probe:
-                r = control_latency.measure_rate(setup, hz, n["rate_probe_s"])
-                tried.append({**r, "seconds": n["rate_probe_s"]})
-                if r["missed"]:
-                    continue
-                passed_probe = True
-            r = control_latency.measure_rate(setup, hz, n["rate_hold_s"])
-            tried.append({**r, "seconds": n["rate_hold_s"]})
-            holds += 1
-            if not r["missed"]:
-                return hz, tried
-            if holds == MAX_HOLDS:
-                break
-        return None, tried
-    finally:
-        setup.close()
 
 
 def simulator_table(ctx: Context) -> dict:

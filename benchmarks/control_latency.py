@@ -2,8 +2,8 @@
 it holds without a missed sample, for each rclpy executor.
 
     python benchmarks/control_latency.py latency [--samples 2000]
-    python benchmarks/control_latency.py rate [--seconds 60] [--rates 100 200 500 1000]
-        [--executors single events] [--relay]
+    python benchmarks/control_latency.py rate [--seconds 60] [--probe 3]
+        [--rates 1000 500 200 100 50] [--executors single events] [--relay]
     python benchmarks/control_latency.py wakeups [--hz 1000] [--seconds 60]
 
 ``--relay`` puts a bare relay (RelayNode: a range sample in, a zero twist with its stamp
@@ -17,7 +17,9 @@ process (driver and controller on one executor of the kind tried) and across pro
 executor, or the SingleThreadedExecutor beside a multi-threaded controller); median and
 p99. ``rate``: the driver publishes a sample every 1/rate s of wall time for the given
 time, on a wall timer of its executor; a sample whose correction has not come within a
-period of it is missed. The highest rate with no miss is reported.
+period of it is missed. ``search_rate`` finds the highest rate held with no miss, the
+search ``make bench`` (benchmarks/bench.py) runs too: each rate, highest first, probed
+for ``--probe`` s, the first that passes held for ``--seconds``.
 
 Each configuration runs on a ROS_DOMAIN_ID of its own, discovery on localhost.
 """
@@ -264,25 +266,70 @@ class RatePacer:
                    if answered.get(stamp, np.inf) > sent[stamp] + self.period)
 
 
-def held_rate(separate: bool, executor: str, rates: list, seconds: float, domain: int,
-              relay: bool = False, report=print) -> dict:
-    """The rates tried in order, on one setup, until one misses a sample; the highest
-    held (or None)."""
-    tried, held = [], None
+#: The rates a search tries, highest first (Hz).
+RATES = (1000, 500, 200, 100, 50)
+#: The most rates a search holds for the whole time (each hold costs that time).
+MAX_HOLDS = 2
+
+
+def search_rate(separate: bool, executor: str, domain: int, relay: bool,
+                probe_seconds: float, hold_seconds: float, rates=RATES,
+                max_holds: int = MAX_HOLDS, report=None) -> tuple:
+    """The highest of ``rates`` held for ``hold_seconds`` with no late correction.
+
+    Each rate, highest first, is probed for ``probe_seconds``; the first that passes is
+    held for the whole time, and if that misses the next lower one is held too, without a
+    probe, up to ``max_holds`` holds. One driver and controller (``Setup``) serve the
+    whole search.
+
+    Parameters
+    ----------
+    separate, executor, domain, relay
+        The Setup: the controller in a process of its own, the executor's name, the
+        ROS_DOMAIN_ID, a bare relay in place of the controller.
+    probe_seconds, hold_seconds : float
+        Wall time of a probe and of a hold (s).
+    rates : sequence of int
+        Rates to try (Hz), highest first.
+    max_holds : int
+    report : callable, optional
+        ``report(text)`` with a line for each run.
+
+    Returns
+    -------
+    held : int or None
+        The rate held (Hz); None when no hold passed.
+    tried : list of dict
+        Each run's ``measure_rate`` result (``hz``, ``missed``, ``n``) with its
+        ``seconds``, in order.
+    """
+    tried, holds = [], 0
     setup = Setup(executor, separate, domain, relay)
-    try:
-        for hz in rates:
-            r = measure_rate(setup, hz, seconds)
-            tried.append(r)
+
+    def run(hz: int, seconds: float) -> dict:
+        r = {**measure_rate(setup, hz, seconds), "seconds": seconds}
+        tried.append(r)
+        if report is not None:
             report(f"  {'two processes' if separate else 'one process':<13} {executor:<7} "
                    f"{'relay ' if relay else ''}{hz:5d} Hz: {r['missed']} missed of "
-                   f"{r['n']}")
-            if r["missed"]:
+                   f"{r['n']} over {seconds:g} s")
+        return r
+
+    try:
+        passed_probe = False
+        for hz in rates:
+            if not passed_probe:
+                if run(hz, probe_seconds)["missed"]:
+                    continue
+                passed_probe = True
+            holds += 1
+            if not run(hz, hold_seconds)["missed"]:
+                return hz, tried
+            if holds == max_holds:
                 break
-            held = hz
+        return None, tried
     finally:
         setup.close()
-    return {"held_hz": held, "tried": tried, "seconds": seconds}
 
 
 #: How late a wakeup may be (s) in the counts of ``wakeups``.
@@ -327,18 +374,20 @@ def latency(samples: int, relay: bool) -> None:
               flush=True)
 
 
-def rate(seconds: float, rates: list, configurations=CONFIGURATIONS,
+def rate(seconds: float, probe: float, rates: list, configurations=CONFIGURATIONS,
          relay: bool = False) -> None:
-    print(f"Highest rate held for {seconds:g} s without a missed sample")
+    print(f"Highest rate held for {seconds:g} s without a missed sample (each probed for "
+          f"{probe:g} s first)")
     domain = DOMAIN + 10
     for separate, executor in configurations:
-        if executor == "multi":   # its latency (see `latency`) already misses at 50 Hz
-            continue
-        r = held_rate(separate, executor, rates, seconds, domain, relay,
-                      report=lambda text: print(text, flush=True))
+        if executor == "multi":   # not searched: its round trips (`latency`) take longer
+            continue              # than the slowest rate's period
+        held, _ = search_rate(separate, executor, domain, relay, probe, seconds,
+                              sorted(rates, reverse=True),
+                              report=lambda text: print(text, flush=True))
         domain += 1
         where = "two processes" if separate else "one process"
-        print(f"  -> {executor}, {where}: {r['held_hz']} Hz held", flush=True)
+        print(f"  -> {executor}, {where}: {held} Hz held", flush=True)
 
 
 def main():
@@ -353,8 +402,10 @@ def main():
     wake.add_argument("--hz", type=int, default=1000)
     wake.add_argument("--seconds", type=float, default=60.0)
     hold = sub.add_parser("rate")
-    hold.add_argument("--seconds", type=float, default=60.0)
-    hold.add_argument("--rates", type=int, nargs="+", default=[50, 100, 200, 500, 1000])
+    hold.add_argument("--seconds", type=float, default=60.0, help="a hold's time (s)")
+    hold.add_argument("--probe", type=float, default=3.0, help="a probe's time (s)")
+    hold.add_argument("--rates", type=int, nargs="+", default=list(RATES),
+                      help="rates to search (Hz), tried highest first")
     hold.add_argument("--executors", nargs="+", choices=tuple(EXECUTORS),
                       default=list(EXECUTORS))
     for p in (lat, hold):
@@ -373,7 +424,7 @@ def main():
               f"{r['p999_ms']:.3f}, max {r['max_ms']:.3f} ms; later than "
               + ", ".join(f"{b} ms: {c}" for b, c in r["late"].items()))
     else:
-        rate(args.seconds, args.rates,
+        rate(args.seconds, args.probe, args.rates,
              [c for c in CONFIGURATIONS if c[1] in args.executors], args.relay)
 
 

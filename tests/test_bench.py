@@ -71,9 +71,12 @@ def test_trials_on_a_local_dask_cluster_give_the_figures_of_the_local_pool(monke
 
 
 def test_a_rate_search_holds_the_highest_rate_that_passes_its_probe_and_its_hold(monkeypatch):
-    """Rates highest first, each probed; the first that passes its probe is held for the
-    whole time, and if that misses the next lower one is held without a probe; at most
-    two holds, then no rate is held."""
+    """control_latency.search_rate, the one search of the bench and of `control_latency.py
+    rate`: rates highest first, each probed; the first that passes its probe is held for
+    the whole time, and if that misses the next lower one is held without a probe; at most
+    two holds, then no rate is held. One setup for the whole search, closed at its end."""
+    import control_latency
+
     calls = []
 
     def fake_rate(setup, hz, seconds, misses_at=(1000, 500, (200, 60.0))):
@@ -82,27 +85,34 @@ def test_a_rate_search_holds_the_highest_rate_that_passes_its_probe_and_its_hold
         return {"hz": hz, "missed": missed, "n": int(hz * seconds)}
 
     class NoSetup:
-        closed = 0
+        made = closed = 0
 
         def __init__(self, *args):
-            pass
+            NoSetup.made += 1
 
         def close(self):
             NoSetup.closed += 1
 
-    monkeypatch.setattr(bench.control_latency, "measure_rate", fake_rate)
-    monkeypatch.setattr(bench.control_latency, "Setup", NoSetup)
-    ctx = bench.Context(False, None, "none")
-    held, tried = bench.search_rate(ctx, False, "events", False)
-    assert held == 100 and NoSetup.closed == 1
+    monkeypatch.setattr(control_latency, "measure_rate", fake_rate)
+    monkeypatch.setattr(control_latency, "Setup", NoSetup)
+    lines = []
+    held, tried = control_latency.search_rate(False, "events", 0, False, 3.0, 60.0,
+                                              report=lines.append)
+    assert held == 100 and NoSetup.made == NoSetup.closed == 1
     assert calls == [(1000, 3.0), (500, 3.0), (200, 3.0), (200, 60.0), (100, 60.0)]
-    assert [t["missed"] for t in tried] == [1, 1, 0, 1, 0]
+    assert [(t["hz"], t["missed"], t["seconds"]) for t in tried] == [
+        (1000, 1, 3.0), (500, 1, 3.0), (200, 0, 3.0), (200, 1, 60.0), (100, 0, 60.0)]
+    assert len(lines) == 5 and lines[-1].endswith("100 Hz: 0 missed of 6000 over 60 s")
     calls.clear()
-    monkeypatch.setattr(bench.control_latency, "measure_rate",
+    monkeypatch.setattr(control_latency, "measure_rate",
                         lambda setup, hz, seconds: fake_rate(setup, hz, seconds, (
                             1000, (500, 60.0), (200, 60.0))))
-    held, tried = bench.search_rate(ctx, False, "events", False)
-    assert held is None and calls[-2:] == [(500, 60.0), (200, 60.0)]
+    held, tried = control_latency.search_rate(False, "events", 0, False, 3.0, 60.0)
+    assert held is None and calls[-2:] == [(500, 60.0), (200, 60.0)] and len(tried) == 4
+    assert NoSetup.closed == 2
+    calls.clear()
+    held, _ = control_latency.search_rate(False, "events", 0, False, 3.0, 60.0, rates=(1000,))
+    assert held is None and calls == [(1000, 3.0)]
 
 
 def test_a_stamp_is_complete_once_all_its_parts_came_whatever_their_order():
