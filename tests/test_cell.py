@@ -14,7 +14,7 @@ from action_msgs.msg import GoalStatus
 from rclpy.action import ActionClient
 
 from april_bringup.active import one_object_scene
-from april_bringup.cell import default_config
+from april_bringup.cell import DISCOVERY_WAIT, default_config, parse
 from april_bringup.cell_config import NODES, CellConfig, load_cell_config, node_parameters
 from april_description import names
 from april_description.config_file import ConfigError, share_file
@@ -22,6 +22,9 @@ from april_interfaces.action import Recognize
 from april_sim import scene as scenes
 
 BASE = share_file("april_sim", scenes.__file__, "config", "scenes", "default.yaml")
+#: How long a cell started in the test's own fresh domain looks for another (s): no other
+#: cell can be there, so a short look does.
+FRESH_DOMAIN = ("--discovery-wait", "0.2")
 
 
 def write(tmp_path, text: str):
@@ -74,6 +77,21 @@ def test_a_bad_cell_file_is_refused_naming_the_file_and_the_field(tmp_path, text
     assert str(info.value).startswith(f"{path}: ") and message in str(info.value)
 
 
+def test_the_discovery_wait_is_an_option_of_seconds():
+    assert parse([]).discovery_wait == DISCOVERY_WAIT == 5.0
+    assert parse(["--discovery-wait", "0.5"]).discovery_wait == 0.5
+    assert parse(["--discovery-wait", "0"]).discovery_wait == 0.0
+
+
+@pytest.mark.parametrize("value", ["-1", "soon", "inf", "nan"])
+def test_a_bad_discovery_wait_is_refused_naming_it(value, capsys):
+    with pytest.raises(SystemExit) as info:
+        parse(["--discovery-wait", value])
+    assert info.value.code == 2
+    assert f"--discovery-wait: {value!r} is not a number of seconds >= 0" in \
+        capsys.readouterr().err
+
+
 def cell_command(*args) -> list:
     return [sys.executable, "-m", "april_bringup.cell", *args]
 
@@ -113,7 +131,7 @@ def test_a_recognition_through_the_cell_in_one_process_then_a_clean_stop(ros, tm
     probe = ros.node("april_send_goal")
     client = ActionClient(probe, Recognize, names.RECOGNIZE)
     proc = start(ros, tmp_path, "--scene", str(one_object(tmp_path, 1)), "--seed", "1",
-                 "--executor", executor)
+                 "--executor", executor, *FRESH_DOMAIN)
     assert client.wait_for_server(timeout_sec=30.0), log_of(tmp_path, 0)
     sent = ros.result(client.send_goal_async(Recognize.Goal()), 10.0, "the acceptance")
     answer = ros.result(sent.get_result_async(), 110.0, "the recognition")
@@ -126,9 +144,11 @@ def test_a_recognition_through_the_cell_in_one_process_then_a_clean_stop(ros, tm
 
 
 def started_in_processes(ros, tmp_path, probe) -> tuple:
-    """A cell in processes, up to its sensing server: (process, pids by node, log index)."""
+    """A cell in processes, up to its sensing server: (process, pids by node, log index).
+    The test's domain holds no other cell (a first one is gone from the graph before a
+    second starts): a short discovery wait."""
     index = len(ros.processes)
-    proc = start(ros, tmp_path, "--processes", "--scene", "plane_far")
+    proc = start(ros, tmp_path, "--processes", "--scene", "plane_far", *FRESH_DOMAIN)
     deadline = time.monotonic() + 30.0
     while "(pid " not in log_of(tmp_path, index) and time.monotonic() < deadline:
         time.sleep(0.1)
@@ -173,11 +193,13 @@ def test_an_unknown_scene_or_a_domain_in_use_ends_the_cell_with_one_line(ros, tm
     assert out.returncode == 1
     assert "scene: 'nosuch' is neither a scene of april_sim (default, plane_far" in out.stderr
     assert "Traceback" not in out.stderr
-    first = start(ros, tmp_path, "--scene", "plane_far", "--seed", "2")
+    first = start(ros, tmp_path, "--scene", "plane_far", "--seed", "2", *FRESH_DOMAIN)
     probe = ros.node("probe")
     ros.wait_for(lambda: names.SIM_NODE in {n for n, _ in
                                               probe.get_node_names_and_namespaces()},
                  30.0, "the first cell")
+    # The second cell looks for the first for the whole default wait, long enough for a
+    # loaded machine's discovery to show it.
     out = subprocess.run(cell_command("--scene", "plane_far"), env=ros.env,
                          capture_output=True, text=True, timeout=60)
     assert out.returncode == 1, out.stderr

@@ -1,14 +1,15 @@
 """``cell``: the whole APRIL cell from one configuration file.
 
 Run: ``ros2 run april_bringup cell [--config FILE] [--scene NAME_OR_FILE] [--seed N]
-[--processes] [--executor single|multi|events]`` (here: ``april run april_bringup cell
-...``). It reads config/cell.yaml of april_bringup (april_bringup.cell_config), checks
-the scene, and starts the simulator, the compliance controller, the sensing server, the
-recognition node and the Recognize server: in this one process on one executor, or with
-``--processes`` each in a process of its own on that executor, which it supervises.
-Ctrl-C or SIGTERM ends every node (exit 0); a bad file, a domain where another cell
-already runs, or a node that ends on its own stop the cell with one line saying why
-(exit 1).
+[--processes] [--executor single|multi|events] [--discovery-wait SECONDS]`` (here:
+``april run april_bringup cell ...``). It reads config/cell.yaml of april_bringup
+(april_bringup.cell_config), checks the scene, looks for another cell's nodes in its
+domain for ``--discovery-wait`` s (DISCOVERY_WAIT by default), and starts the simulator,
+the compliance controller, the sensing server, the recognition node and the Recognize
+server: in this one process on one executor, or with ``--processes`` each in a process of
+its own on that executor, which it supervises. Ctrl-C or SIGTERM ends every node (exit
+0); a bad file, a domain where another cell already runs, or a node that ends on its own
+stop the cell with one line saying why (exit 1).
 """
 
 import argparse
@@ -59,12 +60,27 @@ def parse(argv) -> argparse.Namespace:
                         help="each node in a process of its own, supervised")
     parser.add_argument("--executor", help="the one process's executor: single, multi or "
                                            "events (default: the file's)")
+    parser.add_argument("--discovery-wait", type=_seconds, default=DISCOVERY_WAIT,
+                        metavar="SECONDS",
+                        help="how long to look for another cell in the domain before "
+                             "starting (default: %(default)g s; a fresh domain needs less)")
     return parser.parse_args(argv)
 
 
+def _seconds(text: str) -> float:
+    """A command-line duration: a finite number of seconds >= 0."""
+    try:
+        value = float(text)
+    except ValueError:
+        value = float("nan")
+    if not 0.0 <= value < float("inf"):
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number of seconds >= 0")
+    return value
+
+
 def configure(argv) -> tuple:
-    """``(config, parameters by node)`` from the command line, the file and the scene;
-    raises ConfigError naming what is wrong."""
+    """``(config, parameters by node, discovery wait s)`` from the command line, the file
+    and the scene; raises ConfigError naming what is wrong."""
     args = parse(argv)
     config = load_cell_config(args.config or default_config(), args.scene, args.seed,
                               args.processes, args.executor)
@@ -75,7 +91,7 @@ def configure(argv) -> tuple:
         raise ConfigError(f"{config.file}: scene: {config.scene!r} is neither a scene of "
                           f"april_sim ({known}) nor a file")
     scene = load_scene(load_models(), path)
-    return config, node_parameters(config, float(scene.table.height))
+    return config, node_parameters(config, float(scene.table.height)), args.discovery_wait
 
 
 def others_in_domain(context: Context | None = None, wait: float = DISCOVERY_WAIT) -> list:
@@ -112,12 +128,14 @@ def make_nodes(config: CellConfig, parameters: dict, nodes: list) -> None:
             Parameter(k, value=v) for k, v in parameters[name].items()]))
 
 
-def in_one_process(config: CellConfig, parameters: dict, argv: list) -> int:
-    """Every node in this process, on the configured executor; ``argv`` the command line
-    (its ROS arguments, ``--ros-args ...``, go to rclpy.init)."""
+def in_one_process(config: CellConfig, parameters: dict, argv: list,
+                   discovery_wait: float) -> int:
+    """Every node in this process, on the configured executor, once ``discovery_wait`` s
+    showed no other cell in the domain; ``argv`` the command line (its ROS arguments,
+    ``--ros-args ...``, go to rclpy.init)."""
 
     def make(nodes):
-        others = others_in_domain()
+        others = others_in_domain(wait=discovery_wait)
         if others:
             raise ValueError(_domain_error(others))
         make_nodes(config, parameters, nodes)
@@ -138,11 +156,12 @@ def command(name: str, parameters: dict, executor: str) -> list:
     return out
 
 
-def in_processes(config: CellConfig, parameters: dict) -> int:
-    """Each node in a process of its own; the cell ends with the first that ends."""
+def in_processes(config: CellConfig, parameters: dict, discovery_wait: float) -> int:
+    """Each node in a process of its own, once ``discovery_wait`` s showed no other cell
+    in the domain; the cell ends with the first that ends."""
     rclpy.init(args=[PROGRAM])
     try:
-        others = others_in_domain()
+        others = others_in_domain(wait=discovery_wait)
     finally:
         rclpy.try_shutdown()
     if others:
@@ -182,13 +201,13 @@ def main(args=None) -> int:
     """``ros2 run april_bringup cell``."""
     argv = sys.argv if args is None else [PROGRAM, *args]
     try:
-        config, parameters = configure(remove_ros_args(argv)[1:])
+        config, parameters, discovery_wait = configure(remove_ros_args(argv)[1:])
     except ConfigError as error:
         print(f"{PROGRAM}: error: {error}", file=sys.stderr)
         return 1
     if config.processes:
-        return in_processes(config, parameters)
-    return in_one_process(config, parameters, argv)
+        return in_processes(config, parameters, discovery_wait)
+    return in_one_process(config, parameters, argv, discovery_wait)
 
 
 if __name__ == "__main__":
