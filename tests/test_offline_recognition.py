@@ -23,7 +23,8 @@ from april_recognition.recognizer import Hypothesis
 from april_recognition.sensable import Sensable, SensingLimits, found_by
 from april_sensing.planning import Settings
 from april_sim import scene as scenes
-from april_sim.simulation import CellSimulation, SimConfig
+from april_sim.settings import SimConfig
+from april_sim.simulation import CellSimulation
 
 BASE = share_file("april_sim", scenes.__file__, "config", "scenes", "default.yaml")
 LIBRARY = load_models()

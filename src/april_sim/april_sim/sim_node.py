@@ -4,7 +4,6 @@ Run: ``ros2 run april_sim cell_sim`` (here: ``april run april_sim cell_sim``). T
 is in april_sim.simulation and the modules it uses; this node only wires them to ROS.
 """
 
-import array
 import sys
 
 import numpy as np
@@ -16,10 +15,11 @@ from sensor_msgs.msg import JointState, Range
 from std_msgs.msg import Header
 from std_srvs.srv import Trigger
 
-from april_description import names, puma560
+from april_description import names
 from april_description.cell import load_cell
 from april_description.config_file import share_file
 from april_description.models import load_models
+from april_description.parameters import describe
 from april_interfaces.msg import (
     DriverState,
     Footprint,
@@ -30,18 +30,18 @@ from april_interfaces.msg import (
     RobotStatus,
 )
 from april_ros import messages
-from april_ros import parameters as params
+from april_ros.parameters import declare_table
 from april_ros.run_node import run
 from april_sim.pacing import SynchronousPacer
 from april_sim.scene import load_scene
-from april_sim.simulation import CellSimulation, SimConfig
+from april_sim.settings import PARAMETERS, sim_config
+from april_sim.simulation import CellSimulation
+from april_sim.step_messages import StepMessages
 
-TIME_MODES = ("lockstep", "synchronous", "realtime")
 #: Synchronous mode: the wall-clock period (s) at which the simulator looks at what it
 #: waits for without a message to wake it: the first step's controller, sync_timeout, a
 #: controller gone.
 SYNC_WATCH_PERIOD = 0.01
-_DEFAULTS = SimConfig()
 
 
 def scene_path(value: str):
@@ -52,28 +52,22 @@ def scene_path(value: str):
 
 
 class CellSimNode(Node):
-    """The PUMA 560 cell with its six infrared proximity sensors, stepped in pybullet.
+    # The docstring's parameter list is rendered from april_sim.settings.PARAMETERS, the
+    # table the node declares: written once, there.
+    __doc__ = """The PUMA 560 cell with its six infrared proximity sensors, stepped in pybullet.
 
-    Parameters (``ros2 param describe`` explains each)
-        cell_file, models_file, scene_file (string, read-only): the cell, the model library,
-            the scene (a file, or a packaged scene's name: default, plane_near, plane_far);
-            empty for the packaged ones.
-        time_mode (string, read-only): ``synchronous`` (default; step as fast as
-            possible and publish /clock, but start once a correction publisher and a range
-            subscriber are present, or after start_timeout, and let step k+1 wait, up to
-            sync_timeout of wall time, for the correction stamped with step k's time, and
-            for the nominal twist stamped so while the nominal twists come stamped with
-            each step's time, as the sensing server's do; the step is made when they
-            arrive, not on a polling timer), ``lockstep`` (step as fast as
-            possible, waiting for nobody), ``realtime`` (step every control_period /
-            real_time_factor of wall time).
-        control_period (double, s), transport_delay_samples (int), lag_time_constant
-            (double, s), command_timeout (double, s), sync_timeout (double, s),
-            start_timeout (double, s),
-            real_time_factor (double), max_joint_velocity (double[6], rad/s),
-            max_joint_acceleration (double[6], rad/s^2), damping (double),
-            lower_singularity_threshold, hard_stop_singularity_threshold (double),
-            seed (int), gui (bool), publish_ground_truth (bool): all read-only.
+    Parameters (read-only; ``ros2 param describe`` explains each)
+""" + describe(PARAMETERS, indent="        ") + """
+
+    Time modes (``time_mode``)
+        ``synchronous`` (default): step as fast as possible and publish /clock, but start
+            once a correction publisher and a range subscriber are present, or after
+            start_timeout, and let step k+1 wait, up to sync_timeout of wall time, for the
+            correction stamped with step k's time, and for the nominal twist stamped so
+            while the nominal twists come stamped with each step's time, as the sensing
+            server's do; the step is made when they arrive, not on a polling timer.
+        ``lockstep``: step as fast as possible, waiting for nobody.
+        ``realtime``: step every control_period / real_time_factor of wall time.
 
     Subscribed topics
         /april/nominal_twist (geometry_msgs/TwistStamped): Xs', the motion sequencer's
@@ -109,22 +103,11 @@ class CellSimNode(Node):
 
     def __init__(self, **kwargs):
         super().__init__(names.SIM_NODE, **kwargs)
-        p = self._declare_parameters()
+        p = declare_table(self, PARAMETERS)
+        config = sim_config(p)
         self.cell = load_cell(p["cell_file"] or None)
         self.library = load_models(p["models_file"] or None)
         self.scene = load_scene(self.library, scene_path(p["scene_file"]))
-        config = SimConfig(
-            period=p["control_period"], delay_samples=p["transport_delay_samples"],
-            lag=p["lag_time_constant"], command_timeout=p["command_timeout"],
-            max_joint_velocity=tuple(p["max_joint_velocity"]),
-            max_joint_acceleration=tuple(p["max_joint_acceleration"]),
-            damping=p["damping"],
-            lower_singularity_threshold=p["lower_singularity_threshold"],
-            hard_stop_singularity_threshold=p["hard_stop_singularity_threshold"],
-            seed=p["seed"])
-        if config.hard_stop_singularity_threshold <= config.lower_singularity_threshold:
-            raise ValueError("hard_stop_singularity_threshold must exceed "
-                             "lower_singularity_threshold")
         self.sim = CellSimulation(self.cell, self.library, self.scene, config, gui=p["gui"])
         self.time_mode = p["time_mode"]
         self.pacer = SynchronousPacer(config.period, p["start_timeout"], p["sync_timeout"])
@@ -161,60 +144,6 @@ class CellSimNode(Node):
             f"cell ready: {len(self.scene.objects)} objects from {self.scene.file}, "
             f"{1.0 / config.period:g} Hz control, {self.time_mode}, seed {config.seed}")
 
-    # -- parameters --------------------------------------------------------------------------
-    def _declare_parameters(self) -> dict:
-        d = _DEFAULTS
-        real, integer, other = params.double, params.integer, params.plain
-        string, boolean, array = params.STRING, params.BOOL, params.DOUBLE_ARRAY
-        specs = {
-            "cell_file": ("", other(string, "Cell file (gripper, sensors, robot error); "
-                                            "empty: april_description's config/cell.yaml")),
-            "models_file": ("", other(string, "Object model library; empty: "
-                                              "april_description's config/models.yaml")),
-            "scene_file": ("", other(string, "Scene file, or the name of one of april_sim's "
-                                             "config/scenes (default, plane_near, "
-                                             "plane_far); empty: default")),
-            "time_mode": ("synchronous", other(string, "How the simulation is paced",
-                                            "one of: " + ", ".join(TIME_MODES))),
-            "control_period": (d.period, real(1e-4, 0.1, "Control period, s")),
-            "transport_delay_samples": (d.delay_samples, integer(
-                0, 100, "Delay of the robot controller, control periods")),
-            "lag_time_constant": (d.lag, real(0.0, 1.0, "First-order lag of the robot "
-                                                        "controller, s (0: none)")),
-            "command_timeout": (d.command_timeout, real(
-                1e-3, 10.0, "A twist older than this counts as zero, s")),
-            "sync_timeout": (1.0, real(1e-3, 60.0, "synchronous mode: longest wall-clock "
-                                                   "wait for a step's correction, s")),
-            "start_timeout": (5.0, real(0.0, 600.0, "synchronous mode: longest wall-clock "
-                                                    "wait for a compliance controller "
-                                                    "before the first step, s")),
-            "real_time_factor": (1.0, real(0.01, 100.0, "realtime mode: simulated seconds "
-                                                        "per wall second")),
-            "max_joint_velocity": (list(d.max_joint_velocity), other(
-                array, "Joint velocity limits, rad/s", "6 values > 0")),
-            "max_joint_acceleration": (list(d.max_joint_acceleration), other(
-                array, "Joint acceleration limits, rad/s^2", "6 values > 0")),
-            "damping": (d.damping, real(0.0, 1.0, "Damped least-squares lambda")),
-            "lower_singularity_threshold": (d.lower_singularity_threshold, real(
-                1.0, 1e6, "Jacobian condition number where slowing down starts")),
-            "hard_stop_singularity_threshold": (d.hard_stop_singularity_threshold, real(
-                1.0, 1e6, "Jacobian condition number where motion towards it stops")),
-            "seed": (d.seed, integer(0, 2**31 - 1, "Seed of every random draw")),
-            "gui": (False, other(boolean, "Open pybullet's window (needs a display)")),
-            "publish_ground_truth": (True, other(boolean, "Publish the true tool pose and "
-                                                          "objects, for evaluation")),
-        }
-        values = params.declare(self, specs)
-        if values["time_mode"] not in TIME_MODES:
-            raise ValueError(f"parameter time_mode: unknown mode {values['time_mode']!r} "
-                             f"(known: {', '.join(TIME_MODES)})")
-        for name in ("max_joint_velocity", "max_joint_acceleration"):
-            limits = values[name]
-            if len(limits) != 6 or not all(np.isfinite(v) and v > 0 for v in limits):
-                raise ValueError(f"parameter {name}: expected 6 finite values > 0, got "
-                                 f"{list(limits)}")
-        return values
-
     # -- callbacks ---------------------------------------------------------------------------
     def _on_twist(self, source: str, msg: TwistStamped) -> None:
         frame = msg.header.frame_id
@@ -240,7 +169,9 @@ class CellSimNode(Node):
         return response
 
     def _on_watch(self) -> None:
-        # The graph is asked here, not at each step: a query costs about 30 us.
+        # The graph is asked on this timer, not before each step: a graph query costs
+        # several times a publisher's subscription count (docs/sim.md, "Time"), and a
+        # controller that comes or goes needs no quicker answer than SYNC_WATCH_PERIOD.
         self.controller_present = self.count_publishers(names.TWIST_CORRECTION) > 0
         self._advance()
 
@@ -318,86 +249,15 @@ class CellSimNode(Node):
         return super().destroy_node()
 
 
-class StepMessages:
-    """The messages a step publishes, built once and refilled each step: their constant
-    fields (frames, names, the sensors' fields of view and limits) set once, a fifth of the
-    cost of making them anew (rclpy serializes a message when it is published, so the next
-    step may refill it). The DriverState holds the very RangeSample /april/ranges carries.
-    benchmarks/message_floor.py publishes the same."""
-
-    def __init__(self, cell):
-        self.clock = Clock()
-        sensors = list(cell.sensors)
-        self.range_sample = RangeSample(header=Header(), sensors=sensors)
-        self.state = DriverState(header=Header(), ranges=self.range_sample)
-        self.joints = JointState(header=Header(), name=list(puma560.JOINT_NAMES))
-        self.ranges = {name: Range(header=Header(frame_id=names.sensor_frame(name)),
-                                   radiation_type=Range.INFRARED,
-                                   field_of_view=float(s.model.field_of_view),
-                                   min_range=float(s.model.min_range),
-                                   max_range=float(s.model.max_range))
-                       for name, s in cell.sensors.items()}
-        self.pose = PoseWithCovarianceStamped(header=Header(frame_id=names.WORLD_FRAME))
-        self.status = RobotStatus(header=Header(frame_id=names.TOOL_FRAME))
-
-    def fill_samples(self, stamp, r, reported_pose) -> None:
-        """Refill /clock, the RangeSample and the DriverState for step result ``r``
-        (april_sim.simulation.StepResult), stamped ``stamp`` (builtin_interfaces/Time);
-        ``reported_pose`` is CellSimulation.reported_pose's (position (3,) m, quaternion
-        (4,), ROS covariance (6, 6)), in world."""
-        self.clock.clock = stamp
-        sample, state = self.range_sample, self.state
-        sample.header.stamp = state.header.stamp = stamp
-        sample.range = array.array("f", [r.ranges[n].range for n in sample.sensors])
-        sample.variance = array.array("f", [r.ranges[n].variance for n in sample.sensors])
-        position, quaternion, ros_cov = reported_pose
-        p, q = state.tool_pose.position, state.tool_pose.orientation
-        p.x, p.y, p.z = position.tolist()
-        q.x, q.y, q.z, q.w = quaternion.tolist()
-        state.tool_pose_covariance = np.ravel(ros_cov)
-        state.robot_state, state.robot_detail = r.state, r.detail
-        state.joint_position = array.array("d", r.q.tolist())
-
-    def fill_joints(self, stamp, r) -> JointState:
-        self.joints.header.stamp = stamp
-        self.joints.position = r.q.tolist()
-        self.joints.velocity = r.qdot.tolist()
-        return self.joints
-
-    def fill_range(self, stamp, name: str, r) -> Range:
-        msg = self.ranges[name]
-        msg.header.stamp = stamp
-        reading = r.ranges[name]
-        msg.range, msg.variance = float(reading.range), float(reading.variance)
-        return msg
-
-    def fill_pose(self, stamp) -> PoseWithCovarianceStamped:
-        """The tool pose as fill_samples last filled it, stamped ``stamp``."""
-        msg, state = self.pose, self.state
-        msg.header.stamp = stamp
-        msg.pose.pose = state.tool_pose
-        msg.pose.covariance = state.tool_pose_covariance
-        return msg
-
-    def fill_status(self, stamp, r, contacts: int) -> RobotStatus:
-        msg = self.status
-        msg.header.stamp = stamp
-        msg.state, msg.detail, msg.step, msg.contacts = r.state, r.detail, r.step, contacts
-        msg.jacobian_condition = float(r.condition)
-        msg.velocity_scale = float(r.velocity_scale)
-        messages.fill_twist(msg.commanded, r.commanded)
-        messages.fill_twist(msg.applied, r.applied)
-        return msg
-
-
 class StepPublishers:
     """The publishers of a step's messages, and the order they go out in: /clock, then
     the controller's input (/april/ranges) and the sensing server's (/april/driver_state),
     then the standard topics for every other client (/joint_states, the six Range topics,
     /april/tool_pose, /april/robot_status), each filled and published only while somebody
-    subscribes to it (a subscriber's count is a microsecond to ask; a Range message 5 to
-    fill and publish to nobody). ``messages`` (StepMessages) are the ones it refills.
-    benchmarks/message_floor.py publishes with these too."""
+    subscribes to it: asking a publisher for its subscription count costs less than
+    filling a message and publishing it to nobody (docs/sim.md, "Sensors").
+    ``messages`` (StepMessages) are the ones it refills. benchmarks/message_floor.py
+    publishes with these too."""
 
     def __init__(self, node, cell):
         self.messages = StepMessages(cell)
