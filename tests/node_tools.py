@@ -138,9 +138,10 @@ class SenseFeatureStub:
 class ScriptedSensing:
     """A SenseFeature server on ``node`` whose goals end as ``answer(kind, x, length)``
     says (an april_recognition.loop.SensingEnd, e.g. a SensingOracle's ``sense``: x the
-    goal's hypothesis (6,), world): succeeded when its cause is empty, else aborted with
-    its cause and message; its feature and by-products in the result. With ``answer``
-    None, each goal runs until it is canceled.
+    goal's hypothesis (6,), world), after one feedback (motion 1, ``approach``):
+    succeeded when its cause is empty, else aborted with its cause and message; its
+    feature and by-products in the result. With ``answer`` None, each goal runs until it
+    is canceled.
 
     Attributes
     ----------
@@ -167,6 +168,7 @@ class ScriptedSensing:
             handle.canceled()
             self.canceled.set()
             return SenseFeature.Result(message="canceled: robot stopped", cause="canceled")
+        handle.publish_feedback(SenseFeature.Feedback(phase="approach", motion_index=1))
         p, q = goal.hypothesis.pose.position, goal.hypothesis.pose.orientation
         x, _ = sp.from_pose_with_covariance([p.x, p.y, p.z], [q.x, q.y, q.z, q.w],
                                             np.zeros((6, 6)))

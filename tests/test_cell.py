@@ -61,7 +61,7 @@ def test_each_node_gets_the_scene_the_clock_and_the_table():
     ("sceen: default", "unknown field(s) sceen; the fields are scene, seed"),
     ("seed: -1", "seed: an integer >= 0, got -1"),
     ("seed: true", "seed: an integer >= 0, got True"),
-    ("time_mode: fast", "time_mode: one of synchronous, lockstep, realtime, got 'fast'"),
+    ("time_mode: fast", "time_mode: one of lockstep, synchronous, realtime, got 'fast'"),
     ("executor: async", "executor: one of single, multi, events, got 'async'"),
     ("nodes: [sim, planner]", "nodes: unknown node(s) planner; the nodes are sim, "),
     ("nodes: [sim, sim]", "nodes: a node is named twice"),
@@ -122,16 +122,15 @@ def stopped_within(proc, seconds: float) -> int | None:
         return None
 
 
-@pytest.mark.parametrize("executor", ["events", "single"])
-def test_a_recognition_through_the_cell_in_one_process_then_a_clean_stop(ros, tmp_path,
-                                                                         executor):
-    """Seed 1's tall box, on each executor; the goal sent as soon as the Recognize server
-    answers (the other nodes may not be up yet: the servers wait for what they need), by
-    a client that was there first, named as `april send-goal`'s (a node of no cell)."""
+def test_a_recognition_through_the_cell_in_one_process_then_a_clean_stop(ros, tmp_path):
+    """Seed 1's tall box; the goal sent as soon as the Recognize server answers (the other
+    nodes may not be up yet: the servers wait for what they need), by a client that was
+    there first, named as `april send-goal`'s (a node of no cell). The cell's nodes on
+    each executor are tests/test_ros_surface.py's."""
     probe = ros.node("april_send_goal")
     client = ActionClient(probe, Recognize, names.RECOGNIZE)
     proc = start(ros, tmp_path, "--scene", str(one_object(tmp_path, 1)), "--seed", "1",
-                 "--executor", executor, *FRESH_DOMAIN)
+                 *FRESH_DOMAIN)
     assert client.wait_for_server(timeout_sec=30.0), log_of(tmp_path, 0)
     sent = ros.result(client.send_goal_async(Recognize.Goal()), 10.0, "the acceptance")
     answer = ros.result(sent.get_result_async(), 110.0, "the recognition")
@@ -140,22 +139,28 @@ def test_a_recognition_through_the_cell_in_one_process_then_a_clean_stop(ros, tm
     proc.send_signal(signal.SIGTERM)
     assert stopped_within(proc, 10.0) == 0, log_of(tmp_path, 0)
     assert ("cell up: sim, controller, sensing, recognition, recognize in one process "
-            f"({executor} executor)") in log_of(tmp_path, 0)
+            "(events executor)") in log_of(tmp_path, 0)
+
+
+#: A cell of two light nodes (no simulator): what the supervision tests need of one.
+LIGHT = "scene: plane_far\nnodes: [controller, recognition]\n"
 
 
 def started_in_processes(ros, tmp_path, probe) -> tuple:
-    """A cell in processes, up to its sensing server: (process, pids by node, log index).
-    The test's domain holds no other cell (a first one is gone from the graph before a
+    """A light cell in processes, its nodes up: (process, pids by node, log index). The
+    test's domain holds no other cell (a first one is gone from the graph before a
     second starts): a short discovery wait."""
     index = len(ros.processes)
-    proc = start(ros, tmp_path, "--processes", "--scene", "plane_far", *FRESH_DOMAIN)
+    config = write(tmp_path, LIGHT)
+    proc = start(ros, tmp_path, "--config", str(config), "--processes", *FRESH_DOMAIN)
     deadline = time.monotonic() + 30.0
     while "(pid " not in log_of(tmp_path, index) and time.monotonic() < deadline:
         time.sleep(0.1)
     first = log_of(tmp_path, index)
-    pids = {name: int(first.split(f"{name} (pid ")[1].split(")")[0]) for name in NODES}
-    ros.wait_for(lambda: {names.SENSING_NODE, names.RECOGNIZE_NODE} <= {
-        n for n, _ in probe.get_node_names_and_namespaces()}, 30.0, "the servers")
+    pids = {name: int(first.split(f"{name} (pid ")[1].split(")")[0])
+            for name in ("controller", "recognition")}
+    ros.wait_for(lambda: {names.CONTROLLER_NODE, names.RECOGNITION_NODE} <= {
+        n for n, _ in probe.get_node_names_and_namespaces()}, 30.0, "the nodes")
     return proc, pids, index
 
 
@@ -180,10 +185,10 @@ def test_the_cell_in_processes_ends_on_sigterm_and_when_a_node_dies(ros, tmp_pat
                                  in probe.get_node_names_and_namespaces()), 20.0,
                  "the nodes to leave the graph")
     proc, pids, index = started_in_processes(ros, tmp_path, probe)
-    os.kill(pids["sensing"], signal.SIGKILL)                # a node dies
+    os.kill(pids["recognition"], signal.SIGKILL)            # a node dies
     assert stopped_within(proc, 15.0) == 1, log_of(tmp_path, index)
-    assert f"cell: error: node sensing (pid {pids['sensing']}) ended with status -9; " \
-           "stopping the cell" in log_of(tmp_path, index)
+    assert f"cell: error: node recognition (pid {pids['recognition']}) ended with status " \
+           "-9; stopping the cell" in log_of(tmp_path, index)
     assert gone(pids)                                       # every other node ended too
 
 
@@ -193,16 +198,17 @@ def test_an_unknown_scene_or_a_domain_in_use_ends_the_cell_with_one_line(ros, tm
     assert out.returncode == 1
     assert "scene: 'nosuch' is neither a scene of april_sim (default, plane_far" in out.stderr
     assert "Traceback" not in out.stderr
-    first = start(ros, tmp_path, "--scene", "plane_far", "--seed", "2", *FRESH_DOMAIN)
+    first = start(ros, tmp_path, "--config", str(write(tmp_path, LIGHT)), *FRESH_DOMAIN)
     probe = ros.node("probe")
-    ros.wait_for(lambda: names.SIM_NODE in {n for n, _ in
-                                              probe.get_node_names_and_namespaces()},
+    ros.wait_for(lambda: names.CONTROLLER_NODE in {n for n, _ in
+                                                     probe.get_node_names_and_namespaces()},
                  30.0, "the first cell")
     # The second cell looks for the first for the whole default wait, long enough for a
     # loaded machine's discovery to show it.
     out = subprocess.run(cell_command("--scene", "plane_far"), env=ros.env,
                          capture_output=True, text=True, timeout=60)
     assert out.returncode == 1, out.stderr
-    assert f"cell: error: ROS domain {ros.domain_id} already runs april_cell_sim" in out.stderr
+    assert f"cell: error: ROS domain {ros.domain_id} already runs april_compliance_controller" \
+        in out.stderr
     first.send_signal(signal.SIGTERM)
     assert stopped_within(first, 10.0) == 0

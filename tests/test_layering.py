@@ -31,6 +31,7 @@ PURE = (
     "april_spmodel", "april_spmodel.validation", "april_spmodel.rotations",
     "april_spmodel.locations", "april_spmodel.poses", "april_spmodel.sensor",
     "april_spmodel.features", "april_spmodel.fusion", "april_spmodel.constraints",
+    "april_spmodel.chi2",
     "april_description.arrays", "april_description.cell", "april_description.config_file",
     "april_description.models", "april_description.names", "april_description.parameters",
     "april_description.puma560",

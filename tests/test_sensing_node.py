@@ -1,9 +1,11 @@
-"""The SenseFeature action server over ROS, end to end with the simulator (synchronous
-mode) and the compliance controller: a plane and an edge of the default scene from a
-hypothesis off the truth, feedback and features, cancel, a second goal, bad goals, and a
-silent driver or controller."""
+"""The SenseFeature action server over ROS: the same commands as the offline loop for the
+same driver samples, and the same plane (its result, features and feedback); a cold
+start with the simulator (synchronous mode) and the compliance controller coming later;
+cancel and a second goal; the sense command; bad goals and bad observations; a silent
+driver or controller. The sequences themselves are test_sensing_sim's, without ROS."""
 
 import time
+from dataclasses import replace
 from pathlib import Path
 from types import SimpleNamespace
 
@@ -11,7 +13,14 @@ import numpy as np
 import pytest
 from action_msgs.msg import GoalStatus
 from geometry_msgs.msg import PoseWithCovarianceStamped, TwistStamped
-from node_tools import Inbox, ReplayDriver, controller, sensing_server, sim_node
+from node_tools import (
+    Inbox,
+    ReplayDriver,
+    ScriptedSensing,
+    controller,
+    sensing_server,
+    sim_node,
+)
 from rclpy.action import ActionClient
 from rclpy.qos import DurabilityPolicy, QoSProfile
 from ros_harness import april_command
@@ -25,16 +34,16 @@ from april_description.cell import SENSOR_NAMES, load_cell
 from april_description.models import load_models
 from april_interfaces.action import SenseFeature
 from april_interfaces.msg import DriverState, Feature, ObjectPoseArray, RangeSample, RobotStatus
+from april_recognition.loop import SensingEnd
+from april_recognition.sensed import SensedFeature
 from april_ros.messages import feature_from_msg
 from april_sensing import conversions
 from april_sensing import observations as ob
 from april_sensing import planning as pl
-from april_sensing import strategies as st
 from april_sensing.runner import Sequencer
 from april_sensing.sensing_node import SERVER_PARAMETERS
 from april_sim import scene as scenes
 from april_sim.scene import load_scene
-from april_spmodel._testing import assert_within_3_sigma
 
 LIBRARY = load_models()
 LATCHED = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
@@ -86,61 +95,31 @@ def send(ros, client, goal, feedback=None):
     return sent
 
 
-def test_a_plane_is_sensed_over_ros_within_3_sigma_of_the_ground_truth(ros):
-    sim, node, probe, client, inbox = cell(ros, seed=3)
-    truth = scenes.true_face(true_scene(ros, inbox["objects"]), LIBRARY, "box_1", "face_1")
-    feedback = []
-    handle = send(ros, client, goal_msg(sp.PLANE, scenes.perturbed(truth, 0.01,
-                                                                   np.radians(3.0))),
-                  feedback.append)
-    assert handle.accepted
-    answer = ros.result(handle.get_result_async(), 100.0, "the plane")
-    result = answer.result
-    assert answer.status == GoalStatus.STATUS_SUCCEEDED, result.message
-    assert result.cause == ""
-    kind, x, cov = feature_from_msg(result.feature)
-    assert kind == sp.PLANE and result.feature.header.frame_id == names.WORLD_FRAME
-    assert_within_3_sigma(sp.PLANE, st.Feature(kind, x, cov, np.zeros((0, 3))), truth)
-    assert len(result.feature.support_points) == 4
-    assert result.motions[:3] == ["transfer", "descent", "guarded approach"]
-    assert 5.0 < result.duration.sec < 60
-    assert sim.sim.contact_count == 0 and inbox["status"].last.contacts == 0
-    phases = {f.feedback.phase for f in feedback}
-    assert {"approach", "align", "rotate"} <= phases
-    assert all(list(f.feedback.ranges.sensors) == list(SENSOR_NAMES) for f in feedback)
-    ros.wait_for(lambda: len(inbox["features"]) == 1 and len(inbox["poses"]) == 1, 5.0,
-                 "the feature on both topics")
-    assert inbox["features"].last.id == result.feature.id
-    np.testing.assert_allclose(inbox["poses"].last.pose.covariance,
-                               result.feature.pose.covariance)
-    # A goal that aborts after one that succeeded ends with its own message: rclpy raises
-    # when one logging line is used at two severities, which used to end this goal with
-    # an empty message and an error in the action server.
-    short = send(ros, client, goal_msg(sp.PLANE, truth, timeout=0.05))
-    answer = ros.result(short.get_result_async(), 30.0, "the short goal")
-    assert answer.status == GoalStatus.STATUS_ABORTED
-    assert answer.result.message == "timeout: the goal took longer than 0.05 s"
-    assert answer.result.cause == ob.TIMEOUT
-
-
-def test_the_sense_client_senses_an_edge_and_prints_it(ros):
-    sim, node, probe, client, inbox = cell(ros, seed=4)
-    truth = scenes.true_edge(true_scene(ros, inbox["objects"]), LIBRARY, "box_1", 4, 5,
-                              "face_1")
-    hyp = scenes.perturbed(truth, 0.01, np.radians(3.0))
-    direction = sp.angles_to_rotation(hyp[3:])[:, 0]
-    out = ros.run([*april_command(), "run", "april_sensing", "sense", "edge",
-                   *(f"{v:.5f}" for v in hyp[:3]), "--direction",
-                   *(f"{v:.5f}" for v in direction), "--length", "0.16"], timeout=110)
+def test_the_sense_command_sends_its_goal_and_prints_the_result(ros):
+    """`sense edge X Y Z --direction D --length L` (the README's command) sends an edge
+    goal at that origin, its x along the direction made square to the default normal
+    (up), of that length at the default standoff, and prints the acceptance, each
+    motion's feedback, the status and the feature with its standard deviations."""
+    std = np.array([0.002, 0.001, 0.001, 0.002, 0.014, 0.015])
+    stand_in = ScriptedSensing(ros.node("sensing"), lambda kind, x, length: SensingEnd(
+        "", "edge sensed with 6 motions", SensedFeature(kind, x, np.diag(std**2))))
+    out = ros.run([*april_command(), "run", "april_sensing", "sense", "edge", "0.565",
+                   "-0.134", "0.26", "--direction", "0.94", "0.342", "0", "--length",
+                   "0.16"], timeout=60)
     assert out.returncode == 0, out.stdout + out.stderr
+    (goal,) = stand_in.goals
+    assert (goal.kind, goal.length, goal.standoff) == (sp.EDGE, 0.16, 0.05)
+    p, q = goal.hypothesis.pose.position, goal.hypothesis.pose.orientation
+    x, _ = sp.from_pose_with_covariance([p.x, p.y, p.z], [q.x, q.y, q.z, q.w],
+                                        np.zeros((6, 6)))
+    np.testing.assert_allclose(x[:3], [0.565, -0.134, 0.26], atol=1e-12)
+    r = sp.angles_to_rotation(x[3:])
+    np.testing.assert_allclose(r[:, 0], np.array([0.94, 0.342, 0.0]) / np.hypot(0.94, 0.342),
+                               atol=1e-9)
+    np.testing.assert_allclose(r[:, 2], [0.0, 0.0, 1.0], atol=1e-9)
     assert "goal accepted: edge" in out.stdout and "status: SUCCEEDED" in out.stdout
-    assert "feedback: motion" in out.stdout and "std dphi:" in out.stdout
-    ros.wait_for(lambda: len(inbox["features"]) == 2, 5.0, "the plane and the edge")
-    plane_msg, edge_msg = inbox["features"].messages
-    assert (plane_msg.kind, edge_msg.kind) == (sp.PLANE, sp.EDGE)
-    kind, x, cov = feature_from_msg(edge_msg)
-    assert_within_3_sigma(sp.EDGE, st.Feature(kind, x, cov, np.zeros((0, 3))), truth)
-    assert sim.sim.contact_count == 0
+    assert "feedback: motion 1 (approach)" in out.stdout
+    assert "std dpy: 1.000 mm" in out.stdout and "std dphi: 15.000 mrad" in out.stdout
 
 
 def test_cancel_stops_the_robot_and_a_second_goal_is_rejected(ros):
@@ -148,8 +127,8 @@ def test_cancel_stops_the_robot_and_a_second_goal_is_rejected(ros):
     truth = scenes.true_face(true_scene(ros, inbox["objects"]), LIBRARY, "box_1", "face_1")
     feedback = []
     handle = send(ros, client, goal_msg(sp.PLANE, truth), feedback.append)
-    ros.wait_for(lambda: any(f.feedback.motion_index >= 1 for f in feedback), 30.0,
-                 "the descent")
+    ros.wait_for(lambda: len(feedback) >= 2 and inbox["status"].last.state ==
+                 RobotStatus.MOVING, 30.0, "the transfer under way")
     second = send(ros, client, goal_msg(sp.PLANE, truth))
     assert not second.accepted
     moving = inbox["status"].last
@@ -170,6 +149,9 @@ def test_cancel_stops_the_robot_and_a_second_goal_is_rejected(ros):
 
 
 def test_a_bad_goal_from_april_send_goal_is_aborted_naming_the_field(ros):
+    """A bad goal from the command line: accepted, aborted before the robot moves, its
+    message naming the field and its cause given (every field's check is
+    test_sensing_core's)."""
     sensing_server(ros)
     controller(ros)
     out = ros.run([*april_command(), "send-goal", names.SENSE_FEATURE,
@@ -179,10 +161,6 @@ def test_a_bad_goal_from_april_send_goal_is_aborted_naming_the_field(ros):
     assert "Goal finished with status: ABORTED" in out.stdout
     assert "goal rejected, robot not moved: bad goal: standoff 0.5 m is outside" in out.stdout
     assert f"cause: {ob.BAD_GOAL}\n" in out.stdout
-    out = ros.run([*april_command(), "send-goal", names.SENSE_FEATURE,
-                   "april_interfaces/action/SenseFeature",
-                   "{kind: 2, standoff: 0.05, hypothesis: {pose: {orientation: {w: 0.5}}}}"])
-    assert "not a unit quaternion" in out.stdout
 
 
 def test_a_silent_driver_or_a_missing_controller_aborts_with_the_cause(ros):
@@ -227,7 +205,8 @@ def test_a_silent_driver_or_a_missing_controller_aborts_with_the_cause(ros):
 
 def test_a_goal_sent_before_the_controller_and_the_driver_are_up_waits_for_them(ros):
     """Cold start: the server and a goal first; the controller and the simulator 1 s
-    later. The goal says what it waits for, then senses the plane."""
+    later. The goal says what it waits for, then starts its sequence (and is canceled
+    there: the rest of it is the replay test's)."""
     sensing_server(ros, use_sim_time=True)
     probe = ros.node("probe")
     client = ActionClient(probe, SenseFeature, names.SENSE_FEATURE)
@@ -241,10 +220,12 @@ def test_a_goal_sent_before_the_controller_and_the_driver_are_up_waits_for_them(
     time.sleep(1.0)
     controller(ros, use_sim_time=True)
     sim_node(ros, time_mode="synchronous", seed=1)
-    answer = ros.result(handle.get_result_async(), 60.0, "the result")
-    assert answer.status == GoalStatus.STATUS_SUCCEEDED, answer.result.message
+    ros.wait_for(lambda: "approach" in phases, 30.0, "the sequence's first phase")
+    ros.result(handle.cancel_goal_async(), 5.0, "the cancel")
+    answer = ros.result(handle.get_result_async(), 10.0, "the result")
+    assert answer.status == GoalStatus.STATUS_CANCELED, answer.result.message
     assert phases[0] == "waiting for /april/set_compliance (the compliance controller)"
-    assert len(set(phases)) > 2           # then the sequence's own phases
+    assert phases.index("approach") > 0
 
 
 def test_docs_describe_every_parameter_of_the_server(ros):
@@ -298,16 +279,25 @@ def test_a_bad_observation_from_the_driver_stops_the_goal_naming_it(ros, bad_par
     assert nominal.last.twist.linear.z == 0.0 and nominal.last.header.stamp.sec == 0
 
 
+#: Faster motions than the server's defaults (within their ranges), for the replay: the
+#: same sequence of motions in fewer samples.
+BRISK = {"speed": 0.1, "approach_speed": 0.05, "angular_speed": 1.0, "clearance": 0.01}
+
+
 def test_the_node_sends_the_commands_the_offline_loop_sends_for_the_same_samples(ros):
     """One runner, two shells: a plane goal run without ROS on the simulator, recording
     each sample as the simulator node publishes it and the nominal twist sent for it; then
     the same samples played to the sensing server over ROS, one at a time, by a driver
     that takes every SetCompliance at once. The server answers each sample with the same
-    twist, to the last bit, and senses the same plane."""
+    twist, to the last bit, and senses the same plane, which its result carries as a
+    Feature in world (with the plane's four support points, the motions, no cause) and
+    which it publishes on /april/features and /april/feature_poses; the feedback names
+    the phases and carries the ranges. A goal that aborts after it ends with its own
+    message and cause."""
     scene = load_scene(LIBRARY)
     truth = scenes.true_face(scene, LIBRARY, "box_1", "face_1")
     goal = goal_msg(sp.PLANE, scenes.perturbed(truth, 0.01, np.radians(3.0)))
-    settings = pl.Settings.from_cell(load_cell())
+    settings = pl.Settings.from_cell(load_cell(), **BRISK)
     recorded = []
     sim = make_sim(seed=3)
     try:
@@ -317,13 +307,16 @@ def test_the_node_sends_the_commands_the_offline_loop_sends_for_the_same_samples
                                    (sample, twist)))
     finally:
         sim.close()
-    assert run.error is None and len(recorded) > 500
+    assert run.error is None and len(recorded) > 300
     held = sum(1 for _, twist in recorded[:-1] if not np.any(twist))
-    node = sensing_server(ros)
+    node = sensing_server(ros, **BRISK)
     driver = ReplayDriver(ros.node("driver"))
+    inbox = {"features": Inbox(driver.node, Feature, names.FEATURES),
+             "poses": Inbox(driver.node, PoseWithCovarianceStamped, names.FEATURE_POSES)}
     client = ActionClient(driver.node, SenseFeature, names.SENSE_FEATURE)
     assert client.wait_for_server(timeout_sec=10.0)
-    handle = send(ros, client, goal)
+    feedback = []
+    handle = send(ros, client, goal, feedback.append)
     ros.wait_for(lambda: node.active is not None, 10.0, "the goal to start")
     started = time.monotonic()
     for k, (sample, twist) in enumerate(recorded[:-1]):
@@ -334,12 +327,35 @@ def test_the_node_sends_the_commands_the_offline_loop_sends_for_the_same_samples
     assert driver.play(recorded[-1][0], timeout=0.5) is None     # the goal ended there
     answer = ros.result(handle.get_result_async(), 10.0, "the result")
     assert answer.status == GoalStatus.STATUS_SUCCEEDED, answer.result.message
-    kind, x, cov = feature_from_msg(answer.result.feature)
+    result = answer.result
+    kind, x, cov = feature_from_msg(result.feature)
+    assert kind == sp.PLANE and result.feature.header.frame_id == names.WORLD_FRAME
     np.testing.assert_allclose(x, run.outcome.feature.x, rtol=0, atol=1e-12)
     np.testing.assert_allclose(cov, run.outcome.feature.cov, rtol=1e-9, atol=0)
-    assert list(answer.result.motions) == list(run.outcome.motions)
+    assert list(result.motions) == list(run.outcome.motions)
+    assert result.motions[:3] == ["transfer", "descent", "guarded approach"]
+    assert result.cause == "" and len(result.feature.support_points) == 4
+    assert {"approach", "align", "rotate"} <= {f.feedback.phase for f in feedback}
+    assert all(list(f.feedback.ranges.sensors) == list(SENSOR_NAMES) for f in feedback)
+    ros.wait_for(lambda: len(inbox["features"]) == 1 and len(inbox["poses"]) == 1, 5.0,
+                 "the feature on both topics")
+    assert inbox["features"].last.id == result.feature.id
+    np.testing.assert_allclose(inbox["poses"].last.pose.covariance,
+                               result.feature.pose.covariance)
     # The frontal compliance was asked for once, the robot held still for it, and switched
     # off at the end.
     on, off = driver.requests
     assert on.enable and list(on.sensors) == ["rf", "lf"] and list(on.setpoints) == [0.05] * 2
     assert not off.enable and held == 1
+    # A goal that aborts after one that succeeded ends with its own message: rclpy raises
+    # when one logging line is used at two severities, which used to end this goal with
+    # an empty message and an error in the action server.
+    short = send(ros, client, goal_msg(sp.PLANE, truth, timeout=0.05))
+    ros.wait_for(lambda: node.active is not None, 10.0, "the short goal to start")
+    sample, end = recorded[0][0], recorded[-1][0].stamp
+    for later in (1, 2):                      # the start, then a sample 0.1 s after it
+        driver.play(replace(sample, stamp=end + later * 10**8), timeout=0.5)
+    answer = ros.result(short.get_result_async(), 10.0, "the short goal")
+    assert answer.status == GoalStatus.STATUS_ABORTED
+    assert answer.result.message == "timeout: the goal took longer than 0.05 s"
+    assert answer.result.cause == ob.TIMEOUT

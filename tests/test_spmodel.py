@@ -1372,3 +1372,20 @@ def test_jacobians_broadcast_one_location_against_a_stack():
             for i in range(2):
                 single = jacobian(np.broadcast_to(a, (2, 6))[i], np.broadcast_to(b, (2, 6))[i])
                 np.testing.assert_allclose(stacked[i], single, atol=1e-14)   # as batch test
+
+
+def test_the_gates_chi_square_is_scipy_stats(rng):
+    """april_spmodel.chi2 (scipy.special, light to import) gives scipy.stats.chi2's
+    quantiles and tail, and the quantile inverts the tail."""
+    from scipy import stats
+
+    from april_spmodel import chi2
+
+    for dof in (1, 2, 3, 4, 6, 40, 399):
+        for p in (0.5, 0.9, 0.99, 0.999, 1.0 - 1e-6):
+            assert chi2.ppf(p, dof) == pytest.approx(stats.chi2.ppf(p, dof), rel=1e-12)
+            assert chi2.isf(1.0 - p, dof) == pytest.approx(stats.chi2.isf(1.0 - p, dof),
+                                                           rel=1e-10)
+        x = rng.uniform(0.1, 3.0 * dof)
+        assert chi2.sf(x, dof) == pytest.approx(stats.chi2.sf(x, dof), rel=1e-12)
+        assert chi2.sf(chi2.ppf(0.95, dof), dof) == pytest.approx(0.05, rel=1e-9)

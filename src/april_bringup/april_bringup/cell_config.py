@@ -11,6 +11,7 @@ from pathlib import Path
 import yaml
 
 from april_description.config_file import ConfigError
+from april_sim.settings import PARAMETERS as SIM_PARAMETERS
 
 #: The nodes a cell can start, by their names in the file: (module, node class,
 #: executable of ``ros2 run``).
@@ -24,7 +25,8 @@ NODES = {
     "recognize": ("april_recognition.recognize_server", "RecognizeServerNode",
                   "recognize_server"),
 }
-TIME_MODES = ("synchronous", "lockstep", "realtime")
+#: The simulator's time modes, from its parameter table.
+TIME_MODES = SIM_PARAMETERS["time_mode"].choices
 EXECUTORS = ("single", "multi", "events")
 FIELDS = ("scene", "seed", "time_mode", "nodes", "executor", "processes", "parameters")
 

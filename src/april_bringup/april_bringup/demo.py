@@ -36,7 +36,6 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile
 from rclpy.serialization import deserialize_message
 from rclpy.signals import SignalHandlerOptions
-from scipy.stats import chi2
 from sensor_msgs.msg import JointState, Range
 from visualization_msgs.msg import MarkerArray
 
@@ -57,6 +56,7 @@ from april_recognition.models import compile_library
 from april_ros import messages
 from april_ros.run_node import EXECUTORS
 from april_sim import scene as scenes
+from april_spmodel import chi2
 
 PROGRAM = "demo"
 LATCHED = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)

@@ -61,7 +61,7 @@ class Parameter:
     def limits(self) -> str:
         """Its range or choices in words (empty when it has neither)."""
         if self.low is not None:
-            return f"{self.low:g} to {self.high:g}"
+            return f"{_number(self.low)} to {_number(self.high)}"
         if self.choices:
             return "one of " + ", ".join(self.choices)
         return self.constraints
@@ -102,6 +102,11 @@ def markdown(table: dict) -> str:
     for name, p in table.items():
         out.append(f"| `{name}` | {_shown(p.default)} | {p.limits} | {p.description} |")
     return "\n".join(out)
+
+
+def _number(value) -> str:
+    """An integer as it is, a float as ``%g``."""
+    return str(value) if isinstance(value, int) else f"{value:g}"
 
 
 def _shown(value) -> str:

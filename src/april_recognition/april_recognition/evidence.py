@@ -25,12 +25,12 @@ uncertainty are one answer (``grouped``).
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.stats import chi2
 
 import april_spmodel as sp
 from april_recognition.sensable import Candidate, found_by
 from april_recognition.sensed import SensedFeature
 from april_sensing import observations as ob
+from april_spmodel import chi2
 
 SENSED, MISSED, COULD_NOT_RUN, FATAL = "sensed", "missed", "could not run", "fatal"
 #: A sensing goal that ended for one of these found nothing where it looked: evidence.

@@ -23,11 +23,11 @@ size is a gate too (``size_evidence``), and its log likelihood part of the score
 from functools import lru_cache
 
 import numpy as np
-from scipy.stats import chi2
 
 import april_spmodel as sp
 from april_description.models import footprint_area_std
 from april_recognition.models import RecognitionModel
+from april_spmodel import chi2
 
 #: Unary tests counted per sensed feature for the Bonferroni correction (kind and extent,
 #: tilt, height and the footprint's yaw or distance: at most four apply).

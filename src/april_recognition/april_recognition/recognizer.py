@@ -21,7 +21,6 @@ import time
 from dataclasses import dataclass, field, replace
 
 import numpy as np
-from scipy.stats import chi2
 
 import april_spmodel as sp
 from april_description.parameters import Parameter
@@ -29,6 +28,7 @@ from april_recognition import pruning as pr
 from april_recognition.location import Locator, log_evidence, spurious
 from april_recognition.models import RecognitionModel
 from april_sensing.planning import PARAMETERS as SENSING_PARAMETERS
+from april_spmodel import chi2
 
 #: The recognition's settings (both recognition nodes' parameters): the library, the
 #: Recognizer's gates, the support, and where the sensing's crossings find edges.

@@ -45,7 +45,6 @@ world X, Y, Z; m^2, m rad, rad^2); twists in the tool frame (m/s, rad/s); times 
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.stats import chi2
 
 import april_spmodel as sp
 from april_description import robot_states
@@ -67,6 +66,7 @@ from april_sensing.observations import (
 )
 from april_sensing.planning import Settings
 from april_sensing.strategies import Feature, Goal, Outcome, strategy
+from april_spmodel import chi2
 
 #: How a goal ends (the words of april_ros.actions' statuses).
 SUCCEEDED, ABORTED, CANCELED = "succeeded", "aborted", "canceled"

@@ -1,7 +1,8 @@
 """Helpers of the SPmodel tests: random locations, numeric Jacobians, NEES and its bounds.
 
 For the tests of this library and of the packages above it (as pytransform3d keeps
-``_testing`` beside its rotations); it needs scipy, which the library itself does not.
+``_testing`` beside its rotations); it needs scipy.stats, which the library does not (its
+gates take april_spmodel.chi2).
 """
 
 import numpy as np
