@@ -160,6 +160,23 @@ class RosHarness:
         return subprocess.run(args, env=self.env, capture_output=True, text=True,
                               timeout=timeout, check=False)
 
+    def run_all(self, commands: list, timeout: float = 30.0) -> list:
+        """Run several processes on this test's domain at once, each to its end, bounded
+        by ``timeout`` s: their CompletedProcess, in order."""
+        started = [subprocess.Popen(args, env=self.env, stdout=subprocess.PIPE,
+                                    stderr=subprocess.PIPE, text=True) for args in commands]
+        done = []
+        try:
+            for proc in started:
+                out, err = proc.communicate(timeout=timeout)
+                done.append(subprocess.CompletedProcess(proc.args, proc.returncode, out, err))
+        finally:
+            for proc in started:
+                if proc.poll() is None:
+                    proc.kill()
+                    proc.wait()
+        return done
+
     def wait_for(self, predicate: Callable[[], bool], timeout: float = 5.0,
                  what: str = "the condition") -> None:
         """Poll ``predicate`` until true; fail the test after ``timeout`` s naming ``what``."""

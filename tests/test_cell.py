@@ -1,6 +1,6 @@
-"""The cell executable (april_bringup.cell): its configuration, a recognition through it
-in one process, its supervision of separate processes, and its refusals (a bad file, an
-unknown scene, a domain another cell runs in)."""
+"""The cell executable (april_bringup.cell): its configuration, a goal served by it in one
+process, its supervision of separate processes, and its refusals (a bad file, an unknown
+scene, a domain another cell runs in)."""
 
 import os
 import signal
@@ -122,20 +122,23 @@ def stopped_within(proc, seconds: float) -> int | None:
         return None
 
 
-def test_a_recognition_through_the_cell_in_one_process_then_a_clean_stop(ros, tmp_path):
-    """Seed 1's tall box; the goal sent as soon as the Recognize server answers (the other
-    nodes may not be up yet: the servers wait for what they need), by a client that was
-    there first, named as `april send-goal`'s (a node of no cell). The cell's nodes on
-    each executor are tests/test_ros_surface.py's."""
+def test_the_cell_in_one_process_serves_a_goal_then_stops_cleanly(ros, tmp_path):
+    """The whole cell in one process, on the default executor; a Recognize goal sent as
+    soon as the server answers, by a client that was there first, named as `april
+    send-goal`'s (a node of no cell): a bad one, refused naming the field (a recognition
+    through the cell's nodes is the demo's, tests/test_demo.py). SIGTERM ends it, exit 0.
+    The nodes on each executor are tests/test_ros_surface.py's."""
     probe = ros.node("april_send_goal")
     client = ActionClient(probe, Recognize, names.RECOGNIZE)
     proc = start(ros, tmp_path, "--scene", str(one_object(tmp_path, 1)), "--seed", "1",
                  *FRESH_DOMAIN)
     assert client.wait_for_server(timeout_sec=30.0), log_of(tmp_path, 0)
-    sent = ros.result(client.send_goal_async(Recognize.Goal()), 10.0, "the acceptance")
-    answer = ros.result(sent.get_result_async(), 110.0, "the recognition")
-    assert answer.status == GoalStatus.STATUS_SUCCEEDED, answer.result.message
-    assert answer.result.hypotheses[0].model == "tall_box"
+    goal = Recognize.Goal(position_precision=float("nan"))
+    sent = ros.result(client.send_goal_async(goal), 10.0, "the acceptance")
+    answer = ros.result(sent.get_result_async(), 30.0, "the answer")
+    assert answer.status == GoalStatus.STATUS_ABORTED
+    assert answer.result.message == ("bad goal: position_precision nan is not a finite "
+                                     "value >= 0")
     proc.send_signal(signal.SIGTERM)
     assert stopped_within(proc, 10.0) == 0, log_of(tmp_path, 0)
     assert ("cell up: sim, controller, sensing, recognition, recognize in one process "

@@ -162,21 +162,23 @@ def test_bad_parameters_end_the_controller_with_a_message(ros, argument):
 
 
 def test_april_call_configures_the_controller_from_the_command_line(ros):
+    """Three `april call`s at once: a configuration taken, one refused naming why, and a
+    service nobody offers, reported within its timeout."""
     node = controller(ros)
-    request = ("{enable: true, sensors: [rf, lf], setpoints: [0.05, 0.05], "
-               "gain_matrix: [0, 0, 0, 0, -8, -8, 100, -100, 0, 0, 0, 0]}")
-    out = ros.run([*april_command(), "call", names.SET_COMPLIANCE,
-                   "april_interfaces/srv/SetCompliance", request])
-    assert out.returncode == 0, out.stderr
-    assert "success: true" in out.stdout and "compliance on rf, lf" in out.stdout
-    np.testing.assert_allclose(node.config.gain, law.frontal_gain(-8.0, -100.0))
-    refused = ros.run([*april_command(), "call", names.SET_COMPLIANCE,
-                       "april_interfaces/srv/SetCompliance",
-                       "{enable: true, sensors: [rf], setpoints: [0.05], gain_matrix: [1]}"])
+    call = [*april_command(), "call"]
+    kind = "april_interfaces/srv/SetCompliance"
+    taken, refused, missing = ros.run_all([
+        [*call, names.SET_COMPLIANCE, kind,
+         "{enable: true, sensors: [rf, lf], setpoints: [0.05, 0.05], "
+         "gain_matrix: [0, 0, 0, 0, -8, -8, 100, -100, 0, 0, 0, 0]}"],
+        [*call, names.SET_COMPLIANCE, kind,
+         "{enable: true, sensors: [rf], setpoints: [0.05], gain_matrix: [1]}"],
+        [*call, "/no/such/service", "std_srvs/srv/Trigger", "--timeout", "1"]])
+    assert taken.returncode == 0, taken.stderr
+    assert "success: true" in taken.stdout and "compliance on rf, lf" in taken.stdout
     assert refused.returncode == 0 and "success: false" in refused.stdout
     assert "gain_matrix: 1 values" in refused.stdout
-    missing = ros.run([*april_command(), "call", "/no/such/service", "std_srvs/srv/Trigger",
-                       "--timeout", "1"])
+    np.testing.assert_allclose(node.config.gain, law.frontal_gain(-8.0, -100.0))
     assert missing.returncode == 1
     assert "april: error: no service '/no/such/service' answered within 1 s" in missing.stderr
 

@@ -14,7 +14,7 @@ from std_msgs.msg import Header, String
 
 import april_spmodel as sp
 from april_bringup.demo import error_in_sigmas
-from april_bringup.markers import beam_marker, beams_of, cell_markers
+from april_bringup.markers import beam_marker, beams_of, cell_markers, meshes
 from april_bringup.record import write_bag
 from april_description.models import load_models
 from april_ros import messages
@@ -77,7 +77,7 @@ def test_markers_clear_then_draw_objects_hypotheses_and_features():
               for n, m in library.models.items()}
     x = np.array([0.6, 0.0, 0.2, 0.0, 0.0, 0.3])
     box = library["box"]
-    markers = cell_markers(messages.stamp(1.0), shapes, [("box", x)],
+    markers = cell_markers(messages.stamp(1.0), meshes(shapes), [("box", x)],
                            [("box", 0.7, x), ("tall_box", 0.3, x)],
                            [(2, sp.oplus(x, [0, 0, box.height, 0, 0, 0]),
                              np.diag([1e-6, 4e-6, 9e-6, 1e-4, 1e-4, 1e-4]))]).markers

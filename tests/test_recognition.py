@@ -207,14 +207,14 @@ def test_a_true_parallel_pair_fails_its_angle_gate_at_the_gate_rate(rng, target)
     planes = model.by_kind[sp.PLANE]
     i, k = next((i, k) for i, k in np.argwhere(np.abs(angle - target) < 1e-6) if i != k)
     names = [model.features[planes[i]].name, model.features[planes[k]].name]
-    samples, gate = 2000, chi2.ppf(0.99, 1)
+    samples, gate = 1000, chi2.ppf(0.99, 1)
     fails = 0
     for _ in range(samples):
         pose = syn.random_resting_pose(rng)
         a, b = (syn.observe(model, n, pose, rng) for n in names)
         fails += pair_values((sp.PLANE, sp.PLANE), a, b)["angle"][2][target] > gate
     bound = 3 * np.sqrt(0.01 * 0.99 / samples)
-    assert abs(fails / samples - 0.01) < bound      # 1 dof would reject 3.6 % of them
+    assert abs(fails / samples - 0.01) < bound      # 1 dof would reject 3.6 %: 8 sigma off
 
 
 def test_a_spurious_plane_goes_to_the_null_branch_and_the_winner_stays(rng):

@@ -1,27 +1,26 @@
-"""The Recognize action over ROS: an object recognized and located with the simulator
-(synchronous mode), the compliance controller and the sensing server; the same goals and
-the same answer as the offline loop for the same sensing; a cancel mid-goal; a budget
-spent; the goal's timeout kept while it waits and while it computes; bad goals."""
+"""The Recognize action over ROS, against a SenseFeature server whose goals end as a test
+says: the same goals and the same answer as the offline loop for the same sensing; a
+cancel mid-goal; a budget spent; the goal's timeout kept while it waits and while it
+computes; bad goals. A recognition with the simulator, the compliance controller and the
+sensing server is the demo's (tests/test_demo.py)."""
 
 import time
 
 import numpy as np
 import pytest
-import yaml
 from action_msgs.msg import GoalStatus
-from node_tools import Inbox, ScriptedSensing, controller, sensing_server, sim_node
+from node_tools import ScriptedSensing
 from rclpy.action import ActionClient
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile
-from scipy.stats import chi2
 
 import april_spmodel as sp
-from april_bringup.active import OracleSensing, one_object_scene, run_recognition
+from april_bringup.active import OracleSensing, run_recognition
 from april_description import names
 from april_description.config_file import share_file
 from april_description.models import load_models
 from april_interfaces.action import Recognize
-from april_interfaces.msg import Footprint, ObjectPoseArray, RobotStatus
+from april_interfaces.msg import Footprint
 from april_recognition import active as ac
 from april_recognition import loop as lp
 from april_recognition import synthetic as syn
@@ -44,22 +43,6 @@ def client_of(ros):
     client = ActionClient(ros.node("probe"), Recognize, names.RECOGNIZE)
     assert client.wait_for_server(timeout_sec=10.0)
     return client
-
-
-def cell(ros, tmp_path, seed, **server):
-    """The cell on a one-object scene of ``seed``; the probe's client and inboxes."""
-    scene = tmp_path / "scene.yaml"
-    scene.write_text(yaml.safe_dump(one_object_scene(BASE, seed)))
-    sim_node(ros, time_mode="synchronous", seed=seed, scene_file=str(scene))
-    controller(ros, use_sim_time=True)
-    sensing_server(ros, use_sim_time=True)
-    node = recognize_server(ros, **server)
-    probe = ros.node("probe")
-    inboxes = {"objects": Inbox(probe, ObjectPoseArray, names.TRUE_OBJECTS, LATCHED),
-               "status": Inbox(probe, RobotStatus, names.ROBOT_STATUS)}
-    client = ActionClient(probe, Recognize, names.RECOGNIZE)
-    assert client.wait_for_server(timeout_sec=10.0)
-    return node, client, inboxes
 
 
 def send(ros, client, goal, feedback):
@@ -92,38 +75,6 @@ def location_of(pose) -> np.ndarray:
     x, _ = sp.from_pose_with_covariance([p.x, p.y, p.z], [q.x, q.y, q.z, q.w],
                                         np.zeros((6, 6)))
     return x
-
-
-def test_the_tall_box_is_recognized_and_located_within_3_sigma(ros, tmp_path):
-    """Seed 1: a tall box. From the vision's footprint (the goal's prior left empty), the
-    server senses until one hypothesis is left, from a sensing goal that failed; the
-    feedback names the feature chosen and why; the result's location is within the
-    99.7 % gate of the ground truth, for one of the model's symmetric frames."""
-    _, client, inboxes = cell(ros, tmp_path, seed=1)
-    feedback = []
-    handle = send(ros, client, Recognize.Goal(), lambda f: feedback.append(f.feedback))
-    answer = ros.result(handle.get_result_async(), 240.0, "the recognition")
-    result = answer.result
-    assert answer.status == GoalStatus.STATUS_SUCCEEDED, result.message
-    assert result.recognized and result.message.startswith("recognized: tall_box")
-    best = result.hypotheses[0]
-    # One goal: the box's top, sought first, is not where the box would have it; the
-    # face found square to it, 3 cm higher, is the tall box's top, taken as evidence.
-    assert best.model == "tall_box" and result.goals == 1 and len(result.features) == 1
-    assert len(result.goal_outcomes) == 1
-    assert result.goal_outcomes[0].startswith("plane face_1 of box: missed (feature not "
-                                              "found")
-    sensing = [f for f in feedback if f.phase == "sensing"]
-    assert sensing and all(f.feature and f.reason for f in sensing)
-    assert sensing[0].hypotheses_left > 1          # the footprint alone left several
-    ros.wait_for(lambda: len(inboxes["objects"]) > 0, 10.0, "the ground truth")
-    truth = location_of(inboxes["objects"].last.objects[0].pose)
-    x = location_of(best.pose.pose)
-    cov = np.reshape(best.spmodel_covariance, (6, 6))
-    turned = sp.oplus(truth, [0, 0, 0, 0, 0, np.pi])        # the box's half-turn symmetry
-    nees = min(float(e @ np.linalg.solve(cov, e)) for e in
-               (sp.oplus(sp.ominus(x), t) for t in (truth, turned)))
-    assert nees < chi2.ppf(0.997, 6)
 
 
 def test_the_server_and_the_offline_loop_send_the_same_goals_and_answer_alike(ros):

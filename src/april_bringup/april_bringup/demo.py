@@ -44,7 +44,7 @@ from april_bringup import pictures
 from april_bringup.active import CONFUSABLE, one_object_scene
 from april_bringup.cell import default_config, make_nodes
 from april_bringup.cell_config import load_cell_config, node_parameters
-from april_bringup.markers import beams_of, cell_markers
+from april_bringup.markers import beams_of, cell_markers, meshes
 from april_bringup.record import write_bag
 from april_description import names
 from april_description.cell import SENSOR_NAMES, load_cell
@@ -103,6 +103,7 @@ class DemoClient(Node):
     def __init__(self, shapes: dict, on_first_feature, cell, **kwargs):
         super().__init__("april_demo", **kwargs)
         self.shapes = shapes
+        self.meshes = meshes(shapes)            # made once: the markers redraw often
         self.mounts = {n: s.mount for n, s in cell.sensors.items()}
         self.max_ranges = {n: s.model.max_range for n, s in cell.sensors.items()}
         self.latest: dict = {}             # topic -> its latest message, serialized
@@ -151,7 +152,7 @@ class DemoClient(Node):
 
     def _markers(self) -> None:
         self.markers_pub.publish(cell_markers(
-            self.get_clock().now().to_msg(), self.shapes, self.objects, self.hypotheses,
+            self.get_clock().now().to_msg(), self.meshes, self.objects, self.hypotheses,
             [(f.kind, f.x, f.cov) for f in self.features], self._beams()))
 
     def feedback(self, message) -> None:

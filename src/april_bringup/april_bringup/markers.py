@@ -40,13 +40,20 @@ def _triangles(vertices, faces) -> list:
     return points
 
 
-def mesh(ns: str, marker_id: int, shape, x, rgba, header: Header) -> Marker:
-    """A model's mesh (``shape`` = (vertices (V, 3), faces), model frame) at ``x`` (6,)."""
-    vertices, faces = shape
+def meshes(shapes: dict) -> dict:
+    """Each model's mesh as a TRIANGLE_LIST's points in its model frame, made once:
+    ``shapes`` maps a model's name to ``(vertices (V, 3), faces)``."""
+    return {name: _triangles(np.asarray(vertices, float), faces)
+            for name, (vertices, faces) in shapes.items()}
+
+
+def mesh(ns: str, marker_id: int, points: list, x, rgba, header: Header) -> Marker:
+    """A model's mesh (``points``, its triangles in the model frame: ``meshes``) at ``x``
+    (6,), world."""
     return Marker(header=header, ns=ns, id=marker_id, type=Marker.TRIANGLE_LIST,
                   action=Marker.ADD, pose=_pose(x), scale=Vector3(x=1.0, y=1.0, z=1.0),
                   color=ColorRGBA(r=rgba[0], g=rgba[1], b=rgba[2], a=rgba[3]),
-                  points=_triangles(np.asarray(vertices, float), faces))
+                  points=points)
 
 
 def feature_markers(marker_id: int, kind: int, x, cov, header: Header) -> list:
@@ -112,15 +119,15 @@ def beams_of(tool_x, mounts: dict, readings: dict, max_ranges: dict) -> list:
     return out
 
 
-def cell_markers(stamp, shapes: dict, objects=(), hypotheses=(), features=(),
+def cell_markers(stamp, models: dict, objects=(), hypotheses=(), features=(),
                  beams=()) -> MarkerArray:
     """Everything at once (a DELETEALL first, so that pruned hypotheses disappear).
 
     Parameters
     ----------
     stamp : builtin_interfaces/Time
-    shapes : dict
-        Model name to ``(vertices, faces)`` in the model frame.
+    models : dict
+        Model name to its mesh's points in the model frame (``meshes``).
     objects : iterable of (model, x)
         The scene's objects, x (6,) in world.
     hypotheses : iterable of (model, probability, x)
@@ -132,9 +139,9 @@ def cell_markers(stamp, shapes: dict, objects=(), hypotheses=(), features=(),
     header = Header(stamp=stamp, frame_id=names.WORLD_FRAME)
     out = [Marker(header=header, action=Marker.DELETEALL)]
     for k, (model, x) in enumerate(objects):
-        out.append(mesh("objects", k, shapes[model], x, (0.6, 0.6, 0.6, 1.0), header))
+        out.append(mesh("objects", k, models[model], x, (0.6, 0.6, 0.6, 1.0), header))
     for k, (model, p, x) in enumerate(hypotheses):
-        out.append(mesh("hypotheses", 2 * k, shapes[model], x,
+        out.append(mesh("hypotheses", 2 * k, models[model], x,
                         (0.2, 0.4, 0.9, 0.15 + 0.5 * float(p)), header))
         label = Marker(header=header, ns="hypotheses", id=2 * k + 1,
                        type=Marker.TEXT_VIEW_FACING, action=Marker.ADD,
