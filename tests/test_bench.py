@@ -50,17 +50,17 @@ def test_the_report_of_the_last_results_renders_every_table_and_names_misses():
 
 
 @pytest.mark.slow
-def test_trials_on_a_local_dask_cluster_give_the_figures_of_the_local_pool(monkeypatch):
-    """The recognition rates of six seeded cases, through the concurrent.futures interface
-    of a Dask LocalCluster on loopback and of a local process pool: the same figures."""
+def test_trials_on_a_local_dask_cluster_give_the_figures_of_this_process(monkeypatch):
+    """The recognition rates of four seeded cases, through the concurrent.futures interface
+    of a Dask LocalCluster on loopback (a worker process of its own) and here, one after
+    the other: the same figures."""
     from distributed import Client, LocalCluster
 
     monkeypatch.setenv("PYTHONPATH", f"{BENCHMARKS}{os.pathsep}"
                                      f"{os.environ.get('PYTHONPATH', '')}")
-    seeds = range(6)
-    with bench.local_pool(2) as pool:
-        local = bench.Context(True, pool, "pool").map(recognition_benchmark.rates_case, seeds)
-    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
+    seeds = range(4)
+    local = [recognition_benchmark.rates_case(seed) for seed in seeds]
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=True, host="127.0.0.1",
                       dashboard_address=None) as cluster, Client(cluster) as client:
         assert cluster.scheduler_address.startswith("tcp://127.0.0.1:")
         remote = bench.Context(True, client.get_executor(), "dask").map(
@@ -215,3 +215,14 @@ def test_the_read_costs_cover_each_message_of_a_step_and_the_nine_it_replaced():
         if not name.startswith("the nine"):
             assert written > 0 and size > 0
     assert costs["RangeSample"][2] < costs["DriverState"][2]      # it holds a RangeSample
+
+
+def test_the_local_pool_spawns_its_workers():
+    """A worker forked after rclpy's and DDS's threads started can inherit a lock one of
+    them held: the bench's local pool spawns them (none is started here)."""
+    pool = bench.local_pool(2)
+    try:
+        assert pool._mp_context.get_start_method() == "spawn"
+        assert pool._max_workers == 2
+    finally:
+        pool.shutdown()

@@ -2,8 +2,6 @@
 within 3 sigma; the pictures, the bag and the result it leaves; its markers; and the
 pure parts (the error in sigmas, the bag writer) on their own."""
 
-import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -13,19 +11,34 @@ from rosbags.highlevel import AnyReader
 from std_msgs.msg import Header, String
 
 import april_spmodel as sp
+from april_bringup import demo
 from april_bringup.demo import error_in_sigmas
 from april_bringup.markers import beam_marker, beams_of, cell_markers, meshes
 from april_bringup.record import write_bag
 from april_description.models import load_models
 from april_ros import messages
 
+#: A cell file whose sensing moves briskly (within its parameters' ranges): the demo's
+#: motions in fewer steps, for the test.
+BRISK = """\
+parameters:
+  sensing: {speed: 0.1, approach_speed: 0.05, angular_speed: 1.0, clearance: 0.01}
+"""
 
-def test_the_demo_recognizes_seed_1s_object_and_leaves_its_record(ros, tmp_path):
-    out = subprocess.run([sys.executable, "-m", "april_bringup.demo", "--seed", "1",
-                          "--out", str(tmp_path / "demo")], env=ros.env, capture_output=True,
-                         text=True, timeout=110)
-    assert out.returncode == 0, out.stdout[-3000:] + out.stderr[-3000:]
-    text = out.stdout
+
+def test_the_demo_recognizes_seed_1s_object_and_leaves_its_record(ros, tmp_path, capsys,
+                                                                   monkeypatch):
+    """The demo, in this process, on its own domain, with a cell file of its own: seed 1's
+    tall box recognized and located within 3 sigma, said as it goes; its pictures, its
+    bag and its result.yaml left in the folder."""
+    config = tmp_path / "cell.yaml"
+    config.write_text(BRISK)
+    monkeypatch.setenv("ROS_DOMAIN_ID", str(ros.domain_id))
+    status = demo.main(["--seed", "1", "--out", str(tmp_path / "demo"), "--config",
+                        str(config)])
+    out = capsys.readouterr()
+    assert status == 0, out.out[-3000:] + out.err[-3000:]
+    text = out.out
     assert "sensing plane face_1 of box" in text and "why: " in text
     assert "result: recognized: tall_box" in text
     assert "model tall_box (the object is a tall_box)" in text and ": within" in text

@@ -48,9 +48,16 @@ def sense(goal, seed=1, sim=None, **settings):
         sim.close()
 
 
-def test_the_box_top_is_sensed_within_3_sigma_without_contact():
+@pytest.fixture(scope="module")
+def box_top():
+    """The box's top sensed once from a hypothesis off the truth (seed 1), for the tests
+    that need one such goal: ``(truth, run)``."""
     truth = scenes.true_face(SCENE, LIBRARY, "box_1", "face_1")
-    run = sense(goal_for(sp.PLANE, scenes.perturbed(truth, OFF_POSITION, OFF_ANGLE)))
+    return truth, sense(goal_for(sp.PLANE, scenes.perturbed(truth, OFF_POSITION, OFF_ANGLE)))
+
+
+def test_the_box_top_is_sensed_within_3_sigma_without_contact(box_top):
+    truth, run = box_top
     assert run.error is None and run.contacts == 0
     plane = run.outcome.feature
     assert plane.kind == sp.PLANE and plane.points.shape == (4, 2, 3)[:0] + (4, 3)
@@ -86,9 +93,9 @@ def test_a_vertex_is_located_from_its_two_edges_and_face():
     assert len(vertex.points) == 4
 
 
-def test_a_second_observation_is_fused_and_a_wrong_previous_is_refused_unfused():
-    truth = scenes.true_face(SCENE, LIBRARY, "box_1", "face_1")
-    first = sense(goal_for(sp.PLANE, truth), seed=4).outcome.feature
+def test_a_second_observation_is_fused_and_a_wrong_previous_is_refused_unfused(box_top):
+    truth, first_run = box_top
+    first = first_run.outcome.feature
     position, quaternion, _ = sp.to_pose_with_covariance(first.x, first.cov)
     previous = (sp.PLANE, position, quaternion, first.cov.ravel())
     run = sense(goal_for(sp.PLANE, truth, previous=previous), seed=5)
@@ -164,11 +171,10 @@ def test_a_hypothesis_out_of_reach_fails_before_moving():
     assert run.error.cause == ob.OUT_OF_REACH and run.steps == 1
 
 
-@pytest.mark.parametrize("speed", [0.008])
-def test_a_speed_limit_slows_the_motions(speed):
-    truth = scenes.true_face(SCENE, LIBRARY, "box_1", "face_1")
-    fast = sense(goal_for(sp.PLANE, truth), seed=14)
-    slow = sense(goal_for(sp.PLANE, truth, speed_limit=speed), seed=14)
+def test_a_speed_limit_slows_the_motions(box_top):
+    """The box's top at 8 mm/s instead of 5 cm/s: the goal takes over 2 s longer."""
+    truth, fast = box_top
+    slow = sense(goal_for(sp.PLANE, truth, speed_limit=0.008), seed=14)
     assert fast.error is None and slow.error is None
     assert slow.sim_time > fast.sim_time + 2.0
 

@@ -410,42 +410,57 @@ def _ranges_to_plane(x_robot_true, mounts, plane_point, plane_normal):
     return ranges
 
 
-@pytest.mark.parametrize("paper", [False, True])
-def test_plane_from_sensing_monte_carlo(rng, paper):
-    """Fig. 3 end to end: two poses, a quarter turn about the tool z between them."""
-    mounts = [np.array([0.0, -0.03, 0.1, 0.0, -np.pi / 2, 0.0]),    # RF
-              np.array([0.0, 0.03, 0.1, 0.0, -np.pi / 2, 0.0])]     # LF
-    plane = np.array([0.5, 0.1, 0.05, 0.05, -0.03, 0.4])             # a tilted face
-    plane_point, normal = plane[:3], sp.angles_to_rotation(plane[3:])[:, 2]
-    # after the compliant approach both sensors read the standoff: tool z along -normal
-    pose1 = sp.oplus(plane, [0.0, 0.0, 0.15, np.pi, 0.0, 0.2])
+#: Fig. 3's case: the frontal pair's mounts (RF, LF), a tilted face, the two poses (a
+#: quarter turn about the tool z between them) after the compliant approach.
+FIG3_MOUNTS = [np.array([0.0, -0.03, 0.1, 0.0, -np.pi / 2, 0.0]),
+               np.array([0.0, 0.03, 0.1, 0.0, -np.pi / 2, 0.0])]
+FIG3_PLANE = np.array([0.5, 0.1, 0.05, 0.05, -0.03, 0.4])
+
+
+@pytest.fixture(scope="module")
+def fig3_errors():
+    """2000 draws of Fig. 3's plane, end to end (the robot's positioning error at each
+    pose, the readings' noise): the truth seen from each estimate in its bound components
+    (dz, dpsi, dtheta), made once for the tests of both covariances."""
+    rng = np.random.default_rng(zlib.crc32(b"fig3"))
+    plane_point, normal = FIG3_PLANE[:3], sp.angles_to_rotation(FIG3_PLANE[3:])[:, 2]
+    pose1 = sp.oplus(FIG3_PLANE, [0.0, 0.0, 0.15, np.pi, 0.0, 0.2])
     pose2 = sp.oplus(pose1, sp.QUARTER_TURN_Z)
-    nominal = []
-    for pose in (pose1, pose2):
-        nominal.append(_sensed_plane(pose, _ranges_to_plane(pose, mounts, plane_point, normal),
-                                     mounts, RANGE_STD**2))
-    (x1, c1), (x2, c2) = nominal
-    x_s, cov_s = sp.plane_from_frames(x1, c1, x2, c2, outward=[0, 0, 1],
-                                      paper_covariance=paper)
-    np.testing.assert_allclose(sp.angles_to_rotation(x_s[3:])[:, 2], normal, atol=1e-9)
-    assert abs((x_s[:3] - plane_point) @ normal) < 1e-9
     errors = []
     for _ in range(2000):
         frames = []
         for pose in (pose1, pose2):
             true_pose = sp.oplus(pose, sample_differentials(rng, robot_cov(), 1)[0])
-            ranges = np.array(_ranges_to_plane(true_pose, mounts, plane_point, normal))
+            ranges = np.array(_ranges_to_plane(true_pose, FIG3_MOUNTS, plane_point, normal))
             ranges += rng.normal(0, RANGE_STD, 2)
-            frames.append(_sensed_plane(pose, ranges, mounts, RANGE_STD**2))
+            frames.append(_sensed_plane(pose, ranges, FIG3_MOUNTS, RANGE_STD**2))
         (y1, d1), (y2, d2) = frames
         est, _ = sp.plane_from_frames(y1, d1, y2, d2, outward=[0, 0, 1])
-        # the truth seen from the estimate: bound components (dz, dpsi, dtheta)
         r = sp.angles_to_rotation(est[3:])
         n_est = r[:, 2]
         dz = -(est[:3] - plane_point) @ normal / (n_est @ normal)
         n_local = r.T @ normal
         errors.append([0, 0, dz, -np.arcsin(n_local[1]), np.arcsin(n_local[0]), 0])
-    errors = np.array(errors)
+    return (pose1, pose2), np.array(errors)
+
+
+@pytest.mark.parametrize("paper", [False, True])
+def test_plane_from_sensing_monte_carlo(fig3_errors, paper):
+    """Fig. 3 end to end: two poses, a quarter turn about the tool z between them. The
+    covariance of the plane estimate is consistent with the errors of 2000 draws (mean
+    NEES within its chi-square bounds); the paper's form is not."""
+    (pose1, pose2), errors = fig3_errors
+    plane_point, normal = FIG3_PLANE[:3], sp.angles_to_rotation(FIG3_PLANE[3:])[:, 2]
+    nominal = []
+    for pose in (pose1, pose2):
+        nominal.append(_sensed_plane(pose, _ranges_to_plane(pose, FIG3_MOUNTS, plane_point,
+                                                            normal),
+                                     FIG3_MOUNTS, RANGE_STD**2))
+    (x1, c1), (x2, c2) = nominal
+    x_s, cov_s = sp.plane_from_frames(x1, c1, x2, c2, outward=[0, 0, 1],
+                                      paper_covariance=paper)
+    np.testing.assert_allclose(sp.angles_to_rotation(x_s[3:])[:, 2], normal, atol=1e-9)
+    assert abs((x_s[:3] - plane_point) @ normal) < 1e-9
     low, high = nees_bounds(len(errors), 3)
     nees = mean_nees(errors, cov_s, [2, 3, 4])
     if paper:

@@ -1,6 +1,6 @@
 """``demo``: recognize one object in the simulated cell, end to end, and leave a record.
 
-Run: ``ros2 run april_bringup demo [--seed N] [--out DIR]`` (here: ``april run
+Run: ``ros2 run april_bringup demo [--seed N] [--out DIR] [--config FILE]`` (here: ``april run
 april_bringup demo``; ``make demo``). It writes a scene with one object drawn among the
 library's confusable models (april_bringup.active.CONFUSABLE) at a random place and yaw
 (``--seed`` fixes both), starts the cell on it in this process (the nodes of
@@ -48,7 +48,7 @@ from april_bringup.markers import beams_of, cell_markers, meshes
 from april_bringup.record import write_bag
 from april_description import names
 from april_description.cell import SENSOR_NAMES, load_cell
-from april_description.config_file import share_file
+from april_description.config_file import ConfigError, share_file
 from april_description.models import load_models
 from april_interfaces.action import Recognize
 from april_interfaces.msg import Feature, FootprintArray, ObjectPoseArray
@@ -186,6 +186,10 @@ def parse(argv) -> argparse.Namespace:
     parser.add_argument("--seed", type=int, default=1, help="the object's model and place, "
                                                             "and the simulator's noise")
     parser.add_argument("--out", help="the folder to write (default: april-demo-SEED)")
+    parser.add_argument("--config", help="a cell file (april_bringup.cell_config: the "
+                                         "nodes' extra parameters, the executor; default "
+                                         "april_bringup's config/cell.yaml); its scene and "
+                                         "seed are the demo's")
     parser.add_argument("--timeout", type=float, default=600.0,
                         help="the longest the recognition may take (s, wall)")
     return parser.parse_args(argv)
@@ -218,8 +222,12 @@ def main(args=None) -> int:
     truth_object = scene.objects[0]
     shapes = {name: (m.vertices, tuple(f.vertices for f in m.faces))
               for name, m in library.models.items()}
-    config = load_cell_config(default_config(), scene=str(out / "scene.yaml"),
-                              seed=options.seed)
+    try:
+        config = load_cell_config(options.config or default_config(),
+                                  scene=str(out / "scene.yaml"), seed=options.seed)
+    except ConfigError as error:
+        print(f"{PROGRAM}: error: {error}", file=sys.stderr)
+        return 1
     parameters = node_parameters(config, float(scene.table.height))
     print(f"APRIL demo, seed {options.seed}: one object on the table (which, the cell does "
           f"not know); writing to {out}", flush=True)
