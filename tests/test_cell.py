@@ -178,7 +178,7 @@ def gone(pids) -> bool:
     return True
 
 
-def test_the_cell_in_processes_ends_on_sigterm_and_when_a_node_dies(ros, tmp_path):
+def test_the_cell_in_processes_ends_every_node_on_sigterm(ros, tmp_path):
     probe = ros.node("probe")
     proc, pids, index = started_in_processes(ros, tmp_path, probe)
     proc.send_signal(signal.SIGTERM)                         # a clean stop
@@ -187,6 +187,10 @@ def test_the_cell_in_processes_ends_on_sigterm_and_when_a_node_dies(ros, tmp_pat
     ros.wait_for(lambda: not any(n.startswith("april_") and n != "april_cell_probe" for n, _
                                  in probe.get_node_names_and_namespaces()), 20.0,
                  "the nodes to leave the graph")
+
+
+def test_the_cell_in_processes_ends_when_a_node_dies_naming_it(ros, tmp_path):
+    probe = ros.node("probe")
     proc, pids, index = started_in_processes(ros, tmp_path, probe)
     os.kill(pids["recognition"], signal.SIGKILL)            # a node dies
     assert stopped_within(proc, 15.0) == 1, log_of(tmp_path, index)

@@ -33,9 +33,8 @@ from april_description.config_file import ConfigError, share_file
 from april_description.models import load_models
 from april_ros.processes import end_processes
 from april_ros.run_node import run_nodes
-from april_sim import sim_node
-from april_sim.scene import load_scene
-from april_sim.sim_node import scene_path
+from april_sim import scene as scenes
+from april_sim.scene import load_scene, scene_path
 
 PROGRAM = "cell"
 #: How long the cell looks for another cell's nodes in its domain before it starts (s): a
@@ -86,8 +85,8 @@ def configure(argv) -> tuple:
                               args.processes, args.executor)
     path = Path(scene_path(config.scene))
     if not path.is_file():
-        scenes = share_file("april_sim", sim_node.__file__, "config", "scenes")
-        known = ", ".join(sorted(p.stem for p in Path(scenes).glob("*.yaml")))
+        scenes_folder = share_file("april_sim", scenes.__file__, "config", "scenes")
+        known = ", ".join(sorted(p.stem for p in Path(scenes_folder).glob("*.yaml")))
         raise ConfigError(f"{config.file}: scene: {config.scene!r} is neither a scene of "
                           f"april_sim ({known}) nor a file")
     scene = load_scene(load_models(), path)

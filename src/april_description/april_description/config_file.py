@@ -11,6 +11,9 @@ from pathlib import Path
 
 import yaml
 
+#: libyaml's safe loader where PyYAML was built with it (ten times faster), else PyYAML's.
+SAFE_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+
 _MISSING = object()
 
 
@@ -66,7 +69,7 @@ def load_yaml(path) -> "Section":
     except OSError as error:
         raise ConfigError(f"{path}: cannot read: {error.strerror or error}") from None
     try:
-        data = yaml.safe_load(text)
+        data = yaml.load(text, Loader=SAFE_LOADER)
     except yaml.YAMLError as error:
         mark = getattr(error, "problem_mark", None)
         where = f"line {mark.line + 1}: " if mark is not None else ""

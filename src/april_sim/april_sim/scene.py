@@ -95,6 +95,14 @@ def polygons_overlap(a: np.ndarray, b: np.ndarray) -> bool:
     return bool(shapely.intersects(pa, pb) and not shapely.touches(pa, pb))
 
 
+def scene_path(value: str):
+    """A scene parameter as a path: a packaged scene's name (``plane_far``) or a file
+    (None for an empty value: the default scene)."""
+    if value and "/" not in value and not value.endswith((".yaml", ".yml")):
+        return share_file("april_sim", __file__, "config", "scenes", f"{value}.yaml")
+    return value or None
+
+
 def load_scene(library: ModelLibrary, path=None) -> Scene:
     """Read a scene file.
 

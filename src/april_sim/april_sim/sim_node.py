@@ -17,7 +17,6 @@ from std_srvs.srv import Trigger
 
 from april_description import names
 from april_description.cell import load_cell
-from april_description.config_file import share_file
 from april_description.models import load_models
 from april_description.parameters import describe
 from april_interfaces.msg import (
@@ -33,7 +32,7 @@ from april_ros import messages
 from april_ros.parameters import declare_table
 from april_ros.run_node import run
 from april_sim.pacing import SynchronousPacer
-from april_sim.scene import load_scene
+from april_sim.scene import load_scene, scene_path
 from april_sim.settings import PARAMETERS, sim_config
 from april_sim.simulation import CellSimulation
 from april_sim.step_messages import StepMessages
@@ -42,13 +41,6 @@ from april_sim.step_messages import StepMessages
 #: waits for without a message to wake it: the first step's controller, sync_timeout, a
 #: controller gone.
 SYNC_WATCH_PERIOD = 0.01
-
-
-def scene_path(value: str):
-    """A scene parameter as a path: a packaged scene's name (``plane_far``) or a file."""
-    if value and "/" not in value and not value.endswith((".yaml", ".yml")):
-        return share_file("april_sim", __file__, "config", "scenes", f"{value}.yaml")
-    return value or None
 
 
 class CellSimNode(Node):
