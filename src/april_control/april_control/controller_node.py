@@ -17,7 +17,7 @@ from std_msgs.msg import Header
 from april_control import compliance as law
 from april_description import names
 from april_description.cell import load_cell
-from april_description.parameters import describe
+from april_description.parameters import documented
 from april_interfaces.msg import ComplianceStatus, RangeSample
 from april_interfaces.srv import SetCompliance
 from april_ros import messages
@@ -25,13 +25,13 @@ from april_ros.parameters import declare_table
 from april_ros.run_node import run
 
 
+@documented(law.PARAMETERS)
 class ComplianceControllerNode(Node):
-    # The docstring's parameter list is rendered from april_control.compliance.PARAMETERS,
-    # the table the node declares: written once, there.
-    __doc__ = """The damping control of Fig. 2: ``dXc' = C (d_s - d_c)`` each sample.
+    """The damping control of Fig. 2: ``dXc' = C (d_s - d_c)`` each sample.
 
-    Parameters (read-only; ``ros2 param describe`` explains each)
-""" + describe(law.PARAMETERS, indent="        ") + """
+    Parameters (read-only; ``ros2 param describe`` explains each), from
+    april_control.compliance.PARAMETERS
+{parameters}
         use_sim_time (bool): true with the simulator.
 
     Subscribed topics

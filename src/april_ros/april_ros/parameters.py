@@ -60,36 +60,3 @@ def declare_table(node, table: dict) -> dict:
     check_choices(table, values)
     return values
 
-
-# -- the declaration by hand, until every node declares a table -----------------------------
-STRING = ParameterType.PARAMETER_STRING
-BOOL = ParameterType.PARAMETER_BOOL
-DOUBLE_ARRAY = ParameterType.PARAMETER_DOUBLE_ARRAY
-
-
-def double(low: float, high: float, text: str) -> ParameterDescriptor:
-    """A read-only double in ``[low, high]``."""
-    return descriptor(Parameter(float(low), text, float(low), float(high)))
-
-
-def integer(low: int, high: int, text: str) -> ParameterDescriptor:
-    """A read-only integer in ``[low, high]``."""
-    return descriptor(Parameter(int(low), text, int(low), int(high)))
-
-
-def plain(kind: int, text: str, constraints: str = "") -> ParameterDescriptor:
-    """A read-only parameter of ``kind`` (STRING, BOOL, DOUBLE_ARRAY, ...)."""
-    return ParameterDescriptor(type=kind, description=text, read_only=True,
-                               additional_constraints=constraints)
-
-
-def declare(node, specs: dict) -> dict:
-    """Declare ``{name: (default, descriptor)}`` on ``node``; returns ``{name: value}``."""
-    values = {}
-    for name, (default, d) in specs.items():
-        try:
-            values[name] = node.declare_parameter(name, default, d).value
-        except ParameterException as error:  # wrong type, out of range
-            reason = str(error).removesuffix(f": {name}")
-            raise ValueError(f"parameter {name}: {reason}") from None
-    return values

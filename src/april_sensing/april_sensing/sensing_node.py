@@ -23,7 +23,7 @@ from std_msgs.msg import Header
 
 from april_description import names
 from april_description.cell import load_cell
-from april_description.parameters import Parameter, describe
+from april_description.parameters import Parameter, documented
 from april_interfaces.action import SenseFeature
 from april_interfaces.msg import ComplianceStatus, DriverState, Feature, RangeSample
 from april_interfaces.srv import SetCompliance
@@ -77,13 +77,13 @@ class _Active:
         self.asked_at = None            # wall time of the SetCompliance call in flight
 
 
+@documented(SERVER_PARAMETERS)
 class SensingServerNode(Node):
-    # The docstring lists the parameters from their tables (SERVER_PARAMETERS), where
-    # each one's default, range and meaning are written once.
-    __doc__ = f"""Senses planes, edges and vertices with guarded and compliant motions (Fig. 3, 4).
+    """Senses planes, edges and vertices with guarded and compliant motions (Fig. 3, 4).
 
-    Parameters (read-only; ``ros2 param describe`` explains each)
-        {describe(SERVER_PARAMETERS, indent=" " * 8).lstrip()}
+    Parameters (read-only; ``ros2 param describe`` explains each), from
+    ``SERVER_PARAMETERS`` (april_sensing.planning.PARAMETERS and NODE_PARAMETERS)
+{parameters}
         use_sim_time (bool): true with the simulator.
 
     Subscribed topics

@@ -18,7 +18,7 @@ from std_srvs.srv import Trigger
 from april_description import names
 from april_description.cell import load_cell
 from april_description.models import load_models
-from april_description.parameters import describe
+from april_description.parameters import documented
 from april_interfaces.msg import (
     DriverState,
     Footprint,
@@ -43,13 +43,13 @@ from april_sim.step_messages import StepMessages
 SYNC_WATCH_PERIOD = 0.01
 
 
+@documented(PARAMETERS)
 class CellSimNode(Node):
-    # The docstring's parameter list is rendered from april_sim.settings.PARAMETERS, the
-    # table the node declares: written once, there.
-    __doc__ = """The PUMA 560 cell with its six infrared proximity sensors, stepped in pybullet.
+    """The PUMA 560 cell with its six infrared proximity sensors, stepped in pybullet.
 
-    Parameters (read-only; ``ros2 param describe`` explains each)
-""" + describe(PARAMETERS, indent="        ") + """
+    Parameters (read-only; ``ros2 param describe`` explains each), from
+    april_sim.settings.PARAMETERS
+{parameters}
 
     Time modes (``time_mode``)
         ``synchronous`` (default): step as fast as possible and publish /clock, but start
