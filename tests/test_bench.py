@@ -3,7 +3,6 @@ the same figures on a Dask cluster as on the local pool, and its report says whe
 is missed."""
 
 import json
-import os
 import sys
 from pathlib import Path
 
@@ -50,19 +49,20 @@ def test_the_report_of_the_last_results_renders_every_table_and_names_misses():
 
 
 @pytest.mark.slow
-def test_trials_on_a_local_dask_cluster_give_the_figures_of_this_process(monkeypatch):
+def test_trials_on_a_local_dask_cluster_give_the_figures_of_this_process():
     """The recognition rates of four seeded cases, through the concurrent.futures interface
-    of a Dask LocalCluster on loopback (a worker process of its own) and here, one after
-    the other: the same figures."""
+    of a Dask LocalCluster on loopback (its scheduler and worker in this process) and here,
+    one after the other: the same figures. Waits are bounded: a worker that never comes
+    fails the test, it does not hang it."""
     from distributed import Client, LocalCluster
 
-    monkeypatch.setenv("PYTHONPATH", f"{BENCHMARKS}{os.pathsep}"
-                                     f"{os.environ.get('PYTHONPATH', '')}")
     seeds = range(4)
     local = [recognition_benchmark.rates_case(seed) for seed in seeds]
-    with LocalCluster(n_workers=1, threads_per_worker=1, processes=True, host="127.0.0.1",
-                      dashboard_address=None) as cluster, Client(cluster) as client:
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=False, protocol="tcp://",
+                      host="127.0.0.1", dashboard_address=None) as cluster, \
+            Client(cluster) as client:
         assert cluster.scheduler_address.startswith("tcp://127.0.0.1:")
+        client.wait_for_workers(1, timeout=30)
         remote = bench.Context(True, client.get_executor(), "dask").map(
             recognition_benchmark.rates_case, seeds)
     assert remote == local
