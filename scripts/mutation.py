@@ -49,7 +49,7 @@ TARGETS = {
     "april_spmodel/constraints.py": ["tests/test_spmodel.py",
                                      "tests/test_spmodel_constraints.py"],
     "april_spmodel/chi2.py": ["tests/test_spmodel.py"],
-    "april_description/parameters.py": ["tests/test_description.py"],
+    "april_description/parameters.py": ["tests/test_parameters.py"],
     "april_sensing/planning.py": ["tests/test_sensing_core.py"],
     "april_sensing/runner.py": ["tests/test_sensing_core.py"],
     "april_recognition/models.py": ["tests/test_recognition.py", "tests/test_active.py"],
@@ -80,6 +80,7 @@ def _prepare(module: str, tests: list) -> Path:
     (work / "tests").mkdir(parents=True)
     shutil.copytree(ROOT / "src" / package / package, work / package,
                     ignore=shutil.ignore_patterns("__pycache__"))
+    shutil.copytree(ROOT / "docs", work / "docs")       # tests that hold docs to the code
     for helper in (ROOT / "tests").glob("*_tools.py"):
         shutil.copy2(helper, work / "tests" / helper.name)
     for test in tests:

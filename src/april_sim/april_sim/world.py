@@ -4,8 +4,8 @@ The only module of april_sim that imports pybullet. The robot is kinematic: its 
 set each period from the resolved-rate integration (april_sim.robot_controller), and
 pybullet serves forward kinematics of the URDF, contact detection and rendering. Objects and
 the table are static bodies; the sensors' rays are cast against the same triangles in numpy
-(april_sim.raycast, checked against pybullet's ``rayTestBatch`` in the tests: for the six
-beams' 114 rays, 56 us a step against 220 us for ``rayTestBatch`` and reading its tuples).
+(april_sim.raycast, checked against pybullet's ``rayTestBatch`` in the tests; cheaper than
+it, and than reading its tuples back: docs/sim.md).
 The robot's links are not among those triangles, so a sensor never reads its own finger.
 """
 
@@ -90,8 +90,8 @@ class PyBulletWorld:
         self._triangles.append(triangles)
         self._triangle_bodies.append(np.full(len(triangles), body))
         # Static bodies collide with the robot only: the objects standing on the table
-        # would otherwise make three mesh-box contacts each step (24 of 27 us of the
-        # contact check).
+        # would otherwise touch the table and each other, contacts the check would find
+        # and discard each step.
         pybullet.setCollisionFilterGroupMask(body, -1, WORLD_GROUP, ROBOT_GROUP, **self._call)
         self.body_names[body] = name
         self.reflectance[body] = reflectance
