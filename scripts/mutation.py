@@ -91,6 +91,7 @@ def _prepare(module: str, tests: list) -> Path:
         "[tool.mutmut]\n"
         f'source_paths = ["{package}"]\n'
         f'only_mutate = ["{module}"]\n'
+        'also_copy = ["docs"]\n'
         f"pytest_add_cli_args_test_selection = [{selection}]\n"
         'pytest_add_cli_args = ["-p", "no:cacheprovider", "-p", "no:randomly", "-q"]\n'
         "\n[tool.pytest.ini_options]\n"

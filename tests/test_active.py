@@ -198,29 +198,53 @@ def test_a_goal_finds_the_face_of_another_hypothesis_within_reach():
 # --- what tells hypotheses apart -----------------------------------------------------------
 
 def test_the_top_tells_the_box_from_the_tall_box_but_not_from_itself_turned():
-    """The confusion bound after sensing the box's top: near 0 between the box and the tall
-    box (tops 3 cm apart, mm noise); unchanged between the box and its half turn (the
-    same top)."""
+    """The information the box's top carries: between the box and the tall box (tops 3
+    cm apart, mm noise) all but what a miss of both hides, ``-ln(1/2 + miss/2)`` nats of
+    the ln 2 there is; between the box and its half turn (the same top) none."""
     top = next(t for t in sn.targets(MODELS["box"], LIMITS) if t.feature == "face_1")
     cov = np.diag([0.005, 0.005, 0.001, 0.005, 0.005, 0.035]) ** 2
     box = Hypothesis("box", POSE, cov, (), 0.0)
     tall = Hypothesis("tall_box", POSE, cov, (), 0.0)
     turned = Hypothesis("box", sp.oplus(POSE, sp.HALF_TURN_Z), cov, (), 0.0)
-    p = np.array([0.5, 0.5])
-    before = ch.confusion(p)
-    assert before == pytest.approx(0.5)
-    after, _ = ch.discrimination(MODELS, (box, tall), p, (0, top), LIMITS)
-    assert after < 1e-6 * before
-    same, _ = ch.discrimination(MODELS, (box, turned), p, (0, top), LIMITS)
-    assert same == pytest.approx(before, rel=1e-3)
+    miss, p = 0.05, np.array([0.5, 0.5])
+
+    def information(first, second):
+        found = [(0, top)]
+        (_, seen), = ch.predictions(SENSABLE, (first, second), [0, 1], found)
+        assert all(o is not None for o in seen)          # both predict a face there
+        return ch.expected_information(sp.PLANE, seen, p, miss)
+
+    assert information(box, tall) == pytest.approx(-np.log(0.5 + 0.5 * miss), rel=1e-3)
+    assert information(box, turned) == pytest.approx(0.0, abs=1e-3)
+    assert ch.entropy(p) == pytest.approx(np.log(2.0), rel=1e-12)
+
+
+def test_a_hypothesis_that_predicts_nothing_is_told_apart_unless_the_feature_is_missed():
+    """Two equally likely hypotheses, one predicting a face where the other predicts
+    nothing: the outcomes overlap by sqrt(miss), and the information is
+    ``-ln(1/2 + sqrt(miss)/2)``; with no miss it is all ln 2; with three, the third
+    predicting what the first does, the pair that predicts alike is not told apart."""
+    x = sp.oplus(POSE, [0, 0, 0.06, 0, 0, 0])
+    face = (x, np.diag([0.002] * 6) ** 2)
+    miss = 0.05
+    overlap = ch.outcome_overlaps(sp.PLANE, [face, None], miss)
+    np.testing.assert_allclose(overlap, [[1.0, np.sqrt(miss)], [np.sqrt(miss), 1.0]],
+                               atol=1e-12)
+    assert ch.expected_information(sp.PLANE, [face, None], [0.5, 0.5], miss) == \
+        pytest.approx(-np.log(0.5 + 0.5 * np.sqrt(miss)), rel=1e-9)
+    assert ch.expected_information(sp.PLANE, [face, None], [0.5, 0.5], 0.0) == \
+        pytest.approx(np.log(2.0), rel=1e-9)
+    three = ch.outcome_overlaps(sp.PLANE, [face, None, face], miss)
+    assert three[0, 2] == pytest.approx(1.0, abs=1e-12) and three[1, 1] == 1.0
+    assert ch.expected_information(sp.PLANE, [None, None], [0.5, 0.5], miss) == 0.0
 
 
 def test_the_location_information_of_a_feature_is_positive_and_grows_with_uncertainty():
     """1/2 ln det(I + S R^-1): 0 for a known location, more the less it is known."""
     noise = np.diag(sn.SENSING_STD[sp.PLANE] ** 2)
-    assert ch.information(sp.PLANE, np.zeros((6, 6))) == pytest.approx(0.0, abs=1e-12)
-    small = ch.information(sp.PLANE, noise)
-    large = ch.information(sp.PLANE, 100 * noise)
+    assert ch.location_information(sp.PLANE, np.zeros((6, 6))) == pytest.approx(0.0, abs=1e-12)
+    small = ch.location_information(sp.PLANE, noise)
+    large = ch.location_information(sp.PLANE, 100 * noise)
     assert 0.0 < small < large
     assert small == pytest.approx(1.5 * np.log(2.0), rel=1e-9)   # S = R in 3 components
 
@@ -263,8 +287,8 @@ def test_a_goals_end_is_taken_as_its_kind_of_evidence(rng):
     not run only rules its candidate out; a fatal end changes nothing."""
     fp = measured_footprint(MODELS["box"], POSE, rng)
 
-    def fresh():
-        runner = ac.ActiveRecognition(RECOGNIZER, SENSABLE, fp, TABLE)
+    def fresh():                # by sensing time, the first choice is a plane: the top
+        runner = ac.ActiveRecognition(RECOGNIZER, SENSABLE, fp, TABLE, cost="time")
         return runner, runner.decide().candidate
 
     top = syn.SensedFeature(sp.PLANE, sp.oplus(POSE, [0, 0, 0.06, 0, 0, 0]),
@@ -453,9 +477,9 @@ def test_one_hypothesis_left_but_loose_is_located_by_the_most_informative_goal(r
     x, cov = sn.predicted(loose.x, loose.cov, target.frame)
     np.testing.assert_allclose(c.x, x, atol=1e-12)
     np.testing.assert_allclose(c.cov, cov, atol=1e-15)
-    assert c.gain == pytest.approx(ch.information(c.kind, cov)) and c.gain > ch.NEGLIGIBLE
+    assert c.gain == pytest.approx(ch.location_information(c.kind, cov)) and c.gain > ch.NEGLIGIBLE
     assert "the one hypothesis left" in c.reason
-    gains = [ch.information(t.kind, sn.predicted(loose.x, loose.cov, t.frame)[1])
+    gains = [ch.location_information(t.kind, sn.predicted(loose.x, loose.cov, t.frame)[1])
              / ch.COST[t.kind] for t in sn.targets(MODELS["box"], LIMITS)]
     assert c.gain / ch.COST[c.kind] == pytest.approx(max(gains))
 
@@ -485,6 +509,8 @@ def test_the_reason_names_the_best_hypothesiss_rivals_not_itself(rng):
     c = runner.decide().candidate
     assert "the best's rivals tall_box (0.40)" in c.reason
     assert "box (0.60)" not in c.reason
+    h = -0.6 * np.log(0.6) - 0.4 * np.log(0.4)                # their entropy, said too
+    assert f"expected of the {h:.2f} of their uncertainty" in c.reason
 
 
 def test_the_fixed_choice_takes_the_first_candidate_and_the_random_one_any_by_its_seed(rng):
@@ -509,7 +535,8 @@ def test_the_fixed_choice_takes_the_first_candidate_and_the_random_one_any_by_it
     assert randoms <= set(found) and len(randoms) > 1
     assert first_choice("random", 5)[0] == first_choice("random", 5)[0]
     informed, _, reason = first_choice("information")
-    assert "tells apart" in reason and informed in found
+    assert "tells the most about the" in reason and " nats expected of the " in reason
+    assert informed in found
 
 
 def test_an_unknown_choice_is_refused_naming_the_choices():
@@ -548,7 +575,8 @@ def test_the_loop_sends_one_goal_at_a_time_and_keeps_each_goals_record(rng):
     request = loop.next()
     assert isinstance(request, lp.GoalRequest)
     assert (request.standoff, request.timeout) == (0.05, 42.0)
-    assert request.text == f"plane {request.candidate.label} of {request.candidate.model}"
+    kind = sp.KIND_NAMES[request.candidate.kind]
+    assert request.text == f"{kind} {request.candidate.label} of {request.candidate.model}"
     with pytest.raises(RuntimeError, match="the goal in flight has not ended"):
         loop.next()
     while isinstance(request, lp.GoalRequest):

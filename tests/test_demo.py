@@ -39,7 +39,7 @@ def test_the_demo_recognizes_seed_1s_object_and_leaves_its_record(ros, tmp_path,
     out = capsys.readouterr()
     assert status == 0, out.out[-3000:] + out.err[-3000:]
     text = out.out
-    assert "sensing plane face_1 of box" in text and "why: " in text
+    assert "] sensing " in text and "why: " in text and " nats expected of the " in text
     assert "result: recognized: tall_box" in text
     assert "model tall_box (the object is a tall_box)" in text and ": within" in text
     folder = tmp_path / "demo"

@@ -34,20 +34,22 @@ LIMITS = SensingLimits.from_settings(SETTINGS)
 
 
 def test_the_readmes_seed_is_recognized_offline_within_3_sigma(tmp_path):
-    """Seed 1, a tall box: the box's top, sought first, is not where the box has it; the
-    face found square to it 3 cm higher is the tall box's, and one goal recognizes it,
-    located within the 99.7 % gate of the truth, without a contact."""
+    """Seed 1, a tall box: recognized in at most two goals, each taken as the evidence its
+    end says, located within the 99.7 % gate of the truth, without a contact."""
     path = tmp_path / "scene.yaml"
     path.write_text(yaml.safe_dump(one_object_scene(BASE, 1)))
     run, runner, scene = recognize_offline(path, 1)
     truth = scene.objects[0]
     assert truth.model == "tall_box"
     assert run.finish.recognized, run.finish.message
-    assert [r.outcome.split(" (")[0] for r in run.goals] == ["plane face_1 of box: missed"]
-    assert run.goals[0].end.cause == "feature not found" and len(runner.features) == 1
-    assert len(run.runs) == 1 and run.runs[0].contacts == 0 and run.runs[0].steps > 0
-    assert run.runs[0].tool_path.shape == (run.runs[0].steps, 3)
-    assert 0.0 < run.sim_time == run.runs[0].sim_time
+    assert 1 <= len(run.goals) <= 2 and len(run.runs) == len(run.goals)
+    for record in run.goals:
+        assert record.status == (ev.SENSED if not record.end.cause
+                                 else ev.failure_kind(record.end.cause))
+        assert record.outcome.startswith(f"{sp.KIND_NAMES[record.candidate.kind]} ")
+    assert all(g.contacts == 0 and g.steps > 0 for g in run.runs)
+    assert all(g.tool_path.shape == (g.steps, 3) for g in run.runs)
+    assert 0.0 < run.sim_time <= run.runs[-1].sim_time
     best = runner.best
     nees, _ = error_in_sigmas(sp.matrix_to_location(truth.pose), best.x, best.cov,
                               MODELS[best.model].model.symmetries)

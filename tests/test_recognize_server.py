@@ -129,7 +129,7 @@ def test_cancel_mid_goal_cancels_the_sensing_goal(ros):
     ros.result(handle.cancel_goal_async(), 10.0, "the cancel")
     answer = ros.result(handle.get_result_async(), 10.0, "the result")
     assert answer.status == GoalStatus.STATUS_CANCELED
-    assert answer.result.message.startswith("canceled while sensing plane face_1 of box")
+    assert answer.result.message.startswith("canceled while sensing ")
     assert stand_in.canceled.is_set() and not node.gate.busy
     again = send(ros, client, Recognize.Goal(prior=BOX_FOOTPRINT, feature_budget=1),
                  lambda f: None)
@@ -139,13 +139,14 @@ def test_cancel_mid_goal_cancels_the_sensing_goal(ros):
 
 
 def test_a_budget_of_one_goal_is_spent_and_said(ros):
-    """The box's footprint; the one goal, for the box's top, finds nothing there: the box,
-    which predicted a face there, lost weight against the ramp, which did not, by the miss
-    rate (the result's probabilities are the loop's, after the miss)."""
+    """The box's footprint, the goals' cost their sensing time (the first choice a plane:
+    the box's top); the one goal finds nothing there: the box, which predicted a face
+    there, lost weight against the ramp, which did not, by the miss rate (the result's
+    probabilities are the loop's, after the miss)."""
     ScriptedSensing(ros.node("sensing"),
                     lambda *_: lp.SensingEnd("feature not found", "feature not found: no "
                                                                   "surface within 0.06 m"))
-    recognize_server(ros)
+    recognize_server(ros, cost="time")
     handle = send(ros, client_of(ros), Recognize.Goal(prior=BOX_FOOTPRINT, feature_budget=1),
                   lambda f: None)
     answer = ros.result(handle.get_result_async(), 10.0, "the result")

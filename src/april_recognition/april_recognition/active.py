@@ -42,8 +42,12 @@ PARAMETERS = {
     "miss_rate": Parameter(0.05, "Probability that a goal misses a feature that is where "
                                  "it was predicted", 1e-4, 0.5),
     "choice": Parameter("information", "How the next feature is chosen: information "
-                                       "(the one that best tells the hypotheses apart), or "
-                                       "the baselines fixed and random", choices=ch.CHOICES),
+                                       "(the one whose outcome tells most about the "
+                                       "hypotheses), or the baselines fixed and random",
+                        choices=ch.CHOICES),
+    "cost": Parameter("goals", "What the information-driven choice spends: goals (one "
+                               "each) or time (a goal's sensing time)",
+                      choices=tuple(ch.COSTS)),
 }
 _DEFAULT = {name: p.default for name, p in PARAMETERS.items()}
 #: The hypotheses, best first, whose targets are candidates (all are weighed).
@@ -92,12 +96,15 @@ class ActiveRecognition:
         The hypotheses, best first, whose targets are candidates (all are weighed).
     choice : str
         How the next feature is chosen while models or places are still confused:
-        ``information`` (april_recognition.choice.discriminating), or, the baselines it is
+        ``information`` (april_recognition.choice.informative), or, the baselines it is
         measured against, ``fixed`` (the first candidate in a fixed order: the hypotheses
         best first, each model's targets in their order) and ``random`` (any candidate,
         uniformly). Locating the one place left is information-driven for all three.
     seed : int
         Of the ``random`` choice.
+    cost : str
+        What the information-driven choice spends (april_recognition.choice.COSTS):
+        ``goals`` (one each) or ``time`` (a goal's sensing time).
 
     Raises
     ------
@@ -111,7 +118,8 @@ class ActiveRecognition:
                  position_precision: float = _DEFAULT["position_precision"],
                  angle_precision: float = _DEFAULT["angle_precision"],
                  miss_rate: float = _DEFAULT["miss_rate"], considered: int = CONSIDERED,
-                 choice: str = _DEFAULT["choice"], seed: int = 0):
+                 choice: str = _DEFAULT["choice"], seed: int = 0,
+                 cost: str = _DEFAULT["cost"]):
         if budget < 0:
             raise ValueError(f"budget must be >= 0, got {budget}")
         if choice not in ch.CHOICES:
@@ -119,12 +127,15 @@ class ActiveRecognition:
                              f"{choice!r}")
         if not 0.0 < confidence < 1.0:
             raise ValueError(f"confidence must be in (0, 1), got {confidence}")
+        if cost not in ch.COSTS:
+            raise ValueError(f"cost must be one of {', '.join(ch.COSTS)}, got {cost!r}")
         self.recognizer, self.sensable = recognizer, sensable
         self.footprint, self.support = footprint, support
         self.budget, self.confidence = int(budget), confidence
         self.position_precision, self.angle_precision = position_precision, angle_precision
         self.miss_rate, self.considered = miss_rate, considered
         self.choice, self._rng = choice, np.random.default_rng(seed)
+        self.cost = cost
         self.evidence = Evidence()
         self.result = None
         self.hypotheses: tuple = ()
@@ -224,8 +235,8 @@ class ActiveRecognition:
         if placed:
             candidate = ch.locating(best, found, precision)
         elif self.choice == "information":
-            candidate = ch.discriminating(self.sensable, self.hypotheses, self.probabilities,
-                                          found)
+            candidate = ch.informative(self.sensable, self.hypotheses, self.probabilities,
+                                       found, self.miss_rate, self.cost)
         else:
             candidate = ch.baseline(self.hypotheses, self.probabilities, found, self.choice,
                                     self._rng)

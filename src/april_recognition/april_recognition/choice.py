@@ -5,25 +5,33 @@ at the place its hypothesis predicts it, less those already paired in their hypo
 ruled out by a goal that failed there, sensed there already, or whose beams would
 straddle a boundary of any plausible hypothesis's object (``candidates``).
 
-For a candidate, hypothesis h's feature f at its predicted place ``G = x_h (+) g_f``
-(world), every hypothesis h' predicts what the sensing strategy would find there
-(april_recognition.sensable.found_by), or nothing. Two hypotheses that predict Gaussian
-observations ``N(mu, S)`` and ``N(mu', S')`` (the predicted feature's covariance, ``J P
-J^T`` from the location's, plus the sensing noise, in the bound components) are told
-apart by the observation with a Bayes error at most ``sqrt(p p') exp(-D_B)``, ``D_B``
-their Bhattacharyya distance
+For a candidate goal, every plausible hypothesis h predicts its outcome
+(april_recognition.sensable.found_by_many): the feature its own model has there, a
+Gaussian ``N(mu_h, S_h)`` in the bound components (the location's covariance carried to
+the feature, plus the sensing noise), seen with probability ``1 - miss_rate`` and missed
+otherwise; or nothing there. The outcome's distribution under h is so a mixture of
+"nothing" and a Gaussian, and the information-driven choice (``informative``) is the
+candidate whose outcome tells most about which hypothesis is true: the mutual
+information ``I(H; Z)`` between the hypotheses (their probabilities ``p``) and the outcome,
+per the goal's cost (COST: one goal each, or its sensing time). ``I`` is estimated from
+the pairwise Bhattacharyya coefficients ``BC_ij`` of the outcomes' distributions
+(Kolchinsky & Tracey, 2017),
 
-    D_B = 1/8 d^T S_m^-1 d + 1/2 ln(det S_m / sqrt(det S det S')),  S_m = (S + S') / 2,
+    I(H; Z) ~ -sum_i p_i ln sum_j p_j BC_ij,
+    BC_ij = sqrt(m_i m_j) + sqrt((1 - m_i)(1 - m_j)) exp(-D_B(i, j)),
 
-``d`` the bound error between the two predicted features; a hypothesis that predicts
-nothing there is told apart for certain. The information-driven choice
-(``discriminating``) is the candidate that most lowers the union bound on confusing any
-two hypotheses,
+``m_i`` the probability that h_i's outcome is "nothing" (``miss_rate`` where it predicts a
+feature, 1 where not), ``D_B`` the Bhattacharyya distance of the two Gaussians,
 
-    E = sum over pairs h < h' of sqrt(p_h p_h') exp(-D_B(h, h')),
+    D_B = 1/8 d^T S^-1 d + 1/2 ln(det S / sqrt(det S_i det S_j)),  S = (S_i + S_j) / 2,
 
-from its value before sensing (``D_B = 0``), per unit of the goal's cost (COST). With one
-hypothesis left but its location less precise than asked, ``locating`` takes the
+``d`` the bound error between the two predicted features. It is exact when each pair is
+either told apart for certain or not at all, a lower bound of ``I`` otherwise, and it
+counts a goal's failure as evidence as the recognition does (april_recognition.evidence):
+a hypothesis that predicts nothing where another predicts a feature is told from it
+unless the feature is missed.
+
+With one hypothesis left but its location less precise than asked, ``locating`` takes the
 candidate whose observation carries the most information on the location,
 ``1/2 ln det(I + S R^-1)`` over the bound components (S the predicted feature's
 covariance from the location's, R the sensing noise's), per cost. ``baseline`` is the
@@ -37,18 +45,21 @@ from april_recognition import wording
 from april_recognition.sensable import (
     MATCH_ANGLE,
     Candidate,
-    found_by,
+    found_by_many,
     noise,
     predicted,
     straddling,
 )
 
-#: Candidates whose gain is below this are not worth a motion (nats for the location;
-#: for discrimination, this fraction of the confusion bound).
+#: Candidates whose gain is below this many nats are not worth a motion (on the
+#: hypotheses, or on the location).
 NEGLIGIBLE = 0.02
-#: What a goal of each kind costs, relative to a plane's (the simulated time the sensing
-#: strategies take, docs/sensing.md): candidates are ranked by gain per cost.
-COST = {sp.PLANE: 1.0, sp.EDGE: 3.5, sp.VERTEX: 9.0}
+#: What a goal of each kind costs, relative to a plane's, by what is counted: goals (one
+#: each), or the simulated time the sensing strategies take (docs/sensing.md).
+COSTS = {"goals": {sp.PLANE: 1.0, sp.EDGE: 1.0, sp.VERTEX: 1.0},
+         "time": {sp.PLANE: 1.0, sp.EDGE: 3.5, sp.VERTEX: 9.0}}
+#: The cost locating the one place left is ranked by: the sensing time.
+COST = COSTS["time"]
 #: How the next feature may be chosen (ActiveRecognition's ``choice``): the information-
 #: driven choice, and the two baselines it is measured against (docs/benchmarks.md).
 CHOICES = ("information", "fixed", "random")
@@ -59,28 +70,66 @@ PLAUSIBLE = 1e-3
 SAME_PLACE = 0.02
 
 
-def bhattacharyya(kind: int, mine: tuple, theirs: tuple) -> float:
-    """The Bhattacharyya distance of two predicted observations ``(x, cov)`` of one kind
-    (world x (6,), Cov(e) (6, 6) in its own frame), in the bound components, each with the
-    sensing noise added."""
-    x1, c1 = mine
-    x2, c2 = theirs
+def gaussian_overlaps(kind: int, observations: list) -> np.ndarray:
+    """The Bhattacharyya coefficients ``exp(-D_B)`` between predicted observations of one
+    kind, each ``(x (6,) world, cov (6, 6) Cov(e))`` with the sensing noise added in the
+    bound components: shape (n, n), 1 on the diagonal."""
+    n = len(observations)
+    out = np.eye(n)
+    if n < 2:
+        return out
     b = sp.binding_matrix(kind)
-    d = sp.bound_error(kind, x1, x2)
-    # The second's covariance carried into the first's frame.
-    rel = sp.oplus(sp.ominus(x1), x2)
-    j = np.linalg.inv(sp.differential_jacobian(rel))
-    s1 = b @ c1 @ b.T + noise(kind)
-    s2 = b @ (j @ c2 @ j.T) @ b.T + noise(kind)
+    x = np.array([o[0] for o in observations])
+    cov = np.array([o[1] for o in observations])
+    r, p = sp.angles_to_rotation(x[:, 3:]), x[:, :3]
+    i, j = np.triu_indices(n, 1)
+    d = sp.bound_errors(kind, r[i], p[i], r[j], p[j])                        # (P, k)
+    # The second's covariance carried into the first's frame: the adjoint of rel.
+    rel_r = np.einsum("pki,pkj->pij", r[i], r[j])
+    rel_p = np.einsum("pki,pk->pi", r[i], p[j] - p[i])
+    skew = np.zeros(rel_p.shape + (3,))
+    skew[:, 0, 1], skew[:, 0, 2], skew[:, 1, 2] = -rel_p[:, 2], rel_p[:, 1], -rel_p[:, 0]
+    skew -= np.swapaxes(skew, 1, 2)
+    adjoint = np.zeros((len(i), 6, 6))
+    adjoint[:, :3, :3] = adjoint[:, 3:, 3:] = rel_r
+    adjoint[:, :3, 3:] = skew @ rel_r
+    noise_ = noise(kind)
+    s1 = b @ cov[i] @ b.T + noise_
+    s2 = b @ adjoint @ cov[j] @ np.swapaxes(adjoint, 1, 2) @ b.T + noise_
     s = 0.5 * (s1 + s2)
-    mahalanobis = float(d @ np.linalg.solve(s, d))
-    _, ld = np.linalg.slogdet(s)
-    _, ld1 = np.linalg.slogdet(s1)
-    _, ld2 = np.linalg.slogdet(s2)
-    return 0.125 * mahalanobis + 0.5 * (ld - 0.5 * (ld1 + ld2))
+    mahalanobis = np.einsum("pk,pk->p", d, np.linalg.solve(s, d[..., None])[..., 0])
+    distance = 0.125 * mahalanobis + 0.5 * (np.linalg.slogdet(s)[1] - 0.5 * (
+        np.linalg.slogdet(s1)[1] + np.linalg.slogdet(s2)[1]))
+    out[i, j] = out[j, i] = np.exp(-distance)
+    return out
 
 
-def information(kind: int, cov: np.ndarray) -> float:
+def outcome_overlaps(kind: int, observations: list, miss_rate: float) -> np.ndarray:
+    """The Bhattacharyya coefficients between the hypotheses' outcome distributions for
+    one goal: each hypothesis's predicted observation ``(x, cov)``, or None for nothing
+    there; a predicted feature is missed with ``miss_rate``. Shape (H, H)."""
+    h = len(observations)
+    seen = [k for k, o in enumerate(observations) if o is not None]
+    nothing = np.ones(h)
+    nothing[seen] = miss_rate
+    gauss = np.zeros((h, h))
+    gauss[np.ix_(seen, seen)] = gaussian_overlaps(kind, [observations[k] for k in seen])
+    return (np.sqrt(np.outer(nothing, nothing))
+            + np.sqrt(np.outer(1.0 - nothing, 1.0 - nothing)) * gauss)
+
+
+def expected_information(kind: int, observations: list, probabilities,
+                         miss_rate: float) -> float:
+    """The mutual information (nats) between the hypotheses, with ``probabilities``, and
+    a goal's outcome, each hypothesis predicting ``observations[k]`` (``(x, cov)`` or
+    None): the pairwise-Bhattacharyya estimate of the module docstring."""
+    p = np.asarray(probabilities, dtype=float)
+    p = p / p.sum()
+    overlap = outcome_overlaps(kind, observations, miss_rate)
+    return float(max(-p @ np.log(np.clip(overlap @ p, 1e-300, None)), 0.0))
+
+
+def location_information(kind: int, cov: np.ndarray) -> float:
     """Nats an observation of a feature with predicted Cov(e) ``cov`` (6, 6) carries on
     the location: ``1/2 ln det(I + S R^-1)`` in the bound components."""
     b = sp.binding_matrix(kind)
@@ -89,37 +138,23 @@ def information(kind: int, cov: np.ndarray) -> float:
     return 0.5 * float(np.linalg.slogdet(np.eye(len(b)) + s @ np.linalg.inv(r))[1])
 
 
-def confusion(probabilities) -> float:
-    """The union bound on confusing two of the hypotheses before sensing: the sum over
-    pairs of ``sqrt(p p')``."""
-    p = np.sqrt(np.asarray(probabilities, dtype=float))
-    return float(0.5 * (p.sum() ** 2 - (p**2).sum()))
-
-
-def discrimination(models, hypotheses, probabilities, target_of, limits) -> tuple:
-    """The confusion bound after sensing hypothesis ``target_of = (k, Target)``'s
-    target, and the hypothesis pair it separates least: ``(bound, worst pair)``."""
-    k, target = target_of
-    mine = hypotheses[k]
-    goal = predicted(mine.x, mine.cov, target.frame)
-    observations = [goal if i == k else found_by(models[h.model], h, target.kind, goal[0],
-                                                  target.length, limits)
-                    for i, h in enumerate(hypotheses)]
-    bound, worst, worst_term = 0.0, None, -1.0
-    for i in range(len(hypotheses)):
-        for j in range(i):
-            oi, oj = observations[i], observations[j]
-            if oi is None and oj is None:
-                distance = 0.0
-            elif oi is None or oj is None:
-                distance = np.inf
-            else:
-                distance = bhattacharyya(target.kind, oi, oj)
-            term = float(np.sqrt(probabilities[i] * probabilities[j]) * np.exp(-distance))
-            bound += term
-            if term > worst_term:
-                worst, worst_term = (i, j), term
-    return bound, worst
+def predictions(sensable, hypotheses, weighed, found) -> list:
+    """For each candidate ``found[c] = (k, Target)``: the goal at hypothesis k's
+    prediction ``(x, cov)``, and every weighed hypothesis's predicted observation there
+    (k's own: the goal's; None for nothing), ``[(goal, [obs per weighed]), ...]``."""
+    goals = [predicted(hypotheses[k].x, hypotheses[k].cov, t.frame) for k, t in found]
+    out = [(goal, [None] * len(weighed)) for goal in goals]
+    for kind in {t.kind for _, t in found}:
+        rows = [c for c, (_, t) in enumerate(found) if t.kind == kind]
+        places = np.array([goals[c][0] for c in rows])
+        lengths = [found[c][1].length for c in rows]
+        for w, i in enumerate(weighed):
+            h = hypotheses[i]
+            seen = found_by_many(sensable.models[h.model], h, kind, places, lengths,
+                                 sensable.limits)
+            for c, o in zip(rows, seen, strict=True):
+                out[c][1][w] = out[c][0] if found[c][0] == i else o
+    return out
 
 
 def candidate(h, target, gain: float, why: str) -> Candidate:
@@ -179,26 +214,37 @@ def candidates(sensable, hypotheses, probabilities, evidence, considered: int) -
     return [(k, t) for (k, t, _), b in zip(pending, blocked, strict=True) if not b]
 
 
-def discriminating(sensable, hypotheses, probabilities, found) -> Candidate | None:
-    """Of the candidates ``found`` (``candidates``), the one that most lowers the bound on
-    confusing the hypotheses per cost, or None when none lowers it by a worthwhile
-    fraction."""
-    before = confusion(probabilities)
-    best, best_after, worst, best_rate = None, before, None, 0.0
-    for k, target in found:
-        after, pair = discrimination(sensable.models, hypotheses, probabilities,
-                                     (k, target), sensable.limits)
-        if before - after < NEGLIGIBLE * before:
+def informative(sensable, hypotheses, probabilities, found, miss_rate: float,
+                cost: str = "goals") -> Candidate | None:
+    """Of the candidates ``found`` (``candidates``), the one whose outcome carries the most
+    information on the hypotheses (``expected_information``, over those at least
+    PLAUSIBLE) per its cost (COSTS[cost]), or None when none carries NEGLIGIBLE nats."""
+    p = np.asarray(probabilities, dtype=float)
+    weighed = [i for i in range(len(hypotheses)) if p[i] >= PLAUSIBLE]
+    if len(weighed) < 2 or not found:
+        return None
+    costs = COSTS[cost]
+    best, best_rate, best_gain = None, 0.0, 0.0
+    for (k, target), (_, seen) in zip(found, predictions(sensable, hypotheses, weighed, found),
+                                      strict=True):
+        gain = expected_information(target.kind, seen, p[weighed], miss_rate)
+        if gain < NEGLIGIBLE:
             continue
-        rate = (before - after) / COST[target.kind]
-        if rate > best_rate:
-            best, best_after, worst, best_rate = (k, target), after, pair, rate
+        if gain / costs[target.kind] > best_rate:
+            best, best_rate, best_gain = (k, target), gain / costs[target.kind], gain
     if best is None:
         return None
     k, target = best
-    why = wording.discriminating_reason(hypotheses, probabilities, k, before, best_after,
-                                        worst)
-    return candidate(hypotheses[k], target, before - best_after, why)
+    why = wording.informative_reason(hypotheses, probabilities, k, best_gain,
+                                     entropy(p[weighed]))
+    return candidate(hypotheses[k], target, best_gain, why)
+
+
+def entropy(probabilities) -> float:
+    """The entropy (nats) of the hypotheses' probabilities (normalized)."""
+    p = np.asarray(probabilities, dtype=float)
+    p = p[p > 0] / p.sum()
+    return float(-p @ np.log(p))
 
 
 def baseline(hypotheses, probabilities, found, choice: str, rng) -> Candidate | None:
@@ -220,8 +266,8 @@ def locating(hypothesis, found, precision_text: str) -> Candidate | None:
     for k, target in found:
         if k != 0:
             continue
-        gain = information(target.kind,
-                           predicted(hypothesis.x, hypothesis.cov, target.frame)[1])
+        gain = location_information(target.kind,
+                                    predicted(hypothesis.x, hypothesis.cov, target.frame)[1])
         if gain / COST[target.kind] > best_rate:
             best, best_rate, best_gain = target, gain / COST[target.kind], gain
     if best is None:

@@ -198,7 +198,7 @@ class RecognizeServerNode(Node):
             budget=goal.feature_budget or d["feature_budget"], confidence=d["confidence"],
             position_precision=goal.position_precision or d["position_precision"],
             angle_precision=goal.angle_precision or d["angle_precision"],
-            miss_rate=d["miss_rate"], choice=d["choice"])
+            miss_rate=d["miss_rate"], choice=d["choice"], cost=d["cost"])
         return lp.RecognitionLoop(runner, d["standoff"], d["sense_timeout"])
 
     async def _prior(self, handle, goal, deadline: Deadline):

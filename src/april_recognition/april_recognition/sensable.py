@@ -13,6 +13,7 @@ casting ``first_hits``). april_recognition.choice chooses among them.
 """
 
 from dataclasses import dataclass, field
+from functools import cache
 
 import numpy as np
 import shapely
@@ -63,6 +64,10 @@ class SensingLimits:
     step : float
         Surfaces under the pair's circle further apart than this along the approach are
         a step the fingers could come down on (the sensing's ``off_surface``).
+    tilt : float
+        The largest angle (rad) between a goal's normal and a face the strategies sense
+        there: beyond it one frontal beam reads the standoff while the other reads past
+        ``step`` from it, ``atan(step / pair_span)``, and the goal fails (not on one face).
     """
 
     pair_span: float = 0.072
@@ -72,6 +77,7 @@ class SensingLimits:
     plane_region: float = 0.10
     margin: float = 0.005
     step: float = 0.02
+    tilt: float = float(np.arctan2(0.02, 0.072))
 
     @classmethod
     def from_settings(cls, settings, **values) -> "SensingLimits":
@@ -79,7 +85,8 @@ class SensingLimits:
         return cls(pair_span=settings.pair_span, end_margin=settings.end_margin,
                    face_inset=settings.face_inset,
                    reach=settings.search + settings.crossing_start,
-                   step=settings.off_surface, **values)
+                   step=settings.off_surface,
+                   tilt=float(np.arctan2(settings.off_surface, settings.pair_span)), **values)
 
 
 @dataclass(frozen=True)
@@ -225,59 +232,144 @@ def noise(kind: int) -> np.ndarray:
     return b @ np.diag(SENSING_STD[kind] ** 2) @ b.T
 
 
+@dataclass(frozen=True)
+class Outline:
+    """A model's faces and findable edges as arrays, in the model frame (m): what the
+    predictions of many goals at once read (``found_by_many``).
+
+    Attributes
+    ----------
+    normals, centroids : numpy.ndarray, shape (F, 3)
+        Each face's outward normal and centroid.
+    edges : numpy.ndarray, shape (E,)
+        The indices, in ``model.model.edges``, of the edges a crossing finds.
+    crossed : numpy.ndarray, shape (E, 6)
+        Each such edge's frame where a crossing finds it (the recognition model's).
+    points, directions : numpy.ndarray, shape (E, 3)
+        Its origin there and its direction.
+    lengths : numpy.ndarray, shape (E,)
+    followed : numpy.ndarray, shape (E, 3)
+        The outward normal of the face the sensors follow to cross it (the upper one).
+    """
+
+    normals: np.ndarray = field(repr=False)
+    centroids: np.ndarray = field(repr=False)
+    edges: np.ndarray = field(repr=False)
+    crossed: np.ndarray = field(repr=False)
+    points: np.ndarray = field(repr=False)
+    directions: np.ndarray = field(repr=False)
+    lengths: np.ndarray = field(repr=False)
+    followed: np.ndarray = field(repr=False)
+
+
+@cache
+def outline(model) -> Outline:
+    """The Outline of a RecognitionModel, made once per model."""
+    m = model.model
+    edges = [i for i, e in enumerate(m.edges) if findable(e)]
+    crossed = np.array([model.features[model.index[m.edges[i].name]].x
+                        for i in edges]).reshape(-1, 6)
+    return Outline(np.array([f.normal for f in m.faces]),
+                   np.array([f.centroid for f in m.faces]), np.array(edges, dtype=int),
+                   crossed, crossed[:, :3].copy(),
+                   np.array([m.edges[i].direction for i in edges]).reshape(-1, 3),
+                   np.array([m.edges[i].length for i in edges]),
+                   np.array([upper_face(m, m.edges[i]).normal for i in edges]).reshape(-1, 3))
+
+
 def found_by(model, hyp, kind: int, goal_x: np.ndarray, length: float, limits):
     """What a goal at ``goal_x`` (world) finds on hypothesis ``hyp``'s object: the
-    predicted feature ``(x (6,), cov (6, 6))`` in world, or None."""
-    m = model.model
+    predicted feature ``(x (6,), cov (6, 6))`` in world, or None (``found_by_many`` for
+    one goal)."""
+    return found_by_many(model, hyp, kind, np.asarray(goal_x, dtype=float)[None], [length],
+                         limits)[0]
+
+
+def found_by_many(model, hyp, kind: int, goals: np.ndarray, lengths, limits) -> list:
+    """What goals of one kind find on hypothesis ``hyp``'s object, each the predicted
+    feature ``(x (6,), cov (6, 6))`` in world, or None.
+
+    A plane goal meets the face of about its normal (within MATCH_ANGLE) that its spot
+    projects into (within ``limits.margin``), within ``limits.reach`` along the normal:
+    the one nearest the sensors; it finds that face if it is within ``limits.tilt`` of
+    the goal's normal (tilted more, the goal fails: nothing found). An edge goal finds the
+    findable edge of about its direction, where a crossing finds it, that the goal's
+    middle is within ``limits.reach`` of and along, the nearest, if the face its crossing
+    follows is within ``limits.tilt`` of the goal's normal.
+
+    Parameters
+    ----------
+    model : april_recognition.models.RecognitionModel
+        Hypothesis ``hyp``'s model.
+    hyp : april_recognition.recognizer.Hypothesis
+    kind : int
+        PLANE or EDGE.
+    goals : numpy.ndarray, shape (n, 6)
+        The goals' frames in world (m, rad).
+    lengths : sequence of float, length n
+        The goals' lengths (m): an edge goal's middle is half its length along it.
+    limits : SensingLimits
+
+    Returns
+    -------
+    list of (numpy.ndarray (6,), numpy.ndarray (6, 6)) or None, length n
+    """
+    goals = np.asarray(goals, dtype=float).reshape(-1, 6)
+    n = len(goals)
+    out = [None] * n
+    if not n:
+        return out
     t = sp.location_to_matrix(hyp.x)
-    r_goal = sp.angles_to_rotation(goal_x[3:])
-    spot = goal_x[:3]
-    best, best_key = None, -np.inf
+    r, p = t[:3, :3], t[:3, 3]
+    r_goals = sp.angles_to_rotation(goals[:, 3:])
+    spots = goals[:, :3]
+    shape = outline(model)
+    faces = model.model.faces
     if kind == sp.PLANE:
-        normal = r_goal[:, 2]
-        for f in m.faces:
-            n = t[:3, :3] @ f.normal
-            if n @ normal < np.cos(MATCH_ANGLE):
-                continue
-            origin = t[:3, :3] @ f.centroid + t[:3, 3]
-            d = float(n @ (spot - origin))
-            if abs(d) > limits.reach:
-                continue
-            foot = (spot - d * n - t[:3, 3]) @ t[:3, :3]           # model frame
-            if f.outside_distance(foot) > limits.margin:
-                continue
-            if d > best_key:                # the face nearest the sensors along the normal
-                local = (foot - f.frame[:3, 3]) @ f.frame[:3, :3]
-                best_key = d
-                best = predicted(hyp.x, hyp.cov, sp.oplus(sp.matrix_to_location(f.frame),
-                                                          [local[0], local[1], 0, 0, 0, 0]))
-        return best
-    direction = r_goal[:, 0]
-    middle = spot + direction * length / 2
-    for e in m.edges:
-        if not findable(e):
-            continue
-        crossed = model.features[model.index[e.name]].x           # where a crossing finds it
-        a = t[:3, :3] @ sp.location_to_matrix(crossed)[:3, 3] + t[:3, 3]
-        u = t[:3, :3] @ e.direction
-        if abs(u @ direction) < np.cos(MATCH_ANGLE):
-            continue
-        along = float(u @ (middle - a))
-        if not 0.0 <= along <= e.length:
-            continue
-        off = middle - a - along * u
-        distance = float(np.linalg.norm(off))
-        if distance > limits.reach or -distance <= best_key:
-            continue
-        best_key = -distance
-        sign = 1.0 if u @ direction > 0 else -1.0
+        normals = shape.normals @ r.T                                    # (F, 3) world
+        origins = shape.centroids @ r.T + p
+        facing = r_goals[:, :, 2] @ normals.T >= np.cos(MATCH_ANGLE)      # (n, F)
+        d = np.einsum("fi,nfi->nf", normals, spots[:, None] - origins[None])
+        feet = (spots[:, None] - d[..., None] * normals[None] - p) @ r   # model frame
+        valid = facing & (np.abs(d) <= limits.reach)
+        for i, face in enumerate(faces):
+            rows = np.flatnonzero(valid[:, i])
+            if len(rows):
+                valid[rows, i] = face.outside_distance(feet[rows, i]) <= limits.margin
+        score = np.where(valid, d, -np.inf)           # the face nearest the sensors
+        best = np.argmax(score, axis=1)
+        met = np.isfinite(score[np.arange(n), best])
+        square = np.einsum("ni,ni->n", r_goals[:, :, 2], normals[best]) >= np.cos(limits.tilt)
+        for k in np.flatnonzero(met & square):
+            face = faces[best[k]]
+            local = face.local_xy(feet[k, best[k]])
+            out[k] = predicted(hyp.x, hyp.cov, sp.oplus(sp.matrix_to_location(face.frame),
+                                                         [local[0], local[1], 0, 0, 0, 0]))
+        return out
+    if not len(shape.edges):
+        return out
+    points = shape.points @ r.T + p                                       # (E, 3) world
+    directions = shape.directions @ r.T
+    along_goal = r_goals[:, :, 0]                                          # (n, 3)
+    middles = spots + along_goal * np.asarray(lengths, dtype=float)[:, None] / 2
+    cosines = along_goal @ directions.T                                    # (n, E)
+    along = np.einsum("ei,nei->ne", directions, middles[:, None] - points[None])
+    off = middles[:, None] - points[None] - along[..., None] * directions[None]
+    distance = np.linalg.norm(off, axis=2)
+    square = r_goals[:, :, 2] @ (shape.followed @ r.T).T >= np.cos(limits.tilt)  # (n, E)
+    valid = ((np.abs(cosines) >= np.cos(MATCH_ANGLE)) & (along >= 0.0)
+             & (along <= shape.lengths) & (distance <= limits.reach) & square)
+    score = np.where(valid, -distance, -np.inf)       # the nearest
+    best = np.argmax(score, axis=1)
+    for k in np.flatnonzero(np.isfinite(score[np.arange(n), best])):
+        e = best[k]
         # The edge's frame with x the goal's way, its origin at the foot of the goal's.
-        foot = float(u @ (spot - a))
-        frame = sp.oplus(crossed, [foot, 0, 0, 0, 0, 0])
-        if sign < 0:
+        foot = float(directions[e] @ (spots[k] - points[e]))
+        frame = sp.oplus(shape.crossed[e], [foot, 0, 0, 0, 0, 0])
+        if cosines[k, e] < 0:
             frame = sp.oplus(frame, sp.HALF_TURN_Z)
-        best = predicted(hyp.x, hyp.cov, frame)
-    return best
+        out[k] = predicted(hyp.x, hyp.cov, frame)
+    return out
 
 
 def first_hits(model, hyp, origins: np.ndarray, directions: np.ndarray) -> tuple:

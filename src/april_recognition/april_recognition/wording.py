@@ -25,19 +25,16 @@ def feature_text(candidate) -> str:
     return f"{sp.KIND_NAMES[candidate.kind]} {candidate.label} of {candidate.model}"
 
 
-def discriminating_reason(hypotheses, probabilities, k: int, before: float, after: float,
-                          worst) -> str:
-    """Why hypothesis ``k``'s target is the information-driven choice: the fall of the
-    confusion bound, the best hypothesis's rivals and the pair told apart least."""
+def informative_reason(hypotheses, probabilities, k: int, gain: float,
+                       entropy: float) -> str:
+    """Why hypothesis ``k``'s target is the information-driven choice: the information its
+    outcome carries against the hypotheses' entropy, and the best one's rivals."""
     others = [f"{hypotheses[i].model} ({probabilities[i]:.2f})"
               for i in range(1, min(len(hypotheses), 4))]
-    reason = (f" (probability {probabilities[k]:.2f}) tells apart the {len(hypotheses)} "
-              f"hypotheses best for its cost: the bound on confusing them falls from "
-              f"{before:.3f} to {after:.3f}; the best's rivals {', '.join(others) or 'none'}")
-    if worst is not None and after > 0:
-        reason += (f"; least told apart: {hypotheses[worst[0]].model} and "
-                   f"{hypotheses[worst[1]].model}")
-    return reason
+    return (f" (probability {probabilities[k]:.2f}) tells the most about the "
+            f"{len(hypotheses)} hypotheses for its cost: {gain:.2f} nats expected of the "
+            f"{entropy:.2f} of their uncertainty; the best's rivals "
+            f"{', '.join(others) or 'none'}")
 
 
 def baseline_reason(probability: float, choice: str) -> str:

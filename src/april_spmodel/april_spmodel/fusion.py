@@ -147,24 +147,47 @@ def bound_error(kind: int, x_est, x_true) -> np.ndarray:
         ``B e`` in the estimate's frame (m, rad): dpx dpy dpz for a vertex, dpy dpz dtheta
         dphi for an edge, dpz dpsi dtheta for a plane.
     """
-    b = binding_matrix(kind)
     x_est, x_true = check_location(x_est, "x_est"), check_location(x_true, "x_true")
-    r_est, r_true = angles_to_rotation(x_est[3:]), angles_to_rotation(x_true[3:])
-    offset = x_true[:3] - x_est[:3]
-    e = np.zeros(6)
+    return bound_errors(kind, angles_to_rotation(x_est[3:]), x_est[:3],
+                        angles_to_rotation(x_true[3:]), x_true[:3])
+
+
+def bound_errors(kind: int, r_est, p_est, r_true, p_true) -> np.ndarray:
+    """``bound_error`` of many pairs at once, from their rotations and origins.
+
+    Parameters
+    ----------
+    kind : int
+        VERTEX, EDGE or PLANE.
+    r_est, r_true : array_like, shape (..., 3, 3)
+        The estimates' and the true frames' orientations in W.
+    p_est, p_true : array_like, shape (..., 3)
+        Their origins in W (m).
+
+    Returns
+    -------
+    ndarray, shape (..., k)
+        ``B e`` of each pair, in its estimate's frame (m, rad).
+    """
+    r_est, r_true = np.asarray(r_est, dtype=float), np.asarray(r_true, dtype=float)
+    offset = np.einsum("...ji,...j->...i", r_est,
+                       np.asarray(p_true, dtype=float) - np.asarray(p_est, dtype=float))
+    e = np.zeros(offset.shape[:-1] + (6,))
     if kind == VERTEX:
-        e[:3] = r_est.T @ offset
+        e[..., :3] = offset
     elif kind == EDGE:
-        u = r_est.T @ r_true[:, 0]
-        u = u if u[0] >= 0 else -u                    # an edge's direction is either way
-        e[[4, 5]] = np.arctan2(-u[2], np.hypot(u[0], u[1])), np.arctan2(u[1], u[0])
-        line = r_est.T @ offset                        # a point of the true line
-        e[:3] = line - (line @ u) / (u @ u) * u        # its nearest point to the origin
+        u = np.einsum("...ji,...j->...i", r_est, r_true[..., :, 0])
+        u = np.where(u[..., :1] >= 0, u, -u)           # an edge's direction is either way
+        e[..., 4] = np.arctan2(-u[..., 2], np.hypot(u[..., 0], u[..., 1]))
+        e[..., 5] = np.arctan2(u[..., 1], u[..., 0])
+        along = np.einsum("...i,...i->...", offset, u) / np.einsum("...i,...i->...", u, u)
+        e[..., :3] = offset - along[..., None] * u     # the true line's nearest point
     else:
-        n = r_est.T @ r_true[:, 2]
-        e[3], e[4] = np.arctan2(-n[1], np.hypot(n[0], n[2])), np.arctan2(n[0], n[2])
-        e[2] = (r_est.T @ offset) @ n / n[2]           # along the estimate's z to the plane
-    return b @ e
+        n = np.einsum("...ji,...j->...i", r_est, r_true[..., :, 2])
+        e[..., 3] = np.arctan2(-n[..., 1], np.hypot(n[..., 0], n[..., 2]))
+        e[..., 4] = np.arctan2(n[..., 0], n[..., 2])
+        e[..., 2] = np.einsum("...i,...i->...", offset, n) / n[..., 2]
+    return e[..., list(BOUND_COMPONENTS[kind])]
 
 
 def nees(kind: int, x_est, cov_est, x_true) -> float:
