@@ -623,3 +623,25 @@ def test_the_sensing_oracle_finds_what_a_goal_would_find_on_the_true_object(rng)
     missed = oracle.sense(sp.PLANE, above, top.length)
     assert missed.cause == ob.NOT_FOUND and missed.feature is None
     assert missed.message.startswith(ob.NOT_FOUND)
+
+
+def test_a_face_tilted_past_what_the_strategies_sense_is_predicted_missed():
+    """A goal on the box's top (normal up): on the box it finds the top; on the ramp at
+    the same place it meets the slope, 20.6 deg from up, past the 15.5 deg a pair 72 mm
+    apart senses (a 2 cm step between its beams): nothing found. The same goal turned
+    onto the slope's normal finds it."""
+    top = next(t for t in SENSABLE.targets["box"] if t.feature == "face_1")
+    goal = sp.oplus(POSE, top.frame)
+    assert LIMITS.tilt == pytest.approx(np.arctan2(0.02, 0.072))
+    assert sn.found_by(MODELS["box"], exact("box", POSE), sp.PLANE, goal, 0.1, LIMITS)
+    assert sn.found_by(MODELS["ramp"], exact("ramp", POSE), sp.PLANE, goal, 0.1,
+                       LIMITS) is None
+    slope = MODELS["ramp"].model.face("face_1")
+    onto = sp.oplus(POSE, sp.matrix_to_location(slope.frame))
+    seen = sn.found_by(MODELS["ramp"], exact("ramp", POSE), sp.PLANE, onto, 0.1, LIMITS)
+    assert seen is not None
+    assert sp.angles_to_rotation(seen[0][3:])[:, 2] @ \
+        sp.angles_to_rotation(onto[3:])[:, 2] == pytest.approx(1.0)
+    many = sn.found_by_many(MODELS["ramp"], exact("ramp", POSE), sp.PLANE,
+                            np.array([goal, onto]), [0.1, 0.1], LIMITS)
+    assert many[0] is None and np.allclose(many[1][0], seen[0])

@@ -1404,3 +1404,16 @@ def test_the_gates_chi_square_is_scipy_stats(rng):
         x = rng.uniform(0.1, 3.0 * dof)
         assert chi2.sf(x, dof) == pytest.approx(stats.chi2.sf(x, dof), rel=1e-12)
         assert chi2.sf(chi2.ppf(0.95, dof), dof) == pytest.approx(0.05, rel=1e-9)
+
+
+def test_bound_errors_of_many_pairs_are_each_pairs_bound_error(rng):
+    """The batched bound error equals the single one pair by pair, for every kind."""
+    x_est = rng.normal(size=(50, 6)) * [0.3, 0.3, 0.3, 1.0, 1.0, 1.0]
+    x_true = sp.oplus(x_est, rng.normal(size=(50, 6)) * [0.01, 0.01, 0.01, 0.1, 0.1, 0.1])
+    for kind in (sp.VERTEX, sp.EDGE, sp.PLANE):
+        many = sp.bound_errors(kind, sp.angles_to_rotation(x_est[:, 3:]), x_est[:, :3],
+                               sp.angles_to_rotation(x_true[:, 3:]), x_true[:, :3])
+        assert many.shape == (50, len(sp.BOUND_COMPONENTS[kind]))
+        for k in range(50):
+            np.testing.assert_allclose(many[k], sp.bound_error(kind, x_est[k], x_true[k]),
+                                       rtol=0, atol=1e-12)
