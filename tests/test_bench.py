@@ -8,6 +8,8 @@ from pathlib import Path
 
 import pytest
 
+from april_description.models import load_models
+
 BENCHMARKS = Path(__file__).resolve().parents[1] / "benchmarks"
 sys.path.insert(0, str(BENCHMARKS))
 
@@ -226,3 +228,21 @@ def test_the_local_pool_spawns_its_workers():
         assert pool._max_workers == 2
     finally:
         pool.shutdown()
+
+
+def test_the_decision_benchmark_times_each_decision_of_a_recognition(tmp_path):
+    """One oracle-answered recognition on three look-alikes of one footprint: the first
+    decision and each later one timed, with the hypotheses they were taken among (three
+    at first: three heights, a box's half turn being itself), and the table says them in
+    ms."""
+    import decision_benchmark
+
+    path = decision_benchmark.heights_file(3, tmp_path)
+    assert len(load_models(path).models) == 3
+    row = decision_benchmark.library_case("three", path, 1, seed=4)
+    assert row["models"] == 3 and row["first_decision_s"]["n"] == 1
+    assert 0.0 < row["first_decision_s"]["median"] <= row["first_with_forming_s"]["median"]
+    assert row["hypotheses_left"]["max"] == 3
+    assert sum(b["n"] for b in row["by_hypotheses"]) == 1 + row["later_decision_s"]["n"]
+    lines = decision_benchmark.table([row]).splitlines()
+    assert lines[2].startswith("| three | 3 | ") and " ms |" in lines[2]
