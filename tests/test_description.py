@@ -8,6 +8,7 @@ import pytest
 from file_tools import edited_copy
 from ros_harness import april_command
 
+import april_spmodel as sp
 from april_description import names, puma560
 from april_description.cell import SENSOR_NAMES, load_cell
 from april_description.config_file import ConfigError, share_file
@@ -123,6 +124,55 @@ def test_the_cell_has_the_papers_six_sensors_where_fig_1_puts_them():
     assert abs(where["re"][1]) == pytest.approx(g.opening / 2 + g.finger_thickness)
 
 
+@pytest.mark.parametrize("opening", [0.0, 0.008, 0.03, 0.06, 0.08])
+def test_the_sensors_move_with_the_fingers_symmetrically_about_the_tool_y_axis(opening):
+    cell = load_cell()
+    g = cell.gripper
+    mounts = cell.mounts(opening)
+    for name, sensor in cell.sensors.items():
+        moved = mounts[name][:3, 3] - sensor.mount[:3, 3]
+        # along y only, by the finger's half of the change, outwards for an opening wider
+        np.testing.assert_allclose(moved, [0.0, g.side(sensor.finger) * (opening - g.opening)
+                                           / 2, 0.0], atol=1e-15)
+        np.testing.assert_array_equal(mounts[name][:3, :3], sensor.mount[:3, :3])
+    span = np.linalg.norm(mounts["rf"][:3, 3] - mounts["lf"][:3, 3])
+    assert span == pytest.approx(g.pair_span(opening)) == pytest.approx(
+        opening + g.finger_thickness)
+    assert g.opening_for_span(span) == pytest.approx(opening)
+    assert mounts["lc"][1, 3] - mounts["rc"][1, 3] == pytest.approx(opening)  # inner faces
+    assert mounts["le"][1, 3] - mounts["re"][1, 3] == pytest.approx(opening + 2 *
+                                                                    g.finger_thickness)
+
+
+def test_the_default_opening_and_its_travel_come_from_the_cell_file():
+    g = load_cell().gripper
+    assert (g.opening, g.travel, g.opening_speed) == (0.06, (0.0, 0.08), 0.05)
+    assert g.pair_span() == pytest.approx(0.072)
+    cell = load_cell()
+    assert all(m is s.mount for m, s in zip(cell.mounts().values(), cell.sensors.values(),
+                                            strict=True))
+    assert g.check_opening(0.08) == 0.08 and g.check_opening(0) == 0.0
+    for bad, words in ((0.081, r"opening 0.081 m is outside the gripper's travel \[0, 0.08\]"),
+                       (-0.001, "outside the gripper's travel"),
+                       (float("nan"), "opening is not finite")):
+        with pytest.raises(ValueError, match=words):
+            g.check_opening(bad)
+    with pytest.raises(ValueError, match="^goal.opening is not finite"):
+        g.check_opening(float("inf"), "goal.opening")
+
+
+def test_a_plain_number_is_a_gripper_whose_fingers_do_not_move(tmp_path):
+    path = edited_copy(CELL_FILE, tmp_path, "  opening:\n", "  opening: 0.05\n  was:\n")
+    text = path.read_text()
+    start = text.index("  was:\n")
+    end = text.index("  finger_length")
+    path.write_text(text[:start] + text[end:])
+    g = load_cell(path).gripper
+    assert (g.opening, g.travel) == (0.05, (0.05, 0.05))
+    with pytest.raises(ValueError, match=r"travel \[0.05, 0.05\]"):
+        g.check_opening(0.04)
+
+
 def test_range_model_noise_grows_with_distance():
     model = load_cell().sensor("rf").model
     assert model.nominal_std(model.reference_distance) == pytest.approx(model.noise_std)
@@ -139,7 +189,12 @@ def test_unknown_sensor_name_is_refused_with_the_known_ones():
     ("  le: {finger: left, face: external}", "  le: {finger: left, face: external}\n"
      "  xf: {finger: left, face: front}", "sensors.xf: unknown sensor"),
     ("max_range: 0.30", "max_rnage: 0.30", "sensors.defaults.max_rnage: unknown field"),
-    ("opening: 0.06", "opening: wide", "gripper.opening: expected a number"),
+    ("    default: 0.06", "    default: wide", "gripper.opening.default: expected a number"),
+    ("    max: 0.08", "    max: 0.05", "gripper.opening.default: must be <= 0.05"),
+    ("    min: 0.0 ", "    min: -0.01 ", "gripper.opening.min: must be >= 0"),
+    ("    speed: 0.05", "    speeed: 0.05", r"gripper.opening: unknown field\(s\): speeed"),
+    ("  opening:\n", "  opening: wide\n  was_opening:\n",
+     "gripper.opening: expected a number .*or a mapping of default, min, max"),
     ("min_range: 0.02", "min_range: 0.5", "max_range: must be > 0.5"),
     ("rc: {finger: right, face: internal}", "rc: {finger: right, face: front}",
      "two sensors share a finger and face"),
@@ -278,6 +333,45 @@ def test_urdf_has_the_chain_the_tool_and_a_frame_per_sensor():
     masses = [float(link.find("inertial/mass").get("value")) for link in robot.iter("link")
               if link.get("name").startswith("puma_link_")]
     np.testing.assert_allclose(masses, puma560.LINK_MASSES)
+
+
+def _origin(element) -> np.ndarray:
+    """The transform of a URDF <origin> (xyz, rpy about fixed axes)."""
+    xyz = [float(v) for v in element.find("origin").get("xyz").split()]
+    roll, pitch, yaw = (float(v) for v in element.find("origin").get("rpy").split())
+    t = np.eye(4)
+    t[:3, :3] = sp.angles_to_rotation([roll, pitch, yaw])
+    t[:3, 3] = xyz
+    return t
+
+
+@pytest.mark.parametrize("opening", [0.0, 0.02, 0.06, 0.08])
+def test_the_fingers_are_prismatic_joints_carrying_their_sensors(opening):
+    cell = load_cell()
+    g = cell.gripper
+    robot = ET.fromstring(build_urdf(cell))
+    joints = {j.get("name"): j for j in robot.iter("joint")}
+    prismatic = [n for n, j in joints.items() if j.get("type") == "prismatic"]
+    assert prismatic == list(names.FINGER_JOINTS)
+    where = {}
+    for finger in names.FINGERS:
+        joint = joints[names.finger_joint(finger)]
+        assert joint.find("parent").get("link") == names.TOOL_FRAME
+        assert joint.find("child").get("link") == names.finger_frame(finger)
+        limit = joint.find("limit")
+        assert (float(limit.get("lower")), float(limit.get("upper"))) == (0.0, 0.04)
+        assert float(limit.get("velocity")) == pytest.approx(g.opening_speed / 2)
+        axis = np.array([float(v) for v in joint.find("axis").get("xyz").split()])
+        np.testing.assert_array_equal(axis, [0.0, g.side(finger), 0.0])
+        slide = np.eye(4)
+        slide[:3, 3] = axis * opening / 2           # the joint at half the opening
+        where[names.finger_frame(finger)] = _origin(joint) @ slide
+    mounts = cell.mounts(opening)
+    for name, sensor in cell.sensors.items():
+        joint = joints[f"{names.sensor_frame(name)}_joint"]
+        parent = joint.find("parent").get("link")
+        assert parent == names.finger_frame(sensor.finger)
+        np.testing.assert_allclose(where[parent] @ _origin(joint), mounts[name], atol=1e-9)
 
 
 def test_puma560_urdf_prints_the_urdf_and_refuses_a_bad_cell(ros, tmp_path):

@@ -4,17 +4,27 @@
 dataclasses. Sensor mounts follow from the gripper geometry and each sensor's finger and
 face, so the layout of Fig. 1 of the paper is written once.
 
+The opening (between the fingers' inner faces) is a state of the gripper, within the
+travel the cell file gives (``gripper.opening: {default, min, max, speed}``): each finger
+moves half of it along the tool's y axis, symmetrically about it, and carries its three
+sensors. ``sensor_mount`` and ``Cell.mounts`` give the sensor frames at any opening
+(``Sensor.mount`` is the default opening's), ``Gripper.pair_span`` the frontal pair's
+span (opening plus a finger's thickness); the URDF's finger joints
+(april_description.urdf) and the simulator's sensors use these, the sensing server
+chooses a goal's opening with them.
+
 Frames: ``flange`` is PUMA DH frame 6; ``tool`` is the compliance frame R, origin between
 the finger tips, z along the approach, y along the opening from the right finger to the
 left, x = y cross z. A sensor frame has x along its beam (sensor_msgs/Range). Units: m, rad.
 """
 
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from april_description.config_file import Section, load_yaml, share_file
+from april_description.config_file import Section, load_yaml, share_file, value_kind
 
 #: The sensors of the paper, in the order of its distance vector d = (RF, LF, RC, LC, RE, LE).
 SENSOR_NAMES = ("rf", "lf", "rc", "lc", "re", "le")
@@ -75,9 +85,16 @@ class Sensor:
 
 @dataclass(frozen=True)
 class Gripper:
-    """The parallel-jaw gripper (m, rad). ``palm`` is the (x, y, z) size of the palm block;
-    ``mount_pitch`` turns the gripper on a bracket about the flange y axis (0: straight
-    on the flange, as in the paper's Fig. 1)."""
+    """The parallel-jaw gripper (m, rad, m/s). ``palm`` is the (x, y, z) size of the palm
+    block; ``mount_pitch`` turns the gripper on a bracket about the flange y axis (0:
+    straight on the flange, as in the paper's Fig. 1).
+
+    ``opening`` is the default opening, between the fingers' inner faces (where the
+    gripper starts, and what the sensing server uses unless a face needs less);
+    ``opening_min`` and ``opening_max`` its travel (equal for fingers that do not move);
+    ``opening_speed`` how fast the opening changes (each finger moves at half of it).
+    A method's ``opening`` left None is the default one.
+    """
 
     mount_pitch: float
     flange_to_tool: float
@@ -87,6 +104,31 @@ class Gripper:
     finger_thickness: float
     finger_width: float
     sensor_inset: float
+    opening_min: float | None = None
+    opening_max: float | None = None
+    opening_speed: float = 0.05
+
+    @property
+    def travel(self) -> tuple:
+        """``(min, max)`` of the opening (m)."""
+        lo = self.opening if self.opening_min is None else self.opening_min
+        hi = self.opening if self.opening_max is None else self.opening_max
+        return lo, hi
+
+    def check_opening(self, opening, name: str = "opening") -> float:
+        """``opening`` (m) as a float if it is finite and within the travel; otherwise
+        ValueError naming ``name``."""
+        value = float(opening)
+        lo, hi = self.travel
+        if not math.isfinite(value):
+            raise ValueError(f"{name} is not finite: {value}")
+        if not lo - 1e-12 <= value <= hi + 1e-12:
+            raise ValueError(f"{name} {value:g} m is outside the gripper's travel "
+                             f"[{lo:g}, {hi:g}] m")
+        return value
+
+    def _opening(self, opening) -> float:
+        return self.opening if opening is None else float(opening)
 
     @property
     def tool_in_flange(self) -> np.ndarray:
@@ -98,10 +140,29 @@ class Gripper:
         t[:3, 3] = t[:3, 2] * self.flange_to_tool
         return t
 
-    def finger_centre_y(self, finger: str) -> float:
+    @staticmethod
+    def side(finger: str) -> float:
+        """-1 for the right finger (on the tool's -y side), +1 for the left."""
+        return -1.0 if finger == "right" else 1.0
+
+    def finger_offset(self, finger: str, opening=None) -> float:
+        """The y (tool frame, m) of a finger's inner face: ``side * opening / 2``; the
+        finger's frame (its URDF link) is the tool frame moved there."""
+        return self.side(finger) * self._opening(opening) / 2.0
+
+    def finger_centre_y(self, finger: str, opening=None) -> float:
         """The y (tool frame, m) of a finger's mid-plane: negative for the right finger."""
-        side = -1.0 if finger == "right" else 1.0
-        return side * (self.opening + self.finger_thickness) / 2.0
+        return self.side(finger) * (self._opening(opening) + self.finger_thickness) / 2.0
+
+    def pair_span(self, opening=None) -> float:
+        """The frontal pair's span at an opening (m): between the front sensors, on the
+        fingers' mid-planes, the opening plus a finger's thickness."""
+        return self._opening(opening) + self.finger_thickness
+
+    def opening_for_span(self, span: float) -> float:
+        """The opening (m) at which the frontal pair spans ``span`` (not clipped to the
+        travel)."""
+        return float(span) - self.finger_thickness
 
 
 @dataclass(frozen=True)
@@ -133,6 +194,14 @@ class Cell:
         """Covariance of the robot positioning error, shape (6, 6), tool frame."""
         return np.diag(self.positioning_std**2)
 
+    def mounts(self, opening=None) -> dict:
+        """``name -> (4, 4)`` sensor frame in the tool frame at ``opening`` (m; None: the
+        default, the sensors' ``mount``), in the order of SENSOR_NAMES."""
+        if opening is None:
+            return {n: s.mount for n, s in self.sensors.items()}
+        return {n: sensor_mount(self.gripper, s.finger, s.face, opening)
+                for n, s in self.sensors.items()}
+
     def sensor(self, name: str) -> Sensor:
         """One sensor by name; an unknown name raises ValueError listing the known ones."""
         try:
@@ -155,20 +224,51 @@ def _beam_frame(beam: np.ndarray, position: np.ndarray) -> np.ndarray:
     return t
 
 
-def sensor_mount(gripper: Gripper, finger: str, face: str) -> np.ndarray:
-    """The frame of a sensor on ``finger``'s ``face`` in the tool frame, shape (4, 4)."""
-    side = -1.0 if finger == "right" else 1.0
+def sensor_in_finger(gripper: Gripper, finger: str, face: str) -> np.ndarray:
+    """The frame of a sensor on ``finger``'s ``face`` in that finger's frame (the tool
+    frame moved along y to the finger's inner face, ``Gripper.finger_offset``), shape
+    (4, 4): where the finger carries it, whatever the opening."""
+    side = gripper.side(finger)
     if face == "front":
-        position = [0.0, gripper.finger_centre_y(finger), 0.0]
+        position = [0.0, side * gripper.finger_thickness / 2.0, 0.0]
         beam = [0.0, 0.0, 1.0]
     elif face == "internal":
-        position = [0.0, side * gripper.opening / 2.0, -gripper.sensor_inset]
+        position = [0.0, 0.0, -gripper.sensor_inset]
         beam = [0.0, -side, 0.0]
     else:
-        position = [0.0, side * (gripper.opening / 2.0 + gripper.finger_thickness),
-                    -gripper.sensor_inset]
+        position = [0.0, side * gripper.finger_thickness, -gripper.sensor_inset]
         beam = [0.0, side, 0.0]
     return _beam_frame(np.array(beam), np.array(position))
+
+
+def sensor_mount(gripper: Gripper, finger: str, face: str, opening=None) -> np.ndarray:
+    """The frame of a sensor on ``finger``'s ``face`` in the tool frame at ``opening`` (m;
+    None: the default), shape (4, 4): its frame in the finger moved with the finger."""
+    t = sensor_in_finger(gripper, finger, face)
+    t[1, 3] += gripper.finger_offset(finger, opening)
+    return t
+
+
+def _opening(g: Section) -> dict:
+    """The gripper's opening fields of ``gripper.opening``: a number (fingers that do not
+    move: the travel is that one value) or a mapping of ``default``, ``min``, ``max`` (m)
+    and ``speed`` (m/s, how fast the opening changes; 0.05 if not given), with
+    ``min <= default <= max``."""
+    value = g.raw("opening")
+    if isinstance(value, dict):
+        o = g.section("opening")
+        lo = o.number("min", low=0.0)
+        hi = o.number("max", low=lo)
+        default = o.number("default", low=lo, high=hi)
+        speed = o.number("speed", 0.05, low=0.0, low_open=True)
+        o.finish()
+        return {"opening": default, "opening_min": lo, "opening_max": hi,
+                "opening_speed": speed}
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        g.fail("expected a number (fingers that do not move) or a mapping of default, min, "
+               f"max and speed (m, m/s), got {value_kind(value)}", "opening")
+    fixed = g.number("opening", low=0.0, low_open=True)
+    return {"opening": fixed, "opening_min": fixed, "opening_max": fixed}
 
 
 def _range_model(section: Section, defaults: dict) -> RangeModel:
@@ -224,11 +324,11 @@ def load_cell(path=None) -> Cell:
         mount_pitch=g.number("mount_pitch", 0.0, low=-np.pi / 2, high=np.pi / 2),
         flange_to_tool=g.number("flange_to_tool", low=0.0, low_open=True),
         palm=palm,
-        opening=g.number("opening", low=0.0, low_open=True),
         finger_length=g.number("finger_length", low=0.0, low_open=True),
         finger_thickness=g.number("finger_thickness", low=0.0, low_open=True),
         finger_width=g.number("finger_width", low=0.0, low_open=True),
         sensor_inset=g.number("sensor_inset", low=0.0),
+        **_opening(g),
     )
     if gripper.finger_length + palm[2] > gripper.flange_to_tool:
         g.fail("finger_length + palm[2] exceed flange_to_tool: the palm would be behind the "

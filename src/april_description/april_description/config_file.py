@@ -97,7 +97,7 @@ class Section:
         if data is None:
             data = {}
         if not isinstance(data, dict):
-            self.fail(f"expected a mapping, got {_kind(data)}")
+            self.fail(f"expected a mapping, got {value_kind(data)}")
         self.data = data
         self._read: set = set()
 
@@ -147,7 +147,7 @@ class Section:
             except ValueError:
                 self.fail(f"cannot read {value!r} as deg(<number>)", key)
         if isinstance(value, bool) or not isinstance(value, (int, float)):
-            self.fail(f"expected a number, got {_kind(value)}", key)
+            self.fail(f"expected a number, got {value_kind(value)}", key)
         value = float(value)
         if not math.isfinite(value):
             self.fail(f"expected a finite number, got {value}", key)
@@ -161,7 +161,7 @@ class Section:
     def integer(self, key, default=_MISSING, low=None, high=None) -> int:
         value = self.raw(key, default)
         if isinstance(value, bool) or not isinstance(value, int):
-            self.fail(f"expected an integer, got {_kind(value)}", key)
+            self.fail(f"expected an integer, got {value_kind(value)}", key)
         if (low is not None and value < low) or (high is not None and value > high):
             self.fail(f"must be in [{low}, {high}], got {value}", key)
         return value
@@ -173,19 +173,19 @@ class Section:
     def check_vector(self, value, key, size: int, low=None, high=None) -> list:
         """Check one value read under ``key`` as ``vector`` does."""
         if not isinstance(value, (list, tuple)) or len(value) != size:
-            self.fail(f"expected a list of {size} numbers, got {_kind(value)}", key)
+            self.fail(f"expected a list of {size} numbers, got {value_kind(value)}", key)
         return [self.check_number(v, f"{key}[{i}]", low, high) for i, v in enumerate(value)]
 
     def sequence(self, key, default=_MISSING) -> list:
         value = self.raw(key, default)
         if not isinstance(value, (list, tuple)):
-            self.fail(f"expected a list, got {_kind(value)}", key)
+            self.fail(f"expected a list, got {value_kind(value)}", key)
         return list(value)
 
     def string(self, key, default=_MISSING, choices=None) -> str:
         value = self.raw(key, default)
         if not isinstance(value, str) or not value:
-            self.fail(f"expected a non-empty string, got {_kind(value)}", key)
+            self.fail(f"expected a non-empty string, got {value_kind(value)}", key)
         if choices is not None and value not in choices:
             self.fail(f"unknown value {value!r} (known: {', '.join(sorted(choices))})", key)
         return value
@@ -193,7 +193,7 @@ class Section:
     def boolean(self, key, default=_MISSING) -> bool:
         value = self.raw(key, default)
         if not isinstance(value, bool):
-            self.fail(f"expected true or false, got {_kind(value)}", key)
+            self.fail(f"expected true or false, got {value_kind(value)}", key)
         return value
 
     def finish(self) -> None:
@@ -203,7 +203,7 @@ class Section:
             self.fail(f"unknown field(s): {', '.join(sorted(unknown))}")
 
 
-def _kind(value) -> str:
+def value_kind(value) -> str:
     if value is None:
         return "nothing"
     if isinstance(value, (list, tuple)):

@@ -24,6 +24,26 @@ def sensor_frame(sensor: str) -> str:
     return f"april_{sensor}"
 
 
+#: The gripper's fingers, right (the tool's -y side) then left.
+FINGERS = ("right", "left")
+
+
+def finger_frame(finger: str) -> str:
+    """The link of one finger, e.g. ``gripper_right_finger``: the tool frame moved along y
+    to the finger's inner face; its sensors' frames are its children."""
+    return f"gripper_{finger}_finger"
+
+
+def finger_joint(finger: str) -> str:
+    """The prismatic joint of one finger, e.g. ``gripper_right_finger_joint``: its position
+    is half the opening (m), the finger's distance from the tool's x-z plane."""
+    return f"{finger_frame(finger)}_joint"
+
+
+#: The finger joints, in the order /joint_states gives them after puma_joint_1..6.
+FINGER_JOINTS = tuple(finger_joint(f) for f in FINGERS)
+
+
 # Topics.
 JOINT_STATES = "/joint_states"
 CLOCK = "/clock"
@@ -52,6 +72,7 @@ def range_topic(sensor: str) -> str:
 
 # Services and actions.
 SET_COMPLIANCE = "/april/set_compliance"
+SET_GRIPPER = "/april/set_gripper"
 SIM_RESET = "/april/sim/reset"
 RECOGNITION_RESET = "/april/recognition/reset"
 SENSE_FEATURE = "/april/sense_feature"

@@ -1,8 +1,14 @@
 """The URDF of the APRIL PUMA 560, generated from the DH table and the cell file.
 
 Links: ``base`` (DH frame 0, with the pedestal), ``puma_link_1`` ... ``puma_link_6``,
-``flange`` (DH frame 6), ``tool`` (the compliance frame R) and one ``april_<sensor>`` frame
-per proximity sensor, x along its beam. URDF turns a joint about its child link's z after
+``flange`` (DH frame 6), ``tool`` (the compliance frame R, with the palm), the two fingers
+``gripper_right_finger`` and ``gripper_left_finger`` and one ``april_<sensor>`` frame per
+proximity sensor, x along its beam, on its finger. Each finger hangs from the tool on a
+prismatic joint of its own (``gripper_<finger>_finger_joint``, along the tool's -y for the
+right finger and +y for the left), its position half the opening (m), limited to half the
+cell's travel: two joints rather than a mimic, so that /joint_states carries both and
+every tool (pybullet, which has no mimic joints, too) reads them alike; the simulator
+moves them together. URDF turns a joint about its child link's z after
 the joint's origin, so link ``i``'s frame is DH frame ``i-1`` turned by ``q_i``; DH frame
 ``i`` is link ``i``'s frame times ``Tz(d_i) Tx(a_i) Rx(alpha_i)``, which is the origin of
 the next joint. Inertias are Corke's; the shapes are simple boxes and cylinders close to
@@ -20,7 +26,7 @@ import numpy as np
 
 import april_spmodel as sp
 from april_description import names, puma560
-from april_description.cell import Cell, load_cell
+from april_description.cell import Cell, load_cell, sensor_in_finger
 
 
 def _fmt(values) -> str:
@@ -71,15 +77,16 @@ def _inertial(link: ET.Element, pose: np.ndarray, mass: float, principal) -> Non
                   iyz="0", izz=_fmt([izz]))
 
 
-def _joint(robot, name, kind, parent, child, origin, limits=None) -> None:
+def _joint(robot, name, kind, parent, child, origin, limits=None, axis=(0, 0, 1),
+           velocity=3.0) -> None:
     joint = ET.SubElement(robot, "joint", name=name, type=kind)
     ET.SubElement(joint, "parent", link=parent)
     ET.SubElement(joint, "child", link=child)
     _origin(joint, origin)
     if limits is not None:
-        ET.SubElement(joint, "axis", xyz="0 0 1")
+        ET.SubElement(joint, "axis", xyz=_fmt(axis))
         ET.SubElement(joint, "limit", lower=_fmt([limits[0]]), upper=_fmt([limits[1]]),
-                      effort="100", velocity="3")
+                      effort="100", velocity=_fmt([velocity]))
 
 
 # Shapes of the arm in DH frame i (pose, geometry): an envelope, not the real castings.
@@ -99,6 +106,7 @@ _ARM_SHAPES = {
 #: gripper (palm and fingers, about its centre at the finger roots).
 _FRAME_MASS = (1e-3, (1e-9, 1e-9, 1e-9))
 _GRIPPER_MASS = (0.6, (1.2e-3, 0.8e-3, 0.9e-3))
+_FINGER_MASS = (0.05, (3.5e-5, 3.6e-5, 3e-6))
 
 
 def build_urdf(cell: Cell) -> str:
@@ -153,9 +161,17 @@ def build_urdf(cell: Cell) -> str:
                ("cylinder", 0.03, connector), "dark")
     _shape(tool, _translation(0.0, 0.0, -g.finger_length - g.palm[2] / 2),
            ("box", *g.palm), "dark")
-    for finger in ("right", "left"):
-        _shape(tool, _translation(0.0, g.finger_centre_y(finger), -g.finger_length / 2),
-               ("box", g.finger_width, g.finger_thickness, g.finger_length), "grey")
+    lo, hi = g.travel
+    for finger in names.FINGERS:
+        side = g.side(finger)
+        link = ET.SubElement(robot, "link", name=names.finger_frame(finger))
+        centre = _translation(0.0, side * g.finger_thickness / 2, -g.finger_length / 2)
+        _inertial(link, centre, *_FINGER_MASS)
+        _shape(link, centre, ("box", g.finger_width, g.finger_thickness, g.finger_length),
+               "grey")
+        _joint(robot, names.finger_joint(finger), "prismatic", names.TOOL_FRAME,
+               names.finger_frame(finger), np.eye(4), limits=(lo / 2, hi / 2),
+               axis=(0, side, 0), velocity=g.opening_speed / 2)
 
     for sensor in cell.sensors.values():
         frame = names.sensor_frame(sensor.name)
@@ -163,7 +179,8 @@ def build_urdf(cell: Cell) -> str:
         _inertial(link, np.eye(4), *_FRAME_MASS)
         _shape(link, _translation(-0.002, 0.0, 0.0), ("box", 0.004, 0.008, 0.008), "sensor",
                collide=False)
-        _joint(robot, f"{frame}_joint", "fixed", names.TOOL_FRAME, frame, sensor.mount)
+        _joint(robot, f"{frame}_joint", "fixed", names.finger_frame(sensor.finger), frame,
+               sensor_in_finger(g, sensor.finger, sensor.face))
 
     ET.indent(robot)
     return '<?xml version="1.0"?>\n' + ET.tostring(robot, encoding="unicode") + "\n"

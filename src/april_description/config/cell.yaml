@@ -14,7 +14,18 @@ gripper:
   mount_pitch: 0.0
   flange_to_tool: 0.20      # wrist centre to the finger tips
   palm: [0.05, 0.10, 0.06]  # x, y, z size of the palm block, which ends where the fingers begin
-  opening: 0.06             # between the fingers' inner faces (fixed: the cell is non-contact)
+  # The opening, between the fingers' inner faces: each finger moves half of it along the
+  # tool's y, symmetrically about it, carrying its sensors. The frontal pair's span is the
+  # opening plus finger_thickness (72 mm at the default). The gripper starts at default;
+  # the sensing server narrows it for a face too small for the default pair (a plane needs
+  # the span and a margin all round). The cell is non-contact: the fingers never close on
+  # anything (an opening they would touch something on the way to is refused).
+  # A plain number instead of the mapping is a gripper whose fingers do not move.
+  opening:
+    default: 0.06
+    min: 0.0                # fingers together: the pair spans one finger_thickness
+    max: 0.08
+    speed: 0.05             # m/s of opening (each finger at half of it)
   finger_length: 0.09       # palm to tip, along tool z
   finger_thickness: 0.012   # along tool y
   finger_width: 0.025       # along tool x
