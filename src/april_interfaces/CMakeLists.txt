@@ -22,6 +22,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/RangeSample.msg"
   "msg/RobotStatus.msg"
   "srv/SetCompliance.srv"
+  "srv/SetGripper.srv"
   "action/SenseFeature.action"
   "action/Recognize.action"
   DEPENDENCIES builtin_interfaces std_msgs geometry_msgs sensor_msgs
