@@ -79,7 +79,7 @@ def still_step() -> StepResult:
         time=0.0, stamp=0, step=0, q=np.zeros(6), qdot=np.zeros(6),
         ranges={n: Reading(0.05, 1e-6, 1.0) for n in SENSORS}, tool_true=np.eye(4),
         tool_reported=np.eye(4), commanded=np.zeros(6), applied=np.zeros(6), state=0,
-        detail="", condition=1.0, velocity_scale=1.0)
+        detail="", condition=1.0, velocity_scale=1.0, opening=0.06)
 
 
 def stamp_ns(header) -> int:

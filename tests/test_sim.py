@@ -1,5 +1,7 @@
 """The cell simulator stepped directly (pybullet, no ROS): geometry, motion, safety, seeds."""
 
+import re
+
 import numpy as np
 import pybullet
 import pytest
@@ -58,6 +60,20 @@ def test_pybullet_urdf_frames_match_the_dh_product(sims):
         for name, sensor in sim.cell.sensors.items():
             np.testing.assert_allclose(sim.world.link_pose(names.sensor_frame(name)),
                                        sim.tool_pose(q) @ sensor.mount, atol=1e-6)
+
+
+@pytest.mark.parametrize("opening", [0.0, 0.025, 0.08])
+def test_pybullet_fingers_and_sensors_follow_the_opening(sims, opening):
+    sim = sims()
+    sim.world.set_opening(opening)
+    tool = sim.world.link_pose(names.TOOL_FRAME)
+    for finger in names.FINGERS:
+        frame = np.linalg.inv(tool) @ sim.world.link_pose(names.finger_frame(finger))
+        np.testing.assert_allclose(frame[:3, 3], [0.0, sim.cell.gripper.finger_offset(
+            finger, opening), 0.0], atol=1e-6)
+    for name, mount in sim.cell.mounts(opening).items():
+        np.testing.assert_allclose(sim.world.link_pose(names.sensor_frame(name)),
+                                   tool @ mount, atol=1e-6)
 
 
 def bullet_cast(world, origins, directions, length):
@@ -170,6 +186,93 @@ def test_an_internal_sensor_sees_a_wall_between_the_fingers(sims, tmp_path):
     expected = (wall_x - frame[0, 3]) / frame[0, 0]
     assert 0.02 < expected < 0.04                            # the finger is outside
     assert sim.read_sensors(tool)["rc"].range == pytest.approx(expected, abs=5e-4)
+
+
+# --- the fingers --------------------------------------------------------------------------------
+def test_the_fingers_move_at_their_speed_and_the_beams_are_cast_from_where_they_are(sims,
+                                                                                    tmp_path):
+    """Closing from 6 cm to nothing, 0.5 mm of opening a step (5 cm/s): RF, 4.5 cm from
+    the block's +y top edge at the start, leaves the top (5 cm below it) for the table
+    (10 cm) when its finger has carried it past the edge (and its spot, 5 mm wide there)."""
+    block = {"name": "b", "model": "block", "x": 0.65, "y": 0.0, "yaw": 0.0,
+             "reflectance": 1.0}
+    sim = sims(quiet_cell_file(tmp_path), scene_file(tmp_path, [block]))
+    tool = tool_at([0.65, 0.045, 0.30])
+    g = sim.cell.gripper
+    assert sim.set_gripper(0.0) == ""
+    openings, readings = [sim.opening], [sim.read_sensors(tool)["rf"].range]
+    for _ in range(130):
+        step = sim.step()
+        openings.append(step.opening)
+        readings.append(sim.read_sensors(tool)["rf"].range)
+    openings, readings = np.array(openings), np.array(readings)
+    np.testing.assert_allclose(-np.diff(openings)[:120], g.opening_speed * 0.01, rtol=1e-9)
+    assert openings[120] == 0.0 == openings[-1] and step.opening_velocity == 0.0
+    rf_y = 0.045 + np.array([g.finger_centre_y("right", o) for o in openings])  # RF's world y
+    np.testing.assert_allclose(readings[rf_y < 0.027], 0.05, atol=2e-4)
+    np.testing.assert_allclose(readings[rf_y > 0.036], 0.10, atol=2e-4)
+    assert step.state == sim_states.IDLE and sim.contact_count == 0
+
+
+def fingers_round_a_block(sims, tmp_path, opening):
+    """A gripper that opens to 12 cm, the robot put with its fingers 2 cm down round a 6 cm
+    block (the internal sensor test's pose: the fingers closing along world x), at
+    ``opening``: the simulation."""
+    cell = quiet_cell_file(tmp_path)
+    data = yaml.safe_load(cell.read_text())
+    data["gripper"]["opening"] = {"default": 0.12, "min": 0.0, "max": 0.12}
+    cell.write_text(yaml.safe_dump(data))
+    block = {"name": "b", "model": "block", "x": 0.65, "y": 0.0, "yaw": np.pi / 2,
+             "reflectance": 1.0}       # 6 cm along world x (0.62 to 0.68)
+    sim = sims(cell, scene_file(tmp_path, [block]))
+    quarter = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
+    q, converged = puma560.inverse_kinematics(
+        tool_at([0.65 + 0.005, 0.0, 0.23], LOOKING_DOWN @ quarter), sim.q, sim.tool_in_flange)
+    assert converged
+    sim.q = q
+    sim.world.set_joints(q)
+    assert sim.set_gripper(opening) == ""
+    while sim.opening != opening:
+        assert sim.step().state != sim_states.CONTACT
+    return sim
+
+
+def test_fingers_that_would_close_on_an_object_are_refused_and_nothing_moves(sims, tmp_path):
+    """The right finger's inner face 2.5 cm from the block's side: closing to 4 cm would
+    touch it at 7 cm, and is refused before anything moves (the fingers' path probed every
+    millimetre); 8 cm is clear."""
+    sim = fingers_round_a_block(sims, tmp_path, 0.12)
+    q = sim.q.copy()
+    problem = sim.set_gripper(0.04)
+    # (pybullet's collision margin makes it a millimetre early: the side of caution)
+    assert re.match(r"refused opening 0.04 m: gripper_right_finger would touch b at an "
+                    r"opening of 0.07[01]0 m \(from 0.1200 m.*\); gripper not moved$", problem)
+    for _ in range(20):
+        step = sim.step()
+        assert step.state == sim_states.IDLE and step.opening == 0.12 and not step.contacts
+    np.testing.assert_array_equal(sim.q, q)
+    assert sim.contact_count == 0 and not sim.faulted
+    assert sim.set_gripper(0.08) == ""              # still clear of the block
+    for _ in range(100):
+        assert sim.step().state == sim_states.IDLE
+    assert sim.opening == 0.08 and sim.contact_count == 0
+
+
+def test_a_finger_that_touches_while_the_arm_moves_is_a_contact(sims, tmp_path):
+    """The fingers 1 cm from the block's sides; the arm moved along the opening (tool y):
+    the right finger meets the block, and the robot stops as for any contact; the gripper
+    is refused until the reset."""
+    sim = fingers_round_a_block(sims, tmp_path, 0.08)
+    for _ in range(300):
+        sim.command("nominal", [0.0, 0.02, 0.0, 0.0, 0.0, 0.0])
+        step = sim.step()
+        if step.state == sim_states.CONTACT:
+            break
+    assert step.state == sim_states.CONTACT and sim.contact_count == 1
+    assert step.detail.startswith("contact: gripper_right_finger touched b")
+    assert "stopped after a contact" in sim.set_gripper(0.06)
+    sim.reset()
+    assert sim.opening == sim.opening_target == 0.12 and not sim.faulted
 
 
 # --- motion -------------------------------------------------------------------------------------

@@ -25,6 +25,7 @@ from april_interfaces.msg import (
     RangeSample,
     RobotStatus,
 )
+from april_interfaces.srv import SetGripper
 from april_ros import messages
 from april_sim.pacing import Decision
 from april_sim.settings import PARAMETERS, SimConfig
@@ -98,6 +99,7 @@ def test_every_topic_is_published_as_documented(ros):
                                       np.concatenate([position, quaternion]))
         np.testing.assert_array_equal(np.reshape(msg.tool_pose_covariance, (6, 6)), ros_cov)
         np.testing.assert_array_equal(msg.joint_position, step.q)
+        assert msg.gripper_opening == step.opening == node.cell.gripper.opening
         assert (msg.robot_state, msg.robot_detail) == (step.state, step.detail)
     for msg in pose.messages[:5]:
         _, (position, quaternion, ros_cov) = readings[messages.nanoseconds(msg.header.stamp)]
@@ -105,9 +107,11 @@ def test_every_topic_is_published_as_documented(ros):
         np.testing.assert_array_equal([p.x, p.y, p.z, q.x, q.y, q.z, q.w],
                                       np.concatenate([position, quaternion]))
         np.testing.assert_array_equal(np.reshape(msg.pose.covariance, (6, 6)), ros_cov)
-    assert joints.last.name == list(puma560.JOINT_NAMES)
-    np.testing.assert_allclose(joints.messages[0].position, node.scene.initial_joints,
+    # Every joint of the URDF: the arm's, then each finger's at half the opening.
+    assert joints.last.name == [*puma560.JOINT_NAMES, *names.FINGER_JOINTS]
+    np.testing.assert_allclose(joints.messages[0].position[:6], node.scene.initial_joints,
                                atol=1e-9)
+    assert list(joints.messages[0].position[6:]) == [node.cell.gripper.opening / 2] * 2
     stamps = [m.clock.sec + m.clock.nanosec * 1e-9 for m in clock.messages[:20]]
     np.testing.assert_allclose(np.diff(stamps), 0.01, atol=1e-9)   # one period per step
     cov = np.reshape(pose.last.pose.covariance, (6, 6))
@@ -194,6 +198,35 @@ def test_reset_service_brings_the_robot_back(ros):
     response = ros.result(client.call_async(Trigger.Request()), 10.0, "the reset")
     assert response.success and "start" in response.message
     np.testing.assert_array_equal(node.sim.q, node.scene.initial_joints)
+
+
+def test_set_gripper_moves_the_fingers_at_their_speed_and_refuses_bad_openings(ros):
+    """The fingers go to the opening asked for at the cell's speed, /joint_states and the
+    driver state saying where they are; an opening out of the travel or not a number is
+    refused naming the field, nothing moved."""
+    node = sim_node(ros)
+    probe = ros.node("client")
+    client = probe.create_client(SetGripper, names.SET_GRIPPER)
+    states = Inbox(probe, DriverState, names.DRIVER_STATE)
+    joints = Inbox(probe, JointState, names.JOINT_STATES)
+    assert client.wait_for_service(timeout_sec=10.0)
+    for bad, words in ((0.09, "opening 0.09 m is outside the gripper's travel [0, 0.08] m"),
+                       (float("nan"), "opening is not finite")):
+        response = ros.result(client.call_async(SetGripper.Request(opening=bad)), 10.0,
+                              "the refusal")
+        assert not response.success and words in response.message
+        assert "gripper not moved" in response.message
+    assert node.sim.opening_target == node.cell.gripper.opening
+    response = ros.result(client.call_async(SetGripper.Request(opening=0.02)), 10.0,
+                          "the answer")
+    assert response.success and "0.0600 -> 0.0200 m, 0.80 s at 0.05 m/s" in response.message
+    ros.wait_for(lambda: len(states) and states.last.gripper_opening == 0.02, 20.0,
+                 "the fingers at 0.02 m")
+    openings = [m.gripper_opening for m in states.messages]
+    steps = np.diff(openings)
+    assert np.all(steps <= 1e-12) and np.min(steps) == pytest.approx(-0.05 * 0.01)
+    ros.wait_for(lambda: len(joints) and joints.last.position[6] == 0.01, 10.0, "the joints")
+    assert list(joints.last.position[6:]) == [0.01, 0.01]
 
 
 def test_parameters_are_described_and_bad_ones_refused(ros):

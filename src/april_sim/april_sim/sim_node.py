@@ -28,6 +28,7 @@ from april_interfaces.msg import (
     RangeSample,
     RobotStatus,
 )
+from april_interfaces.srv import SetGripper
 from april_ros import messages
 from april_ros.parameters import declare_table
 from april_ros.run_node import run
@@ -73,8 +74,11 @@ class CellSimNode(Node):
         /april/ranges (april_interfaces/RangeSample): the six readings below, in one
             message (the compliance controller's input).
         /april/driver_state (april_interfaces/DriverState): the ranges, tool pose, robot
-            state and joints below, in one message (the sensing server's input).
-        /joint_states (sensor_msgs/JointState): puma_joint_1..6, rad and rad/s.
+            state, joints and gripper opening below, in one message (the sensing
+            server's input).
+        /joint_states (sensor_msgs/JointState): every joint of the URDF: puma_joint_1..6
+            (rad, rad/s), then gripper_right_finger_joint and gripper_left_finger_joint
+            (m, m/s: each half the opening).
         /april/range/{rf,lf,rc,lc,re,le} (sensor_msgs/Range): INFRARED, frame april_<name>,
             REP 117 readings.
         /april/tool_pose (geometry_msgs/PoseWithCovarianceStamped): the tool pose as the
@@ -89,8 +93,15 @@ class CellSimNode(Node):
         and the true tool pose are filled and published only while somebody subscribes.
 
     Services
-        /april/sim/reset (std_srvs/Trigger): back to the scene's start, clearing a contact
-            stop.
+        /april/sim/reset (std_srvs/Trigger): back to the scene's start (and the cell's
+            default opening), clearing a contact stop.
+        /april/set_gripper (april_interfaces/SetGripper): the fingers to an opening (m,
+            between their inner faces), within the cell file's travel; answered at once,
+            the fingers then move at the cell's gripper speed (the driver state's
+            gripper_opening says where they are). Refused, nothing moved, for an opening
+            not finite or out of the travel, a robot stopped by a contact, or a finger
+            that would touch something on the way (the cell is non-contact); a finger that
+            touches while the arm moves is a contact like any other.
     """
 
     def __init__(self, **kwargs):
@@ -120,6 +131,7 @@ class CellSimNode(Node):
         self.create_subscription(TwistStamped, names.TWIST_CORRECTION,
                                  lambda m: self._on_twist("correction", m), 10)
         self.create_service(Trigger, names.SIM_RESET, self._on_reset)
+        self.create_service(SetGripper, names.SET_GRIPPER, self._on_set_gripper)
 
         period = 0.0
         if self.time_mode == "realtime":
@@ -158,6 +170,21 @@ class CellSimNode(Node):
         self.sim.reset()
         response.success, response.message = True, "robot back at the scene's start"
         self.get_logger().info(response.message)
+        return response
+
+    def _on_set_gripper(self, request, response):
+        before = self.sim.opening
+        problem = self.sim.set_gripper(request.opening)
+        response.success = not problem
+        if problem:
+            response.message = problem
+            self.get_logger().warning(f"set_gripper: {problem}")
+        else:
+            target = self.sim.opening_target
+            speed = self.cell.gripper.opening_speed
+            response.message = (f"opening {before:.4f} -> {target:.4f} m, "
+                                f"{abs(target - before) / speed:.2f} s at {speed:g} m/s")
+            self.get_logger().info(f"set_gripper: {response.message}")
         return response
 
     def _on_watch(self) -> None:

@@ -8,8 +8,10 @@ Order of a step ``k`` (period ``T``, time ``t_k = k T``):
 
 1. the commands held at ``t_k`` (each zero once older than the timeout) are summed,
    ``Xc' = Xs' + dXc'``, and pass the controller's response (delay, lag);
-2. resolved-rate control moves the joints over one period;
-3. contacts are checked: any stops the robot (latched until ``reset``);
+2. resolved-rate control moves the joints over one period, and the fingers move towards
+   the opening last accepted (``set_gripper``) at the gripper's speed, their sensors with
+   them;
+3. contacts are checked (the fingers' too): any stops the robot (latched until ``reset``);
 4. the sensors read the world at the new configuration; the tool pose is reported with
    the robot positioning error; time advances to ``t_{k+1}``.
 
@@ -59,6 +61,13 @@ class StepResult:
     condition: float
     velocity_scale: float
     contacts: list = field(default_factory=list)
+    opening: float = np.nan
+    opening_velocity: float = 0.0
+
+
+#: The fingers' path to an opening is probed for contacts at least this often (m of
+#: opening): well under a finger's thickness, and under any part of an object.
+FINGER_PROBE_STEP = 0.001
 
 
 class CellSimulation:
@@ -100,14 +109,8 @@ class CellSimulation:
                                                config.period, positioning_rng)
         self.rays = {name: cone_rays(s.model.field_of_view, s.model.ray_rings)
                      for name, s in cell.sensors.items()}
-        # Every sensor's rays in one array, in its mount's frame turned to the tool's, and
-        # each ray's mount origin (tool frame): one product a step turns them to the world.
-        mounts = [s.mount for s in cell.sensors.values()]
-        self._tool_rays = np.concatenate([self.rays[n][0] @ m[:3, :3].T
-                                          for n, m in zip(cell.sensors, mounts, strict=True)])
-        self._tool_origins = np.concatenate([np.repeat(m[None, :3, 3], len(self.rays[n][0]),
-                                                       axis=0)
-                                             for n, m in zip(cell.sensors, mounts, strict=True)])
+        self.opening = self.opening_target = cell.gripper.opening
+        self._place_sensors(self.opening)
         # Consecutive sensors of one range model (so one ray pattern), read at once:
         # (model, weights, names, first ray, end ray); one run in the packaged cell.
         self._beam_runs = []
@@ -165,14 +168,69 @@ class CellSimulation:
         self.correction.clear()
         self.servo.reset()
         self._qdot = np.zeros(6)
+        self.opening_target = self.opening
         self._event = (BAD_COMMAND, f"{reason}; robot stopped")
         return self._event[1]
 
+    def set_gripper(self, opening) -> str:
+        """Ask for the fingers at ``opening`` (m, between their inner faces); they move
+        there from the next step at the gripper's speed (``cell.gripper.opening_speed``).
+
+        Returns ``""``, or why it was refused: an opening that is not finite or is outside
+        the travel, a robot stopped by a contact, or a finger that would touch something
+        on the way from where it is, the arm where it stands (probed every
+        FINGER_PROBE_STEP). A refusal moves nothing: the fingers keep going where they
+        were going.
+        """
+        try:
+            value = self.cell.gripper.check_opening(opening, "opening")
+        except (TypeError, ValueError) as error:
+            return f"refused: {error}; gripper not moved"
+        if self.faulted:
+            return (f"refused opening {value:g} m: the robot is stopped after a contact "
+                    "(reset first); gripper not moved")
+        touching = self.world.finger_contacts(self.opening, value, FINGER_PROBE_STEP)
+        if touching:
+            at, contact = touching[0]
+            return (f"refused opening {value:g} m: {contact.link} would touch "
+                    f"{contact.other} at an opening of {at:.4f} m (from {self.opening:.4f} "
+                    "m, the arm where it is); gripper not moved")
+        self.opening_target = value
+        return ""
+
+    def _place_sensors(self, opening: float) -> None:
+        """Put the fingers, and the sensors' rays with them, at ``opening`` (m)."""
+        self.opening = float(opening)
+        self.world.set_opening(self.opening)
+        # Every sensor's rays in one array, in its mount's frame turned to the tool's, and
+        # each ray's mount origin (tool frame): one product a step turns them to the world.
+        mounts = self.cell.mounts(self.opening)
+        self._tool_rays = np.concatenate([self.rays[n][0] @ m[:3, :3].T
+                                          for n, m in mounts.items()])
+        self._tool_origins = np.concatenate([np.repeat(m[None, :3, 3], len(self.rays[n][0]),
+                                                       axis=0)
+                                             for n, m in mounts.items()])
+
+    def _move_fingers(self) -> float:
+        """One period of the fingers towards the target opening; the opening's rate
+        (m/s)."""
+        gap = self.opening_target - self.opening
+        if gap == 0.0:
+            return 0.0
+        most = self.cell.gripper.opening_speed * self.config.period
+        before = self.opening
+        self._place_sensors(self.opening_target if abs(gap) <= most
+                            else self.opening + np.copysign(most, gap))
+        return (self.opening - before) / self.config.period
+
     def reset(self) -> None:
-        """Back to the scene's start: joints, commands, controller; clears a contact stop."""
+        """Back to the scene's start: joints, the default opening, commands, controller;
+        clears a contact stop."""
         self.q = self.scene.initial_joints.copy()
         self._qdot = np.zeros(6)
         self.world.set_joints(self.q)
+        self.opening_target = self.cell.gripper.opening
+        self._place_sensors(self.opening_target)
         self.nominal.clear()
         self.correction.clear()
         self.servo.reset()
@@ -190,6 +248,7 @@ class CellSimulation:
         nominal, correction = self.nominal.value(now), self.correction.value(now)
         commanded = nominal + correction
         state, detail, cond, scale, contacts = IDLE, "", np.nan, 0.0, []
+        opening_rate = 0.0
         if self.faulted:
             applied = rc.ZERO_TWIST
             state, detail = CONTACT, self.faulted
@@ -204,6 +263,7 @@ class CellSimulation:
             if state == MOVING and not np.any(self._qdot):
                 state = IDLE
             self.world.set_joints(self.q)
+            opening_rate = self._move_fingers()
             contacts = self.world.contacts()
             if contacts:
                 first = contacts[0]
@@ -213,6 +273,7 @@ class CellSimulation:
                                 f"{first.position[2]:.3f}) m; stopped until reset")
                 state, detail = CONTACT, self.faulted
                 self._qdot = np.zeros(6)
+                self.opening_target = self.opening
                 self.servo.reset()
                 self.nominal.clear()
                 self.correction.clear()
@@ -234,7 +295,8 @@ class CellSimulation:
             ranges=self.read_sensors(tool), tool_true=tool,
             tool_reported=rc.perturb(tool, self.positioning.step()),
             commanded=commanded, applied=applied, state=state, detail=detail,
-            condition=cond, velocity_scale=scale, contacts=contacts)
+            condition=cond, velocity_scale=scale, contacts=contacts, opening=self.opening,
+            opening_velocity=opening_rate)
 
     def reported_pose(self, result: StepResult) -> tuple:
         """The reported tool pose of a step as the driver publishes it.

@@ -34,7 +34,8 @@ class StepMessages:
         sensors = list(cell.sensors)
         self.range_sample = RangeSample(header=Header(), sensors=sensors)
         self.state = DriverState(header=Header(), ranges=self.range_sample)
-        self.joints = JointState(header=Header(), name=list(puma560.JOINT_NAMES))
+        self.joints = JointState(header=Header(),
+                                 name=[*puma560.JOINT_NAMES, *names.FINGER_JOINTS])
         self.ranges = {name: Range(header=Header(frame_id=names.sensor_frame(name)),
                                    radiation_type=Range.INFRARED,
                                    field_of_view=float(s.model.field_of_view),
@@ -61,12 +62,16 @@ class StepMessages:
         state.tool_pose_covariance = np.ravel(ros_cov)
         state.robot_state, state.robot_detail = r.state, r.detail
         state.joint_position = array.array("d", r.q.tolist())
+        state.gripper_opening = float(r.opening)
 
     def fill_joints(self, stamp, r) -> JointState:
-        """/joint_states of step result ``r``: positions (rad) and velocities (rad/s)."""
+        """/joint_states of step result ``r``: every joint of the URDF, puma_joint_1..6
+        (rad, rad/s) then the two finger joints (m, m/s: half the opening and of its
+        rate each)."""
         self.joints.header.stamp = stamp
-        self.joints.position = r.q.tolist()
-        self.joints.velocity = r.qdot.tolist()
+        half, rate = float(r.opening) / 2.0, float(r.opening_velocity) / 2.0
+        self.joints.position = [*r.q.tolist(), half, half]
+        self.joints.velocity = [*r.qdot.tolist(), rate, rate]
         return self.joints
 
     def fill_range(self, stamp, name: str, r) -> Range:

@@ -80,6 +80,9 @@ class PyBulletWorld:
             pybullet.setCollisionFilterGroupMask(self.robot, link, ROBOT_GROUP, WORLD_GROUP,
                                                  **self._call)
         self.joint_index = [self.link_index[f"puma_link_{i}"] for i in range(1, 7)]
+        # pybullet numbers a joint as its child link: the fingers' prismatic joints.
+        self.finger_index = [self.link_index[names.finger_frame(f)] for f in names.FINGERS]
+        self.finger_links = {names.finger_frame(f) for f in names.FINGERS}
 
     def _static_body(self, name, collision, visual, position, orientation, reflectance,
                      triangles):
@@ -131,6 +134,29 @@ class PyBulletWorld:
         pybullet.resetJointStatesMultiDof(self.robot, self.joint_index,
                                           [[value] for value in np.asarray(q).tolist()],
                                           **self._call)
+
+    def set_opening(self, opening: float) -> None:
+        """Put the fingers at ``opening`` (m, between their inner faces): each finger's
+        prismatic joint at half of it."""
+        half = float(opening) / 2.0
+        pybullet.resetJointStatesMultiDof(self.robot, self.finger_index, [[half], [half]],
+                                          **self._call)
+
+    def finger_contacts(self, start: float, end: float, step: float) -> list:
+        """The contacts the fingers would make moving from opening ``start`` to ``end``
+        (m), the arm where it is: the fingers set every ``step`` (m) or less along the way
+        and their contacts collected (the first found at each opening), then put back at
+        ``start``. Nothing in the world is touched by asking."""
+        count = max(1, int(np.ceil(abs(end - start) / step)))
+        found = []
+        for opening in np.linspace(start, end, count + 1)[1:]:
+            self.set_opening(opening)
+            touching = [c for c in self.contacts() if c.link in self.finger_links]
+            if touching:
+                found.append((float(opening), touching[0]))
+                break
+        self.set_opening(start)
+        return found
 
     def link_pose(self, link: str) -> np.ndarray:
         """A robot link's URDF frame in world, shape (4, 4) (m)."""
