@@ -47,6 +47,34 @@ def test_the_frontal_law_on_hand_made_readings():
     np.testing.assert_allclose(out.twist, [0, 0, 0, 30.0 * 0.02, 0, 0], atol=1e-12)
 
 
+@pytest.mark.parametrize("span", [0.012, 0.02, 0.072, 0.092])
+def test_the_frontal_gain_scaled_to_the_span_turns_the_tool_alike_for_a_tilt(span):
+    """A pair tilted 2 deg about the tool x, over a plane at 5 cm: its ranges differ by
+    span tan(tilt); with c2 scaled by design_span / span, the turn rate the correction
+    asks for is the design pair's, whatever the span (the loop's gain in angle kept)."""
+    tilt, design = np.radians(2.0), 0.072
+    gain = law.frontal_gain(-8.0, -100.0, span=span, design_span=design)
+    np.testing.assert_array_equal(gain[2], [-8.0, -8.0])          # the sum: span-free
+    config = law.make_config(True, ["rf", "lf"], gain.ravel(), [0.05, 0.05], RANGES)
+    half = span / 2 * np.tan(tilt)
+    out = law.correction(config, {"rf": 0.05 + half, "lf": 0.05 - half}, RANGES, WIDE)
+    at_design = -100.0 * design * np.tan(tilt)                    # c2 (design span) tan
+    assert out.twist[3] == pytest.approx(at_design, rel=1e-12)
+    np.testing.assert_array_equal(law.frontal_gain(-8.0, -100.0, span=design,
+                                                   design_span=design),
+                                  law.frontal_gain(-8.0, -100.0))
+
+
+@pytest.mark.parametrize(("span", "design", "words"), [
+    (0.02, None, "give both span and design_span"),
+    (0.0, 0.072, "must be finite and > 0"),
+    (float("nan"), 0.072, "must be finite and > 0"),
+])
+def test_a_frontal_gain_for_no_span_is_refused(span, design, words):
+    with pytest.raises(ValueError, match=words):
+        law.frontal_gain(-8.0, -100.0, span=span, design_span=design)
+
+
 def test_a_general_c_maps_any_sensors_to_any_twist_components():
     gain = np.zeros((6, 2))
     gain[1] = [1.5, -1.5]                   # internal pair centring the gripper along y

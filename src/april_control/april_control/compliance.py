@@ -145,9 +145,18 @@ def make_config(enable: bool, sensors, gain_matrix, setpoints, ranges: dict) -> 
     return ComplianceConfig(sensors, gain.reshape(6, n), setpoints)
 
 
-def frontal_gain(c1: float, c2: float) -> np.ndarray:
+def frontal_gain(c1: float, c2: float, span: float | None = None,
+                 design_span: float | None = None) -> np.ndarray:
     """The paper's C for the frontal pair (columns rf, lf): ``[[c1, c1], [-c2, c2]]`` on the
     rows ``vz`` and ``wx``; shape (6, 2), (m/s)/m and (rad/s)/m.
+
+    The angular row acts on the difference of the two ranges, which a tilt ``theta`` about
+    the tool x makes ``span * tan(theta)``: the loop's gain in angle is ``c2 * span``. With
+    ``span`` and ``design_span`` (m: the pair's span now, and the one ``c2`` was chosen and
+    its stability analysed for, april_control.stability), ``c2`` is scaled by
+    ``design_span / span``, so that a pair whose fingers are nearer together turns the tool
+    as fast for the same tilt, with the stability margin of the design. The linear row acts
+    on the sum and is the same at any span.
 
     Signs follow the frames: in this cell the tool z points at the surface (a positive
     ``vz`` shortens both readings) and RF sits on the tool's -y side (a positive ``wx``
@@ -155,6 +164,14 @@ def frontal_gain(c1: float, c2: float) -> np.ndarray:
     models are stable for positive ones. ``april_control.stability`` gives the stable
     interval, with its sign, for any model.
     """
+    if (span is None) != (design_span is None):
+        raise ValueError("frontal_gain: give both span and design_span, or neither")
+    if span is not None:
+        if not (np.isfinite(span) and np.isfinite(design_span) and span > 0
+                and design_span > 0):
+            raise ValueError(f"frontal_gain: span {span} and design_span {design_span} must "
+                             "be finite and > 0 (m)")
+        c2 = c2 * design_span / span
     gain = np.zeros((6, 2))
     gain[2] = [c1, c1]
     gain[3] = [-c2, c2]
