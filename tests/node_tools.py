@@ -23,7 +23,7 @@ from april_control.controller_node import ComplianceControllerNode
 from april_description import names
 from april_interfaces.action import SenseFeature
 from april_interfaces.msg import ComplianceStatus, DriverState, RangeSample
-from april_interfaces.srv import SetCompliance
+from april_interfaces.srv import SetCompliance, SetGripper
 from april_ros import messages, waits
 from april_sensing.sensing_node import SensingServerNode
 from april_sim.sim_node import CellSimNode
@@ -198,12 +198,17 @@ class ReplayDriver:
     ``play(sample)`` publishes one april_sensing.runner.DriverSample as the simulator
     node does (a compliance status first, then the driver state: the six ranges, the tool
     pose, the robot status and the joints, stamped alike) and waits for the sensing
-    server's nominal twist of that stamp. SetCompliance calls are taken at once and recorded.
+    server's nominal twist of that stamp. SetCompliance calls are taken at once and recorded;
+    SetGripper calls are recorded and answered with ``gripper_answer``.
 
     Attributes
     ----------
     requests : list
         The SetCompliance requests received, in order.
+    gripper_requests : list
+        The SetGripper requests received, in order.
+    gripper_answer : tuple
+        ``(success, message)`` SetGripper calls are answered with (taken, by default).
     """
 
     def __init__(self, node):
@@ -215,10 +220,18 @@ class ReplayDriver:
         self._arrived = threading.Condition()
         node.create_subscription(TwistStamped, names.NOMINAL_TWIST, self._on_twist, 10)
         node.create_service(SetCompliance, names.SET_COMPLIANCE, self._on_set_compliance)
+        self.gripper_requests = []
+        self.gripper_answer = (True, "taken")
+        node.create_service(SetGripper, names.SET_GRIPPER, self._on_set_gripper)
 
     def _on_set_compliance(self, request, response):
         self.requests.append(request)
         response.success, response.message = True, "taken"
+        return response
+
+    def _on_set_gripper(self, request, response):
+        self.gripper_requests.append(request)
+        response.success, response.message = self.gripper_answer
         return response
 
     def _on_twist(self, msg):
@@ -241,7 +254,8 @@ class ReplayDriver:
             tool_pose=messages.pose_from(sample.position, sample.quaternion),
             tool_pose_covariance=np.ravel(sample.pose_covariance),
             robot_state=sample.robot_state, robot_detail=sample.robot_detail,
-            joint_position=[float(q) for q in sample.joints])
+            joint_position=[float(q) for q in sample.joints],
+            gripper_opening=float(sample.opening))
         self.state.publish(state)
         with self._arrived:
             self._arrived.wait_for(lambda: sample.stamp in self.twists, timeout)

@@ -42,7 +42,8 @@ def _state(**fields):
                         ranges=_sample(SENSOR_NAMES, [0.01 * (k + 1) for k in range(6)],
                                        [1e-6] * 6),
                         joint_position=[0.1 * k for k in range(6)],
-                        robot_state=1, robot_detail="moving", **fields)
+                        robot_state=1, robot_detail="moving", gripper_opening=0.03,
+                        **fields)
     state.tool_pose.position.x, state.tool_pose.orientation.w = 0.5, 1.0
     state.tool_pose_covariance = np.eye(6).ravel() * 1e-6
     return state
@@ -59,7 +60,7 @@ def test_a_driver_state_is_the_runners_sample_of_its_step():
     assert sample.ranges["lc"].variance == pytest.approx(1e-6)
     np.testing.assert_allclose(sample.joints, [0.1 * k for k in range(6)])
     assert (sample.robot_state, sample.robot_detail) == (1, "moving")
-    assert sample.compliance_time == 2.5
+    assert sample.compliance_time == 2.5 and sample.opening == 0.03
 
 
 def test_a_sensor_not_in_the_state_reads_nan_and_joints_not_six_are_not_given():

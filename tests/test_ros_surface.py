@@ -88,7 +88,8 @@ SURFACE = {
     }, {
         names.NOMINAL_TWIST: "geometry_msgs/msg/TwistStamped",
         names.TWIST_CORRECTION: "geometry_msgs/msg/TwistStamped",
-    }, {names.SIM_RESET: "std_srvs/srv/Trigger"}, {}, _reset_the_sim),
+    }, {names.SIM_RESET: "std_srvs/srv/Trigger",
+        names.SET_GRIPPER: "april_interfaces/srv/SetGripper"}, {}, _reset_the_sim),
     "compliance_controller": (controller, names.CONTROLLER_NODE, {
         names.TWIST_CORRECTION: "geometry_msgs/msg/TwistStamped",
         names.COMPLIANCE_STATUS: "april_interfaces/msg/ComplianceStatus",

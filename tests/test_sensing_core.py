@@ -60,9 +60,18 @@ def test_a_good_goal_is_taken_with_the_servers_defaults():
     ({"ros_covariance": -np.eye(6).ravel()}, "hypothesis.covariance: "),
     ({"standoff": 0.35}, "standoff 0.35 m is outside the frontal sensors' range (0.02, 0.3)"),
     ({"standoff": 0.022}, "within the guard distance"),
-    ({"length": 0.05}, "the region must hold the frontal pair, 0.072 m apart"),
-    ({"kind": sp.EDGE, "length": 0.09}, "an edge needs the edge length, at least 0.112 m"),
+    ({"length": 0.05, "opening": 0.06},
+     "the region must hold the frontal pair, 0.072 m apart at an opening of 0.06 m"),
+    ({"length": 0.01}, "the region must hold the frontal pair, 0.012 m apart at an opening "
+                       "of 0 m (the opening the server chose)"),
+    ({"kind": sp.EDGE, "length": 0.09, "opening": 0.06},
+     "an edge needs the edge length, at least 0.112 m"),
+    ({"kind": sp.EDGE, "length": 0.05}, "an edge needs the edge length, at least 0.052 m"),
     ({"speed_limit": -1.0}, "speed_limit is -1.0: must be >= 0"),
+    ({"opening": 0.09}, "opening 0.09 m is outside the gripper's travel [0, 0.08] m"),
+    ({"opening": float("nan")}, "opening is not finite"),
+    ({"opening": -0.01}, "opening is -0.01: must be >= 0"),
+    ({"kind": sp.EDGE, "length": 0.16, "width": float("inf")}, "width is not finite"),
     ({"quaternion": [1.0, 0.0, 0.0, 0.0]}, "the face normal (frame z) points down"),
 ])
 def test_bad_goals_are_refused_naming_the_field(changes, message):
@@ -70,6 +79,98 @@ def test_bad_goals_are_refused_naming_the_field(changes, message):
         st.check_goal(**goal_fields(**changes), settings=SETTINGS)
     assert error.value.cause == ob.BAD_GOAL
     assert message in str(error.value)
+
+
+@pytest.mark.parametrize(("changes", "opening"), [
+    ({}, 0.06),                                          # the default region, 10 cm
+    ({"length": 0.082}, 0.06),                           # 72 mm and 5 mm each side
+    ({"length": 0.05}, 0.028),                           # 50 - 2 x 5 - 12 mm
+    ({"length": 0.03}, 0.008),                           # a 3 cm face: 20 mm apart
+    ({"length": 0.015}, 0.0),                            # fingers together: 12 mm
+    ({"length": 0.03, "opening": 0.01}, 0.01),           # the goal's own
+    ({"kind": sp.EDGE, "length": 0.16}, 0.06),           # face room unknown: the default
+    ({"kind": sp.EDGE, "length": 0.16, "width": 0.2}, 0.06),
+    ({"kind": sp.EDGE, "length": 0.16, "width": 0.03}, 0.008),  # sensed 15 mm in
+    ({"kind": sp.EDGE, "length": 0.09}, 0.038),          # 90 - 2 x 20 - 12 mm along it
+    ({"kind": sp.VERTEX, "length": 0.12, "width": 0.05}, 0.028),
+])
+def test_the_server_chooses_the_largest_opening_the_face_allows(changes, opening):
+    goal = st.check_goal(**goal_fields(**changes), settings=SETTINGS)
+    assert goal.opening == pytest.approx(opening, abs=1e-12)
+    assert SETTINGS.at_opening(goal.opening).pair_span == pytest.approx(opening + 0.012)
+
+
+def test_an_edge_of_a_narrow_face_is_sensed_halfway_across_it():
+    assert st.face_inset(SETTINGS, 0.0) == SETTINGS.face_inset == 0.055
+    assert st.face_inset(SETTINGS, 0.2) == 0.055
+    assert st.face_inset(SETTINGS, 0.03) == 0.015
+    assert st.edge_opening(SETTINGS, 0.16, 0.03) == pytest.approx(0.008)
+
+
+@pytest.mark.parametrize("opening", [0.0, 0.008, 0.03, 0.08])
+def test_the_settings_at_an_opening_follow_the_fingers_and_scale_c2_to_the_span(opening):
+    at = SETTINGS.at_opening(opening)
+    for name, mount in CELL.mounts(opening).items():
+        np.testing.assert_allclose(sp.location_to_matrix(at.mounts[name]), mount, atol=1e-12)
+    assert at.pair_span == pytest.approx(opening + 0.012) == pytest.approx(
+        at.span_at(opening))
+    assert at.opening == opening and at.design_span == pytest.approx(0.072)
+    assert SETTINGS.pair_span == pytest.approx(0.072)          # the server's: the default
+    gain = at.frontal_compliance(0.05).gain
+    np.testing.assert_array_equal(gain[2], [SETTINGS.c1] * 2)
+    np.testing.assert_allclose(gain[3], np.array([-1.0, 1.0]) * SETTINGS.c2 * 0.072
+                               / (opening + 0.012), rtol=1e-12)
+    np.testing.assert_array_equal(SETTINGS.frontal_compliance(0.05).gain,
+                                  pl.law.frontal_gain(SETTINGS.c1, SETTINGS.c2))
+    with pytest.raises(ValueError, match="outside the gripper's travel"):
+        SETTINGS.at_opening(0.1)
+
+
+def narrow_goal(**changes):
+    """A plane goal on a 3 cm face: the fingers to 8 mm first."""
+    return st.check_goal(**goal_fields(length=0.03, **changes), settings=SETTINGS)
+
+
+def test_the_fingers_go_to_the_goals_opening_first_the_arm_held_still():
+    """The motion "opening": zero twists asking for 8 mm until the driver's opening is
+    there, then the plane's transfer, with the settings at 8 mm."""
+    sequencer = Sequencer(narrow_goal(), SETTINGS)
+    assert sequencer.settings.pair_span == pytest.approx(0.020)
+    tool = sp.matrix_to_location(puma560.forward_kinematics(START_JOINTS,
+                                                            SETTINGS.tool_in_flange))
+    commands = [sequencer.start(observation(0.0, tool, opening=0.06, joints=START_JOINTS))]
+    openings = 0.06 - 0.0005 * np.arange(1, 200)              # 5 cm/s
+    for k, opening in enumerate(openings, start=1):
+        commands.append(sequencer.step(observation(0.01 * k, tool, opening=opening,
+                                                   joints=START_JOINTS)))
+        if commands[-1].opening is None:
+            break
+    asking = commands[:-1]
+    assert all(c.opening == 0.008 and not np.any(c.twist) and c.compliance is None
+               for c in asking)
+    # within opening_tolerance (0.5 mm) of 8 mm: on to the plane's motions
+    assert opening == pytest.approx(0.008 + SETTINGS.opening_tolerance)
+    assert sequencer.motions == ("opening", "transfer")
+    assert SETTINGS.at_opening(0.06) is SETTINGS
+
+
+def test_fingers_already_at_the_opening_are_not_moved_and_a_lateral_sensor_guards_them():
+    sequencer = Sequencer(narrow_goal(), SETTINGS)
+    tool = sp.matrix_to_location(puma560.forward_kinematics(START_JOINTS,
+                                                            SETTINGS.tool_in_flange))
+    first = sequencer.start(observation(0.0, tool, opening=0.008, joints=START_JOINTS))
+    assert first.opening is None and sequencer.motions == ("transfer",)
+    sequencer = Sequencer(narrow_goal(), SETTINGS)
+    sequencer.start(observation(0.0, tool, opening=0.06, joints=START_JOINTS))
+    near = {"re": ob.Reading(0.02, 1e-8)}             # something beside the right finger
+    with pytest.raises(ob.SensingError, match="re read 0.02 m, nearer than the guard "
+                                              "distance 0.025 m, during the opening") as error:
+        sequencer.step(observation(0.01, tool, opening=0.05, joints=START_JOINTS,
+                                   ranges=near))
+    assert error.value.cause == ob.OBSTACLE
+    with pytest.raises(ob.SensingError, match="does not say where its fingers are") as error:
+        Sequencer(narrow_goal(), SETTINGS).start(observation(0.0, tool, joints=START_JOINTS))
+    assert error.value.cause == ob.ROBOT_STOPPED
 
 
 def test_a_previous_estimate_must_be_of_the_same_kind_and_fusable():
@@ -362,7 +463,7 @@ def test_goal_and_feature_messages_round_trip_through_the_conversions():
     from april_sensing import conversions
     x = np.array([0.62, -0.05, 0.26, 0.01, -0.02, 0.3])
     cov = np.diag([1e-6, 2e-6, 3e-6, 4e-6, 5e-6, 6e-6])
-    goal = conversions.goal_msg(sp.PLANE, x, cov, 0.1, 0.06, 0.02, 30.0)
+    goal = conversions.goal_msg(sp.PLANE, x, cov, 0.1, 0.06, 0.02, 30.0, opening=0.03)
     feature = st.Feature(sp.PLANE, x, cov, np.zeros((4, 3)))
     goal.has_previous = True
     goal.previous = messages.feature_msg(feature, 7, goal.timeout)
@@ -371,6 +472,10 @@ def test_goal_and_feature_messages_round_trip_through_the_conversions():
     np.testing.assert_allclose(checked.hypothesis_cov, cov, atol=1e-15)
     assert (checked.length, checked.standoff, checked.speed_limit, checked.timeout) == (
         0.1, 0.06, 0.02, 30.0)
+    assert (checked.opening, checked.width) == (0.03, 0.0)
+    edge = conversions.goal_from_msg(conversions.goal_msg(sp.EDGE, x, cov, 0.16, width=0.03),
+                                     SETTINGS)
+    assert edge.width == 0.03 and edge.opening == pytest.approx(0.008)
     np.testing.assert_allclose(checked.previous[0], x, atol=1e-12)
     np.testing.assert_allclose(checked.previous[1], cov, atol=1e-15)
     kind, x_back, cov_back = messages.feature_from_msg(goal.previous)
@@ -443,6 +548,37 @@ def test_a_new_compliance_holds_the_robot_until_the_controller_takes_it():
     assert released.stamp == 30 and released.request is None and not runner.waiting
     np.testing.assert_array_equal(released.twist, HOLD.twist)
     assert sequencer.seen[-1].time == 30e-9 and sequencer.applied_at == [30e-9]
+
+
+OPEN = ob.Command(np.zeros(6), None, "opening", 0, opening=0.008)
+
+
+def test_a_new_opening_holds_the_robot_until_the_driver_takes_it_and_is_asked_once():
+    sequencer = ScriptedSequencer(OPEN, OPEN, OPEN, MOVE)
+    runner = GoalRunner(sequencer)
+    asking = runner.on_sample(sample(10))
+    assert asking.gripper == 0.008 and asking.request is None and runner.waiting
+    np.testing.assert_array_equal(asking.twist, ob.STOP)
+    assert runner.compliance_answered(True) == [] and runner.waiting   # not its call
+    waiting = runner.on_sample(sample(20))
+    assert waiting.twist is None and waiting.gripper is None
+    (released,) = runner.gripper_answered(True, "opening 0.06 -> 0.008 m")
+    assert released.stamp == 20 and released.gripper is None and not runner.waiting
+    later = runner.on_sample(sample(30))                    # the same opening: asked once
+    assert later.gripper is None
+    np.testing.assert_array_equal(later.twist, ob.STOP)
+    assert runner.on_sample(sample(40)).command is MOVE
+
+
+def test_a_refused_opening_ends_the_goal_as_an_obstacle():
+    runner = GoalRunner(ScriptedSequencer(OPEN))
+    runner.on_sample(sample(10))
+    (end,) = runner.gripper_answered(False, "refused opening 0.008 m: gripper_right_finger "
+                                            "would touch box_1 ...; gripper not moved")
+    assert end.ending.status == ABORTED and end.ending.cause == ob.OBSTACLE
+    assert end.ending.message.startswith("obstacle: the gripper did not take the opening "
+                                         "0.008 m: refused opening 0.008 m: gripper_right")
+    assert not end.ending.disable_compliance                # it was never on
 
 
 def test_no_answer_releases_nothing_when_no_sample_waited():
@@ -537,3 +673,7 @@ def test_the_sense_commands_help_names_its_arguments(capsys):
     assert "{vertex,edge,plane} x y z" in usage.replace("\n", " ").replace("  ", " ")
     args = sense_cli.parse(["plane", "0.6", "-0.05", "0.26"])
     assert (args.kind, args.x, args.y, args.z) == ("plane", 0.6, -0.05, 0.26)
+    narrow = sense_cli.make_goal(sense_cli.parse(["edge", "0.6", "-0.05", "0.26", "--length",
+                                                  "0.16", "--width", "0.03", "--opening",
+                                                  "0.01"]))
+    assert (narrow.length, narrow.width, narrow.opening) == (0.16, 0.03, 0.01)

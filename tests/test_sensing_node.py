@@ -44,6 +44,7 @@ from april_sensing.runner import Sequencer
 from april_sensing.sensing_node import SERVER_PARAMETERS
 from april_sim import scene as scenes
 from april_sim.scene import load_scene
+from april_sim.step_messages import StepMessages
 
 LIBRARY = load_models()
 LATCHED = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
@@ -84,9 +85,9 @@ def true_scene(ros, objects):
 OFF = (0.01, np.radians(3.0))     # the hypotheses' standard deviations (m, rad)
 
 
-def goal_msg(kind, hypothesis, length=0.0, timeout=0.0):
+def goal_msg(kind, hypothesis, length=0.0, timeout=0.0, opening=0.0):
     return conversions.goal_msg(kind, hypothesis, np.diag([OFF[0]**2] * 3 + [OFF[1]**2] * 3),
-                                length, timeout=timeout)
+                                length, timeout=timeout, opening=opening)
 
 
 def send(ros, client, goal, feedback=None):
@@ -277,6 +278,54 @@ def test_a_bad_observation_from_the_driver_stops_the_goal_naming_it(ros, bad_par
     assert says in answer.result.message and answer.result.cause == ob.ROBOT_STOPPED
     ros.wait_for(lambda: len(nominal) > 0, 5.0, "the stop")
     assert nominal.last.twist.linear.z == 0.0 and nominal.last.header.stamp.sec == 0
+
+
+def test_the_server_asks_the_driver_for_a_narrow_faces_opening_and_waits_for_it(ros):
+    """A plane goal on a 3 cm region: the server asks /april/set_gripper for 8 mm once,
+    holds the robot still (zero twists) while the driver's opening comes down, and moves
+    on once it is there. A second goal, the driver refusing the opening (a finger would
+    touch something), ends as an obstacle with the driver's words."""
+    scene = load_scene(LIBRARY)
+    truth = scenes.true_face(scene, LIBRARY, "box_1", "face_1")
+    settings = pl.Settings.from_cell(load_cell())
+    recorded = []
+    sim = make_sim(seed=3)
+    try:                                  # samples of a robot standing at the start
+        for _ in range(5):
+            recorded.append(offline.driver_sample(sim, sim.step(), StepMessages(sim.cell)))
+    finally:
+        sim.close()
+    node = sensing_server(ros)
+    driver = ReplayDriver(ros.node("driver"))
+    client = ActionClient(driver.node, SenseFeature, names.SENSE_FEATURE)
+    assert client.wait_for_server(timeout_sec=10.0)
+    feedback = []
+    handle = send(ros, client, goal_msg(sp.PLANE, truth, length=0.03), feedback.append)
+    ros.wait_for(lambda: node.active is not None, 10.0, "the goal to start")
+    first = recorded[0]
+    assert first.opening == settings.opening == 0.06
+    twists = []
+    for k, opening in enumerate(np.arange(0.06, 0.0079, -0.004)):
+        twists.append(driver.play(replace(first, stamp=first.stamp + k * 10**7,
+                                          opening=float(opening))))
+    assert [r.opening for r in driver.gripper_requests] == [pytest.approx(0.008)]
+    assert all(t is not None and not np.any(t) for t in twists[:-1])   # held still
+    assert np.any(twists[-1])                                          # on: the transfer
+    assert "opening" in {f.feedback.phase for f in feedback}
+    handle.cancel_goal_async()
+    answer = ros.result(handle.get_result_async(), 10.0, "the canceled goal")
+    assert answer.status == GoalStatus.STATUS_CANCELED
+    assert list(answer.result.motions)[:2] == ["opening", "transfer"]
+    driver.gripper_answer = (False, "refused opening 0.02 m: gripper_left_finger would "
+                                    "touch b ...; gripper not moved")
+    refused = send(ros, client, goal_msg(sp.PLANE, truth, length=0.04, opening=0.02))
+    ros.wait_for(lambda: node.active is not None, 10.0, "the second goal to start")
+    driver.play(replace(first, stamp=first.stamp + 10**9, opening=0.008))
+    driver.play(replace(first, stamp=first.stamp + 10**9 + 10**7, opening=0.008), timeout=1)
+    answer = ros.result(refused.get_result_async(), 10.0, "the refused goal")
+    assert answer.status == GoalStatus.STATUS_ABORTED and answer.result.cause == ob.OBSTACLE
+    assert answer.result.message.startswith("obstacle: the gripper did not take the opening "
+                                            "0.02 m: refused opening 0.02 m: gripper_left")
 
 
 #: Faster motions than the server's defaults (within their ranges), for the replay: the

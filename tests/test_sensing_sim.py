@@ -5,7 +5,7 @@ mode's timing). The ROS shell is tested in test_sensing_node.py."""
 import numpy as np
 import pytest
 import yaml
-from sim_tools import make_sim, scene_file
+from sim_tools import fingers_round_a_block, make_sim, models_with_bar, scene_file
 
 import april_spmodel as sp
 from april_bringup import offline
@@ -20,7 +20,7 @@ from april_sensing import strategies as st
 from april_sensing.runner import Sequencer
 from april_sim import scene as scenes
 from april_sim.scene import load_scene
-from april_sim.simulation import CONTACT
+from april_sim.simulation import CONTACT, IDLE
 from april_spmodel._testing import assert_within_3_sigma
 
 CELL = load_cell()
@@ -205,3 +205,89 @@ def test_a_goal_that_starts_near_a_wrist_singularity_first_moves_out_of_it(tmp_p
     assert run.outcome.motions[0] == mo.LEAVING
     assert_within_3_sigma(sp.PLANE, run.outcome.feature, truth)
     assert max(seen) < 60.0                                 # never at the hard stop
+
+
+# --- faces narrower than the default pair: the fingers narrowed ----------------------------
+#: A bar 3 cm wide (sim_tools.BAR) on the table, turned 17 deg.
+BAR_SCENE = [{"name": "bar_1", "model": "bar", "x": 0.62, "y": -0.05, "yaw": 0.3}]
+NEAR_POSITION, NEAR_ANGLE = 0.001, np.radians(1.0)   # a hypothesis that keeps to 3 cm
+
+
+def on_the_bar(tmp_path, seed):
+    """The simulation with the bar, its library and scene: ``(sim, library, scene)``."""
+    models = models_with_bar(tmp_path)
+    sim = make_sim(scene_path=scene_file(tmp_path, BAR_SCENE), models_path=models, seed=seed)
+    return sim, sim.library, sim.scene
+
+
+def near_goal(kind, truth, **fields):
+    position, quaternion, ros_cov = sp.to_pose_with_covariance(
+        scenes.perturbed(truth, NEAR_POSITION, NEAR_ANGLE),
+        np.diag([NEAR_POSITION**2] * 3 + [NEAR_ANGLE**2] * 3))
+    return st.check_goal(kind, position, quaternion, ros_cov.ravel(), standoff=0.05,
+                         speed_limit=0.0, timeout=0.0, settings=SETTINGS, **fields)
+
+
+def test_a_plane_on_a_3_cm_face_is_sensed_with_the_fingers_narrowed(tmp_path):
+    """The bar's top, 3 cm wide: the pair at the default opening (72 mm) would not fit; the
+    server chooses 8 mm (a 20 mm span, 5 mm kept beyond each beam), moves the fingers
+    there first, and senses the plane with the mounts and C of that span."""
+    sim, library, scene = on_the_bar(tmp_path, seed=5)
+    truth = scenes.true_face(scene, library, "bar_1", "face_1")
+    goal = near_goal(sp.PLANE, truth, length=0.03)
+    assert goal.opening == pytest.approx(0.008)
+    sequencer = Sequencer(goal, SETTINGS)
+    try:
+        run = offline.run_goal(sim, sequencer)
+        assert sim.opening == pytest.approx(0.008)
+    finally:
+        sim.close()
+    assert run.error is None and run.contacts == 0
+    assert run.outcome.motions == ("opening", "transfer", "descent", "guarded approach",
+                                   "compliant approach", "compliant rotation")
+    assert sequencer.settings.pair_span == pytest.approx(0.020)
+    assert_within_3_sigma(sp.PLANE, run.outcome.feature, truth)
+
+
+def test_an_edge_along_a_3_cm_face_is_crossed_with_the_fingers_narrowed(tmp_path):
+    """The bar's -y top edge, its face (the top) 3 cm wide: the plane sensed 15 mm in, the
+    pair along the edge, both crossings."""
+    sim, library, scene = on_the_bar(tmp_path, seed=3)
+    truth = scenes.true_edge(scene, library, "bar_1", 4, 5, "face_1")
+    goal = near_goal(sp.EDGE, truth, length=0.16, width=0.03)
+    assert goal.opening == pytest.approx(0.008)
+    try:
+        run = offline.run_goal(sim, Sequencer(goal, SETTINGS))
+    finally:
+        sim.close()
+    assert run.error is None and run.contacts == 0
+    assert_within_3_sigma(sp.EDGE, run.outcome.feature, truth)
+    (plane,) = run.outcome.by_products
+    assert_within_3_sigma(sp.PLANE, plane, scenes.true_face(scene, library, "bar_1", "face_1"))
+    assert run.outcome.motions[0] == "opening"
+    assert len([m for m in run.outcome.motions if m.startswith("guarded motion across")]) == 2
+
+
+def test_fingers_that_would_close_on_an_object_end_the_goal_before_anything_moves(tmp_path):
+    """The fingers round a block (1.2 cm open, the block 6 cm): a goal asking for 4 cm would
+    close them on it. The simulator refuses the opening, the goal ends as an obstacle,
+    nothing moved and nothing touched."""
+    sim, cell = fingers_round_a_block(tmp_path, 0.12, seed=4)
+    settings = pl.Settings.from_cell(load_cell(cell))
+    top = np.array([0.65, 0.0, 0.25, 0.0, 0.0, 0.0])
+    position, quaternion, ros_cov = sp.to_pose_with_covariance(top, np.eye(6) * 1e-6)
+    goal = st.check_goal(sp.PLANE, position, quaternion, ros_cov.ravel(), 0.0, 0.05, 0.0, 0.0,
+                         settings=settings, opening=0.04)
+    q = sim.q.copy()
+    seen = []
+    try:
+        run = offline.run_goal(sim, Sequencer(goal, settings),
+                               on_step=lambda step, sample, twist: seen.append(step))
+        assert sim.opening == 0.12 and not sim.faulted
+        np.testing.assert_allclose(sim.q, q, atol=1e-12)
+    finally:
+        sim.close()
+    assert run.error.cause == ob.OBSTACLE and run.contacts == 0
+    assert "the gripper did not take the opening 0.04 m: refused opening 0.04 m: " \
+           "gripper_right_finger would touch b" in str(run.error)
+    assert all(s.state == IDLE and not s.contacts for s in seen)

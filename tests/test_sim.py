@@ -9,6 +9,7 @@ import yaml
 from sim_tools import (
     CELL_FILE,
     LOOKING_DOWN,
+    fingers_round_a_block,
     make_sim,
     quiet_cell_file,
     rotation_about_x,
@@ -33,6 +34,7 @@ def sims():
         made.append(make_sim(*args, **kwargs))
         return made[-1]
 
+    make.made = made
     yield make
     for sim in made:
         sim.close()
@@ -214,26 +216,10 @@ def test_the_fingers_move_at_their_speed_and_the_beams_are_cast_from_where_they_
     assert step.state == sim_states.IDLE and sim.contact_count == 0
 
 
-def fingers_round_a_block(sims, tmp_path, opening):
-    """A gripper that opens to 12 cm, the robot put with its fingers 2 cm down round a 6 cm
-    block (the internal sensor test's pose: the fingers closing along world x), at
-    ``opening``: the simulation."""
-    cell = quiet_cell_file(tmp_path)
-    data = yaml.safe_load(cell.read_text())
-    data["gripper"]["opening"] = {"default": 0.12, "min": 0.0, "max": 0.12}
-    cell.write_text(yaml.safe_dump(data))
-    block = {"name": "b", "model": "block", "x": 0.65, "y": 0.0, "yaw": np.pi / 2,
-             "reflectance": 1.0}       # 6 cm along world x (0.62 to 0.68)
-    sim = sims(cell, scene_file(tmp_path, [block]))
-    quarter = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
-    q, converged = puma560.inverse_kinematics(
-        tool_at([0.65 + 0.005, 0.0, 0.23], LOOKING_DOWN @ quarter), sim.q, sim.tool_in_flange)
-    assert converged
-    sim.q = q
-    sim.world.set_joints(q)
-    assert sim.set_gripper(opening) == ""
-    while sim.opening != opening:
-        assert sim.step().state != sim_states.CONTACT
+def round_a_block(sims, tmp_path, opening):
+    """sim_tools.fingers_round_a_block, closed after the test."""
+    sim, _ = fingers_round_a_block(tmp_path, opening)
+    sims.made.append(sim)
     return sim
 
 
@@ -241,7 +227,7 @@ def test_fingers_that_would_close_on_an_object_are_refused_and_nothing_moves(sim
     """The right finger's inner face 2.5 cm from the block's side: closing to 4 cm would
     touch it at 7 cm, and is refused before anything moves (the fingers' path probed every
     millimetre); 8 cm is clear."""
-    sim = fingers_round_a_block(sims, tmp_path, 0.12)
+    sim = round_a_block(sims, tmp_path, 0.12)
     q = sim.q.copy()
     problem = sim.set_gripper(0.04)
     # (pybullet's collision margin makes it a millimetre early: the side of caution)
@@ -262,7 +248,7 @@ def test_a_finger_that_touches_while_the_arm_moves_is_a_contact(sims, tmp_path):
     """The fingers 1 cm from the block's sides; the arm moved along the opening (tool y):
     the right finger meets the block, and the robot stops as for any contact; the gripper
     is refused until the reset."""
-    sim = fingers_round_a_block(sims, tmp_path, 0.08)
+    sim = round_a_block(sims, tmp_path, 0.08)
     for _ in range(300):
         sim.command("nominal", [0.0, 0.02, 0.0, 0.0, 0.0, 0.0])
         step = sim.step()

@@ -13,7 +13,8 @@ both ways. Per step ``k``:
    force (april_control.compliance, as the controller node does on the ranges);
 2. the runner answers step k's sample; a SetCompliance request it makes (with a zero
    nominal twist for step k) is taken at once: the configuration acts from step k+1's
-   readings, as the controller node's does;
+   readings, as the controller node's does; a SetGripper request is the simulator's
+   ``set_gripper`` at once (the simulator node answers it between steps too);
 3. the correction and the nominal twist go to the simulator, which steps to k+1.
 """
 
@@ -98,6 +99,10 @@ def run_goal(sim, sequencer: Sequencer, max_steps: int = 100_000, on_step=None) 
                 True, wanted.sensors, wanted.gain.ravel(), wanted.setpoints, ranges)
             runner.compliance_answered(True)    # no sample waited: it releases none
         ending = answer.ending
+        if answer.gripper is not None:
+            problem = sim.set_gripper(answer.gripper)
+            for released in runner.gripper_answered(not problem, problem):
+                ending = released.ending or ending
         if on_step is not None:
             on_step(step, sample, answer.twist)
         if ending is not None:

@@ -48,7 +48,7 @@ def driver_sample(state, sensors, compliance_time: float | None = None) -> Drive
         ranges={n: ob.Reading(*reported[n]) if n in reported else NOT_REPORTED
                 for n in sensors},
         robot_state=state.robot_state, robot_detail=state.robot_detail, joints=joints,
-        compliance_time=compliance_time)
+        compliance_time=compliance_time, opening=float(state.gripper_opening))
 
 
 def goal_from_msg(goal, settings) -> Goal:
@@ -65,15 +65,19 @@ def goal_from_msg(goal, settings) -> Goal:
         goal.kind, [pose.position.x, pose.position.y, pose.position.z],
         [pose.orientation.x, pose.orientation.y, pose.orientation.z, pose.orientation.w],
         list(goal.hypothesis.covariance), goal.length, goal.standoff, goal.speed_limit,
-        messages.seconds(goal.timeout), settings, previous)
+        messages.seconds(goal.timeout), settings, previous, opening=goal.opening,
+        width=goal.width)
 
 
 def goal_msg(kind: int, hypothesis, cov, length: float = 0.0, standoff: float = 0.05,
-             speed_limit: float = 0.0, timeout: float = 0.0) -> SenseFeature.Goal:
+             speed_limit: float = 0.0, timeout: float = 0.0, opening: float = 0.0,
+             width: float = 0.0) -> SenseFeature.Goal:
     """A SenseFeature goal for a hypothesis location (6,) in world and its Cov(e) (6, 6);
-    ``timeout`` in s (0: the server's)."""
+    ``timeout`` in s (0: the server's), ``opening`` and ``width`` in m (0: the server
+    chooses, unknown)."""
     goal = SenseFeature.Goal(kind=kind, length=float(length), standoff=float(standoff),
-                             speed_limit=float(speed_limit),
+                             speed_limit=float(speed_limit), opening=float(opening),
+                             width=float(width),
                              hypothesis=messages.pose_with_covariance_msg(
                                  *sp.to_pose_with_covariance(hypothesis, cov)))
     goal.timeout = messages.time_from_nanoseconds(int(round(timeout * 1e9)))

@@ -4,9 +4,10 @@ No rclpy, no pybullet. A sensing strategy (april_sensing.strategies) is a Python
 that yields one ``Command`` per sample and is sent the next ``Observation``
 (april_sensing.observations); the motions here are generators it delegates to with
 ``yield from``: ``move_to`` (a pose servo, compliant or not), ``transfer`` (up, across,
-down), ``guarded_approach``, ``settle``, ``turn_about_tool_z``, ``cross_edge`` and
-``leave_singularity``, sharing one goal's ``Run`` and its checks (the guard distance,
-``InvalidReadings``). How they are made, and the poses they are planned with, are
+down), ``guarded_approach``, ``settle``, ``turn_about_tool_z``, ``cross_edge``,
+``leave_singularity`` and ``set_opening`` (the fingers to an opening, the arm still),
+sharing one goal's ``Run`` and its checks (the guard distance, ``InvalidReadings``). How
+they are made, and the poses they are planned with, are
 april_sensing.planning's. Whatever runs the loop (april_sensing.runner) only turns
 observations into the generator's input and its commands into a nominal twist and a
 compliance configuration.
@@ -71,12 +72,13 @@ class Run:
         self.features: list = []
         self.speed = min(speed, settings.speed) if speed > 0 else settings.speed
 
-    def command(self, twist, compliance, phase: str, motion: str):
-        """Yield one command and return the observation that answers it."""
+    def command(self, twist, compliance, phase: str, motion: str, opening=None):
+        """Yield one command (``opening``: the gripper opening it needs, m, or None) and
+        return the observation that answers it."""
         if not self.motions or self.motions[-1] != motion:
             self.motions.append(motion)
         self.obs = yield Command(np.asarray(twist, dtype=float), compliance, phase,
-                                 len(self.motions) - 1)
+                                 len(self.motions) - 1, opening)
         return self.obs
 
     # -- checks of every motion -------------------------------------------------------------
@@ -401,6 +403,39 @@ def leave_singularity(run: Run, phase: str):
                                      phase, LEAVING)
         run.guard(obs, LEAVING)
         limit = LEAVE_TO * s.max_condition
+
+
+#: The motion that moves the fingers.
+OPENING = "opening"
+
+
+def set_opening(run: Run, opening: float, phase: str):
+    """The fingers to ``opening`` (m), the arm held still and every sensor guarding (a
+    lateral sensor that comes nearer than the guard distance as its finger moves stops
+    it; one that starts inside it, from where it starts: ``retreat_floors``). Nothing to
+    do when they are there (within ``opening_tolerance``; a driver that does not say is
+    taken at the cell's default opening, and cannot be moved from it: ROBOT_STOPPED).
+    Each command asks for the opening: the runner asks the driver once
+    (april_interfaces SetGripper), and a refusal ends the goal; the goal's timeout bounds
+    the wait."""
+    s = run.settings
+
+    def there(obs) -> bool:
+        now = s.default_opening if obs.opening is None else obs.opening
+        return abs(now - opening) <= s.opening_tolerance
+
+    if there(run.obs):
+        return run.obs
+    if run.obs.opening is None:
+        raise SensingError(ROBOT_STOPPED, f"the goal needs the gripper at {opening:g} m and "
+                           "the driver does not say where its fingers are (taken at the "
+                           f"cell's {s.default_opening:g} m)")
+    floors = retreat_floors(run.obs, s.guard_distance)
+    while True:
+        obs = yield from run.command(STOP, None, phase, OPENING, opening=opening)
+        run.guard(obs, OPENING, floors=floors)
+        if there(obs):
+            return obs
 
 
 def retreat_floors(obs: Observation, guard_distance: float) -> dict:

@@ -74,6 +74,9 @@ class Observation:
         Stamp (s) of the compliance controller's latest status, None if none came.
     joints : ndarray, shape (6,), or None
         The joint positions (rad), to choose reachable tool orientations; None if unknown.
+    opening : float or None
+        The gripper's opening (m, between the fingers' inner faces); None if the driver
+        does not say, taken as the cell's default (fingers that do not move).
     """
 
     time: float
@@ -84,6 +87,7 @@ class Observation:
     contact: bool = False
     compliance_time: float | None = None
     joints: np.ndarray | None = None
+    opening: float | None = None
 
 
 @dataclass(frozen=True)
@@ -127,12 +131,16 @@ class Command:
         The phase of the sequence (feedback), e.g. ``"approach"``, ``"rotate"``.
     motion : int
         Index of the current motion in ``Run.motions``.
+    opening : float or None
+        The gripper opening the motion needs (m; asked of the driver, april_interfaces
+        SetGripper, when it differs from the last asked), None for whatever it is.
     """
 
     twist: np.ndarray
     compliance: Compliance | None
     phase: str
     motion: int
+    opening: float | None = None
 
 
 STOP = np.zeros(6)

@@ -2,10 +2,13 @@
 and the tool poses the robot reaches (pure: no rclpy, no pybullet).
 
 ``Settings`` is how the motions are made: from the cell file (sensor mounts, ranges and
-fields of view, the gripper on the flange) and from the sensing server's parameters,
-whose one table, ``PARAMETERS``, gives each one's default, range and meaning: ``Settings``
-takes its defaults from it, the server declares it, its docstring and docs/sensing.md
-list it. ``servo_twist`` is the pose servo every motion of april_sensing.motions steps
+fields of view, the gripper on the flange and its opening) and from the sensing server's
+parameters, whose one table, ``PARAMETERS``, gives each one's default, range and meaning:
+``Settings`` takes its defaults from it, the server declares it, its docstring and
+docs/sensing.md list it. A goal's motions are made with the Settings at its opening
+(``at_opening``: the sensor mounts, the pair's span and the compliance's C follow the
+fingers); ``fitting_opening`` is the largest opening whose frontal pair a face's room
+takes. ``servo_twist`` is the pose servo every motion of april_sensing.motions steps
 with; ``reachability`` and ``most_reachable`` choose among candidate tool orientations by
 inverse kinematics from the current joints, before anything moves.
 
@@ -14,7 +17,7 @@ frame R in the world frame (m, rad; april_spmodel), twists are
 ``(vx, vy, vz, wx, wy, wz)`` in the tool frame (m/s, rad/s).
 """
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -53,8 +56,12 @@ PARAMETERS = {
     "settle_timeout": Parameter(8.0, "Longest wait to settle, s", 0.1, 60.0),
     "end_margin": Parameter(0.02, "Edge points at least this far from the hypothesized "
                                   "ends, m", 0.0, 0.2),
-    "face_inset": Parameter(0.055, "An edge's face is sensed this far in from the edge, m",
+    "face_inset": Parameter(0.055, "An edge's face is sensed this far in from the edge "
+                                   "(halfway across a face narrower than twice it), m",
                             0.0, 0.3),
+    "pair_margin": Parameter(0.005, "Room kept beyond each beam of the frontal pair when the "
+                                    "server chooses a goal's opening (a plane's region "
+                                    "holds the span and twice this), m", 0.0, 0.05),
     "crossing_start": Parameter(0.02, "Guarded crossings start this far in from the "
                                       "hypothesized edge, m", 0.0, 0.2),
     "jump_threshold": Parameter(0.005, "Smallest change of distance that marks an edge, m",
@@ -73,9 +80,12 @@ PARAMETERS = {
 class Settings:
     """How the motions are made (m, m/s, rad, rad/s, s).
 
-    From the cell file (``from_cell``): ``mounts`` (sensor -> ``^R x_S``, shape (6,)),
-    ``ranges`` (sensor -> (min, max), m), ``fields_of_view`` (sensor -> rad) and
-    ``tool_in_flange`` ((4, 4), m).
+    From the cell file (``from_cell``): ``mounts`` (sensor -> ``^R x_S``, shape (6,)) at
+    ``opening`` (m), ``ranges`` (sensor -> (min, max), m), ``fields_of_view`` (sensor ->
+    rad), ``tool_in_flange`` ((4, 4), m), ``design_span`` (the frontal pair's span at the
+    cell's default opening, m: the one the gains ``c1``, ``c2`` and their stability are
+    for) and ``cell`` (the april_description Cell, for the mounts at another opening).
+    ``at_opening`` makes the Settings of another opening: a goal's.
 
     The sensing server's parameters: the fields named in ``PARAMETERS``, their defaults
     from it (its descriptions give each one's meaning and unit).
@@ -105,6 +115,8 @@ class Settings:
     max_turn
         Largest turn a plan may ask of the tool between two poses (rad): a pose servo
         turns by the shortest way, which is ambiguous near a half turn.
+    opening_tolerance
+        When the fingers have reached the opening asked for (m).
     """
 
     mounts: dict
@@ -141,31 +153,82 @@ class Settings:
     max_condition: float = 25.0
     joint_margin: float = np.radians(5.0)
     max_turn: float = np.radians(150.0)
+    pair_margin: float = PARAMETERS["pair_margin"].default
+    opening_tolerance: float = 0.0005
+    opening: float | None = None
+    design_span: float | None = None
+    cell: object = field(default=None, repr=False, compare=False)
 
     @classmethod
     def from_cell(cls, cell, **values):
-        """Settings for an april_description Cell, with ``values`` overriding defaults."""
+        """Settings for an april_description Cell at its default opening, with ``values``
+        overriding defaults."""
         return cls(
             mounts={n: sp.matrix_to_location(s.mount) for n, s in cell.sensors.items()},
             ranges={n: (s.model.min_range, s.model.max_range)
                     for n, s in cell.sensors.items()},
             fields_of_view={n: s.model.field_of_view for n, s in cell.sensors.items()},
-            tool_in_flange=cell.gripper.tool_in_flange, **values)
+            tool_in_flange=cell.gripper.tool_in_flange, opening=cell.gripper.opening,
+            design_span=cell.gripper.pair_span(), cell=cell, **values)
+
+    def at_opening(self, opening: float) -> "Settings":
+        """These settings with the gripper at ``opening`` (m): the sensor mounts there (and
+        so ``pair_span`` and ``frontal_compliance``). Raises ValueError for an opening
+        outside the cell's travel, or without a cell (another than ``opening``)."""
+        if opening == self.opening:
+            return self
+        if self.cell is None:
+            raise ValueError(f"Settings without a cell cannot move the fingers to {opening} m")
+        opening = self.cell.gripper.check_opening(opening)
+        return replace(self, opening=opening, mounts={
+            n: sp.matrix_to_location(m) for n, m in self.cell.mounts(opening).items()})
+
+    @property
+    def travel(self) -> tuple:
+        """``(min, max)`` of the opening (m): the cell's, or this opening alone without."""
+        return self.cell.gripper.travel if self.cell is not None else (self.opening,) * 2
+
+    @property
+    def default_opening(self) -> float | None:
+        """The cell's default opening (m), the one ``design_span`` is for."""
+        return self.cell.gripper.opening if self.cell is not None else self.opening
 
     @property
     def pair_span(self) -> float:
-        """Distance between the frontal pair's beams (m)."""
+        """Distance between the frontal pair's beams (m), at these settings' opening (the
+        cell's default for the server's own Settings)."""
         a, b = (self.mounts[s][:3] for s in self.pair)
         return float(np.linalg.norm(a - b))
 
+    def span_at(self, opening: float) -> float:
+        """The frontal pair's span at ``opening`` (m): the opening plus a finger's
+        thickness."""
+        return self.pair_span + float(opening) - (self.opening or 0.0)
+
     def frontal_compliance(self, standoff: float) -> Compliance:
-        """The paper's C for the frontal pair (april_control.compliance.frontal_gain)."""
-        return Compliance(tuple(self.pair), law.frontal_gain(self.c1, self.c2),
+        """The paper's C for the frontal pair (april_control.compliance.frontal_gain),
+        ``c2`` scaled from ``design_span`` to the pair's span: the loop's gain in angle
+        is the one the gains were designed for, at any opening."""
+        span = {} if self.design_span is None else {"span": self.pair_span,
+                                                    "design_span": self.design_span}
+        return Compliance(tuple(self.pair), law.frontal_gain(self.c1, self.c2, **span),
                           (float(standoff), float(standoff)))
 
     def spot(self, sensor: str, distance: float) -> np.ndarray:
         """Where a sensor's beam is ``distance`` away, in the tool frame (m), shape (3,)."""
         return sp.oplus(self.mounts[sensor], [distance, 0, 0, 0, 0, 0])[:3]
+
+
+def fitting_opening(settings: Settings, room: float, margin: float | None = None) -> float:
+    """The largest opening (m) whose frontal pair fits across ``room`` (m) with ``margin``
+    (m; ``pair_margin`` if None) beyond each beam (span + 2 margin <= room), at most the
+    cell's default opening and at least the travel's least (which may not fit: the caller
+    checks), to the micrometre."""
+    lo, hi = settings.travel
+    margin = settings.pair_margin if margin is None else margin
+    best = settings.default_opening + (room - 2.0 * margin
+                                       - settings.span_at(settings.default_opening))
+    return float(np.clip(np.round(best, 6), lo, min(hi, settings.default_opening)))
 
 
 def rotation(x) -> np.ndarray:

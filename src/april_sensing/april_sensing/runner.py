@@ -29,6 +29,14 @@ The compliance handshake
     with the compliance in force before. A refused or failed request ends the goal
     (controller silent).
 
+The gripper handshake
+    The same for a command that needs an opening other than the one last asked
+    (``Command.opening``): its step asks the driver for it (``Step.gripper``, a
+    SetGripper call) with a zero twist, and the next sample waits for
+    ``gripper_answered``. The fingers then move while the strategy's "opening" motion
+    holds the robot still and watches the driver's opening. A refusal (a finger would
+    touch something) ends the goal as ``obstacle``, the robot not moved.
+
 Faults
     A driver sample that is not one (a NaN, a pose covariance that is not symmetric
     positive semi-definite, a quaternion that is not of unit norm) ends the goal as
@@ -55,6 +63,7 @@ from april_sensing.observations import (
     ESTIMATE_FAILED,
     INCONSISTENT,
     NOT_FOUND,
+    OBSTACLE,
     ROBOT_STOPPED,
     STOP,
     TIMEOUT,
@@ -88,9 +97,13 @@ class Sequencer:
     ----------
     goal : Goal
     settings : Settings
+        The server's; the goal's motions are made with them at the goal's opening
+        (``Settings.at_opening``), which ``settings`` then is.
     """
 
     def __init__(self, goal: Goal, settings: Settings):
+        if goal.opening is not None:
+            settings = settings.at_opening(goal.opening)
         self.goal, self.settings = goal, settings
         self.run = None
         self.generator = None
@@ -234,6 +247,8 @@ class DriverSample:
         Joint positions (rad), None if the driver did not give all six.
     compliance_time : float or None
         Stamp (s) of the compliance controller's latest status, None if none came.
+    opening : float or None
+        The gripper's opening (m, DriverState.gripper_opening), None if not given.
     """
 
     stamp: int
@@ -245,6 +260,7 @@ class DriverSample:
     robot_detail: str = ""
     joints: np.ndarray | None = None
     compliance_time: float | None = None
+    opening: float | None = None
 
     @property
     def time(self) -> float:
@@ -267,7 +283,8 @@ def observation(sample: DriverSample) -> Observation:
         time=sample.time, tool=tool, tool_cov=tool_cov, ranges=dict(sample.ranges),
         robot_fault=robot_states.fault(sample.robot_state, sample.robot_detail),
         contact=sample.robot_state == robot_states.CONTACT,
-        compliance_time=sample.compliance_time, joints=sample.joints)
+        compliance_time=sample.compliance_time, joints=sample.joints,
+        opening=None if sample.opening is None else float(sample.opening))
 
 
 @dataclass(frozen=True)
@@ -321,6 +338,8 @@ class Step:
         The nominal twist (tool frame; m/s, rad/s); None: nothing to send yet.
     request : Request or None
         A SetCompliance call to make now.
+    gripper : float or None
+        A SetGripper call to make now: the opening (m).
     command : observations.Command or None
         The command the twist comes from (phase and motion, for feedback).
     ending : Ending or None
@@ -333,6 +352,11 @@ class Step:
     request: Request | None = None
     command: Command | None = None
     ending: Ending | None = None
+    gripper: float | None = None
+
+
+#: What a GoalRunner waits for the answer of.
+COMPLIANCE_CALL, GRIPPER_CALL = "SetCompliance", "SetGripper"
 
 
 class GoalRunner:
@@ -348,7 +372,10 @@ class GoalRunner:
         self.sequencer = sequencer
         self.applied: Compliance | None = None      # the compliance in force; None: off
         self.asking = False                          # a request is in flight
-        self.asked: Compliance | None = None         # what it asks for
+        self.asking_for = COMPLIANCE_CALL            # which call it is
+        self.asked: Compliance | None = None         # what a SetCompliance asks for
+        self.opening: float | None = None            # the opening last accepted
+        self.asked_opening: float | None = None      # what a SetGripper asks for
         self.deferred: DriverSample | None = None    # a sample that came meanwhile
         self.just_applied = False
         self.ending: Ending | None = None
@@ -356,7 +383,7 @@ class GoalRunner:
 
     @property
     def waiting(self) -> bool:
-        """Whether a SetCompliance answer is awaited."""
+        """Whether an answer (SetCompliance or SetGripper: ``asking_for``) is awaited."""
         return self.asking
 
     def on_sample(self, sample: DriverSample) -> Step:
@@ -388,15 +415,19 @@ class GoalRunner:
         if isinstance(result, Outcome):
             return self._end(sample.stamp, SUCCEEDED, "", result.message, result)
         if not same_compliance(result.compliance, self.applied):
-            self.asking, self.asked = True, result.compliance
+            self.asking, self.asking_for, self.asked = True, COMPLIANCE_CALL, result.compliance
             return Step(sample.stamp, twist=STOP, request=Request(result.compliance),
                         command=result)
+        if result.opening is not None and result.opening != self.opening:
+            self.asking, self.asking_for = True, GRIPPER_CALL
+            self.asked_opening = float(result.opening)
+            return Step(sample.stamp, twist=STOP, gripper=self.asked_opening, command=result)
         return Step(sample.stamp, twist=result.twist, command=result)
 
     def compliance_answered(self, success: bool, message: str = "") -> list:
         """The controller's answer to the request in flight; the steps it releases (that
         of the sample that waited for it, if one did)."""
-        if not self.asking or self.ending is not None:
+        if not self.asking or self.asking_for != COMPLIANCE_CALL or self.ending is not None:
             return []
         deferred = self.deferred
         if not success:
@@ -405,6 +436,22 @@ class GoalRunner:
             return [self._end(stamp, ABORTED, CONTROLLER_SILENT, f"SetCompliance failed: {why}")]
         self.asking, self.deferred = False, None
         self.applied, self.just_applied = self.asked, True
+        return [] if deferred is None else [self.on_sample(deferred)]
+
+    def gripper_answered(self, success: bool, message: str = "") -> list:
+        """The driver's answer to the SetGripper call in flight; the steps it releases
+        (that of the sample that waited for it, if one did). A refusal ends the goal:
+        OBSTACLE (the driver refuses an opening its fingers would touch something on the
+        way to), the fingers where they were."""
+        if not self.asking or self.asking_for != GRIPPER_CALL or self.ending is not None:
+            return []
+        deferred = self.deferred
+        if not success:
+            stamp = None if deferred is None else deferred.stamp
+            return [self._end(stamp, ABORTED, OBSTACLE, "the gripper did not take the "
+                              f"opening {self.asked_opening:g} m: {message or 'refused'}")]
+        self.asking, self.deferred = False, None
+        self.opening = self.asked_opening
         return [] if deferred is None else [self.on_sample(deferred)]
 
     def cancel(self) -> Ending:
@@ -417,7 +464,8 @@ class GoalRunner:
 
     def _end(self, stamp, status: str, cause: str, detail: str, outcome=None) -> Step:
         if self.ending is None:
-            asking = self.asking and self.asked is not None
+            asking = self.asking and self.asking_for == COMPLIANCE_CALL and (
+                self.asked is not None)
             self.ending = Ending(status, cause, detail, outcome,
                                  disable_compliance=self.applied is not None or asking)
             self.asking, self.deferred = False, None

@@ -56,7 +56,7 @@ def make_goal(args) -> SenseFeature.Goal:
     x = hypothesis_frame((args.x, args.y, args.z), args.normal, args.direction)
     std = np.array([args.position_std] * 3 + [args.angle_std] * 3)
     return goal_msg(KIND_BY_NAME[args.kind], x, np.diag(std**2), args.length, args.standoff,
-                    args.speed, args.timeout)
+                    args.speed, args.timeout, opening=args.opening, width=args.width)
 
 
 def parse(argv):
@@ -73,6 +73,10 @@ def parse(argv):
                         help="frame x: along the edge (default world x)")
     parser.add_argument("--length", type=float, default=0.0,
                         help="edge length, or a plane's region side (m; 0: the server's)")
+    parser.add_argument("--width", type=float, default=0.0,
+                        help="an edge's face across it (m; 0: unknown)")
+    parser.add_argument("--opening", type=float, default=0.0,
+                        help="the gripper's opening (m; 0: the largest the face allows)")
     parser.add_argument("--standoff", type=float, default=0.05, help="m (default 0.05)")
     parser.add_argument("--speed", type=float, default=0.0, help="m/s (0: the server's)")
     parser.add_argument("--timeout", type=float, default=0.0, help="s (0: the server's)")

@@ -26,7 +26,7 @@ from april_description.cell import load_cell
 from april_description.parameters import Parameter, documented
 from april_interfaces.action import SenseFeature
 from april_interfaces.msg import ComplianceStatus, DriverState, Feature, RangeSample
-from april_interfaces.srv import SetCompliance
+from april_interfaces.srv import SetCompliance, SetGripper
 from april_ros import messages
 from april_ros.actions import (
     ABORTED,
@@ -44,7 +44,7 @@ from april_ros.run_node import run
 from april_sensing import observations as ob
 from april_sensing import planning
 from april_sensing.conversions import driver_sample, goal_from_msg
-from april_sensing.runner import GoalRunner, Sequencer
+from april_sensing.runner import GRIPPER_CALL, GoalRunner, Sequencer
 
 #: The node's own parameters; the others configure the motions (planning.PARAMETERS).
 NODE_PARAMETERS = {
@@ -53,8 +53,8 @@ NODE_PARAMETERS = {
     "driver_timeout": Parameter(2.0, "No driver state for this long aborts a running goal, s "
                                      "of wall time (with sim time, a silent driver also "
                                      "stops the clock)", 0.05, 60.0),
-    "service_timeout": Parameter(2.0, "No answer to a SetCompliance call for this long aborts "
-                                      "the goal, s of wall time", 0.05, 60.0),
+    "service_timeout": Parameter(2.0, "No answer to a SetCompliance or SetGripper call for "
+                                      "this long aborts the goal, s of wall time", 0.05, 60.0),
 }
 #: Every parameter the server declares, as its docstring and docs/sensing.md list them.
 SERVER_PARAMETERS = {**NODE_PARAMETERS, **planning.PARAMETERS}
@@ -74,7 +74,7 @@ class _Active:
         self.wait = wait                # wall s the first sample may take (goal's timeout)
         self.told_waiting = False
         self.done = Future()
-        self.asked_at = None            # wall time of the SetCompliance call in flight
+        self.asked_at = None            # wall time of the SetCompliance/SetGripper call
 
 
 @documented(SERVER_PARAMETERS)
@@ -88,8 +88,8 @@ class SensingServerNode(Node):
 
     Subscribed topics
         /april/driver_state (april_interfaces/DriverState): one observation per control
-            period (ranges, tool pose in world, robot status, joints); a sensor of the
-            cell it carries no range of reads NaN.
+            period (ranges, tool pose in world, robot status, joints, gripper opening); a
+            sensor of the cell it carries no range of reads NaN.
         /april/compliance_status (april_interfaces/ComplianceStatus): to see the
             controller answer.
 
@@ -104,17 +104,23 @@ class SensingServerNode(Node):
         /april/feature_poses (geometry_msgs/PoseWithCovarianceStamped): the same, as poses.
 
     Service clients
-        /april/set_compliance (april_interfaces/srv/SetCompliance).
+        /april/set_compliance (april_interfaces/srv/SetCompliance): C scaled to the
+            frontal pair's span at the goal's opening (april_sensing.planning).
+        /april/set_gripper (april_interfaces/srv/SetGripper): the goal's opening, when
+            the fingers are not there (the motion "opening", before the others); a
+            refusal ends the goal as ``obstacle``, the robot not moved.
 
     Actions
         /april/sense_feature (april_interfaces/action/SenseFeature): one goal at a time; a
             goal that arrives while one runs is rejected. A goal with bad input is
             accepted and aborted at once, before any motion, with a message naming the
-            field. Before it starts, a goal waits for the SetCompliance service and the
-            driver's first sample as long as its own timeout (``goal_timeout`` when the
-            goal gives none), saying in feedback what it waits for: nodes started
-            together and a goal sent at once work. Cancel stops the robot (nominal zero,
-            compliance off) at once.
+            field. A goal's ``opening`` 0 lets the server choose the largest the face
+            allows (april_sensing.strategies). Before it starts, a goal waits for the
+            SetCompliance service (and the SetGripper service, for an opening other than
+            the fingers' last reported) and the driver's first sample as long as its own
+            timeout (``goal_timeout`` when the goal gives none), saying in feedback what
+            it waits for: nodes started together and a goal sent at once work. Cancel
+            stops the robot (nominal zero, compliance off) at once.
     """
 
     def __init__(self, **kwargs):
@@ -131,6 +137,7 @@ class SensingServerNode(Node):
         self.last_sample_wall = time.monotonic()
         self.compliance_time = None
         self.last_ranges = RangeSample()
+        self.last_opening = None        # the driver's latest gripper opening (m)
 
         self.nominal_pub = self.create_publisher(TwistStamped, names.NOMINAL_TWIST, 10)
         self._nominal = TwistStamped(header=Header(frame_id=names.TOOL_FRAME))
@@ -141,6 +148,7 @@ class SensingServerNode(Node):
         self.create_subscription(ComplianceStatus, names.COMPLIANCE_STATUS,
                                  self._on_compliance_status, 10)
         self.compliance_client = self.create_client(SetCompliance, names.SET_COMPLIANCE)
+        self.gripper_client = self.create_client(SetGripper, names.SET_GRIPPER)
         self.action = ActionServer(self, SenseFeature, names.SENSE_FEATURE,
                                    execute_callback=self._execute,
                                    goal_callback=self.gate.on_goal,
@@ -152,6 +160,7 @@ class SensingServerNode(Node):
     # -- samples -----------------------------------------------------------------------------
     def _on_state(self, msg: DriverState) -> None:
         self.last_ranges = msg.ranges
+        self.last_opening = msg.gripper_opening
         self.last_sample_wall = time.monotonic()
         a = self.active
         if a is None or a.done.done():
@@ -174,6 +183,8 @@ class SensingServerNode(Node):
             return
         if step.request is not None:
             self._request_compliance(a, step.request.compliance)
+        if step.gripper is not None:
+            self._request_opening(a, step.gripper)
         if step.twist is not None:
             self._publish_nominal(messages.time_from_nanoseconds(step.stamp), step.twist)
             if a.runner.samples % FEEDBACK_EVERY == 0:
@@ -204,13 +215,23 @@ class SensingServerNode(Node):
         future.add_done_callback(lambda f: self._on_compliance_answer(a, f))
 
     def _on_compliance_answer(self, a: _Active, future) -> None:
+        self._on_answer(a, future, a.runner.compliance_answered)
+
+    def _request_opening(self, a: _Active, opening: float) -> None:
+        future = self.gripper_client.call_async(SetGripper.Request(opening=float(opening)))
+        a.asked_at = time.monotonic()
+        future.add_done_callback(lambda f: self._on_answer(a, f, a.runner.gripper_answered))
+
+    def _on_answer(self, a: _Active, future, answered) -> None:
+        """A SetCompliance or SetGripper answer for goal ``a``: to the runner's
+        ``answered``, and the steps it releases taken."""
         if a is not self.active or a.done.done():
             return
         a.asked_at = None
         response = future.result()
         success = response is not None and response.success
         why = "no answer" if response is None else response.message
-        for step in a.runner.compliance_answered(success, why):
+        for step in answered(success, why):
             self._take(a, step)
 
     # -- the action --------------------------------------------------------------------------
@@ -254,6 +275,21 @@ class SensingServerNode(Node):
             cause = CANCELED if end.status == CANCELED else ob.CONTROLLER_SILENT
             return end.status, SenseFeature.Result(message=f"{end}; robot not moved",
                                                    cause=cause)
+        # The gripper's service only when the fingers are to move (a driver whose fingers
+        # do not move need not have it): the opening last reported, or the cell's default.
+        now = self.settings.opening if self.last_opening is None else self.last_opening
+        if abs(goal.opening - now) > self.settings.opening_tolerance:
+            gripper = f"{names.SET_GRIPPER} (the driver's gripper)"
+            try:
+                await wait_until(self, handle, self.gripper_client.service_is_ready,
+                                 Deadline(wait), gripper,
+                                 on_wait=lambda phase: self._waiting(handle, phase),
+                                 late=f"{ob.DRIVER_SILENT}: no {names.SET_GRIPPER} service "
+                                      f"within {wait:g} s (the goal's timeout)")
+            except GoalEndError as end:
+                cause = CANCELED if end.status == CANCELED else ob.DRIVER_SILENT
+                return end.status, SenseFeature.Result(message=f"{end}; robot not moved",
+                                                       cause=cause)
         a = _Active(handle, GoalRunner(Sequencer(goal, self.settings)), started, wait)
         self.last_sample_wall = time.monotonic()
         self.active = a
@@ -297,9 +333,10 @@ class SensingServerNode(Node):
             return
         now = time.monotonic()
         if a.asked_at is not None and now - a.asked_at > self.service_timeout:
-            self._finish(a, a.runner.abort(ob.CONTROLLER_SILENT, "no answer to SetCompliance "
-                                           f"within {self.service_timeout:g} s; robot "
-                                           "stopped"))
+            call = a.runner.asking_for
+            cause = ob.DRIVER_SILENT if call == GRIPPER_CALL else ob.CONTROLLER_SILENT
+            self._finish(a, a.runner.abort(cause, f"no answer to {call} within "
+                                           f"{self.service_timeout:g} s; robot stopped"))
         elif a.runner.samples == 0:           # not started: the driver may be coming up
             if now - self.last_sample_wall > a.wait:
                 self._finish(a, a.runner.abort(ob.DRIVER_SILENT, "no driver state on "

@@ -14,11 +14,21 @@ PLANE
     region around the origin the frontal pair may use (at least the pair's span).
 EDGE
     origin at one end of the edge, x along it, z the outward normal of the face the
-    sensors follow, y into that face. ``length``: the edge's length.
+    sensors follow, y into that face. ``length``: the edge's length; ``width``: the face's
+    extent across it (0: unknown, room enough at ``face_inset``).
 VERTEX
     origin at the vertex, z the outward normal of a face meeting there, x and y along the
     two edges of that face that meet at the vertex (the face on their positive sides).
-    ``length``: how far along each edge to probe.
+    ``length``: how far along each edge to probe; ``width`` as an edge's.
+
+The opening: a goal's ``opening`` (m), or when it gives none the one ``check_goal``
+chooses, the largest (up to the cell's default) whose frontal pair fits with
+``pair_margin`` beyond each beam (april_sensing.planning.fitting_opening): across a
+plane's region; for an edge or a vertex, across the face at the inset its plane is sensed
+at (``face_inset``, or halfway across a face narrower than twice it) and along the edge
+within ``end_margin`` of each end. The strategy moves the fingers there first (the motion
+"opening"), and its motions are made with the Settings at that opening (the mounts, the
+pair's span, C scaled to it: april_sensing.planning.Settings.at_opening).
 
 Sensed features follow april_interfaces/msg/Feature: a plane's frame has z along the
 outward normal and its origin in the middle of the first frontal pair; an edge's is eq.
@@ -37,12 +47,19 @@ from april_sensing.motions import (
     guarded_approach,
     leave_singularity,
     move_to,
+    set_opening,
     settle,
     transfer,
     turn_about_tool_z,
 )
 from april_sensing.observations import BAD_GOAL, COMPLIANT_FREE, OUT_OF_RANGE, SensingError
-from april_sensing.planning import Settings, location, most_reachable, rotation
+from april_sensing.planning import (
+    Settings,
+    fitting_opening,
+    location,
+    most_reachable,
+    rotation,
+)
 
 #: The region a plane is sensed in when the goal leaves ``length`` at 0 (m).
 DEFAULT_PLANE_REGION = 0.10
@@ -54,7 +71,9 @@ class Goal:
 
     ``hypothesis`` is the location vector of the hypothesized feature frame,
     ``hypothesis_cov`` its Cov(e) (zeros when the goal gave none), ``previous`` an earlier
-    estimate ``(x, cov)`` to fuse with, or None.
+    estimate ``(x, cov)`` to fuse with, or None. ``opening`` is the gripper's for the goal
+    (m; the goal's, or the one check_goal chose), None for the settings' as they are;
+    ``width`` an edge's face across it (m; 0: unknown).
     """
 
     kind: int
@@ -65,6 +84,26 @@ class Goal:
     speed_limit: float = 0.0
     timeout: float = 0.0
     previous: tuple | None = None
+    opening: float | None = None
+    width: float = 0.0
+
+
+def face_inset(settings: Settings, width: float) -> float:
+    """How far in from an edge (and, for a vertex, from both its edges) its face's plane is
+    sensed (m): ``face_inset``, or halfway across a face of ``width`` (m; 0: unknown)
+    narrower than twice that."""
+    if width > 0:
+        return min(settings.face_inset, width / 2.0)
+    return settings.face_inset
+
+
+def edge_opening(settings: Settings, length: float, width: float) -> float:
+    """The opening an edge or vertex goal chooses (m), for an edge of ``length`` and its
+    face of ``width`` across it (0: unknown): the largest whose pair fits across the face
+    at its inset (``fitting_opening`` of twice the inset: room to the edge on one side, as
+    much or more on the other) and along the edge within ``end_margin`` of each end."""
+    return min(fitting_opening(settings, 2.0 * face_inset(settings, width)),
+               fitting_opening(settings, length, margin=settings.end_margin))
 
 
 @dataclass(frozen=True)
@@ -92,8 +131,9 @@ class Outcome:
 
 
 def check_goal(kind, position, quaternion, ros_covariance, length, standoff, speed_limit,
-               timeout, settings: Settings, previous=None) -> Goal:
-    """Check a SenseFeature goal's fields and make a ``Goal``.
+               timeout, settings: Settings, previous=None, opening=0.0, width=0.0) -> Goal:
+    """Check a SenseFeature goal's fields and make a ``Goal``, its opening chosen when it
+    gives none (the module's docstring says how).
 
     Parameters
     ----------
@@ -109,6 +149,10 @@ def check_goal(kind, position, quaternion, ros_covariance, length, standoff, spe
     settings : Settings
     previous : tuple, optional
         ``(kind, position, quaternion, spmodel_covariance)`` of an earlier estimate.
+    opening : float
+        The gripper's opening for the goal (m), within the cell's travel; 0: chosen.
+    width : float
+        An edge's (a vertex's) face across the edge (m); 0: unknown.
 
     Raises
     ------
@@ -123,14 +167,19 @@ def check_goal(kind, position, quaternion, ros_covariance, length, standoff, spe
     values = {"hypothesis.pose.position": position, "hypothesis.pose.orientation": quaternion,
               "hypothesis.covariance": ros_covariance,
               "length": [length], "standoff": [standoff], "speed_limit": [speed_limit],
-              "timeout": [timeout]}
+              "timeout": [timeout], "opening": [opening], "width": [width]}
     for name, value in values.items():
         array = np.asarray(value, dtype=float)
         if not np.all(np.isfinite(array)):
             raise bad(f"{name} is not finite: {array.tolist()}")
-    for name in ("length", "speed_limit", "timeout"):
+    for name in ("length", "speed_limit", "timeout", "opening", "width"):
         if values[name][0] < 0:
             raise bad(f"{name} is {values[name][0]}: must be >= 0")
+    if opening > 0:
+        lo, hi = settings.travel
+        if not lo - 1e-12 <= opening <= hi + 1e-12:
+            raise bad(f"opening {opening:g} m is outside the gripper's travel [{lo:g}, "
+                      f"{hi:g}] m")
     q = np.asarray(quaternion, dtype=float)
     if abs(np.linalg.norm(q) - 1.0) > 1e-3:
         raise bad(f"hypothesis.pose.orientation has norm {np.linalg.norm(q):.6f}, not a unit "
@@ -148,18 +197,23 @@ def check_goal(kind, position, quaternion, ros_covariance, length, standoff, spe
     if standoff <= settings.guard_distance:
         raise bad(f"standoff {standoff} m is within the guard distance "
                   f"{settings.guard_distance:g} m")
-    span = settings.pair_span
+    chosen = "" if opening > 0 else " (the opening the server chose)"
     if kind == sp.PLANE:
         length = length or DEFAULT_PLANE_REGION
+        opening = float(opening or fitting_opening(settings, length))
+        span = settings.span_at(opening)
         if length < span:
             raise bad(f"length {length} m: the region must hold the frontal pair, "
-                      f"{span:.3f} m apart")
+                      f"{span:.3f} m apart at an opening of {opening:g} m{chosen}")
     else:
+        opening = float(opening or edge_opening(settings, length, width))
+        span = settings.span_at(opening)
         need = span + 2 * settings.end_margin
         if length < need:
             raise bad(f"length {length} m: an {sp.KIND_NAMES[kind]} needs the edge length, at "
-                      f"least {need:.3f} m (the frontal pair, {span:.3f} m apart, within "
-                      f"{settings.end_margin:g} m of each end)")
+                      f"least {need:.3f} m (the frontal pair, {span:.3f} m apart at an "
+                      f"opening of {opening:g} m{chosen}, within {settings.end_margin:g} m of "
+                      "each end)")
     if rotation(x)[2, 2] < -0.2:
         raise bad("hypothesis: the face normal (frame z) points down; the gripper cannot "
                   "look up at a face")
@@ -180,7 +234,7 @@ def check_goal(kind, position, quaternion, ros_covariance, length, standoff, spe
                       f"{sp.KIND_NAMES[kind]} binds, so it cannot be fused")
         fused = (p_x, p_cov)
     return Goal(kind, x, cov, float(length), float(standoff), float(speed_limit),
-                float(timeout), fused)
+                float(timeout), fused, opening, float(width))
 
 
 # --------------------------------------------------------------------------------------------
@@ -312,7 +366,8 @@ def end_margin(s: Settings, goal: Goal) -> float:
 def _edge_plan(s: Settings, goal: Goal, edge, plane, r_tool, start: float):
     """For one tool orientation: per end, the watched sensor and the tool pose that puts
     its beam on the face ``start`` in from the edge, near that end; and how far inside
-    the face the other sensor then is (m; negative: off the face)."""
+    the face the other sensor then is (m; negative: off the face, past the far side of a
+    face whose width the goal gives too)."""
     r_edge = rotation(edge)
     normal = rotation(plane.x)[:, 2]
     plans, inside = [], np.inf
@@ -325,7 +380,8 @@ def _edge_plan(s: Settings, goal: Goal, edge, plane, r_tool, start: float):
             other = next(n for n in s.pair if n != watched)
             offset = r_tool @ (s.spot(other, goal.standoff) - s.spot(watched, goal.standoff))
             a, c = offset @ r_edge[:, 0] + along, offset @ r_edge[:, 1] + start
-            margin = min(a, goal.length - a, c - start + 1e-3)
+            margin = min(a, goal.length - a, c - start + 1e-3,
+                         goal.width - c if goal.width > 0 else np.inf)
             if best is None or margin > best[0]:
                 best = (margin, watched)
         inside = min(inside, best[0])
@@ -344,8 +400,9 @@ def sense_edge(run: Run, goal: Goal, edge, plane=None):
     s = run.settings
     r_edge = rotation(edge)
     length = goal.length
+    inset = face_inset(s, goal.width)
     if plane is None:
-        face = location(r_edge, sp.oplus(edge, [length / 2, s.face_inset, 0, 0, 0, 0])[:3])
+        face = location(r_edge, sp.oplus(edge, [length / 2, inset, 0, 0, 0, 0])[:3])
         plane = yield from sense_plane(run, goal, face)
     normal = rotation(plane.x)[:, 2]
     inward = r_edge[:, 1] - (r_edge[:, 1] @ normal) * normal
@@ -353,7 +410,7 @@ def sense_edge(run: Run, goal: Goal, edge, plane=None):
     compliance = s.frontal_compliance(goal.standoff)
     # Start the crossings this far into the face from the hypothesized edge: more when the
     # hypothesis is less certain across the edge than the default search allows for.
-    start = min(s.crossing_start + _search_distance(s, goal, 1) - s.search, s.face_inset)
+    start = min(s.crossing_start + _search_distance(s, goal, 1) - s.search, inset)
     options = []
     for hint in (r_edge[:, 0], -r_edge[:, 0], inward, -inward):
         r_tool = rotation(tool_facing(normal, hint, np.zeros(3)))
@@ -403,7 +460,7 @@ def sense_vertex(run: Run, goal: Goal):
     s = run.settings
     v = goal.hypothesis
     r_v = rotation(v)
-    inset = s.face_inset
+    inset = face_inset(s, goal.width)
     face = location(r_v, sp.oplus(v, [inset, inset, 0, 0, 0, 0])[:3])
     plane = yield from sense_plane(run, goal, face)
     edge_a = yield from sense_edge(run, goal, v, plane)
@@ -421,8 +478,11 @@ def sense_vertex(run: Run, goal: Goal):
 def strategy(run: Run, goal: Goal):
     """The whole goal's motions and estimate: the feature as sensed (the runner's
     Sequencer fuses it with a previous estimate, if the goal gave one). A robot an earlier
-    goal left at a singularity is first moved out of it."""
+    goal left at a singularity is first moved out of it; then the fingers go to the goal's
+    opening, if they are not there."""
     yield from leave_singularity(run, "start")
+    if goal.opening is not None:
+        yield from set_opening(run, goal.opening, "opening")
     if goal.kind == sp.PLANE:
         feature = yield from sense_plane(run, goal, goal.hypothesis)
     elif goal.kind == sp.EDGE:
