@@ -25,6 +25,7 @@ from april_interfaces.action import SenseFeature
 from april_interfaces.msg import ComplianceStatus, DriverState, RangeSample
 from april_interfaces.srv import SetCompliance, SetGripper
 from april_ros import messages, waits
+from april_sensing import conversions
 from april_sensing.sensing_node import SensingServerNode
 from april_sim.sim_node import CellSimNode
 
@@ -138,7 +139,9 @@ class SenseFeatureStub:
 class ScriptedSensing:
     """A SenseFeature server on ``node`` whose goals end as ``answer(kind, x, length)``
     says (an april_recognition.loop.SensingEnd, e.g. a SensingOracle's ``sense``: x the
-    goal's hypothesis (6,), world), after one feedback (motion 1, ``approach``):
+    goal's hypothesis (6,), world; with the sensing server's ``settings``, also the
+    frontal pair's span the server would sense it with, from the goal's opening or its
+    choice), after one feedback (motion 1, ``approach``):
     succeeded when its cause is empty, else aborted with its cause and message; its
     feature and by-products in the result. With ``answer`` None, each goal runs until it
     is canceled.
@@ -151,8 +154,8 @@ class ScriptedSensing:
         Set when a goal was canceled.
     """
 
-    def __init__(self, node, answer=None):
-        self.node, self.goals, self.answer = node, [], answer
+    def __init__(self, node, answer=None, settings=None):
+        self.node, self.goals, self.answer, self.settings = node, [], answer, settings
         self.canceled = threading.Event()
         self.server = ActionServer(node, SenseFeature, names.SENSE_FEATURE, self._execute,
                                    cancel_callback=lambda _: CancelResponse.ACCEPT,
@@ -172,7 +175,11 @@ class ScriptedSensing:
         p, q = goal.hypothesis.pose.position, goal.hypothesis.pose.orientation
         x, _ = sp.from_pose_with_covariance([p.x, p.y, p.z], [q.x, q.y, q.z, q.w],
                                             np.zeros((6, 6)))
-        end = self.answer(goal.kind, x, goal.length)
+        if self.settings is None:
+            end = self.answer(goal.kind, x, goal.length)
+        else:                           # the span the sensing server would sense it with
+            opening = conversions.goal_from_msg(goal, self.settings).opening
+            end = self.answer(goal.kind, x, goal.length, self.settings.span_at(opening))
         result = SenseFeature.Result(message=end.message, cause=end.cause)
         ident = 10 * len(self.goals)
         stamp = Time()

@@ -10,6 +10,7 @@ import pytest
 from scipy.stats import chi2
 
 import april_spmodel as sp
+from april_description.cell import load_cell
 from april_description.models import footprint_area_std, load_models
 from april_recognition import active as ac
 from april_recognition import choice as ch
@@ -25,12 +26,14 @@ from april_recognition.pruning import size_evidence
 from april_recognition.recognizer import Hypothesis, Recognizer
 from april_recognition.sensed import Footprint, InputError, Support, footprint
 from april_sensing import observations as ob
+from april_sensing.planning import Settings
 
 LIBRARY = load_models()
 MODELS = compile_library(LIBRARY)
 RECOGNIZER = Recognizer(MODELS)
 TABLE = Support(0.20)
-LIMITS = sn.SensingLimits()            # the cell's frontal pair: 72 mm apart
+#: The cell's sensing: the frontal pair 72 mm apart at the default opening, 12 mm closed.
+LIMITS = sn.SensingLimits.from_settings(Settings.from_cell(load_cell()))
 SENSABLE = sn.Sensable(MODELS, LIMITS)
 FOOTPRINT_COV = np.diag([0.005**2, 0.005**2, np.radians(2.0) ** 2])
 SIZE_STD = 0.005
@@ -108,19 +111,29 @@ def test_the_query_file_carries_the_size(tmp_path, rng):
 
 # --- what can be sensed, and safely --------------------------------------------------------
 
-def test_targets_need_room_for_the_frontal_pair():
-    """A plane's spot has the pair's half span and the margin of face all round; the
-    models narrower than that (the block's top is 6 cm wide) have no plane target."""
-    half = LIMITS.pair_span / 2 + LIMITS.margin
+def test_targets_need_room_for_the_frontal_pair_at_the_opening_they_are_sensed_with():
+    """A plane's spot has the half span of the pair it is sensed with, and the margin, of
+    face all round; its region holds that pair (the opening the sensing server chooses
+    for it: as wide as the region allows, up to the default 72 mm). The block's top, 6
+    cm wide, too narrow for 72 mm, is sensed with the fingers closer; no edge of a
+    model's base is a target (its crossing would go down onto the table)."""
     box = sn.targets(MODELS["box"], LIMITS)
     planes = [t for t in box if t.kind == sp.PLANE]
     assert {t.feature for t in planes} >= {"face_1"}           # the top
-    top = MODELS["box"].model.face("face_1")
     for t in planes:
-        if t.feature == "face_1":
-            assert top.room(t.frame[:3]) >= half - 1e-9
-            assert 2 * half <= t.length <= LIMITS.plane_region
-    assert not [t for t in sn.targets(MODELS["block"], LIMITS) if t.kind == sp.PLANE]
+        face = MODELS["box"].model.face(t.feature)
+        assert face.room(t.frame[:3]) >= t.span / 2 + LIMITS.margin - 1e-9
+        assert t.span + 2 * LIMITS.margin <= t.length + 1e-9 <= LIMITS.plane_region + 1e-9
+        assert LIMITS.narrowest_span - 1e-9 <= t.span <= LIMITS.pair_span + 1e-9
+        assert t.span == pytest.approx(LIMITS.plane_span(t.length))
+    top = next(t for t in planes if t.label == "face_1")
+    assert top.span == pytest.approx(0.072)                    # the box's top: wide open
+    block_top = [t for t in sn.targets(MODELS["block"], LIMITS)
+                 if t.kind == sp.PLANE and t.feature == "face_1"]
+    assert block_top and max(t.span for t in block_top) < 0.06 - 2 * LIMITS.margin + 1e-9
+    base = MODELS["box"].model.base_face.name
+    edges = {e.name: e for e in MODELS["box"].model.edges}
+    assert not [t for t in box if t.kind == sp.EDGE and base in edges[t.feature].faces]
 
 
 def test_edge_targets_are_where_a_crossing_finds_them_with_their_face_on_the_y_side():
@@ -164,23 +177,35 @@ def test_a_crossing_finds_a_square_edge_at_once_and_a_slope_further_out():
     assert not rm.findable(edge(1.5 * np.pi))
 
 
+WIDE = sn.Target("face_1", sp.PLANE, np.zeros(6), 0.1, span=0.072)   # the fingers open
+
+
 def test_a_spot_over_a_narrower_top_straddles_its_boundary():
     """The box's top centre is safe over the box itself; over the block (6 cm wide, the
-    pair 7.2 cm apart) the beams would come down partly on its top and partly past it."""
+    pair 7.2 cm apart) the beams would come down partly on its top and partly past it;
+    with the fingers closed to a pair 2 cm apart, they come down on the block's top."""
     goal = sp.oplus(POSE, [0.0, 0.0, 0.06, 0.0, 0.0, 0.0])
-    assert not sn.straddles(MODELS["box"], exact("box", POSE), sp.PLANE, goal, 0.1, LIMITS)
-    assert sn.straddles(MODELS["block"], exact("block", POSE), sp.PLANE, goal, 0.1, LIMITS)
+    assert not sn.straddles(MODELS["box"], exact("box", POSE), WIDE, goal, LIMITS)
+    assert sn.straddles(MODELS["block"], exact("block", POSE), WIDE, goal, LIMITS)
+    narrow = sn.Target("face_1", sp.PLANE, np.zeros(6), 0.04, span=0.02)
+    assert not sn.straddles(MODELS["block"], exact("block", POSE), narrow, goal, LIMITS)
     # Far from the object, nothing under the beams: a clean miss, not a straddle.
     away = goal.copy()
     away[:2] += 0.4
-    assert not sn.straddles(MODELS["block"], exact("block", POSE), sp.PLANE, away, 0.1,
-                            LIMITS)
+    assert not sn.straddles(MODELS["block"], exact("block", POSE), WIDE, away, LIMITS)
 
 
-def test_a_slope_is_not_a_step():
-    """Over the ramp's sloping top the depth under the beams changes smoothly: safe."""
+def test_a_slope_is_not_a_step_but_beams_on_two_faces_are_a_straddle():
+    """Over the ramp's sloping top the depth under the fingers changes smoothly: no step;
+    but where the pair's beams reach past the chamfered box's top onto its chamfer
+    (smoothly too) the plane sensed would be biased: a straddle. Closer in, none."""
     goal = sp.oplus(POSE, [0.0, 0.0, 0.06, 0.0, 0.0, 0.0])
-    assert not sn.straddles(MODELS["ramp"], exact("ramp", POSE), sp.PLANE, goal, 0.1, LIMITS)
+    assert not sn.straddles(MODELS["ramp"], exact("ramp", POSE), WIDE, goal, LIMITS)
+    chamfered = exact("chamfered_box", POSE)             # its top: y from -6 to 4 cm
+    near_chamfer = sp.oplus(POSE, [0.0, 0.01, 0.06, 0.0, 0.0, 0.0])
+    assert sn.straddles(MODELS["chamfered_box"], chamfered, WIDE, near_chamfer, LIMITS)
+    inside = sp.oplus(POSE, [0.0, -0.01, 0.06, 0.0, 0.0, 0.0])       # 1 cm to spare
+    assert not sn.straddles(MODELS["chamfered_box"], chamfered, WIDE, inside, LIMITS)
 
 
 def test_a_goal_finds_the_face_of_another_hypothesis_within_reach():
@@ -632,7 +657,7 @@ def test_a_face_tilted_past_what_the_strategies_sense_is_predicted_missed():
     onto the slope's normal finds it."""
     top = next(t for t in SENSABLE.targets["box"] if t.feature == "face_1")
     goal = sp.oplus(POSE, top.frame)
-    assert LIMITS.tilt == pytest.approx(np.arctan2(0.02, 0.072))
+    assert LIMITS.tilt(0.072) == pytest.approx(np.arctan2(0.02, 0.072))
     assert sn.found_by(MODELS["box"], exact("box", POSE), sp.PLANE, goal, 0.1, LIMITS)
     assert sn.found_by(MODELS["ramp"], exact("ramp", POSE), sp.PLANE, goal, 0.1,
                        LIMITS) is None

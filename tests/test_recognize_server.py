@@ -17,6 +17,7 @@ from rclpy.qos import DurabilityPolicy, QoSProfile
 import april_spmodel as sp
 from april_bringup.active import OracleSensing, run_recognition
 from april_description import names
+from april_description.cell import load_cell
 from april_description.config_file import share_file
 from april_description.models import load_models
 from april_interfaces.action import Recognize
@@ -27,6 +28,7 @@ from april_recognition import synthetic as syn
 from april_recognition.conversions import prior_from_msg, recognizer_from
 from april_recognition.recognize_server import PARAMETERS, RecognizeServerNode
 from april_recognition.sensable import Sensable, SensingLimits
+from april_sensing.planning import Settings
 from april_sim import scene as scenes
 
 LATCHED = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
@@ -78,15 +80,16 @@ def location_of(pose) -> np.ndarray:
 
 
 def test_the_server_and_the_offline_loop_send_the_same_goals_and_answer_alike(ros):
-    """One recognition of a ramp, each goal answered by the same sensing oracle (the true
+    """One recognition of a box, each goal answered by the same sensing oracle (the true
     object, the same noise draws): through the Recognize server over ROS (a SenseFeature
     server that asks the oracle) and through the ROS-free loop (april_bringup.active).
     Both send the same goals, in the same order, to the same places, and end with the
     same answer: one loop, driven twice."""
-    pose, name = np.array([0.60, 0.03, 0.2, 0.0, 0.0, 0.4]), "ramp"
+    pose, name = np.array([0.60, 0.03, 0.2, 0.0, 0.0, 0.4]), "box"
     prior = footprint_of(name, pose[[0, 1, 5]])
     _, recognizer, support = recognizer_from(DEFAULTS)
-    limits = SensingLimits()
+    settings = Settings.from_cell(load_cell())
+    limits = SensingLimits.from_settings(settings)
     sensable = Sensable(recognizer.models, limits)
     oracle = syn.SensingOracle(recognizer.models[name], pose, limits,
                                np.random.default_rng(5))
@@ -97,7 +100,7 @@ def test_the_server_and_the_offline_loop_send_the_same_goals_and_answer_alike(ro
     assert offline.finish.recognized and len(offline.goals) >= 2, offline.finish.message
 
     stand_in = ScriptedSensing(ros.node("sensing"), syn.SensingOracle(
-        recognizer.models[name], pose, limits, np.random.default_rng(5)).sense)
+        recognizer.models[name], pose, limits, np.random.default_rng(5)).sense, settings)
     recognize_server(ros)
     handle = send(ros, client_of(ros), Recognize.Goal(prior=prior), lambda f: None)
     answer = ros.result(handle.get_result_async(), 30.0, "the recognition")

@@ -1417,3 +1417,16 @@ def test_bound_errors_of_many_pairs_are_each_pairs_bound_error(rng):
         for k in range(50):
             np.testing.assert_allclose(many[k], sp.bound_error(kind, x_est[k], x_true[k]),
                                        rtol=0, atol=1e-12)
+
+
+def test_moving_a_frame_by_many_motions_is_moving_it_by_each(rng):
+    """move_frames equals move_frame motion by motion."""
+    x = rng.normal(size=6)
+    cov = random_covariance(rng, 0.01, 0.05)
+    motions = rng.normal(size=(20, 6)) * [0.1, 0.1, 0.1, 1.0, 1.0, 1.0]
+    xs, covs = sp.move_frames(x, cov, motions)
+    assert xs.shape == (20, 6) and covs.shape == (20, 6, 6)
+    for k in range(20):
+        one_x, one_cov = sp.move_frame(x, cov, motions[k])
+        np.testing.assert_allclose(xs[k], one_x, atol=1e-12)
+        np.testing.assert_allclose(covs[k], one_cov, atol=1e-14)

@@ -99,7 +99,7 @@ class SimulatedSensing:
         ``(SensingEnd, GoalRun)``."""
         c = request.candidate
         msg = goal_msg(c.kind, c.x, c.cov, c.length, request.standoff,
-                       timeout=request.timeout)
+                       timeout=request.timeout, opening=c.opening, width=c.width)
         try:
             goal = goal_from_msg(msg, self.settings)
         except SensingError as error:

@@ -38,6 +38,8 @@ covariance from the location's, R the sensing noise's), per cost. ``baseline`` i
 choice it is measured against: the first candidate in a fixed order, or any at random.
 """
 
+from dataclasses import replace
+
 import numpy as np
 
 import april_spmodel as sp
@@ -70,6 +72,33 @@ PLAUSIBLE = 1e-3
 SAME_PLACE = 0.02
 
 
+def _gaussian_coefficients(kind: int, first: list, second: list) -> np.ndarray:
+    """``exp(-D_B)`` between each pair ``(first[i], second[i])`` of predicted observations
+    ``(x (6,) world, cov (6, 6) Cov(e))`` of one kind, the sensing noise added in the
+    bound components, the second's covariance carried into the first's frame: (P,)."""
+    b = sp.binding_matrix(kind)
+    x1, x2 = np.array([o[0] for o in first]), np.array([o[0] for o in second])
+    c1, c2 = np.array([o[1] for o in first]), np.array([o[1] for o in second])
+    r1, r2 = sp.angles_to_rotation(x1[:, 3:]), sp.angles_to_rotation(x2[:, 3:])
+    d = sp.bound_errors(kind, r1, x1[:, :3], r2, x2[:, :3])                 # (P, k)
+    rel_r = np.einsum("pki,pkj->pij", r1, r2)
+    rel_p = np.einsum("pki,pk->pi", r1, x2[:, :3] - x1[:, :3])
+    skew = np.zeros(rel_p.shape + (3,))
+    skew[:, 0, 1], skew[:, 0, 2], skew[:, 1, 2] = -rel_p[:, 2], rel_p[:, 1], -rel_p[:, 0]
+    skew -= np.swapaxes(skew, 1, 2)
+    adjoint = np.zeros((len(d), 6, 6))                    # the inverse Jacobian of rel
+    adjoint[:, :3, :3] = adjoint[:, 3:, 3:] = rel_r
+    adjoint[:, :3, 3:] = skew @ rel_r
+    noise_ = noise(kind)
+    s1 = b @ c1 @ b.T + noise_
+    s2 = b @ adjoint @ c2 @ np.swapaxes(adjoint, 1, 2) @ b.T + noise_
+    s = 0.5 * (s1 + s2)
+    mahalanobis = np.einsum("pk,pk->p", d, np.linalg.solve(s, d[..., None])[..., 0])
+    distance = 0.125 * mahalanobis + 0.5 * (np.linalg.slogdet(s)[1] - 0.5 * (
+        np.linalg.slogdet(s1)[1] + np.linalg.slogdet(s2)[1]))
+    return np.exp(-distance)
+
+
 def gaussian_overlaps(kind: int, observations: list) -> np.ndarray:
     """The Bhattacharyya coefficients ``exp(-D_B)`` between predicted observations of one
     kind, each ``(x (6,) world, cov (6, 6) Cov(e))`` with the sensing noise added in the
@@ -78,44 +107,31 @@ def gaussian_overlaps(kind: int, observations: list) -> np.ndarray:
     out = np.eye(n)
     if n < 2:
         return out
-    b = sp.binding_matrix(kind)
-    x = np.array([o[0] for o in observations])
-    cov = np.array([o[1] for o in observations])
-    r, p = sp.angles_to_rotation(x[:, 3:]), x[:, :3]
     i, j = np.triu_indices(n, 1)
-    d = sp.bound_errors(kind, r[i], p[i], r[j], p[j])                        # (P, k)
-    # The second's covariance carried into the first's frame: the adjoint of rel.
-    rel_r = np.einsum("pki,pkj->pij", r[i], r[j])
-    rel_p = np.einsum("pki,pk->pi", r[i], p[j] - p[i])
-    skew = np.zeros(rel_p.shape + (3,))
-    skew[:, 0, 1], skew[:, 0, 2], skew[:, 1, 2] = -rel_p[:, 2], rel_p[:, 1], -rel_p[:, 0]
-    skew -= np.swapaxes(skew, 1, 2)
-    adjoint = np.zeros((len(i), 6, 6))
-    adjoint[:, :3, :3] = adjoint[:, 3:, 3:] = rel_r
-    adjoint[:, :3, 3:] = skew @ rel_r
-    noise_ = noise(kind)
-    s1 = b @ cov[i] @ b.T + noise_
-    s2 = b @ adjoint @ cov[j] @ np.swapaxes(adjoint, 1, 2) @ b.T + noise_
-    s = 0.5 * (s1 + s2)
-    mahalanobis = np.einsum("pk,pk->p", d, np.linalg.solve(s, d[..., None])[..., 0])
-    distance = 0.125 * mahalanobis + 0.5 * (np.linalg.slogdet(s)[1] - 0.5 * (
-        np.linalg.slogdet(s1)[1] + np.linalg.slogdet(s2)[1]))
-    out[i, j] = out[j, i] = np.exp(-distance)
+    out[i, j] = out[j, i] = _gaussian_coefficients(kind, [observations[k] for k in i],
+                                                   [observations[k] for k in j])
     return out
 
 
-def outcome_overlaps(kind: int, observations: list, miss_rate: float) -> np.ndarray:
+def outcome_overlaps(kind: int, observations: list, miss_rate: float,
+                     gauss: np.ndarray | None = None) -> np.ndarray:
     """The Bhattacharyya coefficients between the hypotheses' outcome distributions for
     one goal: each hypothesis's predicted observation ``(x, cov)``, or None for nothing
-    there; a predicted feature is missed with ``miss_rate``. Shape (H, H)."""
+    there; a predicted feature is missed with ``miss_rate``. Shape (H, H). ``gauss``:
+    the Gaussian coefficients of the seen ones (``gaussian_overlaps``), if known."""
     h = len(observations)
     seen = [k for k, o in enumerate(observations) if o is not None]
     nothing = np.ones(h)
     nothing[seen] = miss_rate
-    gauss = np.zeros((h, h))
-    gauss[np.ix_(seen, seen)] = gaussian_overlaps(kind, [observations[k] for k in seen])
+    between = np.zeros((h, h))
+    between[np.ix_(seen, seen)] = (gaussian_overlaps(kind, [observations[k] for k in seen])
+                                   if gauss is None else gauss)
     return (np.sqrt(np.outer(nothing, nothing))
-            + np.sqrt(np.outer(1.0 - nothing, 1.0 - nothing)) * gauss)
+            + np.sqrt(np.outer(1.0 - nothing, 1.0 - nothing)) * between)
+
+
+def _information(overlap: np.ndarray, p: np.ndarray) -> float:
+    return float(max(-p @ np.log(np.clip(overlap @ p, 1e-300, None)), 0.0))
 
 
 def expected_information(kind: int, observations: list, probabilities,
@@ -124,9 +140,30 @@ def expected_information(kind: int, observations: list, probabilities,
     a goal's outcome, each hypothesis predicting ``observations[k]`` (``(x, cov)`` or
     None): the pairwise-Bhattacharyya estimate of the module docstring."""
     p = np.asarray(probabilities, dtype=float)
+    return _information(outcome_overlaps(kind, observations, miss_rate), p / p.sum())
+
+
+def expected_informations(kinds, observations: list, probabilities,
+                          miss_rate: float) -> np.ndarray:
+    """``expected_information`` of many goals at once (``kinds[c]``, ``observations[c]``):
+    the Gaussian coefficients of every goal's pairs in one batch per kind."""
+    p = np.asarray(probabilities, dtype=float)
     p = p / p.sum()
-    overlap = outcome_overlaps(kind, observations, miss_rate)
-    return float(max(-p @ np.log(np.clip(overlap @ p, 1e-300, None)), 0.0))
+    pairs = {}                     # kind -> (goal, i, j) of every pair of seen outcomes
+    for c, (kind, seen) in enumerate(zip(kinds, observations, strict=True)):
+        idx = [k for k, o in enumerate(seen) if o is not None]
+        for a in range(len(idx)):
+            for b in range(a + 1, len(idx)):
+                pairs.setdefault(kind, []).append((c, a, b, idx))
+    gauss = [np.eye(sum(o is not None for o in seen)) for seen in observations]
+    for kind, rows in pairs.items():
+        coefficients = _gaussian_coefficients(
+            kind, [observations[c][idx[a]] for c, a, _, idx in rows],
+            [observations[c][idx[b]] for c, _, b, idx in rows])
+        for (c, a, b, _), v in zip(rows, coefficients, strict=True):
+            gauss[c][a, b] = gauss[c][b, a] = v
+    return np.array([_information(outcome_overlaps(kind, seen, miss_rate, g), p)
+                     for kind, seen, g in zip(kinds, observations, gauss, strict=True)])
 
 
 def location_information(kind: int, cov: np.ndarray) -> float:
@@ -142,16 +179,23 @@ def predictions(sensable, hypotheses, weighed, found) -> list:
     """For each candidate ``found[c] = (k, Target)``: the goal at hypothesis k's
     prediction ``(x, cov)``, and every weighed hypothesis's predicted observation there
     (k's own: the goal's; None for nothing), ``[(goal, [obs per weighed]), ...]``."""
-    goals = [predicted(hypotheses[k].x, hypotheses[k].cov, t.frame) for k, t in found]
+    goals = [None] * len(found)
+    for k in {k for k, _ in found}:
+        rows = [c for c, (i, _) in enumerate(found) if i == k]
+        xs, covs = sp.move_frames(hypotheses[k].x, hypotheses[k].cov,
+                                  np.array([found[c][1].frame for c in rows]))
+        for c, x, cov in zip(rows, xs, covs, strict=True):
+            goals[c] = (x, cov)
     out = [(goal, [None] * len(weighed)) for goal in goals]
     for kind in {t.kind for _, t in found}:
         rows = [c for c, (_, t) in enumerate(found) if t.kind == kind]
         places = np.array([goals[c][0] for c in rows])
         lengths = [found[c][1].length for c in rows]
+        spans = [found[c][1].span for c in rows]
         for w, i in enumerate(weighed):
             h = hypotheses[i]
             seen = found_by_many(sensable.models[h.model], h, kind, places, lengths,
-                                 sensable.limits)
+                                 sensable.limits, spans)
             for c, o in zip(rows, seen, strict=True):
                 out[c][1][w] = out[c][0] if found[c][0] == i else o
     return out
@@ -163,7 +207,8 @@ def candidate(h, target, gain: float, why: str) -> Candidate:
     and goes on with ``why``."""
     x, cov = predicted(h.x, h.cov, target.frame)
     return Candidate(h.model, target.feature, target.label, target.kind, x, cov,
-                     target.length, gain, wording.target_text(h.model, target) + why)
+                     target.length, gain, wording.target_text(h.model, target) + why,
+                     target.width, target.span, target.inset, target.opening)
 
 
 def sensed_there(features, kind: int, place: np.ndarray) -> bool:
@@ -185,15 +230,20 @@ def candidates(sensable, hypotheses, probabilities, evidence, considered: int) -
     """``(k, Target)`` for the ``considered`` best hypotheses' targets not paired in their
     hypothesis, not ruled out (april_recognition.evidence: a goal of that model feature
     failed within SAME_PLACE), not sensed there already, and whose beams straddle no
-    plausible hypothesis's boundary; in a fixed order (hypotheses best first, each model's
-    targets in their order)."""
+    plausible hypothesis's boundary, at their own span or with the fingers closed (the
+    target then carries that opening); in a fixed order (hypotheses best first, each
+    model's targets in their order)."""
     pending = []
     for k, h in enumerate(hypotheses[:considered]):
         paired = set(h.pairings)
-        for target in sensable.targets[h.model]:
+        mine = sensable.targets[h.model]
+        if not mine:
+            continue
+        places = sp.oplus(np.broadcast_to(h.x, (len(mine), 6)),
+                          np.array([t.frame for t in mine]))
+        for target, place in zip(mine, places, strict=True):
             if target.feature in paired:
                 continue
-            place = sp.oplus(h.x, target.frame)
             if any(r.model == h.model and r.label == target.label
                    and np.linalg.norm(r.x[:3] - place[:3]) < SAME_PLACE
                    for r in evidence.ruled_out):
@@ -203,15 +253,32 @@ def candidates(sensable, hypotheses, probabilities, evidence, considered: int) -
             pending.append((k, target, place))
     if not pending:
         return []
-    kinds = [t.kind for _, t, _ in pending]
-    lengths = [t.length for _, t, _ in pending]
     places = np.array([place for _, _, place in pending])
-    blocked = np.zeros(len(pending), dtype=bool)
+    targets_ = [t for _, t, _ in pending]
+    blocked = _straddling(sensable, hypotheses, probabilities, targets_, places)
+    # A goal the pair straddles at its own span may not at the narrowest: the fingers
+    # closed, said in the goal (its ``opening``).
+    narrow = sensable.limits.narrowest_span
+    again = [i for i in np.flatnonzero(blocked) if targets_[i].span > narrow]
+    if again:
+        closed = [replace(targets_[i], span=narrow, opening=sensable.limits.opening_for(narrow))
+                  for i in again]
+        still = _straddling(sensable, hypotheses, probabilities, closed, places[again])
+        for i, t, b in zip(again, closed, still, strict=True):
+            if not b:
+                targets_[i], blocked[i] = t, False
+    return [(k, t) for (k, _, _), t, b in zip(pending, targets_, blocked, strict=True)
+            if not b]
+
+
+def _straddling(sensable, hypotheses, probabilities, targets_, places) -> np.ndarray:
+    """Which goals straddle a boundary of any plausible hypothesis's object."""
+    blocked = np.zeros(len(targets_), dtype=bool)
     for h, p in zip(hypotheses, probabilities, strict=True):
         if p >= PLAUSIBLE:
-            blocked |= straddling(sensable.models[h.model], h, kinds, places, lengths,
+            blocked |= straddling(sensable.models[h.model], h, targets_, places,
                                   sensable.limits)
-    return [(k, t) for (k, t, _), b in zip(pending, blocked, strict=True) if not b]
+    return blocked
 
 
 def informative(sensable, hypotheses, probabilities, found, miss_rate: float,
@@ -224,10 +291,10 @@ def informative(sensable, hypotheses, probabilities, found, miss_rate: float,
     if len(weighed) < 2 or not found:
         return None
     costs = COSTS[cost]
+    seen = [o for _, o in predictions(sensable, hypotheses, weighed, found)]
+    gains = expected_informations([t.kind for _, t in found], seen, p[weighed], miss_rate)
     best, best_rate, best_gain = None, 0.0, 0.0
-    for (k, target), (_, seen) in zip(found, predictions(sensable, hypotheses, weighed, found),
-                                      strict=True):
-        gain = expected_information(target.kind, seen, p[weighed], miss_rate)
+    for (k, target), gain in zip(found, gains, strict=True):
         if gain < NEGLIGIBLE:
             continue
         if gain / costs[target.kind] > best_rate:

@@ -169,8 +169,8 @@ def weigh(models: dict, hypotheses, misses, limits, miss_rate: float) -> np.ndar
     p = np.array([h.probability for h in hypotheses], dtype=float)
     for goal in misses:
         for i, h in enumerate(hypotheses):
-            if found_by(models[h.model], h, goal.kind, goal.x, goal.length,
-                        limits) is not None:
+            if found_by(models[h.model], h, goal.kind, goal.x, goal.length, limits,
+                        goal.span) is not None:
                 p[i] *= miss_rate
     return p / p.sum() if len(p) else p
 

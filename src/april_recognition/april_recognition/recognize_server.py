@@ -233,7 +233,7 @@ class RecognizeServerNode(Node):
         c = request.candidate
         self._feedback(handle, runner, "sensing", text, c.reason)
         msg = goal_msg(c.kind, c.x, c.cov, c.length, request.standoff,
-                       timeout=request.timeout)
+                       timeout=request.timeout, opening=c.opening, width=c.width)
         sent = await self.sense_client.send_goal_async(msg)
         if not sent.accepted:
             raise GoalEndError(ABORTED, f"the sensing server rejected the goal for {text} "

@@ -20,6 +20,8 @@ import shapely
 
 import april_spmodel as sp
 from april_recognition.models import findable, into_face, upper_face
+from april_sensing.planning import fitting_opening
+from april_sensing.strategies import edge_opening, face_inset
 
 #: The standard deviations of a sensed feature's differential location (m, rad) the
 #: chooser expects: plane, edge, vertex (close to what the sensing server reports,
@@ -39,6 +41,9 @@ MATCH_ANGLE = np.radians(20.0)
 RING = 12
 #: Goal spots spread over each face.
 SPOTS = 5
+#: The least opening a goal asks of the fingers (m): theirs may close to 0, which in a
+#: goal means "the server chooses".
+NARROWEST_OPENING = 0.001
 
 
 @dataclass(frozen=True)
@@ -48,8 +53,10 @@ class SensingLimits:
     Attributes
     ----------
     pair_span : float
-        Distance between the frontal pair's beams: a plane's spot needs half of it (and a
-        margin) of face all round, for the quarter turn.
+        Distance between the frontal pair's beams at the gripper's default opening: a
+        plane's spot needs half of it (and a margin) of face all round, for the quarter
+        turn. With ``settings``, the fingers close for a narrower face, the sensing server
+        choosing the opening a goal's region allows (``plane_span``, ``edge_span``).
     end_margin : float
         An edge's points are sensed this far from its ends.
     face_inset : float
@@ -64,10 +71,9 @@ class SensingLimits:
     step : float
         Surfaces under the pair's circle further apart than this along the approach are
         a step the fingers could come down on (the sensing's ``off_surface``).
-    tilt : float
-        The largest angle (rad) between a goal's normal and a face the strategies sense
-        there: beyond it one frontal beam reads the standoff while the other reads past
-        ``step`` from it, ``atan(step / pair_span)``, and the goal fails (not on one face).
+    settings : april_sensing.planning.Settings or None
+        The sensing server's, whose choice of opening the spans follow; None: the fingers
+        at ``pair_span`` always.
     """
 
     pair_span: float = 0.072
@@ -77,16 +83,60 @@ class SensingLimits:
     plane_region: float = 0.10
     margin: float = 0.005
     step: float = 0.02
-    tilt: float = float(np.arctan2(0.02, 0.072))
+    settings: object = field(default=None, repr=False, compare=False)
 
     @classmethod
     def from_settings(cls, settings, **values) -> "SensingLimits":
-        """The limits of april_sensing.planning.Settings (the sensing server's)."""
+        """The limits of april_sensing.planning.Settings (the sensing server's): its
+        margins, and its choice of the fingers' opening."""
         return cls(pair_span=settings.pair_span, end_margin=settings.end_margin,
                    face_inset=settings.face_inset,
                    reach=settings.search + settings.crossing_start,
-                   step=settings.off_surface,
-                   tilt=float(np.arctan2(settings.off_surface, settings.pair_span)), **values)
+                   step=settings.off_surface, margin=settings.pair_margin,
+                   settings=settings, **values)
+
+    @property
+    def narrowest_span(self) -> float:
+        """The frontal pair's span with the fingers as closed as a goal asks (m): their
+        travel's least, and at least NARROWEST_OPENING apart (a goal's opening of 0 lets
+        the server choose)."""
+        s = self.settings
+        return (self.pair_span if s is None
+                else s.span_at(max(s.travel[0], NARROWEST_OPENING)))
+
+    def plane_span(self, region: float) -> float:
+        """The span (m) a plane goal of region side ``region`` (m) is sensed with: the
+        opening the server chooses (april_sensing.planning.fitting_opening)."""
+        s = self.settings
+        return self.pair_span if s is None else s.span_at(fitting_opening(s, region))
+
+    def edge_span(self, length: float, width: float) -> float:
+        """The span (m) an edge goal of ``length`` whose face is ``width`` across (m) is
+        sensed with (april_sensing.strategies.edge_opening)."""
+        s = self.settings
+        return self.pair_span if s is None else s.span_at(edge_opening(s, length, width))
+
+    def edge_inset(self, width: float) -> float:
+        """How far in from the edge its face is sensed (m)
+        (april_sensing.strategies.face_inset)."""
+        return self.face_inset if self.settings is None else face_inset(self.settings, width)
+
+    def opening_for(self, span: float) -> float:
+        """The fingers' opening (m) that puts the frontal pair ``span`` apart, to the
+        micrometre, within the travel."""
+        s = self.settings
+        if s is None:
+            raise ValueError("the fingers cannot move without the sensing's settings")
+        lo, hi = s.travel
+        return float(np.clip(np.round(s.default_opening + span
+                                      - s.span_at(s.default_opening), 6), lo, hi))
+
+    def tilt(self, span: float) -> float:
+        """The largest angle (rad) between a goal's normal and a face the strategies sense
+        there with a pair ``span`` apart: beyond it one frontal beam reads the standoff
+        while the other reads past ``step`` from it, and the goal fails (not on one
+        face)."""
+        return float(np.arctan2(self.step, span))
 
 
 @dataclass(frozen=True)
@@ -97,7 +147,11 @@ class Target:
     conventions of april_sensing.strategies (a plane: origin a spot on the face with room
     for the frontal pair, z the outward normal; an edge: origin at one end, x along it, z
     the normal of the face the sensors follow, y into that face); ``length`` the goal's
-    (a plane's region side, an edge's length, m).
+    (a plane's region side, an edge's length, m); ``width`` an edge's face across it (m,
+    0 for a plane); ``span`` the frontal pair's span the goal is sensed with (m: the
+    opening the sensing server chooses for it, or ``opening`` when the goal says); ``inset``
+    how far in from the edge its face is sensed (m, 0 for a plane); ``opening`` the
+    fingers' opening the goal asks for (m; 0: the server chooses).
     """
 
     feature: str
@@ -105,6 +159,10 @@ class Target:
     frame: np.ndarray = field(repr=False)
     length: float
     spot: int = 0
+    width: float = 0.0
+    span: float = 0.072
+    inset: float = 0.0
+    opening: float = 0.0
 
     @property
     def label(self) -> str:
@@ -118,7 +176,8 @@ class Candidate:
 
     ``x`` (6,) the goal frame in world (m, rad) and ``cov`` (6, 6) its Cov(e) from the
     hypothesis's location; ``gain`` what it is worth (april_recognition.choice); ``reason``
-    says why, in words; ``label`` the feature and its spot.
+    says why, in words; ``label`` the feature and its spot; ``width``, ``span``,
+    ``inset`` and ``opening`` its target's (Target).
     """
 
     model: str
@@ -130,6 +189,10 @@ class Candidate:
     length: float
     gain: float
     reason: str
+    width: float = 0.0
+    span: float = 0.072
+    inset: float = 0.0
+    opening: float = 0.0
 
 
 def spots(face, room: float, count: int = SPOTS, step: float = 0.005) -> list:
@@ -157,14 +220,24 @@ def spots(face, room: float, count: int = SPOTS, step: float = 0.005) -> list:
     return [(points[k], float(rooms[ok][k])) for k in chosen]
 
 
+def face_width(face, start: np.ndarray, into: np.ndarray, step: float = 0.001) -> float:
+    """How far (m) a face extends from ``start`` (3,) along ``into`` (3,, unit), both in the
+    model frame: the first point along it outside the face's polygon, to ``step``."""
+    along = np.arange(step, 0.5, step)
+    inside = face.room(start + along[:, None] * into) >= 0.0
+    return float(along[np.argmin(inside)] - step if not inside.all() else along[-1])
+
+
 def targets(model, limits: SensingLimits) -> tuple:
     """The model's features the strategies can sense, resting on its base: its faces (not
-    the base, not facing down) with room for the frontal pair, and its convex edges long
-    enough for the pair within ``end_margin`` of each end, along a face the sensors can
-    follow (the upper one) with room at ``face_inset`` from the edge."""
+    the base, not facing down) with room for the frontal pair at its narrowest (and a
+    margin) all round, each sensed at the opening its region allows; and its convex edges
+    but those of its base (a crossing there would go down onto the support), long enough
+    for the pair the goal chooses within ``end_margin`` of each end, along a face the
+    sensors can follow (the upper one) wide enough for that pair at the face's inset."""
     m = model.model
     base = m.base_face
-    half = limits.pair_span / 2 + limits.margin
+    half = limits.narrowest_span / 2 + limits.margin
     out = []
     for f in m.faces:
         if f is base or f.normal[2] < LOWEST_NORMAL_Z:
@@ -173,14 +246,14 @@ def targets(model, limits: SensingLimits) -> tuple:
             frame = sp.matrix_to_location(np.vstack([np.column_stack([f.frame[:3, :3],
                                                                       spot]),
                                                      [0.0, 0.0, 0.0, 1.0]]))
-            out.append(Target(f.name, sp.PLANE, frame,
-                              float(min(limits.plane_region, 2 * room)), k))
-    need = limits.pair_span + 2 * limits.end_margin
+            region = float(min(limits.plane_region, 2 * room))
+            out.append(Target(f.name, sp.PLANE, frame, region, k,
+                              span=limits.plane_span(region)))
     for e in m.edges:
-        if not findable(e) or e.length < need:
+        if not findable(e) or base.name in e.faces:     # a crossing down onto the support
             continue
         followed = upper_face(m, e)
-        if followed is base or followed.normal[2] < LOWEST_NORMAL_Z:
+        if followed.normal[2] < LOWEST_NORMAL_Z:
             continue
         # Where the crossing finds it (the recognizer's edge, moved out by its offset),
         # from the end the face lies to the left of, seen from above.
@@ -190,11 +263,16 @@ def targets(model, limits: SensingLimits) -> tuple:
         if np.cross(z, x) @ y < 0:                       # the face is on the other side
             a, x = crossed + e.length * x, -x
         mid = a + x * e.length / 2
-        if followed.room(mid + limits.face_inset * y) < half:
+        width = face_width(followed, mid, y)
+        span = limits.edge_span(float(e.length), width)
+        inset = limits.edge_inset(width)
+        if (e.length < span + 2 * limits.end_margin
+                or followed.room(mid + inset * y) < span / 2 + limits.margin - 1e-9):
             continue
         frame = sp.matrix_to_location(np.vstack([np.column_stack([x, y, z, a]),
                                                  [0.0, 0.0, 0.0, 1.0]]))
-        out.append(Target(e.name, sp.EDGE, frame, float(e.length)))
+        out.append(Target(e.name, sp.EDGE, frame, float(e.length), width=width, span=span,
+                          inset=inset))
     return tuple(out)
 
 
@@ -250,6 +328,8 @@ class Outline:
     lengths : numpy.ndarray, shape (E,)
     followed : numpy.ndarray, shape (E, 3)
         The outward normal of the face the sensors follow to cross it (the upper one).
+    face_frames : numpy.ndarray, shape (F, 6)
+        Each face's frame (its centroid, z the outward normal).
     """
 
     normals: np.ndarray = field(repr=False)
@@ -260,6 +340,7 @@ class Outline:
     directions: np.ndarray = field(repr=False)
     lengths: np.ndarray = field(repr=False)
     followed: np.ndarray = field(repr=False)
+    face_frames: np.ndarray = field(repr=False)
 
 
 @cache
@@ -274,28 +355,31 @@ def outline(model) -> Outline:
                    crossed, crossed[:, :3].copy(),
                    np.array([m.edges[i].direction for i in edges]).reshape(-1, 3),
                    np.array([m.edges[i].length for i in edges]),
-                   np.array([upper_face(m, m.edges[i]).normal for i in edges]).reshape(-1, 3))
+                   np.array([upper_face(m, m.edges[i]).normal for i in edges]).reshape(-1, 3),
+                   np.array([sp.matrix_to_location(f.frame) for f in m.faces]))
 
 
-def found_by(model, hyp, kind: int, goal_x: np.ndarray, length: float, limits):
+def found_by(model, hyp, kind: int, goal_x: np.ndarray, length: float, limits,
+             span: float | None = None):
     """What a goal at ``goal_x`` (world) finds on hypothesis ``hyp``'s object: the
     predicted feature ``(x (6,), cov (6, 6))`` in world, or None (``found_by_many`` for
     one goal)."""
     return found_by_many(model, hyp, kind, np.asarray(goal_x, dtype=float)[None], [length],
-                         limits)[0]
+                         limits, None if span is None else [span])[0]
 
 
-def found_by_many(model, hyp, kind: int, goals: np.ndarray, lengths, limits) -> list:
+def found_by_many(model, hyp, kind: int, goals: np.ndarray, lengths, limits,
+                  spans=None) -> list:
     """What goals of one kind find on hypothesis ``hyp``'s object, each the predicted
     feature ``(x (6,), cov (6, 6))`` in world, or None.
 
     A plane goal meets the face of about its normal (within MATCH_ANGLE) that its spot
     projects into (within ``limits.margin``), within ``limits.reach`` along the normal:
-    the one nearest the sensors; it finds that face if it is within ``limits.tilt`` of
-    the goal's normal (tilted more, the goal fails: nothing found). An edge goal finds the
-    findable edge of about its direction, where a crossing finds it, that the goal's
-    middle is within ``limits.reach`` of and along, the nearest, if the face its crossing
-    follows is within ``limits.tilt`` of the goal's normal.
+    the one nearest the sensors; it finds that face if it is within ``limits.tilt`` (of
+    the goal's span) of the goal's normal (tilted more, the goal fails: nothing found). An
+    edge goal finds the findable edge of about its direction, where a crossing finds it,
+    that the goal's middle is within ``limits.reach`` of and along, the nearest, if the
+    face its crossing follows is within that tilt of the goal's normal.
 
     Parameters
     ----------
@@ -309,6 +393,8 @@ def found_by_many(model, hyp, kind: int, goals: np.ndarray, lengths, limits) -> 
     lengths : sequence of float, length n
         The goals' lengths (m): an edge goal's middle is half its length along it.
     limits : SensingLimits
+    spans : sequence of float, length n, optional
+        The frontal pair's span each goal is sensed with (m; default ``pair_span``).
 
     Returns
     -------
@@ -325,6 +411,8 @@ def found_by_many(model, hyp, kind: int, goals: np.ndarray, lengths, limits) -> 
     spots = goals[:, :3]
     shape = outline(model)
     faces = model.model.faces
+    spans = np.full(n, limits.pair_span) if spans is None else np.asarray(spans, float)
+    cos_tilt = np.cos(np.arctan2(limits.step, spans))                      # (n,)
     if kind == sp.PLANE:
         normals = shape.normals @ r.T                                    # (F, 3) world
         origins = shape.centroids @ r.T + p
@@ -339,13 +427,16 @@ def found_by_many(model, hyp, kind: int, goals: np.ndarray, lengths, limits) -> 
         score = np.where(valid, d, -np.inf)           # the face nearest the sensors
         best = np.argmax(score, axis=1)
         met = np.isfinite(score[np.arange(n), best])
-        square = np.einsum("ni,ni->n", r_goals[:, :, 2], normals[best]) >= np.cos(limits.tilt)
-        for k in np.flatnonzero(met & square):
-            face = faces[best[k]]
-            local = face.local_xy(feet[k, best[k]])
-            out[k] = predicted(hyp.x, hyp.cov, sp.oplus(sp.matrix_to_location(face.frame),
-                                                         [local[0], local[1], 0, 0, 0, 0]))
-        return out
+        square = np.einsum("ni,ni->n", r_goals[:, :, 2], normals[best]) >= cos_tilt
+        rows = np.flatnonzero(met & square)
+        if not len(rows):
+            return out
+        spots_on = np.zeros((len(rows), 6))          # each spot's foot in its face's frame
+        for f in set(best[rows].tolist()):
+            mine = best[rows] == f
+            spots_on[mine, :2] = faces[f].local_xy(feet[rows[mine], f])
+        frames = sp.oplus(shape.face_frames[best[rows]], spots_on)
+        return _place(out, rows, *sp.move_frames(hyp.x, hyp.cov, frames))
     if not len(shape.edges):
         return out
     points = shape.points @ r.T + p                                       # (E, 3) world
@@ -356,19 +447,27 @@ def found_by_many(model, hyp, kind: int, goals: np.ndarray, lengths, limits) -> 
     along = np.einsum("ei,nei->ne", directions, middles[:, None] - points[None])
     off = middles[:, None] - points[None] - along[..., None] * directions[None]
     distance = np.linalg.norm(off, axis=2)
-    square = r_goals[:, :, 2] @ (shape.followed @ r.T).T >= np.cos(limits.tilt)  # (n, E)
+    square = r_goals[:, :, 2] @ (shape.followed @ r.T).T >= cos_tilt[:, None]  # (n, E)
     valid = ((np.abs(cosines) >= np.cos(MATCH_ANGLE)) & (along >= 0.0)
              & (along <= shape.lengths) & (distance <= limits.reach) & square)
     score = np.where(valid, -distance, -np.inf)       # the nearest
     best = np.argmax(score, axis=1)
-    for k in np.flatnonzero(np.isfinite(score[np.arange(n), best])):
-        e = best[k]
-        # The edge's frame with x the goal's way, its origin at the foot of the goal's.
-        foot = float(directions[e] @ (spots[k] - points[e]))
-        frame = sp.oplus(shape.crossed[e], [foot, 0, 0, 0, 0, 0])
-        if cosines[k, e] < 0:
-            frame = sp.oplus(frame, sp.HALF_TURN_Z)
-        out[k] = predicted(hyp.x, hyp.cov, frame)
+    rows = np.flatnonzero(np.isfinite(score[np.arange(n), best]))
+    if not len(rows):
+        return out
+    e = best[rows]
+    # The edge's frame with x the goal's way, its origin at the foot of the goal's.
+    feet = np.einsum("ri,ri->r", directions[e], spots[rows] - points[e])
+    frames = sp.oplus(shape.crossed[e], np.column_stack([feet, np.zeros((len(rows), 5))]))
+    turned = cosines[rows, e] < 0
+    frames[turned] = sp.oplus(frames[turned], sp.HALF_TURN_Z)
+    return _place(out, rows, *sp.move_frames(hyp.x, hyp.cov, frames))
+
+
+def _place(out: list, rows, xs: np.ndarray, covs: np.ndarray) -> list:
+    """``out`` with ``(xs[i], covs[i])`` at each of ``rows``."""
+    for i, k in enumerate(rows):
+        out[k] = (xs[i], covs[i])
     return out
 
 
@@ -398,43 +497,46 @@ def first_hits(model, hyp, origins: np.ndarray, directions: np.ndarray) -> tuple
     return faces, best
 
 
-def beam_spots(kinds, goals: np.ndarray, lengths, limits) -> np.ndarray:
+def beam_spots(targets_, goals: np.ndarray) -> np.ndarray:
     """Where the frontal pair comes down for each goal (world, m), shape (n, 3): a plane
-    goal's origin; an edge goal's face point, half its length along it and ``face_inset``
-    into the face. ``goals`` (n, 6) in world (m, rad)."""
+    goal's origin; an edge goal's face point, half its length along it and its target's
+    ``inset`` into the face. ``goals`` (n, 6) in world (m, rad), one per target."""
     goals = np.asarray(goals, dtype=float).reshape(-1, 6)
     out = goals[:, :3].copy()
-    edges = np.flatnonzero(np.asarray(kinds) == sp.EDGE)
-    for i in edges:
-        out[i] = sp.oplus(goals[i], [lengths[i] / 2, limits.face_inset, 0, 0, 0, 0])[:3]
+    edges = [i for i, t in enumerate(targets_) if t.kind == sp.EDGE]
+    if edges:
+        offsets = np.zeros((len(edges), 6))
+        offsets[:, 0] = [targets_[i].length / 2 for i in edges]
+        offsets[:, 1] = [targets_[i].inset for i in edges]
+        out[edges] = sp.oplus(goals[edges], offsets)[:, :3]
     return out
 
 
-def straddles(model, hyp, kind: int, goal_x: np.ndarray, length: float, limits) -> bool:
+def straddles(model, hyp, target, goal_x: np.ndarray, limits) -> bool:
     """Whether, on hypothesis ``hyp``'s object, the frontal pair would come down across a
     face's boundary at the goal's spot: ``straddling`` for one goal."""
-    return bool(straddling(model, hyp, [kind], np.asarray(goal_x)[None], [length],
-                           limits)[0])
+    return bool(straddling(model, hyp, [target], np.asarray(goal_x)[None], limits)[0])
 
 
-def straddling(model, hyp, kinds, goals: np.ndarray, lengths, limits) -> np.ndarray:
+def straddling(model, hyp, targets_, goals: np.ndarray, limits) -> np.ndarray:
     """Which goals' frontal pair, on hypothesis ``hyp``'s object, would come down across a
     face's boundary at the goal's spot (a plane's, or an edge's face point:
-    ``beam_spots``): of the beams round the circle the pair sweeps in its quarter turn,
-    some meet a surface within reach of the spot and others nothing, or neighbouring
-    beams meet surfaces more than ``step`` apart (a step, not a slope). A finger beside a
-    beam that sees the lower one could come down on the higher: such a goal is not sent.
+    ``beam_spots``): of the circle the fingers sweep in the pair's quarter turn (the
+    pair's, and a margin), some points meet a surface within reach of the spot and others
+    nothing, or neighbouring ones meet surfaces more than ``step`` apart (a finger beside
+    a beam that sees the lower one could come down on the higher); or the circle the beams
+    sweep meets two faces (the plane sensed there would be biased, however smoothly the
+    depth changes). Such a goal is not sent.
 
     Parameters
     ----------
     model : april_recognition.models.RecognitionModel
         Hypothesis ``hyp``'s model.
     hyp : april_recognition.recognizer.Hypothesis
-    kinds : sequence of int, length n
+    targets_ : sequence of Target, length n
+        The goals' targets (their kind, length, span and inset).
     goals : numpy.ndarray, shape (n, 6)
         The goals' frames in world (m, rad); their z is the approach's normal.
-    lengths : sequence of float, length n
-        The goals' lengths (m).
     limits : SensingLimits
 
     Returns
@@ -445,22 +547,27 @@ def straddling(model, hyp, kinds, goals: np.ndarray, lengths, limits) -> np.ndar
     n = len(goals)
     if not n:
         return np.zeros(0, dtype=bool)
-    rotations = np.array([sp.angles_to_rotation(g[3:]) for g in goals])       # (n, 3, 3)
+    rotations = sp.angles_to_rotation(goals[:, 3:])                           # (n, 3, 3)
     normals = rotations[:, :, 2]
-    spots_ = beam_spots(kinds, goals, lengths, limits)
-    radius = limits.pair_span / 2 + limits.margin
+    spans = np.array([t.span for t in targets_])
     angles = np.linspace(0.0, 2 * np.pi, RING, endpoint=False)
     ring = (np.cos(angles)[None, :, None] * rotations[:, None, :, 0]
             + np.sin(angles)[None, :, None] * rotations[:, None, :, 1])        # (n, RING, 3)
-    above = spots_ + 2 * limits.reach * normals                               # (n, 3)
-    origins = np.concatenate([above[:, None], above[:, None] + radius * ring], axis=1)
-    directions = np.repeat(-normals[:, None], RING + 1, axis=1)
-    _, t = first_hits(model, hyp, origins.reshape(-1, 3), directions.reshape(-1, 3))
-    t = t.reshape(n, RING + 1)
+    above = (beam_spots(targets_, goals) + 2 * limits.reach * normals)[:, None]  # (n, 1, 3)
+    fingers = (spans / 2 + limits.margin)[:, None, None]
+    beams = (spans / 2)[:, None, None]
+    origins = np.concatenate([above, above + fingers * ring, above + beams * ring], axis=1)
+    directions = np.repeat(-normals[:, None], 2 * RING + 1, axis=1)
+    faces, t = first_hits(model, hyp, origins.reshape(-1, 3), directions.reshape(-1, 3))
+    faces, t = faces.reshape(n, -1), t.reshape(n, -1)
     near = np.abs(t - 2 * limits.reach) <= limits.reach      # within reach of the spot
-    ring_t = t[:, 1:]
+    finger_ring = t[:, 1:RING + 1]
     with np.errstate(invalid="ignore"):
-        step = np.abs(ring_t - np.roll(ring_t, 1, axis=1)).max(axis=1)
-    # Nothing there is a clean miss; some beams on a surface and some past it, or a step
-    # between neighbouring beams (a slope or a convex edge changes the depth smoothly).
-    return near.any(axis=1) & (~near.all(axis=1) | (step > limits.step))
+        step = np.abs(finger_ring - np.roll(finger_ring, 1, axis=1)).max(axis=1)
+    beam_points = np.r_[0, RING + 1:2 * RING + 1]
+    seen = faces[:, beam_points]
+    mixed = np.any(near[:, beam_points] & (seen != seen[:, :1]), axis=1)
+    near = near[:, :RING + 1]
+    # Nothing there is a clean miss; some of the fingers' circle on a surface and some
+    # past it, a step between neighbouring points of it, or beams on two faces.
+    return near.any(axis=1) & (~near.all(axis=1) | (step > limits.step) | mixed)

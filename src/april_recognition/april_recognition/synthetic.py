@@ -136,13 +136,14 @@ class SensingOracle:
     def __call__(self, request) -> SensingEnd:
         """How the goal of ``request`` (april_recognition.loop.GoalRequest) ends."""
         c = request.candidate
-        return self.sense(c.kind, c.x, c.length)
+        return self.sense(c.kind, c.x, c.length, c.span)
 
-    def sense(self, kind: int, x, length: float) -> SensingEnd:
+    def sense(self, kind: int, x, length: float, span: float | None = None) -> SensingEnd:
         """How a goal for a feature of ``kind`` hypothesized at ``x`` (6,) (world, m,
-        rad), of ``length`` (m), ends."""
+        rad), of ``length`` (m), sensed with the pair ``span`` apart (m; default the
+        limits' ``pair_span``), ends."""
         found = found_by(self.model, self.truth, kind, np.asarray(x, dtype=float), length,
-                         self.limits)
+                         self.limits, span)
         if found is None:
             return SensingEnd(NOT_FOUND, f"{NOT_FOUND}: no {sp.KIND_NAMES[kind]} where "
                                          "hypothesized")

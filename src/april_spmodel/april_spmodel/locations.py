@@ -217,6 +217,35 @@ def move_frame(x, cov, motion):
     return oplus(x, motion), j @ np.asarray(cov, dtype=float) @ j.T
 
 
+def move_frames(x, cov, motions):
+    """``move_frame`` of one uncertain frame by many exact motions at once.
+
+    Parameters
+    ----------
+    x : array_like, shape (6,)
+    cov : array_like, shape (6, 6)
+        Cov(e) of x, in x's frame.
+    motions : array_like, shape (n, 6)
+        The moved frames in x's frame (m, rad).
+
+    Returns
+    -------
+    x_moved : ndarray, shape (n, 6)
+    cov_moved : ndarray, shape (n, 6, 6)
+    """
+    motions = check_location(motions, "motions", batch=True).reshape(-1, 6)
+    rt = np.swapaxes(angles_to_rotation(motions[:, 3:]), 1, 2)
+    p = motions[:, :3]
+    skew_p = np.zeros((len(p), 3, 3))
+    skew_p[:, 0, 1], skew_p[:, 0, 2], skew_p[:, 1, 2] = -p[:, 2], p[:, 1], -p[:, 0]
+    skew_p -= np.swapaxes(skew_p, 1, 2)
+    j = np.zeros((len(p), 6, 6))
+    j[:, :3, :3] = j[:, 3:, 3:] = rt
+    j[:, :3, 3:] = -rt @ skew_p
+    moved = oplus(np.broadcast_to(np.asarray(x, dtype=float), motions.shape), motions)
+    return moved, j @ np.asarray(cov, dtype=float) @ np.swapaxes(j, 1, 2)
+
+
 def point_position_jacobian(x) -> np.ndarray:
     """d(world position of F's origin) / d(^F e) at ``x``: ``(R 0)``, shape (3, 6)."""
     j = np.zeros((3, 6))
