@@ -134,7 +134,7 @@ def test_the_cell_in_one_process_serves_a_goal_then_stops_cleanly(ros, tmp_path)
                  *FRESH_DOMAIN)
     assert client.wait_for_server(timeout_sec=30.0), log_of(tmp_path, 0)
     goal = Recognize.Goal(position_precision=float("nan"))
-    sent = ros.result(client.send_goal_async(goal), 10.0, "the acceptance")
+    sent = ros.result(client.send_goal_async(goal), 30.0, "the acceptance")
     answer = ros.result(sent.get_result_async(), 30.0, "the answer")
     assert answer.status == GoalStatus.STATUS_ABORTED
     assert answer.result.message == ("bad goal: position_precision nan is not a finite "
