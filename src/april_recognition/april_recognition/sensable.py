@@ -31,9 +31,11 @@ SENSING_STD = {
     sp.EDGE: np.array([0.002, 0.001, 0.001, 0.002, 0.014, 0.015]),
     sp.VERTEX: np.array([0.0015, 0.0015, 0.0015, 0.0, 0.0, 0.0]),
 }
-#: A face whose outward normal, in the model frame, points further down than this (its z
-#: below) is not sensed: the gripper cannot look up at it.
-LOWEST_NORMAL_Z = -0.2
+#: A face whose outward normal, in the model frame, is tilted further from up than this
+#: (its z below; 60 deg) is not a target: the gripper, which points down over the table
+#: within the PUMA's joint limits (benchmarks/reachability.py), cannot face it (the side
+#: faces of the look-alikes were out of reach, goal after goal, on the simulator).
+STEEPEST_NORMAL_Z = 0.5
 #: A feature of another hypothesis is the one a goal finds when its direction is within
 #: this of the goal's (rad).
 MATCH_ANGLE = np.radians(20.0)
@@ -240,7 +242,7 @@ def targets(model, limits: SensingLimits) -> tuple:
     half = limits.narrowest_span / 2 + limits.margin
     out = []
     for f in m.faces:
-        if f is base or f.normal[2] < LOWEST_NORMAL_Z:
+        if f is base or f.normal[2] < STEEPEST_NORMAL_Z:
             continue
         for k, (spot, room) in enumerate(spots(f, half)):
             frame = sp.matrix_to_location(np.vstack([np.column_stack([f.frame[:3, :3],
@@ -253,7 +255,7 @@ def targets(model, limits: SensingLimits) -> tuple:
         if not findable(e) or base.name in e.faces:     # a crossing down onto the support
             continue
         followed = upper_face(m, e)
-        if followed.normal[2] < LOWEST_NORMAL_Z:
+        if followed.normal[2] < STEEPEST_NORMAL_Z:
             continue
         # Where the crossing finds it (the recognizer's edge, moved out by its offset),
         # from the end the face lies to the left of, seen from above.
