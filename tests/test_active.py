@@ -509,19 +509,38 @@ def test_one_hypothesis_left_but_loose_is_located_by_the_most_informative_goal(r
     assert c.gain / ch.COST[c.kind] == pytest.approx(max(gains))
 
 
-def test_a_failed_goal_rules_out_that_feature_of_that_model_there_only(rng):
-    """After the box's top could not be sensed, the box's top there is no candidate, but
-    the tall box's top (the same label, another model) and the box's other targets are."""
+def test_a_failed_goal_rules_out_the_same_goal_for_every_hypothesis_and_no_other(rng):
+    """After a goal could not run, no candidate of any hypothesis is the same goal (its
+    kind, within SAME_PLACE and about its direction: it would end the same); every other
+    candidate stays."""
     runner = ac.ActiveRecognition(RECOGNIZER, SENSABLE, measured_footprint(MODELS["box"], POSE,
                                                                          rng), TABLE)
-    before = {(runner.hypotheses[k].model, t.label) for k, t in runner.candidates()}
+
+    def goals():                        # each hypothesis's (its index) targets, placed
+        return [(k, t.label, t.kind, sp.oplus(runner.hypotheses[k].x, t.frame))
+                for k, t in runner.candidates()]
+
+    before = goals()
     c = runner.decide().candidate
     runner.could_not_run(c)
-    after = {(runner.hypotheses[k].model, t.label) for k, t in runner.candidates()}
-    assert (c.model, c.label) in before and (c.model, c.label) not in after
-    others = {(m, label) for m, label in before if m != c.model and label == c.label}
-    assert others and others <= after
-    assert {(m, label) for m, label in before if m == c.model and label != c.label} <= after
+    after = {(k, label) for k, label, _, _ in goals()}
+    same = {(k, label) for k, label, kind, x in before if ch.same_goal(c.kind, c.x, kind, x)}
+    assert len(same) > 1 and not same & after           # the goal, for two hypotheses
+    assert {(k, label) for k, label, _, _ in before} - same == after
+    assert len(after) > 0
+
+
+def test_two_goals_are_one_at_one_place_about_one_direction():
+    """Of one kind, within 2 cm and 20 deg (an edge either way): one goal; another kind,
+    3 cm apart, or a normal turned 30 deg: two."""
+    x = sp.oplus(POSE, [0, 0, 0.06, 0, 0, 0])
+    assert ch.same_goal(sp.PLANE, x, sp.PLANE, sp.oplus(x, [0.01, 0.005, 0, 0, 0, 1.0]))
+    assert not ch.same_goal(sp.PLANE, x, sp.EDGE, x)
+    assert not ch.same_goal(sp.PLANE, x, sp.PLANE, sp.oplus(x, [0.03, 0, 0, 0, 0, 0]))
+    assert not ch.same_goal(sp.PLANE, x, sp.PLANE, sp.oplus(x, [0, 0, 0, np.radians(30), 0,
+                                                                0]))
+    assert ch.same_goal(sp.EDGE, x, sp.EDGE, sp.oplus(x, sp.HALF_TURN_Z))   # either way
+    assert not ch.same_goal(sp.PLANE, x, sp.PLANE, sp.oplus(x, sp.HALF_TURN_X))  # facing away
 
 
 def test_the_reason_names_the_best_hypothesiss_rivals_not_itself(rng):

@@ -67,8 +67,8 @@ COST = COSTS["time"]
 CHOICES = ("information", "fixed", "random")
 #: Hypotheses at least this probable are weighed for the safety of a goal.
 PLAUSIBLE = 1e-3
-#: A goal that failed rules out the goals of the same model feature within this of it
-#: (m): the same place.
+#: A goal that failed rules out the goals of its kind within this of it (m) and about
+#: its direction: the same goal, for any hypothesis.
 SAME_PLACE = 0.02
 
 
@@ -211,6 +211,18 @@ def candidate(h, target, gain: float, why: str) -> Candidate:
                      target.width, target.span, target.inset, target.opening)
 
 
+def same_goal(kind_a: int, a: np.ndarray, kind_b: int, b: np.ndarray) -> bool:
+    """Whether two goals (frames ``a``, ``b`` (6,) in world) are one: the same kind, within
+    SAME_PLACE (m) and MATCH_ANGLE of each other (a plane's normal; an edge's line, either
+    way), whichever hypothesis each was for: the second would end as the first did."""
+    if kind_a != kind_b or np.linalg.norm(np.asarray(a[:3]) - b[:3]) >= SAME_PLACE:
+        return False
+    axis = 2 if kind_a == sp.PLANE else 0
+    ra, rb = sp.angles_to_rotation(np.asarray(a[3:])), sp.angles_to_rotation(b[3:])
+    cosine = float(ra[:, axis] @ rb[:, axis])
+    return (cosine if kind_a == sp.PLANE else abs(cosine)) >= np.cos(MATCH_ANGLE)
+
+
 def sensed_there(features, kind: int, place: np.ndarray) -> bool:
     """Whether a feature of ``kind`` was sensed where ``place`` (a goal frame, world)
     puts one: within SAME_PLACE (m) and MATCH_ANGLE in the components it binds."""
@@ -228,8 +240,9 @@ def sensed_there(features, kind: int, place: np.ndarray) -> bool:
 
 def candidates(sensable, hypotheses, probabilities, evidence, considered: int) -> list:
     """``(k, Target)`` for the ``considered`` best hypotheses' targets not paired in their
-    hypothesis, not ruled out (april_recognition.evidence: a goal of that model feature
-    failed within SAME_PLACE), not sensed there already, and whose beams straddle no
+    hypothesis, not ruled out (april_recognition.evidence: a goal that failed there,
+    ``same_goal``, for this hypothesis or another), not sensed there already, and whose
+    beams straddle no
     plausible hypothesis's boundary, at their own span or with the fingers closed (the
     target then carries that opening); in a fixed order (hypotheses best first, each
     model's targets in their order)."""
@@ -244,9 +257,7 @@ def candidates(sensable, hypotheses, probabilities, evidence, considered: int) -
         for target, place in zip(mine, places, strict=True):
             if target.feature in paired:
                 continue
-            if any(r.model == h.model and r.label == target.label
-                   and np.linalg.norm(r.x[:3] - place[:3]) < SAME_PLACE
-                   for r in evidence.ruled_out):
+            if any(same_goal(r.kind, r.x, target.kind, place) for r in evidence.ruled_out):
                 continue
             if sensed_there(evidence.features, target.kind, place):
                 continue
