@@ -46,7 +46,7 @@ PURE = (
     "april_recognition.cli", "april_recognition.active", "april_recognition.sensable",
     "april_recognition.pruning", "april_recognition.choice", "april_recognition.evidence",
     "april_recognition.loop", "april_recognition.wording",
-    "april_bringup.cell_config", "april_bringup.pictures",
+    "april_bringup.cell_config", "april_bringup.pictures", "april_bringup.placements",
 )
 FORBIDDEN = ("rclpy", "pybullet", "rosidl_runtime_py", "april_interfaces", "april_ros")
 

@@ -10,8 +10,12 @@ import yaml
 from scipy.stats import chi2
 
 import april_spmodel as sp
-from april_bringup.active import SimulatedSensing, one_object_scene, recognize_offline
-from april_bringup.demo import error_in_sigmas
+from april_bringup.active import (
+    SimulatedSensing,
+    error_in_sigmas,
+    one_object_scene,
+    recognize_offline,
+)
 from april_description.cell import load_cell
 from april_description.config_file import share_file
 from april_description.models import load_models
@@ -91,3 +95,35 @@ def test_a_chamfers_edge_is_sensed_where_a_crossing_finds_it(tmp_path):
     offset = sp.bound_error(sp.EDGE, as_modelled, end.feature.x)
     assert np.hypot(offset[0], offset[1]) > 0.003
     assert ev.usable(sp.EDGE, end.feature.x, candidate.x)
+
+
+def test_the_oracle_recognizes_a_look_alike_from_the_footprint_the_simulator_gives(tmp_path):
+    """recognize_offline on the sensing oracle with the look-alike library: it starts
+    from the footprint a simulator of the same seed gives first (the same draw of the
+    vision's noise), no time passes on the cell's clock, nothing touches; the ridge is
+    recognized and located within 3 sigma."""
+    from april_bringup.active import OfflineSetup
+    from april_description import models as models_module
+
+    setup = OfflineSetup.load(share_file("april_description", models_module.__file__,
+                                         "config", "lookalikes.yaml"))
+    assert set(setup.recognizer.models) == set(setup.library.names()) >= {"step", "ridge"}
+    data = yaml.safe_load(BASE.read_text())
+    data["objects"] = [{"name": "ridge_1", "model": "ridge", "x": 0.6, "y": -0.03,
+                        "yaw": 0.4}]
+    path = tmp_path / "scene.yaml"
+    path.write_text(yaml.safe_dump(data))
+    run, runner, scene = recognize_offline(path, 5, oracle=True, setup=setup)
+    sim = CellSimulation(setup.cell, setup.library, scene, SimConfig(seed=5))
+    try:
+        seen = sim.footprints()[0]
+    finally:
+        sim.close()
+    assert (runner.footprint.x, runner.footprint.y, runner.footprint.yaw) == (
+        seen.x, seen.y, seen.yaw)
+    assert run.sim_time == 0.0 and all(r.contacts == 0 and r.steps == 0 for r in run.runs)
+    assert run.finish.recognized, run.finish.message
+    best = runner.best
+    nees, _ = error_in_sigmas(sp.matrix_to_location(scene.objects[0].pose), best.x,
+                              best.cov, setup.recognizer.models["ridge"].model.symmetries)
+    assert best.model == "ridge" and nees < chi2.ppf(0.997, 6)

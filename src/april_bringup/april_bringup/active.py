@@ -10,8 +10,12 @@ the true object without a simulator (april_recognition.synthetic.SensingOracle).
 the demo's figures and Monte-Carlo studies of recognition.
 
 ``one_object_scene`` writes the demo's scene: the default table and start with one object
-of a model drawn among the confusable ones, at a random place and yaw; ``recognize_offline``
-runs the demo's recognition on a scene without ROS, with the servers' defaults.
+of a model drawn among the confusable ones, at a random place and yaw (``draw_object``);
+``recognize_offline`` runs the demo's recognition on a scene without ROS, with the
+servers' defaults, on the simulator or on the sensing oracle, with any model library
+(``OfflineSetup``: the library, the recognizer and what can be sensed, made once and
+reused over many recognitions); ``error_in_sigmas`` is its answer's error against the
+truth.
 """
 
 import time
@@ -21,16 +25,18 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+import april_spmodel as sp
 from april_bringup import offline
+from april_bringup.placements import REGION, draw_object
 from april_description.cell import load_cell
-from april_description.models import load_models
 from april_recognition import active as ac
 from april_recognition import loop as lp
 from april_recognition.conversions import prior_from_msg, recognizer_from
 from april_recognition.loop import GoalRequest, RecognitionLoop, SensingEnd
 from april_recognition.recognizer import PARAMETERS as RECOGNIZER_PARAMETERS
 from april_recognition.sensable import Sensable, SensingLimits
-from april_recognition.sensed import from_sensing
+from april_recognition.sensed import Support, from_sensing
+from april_recognition.synthetic import SensingOracle
 from april_sensing.conversions import goal_from_msg, goal_msg
 from april_sensing.observations import SensingError
 from april_sensing.planning import Settings
@@ -38,13 +44,12 @@ from april_sensing.runner import Sequencer
 from april_sim import scene as scenes
 from april_sim.settings import SimConfig
 from april_sim.simulation import CellSimulation
+from april_sim.vision import footprint_of
 
 #: Models the fixed vision cannot tell apart (one footprint: the same height or not, a
 #: sloped top, a chamfer) and the frontal pair can sense: the smaller models' faces are
 #: too narrow for its beams, 7.2 cm apart (docs/recognition.md, "Active recognition").
 CONFUSABLE = ("box", "tall_box", "ramp", "chamfered_box")
-#: Where the demo's object stands (world x, y, m): within the tool's comfortable reach.
-REGION = ((0.56, 0.68), (-0.10, 0.10))
 
 
 @dataclass
@@ -161,43 +166,141 @@ def run_recognition(loop: RecognitionLoop, sensing, on_goal=None) -> Recognition
 def one_object_scene(base_file, seed: int, models=CONFUSABLE, region=REGION) -> dict:
     """The data of a scene file: ``base_file``'s table, start and vision, with one object
     of a model drawn from ``models`` at a random x, y in ``region`` (m) and a random yaw,
-    all from ``seed``. The caller writes it and loads it (april_sim.scene checks that the
-    object stands wholly on the table)."""
+    all from ``seed`` (``draw_object``). The caller writes it and loads it
+    (april_sim.scene checks that the object stands wholly on the table)."""
     data = yaml.safe_load(Path(base_file).read_text())
-    rng = np.random.default_rng(seed)
-    model = str(rng.choice(list(models)))
-    (x0, x1), (y0, y1) = region
-    data["objects"] = [{"name": f"{model}_1", "model": model,
-                        "x": round(float(rng.uniform(x0, x1)), 4),
-                        "y": round(float(rng.uniform(y0, y1)), 4),
-                        "yaw": round(float(rng.uniform(-np.pi, np.pi)), 4)}]
+    data["objects"] = [draw_object(seed, models, region)]
     return data
 
 
-def recognize_offline(scene_file, seed: int, on_goal=None,
-                      choice: str = "information") -> tuple:
-    """The demo's recognition of the one object of ``scene_file`` on a CellSimulation with
-    ``seed``, without ROS: the vision's footprint as the prior, the table as the support,
-    the recognizer, the sensing and the runner with the servers' defaults, the next
-    feature chosen by ``choice`` (april_recognition.active.CHOICES; the random one seeded
-    with ``seed``). Returns ``(RecognitionRun, ActiveRecognition, Scene)``."""
-    library, cell = load_models(), load_cell()
-    scene = scenes.load_scene(library, scene_file)
-    settings = Settings.from_cell(cell)
-    parameters = {name: p.default for name, p in RECOGNIZER_PARAMETERS.items()}
-    parameters["support_height"] = float(scene.table.height)
-    _, recognizer, support = recognizer_from(parameters)
-    sensable = Sensable(recognizer.models, SensingLimits.from_settings(settings))
+def error_in_sigmas(truth, x, cov, symmetries) -> tuple:
+    """An answer's error against the truth: its NEES (chi-square, 6 dof) and the error
+    over each standard deviation, ``(nees, (6,))``, for the model frame the answer is
+    nearest to among the model's symmetric frames.
+
+    Parameters
+    ----------
+    truth : numpy.ndarray, shape (6,)
+        The true model frame in world (m, rad).
+    x : numpy.ndarray, shape (6,)
+        The answer's location; ``cov`` (6, 6) its Cov(e).
+    symmetries : sequence of numpy.ndarray, shape (4, 4)
+        The model's (april_description.models.Model.symmetries), in its own frame.
+    """
+    t = sp.location_to_matrix(truth)
+    best = None
+    for s in symmetries:
+        e = sp.oplus(sp.ominus(x), sp.matrix_to_location(t @ s))
+        nees = float(e @ np.linalg.solve(cov, e))
+        if best is None or nees < best[0]:
+            best = (nees, e / np.sqrt(np.diag(cov)))
+    return best
+
+
+@dataclass
+class OfflineSetup:
+    """What every offline recognition with one model library shares, made once: the
+    library (the simulator builds its objects from it), the cell, the sensing server's
+    settings, the recognizer with the recognition nodes' defaults and what can be sensed
+    of its models.
+
+    Parameters
+    ----------
+    library : april_description.models.ModelLibrary
+    cell : april_description.cell.Cell
+    settings : april_sensing.planning.Settings
+    recognizer : april_recognition.recognizer.Recognizer
+    sensable : april_recognition.sensable.Sensable
+    """
+
+    library: object
+    cell: object
+    settings: Settings
+    recognizer: object
+    sensable: Sensable
+
+    @classmethod
+    def load(cls, models_file=None) -> "OfflineSetup":
+        """The setup of the library ``models_file`` (april_description's models.yaml if
+        None); a bad file raises april_description.config_file.ConfigError naming it."""
+        cell = load_cell()
+        settings = Settings.from_cell(cell)
+        parameters = {name: p.default for name, p in RECOGNIZER_PARAMETERS.items()}
+        parameters["models_file"] = "" if models_file is None else str(models_file)
+        library, recognizer, _ = recognizer_from(parameters)
+        sensable = Sensable(recognizer.models, SensingLimits.from_settings(settings))
+        return cls(library, cell, settings, recognizer, sensable)
+
+
+def recognize_offline(scene_file, seed: int, on_goal=None, choice: str = "information",
+                      models_file=None, oracle: bool = False, setup=None) -> tuple:
+    """The demo's recognition of the one object of ``scene_file``, without ROS.
+
+    The vision's footprint is the prior, the table the support; the recognizer, the
+    sensing and the runner have the servers' defaults; the next feature is chosen by
+    ``choice``.
+
+    Parameters
+    ----------
+    scene_file : str or pathlib.Path
+        An april_sim scene of one object, of a model of the library.
+    seed : int
+        The simulator's (its sensors' noise, the robot's positioning error, the vision's
+        noise), the oracle's and the random choice's.
+    on_goal : callable, optional
+        ``on_goal(record, goal_run)`` after each goal (``run_recognition``).
+    choice : str
+        april_recognition.active.CHOICES.
+    models_file : str or pathlib.Path, optional
+        The model library of the recognizer, the choice and the simulator (april_
+        description's models.yaml if None); ignored when ``setup`` is given.
+    oracle : bool
+        Answer the goals on the true object with april_recognition.synthetic's
+        SensingOracle instead of running them on the simulator: the footprint is the one
+        the simulator's vision would give first (the same draw), the sensed features
+        those the oracle predicts, no time passes on the cell's clock and nothing
+        touches; a fast stand-in for comparing choices, not for the cell's figures.
+    setup : OfflineSetup, optional
+        Made once for many recognitions with one library (``OfflineSetup.load``).
+
+    Returns
+    -------
+    tuple
+        ``(RecognitionRun, ActiveRecognition, april_sim.scene.Scene)``.
+
+    Raises
+    ------
+    ValueError
+        The vision sees other than one footprint; april_description.config_file.
+        ConfigError for a bad scene or models file.
+    """
+    setup = OfflineSetup.load(models_file) if setup is None else setup
+    scene = scenes.load_scene(setup.library, scene_file)
+    support = Support(float(scene.table.height))
     server = {name: p.default for name, p in lp.PARAMETERS.items()}
-    sim = CellSimulation(cell, library, scene, SimConfig(seed=seed))
-    try:
-        seen = sim.footprints()
-        if len(seen) != 1:
-            raise ValueError(f"{scene_file}: the vision sees {len(seen)} footprints, not one")
-        runner = ac.ActiveRecognition(recognizer, sensable, prior_from_msg(seen[0]), support,
+
+    def recognize(footprints, sensing):
+        runner = ac.ActiveRecognition(setup.recognizer, setup.sensable,
+                                      prior_from_msg(footprints[0]), support,
                                       choice=choice, seed=seed)
         loop = RecognitionLoop(runner, server["standoff"], server["sense_timeout"])
-        return (run_recognition(loop, SimulatedSensing(sim, settings), on_goal=on_goal),
-                runner, scene)
+        return run_recognition(loop, sensing, on_goal=on_goal), runner, scene
+
+    if len(scene.objects) != 1:
+        raise ValueError(f"{scene_file}: the vision sees {len(scene.objects)} footprints, "
+                         "not one")
+    if oracle:
+        # A CellSimulation seeded so draws its vision's noise from the third stream.
+        streams = np.random.SeedSequence(seed).spawn(4)
+        obj = scene.objects[0]
+        seen = [footprint_of(0, obj, setup.library, scene.vision,
+                             np.random.default_rng(streams[2]))]
+        sensing = OracleSensing(SensingOracle(
+            setup.recognizer.models[obj.model], sp.matrix_to_location(obj.pose),
+            setup.sensable.limits, np.random.default_rng(streams[3])))
+        return recognize(seen, sensing)
+    sim = CellSimulation(setup.cell, setup.library, scene, SimConfig(seed=seed))
+    try:
+        return recognize(sim.footprints(), SimulatedSensing(sim, setup.settings))
     finally:
         sim.close()

@@ -41,7 +41,7 @@ from visualization_msgs.msg import MarkerArray
 
 import april_spmodel as sp
 from april_bringup import pictures
-from april_bringup.active import CONFUSABLE, one_object_scene
+from april_bringup.active import CONFUSABLE, error_in_sigmas, one_object_scene
 from april_bringup.cell import default_config, make_nodes
 from april_bringup.cell_config import load_cell_config, node_parameters
 from april_bringup.markers import beams_of, cell_markers, meshes
@@ -193,20 +193,6 @@ def parse(argv) -> argparse.Namespace:
     parser.add_argument("--timeout", type=float, default=600.0,
                         help="the longest the recognition may take (s, wall)")
     return parser.parse_args(argv)
-
-
-def error_in_sigmas(truth, x, cov, symmetries) -> tuple:
-    """The answer's error against the truth: its NEES (chi-square, 6 dof) and the error
-    over each standard deviation, for the model frame the answer is nearest to among the
-    model's symmetric frames (4x4 in the model frame)."""
-    t = sp.location_to_matrix(truth)
-    best = None
-    for s in symmetries:
-        e = sp.oplus(sp.ominus(x), sp.matrix_to_location(t @ s))
-        nees = float(e @ np.linalg.solve(cov, e))
-        if best is None or nees < best[0]:
-            best = (nees, e / np.sqrt(np.diag(cov)))
-    return best
 
 
 def main(args=None) -> int:
