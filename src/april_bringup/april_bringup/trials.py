@@ -1,0 +1,348 @@
+"""Trials: the independent runs a study or ``make bench`` sends to workers, installed.
+
+Every function here takes one picklable argument and returns a dict of plain values, so
+that a ``concurrent.futures`` executor runs it anywhere: in this process, in a local pool
+of spawned processes (``local_pool``), or on a Dask cluster, whose workers, started on
+their own (``dask worker tcp://HOST:PORT``), import this module from the installed
+workspace and nothing from benchmarks/. The same argument gives the same figures
+wherever it runs (the wall times aside).
+
+- ``recognition_trial``: one active recognition of one object (``RecognitionTrial``: a
+  scene of one object, a seed, a choice, a model library; on the simulator or on the
+  sensing oracle), the row of a study and of the bench's active-recognition table;
+- ``sensing_trial``: one round of the sensing Monte Carlo (the box's top and one of its
+  edges sensed from perturbed hypotheses on the simulator);
+- ``cost_case`` and ``rates_case``: one synthetic recognition of the recognition
+  benchmark, its time and nodes, or its rates.
+
+A trial's files travel in its argument (a scene as data, a model library as its text):
+a worker needs no access to the files of the machine that sent it.
+"""
+
+import concurrent.futures
+import hashlib
+import multiprocessing
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+import april_spmodel as sp
+from april_bringup import offline
+from april_bringup.active import OfflineSetup, error_in_sigmas, recognize_offline
+from april_description import models as models_module
+from april_description.cell import load_cell
+from april_description.config_file import share_file
+from april_description.models import load_models
+from april_recognition import evidence as ev
+from april_recognition import synthetic as syn
+from april_recognition.models import compile_library
+from april_recognition.recognizer import Recognizer
+from april_recognition.sensed import Footprint, Support
+from april_sensing.planning import Settings
+from april_sensing.runner import Sequencer
+from april_sensing.strategies import check_goal
+from april_sim import scene as scenes
+from april_sim.settings import SimConfig
+from april_sim.simulation import CellSimulation
+from april_spmodel import chi2
+
+#: A recognition is right when the true model is recognized and located within this
+#: quantile of chi-square with 6 dof (NEES against the truth or a symmetric copy): 3 sigma.
+RIGHT_QUANTILE = 0.997
+#: The keys of a recognition trial's row, in order.
+ROW_KEYS = ("scene", "seed", "choice", "true_model", "model", "recognized", "right",
+            "goals", "features", "sim_time", "wall_time", "nees", "contacts", "halts",
+            "message")
+
+
+def local_pool(jobs: int) -> concurrent.futures.ProcessPoolExecutor:
+    """A process pool whose workers are spawned, not forked: a fork of a process after
+    rclpy's and DDS's threads started (the bench's control table) can inherit a lock one
+    of them held and hang (seen: a worker stuck in numpy's eigvalsh)."""
+    return concurrent.futures.ProcessPoolExecutor(
+        jobs, mp_context=multiprocessing.get_context("spawn"))
+
+
+# -- one active recognition -------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class RecognitionTrial:
+    """One recognition to run.
+
+    Attributes
+    ----------
+    label : str
+        The scene's name in the row (the file as the study was given it).
+    scene : dict
+        An april_sim scene (april_sim.scene's format) with one object, as data.
+    seed : int
+        The simulator's, the oracle's and the random choice's.
+    choice : str
+        april_recognition.choice.CHOICES.
+    models : str or None
+        The model library's text (april_description.models' format); None: the packaged
+        models.yaml.
+    oracle : bool
+        The goals answered by the sensing oracle instead of the simulator
+        (april_bringup.active.recognize_offline).
+    """
+
+    label: str
+    scene: dict
+    seed: int
+    choice: str
+    models: str | None = None
+    oracle: bool = False
+
+
+_SETUPS: dict = {}
+
+
+def setup_of(models: str | None) -> OfflineSetup:
+    """The OfflineSetup of a library's text (None: the packaged one), made once per
+    process and kept."""
+    key = None if models is None else hashlib.sha256(models.encode()).hexdigest()
+    if key not in _SETUPS:
+        if models is None:
+            _SETUPS[key] = OfflineSetup.load()
+        else:
+            with tempfile.TemporaryDirectory() as folder:
+                path = Path(folder) / "models.yaml"
+                path.write_text(models)
+                _SETUPS[key] = OfflineSetup.load(path)
+    return _SETUPS[key]
+
+
+def recognition_trial(trial: RecognitionTrial) -> dict:
+    """Run one recognition; its row (ROW_KEYS).
+
+    ``true_model`` is the scene's object's model, ``model`` the top hypothesis's at the
+    end (None when none is left); ``right`` when it is recognized, is the true model and
+    is located within 3 sigma (``nees``, 6 dof, against the truth or a symmetric copy,
+    under RIGHT_QUANTILE of chi-square; ``nees`` None when the top is another model);
+    ``goals`` the sensing goals sent, ``features`` the features sensed; ``sim_time`` the
+    cell's clock (0 on the oracle) and ``wall_time`` (s); ``contacts`` the robot's,
+    ``halts`` the goals that ended the recognition (a contact, a silent driver, a robot
+    that could not get out of a stop); ``message`` the recognition's last word.
+    """
+    setup = setup_of(trial.models)
+    with tempfile.TemporaryDirectory() as folder:
+        path = Path(folder) / "scene.yaml"
+        path.write_text(yaml.safe_dump(trial.scene))
+        run, runner, scene = recognize_offline(path, trial.seed, choice=trial.choice,
+                                               oracle=trial.oracle, setup=setup)
+    truth = scene.objects[0]
+    best = runner.best
+    nees = None
+    if best is not None and best.model == truth.model:
+        symmetries = setup.recognizer.models[best.model].model.symmetries
+        nees, _ = error_in_sigmas(sp.matrix_to_location(truth.pose), best.x, best.cov,
+                                  symmetries)
+    recognized = bool(run.finish.recognized)
+    return {"scene": trial.label, "seed": trial.seed, "choice": trial.choice,
+            "true_model": truth.model, "model": None if best is None else best.model,
+            "recognized": recognized,
+            "right": bool(recognized and nees is not None
+                          and nees < chi2.ppf(RIGHT_QUANTILE, 6)),
+            "goals": len(run.goals), "features": len(runner.features),
+            "sim_time": float(run.sim_time), "wall_time": float(run.wall_time),
+            "nees": None if nees is None else float(nees),
+            "contacts": int(sum(g.contacts for g in run.runs)),
+            "halts": int(sum(g.status == ev.FATAL for g in run.goals)),
+            "message": run.finish.message}
+
+
+# -- one round of the sensing Monte Carlo -----------------------------------------------------
+
+#: The features each round senses: kind and length (m).
+SENSED = {"plane": (sp.PLANE, 0.0), "edge": (sp.EDGE, 0.16)}
+
+
+def box_scene(folder: Path, x: float, y: float, yaw: float) -> Path:
+    """A scene file in ``folder``: the default table and start, the box at ``x, y``
+    (m) and ``yaw`` (rad)."""
+    default = scenes.load_scene(load_models())
+    data = {"table": {"centre": [0.65, 0.0], "size": [0.5, 0.7], "height": 0.20,
+                      "reflectance": 0.35},
+            "robot": {"initial_joints": default.initial_joints.tolist()},
+            "objects": [{"name": "box_1", "model": "box", "x": x, "y": y, "yaw": yaw}]}
+    path = folder / f"box_{x:.4f}_{y:.4f}_{yaw:.4f}.yaml"
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
+def _truth_of(name: str, scene, library) -> np.ndarray:
+    if name == "plane":
+        return scenes.true_face(scene, library, "box_1", "face_1")
+    return scenes.true_edge(scene, library, "box_1", 4, 5, "face_1")
+
+
+def sensing_trial(index: int) -> dict:
+    """Round ``index`` of the sensing Monte Carlo: the box at a random pose on the
+    default table; its top (a plane) and its -y top edge, each sensed by a goal from a
+    hypothesis 1 cm and 3 deg off the truth on a simulator of a new seed, in the
+    synchronous mode's timing without ROS (april_bringup.offline). Per feature: wall and
+    simulated time, contacts, and the estimate's bound error, its predicted standard
+    deviations and its NEES against the truth (or the error that ended the goal)."""
+    rng = np.random.default_rng(1000 + index)
+    cell, library = load_cell(), load_models()
+    settings = Settings.from_cell(cell)
+    x, y = rng.uniform(0.58, 0.68), rng.uniform(-0.10, 0.0)
+    yaw = rng.uniform(np.radians(-20), np.radians(60))
+    out = {"index": index, "box": [x, y, yaw]}
+    with tempfile.TemporaryDirectory() as folder:
+        scene = scenes.load_scene(library, box_scene(Path(folder), x, y, yaw))
+        for name, (kind, length) in SENSED.items():
+            sim = CellSimulation(cell, library, scene,
+                                 SimConfig(seed=int(rng.integers(2**31))))
+            truth = _truth_of(name, scene, library)
+            hypothesis = scenes.perturbed(truth, 0.01, np.radians(3.0), rng)
+            position, quaternion, ros_cov = sp.to_pose_with_covariance(
+                hypothesis, np.diag([0.01**2] * 3 + [np.radians(3.0)**2] * 3))
+            goal = check_goal(kind, position, quaternion, ros_cov.ravel(), length, 0.05,
+                              0.0, 0.0, settings)
+            start = time.perf_counter()
+            run = offline.run_goal(sim, Sequencer(goal, settings))
+            wall = time.perf_counter() - start
+            sim.close()
+            row = {"wall": wall, "sim_time": run.sim_time, "contacts": run.contacts}
+            if run.error is not None:
+                row["error"] = str(run.error)
+            else:
+                f = run.outcome.feature
+                b = sp.binding_matrix(kind)
+                row["bound_error"] = sp.bound_error(kind, f.x, truth).tolist()
+                row["bound_std"] = np.sqrt(np.diag(b @ f.cov @ b.T)).tolist()
+                row["nees"] = sp.nees(kind, f.x, f.cov, truth)
+            out[name] = row
+    return out
+
+
+# -- the recognition benchmark's synthetic cases ----------------------------------------------
+
+#: The table of the synthetic cases, and the fixed vision's footprint covariance.
+TABLE = Support(0.20)
+FOOTPRINT_COV = np.diag([0.005**2, 0.005**2, np.radians(2.0) ** 2])
+_RECOGNIZERS: dict = {}
+
+
+def library_file(size: int, folder: Path) -> Path:
+    """A model library of ``size`` models written in ``folder``: models.yaml and
+    generated variants of its shapes (each scaled by a random factor of 0.7 to 1.4 along
+    each axis, drawn from ``size``)."""
+    source = share_file("april_description", models_module.__file__, "config",
+                        "models.yaml")
+    data = yaml.safe_load(Path(source).read_text())
+    base = dict(data["models"])
+    rng = np.random.default_rng(size)
+    names = list(base)
+    k = 0
+    while len(data["models"]) < size:
+        name = names[k % len(names)]
+        scale = rng.uniform(0.7, 1.4, 3)
+        model = dict(base[name])
+        model["vertices"] = [[float(v[0] * scale[0]), float(v[1] * scale[1]),
+                              float(v[2] * scale[2])] for v in base[name]["vertices"]]
+        model["description"] = f"{name} scaled by {np.round(scale, 3).tolist()}"
+        data["models"][f"{name}_v{k}"] = model
+        k += 1
+    path = folder / f"models_{size}.yaml"
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
+def recognizer(size: int) -> Recognizer:
+    """The recognizer of a ``size``-model library (``library_file``), made once per
+    process."""
+    if size not in _RECOGNIZERS:
+        with tempfile.TemporaryDirectory() as folder:
+            library = load_models(library_file(size, Path(folder)))
+        _RECOGNIZERS[size] = Recognizer(compile_library(library))
+    return _RECOGNIZERS[size]
+
+
+def footprint_of(model, pose, rng) -> Footprint:
+    """The fixed vision's footprint of a RecognitionModel at ``pose`` (6,): its place
+    and its yaw modulo a half turn, with FOOTPRINT_COV's noise."""
+    centre = sp.oplus(pose, np.r_[model.model.footprint_origin, 0.0, 0, 0, 0])[:2]
+    noise = rng.multivariate_normal(np.zeros(3), FOOTPRINT_COV)
+    yaw = (pose[5] + noise[2] + np.pi / 2) % np.pi - np.pi / 2
+    return Footprint(centre[0] + noise[0], centre[1] + noise[1], yaw, FOOTPRINT_COV)
+
+
+def sensable_features(model, rng) -> list:
+    """The model's features but those on its base, faces first, each kind shuffled."""
+    base = model.model.base_face
+    on_base = set(base.vertices)
+    faces = [f.name for f in model.model.faces if f is not base]
+    edges = [e.name for e in model.model.edges if not {e.a, e.b} <= on_base]
+    corners = [v.name for v in model.model.corners if v.index not in on_base]
+    return [n for group in (faces, edges, corners) for n in rng.permutation(group)]
+
+
+def cost_case(args) -> dict:
+    """One case of the recognition's cost: ``(size, features, spurious, seed)``, a
+    random model of the ``size``-model library at a random pose, ``features - spurious``
+    of its features sensed and ``spurious`` planes of no model; the time the recognition
+    took (s, this process), the nodes it expanded, whether the true model is the top."""
+    size, features, spurious, seed = args
+    rec = recognizer(size)
+    rng = np.random.default_rng(seed)
+    name = rng.choice(sorted(rec.models))
+    model = rec.models[name]
+    pose = syn.random_resting_pose(rng)
+    chosen = sensable_features(model, rng)[:features - spurious]
+    sensed = [syn.observe(model, n, pose, rng) for n in chosen]
+    for _ in range(spurious):
+        sensed.insert(int(rng.integers(len(sensed) + 1)), syn.spurious_plane(rng, pose[:3]))
+    start = time.perf_counter()
+    result = rec.recognize(sensed, footprint_of(model, pose, rng), TABLE)
+    return {"size": size, "features": features, "spurious": spurious,
+            "seconds": time.perf_counter() - start, "nodes": result.nodes_expanded,
+            "top": bool(result.best is not None and result.best.model == name)}
+
+
+def location_nees(model, hyp, pose) -> float:
+    """The NEES (6 dof) of ``hyp``'s location against ``pose``, the smallest over the
+    model's upright symmetries."""
+    best = np.inf
+    for s, up in zip(model.model.symmetries, model.upright, strict=True):
+        if not up:
+            continue
+        truth = sp.matrix_to_location(sp.location_to_matrix(pose) @ s)
+        e = sp.oplus(sp.ominus(hyp.x), truth)
+        best = min(best, float(e @ np.linalg.solve(hyp.cov, e)))
+    return best
+
+
+def rates_case(seed: int) -> dict:
+    """One case of the recognition's rates: a random model of models.yaml at a random
+    pose on the table (its height and tilt drawn from the table's errors), 1 to all of
+    its faces but the base sensed, a spurious plane in 30 % of the cases; whether the
+    true model is the top, survives, and the NEES of its hypotheses."""
+    rec = recognizer(9)
+    rng = np.random.default_rng(10_000 + seed)
+    name = rng.choice(sorted(rec.models))
+    model = rec.models[name]
+    pose = syn.random_resting_pose(rng, support=TABLE)      # the table's error drawn too
+    faces = [f.name for f in model.model.faces if f is not model.model.base_face]
+    count = int(rng.integers(1, len(faces) + 1))
+    sensed = [syn.observe(model, n, pose, rng) for n in rng.permutation(faces)[:count]]
+    spurious = int(rng.random() < 0.3)
+    if spurious:
+        sensed.insert(int(rng.integers(len(sensed) + 1)), syn.spurious_plane(rng, pose[:3]))
+    result = rec.recognize(sensed, footprint_of(model, pose, rng), TABLE)
+    mine = [h for h in result.hypotheses if h.model == name]
+    nees = location_nees(model, mine[0], pose) if mine else None
+    return {"model": name, "faces": count, "all_faces": count == len(faces),
+            "spurious": spurious,
+            "top": bool(result.best is not None and result.best.model == name),
+            "survives": bool(mine), "nees": nees,
+            "top_nees": location_nees(model, result.best, pose)
+            if result.best is not None and result.best.model == name else None,
+            "nearest_nees": min(location_nees(model, h, pose) for h in mine)
+            if mine else None}
