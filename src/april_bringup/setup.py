@@ -1,3 +1,5 @@
+from glob import glob
+
 from setuptools import find_packages, setup
 
 package_name = "april_bringup"
@@ -10,6 +12,7 @@ setup(
         ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
         ("share/" + package_name, ["package.xml"]),
         ("share/" + package_name + "/config", ["config/cell.yaml"]),
+        ("share/" + package_name + "/config/scenes", glob("config/scenes/*.yaml")),
     ],
     install_requires=["setuptools"],
     zip_safe=True,
@@ -20,5 +23,6 @@ setup(
     entry_points={"console_scripts": [
         "cell = april_bringup.cell:main",
         "demo = april_bringup.demo:main",
+        "study = april_bringup.study:main",
     ]},
 )
