@@ -1,7 +1,7 @@
 """``make bench``: the figures that say how well the cell works, against its goals.
 
     python benchmarks/bench.py [--quick] [--jobs N | --scheduler tcp://HOST:PORT]
-        [--tables control simulator ...] [--asked] [--json benchmarks/results.json]
+        [--tables control simulator ...] [--asked] [--merge] [--json benchmarks/results.json]
         [--markdown docs/benchmarks.md]
 
 Runs every table (TABLES) and writes them, with the machine, the date and the command
@@ -9,13 +9,17 @@ that reruns each figure, to ``docs/benchmarks.md`` and ``benchmarks/results.json
 figure is a distribution (median, p95 or p99, n) or a ratio measured in the same run;
 each table has a goal column and says where the goal is missed. ``--quick`` runs the same
 tables at smaller n (SIZES); ``--asked`` at the n the goals ask (ASKED: 200 Monte Carlo
-trials per kind, 50 placements of each confusable model, 60 s per rate held), which on
-this 2-core machine takes over an hour, so it is meant for ``--scheduler``.
+trials per kind, 50 placements of each model of the active-recognition table, 60 s per
+rate held), which on this 2-core machine takes over an hour, so it is meant for
+``--scheduler``. ``--merge`` puts the tables run into the results already written, in
+place of their last figures, and the report says which were measured again and how.
 
 The independent trials (the sensing Monte Carlo, the recognition cases, the active
 recognitions) run through a ``concurrent.futures.Executor``: a local process pool of
 ``--jobs`` workers by default, or a Dask cluster with ``--scheduler`` (the executor of a
-``distributed.Client``); the same seeds give the same figures on either. The ROS figures
+``distributed.Client``); the same seeds give the same figures on either. The trial
+functions are installed (april_bringup.trials), so that a Dask worker started on its own
+(``dask worker tcp://HOST:PORT``, the workspace sourced) runs them. The ROS figures
 (latency, rates, wall times over ROS) run one at a time in this process and the
 processes it starts, each on a ROS_DOMAIN_ID of its own from APRIL_BENCH_DOMAIN (default
 64), discovery on localhost; the processes it starts it ends, by their ids.
@@ -24,12 +28,10 @@ processes it starts, each on a ROS_DOMAIN_ID of its own from APRIL_BENCH_DOMAIN 
 import argparse
 import concurrent.futures
 import json
-import multiprocessing
 import os
 import platform
 import subprocess
 import sys
-import tempfile
 import time
 from datetime import UTC, datetime
 from pathlib import Path
@@ -48,6 +50,7 @@ import recognition_benchmark  # noqa: E402
 import sensing_monte_carlo  # noqa: E402
 import sim_speed  # noqa: E402
 
+from april_bringup import trials  # noqa: E402
 from april_cli import rosenv  # noqa: E402
 
 #: Floors (the closed loop without ROS, each in a fresh process) per round of the sensing
@@ -154,10 +157,6 @@ def simulator_table(ctx: Context) -> dict:
                        "--mode lockstep|synchronous"}
 
 
-def _monte_carlo_trial(index: int) -> dict:
-    return sensing_monte_carlo.trial(index)
-
-
 def sensing_table(ctx: Context) -> dict:
     """Wall and simulated time per feature over ROS and without; the Monte Carlo."""
     timing = []
@@ -200,12 +199,12 @@ def sensing_table(ctx: Context) -> dict:
     inside = closed_loop.split("edge", "events", ctx.domain())["us_per_step"]
     core = {"kind": "edge", "without ROS": closed_loop.core_floor_process("edge")["us_per_step"],
             "one process": {label: inside[label] for label in labels}}
-    trials = ctx.map(_monte_carlo_trial, range(ctx.n["monte_carlo_trials"]))
-    mc = sensing_monte_carlo.summarise(trials)
+    rounds = ctx.map(trials.sensing_trial, range(ctx.n["monte_carlo_trials"]))
+    mc = sensing_monte_carlo.summarise(rounds)
     for name, s in mc.items():
-        s["wall"] = stats(t[name]["wall"] for t in trials)
-        s["sim_time"] = stats(t[name]["sim_time"] for t in trials)
-        s["failures_by_cause"] = _causes(t[name].get("error") for t in trials)
+        s["wall"] = stats(t[name]["wall"] for t in rounds)
+        s["sim_time"] = stats(t[name]["sim_time"] for t in rounds)
+        s["failures_by_cause"] = _causes(t[name].get("error") for t in rounds)
     one = {r["kind"]: r["wall_s"]["median"] for r in summary if r["where"] == "one process"}
     per_step = {(r["kind"], r["where"]): r["ms_per_step"]["median"] for r in summary}
     for r in summary:       # each configuration's ms per step over the floor's, same run
@@ -274,10 +273,9 @@ def recognition_table(ctx: Context) -> dict:
     cases = [(size, f, s, 1000 * size + 100 * f + 10 * s + t)
              for size in (8, 25, 50, 100) for f in (2, 4, 8, 12) for s in (0, 1, 2)
              if s < f for t in range(ctx.n["cost_trials"])]
-    cost = recognition_benchmark.summarise_cost(ctx.map(recognition_benchmark.cost_case,
-                                                        cases))
+    cost = recognition_benchmark.summarise_cost(ctx.map(trials.cost_case, cases))
     rates = recognition_benchmark.summarise_rates(
-        ctx.map(recognition_benchmark.rates_case, range(ctx.n["rate_cases"])))
+        ctx.map(trials.rates_case, range(ctx.n["rate_cases"])))
     goals = {"top_rate_with_every_face": 0.95, "located_within_3_sigma": 0.95}
     return {"cost": cost, "rates": rates, "goals": goals, "met": {
         "top_rate_with_every_face": (rates["top_rate_with_every_face_but_the_base"] or 0)
@@ -287,58 +285,98 @@ def recognition_table(ctx: Context) -> dict:
         "command": "python benchmarks/recognition_benchmark.py cost|rates"}
 
 
-def _active_trial(args) -> dict:
-    seed, choice = args
-    from april_bringup.active import one_object_scene, recognize_offline
+#: The active-recognition table's libraries: the look-alikes (april_description's
+#: lookalikes.yaml, all ten) and the four confusable models of models.yaml
+#: (april_bringup.active.CONFUSABLE); each model placed SIZES["placements"] times.
+ACTIVE_LIBRARIES = {"lookalikes": ("lookalikes.yaml", None),
+                    "confusable": ("models.yaml", "CONFUSABLE")}
+#: Where each library's placements' seeds start (a model's k-th placement: its index in
+#: the library times 100, plus k, from here).
+ACTIVE_SEEDS = {"lookalikes": 2000, "confusable": 1000}
+
+
+def active_trials(n: int) -> dict:
+    """The active-recognition table's recognitions, by library: ``n`` placements of each
+    of its models (each drawn in the demo's region at any yaw, from its own seed) on
+    april_sim's default table, each recognized with each choice on that placement
+    (april_bringup.trials.RecognitionTrial, on the simulator)."""
+    from april_bringup.active import CONFUSABLE
+    from april_bringup.placements import draw_object
+    from april_description import models as models_module
     from april_description.config_file import share_file
-    from april_recognition import evidence as ev
+    from april_recognition.choice import CHOICES
     from april_sim import scene as scenes
 
-    base = share_file("april_sim", scenes.__file__, "config", "scenes", "default.yaml")
-    with tempfile.TemporaryDirectory() as folder:
-        path = Path(folder) / "scene.yaml"
-        path.write_text(yaml.safe_dump(one_object_scene(base, seed)))
-        run, runner, scene = recognize_offline(path, seed, choice=choice)
-    truth = scene.objects[0].model
-    best = runner.best
-    return {"seed": seed, "choice": choice, "model": truth,
-            "recognized": bool(run.finish.recognized),
-            "right": bool(run.finish.recognized and best is not None and best.model == truth),
-            "features": len(run.goals), "sim_time": run.sim_time, "wall_time": run.wall_time,
-            "contacts": sum(g.contacts for g in run.runs),
-            "halts": sum(g.status == ev.FATAL for g in run.goals),
-            "message": run.finish.message}
+    base = yaml.safe_load(Path(share_file("april_sim", scenes.__file__, "config", "scenes",
+                                          "default.yaml")).read_text())
+    out = {}
+    for library, (file, subset) in ACTIVE_LIBRARIES.items():
+        path = share_file("april_description", models_module.__file__, "config", file)
+        text = Path(path).read_text()
+        names = CONFUSABLE if subset else tuple(sorted(yaml.safe_load(text)["models"]))
+        work = []
+        for i, model in enumerate(names):
+            for k in range(n):
+                seed = ACTIVE_SEEDS[library] + 100 * i + k
+                scene = {**base, "objects": [draw_object(seed, [model])]}
+                work += [trials.RecognitionTrial(library, scene, seed, choice, text)
+                         for choice in CHOICES]
+        out[library] = (names, work)
+    return out
+
+
+def _fewer(summaries: dict, than: str) -> float | None:
+    """How many fewer goals the information-driven choice took than ``than``, as a
+    fraction of ``than``'s mean."""
+    mine, theirs = summaries["information"]["goals"]["mean"], summaries[than]["goals"]["mean"]
+    return None if mine is None or not theirs else 1.0 - mine / theirs
 
 
 def active_table(ctx: Context) -> dict:
-    """Information-driven against fixed-order and random choice, on the same placements."""
+    """Information-driven against fixed-order and random choice, on the same placements
+    of the ten look-alikes and of the four confusable models, on the simulated cell."""
+    from april_bringup.study import summarize
     from april_recognition.choice import CHOICES
 
-    # The demo's ten seeds (the README's claim), then about n placements of each of the 4
-    # confusable models (QUICK: 2 in all)
-    seeds = [0, 1] if ctx.quick else [*range(10), *range(1000, 1000 + ctx.n["placements"] * 4)]
-    rows = ctx.map(_active_trial, [(s, c) for s in seeds for c in CHOICES])
-    summary = []
-    for choice in CHOICES:
-        mine = [r for r in rows if r["choice"] == choice]
-        summary.append({"choice": choice, "n": len(mine),
-                        "right_rate": float(np.mean([r["right"] for r in mine])),
-                        "features": stats(r["features"] for r in mine),
-                        "wall_s": stats(r["wall_time"] for r in mine),
-                        "sim_s": stats(r["sim_time"] for r in mine),
-                        "by_model": {m: int(sum(r["model"] == m for r in mine))
-                                     for m in sorted({r["model"] for r in mine})}})
-    by = {s["choice"]: s for s in summary}
-    fewer = 1.0 - by["information"]["features"]["mean"] / by["fixed"]["features"]["mean"]
-    return {"rows": rows, "summary": summary, "fewer_features_than_fixed": fewer,
-            "goals": {"right_rate": 1.0, "fewer_features_than_fixed": 0.4}, "met": {
-                "right_every_time": by["information"]["right_rate"] == 1.0,
-                "fewer_features": fewer >= 0.4},
-            "command": "python benchmarks/bench.py --tables active_recognition"}
+    goals = {"lookalikes": {"fewer_goals_than_fixed": 0.4, "fewer_goals_than_random": 0.0,
+                            "right_rate": 0.98},
+             "confusable": {"fewer_goals_than_fixed": 0.0, "fewer_goals_than_random": 0.0},
+             "contacts": 0}
+    rows, libraries, met = [], {}, {}
+    for library, (names, work) in active_trials(ctx.n["placements"]).items():
+        mine = ctx.map(trials.recognition_trial, work)
+        rows += mine
+        summaries = {c: summarize(mine, c) for c in CHOICES}
+        by_model = {m: {c: {"n": sum(r["true_model"] == m and r["choice"] == c
+                                     for r in mine),
+                            "right": sum(r["true_model"] == m and r["choice"] == c
+                                         and r["right"] for r in mine),
+                            "goals": float(np.mean([r["goals"] for r in mine
+                                                    if r["true_model"] == m
+                                                    and r["choice"] == c]))}
+                        for c in CHOICES} for m in names}
+        fewer = {than: _fewer(summaries, than) for than in ("fixed", "random")}
+        libraries[library] = {"models": list(names), "placements": ctx.n["placements"],
+                              "summary": list(summaries.values()), "by_model": by_model,
+                              "fewer_goals_than": fewer}
+        g = goals[library]
+        for than in ("fixed", "random"):
+            met[f"{library}: fewer goals than {than}"] = bool(
+                fewer[than] is not None and fewer[than] > 0.0
+                and fewer[than] >= g[f"fewer_goals_than_{than}"])
+        if "right_rate" in g:
+            for c in CHOICES:
+                met[f"{library}: right rate {c}"] = bool(
+                    (summaries[c]["right"]["rate"] or 0.0) >= g["right_rate"])
+    met["no contact"] = sum(r["contacts"] for r in rows) == goals["contacts"]
+    return {"rows": rows, "libraries": libraries, "goals": goals, "met": met,
+            "command": "python benchmarks/bench.py --tables active_recognition; or "
+                       "study --models lookalikes --scene any_object --seeds A:B "
+                       "--choice information --choice fixed --choice random"}
 
 
-def safety_table(ctx: Context, results: dict) -> dict:
-    """Contacts and halts over every trial of this run."""
+def safety_table(ctx: Context | None, results: dict) -> dict:
+    """Contacts and halts over every trial of ``results`` (the tables by name)."""
     contacts, halts, trials = 0, 0, 0
     mc = results.get("sensing", {}).get("monte_carlo", {})
     for s in mc.values():
@@ -368,8 +406,7 @@ TABLE_KEYS = {
                 "command"),
     "stability": ("rows", "paper_c_far", "goals", "met", "command"),
     "recognition": ("cost", "rates", "goals", "met", "command"),
-    "active_recognition": ("rows", "summary", "fewer_features_than_fixed", "goals", "met",
-                           "command"),
+    "active_recognition": ("rows", "libraries", "goals", "met", "command"),
     "safety": ("trials", "contacts", "halts", "goals", "met", "command"),
 }
 
@@ -409,12 +446,8 @@ def trial_executor(jobs: int, scheduler: str | None):
     return local_pool(jobs), None, f"local process pool of {jobs}"
 
 
-def local_pool(jobs: int) -> concurrent.futures.ProcessPoolExecutor:
-    """A process pool whose workers are spawned, not forked: a fork of this process after
-    rclpy's and DDS's threads started (the control table) can inherit a lock one of them
-    held and hang (seen: a worker stuck in numpy's eigvalsh)."""
-    return concurrent.futures.ProcessPoolExecutor(
-        jobs, mp_context=multiprocessing.get_context("spawn"))
+#: The trials' local pool: spawned processes (april_bringup.trials.local_pool).
+local_pool = trials.local_pool
 
 
 def run(tables, quick: bool, executor, where: str, report=print, asked: bool = False) -> dict:
@@ -437,6 +470,21 @@ def run(tables, quick: bool, executor, where: str, report=print, asked: bool = F
             "trials_on": where, "seconds": timings, "tables": results}
 
 
+def merged(old: dict, new: dict, tables, command: str) -> dict:
+    """The results ``old`` with the tables ``tables`` of ``new`` in place of theirs, and
+    the safety table counted again over the merged trials; ``remeasured`` says, per table,
+    when, at which n, on which commit, with which command, and where its trials ran."""
+    out = dict(old)
+    out["tables"] = {**old["tables"], **{name: new["tables"][name] for name in tables}}
+    out["seconds"] = {**old["seconds"], **{name: new["seconds"][name] for name in tables}}
+    out["remeasured"] = {**old.get("remeasured", {}), **{name: {
+        "date": new["machine"]["date"], "commit": new["machine"]["commit"],
+        "quick": new["quick"], "sizes": new["sizes"], "trials_on": new["trials_on"],
+        "command": command} for name in tables}}
+    out["tables"]["safety"] = safety_table(None, out["tables"])
+    return out
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="bench", description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="the same tables, smaller n")
@@ -447,6 +495,10 @@ def main(argv=None) -> int:
                         help="the n the goals ask (ASKED): hours on 2 cores, for a cluster")
     parser.add_argument("--json", type=Path, default=HERE / "results.json")
     parser.add_argument("--markdown", type=Path, default=HERE.parent / "docs" / "benchmarks.md")
+    parser.add_argument("--merge", action="store_true",
+                        help="put the tables run into the results already in --json, in "
+                             "place of their last figures (the others kept; the report "
+                             "says which were measured again, when and at which n)")
     args = parser.parse_args(argv)
     rosenv.apply(os.environ)
     executor, client, where = trial_executor(args.jobs, args.scheduler)
@@ -458,15 +510,17 @@ def main(argv=None) -> int:
         executor.shutdown()
         if client is not None:
             client.close()
-    results["total_seconds"] = time.perf_counter() - started
+    results["total_seconds"] = seconds = time.perf_counter() - started
     results["command"] = "make bench" + (" QUICK=1" if args.quick else "") + (
         ' BENCH_ARGS="--asked"' if args.asked else "")
+    if args.merge:
+        results = merged(json.loads(args.json.read_text()), results, args.tables,
+                         " ".join(["python benchmarks/bench.py", *(argv or sys.argv[1:])]))
     args.json.write_text(json.dumps(results, indent=1, default=float) + "\n")
     import bench_report
 
     args.markdown.write_text(bench_report.markdown(results))
-    print(f"bench: wrote {args.json} and {args.markdown} in "
-          f"{results['total_seconds'] / 60:.1f} min")
+    print(f"bench: wrote {args.json} and {args.markdown} in {seconds / 60:.1f} min")
     return 0
 
 

@@ -214,27 +214,77 @@ def _recognition(t: dict) -> list:
     return out
 
 
+#: The active-recognition table's libraries, in words.
+LIBRARIES = {"lookalikes": "The ten look-alikes (april_description's lookalikes.yaml: one "
+                           "footprint for all)",
+             "confusable": "The four confusable models of models.yaml "
+                           "(april_bringup.active.CONFUSABLE), the library's nine "
+                           "recognized"}
+
+
+def _interval(d: dict, key: str, digits: int = 2) -> str:
+    """``mean [low, high]`` of a study summary's figure (april_bringup.study)."""
+    if not d or d.get(key) is None:
+        return "—"
+    if d.get("low") is None:
+        return _f(d[key], digits)
+    return f"{_f(d[key], digits)} [{_f(d['low'], digits)}, {_f(d['high'], digits)}]"
+
+
+def _percent(value) -> str:
+    return "—" if value is None else f"{100 * value:.0f} %"
+
+
 def _active(t: dict) -> list:
-    out = ["Without ROS (april_bringup.active.recognize_offline, the runner the Recognize "
-           "server drives, on the simulated cell): the same random placements of the "
-           "confusable models for each way of choosing the next feature.", "",
-           *_head("| choice | recognitions | right object | features sensed | wall s | "
-                  "simulated s | models |")]
-    for s in t["summary"]:
-        models = ", ".join(f"{m} {n}" for m, n in s["by_model"].items())
-        out.append(f"| {s['choice']} | {s['n']} | {_f(s['right_rate'], 3)} | "
-                   f"{_dist(s['features'], 1)} (mean {_f(s['features']['mean'], 2)}) | "
-                   f"{_dist(s['wall_s'], 1)} | {_dist(s['sim_s'], 0)} | {models} |")
-    out += ["", f"Features, information-driven against fixed order: "
-            f"{_f(100 * t['fewer_features_than_fixed'], 0)} % fewer (goal ≥ 40 %: "
-            f"{_met(t['met']['fewer_features'])}); the right object every time: "
-            f"{_met(t['met']['right_every_time'])}."]
+    out = ["Without ROS (april_bringup.trials.recognition_trial: april_bringup.active."
+           "recognize_offline, the runner the Recognize server drives, on the simulated "
+           "cell): each way of choosing the next feature on the same placements, each model "
+           "placed at random in the demo's region at any yaw. Goals are the sensing goals "
+           "sent; right, the true model recognized and located within 3 sigma. Means with "
+           "their 95 % Student-t intervals, rates with their 95 % Wilson score intervals "
+           "(april_bringup.study.summarize)."]
+    met, goals = t["met"], t["goals"]
+    for library, lib in t["libraries"].items():
+        title = LIBRARIES.get(library, library)
+        each = lib["placements"]
+        out += ["", f"{title}, {each} placement{'s' if each != 1 else ''} of each:", "",
+                *_head("| choice | recognitions | goals | right rate | simulated s | "
+                       "wall s | contacts |")]
+        for s in lib["summary"]:
+            out.append(f"| {s['choice']} | {s['n']} | {_interval(s['goals'], 'mean')} | "
+                       f"{_interval(s['right'], 'rate', 3)} | "
+                       f"{_interval(s['sim_time'], 'mean', 0)} | "
+                       f"{_interval(s['wall_time'], 'mean', 1)} | {s['contacts']} |")
+        choices = [s["choice"] for s in lib["summary"]]
+        out += ["", *_head("| model | " + " | ".join(f"{c}: right of n, mean goals"
+                                                     for c in choices) + " |")]
+        for model, by in lib["by_model"].items():
+            cells = " | ".join(f"{by[c]['right']} of {by[c]['n']}, {_f(by[c]['goals'], 1)}"
+                               for c in choices)
+            out.append(f"| {model} | {cells} |")
+        g, fewer = goals[library], lib["fewer_goals_than"]
+        text = (f"Goals, information-driven against fixed order: {_percent(fewer['fixed'])} "
+                f"fewer (goal: ")
+        text += (f"≥ {_percent(g['fewer_goals_than_fixed'])}" if g["fewer_goals_than_fixed"]
+                 else "fewer")
+        text += (f": {_met(met[f'{library}: fewer goals than fixed'])}); against random: "
+                 f"{_percent(fewer['random'])} fewer (goal: fewer: "
+                 f"{_met(met[f'{library}: fewer goals than random'])})")
+        if "right_rate" in g:
+            rates = {s["choice"]: s["right"]["rate"] for s in lib["summary"]}
+            text += (f"; the right rate ≥ {g['right_rate']} for each: " + ", ".join(
+                f"{c} {_f(rates[c], 3)} ({_met(met[f'{library}: right rate {c}'])})"
+                for c in choices))
+        out += ["", text + "."]
+    contacts = sum(r["contacts"] for r in t["rows"])
+    out += ["", f"Contacts over the {len(t['rows'])} recognitions: {contacts} (goal "
+                f"{goals['contacts']}: {_met(met['no contact'])})."]
     return out
 
 
 def _safety(t: dict) -> list:
-    return [f"Over {t['trials']} trials of this run (the sensing Monte Carlo's goals and the "
-            f"active recognitions): {t['contacts']} contacts (goal 0: "
+    return [f"Over {t['trials']} trials behind these tables (the sensing Monte Carlo's "
+            f"goals and the active recognitions): {t['contacts']} contacts (goal 0: "
             f"{_met(t['met']['no_contact'])}), {t['halts']} halts (goal 0: "
             f"{_met(t['met']['no_halt'])})."]
 
@@ -263,6 +313,13 @@ def markdown(results: dict) -> str:
                   "`make bench` keeps to 20 minutes on this 2-core machine; `BENCH_ARGS="
                   "\"--asked --scheduler tcp://HOST:PORT\"` runs them at the n asked, on a "
                   "Dask cluster.", ""]
+    titles = {key: title for key, title, _ in SECTIONS}
+    for key, again in results.get("remeasured", {}).items():
+        lines += [f"The {titles.get(key, key).lower()} table was measured again later, "
+                  f"alone (`{again['command']}`), on {again['date']}, commit "
+                  f"{again['commit']}, at the {'quick' if again['quick'] else 'full'} n, "
+                  f"its trials on a {again['trials_on']}; the safety table counts its trials "
+                  "with the others'.", ""]
     tables = results["tables"]
     for key, title, render in SECTIONS:
         lines += [f"## {title}", ""]

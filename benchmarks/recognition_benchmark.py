@@ -18,131 +18,30 @@ random number (1 to all) of its faces but the base and up to one spurious plane,
 at which the true model is the top hypothesis, is among the hypotheses, and is located
 within 3 sigma (its location's NEES, the smallest over the model's symmetries, under the
 99.7 % chi-square quantile of 6 dof), with the mean NEES against its 95 % bounds.
+
+The cases are april_bringup.trials.cost_case and rates_case, installed, so that any
+worker runs them.
 """
 
 import argparse
 import concurrent.futures
 import json
-import tempfile
-import time
 from pathlib import Path
 
 import numpy as np
-import yaml
 from scipy.stats import chi2
 
-import april_spmodel as sp
-from april_description import models as models_module
-from april_description.config_file import share_file
-from april_description.models import load_models
-from april_recognition import synthetic as syn
-from april_recognition.models import compile_library
-from april_recognition.recognizer import Recognizer
-from april_recognition.sensed import Footprint, Support
+from april_bringup.trials import (
+    cost_case,
+    footprint_of,
+    library_file,
+    location_nees,
+    rates_case,
+    recognizer,
+)
 
-TABLE = Support(0.20)
-FOOTPRINT_COV = np.diag([0.005**2, 0.005**2, np.radians(2.0) ** 2])
-_CACHE = {}
-
-
-def library_file(size: int, folder: Path) -> Path:
-    """A model library of ``size`` models: models.yaml and generated variants."""
-    source = share_file("april_description", models_module.__file__, "config", "models.yaml")
-    data = yaml.safe_load(Path(source).read_text())
-    base = dict(data["models"])
-    rng = np.random.default_rng(size)
-    names = list(base)
-    k = 0
-    while len(data["models"]) < size:
-        name = names[k % len(names)]
-        scale = rng.uniform(0.7, 1.4, 3)
-        model = dict(base[name])
-        model["vertices"] = [[float(v[0] * scale[0]), float(v[1] * scale[1]),
-                              float(v[2] * scale[2])] for v in base[name]["vertices"]]
-        model["description"] = f"{name} scaled by {np.round(scale, 3).tolist()}"
-        data["models"][f"{name}_v{k}"] = model
-        k += 1
-    path = folder / f"models_{size}.yaml"
-    path.write_text(yaml.safe_dump(data))
-    return path
-
-
-def recognizer(size: int) -> Recognizer:
-    if size not in _CACHE:
-        with tempfile.TemporaryDirectory() as folder:
-            library = load_models(library_file(size, Path(folder)))
-        _CACHE[size] = Recognizer(compile_library(library))
-    return _CACHE[size]
-
-
-def footprint_of(model, pose, rng) -> Footprint:
-    centre = sp.oplus(pose, np.r_[model.model.footprint_origin, 0.0, 0, 0, 0])[:2]
-    noise = rng.multivariate_normal(np.zeros(3), FOOTPRINT_COV)
-    yaw = (pose[5] + noise[2] + np.pi / 2) % np.pi - np.pi / 2
-    return Footprint(centre[0] + noise[0], centre[1] + noise[1], yaw, FOOTPRINT_COV)
-
-
-def sensable(model, rng) -> list:
-    """The model's features but those on its base, faces first, each kind shuffled."""
-    base = model.model.base_face
-    on_base = set(base.vertices)
-    faces = [f.name for f in model.model.faces if f is not base]
-    edges = [e.name for e in model.model.edges if not {e.a, e.b} <= on_base]
-    corners = [v.name for v in model.model.corners if v.index not in on_base]
-    return [n for group in (faces, edges, corners) for n in rng.permutation(group)]
-
-
-def cost_case(args) -> dict:
-    size, features, spurious, seed = args
-    rec = recognizer(size)
-    rng = np.random.default_rng(seed)
-    name = rng.choice(sorted(rec.models))
-    model = rec.models[name]
-    pose = syn.random_resting_pose(rng)
-    chosen = sensable(model, rng)[:features - spurious]
-    sensed = [syn.observe(model, n, pose, rng) for n in chosen]
-    for _ in range(spurious):
-        sensed.insert(int(rng.integers(len(sensed) + 1)), syn.spurious_plane(rng, pose[:3]))
-    start = time.perf_counter()
-    result = rec.recognize(sensed, footprint_of(model, pose, rng), TABLE)
-    return {"size": size, "features": features, "spurious": spurious,
-            "seconds": time.perf_counter() - start, "nodes": result.nodes_expanded,
-            "top": bool(result.best is not None and result.best.model == name)}
-
-
-def location_nees(model, hyp, pose) -> float:
-    best = np.inf
-    for s, up in zip(model.model.symmetries, model.upright, strict=True):
-        if not up:
-            continue
-        truth = sp.matrix_to_location(sp.location_to_matrix(pose) @ s)
-        e = sp.oplus(sp.ominus(hyp.x), truth)
-        best = min(best, float(e @ np.linalg.solve(hyp.cov, e)))
-    return best
-
-
-def rates_case(seed: int) -> dict:
-    rec = recognizer(9)
-    rng = np.random.default_rng(10_000 + seed)
-    name = rng.choice(sorted(rec.models))
-    model = rec.models[name]
-    pose = syn.random_resting_pose(rng, support=TABLE)      # the table's error drawn too
-    faces = [f.name for f in model.model.faces if f is not model.model.base_face]
-    count = int(rng.integers(1, len(faces) + 1))
-    sensed = [syn.observe(model, n, pose, rng) for n in rng.permutation(faces)[:count]]
-    spurious = int(rng.random() < 0.3)
-    if spurious:
-        sensed.insert(int(rng.integers(len(sensed) + 1)), syn.spurious_plane(rng, pose[:3]))
-    result = rec.recognize(sensed, footprint_of(model, pose, rng), TABLE)
-    mine = [h for h in result.hypotheses if h.model == name]
-    nees = location_nees(model, mine[0], pose) if mine else None
-    return {"model": name, "faces": count, "all_faces": count == len(faces),
-            "spurious": spurious,
-            "top": bool(result.best is not None and result.best.model == name),
-            "survives": bool(mine), "nees": nees,
-            "top_nees": location_nees(model, result.best, pose)
-            if result.best is not None and result.best.model == name else None,
-            "nearest_nees": min(location_nees(model, h, pose) for h in mine) if mine else None}
+__all__ = ["cost_case", "footprint_of", "library_file", "location_nees", "rates_case",
+           "recognizer", "summarise_cost", "summarise_rates"]
 
 
 def summarise_cost(rows) -> list:

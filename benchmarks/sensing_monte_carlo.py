@@ -15,83 +15,23 @@ the simulator without ROS (april_bringup.offline, the synchronous mode's timing)
   estimate (rms), and their predicted standard deviations (rms);
 - simulated time and wall time per feature (the wall time of the loop without ROS; the
   node graph adds its messaging: README, "Sensing").
+
+A trial is april_bringup.trials.sensing_trial, installed, so that any worker runs it.
 """
 
 import argparse
 import json
 import multiprocessing
-import tempfile
-import time
 from pathlib import Path
 
 import numpy as np
-import yaml
 from scipy.stats import chi2
 
 import april_spmodel as sp
-from april_bringup import offline
-from april_description.cell import load_cell
-from april_description.models import load_models
-from april_sensing.planning import Settings
-from april_sensing.runner import Sequencer
-from april_sensing.strategies import check_goal
-from april_sim import scene as scenes
-from april_sim.scene import load_scene
-from april_sim.settings import SimConfig
-from april_sim.simulation import CellSimulation
+from april_bringup.trials import SENSED as FEATURES
+from april_bringup.trials import sensing_trial as trial
 
-DEFAULT_SCENE = load_scene(load_models())
-FEATURES = {"plane": (sp.PLANE, 0.0), "edge": (sp.EDGE, 0.16)}
-
-
-def scene_file(folder: Path, x: float, y: float, yaw: float) -> Path:
-    data = {"table": {"centre": [0.65, 0.0], "size": [0.5, 0.7], "height": 0.20,
-                      "reflectance": 0.35},
-            "robot": {"initial_joints": DEFAULT_SCENE.initial_joints.tolist()},
-            "objects": [{"name": "box_1", "model": "box", "x": x, "y": y, "yaw": yaw}]}
-    path = folder / f"box_{x:.4f}_{y:.4f}_{yaw:.4f}.yaml"
-    path.write_text(yaml.safe_dump(data))
-    return path
-
-
-def truth_of(name: str, scene, library) -> np.ndarray:
-    if name == "plane":
-        return scenes.true_face(scene, library, "box_1", "face_1")
-    return scenes.true_edge(scene, library, "box_1", 4, 5, "face_1")
-
-
-def trial(index: int) -> dict:
-    rng = np.random.default_rng(1000 + index)
-    cell, library = load_cell(), load_models()
-    settings = Settings.from_cell(cell)
-    x, y = rng.uniform(0.58, 0.68), rng.uniform(-0.10, 0.0)
-    yaw = rng.uniform(np.radians(-20), np.radians(60))
-    out = {"index": index, "box": [x, y, yaw]}
-    with tempfile.TemporaryDirectory() as folder:
-        scene = load_scene(library, scene_file(Path(folder), x, y, yaw))
-        for name, (kind, length) in FEATURES.items():
-            sim = CellSimulation(cell, library, scene, SimConfig(seed=int(rng.integers(2**31))))
-            truth = truth_of(name, scene, library)
-            hypothesis = scenes.perturbed(truth, 0.01, np.radians(3.0), rng)
-            position, quaternion, ros_cov = sp.to_pose_with_covariance(
-                hypothesis, np.diag([0.01**2] * 3 + [np.radians(3.0)**2] * 3))
-            goal = check_goal(kind, position, quaternion, ros_cov.ravel(), length, 0.05, 0.0,
-                              0.0, settings)
-            start = time.perf_counter()
-            run = offline.run_goal(sim, Sequencer(goal, settings))
-            wall = time.perf_counter() - start
-            sim.close()
-            row = {"wall": wall, "sim_time": run.sim_time, "contacts": run.contacts}
-            if run.error is not None:
-                row["error"] = str(run.error)
-            else:
-                f = run.outcome.feature
-                b = sp.binding_matrix(kind)
-                row["bound_error"] = sp.bound_error(kind, f.x, truth).tolist()
-                row["bound_std"] = np.sqrt(np.diag(b @ f.cov @ b.T)).tolist()
-                row["nees"] = sp.nees(kind, f.x, f.cov, truth)
-            out[name] = row
-    return out
+__all__ = ["FEATURES", "summarise", "trial"]
 
 
 def summarise(rows: list) -> dict:

@@ -219,10 +219,64 @@ def test_the_read_costs_cover_each_message_of_a_step_and_the_nine_it_replaced():
 
 def test_the_local_pool_spawns_its_workers():
     """A worker forked after rclpy's and DDS's threads started can inherit a lock one of
-    them held: the bench's local pool spawns them (none is started here)."""
+    them held: the bench's local pool (april_bringup.trials') spawns them (none is started
+    here)."""
     pool = bench.local_pool(2)
     try:
         assert pool._mp_context.get_start_method() == "spawn"
         assert pool._max_workers == 2
     finally:
         pool.shutdown()
+
+
+def test_the_active_table_places_each_model_alike_for_every_choice():
+    """The active-recognition table's trials: n placements of each model of both
+    libraries (the ten look-alikes, the four confusable models), each drawn from a seed
+    of its own and recognized with each choice on that very placement, on the simulator,
+    from the library's own text."""
+    from april_bringup.active import CONFUSABLE
+    from april_recognition.choice import CHOICES
+
+    libraries = bench.active_trials(2)
+    assert set(libraries) == {"lookalikes", "confusable"}
+    names, work = libraries["confusable"]
+    assert names == CONFUSABLE and len(work) == 2 * len(CONFUSABLE) * len(CHOICES)
+    names, work = libraries["lookalikes"]
+    assert len(names) == 10 and len(work) == 2 * 10 * len(CHOICES)
+    assert all(not t.oracle and t.models and t.label == "lookalikes" for t in work)
+    by_seed = {}
+    for t in work:
+        by_seed.setdefault(t.seed, []).append(t)
+    assert len(by_seed) == 20
+    for same in by_seed.values():
+        assert [t.choice for t in same] == list(CHOICES)
+        assert all(t.scene == same[0].scene for t in same)
+    assert {t.scene["objects"][0]["model"] for t in work} == set(names)
+
+
+def test_a_merge_replaces_the_tables_run_and_counts_safety_again():
+    """bench.merged: the tables run in place of theirs, the others and their seconds
+    kept, the safety table counted over the merged trials, and the report says which
+    table was measured again, when and how."""
+    old = json.loads(RESULTS.read_text())
+    rows = [{"contacts": 1, "halts": 0}, {"contacts": 0, "halts": 2}]
+    new = {"machine": {**old["machine"], "date": "2030-01-01 00:00 UTC", "commit": "abc"},
+           "quick": True, "sizes": {**old["sizes"], "placements": 1},
+           "trials_on": "local process pool of 2", "seconds": {"active_recognition": 5.0},
+           "tables": {"active_recognition": {**old["tables"]["active_recognition"],
+                                             "rows": rows}}}
+    out = bench.merged(old, new, ["active_recognition"], "python benchmarks/bench.py x")
+    assert out["tables"]["sensing"] == old["tables"]["sensing"]
+    assert out["tables"]["active_recognition"]["rows"] == rows
+    assert out["seconds"]["active_recognition"] == 5.0
+    assert out["seconds"]["sensing"] == old["seconds"]["sensing"]
+    mc = old["tables"]["sensing"]["monte_carlo"]
+    assert out["tables"]["safety"]["trials"] == sum(s["trials"] for s in mc.values()) + 2
+    assert out["tables"]["safety"]["halts"] >= 2 and not out["tables"]["safety"]["met"][
+        "no_halt"]
+    again = out["remeasured"]["active_recognition"]
+    assert again["quick"] and again["commit"] == "abc" and again["command"].endswith(" x")
+    text = bench_report.markdown(out)
+    assert ("The active recognition table was measured again later, alone (`python "
+            "benchmarks/bench.py x`), on 2030-01-01 00:00 UTC, commit abc, at the quick n"
+            ) in text

@@ -121,14 +121,3 @@ def test_trials_on_a_dask_scheduler_and_worker_of_their_own_give_the_figures_of_
     assert [without_wall_time(r) for r in remote] == [without_wall_time(r) for r in local]
     assert [r["choice"] for r in remote] == ["information", "fixed", "random"]
     assert remote_cases == local_cases
-
-
-def test_the_local_pool_spawns_its_workers():
-    """A worker forked after rclpy's and DDS's threads started can inherit a lock one of
-    them held: the trials' local pool spawns them (none is started here)."""
-    pool = trials.local_pool(2)
-    try:
-        assert pool._mp_context.get_start_method() == "spawn"
-        assert pool._max_workers == 2
-    finally:
-        pool.shutdown()
