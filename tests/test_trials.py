@@ -15,7 +15,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from april_bringup import trials
+from april_bringup import study, trials
 from april_bringup.placements import draw_object
 from april_cli import rosenv
 from april_description import models as models_module
@@ -75,13 +75,14 @@ def _wait_for_file(path: Path, process: subprocess.Popen, seconds: float) -> dic
 @pytest.mark.slow
 @pytest.mark.timeout(150)
 def test_trials_on_a_dask_scheduler_and_worker_of_their_own_give_the_figures_of_this_process(
-        tmp_path):
+        tmp_path, capsys):
     """`dask scheduler` and `dask worker` started as processes of their own on loopback
     (a free port, no dashboard, the project's DDS environment), in a folder that is not
     the checkout: the worker cannot import benchmarks/, and runs the installed trials.
     Oracle recognitions and recognizer cases through the cluster give the figures they
-    give here. Every wait is bounded (a worker that never comes fails the test), and the
-    test ends the two processes it started, by their ids."""
+    give here, and so does a study sent there (--scheduler). Every wait is bounded (a
+    worker that never comes fails the test), and the test ends the two processes it
+    started, by their ids."""
     from distributed import Client
 
     dask = shutil.which("dask") or str(Path(sys.executable).parent / "dask")
@@ -113,6 +114,10 @@ def test_trials_on_a_dask_scheduler_and_worker_of_their_own_give_the_figures_of_
             remote = list(executor.map(trials.recognition_trial, work, timeout=RESULT_WAIT))
             remote_cases = list(executor.map(trials.rates_case, range(2),
                                              timeout=RESULT_WAIT))
+        study_argv = ["--models", "lookalikes", "--scene", "any_object", "--seeds", "3",
+                      "--choice", "fixed", "--oracle", "--json"]
+        assert study.main([*study_argv, "--scheduler", address]) == 0
+        on_cluster = capsys.readouterr().out
     except concurrent.futures.TimeoutError:
         pytest.fail(f"the trials did not come back from the cluster in {RESULT_WAIT:g} s")
     finally:
@@ -121,3 +126,8 @@ def test_trials_on_a_dask_scheduler_and_worker_of_their_own_give_the_figures_of_
     assert [without_wall_time(r) for r in remote] == [without_wall_time(r) for r in local]
     assert [r["choice"] for r in remote] == ["information", "fixed", "random"]
     assert remote_cases == local_cases
+    assert study.main(study_argv) == 0
+    here = capsys.readouterr().out
+    rows = [[without_wall_time(json.loads(line)) for line in out.splitlines()]
+            for out in (on_cluster, here)]
+    assert len(rows[0]) == 2 and rows[0][0] == rows[1][0]    # the row; the summary's times
