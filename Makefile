@@ -59,9 +59,10 @@ tour: build
 benchmark: build
 	$(WS) && python -m pytest benchmarks --benchmark-only -p no:cacheprovider
 
-# Every figure against its goal: docs/benchmarks.md and benchmarks/results.json (about 20
-# min; QUICK=1 the same tables at smaller n, about 3). BENCH_ARGS="--scheduler tcp://H:P"
-# runs the trials on a Dask cluster, "--jobs N" on N local processes.
+# Every figure against its goal: docs/benchmarks.md and benchmarks/results.json (about 25
+# min; QUICK=1 the same tables at smaller n, about 6). BENCH_ARGS="--scheduler tcp://H:P"
+# runs the trials on a Dask cluster (april_bringup.trials), "--jobs N" on N local
+# processes, "--tables T --merge" table T again into the last results.
 bench: build
 	$(WS) && python benchmarks/bench.py $(if $(QUICK),--quick) $(BENCH_ARGS)
 
