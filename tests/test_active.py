@@ -491,8 +491,9 @@ def test_no_hypothesis_left_is_not_recognized():
 
 def test_one_hypothesis_left_but_loose_is_located_by_the_most_informative_goal(rng):
     """The box alone (probability 1) known to 2 cm: the next goal is the box's target
-    whose observation carries the most location information per cost, its covariance
-    the hypothesis's carried to the target, its gain those nats."""
+    whose observation carries the most location information per cost (to the tie
+    tolerance ch.TIE), its covariance the hypothesis's carried to the target, its gain
+    those nats."""
     runner = ac.ActiveRecognition(RECOGNIZER, SENSABLE, measured_footprint(MODELS["box"], POSE,
                                                                          rng), TABLE)
     loose = Hypothesis("box", POSE, np.diag([0.02**2] * 3 + [0.05**2] * 3), (), 0.0)
@@ -506,7 +507,7 @@ def test_one_hypothesis_left_but_loose_is_located_by_the_most_informative_goal(r
     assert "the one hypothesis left" in c.reason
     gains = [ch.location_information(t.kind, sn.predicted(loose.x, loose.cov, t.frame)[1])
              / ch.COST[t.kind] for t in sn.targets(MODELS["box"], LIMITS)]
-    assert c.gain / ch.COST[c.kind] == pytest.approx(max(gains))
+    assert max(gains) * (1 - ch.TIE) <= c.gain / ch.COST[c.kind] <= max(gains)
 
 
 def test_a_failed_goal_rules_out_the_same_goal_for_every_hypothesis_and_no_other(rng):
@@ -689,3 +690,12 @@ def test_a_face_tilted_past_what_the_strategies_sense_is_predicted_missed():
     many = sn.found_by_many(MODELS["ramp"], exact("ramp", POSE), sp.PLANE,
                             np.array([goal, onto]), [0.1, 0.1], LIMITS)
     assert many[0] is None and np.allclose(many[1][0], seen[0])
+
+
+def test_first_best_takes_the_first_rate_within_the_tie_tolerance_of_the_largest():
+    """Rates within TIE of the largest tie, and the first of them wins; one just beyond
+    the tolerance loses; no rate above 0 is no choice."""
+    top = 2.0
+    assert ch.first_best([1.0, top * (1 - ch.TIE / 2), top]) == 1
+    assert ch.first_best([1.0, top * (1 - 2 * ch.TIE), top]) == 2
+    assert ch.first_best([0.0, 0.0]) is None and ch.first_best([]) is None

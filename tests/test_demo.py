@@ -22,11 +22,12 @@ from april_ros import messages
 #: motions in fewer steps, for the test.
 BRISK = """\
 parameters:
-  sensing: {speed: 0.1, approach_speed: 0.05, angular_speed: 1.0, clearance: 0.01}
+  sensing: {speed: 0.2, approach_speed: 0.08, angular_speed: 1.5, crossing_speed: 0.015,
+            clearance: 0.01, transfer_height: 0.06, settle_time: 0.1, settle_tolerance: 0.003}
 """
 
 
-def test_the_demo_recognizes_seed_1s_object_and_leaves_its_record(ros, tmp_path, capsys,
+def test_the_demo_recognizes_seed_1s_object_and_leaves_its_record(ros, tmp_path, capfd,
                                                                    monkeypatch):
     """The demo, in this process, on its own domain, with a cell file of its own: seed 1's
     tall box recognized and located within 3 sigma, said as it goes; its pictures, its
@@ -36,7 +37,7 @@ def test_the_demo_recognizes_seed_1s_object_and_leaves_its_record(ros, tmp_path,
     monkeypatch.setenv("ROS_DOMAIN_ID", str(ros.domain_id))
     status = demo.main(["--seed", "1", "--out", str(tmp_path / "demo"), "--config",
                         str(config)])
-    out = capsys.readouterr()
+    out = capfd.readouterr()
     assert status == 0, out.out[-3000:] + out.err[-3000:]
     text = out.out
     assert "] sensing " in text and "why: " in text and " nats expected of the " in text

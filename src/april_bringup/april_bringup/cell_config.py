@@ -39,7 +39,7 @@ class CellConfig:
     seed: int = 1
     time_mode: str = "synchronous"
     nodes: tuple = tuple(NODES)
-    executor: str = "single"
+    executor: str = "events"
     processes: bool = False
     parameters: dict = field(default_factory=dict)
     file: str = ""

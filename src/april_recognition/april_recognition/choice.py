@@ -70,6 +70,19 @@ PLAUSIBLE = 1e-3
 #: A goal that failed rules out the goals of its kind within this of it (m) and about
 #: its direction: the same goal, for any hypothesis.
 SAME_PLACE = 0.02
+#: Rates of information per cost within this fraction of the best are a tie, won by the
+#: candidate first in the fixed order: the hypotheses' locations are fits to a tolerance,
+#: so the choice does not turn on their last digits.
+TIE = 1e-3
+
+
+def first_best(rates) -> int | None:
+    """The index of the first of ``rates`` (n,) within TIE of the largest, or None when
+    there is none above 0."""
+    rates = np.asarray(rates, dtype=float)
+    if rates.size == 0 or not rates.max() > 0.0:
+        return None
+    return int(np.flatnonzero(rates >= rates.max() * (1.0 - TIE))[0])
 
 
 def _gaussian_coefficients(kind: int, first: list, second: list) -> np.ndarray:
@@ -304,18 +317,16 @@ def informative(sensable, hypotheses, probabilities, found, miss_rate: float,
     costs = COSTS[cost]
     seen = [o for _, o in predictions(sensable, hypotheses, weighed, found)]
     gains = expected_informations([t.kind for _, t in found], seen, p[weighed], miss_rate)
-    best, best_rate, best_gain = None, 0.0, 0.0
-    for (k, target), gain in zip(found, gains, strict=True):
-        if gain < NEGLIGIBLE:
-            continue
-        if gain / costs[target.kind] > best_rate:
-            best, best_rate, best_gain = (k, target), gain / costs[target.kind], gain
-    if best is None:
+    gains = np.asarray(gains, dtype=float)
+    rates = np.where(gains >= NEGLIGIBLE,
+                     gains / np.array([costs[t.kind] for _, t in found]), 0.0)
+    i = first_best(rates)
+    if i is None:
         return None
-    k, target = best
-    why = wording.informative_reason(hypotheses, probabilities, k, best_gain,
+    k, target = found[i]
+    why = wording.informative_reason(hypotheses, probabilities, k, float(gains[i]),
                                      entropy(p[weighed]))
-    return candidate(hypotheses[k], target, best_gain, why)
+    return candidate(hypotheses[k], target, float(gains[i]), why)
 
 
 def entropy(probabilities) -> float:
@@ -340,15 +351,13 @@ def locating(hypothesis, found, precision_text: str) -> Candidate | None:
     """Of the candidates ``found`` on the best hypothesis (``k == 0``), the one that
     carries the most information on its location per cost, or None when none carries a
     worthwhile amount."""
-    best, best_rate, best_gain = None, NEGLIGIBLE / COST[sp.PLANE], 0.0
-    for k, target in found:
-        if k != 0:
-            continue
-        gain = location_information(target.kind,
-                                    predicted(hypothesis.x, hypothesis.cov, target.frame)[1])
-        if gain / COST[target.kind] > best_rate:
-            best, best_rate, best_gain = target, gain / COST[target.kind], gain
-    if best is None:
+    mine = [target for k, target in found if k == 0]
+    gains = np.array([location_information(
+        t.kind, predicted(hypothesis.x, hypothesis.cov, t.frame)[1]) for t in mine])
+    rates = [g / COST[t.kind] if g / COST[t.kind] > NEGLIGIBLE / COST[sp.PLANE] else 0.0
+             for t, g in zip(mine, gains, strict=True)]
+    i = first_best(rates)
+    if i is None:
         return None
-    return candidate(hypothesis, best, best_gain,
-                     wording.locating_reason(best_gain, precision_text))
+    return candidate(hypothesis, mine[i], float(gains[i]),
+                     wording.locating_reason(float(gains[i]), precision_text))
