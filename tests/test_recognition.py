@@ -1061,6 +1061,36 @@ def test_locate_gives_up_past_its_cost_and_returns_the_best_first():
     assert x[5] == pytest.approx(0.4, abs=1e-9)
 
 
+def test_a_fit_that_diverges_is_no_location_and_recognition_goes_on():
+    """Three sensed side faces and a top, no footprint, no support (a case of the rates
+    benchmark without them): the T block's pairing of three of them with face_3, face_4
+    and face_1 starts from a rotation whose Gauss-Newton turns a model face square to
+    its sensed plane; the normal equations become singular. That fit is no location
+    (its cost inf, located nowhere), and the query ends with its hypotheses."""
+    model = MODELS["t_block"]
+    cov = np.diag([4e-6, 4e-6, 1e-6, 2.5e-5, 2.5e-5, 2.5e-5])
+    xs = ([0.7199247821707593, -0.06111699932065164, 0.24545707664973393,
+           -1.574691976666857, -0.310540871278559, -2.692964965259755],
+          [0.8007394217825907, -0.08497122640311208, 0.24561441004825418,
+           -1.5603226293843677, -0.4510253239773941, -1.1383125701163201],
+          [0.77372780952376297, -0.036371570107976037, 0.24972914995617737,
+           -1.7179184925144371e-04, -1.2280390237967159e-02, 0.74307370612066215])
+    sensed = [SensedFeature(sp.PLANE, np.array(x), cov) for x in xs]
+    r0 = np.array([[0.9033285158837834, -0.41650944853178773, -0.10255472526874089],
+                   [0.3792128603622393, 0.8871736785719027, -0.2629077225664681],
+                   [0.20048740341250762, 0.19860197212753025, 0.9593550217411517]])
+    t0 = np.array([0.6705801843824256, -0.10600045151950119, 0.17059285800715387])
+    locator = Locator(model, sensed)
+    pairs = [(0, model.index["face_3"]), (1, model.index["face_4"]),
+             (2, model.index["face_1"])]
+    prob = locator.problem(pairs)
+    *_, cost, info = locator.refine(prob, r0, t0)
+    assert cost == np.inf and info.shape == (6, 6)
+    assert locator.locate(pairs, start=(r0, t0)) == []
+    result = RECOGNIZER.recognize(sensed, models=["t_block", "box"])
+    assert result.nodes_expanded > 0
+
+
 def test_the_rotation_helpers(rng):
     for _ in range(5):
         a, b = (v / np.linalg.norm(v) for v in rng.normal(size=(2, 3)))

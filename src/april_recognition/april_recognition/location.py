@@ -266,14 +266,20 @@ class Locator:
         return np.vstack(blocks) if blocks else np.zeros((0, 6))
 
     def refine(self, prob, r, t, iterations: int = ITERATIONS):
-        """Gauss-Newton from (r, t); returns (r, t, cost, information)."""
+        """Gauss-Newton from (r, t); returns (r, t, cost, information), the cost inf when
+        the iteration diverged: a wrong interpretation's guess can turn a model face square
+        to the sensed plane it is paired with, where the plane's offset residual (along
+        the sensed normal) grows without bound and the normal equations become singular."""
         w = prob["weights"]
         prior = np.diag(1.0 / PRIOR_STD**2)
         for _ in range(iterations):
             res = self.residuals(prob, r, t)
             jac = self.jacobian(prob, r, t)
             info = jac.T @ w @ jac + prior
-            step = -np.linalg.solve(info, jac.T @ w @ res)
+            try:
+                step = -np.linalg.solve(info, jac.T @ w @ res)
+            except np.linalg.LinAlgError:
+                return r, t, np.inf, info
             r, t = r @ _exp(step[3:]), t + r @ step[:3]
             if np.linalg.norm(step) < STEP_TOLERANCE:
                 break
