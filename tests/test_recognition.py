@@ -1086,6 +1086,9 @@ def test_a_fit_that_diverges_is_no_location_and_recognition_goes_on():
     prob = locator.problem(pairs)
     *_, cost, info = locator.refine(prob, r0, t0)
     assert cost == np.inf and info.shape == (6, 6)
+    # Not refined at all, the information at the start is singular already.
+    *_, cost, info = locator.refine(prob, r0, t0, iterations=0)
+    assert cost == np.inf and np.linalg.cond(info) > 1e16
     assert locator.locate(pairs, start=(r0, t0)) == []
     result = RECOGNIZER.recognize(sensed, models=["t_block", "box"])
     assert result.nodes_expanded > 0

@@ -269,7 +269,8 @@ class Locator:
         """Gauss-Newton from (r, t); returns (r, t, cost, information), the cost inf when
         the iteration diverged: a wrong interpretation's guess can turn a model face square
         to the sensed plane it is paired with, where the plane's offset residual (along
-        the sensed normal) grows without bound and the normal equations become singular."""
+        the sensed normal) grows without bound and the normal equations become singular
+        (on the way, or at the end: the information singular to working precision)."""
         w = prob["weights"]
         prior = np.diag(1.0 / PRIOR_STD**2)
         for _ in range(iterations):
@@ -285,7 +286,10 @@ class Locator:
                 break
         res = self.residuals(prob, r, t)
         jac = self.jacobian(prob, r, t)
-        return r, t, float(res @ w @ res), jac.T @ w @ jac + prior
+        info = jac.T @ w @ jac + prior
+        if not np.linalg.cond(info) < 1.0 / np.finfo(float).eps:
+            return r, t, np.inf, info
+        return r, t, float(res @ w @ res), info
 
     # -- starting guesses -------------------------------------------------------------------
     def guesses(self, pairs) -> list:
