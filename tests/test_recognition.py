@@ -304,6 +304,10 @@ def test_the_location_jacobian_is_the_derivative_of_the_residuals(rng):
     analytic, numeric = locator.jacobian(prob, r, t), locator.numeric_jacobian(prob, r, t)
     assert np.all(np.isfinite(analytic))
     np.testing.assert_array_less(np.abs(analytic - numeric), 1e-6)
+    # Linearized together, the residuals are residuals' own, kind by kind and in all.
+    res, jac = locator.linearized(prob, r, t)
+    np.testing.assert_allclose(res, locator.residuals(prob, r, t), rtol=0, atol=1e-12)
+    np.testing.assert_array_equal(jac, analytic)
 
 
 # --- bad input ---------------------------------------------------------------------------
@@ -948,6 +952,13 @@ def test_the_jacobian_of_every_kind_without_the_support(off, far):
     analytic, numeric = locator.jacobian(prob, r, t), locator.numeric_jacobian(prob, r, t)
     assert analytic.shape == (3 + 4 + 3 + 3, 6)
     np.testing.assert_array_less(np.abs(analytic - numeric), 1e-6)
+    for kind in (sp.PLANE, sp.EDGE, sp.VERTEX):        # each kind's, linearized together
+        i, j = prob[kind]
+        res_k, jac_k = locator.pairing_linearized(kind, i, j, r, t)
+        assert res_k.shape == (1, len(sp.BOUND_COMPONENTS[kind]))
+        np.testing.assert_allclose(res_k, locator.pairing_residuals(kind, i, j, r, t),
+                                   rtol=0, atol=1e-12)
+        np.testing.assert_array_equal(jac_k, locator.pairing_jacobian(kind, i, j, r, t))
     assert Locator(box, []).jacobian(Locator(box, []).problem([]), r, t).shape == (0, 6)
 
 

@@ -63,6 +63,16 @@ def log_evidence(cost: float, logdets, cov: np.ndarray) -> float:
                  - 0.5 * np.sum(np.log(2 * np.pi * PRIOR_STD**2)))
 
 
+def _mv(a: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """``a_p v_p`` for stacks of matrices (n, 3, 3) and vectors (n, 3): shape (n, 3)."""
+    return (a @ v[:, :, None])[:, :, 0]
+
+
+def _vm(v: np.ndarray, a: np.ndarray) -> np.ndarray:
+    """``v_p^T a_p`` for stacks of vectors (n, 3) and matrices (n, 3, k): shape (n, k)."""
+    return (v[:, None, :] @ a)[:, 0]
+
+
 def _exp(w: np.ndarray) -> np.ndarray:
     return sp.rotation_vector_to_matrix(w)
 
@@ -103,6 +113,8 @@ class Locator:
         self.m_axis = np.array([r[:, 2] if mf.kind == sp.PLANE else r[:, 0]
                                 for r, mf in zip(frames, model.features, strict=True)])
         self.m_origin = np.array([mf.x[:3] for mf in model.features])
+        # Their cross-product matrices, (m, 3, 3), for the Jacobians' rotation parts.
+        self.m_axis_skew, self.m_origin_skew = sp.skew(self.m_axis), sp.skew(self.m_origin)
         origin = model.model.footprint_origin
         self.m_footprint = np.array([origin[0], origin[1], 0.0])
 
@@ -146,14 +158,20 @@ class Locator:
             i, j = prob[kind]
             if len(i):
                 out.append(self.pairing_residuals(kind, i, j, r, t).ravel())
+        return np.concatenate(out + [self._prior_residuals(r, t)])
+
+    def _prior_residuals(self, r, t) -> np.ndarray:
+        """The footprint's residuals (x, y m, yaw rad modulo pi) and the support's (height
+        m, roll and pitch rad), those given, the object at (r, t): shape (0,), (3,) or (6,)."""
+        out = []
         if self.footprint is not None:
             fp = self.footprint
             c = r @ self.m_footprint + t
-            out.append([c[0] - fp.x, c[1] - fp.y, float(_wrap_half_turn(_yaw(r) - fp.yaw))])
+            out += [c[0] - fp.x, c[1] - fp.y, float(_wrap_half_turn(_yaw(r) - fp.yaw))]
         if self.support is not None:
-            out.append([t[2] - self.support.height, np.arctan2(r[2, 1], r[2, 2]),
-                        np.arcsin(np.clip(-r[2, 0], -1.0, 1.0))])
-        return np.concatenate([np.ravel(o) for o in out]) if out else np.zeros(0)
+            out += [t[2] - self.support.height, np.arctan2(r[2, 1], r[2, 2]),
+                    np.arcsin(np.clip(-r[2, 0], -1.0, 1.0))]
+        return np.array(out, dtype=float)
 
     def weights(self, pairs) -> tuple:
         """The block-diagonal information matrix of the residuals and the log det terms,
@@ -200,56 +218,71 @@ class Locator:
     def pairing_jacobian(self, kind: int, i, j, r, t) -> np.ndarray:
         """d pairing_residuals / d e_M, analytic: ``x_WM (+) e_M`` moves the object by
         ``R dp`` and turns it to ``R exp([dtheta])``; shape (n, dof, 6)."""
-        m = np.einsum("pba,bc->pac", self.rs[i], r)              # Rs^T R
+        return self.pairing_linearized(kind, i, j, r, t)[1]
+
+    def pairing_linearized(self, kind: int, i, j, r, t) -> tuple:
+        """``pairing_residuals`` (n, dof) and ``pairing_jacobian`` (n, dof, 6) together,
+        from the terms they share: the pairings of sensed features ``i`` (indices, all of
+        ``kind``) with model features ``j``, the object at (r, t) (model frame in world:
+        rotation (3, 3), translation (3,) m)."""
+        rt = np.swapaxes(self.rs[i], 1, 2)                       # Rs^T, (n, 3, 3)
+        m = rt @ r                                               # Rs^T R
+        p = _mv(rt, self.m_origin[j] @ r.T + t - self.os[i])     # the model point, sensed
+        turn_origin = -(m @ self.m_origin_skew[j])               # d p / d dtheta
+        jac = np.zeros((len(i), len(sp.BOUND_COMPONENTS[kind]), 6))
         if kind == sp.PLANE:
-            nm, om = self.m_axis[j], self.m_origin[j]
-            n = np.einsum("pab,pb->pa", m, nm)
-            w = np.einsum("pba,pb->pa", self.rs[i], om @ r.T + t - self.os[i])
-            jn = np.concatenate([np.zeros((len(i), 3, 3)), -m @ sp.skew(nm)], axis=2)
-            jw = np.concatenate([m, -m @ sp.skew(om)], axis=2)
+            n = _mv(m, self.m_axis[j])                           # the model normal, sensed
+            turn = -(m @ self.m_axis_skew[j])                    # d n / d dtheta
             nz = n[:, 2]
-            wn = np.einsum("pa,pa->p", w, n)
-            d_dz = (np.einsum("pa,pak->pk", n / nz[:, None], jw)
-                    + np.einsum("pa,pak->pk", w / nz[:, None], jn)
-                    - (wn / nz**2)[:, None] * jn[:, 2])
-            nn = np.einsum("pa,pa->p", n, n)
+            wn = np.sum(p * n, axis=1)
             h = np.hypot(n[:, 0], n[:, 2])
+            res = np.stack([wn / nz, np.arctan2(-n[:, 1], h), np.arctan2(n[:, 0], n[:, 2])], 1)
+            jac[:, 0, :3] = _vm(n, m) / nz[:, None]
+            jac[:, 0, 3:] = ((_vm(n, turn_origin) + _vm(p, turn)) / nz[:, None]
+                             - (wn / nz**2)[:, None] * turn[:, 2])
+            nn = np.sum(n * n, axis=1)
             g_psi = np.stack([n[:, 1] * n[:, 0] / h, -h, n[:, 1] * n[:, 2] / h], 1) / nn[:, None]
-            xz = n[:, 0] ** 2 + n[:, 2] ** 2
-            g_theta = np.stack([n[:, 2], np.zeros(len(i)), -n[:, 0]], 1) / xz[:, None]
-            return np.stack([d_dz, np.einsum("pa,pak->pk", g_psi, jn),
-                             np.einsum("pa,pak->pk", g_theta, jn)], 1)
+            g_theta = np.stack([n[:, 2], np.zeros(len(i)), -n[:, 0]], 1) / (h**2)[:, None]
+            jac[:, 1, 3:] = _vm(g_psi, turn)
+            jac[:, 2, 3:] = _vm(g_theta, turn)
+            return res, jac
         if kind == sp.EDGE:
-            um, am = self.m_axis[j], self.m_origin[j]
-            u = np.einsum("pab,pb->pa", m, um)
-            s = np.where(u[:, 0] >= 0, 1.0, -1.0)
+            u = _mv(m, self.m_axis[j])                           # the model line, sensed
+            s = np.where(u[:, 0] >= 0, 1.0, -1.0)                # the way it is taken
             u = u * s[:, None]
-            line = np.einsum("pba,pb->pa", self.rs[i], am @ r.T + t - self.os[i])
-            ju = np.concatenate([np.zeros((len(i), 3, 3)),
-                                 -s[:, None, None] * (m @ sp.skew(um))], axis=2)
-            jl = np.concatenate([m, -m @ sp.skew(am)], axis=2)
-            lu = np.einsum("pa,pa->p", line, u)
-            eye = np.eye(3)[None]
-            d_perp = (np.einsum("pab,pbk->pak", eye - np.einsum("pa,pb->pab", u, u), jl)
-                      - np.einsum("pab,pbk->pak", np.einsum("pa,pb->pab", u, line)
-                                  + lu[:, None, None] * eye, ju))
-            uu = np.einsum("pa,pa->p", u, u)
+            turn = -s[:, None, None] * (m @ self.m_axis_skew[j])  # d u / d dtheta
+            lu = np.sum(p * u, axis=1)
+            perp = p - lu[:, None] * u
             g = np.hypot(u[:, 0], u[:, 1])
+            res = np.stack([perp[:, 1], perp[:, 2], np.arctan2(-u[:, 2], g),
+                            np.arctan2(u[:, 1], u[:, 0])], axis=1)
+            # perp = (I - u u^T) p: its derivative (I - u u^T) dp - (u p^T + (p . u) I) du.
+            d_move = m - u[:, :, None] * _vm(u, m)[:, None, :]
+            d_turn = (turn_origin - u[:, :, None] * _vm(u, turn_origin)[:, None, :]
+                      - u[:, :, None] * _vm(p, turn)[:, None, :] - lu[:, None, None] * turn)
+            jac[:, :2, :3], jac[:, :2, 3:] = d_move[:, 1:], d_turn[:, 1:]
+            uu = np.sum(u * u, axis=1)
             g_theta = np.stack([u[:, 2] * u[:, 0] / g, u[:, 2] * u[:, 1] / g, -g], 1) / uu[:, None]
-            xy = u[:, 0] ** 2 + u[:, 1] ** 2
-            g_phi = np.stack([-u[:, 1], u[:, 0], np.zeros(len(i))], 1) / xy[:, None]
-            return np.stack([d_perp[:, 1], d_perp[:, 2],
-                             np.einsum("pa,pak->pk", g_theta, ju),
-                             np.einsum("pa,pak->pk", g_phi, ju)], 1)
-        return np.concatenate([m, -m @ sp.skew(self.m_origin[j])], axis=2)
+            g_phi = np.stack([-u[:, 1], u[:, 0], np.zeros(len(i))], 1) / (g**2)[:, None]
+            jac[:, 2, 3:] = _vm(g_theta, turn)
+            jac[:, 3, 3:] = _vm(g_phi, turn)
+            return res, jac
+        jac[:, :, :3], jac[:, :, 3:] = m, turn_origin
+        return p, jac
 
     def jacobian(self, prob, r, t) -> np.ndarray:
         """d residuals / d e_M, shape (len(residuals), 6)."""
-        blocks = []
+        return self.linearized(prob, r, t)[1]
+
+    def linearized(self, prob, r, t) -> tuple:
+        """``residuals`` and ``jacobian`` together: shapes (k,) and (k, 6)."""
+        res, blocks = [], []
         for kind in (sp.PLANE, sp.EDGE, sp.VERTEX):
             i, j = prob[kind]
             if len(i):
-                blocks.append(self.pairing_jacobian(kind, i, j, r, t).reshape(-1, 6))
+                rk, jk = self.pairing_linearized(kind, i, j, r, t)
+                res.append(rk.ravel())
+                blocks.append(jk.reshape(-1, 6))
         if self.footprint is not None:
             jc = np.concatenate([r, -r @ sp.skew(self.m_footprint)], axis=1)[:2]
             den = r[0, 0] ** 2 + r[1, 0] ** 2
@@ -263,7 +296,8 @@ class Locator:
                 [*r[2], 0.0, 0.0, 0.0],
                 [0.0, 0.0, 0.0, 1.0, -r[2, 1] * r[2, 0] / den, -r[2, 2] * r[2, 0] / den],
                 [0.0, 0.0, 0.0, 0.0, r[2, 2] / c, -r[2, 1] / c]]))
-        return np.vstack(blocks) if blocks else np.zeros((0, 6))
+        return (np.concatenate(res + [self._prior_residuals(r, t)]),
+                np.vstack(blocks) if blocks else np.zeros((0, 6)))
 
     def refine(self, prob, r, t, iterations: int = ITERATIONS):
         """Gauss-Newton from (r, t); returns (r, t, cost, information), the cost inf when
@@ -274,8 +308,7 @@ class Locator:
         w = prob["weights"]
         prior = np.diag(1.0 / PRIOR_STD**2)
         for _ in range(iterations):
-            res = self.residuals(prob, r, t)
-            jac = self.jacobian(prob, r, t)
+            res, jac = self.linearized(prob, r, t)
             info = jac.T @ w @ jac + prior
             try:
                 step = -np.linalg.solve(info, jac.T @ w @ res)
@@ -284,8 +317,7 @@ class Locator:
             r, t = r @ _exp(step[3:]), t + r @ step[:3]
             if np.linalg.norm(step) < STEP_TOLERANCE:
                 break
-        res = self.residuals(prob, r, t)
-        jac = self.jacobian(prob, r, t)
+        res, jac = self.linearized(prob, r, t)
         info = jac.T @ w @ jac + prior
         if not np.linalg.cond(info) < 1.0 / np.finfo(float).eps:
             return r, t, np.inf, info
