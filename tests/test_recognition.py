@@ -26,8 +26,10 @@ from april_recognition.location import (
     _yaw,
     clutter_density,
 )
-from april_recognition.models import _angles, compile_library
+from april_recognition.models import ModelFeature, _angles, compile_library, geometric_classes
 from april_recognition.pruning import (
+    EXACT,
+    binary,
     chi2_gate,
     kind_key,
     length_std,
@@ -37,9 +39,17 @@ from april_recognition.pruning import (
     query_quantile,
     sensed_pairs,
     size_evidence,
+    tables,
     unary,
 )
-from april_recognition.recognizer import Hypothesis, Recognizer, _keep, _within
+from april_recognition.recognizer import (
+    Hypothesis,
+    Recognizer,
+    _by_class,
+    _keep,
+    _members,
+    _within,
+)
 from april_recognition.sensed import (
     KIND_BY_NAME,
     Footprint,
@@ -584,6 +594,185 @@ def test_the_sensed_values_of_each_pair_of_kinds(rng):
     assert pairs[0, 1]["signed distance"][0] == pytest.approx(-0.2)
     assert pairs[1, 2]["signed distance"][0] == pytest.approx(0.3)     # the edge's, swapped
     assert pairs[1, 2]["angle"][0] == pytest.approx(np.pi / 2)
+
+
+def test_the_binary_table_is_each_pairs_worst_squared_distance():
+    """binary's (n, m, n, m) table, entry by entry against the pairs' sensed values and the
+    model's tables: the largest (v - v_m)^2 / var over the constraints that apply (the
+    2-dof equivalent where the model's value is 0 or pi), inf for one that applies and
+    could not be computed (the top and a side are not parallel: no distance between
+    them), for kinds that do not match, and for a feature with itself."""
+    box = MODELS["box"]
+    names = ("face_1", "edge_4_5", "face_3", "vertex_2", "face_2", "edge_0_4")
+    moves = ([0, 0, 0.002, 0.003, 0, 0], [0, 0.001, 0, 0, 0, 0], None,
+             [0.001, -0.002, 0.001, 0, 0, 0], [0, 0, -0.001, 0, 0.004, 0], None)
+    sensed = [exact_feature(n, move=m) for n, m in zip(names, moves, strict=True)]
+    pairs = sensed_pairs(sensed)
+    d2 = binary(box, sensed, pairs)
+    m = len(box.features)
+    assert d2.shape == (6, m, 6, m)
+    kinds = np.array([f.kind for f in box.features])
+    position = {k: {int(a): p for p, a in enumerate(box.by_kind[k])} for k in box.by_kind}
+
+    def expected(i, a, k, b):
+        if i == k or kinds[a] != sensed[i].kind or kinds[b] != sensed[k].kind:
+            return np.inf
+        key, swap = kind_key(sensed[i].kind, sensed[k].kind)
+        (first, fa), (second, fb) = ((k, b), (i, a)) if swap else ((i, a), (k, b))
+        measured = pairs[min(i, k), max(i, k)]
+        worst = 0.0
+        for name, (values, applies) in box.pairs[key].items():
+            row, col = position[key[0]][fa], position[key[1]][fb]
+            if not applies[row, col]:
+                continue
+            if name not in measured:
+                return np.inf
+            v, var, at = measured[name]
+            model_value = values[row, col]
+            value = (v - model_value) ** 2 / var
+            for exact, there in at.items():
+                if abs(model_value - exact) < EXACT:
+                    value = np.inf if np.isnan(there) else there
+            worst = max(worst, value)
+        return worst
+
+    for i in range(6):
+        for k in range(6):
+            for a in range(m):
+                for b in range(m):
+                    assert d2[i, a, k, b] == pytest.approx(expected(i, a, k, b), rel=1e-12), \
+                        (i, box.features[a].name, k, box.features[b].name)
+    np.testing.assert_array_equal(d2, d2.transpose(2, 3, 0, 1))
+    assert "distance" not in pairs[0, 2] and np.isinf(d2[0, box.index["face_1"], 2,
+                                                        box.index["face_0"]])
+    top, side = box.index["face_1"], box.index["face_3"]
+    assert d2[0, top, 2, side] < 1.0 < d2[0, top, 2, box.index["face_1"]]
+    # The top edge lies in the top face: the misalignment from the face's normal, whose
+    # linearization fails there, is no test; a vertical edge fails against the top.
+    assert np.isnan(pairs[0, 1]["angle"][2][0.0])
+    assert not np.isnan(d2).any()
+    assert d2[0, top, 1, box.index["edge_0_4"]] == np.inf
+    # The tree's tables: the unary tests, and the binary ones within the query's quantile.
+    q1 = query_quantile(RECOGNIZER.gate, sensed, pairs)
+    allowed, compatible = tables(box, sensed, pairs, q1, BOX_FOOTPRINT, TABLE)
+    assert allowed.dtype == bool and compatible.dtype == bool
+    for k, f in enumerate(sensed):
+        np.testing.assert_array_equal(allowed[k], unary(box, f, q1)
+                                      & prior_unary(box, f, BOX_FOOTPRINT, TABLE, q1))
+    np.testing.assert_array_equal(compatible, d2 <= q1)
+    assert allowed[0, top] and not allowed[0, side] and compatible[0, top, 2, side]
+
+
+def test_coplanar_faces_and_collinear_edges_are_one_class():
+    """The T block's two crossbar faces towards the stem are one plane, and its edges
+    along them, at the top and at the base, are one line each; no other model of the
+    library has such features. A plane with the other normal is not the same, an edge
+    the other way along its line is."""
+    t_block = MODELS["t_block"]
+    merged = {t_block.features[a].name: t_block.features[c].name
+              for a, c in enumerate(t_block.classes) if a != c}
+    assert merged == {"face_8": "face_4", "edge_6_7": "edge_2_3", "edge_14_15": "edge_10_11"}
+    for name, model in MODELS.items():
+        if name != "t_block":
+            np.testing.assert_array_equal(model.classes, np.arange(len(model.features)))
+
+    flip = [0.0, np.pi, 0.0]                            # turned over: x and z reversed
+    frames = ((sp.PLANE, [0, 0, 0, 0, 0, 0]), (sp.PLANE, [0.3, 0.2, 0, 0, 0, 1]),
+              (sp.PLANE, [0, 0, 0, *flip]), (sp.PLANE, [0, 0, 0.01, 0, 0, 0]),
+              (sp.EDGE, [0, 0, 0, 0, 0, 0]), (sp.EDGE, [0.5, 0, 0, *flip]),
+              (sp.EDGE, [0, 0.01, 0, 0, 0, 0]), (sp.VERTEX, [0, 0, 0, 0, 0, 0]),
+              (sp.VERTEX, [0, 0, 0, 0, 0, 0]))
+    features = [ModelFeature("f", kind, np.array(x, dtype=float)) for kind, x in frames]
+    np.testing.assert_array_equal(geometric_classes(features), [0, 0, 2, 3, 4, 4, 6, 7, 8])
+
+
+def test_the_tree_over_classes_stands_for_their_features():
+    """The class tables pass a class where one of its features passes; a complete
+    interpretation of classes stands for those of their features that pass their own
+    tables, in index order, the first pairing one of the orbits' features."""
+    t_block = MODELS["t_block"]
+    f4, f8, top = (t_block.index[n] for n in ("face_4", "face_8", "face_1"))
+    sensed = [exact_feature(n, model="t_block") for n in ("face_4", "face_8", "face_1")]
+    pairs = sensed_pairs(sensed)
+    q1 = query_quantile(RECOGNIZER.gate, sensed, pairs)
+    allowed, compatible = tables(t_block, sensed, pairs, q1, None, TABLE)
+    reps, members, (by_class, pairs_by_class) = _by_class(t_block.classes, allowed, compatible)
+    m = len(t_block.features)
+    assert len(reps) == m - 3 and f8 not in reps and f4 in reps
+    np.testing.assert_array_equal(members[f4], [f4, f8])
+    c4 = int(np.flatnonzero(reps == f4)[0])
+    assert by_class.shape == (3, m - 3) and pairs_by_class.shape == (3, m - 3, 3, m - 3)
+    np.testing.assert_array_equal(by_class[:, c4], allowed[:, f4] | allowed[:, f8])
+    np.testing.assert_array_equal(pairs_by_class[0, c4, 1, c4],
+                                  compatible[0, [f4, f8]][:, 1, [f4, f8]].any())
+    single = int(np.flatnonzero(reps == top)[0])
+    np.testing.assert_array_equal(by_class[:, single], allowed[:, top])
+    # Each sensed front face may be either; the top is the top.
+    everything = np.ones(m, dtype=bool)
+    assert _members([f4, f4, top], members, allowed, compatible, None) == [
+        (f4, f4, top), (f4, f8, top), (f8, f4, top), (f8, f8, top)]
+    assert _members([None, f4, top], members, allowed, compatible, everything) == [
+        (None, f4, top), (None, f8, top)]
+    not_f8 = everything.copy()
+    not_f8[f8] = False
+    assert _members([None, f4, top], members, allowed, compatible, not_f8) == [(None, f4, top)]
+    barred = compatible.copy()
+    barred[0, f8, 1, f4] = barred[1, f4, 0, f8] = False
+    assert _members([f4, f4, None], members, allowed, barred, None) == [
+        (f4, f4, None), (f4, f8, None), (f8, f8, None)]
+    # Features alone are their own classes and tables.
+    box = MODELS["box"]
+    box_allowed, box_compatible = tables(box, sensed[:1], {}, q1)
+    reps, members, (same, same_pairs) = _by_class(box.classes, box_allowed, box_compatible)
+    assert same is box_allowed and same_pairs is box_compatible
+    np.testing.assert_array_equal(reps, np.arange(len(box.features)))
+
+
+def test_coplanar_faces_are_one_branch_and_their_support_points_tell_them_apart(rng):
+    """The T block's top, a crossbar face towards the stem and the stem's side, sensed on
+    the table: both crossbar faces are interpretations of the sensed one, grown once and
+    located once; only its support points, on one of them, keep one hypothesis."""
+    t_block = MODELS["t_block"]
+    pose = syn.random_resting_pose(rng)
+    sensed = [syn.observe(t_block, n, pose, rng) for n in ("face_1", "face_4", "face_3")]
+    locator = Locator(t_block, sensed, None, TABLE)
+    leaves, _nodes = RECOGNIZER.search(t_block, sensed, sensed_pairs(sensed), locator)
+    full = {tuple(t_block.features[a].name for a in p): pose for p, pose in leaves
+            if None not in p}
+    assert {("face_1", "face_4", "face_3"), ("face_1", "face_8", "face_3")} <= set(full)
+    assert full["face_1", "face_4", "face_3"] is full["face_1", "face_8", "face_3"]
+    calls = []
+    counted = Locator(t_block, sensed, None, TABLE)
+    counted.locate = lambda *a, **k: calls.append(a) or Locator.locate(counted, *a, **k)
+    located = {}
+    start = full["face_1", "face_4", "face_3"]
+    right = tuple(t_block.index[n] for n in ("face_1", "face_4", "face_3"))
+    twin = tuple(t_block.index[n] for n in ("face_1", "face_8", "face_3"))
+    (hyp,) = RECOGNIZER._hypotheses(t_block, sensed, right, counted, start, located)
+    assert hyp.pairings == ("face_1", "face_4", "face_3") and len(calls) == 1
+    assert RECOGNIZER._hypotheses(t_block, sensed, twin, counted, start, located) == []
+    assert len(calls) == 1 and len(located) == 1
+    # Without a start, each interpretation is located from its own guesses.
+    assert RECOGNIZER._hypotheses(t_block, sensed, twin, counted, None, located) == []
+    assert len(calls) == 2 and len(located) == 1
+    result = RECOGNIZER.recognize(sensed, None, TABLE, models=["t_block"])
+    assert result.best.pairings == ("face_1", "face_4", "face_3")
+    assert ("face_1", "face_8", "face_3") not in {h.pairings for h in result.hypotheses}
+
+
+def test_a_pairing_that_leaves_a_later_feature_no_candidate_is_not_grown():
+    """The box's top, then a vertex 10 cm above the table that is no vertex of the box:
+    with no null branch left, the top's branch has nothing below it and is not grown (the
+    root alone); with one, the top and then the vertex to the null branch."""
+    sensed = [exact_feature("face_1"), exact_feature("vertex_4", move=[0, 0, 0.04, 0, 0, 0])]
+    sensed[1] = SensedFeature(sp.VERTEX, sensed[1].x, np.diag([1e-6] * 3 + [1.0] * 3))
+    strict = Recognizer(MODELS, max_nulls=0).recognize(sensed, BOX_FOOTPRINT, TABLE,
+                                                       models=["box"])
+    assert strict.nodes_expanded == 1 and strict.hypotheses == ()
+    loose = Recognizer(MODELS, max_nulls=1).recognize(sensed, BOX_FOOTPRINT, TABLE,
+                                                      models=["box"])
+    assert loose.nodes_expanded == 3
+    assert [h.pairings for h in loose.hypotheses] == [("face_1", None)]
 
 
 def test_the_tree_expands_the_nodes_it_says():

@@ -131,6 +131,11 @@ class RecognitionModel:
         Each feature's orbit under the symmetries: the smallest index it maps to.
     permutations : numpy.ndarray, shape (s, n)
         Where each symmetry takes each feature (the identity first).
+    classes : numpy.ndarray, shape (n,)
+        Each feature's class: the smallest index of the features that are one plane or
+        one line (``geometric_classes``). No constraint between features, and no
+        location, tells the features of a class apart: only their extents do (a face's
+        polygon, an edge's length).
     """
 
     def __init__(self, model, crossing_jump: float = 0.0):
@@ -163,6 +168,7 @@ class RecognitionModel:
                                       and abs(s[2, 3]) < 1e-9) for s in model.symmetries])
         self.orbits = self.permutations.min(axis=0)
         self.upright_orbits = self.permutations[self.upright].min(axis=0)
+        self.classes = geometric_classes(self.features)
 
     def _as_crossed(self, edge) -> np.ndarray:
         """An edge's frame (6,), model frame, moved out across it by its crossing offset."""
@@ -233,6 +239,46 @@ class RecognitionModel:
         perms = self.permutations[self.upright] if upright else self.permutations
         return min(tuple(-1 if a is None else int(perm[a]) for a in pairing)
                    for perm in perms)
+
+
+def geometric_classes(features, tolerance: float = 1e-9) -> np.ndarray:
+    """Which features are one plane or one line: coplanar faces with one outward normal,
+    collinear edges (either way along their line); every vertex is its own.
+
+    Parameters
+    ----------
+    features : sequence of ModelFeature
+        Model frame (m, rad).
+    tolerance : float
+        Below this a direction's difference (a sine, or a unit vector's) and an offset's
+        (m) are none.
+
+    Returns
+    -------
+    numpy.ndarray of int, shape (n,)
+        For each feature, the smallest index of its class (its own for a feature alone).
+    """
+    out = np.arange(len(features))
+    lines = {}                                 # kind -> [(direction, offset, index)]
+    for k, f in enumerate(features):
+        if f.kind == sp.VERTEX:
+            continue
+        r = sp.angles_to_rotation(f.x[3:])
+        o = f.x[:3]
+        if f.kind == sp.PLANE:
+            d, offset = r[:, 2], np.array([r[:, 2] @ o])
+        else:
+            d = r[:, 0]
+            offset = o - (o @ d) * d                # the line's point nearest the origin
+        for d_other, offset_other, j in lines.setdefault(f.kind, []):
+            same = np.linalg.norm(d - d_other) < tolerance or (
+                f.kind == sp.EDGE and np.linalg.norm(d + d_other) < tolerance)
+            if same and np.linalg.norm(offset - offset_other) < tolerance:
+                out[k] = j
+                break
+        else:
+            lines[f.kind].append((d, offset, k))
+    return out
 
 
 def compile_library(library, crossing_jump: float = 0.0) -> dict:

@@ -10,14 +10,17 @@ Unary tests, per sensed feature and model feature (``unary``, ``prior_unary``):
   modulo pi, of horizontal normals and edges, and distances from the footprint's centre
   (``footprint_test``).
 
-Binary tests, between two sensed features and every pair of model features of their
-kinds (``binary``): the sensed value of each constraint between them (april_spmodel's
+Binary tests, between every two sensed features and every pair of model features of
+their kinds (``binary``, one numpy expression per pair of kinds for all of a query's
+pairs): the sensed value of each constraint between them (april_spmodel's
 constraints, ``pair_values``), with its variance propagated from both covariances,
 against the model's exact value (april_recognition.models' tables), passing when
 ``(v_sensed - v_model)^2 / variance`` is inside the chi-square gate of one degree of
 freedom, as the statistical tests of Neira & Tardós. Every test of a query is made at
-the quantile ``query_quantile`` (Bonferroni over its tests). The footprint's measured
-size is a gate too (``size_evidence``), and its log likelihood part of the score.
+the quantile ``query_quantile`` (Bonferroni over its tests). ``tables`` gives the
+interpretation tree both as boolean arrays, once per query and model. The footprint's
+measured size is a gate too (``size_evidence``), and its log likelihood part of the
+score.
 """
 
 from functools import lru_cache
@@ -168,28 +171,99 @@ def footprint_test(model, f, axis, m_axis, footprint, ang_var, pos_var, q1):
         test &= ~vertical | ((d_s - d_m) ** 2 <= g * (pos_var + xy_var))
     return test
 
-def binary(model: RecognitionModel, a, b, values: dict) -> np.ndarray:
-    """The largest squared Mahalanobis distance over the constraints between sensed a
-    and b, for model features p (for a) and q (for b): an (n, n) array, inf where the
-    kinds do not match or a constraint that applies could not be computed."""
-    n = len(model.features)
-    out = np.full((n, n), np.inf)
-    key, swap = kind_key(a.kind, b.kind)
-    worst = 0.0
-    for name, (model_values, applies) in model.pairs[key].items():
-        measured = values.get(name)
-        if measured is None:           # not computable: only model pairs it skips pass
-            worst = np.maximum(worst, np.where(applies, np.inf, 0.0))
-        else:
-            v, var, at = measured
-            d2 = (v - model_values) ** 2 / var
-            for value, d2_there in at.items():   # 2-dof tests, as 1-dof equivalents
-                d2 = np.where(np.abs(model_values - value) < EXACT, d2_there, d2)
-            worst = np.maximum(worst, np.where(applies, d2, 0.0))
-    rows, cols = model.by_kind[key[0]], model.by_kind[key[1]]
-    ra, cb = (cols, rows) if swap else (rows, cols)
-    out[np.ix_(ra, cb)] = worst.T if swap else worst
+def binary(model: RecognitionModel, sensed, pairs_sensed: dict) -> np.ndarray:
+    """The largest squared Mahalanobis distance over the constraints between every two
+    sensed features, for every two model features, computed with numpy once per query
+    and model (one expression per pair of kinds, over all the query's pairs of them).
+
+    Parameters
+    ----------
+    model : RecognitionModel
+        Its pair tables (``RecognitionModel.pairs``) give the model's exact values.
+    sensed : sequence of april_recognition.sensed.SensedFeature
+        The n sensed features.
+    pairs_sensed : dict
+        ``sensed_pairs(sensed)``: the sensed values of the constraints, with variances.
+
+    Returns
+    -------
+    numpy.ndarray, shape (n, m, n, m)
+        ``d2[i, a, k, b]`` (1-dof equivalent, dimensionless), for sensed i paired with
+        model feature a and sensed k with model feature b, m the model's features:
+        symmetric (``d2[i, a, k, b] == d2[k, b, i, a]``); inf where a kind does not
+        match, where a constraint that applies could not be computed, and for i == k.
+    """
+    n, m = len(sensed), len(model.features)
+    out = np.full((n, m, n, m), np.inf)
+    groups: dict = {}
+    for (i, k), values in pairs_sensed.items():
+        key, swap = kind_key(sensed[i].kind, sensed[k].kind)
+        first, second = (k, i) if swap else (i, k)       # of kinds key[0] and key[1]
+        groups.setdefault(key, []).append((first, second, values))
+    for key, items in groups.items():
+        worst = _worst(model, key, [values for *_, values in items])     # (P, rows, cols)
+        first = np.array([f for f, _, _ in items])[:, None, None]
+        second = np.array([s for _, s, _ in items])[:, None, None]
+        rows, cols = model.by_kind[key[0]], model.by_kind[key[1]]
+        out[first, rows[None, :, None], second, cols[None, None, :]] = worst
+        out[second, cols[None, :, None], first, rows[None, None, :]] = worst.transpose(0, 2, 1)
     return out
+
+
+def _worst(model: RecognitionModel, key: tuple, measured: list) -> np.ndarray:
+    """The largest squared distance over the constraints of the pair table ``key``, for P
+    pairs of sensed features (``measured``, each ``pair_values``' dict): shape (P, rows,
+    cols), over the model's features of the kinds ``key``; inf where a constraint that
+    applies could not be computed (a pair of model features it skips passes it)."""
+    worst = np.zeros((len(measured), len(model.by_kind[key[0]]), len(model.by_kind[key[1]])))
+    for name, (model_values, applies) in model.pairs[key].items():
+        present = np.array([name in values for values in measured])
+        v = np.array([values[name][0] if name in values else 0.0 for values in measured])
+        var = np.array([values[name][1] if name in values else 1.0 for values in measured])
+        d2 = (v[:, None, None] - model_values) ** 2 / var[:, None, None]
+        at = next((values[name][2] for values in measured if name in values), {})
+        for value in at:                        # 2-dof tests, as 1-dof equivalents
+            there = np.array([values[name][2][value] if name in values else 0.0
+                              for values in measured])
+            # A misalignment whose linearization fails (an edge at a right angle to the
+            # normal, within rounding) is a test not computed.
+            there = np.where(np.isnan(there), np.inf, there)
+            d2 = np.where(np.abs(model_values - value) < EXACT, there[:, None, None], d2)
+        d2 = np.where(present[:, None, None], d2, np.inf)
+        worst = np.maximum(worst, np.where(applies, d2, 0.0))
+    return worst
+
+
+def tables(model: RecognitionModel, sensed, pairs_sensed: dict, q1: float, footprint=None,
+           support=None) -> tuple:
+    """The interpretation tree's tables for one model and one query: which model feature
+    each sensed feature may be, and which two pairings may go together.
+
+    Parameters
+    ----------
+    model : RecognitionModel
+    sensed : sequence of april_recognition.sensed.SensedFeature
+        The n sensed features (world frame).
+    pairs_sensed : dict
+        ``sensed_pairs(sensed)``.
+    q1 : float
+        The query's quantile (``query_quantile``).
+    footprint, support : optional
+        april_recognition.sensed.Footprint and Support, for ``prior_unary``.
+
+    Returns
+    -------
+    allowed : numpy.ndarray of bool, shape (n, m)
+        ``allowed[k, a]``: sensed feature k passes its unary tests as model feature a
+        (``unary`` and ``prior_unary``).
+    compatible : numpy.ndarray of bool, shape (n, m, n, m)
+        ``compatible[i, a, k, b]``: the pairings (i, a) and (k, b) pass every binary test
+        between sensed i and k (``binary`` within ``q1``); False for i == k.
+    """
+    n, m = len(sensed), len(model.features)
+    allowed = np.array([unary(model, f, q1) & prior_unary(model, f, footprint, support, q1)
+                        for f in sensed], dtype=bool).reshape(n, m)
+    return allowed, binary(model, sensed, pairs_sensed) <= q1
 
 
 def kind_key(ka: int, kb: int) -> tuple:

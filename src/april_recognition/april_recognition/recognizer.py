@@ -147,14 +147,14 @@ class Recognizer:
                 continue
             interpretations, expanded = self.search(model, sensed, pairs_sensed, locator, q1)
             nodes += expanded
-            verified, mine = [], []
+            verified, mine, located = [], [], {}
             # Most pairings first; one that a verified interpretation explains more of
             # is dominated (a feature called spurious that the model explains) and skipped.
             for pairing, pose in sorted(interpretations,
                                         key=lambda p: -sum(a is not None for a in p[0])):
                 if any(_within(pairing, other) for other in verified):
                     continue
-                hyps = self._hypotheses(model, sensed, pairing, locator, pose)
+                hyps = self._hypotheses(model, sensed, pairing, locator, pose, located)
                 if hyps:
                     verified.append(pairing)
                 for hyp in hyps:
@@ -185,63 +185,90 @@ class Recognizer:
         """Complete interpretations of ``sensed`` by ``model``, merged under symmetry, each
         with the object's location the search carried to it (or None), and the nodes
         expanded: ``([(pairing, (r, t) or None), ...], nodes)``, a pairing a tuple of model
-        feature indices or None, one per sensed feature."""
+        feature indices or None, one per sensed feature, in the tree's depth-first order.
+
+        The tests are looked up in ``pruning.tables`` (computed here, once). The tree
+        pairs sensed features with the model's classes (``RecognitionModel.classes``: one
+        plane, one line), which no constraint and no location tells apart: each class's
+        branch is grown, and its location carried, once, and a complete interpretation
+        of classes stands for those of its features that pass their own tables
+        (``_members``), which share its location. Each node carries, for every sensed
+        feature below it, the classes it may still be (its unary tests and the binary
+        ones with every pairing made above, ANDed in as each pairing is made); a child
+        that would leave more of them without a candidate than null branches are left
+        has no complete interpretation below it and is not grown (forward checking: the
+        same leaves, fewer nodes)."""
         n = len(sensed)
         footprint, support = locator.footprint, locator.support
         q1 = pr.query_quantile(self.gate, sensed, pairs_sensed) if q1 is None else q1
-        unary = [pr.unary(model, f, q1) & pr.prior_unary(model, f, footprint, support, q1)
-                 for f in sensed]
-        compat = {}
-        for (i, k), values in pairs_sensed.items():
-            compat[i, k] = pr.binary(model, sensed[i], sensed[k], values)
+        allowed, compatible = pr.tables(model, sensed, pairs_sensed, q1, footprint, support)
         upright = support is not None
         roots = self._root_states(model, locator)
         # Without a located start, the first pairing takes one feature of each orbit of the
         # symmetries; a located start has broken them already.
-        orbit_start = None if roots[0] is not None else {
-            int(j) for j in (model.upright_orbits if upright else model.orbits)}
-        leaves, seen = [], set()
+        orbits = model.upright_orbits if upright else model.orbits
+        orbit_start = None if roots[0] is not None else \
+            orbits == np.arange(len(model.features))
+        reps, members, (class_allowed, class_compatible) = _by_class(model.classes, allowed,
+                                                                     compatible)
+        alone = len(reps) == len(model.features)      # every class one feature
+        class_orbit_start = None if orbit_start is None else \
+            np.array([orbit_start[members[a]].any() for a in reps])
+        found = []                                 # (root, pairing, pose)
         nodes = 0
         assignment = []
 
-        def grow(k: int, nulls: int, any_paired: bool, state, root_index: int):
+        def grow(k: int, nulls: int, any_paired: bool, state, root_index: int, masks):
+            # masks (n - k, classes): the candidates of sensed features k, k + 1, ...
             nonlocal nodes
             nodes += 1
             if k == n:
                 if any_paired:
-                    # One pairing from two located starts (the footprint's yaw and its half
-                    # turn, on a model without that symmetry) is two places of the object.
-                    key = (root_index, model.canonical(tuple(assignment), upright))
-                    if key not in seen:
-                        seen.add(key)
-                        leaves.append((tuple(assignment), None if state is None
-                                       else state[:2]))
+                    pose = None if state is None else state[:2]
+                    found.extend((root_index, p, pose) for p in ([tuple(assignment)] if alone
+                                 else _members(assignment, members, allowed, compatible,
+                                               orbit_start)))
                 return
-            candidates = unary[k]
-            for i, a in enumerate(assignment):
-                if a is not None:
-                    candidates = candidates & (compat[i, k][a] <= q1)
+            candidates = masks[0]
+            if not any_paired and class_orbit_start is not None:
+                candidates = candidates & class_orbit_start
             chosen = np.flatnonzero(candidates)
-            if not any_paired and orbit_start is not None:
-                chosen = [a for a in chosen if int(a) in orbit_start]
-            children = self._joint(locator, k, chosen, state) if state is not None else \
-                [(int(a), None) for a in chosen]
-            for a, child in children:
+            below = masks[None, 1:] & class_compatible[k, chosen, k + 1:]  # (c, n - k - 1, C)
+            open_ = (~below.any(axis=2)).sum(axis=1) <= self.max_nulls - nulls
+            chosen, below = chosen[open_], below[open_]
+            rows = {int(reps[c]): row for c, row in zip(chosen, below, strict=True)}
+            children = self._joint(locator, k, reps[chosen], state) if state is not None \
+                else [(int(reps[c]), None) for c in chosen]
+            for a, child in children:                  # a: the class's first feature
                 assignment.append(a)
                 if child is None and state is None:
                     child = self._located(locator, assignment)
                     if child is False:              # located, and not jointly compatible
                         assignment.pop()
                         continue
-                grow(k + 1, nulls, True, child, root_index)
+                grow(k + 1, nulls, True, child, root_index, rows[a])
                 assignment.pop()
-            if nulls < self.max_nulls:
+            if nulls < self.max_nulls and \
+                    (~masks[1:].any(axis=1)).sum() <= self.max_nulls - nulls - 1:
                 assignment.append(None)
-                grow(k + 1, nulls + 1, any_paired, state, root_index)
+                grow(k + 1, nulls + 1, any_paired, state, root_index, masks[1:])
                 assignment.pop()
 
         for root_index, root in enumerate(roots):
-            grow(0, 0, False, root, root_index)
+            grow(0, 0, False, root, root_index, class_allowed)
+        # In the order of a tree of the features themselves (each level's features by
+        # index, the null branch last), of which the first of interpretations equal under
+        # a symmetry stands for them all; one pairing from two located starts (the
+        # footprint's yaw and its half turn, on a model without that symmetry) is two
+        # places of the object.
+        last = len(model.features)
+        found.sort(key=lambda f: (f[0], tuple(last if a is None else a for a in f[1])))
+        leaves, seen = [], set()
+        for root_index, pairing, pose in found:
+            key = (root_index, model.canonical(pairing, upright))
+            if key not in seen:
+                seen.add(key)
+                leaves.append((pairing, pose))
         return leaves, nodes
 
     # -- joint compatibility (Neira & Tardós) ----------------------------------------------
@@ -274,8 +301,7 @@ class Recognizer:
         kind = locator.sensed[k].kind
         idx = np.full(len(candidates), k)
         cand = np.asarray(candidates, dtype=int)
-        res = locator.pairing_residuals(kind, idx, cand, r, t)            # (n, d)
-        jac = locator.pairing_jacobian(kind, idx, cand, r, t)             # (n, d, 6)
+        res, jac = locator.pairing_linearized(kind, idx, cand, r, t)      # (n, d), (n, d, 6)
         noise = locator.noise[k][0]
         s = noise[None] + jac @ p @ np.swapaxes(jac, 1, 2)
         sol = np.linalg.solve(s, res[..., None])[..., 0]
@@ -312,18 +338,32 @@ class Recognizer:
         return (sp.angles_to_rotation(x[3:]), x[:3].copy(), cov, cost, max(dof, 0))
 
     # -- one interpretation -----------------------------------------------------------------
-    def _hypotheses(self, model, sensed, pairing, locator, pose=None) -> list:
+    def _hypotheses(self, model, sensed, pairing, locator, pose=None, located=None) -> list:
         """The verified hypotheses of one interpretation: one per location it allows (from
         the location the search carried, ``pose`` (r, t), when it did); recognize merges
-        those that are one answer."""
+        those that are one answer.
+
+        ``located``, a dict, keeps the locations found from a start by the
+        interpretation's classes (``RecognitionModel.classes``): one that differs from an
+        interpretation located already only by coplanar faces or collinear edges, from
+        the same start, is the same problem (the search's start fixes the location to 5
+        cm and 0.1 rad), and is only verified at its location. Without a start the
+        guesses, and what they leave of the location to the broad prior, are the
+        features' own: each such interpretation is located."""
         pairs = [(i, a) for i, a in enumerate(pairing) if a is not None]
-        dof = sum(len(sp.BOUND_COMPONENTS[sensed[i].kind]) for i, _ in pairs)
-        # A right interpretation's starting guess (directions aligned, positions fitted)
-        # is near its optimum: one far past every gate is not refined.
+        key = None if pose is None else (
+            tuple(None if a is None else int(model.classes[a]) for a in pairing),
+            pose[0].tobytes(), pose[1].tobytes())
+        located = {} if located is None or key is None else located
+        if key not in located:
+            dof = sum(len(sp.BOUND_COMPONENTS[sensed[i].kind]) for i, _ in pairs)
+            # A right interpretation's starting guess (directions aligned, positions
+            # fitted) is near its optimum: one far past every gate is not refined.
+            located[key] = locator.locate(
+                pairs, give_up=GIVE_UP * chi2.ppf(self.gate, dof + 6), start=pose)
         out = []
-        for located in locator.locate(pairs, give_up=GIVE_UP * chi2.ppf(self.gate, dof + 6),
-                                      start=pose):
-            hyp = self._verified(model, sensed, pairing, pairs, locator, located)
+        for location in located[key]:
+            hyp = self._verified(model, sensed, pairing, pairs, locator, location)
             if hyp is not None:
                 out.append(hyp)
         return out
@@ -417,3 +457,67 @@ def _within(pairing: tuple, other: tuple) -> bool:
     """Whether ``other`` makes every pairing ``pairing`` makes, and more."""
     return pairing != other and all(a is None or a == b for a, b in zip(pairing, other,
                                                                         strict=True))
+
+
+def _by_class(classes, allowed, compatible) -> tuple:
+    """The tree's tables over a model's classes: a class passes where one of its features
+    does.
+
+    Parameters
+    ----------
+    classes : numpy.ndarray of int, shape (m,)
+        ``RecognitionModel.classes``.
+    allowed, compatible : numpy.ndarray of bool, shapes (n, m) and (n, m, n, m)
+        ``pruning.tables``.
+
+    Returns
+    -------
+    reps : numpy.ndarray of int, shape (C,)
+        Each class's first feature, ascending.
+    members : dict
+        ``first feature -> numpy.ndarray``: each class's features, ascending.
+    tables : tuple
+        ``(allowed, compatible)`` over the classes, shapes (n, C) and (n, C, n, C); the
+        features' own when every class has one feature.
+    """
+    reps = np.flatnonzero(classes == np.arange(len(classes)))
+    position = np.searchsorted(reps, classes)
+    members = {int(a): np.flatnonzero(position == c) for c, a in enumerate(reps)}
+    if len(reps) == len(classes):
+        return reps, members, (allowed, compatible)
+    order = np.argsort(position, kind="stable")
+    starts = np.searchsorted(position[order], np.arange(len(reps)))
+    by_class = np.logical_or.reduceat(allowed[:, order], starts, axis=1)
+    pairs = np.logical_or.reduceat(compatible[:, order][:, :, :, order], starts, axis=1)
+    return reps, members, (by_class, np.logical_or.reduceat(pairs, starts, axis=3))
+
+
+def _members(assignment, members, allowed, compatible, orbit_start) -> list:
+    """The interpretations of the features that a complete interpretation of classes
+    (``assignment``: per sensed feature a class's first feature, or None) stands for:
+    each sensed feature one of its class's features (``members``, as ``_by_class``
+    gives them) that passes its own unary tests and the binary ones with the others
+    (``pruning.tables``' ``allowed``, ``compatible``), the first pairing one of
+    ``orbit_start`` (bool (m,)) when given; in index order."""
+    out, chosen = [], []
+
+    def pick(k: int, first: bool):
+        if k == len(assignment):
+            out.append(tuple(chosen))
+            return
+        if assignment[k] is None:
+            chosen.append(None)
+            pick(k + 1, first)
+            chosen.pop()
+            return
+        for a in members[assignment[k]]:
+            if not allowed[k, a] or (first and orbit_start is not None
+                                     and not orbit_start[a]):
+                continue
+            if all(b is None or compatible[i, b, k, a] for i, b in enumerate(chosen)):
+                chosen.append(int(a))
+                pick(k + 1, False)
+                chosen.pop()
+
+    pick(0, True)
+    return out
