@@ -381,6 +381,34 @@ def test_recognize_prints_json_with_the_hypotheses(tmp_path, rng, capsys):
     np.testing.assert_allclose(best["location"][:3], pose[:3], atol=0.01)
 
 
+@pytest.mark.parametrize("name", LIBRARY.names())
+def test_a_held_out_case_of_each_model_is_recognized_by_the_command(name, tmp_path, rng,
+                                                                     capsys):
+    """Every face but the base and three edges of a model on the table, sensed with noise
+    (a spurious plane among them for every other model), no footprint, the table's height
+    given (april_recognition.synthetic.held_out_case), through the recognize command: the
+    right model on top, located within 3 sigma (its NEES against the truth or a copy
+    under a symmetry that keeps the model on its base, under the 99.7 % quantile of
+    chi-square with 6 dof). Its time is a benchmark's figure (recognition_benchmark.py
+    held-out), not asserted here."""
+    model = MODELS[name]
+    spurious = LIBRARY.names().index(name) % 2 == 1
+    sensed, pose = syn.held_out_case(model, rng, TABLE, spurious=spurious)
+    faces = [f for f in sensed if f.kind == sp.PLANE]
+    assert len(faces) == len(faces_but_base(model)) + spurious
+    assert sum(f.kind == sp.EDGE for f in sensed) == 3
+    path = tmp_path / "query.yaml"
+    path.write_text(query_text(sensed))
+    assert cli.main([str(path), "--json", "--support-height", "0.2"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    best = out["hypotheses"][0]
+    assert best["model"] == name, [(h["model"], h["probability"]) for h in out["hypotheses"]]
+    located = Hypothesis(name, np.array(best["location"]),
+                         np.reshape(best["covariance"], (6, 6)), (), best["score"])
+    assert location_nees(model, located, pose) < chi2.ppf(0.997, 6)
+    assert out["nodes_expanded"] > 0
+
+
 def test_recognize_prints_a_table_a_person_reads(tmp_path, rng, capsys):
     path, _ = write_query(tmp_path, rng)
     assert cli.main([str(path), "--support-height", "0.2"]) == 0

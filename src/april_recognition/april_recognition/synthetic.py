@@ -7,6 +7,9 @@ it and either way along it), then perturbed by a draw of its covariance (``x (+)
 ``e ~ N(0, Cov)``). A plane comes with support points on its face; an edge with a sensed
 length, a part of its own.
 
+``held_out_case`` draws a whole query of one model on the table, as the ``recognize``
+command takes one: every face but the base and a few edges, no footprint.
+
 ``SensingOracle`` answers a recognition's sensing goals (april_recognition.loop) without a
 simulator: what the goal would find on the true object, so observed, or nothing.
 """
@@ -15,6 +18,7 @@ import numpy as np
 
 import april_spmodel as sp
 from april_recognition.loop import SensingEnd
+from april_recognition.models import findable
 from april_recognition.recognizer import Hypothesis
 from april_recognition.sensable import SENSING_STD, found_by
 from april_recognition.sensed import SensedFeature
@@ -86,6 +90,45 @@ def spurious_plane(rng, centre, ident: str = "") -> SensedFeature:
     x = np.r_[np.asarray(centre) + rng.uniform(-0.3, 0.3, 3), angles]
     return SensedFeature(sp.PLANE, x, np.diag(STD[sp.PLANE] ** 2), 0.0, np.zeros((0, 3)),
                          ident)
+
+
+def held_out_case(model, rng, support, spurious: bool = False, edges: int = 3) -> tuple:
+    """A query of ``model`` (RecognitionModel) resting on ``support``
+    (april_recognition.sensed.Support), as a whole sensing of it would give it: every face
+    but the base, then ``edges`` of the edges a crossing finds off the base
+    (april_recognition.models.findable), each kind in a random order, each observed with
+    the noise of ``STD``; a spurious plane among them, anywhere, when ``spurious``. No
+    footprint: the object may be anywhere on the support.
+
+    Parameters
+    ----------
+    model : april_recognition.models.RecognitionModel
+    rng : numpy.random.Generator
+    support : april_recognition.sensed.Support
+        The support's height (m) is the pose's, drawn with its standard deviations
+        (``random_resting_pose``), so that the support is a measurement with that error.
+    spurious : bool
+    edges : int
+        At most that many edges (fewer when the model has fewer).
+
+    Returns
+    -------
+    sensed : list of april_recognition.sensed.SensedFeature
+        World frame.
+    pose : numpy.ndarray, shape (6,)
+        The true model frame in world (m, rad).
+    """
+    pose = random_resting_pose(rng, support=support)
+    base = model.model.base_face
+    on_base = set(base.vertices)
+    faces = [f.name for f in model.model.faces if f is not base]
+    crossed = [e.name for e in model.model.edges
+               if findable(e) and not {e.a, e.b} <= on_base]
+    names = list(rng.permutation(faces)) + list(rng.permutation(crossed)[:edges])
+    sensed = [observe(model, str(n), pose, rng) for n in names]
+    if spurious:
+        sensed.insert(int(rng.integers(len(sensed) + 1)), spurious_plane(rng, pose[:3]))
+    return sensed, pose
 
 
 def _frame_with_z(z: np.ndarray) -> np.ndarray:
