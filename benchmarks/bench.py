@@ -59,11 +59,11 @@ SIZES = {
     "full": {"latency_samples": 1000, "rate_probe_s": 3.0, "rate_hold_s": 60.0,
              "sim_steps": 2000, "goal_repeats": 2, "monte_carlo_trials": 40,
              "identify_samples": 3000, "cost_trials": 3, "rate_cases": 1000,
-             "placements": 3},
+             "held_out_seeds": 5, "hundred_trials": 10, "placements": 3},
     "quick": {"latency_samples": 80, "rate_probe_s": 0.5, "rate_hold_s": 2.0,
               "sim_steps": 300, "goal_repeats": 1, "monte_carlo_trials": 2,
               "identify_samples": 400, "cost_trials": 1, "rate_cases": 60,
-              "placements": 1},
+              "held_out_seeds": 1, "hundred_trials": 2, "placements": 1},
 }
 #: The n the goals ask of the full run (docs/benchmarks.md says where a run used less).
 ASKED = {"monte_carlo_trials": 200, "placements": 50, "rate_cases": 1000,
@@ -270,7 +270,8 @@ def stability_table(ctx: Context) -> dict:
 
 
 def recognition_table(ctx: Context) -> dict:
-    """Time and nodes against library size and features; the rates over synthetic cases."""
+    """Time and nodes against library size and features; the rates over synthetic cases;
+    the held-out cases of every model without the footprint, and 100 models without it."""
     cases = [(size, f, s, 1000 * size + 100 * f + 10 * s + t)
              for size in (8, 25, 50, 100) for f in (2, 4, 8, 12) for s in (0, 1, 2)
              if s < f for t in range(ctx.n["cost_trials"])]
@@ -278,13 +279,19 @@ def recognition_table(ctx: Context) -> dict:
                                                         cases))
     rates = recognition_benchmark.summarise_rates(
         ctx.map(recognition_benchmark.rates_case, range(ctx.n["rate_cases"])))
-    goals = {"top_rate_with_every_face": 0.95, "located_within_3_sigma": 0.95}
-    return {"cost": cost, "rates": rates, "goals": goals, "met": {
+    held, hundred = recognition_benchmark.held_out_cases(ctx.n["held_out_seeds"],
+                                                         ctx.n["hundred_trials"])
+    held_out = recognition_benchmark.summarise_held_out(
+        ctx.map(recognition_benchmark.held_out_trial, held),
+        ctx.map(recognition_benchmark.cost_case, hundred))
+    goals = {"top_rate_with_every_face": 0.95, "located_within_3_sigma": 0.95,
+             **held_out["goals"]}
+    return {"cost": cost, "rates": rates, "held_out": held_out, "goals": goals, "met": {
         "top_rate_with_every_face": (rates["top_rate_with_every_face_but_the_base"] or 0)
         >= goals["top_rate_with_every_face"],
         "located_within_3_sigma": (rates["located_within_3_sigma"] or 0)
-        >= goals["located_within_3_sigma"]},
-        "command": "python benchmarks/recognition_benchmark.py cost|rates"}
+        >= goals["located_within_3_sigma"], **held_out["met"]},
+        "command": "python benchmarks/recognition_benchmark.py cost|rates|held-out"}
 
 
 def _active_trial(args) -> dict:
@@ -367,7 +374,7 @@ TABLE_KEYS = {
     "sensing": ("timing", "messages_only", "core", "monte_carlo", "goals", "met",
                 "command"),
     "stability": ("rows", "paper_c_far", "goals", "met", "command"),
-    "recognition": ("cost", "rates", "goals", "met", "command"),
+    "recognition": ("cost", "rates", "held_out", "goals", "met", "command"),
     "active_recognition": ("rows", "summary", "fewer_features_than_fixed", "goals", "met",
                            "command"),
     "safety": ("trials", "contacts", "halts", "goals", "met", "command"),

@@ -211,6 +211,27 @@ def _recognition(t: dict) -> list:
             f"| mean NEES of the tops located (6 dof) | "
             f"{_f(r['mean_nees_of_the_tops_within'])} (95 % bounds "
             f"{_f(r['nees_bounds_95'][0])}–{_f(r['nees_bounds_95'][1])}) | |"]
+    h = t["held_out"]
+    out += ["", "Held-out cases of each model of models.yaml without the footprint (every "
+            "face but the base and three edges, a spurious plane in every other case, the "
+            "table's height), through the recognize command's code path: one core, median "
+            "(largest) over the seeds.", "",
+            *_head("| model | features | cases | seconds | nodes expanded | true top | "
+                   "within 3 sigma |")]
+    for r in h["rows"]:
+        out.append(f"| {r['model']} | {r['features']} | {r['cases']} | "
+                   f"{_f(r['seconds_median'], 3)} ({_f(r['seconds_max'], 3)}) | "
+                   f"{_f(r['nodes_median'], 0)} ({r['nodes_max']}) | {_f(r['top_rate'])} | "
+                   f"{_f(r['within_rate'])} |")
+    m = h["hundred"]
+    out += ["", f"Each model's median under {h['goals']['held_out_seconds']:g} s: "
+            f"{_met(h['met']['held_out_under_1_s'])}. {m['models']} models, "
+            f"{m['features']} features ({m['spurious']} spurious), no footprint, "
+            f"{m['trials']} trials: median {_f(m['seconds_median'], 3)} s (p95 "
+            f"{_f(m['seconds_p95'], 3)}, largest {_f(m['seconds_max'], 3)}), nodes median "
+            f"{_f(m['nodes_median'], 0)} (largest {m['nodes_max']}), true model top "
+            f"{_f(m['top_rate'])}; median under {h['goals']['hundred_models_seconds']:g} s: "
+            f"{_met(h['met']['hundred_models_under_1_s'])}."]
     return out
 
 

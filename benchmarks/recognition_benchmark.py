@@ -3,6 +3,8 @@
     python benchmarks/recognition_benchmark.py cost [--sizes 8 25 50 100]
         [--features 2 4 8 12] [--spurious 0 1 2] [--trials 10] [--jobs 2] [--json FILE]
     python benchmarks/recognition_benchmark.py rates [--cases 1000] [--jobs 2] [--json FILE]
+    python benchmarks/recognition_benchmark.py held-out [--seeds 5] [--trials 10] [--jobs 2]
+        [--json FILE]
 
 ``cost``: recognition time (wall, one core) and interpretation-tree nodes expanded
 against the library's size and the number of sensed features, some of them spurious.
@@ -18,6 +20,16 @@ random number (1 to all) of its faces but the base and up to one spurious plane,
 at which the true model is the top hypothesis, is among the hypotheses, and is located
 within 3 sigma (its location's NEES, the smallest over the model's symmetries, under the
 99.7 % chi-square quantile of 6 dof), with the mean NEES against its 95 % bounds.
+
+``held-out``: for each model of models.yaml, ``seeds`` held-out cases
+(april_recognition.synthetic.held_out_case: every face but the base and three edges,
+a spurious plane in every other case, the table's height, no footprint) through the
+``recognize`` command's code path (the query written to a file, read with
+april_recognition.files.load_query, recognized on the table): wall time (reading and
+recognizing, one core) and nodes expanded, median and largest over the seeds, the true
+model on top and within 3 sigma; and ``trials`` cases of the 100-model library with 12
+features, 2 of them spurious, without the footprint (``cost``'s cases otherwise). Goals
+(GOALS): each model's median under 1 s, and the 100 models' median under 1 s.
 """
 
 import argparse
@@ -25,6 +37,7 @@ import concurrent.futures
 import json
 import tempfile
 import time
+import zlib
 from pathlib import Path
 
 import numpy as np
@@ -36,12 +49,15 @@ from april_description import models as models_module
 from april_description.config_file import share_file
 from april_description.models import load_models
 from april_recognition import synthetic as syn
+from april_recognition.files import load_query, query_text
 from april_recognition.models import compile_library
 from april_recognition.recognizer import Recognizer
 from april_recognition.sensed import Footprint, Support
 
 TABLE = Support(0.20)
 FOOTPRINT_COV = np.diag([0.005**2, 0.005**2, np.radians(2.0) ** 2])
+#: The held-out cases' goals: each model's median and the 100 models' median (s).
+GOALS = {"held_out_seconds": 1.0, "hundred_models_seconds": 1.0}
 _CACHE = {}
 
 
@@ -93,7 +109,10 @@ def sensable(model, rng) -> list:
 
 
 def cost_case(args) -> dict:
-    size, features, spurious, seed = args
+    """One case of ``cost``: ``(size, features, spurious, seed)``, and optionally a fifth,
+    whether the footprint is given (True unless said)."""
+    size, features, spurious, seed, *more = args
+    with_footprint = more[0] if more else True
     rec = recognizer(size)
     rng = np.random.default_rng(seed)
     name = rng.choice(sorted(rec.models))
@@ -103,11 +122,36 @@ def cost_case(args) -> dict:
     sensed = [syn.observe(model, n, pose, rng) for n in chosen]
     for _ in range(spurious):
         sensed.insert(int(rng.integers(len(sensed) + 1)), syn.spurious_plane(rng, pose[:3]))
+    footprint = footprint_of(model, pose, rng) if with_footprint else None
     start = time.perf_counter()
-    result = rec.recognize(sensed, footprint_of(model, pose, rng), TABLE)
+    result = rec.recognize(sensed, footprint, TABLE)
     return {"size": size, "features": features, "spurious": spurious,
+            "footprint": bool(with_footprint),
             "seconds": time.perf_counter() - start, "nodes": result.nodes_expanded,
             "top": bool(result.best is not None and result.best.model == name)}
+
+
+def held_out_trial(args) -> dict:
+    """One held-out case ``(model name, seed)`` of models.yaml (``held-out``), a spurious
+    plane in it for an odd seed, through the recognize command's code path."""
+    name, seed = args
+    rec = recognizer(9)
+    model = rec.models[name]
+    rng = np.random.default_rng([seed, zlib.crc32(name.encode())])
+    spurious = seed % 2 == 1
+    sensed, pose = syn.held_out_case(model, rng, TABLE, spurious=spurious)
+    with tempfile.TemporaryDirectory() as folder:
+        path = Path(folder) / "query.yaml"
+        path.write_text(query_text(sensed))
+        start = time.perf_counter()
+        features, prior = load_query(path)
+        result = rec.recognize(features, prior, TABLE)
+        seconds = time.perf_counter() - start
+    top = result.best is not None and result.best.model == name
+    return {"model": name, "seed": seed, "spurious": spurious, "features": len(sensed),
+            "seconds": seconds, "nodes": result.nodes_expanded, "top": bool(top),
+            "within_3_sigma": bool(top and location_nees(model, result.best, pose)
+                                   < chi2.ppf(0.997, 6))}
 
 
 def location_nees(model, hyp, pose) -> float:
@@ -188,6 +232,47 @@ def summarise_rates(rows) -> dict:
                          for m in sorted({r["model"] for r in rows})}}
 
 
+def summarise_held_out(rows, hundred) -> dict:
+    """Per model, the held-out cases' wall time and nodes (median, largest) and how often
+    the model was on top and within 3 sigma; the 100-model cases' time and nodes
+    (``hundred``: cost_case's rows without the footprint); the goals, and whether each is
+    met."""
+    per_model = []
+    for name in sorted({r["model"] for r in rows}):
+        sel = [r for r in rows if r["model"] == name]
+        seconds = np.array([r["seconds"] for r in sel])
+        nodes = np.array([r["nodes"] for r in sel])
+        per_model.append({"model": name, "cases": len(sel),
+                          "features": int(max(r["features"] for r in sel)),
+                          "seconds_median": float(np.median(seconds)),
+                          "seconds_max": float(seconds.max()),
+                          "nodes_median": float(np.median(nodes)),
+                          "nodes_max": int(nodes.max()),
+                          "top_rate": float(np.mean([r["top"] for r in sel])),
+                          "within_rate": float(np.mean([r["within_3_sigma"] for r in sel]))})
+    seconds = np.array([r["seconds"] for r in hundred])
+    nodes = np.array([r["nodes"] for r in hundred])
+    many = {"models": int(hundred[0]["size"]), "features": int(hundred[0]["features"]),
+            "spurious": int(hundred[0]["spurious"]), "trials": len(hundred),
+            "seconds_median": float(np.median(seconds)),
+            "seconds_p95": float(np.percentile(seconds, 95)),
+            "seconds_max": float(seconds.max()), "nodes_median": float(np.median(nodes)),
+            "nodes_max": int(nodes.max()),
+            "top_rate": float(np.mean([r["top"] for r in hundred]))}
+    return {"rows": per_model, "hundred": many, "goals": dict(GOALS), "met": {
+        "held_out_under_1_s": all(r["seconds_median"] < GOALS["held_out_seconds"]
+                                  for r in per_model),
+        "hundred_models_under_1_s": many["seconds_median"] < GOALS["hundred_models_seconds"]}}
+
+
+def held_out_cases(seeds: int, trials: int) -> tuple:
+    """The arguments of ``held_out_trial`` (every model of models.yaml, ``seeds`` each)
+    and of ``cost_case`` for the 100 models without the footprint (``trials``)."""
+    names = sorted(recognizer(9).models)
+    return ([(name, seed) for name in names for seed in range(seeds)],
+            [(100, 12, 2, 1_000_000 + t, False) for t in range(trials)])
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="recognition_benchmark",
                                      description=__doc__.splitlines()[0])
@@ -199,7 +284,10 @@ def main(argv=None) -> int:
     c.add_argument("--trials", type=int, default=10)
     r = sub.add_parser("rates")
     r.add_argument("--cases", type=int, default=1000)
-    for p in (c, r):
+    h = sub.add_parser("held-out")
+    h.add_argument("--seeds", type=int, default=5)
+    h.add_argument("--trials", type=int, default=10)
+    for p in (c, r, h):
         p.add_argument("--jobs", type=int, default=2)
         p.add_argument("--json", help="also write the figures to this file")
     args = parser.parse_args(argv)
@@ -217,10 +305,26 @@ def main(argv=None) -> int:
                       f"{row['seconds_max']:6.3f} | {row['nodes_median']:8.0f} "
                       f"{row['nodes_p95']:8.0f} {row['nodes_max']:8d} | "
                       f"{row['top_rate']:.2f}")
-        else:
+        elif args.what == "rates":
             summary = summarise_rates(list(pool.map(rates_case, range(args.cases),
                                                     chunksize=8)))
             print(json.dumps(summary, indent=1))
+        else:
+            held, hundred = held_out_cases(args.seeds, args.trials)
+            summary = summarise_held_out(list(pool.map(held_out_trial, held)),
+                                         list(pool.map(cost_case, hundred)))
+            print("model features | seconds median max | nodes median max | top within")
+            for row in summary["rows"]:
+                print(f"{row['model']:15s} {row['features']:3d} | {row['seconds_median']:6.3f} "
+                      f"{row['seconds_max']:6.3f} | {row['nodes_median']:6.0f} "
+                      f"{row['nodes_max']:6d} | {row['top_rate']:.2f} {row['within_rate']:.2f}")
+            many = summary["hundred"]
+            print(f"{many['models']} models, {many['features']} features, {many['spurious']} "
+                  f"spurious, no footprint: seconds median {many['seconds_median']:.3f} p95 "
+                  f"{many['seconds_p95']:.3f} max {many['seconds_max']:.3f}, nodes median "
+                  f"{many['nodes_median']:.0f} max {many['nodes_max']}, true model top "
+                  f"{many['top_rate']:.2f}")
+            print("goals met:", summary["met"])
     if args.json:
         Path(args.json).write_text(json.dumps(summary, indent=1) + "\n")
     return 0
