@@ -752,7 +752,7 @@ def test_the_tree_over_classes_stands_for_their_features():
     box = MODELS["box"]
     box_allowed, box_compatible = tables(box, sensed[:1], {}, q1)
     reps, members, (same, same_pairs) = _by_class(box.classes, box_allowed, box_compatible)
-    assert same is box_allowed and same_pairs is box_compatible
+    assert members is None and same is box_allowed and same_pairs is box_compatible
     np.testing.assert_array_equal(reps, np.arange(len(box.features)))
 
 

@@ -211,8 +211,8 @@ class Recognizer:
             orbits == np.arange(len(model.features))
         reps, members, (class_allowed, class_compatible) = _by_class(model.classes, allowed,
                                                                      compatible)
-        alone = len(reps) == len(model.features)      # every class one feature
-        class_orbit_start = None if orbit_start is None else \
+        alone = members is None                      # every class one feature
+        class_orbit_start = orbit_start if orbit_start is None or alone else \
             np.array([orbit_start[members[a]].any() for a in reps])
         found = []                                 # (root, pairing, pose)
         nodes = 0
@@ -474,17 +474,18 @@ def _by_class(classes, allowed, compatible) -> tuple:
     -------
     reps : numpy.ndarray of int, shape (C,)
         Each class's first feature, ascending.
-    members : dict
-        ``first feature -> numpy.ndarray``: each class's features, ascending.
+    members : dict or None
+        ``first feature -> numpy.ndarray``: each class's features, ascending; None when
+        every class has one feature.
     tables : tuple
         ``(allowed, compatible)`` over the classes, shapes (n, C) and (n, C, n, C); the
         features' own when every class has one feature.
     """
     reps = np.flatnonzero(classes == np.arange(len(classes)))
+    if len(reps) == len(classes):
+        return reps, None, (allowed, compatible)
     position = np.searchsorted(reps, classes)
     members = {int(a): np.flatnonzero(position == c) for c, a in enumerate(reps)}
-    if len(reps) == len(classes):
-        return reps, members, (allowed, compatible)
     order = np.argsort(position, kind="stable")
     starts = np.searchsorted(position[order], np.arange(len(reps)))
     by_class = np.logical_or.reduceat(allowed[:, order], starts, axis=1)
