@@ -6,9 +6,14 @@ spurious feature: another object, a reflection), depth first. A branch is pruned
 pairing fails a unary test or a binary test with a pairing already made
 (april_recognition.pruning: the kinds, extents, tilts, heights and the footprint; the
 constraints between the sensed features against the model's tables, each inside its
-chi-square gate, as the statistical tests of Neira & Tardós), or, once the pairings
-locate the object, when it is not jointly compatible with them (the location carried
-down the branch by an SPmodel EKF step per pairing, as in JCBB).
+chi-square gate, as the statistical tests of Neira & Tardós; all looked up in boolean
+tables computed once per query and model), when it leaves more of the later features
+without a candidate than null branches are left (forward checking), or, once the
+pairings locate the object, when it is not jointly compatible with them (the location
+carried down the branch by an SPmodel EKF step per pairing, as in JCBB). The tree pairs
+sensed features with the model's classes (coplanar faces, collinear edges: one feature
+as far as any constraint or location can tell), and each complete interpretation of
+classes stands for those of the features themselves.
 
 At most ``max_nulls`` features may go to the null branch. Symmetric interpretations are
 searched once: the first pairing takes one feature of each orbit of the model's
