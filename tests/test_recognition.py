@@ -26,8 +26,10 @@ from april_recognition.location import (
     _yaw,
     clutter_density,
 )
-from april_recognition.models import _angles, compile_library
+from april_recognition.models import ModelFeature, _angles, compile_library, geometric_classes
 from april_recognition.pruning import (
+    EXACT,
+    binary,
     chi2_gate,
     kind_key,
     length_std,
@@ -37,9 +39,17 @@ from april_recognition.pruning import (
     query_quantile,
     sensed_pairs,
     size_evidence,
+    tables,
     unary,
 )
-from april_recognition.recognizer import Hypothesis, Recognizer, _keep, _within
+from april_recognition.recognizer import (
+    Hypothesis,
+    Recognizer,
+    _by_class,
+    _keep,
+    _members,
+    _within,
+)
 from april_recognition.sensed import (
     KIND_BY_NAME,
     Footprint,
@@ -304,6 +314,10 @@ def test_the_location_jacobian_is_the_derivative_of_the_residuals(rng):
     analytic, numeric = locator.jacobian(prob, r, t), locator.numeric_jacobian(prob, r, t)
     assert np.all(np.isfinite(analytic))
     np.testing.assert_array_less(np.abs(analytic - numeric), 1e-6)
+    # Linearized together, the residuals are residuals' own, kind by kind and in all.
+    res, jac = locator.linearized(prob, r, t)
+    np.testing.assert_allclose(res, locator.residuals(prob, r, t), rtol=0, atol=1e-12)
+    np.testing.assert_array_equal(jac, analytic)
 
 
 # --- bad input ---------------------------------------------------------------------------
@@ -365,6 +379,34 @@ def test_recognize_prints_json_with_the_hypotheses(tmp_path, rng, capsys):
     assert best["model"] == "ramp" and len(best["covariance"]) == 36
     assert [i for i, _ in best["pairings"]] == list(range(5))
     np.testing.assert_allclose(best["location"][:3], pose[:3], atol=0.01)
+
+
+@pytest.mark.parametrize("name", LIBRARY.names())
+def test_a_held_out_case_of_each_model_is_recognized_by_the_command(name, tmp_path, rng,
+                                                                     capsys):
+    """Every face but the base and three edges of a model on the table, sensed with noise
+    (a spurious plane among them for every other model), no footprint, the table's height
+    given (april_recognition.synthetic.held_out_case), through the recognize command: the
+    right model on top, located within 3 sigma (its NEES against the truth or a copy
+    under a symmetry that keeps the model on its base, under the 99.7 % quantile of
+    chi-square with 6 dof). Its time is a benchmark's figure (recognition_benchmark.py
+    held-out), not asserted here."""
+    model = MODELS[name]
+    spurious = LIBRARY.names().index(name) % 2 == 1
+    sensed, pose = syn.held_out_case(model, rng, TABLE, spurious=spurious)
+    faces = [f for f in sensed if f.kind == sp.PLANE]
+    assert len(faces) == len(faces_but_base(model)) + spurious
+    assert sum(f.kind == sp.EDGE for f in sensed) == 3
+    path = tmp_path / "query.yaml"
+    path.write_text(query_text(sensed))
+    assert cli.main([str(path), "--json", "--support-height", "0.2"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    best = out["hypotheses"][0]
+    assert best["model"] == name, [(h["model"], h["probability"]) for h in out["hypotheses"]]
+    located = Hypothesis(name, np.array(best["location"]),
+                         np.reshape(best["covariance"], (6, 6)), (), best["score"])
+    assert location_nees(model, located, pose) < chi2.ppf(0.997, 6)
+    assert out["nodes_expanded"] > 0
 
 
 def test_recognize_prints_a_table_a_person_reads(tmp_path, rng, capsys):
@@ -580,6 +622,185 @@ def test_the_sensed_values_of_each_pair_of_kinds(rng):
     assert pairs[0, 1]["signed distance"][0] == pytest.approx(-0.2)
     assert pairs[1, 2]["signed distance"][0] == pytest.approx(0.3)     # the edge's, swapped
     assert pairs[1, 2]["angle"][0] == pytest.approx(np.pi / 2)
+
+
+def test_the_binary_table_is_each_pairs_worst_squared_distance():
+    """binary's (n, m, n, m) table, entry by entry against the pairs' sensed values and the
+    model's tables: the largest (v - v_m)^2 / var over the constraints that apply (the
+    2-dof equivalent where the model's value is 0 or pi), inf for one that applies and
+    could not be computed (the top and a side are not parallel: no distance between
+    them), for kinds that do not match, and for a feature with itself."""
+    box = MODELS["box"]
+    names = ("face_1", "edge_4_5", "face_3", "vertex_2", "face_2", "edge_0_4")
+    moves = ([0, 0, 0.002, 0.003, 0, 0], [0, 0.001, 0, 0, 0, 0], None,
+             [0.001, -0.002, 0.001, 0, 0, 0], [0, 0, -0.001, 0, 0.004, 0], None)
+    sensed = [exact_feature(n, move=m) for n, m in zip(names, moves, strict=True)]
+    pairs = sensed_pairs(sensed)
+    d2 = binary(box, sensed, pairs)
+    m = len(box.features)
+    assert d2.shape == (6, m, 6, m)
+    kinds = np.array([f.kind for f in box.features])
+    position = {k: {int(a): p for p, a in enumerate(box.by_kind[k])} for k in box.by_kind}
+
+    def expected(i, a, k, b):
+        if i == k or kinds[a] != sensed[i].kind or kinds[b] != sensed[k].kind:
+            return np.inf
+        key, swap = kind_key(sensed[i].kind, sensed[k].kind)
+        (first, fa), (second, fb) = ((k, b), (i, a)) if swap else ((i, a), (k, b))
+        measured = pairs[min(i, k), max(i, k)]
+        worst = 0.0
+        for name, (values, applies) in box.pairs[key].items():
+            row, col = position[key[0]][fa], position[key[1]][fb]
+            if not applies[row, col]:
+                continue
+            if name not in measured:
+                return np.inf
+            v, var, at = measured[name]
+            model_value = values[row, col]
+            value = (v - model_value) ** 2 / var
+            for exact, there in at.items():
+                if abs(model_value - exact) < EXACT:
+                    value = np.inf if np.isnan(there) else there
+            worst = max(worst, value)
+        return worst
+
+    for i in range(6):
+        for k in range(6):
+            for a in range(m):
+                for b in range(m):
+                    assert d2[i, a, k, b] == pytest.approx(expected(i, a, k, b), rel=1e-12), \
+                        (i, box.features[a].name, k, box.features[b].name)
+    np.testing.assert_array_equal(d2, d2.transpose(2, 3, 0, 1))
+    assert "distance" not in pairs[0, 2] and np.isinf(d2[0, box.index["face_1"], 2,
+                                                        box.index["face_0"]])
+    top, side = box.index["face_1"], box.index["face_3"]
+    assert d2[0, top, 2, side] < 1.0 < d2[0, top, 2, box.index["face_1"]]
+    # The top edge lies in the top face: the misalignment from the face's normal, whose
+    # linearization fails there, is no test; a vertical edge fails against the top.
+    assert np.isnan(pairs[0, 1]["angle"][2][0.0])
+    assert not np.isnan(d2).any()
+    assert d2[0, top, 1, box.index["edge_0_4"]] == np.inf
+    # The tree's tables: the unary tests, and the binary ones within the query's quantile.
+    q1 = query_quantile(RECOGNIZER.gate, sensed, pairs)
+    allowed, compatible = tables(box, sensed, pairs, q1, BOX_FOOTPRINT, TABLE)
+    assert allowed.dtype == bool and compatible.dtype == bool
+    for k, f in enumerate(sensed):
+        np.testing.assert_array_equal(allowed[k], unary(box, f, q1)
+                                      & prior_unary(box, f, BOX_FOOTPRINT, TABLE, q1))
+    np.testing.assert_array_equal(compatible, d2 <= q1)
+    assert allowed[0, top] and not allowed[0, side] and compatible[0, top, 2, side]
+
+
+def test_coplanar_faces_and_collinear_edges_are_one_class():
+    """The T block's two crossbar faces towards the stem are one plane, and its edges
+    along them, at the top and at the base, are one line each; no other model of the
+    library has such features. A plane with the other normal is not the same, an edge
+    the other way along its line is."""
+    t_block = MODELS["t_block"]
+    merged = {t_block.features[a].name: t_block.features[c].name
+              for a, c in enumerate(t_block.classes) if a != c}
+    assert merged == {"face_8": "face_4", "edge_6_7": "edge_2_3", "edge_14_15": "edge_10_11"}
+    for name, model in MODELS.items():
+        if name != "t_block":
+            np.testing.assert_array_equal(model.classes, np.arange(len(model.features)))
+
+    flip = [0.0, np.pi, 0.0]                            # turned over: x and z reversed
+    frames = ((sp.PLANE, [0, 0, 0, 0, 0, 0]), (sp.PLANE, [0.3, 0.2, 0, 0, 0, 1]),
+              (sp.PLANE, [0, 0, 0, *flip]), (sp.PLANE, [0, 0, 0.01, 0, 0, 0]),
+              (sp.EDGE, [0, 0, 0, 0, 0, 0]), (sp.EDGE, [0.5, 0, 0, *flip]),
+              (sp.EDGE, [0, 0.01, 0, 0, 0, 0]), (sp.VERTEX, [0, 0, 0, 0, 0, 0]),
+              (sp.VERTEX, [0, 0, 0, 0, 0, 0]))
+    features = [ModelFeature("f", kind, np.array(x, dtype=float)) for kind, x in frames]
+    np.testing.assert_array_equal(geometric_classes(features), [0, 0, 2, 3, 4, 4, 6, 7, 8])
+
+
+def test_the_tree_over_classes_stands_for_their_features():
+    """The class tables pass a class where one of its features passes; a complete
+    interpretation of classes stands for those of their features that pass their own
+    tables, in index order, the first pairing one of the orbits' features."""
+    t_block = MODELS["t_block"]
+    f4, f8, top = (t_block.index[n] for n in ("face_4", "face_8", "face_1"))
+    sensed = [exact_feature(n, model="t_block") for n in ("face_4", "face_8", "face_1")]
+    pairs = sensed_pairs(sensed)
+    q1 = query_quantile(RECOGNIZER.gate, sensed, pairs)
+    allowed, compatible = tables(t_block, sensed, pairs, q1, None, TABLE)
+    reps, members, (by_class, pairs_by_class) = _by_class(t_block.classes, allowed, compatible)
+    m = len(t_block.features)
+    assert len(reps) == m - 3 and f8 not in reps and f4 in reps
+    np.testing.assert_array_equal(members[f4], [f4, f8])
+    c4 = int(np.flatnonzero(reps == f4)[0])
+    assert by_class.shape == (3, m - 3) and pairs_by_class.shape == (3, m - 3, 3, m - 3)
+    np.testing.assert_array_equal(by_class[:, c4], allowed[:, f4] | allowed[:, f8])
+    np.testing.assert_array_equal(pairs_by_class[0, c4, 1, c4],
+                                  compatible[0, [f4, f8]][:, 1, [f4, f8]].any())
+    single = int(np.flatnonzero(reps == top)[0])
+    np.testing.assert_array_equal(by_class[:, single], allowed[:, top])
+    # Each sensed front face may be either; the top is the top.
+    everything = np.ones(m, dtype=bool)
+    assert _members([f4, f4, top], members, allowed, compatible, None) == [
+        (f4, f4, top), (f4, f8, top), (f8, f4, top), (f8, f8, top)]
+    assert _members([None, f4, top], members, allowed, compatible, everything) == [
+        (None, f4, top), (None, f8, top)]
+    not_f8 = everything.copy()
+    not_f8[f8] = False
+    assert _members([None, f4, top], members, allowed, compatible, not_f8) == [(None, f4, top)]
+    barred = compatible.copy()
+    barred[0, f8, 1, f4] = barred[1, f4, 0, f8] = False
+    assert _members([f4, f4, None], members, allowed, barred, None) == [
+        (f4, f4, None), (f4, f8, None), (f8, f8, None)]
+    # Features alone are their own classes and tables.
+    box = MODELS["box"]
+    box_allowed, box_compatible = tables(box, sensed[:1], {}, q1)
+    reps, members, (same, same_pairs) = _by_class(box.classes, box_allowed, box_compatible)
+    assert members is None and same is box_allowed and same_pairs is box_compatible
+    np.testing.assert_array_equal(reps, np.arange(len(box.features)))
+
+
+def test_coplanar_faces_are_one_branch_and_their_support_points_tell_them_apart(rng):
+    """The T block's top, a crossbar face towards the stem and the stem's side, sensed on
+    the table: both crossbar faces are interpretations of the sensed one, grown once and
+    located once; only its support points, on one of them, keep one hypothesis."""
+    t_block = MODELS["t_block"]
+    pose = syn.random_resting_pose(rng)
+    sensed = [syn.observe(t_block, n, pose, rng) for n in ("face_1", "face_4", "face_3")]
+    locator = Locator(t_block, sensed, None, TABLE)
+    leaves, _nodes = RECOGNIZER.search(t_block, sensed, sensed_pairs(sensed), locator)
+    full = {tuple(t_block.features[a].name for a in p): pose for p, pose in leaves
+            if None not in p}
+    assert {("face_1", "face_4", "face_3"), ("face_1", "face_8", "face_3")} <= set(full)
+    assert full["face_1", "face_4", "face_3"] is full["face_1", "face_8", "face_3"]
+    calls = []
+    counted = Locator(t_block, sensed, None, TABLE)
+    counted.locate = lambda *a, **k: calls.append(a) or Locator.locate(counted, *a, **k)
+    located = {}
+    start = full["face_1", "face_4", "face_3"]
+    right = tuple(t_block.index[n] for n in ("face_1", "face_4", "face_3"))
+    twin = tuple(t_block.index[n] for n in ("face_1", "face_8", "face_3"))
+    (hyp,) = RECOGNIZER._hypotheses(t_block, sensed, right, counted, start, located)
+    assert hyp.pairings == ("face_1", "face_4", "face_3") and len(calls) == 1
+    assert RECOGNIZER._hypotheses(t_block, sensed, twin, counted, start, located) == []
+    assert len(calls) == 1 and len(located) == 1
+    # Without a start, each interpretation is located from its own guesses.
+    assert RECOGNIZER._hypotheses(t_block, sensed, twin, counted, None, located) == []
+    assert len(calls) == 2 and len(located) == 1
+    result = RECOGNIZER.recognize(sensed, None, TABLE, models=["t_block"])
+    assert result.best.pairings == ("face_1", "face_4", "face_3")
+    assert ("face_1", "face_8", "face_3") not in {h.pairings for h in result.hypotheses}
+
+
+def test_a_pairing_that_leaves_a_later_feature_no_candidate_is_not_grown():
+    """The box's top, then a vertex 10 cm above the table that is no vertex of the box:
+    with no null branch left, the top's branch has nothing below it and is not grown (the
+    root alone); with one, the top and then the vertex to the null branch."""
+    sensed = [exact_feature("face_1"), exact_feature("vertex_4", move=[0, 0, 0.04, 0, 0, 0])]
+    sensed[1] = SensedFeature(sp.VERTEX, sensed[1].x, np.diag([1e-6] * 3 + [1.0] * 3))
+    strict = Recognizer(MODELS, max_nulls=0).recognize(sensed, BOX_FOOTPRINT, TABLE,
+                                                       models=["box"])
+    assert strict.nodes_expanded == 1 and strict.hypotheses == ()
+    loose = Recognizer(MODELS, max_nulls=1).recognize(sensed, BOX_FOOTPRINT, TABLE,
+                                                      models=["box"])
+    assert loose.nodes_expanded == 3
+    assert [h.pairings for h in loose.hypotheses] == [("face_1", None)]
 
 
 def test_the_tree_expands_the_nodes_it_says():
@@ -948,6 +1169,13 @@ def test_the_jacobian_of_every_kind_without_the_support(off, far):
     analytic, numeric = locator.jacobian(prob, r, t), locator.numeric_jacobian(prob, r, t)
     assert analytic.shape == (3 + 4 + 3 + 3, 6)
     np.testing.assert_array_less(np.abs(analytic - numeric), 1e-6)
+    for kind in (sp.PLANE, sp.EDGE, sp.VERTEX):        # each kind's, linearized together
+        i, j = prob[kind]
+        res_k, jac_k = locator.pairing_linearized(kind, i, j, r, t)
+        assert res_k.shape == (1, len(sp.BOUND_COMPONENTS[kind]))
+        np.testing.assert_allclose(res_k, locator.pairing_residuals(kind, i, j, r, t),
+                                   rtol=0, atol=1e-12)
+        np.testing.assert_array_equal(jac_k, locator.pairing_jacobian(kind, i, j, r, t))
     assert Locator(box, []).jacobian(Locator(box, []).problem([]), r, t).shape == (0, 6)
 
 
@@ -1059,6 +1287,39 @@ def test_locate_gives_up_past_its_cost_and_returns_the_best_first():
     (x, *_), = locator.locate(pairs, start=start)
     np.testing.assert_allclose(x[:2], BOX_POSE[:2], atol=1e-9)
     assert x[5] == pytest.approx(0.4, abs=1e-9)
+
+
+def test_a_fit_that_diverges_is_no_location_and_recognition_goes_on():
+    """Three sensed side faces and a top, no footprint, no support (a case of the rates
+    benchmark without them): the T block's pairing of three of them with face_3, face_4
+    and face_1 starts from a rotation whose Gauss-Newton turns a model face square to
+    its sensed plane; the normal equations become singular. That fit is no location
+    (its cost inf, located nowhere), and the query ends with its hypotheses."""
+    model = MODELS["t_block"]
+    cov = np.diag([4e-6, 4e-6, 1e-6, 2.5e-5, 2.5e-5, 2.5e-5])
+    xs = ([0.7199247821707593, -0.06111699932065164, 0.24545707664973393,
+           -1.574691976666857, -0.310540871278559, -2.692964965259755],
+          [0.8007394217825907, -0.08497122640311208, 0.24561441004825418,
+           -1.5603226293843677, -0.4510253239773941, -1.1383125701163201],
+          [0.77372780952376297, -0.036371570107976037, 0.24972914995617737,
+           -1.7179184925144371e-04, -1.2280390237967159e-02, 0.74307370612066215])
+    sensed = [SensedFeature(sp.PLANE, np.array(x), cov) for x in xs]
+    r0 = np.array([[0.9033285158837834, -0.41650944853178773, -0.10255472526874089],
+                   [0.3792128603622393, 0.8871736785719027, -0.2629077225664681],
+                   [0.20048740341250762, 0.19860197212753025, 0.9593550217411517]])
+    t0 = np.array([0.6705801843824256, -0.10600045151950119, 0.17059285800715387])
+    locator = Locator(model, sensed)
+    pairs = [(0, model.index["face_3"]), (1, model.index["face_4"]),
+             (2, model.index["face_1"])]
+    prob = locator.problem(pairs)
+    *_, cost, info = locator.refine(prob, r0, t0)
+    assert cost == np.inf and info.shape == (6, 6)
+    # Not refined at all, the information at the start is singular already.
+    *_, cost, info = locator.refine(prob, r0, t0, iterations=0)
+    assert cost == np.inf and np.linalg.cond(info) > 1e16
+    assert locator.locate(pairs, start=(r0, t0)) == []
+    result = RECOGNIZER.recognize(sensed, models=["t_block", "box"])
+    assert result.nodes_expanded > 0
 
 
 def test_the_rotation_helpers(rng):

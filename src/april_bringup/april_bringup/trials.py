@@ -24,6 +24,7 @@ import hashlib
 import multiprocessing
 import tempfile
 import time
+import zlib
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -39,6 +40,7 @@ from april_description.config_file import share_file
 from april_description.models import load_models
 from april_recognition import evidence as ev
 from april_recognition import synthetic as syn
+from april_recognition.files import load_query, query_text
 from april_recognition.models import compile_library
 from april_recognition.recognizer import Recognizer
 from april_recognition.sensed import Footprint, Support
@@ -285,11 +287,14 @@ def sensable_features(model, rng) -> list:
 
 
 def cost_case(args) -> dict:
-    """One case of the recognition's cost: ``(size, features, spurious, seed)``, a
-    random model of the ``size``-model library at a random pose, ``features - spurious``
-    of its features sensed and ``spurious`` planes of no model; the time the recognition
-    took (s, this process), the nodes it expanded, whether the true model is the top."""
-    size, features, spurious, seed = args
+    """One case of the recognition's cost: ``(size, features, spurious, seed)`` and
+    optionally a fifth, whether the fixed vision's footprint is given (True unless said):
+    a random model of the ``size``-model library at a random pose, ``features -
+    spurious`` of its features sensed and ``spurious`` planes of no model; the time the
+    recognition took (s, this process), the nodes it expanded, whether the true model is
+    the top."""
+    size, features, spurious, seed, *more = args
+    with_footprint = more[0] if more else True
     rec = recognizer(size)
     rng = np.random.default_rng(seed)
     name = rng.choice(sorted(rec.models))
@@ -299,11 +304,40 @@ def cost_case(args) -> dict:
     sensed = [syn.observe(model, n, pose, rng) for n in chosen]
     for _ in range(spurious):
         sensed.insert(int(rng.integers(len(sensed) + 1)), syn.spurious_plane(rng, pose[:3]))
+    footprint = footprint_of(model, pose, rng) if with_footprint else None
     start = time.perf_counter()
-    result = rec.recognize(sensed, footprint_of(model, pose, rng), TABLE)
+    result = rec.recognize(sensed, footprint, TABLE)
     return {"size": size, "features": features, "spurious": spurious,
+            "footprint": bool(with_footprint),
             "seconds": time.perf_counter() - start, "nodes": result.nodes_expanded,
             "top": bool(result.best is not None and result.best.model == name)}
+
+
+def held_out_trial(args) -> dict:
+    """One held-out case ``(model name, seed)`` of models.yaml
+    (april_recognition.synthetic.held_out_case; a spurious plane in it for an odd seed)
+    through the ``recognize`` command's code path: the query written to a file, read
+    with april_recognition.files.load_query and recognized on the table. The time
+    reading and recognizing took (s, this process), the nodes expanded, whether the
+    true model is the top and located within 3 sigma."""
+    name, seed = args
+    rec = recognizer(len(load_models().models))
+    model = rec.models[name]
+    rng = np.random.default_rng([seed, zlib.crc32(name.encode())])
+    spurious = seed % 2 == 1
+    sensed, pose = syn.held_out_case(model, rng, TABLE, spurious=spurious)
+    with tempfile.TemporaryDirectory() as folder:
+        path = Path(folder) / "query.yaml"
+        path.write_text(query_text(sensed))
+        start = time.perf_counter()
+        features, prior = load_query(path)
+        result = rec.recognize(features, prior, TABLE)
+        seconds = time.perf_counter() - start
+    top = result.best is not None and result.best.model == name
+    return {"model": name, "seed": seed, "spurious": spurious, "features": len(sensed),
+            "seconds": seconds, "nodes": result.nodes_expanded, "top": bool(top),
+            "within_3_sigma": bool(top and location_nees(model, result.best, pose)
+                                   < chi2.ppf(RIGHT_QUANTILE, 6))}
 
 
 def location_nees(model, hyp, pose) -> float:
