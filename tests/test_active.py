@@ -699,3 +699,28 @@ def test_first_best_takes_the_first_rate_within_the_tie_tolerance_of_the_largest
     assert ch.first_best([1.0, top * (1 - ch.TIE / 2), top]) == 1
     assert ch.first_best([1.0, top * (1 - 2 * ch.TIE), top]) == 2
     assert ch.first_best([0.0, 0.0]) is None and ch.first_best([]) is None
+
+
+@pytest.mark.parametrize("kind", [sp.PLANE, sp.EDGE])
+def test_a_feature_met_past_the_usable_slant_is_predicted_missed_as_the_evidence_counts_it(
+        kind):
+    """A goal for the box's top (or a top edge) turned about its own x (a plane; about its
+    y, an edge: its line turns) a little under USABLE_ANGLE still finds the feature, and
+    the evidence would take it; a little over, the prediction is a miss, as the evidence
+    counts a feature met at that slant (ev.usable), though the pair could sense the face
+    (within LIMITS.tilt of a narrow pair)."""
+    target = next(t for t in SENSABLE.targets["box"] if t.kind == kind)
+    goal = sp.oplus(POSE, target.frame)
+    axis = 0 if kind == sp.PLANE else 2
+    span = 0.013
+    assert LIMITS.tilt(span) > sn.USABLE_ANGLE + np.radians(2)
+    for angle, found in ((sn.USABLE_ANGLE - np.radians(1), True),
+                         (sn.USABLE_ANGLE + np.radians(1), False)):
+        turn = np.zeros(6)
+        turn[3 + axis] = angle
+        tilted = sp.oplus(goal, turn)
+        seen = sn.found_by(MODELS["box"], exact("box", POSE), kind, tilted, target.length,
+                           LIMITS, span)
+        assert (seen is not None) == found, np.degrees(angle)
+        if found:
+            assert ev.usable(kind, seen[0], tilted)

@@ -27,7 +27,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 import april_spmodel as sp
-from april_recognition.sensable import Candidate, found_by
+from april_recognition.sensable import USABLE_ANGLE, Candidate, found_by
 from april_recognition.sensed import SensedFeature
 from april_sensing import observations as ob
 from april_spmodel import chi2
@@ -42,9 +42,6 @@ FATAL_CAUSES = (ob.CONTACT, ob.DRIVER_SILENT, ob.CONTROLLER_SILENT)
 #: A robot stopped (at a singularity, a joint limit) that the next goal leaves where it is
 #: has stopped again at once: after this many such goals in a row, recognition stops too.
 STOPS_IN_A_ROW = 2
-#: A feature found elsewhere than hypothesized is taken when its direction is within this
-#: of the goal's (rad).
-USABLE_ANGLE = np.radians(5.0)
 #: Hypotheses of one model whose locations differ by less than this chi-square quantile (6
 #: dof, their covariances summed) are one answer.
 SAME_ANSWER = 0.99

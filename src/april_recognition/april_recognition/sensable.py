@@ -36,9 +36,13 @@ SENSING_STD = {
 #: within the PUMA's joint limits (benchmarks/reachability.py), cannot face it (the side
 #: faces of the look-alikes were out of reach, goal after goal, on the simulator).
 STEEPEST_NORMAL_Z = 0.5
-#: A feature of another hypothesis is the one a goal finds when its direction is within
-#: this of the goal's (rad).
+#: A plane goal meets the face whose normal is within this of the goal's (rad); an edge
+#: goal, the edge whose line is.
 MATCH_ANGLE = np.radians(20.0)
+#: A feature met elsewhere than hypothesized is taken (april_recognition.evidence.usable)
+#: when its direction is within this of the goal's (rad): met at a larger slant, the goal
+#: ends as a miss, and is predicted so.
+USABLE_ANGLE = np.radians(5.0)
 #: Beams round the circle the frontal pair sweeps, for the straddle test.
 RING = 12
 #: Goal spots spread over each face.
@@ -378,10 +382,12 @@ def found_by_many(model, hyp, kind: int, goals: np.ndarray, lengths, limits,
     A plane goal meets the face of about its normal (within MATCH_ANGLE) that its spot
     projects into (within ``limits.margin``), within ``limits.reach`` along the normal:
     the one nearest the sensors; it finds that face if it is within ``limits.tilt`` (of
-    the goal's span) of the goal's normal (tilted more, the goal fails: nothing found). An
-    edge goal finds the findable edge of about its direction, where a crossing finds it,
-    that the goal's middle is within ``limits.reach`` of and along, the nearest, if the
-    face its crossing follows is within that tilt of the goal's normal.
+    the goal's span) and USABLE_ANGLE of the goal's normal (tilted more, the goal fails or
+    its plane is not taken: nothing found). An edge goal finds the findable edge of about
+    its direction (MATCH_ANGLE), where a crossing finds it, that the goal's middle is
+    within ``limits.reach`` of and along, the nearest, if its line is within USABLE_ANGLE
+    of the goal's and the face its crossing follows within that tilt of the goal's
+    normal.
 
     Parameters
     ----------
@@ -414,7 +420,8 @@ def found_by_many(model, hyp, kind: int, goals: np.ndarray, lengths, limits,
     shape = outline(model)
     faces = model.model.faces
     spans = np.full(n, limits.pair_span) if spans is None else np.asarray(spans, float)
-    cos_tilt = np.cos(np.arctan2(limits.step, spans))                      # (n,)
+    cos_tilt = np.maximum(np.cos(np.arctan2(limits.step, spans)),
+                          np.cos(USABLE_ANGLE))                            # (n,)
     if kind == sp.PLANE:
         normals = shape.normals @ r.T                                    # (F, 3) world
         origins = shape.centroids @ r.T + p
@@ -454,7 +461,8 @@ def found_by_many(model, hyp, kind: int, goals: np.ndarray, lengths, limits,
              & (along <= shape.lengths) & (distance <= limits.reach) & square)
     score = np.where(valid, -distance, -np.inf)       # the nearest
     best = np.argmax(score, axis=1)
-    rows = np.flatnonzero(np.isfinite(score[np.arange(n), best]))
+    met = np.isfinite(score[np.arange(n), best])
+    rows = np.flatnonzero(met & (np.abs(cosines[np.arange(n), best]) >= np.cos(USABLE_ANGLE)))
     if not len(rows):
         return out
     e = best[rows]
