@@ -724,3 +724,30 @@ def test_a_feature_met_past_the_usable_slant_is_predicted_missed_as_the_evidence
         assert (seen is not None) == found, np.degrees(angle)
         if found:
             assert ev.usable(kind, seen[0], tilted)
+
+
+@pytest.mark.parametrize("cause", [ob.OUT_OF_REACH, ob.ROBOT_STOPPED, ob.BAD_GOAL])
+def test_a_goal_out_of_the_robots_reach_rules_out_goals_about_as_oriented_near_it(rng, cause):
+    """After a goal could not run for the robot's reach (out of reach, the robot stopped
+    at a limit), no candidate of its kind about its direction within REACH_RADIUS of it is
+    left, for any hypothesis; those farther, or of another direction, stay. A goal that
+    failed otherwise (a bad goal) rules out the same goal only (``same_goal``)."""
+    runner = ac.ActiveRecognition(RECOGNIZER, SENSABLE, measured_footprint(MODELS["box"], POSE,
+                                                                         rng), TABLE)
+
+    def goals():
+        return {(k, t.label): (t.kind, sp.oplus(runner.hypotheses[k].x, t.frame))
+                for k, t in runner.candidates()}
+
+    before = goals()
+    c = runner.decide().candidate
+    runner.could_not_run(c, cause)
+    after = goals()
+    reach = cause in ev.REACH_CAUSES
+    radius = ch.REACH_RADIUS if reach else ch.SAME_PLACE
+    near = {key for key, (kind, x) in before.items() if ch.same_goal(c.kind, c.x, kind, x,
+                                                                      radius)}
+    assert set(after) == set(before) - near
+    same = {key for key, (kind, x) in before.items() if ch.same_goal(c.kind, c.x, kind, x)}
+    assert len(near) > len(same) if reach else near == same
+    assert runner.evidence.unreachable == ([c] if reach else [])

@@ -175,9 +175,9 @@ class ActiveRecognition:
         self.evidence.missed(candidate, features)
         self._recognize()
 
-    def could_not_run(self, candidate: Candidate) -> None:
-        """A goal refused or out of reach (Evidence.could_not_run)."""
-        self.evidence.could_not_run(candidate)
+    def could_not_run(self, candidate: Candidate, cause: str = "") -> None:
+        """A goal refused or out of reach, for ``cause`` (Evidence.could_not_run)."""
+        self.evidence.could_not_run(candidate, cause)
 
     def _recognize(self) -> None:
         self.result = self.recognizer.recognize(self.evidence.features, self.footprint,

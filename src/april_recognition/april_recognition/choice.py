@@ -70,6 +70,11 @@ PLAUSIBLE = 1e-3
 #: A goal that failed rules out the goals of its kind within this of it (m) and about
 #: its direction: the same goal, for any hypothesis.
 SAME_PLACE = 0.02
+#: A goal the robot could not reach (april_recognition.evidence.REACH_CAUSES) rules out
+#: the goals of its kind within this of it (m) and about its direction: the tool would
+#: stand about as it would have, at the same joint limit or singularity (a chamfer's
+#: spots one after another, on the simulator).
+REACH_RADIUS = 0.15
 #: Rates of information per cost within this fraction of the best are a tie, won by the
 #: candidate first in the fixed order: the hypotheses' locations are fits to a tolerance,
 #: so the choice does not turn on their last digits.
@@ -224,11 +229,12 @@ def candidate(h, target, gain: float, why: str) -> Candidate:
                      target.width, target.span, target.inset, target.opening)
 
 
-def same_goal(kind_a: int, a: np.ndarray, kind_b: int, b: np.ndarray) -> bool:
+def same_goal(kind_a: int, a: np.ndarray, kind_b: int, b: np.ndarray,
+              radius: float = SAME_PLACE) -> bool:
     """Whether two goals (frames ``a``, ``b`` (6,) in world) are one: the same kind, within
-    SAME_PLACE (m) and MATCH_ANGLE of each other (a plane's normal; an edge's line, either
+    ``radius`` (m) and MATCH_ANGLE of each other (a plane's normal; an edge's line, either
     way), whichever hypothesis each was for: the second would end as the first did."""
-    if kind_a != kind_b or np.linalg.norm(np.asarray(a[:3]) - b[:3]) >= SAME_PLACE:
+    if kind_a != kind_b or np.linalg.norm(np.asarray(a[:3]) - b[:3]) >= radius:
         return False
     axis = 2 if kind_a == sp.PLANE else 0
     ra, rb = sp.angles_to_rotation(np.asarray(a[3:])), sp.angles_to_rotation(b[3:])
@@ -254,7 +260,8 @@ def sensed_there(features, kind: int, place: np.ndarray) -> bool:
 def candidates(sensable, hypotheses, probabilities, evidence, considered: int) -> list:
     """``(k, Target)`` for the ``considered`` best hypotheses' targets not paired in their
     hypothesis, not ruled out (april_recognition.evidence: a goal that failed there,
-    ``same_goal``, for this hypothesis or another), not sensed there already, and whose
+    ``same_goal``, for this hypothesis or another; one the robot could not reach, within
+    REACH_RADIUS), not sensed there already, and whose
     beams straddle no
     plausible hypothesis's boundary, at their own span or with the fingers closed (the
     target then carries that opening); in a fixed order (hypotheses best first, each
@@ -271,6 +278,9 @@ def candidates(sensable, hypotheses, probabilities, evidence, considered: int) -
             if target.feature in paired:
                 continue
             if any(same_goal(r.kind, r.x, target.kind, place) for r in evidence.ruled_out):
+                continue
+            if any(same_goal(r.kind, r.x, target.kind, place, REACH_RADIUS)
+                   for r in evidence.unreachable):
                 continue
             if sensed_there(evidence.features, target.kind, place):
                 continue

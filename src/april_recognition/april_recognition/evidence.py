@@ -35,6 +35,10 @@ from april_spmodel import chi2
 SENSED, MISSED, COULD_NOT_RUN, FATAL = "sensed", "missed", "could not run", "fatal"
 #: A sensing goal that ended for one of these found nothing where it looked: evidence.
 MISSED_CAUSES = (ob.NOT_FOUND, ob.OUT_OF_RANGE)
+#: One that could not run for one of these failed on the robot's reach (its joint limits,
+#: a singularity), which depends on the tool's place and orientation: goals about as
+#: oriented nearby fail alike (april_recognition.choice.REACH_RADIUS).
+REACH_CAUSES = (ob.OUT_OF_REACH, ob.ROBOT_STOPPED)
 #: One that ended for one of these says the cell cannot go on: recognition stops too (a
 #: robot stopped at a joint limit or a singularity is given the next goal: a motion away
 #: from it goes on; STOPS_IN_A_ROW).
@@ -87,6 +91,8 @@ class Evidence:
         The goals that found nothing where their feature was predicted.
     ruled_out : list of april_recognition.sensable.Candidate
         The goals not to try again (missed, could not run, or found square elsewhere).
+    unreachable : list of april_recognition.sensable.Candidate
+        The goals that could not run for the robot's reach (REACH_CAUSES).
     stops_in_a_row : int
         Goals in a row that ended with the robot stopped (ROBOT_STOPPED).
     """
@@ -95,6 +101,7 @@ class Evidence:
     goals: int = 0
     misses: list = field(default_factory=list)
     ruled_out: list = field(default_factory=list)
+    unreachable: list = field(default_factory=list)
     stops_in_a_row: int = 0
 
     def sensed(self, features, goal: Candidate | None = None) -> None:
@@ -114,9 +121,12 @@ class Evidence:
         self.ruled_out.append(goal)
         self.features += [f for f in features if isinstance(f, SensedFeature)]
 
-    def could_not_run(self, goal: Candidate) -> None:
-        """A goal refused or out of reach: no evidence on the object; not tried again."""
+    def could_not_run(self, goal: Candidate, cause: str = "") -> None:
+        """A goal refused or out of reach: no evidence on the object; not tried again,
+        nor, when ``cause`` is one of REACH_CAUSES, goals about as oriented near it."""
         self.ruled_out.append(goal)
+        if cause in REACH_CAUSES:
+            self.unreachable.append(goal)
 
     def goal_ended(self, goal: Candidate, cause: str | None, by_products=(),
                    feature=None) -> str:
@@ -155,7 +165,7 @@ class Evidence:
         elif kind == MISSED:
             self.missed(goal, by_products)
         elif kind == COULD_NOT_RUN:
-            self.could_not_run(goal)
+            self.could_not_run(goal, cause)
         return kind
 
 
