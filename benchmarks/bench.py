@@ -44,6 +44,7 @@ sys.path.insert(0, str(HERE))
 
 import closed_loop  # noqa: E402
 import control_latency  # noqa: E402
+import decision_benchmark  # noqa: E402
 import identify_cell  # noqa: E402
 import message_floor  # noqa: E402
 import recognition_benchmark  # noqa: E402
@@ -62,11 +63,13 @@ SIZES = {
     "full": {"latency_samples": 1000, "rate_probe_s": 3.0, "rate_hold_s": 60.0,
              "sim_steps": 2000, "goal_repeats": 2, "monte_carlo_trials": 40,
              "identify_samples": 3000, "cost_trials": 3, "rate_cases": 1000,
-             "held_out_seeds": 5, "hundred_trials": 10, "placements": 3},
+             "held_out_seeds": 5, "hundred_trials": 10, "placements": 3,
+             "decision_placements": 10},
     "quick": {"latency_samples": 80, "rate_probe_s": 0.5, "rate_hold_s": 2.0,
               "sim_steps": 300, "goal_repeats": 1, "monte_carlo_trials": 2,
               "identify_samples": 400, "cost_trials": 1, "rate_cases": 60,
-              "held_out_seeds": 1, "hundred_trials": 2, "placements": 1},
+              "held_out_seeds": 1, "hundred_trials": 2, "placements": 1,
+              "decision_placements": 2},
 }
 #: The n the goals ask of the full run (docs/benchmarks.md says where a run used less).
 ASKED = {"monte_carlo_trials": 200, "placements": 50, "rate_cases": 1000,
@@ -281,14 +284,40 @@ def recognition_table(ctx: Context) -> dict:
                                                          ctx.n["hundred_trials"])
     held_out = recognition_benchmark.summarise_held_out(ctx.map(trials.held_out_trial, held),
                                                         ctx.map(trials.cost_case, hundred))
+    decision = decision_table(ctx.n["decision_placements"])
     goals = {"top_rate_with_every_face": 0.95, "located_within_3_sigma": 0.95,
-             **held_out["goals"]}
-    return {"cost": cost, "rates": rates, "held_out": held_out, "goals": goals, "met": {
-        "top_rate_with_every_face": (rates["top_rate_with_every_face_but_the_base"] or 0)
-        >= goals["top_rate_with_every_face"],
-        "located_within_3_sigma": (rates["located_within_3_sigma"] or 0)
-        >= goals["located_within_3_sigma"], **held_out["met"]},
-        "command": "python benchmarks/recognition_benchmark.py cost|rates|held-out"}
+             **held_out["goals"], **decision["goals"]}
+    return {"cost": cost, "rates": rates, "held_out": held_out, "decision": decision,
+            "goals": goals, "met": {
+                "top_rate_with_every_face":
+                    (rates["top_rate_with_every_face_but_the_base"] or 0)
+                    >= goals["top_rate_with_every_face"],
+                "located_within_3_sigma": (rates["located_within_3_sigma"] or 0)
+                >= goals["located_within_3_sigma"], **held_out["met"], **decision["met"]},
+            "command": "python benchmarks/recognition_benchmark.py cost|rates|held-out; "
+                       "python benchmarks/decision_benchmark.py"}
+
+
+#: The decisions' goals (s, medians): the hypotheses from a footprint and the first
+#: choice with the project's library and with 100 models; each later decision.
+DECISION_GOALS = {"first_decision_s": 0.1, "first_decision_100_models_s": 1.0,
+                  "later_decision_s": 0.05}
+
+
+def decision_table(placements: int) -> dict:
+    """Decision times against library size and hypotheses left
+    (benchmarks/decision_benchmark.py), in this process: they are times of one core."""
+    rows = decision_benchmark.run((9, 25, 50, 100), (4, 10, 20), placements)
+    ours = next(r for r in rows if r["library"] == "9 models")
+    hundred = next(r for r in rows if r["library"] == "100 models")
+    later = [r["later_decision_s"]["median"] for r in rows
+             if r["later_decision_s"]["median"] is not None]
+    g = DECISION_GOALS
+    return {"rows": rows, "goals": dict(g), "met": {
+        "first_decision_s": ours["first_with_forming_s"]["median"] < g["first_decision_s"],
+        "first_decision_100_models_s":
+            hundred["first_with_forming_s"]["median"] < g["first_decision_100_models_s"],
+        "later_decision_s": bool(later) and max(later) < g["later_decision_s"]}}
 
 
 #: The active-recognition table's libraries: the look-alikes (april_description's
@@ -411,7 +440,7 @@ TABLE_KEYS = {
     "sensing": ("timing", "messages_only", "core", "monte_carlo", "goals", "met",
                 "command"),
     "stability": ("rows", "paper_c_far", "goals", "met", "command"),
-    "recognition": ("cost", "rates", "held_out", "goals", "met", "command"),
+    "recognition": ("cost", "rates", "held_out", "decision", "goals", "met", "command"),
     "active_recognition": ("rows", "libraries", "goals", "met", "command"),
     "safety": ("trials", "contacts", "halts", "goals", "met", "command"),
 }

@@ -232,6 +232,31 @@ def _recognition(t: dict) -> list:
             f"{_f(m['nodes_median'], 0)} (largest {m['nodes_max']}), true model top "
             f"{_f(m['top_rate'])}; median under {h['goals']['hundred_models_seconds']:g} s: "
             f"{_met(h['met']['hundred_models_under_1_s'])}."]
+    if "decision" in t:
+        d = t["decision"]
+        g, met = d["goals"], d["met"]
+        out += ["", "Decisions of active recognition (benchmarks/decision_benchmark.py: "
+                "recognitions answered by the sensing oracle, one core, medians and "
+                "largest): the hypotheses from the footprint and the first choice, each "
+                "later decision (the goal's end taken as evidence, then the choice), "
+                "against the library's size (models.yaml and scaled variants) and on "
+                "look-alikes of one footprint (every model a hypothesis, in two places).",
+                "", *_head("| library | models | first decision, forming included | later "
+                           "decisions | hypotheses left (median) | targets made once |")]
+        for r in d["rows"]:
+            f, later = r["first_with_forming_s"], r["later_decision_s"]
+            late = ("–" if later["n"] == 0 else
+                    f"{1e3 * later['median']:.0f} ms ({1e3 * later['max']:.0f})")
+            out.append(f"| {r['library']} | {r['models']} | {1e3 * f['median']:.0f} ms "
+                       f"({1e3 * f['max']:.0f}) | {late} | "
+                       f"{_f(r['hypotheses_left']['median'], 0)} | "
+                       f"{_f(r['sensable_s'], 2)} s |")
+        out += ["", f"First decision with the project's library under "
+                f"{1e3 * g['first_decision_s']:.0f} ms: {_met(met['first_decision_s'])}; "
+                f"with 100 models under {g['first_decision_100_models_s']:g} s: "
+                f"{_met(met['first_decision_100_models_s'])}; every later decision's "
+                f"median under {1e3 * g['later_decision_s']:.0f} ms: "
+                f"{_met(met['later_decision_s'])}."]
     return out
 
 

@@ -59,6 +59,7 @@ TARGETS = {
     "april_recognition/recognizer.py": ["tests/test_recognition.py"],
     "april_recognition/pruning.py": ["tests/test_recognition.py"],
     "april_recognition/sensable.py": ["tests/test_active.py"],
+    "april_recognition/predictions.py": ["tests/test_active.py"],
     "april_recognition/active.py": ["tests/test_active.py"],
     "april_recognition/choice.py": ["tests/test_active.py"],
     "april_recognition/evidence.py": ["tests/test_active.py"],

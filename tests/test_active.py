@@ -17,6 +17,7 @@ from april_recognition import choice as ch
 from april_recognition import evidence as ev
 from april_recognition import loop as lp
 from april_recognition import models as rm
+from april_recognition import predictions as pd
 from april_recognition import sensable as sn
 from april_recognition import synthetic as syn
 from april_recognition import wording
@@ -75,19 +76,33 @@ def test_the_footprint_size_keeps_the_models_of_that_base_only(rng):
     assert {h.model for h in result.hypotheses} == {"box", "tall_box", "ramp",
                                                     "chamfered_box"}
     for name in ("t_block", "block", "l_block"):
-        assert size_evidence(MODELS[name], fp, RECOGNIZER.gate) is None
+        assert size_evidence(MODELS[name], fp) is None
     # Without a measured size, every model stays.
     plain = Footprint(fp.x, fp.y, fp.yaw, fp.cov)
     assert len({h.model for h in RECOGNIZER.recognize([], plain, TABLE).hypotheses}) == 9
 
 
-def test_the_size_gate_passes_the_true_model_at_the_gate_rate(rng):
-    """Over draws of the vision's noise, the true model's size (3 measurements, 3 dof)
-    fails its 99 % gate at 1 %, within three binomial standard deviations."""
+def test_the_size_rules_out_only_past_its_far_quantile_and_weighs_as_evidence(rng):
+    """Over draws of the vision's noise the true model's size (3 measurements, 3 dof) is
+    never cut (at SIZE_QUANTILE, 3000 draws cut it with probability 0.003); a size just
+    inside the quantile's distance weighs, just past it rules the model out; and between
+    two models of the footprint's base and of one 1 cm longer, the size favours the
+    first by the likelihood ratio of the length alone."""
+    from april_recognition.pruning import SIZE_QUANTILE, chi2_gate
     model, samples = MODELS["box"], 3000
-    fails = sum(size_evidence(model, measured_footprint(model, POSE, rng), RECOGNIZER.gate)
-                is None for _ in range(samples))
-    assert abs(fails / samples - 0.01) < 3 * np.sqrt(0.01 * 0.99 / samples)
+    fails = sum(size_evidence(model, measured_footprint(model, POSE, rng)) is None
+                for _ in range(samples))
+    assert fails == 0
+    size, std = np.array(model.model.footprint_size), 0.005
+    reach = np.sqrt(chi2_gate(SIZE_QUANTILE, 2)) * std        # along the length, 2 dof
+    fp = measured_footprint(model, POSE, rng)
+    for off, kept in ((0.99 * reach, True), (1.01 * reach, False)):
+        sized = Footprint(fp.x, fp.y, fp.yaw, fp.cov, size + [off, 0.0], std)
+        assert (size_evidence(model, sized) is not None) == kept
+    exact = Footprint(fp.x, fp.y, fp.yaw, fp.cov, size, std)
+    longer = Footprint(fp.x, fp.y, fp.yaw, fp.cov, size - [0.01, 0.0], std)
+    assert size_evidence(model, exact) - size_evidence(model, longer) == pytest.approx(
+        0.5 * (0.01 / std) ** 2, rel=1e-9)
 
 
 def test_a_bad_size_is_refused_naming_it():
@@ -185,14 +200,14 @@ def test_a_spot_over_a_narrower_top_straddles_its_boundary():
     pair 7.2 cm apart) the beams would come down partly on its top and partly past it;
     with the fingers closed to a pair 2 cm apart, they come down on the block's top."""
     goal = sp.oplus(POSE, [0.0, 0.0, 0.06, 0.0, 0.0, 0.0])
-    assert not sn.straddles(MODELS["box"], exact("box", POSE), WIDE, goal, LIMITS)
-    assert sn.straddles(MODELS["block"], exact("block", POSE), WIDE, goal, LIMITS)
+    assert not pd.straddles(MODELS["box"], exact("box", POSE), WIDE, goal, LIMITS)
+    assert pd.straddles(MODELS["block"], exact("block", POSE), WIDE, goal, LIMITS)
     narrow = sn.Target("face_1", sp.PLANE, np.zeros(6), 0.04, span=0.02)
-    assert not sn.straddles(MODELS["block"], exact("block", POSE), narrow, goal, LIMITS)
+    assert not pd.straddles(MODELS["block"], exact("block", POSE), narrow, goal, LIMITS)
     # Far from the object, nothing under the beams: a clean miss, not a straddle.
     away = goal.copy()
     away[:2] += 0.4
-    assert not sn.straddles(MODELS["block"], exact("block", POSE), WIDE, away, LIMITS)
+    assert not pd.straddles(MODELS["block"], exact("block", POSE), WIDE, away, LIMITS)
 
 
 def test_a_slope_is_not_a_step_but_beams_on_two_faces_are_a_straddle():
@@ -200,23 +215,23 @@ def test_a_slope_is_not_a_step_but_beams_on_two_faces_are_a_straddle():
     but where the pair's beams reach past the chamfered box's top onto its chamfer
     (smoothly too) the plane sensed would be biased: a straddle. Closer in, none."""
     goal = sp.oplus(POSE, [0.0, 0.0, 0.06, 0.0, 0.0, 0.0])
-    assert not sn.straddles(MODELS["ramp"], exact("ramp", POSE), WIDE, goal, LIMITS)
+    assert not pd.straddles(MODELS["ramp"], exact("ramp", POSE), WIDE, goal, LIMITS)
     chamfered = exact("chamfered_box", POSE)             # its top: y from -6 to 4 cm
     near_chamfer = sp.oplus(POSE, [0.0, 0.01, 0.06, 0.0, 0.0, 0.0])
-    assert sn.straddles(MODELS["chamfered_box"], chamfered, WIDE, near_chamfer, LIMITS)
+    assert pd.straddles(MODELS["chamfered_box"], chamfered, WIDE, near_chamfer, LIMITS)
     inside = sp.oplus(POSE, [0.0, -0.01, 0.06, 0.0, 0.0, 0.0])       # 1 cm to spare
-    assert not sn.straddles(MODELS["chamfered_box"], chamfered, WIDE, inside, LIMITS)
+    assert not pd.straddles(MODELS["chamfered_box"], chamfered, WIDE, inside, LIMITS)
 
 
 def test_a_goal_finds_the_face_of_another_hypothesis_within_reach():
     """The box's top goal, on a tall box (3 cm higher), finds the tall box's top; on the
     block's pose turned aside, nothing."""
     goal = sp.oplus(POSE, [0.0, 0.0, 0.06, 0.0, 0.0, 0.0])
-    found = sn.found_by(MODELS["tall_box"], exact("tall_box", POSE), sp.PLANE, goal, 0.1,
+    found = pd.found_by(MODELS["tall_box"], exact("tall_box", POSE), sp.PLANE, goal, 0.1,
                          LIMITS)
     assert found is not None
     assert found[0][2] == pytest.approx(0.29, abs=1e-9)
-    assert sn.found_by(MODELS["box"], exact("box", POSE + [0.5, 0, 0, 0, 0, 0]), sp.PLANE,
+    assert pd.found_by(MODELS["box"], exact("box", POSE + [0.5, 0, 0, 0, 0, 0]), sp.PLANE,
                         goal, 0.1, LIMITS) is None
 
 
@@ -266,7 +281,7 @@ def test_a_hypothesis_that_predicts_nothing_is_told_apart_unless_the_feature_is_
 
 def test_the_location_information_of_a_feature_is_positive_and_grows_with_uncertainty():
     """1/2 ln det(I + S R^-1): 0 for a known location, more the less it is known."""
-    noise = np.diag(sn.SENSING_STD[sp.PLANE] ** 2)
+    noise = np.diag(pd.SENSING_STD[sp.PLANE] ** 2)
     assert ch.location_information(sp.PLANE, np.zeros((6, 6))) == pytest.approx(0.0, abs=1e-12)
     small = ch.location_information(sp.PLANE, noise)
     large = ch.location_information(sp.PLANE, 100 * noise)
@@ -376,9 +391,9 @@ def test_a_miss_weighs_down_the_hypotheses_that_predicted_a_feature_there(rng):
     frame = sp.matrix_to_location(side.frame)
     frame = sp.oplus(frame, sp.oplus(sp.ominus(frame), np.r_[side.centroid[:2], 0.075,
                                                               frame[3:]]))
-    x, cov = sn.predicted(tall.x, tall.cov, frame)
-    assert sn.found_by(MODELS["tall_box"], tall, sp.PLANE, x, 0.1, LIMITS) is not None
-    assert sn.found_by(MODELS["box"], box, sp.PLANE, x, 0.1, LIMITS) is None
+    x, cov = pd.predicted(tall.x, tall.cov, frame)
+    assert pd.found_by(MODELS["tall_box"], tall, sp.PLANE, x, 0.1, LIMITS) is not None
+    assert pd.found_by(MODELS["box"], box, sp.PLANE, x, 0.1, LIMITS) is None
     aside = x.copy()
     aside[:2] += 0.4
     runner.missed(sn.Candidate("tall_box", "face_2", "face_2", sp.PLANE, aside, cov, 0.1,
@@ -398,7 +413,7 @@ def oracle(model, pose, rng):
     truth = exact(model.name, pose)
 
     def sense(candidate):
-        found = sn.found_by(model, truth, candidate.kind, candidate.x, candidate.length,
+        found = pd.found_by(model, truth, candidate.kind, candidate.x, candidate.length,
                              LIMITS)
         if found is None:
             return None
@@ -500,12 +515,12 @@ def test_one_hypothesis_left_but_loose_is_located_by_the_most_informative_goal(r
     runner.hypotheses, runner.probabilities = (loose,), np.array([1.0])
     c = runner.decide().candidate
     target = next(t for t in sn.targets(MODELS["box"], LIMITS) if t.label == c.label)
-    x, cov = sn.predicted(loose.x, loose.cov, target.frame)
+    x, cov = pd.predicted(loose.x, loose.cov, target.frame)
     np.testing.assert_allclose(c.x, x, atol=1e-12)
     np.testing.assert_allclose(c.cov, cov, atol=1e-15)
     assert c.gain == pytest.approx(ch.location_information(c.kind, cov)) and c.gain > ch.NEGLIGIBLE
     assert "the one hypothesis left" in c.reason
-    gains = [ch.location_information(t.kind, sn.predicted(loose.x, loose.cov, t.frame)[1])
+    gains = [ch.location_information(t.kind, pd.predicted(loose.x, loose.cov, t.frame)[1])
              / ch.COST[t.kind] for t in sn.targets(MODELS["box"], LIMITS)]
     assert max(gains) * (1 - ch.TIE) <= c.gain / ch.COST[c.kind] <= max(gains)
 
@@ -678,16 +693,16 @@ def test_a_face_tilted_past_what_the_strategies_sense_is_predicted_missed():
     top = next(t for t in SENSABLE.targets["box"] if t.feature == "face_1")
     goal = sp.oplus(POSE, top.frame)
     assert LIMITS.tilt(0.072) == pytest.approx(np.arctan2(0.02, 0.072))
-    assert sn.found_by(MODELS["box"], exact("box", POSE), sp.PLANE, goal, 0.1, LIMITS)
-    assert sn.found_by(MODELS["ramp"], exact("ramp", POSE), sp.PLANE, goal, 0.1,
+    assert pd.found_by(MODELS["box"], exact("box", POSE), sp.PLANE, goal, 0.1, LIMITS)
+    assert pd.found_by(MODELS["ramp"], exact("ramp", POSE), sp.PLANE, goal, 0.1,
                        LIMITS) is None
     slope = MODELS["ramp"].model.face("face_1")
     onto = sp.oplus(POSE, sp.matrix_to_location(slope.frame))
-    seen = sn.found_by(MODELS["ramp"], exact("ramp", POSE), sp.PLANE, onto, 0.1, LIMITS)
+    seen = pd.found_by(MODELS["ramp"], exact("ramp", POSE), sp.PLANE, onto, 0.1, LIMITS)
     assert seen is not None
     assert sp.angles_to_rotation(seen[0][3:])[:, 2] @ \
         sp.angles_to_rotation(onto[3:])[:, 2] == pytest.approx(1.0)
-    many = sn.found_by_many(MODELS["ramp"], exact("ramp", POSE), sp.PLANE,
+    many = pd.found_by_many(MODELS["ramp"], exact("ramp", POSE), sp.PLANE,
                             np.array([goal, onto]), [0.1, 0.1], LIMITS)
     assert many[0] is None and np.allclose(many[1][0], seen[0])
 
@@ -713,13 +728,13 @@ def test_a_feature_met_past_the_usable_slant_is_predicted_missed_as_the_evidence
     goal = sp.oplus(POSE, target.frame)
     axis = 0 if kind == sp.PLANE else 2
     span = 0.013
-    assert LIMITS.tilt(span) > sn.USABLE_ANGLE + np.radians(2)
-    for angle, found in ((sn.USABLE_ANGLE - np.radians(1), True),
-                         (sn.USABLE_ANGLE + np.radians(1), False)):
+    assert LIMITS.tilt(span) > pd.USABLE_ANGLE + np.radians(2)
+    for angle, found in ((pd.USABLE_ANGLE - np.radians(1), True),
+                         (pd.USABLE_ANGLE + np.radians(1), False)):
         turn = np.zeros(6)
         turn[3 + axis] = angle
         tilted = sp.oplus(goal, turn)
-        seen = sn.found_by(MODELS["box"], exact("box", POSE), kind, tilted, target.length,
+        seen = pd.found_by(MODELS["box"], exact("box", POSE), kind, tilted, target.length,
                            LIMITS, span)
         assert (seen is not None) == found, np.degrees(angle)
         if found:

@@ -23,8 +23,9 @@ from april_recognition import choice as ch
 from april_recognition import evidence as ev
 from april_recognition import loop as lp
 from april_recognition.models import compile_library
+from april_recognition.predictions import found_by
 from april_recognition.recognizer import Hypothesis
-from april_recognition.sensable import Sensable, SensingLimits, found_by
+from april_recognition.sensable import Sensable, SensingLimits
 from april_sensing.planning import Settings
 from april_sim import scene as scenes
 from april_sim.settings import SimConfig

@@ -12,6 +12,7 @@ import april_spmodel as sp
 from april_description.config_file import ConfigError, share_file
 from april_description.models import footprint_area_std, load_models
 from april_recognition import cli
+from april_recognition import pruning as pr
 from april_recognition import synthetic as syn
 from april_recognition.files import load_query, query_text
 from april_recognition.location import (
@@ -45,9 +46,7 @@ from april_recognition.pruning import (
 from april_recognition.recognizer import (
     Hypothesis,
     Recognizer,
-    _by_class,
     _keep,
-    _members,
     _within,
 )
 from april_recognition.sensed import (
@@ -724,7 +723,8 @@ def test_the_tree_over_classes_stands_for_their_features():
     pairs = sensed_pairs(sensed)
     q1 = query_quantile(RECOGNIZER.gate, sensed, pairs)
     allowed, compatible = tables(t_block, sensed, pairs, q1, None, TABLE)
-    reps, members, (by_class, pairs_by_class) = _by_class(t_block.classes, allowed, compatible)
+    reps, members, (by_class, pairs_by_class) = pr.class_tables(t_block.classes, allowed,
+                                                                compatible)
     m = len(t_block.features)
     assert len(reps) == m - 3 and f8 not in reps and f4 in reps
     np.testing.assert_array_equal(members[f4], [f4, f8])
@@ -737,21 +737,22 @@ def test_the_tree_over_classes_stands_for_their_features():
     np.testing.assert_array_equal(by_class[:, single], allowed[:, top])
     # Each sensed front face may be either; the top is the top.
     everything = np.ones(m, dtype=bool)
-    assert _members([f4, f4, top], members, allowed, compatible, None) == [
+    assert pr.class_members([f4, f4, top], members, allowed, compatible, None) == [
         (f4, f4, top), (f4, f8, top), (f8, f4, top), (f8, f8, top)]
-    assert _members([None, f4, top], members, allowed, compatible, everything) == [
+    assert pr.class_members([None, f4, top], members, allowed, compatible, everything) == [
         (None, f4, top), (None, f8, top)]
     not_f8 = everything.copy()
     not_f8[f8] = False
-    assert _members([None, f4, top], members, allowed, compatible, not_f8) == [(None, f4, top)]
+    assert pr.class_members([None, f4, top], members, allowed, compatible, not_f8) == [
+        (None, f4, top)]
     barred = compatible.copy()
     barred[0, f8, 1, f4] = barred[1, f4, 0, f8] = False
-    assert _members([f4, f4, None], members, allowed, barred, None) == [
+    assert pr.class_members([f4, f4, None], members, allowed, barred, None) == [
         (f4, f4, None), (f4, f8, None), (f8, f8, None)]
     # Features alone are their own classes and tables.
     box = MODELS["box"]
     box_allowed, box_compatible = tables(box, sensed[:1], {}, q1)
-    reps, members, (same, same_pairs) = _by_class(box.classes, box_allowed, box_compatible)
+    reps, members, (same, same_pairs) = pr.class_tables(box.classes, box_allowed, box_compatible)
     assert members is None and same is box_allowed and same_pairs is box_compatible
     np.testing.assert_array_equal(reps, np.arange(len(box.features)))
 
@@ -1648,12 +1649,12 @@ def test_the_size_evidence_is_the_gaussian_log_likelihood_of_the_size():
     area_std = footprint_area_std(size, std)
     exact = Footprint(0.6, 0.0, 0.0, FOOTPRINT_COV, np.array(size), std, area)
     expected = -float(np.sum(np.log(np.sqrt(2 * np.pi) * np.array([std, std, area_std]))))
-    assert size_evidence(box, exact, RECOGNIZER.gate) == pytest.approx(expected, rel=1e-12)
+    assert size_evidence(box, exact) == pytest.approx(expected, rel=1e-12)
     off = Footprint(0.6, 0.0, 0.0, FOOTPRINT_COV, np.array(size) + [3 * std, 0], std, area)
-    assert size_evidence(box, off, RECOGNIZER.gate) == pytest.approx(expected - 4.5, rel=1e-12)
+    assert size_evidence(box, off) == pytest.approx(expected - 4.5, rel=1e-12)
     far = Footprint(0.6, 0.0, 0.0, FOOTPRINT_COV, np.array(size) + [10 * std, 0], std, area)
-    assert size_evidence(box, far, RECOGNIZER.gate) is None
-    assert size_evidence(box, Footprint(0.6, 0.0, 0.0, FOOTPRINT_COV), RECOGNIZER.gate) == 0.0
+    assert size_evidence(box, far) is None
+    assert size_evidence(box, Footprint(0.6, 0.0, 0.0, FOOTPRINT_COV)) == 0.0
 
 
 def test_a_top_alone_keeps_a_model_without_the_half_turn_in_both_places():

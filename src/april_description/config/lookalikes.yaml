@@ -13,7 +13,7 @@
 # Chosen so that the cell can sense what tells them apart (april_recognition.sensable):
 # none over 8 cm, so that no side face has room for the pair and what is sensed is sensed
 # from above; the sloped tops under 5 deg (a face met at a slant of more is a miss for
-# the goal, april_recognition.sensable's USABLE_ANGLE); the step's 3 cm riser 5 cm from
+# the goal, april_recognition.predictions' USABLE_ANGLE); the step's 3 cm riser 5 cm from
 # the middle and the ridge 4.5 cm, outside the circle the pair's beams sweep round a
 # top's central spot (4.1 cm in radius): a step under it would bar the goal, a ridge
 # would bias the plane sensed.

@@ -6,7 +6,7 @@ ruled out by a goal that failed there, sensed there already, or whose beams woul
 straddle a boundary of any plausible hypothesis's object (``candidates``).
 
 For a candidate goal, every plausible hypothesis h predicts its outcome
-(april_recognition.sensable.found_by_many): the feature its own model has there, a
+(april_recognition.predictions.found_by_many): the feature its own model has there, a
 Gaussian ``N(mu_h, S_h)`` in the bound components (the location's covariance carried to
 the feature, plus the sensing noise), seen with probability ``1 - miss_rate`` and missed
 otherwise; or nothing there. The outcome's distribution under h is so a mixture of
@@ -44,14 +44,14 @@ import numpy as np
 
 import april_spmodel as sp
 from april_recognition import wording
-from april_recognition.sensable import (
+from april_recognition.predictions import (
     MATCH_ANGLE,
-    Candidate,
     found_by_many,
     noise,
     predicted,
     straddling,
 )
+from april_recognition.sensable import Candidate
 
 #: Candidates whose gain is below this many nats are not worth a motion (on the
 #: hypotheses, or on the location).

@@ -27,7 +27,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 import april_spmodel as sp
-from april_recognition.sensable import USABLE_ANGLE, Candidate, found_by
+from april_recognition.predictions import USABLE_ANGLE, found_by
+from april_recognition.sensable import Candidate
 from april_recognition.sensed import SensedFeature
 from april_sensing import observations as ob
 from april_spmodel import chi2
@@ -172,7 +173,7 @@ class Evidence:
 def weigh(models: dict, hypotheses, misses, limits, miss_rate: float) -> np.ndarray:
     """The hypotheses' probabilities after the goals that missed: each is multiplied by
     ``miss_rate`` for every missed goal whose feature it predicted there
-    (april_recognition.sensable.found_by), and the whole normalized."""
+    (april_recognition.predictions.found_by), and the whole normalized."""
     p = np.array([h.probability for h in hypotheses], dtype=float)
     for goal in misses:
         for i, h in enumerate(hypotheses):

@@ -19,8 +19,8 @@ against the model's exact value (april_recognition.models' tables), passing when
 freedom, as the statistical tests of Neira & Tardós. Every test of a query is made at
 the quantile ``query_quantile`` (Bonferroni over its tests). ``tables`` gives the
 interpretation tree both as boolean arrays, once per query and model. The footprint's
-measured size is a gate too (``size_evidence``), and its log likelihood part of the
-score.
+measured size weighs as evidence (``size_evidence``: its log likelihood part of the
+score), and rules a model out only far past it.
 """
 
 from functools import lru_cache
@@ -47,11 +47,18 @@ def chi2_gate(confidence: float, dof: int) -> float:
     return float(chi2.ppf(confidence, dof))
 
 
-def size_evidence(model: RecognitionModel, footprint, gate: float) -> float | None:
+#: The footprint's measured size rules a model out only past this chi-square quantile
+#: (a degree of freedom per measurement): nearer, it weighs as evidence (its likelihood
+#: in the score), since a 99 % gate would lose the true model once in a hundred
+#: footprints (a 3.5-sigma length, look-alike seed 22 of the study) for nothing, where
+#: every model shares the base.
+SIZE_QUANTILE = 1.0 - 1e-6
+
+
+def size_evidence(model: RecognitionModel, footprint) -> float | None:
     """The log likelihood of the footprint's measured size (length, width and, when
     measured, area) for the model's base (``Model.footprint_size``,
-    ``footprint_area``), or None when it fails its chi-square gate (``gate``, a degree
-    of freedom each); 0 without a measured size."""
+    ``footprint_area``), or None past SIZE_QUANTILE; 0 without a measured size."""
     if footprint is None or footprint.size is None:
         return 0.0
     m = model.model
@@ -62,7 +69,7 @@ def size_evidence(model: RecognitionModel, footprint, gate: float) -> float | No
         stds.append(footprint_area_std(m.footprint_size, footprint.size_std))
     d = np.array(values) / np.array(stds)
     d2 = float(d @ d)
-    if d2 > chi2_gate(gate, len(d)):
+    if d2 > chi2_gate(SIZE_QUANTILE, len(d)):
         return None
     return -0.5 * d2 - float(np.sum(np.log(np.sqrt(2 * np.pi) * np.array(stds))))
 
@@ -343,3 +350,68 @@ def pair_values(key: tuple, a, b) -> dict:
     else:
         put("distance", sp.distance_between_points, a.x, a.cov, b.x, b.cov)
     return values
+
+
+def class_tables(classes, allowed, compatible) -> tuple:
+    """The tree's tables over a model's classes: a class passes where one of its features
+    does.
+
+    Parameters
+    ----------
+    classes : numpy.ndarray of int, shape (m,)
+        ``RecognitionModel.classes``.
+    allowed, compatible : numpy.ndarray of bool, shapes (n, m) and (n, m, n, m)
+        ``tables``.
+
+    Returns
+    -------
+    reps : numpy.ndarray of int, shape (C,)
+        Each class's first feature, ascending.
+    members : dict or None
+        ``first feature -> numpy.ndarray``: each class's features, ascending; None when
+        every class has one feature.
+    tables : tuple
+        ``(allowed, compatible)`` over the classes, shapes (n, C) and (n, C, n, C); the
+        features' own when every class has one feature.
+    """
+    reps = np.flatnonzero(classes == np.arange(len(classes)))
+    if len(reps) == len(classes):
+        return reps, None, (allowed, compatible)
+    position = np.searchsorted(reps, classes)
+    members = {int(a): np.flatnonzero(position == c) for c, a in enumerate(reps)}
+    order = np.argsort(position, kind="stable")
+    starts = np.searchsorted(position[order], np.arange(len(reps)))
+    by_class = np.logical_or.reduceat(allowed[:, order], starts, axis=1)
+    pairs = np.logical_or.reduceat(compatible[:, order][:, :, :, order], starts, axis=1)
+    return reps, members, (by_class, np.logical_or.reduceat(pairs, starts, axis=3))
+
+
+def class_members(assignment, members, allowed, compatible, orbit_start) -> list:
+    """The interpretations of the features that a complete interpretation of classes
+    (``assignment``: per sensed feature a class's first feature, or None) stands for:
+    each sensed feature one of its class's features (``members``, as ``class_tables``
+    gives them) that passes its own unary tests and the binary ones with the others
+    (``tables``' ``allowed``, ``compatible``), the first pairing one of
+    ``orbit_start`` (bool (m,)) when given; in index order."""
+    out, chosen = [], []
+
+    def pick(k: int, first: bool):
+        if k == len(assignment):
+            out.append(tuple(chosen))
+            return
+        if assignment[k] is None:
+            chosen.append(None)
+            pick(k + 1, first)
+            chosen.pop()
+            return
+        for a in members[assignment[k]]:
+            if not allowed[k, a] or (first and orbit_start is not None
+                                     and not orbit_start[a]):
+                continue
+            if all(b is None or compatible[i, b, k, a] for i, b in enumerate(chosen)):
+                chosen.append(int(a))
+                pick(k + 1, False)
+                chosen.pop()
+
+    pick(0, True)
+    return out

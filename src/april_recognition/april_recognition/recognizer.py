@@ -142,7 +142,7 @@ class Recognizer:
         q1 = pr.query_quantile(self.gate, sensed, pairs_sensed)
         for name in names:
             model = self.models[name]
-            size_term = pr.size_evidence(model, footprint, self.gate)
+            size_term = pr.size_evidence(model, footprint)
             if size_term is None:           # the footprint's size is not this model's
                 continue
             locator = Locator(model, sensed, footprint, support)
@@ -197,8 +197,8 @@ class Recognizer:
         plane, one line), which no constraint and no location tells apart: each class's
         branch is grown, and its location carried, once, and a complete interpretation
         of classes stands for those of its features that pass their own tables
-        (``_members``), which share its location. Each node carries, for every sensed
-        feature below it, the classes it may still be (its unary tests and the binary
+        (``pruning.class_members``), which share its location. Each node carries, for
+        every sensed feature below it, the classes it may still be (its unary tests and the binary
         ones with every pairing made above, ANDed in as each pairing is made); a child
         that would leave more of them without a candidate than null branches are left
         has no complete interpretation below it and is not grown (forward checking: the
@@ -214,8 +214,8 @@ class Recognizer:
         orbits = model.upright_orbits if upright else model.orbits
         orbit_start = None if roots[0] is not None else \
             orbits == np.arange(len(model.features))
-        reps, members, (class_allowed, class_compatible) = _by_class(model.classes, allowed,
-                                                                     compatible)
+        reps, members, (class_allowed, class_compatible) = pr.class_tables(
+            model.classes, allowed, compatible)
         alone = members is None                      # every class one feature
         class_orbit_start = orbit_start if orbit_start is None or alone else \
             np.array([orbit_start[members[a]].any() for a in reps])
@@ -230,9 +230,9 @@ class Recognizer:
             if k == n:
                 if any_paired:
                     pose = None if state is None else state[:2]
-                    found.extend((root_index, p, pose) for p in ([tuple(assignment)] if alone
-                                 else _members(assignment, members, allowed, compatible,
-                                               orbit_start)))
+                    found.extend((root_index, p, pose) for p in (
+                        [tuple(assignment)] if alone else pr.class_members(
+                            assignment, members, allowed, compatible, orbit_start)))
                 return
             candidates = masks[0]
             if not any_paired and class_orbit_start is not None:
@@ -462,68 +462,3 @@ def _within(pairing: tuple, other: tuple) -> bool:
     """Whether ``other`` makes every pairing ``pairing`` makes, and more."""
     return pairing != other and all(a is None or a == b for a, b in zip(pairing, other,
                                                                         strict=True))
-
-
-def _by_class(classes, allowed, compatible) -> tuple:
-    """The tree's tables over a model's classes: a class passes where one of its features
-    does.
-
-    Parameters
-    ----------
-    classes : numpy.ndarray of int, shape (m,)
-        ``RecognitionModel.classes``.
-    allowed, compatible : numpy.ndarray of bool, shapes (n, m) and (n, m, n, m)
-        ``pruning.tables``.
-
-    Returns
-    -------
-    reps : numpy.ndarray of int, shape (C,)
-        Each class's first feature, ascending.
-    members : dict or None
-        ``first feature -> numpy.ndarray``: each class's features, ascending; None when
-        every class has one feature.
-    tables : tuple
-        ``(allowed, compatible)`` over the classes, shapes (n, C) and (n, C, n, C); the
-        features' own when every class has one feature.
-    """
-    reps = np.flatnonzero(classes == np.arange(len(classes)))
-    if len(reps) == len(classes):
-        return reps, None, (allowed, compatible)
-    position = np.searchsorted(reps, classes)
-    members = {int(a): np.flatnonzero(position == c) for c, a in enumerate(reps)}
-    order = np.argsort(position, kind="stable")
-    starts = np.searchsorted(position[order], np.arange(len(reps)))
-    by_class = np.logical_or.reduceat(allowed[:, order], starts, axis=1)
-    pairs = np.logical_or.reduceat(compatible[:, order][:, :, :, order], starts, axis=1)
-    return reps, members, (by_class, np.logical_or.reduceat(pairs, starts, axis=3))
-
-
-def _members(assignment, members, allowed, compatible, orbit_start) -> list:
-    """The interpretations of the features that a complete interpretation of classes
-    (``assignment``: per sensed feature a class's first feature, or None) stands for:
-    each sensed feature one of its class's features (``members``, as ``_by_class``
-    gives them) that passes its own unary tests and the binary ones with the others
-    (``pruning.tables``' ``allowed``, ``compatible``), the first pairing one of
-    ``orbit_start`` (bool (m,)) when given; in index order."""
-    out, chosen = [], []
-
-    def pick(k: int, first: bool):
-        if k == len(assignment):
-            out.append(tuple(chosen))
-            return
-        if assignment[k] is None:
-            chosen.append(None)
-            pick(k + 1, first)
-            chosen.pop()
-            return
-        for a in members[assignment[k]]:
-            if not allowed[k, a] or (first and orbit_start is not None
-                                     and not orbit_start[a]):
-                continue
-            if all(b is None or compatible[i, b, k, a] for i, b in enumerate(chosen)):
-                chosen.append(int(a))
-                pick(k + 1, False)
-                chosen.pop()
-
-    pick(0, True)
-    return out

@@ -19,13 +19,13 @@ import numpy as np
 import april_spmodel as sp
 from april_recognition.loop import SensingEnd
 from april_recognition.models import findable
+from april_recognition.predictions import SENSING_STD, found_by
 from april_recognition.recognizer import Hypothesis
-from april_recognition.sensable import SENSING_STD, found_by
 from april_recognition.sensed import SensedFeature
 from april_sensing.observations import NOT_FOUND
 
 #: Standard deviations of a sensed feature's differential location (m, rad): the ones the
-#: choice of what to sense expects (april_recognition.sensable.SENSING_STD).
+#: choice of what to sense expects (april_recognition.predictions.SENSING_STD).
 STD = SENSING_STD
 
 
@@ -158,7 +158,7 @@ def _points_on_face(face, rng, count: int) -> np.ndarray:
 
 class SensingOracle:
     """Sensing goals answered on the true object without a simulator: the feature a goal
-    finds on the exact model at ``pose`` (april_recognition.sensable.found_by, where the
+    finds on the exact model at ``pose`` (april_recognition.predictions.found_by, where the
     strategies would find it), observed with the sensing noise (``STD``), or nothing.
 
     Parameters

@@ -1,0 +1,316 @@
+"""What a sensing goal would find on a hypothesis (pure numpy; no rclpy).
+
+For a goal (april_recognition.sensable: a target at the place a hypothesis predicts it),
+what another hypothesis (a model at a location) predicts the goal finds, as an
+observation with its covariance (``predicted``, ``found_by``, ``found_by_many``, the
+sensing ``noise``), and whether the goal's beams would straddle a boundary of that
+hypothesis's model, where a sensed plane is biased (``straddling``, every candidate of a
+decision at once, by ray casting ``first_hits``). A model's faces and findable edges are
+read as arrays (``outline``), made once per model.
+"""
+
+from dataclasses import dataclass, field
+from functools import cache
+
+import numpy as np
+import shapely
+
+import april_spmodel as sp
+from april_recognition.models import findable, upper_face
+
+#: The standard deviations of a sensed feature's differential location (m, rad) the
+#: chooser expects: plane, edge, vertex (close to what the sensing server reports,
+#: docs/sensing.md; april_recognition.synthetic draws from them).
+SENSING_STD = {
+    sp.PLANE: np.array([0.002, 0.002, 0.001, 0.005, 0.005, 0.005]),
+    sp.EDGE: np.array([0.002, 0.001, 0.001, 0.002, 0.014, 0.015]),
+    sp.VERTEX: np.array([0.0015, 0.0015, 0.0015, 0.0, 0.0, 0.0]),
+}
+#: A plane goal meets the face whose normal is within this of the goal's (rad); an edge
+#: goal, the edge whose line is.
+MATCH_ANGLE = np.radians(20.0)
+#: A feature met elsewhere than hypothesized is taken (april_recognition.evidence.usable)
+#: when its direction is within this of the goal's (rad): met at a larger slant, the goal
+#: ends as a miss, and is predicted so.
+USABLE_ANGLE = np.radians(5.0)
+#: Beams round the circle the frontal pair sweeps, for the straddle test.
+RING = 12
+
+
+def predicted(x_model, cov_model, frame) -> tuple:
+    """A frame given in the model frame (``frame`` (6,)) at the model's location
+    ``x_model`` (6,) with Cov(e) ``cov_model`` (6, 6), model frame: its location in the
+    world and its Cov(e) in its own frame, ``(x (6,), cov (6, 6))``."""
+    return sp.move_frame(x_model, cov_model, frame)
+
+
+def noise(kind: int) -> np.ndarray:
+    b = sp.binding_matrix(kind)
+    return b @ np.diag(SENSING_STD[kind] ** 2) @ b.T
+
+
+@dataclass(frozen=True)
+class Outline:
+    """A model's faces and findable edges as arrays, in the model frame (m): what the
+    predictions of many goals at once read (``found_by_many``).
+
+    Attributes
+    ----------
+    normals, centroids : numpy.ndarray, shape (F, 3)
+        Each face's outward normal and centroid.
+    edges : numpy.ndarray, shape (E,)
+        The indices, in ``model.model.edges``, of the edges a crossing finds.
+    crossed : numpy.ndarray, shape (E, 6)
+        Each such edge's frame where a crossing finds it (the recognition model's).
+    points, directions : numpy.ndarray, shape (E, 3)
+        Its origin there and its direction.
+    lengths : numpy.ndarray, shape (E,)
+    followed : numpy.ndarray, shape (E, 3)
+        The outward normal of the face the sensors follow to cross it (the upper one).
+    face_frames : numpy.ndarray, shape (F, 6)
+        Each face's frame (its centroid, z the outward normal).
+    """
+
+    normals: np.ndarray = field(repr=False)
+    centroids: np.ndarray = field(repr=False)
+    edges: np.ndarray = field(repr=False)
+    crossed: np.ndarray = field(repr=False)
+    points: np.ndarray = field(repr=False)
+    directions: np.ndarray = field(repr=False)
+    lengths: np.ndarray = field(repr=False)
+    followed: np.ndarray = field(repr=False)
+    face_frames: np.ndarray = field(repr=False)
+
+
+@cache
+def outline(model) -> Outline:
+    """The Outline of a RecognitionModel, made once per model."""
+    m = model.model
+    edges = [i for i, e in enumerate(m.edges) if findable(e)]
+    crossed = np.array([model.features[model.index[m.edges[i].name]].x
+                        for i in edges]).reshape(-1, 6)
+    return Outline(np.array([f.normal for f in m.faces]),
+                   np.array([f.centroid for f in m.faces]), np.array(edges, dtype=int),
+                   crossed, crossed[:, :3].copy(),
+                   np.array([m.edges[i].direction for i in edges]).reshape(-1, 3),
+                   np.array([m.edges[i].length for i in edges]),
+                   np.array([upper_face(m, m.edges[i]).normal for i in edges]).reshape(-1, 3),
+                   np.array([sp.matrix_to_location(f.frame) for f in m.faces]))
+
+
+def found_by(model, hyp, kind: int, goal_x: np.ndarray, length: float, limits,
+             span: float | None = None):
+    """What a goal at ``goal_x`` (world) finds on hypothesis ``hyp``'s object: the
+    predicted feature ``(x (6,), cov (6, 6))`` in world, or None (``found_by_many`` for
+    one goal)."""
+    return found_by_many(model, hyp, kind, np.asarray(goal_x, dtype=float)[None], [length],
+                         limits, None if span is None else [span])[0]
+
+
+def found_by_many(model, hyp, kind: int, goals: np.ndarray, lengths, limits,
+                  spans=None) -> list:
+    """What goals of one kind find on hypothesis ``hyp``'s object, each the predicted
+    feature ``(x (6,), cov (6, 6))`` in world, or None.
+
+    A plane goal meets the face of about its normal (within MATCH_ANGLE) that its spot
+    projects into (within ``limits.margin``), within ``limits.reach`` along the normal:
+    the one nearest the sensors; it finds that face if it is within ``limits.tilt`` (of
+    the goal's span) and USABLE_ANGLE of the goal's normal (tilted more, the goal fails or
+    its plane is not taken: nothing found). An edge goal finds the findable edge of about
+    its direction (MATCH_ANGLE), where a crossing finds it, that the goal's middle is
+    within ``limits.reach`` of and along, the nearest, if its line is within USABLE_ANGLE
+    of the goal's and the face its crossing follows within that tilt of the goal's
+    normal.
+
+    Parameters
+    ----------
+    model : april_recognition.models.RecognitionModel
+        Hypothesis ``hyp``'s model.
+    hyp : april_recognition.recognizer.Hypothesis
+    kind : int
+        PLANE or EDGE.
+    goals : numpy.ndarray, shape (n, 6)
+        The goals' frames in world (m, rad).
+    lengths : sequence of float, length n
+        The goals' lengths (m): an edge goal's middle is half its length along it.
+    limits : SensingLimits
+    spans : sequence of float, length n, optional
+        The frontal pair's span each goal is sensed with (m; default ``pair_span``).
+
+    Returns
+    -------
+    list of (numpy.ndarray (6,), numpy.ndarray (6, 6)) or None, length n
+    """
+    goals = np.asarray(goals, dtype=float).reshape(-1, 6)
+    n = len(goals)
+    out = [None] * n
+    if not n:
+        return out
+    t = sp.location_to_matrix(hyp.x)
+    r, p = t[:3, :3], t[:3, 3]
+    r_goals = sp.angles_to_rotation(goals[:, 3:])
+    spots = goals[:, :3]
+    shape = outline(model)
+    faces = model.model.faces
+    spans = np.full(n, limits.pair_span) if spans is None else np.asarray(spans, float)
+    cos_tilt = np.maximum(np.cos(np.arctan2(limits.step, spans)),
+                          np.cos(USABLE_ANGLE))                            # (n,)
+    if kind == sp.PLANE:
+        normals = shape.normals @ r.T                                    # (F, 3) world
+        origins = shape.centroids @ r.T + p
+        facing = r_goals[:, :, 2] @ normals.T >= np.cos(MATCH_ANGLE)      # (n, F)
+        d = np.einsum("fi,nfi->nf", normals, spots[:, None] - origins[None])
+        feet = (spots[:, None] - d[..., None] * normals[None] - p) @ r   # model frame
+        valid = facing & (np.abs(d) <= limits.reach)
+        for i, face in enumerate(faces):
+            rows = np.flatnonzero(valid[:, i])
+            if len(rows):
+                valid[rows, i] = face.outside_distance(feet[rows, i]) <= limits.margin
+        score = np.where(valid, d, -np.inf)           # the face nearest the sensors
+        best = np.argmax(score, axis=1)
+        met = np.isfinite(score[np.arange(n), best])
+        square = np.einsum("ni,ni->n", r_goals[:, :, 2], normals[best]) >= cos_tilt
+        rows = np.flatnonzero(met & square)
+        if not len(rows):
+            return out
+        spots_on = np.zeros((len(rows), 6))          # each spot's foot in its face's frame
+        for f in set(best[rows].tolist()):
+            mine = best[rows] == f
+            spots_on[mine, :2] = faces[f].local_xy(feet[rows[mine], f])
+        frames = sp.oplus(shape.face_frames[best[rows]], spots_on)
+        return _place(out, rows, *sp.move_frames(hyp.x, hyp.cov, frames))
+    if not len(shape.edges):
+        return out
+    points = shape.points @ r.T + p                                       # (E, 3) world
+    directions = shape.directions @ r.T
+    along_goal = r_goals[:, :, 0]                                          # (n, 3)
+    middles = spots + along_goal * np.asarray(lengths, dtype=float)[:, None] / 2
+    cosines = along_goal @ directions.T                                    # (n, E)
+    along = np.einsum("ei,nei->ne", directions, middles[:, None] - points[None])
+    off = middles[:, None] - points[None] - along[..., None] * directions[None]
+    distance = np.linalg.norm(off, axis=2)
+    square = r_goals[:, :, 2] @ (shape.followed @ r.T).T >= cos_tilt[:, None]  # (n, E)
+    valid = ((np.abs(cosines) >= np.cos(MATCH_ANGLE)) & (along >= 0.0)
+             & (along <= shape.lengths) & (distance <= limits.reach) & square)
+    score = np.where(valid, -distance, -np.inf)       # the nearest
+    best = np.argmax(score, axis=1)
+    met = np.isfinite(score[np.arange(n), best])
+    rows = np.flatnonzero(met & (np.abs(cosines[np.arange(n), best]) >= np.cos(USABLE_ANGLE)))
+    if not len(rows):
+        return out
+    e = best[rows]
+    # The edge's frame with x the goal's way, its origin at the foot of the goal's.
+    feet = np.einsum("ri,ri->r", directions[e], spots[rows] - points[e])
+    frames = sp.oplus(shape.crossed[e], np.column_stack([feet, np.zeros((len(rows), 5))]))
+    turned = cosines[rows, e] < 0
+    frames[turned] = sp.oplus(frames[turned], sp.HALF_TURN_Z)
+    return _place(out, rows, *sp.move_frames(hyp.x, hyp.cov, frames))
+
+
+def _place(out: list, rows, xs: np.ndarray, covs: np.ndarray) -> list:
+    """``out`` with ``(xs[i], covs[i])`` at each of ``rows``."""
+    for i, k in enumerate(rows):
+        out[k] = (xs[i], covs[i])
+    return out
+
+
+def first_hits(model, hyp, origins: np.ndarray, directions: np.ndarray) -> tuple:
+    """Where rays from ``origins`` (n, 3) along ``directions`` ((n, 3) or (3,), unit)
+    (world, m) first meet hypothesis ``hyp``'s object: per ray the face's index in
+    ``model.model.faces`` (-1: none) and the distance along the ray (m; inf for none),
+    ``(faces (n,), t (n,))``. A face is met from outside only (seen from behind or edge-on
+    it is not), its boundary included."""
+    t_wm = sp.location_to_matrix(hyp.x)
+    r, p = t_wm[:3, :3], t_wm[:3, 3]
+    local_o = (np.asarray(origins, dtype=float) - p) @ r          # model frame
+    local_d = np.broadcast_to(np.asarray(directions, dtype=float) @ r, local_o.shape)
+    faces = np.full(len(local_o), -1)
+    best = np.full(len(local_o), np.inf)
+    for i, f in enumerate(model.model.faces):
+        facing = local_d @ f.normal
+        front = facing < -1e-9
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t = np.where(front, ((f.centroid - local_o) @ f.normal) / facing, np.inf)
+        k = np.flatnonzero((t > 0.0) & (t < best))
+        if not len(k):
+            continue
+        xy = f.local_xy(local_o[k] + t[k, None] * local_d[k])
+        met = k[shapely.intersects_xy(f.outline, xy[:, 0], xy[:, 1])]
+        faces[met], best[met] = i, t[met]
+    return faces, best
+
+
+def beam_spots(targets_, goals: np.ndarray) -> np.ndarray:
+    """Where the frontal pair comes down for each goal (world, m), shape (n, 3): a plane
+    goal's origin; an edge goal's face point, half its length along it and its target's
+    ``inset`` into the face. ``goals`` (n, 6) in world (m, rad), one per target."""
+    goals = np.asarray(goals, dtype=float).reshape(-1, 6)
+    out = goals[:, :3].copy()
+    edges = [i for i, t in enumerate(targets_) if t.kind == sp.EDGE]
+    if edges:
+        offsets = np.zeros((len(edges), 6))
+        offsets[:, 0] = [targets_[i].length / 2 for i in edges]
+        offsets[:, 1] = [targets_[i].inset for i in edges]
+        out[edges] = sp.oplus(goals[edges], offsets)[:, :3]
+    return out
+
+
+def straddles(model, hyp, target, goal_x: np.ndarray, limits) -> bool:
+    """Whether, on hypothesis ``hyp``'s object, the frontal pair would come down across a
+    face's boundary at the goal's spot: ``straddling`` for one goal."""
+    return bool(straddling(model, hyp, [target], np.asarray(goal_x)[None], limits)[0])
+
+
+def straddling(model, hyp, targets_, goals: np.ndarray, limits) -> np.ndarray:
+    """Which goals' frontal pair, on hypothesis ``hyp``'s object, would come down across a
+    face's boundary at the goal's spot (a plane's, or an edge's face point:
+    ``beam_spots``): of the circle the fingers sweep in the pair's quarter turn (the
+    pair's, and a margin), some points meet a surface within reach of the spot and others
+    nothing, or neighbouring ones meet surfaces more than ``step`` apart (a finger beside
+    a beam that sees the lower one could come down on the higher); or the circle the beams
+    sweep meets two faces (the plane sensed there would be biased, however smoothly the
+    depth changes). Such a goal is not sent.
+
+    Parameters
+    ----------
+    model : april_recognition.models.RecognitionModel
+        Hypothesis ``hyp``'s model.
+    hyp : april_recognition.recognizer.Hypothesis
+    targets_ : sequence of Target, length n
+        The goals' targets (their kind, length, span and inset).
+    goals : numpy.ndarray, shape (n, 6)
+        The goals' frames in world (m, rad); their z is the approach's normal.
+    limits : SensingLimits
+
+    Returns
+    -------
+    numpy.ndarray, shape (n,), bool
+    """
+    goals = np.asarray(goals, dtype=float).reshape(-1, 6)
+    n = len(goals)
+    if not n:
+        return np.zeros(0, dtype=bool)
+    rotations = sp.angles_to_rotation(goals[:, 3:])                           # (n, 3, 3)
+    normals = rotations[:, :, 2]
+    spans = np.array([t.span for t in targets_])
+    angles = np.linspace(0.0, 2 * np.pi, RING, endpoint=False)
+    ring = (np.cos(angles)[None, :, None] * rotations[:, None, :, 0]
+            + np.sin(angles)[None, :, None] * rotations[:, None, :, 1])        # (n, RING, 3)
+    above = (beam_spots(targets_, goals) + 2 * limits.reach * normals)[:, None]  # (n, 1, 3)
+    fingers = (spans / 2 + limits.margin)[:, None, None]
+    beams = (spans / 2)[:, None, None]
+    origins = np.concatenate([above, above + fingers * ring, above + beams * ring], axis=1)
+    directions = np.repeat(-normals[:, None], 2 * RING + 1, axis=1)
+    faces, t = first_hits(model, hyp, origins.reshape(-1, 3), directions.reshape(-1, 3))
+    faces, t = faces.reshape(n, -1), t.reshape(n, -1)
+    near = np.abs(t - 2 * limits.reach) <= limits.reach      # within reach of the spot
+    finger_ring = t[:, 1:RING + 1]
+    with np.errstate(invalid="ignore"):
+        step = np.abs(finger_ring - np.roll(finger_ring, 1, axis=1)).max(axis=1)
+    beam_points = np.r_[0, RING + 1:2 * RING + 1]
+    seen = faces[:, beam_points]
+    mixed = np.any(near[:, beam_points] & (seen != seen[:, :1]), axis=1)
+    near = near[:, :RING + 1]
+    # Nothing there is a clean miss; some of the fingers' circle on a surface and some
+    # past it, a step between neighbouring points of it, or beams on two faces.
+    return near.any(axis=1) & (~near.all(axis=1) | (step > limits.step) | mixed)
