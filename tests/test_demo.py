@@ -130,3 +130,13 @@ def test_beams_run_from_each_window_along_its_x_to_the_reading_or_the_maximum_ra
     with_beams = cell_markers(messages.stamp(1.0), {}, beams=beams).markers
     assert [m.ns for m in with_beams[1:]] == ["beams"]
     assert len(cell_markers(messages.stamp(1.0), {}).markers) == 1           # no beams: none
+
+
+def test_a_model_not_in_the_library_ends_the_demo_with_one_line_naming_it(tmp_path, capfd):
+    """``--model`` names a model the library lacks: exit 1, one line naming it and the
+    library's models, no folder written."""
+    status = demo.main(["--model", "cube", "--out", str(tmp_path / "demo")])
+    err = capfd.readouterr().err
+    assert status == 1
+    assert "--model 'cube' is not a model of the library (one of block, box," in err
+    assert not (tmp_path / "demo").exists()

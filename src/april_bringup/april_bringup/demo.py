@@ -1,12 +1,13 @@
 """``demo``: recognize one object in the simulated cell, end to end, and leave a record.
 
-Run: ``ros2 run april_bringup demo [--seed N] [--out DIR] [--config FILE]`` (here: ``april run
-april_bringup demo``; ``make demo``). It writes a scene with one object drawn among the
-library's confusable models (april_bringup.active.CONFUSABLE) at a random place and yaw
-(``--seed`` fixes both), starts the cell on it in this process (the nodes of
-april_bringup.cell), sends one Recognize goal with the prior left empty (the fixed
-vision's footprint), prints what the server does while it runs, and at the end the
-answer against the simulator's ground truth. In the folder it names it leaves:
+Run: ``ros2 run april_bringup demo [--seed N] [--model NAME] [--out DIR] [--config FILE]``
+(here: ``april run april_bringup demo``; ``make demo``). It writes a scene with one object
+drawn among the library's confusable models (april_bringup.active.CONFUSABLE), or of the
+model ``--model`` names, at a random place and yaw (``--seed`` fixes both), starts the
+cell on it in this process (the nodes of april_bringup.cell), sends one Recognize goal
+with the prior left empty (the fixed vision's footprint), prints what the server does
+while it runs, and at the end the answer against the simulator's ground truth. In the
+folder it names it leaves:
 
 - ``cell.png``: the cell rendered (pybullet's tiny renderer) when the first feature was
   sensed, the robot at its sensing pose;
@@ -185,6 +186,8 @@ def parse(argv) -> argparse.Namespace:
     parser = argparse.ArgumentParser(prog=PROGRAM, description=__doc__.splitlines()[0])
     parser.add_argument("--seed", type=int, default=1, help="the object's model and place, "
                                                             "and the simulator's noise")
+    parser.add_argument("--model", help="the object's model, any of the library's "
+                                        "(default: drawn among the confusable models)")
     parser.add_argument("--out", help="the folder to write (default: april-demo-SEED)")
     parser.add_argument("--config", help="a cell file (april_bringup.cell_config: the "
                                          "nodes' extra parameters, the executor; default "
@@ -198,12 +201,17 @@ def parse(argv) -> argparse.Namespace:
 def main(args=None) -> int:
     argv = sys.argv[1:] if args is None else list(args)
     options = parse(rclpy.utilities.remove_ros_args([PROGRAM, *argv])[1:])
+    library = load_models()
+    if options.model is not None and options.model not in library.models:
+        print(f"{PROGRAM}: error: --model {options.model!r} is not a model of the library "
+              f"(one of {', '.join(sorted(library.models))})", file=sys.stderr)
+        return 1
     out = Path(options.out or f"april-demo-{options.seed}").resolve()
     out.mkdir(parents=True, exist_ok=True)
     base = share_file("april_sim", scenes.__file__, "config", "scenes", "default.yaml")
-    scene_data = one_object_scene(base, options.seed, CONFUSABLE)
+    scene_data = one_object_scene(base, options.seed,
+                                  CONFUSABLE if options.model is None else (options.model,))
     (out / "scene.yaml").write_text(yaml.safe_dump(scene_data, sort_keys=False))
-    library = load_models()
     scene = scenes.load_scene(library, out / "scene.yaml")
     truth_object = scene.objects[0]
     shapes = {name: (m.vertices, tuple(f.vertices for f in m.faces))
