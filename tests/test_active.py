@@ -180,6 +180,28 @@ def test_a_crossing_finds_a_square_edge_at_once_and_a_slope_further_out():
 WIDE = sn.Target("face_1", sp.PLANE, np.zeros(6), 0.1, span=0.072)   # the fingers open
 
 
+def test_the_beams_come_down_at_a_planes_origin_and_an_edges_face_point():
+    """A plane goal's pair comes down at its origin; an edge goal's half its length along
+    the edge and its inset into the face (the goal's x and y), goals given in integers
+    as in floats."""
+    edge = sn.Target("edge_1", sp.EDGE, np.zeros(6), 0.1, width=0.04, span=0.02, inset=0.02)
+    spots = sn.beam_spots([WIDE, edge], [[1, 0, 0, 0, 0, 0], [0, 1, 0, 0, 0, 0]])
+    np.testing.assert_allclose(spots, [[1.0, 0.0, 0.0], [0.05, 1.02, 0.0]], atol=1e-15)
+    turned = sn.beam_spots([edge], [[0.6, 0.0, 0.2, 0.0, 0.0, np.pi / 2]])
+    np.testing.assert_allclose(turned, [[0.58, 0.05, 0.2]], atol=1e-12)
+
+
+def test_the_opening_for_a_span_is_to_the_micrometre_within_the_travel():
+    """The opening that puts the pair a span apart (the default 60 mm for 72 mm), rounded
+    to the micrometre and clipped to the travel; without the settings, refused."""
+    assert LIMITS.opening_for(0.072) == pytest.approx(0.06, abs=1e-12)
+    assert LIMITS.opening_for(0.03 + 4e-7) == 0.018
+    assert LIMITS.opening_for(0.2) == 0.08 and LIMITS.opening_for(0.005) == 0.0
+    with pytest.raises(ValueError, match="the fingers cannot move without the sensing's "
+                                         "settings"):
+        sn.SensingLimits().opening_for(0.03)
+
+
 def test_a_spot_over_a_narrower_top_straddles_its_boundary():
     """The box's top centre is safe over the box itself; over the block (6 cm wide, the
     pair 7.2 cm apart) the beams would come down partly on its top and partly past it;
@@ -264,6 +286,81 @@ def test_a_hypothesis_that_predicts_nothing_is_told_apart_unless_the_feature_is_
     assert ch.expected_information(sp.PLANE, [None, None], [0.5, 0.5], miss) == 0.0
 
 
+def bhattacharyya(kind, first, second):
+    """exp(-D_B) of the module docstring of april_recognition.choice, computed apart: the
+    second observation's Cov(e) carried into the first's frame by ``sp.move_frame``."""
+    (xa, ca), (xb, cb) = first, second
+    b = sp.binding_matrix(kind)
+    d = sp.bound_error(kind, xa, xb)
+    carried = sp.move_frame(xb, cb, sp.oplus(sp.ominus(xb), xa))[1]
+    s1, s2 = b @ ca @ b.T + sn.noise(kind), b @ carried @ b.T + sn.noise(kind)
+    s = (s1 + s2) / 2
+    distance = d @ np.linalg.solve(s, d) / 8 + 0.5 * np.log(
+        np.linalg.det(s) / np.sqrt(np.linalg.det(s1) * np.linalg.det(s2)))
+    return float(np.exp(-distance))
+
+
+TOP = sp.oplus(POSE, [0, 0, 0.06, 0, 0, 0])
+COV_A = np.diag([1e-6, 1e-6, 4e-6, 1e-4, 4e-5, 1e-5])
+COV_B = np.diag([2e-6, 1e-6, 1e-6, 2e-5, 1e-4, 3e-5])
+
+
+@pytest.mark.parametrize("kind", [sp.PLANE, sp.EDGE])
+def test_the_gaussian_overlap_is_the_bhattacharyya_coefficient_in_the_first_frame(kind):
+    """Two predicted observations 3 cm apart along the first's x, 2 mm and 0.01 rad off:
+    the coefficient is exp(-D_B) with the second's covariance carried into the first's
+    frame (its angle errors move the first's origin), as computed apart."""
+    near = sp.oplus(TOP, [0.03, 0.0, 0.002, 0.0, 0.01, 0.0])
+    overlap = ch.gaussian_overlaps(kind, [(TOP, COV_A), (near, COV_B)])
+    assert overlap[0, 1] == overlap[1, 0] == pytest.approx(
+        bhattacharyya(kind, (TOP, COV_A), (near, COV_B)), rel=1e-9)
+    assert overlap[0, 1] < 1.0 and overlap[0, 0] == 1.0
+
+
+def test_the_gaussian_overlap_weighs_the_distance_and_the_covariances_as_d_b_says():
+    """One place, variances 1 and 4 (mm^2, plus the noise) along the normal: D_B is the
+    covariance term alone, 1/2 ln(s / sqrt(s1 s2)); one covariance, 2 mm apart along the
+    normal: the distance term alone, d^2 / (8 s)."""
+    nz = sn.SENSING_STD[sp.PLANE][2] ** 2
+    a, b = np.diag([0, 0, 1e-6, 0, 0, 0]), np.diag([0, 0, 4e-6, 0, 0, 0])
+    s1, s2 = 1e-6 + nz, 4e-6 + nz
+    (_, same_place), _ = ch.gaussian_overlaps(sp.PLANE, [(TOP, a), (TOP, b)])
+    assert same_place == pytest.approx(np.sqrt(np.sqrt(s1 * s2) / ((s1 + s2) / 2)), rel=1e-9)
+    higher = sp.oplus(TOP, [0, 0, 0.002, 0, 0, 0])
+    (_, apart), _ = ch.gaussian_overlaps(sp.PLANE, [(TOP, a), (higher, a)])
+    assert apart == pytest.approx(np.exp(-0.002**2 / (8 * s1)), rel=1e-9)
+
+
+def test_the_batched_informations_are_each_goals_own():
+    """``expected_informations`` of several goals is ``expected_information`` of each,
+    every pair of seen outcomes (first with second, in their order) in the batch."""
+    far = sp.oplus(TOP, [-0.02, 0.01, -0.001, 0.005, 0.0, 0.1])
+    near = sp.oplus(TOP, [0.03, 0.0, 0.002, 0.0, 0.01, 0.0])
+    goals = [[(TOP, COV_A), (near, COV_B), (far, COV_A)],
+             [(TOP, COV_B), None, (near, COV_A)],
+             [None, (far, COV_B), (TOP, COV_A)]]
+    p = np.array([0.5, 0.3, 0.2])
+    batched = ch.expected_informations([sp.PLANE] * 3, goals, p, 0.05)
+    one_by_one = [ch.expected_information(sp.PLANE, g, p, 0.05) for g in goals]
+    np.testing.assert_allclose(batched, one_by_one, rtol=1e-12)
+    assert len(set(np.round(batched, 6))) == 3 and min(batched) > 0.0
+
+
+def test_a_hypothesis_predicts_its_own_goal_and_a_candidate_keeps_its_targets_fields():
+    """In ``predictions``, a candidate's own hypothesis predicts the goal itself; the
+    candidate made of a target carries its width, span, inset and opening."""
+    box = exact("box", POSE)
+    top = next(t for t in SENSABLE.targets["box"] if t.feature == "face_1")
+    (goal, (own, other)), = ch.predictions(SENSABLE, (box, exact("tall_box", POSE)), [0, 1],
+                                           [(0, top)])
+    assert own is goal and other is not None and other[0][2] > goal[0][2]
+    edge = sn.Target("edge_1", sp.EDGE, np.zeros(6), 0.16, width=0.03, span=0.02,
+                     inset=0.015, opening=0.008)
+    c = ch.candidate(box, edge, 0.5, ": why")
+    assert (c.width, c.span, c.inset, c.opening) == (0.03, 0.02, 0.015, 0.008)
+    assert (c.length, c.gain, c.reason) == (0.16, 0.5, "edge edge_1 of box: why")
+
+
 def test_the_location_information_of_a_feature_is_positive_and_grows_with_uncertainty():
     """1/2 ln det(I + S R^-1): 0 for a known location, more the less it is known."""
     noise = np.diag(sn.SENSING_STD[sp.PLANE] ** 2)
@@ -303,6 +400,54 @@ def test_an_edge_found_along_the_goals_line_is_usable_either_way_and_a_crossing_
     assert ev.usable(sp.EDGE, inside, goal) and ev.usable(sp.EDGE, reversed_, goal)
     assert not ev.usable(sp.EDGE, crossing, goal)
     assert not ev.usable(sp.VERTEX, goal, goal)
+
+
+def test_a_plane_met_at_exactly_the_usable_angle_is_usable():
+    """The bound is inclusive: a normal turned by USABLE_ANGLE itself (cos exact here) is
+    usable, one turned a little more is not."""
+    goal = np.zeros(6)
+    at = np.array([0.0, 0.0, 0.0, sn.USABLE_ANGLE, 0.0, 0.0])
+    assert sp.angles_to_rotation(at[3:])[2, 2] == np.cos(sn.USABLE_ANGLE)
+    assert ev.usable(sp.PLANE, at, goal)
+    assert not ev.usable(sp.PLANE, at + [0, 0, 0, 1e-6, 0, 0], goal)
+
+
+def test_a_miss_adds_what_it_sensed_on_the_way_to_the_features_sensed_before():
+    """Evidence.missed counts the goal, keeps it as a miss not to try again, and adds its
+    by-products (sensed features only) after the features already sensed."""
+    first = syn.SensedFeature(sp.PLANE, sp.oplus(POSE, [0, 0, 0.06, 0, 0, 0]),
+                              np.eye(6) * 1e-6)
+    face = syn.SensedFeature(sp.PLANE, sp.oplus(POSE, [0.05, 0, 0.06, 0, 0, 0]),
+                             np.eye(6) * 1e-6)
+    goal = sn.Candidate("box", "edge_1", "edge_1", sp.EDGE, POSE, np.eye(6), 0.16, 0.0, "")
+    evidence = ev.Evidence()
+    evidence.sensed([first])
+    evidence.missed(goal, [face, "not a feature"])
+    assert evidence.features == [first, face] and evidence.goals == 2
+    assert evidence.misses == [goal] and evidence.ruled_out == [goal]
+
+
+def test_the_weights_are_normalized_with_or_without_misses():
+    """``weigh`` returns probabilities summing to 1, in the hypotheses' proportions when
+    no goal missed; none for no hypothesis."""
+    hypotheses = [Hypothesis("box", sp.oplus(POSE, [d, 0, 0, 0, 0, 0]), np.eye(6) * 1e-8, (),
+                             0.0, probability=w) for d, w in ((0.0, 2.0), (1.0, 1.0),
+                                                              (2.0, 1.0))]
+    p = ev.weigh(MODELS, hypotheses, [], LIMITS, 0.05)
+    np.testing.assert_allclose(p, [0.5, 0.25, 0.25], rtol=1e-15)
+    assert len(ev.weigh(MODELS, [], [], LIMITS, 0.05)) == 0
+
+
+def test_the_belief_keeps_the_given_order_among_equally_likely_answers():
+    """Best first, and hypotheses of equal probability in the order the recognizer gave
+    them (a stable sort: 17 answers, every third twice as likely)."""
+    hypotheses = [Hypothesis("box", sp.oplus(POSE, [float(i), 0, 0, 0, 0, 0]),
+                             np.eye(6) * 1e-8, (), 0.0, probability=2.0 if i % 3 == 0 else 1.0)
+                  for i in range(17)]
+    kept, p = ev.belief(MODELS, hypotheses, [], LIMITS, 0.05)
+    order = [round(sp.oplus(sp.ominus(POSE), h.x)[0]) for h in kept]
+    assert order == [i for i in range(17) if i % 3 == 0] + [i for i in range(17) if i % 3]
+    assert p.sum() == pytest.approx(1.0) and p[0] == pytest.approx(2 * p[-1])
 
 
 def test_a_goals_end_is_taken_as_its_kind_of_evidence(rng):
@@ -482,6 +627,70 @@ def test_one_model_in_two_places_nothing_tells_apart_is_recognized_and_said_so(r
     assert not decided(("chamfered_box", "box"), budget=0).recognized
 
 
+@pytest.mark.parametrize(("settings", "message"), [
+    ({"confidence": 0.0}, "confidence must be in (0, 1), got 0.0"),
+    ({"confidence": 1.0}, "confidence must be in (0, 1), got 1.0"),
+    ({"cost": "money"}, "cost must be one of goals, time, got 'money'"),
+    ({"budget": -1}, "budget must be >= 0, got -1"),
+])
+def test_settings_out_of_range_are_refused_naming_them(settings, message):
+    with pytest.raises(ValueError) as error:
+        ac.ActiveRecognition(RECOGNIZER, SENSABLE, None, TABLE, **settings)
+    assert str(error.value) == message
+
+
+def test_the_random_choice_is_seeded_with_0_unless_told(rng):
+    """Without a seed the random baseline chooses as with seed 0 (and not as with 1)."""
+    fp = measured_footprint(MODELS["box"], POSE, rng)
+
+    def first(**seed):
+        runner = ac.ActiveRecognition(RECOGNIZER, SENSABLE, fp, TABLE, choice="random", **seed)
+        c = runner.decide().candidate
+        return c.model, c.label
+
+    assert first() == first(seed=0) != first(seed=1)
+
+
+def placed(cov, budget=6, **settings):
+    """A runner with one box hypothesis left, probability 1, of covariance ``cov``."""
+    runner = ac.ActiveRecognition(RECOGNIZER, SENSABLE, None, TABLE, budget=budget,
+                                  **settings)
+    runner.hypotheses = (Hypothesis("box", POSE, cov, (), 0.0),)
+    runner.probabilities = np.array([1.0])
+    return runner
+
+
+def test_a_located_hypothesis_is_recognized_naming_it_and_its_precision():
+    finish = placed(np.eye(6) * 1e-8).decide()
+    assert finish == ac.Finish(True, "recognized: box, probability 1.000, location std "
+                                     "0.1 mm, 0.01 deg (asked 10.0 mm, 2.01 deg)")
+
+
+def test_the_budget_spent_on_a_place_not_yet_precise_is_recognized_before_the_precision():
+    loose = np.diag([0.02**2] * 3 + [0.05**2] * 3)
+    finish = placed(loose, budget=0).decide()
+    assert finish.recognized
+    assert finish.message == ("recognized: box, probability 1.000 over 1 places, the "
+                              "likeliest 1.000 (location std 20.0 mm, 2.86 deg (asked "
+                              "10.0 mm, 2.01 deg)); the feature budget spent (0 goals) "
+                              "before the precision asked")
+
+
+def test_a_location_is_precise_at_the_asked_deviations_themselves():
+    """Standard deviations equal to those asked for (powers of 2: exact) are precise; a
+    little more in position or in angle is not; a variance rounded a hair below zero
+    counts as zero."""
+    runner = placed(np.eye(6), position_precision=2.0**-7, angle_precision=2.0**-5)
+    at = np.diag([2.0**-14] * 3 + [2.0**-10] * 3)
+    assert runner.precise(Hypothesis("box", POSE, at, (), 0.0))
+    for i in (0, 5):
+        more = at.copy()
+        more[i, i] *= 1.0 + 1e-9
+        assert not runner.precise(Hypothesis("box", POSE, more, (), 0.0))
+    rounded = np.diag([1e-8, -1e-20, 1e-8, 1e-6, 1e-6, -1e-20])
+    assert runner.precise(Hypothesis("box", POSE, rounded, (), 0.0))
+
+
 def test_no_hypothesis_left_is_not_recognized():
     runner = ac.ActiveRecognition(RECOGNIZER, SENSABLE, None, TABLE)
     runner.hypotheses, runner.probabilities = (), np.zeros(0)
@@ -602,6 +811,41 @@ def test_the_baseline_choices_still_recognize_against_the_oracle(rng, choice):
     assert runner.best.model == "tall_box"
 
 
+# --- what a recognition says --------------------------------------------------------------
+
+def test_the_precision_text_gives_the_largest_position_and_angle_deviations():
+    """The largest position std (mm) over x, y, z alone and the largest angle std (deg)
+    over the three angles, against those asked; a variance a hair below zero is 0."""
+    cov = np.diag([0.1**2, 1e-6, -1e-20, 0.2**2, 0.01**2, 0.02**2])
+    text = wording.precision_text(Hypothesis("box", POSE, cov, (), 0.0), 0.1, 0.035)
+    assert text == "location std 100.0 mm, 11.46 deg (asked 100.0 mm, 2.01 deg)"
+    rounded = np.diag([-1e-20] * 3 + [1e-4] * 3)
+    assert wording.precision_text(Hypothesis("box", POSE, rounded, (), 0.0), 0.01,
+                                  0.035).startswith("location std 0.0 mm, 0.57 deg")
+
+
+def test_the_state_names_the_first_four_hypotheses_and_counts_them_all():
+    hypotheses = [exact(name, POSE) for name in ("box", "tall_box", "ramp", "block", "wedge")]
+    p = np.array([0.4, 0.3, 0.15, 0.1, 0.05])
+    assert wording.state(hypotheses, p) == ("5 hypotheses left (box 0.40, tall_box 0.30, "
+                                            "ramp 0.15, block 0.10)")
+    assert wording.state(hypotheses[:1], p[:1]) == "1 hypotheses left (box 0.40)"
+    with pytest.raises(ValueError):                 # a probability for each hypothesis
+        wording.state(hypotheses[:3], p[:2])
+
+
+def test_the_informative_reason_names_the_rivals_or_none():
+    """Up to three rivals of the best, with their probabilities; alone, 'none'."""
+    hypotheses = [exact(name, POSE) for name in ("box", "tall_box", "ramp", "block", "wedge")]
+    p = np.array([0.4, 0.3, 0.15, 0.1, 0.05])
+    reason = wording.informative_reason(hypotheses, p, 1, 0.5, 1.2)
+    assert reason == (" (probability 0.30) tells the most about the 5 hypotheses for its "
+                      "cost: 0.50 nats expected of the 1.20 of their uncertainty; the "
+                      "best's rivals tall_box (0.30), ramp (0.15), block (0.10)")
+    alone = wording.informative_reason(hypotheses[:1], p[:1], 0, 0.1, 0.0)
+    assert alone.endswith("of their uncertainty; the best's rivals none")
+
+
 # --- the loop the server and the offline recognition drive ---------------------------------
 
 def test_the_loop_sends_one_goal_at_a_time_and_keeps_each_goals_record(rng):
@@ -635,6 +879,26 @@ def test_the_loop_sends_one_goal_at_a_time_and_keeps_each_goals_record(rng):
     assert isinstance(request, ac.Finish) and request.recognized, request.message
     assert loop.next() is request and loop.finish is request
     assert [r.candidate for r in loop.records] and runner.goals == len(loop.records)
+
+
+def test_a_goal_that_ended_is_evidence_on_its_own_candidate(rng):
+    """A miss and a goal that could not run are kept against the candidate sent (a miss
+    weighs, both rule it out); a second ``next`` while a goal is in flight is refused in
+    so many words."""
+    fp = measured_footprint(MODELS["box"], POSE, rng)
+    runner = ac.ActiveRecognition(RECOGNIZER, SENSABLE, fp, TABLE)
+    loop = lp.RecognitionLoop(runner, 0.05, 120.0)
+    first = loop.next()
+    with pytest.raises(RuntimeError) as error:
+        loop.next()
+    assert str(error.value) == "the goal in flight has not ended"
+    record = loop.ended(lp.SensingEnd(ob.NOT_FOUND, "feature not found: no surface"))
+    assert record.status == ev.MISSED
+    assert runner.evidence.misses == [first.candidate] == runner.evidence.ruled_out
+    second = loop.next()
+    assert loop.ended(lp.SensingEnd(ob.OUT_OF_REACH, "out of reach")).status == \
+        ev.COULD_NOT_RUN
+    assert runner.evidence.ruled_out == [first.candidate, second.candidate]
 
 
 def test_a_fatal_end_finishes_the_loop_naming_it(rng):

@@ -1033,6 +1033,24 @@ def test_each_prior_test_passes_inside_its_gate_and_fails_outside():
     assert prior_unary(box, side, BOX_FOOTPRINT, None, Q1).all()
 
 
+def test_the_footprints_yaw_tests_a_side_whose_normal_is_along_world_x():
+    """The box square to world x (yaw 0, so a side's normal is along x, nothing along y):
+    its side sensed as is passes the footprint's tests as itself; turned 0.3 rad about
+    the vertical, past the 5 deg the yaw allows, it is no face of the box."""
+    pose = np.array([0.6, 0.05, 0.20, 0.0, 0.0, 0.0])
+    footprint = Footprint(0.6, 0.05, 0.0, FOOTPRINT_COV)
+    box = MODELS["box"]
+    planes = [f.name for f in box.features if f.kind == sp.PLANE]
+    side = next(n for n in planes if abs(sp.angles_to_rotation(
+        exact_feature(n, PLANE_STD, pose=pose).x[3:])[0, 2]) > 1 - 1e-9)
+    f = exact_feature(side, PLANE_STD, pose=pose)
+    assert abs(sp.angles_to_rotation(f.x[3:])[1, 2]) < 1e-9          # no y in its normal
+    assert side in names_of(box, prior_unary(box, f, footprint, TABLE, Q1), sp.PLANE)
+    off = turned(f, [0, 0, 1], 0.3)
+    assert names_of(box, prior_unary(box, off, footprint, TABLE, Q1), sp.PLANE) == set()
+    assert names_of(box, prior_unary(box, off, None, TABLE, Q1), sp.PLANE) >= {side}
+
+
 def test_of_two_hypotheses_at_one_location_the_better_stays():
     box = MODELS["box"]
     turned_x = sp.oplus(BOX_POSE, [0, 0, 0, 0, 0, np.pi])      # the box's half turn

@@ -15,6 +15,7 @@ from april_description.parameters import defaults, describe, markdown
 from april_sensing import motions as mo
 from april_sensing import observations as ob
 from april_sensing import planning as pl
+from april_sensing import runner as rn
 from april_sensing import strategies as st
 from april_sensing.runner import ABORTED, CANCELED, SUCCEEDED, DriverSample, GoalRunner, Sequencer
 from april_sim.scene import load_scene
@@ -220,6 +221,36 @@ def test_servo_twist_points_at_the_target_and_respects_the_speed_limits():
     near = sp.oplus(DOWN, [0.001, -0.002, 0.0, 0.0, 0.0, 0.0])
     twist, _, _ = pl.servo_twist(DOWN, near, 0.05, 0.4, 2.0, free=ob.COMPLIANT_FREE)
     np.testing.assert_allclose(twist, [0.002, -0.004, 0, 0, 0, 0], atol=1e-12)
+
+
+def test_servo_twist_reports_the_angle_left_about_every_axis():
+    """The angle returned is the norm of the whole rotation error, about tool x and y as
+    about z; the distance that of the translation."""
+    target = sp.oplus(DOWN, [0.0, 0.02, 0.0, 0.3, 0.0, 0.0])
+    twist, distance, angle = pl.servo_twist(DOWN, target, 0.05, 0.4, 1.0)
+    assert distance == pytest.approx(0.02) and angle == pytest.approx(0.3)
+    np.testing.assert_allclose(twist, [0, 0.02, 0, 0.3, 0, 0], atol=1e-12)
+    tilted = sp.oplus(DOWN, [0.0, 0.0, 0.0, 0.0, 0.2, 0.0])
+    assert pl.servo_twist(DOWN, tilted, 0.05, 0.4, 1.0)[2] == pytest.approx(0.2)
+
+
+def test_a_sensors_spot_is_along_its_beam_in_the_tool_frame():
+    """``spot`` is the mount's origin plus ``distance`` along its beam (the mount's x)."""
+    for name, sensor in CELL.sensors.items():
+        mount = sensor.mount
+        np.testing.assert_allclose(SETTINGS.spot(name, 0.05),
+                                   mount[:3, 3] + 0.05 * mount[:3, 0], atol=1e-12)
+        np.testing.assert_allclose(SETTINGS.spot(name, 0.0), mount[:3, 3], atol=1e-12)
+
+
+def test_the_fitting_opening_is_to_the_micrometre():
+    """Room for 28.0004 mm of opening gives 28 mm: rounded to the micrometre; past the
+    default opening or below the travel it is clipped."""
+    assert pl.fitting_opening(SETTINGS, 0.05) == pytest.approx(0.028, abs=1e-12)
+    assert pl.fitting_opening(SETTINGS, 0.05 + 4e-7) == 0.028
+    assert pl.fitting_opening(SETTINGS, 0.05 + 6e-7) == 0.028001
+    assert pl.fitting_opening(SETTINGS, 1.0) == SETTINGS.default_opening
+    assert pl.fitting_opening(SETTINGS, 0.001) == SETTINGS.travel[0] == 0.0
 
 
 def drive(generator, observations):
@@ -431,6 +462,19 @@ def test_inverse_kinematics_turns_the_tool_the_shortest_way(turn):
     assert np.degrees(q[5] - START_JOINTS[5]) == pytest.approx(turn, abs=1e-3)
 
 
+def test_a_pose_the_plans_inverse_kinematics_does_not_reach_in_100_iterations_is_out_of_reach():
+    """Behind the robot (joint 1 turned by 169 deg): the inverse kinematics reaches it in
+    167 iterations, past the 100 a plan gives it, so the plan calls it out of reach."""
+    behind = np.array([-0.4334, 0.1644, 0.9712, 2.8422, 0.0589, -1.3682])
+    target, tool = sp.location_to_matrix(behind), SETTINGS.tool_in_flange
+    q, converged = puma560.inverse_kinematics(target, START_JOINTS, tool, iterations=200,
+                                              tolerance=1e-5)
+    assert converged and puma560.condition(q, tool) < SETTINGS.max_condition
+    assert not puma560.inverse_kinematics(target, START_JOINTS, tool, iterations=100,
+                                          tolerance=1e-5)[1]
+    assert pl.reachability(SETTINGS, START_JOINTS, [behind]) == -np.inf
+
+
 def test_a_plan_with_a_turn_past_max_turn_is_out_of_reach():
     tool_pose = sp.matrix_to_location(puma560.forward_kinematics(START_JOINTS,
                                                                   CELL.gripper.tool_in_flange))
@@ -481,6 +525,130 @@ def test_goal_and_feature_messages_round_trip_through_the_conversions():
     kind, x_back, cov_back = messages.feature_from_msg(goal.previous)
     assert kind == sp.PLANE and goal.previous.id == 7 and len(goal.previous.support_points) == 4
     np.testing.assert_allclose(x_back, x, atol=1e-12)
+
+
+# --- the sequencer's end: the hypothesis gate and the fusion ---------------------------------
+
+HYPOTHESIS = np.array([0.62, -0.05, 0.26, 0.0, 0.0, 0.3])
+HYPOTHESIS_COV = np.eye(6) * 1e-4
+SENSED_COV = np.eye(6) * 1e-6
+SENSED_POINTS = np.zeros((4, 3))
+
+
+def sensed(offset=(0.0,) * 6):
+    """A plane sensed at the hypothesis moved by ``offset`` (a differential location)."""
+    return st.Feature(sp.PLANE, sp.oplus(HYPOTHESIS, offset), SENSED_COV, SENSED_POINTS)
+
+
+def sensing_sequencer(observed, others=(), hypothesis_cov=HYPOTHESIS_COV, previous=None,
+                      motions=("guarded approach",)):
+    """A Sequencer on a plane goal at HYPOTHESIS whose strategy, at the next step, returns
+    ``observed`` (``others`` sensed on the way): the strategy stands in for the motions,
+    the sequencer's own end (gates, fusion, outcome) is what runs."""
+    goal = st.Goal(sp.PLANE, HYPOTHESIS, hypothesis_cov, 0.1, 0.05, previous=previous)
+    sequencer = Sequencer(goal, SETTINGS)
+    sequencer.start_time, sequencer.command = 0.0, MOVE
+    sequencer.run = mo.Run(SETTINGS, observation(0.0))
+    sequencer.run.motions.extend(motions)
+    sequencer.run.features.extend([*others, observed])
+
+    def strategy():
+        yield MOVE
+        return observed
+
+    sequencer.generator = strategy()
+    next(sequencer.generator)
+    return sequencer
+
+
+def test_a_feature_sensed_at_its_hypothesis_is_the_outcome_the_others_its_by_products():
+    """Within the gate: the outcome is the sensed feature itself, the other features of
+    the run (not it) the by-products, the run's motions, and a message counting them."""
+    observed, face = sensed([0.001, 0.0, 0.0005, 0.0, 0.0, 0.0]), sensed()
+    outcome = sensing_sequencer(observed, others=(face,)).step(observation(0.1))
+    assert isinstance(outcome, st.Outcome) and outcome.feature is observed
+    assert len(outcome.by_products) == 1 and outcome.by_products[0] is face
+    assert outcome.motions == ("guarded approach",)
+    assert outcome.message == "plane sensed with 1 motions"
+
+
+def test_a_feature_sensed_off_its_hypothesis_is_not_found_and_kept_unfused():
+    """5 cm along the normal with 1 cm and 1 mm of standard deviation: far past the 99.9 %
+    gate of chi-square with 3 dof (16.3); cause NOT_FOUND, the feature in the outcome."""
+    observed, face = sensed([0.0, 0.0, 0.05, 0.0, 0.0, 0.0]), sensed()
+    sequencer = sensing_sequencer(observed, others=(face,))
+    with pytest.raises(rn.FusionError) as error:
+        sequencer.step(observation(0.1))
+    assert error.value.cause == ob.NOT_FOUND
+    assert ("the plane sensed is not the one hypothesized: squared Mahalanobis distance "
+            "24.8 over the 99.9% gate 16.3 (another surface?)") in str(error.value)
+    kept = error.value.outcome
+    assert kept.feature is observed and kept.observed is observed
+    assert len(kept.by_products) == 1 and kept.by_products[0] is face
+    assert kept.motions == ("guarded approach",)
+
+
+def test_a_hypothesis_without_covariance_is_not_gated():
+    """A goal that gave no covariance (zeros) takes a feature however far it is."""
+    observed = sensed([0.0, 0.0, 0.05, 0.0, 0.0, 0.0])
+    outcome = sensing_sequencer(observed, hypothesis_cov=np.zeros((6, 6))).step(
+        observation(0.1))
+    assert outcome.feature is observed
+
+
+def test_the_hypothesis_gate_refuses_only_a_distance_past_it(monkeypatch):
+    """The gate is strict: a feature exactly at the hypothesis (distance 0) passes even a
+    gate of 0, and fails one just below 0."""
+    monkeypatch.setattr(rn, "chi2", type("Gate", (), {"ppf": staticmethod(lambda p, d: 0.0)}))
+    observed = sensed()
+    assert sensing_sequencer(observed).step(observation(0.1)).feature is observed
+    monkeypatch.setattr(rn, "chi2", type("Gate", (), {"ppf": staticmethod(lambda p, d: -1e-300)}))
+    with pytest.raises(rn.FusionError, match="gate -0.0"):
+        sensing_sequencer(observed).step(observation(0.1))
+
+
+def test_a_feature_with_a_previous_estimate_is_the_ekf_fusion_of_both():
+    """The outcome's feature is ``ekf_fuse`` of the previous estimate and the sensed
+    feature (location and covariance), with the sensed points; ``observed`` is the
+    feature as sensed, the message names the fusion."""
+    observed = sensed([0.0, 0.0, 0.001, 0.0, 0.0, 0.0])
+    previous = (HYPOTHESIS, np.eye(6) * 4e-6)
+    fusion = sp.ekf_fuse(sp.PLANE, *previous, observed.x, observed.cov)
+    outcome = sensing_sequencer(observed, previous=previous).step(observation(0.1))
+    assert outcome.observed is observed and outcome.feature.points is SENSED_POINTS
+    np.testing.assert_allclose(outcome.feature.x, fusion.x, atol=1e-15)
+    np.testing.assert_allclose(outcome.feature.cov, fusion.cov, atol=1e-18)
+    assert outcome.feature.x[2] == pytest.approx(0.26 + 0.001 * 4 / 5)   # weights 4 : 1
+    assert outcome.message == ("plane sensed with 1 motions and fused with the previous "
+                               f"estimate (squared Mahalanobis distance "
+                               f"{fusion.mahalanobis2:.2f}, 3 dof)")
+
+
+def test_a_feature_inconsistent_with_the_previous_estimate_is_returned_unfused():
+    """1 cm from a previous estimate of 1 mm: INCONSISTENT, the sensed feature kept with
+    the run's motions."""
+    observed = sensed([0.0, 0.0, 0.01, 0.0, 0.0, 0.0])
+    previous = (HYPOTHESIS, SENSED_COV)
+    sequencer = sensing_sequencer(observed, previous=previous)
+    with pytest.raises(rn.FusionError) as error:
+        sequencer.step(observation(0.1))
+    assert error.value.cause == ob.INCONSISTENT
+    assert "squared Mahalanobis distance 50.0 over the 99.9% gate 16.3 (3 dof)" in str(
+        error.value)
+    assert error.value.outcome.feature is observed
+    assert error.value.outcome.motions == ("guarded approach",)
+
+
+def test_a_robot_fault_is_not_the_goals_while_it_leaves_a_singularity():
+    """The fault an earlier goal left is ignored during the motion out of the singularity,
+    and stops the goal (robot stopped) in any other motion."""
+    faulty = observation(0.1, robot_fault="singular: puma_joint_5 near 0")
+    leaving = sensing_sequencer(sensed(), motions=(mo.LEAVING,))
+    assert isinstance(leaving.step(faulty), st.Outcome)
+    other = sensing_sequencer(sensed(), motions=("transfer",))
+    with pytest.raises(ob.SensingError) as error:
+        other.step(faulty)
+    assert error.value.cause == ob.ROBOT_STOPPED and "puma_joint_5" in str(error.value)
 
 
 # --- the goal runner ------------------------------------------------------------------------
@@ -659,6 +827,46 @@ def test_cancel_and_the_shells_faults_end_the_goal_and_switch_the_compliance_off
     other = GoalRunner(ScriptedSequencer(MOVE))
     end = other.abort(ob.DRIVER_SILENT, "no sample for 2 s")
     assert end.message == "driver silent: no sample for 2 s" and not end.disable_compliance
+
+
+def test_the_observation_carries_the_joints_and_the_opening_the_driver_gave():
+    sequencer = ScriptedSequencer(MOVE)
+    given = DriverSample(**{**sample(10).__dict__, "opening": np.float32(0.03)})
+    GoalRunner(sequencer).on_sample(given)
+    (obs,) = sequencer.seen
+    np.testing.assert_array_equal(obs.joints, START_JOINTS)
+    assert type(obs.opening) is float and obs.opening == pytest.approx(0.03)
+
+
+@pytest.mark.parametrize("size", [35, 37])
+def test_a_pose_covariance_of_the_wrong_size_is_a_bad_observation_naming_it(size):
+    """Neither 36 values nor 6 x 6: the covariance check names the field and the shape."""
+    bad = DriverSample(**{**sample(10).__dict__, "pose_covariance": np.zeros(size)})
+    end = GoalRunner(ScriptedSequencer(MOVE)).on_sample(bad).ending
+    assert end.cause == ob.ROBOT_STOPPED
+    assert f"ros_covariance must have shape (6, 6), got ({size},)" in end.message
+
+
+def test_a_fusion_error_ends_the_goal_with_the_feature_it_kept():
+    feature = st.Feature(sp.PLANE, HYPOTHESIS, SENSED_COV, SENSED_POINTS)
+    error = rn.FusionError(feature, (), ("guarded approach",), "far", cause=ob.NOT_FOUND)
+    end = GoalRunner(ScriptedSequencer(error)).on_sample(sample(10)).ending
+    assert (end.status, end.cause) == (ABORTED, ob.NOT_FOUND)
+    assert end.outcome is error.outcome and end.outcome.feature is feature
+
+
+def test_a_refused_compliance_ends_the_goal_at_the_sample_that_waited_for_it():
+    """The end answers the sample that waited (its stamp); with none waiting, no sample."""
+    runner = GoalRunner(ScriptedSequencer(HOLD))
+    runner.on_sample(sample(10))
+    runner.on_sample(sample(20))                           # waits for the answer
+    (end,) = runner.compliance_answered(False)
+    assert end.stamp == 20 and end.ending.message == ("controller silent: SetCompliance "
+                                                      "failed: no answer")
+    runner = GoalRunner(ScriptedSequencer(HOLD))
+    runner.on_sample(sample(10))
+    (end,) = runner.compliance_answered(False)
+    assert end.stamp is None and end.ending.status == ABORTED
 
 
 def test_the_sense_commands_help_names_its_arguments(capsys):
