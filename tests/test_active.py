@@ -200,9 +200,9 @@ def test_the_beams_come_down_at_a_planes_origin_and_an_edges_face_point():
     the edge and its inset into the face (the goal's x and y), goals given in integers
     as in floats."""
     edge = sn.Target("edge_1", sp.EDGE, np.zeros(6), 0.1, width=0.04, span=0.02, inset=0.02)
-    spots = sn.beam_spots([WIDE, edge], [[1, 0, 0, 0, 0, 0], [0, 1, 0, 0, 0, 0]])
+    spots = pd.beam_spots([WIDE, edge], [[1, 0, 0, 0, 0, 0], [0, 1, 0, 0, 0, 0]])
     np.testing.assert_allclose(spots, [[1.0, 0.0, 0.0], [0.05, 1.02, 0.0]], atol=1e-15)
-    turned = sn.beam_spots([edge], [[0.6, 0.0, 0.2, 0.0, 0.0, np.pi / 2]])
+    turned = pd.beam_spots([edge], [[0.6, 0.0, 0.2, 0.0, 0.0, np.pi / 2]])
     np.testing.assert_allclose(turned, [[0.58, 0.05, 0.2]], atol=1e-12)
 
 
@@ -308,7 +308,7 @@ def bhattacharyya(kind, first, second):
     b = sp.binding_matrix(kind)
     d = sp.bound_error(kind, xa, xb)
     carried = sp.move_frame(xb, cb, sp.oplus(sp.ominus(xb), xa))[1]
-    s1, s2 = b @ ca @ b.T + sn.noise(kind), b @ carried @ b.T + sn.noise(kind)
+    s1, s2 = b @ ca @ b.T + pd.noise(kind), b @ carried @ b.T + pd.noise(kind)
     s = (s1 + s2) / 2
     distance = d @ np.linalg.solve(s, d) / 8 + 0.5 * np.log(
         np.linalg.det(s) / np.sqrt(np.linalg.det(s1) * np.linalg.det(s2)))
@@ -336,7 +336,7 @@ def test_the_gaussian_overlap_weighs_the_distance_and_the_covariances_as_d_b_say
     """One place, variances 1 and 4 (mm^2, plus the noise) along the normal: D_B is the
     covariance term alone, 1/2 ln(s / sqrt(s1 s2)); one covariance, 2 mm apart along the
     normal: the distance term alone, d^2 / (8 s)."""
-    nz = sn.SENSING_STD[sp.PLANE][2] ** 2
+    nz = pd.SENSING_STD[sp.PLANE][2] ** 2
     a, b = np.diag([0, 0, 1e-6, 0, 0, 0]), np.diag([0, 0, 4e-6, 0, 0, 0])
     s1, s2 = 1e-6 + nz, 4e-6 + nz
     (_, same_place), _ = ch.gaussian_overlaps(sp.PLANE, [(TOP, a), (TOP, b)])
@@ -421,8 +421,8 @@ def test_a_plane_met_at_exactly_the_usable_angle_is_usable():
     """The bound is inclusive: a normal turned by USABLE_ANGLE itself (cos exact here) is
     usable, one turned a little more is not."""
     goal = np.zeros(6)
-    at = np.array([0.0, 0.0, 0.0, sn.USABLE_ANGLE, 0.0, 0.0])
-    assert sp.angles_to_rotation(at[3:])[2, 2] == np.cos(sn.USABLE_ANGLE)
+    at = np.array([0.0, 0.0, 0.0, pd.USABLE_ANGLE, 0.0, 0.0])
+    assert sp.angles_to_rotation(at[3:])[2, 2] == np.cos(pd.USABLE_ANGLE)
     assert ev.usable(sp.PLANE, at, goal)
     assert not ev.usable(sp.PLANE, at + [0, 0, 0, 1e-6, 0, 0], goal)
 
