@@ -59,8 +59,8 @@ tour: build
 benchmark: build
 	$(WS) && python -m pytest benchmarks --benchmark-only -p no:cacheprovider
 
-# Every figure against its goal: docs/benchmarks.md and benchmarks/results.json (about 25
-# min; QUICK=1 the same tables at smaller n, about 6). BENCH_ARGS="--scheduler tcp://H:P"
+# Every figure against its goal: docs/benchmarks.md and benchmarks/results.json (about 20
+# min here; QUICK=1 the same tables at smaller n, about 6). BENCH_ARGS="--scheduler tcp://H:P"
 # runs the trials on a Dask cluster (april_bringup.trials), "--jobs N" on N local
 # processes, "--tables T --merge" table T again into the last results.
 bench: build
