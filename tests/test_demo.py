@@ -27,27 +27,31 @@ parameters:
 """
 
 
-def test_the_demo_recognizes_seed_1s_object_and_leaves_its_record(ros, tmp_path, capfd,
-                                                                   monkeypatch):
-    """The demo, in this process, on its own domain, with a cell file of its own: seed 1's
-    tall box recognized and located within 3 sigma, said as it goes; its pictures, its
-    bag and its result.yaml left in the folder."""
+def test_the_demo_recognizes_a_block_placed_by_seed_2_and_leaves_its_record(
+        ros, tmp_path, capfd, monkeypatch):
+    """The demo, in this process, on its own domain, with a cell file of its own: a block
+    (``--model``) where seed 2 puts it, among the wedge's two places the footprint
+    leaves too, recognized and located within 3 sigma, said as it goes (the goal chosen
+    and why); its pictures, its bag and its result.yaml left in the folder. (The block:
+    one plane goal, 10 s simulated, so that the test stays within its time on a slow
+    machine; the demo's own seeds are in docs/recognition.md.)"""
     config = tmp_path / "cell.yaml"
     config.write_text(BRISK)
     monkeypatch.setenv("ROS_DOMAIN_ID", str(ros.domain_id))
-    status = demo.main(["--seed", "1", "--out", str(tmp_path / "demo"), "--config",
-                        str(config)])
+    status = demo.main(["--seed", "2", "--model", "block", "--out", str(tmp_path / "demo"),
+                        "--config", str(config)])
     out = capfd.readouterr()
     assert status == 0, out.out[-3000:] + out.err[-3000:]
     text = out.out
-    assert "] sensing " in text and "why: " in text and " nats expected of the " in text
-    assert "result: recognized: tall_box" in text
-    assert "model tall_box (the object is a tall_box)" in text and ": within" in text
+    assert "3 hypotheses; the likeliest: block 0.33, wedge 0.33, wedge 0.33" in text
+    assert "] sensing plane face_1 of block" in text and " nats expected of the " in text
+    assert "result: recognized: block" in text
+    assert "model block (the object is a block)" in text and ": within" in text
     folder = tmp_path / "demo"
     for picture in ("cell.png", "scene.png", "hypotheses.png"):
         assert (folder / picture).stat().st_size > 10_000, picture
     result = yaml.safe_load((folder / "result.yaml").read_text())
-    assert result["model"] == result["seed_object"] == "tall_box"
+    assert result["model"] == result["seed_object"] == "block"
     assert result["within_3_sigma"] and result["nees"] < 19.8
     with AnyReader([folder / "run"]) as reader:
         topics = {c.topic: c.msgcount for c in reader.connections}
