@@ -25,7 +25,7 @@ from april_recognition.files import load_query, query_text
 from april_recognition.models import compile_library
 from april_recognition.pruning import size_evidence
 from april_recognition.recognizer import Hypothesis, Recognizer
-from april_recognition.sensed import Footprint, InputError, Support, footprint
+from april_recognition.sensed import Footprint, InputError, SensedFeature, Support, footprint
 from april_sensing import observations as ob
 from april_sensing.planning import Settings
 
@@ -1030,3 +1030,22 @@ def test_a_goal_out_of_the_robots_reach_rules_out_goals_about_as_oriented_near_i
     same = {key for key, (kind, x) in before.items() if ch.same_goal(c.kind, c.x, kind, x)}
     assert len(near) > len(same) if reach else near == same
     assert runner.evidence.unreachable == ([c] if reach else [])
+
+
+def test_an_edge_goal_is_one_whatever_face_it_approaches_along_its_line():
+    """Two edge goals on one line, one of them turned a quarter turn about it (another
+    face approached): the same goal, since an edge's line is what makes it one."""
+    x = sp.oplus(POSE, [0, 0, 0.06, 0, 0, 0])
+    turned = sp.oplus(x, [0, 0, 0, np.pi / 2, 0, 0])
+    assert ch.same_goal(sp.EDGE, x, sp.EDGE, turned)
+    assert not ch.same_goal(sp.EDGE, x, sp.EDGE, sp.oplus(x, [0, 0, 0, 0, 0, np.pi / 2]))
+
+
+def test_a_feature_is_sensed_there_only_of_the_goals_kind_at_its_place():
+    """A plane sensed where a plane goal would sense it: sensed there; the same frame as
+    an edge goal, or the plane 5 cm off along its normal: not."""
+    place = sp.oplus(POSE, [0, 0, 0.06, 0, 0, 0])
+    plane = SensedFeature(sp.PLANE, place, np.diag([1e-6] * 6))
+    assert ch.sensed_there([plane], sp.PLANE, place)
+    assert not ch.sensed_there([plane], sp.EDGE, place)
+    assert not ch.sensed_there([plane], sp.PLANE, sp.oplus(place, [0, 0, 0.05, 0, 0, 0]))
