@@ -28,24 +28,21 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-import april_spmodel as sp
 from april_description import models as models_module
 from april_description.config_file import share_file
-from april_description.models import footprint_area_std, load_models
+from april_description.models import load_models
 from april_recognition import active as ac
 from april_recognition import loop as lp
 from april_recognition import synthetic as syn
 from april_recognition.models import compile_library
 from april_recognition.recognizer import Recognizer
 from april_recognition.sensable import Sensable, SensingLimits
-from april_recognition.sensed import Support, footprint
+from april_recognition.sensed import Support
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from recognition_benchmark import library_file  # noqa: E402
 
 TABLE = Support(0.20)
-FOOTPRINT_COV = np.diag([0.005**2, 0.005**2, np.radians(2.0) ** 2])
-SIZE_STD = 0.005
 #: Where the objects stand (world x, y, m): the demo's region.
 REGION = ((0.56, 0.68), (-0.10, 0.10))
 
@@ -69,18 +66,6 @@ def heights_file(count: int, folder: Path) -> Path:
     return path
 
 
-def measured(model, pose, rng):
-    """The fixed vision's footprint of a RecognitionModel at ``pose``, with its noise."""
-    m = model.model
-    centre = sp.oplus(pose, np.r_[m.footprint_origin, 0.0, 0, 0, 0])[:2]
-    noise = rng.multivariate_normal(np.zeros(3), FOOTPRINT_COV)
-    yaw = (pose[5] + noise[2] + np.pi / 2) % np.pi - np.pi / 2
-    size = m.footprint_size + rng.normal(0.0, SIZE_STD, 2)
-    area = m.footprint_area + rng.normal(0.0, footprint_area_std(m.footprint_size, SIZE_STD))
-    return footprint(centre[0] + noise[0], centre[1] + noise[1], yaw, FOOTPRINT_COV,
-                     size=size, size_std=SIZE_STD, area=area)
-
-
 def library_case(name: str, path: Path, placements: int, seed: int) -> dict:
     """The decision times of ``placements`` oracle-answered recognitions on one library."""
     library = load_models(path)
@@ -95,7 +80,8 @@ def library_case(name: str, path: Path, placements: int, seed: int) -> dict:
         true = models[str(rng.choice(sorted(models)))]
         pose = syn.random_resting_pose(rng, *REGION, support=TABLE)
         t0 = time.perf_counter()
-        runner = ac.ActiveRecognition(recognizer, sensable, measured(true, pose, rng), TABLE)
+        fp = syn.measured_footprint(true, pose, rng, size_std=syn.SIZE_STD)
+        runner = ac.ActiveRecognition(recognizer, sensable, fp, TABLE)
         forming.append(time.perf_counter() - t0)
         loop = lp.RecognitionLoop(runner, 0.05, 120.0)
         oracle = syn.SensingOracle(true, pose, sensable.limits, rng)

@@ -48,11 +48,11 @@ from april_bringup.trials import (
     footprint_of,
     held_out_trial,
     library_file,
+    library_recognizer,
     location_nees,
     rates_case,
     recognizer,
 )
-from april_description.models import load_models
 
 __all__ = ["GOALS", "cost_case", "footprint_of", "held_out_cases", "held_out_trial",
            "library_file", "location_nees", "rates_case", "recognizer", "summarise_cost",
@@ -141,7 +141,7 @@ def summarise_held_out(rows, hundred) -> dict:
 def held_out_cases(seeds: int, trials: int) -> tuple:
     """The arguments of ``held_out_trial`` (every model of models.yaml, ``seeds`` each)
     and of ``cost_case`` for the 100 models without the footprint (``trials``)."""
-    names = sorted(recognizer(len(load_models().models)).models)
+    names = sorted(library_recognizer().models)
     return ([(name, seed) for name in names for seed in range(seeds)],
             [(100, 12, 2, 1_000_000 + t, False) for t in range(trials)])
 

@@ -11,7 +11,7 @@ from scipy.stats import chi2
 
 import april_spmodel as sp
 from april_description.cell import load_cell
-from april_description.models import footprint_area_std, load_models
+from april_description.models import load_models
 from april_recognition import active as ac
 from april_recognition import choice as ch
 from april_recognition import evidence as ev
@@ -48,14 +48,7 @@ def rng(request):
 def measured_footprint(model, pose, rng) -> Footprint:
     """The fixed vision's footprint of a model at ``pose``: centre, yaw modulo pi, size and
     area, each with its noise (as april_sim.vision draws them)."""
-    m = model.model
-    centre = sp.oplus(pose, np.r_[m.footprint_origin, 0.0, 0, 0, 0])[:2]
-    noise = rng.multivariate_normal(np.zeros(3), FOOTPRINT_COV)
-    yaw = (pose[5] + noise[2] + np.pi / 2) % np.pi - np.pi / 2
-    size = m.footprint_size + rng.normal(0.0, SIZE_STD, 2)
-    area = m.footprint_area + rng.normal(0.0, footprint_area_std(m.footprint_size, SIZE_STD))
-    return footprint(centre[0] + noise[0], centre[1] + noise[1], yaw, FOOTPRINT_COV,
-                     size=size, size_std=SIZE_STD, area=area)
+    return syn.measured_footprint(model, pose, rng, FOOTPRINT_COV, SIZE_STD)
 
 
 def exact(name, pose) -> Hypothesis:

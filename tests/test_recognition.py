@@ -78,10 +78,7 @@ def faces_but_base(model):
 
 def footprint_of(model, pose, rng) -> Footprint:
     """The fixed vision's footprint of a model at ``pose``, with its noise."""
-    centre = sp.oplus(pose, np.r_[model.model.footprint_origin, 0.0, 0, 0, 0])[:2]
-    noise = rng.multivariate_normal(np.zeros(3), FOOTPRINT_COV)
-    yaw = (pose[5] + noise[2] + np.pi / 2) % np.pi - np.pi / 2
-    return Footprint(centre[0] + noise[0], centre[1] + noise[1], yaw, FOOTPRINT_COV)
+    return syn.measured_footprint(model, pose, rng, FOOTPRINT_COV)
 
 
 def location_nees(model, hyp, pose, upright=True) -> float:

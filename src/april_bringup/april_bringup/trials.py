@@ -20,6 +20,7 @@ a worker needs no access to the files of the machine that sent it.
 """
 
 import concurrent.futures
+import functools
 import hashlib
 import multiprocessing
 import tempfile
@@ -226,9 +227,8 @@ def sensing_trial(index: int) -> dict:
 
 # -- the recognition benchmark's synthetic cases ----------------------------------------------
 
-#: The table of the synthetic cases, and the fixed vision's footprint covariance.
+#: The table of the synthetic cases.
 TABLE = Support(0.20)
-FOOTPRINT_COV = np.diag([0.005**2, 0.005**2, np.radians(2.0) ** 2])
 _RECOGNIZERS: dict = {}
 
 
@@ -267,13 +267,17 @@ def recognizer(size: int) -> Recognizer:
     return _RECOGNIZERS[size]
 
 
+@functools.cache
+def library_recognizer() -> Recognizer:
+    """The recognizer of models.yaml itself (``recognizer`` at its size), made once per
+    process."""
+    return recognizer(len(load_models().models))
+
+
 def footprint_of(model, pose, rng) -> Footprint:
     """The fixed vision's footprint of a RecognitionModel at ``pose`` (6,): its place
-    and its yaw modulo a half turn, with FOOTPRINT_COV's noise."""
-    centre = sp.oplus(pose, np.r_[model.model.footprint_origin, 0.0, 0, 0, 0])[:2]
-    noise = rng.multivariate_normal(np.zeros(3), FOOTPRINT_COV)
-    yaw = (pose[5] + noise[2] + np.pi / 2) % np.pi - np.pi / 2
-    return Footprint(centre[0] + noise[0], centre[1] + noise[1], yaw, FOOTPRINT_COV)
+    and its yaw modulo a half turn, with synthetic.FOOTPRINT_COV's noise."""
+    return syn.measured_footprint(model, pose, rng)
 
 
 def sensable_features(model, rng) -> list:
@@ -321,7 +325,7 @@ def held_out_trial(args) -> dict:
     reading and recognizing took (s, this process), the nodes expanded, whether the
     true model is the top and located within 3 sigma."""
     name, seed = args
-    rec = recognizer(len(load_models().models))
+    rec = library_recognizer()
     model = rec.models[name]
     rng = np.random.default_rng([seed, zlib.crc32(name.encode())])
     spurious = seed % 2 == 1

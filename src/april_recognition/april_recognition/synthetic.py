@@ -7,6 +7,7 @@ it and either way along it), then perturbed by a draw of its covariance (``x (+)
 ``e ~ N(0, Cov)``). A plane comes with support points on its face; an edge with a sensed
 length, a part of its own.
 
+``measured_footprint`` draws the fixed vision's footprint of a model at a pose.
 ``held_out_case`` draws a whole query of one model on the table, as the ``recognize``
 command takes one: every face but the base and a few edges, no footprint.
 
@@ -17,16 +18,40 @@ simulator: what the goal would find on the true object, so observed, or nothing.
 import numpy as np
 
 import april_spmodel as sp
+from april_description.models import footprint_area_std
 from april_recognition.loop import SensingEnd
 from april_recognition.models import findable
 from april_recognition.predictions import SENSING_STD, found_by
 from april_recognition.recognizer import Hypothesis
-from april_recognition.sensed import SensedFeature
+from april_recognition.sensed import SensedFeature, footprint
 from april_sensing.observations import NOT_FOUND
 
 #: Standard deviations of a sensed feature's differential location (m, rad): the ones the
 #: choice of what to sense expects (april_recognition.predictions.SENSING_STD).
 STD = SENSING_STD
+
+
+#: The fixed vision's covariance of a footprint's (x, y, yaw) (m^2, rad^2) and the
+#: standard deviation of its measured length and width (m): april_sim's default scene's.
+FOOTPRINT_COV = np.diag([0.005**2, 0.005**2, np.radians(2.0) ** 2])
+SIZE_STD = 0.005
+
+
+def measured_footprint(model, pose, rng, cov=FOOTPRINT_COV, size_std=None):
+    """The fixed vision's footprint of a RecognitionModel at ``pose`` (6,), world: its
+    centre and its yaw modulo a half turn with ``cov``'s noise and, with ``size_std``
+    (m), its length, width and area measured with that noise (as april_sim.vision draws
+    them); without, its size unknown. An april_recognition.sensed.Footprint."""
+    m = model.model
+    centre = sp.oplus(pose, np.r_[m.footprint_origin, 0.0, 0, 0, 0])[:2]
+    noise = rng.multivariate_normal(np.zeros(3), cov)
+    yaw = (pose[5] + noise[2] + np.pi / 2) % np.pi - np.pi / 2
+    if size_std is None:
+        return footprint(centre[0] + noise[0], centre[1] + noise[1], yaw, cov)
+    size = m.footprint_size + rng.normal(0.0, size_std, 2)
+    area = m.footprint_area + rng.normal(0.0, footprint_area_std(m.footprint_size, size_std))
+    return footprint(centre[0] + noise[0], centre[1] + noise[1], yaw, cov, size=size,
+                     size_std=size_std, area=area)
 
 
 def random_resting_pose(rng, x=(0.5, 0.8), y=(-0.25, 0.25), height=0.20,
