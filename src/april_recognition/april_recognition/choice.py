@@ -261,10 +261,9 @@ def candidates(sensable, hypotheses, probabilities, evidence, considered: int) -
     """``(k, Target)`` for the ``considered`` best hypotheses' targets not paired in their
     hypothesis, not ruled out (april_recognition.evidence: a goal that failed there,
     ``same_goal``, for this hypothesis or another; one the robot could not reach, within
-    REACH_RADIUS), not sensed there already, and whose
-    beams straddle no
-    plausible hypothesis's boundary, at their own span or with the fingers closed (the
-    target then carries that opening); in a fixed order (hypotheses best first, each
+    REACH_RADIUS), not sensed there already, and whose beams straddle no plausible
+    hypothesis's boundary, at their own span or with the fingers closed (the target then
+    carries that opening); in a fixed order (hypotheses best first, each
     model's targets in their order)."""
     pending = []
     for k, h in enumerate(hypotheses[:considered]):

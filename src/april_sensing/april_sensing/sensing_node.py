@@ -264,30 +264,23 @@ class SensingServerNode(Node):
                 message=f"goal rejected, robot not moved: {error}", cause=error.cause)
         # Wall time: a controller started with the server may not be up or discovered yet.
         wait = goal.timeout or self.settings.goal_timeout
-        controller = f"{names.SET_COMPLIANCE} (the compliance controller)"
-        try:
-            await wait_until(self, handle, self.compliance_client.service_is_ready,
-                             Deadline(wait), controller,
-                             on_wait=lambda phase: self._waiting(handle, phase),
-                             late=f"{ob.CONTROLLER_SILENT}: no {names.SET_COMPLIANCE} "
-                                  f"service within {wait:g} s (the goal's timeout)")
-        except GoalEndError as end:
-            cause = CANCELED if end.status == CANCELED else ob.CONTROLLER_SILENT
-            return end.status, SenseFeature.Result(message=f"{end}; robot not moved",
-                                                   cause=cause)
+        services = [(self.compliance_client, names.SET_COMPLIANCE,
+                     "the compliance controller", ob.CONTROLLER_SILENT)]
         # The gripper's service only when the fingers are to move (a driver whose fingers
         # do not move need not have it): the opening last reported, or the cell's default.
         now = self.settings.opening if self.last_opening is None else self.last_opening
         if abs(goal.opening - now) > self.settings.opening_tolerance:
-            gripper = f"{names.SET_GRIPPER} (the driver's gripper)"
+            services.append((self.gripper_client, names.SET_GRIPPER, "the driver's gripper",
+                             ob.DRIVER_SILENT))
+        for client, service, whose, silent in services:
             try:
-                await wait_until(self, handle, self.gripper_client.service_is_ready,
-                                 Deadline(wait), gripper,
+                await wait_until(self, handle, client.service_is_ready, Deadline(wait),
+                                 f"{service} ({whose})",
                                  on_wait=lambda phase: self._waiting(handle, phase),
-                                 late=f"{ob.DRIVER_SILENT}: no {names.SET_GRIPPER} service "
-                                      f"within {wait:g} s (the goal's timeout)")
+                                 late=f"{silent}: no {service} service within {wait:g} s "
+                                      "(the goal's timeout)")
             except GoalEndError as end:
-                cause = CANCELED if end.status == CANCELED else ob.DRIVER_SILENT
+                cause = CANCELED if end.status == CANCELED else silent
                 return end.status, SenseFeature.Result(message=f"{end}; robot not moved",
                                                        cause=cause)
         a = _Active(handle, GoalRunner(Sequencer(goal, self.settings)), started, wait)
