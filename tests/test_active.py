@@ -3,10 +3,12 @@ the hypotheses apart, and one recognition run to the end against a sensing oracl
 footprint's size as the fixed vision measures it."""
 
 import zlib
+from dataclasses import replace
 from types import SimpleNamespace
 
 import numpy as np
 import pytest
+from scipy.special import ndtr
 from scipy.stats import chi2
 
 import april_spmodel as sp
@@ -18,6 +20,7 @@ from april_recognition import evidence as ev
 from april_recognition import loop as lp
 from april_recognition import models as rm
 from april_recognition import predictions as pd
+from april_recognition import probes as pr
 from april_recognition import sensable as sn
 from april_recognition import synthetic as syn
 from april_recognition import wording
@@ -265,9 +268,11 @@ def test_the_top_tells_the_box_from_the_tall_box_but_not_from_itself_turned():
 
     def information(first, second):
         found = [(0, top)]
-        (_, seen), = ch.predictions(SENSABLE, (first, second), [0, 1], found)
+        (_, seen, chances), = ch.predictions(SENSABLE, (first, second), [0, 1], found)
         assert all(o is not None for o in seen)          # both predict a face there
-        return ch.expected_information(sp.PLANE, seen, p, miss)
+        # The top's middle has room to spare: the beams land on it whatever 5 mm moves.
+        assert chances == pytest.approx([1.0, 1.0], abs=1e-4)
+        return ch.expected_information(sp.PLANE, seen, p, miss, chances)
 
     assert information(box, tall) == pytest.approx(-np.log(0.5 + 0.5 * miss), rel=1e-3)
     assert information(box, turned) == pytest.approx(0.0, abs=1e-3)
@@ -352,6 +357,11 @@ def test_the_batched_informations_are_each_goals_own():
     one_by_one = [ch.expected_information(sp.PLANE, g, p, 0.05) for g in goals]
     np.testing.assert_allclose(batched, one_by_one, rtol=1e-12)
     assert len(set(np.round(batched, 6))) == 3 and min(batched) > 0.0
+    chances = [np.array([1.0, 0.5, 0.2]), np.array([0.9, 0.0, 1.0]), np.ones(3)]
+    batched = ch.expected_informations([sp.PLANE] * 3, goals, p, 0.05, chances)
+    one_by_one = [ch.expected_information(sp.PLANE, g, p, 0.05, c)
+                  for g, c in zip(goals, chances, strict=True)]
+    np.testing.assert_allclose(batched, one_by_one, rtol=1e-12)
 
 
 def test_a_hypothesis_predicts_its_own_goal_and_a_candidate_keeps_its_targets_fields():
@@ -359,9 +369,10 @@ def test_a_hypothesis_predicts_its_own_goal_and_a_candidate_keeps_its_targets_fi
     candidate made of a target carries its width, span, inset and opening."""
     box = exact("box", POSE)
     top = next(t for t in SENSABLE.targets["box"] if t.feature == "face_1")
-    (goal, (own, other)), = ch.predictions(SENSABLE, (box, exact("tall_box", POSE)), [0, 1],
-                                           [(0, top)])
+    (goal, (own, other), chances), = ch.predictions(
+        SENSABLE, (box, exact("tall_box", POSE)), [0, 1], [(0, top)])
     assert own is goal and other is not None and other[0][2] > goal[0][2]
+    assert chances == pytest.approx([1.0, 1.0])      # exact locations: the beams land
     edge = sn.Target("edge_1", sp.EDGE, np.zeros(6), 0.16, width=0.03, span=0.02,
                      inset=0.015, opening=0.008)
     c = ch.candidate(box, edge, 0.5, ": why")
@@ -510,10 +521,11 @@ def test_a_robot_that_stops_again_at_once_ends_the_recognition(rng):
 
 
 def test_a_miss_weighs_down_the_hypotheses_that_predicted_a_feature_there(rng):
-    """A goal at the tall box's side face, 7.5 cm up: the tall box predicts a face there,
+    """A goal at the tall box's side face, 7 cm up: the tall box predicts a face there,
     the box (6 cm high) none. After it finds nothing, the tall box's weight against the
-    box's has fallen by the miss rate; a goal where no hypothesis predicts a face
-    changes no weight."""
+    box's has fallen by the likelihood of the miss, ``1 - (1 - miss) q`` (q the chance
+    of the beams on its face); a goal where no hypothesis predicts a face changes no
+    weight."""
     fp = measured_footprint(MODELS["box"], POSE, rng)
     runner = ac.ActiveRecognition(RECOGNIZER, SENSABLE, fp, TABLE)
 
@@ -527,22 +539,25 @@ def test_a_miss_weighs_down_the_hypotheses_that_predicted_a_feature_there(rng):
     side = MODELS["tall_box"].model.face("face_2")
     assert abs(side.normal[2]) < 1e-9                         # a vertical side
     frame = sp.matrix_to_location(side.frame)
-    frame = sp.oplus(frame, sp.oplus(sp.ominus(frame), np.r_[side.centroid[:2], 0.075,
+    frame = sp.oplus(frame, sp.oplus(sp.ominus(frame), np.r_[side.centroid[:2], 0.07,
                                                               frame[3:]]))
     x, cov = pd.predicted(tall.x, tall.cov, frame)
-    assert pd.found_by(MODELS["tall_box"], tall, sp.PLANE, x, 0.1, LIMITS) is not None
-    assert pd.found_by(MODELS["box"], box, sp.PLANE, x, 0.1, LIMITS) is None
+    span = 0.012                       # the beams' circle 2 cm below the tall box's top
+    assert pd.found_by(MODELS["tall_box"], tall, sp.PLANE, x, 0.1, LIMITS, span) is not None
+    assert pd.found_by(MODELS["box"], box, sp.PLANE, x, 0.1, LIMITS, span) is None
+    q = pd.found_chance(MODELS["tall_box"], tall, sp.PLANE, x, 0.1, LIMITS, span)
+    assert 0.9 < q <= 1.0              # the footprint's few mm leave the beams on it
     aside = x.copy()
     aside[:2] += 0.4
     runner.missed(sn.Candidate("tall_box", "face_2", "face_2", sp.PLANE, aside, cov, 0.1,
-                               0.0, ""))
+                               0.0, "", span=span))
     for name, p in weights().items():
         assert p == pytest.approx(before[name], rel=1e-9)
     runner.missed(sn.Candidate("tall_box", "face_2", "face_2", sp.PLANE, x, cov, 0.1, 0.0,
-                               ""))
+                               "", span=span))
     after = weights()
     ratio = (after["tall_box"] / after["box"]) / (before["tall_box"] / before["box"])
-    assert ratio == pytest.approx(runner.miss_rate, rel=1e-9)
+    assert ratio == pytest.approx(1.0 - (1.0 - runner.miss_rate) * q, rel=1e-9)
 
 
 def oracle(model, pose, rng):
@@ -1042,3 +1057,212 @@ def test_a_feature_is_sensed_there_only_of_the_goals_kind_at_its_place():
     assert ch.sensed_there([plane], sp.PLANE, place)
     assert not ch.sensed_there([plane], sp.EDGE, place)
     assert not ch.sensed_there([plane], sp.PLANE, sp.oplus(place, [0, 0, 0.05, 0, 0, 0]))
+    # On the same plane, within 2 cm of the spot: sensed there; 4 cm off: a spot to sense
+    # (the face may not be there, an L block's notch).
+    assert ch.sensed_there([plane], sp.PLANE, sp.oplus(place, [0.015, 0, 0, 0, 0, 0]))
+    assert not ch.sensed_there([plane], sp.PLANE, sp.oplus(place, [0.04, 0, 0, 0, 0, 0]))
+    # An edge along the same line anywhere: sensed there (its place along is not bound).
+    edge = SensedFeature(sp.EDGE, place, np.diag([1e-6] * 6))
+    assert ch.sensed_there([edge], sp.EDGE, sp.oplus(place, [0.04, 0, 0, 0, 0, 0]))
+
+
+def test_a_paired_faces_other_spots_come_last_and_its_edges_not_at_all():
+    """Of a hypothesis's targets, a face already paired keeps its other spots as
+    candidates, after every target not paired; a paired edge is no candidate."""
+    box = exact("box", POSE)
+    top = next(t for t in SENSABLE.targets["box"] if t.feature == "face_1")
+    sensed_top = SensedFeature(sp.PLANE, sp.oplus(POSE, top.frame), np.eye(6) * 1e-8)
+    edge = next(t for t in SENSABLE.targets["box"] if t.kind == sp.EDGE)
+    paired = replace(box, pairings=("face_1", edge.feature))
+    evidence = ev.Evidence()
+    evidence.features.append(sensed_top)
+    found = ch.candidates(SENSABLE, (paired,), np.array([1.0]), evidence, 1)
+    labels = [t.label for _, t in found]
+    assert edge.feature not in [t.feature for _, t in found]
+    spots = [i for i, (_, t) in enumerate(found) if t.feature == "face_1"]
+    others = [i for i, (_, t) in enumerate(found) if t.feature != "face_1"]
+    assert spots and others and max(others) < min(spots), labels
+    assert "face_1" not in labels                   # its first spot: sensed there
+
+
+def test_an_edge_goal_is_checked_where_it_moves_along_its_face():
+    """``edge_ends``: an edge goal's two places along its face, ``end_margin`` in from
+    each end at the face's inset, as plane goals of its span; none for a plane goal."""
+    edge = next(t for t in SENSABLE.targets["box"] if t.kind == sp.EDGE)
+    top = next(t for t in SENSABLE.targets["box"] if t.kind == sp.PLANE)
+    goals = np.array([sp.oplus(POSE, top.frame), sp.oplus(POSE, edge.frame)])
+    frames, targets_, index = pd.edge_ends([top, edge], goals, LIMITS)
+    assert list(index) == [1, 1] and all(t.kind == sp.PLANE for t in targets_)
+    assert all(t.span == edge.span for t in targets_)
+    local = [sp.oplus(sp.ominus(goals[1]), f) for f in frames]
+    np.testing.assert_allclose([x[:3] for x in local],
+                               [[LIMITS.end_margin, edge.inset, 0.0],
+                                [edge.length - LIMITS.end_margin, edge.inset, 0.0]],
+                               atol=1e-12)
+    assert len(pd.edge_ends([top], goals[:1], LIMITS)[0]) == 0
+
+
+def test_an_l_blocks_edges_are_sensed_along_a_stretch_with_room_for_the_pair():
+    """The L block's outer edges, whose middles are where its top narrows, are targets
+    along the longest stretch from an end whose face has room for the pair at its inset
+    (at its middle and both end margins), within the edge."""
+    model = MODELS["l_block"]
+    edges = [t for t in SENSABLE.targets["l_block"] if t.kind == sp.EDGE]
+    assert {t.feature for t in edges} >= {"edge_6_7", "edge_6_11"}
+    for t in edges:
+        e = model.model.edges[[x.name for x in model.model.edges].index(t.feature)]
+        assert t.length <= e.length + 1e-9
+        assert t.length >= t.span + 2 * LIMITS.end_margin
+        face = rm.upper_face(model.model, e)
+        for along in (LIMITS.end_margin, t.length / 2, t.length - LIMITS.end_margin):
+            point = sp.oplus(t.frame, [along, t.inset, 0, 0, 0, 0])[:3]
+            assert face.room(point) >= t.span / 2 + LIMITS.margin - 1e-6, (t.feature, along)
+
+
+def test_a_goal_over_another_hypothesis_is_safe_with_its_beams_on_a_face_of_it():
+    """``_straddling``: a plane goal whose beams all land on another hypothesis's face,
+    the fingers' circle partly past it, is sent; one whose beams fall partly past another
+    hypothesis's object, its fingers over it, is not (the approach would go on down
+    beside a face under the fingers); on the goal's own hypothesis, partly past is
+    blocked either way."""
+    block = exact("block", POSE)
+    top = next(t for t in SENSABLE.targets["block"] if t.feature == "face_1")
+    narrow = replace(top, span=0.02)
+    place = sp.oplus(POSE, top.frame)
+    reasons = pd.straddle_reasons(MODELS["block"], block, [narrow] * 2,
+                                  np.array([sp.oplus(place, [0, 0.03 - d, 0, 0, 0, 0])
+                                            for d in (0.012, 0.004)]), LIMITS)
+    partial, _, _, beams_on = reasons
+    assert list(partial) == [True, True] and list(beams_on) == [True, False]
+    for d, sent in ((0.012, True), (0.004, False)):
+        goal = sp.oplus(place, [0, 0.03 - d, 0, 0, 0, 0])[None]
+        other = ch._straddling(SENSABLE, (exact("box", sp.oplus(POSE, [0.5, 0, 0, 0, 0, 0])),
+                                          block), np.array([0.5, 0.5]), [narrow], goal,
+                               np.array([0]))
+        assert bool(other[0]) is not sent, d
+        own = ch._straddling(SENSABLE, (block,), np.array([1.0]), [narrow], goal,
+                             np.array([0]))
+        assert own[0], d
+
+
+def test_a_feature_that_may_not_be_there_tells_less_and_a_sure_miss_tells_all():
+    """A hypothesis whose face the beams land on with chance q is "nothing" with
+    ``1 - (1 - miss) q``: against one that predicts nothing there, a sure face tells all
+    but what a miss hides, a half-sure one less, and one never there nothing."""
+    p = np.array([0.5, 0.5])
+    seen = [(TOP, COV_A), None]
+
+    def told(q):
+        return ch.expected_information(sp.PLANE, seen, p, 0.05, np.array([q, 1.0]))
+
+    sure, half, never = told(1.0), told(0.5), told(0.0)
+    assert sure == pytest.approx(ch.expected_information(sp.PLANE, seen, p, 0.05))
+    assert sure > half > never
+    assert never == pytest.approx(0.0, abs=1e-12)
+    overlap = ch.outcome_overlaps(sp.PLANE, seen, 0.05, chances=np.array([0.5, 1.0]))
+    nothing = 1.0 - 0.95 * 0.5                 # the first's chance of "nothing"
+    assert overlap[0, 1] == pytest.approx(np.sqrt(nothing), rel=1e-12)
+
+
+def test_the_beams_land_on_a_face_with_the_chance_its_room_leaves_them():
+    """A plane goal's chance of its face: the normal probability that the spot's room
+    on it (its distance in from the boundary) is at least half the span, the spot's
+    place known to the hypothesis's covariance; past CHANCE_FLOOR, nothing."""
+    box = exact("box", POSE)
+    top = next(t for t in SENSABLE.targets["box"] if t.feature == "face_1")
+    middle = sp.oplus(POSE, top.frame)
+    room_y = 0.06                                       # the box's top is 12 cm across y
+    span = 0.02
+    for std, edge_room in ((0.004, 0.012), (0.004, 0.010), (0.004, 0.006)):
+        loose = Hypothesis("box", POSE, np.diag([std, std, 1e-4, 1e-5, 1e-5, 1e-5]) ** 2,
+                           (), 0.0)
+        goal = sp.oplus(middle, [0.0, room_y - edge_room, 0.0, 0.0, 0.0, 0.0])
+        q = pd.found_chance(MODELS["box"], loose, sp.PLANE, goal, 0.04, LIMITS, span)
+        expected = float(ndtr((edge_room - span / 2) / std))
+        assert q == pytest.approx(expected, abs=2e-3)
+        found = pd.found_by(MODELS["box"], loose, sp.PLANE, goal, 0.04, LIMITS, span)
+        assert (found is not None) == (expected >= pd.CHANCE_FLOOR)
+    # Known exactly, the beams are on the face or not.
+    inside = sp.oplus(middle, [0.0, room_y - 0.012, 0.0, 0.0, 0.0, 0.0])
+    assert pd.found_chance(MODELS["box"], box, sp.PLANE, inside, 0.04, LIMITS,
+                           span) == pytest.approx(1.0)
+    over = sp.oplus(middle, [0.0, room_y - 0.008, 0.0, 0.0, 0.0, 0.0])
+    assert pd.found_by(MODELS["box"], box, sp.PLANE, over, 0.04, LIMITS, span) is None
+
+
+def test_a_miss_weighs_by_its_likelihood_under_each_hypothesis():
+    """``weigh``: a miss multiplies a hypothesis by ``1 - (1 - miss) q``, q its chance of
+    the feature there (1 for a face sure under the beams, 0 for none)."""
+    box, tall = exact("box", POSE), exact("tall_box", POSE)
+    top = next(t for t in SENSABLE.targets["box"] if t.feature == "face_1")
+    goal = ch.candidate(box, top, 0.0, "")
+    box_p = replace(box, probability=0.5)
+    far = replace(exact("box", sp.oplus(POSE, [0.5, 0, 0, 0, 0, 0])), probability=0.5)
+    p = ev.weigh(MODELS, [box_p, far], [goal], LIMITS, 0.05)
+    assert p == pytest.approx([0.05 / 1.05, 1.0 / 1.05])
+    assert tall is not None
+
+
+def test_a_ring_on_two_heights_is_a_step_and_one_partly_off_the_object_is_partial():
+    """The straddle's reasons: over a block's top near its edge, the fingers' circle
+    partly past it (partial, not a step: past it is lower); over the block's top beside
+    the tall box's (the same pose), the ring meets the higher top (a step); the beams on
+    one face and nothing else: not mixed."""
+    block = exact("block", POSE)
+    top = next(t for t in SENSABLE.targets["block"] if t.feature == "face_1")
+    place = sp.oplus(POSE, top.frame)
+    wide = replace(top, span=0.072)
+    near_edge = sp.oplus(place, [0.0, 0.03, 0.0, 0.0, 0.0, 0.0])[None]
+    partial, step, mixed, beams_on = pd.straddle_reasons(MODELS["block"], block, [wide],
+                                                         near_edge, LIMITS)
+    assert partial[0] and not step[0] and not mixed[0] and not beams_on[0]
+    # Lower by more than the reach, beside the block: the fingers' circle over its top,
+    # nothing at the spot itself: a step all the same.
+    beside = sp.oplus(place, [0.0, 0.055, -0.06, 0.0, 0.0, 0.0])[None]
+    partial, step, mixed, _ = pd.straddle_reasons(MODELS["block"], block, [wide], beside,
+                                                  LIMITS)
+    assert step[0] and not partial[0] and not mixed[0]
+    far_off = sp.oplus(place, [0.0, 0.2, -0.06, 0.0, 0.0, 0.0])[None]
+    assert not any(r[0] for r in pd.straddle_reasons(MODELS["block"], block, [wide],
+                                                     far_off, LIMITS))   # a clean miss
+    # Well inside the block's top, nothing to say: the beams on it. Nearer its edge, the
+    # fingers' circle partly past it but the beams on: a partial straddle, beams on.
+    centre = place[None]
+    *reasons, beams_on = pd.straddle_reasons(MODELS["block"], block,
+                                             [replace(top, span=0.02)], centre, LIMITS)
+    assert not any(r[0] for r in reasons) and beams_on[0]
+    inner = sp.oplus(place, [0.0, 0.03 - 0.013, 0.0, 0.0, 0.0, 0.0])[None]
+    partial, step, mixed, beams_on = pd.straddle_reasons(
+        MODELS["block"], block, [replace(top, span=0.02)], inner, LIMITS)
+    assert partial[0] and beams_on[0] and not step[0] and not mixed[0]
+
+
+def test_a_probe_lies_on_one_hypothesis_where_its_rival_has_nothing():
+    """``probe_targets``: between an L block and its mirror at one place, a spot on the
+    L's top over the mirror's notch, the fingers closed, with room on the L for the
+    fingers' circle and nothing of the mirror under it; none where the rival covers the
+    whole face (the L against a block of the same place and a larger top: the tall box
+    over it); one kept off a place to avoid."""
+    pose = np.array([0.60, -0.05, 0.20, 0.0, 0.0, 0.3])
+    l_block, mirror = exact("l_block", pose), exact("l_block_mirror", pose)
+    probes = pr.probe_targets(SENSABLE, l_block, mirror, (l_block, mirror))
+    assert len(probes) == 1
+    probe = probes[0]
+    assert probe.feature == "face_1" and probe.spot >= pr.PROBE_SPOT
+    assert probe.span == pytest.approx(LIMITS.narrowest_span)
+    place = sp.oplus(pose, probe.frame)
+    need = LIMITS.narrowest_span / 2 + LIMITS.margin
+    face = MODELS["l_block"].model.face("face_1")
+    assert face.room(probe.frame[:3]) >= need - 1e-9
+    # The mirror's notch is at -x, +y of the L's frame: x < 0.05, y > 0.04.
+    assert probe.frame[0] < 0.05 - need + 1e-9 and probe.frame[1] > 0.04 + need - 1e-9
+    assert pd.found_by(MODELS["l_block_mirror"], mirror, sp.PLANE, place, 0.04, LIMITS,
+                       probe.span) is None
+    assert pd.found_by(MODELS["l_block"], l_block, sp.PLANE, place, 0.04, LIMITS,
+                       probe.span) is not None
+    covering = exact("tall_box", sp.oplus(pose, [0.05, 0.04, 0, 0, 0, 0]))
+    assert pr.probe_targets(SENSABLE, l_block, covering) == []
+    again = pr.probe_targets(SENSABLE, l_block, mirror, (l_block, mirror),
+                             avoid=place[None, :3], radius=0.02)
+    assert all(np.linalg.norm(sp.oplus(pose, t.frame)[:3] - place[:3]) >= 0.02
+               for t in again)

@@ -27,10 +27,10 @@ parameters:
 """
 
 
-def test_the_demo_recognizes_a_block_placed_by_seed_2_and_leaves_its_record(
+def test_the_demo_recognizes_a_block_placed_by_seed_3_and_leaves_its_record(
         ros, tmp_path, capfd, monkeypatch):
     """The demo, in this process, on its own domain, with a cell file of its own: a block
-    (``--model``) where seed 2 puts it, among the wedge's two places the footprint
+    (``--model``) where seed 3 puts it, among the wedge's two places the footprint
     leaves too, recognized and located within 3 sigma, said as it goes (the goal chosen
     and why); its pictures, its bag and its result.yaml left in the folder. (The block:
     one plane goal, 10 s simulated, so that the test stays within its time on a slow
@@ -38,7 +38,7 @@ def test_the_demo_recognizes_a_block_placed_by_seed_2_and_leaves_its_record(
     config = tmp_path / "cell.yaml"
     config.write_text(BRISK)
     monkeypatch.setenv("ROS_DOMAIN_ID", str(ros.domain_id))
-    status = demo.main(["--seed", "2", "--model", "block", "--out", str(tmp_path / "demo"),
+    status = demo.main(["--seed", "3", "--model", "block", "--out", str(tmp_path / "demo"),
                         "--config", str(config)])
     out = capfd.readouterr()
     assert status == 0, out.out[-3000:] + out.err[-3000:]

@@ -143,9 +143,11 @@ def test_cancel_mid_goal_cancels_the_sensing_goal(ros):
 
 def test_a_budget_of_one_goal_is_spent_and_said(ros):
     """The box's footprint, the goals' cost their sensing time (the first choice a plane:
-    the box's top); the one goal finds nothing there: the box, which predicted a face
-    there, lost weight against the ramp, which did not, by the miss rate (the result's
-    probabilities are the loop's, after the miss)."""
+    a top, the box's or the chamfered box's); the one goal finds nothing there: the box,
+    which predicted a face there, lost weight against the ramp, which did not (their
+    footprint's prior the same), by the likelihood of the miss, ``1 - (1 - miss) q``:
+    between the miss rate (q = 1, its face surely under the beams) and a half (q above
+    1/2 for a top's spot); the result's probabilities are the loop's, after the miss."""
     ScriptedSensing(ros.node("sensing"),
                     lambda *_: lp.SensingEnd("feature not found", "feature not found: no "
                                                                   "surface within 0.06 m"))
@@ -156,12 +158,13 @@ def test_a_budget_of_one_goal_is_spent_and_said(ros):
     assert answer.status == GoalStatus.STATUS_ABORTED, answer.result.message
     assert answer.result.message.startswith("feature budget spent (1 goals)")
     assert answer.result.goals == 1 and len(answer.result.hypotheses) > 1
-    assert answer.result.goal_outcomes == ["plane face_1 of box: missed (feature not found: "
-                                           "no surface within 0.06 m)"]
+    outcome, = answer.result.goal_outcomes
+    assert outcome.startswith("plane face_1 of ") and outcome.endswith(
+        " missed (feature not found: no surface within 0.06 m)")
     hyps = answer.result.hypotheses
     assert sum(h.probability for h in hyps) == pytest.approx(1.0, abs=1e-9)
     best = {m: max(h.probability for h in hyps if h.model == m) for m in ("box", "ramp")}
-    assert best["box"] / best["ramp"] == pytest.approx(DEFAULTS["miss_rate"], rel=1e-6)
+    assert DEFAULTS["miss_rate"] * (1 - 1e-9) <= best["box"] / best["ramp"] < 0.5
 
 
 def test_a_goal_keeps_its_timeout_while_the_recognition_computes(ros, monkeypatch):

@@ -46,16 +46,22 @@ import april_spmodel as sp
 from april_recognition import wording
 from april_recognition.predictions import (
     MATCH_ANGLE,
+    edge_ends,
     found_by_many,
     noise,
     predicted,
-    straddling,
+    straddle_reasons,
 )
+from april_recognition.probes import probe_targets
 from april_recognition.sensable import Candidate
 
 #: Candidates whose gain is below this many nats are not worth a motion (on the
 #: hypotheses, or on the location).
 NEGLIGIBLE = 0.02
+#: Nor, on the hypotheses, below this share of their entropy where that is less: near
+#: the confidence asked, all that is left is a few hundredths of a nat, and a goal that
+#: rules out a rival of 0.004 is worth its motion.
+NEGLIGIBLE_SHARE = 0.1
 #: What a goal of each kind costs, relative to a plane's, by what is counted: goals (one
 #: each), or the simulated time the sensing strategies take (docs/sensing.md).
 COSTS = {"goals": {sp.PLANE: 1.0, sp.EDGE: 1.0, sp.VERTEX: 1.0},
@@ -75,6 +81,9 @@ SAME_PLACE = 0.02
 #: stand about as it would have, at the same joint limit or singularity (a chamfer's
 #: spots one after another, on the simulator).
 REACH_RADIUS = 0.15
+#: Probes are looked for between the best hypothesis and this many of its likeliest
+#: rivals (each a few milliseconds of a decision).
+PROBE_RIVALS = 3
 #: Rates of information per cost within this fraction of the best are a tie, won by the
 #: candidate first in the fixed order: the hypotheses' locations are fits to a tolerance,
 #: so the choice does not turn on their last digits.
@@ -132,15 +141,18 @@ def gaussian_overlaps(kind: int, observations: list) -> np.ndarray:
 
 
 def outcome_overlaps(kind: int, observations: list, miss_rate: float,
-                     gauss: np.ndarray | None = None) -> np.ndarray:
+                     gauss: np.ndarray | None = None, chances=None) -> np.ndarray:
     """The Bhattacharyya coefficients between the hypotheses' outcome distributions for
     one goal: each hypothesis's predicted observation ``(x, cov)``, or None for nothing
-    there; a predicted feature is missed with ``miss_rate``. Shape (H, H). ``gauss``:
-    the Gaussian coefficients of the seen ones (``gaussian_overlaps``), if known."""
+    there; a predicted feature is there with ``chances[k]`` (default 1; the beams on
+    the face, april_recognition.predictions.found_by_many) and then missed with
+    ``miss_rate``. Shape (H, H). ``gauss``: the Gaussian coefficients of the seen ones
+    (``gaussian_overlaps``), if known."""
     h = len(observations)
     seen = [k for k, o in enumerate(observations) if o is not None]
     nothing = np.ones(h)
-    nothing[seen] = miss_rate
+    there = np.ones(h) if chances is None else np.asarray(chances, dtype=float)
+    nothing[seen] = 1.0 - (1.0 - miss_rate) * there[seen]
     between = np.zeros((h, h))
     between[np.ix_(seen, seen)] = (gaussian_overlaps(kind, [observations[k] for k in seen])
                                    if gauss is None else gauss)
@@ -153,18 +165,21 @@ def _information(overlap: np.ndarray, p: np.ndarray) -> float:
 
 
 def expected_information(kind: int, observations: list, probabilities,
-                         miss_rate: float) -> float:
+                         miss_rate: float, chances=None) -> float:
     """The mutual information (nats) between the hypotheses, with ``probabilities``, and
     a goal's outcome, each hypothesis predicting ``observations[k]`` (``(x, cov)`` or
-    None): the pairwise-Bhattacharyya estimate of the module docstring."""
+    None) there with ``chances[k]`` (default 1; ``outcome_overlaps``): the
+    pairwise-Bhattacharyya estimate of the module docstring."""
     p = np.asarray(probabilities, dtype=float)
-    return _information(outcome_overlaps(kind, observations, miss_rate), p / p.sum())
+    return _information(outcome_overlaps(kind, observations, miss_rate, chances=chances),
+                        p / p.sum())
 
 
 def expected_informations(kinds, observations: list, probabilities,
-                          miss_rate: float) -> np.ndarray:
-    """``expected_information`` of many goals at once (``kinds[c]``, ``observations[c]``):
-    the Gaussian coefficients of every goal's pairs in one batch per kind."""
+                          miss_rate: float, chances=None) -> np.ndarray:
+    """``expected_information`` of many goals at once (``kinds[c]``, ``observations[c]``,
+    the chances that each is there ``chances[c]``, default 1, ``outcome_overlaps``): the
+    Gaussian coefficients of every goal's pairs in one batch per kind."""
     p = np.asarray(probabilities, dtype=float)
     p = p / p.sum()
     pairs = {}                     # kind -> (goal, i, j) of every pair of seen outcomes
@@ -180,8 +195,10 @@ def expected_informations(kinds, observations: list, probabilities,
             [observations[c][idx[b]] for c, _, b, idx in rows])
         for (c, a, b, _), v in zip(rows, coefficients, strict=True):
             gauss[c][a, b] = gauss[c][b, a] = v
-    return np.array([_information(outcome_overlaps(kind, seen, miss_rate, g), p)
-                     for kind, seen, g in zip(kinds, observations, gauss, strict=True)])
+    chances = [None] * len(observations) if chances is None else chances
+    return np.array([_information(outcome_overlaps(kind, seen, miss_rate, g, c), p)
+                     for kind, seen, g, c in zip(kinds, observations, gauss, chances,
+                                                 strict=True)])
 
 
 def location_information(kind: int, cov: np.ndarray) -> float:
@@ -195,8 +212,10 @@ def location_information(kind: int, cov: np.ndarray) -> float:
 
 def predictions(sensable, hypotheses, weighed, found) -> list:
     """For each candidate ``found[c] = (k, Target)``: the goal at hypothesis k's
-    prediction ``(x, cov)``, and every weighed hypothesis's predicted observation there
-    (k's own: the goal's; None for nothing), ``[(goal, [obs per weighed]), ...]``."""
+    prediction ``(x, cov)``, every weighed hypothesis's predicted observation there
+    (k's own: the goal's; None for nothing) and the chances that each is there
+    (april_recognition.predictions.found_by_many; k's own: 1 where its own prediction
+    finds nothing), ``[(goal, [obs per weighed], chances (W,)), ...]``."""
     goals = [None] * len(found)
     for k in {k for k, _ in found}:
         rows = [c for c, (i, _) in enumerate(found) if i == k]
@@ -204,18 +223,21 @@ def predictions(sensable, hypotheses, weighed, found) -> list:
                                   np.array([found[c][1].frame for c in rows]))
         for c, x, cov in zip(rows, xs, covs, strict=True):
             goals[c] = (x, cov)
-    out = [(goal, [None] * len(weighed)) for goal in goals]
+    out = [(goal, [None] * len(weighed), np.zeros(len(weighed))) for goal in goals]
     for kind in {t.kind for _, t in found}:
         rows = [c for c, (_, t) in enumerate(found) if t.kind == kind]
         places = np.array([goals[c][0] for c in rows])
         lengths = [found[c][1].length for c in rows]
         spans = [found[c][1].span for c in rows]
+        insets = [found[c][1].inset for c in rows]
         for w, i in enumerate(weighed):
             h = hypotheses[i]
-            seen = found_by_many(sensable.models[h.model], h, kind, places, lengths,
-                                 sensable.limits, spans)
-            for c, o in zip(rows, seen, strict=True):
-                out[c][1][w] = out[c][0] if found[c][0] == i else o
+            seen, chance = found_by_many(sensable.models[h.model], h, kind, places, lengths,
+                                         sensable.limits, spans, insets, chances=True)
+            for c, o, q in zip(rows, seen, chance, strict=True):
+                own = found[c][0] == i
+                out[c][1][w] = out[c][0] if own else o
+                out[c][2][w] = (q if o is not None else 1.0) if own else q
     return out
 
 
@@ -244,10 +266,14 @@ def same_goal(kind_a: int, a: np.ndarray, kind_b: int, b: np.ndarray,
 
 def sensed_there(features, kind: int, place: np.ndarray) -> bool:
     """Whether a feature of ``kind`` was sensed where ``place`` (a goal frame, world)
-    puts one: within SAME_PLACE (m) and MATCH_ANGLE in the components it binds."""
+    puts one: within SAME_PLACE (m) and MATCH_ANGLE in the components it binds, and, a
+    plane, sensed within SAME_PLACE of the spot (elsewhere on a face, a plane goal may
+    find that the face is not there)."""
     b = np.array(sp.BOUND_COMPONENTS[kind])
     for f in features:
         if f.kind != kind:
+            continue
+        if kind == sp.PLANE and np.linalg.norm(np.asarray(f.x[:3]) - place[:3]) >= SAME_PLACE:
             continue
         e = np.abs(sp.bound_error(kind, place, f.x))
         lengths, angles = e[b < 3], e[b >= 3]
@@ -263,19 +289,25 @@ def candidates(sensable, hypotheses, probabilities, evidence, considered: int) -
     ``same_goal``, for this hypothesis or another; one the robot could not reach, within
     REACH_RADIUS), not sensed there already, and whose beams straddle no plausible
     hypothesis's boundary, at their own span or with the fingers closed (the target then
-    carries that opening); in a fixed order (hypotheses best first, each
-    model's targets in their order)."""
+    carries that opening); with the probes between the best and each rival
+    (``_probes``); in a fixed order (hypotheses best first, each model's targets in their
+    order, a face already paired after the rest, the probes last)."""
     pending = []
+    probes = _probes(sensable, hypotheses, probabilities, considered, evidence)
     for k, h in enumerate(hypotheses[:considered]):
         paired = set(h.pairings)
-        mine = sensable.targets[h.model]
+        # A paired face's other spots come after the rest: where another hypothesis has
+        # no face there (an L block's notch, its mirror's top), one tells them apart; and
+        # last, the probes (april_recognition.probes), made for that.
+        mine = sorted(sensable.targets[h.model],
+                      key=lambda t: (t.feature in paired, t.kind != sp.PLANE))
+        mine = [t for t in mine if t.kind == sp.PLANE or t.feature not in paired]
+        mine += probes.get(k, [])
         if not mine:
             continue
         places = sp.oplus(np.broadcast_to(h.x, (len(mine), 6)),
                           np.array([t.frame for t in mine]))
         for target, place in zip(mine, places, strict=True):
-            if target.feature in paired:
-                continue
             if any(same_goal(r.kind, r.x, target.kind, place) for r in evidence.ruled_out):
                 continue
             if any(same_goal(r.kind, r.x, target.kind, place, REACH_RADIUS)
@@ -288,7 +320,8 @@ def candidates(sensable, hypotheses, probabilities, evidence, considered: int) -
         return []
     places = np.array([place for _, _, place in pending])
     targets_ = [t for _, t, _ in pending]
-    blocked = _straddling(sensable, hypotheses, probabilities, targets_, places)
+    owners = np.array([k for k, _, _ in pending])
+    blocked = _straddling(sensable, hypotheses, probabilities, targets_, places, owners)
     # A goal the pair straddles at its own span may not at the narrowest: the fingers
     # closed, said in the goal (its ``opening``).
     narrow = sensable.limits.narrowest_span
@@ -296,7 +329,8 @@ def candidates(sensable, hypotheses, probabilities, evidence, considered: int) -
     if again:
         closed = [replace(targets_[i], span=narrow, opening=sensable.limits.opening_for(narrow))
                   for i in again]
-        still = _straddling(sensable, hypotheses, probabilities, closed, places[again])
+        still = _straddling(sensable, hypotheses, probabilities, closed, places[again],
+                            owners[again])
         for i, t, b in zip(again, closed, still, strict=True):
             if not b:
                 targets_[i], blocked[i] = t, False
@@ -304,13 +338,52 @@ def candidates(sensable, hypotheses, probabilities, evidence, considered: int) -
             if not b]
 
 
-def _straddling(sensable, hypotheses, probabilities, targets_, places) -> np.ndarray:
-    """Which goals straddle a boundary of any plausible hypothesis's object."""
+def _probes(sensable, hypotheses, probabilities, considered: int, evidence) -> dict:
+    """``k -> [Target]``: the probes (april_recognition.probes.probe_targets) between the
+    best hypothesis and each plausible rival among the ``considered`` best and the
+    PROBE_RIVALS likeliest, both ways,
+    safe on every plausible hypothesis, away (SAME_PLACE) from the planes sensed and the
+    goals ruled out, one per face and hypothesis."""
+    out = {}
+    plausible = [h for h, p in zip(hypotheses, probabilities, strict=True) if p >= PLAUSIBLE]
+    avoid = np.array([f.x[:3] for f in evidence.features if f.kind == sp.PLANE]
+                     + [r.x[:3] for r in evidence.ruled_out]).reshape(-1, 3)
+    for j in range(1, min(considered, PROBE_RIVALS + 1, len(hypotheses))):
+        if probabilities[j] < PLAUSIBLE:
+            continue
+        for k, other in ((0, j), (j, 0)):
+            for t in probe_targets(sensable, hypotheses[k], hypotheses[other], plausible,
+                                   avoid, SAME_PLACE):
+                mine = out.setdefault(k, [])
+                if all(t.feature != u.feature for u in mine):
+                    mine.append(t)
+    return out
+
+
+def _straddling(sensable, hypotheses, probabilities, targets_, places,
+                owners) -> np.ndarray:
+    """Which goals straddle a boundary of a plausible hypothesis's object
+    (april_recognition.predictions.straddle_reasons): a step under the fingers, or the
+    beams on two faces, on any; the fingers' circle partly past the object, on the goal's
+    own hypothesis (``owners[i]``, its index), and on any other unless the beams' circle
+    is all on one face there (the approach then stops on it, the fingers beside it over
+    lower ground); the same, but for two faces under the beams (a bias of the crossing,
+    not a hazard), where an edge goal moves along its face to its crossings
+    (``edge_ends``). Were such another hypothesis true, the goal may still
+    find nothing, the beams landing partly off its face (``found_by_many``'s chances)."""
     blocked = np.zeros(len(targets_), dtype=bool)
-    for h, p in zip(hypotheses, probabilities, strict=True):
+    ends, end_targets, end_of = edge_ends(targets_, places, sensable.limits)
+    for j, (h, p) in enumerate(zip(hypotheses, probabilities, strict=True)):
         if p >= PLAUSIBLE:
-            blocked |= straddling(sensable.models[h.model], h, targets_, places,
-                                  sensable.limits)
+            model = sensable.models[h.model]
+            partial, step, mixed, beams_on = straddle_reasons(model, h, targets_, places,
+                                                              sensable.limits)
+            blocked |= step | mixed | (partial & ((owners == j) | ~beams_on))
+            if len(ends):               # where an edge goal moves along its face
+                partial, step, mixed, beams_on = straddle_reasons(model, h, end_targets,
+                                                                  ends, sensable.limits)
+                bad = step | (partial & ((owners[end_of] == j) | ~beams_on))
+                blocked[end_of[bad]] = True
     return blocked
 
 
@@ -318,16 +391,19 @@ def informative(sensable, hypotheses, probabilities, found, miss_rate: float,
                 cost: str = "goals") -> Candidate | None:
     """Of the candidates ``found`` (``candidates``), the one whose outcome carries the most
     information on the hypotheses (``expected_information``, over those at least
-    PLAUSIBLE) per its cost (COSTS[cost]), or None when none carries NEGLIGIBLE nats."""
+    PLAUSIBLE) per its cost (COSTS[cost]), or None when none carries NEGLIGIBLE nats, or
+    NEGLIGIBLE_SHARE of the hypotheses' entropy where that is less."""
     p = np.asarray(probabilities, dtype=float)
     weighed = [i for i in range(len(hypotheses)) if p[i] >= PLAUSIBLE]
     if len(weighed) < 2 or not found:
         return None
     costs = COSTS[cost]
-    seen = [o for _, o in predictions(sensable, hypotheses, weighed, found)]
-    gains = expected_informations([t.kind for _, t in found], seen, p[weighed], miss_rate)
+    predicted_ = predictions(sensable, hypotheses, weighed, found)
+    gains = expected_informations([t.kind for _, t in found], [o for _, o, _ in predicted_],
+                                  p[weighed], miss_rate, [q for _, _, q in predicted_])
     gains = np.asarray(gains, dtype=float)
-    rates = np.where(gains >= NEGLIGIBLE,
+    floor = min(NEGLIGIBLE, NEGLIGIBLE_SHARE * entropy(p[weighed]))
+    rates = np.where(gains >= floor,
                      gains / np.array([costs[t.kind] for _, t in found]), 0.0)
     i = first_best(rates)
     if i is None:

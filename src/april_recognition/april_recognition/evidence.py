@@ -8,8 +8,9 @@ sensed
 missed
     the goal ran and did not find its feature where predicted (nothing there, a boundary
     under the pair, or another feature that is not ``usable``): the hypotheses that
-    predicted a feature there have their probability multiplied by ``miss_rate``
-    (``weigh``); a feature found square to the goal, elsewhere, is taken as sensed;
+    predicted a feature there have their probability multiplied by the miss's
+    likelihood under them (``miss_rate``, more where the beams may land off the face:
+    ``weigh``); a feature found square to the goal, elsewhere, is taken as sensed;
 could not run
     out of reach, a bad goal, a timeout, an obstacle, an estimate that failed: no evidence
     on the object, and the candidate is not tried again;
@@ -27,7 +28,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 import april_spmodel as sp
-from april_recognition.predictions import USABLE_ANGLE, found_by
+from april_recognition.predictions import USABLE_ANGLE, found_chance
 from april_recognition.sensable import Candidate
 from april_recognition.sensed import SensedFeature
 from april_sensing import observations as ob
@@ -171,15 +172,17 @@ class Evidence:
 
 
 def weigh(models: dict, hypotheses, misses, limits, miss_rate: float) -> np.ndarray:
-    """The hypotheses' probabilities after the goals that missed: each is multiplied by
-    ``miss_rate`` for every missed goal whose feature it predicted there
-    (april_recognition.predictions.found_by), and the whole normalized."""
+    """The hypotheses' probabilities after the goals that missed: each is multiplied,
+    for every missed goal, by the likelihood of that miss under it, ``1 - (1 -
+    miss_rate) q`` with ``q`` its chance of a feature there
+    (april_recognition.predictions.found_chance: 0 where it predicts none, 1 where the
+    goal surely meets one), and the whole normalized."""
     p = np.array([h.probability for h in hypotheses], dtype=float)
     for goal in misses:
         for i, h in enumerate(hypotheses):
-            if found_by(models[h.model], h, goal.kind, goal.x, goal.length, limits,
-                        goal.span) is not None:
-                p[i] *= miss_rate
+            q = found_chance(models[h.model], h, goal.kind, goal.x, goal.length, limits,
+                             goal.span, goal.inset)
+            p[i] *= 1.0 - (1.0 - miss_rate) * q
     return p / p.sum() if len(p) else p
 
 

@@ -9,11 +9,12 @@ decision at once, by ray casting ``first_hits``). A model's faces and findable e
 read as arrays (``outline``), made once per model.
 """
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from functools import cache
 
 import numpy as np
 import shapely
+from scipy.special import ndtr
 
 import april_spmodel as sp
 from april_recognition.models import findable, upper_face
@@ -33,8 +34,14 @@ MATCH_ANGLE = np.radians(20.0)
 #: when its direction is within this of the goal's (rad): met at a larger slant, the goal
 #: ends as a miss, and is predicted so.
 USABLE_ANGLE = np.radians(5.0)
+#: A plane goal less likely than this to have its beams on the face finds nothing.
+CHANCE_FLOOR = 1e-3
 #: Beams round the circle the frontal pair sweeps, for the straddle test.
 RING = 12
+#: The straddle test's rays start this far above a goal's spot, along its normal (m):
+#: above any object of the cell, so that a surface higher than the spot is met, not
+#: started inside of.
+RAY_START = 1.0
 
 
 def predicted(x_model, cov_model, frame) -> tuple:
@@ -67,6 +74,8 @@ class Outline:
     lengths : numpy.ndarray, shape (E,)
     followed : numpy.ndarray, shape (E, 3)
         The outward normal of the face the sensors follow to cross it (the upper one).
+    followed_faces : numpy.ndarray, shape (E,)
+        That face's index in ``model.model.faces``.
     face_frames : numpy.ndarray, shape (F, 6)
         Each face's frame (its centroid, z the outward normal).
     """
@@ -79,6 +88,7 @@ class Outline:
     directions: np.ndarray = field(repr=False)
     lengths: np.ndarray = field(repr=False)
     followed: np.ndarray = field(repr=False)
+    followed_faces: np.ndarray = field(repr=False)
     face_frames: np.ndarray = field(repr=False)
 
 
@@ -95,20 +105,33 @@ def outline(model) -> Outline:
                    np.array([m.edges[i].direction for i in edges]).reshape(-1, 3),
                    np.array([m.edges[i].length for i in edges]),
                    np.array([upper_face(m, m.edges[i]).normal for i in edges]).reshape(-1, 3),
+                   np.array([m.faces.index(upper_face(m, m.edges[i])) for i in edges],
+                            dtype=int),
                    np.array([sp.matrix_to_location(f.frame) for f in m.faces]))
 
 
 def found_by(model, hyp, kind: int, goal_x: np.ndarray, length: float, limits,
-             span: float | None = None):
+             span: float | None = None, inset: float | None = None):
     """What a goal at ``goal_x`` (world) finds on hypothesis ``hyp``'s object: the
     predicted feature ``(x (6,), cov (6, 6))`` in world, or None (``found_by_many`` for
     one goal)."""
     return found_by_many(model, hyp, kind, np.asarray(goal_x, dtype=float)[None], [length],
-                         limits, None if span is None else [span])[0]
+                         limits, None if span is None else [span],
+                         None if inset is None else [inset])[0]
+
+
+def found_chance(model, hyp, kind: int, goal_x: np.ndarray, length: float, limits,
+                 span: float | None = None, inset: float | None = None) -> float:
+    """The probability that a goal at ``goal_x`` (world) has hypothesis ``hyp``'s object
+    where it finds a feature (``found_by_many``'s chances, for one goal; 0: nothing
+    there)."""
+    return float(found_by_many(model, hyp, kind, np.asarray(goal_x, dtype=float)[None],
+                               [length], limits, None if span is None else [span],
+                               None if inset is None else [inset], chances=True)[1][0])
 
 
 def found_by_many(model, hyp, kind: int, goals: np.ndarray, lengths, limits,
-                  spans=None) -> list:
+                  spans=None, insets=None, chances: bool = False):
     """What goals of one kind find on hypothesis ``hyp``'s object, each the predicted
     feature ``(x (6,), cov (6, 6))`` in world, or None.
 
@@ -116,11 +139,20 @@ def found_by_many(model, hyp, kind: int, goals: np.ndarray, lengths, limits,
     projects into (within ``limits.margin``), within ``limits.reach`` along the normal:
     the one nearest the sensors; it finds that face if it is within ``limits.tilt`` (of
     the goal's span) and USABLE_ANGLE of the goal's normal (tilted more, the goal fails or
-    its plane is not taken: nothing found). An edge goal finds the findable edge of about
-    its direction (MATCH_ANGLE), where a crossing finds it, that the goal's middle is
-    within ``limits.reach`` of and along, the nearest, if its line is within USABLE_ANGLE
-    of the goal's and the face its crossing follows within that tilt of the goal's
-    normal.
+    its plane is not taken: nothing found), and if the circle the beams sweep (half the
+    span round the spot) lies on it (partly past its boundary, a beam reads past the
+    standoff and the sensing ends: nothing found). Where the object is, is known to its
+    location's covariance: the chance that the circle lies on the face is that of the
+    spot's room on it (its distance in from the boundary) being at least half the span,
+    the spot's place on the face normal with the predicted feature's in-plane standard
+    deviation (its larger axis); below CHANCE_FLOOR, nothing is found.
+
+    An edge goal finds the findable edge of about its direction (MATCH_ANGLE), where a
+    crossing finds it, that the goal's middle is within ``limits.reach`` of and along,
+    the nearest, if its line is within USABLE_ANGLE of the goal's and the face its
+    crossing follows within that tilt of the goal's normal; with ``insets``, its chance
+    is that of the beams' circle lying on that face at the goal's face point (half its
+    length along the goal, its inset into the face), as a plane's.
 
     Parameters
     ----------
@@ -136,14 +168,27 @@ def found_by_many(model, hyp, kind: int, goals: np.ndarray, lengths, limits,
     limits : SensingLimits
     spans : sequence of float, length n, optional
         The frontal pair's span each goal is sensed with (m; default ``pair_span``).
+    insets : sequence of float, length n, optional
+        How far into its face an edge goal senses the face (m; default: its chance is 1).
+    chances : bool
+        Also return each goal's chance of finding its feature.
 
     Returns
     -------
     list of (numpy.ndarray (6,), numpy.ndarray (6, 6)) or None, length n
+        With ``chances``, a tuple of it and the chances, numpy.ndarray (n,) in [0, 1]
+        (0 where None).
     """
     goals = np.asarray(goals, dtype=float).reshape(-1, 6)
     n = len(goals)
-    out = [None] * n
+    out, chance = [None] * n, np.zeros(n)
+    found = _found(model, hyp, kind, goals, lengths, limits, spans, insets, out, chance)
+    return (found, chance) if chances else found
+
+
+def _found(model, hyp, kind, goals, lengths, limits, spans, insets, out, chance) -> list:
+    """``found_by_many``'s predictions into ``out``, their chances into ``chance``."""
+    n = len(goals)
     if not n:
         return out
     t = sp.location_to_matrix(hyp.x)
@@ -174,11 +219,17 @@ def found_by_many(model, hyp, kind: int, goals: np.ndarray, lengths, limits,
         if not len(rows):
             return out
         spots_on = np.zeros((len(rows), 6))          # each spot's foot in its face's frame
+        room = np.zeros(len(rows))                    # and its room on the face
         for f in set(best[rows].tolist()):
             mine = best[rows] == f
             spots_on[mine, :2] = faces[f].local_xy(feet[rows[mine], f])
+            room[mine] = faces[f].room(feet[rows[mine], f])
         frames = sp.oplus(shape.face_frames[best[rows]], spots_on)
-        return _place(out, rows, *sp.move_frames(hyp.x, hyp.cov, frames))
+        xs, covs = sp.move_frames(hyp.x, hyp.cov, frames)
+        on = _on_face(room, spans[rows], covs)
+        keep = on >= CHANCE_FLOOR
+        chance[rows[keep]] = on[keep]
+        return _place(out, rows[keep], xs[keep], covs[keep])
     if not len(shape.edges):
         return out
     points = shape.points @ r.T + p                                       # (E, 3) world
@@ -204,7 +255,28 @@ def found_by_many(model, hyp, kind: int, goals: np.ndarray, lengths, limits,
     frames = sp.oplus(shape.crossed[e], np.column_stack([feet, np.zeros((len(rows), 5))]))
     turned = cosines[rows, e] < 0
     frames[turned] = sp.oplus(frames[turned], sp.HALF_TURN_Z)
-    return _place(out, rows, *sp.move_frames(hyp.x, hyp.cov, frames))
+    xs, covs = sp.move_frames(hyp.x, hyp.cov, frames)
+    on = np.ones(len(rows))
+    if insets is not None:             # the beams' circle on the face, at its face point
+        points = (middles[rows] + r_goals[rows, :, 1] * np.asarray(insets, float)[rows, None]
+                  - p) @ r
+        room = np.zeros(len(rows))
+        for f in set(shape.followed_faces[e].tolist()):
+            mine = shape.followed_faces[e] == f
+            room[mine] = faces[f].room(points[mine])
+        on = _on_face(room, spans[rows], covs)
+    keep = on >= CHANCE_FLOOR
+    chance[rows[keep]] = on[keep]
+    return _place(out, rows[keep], xs[keep], covs[keep])
+
+
+def _on_face(room: np.ndarray, spans: np.ndarray, covs: np.ndarray) -> np.ndarray:
+    """The chance that the beams' circle (radius ``spans / 2``, m) round a point with
+    ``room`` (m) on a face lies on it, the point's place on the face normal with the
+    predicted feature's in-plane standard deviation (its larger axis; ``covs``
+    (n, 6, 6), Cov(e) in the feature's frame)."""
+    std = np.sqrt(np.maximum(np.linalg.eigvalsh(covs[:, :2, :2])[:, -1], 1e-12))
+    return ndtr((room - spans / 2) / std)
 
 
 def _place(out: list, rows, xs: np.ndarray, covs: np.ndarray) -> list:
@@ -255,6 +327,29 @@ def beam_spots(targets_, goals: np.ndarray) -> np.ndarray:
     return out
 
 
+def edge_ends(targets_, goals: np.ndarray, limits) -> tuple:
+    """Where the edge goals among ``targets_`` (their frames ``goals`` (n, 6), world) move
+    along their face to cross the edge: at the face's inset, ``limits.end_margin`` in from
+    each end, as plane goals of the edge goal's span there (for the straddle test: the
+    compliant motion along the face keeps the beams at the standoff, and a beam that
+    leaves the face there pulls the tool down): ``(frames (m, 6), targets (m,), index
+    (m,))``, ``index`` each one's edge goal in ``targets_``."""
+    goals = np.asarray(goals, dtype=float).reshape(-1, 6)
+    rows = [i for i, t in enumerate(targets_) if t.kind == sp.EDGE]
+    if not rows:
+        return np.zeros((0, 6)), [], np.zeros(0, dtype=int)
+    offsets, index, out = [], [], []
+    for i in rows:
+        t = targets_[i]
+        margin = min(limits.end_margin, t.length / 2)
+        for along in (margin, t.length - margin):
+            offsets.append([along, t.inset, 0.0, 0.0, 0.0, 0.0])
+            index.append(i)
+            out.append(replace(t, kind=sp.PLANE))
+    frames = sp.oplus(goals[index], np.array(offsets))
+    return frames, out, np.array(index, dtype=int)
+
+
 def straddles(model, hyp, target, goal_x: np.ndarray, limits) -> bool:
     """Whether, on hypothesis ``hyp``'s object, the frontal pair would come down across a
     face's boundary at the goal's spot: ``straddling`` for one goal."""
@@ -286,31 +381,52 @@ def straddling(model, hyp, targets_, goals: np.ndarray, limits) -> np.ndarray:
     -------
     numpy.ndarray, shape (n,), bool
     """
+    partial, step, mixed, _ = straddle_reasons(model, hyp, targets_, goals, limits)
+    return partial | step | mixed
+
+
+def straddle_reasons(model, hyp, targets_, goals: np.ndarray, limits) -> tuple:
+    """Why each goal straddles on hypothesis ``hyp``'s object (``straddling``): (n,) bool
+    arrays ``(partial, step, mixed, beams_on)``: some of the fingers' circle on a surface
+    within reach and some past it; neighbouring points of that circle on surfaces more
+    than ``step`` apart, or any above the reach; the beams' circle on two faces; and the
+    beams' circle (its centre too) all on one face (a partial straddle with the beams on
+    is only the fingers past a boundary: the approach stops on the face; with a beam
+    past it, the approach goes on down past a face under the fingers)."""
     goals = np.asarray(goals, dtype=float).reshape(-1, 6)
     n = len(goals)
     if not n:
-        return np.zeros(0, dtype=bool)
+        return (np.zeros(0, dtype=bool),) * 4
     rotations = sp.angles_to_rotation(goals[:, 3:])                           # (n, 3, 3)
     normals = rotations[:, :, 2]
     spans = np.array([t.span for t in targets_])
     angles = np.linspace(0.0, 2 * np.pi, RING, endpoint=False)
     ring = (np.cos(angles)[None, :, None] * rotations[:, None, :, 0]
             + np.sin(angles)[None, :, None] * rotations[:, None, :, 1])        # (n, RING, 3)
-    above = (beam_spots(targets_, goals) + 2 * limits.reach * normals)[:, None]  # (n, 1, 3)
+    above = (beam_spots(targets_, goals) + RAY_START * normals)[:, None]     # (n, 1, 3)
     fingers = (spans / 2 + limits.margin)[:, None, None]
     beams = (spans / 2)[:, None, None]
     origins = np.concatenate([above, above + fingers * ring, above + beams * ring], axis=1)
     directions = np.repeat(-normals[:, None], 2 * RING + 1, axis=1)
     faces, t = first_hits(model, hyp, origins.reshape(-1, 3), directions.reshape(-1, 3))
     faces, t = faces.reshape(n, -1), t.reshape(n, -1)
-    near = np.abs(t - 2 * limits.reach) <= limits.reach      # within reach of the spot
+    near = np.abs(t - RAY_START) <= limits.reach              # within reach of the spot
+    higher = t < RAY_START - limits.reach                     # above the reach
     finger_ring = t[:, 1:RING + 1]
+    neighbour = np.roll(finger_ring, 1, axis=1)
+    both = np.isfinite(finger_ring) & np.isfinite(neighbour)
     with np.errstate(invalid="ignore"):
-        step = np.abs(finger_ring - np.roll(finger_ring, 1, axis=1)).max(axis=1)
+        step = np.where(both, np.abs(finger_ring - neighbour), 0.0).max(axis=1)
     beam_points = np.r_[0, RING + 1:2 * RING + 1]
-    seen = faces[:, beam_points]
-    mixed = np.any(near[:, beam_points] & (seen != seen[:, :1]), axis=1)
-    near = near[:, :RING + 1]
-    # Nothing there is a clean miss; some of the fingers' circle on a surface and some
-    # past it, a step between neighbouring points of it, or beams on two faces.
-    return near.any(axis=1) & (~near.all(axis=1) | (step > limits.step) | mixed)
+    seen, on = faces[:, beam_points], near[:, beam_points]     # two faces among those met
+    mixed = (np.where(on, seen, -1).max(axis=1)
+             > np.where(on, seen, len(model.model.faces)).min(axis=1))
+    beams_on = on.all(axis=1) & ~mixed
+    near, higher = near[:, :RING + 1], higher[:, :RING + 1]
+    # Nothing there is a clean miss; some of the fingers' circle on the surface and some
+    # past it (lower, or nothing), a step between neighbouring points of it or a surface
+    # above the reach under it, or the beams on two faces.
+    # A surface above the reach under the fingers is a step whatever is at the spot.
+    there = near.any(axis=1)
+    return (there & ~(near | higher).all(axis=1),
+            (there & (step > limits.step)) | higher.any(axis=1), there & mixed, beams_on)

@@ -246,18 +246,41 @@ def targets(model, limits: SensingLimits) -> tuple:
         a = crossed
         if np.cross(z, x) @ y < 0:                       # the face is on the other side
             a, x = crossed + e.length * x, -x
-        mid = a + x * e.length / 2
-        width = face_width(followed, mid, y)
-        span = limits.edge_span(float(e.length), width)
-        inset = limits.edge_inset(width)
-        if (e.length < span + 2 * limits.end_margin
-                or followed.room(mid + inset * y) < span / 2 + limits.margin - 1e-9):
+        stretch = _edge_stretch(followed, a, x, y, float(e.length), limits)
+        if stretch is None:
             continue
+        a, length, width, span, inset = stretch
         frame = sp.matrix_to_location(np.vstack([np.column_stack([x, y, z, a]),
                                                  [0.0, 0.0, 0.0, 1.0]]))
-        out.append(Target(e.name, sp.EDGE, frame, float(e.length), width=width, span=span,
+        out.append(Target(e.name, sp.EDGE, frame, length, width=width, span=span,
                           inset=inset))
     return tuple(out)
+
+
+def _edge_stretch(followed, a, x, y, length: float, limits, step: float = 0.01):
+    """The stretch of an edge (from ``a`` (3,) along ``x`` (3,), ``length`` m, its face
+    ``followed`` along ``y``; model frame) a crossing can sense: the whole edge if its
+    face has room for the pair at the face's inset in its middle, else the longest stretch
+    from either end (shorter by ``step``) that has, down to the pair's span and two end
+    margins (an L block's edge, whose middle is where its face narrows).
+    ``(start (3,), length, width, span, inset)``, or None."""
+    shortest = limits.narrowest_span + 2 * limits.end_margin
+    stretches = [(0.0, length)] + [
+        (offset, along) for along in np.arange(length - step, shortest - 1e-9, -step)
+        for offset in (0.0, length - along)]
+    for offset, along in stretches:
+        start = a + x * offset
+        mid = start + x * along / 2
+        # A stretch's face as wide as its narrowest, at its middle and its end margins.
+        width = face_width(followed, mid, y) if along == length else min(
+            face_width(followed, start + x * e, y)
+            for e in (limits.end_margin, along / 2, along - limits.end_margin))
+        span = limits.edge_span(float(along), width)
+        inset = limits.edge_inset(width)
+        if (along >= span + 2 * limits.end_margin
+                and followed.room(mid + inset * y) >= span / 2 + limits.margin - 1e-9):
+            return start, float(along), width, span, inset
+    return None
 
 
 class Sensable:

@@ -1,0 +1,126 @@
+"""Spots that tell two hypotheses apart (pure numpy; no rclpy).
+
+A model's own targets (april_recognition.sensable) are spread over its faces for that
+model alone. Two hypotheses that share a footprint (a block and an L block, an L block
+and its mirror) differ where one has a face and the other nothing: the L's notch. A
+probe is a plane goal there, found on one and a clean miss on the other, with the
+fingers closed: on ``hyp``'s face, the point with the most room for the pair over which
+``rival``'s object has nothing under the fingers (``probe_targets``). What it tells, and
+whether it is safe on every plausible hypothesis, the chooser weighs as for any
+candidate (april_recognition.choice).
+"""
+
+from dataclasses import replace
+
+import numpy as np
+
+import april_spmodel as sp
+from april_recognition.predictions import RAY_START, RING, first_hits, straddle_reasons
+
+#: Probes are numbered from this spot on (``face_1 (spot 100)``), apart from a face's
+#: own spots.
+PROBE_SPOT = 100
+#: The grid the probes are looked for on (m).
+PROBE_STEP = 0.005
+
+
+def _grid(face, step: float) -> np.ndarray:
+    """Points of ``face``'s plane over its polygon's bounding box, model frame, (n, 3)."""
+    r, o = face.frame[:3, :3], face.frame[:3, 3]
+    ring = face.local_xy(face.polygon)
+    lo, hi = ring.min(axis=0), ring.max(axis=0)
+    u, v = np.meshgrid(np.arange(lo[0], hi[0] + step / 2, step),
+                       np.arange(lo[1], hi[1] + step / 2, step), indexing="ij")
+    return o + r[:, 0] * u.reshape(-1, 1) + r[:, 1] * v.reshape(-1, 1)
+
+
+def probe_targets(sensable, hyp, rival, plausible=(), avoid=None,
+                  radius: float = 0.02) -> list:
+    """Plane targets on hypothesis ``hyp``'s model where ``rival``'s object has nothing:
+    for each face of the model that has plane targets, the point of it (on a PROBE_STEP
+    grid) with the most room, at least the pair's at its narrowest and a margin, over
+    which every ray of the fingers' circle, of the beams' and the spot's, cast down from
+    above any object along the face's normal, misses ``rival``'s object or meets it more
+    than ``limits.reach`` below the spot; and that straddles none of the ``plausible``
+    hypotheses' objects (april_recognition.choice's rule: no step nor two faces under
+    the beams on any, the fingers past the object only with the beams on one face); and
+    that is not within ``radius`` of any of ``avoid`` (the places already sensed or
+    tried, so that the next probe is another). Each with the fingers closed (the
+    narrowest span, its opening asked).
+
+    Parameters
+    ----------
+    sensable : april_recognition.sensable.Sensable
+    hyp, rival : april_recognition.recognizer.Hypothesis
+        Their locations in world.
+    plausible : sequence of Hypothesis
+        The others the probe must be safe on.
+    avoid : numpy.ndarray, shape (m, 3), optional
+        Places (world, m) a probe keeps ``radius`` (m) from.
+
+    Returns
+    -------
+    list of april_recognition.sensable.Target
+        In the model frame of ``hyp``'s model, one per face at most.
+    """
+    limits = sensable.limits
+    model, other = sensable.models[hyp.model], sensable.models[rival.model]
+    span = limits.narrowest_span
+    need = span / 2 + limits.margin
+    opening = limits.opening_for(span) if limits.settings is not None else 0.0
+    t_wm = sp.location_to_matrix(hyp.x)
+    r, p = t_wm[:3, :3], t_wm[:3, 3]
+    angles = np.linspace(0.0, 2 * np.pi, RING, endpoint=False)
+    faces = {t.feature for t in sensable.targets[hyp.model] if t.kind == sp.PLANE}
+    out = []
+    for k, face in enumerate(model.model.faces):
+        if face.name not in faces:
+            continue
+        grid = _grid(face, PROBE_STEP)
+        room = face.room(grid)
+        keep = room >= need
+        if not keep.any():
+            continue
+        grid, room = grid[keep], room[keep]
+        x_axis, y_axis, normal = (r @ face.frame[:3, :3]).T             # world
+        spots = grid @ r.T + p
+        # The spot's own ray first (one a point), then the circles for those it leaves.
+        _, t = first_hits(other, rival, spots + RAY_START * normal, -normal)
+        keep = t > RAY_START + limits.reach
+        if avoid is not None and len(avoid):
+            gaps = np.linalg.norm(spots[:, None] - np.asarray(avoid)[None], axis=2)
+            keep &= gaps.min(axis=1) >= radius
+        if not keep.any():
+            continue
+        grid, room, spots = grid[keep], room[keep], spots[keep]
+        radii = np.r_[0.0, np.full(RING, span / 2), np.full(RING, need)]
+        turns = np.r_[0.0, angles, angles]
+        offsets = (radii * np.cos(turns))[:, None] * x_axis + \
+            (radii * np.sin(turns))[:, None] * y_axis                     # (R, 3)
+        origins = (spots[:, None] + RAY_START * normal + offsets[None]).reshape(-1, 3)
+        _, t = first_hits(other, rival, origins, -normal)
+        clear = (t.reshape(len(spots), -1) > RAY_START + limits.reach).all(axis=1)
+        base = next(t for t in sensable.targets[hyp.model] if t.feature == face.name)
+        target = replace(base, span=span, opening=opening)
+        rows = np.flatnonzero(clear)
+        if len(rows) and plausible:
+            turn = sp.matrix_to_location(np.vstack([
+                np.column_stack([face.frame[:3, :3], np.zeros(3)]), [0, 0, 0, 1.0]]))[3:]
+            local = np.column_stack([grid[rows], np.broadcast_to(turn, (len(rows), 3))])
+            goals = sp.oplus(np.broadcast_to(hyp.x, local.shape), local)
+            for h in plausible:
+                partial, step, mixed, beams_on = straddle_reasons(
+                    sensable.models[h.model], h, [target] * len(rows), goals, limits)
+                own = h is hyp
+                safe = ~(step | mixed | (partial & (own | ~beams_on)))
+                rows, goals = rows[safe], goals[safe]
+                if not len(rows):
+                    break
+        if not len(rows):
+            continue
+        best = rows[np.argmax(room[rows])]
+        frame = sp.matrix_to_location(np.vstack([
+            np.column_stack([face.frame[:3, :3], grid[best]]), [0.0, 0.0, 0.0, 1.0]]))
+        region = float(min(limits.plane_region, 2 * room[best]))
+        out.append(replace(target, frame=frame, length=region, spot=PROBE_SPOT + k))
+    return out
