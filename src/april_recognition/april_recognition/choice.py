@@ -51,6 +51,7 @@ from april_recognition.predictions import (
     noise,
     predicted,
     straddle_reasons,
+    unsafe,
 )
 from april_recognition.probes import probe_targets
 from april_recognition.sensable import Candidate
@@ -376,13 +377,11 @@ def _straddling(sensable, hypotheses, probabilities, targets_, places,
     for j, (h, p) in enumerate(zip(hypotheses, probabilities, strict=True)):
         if p >= PLAUSIBLE:
             model = sensable.models[h.model]
-            partial, step, mixed, beams_on = straddle_reasons(model, h, targets_, places,
-                                                              sensable.limits)
-            blocked |= step | mixed | (partial & ((owners == j) | ~beams_on))
+            blocked |= unsafe(straddle_reasons(model, h, targets_, places, sensable.limits),
+                              owners == j)
             if len(ends):               # where an edge goal moves along its face
-                partial, step, mixed, beams_on = straddle_reasons(model, h, end_targets,
-                                                                  ends, sensable.limits)
-                bad = step | (partial & ((owners[end_of] == j) | ~beams_on))
+                bad = unsafe(straddle_reasons(model, h, end_targets, ends, sensable.limits),
+                             owners[end_of] == j, two_faces=False)
                 blocked[end_of[bad]] = True
     return blocked
 

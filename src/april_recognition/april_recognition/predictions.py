@@ -385,6 +385,17 @@ def straddling(model, hyp, targets_, goals: np.ndarray, limits) -> np.ndarray:
     return partial | step | mixed
 
 
+def unsafe(reasons: tuple, own, two_faces: bool = True) -> np.ndarray:
+    """Which goals a hypothesis's straddle ``reasons`` (``straddle_reasons``) bar: a step
+    under the fingers, the beams on two faces (unless ``two_faces`` is False: where only
+    a crossing's bias, not a plane's, would follow), or the fingers' circle partly past
+    the object, on the goal's ``own`` hypothesis (bool, or (n,) bool) or, on another,
+    with a beam past it too (the approach would go on down beside a face under a
+    finger)."""
+    partial, step, mixed, beams_on = reasons
+    return step | (mixed & two_faces) | (partial & (own | ~beams_on))
+
+
 def straddle_reasons(model, hyp, targets_, goals: np.ndarray, limits) -> tuple:
     """Why each goal straddles on hypothesis ``hyp``'s object (``straddling``): (n,) bool
     arrays ``(partial, step, mixed, beams_on)``: some of the fingers' circle on a surface

@@ -11,11 +11,19 @@ candidate (april_recognition.choice).
 """
 
 from dataclasses import replace
+from functools import cache
 
 import numpy as np
 
 import april_spmodel as sp
-from april_recognition.predictions import RAY_START, RING, first_hits, straddle_reasons
+from april_recognition.predictions import (
+    RAY_START,
+    RING,
+    first_hits,
+    straddle_reasons,
+    unsafe,
+)
+from april_recognition.sensable import face_grid, spot_frame
 
 #: Probes are numbered from this spot on (``face_1 (spot 100)``), apart from a face's
 #: own spots.
@@ -24,14 +32,16 @@ PROBE_SPOT = 100
 PROBE_STEP = 0.005
 
 
-def _grid(face, step: float) -> np.ndarray:
-    """Points of ``face``'s plane over its polygon's bounding box, model frame, (n, 3)."""
-    r, o = face.frame[:3, :3], face.frame[:3, 3]
-    ring = face.local_xy(face.polygon)
-    lo, hi = ring.min(axis=0), ring.max(axis=0)
-    u, v = np.meshgrid(np.arange(lo[0], hi[0] + step / 2, step),
-                       np.arange(lo[1], hi[1] + step / 2, step), indexing="ij")
-    return o + r[:, 0] * u.reshape(-1, 1) + r[:, 1] * v.reshape(-1, 1)
+@cache
+def _roomy(model, face_index: int, need: float) -> tuple:
+    """The points of a model's face (model frame, on a PROBE_STEP grid) with at least
+    ``need`` (m) of room all round, and their room: ``(points (n, 3), room (n,))``, made
+    once per model, face and need (they do not depend on where the object is)."""
+    face = model.model.faces[face_index]
+    grid = face_grid(face, PROBE_STEP)
+    room = face.room(grid)
+    keep = room >= need
+    return grid[keep], room[keep]
 
 
 def probe_targets(sensable, hyp, rival, plausible=(), avoid=None,
@@ -76,12 +86,9 @@ def probe_targets(sensable, hyp, rival, plausible=(), avoid=None,
     for k, face in enumerate(model.model.faces):
         if face.name not in faces:
             continue
-        grid = _grid(face, PROBE_STEP)
-        room = face.room(grid)
-        keep = room >= need
-        if not keep.any():
+        grid, room = _roomy(model, k, need)
+        if not len(grid):
             continue
-        grid, room = grid[keep], room[keep]
         x_axis, y_axis, normal = (r @ face.frame[:3, :3]).T             # world
         spots = grid @ r.T + p
         # The spot's own ray first (one a point), then the circles for those it leaves.
@@ -104,23 +111,20 @@ def probe_targets(sensable, hyp, rival, plausible=(), avoid=None,
         target = replace(base, span=span, opening=opening)
         rows = np.flatnonzero(clear)
         if len(rows) and plausible:
-            turn = sp.matrix_to_location(np.vstack([
-                np.column_stack([face.frame[:3, :3], np.zeros(3)]), [0, 0, 0, 1.0]]))[3:]
+            turn = spot_frame(face, np.zeros(3))[3:]
             local = np.column_stack([grid[rows], np.broadcast_to(turn, (len(rows), 3))])
             goals = sp.oplus(np.broadcast_to(hyp.x, local.shape), local)
             for h in plausible:
-                partial, step, mixed, beams_on = straddle_reasons(
-                    sensable.models[h.model], h, [target] * len(rows), goals, limits)
-                own = h is hyp
-                safe = ~(step | mixed | (partial & (own | ~beams_on)))
+                safe = ~unsafe(straddle_reasons(sensable.models[h.model], h,
+                                                [target] * len(rows), goals, limits),
+                               h is hyp)
                 rows, goals = rows[safe], goals[safe]
                 if not len(rows):
                     break
         if not len(rows):
             continue
         best = rows[np.argmax(room[rows])]
-        frame = sp.matrix_to_location(np.vstack([
-            np.column_stack([face.frame[:3, :3], grid[best]]), [0.0, 0.0, 0.0, 1.0]]))
+        frame = spot_frame(face, grid[best])
         region = float(min(limits.plane_region, 2 * room[best]))
         out.append(replace(target, frame=frame, length=region, spot=PROBE_SPOT + k))
     return out

@@ -179,16 +179,29 @@ class Candidate:
     opening: float = 0.0
 
 
-def spots(face, room: float, count: int = SPOTS, step: float = 0.005) -> list:
-    """Up to ``count`` points of the face (model frame) with at least ``room`` (m) of face
-    all round, spread over it: the roomiest first, then each the farthest from those
-    chosen (on a grid of ``step`` m); each with its room, ``[(point (3,), room), ...]``."""
+def face_grid(face, step: float) -> np.ndarray:
+    """Points of ``face``'s plane on a grid of ``step`` (m) over its polygon's bounding
+    box, model frame, shape (n, 3)."""
     r, o = face.frame[:3, :3], face.frame[:3, 3]
     ring = face.local_xy(face.polygon)
     lo, hi = ring.min(axis=0), ring.max(axis=0)
     u, v = np.meshgrid(np.arange(lo[0], hi[0] + step / 2, step),
                        np.arange(lo[1], hi[1] + step / 2, step), indexing="ij")
-    grid = o + r[:, 0] * u.reshape(-1, 1) + r[:, 1] * v.reshape(-1, 1)
+    return o + r[:, 0] * u.reshape(-1, 1) + r[:, 1] * v.reshape(-1, 1)
+
+
+def spot_frame(face, point) -> np.ndarray:
+    """A plane goal's frame (6,) in the model frame at ``point`` (3,) of ``face``: the
+    face's axes, z its outward normal."""
+    return sp.matrix_to_location(np.vstack([np.column_stack([face.frame[:3, :3], point]),
+                                            [0.0, 0.0, 0.0, 1.0]]))
+
+
+def spots(face, room: float, count: int = SPOTS, step: float = 0.005) -> list:
+    """Up to ``count`` points of the face (model frame) with at least ``room`` (m) of face
+    all round, spread over it: the roomiest first, then each the farthest from those
+    chosen (on a grid of ``step`` m); each with its room, ``[(point (3,), room), ...]``."""
+    grid = face_grid(face, step)
     rooms = face.room(grid)
     ok = np.flatnonzero(rooms >= room)
     if not len(ok):
@@ -227,9 +240,7 @@ def targets(model, limits: SensingLimits) -> tuple:
         if f is base or f.normal[2] < STEEPEST_NORMAL_Z:
             continue
         for k, (spot, room) in enumerate(spots(f, half)):
-            frame = sp.matrix_to_location(np.vstack([np.column_stack([f.frame[:3, :3],
-                                                                      spot]),
-                                                     [0.0, 0.0, 0.0, 1.0]]))
+            frame = spot_frame(f, spot)
             region = float(min(limits.plane_region, 2 * room))
             out.append(Target(f.name, sp.PLANE, frame, region, k,
                               span=limits.plane_span(region)))
