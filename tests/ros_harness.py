@@ -27,7 +27,7 @@ from rclpy.executors import Executor, MultiThreadedExecutor
 from rclpy.node import Node
 
 from april_cli import rosenv
-from april_ros.run_node import DEFAULT_EXECUTOR, EXECUTORS
+from april_ros.run_node import DEFAULT_EXECUTOR, EXECUTORS, destroy_nodes
 
 #: The executors the nodes run on: rclpy's default and the EventsExecutor
 #: (rclpy.experimental), the cell's default (april_ros.run_node.DEFAULT_EXECUTOR). Every
@@ -222,13 +222,9 @@ class RosHarness:
             self.executor.stop_workers()
         if not problems:
             self.executor.shutdown()
-            for node in self.nodes:
-                # destroy_node leaves action servers and clients alive: their DDS entities
-                # would answer the next test that reuses this domain id.
-                for waitable in list(node.waitables):
-                    if hasattr(waitable, "destroy"):
-                        waitable.destroy()
-                node.destroy_node()
+            # With their action servers and clients: their DDS entities would answer the
+            # next test that reuses this domain id.
+            destroy_nodes(self.nodes)
         self.context.try_shutdown()
         if self.spin_error is not None:
             problems.append(f"a callback raised {self.spin_error!r} and ended the spin")

@@ -199,12 +199,15 @@ def test_the_cell_in_processes_ends_when_a_node_dies_naming_it(ros, tmp_path):
     assert gone(pids)                                       # every other node ended too
 
 
-def test_an_unknown_scene_or_a_domain_in_use_ends_the_cell_with_one_line(ros, tmp_path):
+def test_an_unknown_scene_ends_the_cell_with_one_line(ros):
     out = subprocess.run(cell_command("--scene", "nosuch"), env=ros.env, capture_output=True,
                          text=True, timeout=60)
     assert out.returncode == 1
     assert "scene: 'nosuch' is neither a scene of april_sim (default, plane_far" in out.stderr
     assert "Traceback" not in out.stderr
+
+
+def test_a_domain_in_use_ends_the_cell_with_one_line(ros, tmp_path):
     first = start(ros, tmp_path, "--config", str(write(tmp_path, LIGHT)), *FRESH_DOMAIN)
     probe = ros.node("probe")
     ros.wait_for(lambda: names.CONTROLLER_NODE in {n for n, _ in

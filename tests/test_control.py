@@ -355,8 +355,8 @@ def stability_command(*args) -> subprocess.CompletedProcess:
                           capture_output=True, text=True, timeout=60, check=False)
 
 
-def test_stability_json_gives_the_limits_per_location(tmp_path):
-    out = stability_command("--json", "--plots", str(tmp_path))
+def test_stability_json_gives_the_limits_per_location():
+    out = stability_command("--json")
     assert out.returncode == 0, out.stderr
     result = json.loads(out.stdout)
     assert set(result) == {"far", "near", "no_overshoot"}
@@ -364,6 +364,11 @@ def test_stability_json_gives_the_limits_per_location(tmp_path):
     assert result["far"]["c2_max"] == pytest.approx(0.196, abs=1e-3)
     assert set(result["no_overshoot"]) == {"c1", "c2"}
     assert 0 < result["no_overshoot"]["c1"] < result["near"]["c1_max"]
+
+
+def test_stability_plots_draw_the_root_locus_and_the_step_responses(tmp_path):
+    out = stability_command("--plots", str(tmp_path))
+    assert out.returncode == 0, out.stderr
     for name in ("root_locus.png", "step_responses.png"):
         assert (tmp_path / name).read_bytes()[:4] == b"\x89PNG"
 

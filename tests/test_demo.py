@@ -33,7 +33,7 @@ def test_the_demo_recognizes_a_block_placed_by_seed_3_and_leaves_its_record(
     (``--model``) where seed 3 puts it, among the wedge's two places the footprint
     leaves too, recognized and located within 3 sigma, said as it goes (the goal chosen
     and why); its pictures, its bag and its result.yaml left in the folder. (The block:
-    one plane goal, 10 s simulated, so that the test stays within its time on a slow
+    one plane goal, 6.6 s simulated, so that the test stays within its time on a slow
     machine; the demo's own seeds are in docs/recognition.md.)"""
     config = tmp_path / "cell.yaml"
     config.write_text(BRISK)

@@ -6,6 +6,7 @@ information-driven choice against its baselines over many placements are make be
 (benchmarks/bench.py, the active-recognition table)."""
 
 import numpy as np
+import pytest
 import yaml
 from scipy.stats import chi2
 
@@ -92,11 +93,15 @@ def test_a_chamfers_edge_is_sensed_where_a_crossing_finds_it(tmp_path):
     e = sp.bound_error(sp.EDGE, crossed, end.feature.x)
     b = sp.binding_matrix(sp.EDGE)
     assert float(e @ np.linalg.solve(b @ end.feature.cov @ b.T, e)) < chi2.ppf(0.997, 4)
-    # Where the model has the edge is 5 mm off across it: not where it is sensed.
+    # Where the model has the edge is 5 mm across from where a crossing finds it: more
+    # than the gate above allows (the sensed edge's standard deviation across is about
+    # 1 mm), so an edge sensed at the model's place would have failed it.
     edge = next(e for e in model.model.edges if e.name == "edge_6_7")
     as_modelled = sp.oplus(pose, sp.matrix_to_location(edge.frame))
-    offset = sp.bound_error(sp.EDGE, as_modelled, end.feature.x)
-    assert np.hypot(offset[0], offset[1]) > 0.003
+    offset = sp.bound_error(sp.EDGE, as_modelled, crossed)
+    assert np.hypot(offset[0], offset[1]) == pytest.approx(0.005, abs=5e-4)
+    assert float(offset @ np.linalg.solve(b @ end.feature.cov @ b.T, offset)) > chi2.ppf(
+        0.997, 4)
     assert ev.usable(sp.EDGE, end.feature.x, candidate.x)
 
 

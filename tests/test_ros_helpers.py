@@ -1,5 +1,6 @@
 """What every APRIL node shares from april_ros, on its own: durations, deadlines, the
-one-goal gate, a log line per severity, and ending child processes."""
+one-goal gate, a log line per severity, ending child processes, and destroying nodes
+with their action servers and clients."""
 
 import subprocess
 import sys
@@ -11,6 +12,7 @@ from rclpy.action import GoalResponse
 
 from april_ros import actions
 from april_ros.processes import end_processes
+from april_ros.run_node import destroy_nodes
 
 
 def test_a_duration_is_to_the_nanosecond_and_never_negative():
@@ -79,3 +81,21 @@ def test_ending_children_kills_only_the_one_that_ignores_sigterm_and_says_which(
     ended = subprocess.Popen([sys.executable, "-c", "pass"])
     ended.wait()
     assert end_processes([ended]) == []                       # already gone: nothing to do
+
+
+def test_destroying_nodes_destroys_their_action_servers_and_clients_too(ros):
+    """Node.destroy_node leaves an action server alive (answering in the domain, as the
+    demo's did for the tests after it); destroy_nodes takes each node's action servers
+    and clients with it."""
+    from rclpy.action import ActionClient, ActionServer
+
+    from april_interfaces.action import SenseFeature
+
+    server_node, client_node = ros.node("with_server"), ros.node("with_client")
+    server = ActionServer(server_node, SenseFeature, "/test/sense", lambda handle: None)
+    client = ActionClient(client_node, SenseFeature, "/test/sense")
+    assert server in list(server_node.waitables) and client in list(client_node.waitables)
+    ros.nodes.remove(server_node)
+    ros.nodes.remove(client_node)
+    destroy_nodes([server_node, client_node])
+    assert list(server_node.waitables) == [] and list(client_node.waitables) == []

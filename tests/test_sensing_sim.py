@@ -28,6 +28,9 @@ LIBRARY = load_models()
 SCENE = load_scene(LIBRARY)
 SETTINGS = pl.Settings.from_cell(CELL)
 OFF_POSITION, OFF_ANGLE = 0.01, np.radians(3.0)   # how far off the hypotheses are
+#: Settings within their ranges that make a long goal's motions brisker (fewer steps), for
+#: the tests whose point is not the default speeds.
+BRISK = dict(speed=0.1, angular_speed=0.8, approach_speed=0.04, crossing_speed=0.008)
 
 
 def goal_for(kind, hypothesis, length=0.0, standoff=0.05, previous=None, **fields):
@@ -85,7 +88,7 @@ def test_an_edge_of_the_box_top_is_sensed_within_3_sigma_with_its_plane():
 def test_a_vertex_is_located_from_its_two_edges_and_face():
     truth = scenes.true_vertex(SCENE, LIBRARY, "box_1", 4, 5, 7, "face_1")
     run = sense(goal_for(sp.VERTEX, scenes.perturbed(truth, OFF_POSITION, OFF_ANGLE),
-                         length=0.12), seed=3)
+                         length=0.12), seed=3, **BRISK)
     assert run.error is None and run.contacts == 0
     vertex = run.outcome.feature
     assert_within_3_sigma(sp.VERTEX, vertex, np.concatenate([truth[:3], np.zeros(3)]))
@@ -93,7 +96,7 @@ def test_a_vertex_is_located_from_its_two_edges_and_face():
     assert len(vertex.points) == 4
 
 
-def test_a_second_observation_is_fused_and_a_wrong_previous_is_refused_unfused(box_top):
+def test_a_second_observation_is_fused_with_the_previous(box_top):
     truth, first_run = box_top
     first = first_run.outcome.feature
     position, quaternion, _ = sp.to_pose_with_covariance(first.x, first.cov)
@@ -104,6 +107,11 @@ def test_a_second_observation_is_fused_and_a_wrong_previous_is_refused_unfused(b
     fused, observed = run.outcome.feature, run.outcome.observed
     assert np.all(np.diag(b @ fused.cov @ b.T) < np.diag(b @ observed.cov @ b.T))
     assert_within_3_sigma(sp.PLANE, fused, truth)
+
+
+def test_a_wrong_previous_is_refused_and_the_observation_returned_unfused(box_top):
+    truth, first_run = box_top
+    first = first_run.outcome.feature
     wrong = sp.oplus(first.x, [0.0, 0.0, 0.03, 0.0, 0.0, 0.0])     # 3 cm higher
     position, quaternion, _ = sp.to_pose_with_covariance(wrong, first.cov)
     run = sense(goal_for(sp.PLANE, truth,

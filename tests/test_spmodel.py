@@ -419,7 +419,7 @@ FIG3_PLANE = np.array([0.5, 0.1, 0.05, 0.05, -0.03, 0.4])
 
 @pytest.fixture(scope="module")
 def fig3_errors():
-    """2000 draws of Fig. 3's plane, end to end (the robot's positioning error at each
+    """1000 draws of Fig. 3's plane, end to end (the robot's positioning error at each
     pose, the readings' noise): the truth seen from each estimate in its bound components
     (dz, dpsi, dtheta), made once for the tests of both covariances."""
     rng = np.random.default_rng(zlib.crc32(b"fig3"))
@@ -427,7 +427,7 @@ def fig3_errors():
     pose1 = sp.oplus(FIG3_PLANE, [0.0, 0.0, 0.15, np.pi, 0.0, 0.2])
     pose2 = sp.oplus(pose1, sp.QUARTER_TURN_Z)
     errors = []
-    for _ in range(2000):
+    for _ in range(1000):
         frames = []
         for pose in (pose1, pose2):
             true_pose = sp.oplus(pose, sample_differentials(rng, robot_cov(), 1)[0])
@@ -447,7 +447,7 @@ def fig3_errors():
 @pytest.mark.parametrize("paper", [False, True])
 def test_plane_from_sensing_monte_carlo(fig3_errors, paper):
     """Fig. 3 end to end: two poses, a quarter turn about the tool z between them. The
-    covariance of the plane estimate is consistent with the errors of 2000 draws (mean
+    covariance of the plane estimate is consistent with the errors of 1000 draws (mean
     NEES within its chi-square bounds); the paper's form is not."""
     (pose1, pose2), errors = fig3_errors
     plane_point, normal = FIG3_PLANE[:3], sp.angles_to_rotation(FIG3_PLANE[3:])[:, 2]

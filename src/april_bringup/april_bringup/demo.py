@@ -55,7 +55,7 @@ from april_interfaces.action import Recognize
 from april_interfaces.msg import Feature, FootprintArray, ObjectPoseArray
 from april_recognition.models import compile_library
 from april_ros import messages
-from april_ros.run_node import EXECUTORS
+from april_ros.run_node import EXECUTORS, destroy_nodes
 from april_sim import scene as scenes
 from april_spmodel import chi2
 
@@ -227,7 +227,7 @@ def main(args=None) -> int:
           f"not know); writing to {out}", flush=True)
 
     rclpy.init(args=[PROGRAM, *argv], signal_handler_options=SignalHandlerOptions.NO)
-    nodes, status = [], 1
+    nodes, status, executor = [], 1, None
     try:
         make_nodes(config, parameters, nodes)
         sim = nodes[0].sim
@@ -267,8 +267,9 @@ def main(args=None) -> int:
     except KeyboardInterrupt:
         print(f"{PROGRAM}: interrupted", file=sys.stderr)
     finally:
-        for node in reversed(nodes):
-            node.destroy_node()
+        if executor is not None:
+            executor.shutdown()
+        destroy_nodes(nodes)
         rclpy.try_shutdown()
     return status
 

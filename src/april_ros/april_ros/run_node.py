@@ -37,6 +37,17 @@ DEFAULT_EXECUTOR = "events"
 SIGNAL_POLL = 0.1
 
 
+def destroy_nodes(nodes) -> None:
+    """Destroy ``nodes`` (last first) with their action servers and clients:
+    ``Node.destroy_node`` leaves those alive, and their DDS entities would go on answering
+    in the domain (to a later cell, or test, in the same process)."""
+    for node in reversed(list(nodes)):
+        for waitable in list(node.waitables):
+            if hasattr(waitable, "destroy"):
+                waitable.destroy()
+        node.destroy_node()
+
+
 def run(make_node, program: str, args=None, executor: str | None = None) -> int:
     """Run the node ``make_node()`` makes, on the executor named ``executor``.
 
@@ -107,8 +118,7 @@ def run_nodes(make_nodes, program: str, args=None, executor: str = DEFAULT_EXECU
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
-        for node in reversed(nodes):
-            node.destroy_node()
+        destroy_nodes(nodes)
         rclpy.try_shutdown()
     return 0
 

@@ -95,7 +95,11 @@ class Settings:
     pair
         The frontal sensors the compliant motions hold at the standoff.
     servo_gain
-        Proportional gain of the pose servo (1/s).
+        Proportional gain of the pose servo (1/s). The robot's answer to a twist comes
+        four control periods late through a 15 ms lag (april_sim's robot controller); a
+        proportional servo on that loop settles without overshoot up to about 6/s, so 5/s
+        (a time constant of 0.2 s; at 2/s, the tails of the turns and short moves took
+        most of a plane goal: docs/sensing.md).
     invalid_time
         How long a compliant motion tolerates a frontal reading that is not a distance, or
         off the surface, before it ends (s).
@@ -130,7 +134,7 @@ class Settings:
     angular_speed: float = PARAMETERS["angular_speed"].default
     approach_speed: float = PARAMETERS["approach_speed"].default
     crossing_speed: float = PARAMETERS["crossing_speed"].default
-    servo_gain: float = 2.0
+    servo_gain: float = 5.0
     clearance: float = PARAMETERS["clearance"].default
     transfer_height: float = PARAMETERS["transfer_height"].default
     search: float = PARAMETERS["search"].default
