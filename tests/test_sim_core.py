@@ -20,7 +20,14 @@ from april_sim import settings
 from april_sim.range_model import Reading, cone_rays, make_reading, make_readings
 from april_sim.raycast import EDGE_TOLERANCE, TriangleScene, box_triangles
 from april_sim.scene import load_scene, polygons_overlap
-from april_sim.vision import fold_half_turn, footprint_of
+from april_sim.vision import (
+    area_moments,
+    blobs,
+    fold_half_turn,
+    footprint_of,
+    footprints_of,
+    union_shape,
+)
 
 CELL = load_cell()
 MODEL = CELL.sensor("rf").model
@@ -640,3 +647,72 @@ def test_footprints_carry_centroid_and_folded_yaw_with_noise(rng):
     assert fold_half_turn(np.radians(170)) == pytest.approx(np.radians(-10))
     assert fold_half_turn(np.pi / 2) == pytest.approx(np.pi / 2)
     assert fold_half_turn(-np.pi / 2) == pytest.approx(np.pi / 2)
+
+
+def _placed(library, model: str, x: float, y: float, yaw: float):
+    from april_sim.scene import SceneObject, object_pose
+    return SceneObject(f"{model}_{x}", model, x, y, yaw, 1.0, object_pose(x, y, yaw, 0.2))
+
+
+def test_objects_closer_than_the_resolution_are_one_blob_through_each_other():
+    """Blobs are the groups whose outlines come nearer than the resolution, directly or
+    through a third; a gap of the resolution or more keeps two apart."""
+    square = np.array([[0, 0], [0.1, 0], [0.1, 0.1], [0, 0.1]])
+    outlines = [square, square + [0.105, 0], square + [0.5, 0], square + [0.211, 0],
+                square + [0.65, 0]]
+    assert blobs(outlines, 0.01) == [[0, 1, 3], [2], [4]]
+    assert blobs(outlines, 0.004) == [[0], [1], [2], [3], [4]]     # gaps of 5 and 6 mm
+    assert blobs(outlines, 0.06) == [[0, 1, 3], [2, 4]]
+
+
+def test_the_area_moments_of_a_rectangle_are_its_textbook_values_in_either_orientation():
+    a, b = 0.3, 0.1
+    rect = np.array([[0, 0], [a, 0], [a, b], [0, b]]) + [1.0, 2.0]
+    for outline in (rect, rect[::-1]):
+        area, centre, second = area_moments(outline)
+        assert area == pytest.approx(a * b)
+        np.testing.assert_allclose(centre, [1.0 + a / 2, 2.0 + b / 2])
+        np.testing.assert_allclose(second, np.diag([b * a**3, a * b**3]) / 12.0, atol=1e-12)
+
+
+def test_two_touching_boxes_are_one_footprint_of_their_union():
+    """Two boxes end to end (touching, turned 30 deg): one blob whose centroid is their
+    midpoint, whose axis is theirs, twice as long, as wide, twice the area; another box
+    6 cm away is a footprint of its own, as footprint_of gives it."""
+    library = load_models()
+    box = library["box"]
+    length, width = box.footprint_size
+    yaw = np.radians(30.0)
+    along = np.array([np.cos(yaw), np.sin(yaw)])
+    first = _placed(library, "box", 0.6, 0.0, yaw)
+    centre0 = first.pose[:2, :2] @ box.footprint_origin + first.pose[:2, 3]
+    x1, y1 = first.pose[:2, 3] + along * length
+    second = _placed(library, "box", float(x1), float(y1), yaw)
+    third = _placed(library, "box", 0.6, -0.2 - width, 0.0)
+    centre, axis, long, wide, area = union_shape([first.footprint(library),
+                                                  second.footprint(library)])
+    np.testing.assert_allclose(centre, centre0 + along * length / 2, atol=1e-9)
+    assert axis == pytest.approx(yaw) and long == pytest.approx(2 * length)
+    assert wide == pytest.approx(width) and area == pytest.approx(2 * box.footprint_area)
+    scene = load_scene(library, SCENE_FILE)
+    quiet = dataclasses.replace(scene.vision, position_std=0.0, yaw_std=0.0, size_std=0.0)
+    prints = footprints_of([first, second, third], library, quiet,
+                           np.random.default_rng(1))
+    assert [f.id for f in prints] == [0, 1]
+    assert (prints[0].x, prints[0].y) == pytest.approx(tuple(centre))
+    assert prints[0].length == pytest.approx(2 * length)
+    alone = footprint_of(1, third, library, quiet, np.random.default_rng(1))
+    assert (prints[1].x, prints[1].y, prints[1].length) == pytest.approx(
+        (alone.x, alone.y, alone.length))
+
+
+def test_a_lone_object_draws_the_footprint_it_always_did():
+    """footprints_of on objects apart: the same draws, in the same order, as
+    footprint_of object by object (the seeds of every figure keep their scenes)."""
+    library = load_models()
+    scene = load_scene(library, SCENE_FILE)
+    merged = footprints_of(scene.objects, library, scene.vision, np.random.default_rng(7))
+    rng = np.random.default_rng(7)
+    each = [footprint_of(i, o, library, scene.vision, rng) for i, o in enumerate(scene.objects)]
+    assert [(f.id, f.x, f.y, f.yaw, f.length, f.area) for f in merged] == [
+        (f.id, f.x, f.y, f.yaw, f.length, f.area) for f in each]

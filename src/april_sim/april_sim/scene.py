@@ -61,12 +61,14 @@ class SceneObject:
 
 @dataclass(frozen=True)
 class Vision:
-    """The fixed 2D vision stand-in: footprint noise and publication rate."""
+    """The fixed 2D vision stand-in: footprint noise, publication rate and resolution
+    (objects closer than ``resolution``, m, are one blob: april_sim.vision.blobs)."""
 
     rate: float
     position_std: float
     yaw_std: float
     size_std: float = 0.005
+    resolution: float = 0.01
 
 
 @dataclass(frozen=True)
@@ -173,6 +175,7 @@ def load_scene(library: ModelLibrary, path=None) -> Scene:
         position_std=v.number("position_std", 0.005, low=0.0),
         yaw_std=v.number("yaw_std", 0.03, low=0.0),
         size_std=v.number("size_std", 0.005, low=0.0),
+        resolution=v.number("resolution", 0.01, low=0.0, high=0.5),
     )
     v.finish()
     top.finish()

@@ -30,7 +30,7 @@ from april_description import puma560, robot_states
 from april_sim import robot_controller as rc
 from april_sim.range_model import cone_rays, make_readings
 from april_sim.settings import SimConfig
-from april_sim.vision import footprint_of
+from april_sim.vision import footprints_of
 from april_sim.world import PyBulletWorld
 
 # The robot states, from the cell's one list of them (april_description.robot_states).
@@ -334,9 +334,10 @@ class CellSimulation:
         return self.step_count % self._vision_every == 0
 
     def footprints(self) -> list:
-        """Noisy footprints of every object, as the fixed 2D vision reports them."""
-        return [footprint_of(i, obj, self.library, self.scene.vision, self.vision_rng)
-                for i, obj in enumerate(self.scene.objects)]
+        """Noisy footprints of every blob, as the fixed 2D vision reports them (objects
+        closer than its resolution merged into one: april_sim.vision.footprints_of)."""
+        return footprints_of(self.scene.objects, self.library, self.scene.vision,
+                             self.vision_rng)
 
     def close(self) -> None:
         self.world.close()

@@ -14,11 +14,17 @@ without height or identity (recognition starts from it):
   (``footprint_area_std``). Models
   of one base outline (a box, a taller box, a ramp on the same base) give the same
   footprint.
+
+Objects whose base outlines come closer than the vision's ``resolution`` are one blob
+(``blobs``: a camera cannot see a gap narrower than that): one footprint for the blob,
+of the union of their outlines (``merged_footprint``): its centroid, the principal axis
+of its area, its extent along and across that axis and its area, with the same noise.
 """
 
 from dataclasses import dataclass
 
 import numpy as np
+import shapely
 
 from april_description.models import footprint_area_std
 
@@ -71,3 +77,95 @@ def footprint_of(blob: int, obj, library, vision, rng) -> Footprint:
                      fold_half_turn(obj.yaw + noise[2]), cov, float(size[0]),
                      float(size[1]), float(area), float(vision.size_std))
 
+
+
+def blobs(outlines, resolution: float) -> list:
+    """The blobs a vision of ``resolution`` (m) sees: the indices of ``outlines`` (each
+    shape (n, 2), world x, y in m) grouped where outlines come closer than
+    ``resolution`` to each other, directly or through others; each group in index order,
+    the groups in the order of their first index."""
+    polygons = [shapely.Polygon(o) for o in outlines]
+    parent = list(range(len(polygons)))
+
+    def root(i: int) -> int:
+        while parent[i] != i:
+            parent[i] = parent[parent[i]]
+            i = parent[i]
+        return i
+
+    for i in range(len(polygons)):
+        for j in range(i + 1, len(polygons)):
+            if shapely.distance(polygons[i], polygons[j]) < resolution:
+                parent[root(j)] = root(i)
+    groups: dict = {}
+    for i in range(len(polygons)):
+        groups.setdefault(root(i), []).append(i)
+    return sorted(groups.values(), key=lambda group: group[0])
+
+
+def area_moments(outline) -> tuple:
+    """Area (m^2), centroid (2,) and second moments about the centroid (2, 2) (m^4) of a
+    simple polygon ``outline`` (n, 2), either orientation (Green's theorem)."""
+    xy = np.asarray(outline, dtype=float)
+    x, y = xy[:, 0], xy[:, 1]
+    xn, yn = np.roll(x, -1), np.roll(y, -1)
+    cross = x * yn - xn * y
+    area = cross.sum() / 2.0
+    cx = ((x + xn) * cross).sum() / (6.0 * area)
+    cy = ((y + yn) * cross).sum() / (6.0 * area)
+    ixx = ((x**2 + x * xn + xn**2) * cross).sum() / 12.0
+    iyy = ((y**2 + y * yn + yn**2) * cross).sum() / 12.0
+    ixy = ((x * yn + 2 * x * y + 2 * xn * yn + xn * y) * cross).sum() / 24.0
+    about = np.array([[ixx, ixy], [ixy, iyy]]) - area * np.outer([cx, cy], [cx, cy])
+    sign = np.sign(area)
+    return abs(area), np.array([cx, cy]), sign * about
+
+
+def union_shape(outlines) -> tuple:
+    """The union of outlines (each (n, 2), m) as the vision sees it, without noise:
+    ``(centre (2,), yaw, length, width, area)``: the union's centroid, the direction of
+    the principal axis of its area folded into (-pi/2, pi/2] (rad), its extent along that
+    axis and across it (m) and its area (m^2). Outlines that do not touch count as one
+    shape with the gap between them left out of the area."""
+    union = shapely.union_all([shapely.Polygon(o) for o in outlines])
+    parts = list(getattr(union, "geoms", [union]))
+    moments = [area_moments(np.asarray(p.exterior.coords)[:-1]) for p in parts]
+    area = sum(m[0] for m in moments)
+    centre = sum(m[0] * m[1] for m in moments) / area
+    second = sum(m[2] + m[0] * np.outer(m[1] - centre, m[1] - centre) for m in moments)
+    values, vectors = np.linalg.eigh(second)
+    axis = vectors[:, np.argmax(values)]
+    yaw = fold_half_turn(float(np.arctan2(axis[1], axis[0])))
+    points = np.concatenate([np.asarray(p.exterior.coords) for p in parts]) - centre
+    along = points @ np.array([np.cos(yaw), np.sin(yaw)])
+    across = points @ np.array([-np.sin(yaw), np.cos(yaw)])
+    return (centre, yaw, float(np.ptp(along)), float(np.ptp(across)), float(area))
+
+
+def merged_footprint(blob: int, outlines, vision, rng) -> Footprint:
+    """The footprint the vision reports for a blob of several objects' outlines (each
+    (n, 2), world x, y in m): the union's shape (``union_shape``) with the noise of one
+    object's footprint."""
+    centre, yaw, length, width, area = union_shape(outlines)
+    noise = rng.normal(0.0, 1.0, 3) * [vision.position_std, vision.position_std,
+                                       vision.yaw_std]
+    cov = np.diag([vision.position_std**2, vision.position_std**2, vision.yaw_std**2])
+    size = np.array([length, width]) + rng.normal(0.0, vision.size_std, 2)
+    area += rng.normal(0.0, footprint_area_std(np.array([length, width]), vision.size_std))
+    return Footprint(blob, float(centre[0] + noise[0]), float(centre[1] + noise[1]),
+                     fold_half_turn(yaw + noise[2]), cov, float(size[0]), float(size[1]),
+                     float(area), float(vision.size_std))
+
+
+def footprints_of(objects, library, vision, rng) -> list:
+    """The footprints the vision reports for the scene ``objects``: one per blob
+    (``blobs`` at ``vision.resolution``), an object alone as ``footprint_of`` gives it,
+    objects closer than the resolution merged (``merged_footprint``)."""
+    outlines = [obj.footprint(library) for obj in objects]
+    seen = []
+    for blob, group in enumerate(blobs(outlines, vision.resolution)):
+        if len(group) == 1:
+            seen.append(footprint_of(blob, objects[group[0]], library, vision, rng))
+        else:
+            seen.append(merged_footprint(blob, [outlines[i] for i in group], vision, rng))
+    return seen

@@ -21,3 +21,4 @@ vision:
   position_std: 0.005   # m, per footprint axis
   yaw_std: deg(2)
   size_std: 0.005       # m, on the footprint's length and width
+  resolution: 0.01      # m: objects closer than this are one blob, one footprint
