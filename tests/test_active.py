@@ -1237,6 +1237,45 @@ def test_a_ring_on_two_heights_is_a_step_and_one_partly_off_the_object_is_partia
     assert partial[0] and beams_on[0] and not step[0] and not mixed[0]
 
 
+def test_the_beams_on_two_faces_bar_a_goal_on_its_own_hypothesis_not_on_another():
+    """``unsafe``: a step bars a goal on any hypothesis; the beams on two faces bar it on
+    its own (the plane it would sense there is biased) but not on another whose surfaces
+    are under every beam (each beam guards the approach); a partial straddle bars it on
+    its own, and on another only with a beam past the object or on two faces."""
+    t, f = True, False
+    reasons = {"step": (f, t, f, f), "mixed": (f, f, t, f), "partial, beams on": (t, f, f, t),
+               "partial, a beam past": (t, f, f, f), "partial and mixed": (t, f, t, f),
+               "none": (f, f, f, t)}
+    own = {name: bool(pd.unsafe(tuple(np.array([r]) for r in rs), True)[0])
+           for name, rs in reasons.items()}
+    other = {name: bool(pd.unsafe(tuple(np.array([r]) for r in rs), False)[0])
+             for name, rs in reasons.items()}
+    assert own == {"step": t, "mixed": t, "partial, beams on": t, "partial, a beam past": t,
+                   "partial and mixed": t, "none": f}
+    assert other == {"step": t, "mixed": f, "partial, beams on": f,
+                     "partial, a beam past": t, "partial and mixed": t, "none": f}
+    assert not pd.unsafe(tuple(np.array([r]) for r in reasons["mixed"]), True,
+                         two_faces=False)[0]
+
+
+def test_a_chamfer_goal_over_a_boxs_edge_is_a_candidate_that_tells_the_two_apart():
+    """Box against chamfered box at one place: the chamfer's plane, approached along its
+    normal, has the beams on the box's top and side there (two faces of the box, all
+    surfaces): no hazard on the box, so the chamfer is a candidate, the one goal that
+    tells them apart (before, it was barred, and the demo's seed 2 ended at 0.50 each)."""
+    box, chamfered = exact("box", POSE), exact("chamfered_box", POSE)
+    chamfer = [t for t in SENSABLE.targets["chamfered_box"] if t.feature == "face_4"]
+    assert chamfer
+    place = sp.oplus(POSE, chamfer[0].frame)[None]
+    narrow = [replace(chamfer[0], span=LIMITS.narrowest_span)]
+    _, step, mixed, _ = pd.straddle_reasons(MODELS["box"], box, narrow, place, LIMITS)
+    assert mixed[0] and not step[0]
+    hypotheses = (box, chamfered)
+    found = ch.candidates(SENSABLE, hypotheses, np.array([0.5, 0.5]), ev.Evidence(), 2)
+    assert ("chamfered_box", "face_4") in {(hypotheses[k].model, t.feature)
+                                           for k, t in found}
+
+
 def test_a_probe_lies_on_one_hypothesis_where_its_rival_has_nothing():
     """``probe_targets``: between an L block and its mirror at one place, a spot on the
     L's top over the mirror's notch, the fingers closed, with room on the L for the

@@ -42,19 +42,12 @@ def without_wall_time(row: dict) -> dict:
     return {k: v for k, v in row.items() if k != "wall_time"}
 
 
-@pytest.fixture(scope="module")
-def box_8_row():
-    """One oracle recognition of the tall look-alike box, in this process, once for the
-    tests that need its row: ``(trial, row)``."""
-    trial = oracle_trial(3, "box_8", "information")
-    return trial, trials.recognition_trial(trial)
-
-
-def test_an_oracle_trial_gives_its_row_and_the_same_row_again(box_8_row):
+def test_an_oracle_trial_gives_its_row_and_the_same_row_again():
     """One oracle recognition of the tall look-alike box: every key of the row, the true
     model and the answer, no time on the cell's clock; the same trial run again, the
     same figures (the oracle, the vision and the choice all seeded)."""
-    trial, row = box_8_row
+    trial = oracle_trial(3, "box_8", "information")
+    row = trials.recognition_trial(trial)
     assert tuple(row) == trials.ROW_KEYS
     assert (row["scene"], row["seed"], row["choice"], row["true_model"]) == (
         "lookalikes", 3, "information", "box_8")
@@ -82,7 +75,7 @@ def _wait_for_file(path: Path, process: subprocess.Popen, seconds: float) -> dic
 @pytest.mark.slow
 @pytest.mark.timeout(150)
 def test_trials_on_a_dask_scheduler_and_worker_of_their_own_give_the_figures_of_this_process(
-        tmp_path, capsys, box_8_row):
+        tmp_path, capsys):
     """`dask scheduler` and `dask worker` started as processes of their own on loopback
     (a free port, no dashboard, the project's DDS environment), in a folder that is not
     the checkout: the worker cannot import benchmarks/, and runs the installed trials.
@@ -109,7 +102,8 @@ def test_trials_on_a_dask_scheduler_and_worker_of_their_own_give_the_figures_of_
             [dask, "worker", address, "--host", "127.0.0.1", "--nworkers", "1",
              "--nthreads", "1", "--no-dashboard", "--death-timeout", f"{START_WAIT:.0f}s"],
             cwd=tmp_path, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-        work, local = [box_8_row[0]], [box_8_row[1]]
+        work = [oracle_trial(2, "ramp_y", "information")]      # one goal, a quarter second
+        local = [trials.recognition_trial(t) for t in work]
         local_cases = [trials.rates_case(1)]
         with Client(address, timeout=START_WAIT) as client:
             client.wait_for_workers(1, timeout=START_WAIT)
@@ -128,7 +122,7 @@ def test_trials_on_a_dask_scheduler_and_worker_of_their_own_give_the_figures_of_
         killed = end_processes(dict(reversed(started.items())))
     assert not killed, f"ignored SIGTERM: {[name for name, _ in killed]}"
     assert [without_wall_time(r) for r in remote] == [without_wall_time(r) for r in local]
-    assert [(r["choice"], r["true_model"]) for r in remote] == [("information", "box_8")]
+    assert [(r["choice"], r["true_model"]) for r in remote] == [("information", "ramp_y")]
     assert remote_cases == local_cases
     assert study.main(study_argv) == 0
     here = capsys.readouterr().out

@@ -387,13 +387,16 @@ def straddling(model, hyp, targets_, goals: np.ndarray, limits) -> np.ndarray:
 
 def unsafe(reasons: tuple, own, two_faces: bool = True) -> np.ndarray:
     """Which goals a hypothesis's straddle ``reasons`` (``straddle_reasons``) bar: a step
-    under the fingers, the beams on two faces (unless ``two_faces`` is False: where only
-    a crossing's bias, not a plane's, would follow), or the fingers' circle partly past
-    the object, on the goal's ``own`` hypothesis (bool, or (n,) bool) or, on another,
-    with a beam past it too (the approach would go on down beside a face under a
-    finger)."""
+    under the fingers; on the goal's ``own`` hypothesis (bool, or (n,) bool) the beams on
+    two faces (unless ``two_faces`` is False: where only a crossing's bias, not a
+    plane's, would follow) or the fingers' circle partly past the object; on another,
+    the fingers' circle partly past it with a beam past it too or on two faces (the
+    approach would go on down beside a face under a finger). The beams on two faces of
+    another hypothesis's object, all on surfaces, are no hazard (every beam guards the
+    approach): the goal finds no plane there, or one that its gates refuse, which is
+    what tells that hypothesis from the goal's."""
     partial, step, mixed, beams_on = reasons
-    return step | (mixed & two_faces) | (partial & (own | ~beams_on))
+    return step | (mixed & two_faces & own) | (partial & (own | ~beams_on))
 
 
 def straddle_reasons(model, hyp, targets_, goals: np.ndarray, limits) -> tuple:
