@@ -3,8 +3,11 @@
 A test's wall time is its CPU time (this process's threads, and its child processes
 reaped during it) plus its waits (timers, discovery, sleeps). On a machine whose CPU is
 ``k`` times slower the CPU part takes ``k`` times as long and the waits do not change:
-``wall + (k - 1) * cpu``. Where a test's processes compute at once on both cores this
-counts their CPU twice over the same wall time, so the estimate is high, never low.
+``wall + (k - 1) * cpu``. Where a test's processes compute at once on two cores, and the
+slower machine has as many, this counts their CPU twice over the same wall time and is
+high; on a machine with fewer cores (or a CPU quota) that work queues, and the estimate
+can be low: ``wall + k * cpu`` bounds it there. The CPU of a descendant that is not
+reaped during the test (a daemon it starts) is not counted.
 
 ``--slow-factor K`` (default 0: off) prints the tests whose estimate is largest, after
 the run; ``--slow-limit S`` (default 20 s) marks those over it. The factor of the slow
@@ -36,7 +39,7 @@ def _cpu() -> float:
 
 
 @pytest.hookimpl(wrapper=True)
-def pytest_runtest_protocol(item, nextitem):
+def pytest_runtest_protocol(item):
     if not item.config.getoption("slow_factor"):
         return (yield)
     wall0, cpu0 = time.perf_counter(), _cpu()

@@ -1240,19 +1240,20 @@ def test_a_ring_on_two_heights_is_a_step_and_one_partly_off_the_object_is_partia
 def test_the_beams_on_two_faces_bar_a_goal_on_its_own_hypothesis_not_on_another():
     """``unsafe``: a step bars a goal on any hypothesis; the beams on two faces bar it on
     its own (the plane it would sense there is biased) but not on another whose surfaces
-    are under every beam (each beam guards the approach); a partial straddle bars it on
-    its own, and on another only with a beam past the object or on two faces."""
+    are under every beam (each beam guards the approach), unless a beam is past it; a
+    partial straddle bars it on its own, and on another only with a beam past the object
+    or on two faces."""
     t, f = True, False
-    reasons = {"step": (f, t, f, f), "mixed": (f, f, t, f), "partial, beams on": (t, f, f, t),
-               "partial, a beam past": (t, f, f, f), "partial and mixed": (t, f, t, f),
-               "none": (f, f, f, t)}
+    reasons = {"step": (f, t, f, t), "mixed": (f, f, t, t), "mixed, a beam past": (f, f, t, f),
+               "partial, beams on": (t, f, f, t), "partial, a beam past": (t, f, f, f),
+               "partial and mixed": (t, f, t, t), "none": (f, f, f, t)}
     own = {name: bool(pd.unsafe(tuple(np.array([r]) for r in rs), True)[0])
            for name, rs in reasons.items()}
     other = {name: bool(pd.unsafe(tuple(np.array([r]) for r in rs), False)[0])
              for name, rs in reasons.items()}
-    assert own == {"step": t, "mixed": t, "partial, beams on": t, "partial, a beam past": t,
-                   "partial and mixed": t, "none": f}
-    assert other == {"step": t, "mixed": f, "partial, beams on": f,
+    assert own == {"step": t, "mixed": t, "mixed, a beam past": t, "partial, beams on": t,
+                   "partial, a beam past": t, "partial and mixed": t, "none": f}
+    assert other == {"step": t, "mixed": f, "mixed, a beam past": t, "partial, beams on": f,
                      "partial, a beam past": t, "partial and mixed": t, "none": f}
     assert not pd.unsafe(tuple(np.array([r]) for r in reasons["mixed"]), True,
                          two_faces=False)[0]
@@ -1268,8 +1269,8 @@ def test_a_chamfer_goal_over_a_boxs_edge_is_a_candidate_that_tells_the_two_apart
     assert chamfer
     place = sp.oplus(POSE, chamfer[0].frame)[None]
     narrow = [replace(chamfer[0], span=LIMITS.narrowest_span)]
-    _, step, mixed, _ = pd.straddle_reasons(MODELS["box"], box, narrow, place, LIMITS)
-    assert mixed[0] and not step[0]
+    _, step, mixed, beams_on = pd.straddle_reasons(MODELS["box"], box, narrow, place, LIMITS)
+    assert mixed[0] and beams_on[0] and not step[0]
     hypotheses = (box, chamfered)
     found = ch.candidates(SENSABLE, hypotheses, np.array([0.5, 0.5]), ev.Evidence(), 2)
     assert ("chamfered_box", "face_4") in {(hypotheses[k].model, t.feature)

@@ -98,7 +98,7 @@ def test_a_chamfers_edge_is_sensed_where_a_crossing_finds_it(tmp_path):
     # 1 mm), so an edge sensed at the model's place would have failed it.
     edge = next(e for e in model.model.edges if e.name == "edge_6_7")
     as_modelled = sp.oplus(pose, sp.matrix_to_location(edge.frame))
-    offset = sp.bound_error(sp.EDGE, as_modelled, crossed)
+    offset = sp.bound_error(sp.EDGE, crossed, as_modelled)
     assert np.hypot(offset[0], offset[1]) == pytest.approx(0.005, abs=5e-4)
     assert float(offset @ np.linalg.solve(b @ end.feature.cov @ b.T, offset)) > chi2.ppf(
         0.997, 4)

@@ -95,7 +95,8 @@ def test_destroying_nodes_destroys_their_action_servers_and_clients_too(ros):
     server = ActionServer(server_node, SenseFeature, "/test/sense", lambda handle: None)
     client = ActionClient(client_node, SenseFeature, "/test/sense")
     assert server in list(server_node.waitables) and client in list(client_node.waitables)
-    ros.nodes.remove(server_node)
-    ros.nodes.remove(client_node)
+    for node in (server_node, client_node):       # off the harness's spin first
+        ros.nodes.remove(node)
+        ros.executor.remove_node(node)
     destroy_nodes([server_node, client_node])
     assert list(server_node.waitables) == [] and list(client_node.waitables) == []

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import shapely
 from file_tools import edited_copy, parameter_table
 
 import april_spmodel as sp
@@ -19,7 +20,7 @@ from april_sim import robot_controller as rc
 from april_sim import settings
 from april_sim.range_model import Reading, cone_rays, make_reading, make_readings
 from april_sim.raycast import EDGE_TOLERANCE, TriangleScene, box_triangles
-from april_sim.scene import load_scene, polygons_overlap
+from april_sim.scene import SceneObject, load_scene, object_pose, polygons_overlap
 from april_sim.vision import (
     area_moments,
     blobs,
@@ -649,8 +650,7 @@ def test_footprints_carry_centroid_and_folded_yaw_with_noise(rng):
     assert fold_half_turn(-np.pi / 2) == pytest.approx(np.pi / 2)
 
 
-def _placed(library, model: str, x: float, y: float, yaw: float):
-    from april_sim.scene import SceneObject, object_pose
+def _placed(model: str, x: float, y: float, yaw: float) -> SceneObject:
     return SceneObject(f"{model}_{x}", model, x, y, yaw, 1.0, object_pose(x, y, yaw, 0.2))
 
 
@@ -663,6 +663,10 @@ def test_objects_closer_than_the_resolution_are_one_blob_through_each_other():
     assert blobs(outlines, 0.01) == [[0, 1, 3], [2], [4]]
     assert blobs(outlines, 0.004) == [[0], [1], [2], [3], [4]]     # gaps of 5 and 6 mm
     assert blobs(outlines, 0.06) == [[0, 1, 3], [2, 4]]
+    # The one between listed last: the two outer ones joined through it.
+    assert blobs([square, square + [0.211, 0], square + [0.105, 0]], 0.01) == [[0, 1, 2]]
+    gap = shapely.distance(shapely.Polygon(square), shapely.Polygon(square + [0.105, 0]))
+    assert blobs([square, square + [0.105, 0]], gap) == [[0], [1]]   # not nearer: apart
 
 
 def test_the_area_moments_of_a_rectangle_are_its_textbook_values_in_either_orientation():
@@ -678,17 +682,17 @@ def test_the_area_moments_of_a_rectangle_are_its_textbook_values_in_either_orien
 def test_two_touching_boxes_are_one_footprint_of_their_union():
     """Two boxes end to end (touching, turned 30 deg): one blob whose centroid is their
     midpoint, whose axis is theirs, twice as long, as wide, twice the area; another box
-    6 cm away is a footprint of its own, as footprint_of gives it."""
+    well apart is a footprint of its own, as footprint_of gives it."""
     library = load_models()
     box = library["box"]
     length, width = box.footprint_size
     yaw = np.radians(30.0)
     along = np.array([np.cos(yaw), np.sin(yaw)])
-    first = _placed(library, "box", 0.6, 0.0, yaw)
+    first = _placed("box", 0.6, 0.0, yaw)
     centre0 = first.pose[:2, :2] @ box.footprint_origin + first.pose[:2, 3]
     x1, y1 = first.pose[:2, 3] + along * length
-    second = _placed(library, "box", float(x1), float(y1), yaw)
-    third = _placed(library, "box", 0.6, -0.2 - width, 0.0)
+    second = _placed("box", float(x1), float(y1), yaw)
+    third = _placed("box", 0.6, -0.2 - width, 0.0)
     centre, axis, long, wide, area = union_shape([first.footprint(library),
                                                   second.footprint(library)])
     np.testing.assert_allclose(centre, centre0 + along * length / 2, atol=1e-9)
@@ -700,10 +704,32 @@ def test_two_touching_boxes_are_one_footprint_of_their_union():
                            np.random.default_rng(1))
     assert [f.id for f in prints] == [0, 1]
     assert (prints[0].x, prints[0].y) == pytest.approx(tuple(centre))
-    assert prints[0].length == pytest.approx(2 * length)
+    assert (prints[0].yaw, prints[0].length, prints[0].width, prints[0].area) == (
+        pytest.approx(yaw), pytest.approx(2 * length), pytest.approx(width),
+        pytest.approx(2 * box.footprint_area))
     alone = footprint_of(1, third, library, quiet, np.random.default_rng(1))
     assert (prints[1].x, prints[1].y, prints[1].length) == pytest.approx(
         (alone.x, alone.y, alone.length))
+
+
+def test_a_union_s_axis_centroid_and_area_weigh_each_part_by_its_area():
+    """Two rectangles side by side across their width make a blob longer across: its axis
+    turns a quarter from theirs; a small one beside a large one pulls the centroid by
+    its share of the area, not halfway; a ring of four bars leaves its hole out."""
+    def rect(x0, y0, dx, dy):
+        return np.array([[x0, y0], [x0 + dx, y0], [x0 + dx, y0 + dy], [x0, y0 + dy]])
+
+    _, axis, long, wide, area = union_shape([rect(0, 0, 0.10, 0.06), rect(0, 0.06, 0.10, 0.06)])
+    assert axis == pytest.approx(np.pi / 2) and long == pytest.approx(0.12)
+    assert wide == pytest.approx(0.10) and area == pytest.approx(0.012)
+    centre, *_ = union_shape([rect(0, 0, 0.3, 0.1), rect(0.3, 0, 0.1, 0.1)])
+    assert centre == pytest.approx([(0.03 * 0.15 + 0.01 * 0.35) / 0.04, 0.05])
+    bars = [rect(0, 0, 0.4, 0.05), rect(0, 0.25, 0.4, 0.05), rect(0, 0, 0.05, 0.3),
+            rect(0.35, 0, 0.05, 0.3)]
+    centre, axis, long, wide, area = union_shape(bars)
+    assert area == pytest.approx(0.12 - 0.06) and centre == pytest.approx([0.2, 0.15])
+    assert axis == pytest.approx(0.0, abs=1e-9)
+    assert long == pytest.approx(0.4) and wide == pytest.approx(0.3)
 
 
 def test_a_lone_object_draws_the_footprint_it_always_did():

@@ -102,7 +102,7 @@ def test_trials_on_a_dask_scheduler_and_worker_of_their_own_give_the_figures_of_
             [dask, "worker", address, "--host", "127.0.0.1", "--nworkers", "1",
              "--nthreads", "1", "--no-dashboard", "--death-timeout", f"{START_WAIT:.0f}s"],
             cwd=tmp_path, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-        work = [oracle_trial(2, "ramp_y", "information")]      # one goal, a quarter second
+        work = [oracle_trial(2, "ramp_y", "random")]   # the seeded draw, in another process
         local = [trials.recognition_trial(t) for t in work]
         local_cases = [trials.rates_case(1)]
         with Client(address, timeout=START_WAIT) as client:
@@ -122,7 +122,7 @@ def test_trials_on_a_dask_scheduler_and_worker_of_their_own_give_the_figures_of_
         killed = end_processes(dict(reversed(started.items())))
     assert not killed, f"ignored SIGTERM: {[name for name, _ in killed]}"
     assert [without_wall_time(r) for r in remote] == [without_wall_time(r) for r in local]
-    assert [(r["choice"], r["true_model"]) for r in remote] == [("information", "ramp_y")]
+    assert [(r["choice"], r["true_model"]) for r in remote] == [("random", "ramp_y")]
     assert remote_cases == local_cases
     assert study.main(study_argv) == 0
     here = capsys.readouterr().out

@@ -364,13 +364,14 @@ def _probes(sensable, hypotheses, probabilities, considered: int, evidence) -> d
 def _straddling(sensable, hypotheses, probabilities, targets_, places,
                 owners) -> np.ndarray:
     """Which goals straddle a boundary of a plausible hypothesis's object
-    (april_recognition.predictions.straddle_reasons): a step under the fingers, or the
-    beams on two faces, on any; the fingers' circle partly past the object, on the goal's
-    own hypothesis (``owners[i]``, its index), and on any other unless the beams' circle
-    is all on one face there (the approach then stops on it, the fingers beside it over
-    lower ground); the same, but for two faces under the beams (a bias of the crossing,
-    not a hazard), where an edge goal moves along its face to its crossings
-    (``edge_ends``). Were such another hypothesis true, the goal may still
+    (april_recognition.predictions.unsafe on straddle_reasons): a step under the
+    fingers, on any; the beams on two faces or the fingers' circle partly past the
+    object, on the goal's own hypothesis (``owners[i]``, its index); on any other, the
+    fingers' circle partly past it unless the beams' circle is all on one face there
+    (the approach then stops on it, the fingers beside it over lower ground), or the
+    beams on two faces with one past it; the same, but for two faces under the beams (a
+    bias of the crossing, not a hazard), where an edge goal moves along its face to its
+    crossings (``edge_ends``). Were such another hypothesis true, the goal may still
     find nothing, the beams landing partly off its face (``found_by_many``'s chances)."""
     blocked = np.zeros(len(targets_), dtype=bool)
     ends, end_targets, end_of = edge_ends(targets_, places, sensable.limits)

@@ -364,7 +364,8 @@ def straddling(model, hyp, targets_, goals: np.ndarray, limits) -> np.ndarray:
     nothing, or neighbouring ones meet surfaces more than ``step`` apart (a finger beside
     a beam that sees the lower one could come down on the higher); or the circle the beams
     sweep meets two faces (the plane sensed there would be biased, however smoothly the
-    depth changes). Such a goal is not sent.
+    depth changes). Such a goal is not sent for this hypothesis (for another, ``unsafe``
+    says which of these reasons bar it).
 
     Parameters
     ----------
@@ -391,12 +392,14 @@ def unsafe(reasons: tuple, own, two_faces: bool = True) -> np.ndarray:
     two faces (unless ``two_faces`` is False: where only a crossing's bias, not a
     plane's, would follow) or the fingers' circle partly past the object; on another,
     the fingers' circle partly past it with a beam past it too or on two faces (the
-    approach would go on down beside a face under a finger). The beams on two faces of
-    another hypothesis's object, all on surfaces, are no hazard (every beam guards the
-    approach): the goal finds no plane there, or one that its gates refuse, which is
-    what tells that hypothesis from the goal's."""
+    approach would go on down beside a face under a finger), or the beams on two faces
+    with one of them past it. The beams on two faces of another hypothesis's object, every
+    one on its surfaces within reach, are no hazard (every beam guards the approach): the
+    goal finds no plane there, or one that its gates refuse, which is what tells that
+    hypothesis from the goal's."""
     partial, step, mixed, beams_on = reasons
-    return step | (mixed & two_faces & own) | (partial & (own | ~beams_on))
+    return (step | (mixed & two_faces & (own | ~beams_on))
+            | (partial & (own | ~beams_on | mixed)))
 
 
 def straddle_reasons(model, hyp, targets_, goals: np.ndarray, limits) -> tuple:
@@ -404,9 +407,10 @@ def straddle_reasons(model, hyp, targets_, goals: np.ndarray, limits) -> tuple:
     arrays ``(partial, step, mixed, beams_on)``: some of the fingers' circle on a surface
     within reach and some past it; neighbouring points of that circle on surfaces more
     than ``step`` apart, or any above the reach; the beams' circle on two faces; and the
-    beams' circle (its centre too) all on one face (a partial straddle with the beams on
-    is only the fingers past a boundary: the approach stops on the face; with a beam
-    past it, the approach goes on down past a face under the fingers)."""
+    beams' circle (its centre too) all on the object's surfaces within reach, on one face
+    or more (a partial straddle with the beams on one face is only the fingers past a
+    boundary: the approach stops on the face; with a beam past it, the approach goes on
+    down past a face under the fingers)."""
     goals = np.asarray(goals, dtype=float).reshape(-1, 6)
     n = len(goals)
     if not n:
@@ -435,7 +439,7 @@ def straddle_reasons(model, hyp, targets_, goals: np.ndarray, limits) -> tuple:
     seen, on = faces[:, beam_points], near[:, beam_points]     # two faces among those met
     mixed = (np.where(on, seen, -1).max(axis=1)
              > np.where(on, seen, len(model.model.faces)).min(axis=1))
-    beams_on = on.all(axis=1) & ~mixed
+    beams_on = on.all(axis=1)
     near, higher = near[:, :RING + 1], higher[:, :RING + 1]
     # Nothing there is a clean miss; some of the fingers' circle on the surface and some
     # past it (lower, or nothing), a step between neighbouring points of it or a surface

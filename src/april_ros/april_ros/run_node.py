@@ -40,7 +40,8 @@ SIGNAL_POLL = 0.1
 def destroy_nodes(nodes) -> None:
     """Destroy ``nodes`` (last first) with their action servers and clients:
     ``Node.destroy_node`` leaves those alive, and their DDS entities would go on answering
-    in the domain (to a later cell, or test, in the same process)."""
+    in the domain (to a later cell, or test, in the same process). The nodes must no
+    longer be spun: shut their executor down, or remove them from it, first."""
     for node in reversed(list(nodes)):
         for waitable in list(node.waitables):
             if hasattr(waitable, "destroy"):

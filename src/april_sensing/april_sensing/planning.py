@@ -97,9 +97,9 @@ class Settings:
     servo_gain
         Proportional gain of the pose servo (1/s). The robot's answer to a twist comes
         four control periods late through a 15 ms lag (april_sim's robot controller); a
-        proportional servo on that loop settles without overshoot up to about 6/s, so 5/s
-        (a time constant of 0.2 s; at 2/s, the tails of the turns and short moves took
-        most of a plane goal: docs/sensing.md).
+        proportional servo on that loop settles without overshoot up to about 6/s, and
+        this one is 5/s (a time constant of 0.2 s; at 2/s, the tails of the turns and
+        short moves took most of a plane goal: docs/sensing.md).
     invalid_time
         How long a compliant motion tolerates a frontal reading that is not a distance, or
         off the surface, before it ends (s).

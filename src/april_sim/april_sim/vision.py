@@ -19,6 +19,10 @@ Objects whose base outlines come closer than the vision's ``resolution`` are one
 (``blobs``: a camera cannot see a gap narrower than that): one footprint for the blob,
 of the union of their outlines (``merged_footprint``): its centroid, the principal axis
 of its area, its extent along and across that axis and its area, with the same noise.
+A lone object's footprint is its model's (the model frame's yaw, the base's size along
+and across the model's x), which for a base that is not a rectangle along its model
+axes (an L) is not the principal axis and extent ``union_shape`` would give its outline;
+a merged blob has no model to take them from.
 """
 
 from dataclasses import dataclass
@@ -126,13 +130,17 @@ def union_shape(outlines) -> tuple:
     ``(centre (2,), yaw, length, width, area)``: the union's centroid, the direction of
     the principal axis of its area folded into (-pi/2, pi/2] (rad), its extent along that
     axis and across it (m) and its area (m^2). Outlines that do not touch count as one
-    shape with the gap between them left out of the area."""
+    shape with the gap between them left out of the area, and so does a hole the union
+    encloses."""
     union = shapely.union_all([shapely.Polygon(o) for o in outlines])
     parts = list(getattr(union, "geoms", [union]))
-    moments = [area_moments(np.asarray(p.exterior.coords)[:-1]) for p in parts]
-    area = sum(m[0] for m in moments)
-    centre = sum(m[0] * m[1] for m in moments) / area
-    second = sum(m[2] + m[0] * np.outer(m[1] - centre, m[1] - centre) for m in moments)
+    # Each ring's moments, a hole's with the sign that takes it out: (weight, moments).
+    rings = [(sign, area_moments(np.asarray(ring.coords)[:-1])) for p in parts
+             for sign, ring in [(1.0, p.exterior)] + [(-1.0, r) for r in p.interiors]]
+    area = sum(sign * m[0] for sign, m in rings)
+    centre = sum(sign * m[0] * m[1] for sign, m in rings) / area
+    second = sum(sign * (m[2] + m[0] * np.outer(m[1] - centre, m[1] - centre))
+                 for sign, m in rings)
     values, vectors = np.linalg.eigh(second)
     axis = vectors[:, np.argmax(values)]
     yaw = fold_half_turn(float(np.arctan2(axis[1], axis[0])))
