@@ -48,6 +48,7 @@ from april_recognition.predictions import (
     MATCH_ANGLE,
     edge_ends,
     found_by_many,
+    miss_likelihood,
     noise,
     predicted,
     straddle_reasons,
@@ -153,7 +154,7 @@ def outcome_overlaps(kind: int, observations: list, miss_rate: float,
     seen = [k for k, o in enumerate(observations) if o is not None]
     nothing = np.ones(h)
     there = np.ones(h) if chances is None else np.asarray(chances, dtype=float)
-    nothing[seen] = 1.0 - (1.0 - miss_rate) * there[seen]
+    nothing[seen] = miss_likelihood(there[seen], miss_rate)
     between = np.zeros((h, h))
     between[np.ix_(seen, seen)] = (gaussian_overlaps(kind, [observations[k] for k in seen])
                                    if gauss is None else gauss)

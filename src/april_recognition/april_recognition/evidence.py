@@ -28,7 +28,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 import april_spmodel as sp
-from april_recognition.predictions import USABLE_ANGLE, found_chance
+from april_recognition.predictions import USABLE_ANGLE, found_chance, miss_likelihood
 from april_recognition.sensable import Candidate
 from april_recognition.sensed import SensedFeature
 from april_sensing import observations as ob
@@ -173,16 +173,16 @@ class Evidence:
 
 def weigh(models: dict, hypotheses, misses, limits, miss_rate: float) -> np.ndarray:
     """The hypotheses' probabilities after the goals that missed: each is multiplied,
-    for every missed goal, by the likelihood of that miss under it, ``1 - (1 -
-    miss_rate) q`` with ``q`` its chance of a feature there
+    for every missed goal, by the likelihood of that miss under it (``miss_likelihood``
+    of ``q``, its chance of a feature there
     (april_recognition.predictions.found_chance: 0 where it predicts none, 1 where the
-    goal surely meets one), and the whole normalized."""
+    goal surely meets one)), and the whole normalized."""
     p = np.array([h.probability for h in hypotheses], dtype=float)
     for goal in misses:
         for i, h in enumerate(hypotheses):
             q = found_chance(models[h.model], h, goal.kind, goal.x, goal.length, limits,
                              goal.span, goal.inset)
-            p[i] *= 1.0 - (1.0 - miss_rate) * q
+            p[i] *= miss_likelihood(q, miss_rate)
     return p / p.sum() if len(p) else p
 
 

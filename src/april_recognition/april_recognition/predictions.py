@@ -226,10 +226,7 @@ def _found(model, hyp, kind, goals, lengths, limits, spans, insets, out, chance)
             room[mine] = faces[f].room(feet[rows[mine], f])
         frames = sp.oplus(shape.face_frames[best[rows]], spots_on)
         xs, covs = sp.move_frames(hyp.x, hyp.cov, frames)
-        on = _on_face(room, spans[rows], covs)
-        keep = on >= CHANCE_FLOOR
-        chance[rows[keep]] = on[keep]
-        return _place(out, rows[keep], xs[keep], covs[keep])
+        return _place(out, chance, rows, xs, covs, _on_face(room, spans[rows], covs))
     if not len(shape.edges):
         return out
     points = shape.points @ r.T + p                                       # (E, 3) world
@@ -265,9 +262,7 @@ def _found(model, hyp, kind, goals, lengths, limits, spans, insets, out, chance)
             mine = shape.followed_faces[e] == f
             room[mine] = faces[f].room(points[mine])
         on = _on_face(room, spans[rows], covs)
-    keep = on >= CHANCE_FLOOR
-    chance[rows[keep]] = on[keep]
-    return _place(out, rows[keep], xs[keep], covs[keep])
+    return _place(out, chance, rows, xs, covs, on)
 
 
 def _on_face(room: np.ndarray, spans: np.ndarray, covs: np.ndarray) -> np.ndarray:
@@ -279,11 +274,23 @@ def _on_face(room: np.ndarray, spans: np.ndarray, covs: np.ndarray) -> np.ndarra
     return ndtr((room - spans / 2) / std)
 
 
-def _place(out: list, rows, xs: np.ndarray, covs: np.ndarray) -> list:
-    """``out`` with ``(xs[i], covs[i])`` at each of ``rows``."""
-    for i, k in enumerate(rows):
-        out[k] = (xs[i], covs[i])
+def _place(out: list, chance: np.ndarray, rows, xs: np.ndarray, covs: np.ndarray,
+           on: np.ndarray) -> list:
+    """``out`` with ``(xs[i], covs[i])`` at each of ``rows`` whose chance ``on[i]`` is at
+    least CHANCE_FLOOR, and that chance in ``chance``."""
+    keep = on >= CHANCE_FLOOR
+    chance[rows[keep]] = on[keep]
+    for k, x, cov in zip(rows[keep], xs[keep], covs[keep], strict=True):
+        out[k] = (x, cov)
     return out
+
+
+def miss_likelihood(chance, miss_rate: float):
+    """The probability that a goal finds nothing under a hypothesis that gives it
+    ``chance`` (scalar or array) of its feature there: not there, or there and missed
+    with ``miss_rate``. The chooser's outcome model (april_recognition.choice) and the
+    weight of a miss (april_recognition.evidence.weigh) are both this."""
+    return 1.0 - (1.0 - miss_rate) * chance
 
 
 def first_hits(model, hyp, origins: np.ndarray, directions: np.ndarray) -> tuple:
@@ -402,6 +409,28 @@ def unsafe(reasons: tuple, own, two_faces: bool = True) -> np.ndarray:
             | (partial & (own | ~beams_on | mixed)))
 
 
+def circle_hits(model, hyp, spots: np.ndarray, rotations: np.ndarray, radii) -> tuple:
+    """Rays cast on hypothesis ``hyp``'s object along each rotation's -z from RAY_START
+    above each of ``spots`` (n, 3) (world, m): the spot's own, then RING round it in the
+    rotation's x-y plane for each of ``radii`` (each m, scalar or (n,)), in that order.
+    ``rotations`` (n, 3, 3) (or (3, 3) for all). ``first_hits`` of them, ``(faces, t)``,
+    each (n, 1 + RING * len(radii))."""
+    spots = np.asarray(spots, dtype=float).reshape(-1, 3)
+    n = len(spots)
+    rotations = np.broadcast_to(rotations, (n, 3, 3))
+    normals = rotations[:, :, 2]
+    angles = np.linspace(0.0, 2 * np.pi, RING, endpoint=False)
+    ring = (np.cos(angles)[None, :, None] * rotations[:, None, :, 0]
+            + np.sin(angles)[None, :, None] * rotations[:, None, :, 1])        # (n, RING, 3)
+    above = (spots + RAY_START * normals)[:, None]                              # (n, 1, 3)
+    origins = np.concatenate(
+        [above] + [above + np.broadcast_to(radius, n)[:, None, None] * ring
+                   for radius in radii], axis=1)
+    directions = np.repeat(-normals[:, None], origins.shape[1], axis=1)
+    faces, t = first_hits(model, hyp, origins.reshape(-1, 3), directions.reshape(-1, 3))
+    return faces.reshape(n, -1), t.reshape(n, -1)
+
+
 def straddle_reasons(model, hyp, targets_, goals: np.ndarray, limits) -> tuple:
     """Why each goal straddles on hypothesis ``hyp``'s object (``straddling``): (n,) bool
     arrays ``(partial, step, mixed, beams_on)``: some of the fingers' circle on a surface
@@ -415,19 +444,10 @@ def straddle_reasons(model, hyp, targets_, goals: np.ndarray, limits) -> tuple:
     n = len(goals)
     if not n:
         return (np.zeros(0, dtype=bool),) * 4
-    rotations = sp.angles_to_rotation(goals[:, 3:])                           # (n, 3, 3)
-    normals = rotations[:, :, 2]
     spans = np.array([t.span for t in targets_])
-    angles = np.linspace(0.0, 2 * np.pi, RING, endpoint=False)
-    ring = (np.cos(angles)[None, :, None] * rotations[:, None, :, 0]
-            + np.sin(angles)[None, :, None] * rotations[:, None, :, 1])        # (n, RING, 3)
-    above = (beam_spots(targets_, goals) + RAY_START * normals)[:, None]     # (n, 1, 3)
-    fingers = (spans / 2 + limits.margin)[:, None, None]
-    beams = (spans / 2)[:, None, None]
-    origins = np.concatenate([above, above + fingers * ring, above + beams * ring], axis=1)
-    directions = np.repeat(-normals[:, None], 2 * RING + 1, axis=1)
-    faces, t = first_hits(model, hyp, origins.reshape(-1, 3), directions.reshape(-1, 3))
-    faces, t = faces.reshape(n, -1), t.reshape(n, -1)
+    faces, t = circle_hits(model, hyp, beam_spots(targets_, goals),
+                           sp.angles_to_rotation(goals[:, 3:]),
+                           (spans / 2 + limits.margin, spans / 2))     # fingers, beams
     near = np.abs(t - RAY_START) <= limits.reach              # within reach of the spot
     higher = t < RAY_START - limits.reach                     # above the reach
     finger_ring = t[:, 1:RING + 1]

@@ -18,7 +18,7 @@ import numpy as np
 import april_spmodel as sp
 from april_recognition.predictions import (
     RAY_START,
-    RING,
+    circle_hits,
     first_hits,
     straddle_reasons,
     unsafe,
@@ -52,8 +52,7 @@ def probe_targets(sensable, hyp, rival, plausible=(), avoid=None,
     which every ray of the fingers' circle, of the beams' and the spot's, cast down from
     above any object along the face's normal, misses ``rival``'s object or meets it more
     than ``limits.reach`` below the spot; and that straddles none of the ``plausible``
-    hypotheses' objects (april_recognition.choice's rule: no step nor two faces under
-    the beams on any, the fingers past the object only with the beams on one face); and
+    hypotheses' objects (april_recognition.predictions.unsafe, as for any candidate); and
     that is not within ``radius`` of any of ``avoid`` (the places already sensed or
     tried, so that the next probe is another). Each with the fingers closed (the
     narrowest span, its opening asked).
@@ -80,7 +79,6 @@ def probe_targets(sensable, hyp, rival, plausible=(), avoid=None,
     opening = limits.opening_for(span) if limits.settings is not None else 0.0
     t_wm = sp.location_to_matrix(hyp.x)
     r, p = t_wm[:3, :3], t_wm[:3, 3]
-    angles = np.linspace(0.0, 2 * np.pi, RING, endpoint=False)
     faces = {t.feature for t in sensable.targets[hyp.model] if t.kind == sp.PLANE}
     out = []
     for k, face in enumerate(model.model.faces):
@@ -89,7 +87,8 @@ def probe_targets(sensable, hyp, rival, plausible=(), avoid=None,
         grid, room = _roomy(model, k, need)
         if not len(grid):
             continue
-        x_axis, y_axis, normal = (r @ face.frame[:3, :3]).T             # world
+        axes = r @ face.frame[:3, :3]                                  # world
+        normal = axes[:, 2]
         spots = grid @ r.T + p
         # The spot's own ray first (one a point), then the circles for those it leaves.
         _, t = first_hits(other, rival, spots + RAY_START * normal, -normal)
@@ -100,13 +99,8 @@ def probe_targets(sensable, hyp, rival, plausible=(), avoid=None,
         if not keep.any():
             continue
         grid, room, spots = grid[keep], room[keep], spots[keep]
-        radii = np.r_[0.0, np.full(RING, span / 2), np.full(RING, need)]
-        turns = np.r_[0.0, angles, angles]
-        offsets = (radii * np.cos(turns))[:, None] * x_axis + \
-            (radii * np.sin(turns))[:, None] * y_axis                     # (R, 3)
-        origins = (spots[:, None] + RAY_START * normal + offsets[None]).reshape(-1, 3)
-        _, t = first_hits(other, rival, origins, -normal)
-        clear = (t.reshape(len(spots), -1) > RAY_START + limits.reach).all(axis=1)
+        _, t = circle_hits(other, rival, spots, axes, (span / 2, need))   # beams, fingers
+        clear = (t > RAY_START + limits.reach).all(axis=1)
         base = next(t for t in sensable.targets[hyp.model] if t.feature == face.name)
         target = replace(base, span=span, opening=opening)
         rows = np.flatnonzero(clear)

@@ -193,8 +193,13 @@ def face_grid(face, step: float) -> np.ndarray:
 def spot_frame(face, point) -> np.ndarray:
     """A plane goal's frame (6,) in the model frame at ``point`` (3,) of ``face``: the
     face's axes, z its outward normal."""
-    return sp.matrix_to_location(np.vstack([np.column_stack([face.frame[:3, :3], point]),
-                                            [0.0, 0.0, 0.0, 1.0]]))
+    return _frame(face.frame[:3, :3], point)
+
+
+def _frame(axes: np.ndarray, origin) -> np.ndarray:
+    """The location vector (6,) of a frame with ``axes`` (3, 3, columns x, y, z) and
+    ``origin`` (3,), model frame."""
+    return np.concatenate([np.asarray(origin, dtype=float), sp.rotation_to_angles(axes)])
 
 
 def spots(face, room: float, count: int = SPOTS, step: float = 0.005) -> list:
@@ -261,8 +266,7 @@ def targets(model, limits: SensingLimits) -> tuple:
         if stretch is None:
             continue
         a, length, width, span, inset = stretch
-        frame = sp.matrix_to_location(np.vstack([np.column_stack([x, y, z, a]),
-                                                 [0.0, 0.0, 0.0, 1.0]]))
+        frame = _frame(np.column_stack([x, y, z]), a)
         out.append(Target(e.name, sp.EDGE, frame, length, width=width, span=span,
                           inset=inset))
     return tuple(out)

@@ -68,18 +68,25 @@ def footprint_of(blob: int, obj, library, vision, rng) -> Footprint:
         Noise levels.
     rng : numpy.random.Generator
     """
-    origin = library[obj.model].footprint_origin
-    centre = obj.pose[:2, :2] @ origin + obj.pose[:2, 3]
+    model = library[obj.model]
+    centre = obj.pose[:2, :2] @ model.footprint_origin + obj.pose[:2, 3]
+    return _seen(blob, centre, obj.yaw, model.footprint_size, model.footprint_area, vision,
+                 rng)
+
+
+def _seen(blob: int, centre, yaw: float, size, area: float, vision, rng) -> Footprint:
+    """A footprint as the vision reports it: the true ``centre`` (2,), ``yaw``, ``size``
+    (length, width) and ``area`` with its noise, drawn in that order (position and yaw,
+    size, area)."""
     noise = rng.normal(0.0, 1.0, 3) * [vision.position_std, vision.position_std,
                                        vision.yaw_std]
     cov = np.diag([vision.position_std**2, vision.position_std**2, vision.yaw_std**2])
-    model = library[obj.model]
-    size = model.footprint_size + rng.normal(0.0, vision.size_std, 2)
-    area = model.footprint_area + rng.normal(0.0, footprint_area_std(model.footprint_size,
-                                                                     vision.size_std))
+    size = np.asarray(size, dtype=float)
+    seen = size + rng.normal(0.0, vision.size_std, 2)
+    area = area + rng.normal(0.0, footprint_area_std(size, vision.size_std))
     return Footprint(blob, float(centre[0] + noise[0]), float(centre[1] + noise[1]),
-                     fold_half_turn(obj.yaw + noise[2]), cov, float(size[0]),
-                     float(size[1]), float(area), float(vision.size_std))
+                     fold_half_turn(yaw + noise[2]), cov, float(seen[0]), float(seen[1]),
+                     float(area), float(vision.size_std))
 
 
 
@@ -155,14 +162,7 @@ def merged_footprint(blob: int, outlines, vision, rng) -> Footprint:
     (n, 2), world x, y in m): the union's shape (``union_shape``) with the noise of one
     object's footprint."""
     centre, yaw, length, width, area = union_shape(outlines)
-    noise = rng.normal(0.0, 1.0, 3) * [vision.position_std, vision.position_std,
-                                       vision.yaw_std]
-    cov = np.diag([vision.position_std**2, vision.position_std**2, vision.yaw_std**2])
-    size = np.array([length, width]) + rng.normal(0.0, vision.size_std, 2)
-    area += rng.normal(0.0, footprint_area_std(np.array([length, width]), vision.size_std))
-    return Footprint(blob, float(centre[0] + noise[0]), float(centre[1] + noise[1]),
-                     fold_half_turn(yaw + noise[2]), cov, float(size[0]), float(size[1]),
-                     float(area), float(vision.size_std))
+    return _seen(blob, centre, yaw, (length, width), area, vision, rng)
 
 
 def footprints_of(objects, library, vision, rng) -> list:
