@@ -64,12 +64,12 @@ SIZES = {
              "sim_steps": 2000, "goal_repeats": 2, "monte_carlo_trials": 40,
              "identify_samples": 3000, "cost_trials": 3, "rate_cases": 1000,
              "held_out_seeds": 5, "hundred_trials": 10, "placements": 3,
-             "decision_placements": 10},
+             "decision_placements": 10, "scenes": 100},
     "quick": {"latency_samples": 80, "rate_probe_s": 0.5, "rate_hold_s": 2.0,
               "sim_steps": 300, "goal_repeats": 1, "monte_carlo_trials": 2,
               "identify_samples": 400, "cost_trials": 1, "rate_cases": 60,
               "held_out_seeds": 1, "hundred_trials": 2, "placements": 1,
-              "decision_placements": 2},
+              "decision_placements": 2, "scenes": 4},
 }
 #: The n the goals ask of the full run (docs/benchmarks.md says where a run used less).
 ASKED = {"monte_carlo_trials": 200, "placements": 50, "rate_cases": 1000,
@@ -410,6 +410,71 @@ def active_table(ctx: Context) -> dict:
                        "--choice information --choice fixed --choice random"}
 
 
+def scene_trials(n: int) -> tuple:
+    """The scenes table's recognitions: ``n`` scenes of april_bringup's three_objects study
+    scene (seeds 0 to n - 1: three objects of models.yaml, each next one 3 to 6 cm from
+    one before it, the first two touching in a third), each recognized as a scene, and
+    each of its objects alone on the same table from the same seed
+    (april_bringup.trials.RecognitionTrial, on the simulator, the information choice)."""
+    from april_bringup.placements import load_study_scene
+    from april_description import models as models_module
+    from april_description.config_file import share_file
+
+    path = share_file("april_bringup", trials.__file__, "config", "scenes",
+                      "three_objects.yaml")
+    library = share_file("april_description", models_module.__file__, "config",
+                         "models.yaml")
+    text = Path(library).read_text()
+    study = load_study_scene(path, models_module.load_models(library), range(n))
+    placed = [(seed, study.placement(seed)) for seed in range(n)]
+    scenes_ = [trials.RecognitionTrial("three_objects", data, seed, "information", text)
+               for seed, data in placed]
+    alone = [trials.RecognitionTrial("three_objects, each alone", {**data, "objects": [o]},
+                                     seed, "information", text)
+             for seed, data in placed for o in data["objects"]]
+    return scenes_, alone
+
+
+def _per_scene(rows) -> dict:
+    """``seed -> the scene's first row`` (a scene's rows share its goals, contacts and
+    halts)."""
+    out = {}
+    for r in rows:
+        out.setdefault(r["seed"], r)
+    return out
+
+
+def scenes_table(ctx: Context) -> dict:
+    """Scenes of three objects recognized with one belief, against each object alone."""
+    from april_bringup.study import mean_interval, summarize
+
+    goals = {"right_rate": 0.95, "merged_right_rate": 0.9, "contacts": 0,
+             "goals_against_alone": 1.0}
+    work, alone_work = scene_trials(ctx.n["scenes"])
+    rows = [r for rs in ctx.map(trials.study_trial, work) for r in rs]
+    alone = [r for rs in ctx.map(trials.study_trial, alone_work) for r in rs]
+    summary, alone_summary = summarize(rows, "information"), summarize(alone, "information")
+    scenes_ = _per_scene(rows)
+    alone_goals = {}
+    for r in alone:
+        alone_goals[r["seed"]] = alone_goals.get(r["seed"], 0) + r["goals"]
+    ratios = [scenes_[s]["scene_goals"] / alone_goals[s] for s in scenes_
+              if alone_goals.get(s)]
+    against = (float(np.mean([r["scene_goals"] for r in scenes_.values()]))
+               / float(np.mean(list(alone_goals.values()))))
+    contacts = sum(r["contacts"] for r in scenes_.values())
+    met = {"right rate": bool((summary["right"]["rate"] or 0.0) >= goals["right_rate"]),
+           "merged pairs split right": bool((summary["merged_right"]["rate"] or 0.0)
+                                            >= goals["merged_right_rate"]),
+           "no contact": contacts + sum(r["contacts"] for r in alone) == goals["contacts"],
+           "fewer goals than each alone": bool(against < goals["goals_against_alone"])}
+    return {"rows": rows, "alone_rows": alone, "summary": summary, "alone": alone_summary,
+            "contacts": contacts, "goals_against_alone": against,
+            "per_scene_ratio": mean_interval(ratios), "goals": goals, "met": met,
+            "command": "python benchmarks/bench.py --tables scenes; or study --models "
+                       "models --scene three_objects --seeds 0:100 --choice information"}
+
+
 def safety_table(ctx: Context | None, results: dict) -> dict:
     """Contacts and halts over every trial of ``results`` (the tables by name)."""
     contacts, halts, trials = 0, 0, 0
@@ -418,20 +483,23 @@ def safety_table(ctx: Context | None, results: dict) -> dict:
         contacts += s["contacts"]
         halts += sum(1 for f in s["failed"] if "stopped" in f)
         trials += s["trials"]
-    for r in results.get("active_recognition", {}).get("rows", []):
+    scenes_ = results.get("scenes", {})
+    for r in (results.get("active_recognition", {}).get("rows", [])
+              + list(_per_scene(scenes_.get("rows", [])).values())
+              + scenes_.get("alone_rows", [])):
         contacts += r["contacts"]
         halts += r["halts"]
         trials += 1
     return {"trials": trials, "contacts": contacts, "halts": halts,
             "goals": {"contacts": 0, "halts": 0},
             "met": {"no_contact": contacts == 0, "no_halt": halts == 0},
-            "command": "the sensing and active recognition tables' trials"}
+            "command": "the sensing, active recognition and scenes tables' trials"}
 
 
 TABLES = {
     "control": control_table, "simulator": simulator_table, "sensing": sensing_table,
     "stability": stability_table, "recognition": recognition_table,
-    "active_recognition": active_table,
+    "active_recognition": active_table, "scenes": scenes_table,
 }
 #: The keys each table of results.json has (tests/test_bench.py checks them).
 TABLE_KEYS = {
@@ -442,6 +510,8 @@ TABLE_KEYS = {
     "stability": ("rows", "paper_c_far", "goals", "met", "command"),
     "recognition": ("cost", "rates", "held_out", "decision", "goals", "met", "command"),
     "active_recognition": ("rows", "libraries", "goals", "met", "command"),
+    "scenes": ("rows", "alone_rows", "summary", "alone", "contacts", "goals_against_alone",
+               "per_scene_ratio", "goals", "met", "command"),
     "safety": ("trials", "contacts", "halts", "goals", "met", "command"),
 }
 

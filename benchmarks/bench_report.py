@@ -328,9 +328,36 @@ def _active(t: dict) -> list:
     return out
 
 
+def _scenes(t: dict) -> list:
+    s, a, g, met = t["summary"], t["alone"], t["goals"], t["met"]
+    merged = s["merged_right"]
+    return [
+        "Without ROS (april_bringup.trials.scene_trial: april_bringup.active."
+        "recognize_scene_offline, the loop the RecognizeScene server drives, on the "
+        "simulated cell): random scenes of three objects of models.yaml (april_bringup's "
+        "three_objects study scene: each next object 3 to 6 cm from one before it, the "
+        "first two touching in a third of the scenes), one row per true object; and each "
+        "object alone on the same table from the same seed.", "",
+        *_head("| | scenes | objects | right rate | goals a scene | contacts |"),
+        f"| the scenes | {s['scenes']} | {s['n']} | {_interval(s['right'], 'rate', 3)} | "
+        f"{_interval(s['scene_goals'], 'mean')} | "
+        f"{t['contacts']} |",
+        f"| each object alone | — | {a['n']} | {_interval(a['right'], 'rate', 3)} | "
+        f"{_interval(a['goals'], 'mean')} an object | {a['contacts']} |", "",
+        f"Every object right (model, within 3 sigma): {_f(s['right']['rate'], 3)} (goal ≥ "
+        f"{g['right_rate']}: {_met(met['right rate'])}); the objects the vision saw merged "
+        f"in a blob, split right: {_f(merged['rate'], 3)} of {merged['n']} (goal ≥ "
+        f"{g['merged_right_rate']}: {_met(met['merged pairs split right'])}); the scene's "
+        f"goals over its objects' goals each alone: {_f(t['goals_against_alone'], 2)} of "
+        f"the means, {_interval(t['per_scene_ratio'], 'mean')} a scene (goal: fewer, "
+        f"< 1: {_met(met['fewer goals than each alone'])}); contacts: goal 0: "
+        f"{_met(met['no contact'])}."]
+
+
 def _safety(t: dict) -> list:
     return [f"Over {t['trials']} trials behind these tables (the sensing Monte Carlo's "
-            f"goals and the active recognitions): {t['contacts']} contacts (goal 0: "
+            f"goals, the active recognitions, the scenes and their objects alone): "
+            f"{t['contacts']} contacts (goal 0: "
             f"{_met(t['met']['no_contact'])}), {t['halts']} halts (goal 0: "
             f"{_met(t['met']['no_halt'])})."]
 
@@ -339,7 +366,7 @@ SECTIONS = (("control", "Control loop", _control), ("simulator", "Simulator", _s
             ("sensing", "Sensing", _sensing), ("stability", "Stability", _stability),
             ("recognition", "Recognition", _recognition),
             ("active_recognition", "Active recognition", _active),
-            ("safety", "Safety", _safety))
+            ("scenes", "Several objects", _scenes), ("safety", "Safety", _safety))
 
 
 def markdown(results: dict) -> str:

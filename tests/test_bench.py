@@ -291,7 +291,10 @@ def test_a_merge_replaces_the_tables_run_and_counts_safety_again():
     assert out["seconds"]["active_recognition"] == 5.0
     assert out["seconds"]["sensing"] == old["seconds"]["sensing"]
     mc = old["tables"]["sensing"]["monte_carlo"]
-    assert out["tables"]["safety"]["trials"] == sum(s["trials"] for s in mc.values()) + 2
+    scenes = old["tables"]["scenes"]
+    assert out["tables"]["safety"]["trials"] == (
+        sum(s["trials"] for s in mc.values()) + 2
+        + len({r["seed"] for r in scenes["rows"]}) + len(scenes["alone_rows"]))
     assert out["tables"]["safety"]["halts"] >= 2 and not out["tables"]["safety"]["met"][
         "no_halt"]
     again = out["remeasured"]["active_recognition"]

@@ -25,6 +25,12 @@ BASE = share_file("april_sim", scenes.__file__, "config", "scenes", "default.yam
 #: How long a cell started in the test's own fresh domain looks for another (s): no other
 #: cell can be there, so a short look does.
 FRESH_DOMAIN = ("--discovery-wait", "0.2")
+#: Sensing that moves briskly (tests/test_demo.py's), for a goal within a test's time.
+BRISK = """\
+parameters:
+  sensing: {speed: 0.2, approach_speed: 0.08, angular_speed: 1.5, crossing_speed: 0.015,
+            clearance: 0.01, transfer_height: 0.06, settle_time: 0.1, settle_tolerance: 0.003}
+"""
 
 
 def write(tmp_path, text: str):

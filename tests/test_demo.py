@@ -9,6 +9,7 @@ import yaml
 from rclpy.serialization import serialize_message
 from rosbags.highlevel import AnyReader
 from std_msgs.msg import Header, String
+from test_cell import BRISK
 
 import april_spmodel as sp
 from april_bringup import demo
@@ -17,14 +18,6 @@ from april_bringup.markers import beam_marker, beams_of, cell_markers, meshes
 from april_bringup.record import write_bag
 from april_description.models import load_models
 from april_ros import messages
-
-#: A cell file whose sensing moves briskly (within its parameters' ranges): the demo's
-#: motions in fewer steps, for the test.
-BRISK = """\
-parameters:
-  sensing: {speed: 0.2, approach_speed: 0.08, angular_speed: 1.5, crossing_speed: 0.015,
-            clearance: 0.01, transfer_height: 0.06, settle_time: 0.1, settle_tolerance: 0.003}
-"""
 
 
 def test_the_demo_recognizes_a_block_placed_by_seed_3_and_leaves_its_record(
@@ -62,6 +55,39 @@ def test_the_demo_recognizes_a_block_placed_by_seed_3_and_leaves_its_record(
         first = next(reader.messages(connections=features))
         feature = reader.deserialize(first[2], first[0].msgtype)
         assert feature.kind == 2 and feature.id >= 1              # a plane, the top
+
+
+def test_the_cell_in_one_process_recognizes_a_scene_of_two_blocks_within_its_budget(
+        ros, tmp_path, capfd, monkeypatch):
+    """The demo's scene mode, the cell in this process: two blocks (seed 3's place, and one
+    across the table), one RecognizeScene goal with the vision's footprints and a budget
+    of one sensing goal (a plane: the choice spends sensing time): it goes to one object,
+    and both end with the scene's budget spent; the progress names the object the goal is
+    for; result.yaml has both objects and their answers; the bag holds /april/objects;
+    exit 1 (not every object right)."""
+    config = tmp_path / "cell.yaml"
+    config.write_text(BRISK + "  recognize: {cost: time}\n")      # a plane first: quick
+    scene = tmp_path / "two.yaml"
+    data = yaml.safe_load(open(demo.share_file("april_sim", demo.scenes.__file__, "config",
+                                               "scenes", "default.yaml")))
+    data["objects"] = [{"name": "block_1", "model": "block", "x": 0.5703, "y": -0.0526,
+                        "yaw": 1.893},
+                       {"name": "block_2", "model": "block", "x": 0.45, "y": 0.30, "yaw": 0.0}]
+    scene.write_text(yaml.safe_dump(data))
+    monkeypatch.setenv("ROS_DOMAIN_ID", str(ros.domain_id))
+    status = demo.main(["--scene", str(scene), "--seed", "3", "--budget", "1", "--out",
+                        str(tmp_path / "demo"), "--config", str(config)])
+    out = capfd.readouterr()
+    assert status == 1, out.out[-3000:] + out.err[-3000:]
+    assert "2 objects on the table" in out.out
+    assert "] sensing plane face_1 of block on footprint " in out.out
+    result = yaml.safe_load((tmp_path / "demo" / "result.yaml").read_text())
+    assert result["goals"] == 1 and len(result["objects"]) == 2
+    assert {o["object"] for o in result["objects"]} == {"block_1", "block_2"}
+    assert all("the scene's 1 goals" in o["message"] for o in result["objects"])
+    with AnyReader([tmp_path / "demo" / "run"]) as reader:
+        answers = [c for c in reader.connections if c.topic == "/april/objects"]
+        assert answers and sum(c.msgcount for c in answers) >= 1
 
 
 def test_the_error_in_sigmas_takes_the_nearest_symmetric_frame():

@@ -7,7 +7,6 @@ from types import SimpleNamespace
 import numpy as np
 from node_tools import Inbox
 from rclpy.parameter import Parameter
-from rclpy.qos import DurabilityPolicy, QoSProfile
 from std_srvs.srv import Trigger
 
 import april_spmodel as sp
@@ -21,9 +20,9 @@ from april_recognition import synthetic as syn
 from april_recognition.models import compile_library
 from april_recognition.recognition_node import RecognitionNode
 from april_ros import messages
+from april_ros.qos import LATCHED
 
 MODELS = compile_library(load_models())
-LATCHED = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
 def recognition_node(ros, **parameters):

@@ -12,7 +12,6 @@ from action_msgs.msg import GoalStatus
 from node_tools import ScriptedSensing
 from rclpy.action import ActionClient
 from rclpy.parameter import Parameter
-from rclpy.qos import DurabilityPolicy, QoSProfile
 
 import april_spmodel as sp
 from april_bringup.active import OracleSensing, run_recognition
@@ -31,7 +30,6 @@ from april_recognition.sensable import Sensable, SensingLimits
 from april_sensing.planning import Settings
 from april_sim import scene as scenes
 
-LATCHED = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 BASE = share_file("april_sim", scenes.__file__, "config", "scenes", "default.yaml")
 DEFAULTS = {name: p.default for name, p in PARAMETERS.items()}
 
@@ -41,8 +39,8 @@ def recognize_server(ros, **parameters):
     return ros.add(RecognizeServerNode(context=ros.context, parameter_overrides=overrides))
 
 
-def client_of(ros):
-    client = ActionClient(ros.node("probe"), Recognize, names.RECOGNIZE)
+def client_of(ros, action=Recognize, name: str = names.RECOGNIZE):
+    client = ActionClient(ros.node("probe"), action, name)
     assert client.wait_for_server(timeout_sec=10.0)
     return client
 
@@ -213,16 +211,23 @@ def test_a_bad_goal_is_aborted_naming_the_field(ros, goal, message):
     assert answer.result.message == message
 
 
-def test_no_footprint_and_no_sensing_server_wait_within_the_goals_timeout(ros):
-    recognize_server(ros)
-    client = client_of(ros)
+def ended_within_its_second(ros, client, goal) -> tuple:
+    """Send ``goal`` with a timeout of 1 s: its result, after at most 1.5 s, and the
+    phases its feedback said, ``(answer, phases)``."""
     phases = []
-    goal = Recognize.Goal()
     goal.timeout.sec = 1
     started = time.monotonic()
     handle = send(ros, client, goal, lambda f: phases.append(f.feedback.phase))
     answer = ros.result(handle.get_result_async(), 10.0, "the result")
     assert time.monotonic() - started < 1.5
+    return answer, phases
+
+
+def test_no_footprint_and_no_sensing_server_wait_within_the_goals_timeout(ros):
+    recognize_server(ros)
+    client = client_of(ros)
+    goal = Recognize.Goal()
+    answer, phases = ended_within_its_second(ros, client, goal)
     assert answer.status == GoalStatus.STATUS_ABORTED
     assert answer.result.message == ("timeout: still waiting for a footprint on "
                                      "/april/vision/footprints after 1 s (the goal's "

@@ -22,7 +22,6 @@ from node_tools import (
     sim_node,
 )
 from rclpy.action import ActionClient
-from rclpy.qos import DurabilityPolicy, QoSProfile
 from ros_harness import april_command
 from sim_tools import make_sim
 from std_msgs.msg import Header
@@ -37,6 +36,7 @@ from april_interfaces.msg import DriverState, Feature, ObjectPoseArray, RangeSam
 from april_recognition.loop import SensingEnd
 from april_recognition.sensed import SensedFeature
 from april_ros.messages import feature_from_msg
+from april_ros.qos import LATCHED
 from april_sensing import conversions
 from april_sensing import observations as ob
 from april_sensing import planning as pl
@@ -47,7 +47,6 @@ from april_sim.scene import load_scene
 from april_sim.step_messages import StepMessages
 
 LIBRARY = load_models()
-LATCHED = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
 def cell(ros, seed=1):

@@ -201,16 +201,25 @@ def test_a_goal_that_starts_near_a_wrist_singularity_first_moves_out_of_it(tmp_p
     path.write_text(yaml.safe_dump(data))
     sim = make_sim(scene_path=path, seed=3)
     assert puma560.condition(sim.q, SETTINGS.tool_in_flange) > 2 * SETTINGS.max_condition
-    seen = []
+    seen, heights = [], []
     truth = scenes.true_face(SCENE, LIBRARY, "box_1", "face_1")
     goal = goal_for(sp.PLANE, scenes.perturbed(truth, OFF_POSITION, OFF_ANGLE))
+    sequencer = Sequencer(goal, SETTINGS)
+
+    def on_step(step, _sample, _twist):
+        seen.append(puma560.condition(sim.q, SETTINGS.tool_in_flange))
+        if sequencer.command is not None and sequencer.command.phase == "start":
+            heights.append(step.tool_true[2, 3])
+
     try:
-        run = offline.run_goal(sim, Sequencer(goal, SETTINGS), on_step=lambda step, s, t:
-                               seen.append(puma560.condition(sim.q, SETTINGS.tool_in_flange)))
+        run = offline.run_goal(sim, sequencer, on_step=on_step)
     finally:
         sim.close()
     assert run.error is None and run.contacts == 0
     assert run.outcome.motions[0] == mo.LEAVING
+    # Out of the singularity without coming down (the servo's lag and the robot's noise
+    # aside: 1 mm).
+    assert len(heights) > 10 and min(heights) > heights[0] - 1e-3
     assert_within_3_sigma(sp.PLANE, run.outcome.feature, truth)
     assert max(seen) < 60.0                                 # never at the hard stop
 

@@ -8,7 +8,6 @@ import pytest
 from geometry_msgs.msg import PoseWithCovarianceStamped, TwistStamped
 from node_tools import Inbox, sim_node
 from rclpy.parameter import Parameter
-from rclpy.qos import DurabilityPolicy, QoSProfile
 from ros_harness import april_command
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState, Range
@@ -27,6 +26,7 @@ from april_interfaces.msg import (
 )
 from april_interfaces.srv import SetGripper
 from april_ros import messages
+from april_ros.qos import LATCHED
 from april_sim.pacing import Decision
 from april_sim.settings import PARAMETERS, SimConfig
 from april_sim.sim_node import SYNC_WATCH_PERIOD, CellSimNode
@@ -44,14 +44,13 @@ def twist(frame="tool", linear=(0.0, 0.0, 0.0), angular=(0.0, 0.0, 0.0), stamp=N
 
 def test_every_topic_is_published_as_documented(ros):
     probe = ros.node("probe")
-    latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
     ranges = {n: Inbox(probe, Range, names.range_topic(n)) for n in SENSOR_NAMES}
     joints = Inbox(probe, JointState, names.JOINT_STATES)
     clock = Inbox(probe, Clock, names.CLOCK)
     pose = Inbox(probe, PoseWithCovarianceStamped, names.TOOL_POSE)
     status = Inbox(probe, RobotStatus, names.ROBOT_STATUS)
     prints = Inbox(probe, FootprintArray, names.FOOTPRINTS)
-    objects = Inbox(probe, ObjectPoseArray, names.TRUE_OBJECTS, latched)
+    objects = Inbox(probe, ObjectPoseArray, names.TRUE_OBJECTS, LATCHED)
     samples = Inbox(probe, RangeSample, names.RANGES)
     states = Inbox(probe, DriverState, names.DRIVER_STATE)
     node = sim_node(ros)

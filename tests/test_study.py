@@ -21,6 +21,7 @@ from april_description.models import load_models
 from april_sim import scene as scenes
 
 DEFAULT_SCENE = share_file("april_sim", scenes.__file__, "config", "scenes", "default.yaml")
+THREE = share_file("april_bringup", study.__file__, "config", "scenes", "three_objects.yaml")
 LOOKALIKES_FILE = share_file("april_description", models_module.__file__, "config",
                              "lookalikes.yaml")
 LOOKALIKES = load_models(LOOKALIKES_FILE)
@@ -175,10 +176,40 @@ def test_bad_study_scenes_are_refused_naming_the_file_and_field(tmp_path, old, n
         load_study_scene(path, LOOKALIKES, range(3))
 
 
-def test_a_scene_of_two_objects_is_refused(tmp_path):
-    with pytest.raises(ConfigError, match="default.yaml: objects: a study's scene holds "
-                                          "one object .* this one 3"):
-        load_study_scene(DEFAULT_SCENE, load_models(), range(1))
+def test_a_scene_of_several_objects_is_taken_and_one_of_none_refused(tmp_path):
+    study_scene = load_study_scene(DEFAULT_SCENE, load_models(), range(1))
+    assert len(study_scene.placement(0)["objects"]) == 3
+    data = yaml.safe_load(DEFAULT_SCENE.read_text())
+    data["objects"] = []
+    empty = tmp_path / "empty.yaml"
+    empty.write_text(yaml.safe_dump(data))
+    with pytest.raises(ConfigError, match="empty.yaml: objects: a study's scene holds "
+                                          "objects .* this one none"):
+        load_study_scene(empty, load_models(), range(1))
+
+
+@pytest.mark.parametrize(("count", "message"), [
+    (6, "many.yaml: draw.count: must be <= 5, got 6"),
+    (2.5, "many.yaml: draw.count: expected a whole number of objects, got 2.5"),
+])
+def test_a_draw_of_too_many_objects_or_a_fraction_is_refused(tmp_path, count, message):
+    data = yaml.safe_load(THREE.read_text())
+    data["draw"]["count"] = count
+    path = tmp_path / "many.yaml"
+    path.write_text(yaml.safe_dump(data))
+    with pytest.raises(ConfigError, match=message):
+        load_study_scene(path, load_models(), range(1))
+
+
+def test_a_draw_with_gaps_a_touching_pair_would_have_is_refused(tmp_path):
+    data = yaml.safe_load(THREE.read_text())
+    data["draw"]["gap"] = [-0.01, 0.06]
+    path = tmp_path / "close.yaml"
+    path.write_text(yaml.safe_dump(data))
+    with pytest.raises(ConfigError, match=r"close.yaml: draw.gap: expected gaps over 0.008 "
+                                          r"m \(closer is touching: touching:\), got "
+                                          r"\[-0.01, 0.06\]"):
+        load_study_scene(path, load_models(), range(1))
 
 
 # -- the command ------------------------------------------------------------------------------

@@ -25,6 +25,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "srv/SetGripper.srv"
   "action/SenseFeature.action"
   "action/Recognize.action"
+  "action/RecognizeScene.action"
   DEPENDENCIES builtin_interfaces std_msgs geometry_msgs sensor_msgs
 )
 

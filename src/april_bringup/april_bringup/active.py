@@ -34,9 +34,10 @@ from april_recognition import loop as lp
 from april_recognition.conversions import prior_from_msg, recognizer_from
 from april_recognition.loop import GoalRequest, RecognitionLoop, SensingEnd
 from april_recognition.recognizer import PARAMETERS as RECOGNIZER_PARAMETERS
+from april_recognition.scene import SceneRecognition
 from april_recognition.sensable import Sensable, SensingLimits
 from april_recognition.sensed import Support, from_sensing
-from april_recognition.synthetic import SensingOracle
+from april_recognition.synthetic import SceneOracle, SensingOracle
 from april_sensing.conversions import goal_from_msg, goal_msg
 from april_sensing.observations import SensingError
 from april_sensing.planning import Settings
@@ -44,7 +45,7 @@ from april_sensing.runner import Sequencer
 from april_sim import scene as scenes
 from april_sim.settings import SimConfig
 from april_sim.simulation import CellSimulation
-from april_sim.vision import footprint_of
+from april_sim.vision import footprint_of, footprints_of
 
 #: Models the fixed vision cannot tell apart (one footprint: the same height or not, a
 #: sloped top, a chamfer) and the frontal pair can sense: the smaller models' faces are
@@ -197,6 +198,21 @@ def error_in_sigmas(truth, x, cov, symmetries) -> tuple:
     return best
 
 
+def match_objects(truths, answers) -> list:
+    """For each true object (april_sim.scene.SceneObject), the index of the answer it is
+    matched with, or None: greedily, the nearest pair first (between the true model
+    frame's x, y and each of ``answers``, (2,) world m: the answer's best hypothesis's,
+    or its footprint's without one), each answer once."""
+    pairs = sorted((float(np.hypot(*(t.pose[:2, 3] - a))), i, j)
+                   for i, t in enumerate(truths) for j, a in enumerate(answers))
+    out, taken = [None] * len(truths), set()
+    for _, i, j in pairs:
+        if out[i] is None and j not in taken:
+            out[i] = j
+            taken.add(j)
+    return out
+
+
 @dataclass
 class OfflineSetup:
     """What every offline recognition with one model library shares, made once: the
@@ -299,6 +315,78 @@ def recognize_offline(scene_file, seed: int, on_goal=None, choice: str = "inform
             setup.recognizer.models[obj.model], sp.matrix_to_location(obj.pose),
             setup.sensable.limits, np.random.default_rng(streams[3])))
         return recognize(seen, sensing)
+    sim = CellSimulation(setup.cell, setup.library, scene, SimConfig(seed=seed))
+    try:
+        return recognize(sim.footprints(), SimulatedSensing(sim, setup.settings))
+    finally:
+        sim.close()
+
+
+def recognize_scene_offline(scene_file, seed: int, on_goal=None, choice: str = "information",
+                            models_file=None, setup=None, budget: int | None = None,
+                            oracle: bool = False) -> tuple:
+    """The recognition of every object of ``scene_file`` (one belief over the scene:
+    april_recognition.scene.SceneRecognition), without ROS, on the simulator: what the
+    RecognizeScene server does with the servers' defaults.
+
+    Parameters
+    ----------
+    scene_file : str or pathlib.Path
+        An april_sim scene, of models of the library.
+    seed : int
+        The simulator's and the random choice's.
+    on_goal : callable, optional
+        ``on_goal(record, goal_run)`` after each goal (``run_recognition``).
+    choice : str
+        april_recognition.active.CHOICES.
+    models_file : str or pathlib.Path, optional
+        As ``recognize_offline``'s; ignored when ``setup`` is given.
+    setup : OfflineSetup, optional
+    budget : int, optional
+        The scene's sensing goals (default: the RecognizeScene server's, the feature
+        budget's default for each object, a blob's two counted).
+    oracle : bool
+        Answer the goals on the true objects with april_recognition.synthetic's
+        SceneOracle instead of the simulator (the footprints the simulator's vision
+        would give first, the same draws; no time passes, nothing touches), as
+        ``recognize_offline``'s.
+
+    Returns
+    -------
+    tuple
+        ``(RecognitionRun, SceneRecognition, april_sim.scene.Scene)``.
+
+    Raises
+    ------
+    ValueError
+        The vision sees no footprint; april_description.config_file.ConfigError for a
+        bad scene or models file.
+    """
+    setup = OfflineSetup.load(models_file) if setup is None else setup
+    scene = scenes.load_scene(setup.library, scene_file)
+    support = Support(float(scene.table.height))
+    server = {name: p.default for name, p in lp.PARAMETERS.items()}
+
+    def recognize(footprints, sensing):
+        if not footprints:
+            raise ValueError(f"{scene_file}: the vision sees no footprint")
+        recognition = SceneRecognition(setup.recognizer, setup.sensable,
+                                       [prior_from_msg(f) for f in footprints], support,
+                                       server["standoff"], budget, choice=choice, seed=seed,
+                                       resolution=scene.vision.resolution)
+        loop = RecognitionLoop(recognition, server["standoff"], server["sense_timeout"])
+        return run_recognition(loop, sensing, on_goal=on_goal), recognition, scene
+
+    if oracle:
+        # As a CellSimulation seeded so draws its vision's noise, from the third stream.
+        streams = np.random.SeedSequence(seed).spawn(4)
+        seen = footprints_of(scene.objects, setup.library, scene.vision,
+                             np.random.default_rng(streams[2]))
+        rngs = [np.random.default_rng(s) for s in streams[3].spawn(len(scene.objects))]
+        return recognize(seen, OracleSensing(SceneOracle([
+            SensingOracle(setup.recognizer.models[o.model], sp.matrix_to_location(o.pose),
+                          setup.sensable.limits, rng)
+            for o, rng in zip(scene.objects, rngs, strict=True)])))
     sim = CellSimulation(setup.cell, setup.library, scene, SimConfig(seed=seed))
     try:
         return recognize(sim.footprints(), SimulatedSensing(sim, setup.settings))

@@ -37,19 +37,18 @@ class DemoRecord:
     """What the demo saw, for the pictures.
 
     ``shapes`` each model's ``(vertices (V, 3), faces (vertex index lists))`` in its frame
-    (m); ``model_name`` the true object's model and ``truth`` its location (6,) in world;
+    (m); ``truths`` the true objects, each ``(model, location (6,) in world)``;
     ``tool_path`` (N, 3) the tool positions in world; ``features`` SensedRecords;
-    ``steps`` per decision, ``(label, [(model, probability)])``; ``best`` the answer,
-    ``(model, x (6,), cov (6, 6))``, or None.
+    ``steps`` per decision, ``(label, [(model, probability)])``; ``answers`` the answers,
+    each ``(model, x (6,), cov (6, 6))``.
     """
 
     shapes: dict
-    model_name: str
-    truth: np.ndarray
+    truths: list
     tool_path: np.ndarray
     features: list
     steps: list
-    best: tuple | None
+    answers: list
     title: str = ""
 
 
@@ -70,14 +69,16 @@ def _ellipse(centre, cov2, **style) -> Ellipse:
 
 
 def scene_views(record: DemoRecord, path) -> None:
-    """The scene from above and from the side: the object (grey), the answer's outline
-    (dashed blue), the tool path, the sensed points and each feature's 3-sigma ellipse."""
+    """The scene from above and from the side: the objects (grey), every answer's outline
+    over them (dashed blue), the tool path, the sensed points and each feature's 3-sigma
+    ellipse."""
     fig, axes = plt.subplots(1, 2, figsize=(13, 6))
     for ax, (name, (i, j)) in zip(axes, VIEWS, strict=True):
-        for poly in _outline(*record.shapes[record.model_name], record.truth):
-            ax.plot(poly[:, i], poly[:, j], color="0.45", lw=1.2)
-        if record.best is not None:
-            for poly in _outline(*record.shapes[record.best[0]], record.best[1]):
+        for model, truth in record.truths:
+            for poly in _outline(*record.shapes[model], truth):
+                ax.plot(poly[:, i], poly[:, j], color="0.45", lw=1.2)
+        for model, x, _ in record.answers:
+            for poly in _outline(*record.shapes[model], x):
                 ax.plot(poly[:, i], poly[:, j], color="tab:blue", lw=0.9, ls="--")
         if len(record.tool_path):
             ax.plot(record.tool_path[:, i], record.tool_path[:, j], color="tab:orange",
@@ -96,7 +97,8 @@ def scene_views(record: DemoRecord, path) -> None:
         ax.set_ylabel("world " + "xyz"[j] + " (m)")
         ax.set_title(name)
         ax.grid(alpha=0.3)
-    handles = [plt.Line2D([], [], color="0.45", label=f"{record.model_name} (truth)"),
+    truth = ", ".join(model for model, _ in record.truths)
+    handles = [plt.Line2D([], [], color="0.45", label=f"{truth} (truth)"),
                plt.Line2D([], [], color="tab:blue", ls="--", label="recognized"),
                plt.Line2D([], [], color="tab:orange", label="tool path")]
     handles += [plt.Line2D([], [], color=c, marker="o", ls="",
@@ -110,22 +112,43 @@ def scene_views(record: DemoRecord, path) -> None:
 
 
 def pruning(record: DemoRecord, path) -> None:
-    """The probability of each model's best hypothesis at each decision."""
+    """The probability of each model's best hypothesis at each decision (of one
+    recognition, or of the object each decision was for)."""
     fig, ax = plt.subplots(figsize=(10, 5))
     models = sorted({m for _, hyps in record.steps for m, _ in hyps})
     for name in models:
         p = [max([q for m, q in hyps if m == name], default=0.0)
              for _, hyps in record.steps]
         ax.plot(range(len(p)), p, marker="o", label=name,
-                lw=2.5 if name == record.model_name else 1.0)
+                lw=2.5 if name in {model for model, _ in record.truths} else 1.0)
+    ax.set_ylim(-0.02, 1.02)
+    _by_step(fig, ax, record, "probability",
+             "the hypotheses after each sensing goal (the true models thick)", path)
+
+
+def _by_step(fig, ax, record: DemoRecord, ylabel: str, title: str, path) -> None:
+    """A plot over the decisions of ``record.steps``: their labels, the axes' words, the
+    legend; written to ``path``."""
     ax.set_xticks(range(len(record.steps)))
     ax.set_xticklabels([label for label, _ in record.steps], rotation=20, ha="right",
                        fontsize=8)
-    ax.set_ylabel("probability")
-    ax.set_ylim(-0.02, 1.02)
-    ax.set_title("the hypotheses after each sensing goal (the true model thick)")
+    ax.set_ylabel(ylabel)
+    ax.set_title(title)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+def hypotheses_left(record: DemoRecord, path) -> None:
+    """A scene's: each object's hypotheses left after each sensing goal (``record.steps``
+    per decision ``(label, [(object, hypotheses left)])``), on a log scale."""
+    fig, ax = plt.subplots(figsize=(10, 5))
+    objects = list(dict.fromkeys(name for _, left in record.steps for name, _ in left))
+    for name in objects:
+        n = [dict(left).get(name, 0) for _, left in record.steps]
+        ax.plot(range(len(n)), np.maximum(n, 0.8), marker="o", label=name)
+    ax.set_yscale("log")
+    _by_step(fig, ax, record, "hypotheses left",
+             "each object's hypotheses after each sensing goal", path)

@@ -1,4 +1,4 @@
-"""``study``: many recognitions of one object, without ROS, and their figures per choice.
+"""``study``: many recognitions, without ROS, and their figures per choice.
 
 Run: ``ros2 run april_bringup study --models FILE --scene FILE [FILE ...] --seeds A:B
 --choice information|fixed|random [--choice ...] [--oracle] [--jobs N | --scheduler
@@ -6,19 +6,25 @@ tcp://HOST:PORT] [--json]`` (here: ``april run april_bringup study ...``).
 
 For each scene, seed and choice, one active recognition of the scene's one object
 (april_bringup.active.recognize_offline: the loop the Recognize server drives, with the
-servers' defaults), the recognizer, the choice and the simulator all on the model library
-``--models``. A scene is an april_sim scene (april_sim.scene's format). Its object is
-either given (``objects:``, one object: the seed then draws the simulator's noise and the
-random choice only) or drawn per seed (``draw:`` instead of ``objects:``: a model of
-``draw.models``, all the library's if omitted, at an x, y uniform in ``draw.x`` and
-``draw.y`` and a yaw uniform in ``draw.yaw``, as april_bringup.active.one_object_scene
-draws the demo's: these models, random placements). Each choice runs on the same
+servers' defaults), or of all its objects when it has several (recognize_scene_offline:
+one belief over the scene, what the RecognizeScene server does), the recognizer, the
+choice and the simulator all on the model library ``--models``. A scene is an april_sim
+scene (april_sim.scene's format). Its objects are either given (``objects:``: the seed
+then draws the simulator's noise and the random choice only) or drawn per seed
+(``draw:`` instead of ``objects:``: a model of ``draw.models``, all the library's if
+omitted, at an x, y uniform in ``draw.x`` and ``draw.y`` and a yaw uniform in
+``draw.yaw``, as april_bringup.active.one_object_scene draws the demo's: these models,
+random placements; with ``draw.count`` more than 1, that many, each beside one before it,
+april_bringup.placements.draw_scene). Each choice runs on the same
 placements, and the same seed gives the same placement and noise to each.
 
 Output: a table, or with ``--json`` one JSON object per line and recognition
-(april_bringup.trials.ROW_KEYS) and then one per choice with ``"summary": true``: the
-means of goals and of simulated time with their 95 % Student-t intervals, the right
-rate with its 95 % Wilson score interval, the contacts. A bad scene or models file is one
+(april_bringup.trials.ROW_KEYS; for a scene of several objects one per true object,
+SCENE_ROW_KEYS, with the scene's goals in ``scene_goals``) and then one per choice with
+``"summary": true``: the means of goals and of simulated time with their 95 % Student-t
+intervals, the right rate with its 95 % Wilson score interval, the contacts; for scenes
+of several, the scenes, the mean of the scene goals and the right rate of the objects
+the vision saw merged. A bad scene or models file is one
 line naming the file and the field (exit 1).
 """
 
@@ -41,13 +47,16 @@ from april_sim import scene as scenes
 PROGRAM = "study"
 #: What the help says after the options.
 EPILOG = """\
-A scene gives its one object (objects:) or, instead, draws one per seed:
+A scene gives its objects (objects:) or, instead, draws them per seed:
 
   draw:
     models: [box_8, step]       # among these models of --models (all if omitted)
     x: [0.56, 0.68]             # world x range of the model frame, m
     y: [-0.10, 0.10]            # world y range, m
     yaw: [deg(-180), deg(180)]  # yaw range
+    count: 3                    # objects (1 if omitted), each next one beside one
+    gap: [0.03, 0.06]           #   before it, this far (m),
+    touching: 0.33              #   the first two touching in this share of scenes
 
 The same seed draws the same placement and noise for every choice. Each row's right:
 the true model recognized and located within 3 sigma (NEES, 6 dof, under the 0.997
@@ -104,9 +113,9 @@ def parse(argv) -> argparse.Namespace:
                         help="a model library: a file, or the name of one of "
                              "april_description's (models, lookalikes)")
     parser.add_argument("--scene", nargs="+", required=True, metavar="FILE",
-                        help="scenes of one object, given or drawn (draw:); a name is one "
-                             "of april_bringup's study scenes (any_object, confusable) "
-                             "or april_sim's")
+                        help="scenes, their objects given or drawn (draw:); a name is "
+                             "one of april_bringup's study scenes (any_object, "
+                             "confusable, three_objects) or april_sim's")
     parser.add_argument("--seeds", type=parse_seeds, required=True, metavar="A:B",
                         help="the seeds A to B - 1, or N alone")
     parser.add_argument("--choice", action="append", choices=CHOICES, required=True,
@@ -189,16 +198,27 @@ def wilson_interval(successes: int, n: int, confidence: float = CONFIDENCE) -> d
 def summarize(rows, choice: str) -> dict:
     """The summary of the rows of ``choice``: how many, the means of ``goals``,
     ``sim_time`` and ``wall_time`` with their t intervals, the ``right`` and
-    ``recognized`` rates with their Wilson intervals, the contacts summed."""
+    ``recognized`` rates with their Wilson intervals, the contacts summed; with rows of
+    scenes of several objects, the scenes, the mean of their goals and the right rate
+    of the objects seen merged, a scene's times and contacts counted once."""
     mine = [r for r in rows if r["choice"] == choice]
     n = len(mine)
-    return {"summary": True, "choice": choice, "n": n,
+    # A scene's rows (one per object) share its times and contacts: those count once.
+    runs = list({(r["scene"], r["seed"]): r for r in mine if "scene_goals" in r}.values())
+    runs += [r for r in mine if "scene_goals" not in r]
+    merged = [r for r in mine if r.get("merged")]
+    several = {} if len(runs) == n else {
+        "scenes": sum("scene_goals" in r for r in runs),
+        "scene_goals": mean_interval(r["scene_goals"] for r in runs if "scene_goals" in r),
+        "merged_right": wilson_interval(sum(bool(r["right"]) for r in merged),
+                                        len(merged))}
+    return {"summary": True, "choice": choice, "n": n, **several,
             "goals": mean_interval(r["goals"] for r in mine),
-            "sim_time": mean_interval(r["sim_time"] for r in mine),
-            "wall_time": mean_interval(r["wall_time"] for r in mine),
+            "sim_time": mean_interval(r["sim_time"] for r in runs),
+            "wall_time": mean_interval(r["wall_time"] for r in runs),
             "right": wilson_interval(sum(bool(r["right"]) for r in mine), n),
             "recognized": wilson_interval(sum(bool(r["recognized"]) for r in mine), n),
-            "contacts": int(sum(r["contacts"] for r in mine)),
+            "contacts": int(sum(r["contacts"] for r in runs)),
             "intervals": f"{CONFIDENCE:.0%}: Student t for the means, Wilson score for "
                          "the rates"}
 
@@ -255,6 +275,12 @@ def table(rows, summaries) -> str:
     widths = [max(len(c) for c in column) for column in zip(s_head, *s_body, strict=True)]
     s_aligns = ["<", ">", ">", ">", ">", ">"]
     out += [line(s_head, s_aligns), *(line(b, s_aligns) for b in s_body)]
+    for s in summaries:
+        if "scenes" in s:
+            out.append(f"{s['choice']}: {s['scenes']} scenes, scene goals "
+                       f"{_interval(s['scene_goals'], 'mean', 2)}, objects merged in a "
+                       f"blob right {_interval(s['merged_right'], 'rate', 3)} "
+                       f"(of {s['merged_right']['n']})")
     return "\n".join(out)
 
 
@@ -305,14 +331,16 @@ def main(args=None) -> int:
         print(f"{PROGRAM}: error: cannot reach the Dask scheduler {options.scheduler}: "
               f"{error}", file=sys.stderr)
         return 1
-    rows = []
+    rows, done = [], 0
     try:
-        for row in run(trials.recognition_trial, work):
-            rows.append(row)
-            if options.json:
-                print(json.dumps(row), flush=True)
+        for trial_rows in run(trials.study_trial, work):
+            done += 1
+            for row in trial_rows:
+                rows.append(row)
+                if options.json:
+                    print(json.dumps(row), flush=True)
     except KeyboardInterrupt:
-        print(f"{PROGRAM}: interrupted after {len(rows)} of {len(work)} recognitions",
+        print(f"{PROGRAM}: interrupted after {done} of {len(work)} recognitions",
               file=sys.stderr)
         return 130
     finally:

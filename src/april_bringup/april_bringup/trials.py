@@ -10,6 +10,9 @@ wherever it runs (the wall times aside).
 - ``recognition_trial``: one active recognition of one object (``RecognitionTrial``: a
   scene of one object, a seed, a choice, a model library; on the simulator or on the
   sensing oracle), the row of a study and of the bench's active-recognition table;
+  ``scene_trial``: one recognition of a scene of several objects (one belief over them,
+  april_recognition.scene), a row per object; ``study_trial`` either, as the scene has
+  one object or more;
 - ``sensing_trial``: one round of the sensing Monte Carlo (the box's top and one of its
   edges sensed from perturbed hypotheses on the simulator);
 - ``cost_case`` and ``rates_case``: one synthetic recognition of the recognition
@@ -34,7 +37,13 @@ import yaml
 
 import april_spmodel as sp
 from april_bringup import offline
-from april_bringup.active import OfflineSetup, error_in_sigmas, recognize_offline
+from april_bringup.active import (
+    OfflineSetup,
+    error_in_sigmas,
+    match_objects,
+    recognize_offline,
+    recognize_scene_offline,
+)
 from april_description import models as models_module
 from april_description.cell import load_cell
 from april_description.config_file import share_file
@@ -49,6 +58,7 @@ from april_sensing.planning import Settings
 from april_sensing.runner import Sequencer
 from april_sensing.strategies import check_goal
 from april_sim import scene as scenes
+from april_sim import vision
 from april_sim.settings import SimConfig
 from april_sim.simulation import CellSimulation
 from april_spmodel import chi2
@@ -60,6 +70,9 @@ RIGHT_QUANTILE = 0.997
 ROW_KEYS = ("scene", "seed", "choice", "true_model", "model", "recognized", "right",
             "goals", "features", "sim_time", "wall_time", "nees", "contacts", "halts",
             "message")
+#: A scene's rows have these too: the true object's name, the scene's objects, whether
+#: the vision saw it merged with another (one blob), and the scene's goals.
+SCENE_ROW_KEYS = ROW_KEYS + ("object", "objects", "merged", "scene_goals")
 
 
 def local_pool(jobs: int) -> concurrent.futures.ProcessPoolExecutor:
@@ -140,23 +153,87 @@ def recognition_trial(trial: RecognitionTrial) -> dict:
                                                oracle=trial.oracle, setup=setup)
     truth = scene.objects[0]
     best = runner.best
-    nees = None
-    if best is not None and best.model == truth.model:
-        symmetries = setup.recognizer.models[best.model].model.symmetries
-        nees, _ = error_in_sigmas(sp.matrix_to_location(truth.pose), best.x, best.cov,
-                                  symmetries)
     recognized = bool(run.finish.recognized)
+    nees, right = _right(setup, truth, best, recognized)
     return {"scene": trial.label, "seed": trial.seed, "choice": trial.choice,
             "true_model": truth.model, "model": None if best is None else best.model,
-            "recognized": recognized,
-            "right": bool(recognized and nees is not None
-                          and nees < chi2.ppf(RIGHT_QUANTILE, 6)),
+            "recognized": recognized, "right": right,
             "goals": len(run.goals), "features": len(runner.features),
             "sim_time": float(run.sim_time), "wall_time": float(run.wall_time),
             "nees": None if nees is None else float(nees),
             "contacts": int(sum(g.contacts for g in run.runs)),
             "halts": int(sum(g.status == ev.FATAL for g in run.goals)),
             "message": run.finish.message}
+
+
+def _right(setup, truth, best, recognized: bool) -> tuple:
+    """``(nees, right)`` of an answer ``best`` (a Hypothesis or None) for the true scene
+    object ``truth``."""
+    nees = None
+    if best is not None and best.model == truth.model:
+        symmetries = setup.recognizer.models[best.model].model.symmetries
+        nees, _ = error_in_sigmas(sp.matrix_to_location(truth.pose), best.x, best.cov,
+                                  symmetries)
+    return nees, bool(recognized and nees is not None
+                      and nees < chi2.ppf(RIGHT_QUANTILE, 6))
+
+
+def scene_trial(trial: RecognitionTrial) -> list:
+    """Run one recognition of a scene of several objects (april_bringup.active.
+    recognize_scene_offline); a row per true object (SCENE_ROW_KEYS), matched with the
+    scene's answers by ``match_objects``.
+
+    ``model``, ``recognized``, ``right``, ``nees`` and ``message`` are its answer's (as
+    ``recognition_trial``'s; None and False without one); ``goals`` the goals sent for
+    its answer, ``features`` those its answer's recognition holds; ``merged`` whether
+    the vision saw it in one blob with another; ``scene_goals``, ``sim_time``,
+    ``wall_time``, ``contacts`` and ``halts`` the scene's.
+    """
+    setup = setup_of(trial.models)
+    with tempfile.TemporaryDirectory() as folder:
+        path = Path(folder) / "scene.yaml"
+        path.write_text(yaml.safe_dump(trial.scene))
+        run, recognition, scene = recognize_scene_offline(path, trial.seed,
+                                                          choice=trial.choice, setup=setup,
+                                                          oracle=trial.oracle)
+    answers = [o.best.x[:2] if o.best is not None else np.array([o.footprint.x,
+                                                                 o.footprint.y])
+               for o in recognition.objects]
+    matched = match_objects(scene.objects, answers)
+    outlines = [o.footprint(setup.library) for o in scene.objects]
+    merged = {i for group in vision.blobs(outlines, scene.vision.resolution)
+              if len(group) > 1 for i in group}
+    sent = [i for i, _ in recognition.history]
+    rows = []
+    for i, (truth, j) in enumerate(zip(scene.objects, matched, strict=True)):
+        obj = None if j is None else recognition.objects[j]
+        best = None if obj is None else obj.best
+        recognized = obj is not None and obj.recognized
+        nees, right = _right(setup, truth, best, recognized)
+        rows.append({
+            "scene": trial.label, "seed": trial.seed, "choice": trial.choice,
+            "true_model": truth.model, "model": None if best is None else best.model,
+            "recognized": recognized, "right": right,
+            "goals": 0 if obj is None else sent.count(obj.index),
+            "features": 0 if obj is None else len(obj.recognition.features),
+            "sim_time": float(run.sim_time), "wall_time": float(run.wall_time),
+            "nees": None if nees is None else float(nees),
+            "contacts": int(sum(g.contacts for g in run.runs)),
+            "halts": int(sum(g.status == ev.FATAL for g in run.goals)),
+            "message": ("no answer matched it" if obj is None
+                        else f"{obj.label}: not finished ({run.finish.message})"
+                        if obj.finish is None else f"{obj.label}: {obj.finish.message}"),
+            "object": truth.name, "objects": len(scene.objects), "merged": i in merged,
+            "scene_goals": len(run.goals)})
+    return rows
+
+
+def study_trial(trial: RecognitionTrial) -> list:
+    """A study's rows for one trial: ``[recognition_trial]`` for a scene of one object,
+    ``scene_trial`` for more."""
+    if len(trial.scene.get("objects", ())) > 1:
+        return scene_trial(trial)
+    return [recognition_trial(trial)]
 
 
 # -- one round of the sensing Monte Carlo -----------------------------------------------------

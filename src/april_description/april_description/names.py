@@ -63,6 +63,7 @@ RECOGNITION_PRIOR = "/april/recognition/prior"
 TRUE_TOOL_POSE = "/april/ground_truth/tool_pose"
 TRUE_OBJECTS = "/april/ground_truth/objects"
 MARKERS = "/april/markers"
+OBJECTS = "/april/objects"
 
 
 def range_topic(sensor: str) -> str:
@@ -77,3 +78,4 @@ SIM_RESET = "/april/sim/reset"
 RECOGNITION_RESET = "/april/recognition/reset"
 SENSE_FEATURE = "/april/sense_feature"
 RECOGNIZE = "/april/recognize"
+RECOGNIZE_SCENE = "/april/recognize_scene"

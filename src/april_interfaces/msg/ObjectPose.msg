@@ -1,4 +1,5 @@
-# Where one object of the scene is, for evaluation only (ground truth).
+# Where one object of the scene is: the ground truth (for evaluation only), or the
+# recognition's answer for it (its best hypothesis).
 
 # The scene's name for the object, and its model in the model library.
 string name

@@ -1,3 +1,4 @@
-# Ground truth of the scene's objects, for evaluation only. header.frame_id: "world".
+# Where the scene's objects are: the simulator's ground truth (for evaluation only), or
+# the recognition's current answer (/april/objects). header.frame_id: "world".
 std_msgs/Header header
 ObjectPose[] objects

@@ -26,7 +26,7 @@ import numpy as np
 from april_description.parameters import Parameter
 from april_recognition import choice as ch
 from april_recognition import wording
-from april_recognition.evidence import Evidence, belief
+from april_recognition.evidence import Evidence, belief, log_evidence
 from april_recognition.recognizer import Recognizer
 from april_recognition.sensable import Candidate, Sensable
 
@@ -66,10 +66,12 @@ class Finish:
     """Decision: stop. ``recognized`` when one model is left (its hypotheses' probabilities
     summing to at least ``confidence``); ``message`` says which stop it is, whether one
     place of it is left (its hypothesis at least ``confidence``), and whether the
-    location is as precise as asked."""
+    location is as precise as asked; ``stuck`` when it stops because nothing it may
+    sense now would help (a scene's object then waits: april_recognition.scene)."""
 
     recognized: bool
     message: str
+    stuck: bool = False
 
 
 class ActiveRecognition:
@@ -141,6 +143,10 @@ class ActiveRecognition:
         self.hypotheses: tuple = ()
         self.probabilities = np.zeros(0)
         self.history: list = []         # per decision: (hypotheses, probabilities, decision)
+        #: ``clear(targets, places, owners) -> (n,) bool``: the goals clear of the
+        #: neighbouring objects (set by a scene's recognition, april_recognition.scene;
+        #: None alone).
+        self.clear = None
         self._recognize()
 
     @property
@@ -170,6 +176,15 @@ class ActiveRecognition:
         self.evidence.sensed(features, candidate)
         self._recognize()
 
+    def given(self, features) -> None:
+        """Features another object's goal sensed on this one (Evidence.given)."""
+        self.evidence.given(features)
+        self._recognize()
+
+    def elsewhere(self, candidate: Candidate) -> None:
+        """A goal that sensed only another object's features (Evidence.elsewhere)."""
+        self.evidence.elsewhere(candidate)
+
     def missed(self, candidate: Candidate, features=()) -> None:
         """A goal found nothing where its feature was predicted (Evidence.missed)."""
         self.evidence.missed(candidate, features)
@@ -185,6 +200,15 @@ class ActiveRecognition:
         self.hypotheses, self.probabilities = belief(
             self.recognizer.models, self.result.hypotheses, self.evidence.misses,
             self.sensable.limits, self.miss_rate)
+
+    @property
+    def log_evidence(self) -> float:
+        """The log evidence of the footprint and the features under this recognition's
+        models (april_recognition.evidence.log_evidence: its hypotheses' scores weighed
+        by the goals that missed); -inf without a hypothesis. Comparable between
+        recognitions of the same features (a blob's ways, april_recognition.scene)."""
+        return log_evidence(self.recognizer.models, self.result.hypotheses,
+                            self.evidence.misses, self.sensable.limits, self.miss_rate)
 
     # -- the decision ------------------------------------------------------------------------
     @property
@@ -203,7 +227,7 @@ class ActiveRecognition:
     def candidates(self) -> list:
         """``(k, Target)``: what may be sensed next (april_recognition.choice.candidates)."""
         return ch.candidates(self.sensable, self.hypotheses, self.probabilities,
-                             self.evidence, self.considered)
+                             self.evidence, self.considered, self.clear)
 
     def decide(self):
         """The next decision: ``Sense(candidate)`` or ``Finish(recognized, message)``."""
@@ -211,26 +235,42 @@ class ActiveRecognition:
         self.history.append((self.hypotheses, self.probabilities.copy(), decision))
         return decision
 
-    def _decide(self):
-        if not self.hypotheses:
-            return Finish(False, wording.no_hypothesis(len(self.features)))
+    def _standing(self) -> tuple:
+        """``(best, p, model_p, placed, alone, precision)`` of the belief now."""
         best, p = self.best, float(self.probabilities[0])
         mine = np.array([h.model == best.model for h in self.hypotheses])
         model_p = float(self.probabilities[mine].sum())
-        placed = p >= self.confidence                 # one place of one model left
-        alone = model_p >= self.confidence            # one model left, in one place or more
-        precision = self.precision_text(best)
+        return (best, p, model_p, p >= self.confidence, model_p >= self.confidence,
+                self.precision_text(best))
+
+    def spent(self, budget: str) -> Finish:
+        """The Finish of a recognition whose budget (``budget``, in words: ``6 goals``) is
+        spent now: recognized when one model is left, in one place or more."""
+        if not self.hypotheses:
+            return Finish(False, wording.no_hypothesis(len(self.features)))
+        best, p, model_p, placed, alone, precision = self._standing()
+        if placed and self.precise(best):
+            return Finish(True, f"{wording.RECOGNIZED}: {wording.named(best, p, precision)}")
+        if alone:
+            over_places = wording.named_over_places(self.hypotheses, best, p, model_p,
+                                                    precision)
+            return Finish(True, f"{wording.RECOGNIZED}: {over_places}; the "
+                                f"{wording.BUDGET_SPENT} ({budget}) before the "
+                                f"{'precision' if placed else 'one place'} asked")
+        return Finish(False, f"{wording.BUDGET_SPENT} ({budget}): "
+                             f"{wording.state(self.hypotheses, self.probabilities)}")
+
+    def _decide(self):
+        if not self.hypotheses:
+            return Finish(False, wording.no_hypothesis(len(self.features)))
+        # placed: one place of one model left; alone: one model left, in one place or more
+        best, p, model_p, placed, alone, precision = self._standing()
         named = wording.named(best, p, precision)
         over_places = wording.named_over_places(self.hypotheses, best, p, model_p, precision)
         if placed and self.precise(best):
             return Finish(True, f"{wording.RECOGNIZED}: {named}")
         if self.goals >= self.budget:
-            if alone:
-                return Finish(True, f"{wording.RECOGNIZED}: {over_places}; the "
-                                    f"{wording.BUDGET_SPENT} ({self.budget} goals) before "
-                                    f"the {'precision' if placed else 'one place'} asked")
-            return Finish(False, f"{wording.BUDGET_SPENT} ({self.budget} goals): "
-                                 f"{wording.state(self.hypotheses, self.probabilities)}")
+            return self.spent(f"{self.budget} goals")
         found = self.candidates()
         if placed:
             candidate = ch.locating(best, found, precision)
@@ -244,9 +284,10 @@ class ActiveRecognition:
             return Sense(candidate)
         if placed:
             return Finish(True, f"{wording.RECOGNIZED}: {named}; no sensable feature narrows "
-                                "the location further")
+                                "the location further", stuck=True)
         if alone:
             return Finish(True, f"{wording.RECOGNIZED}: {over_places}; no sensable feature "
-                                "tells its places apart")
+                                "tells its places apart", stuck=True)
         return Finish(False, f"{wording.NOTHING_DISCRIMINATES}: "
-                             f"{wording.state(self.hypotheses, self.probabilities)}")
+                             f"{wording.state(self.hypotheses, self.probabilities)}",
+                      stuck=True)

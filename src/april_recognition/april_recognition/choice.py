@@ -285,7 +285,8 @@ def sensed_there(features, kind: int, place: np.ndarray) -> bool:
     return False
 
 
-def candidates(sensable, hypotheses, probabilities, evidence, considered: int) -> list:
+def candidates(sensable, hypotheses, probabilities, evidence, considered: int,
+               clear=None) -> list:
     """``(k, Target)`` for the ``considered`` best hypotheses' targets not paired in their
     hypothesis, not ruled out (april_recognition.evidence: a goal that failed there,
     ``same_goal``, for this hypothesis or another; one the robot could not reach, within
@@ -293,7 +294,10 @@ def candidates(sensable, hypotheses, probabilities, evidence, considered: int) -
     hypothesis's boundary, at their own span or with the fingers closed (the target then
     carries that opening); with the probes between the best and each rival
     (``_probes``); in a fixed order (hypotheses best first, each model's targets in their
-    order, a face already paired after the rest, the probes last)."""
+    order, a face already paired after the rest, the probes last). ``clear``, if given,
+    ``clear(targets, places, owners) -> (n,) bool`` (``owners`` each goal's hypothesis),
+    keeps the goals whose motions are clear of the neighbouring objects
+    (april_recognition.clearance, on a scene of several)."""
     pending = []
     probes = _probes(sensable, hypotheses, probabilities, considered, evidence)
     for k, h in enumerate(hypotheses[:considered]):
@@ -318,6 +322,10 @@ def candidates(sensable, hypotheses, probabilities, evidence, considered: int) -
             if sensed_there(evidence.features, target.kind, place):
                 continue
             pending.append((k, target, place))
+    if clear is not None and pending:
+        keep = clear([t for _, t, _ in pending], np.array([place for _, _, place in pending]),
+                     [hypotheses[k] for k, _, _ in pending])
+        pending = [row for row, k in zip(pending, keep, strict=True) if k]
     if not pending:
         return []
     places = np.array([place for _, _, place in pending])

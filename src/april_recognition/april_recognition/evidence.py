@@ -115,6 +115,24 @@ class Evidence:
         if goal is not None:
             self.ruled_out.append(goal)
 
+    def given(self, features) -> None:
+        """Features a goal of another object's recognition sensed on this one (a scene's
+        evidence shared, april_recognition.scene): no goal of this recognition."""
+        self.features += [f for f in features if isinstance(f, SensedFeature)]
+
+    def elsewhere(self, goal: Candidate) -> None:
+        """A goal that ran and sensed another object's features only (they went to its
+        recognition): counted, no evidence on this object, not tried again."""
+        self.goals += 1
+        self.ruled_out.append(goal)
+
+    def missed_elsewhere(self, goal: Candidate) -> None:
+        """Another recognition's goal that found nothing where this one's hypotheses may
+        predict a feature (a blob's ways, april_recognition.scene): the miss weighs them
+        as this recognition's own would, not counted as its goal; not tried again."""
+        self.misses.append(goal)
+        self.ruled_out.append(goal)
+
     def missed(self, goal: Candidate, features=()) -> None:
         """A goal that ran and did not find its feature where predicted; ``features``:
         what it sensed as planned on the way (an edge's face)."""
@@ -184,6 +202,22 @@ def weigh(models: dict, hypotheses, misses, limits, miss_rate: float) -> np.ndar
                              goal.span, goal.inset)
             p[i] *= miss_likelihood(q, miss_rate)
     return p / p.sum() if len(p) else p
+
+
+def log_evidence(models: dict, hypotheses, misses, limits, miss_rate: float) -> float:
+    """``log sum_h exp(score_h) prod_goal L_h(miss)``: the log evidence of a query (the
+    recognizer's hypotheses, their scores its log evidence) with the goals that missed
+    (``weigh``'s likelihoods); -inf without a hypothesis."""
+    if not len(hypotheses):
+        return -np.inf
+    scores = np.array([h.score for h in hypotheses], dtype=float)
+    for goal in misses:
+        for i, h in enumerate(hypotheses):
+            q = found_chance(models[h.model], h, goal.kind, goal.x, goal.length, limits,
+                             goal.span, goal.inset)
+            scores[i] += np.log(max(float(miss_likelihood(q, miss_rate)), 1e-300))
+    top = scores.max()
+    return float(top + np.log(np.exp(scores - top).sum()))
 
 
 def grouped(hypotheses: list, probabilities: np.ndarray) -> tuple:

@@ -8,7 +8,6 @@ features that arrive and publishes the hypotheses after each.
 import sys
 
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, QoSProfile
 from std_msgs.msg import Header
 from std_srvs.srv import Trigger
 
@@ -24,9 +23,9 @@ from april_recognition.conversions import (
 from april_recognition.recognizer import PARAMETERS as RECOGNIZER_PARAMETERS
 from april_recognition.sensed import InputError
 from april_ros.parameters import declare_table
+from april_ros.qos import LATCHED
 from april_ros.run_node import run
 
-LATCHED = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 #: The node's parameters: the recognizer's (april_recognition.recognizer.PARAMETERS) and
 #: where the prior comes from.
 PARAMETERS = {

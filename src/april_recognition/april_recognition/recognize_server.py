@@ -1,10 +1,14 @@
-"""The Recognize action: sense, over ROS, the features that tell the hypotheses apart.
+"""The Recognize and RecognizeScene actions: sense, over ROS, the features that tell the
+hypotheses apart, of one object or of every object the vision sees.
 
 Run: ``ros2 run april_recognition recognize_server`` (here: ``april run april_recognition
-recognize_server``). The recognition goal by goal is april_recognition.loop.RecognitionLoop,
-the loop the offline recognition (april_bringup.active) drives too; this node only
-carries its sensing goals to the sensing server as SenseFeature goals and their ends
-back, and keeps the goal's deadline while it waits and while the loop computes.
+recognize_server``). The recognition goal by goal is april_recognition.loop.RecognitionLoop
+(of one object's april_recognition.active.ActiveRecognition, or of the scene's
+april_recognition.scene.SceneRecognition), the loop the offline recognition
+(april_bringup.active) drives too; this node only carries its sensing goals to the
+sensing server as SenseFeature goals and their ends back, and keeps the goal's deadline
+while it waits and while the loop computes. One goal of either action runs at a time:
+there is one robot.
 """
 
 import concurrent.futures
@@ -12,16 +16,19 @@ import sys
 
 import numpy as np
 from action_msgs.msg import GoalStatus
+from geometry_msgs.msg import Pose
 from rclpy.action import ActionClient, ActionServer, CancelResponse
 from rclpy.node import Node
 
+import april_spmodel as sp
 from april_description import names
 from april_description.cell import load_cell
 from april_description.parameters import Parameter, documented
-from april_interfaces.action import Recognize, SenseFeature
-from april_interfaces.msg import FootprintArray
+from april_interfaces.action import Recognize, RecognizeScene, SenseFeature
+from april_interfaces.msg import FootprintArray, ObjectHypothesis, ObjectPose, ObjectPoseArray
 from april_recognition import active as ac
 from april_recognition import loop as lp
+from april_recognition import scene as scn
 from april_recognition.conversions import (
     hypothesis_msg,
     prior_from_msg,
@@ -34,6 +41,7 @@ from april_recognition.sensed import InputError
 from april_ros import actions, messages
 from april_ros.actions import ABORTED, CANCELED, SUCCEEDED, Deadline, GoalEndError
 from april_ros.parameters import declare_table
+from april_ros.qos import LATCHED
 from april_ros.run_node import run
 from april_sensing.conversions import goal_msg
 from april_sensing.planning import Settings
@@ -48,6 +56,7 @@ PARAMETERS = {
                                "margins); empty: the packaged one"),
     **ac.PARAMETERS,
     **lp.PARAMETERS,
+    **scn.PARAMETERS,
     "goal_timeout": Parameter(600.0, "Longest a recognition may take, waiting for its "
                                      "footprint and the sensing server included, s of wall "
                                      "time (a goal's own timeout replaces it)", 1.0, 36000.0),
@@ -82,15 +91,23 @@ def sensing_end(result, status: int) -> lp.SensingEnd:
 
 @documented(PARAMETERS)
 class RecognizeServerNode(Node):
-    """Recognizes and locates one object, choosing and sensing features until one
-    hypothesis is left (Sagues & Montano's active sensing; docs/recognition.md).
+    """Recognizes and locates one object, or every object of the scene, choosing and
+    sensing features until one hypothesis is left of each (Sagues & Montano's active
+    sensing; docs/recognition.md).
 
     Parameters (read-only; ``ros2 param describe`` explains each), from ``PARAMETERS``
 {parameters}
 
     Subscribed topics
         /april/vision/footprints (april_interfaces/FootprintArray): the latest is the
-            prior of a goal that leaves its own empty (it must hold one footprint).
+            prior of a goal that leaves its own empty (for Recognize, it must hold one
+            footprint).
+
+    Published topics
+        /april/objects (april_interfaces/ObjectPoseArray, transient local): a
+            RecognizeScene goal's current answer, each object's best hypothesis (name:
+            its object's, "footprint 2"), after the hypotheses are formed and after each
+            sensing goal.
 
     Action clients
         /april/sense_feature (april_interfaces/action/SenseFeature): one goal per
@@ -108,6 +125,18 @@ class RecognizeServerNode(Node):
             footprint or the sensing server and while the recognition computes: past
             it, the goal aborts saying what it was doing. Cancel cancels the sensing
             goal, which stops the robot.
+        /april/recognize_scene (april_interfaces/action/RecognizeScene): every object of
+            the goal's footprints (or of the latest the vision published), with one
+            belief over the scene (april_recognition.scene): the next goal chosen across
+            the objects, each planned clear of the others, a feature to the object that
+            explains it, a footprint no model fits taken for two objects side by side.
+            Succeeds when every object is recognized and aborts otherwise, its message
+            and ``object_messages`` saying what became of each ("could not run: out of
+            reach", "no model fits footprint 2"). A malformed footprint refuses the
+            goal naming it; a sensing goal that stops the cell ends the scene. The
+            budget (0: ``feature_budget`` for each object), timeout and cancel as
+            Recognize's; feedback names the object being worked on and the hypotheses
+            left of each. Only one goal of either action runs at a time.
     """
 
     def __init__(self, **kwargs):
@@ -129,6 +158,11 @@ class RecognizeServerNode(Node):
                                    execute_callback=self._execute,
                                    goal_callback=self.gate.on_goal,
                                    cancel_callback=self._on_cancel)
+        self.objects_pub = self.create_publisher(ObjectPoseArray, names.OBJECTS, LATCHED)
+        self.scene_action = ActionServer(self, RecognizeScene, names.RECOGNIZE_SCENE,
+                                         execute_callback=self._execute_scene,
+                                         goal_callback=self.gate.on_goal,
+                                         cancel_callback=self._on_cancel)
 
     def _on_footprints(self, msg: FootprintArray) -> None:
         self.footprints = msg
@@ -143,29 +177,17 @@ class RecognizeServerNode(Node):
             self.sensing.cancel_goal_async()
         return CancelResponse.ACCEPT
 
-    async def _execute(self, handle):
-        result = Recognize.Result()
+    async def _serve(self, handle, result, start, fill, **steps):
+        """One goal of either action: ``start(handle, goal, deadline)`` makes its loop
+        (waiting for what it needs), which runs goal by goal into ``result``
+        (``_steps``, with ``steps``); ``fill(result, recognition, finish)`` completes the
+        result however it ended (``finish`` None after an abort or a cancel)."""
         goal = handle.request
         deadline = Deadline(messages.seconds(goal.timeout) or self.defaults["goal_timeout"])
-        loop = None
+        loop, step = None, None
         try:
-            prior = await self._prior(handle, goal, deadline)
-            loop = await self._work(handle, deadline, "forming the hypotheses from the "
-                                                      "footprint", self._loop, goal, prior)
-            while True:
-                step = await self._work(handle, deadline, "choosing the next feature",
-                                        loop.next)
-                self._feedback(handle, loop.recognition, "recognizing")
-                if isinstance(step, ac.Finish):
-                    break
-                end, sent_back = await self._sense(handle, deadline, loop.recognition, step)
-                record = await self._work(handle, deadline, "taking the sensing goal's "
-                                                            f"end ({step.text})",
-                                          loop.ended, end)
-                result.features += sent_back
-                result.goal_outcomes.append(record.outcome)
-                self.get_logger().info(f"{step.text}: {record.status}; {end.message}")
-            result.recognized = step.recognized
+            loop = await start(handle, goal, deadline)
+            step = await self._steps(handle, deadline, loop, result, **steps)
             result.message = step.message
             status = SUCCEEDED if step.recognized else ABORTED
         except GoalEndError as stop:
@@ -174,31 +196,74 @@ class RecognizeServerNode(Node):
             self.gate.release()
             self.sensing = None
         if loop is not None:
-            result.hypotheses = hypothesis_msgs(loop.recognition)
-            result.goals = loop.recognition.goals
+            fill(result, loop.recognition, step)
         result.duration = actions.duration(deadline.elapsed)
         actions.end_goal(handle, status)
         actions.log_end(self.get_logger(), status, result.message)
         return result
+
+    async def _execute(self, handle):
+        async def start(handle, goal, deadline):
+            prior = await self._prior(handle, goal, deadline)
+            return await self._work(handle, deadline, "forming the hypotheses from the "
+                                                      "footprint", self._loop, goal, prior)
+
+        def fill(result, runner, finish):
+            result.recognized = finish is not None and finish.recognized
+            result.hypotheses = hypothesis_msgs(runner)
+            result.goals = runner.goals
+
+        return await self._serve(handle, Recognize.Result(), start, fill,
+                                 feedback=self._feedback)
+
+    async def _steps(self, handle, deadline, loop, result, feedback, named=None,
+                     after=None):
+        """Run ``loop`` goal by goal until it finishes; its Finish. Each goal's features
+        and outcome (``named(recognition)``, the object it was for, before it) go into
+        ``result``; ``feedback(handle, recognition, phase, feature, reason)``;
+        ``after(recognition)`` after each goal."""
+        while True:
+            step = await self._work(handle, deadline, "choosing the next feature",
+                                    loop.next)
+            feedback(handle, loop.recognition, "recognizing")
+            if isinstance(step, ac.Finish):
+                return step
+            who = "" if named is None else f"{named(loop.recognition)}: "
+            end, sent_back = await self._sense(handle, deadline, loop.recognition, step,
+                                               feedback)
+            record = await self._work(handle, deadline, "taking the sensing goal's "
+                                                        f"end ({step.text})",
+                                      loop.ended, end)
+            result.features += sent_back
+            result.goal_outcomes.append(who + record.outcome)
+            self.get_logger().info(f"{who}{step.text}: {record.status}; {end.message}")
+            if after is not None:
+                after(loop.recognition)
 
     async def _work(self, handle, deadline, doing: str, function, *args):
         """``function(*args)`` off the executor, within the goal's deadline."""
         return await actions.off_executor(self, self.worker, handle, deadline, doing,
                                           function, *args)
 
-    def _loop(self, goal, prior) -> lp.RecognitionLoop:
+    def _settings(self, goal) -> dict:
+        """The recognition's settings for ``goal``: its precisions (checked; 0 for the
+        defaults) and the node's confidence, miss rate, choice and cost."""
         d = self.defaults
         for name in ("position_precision", "angle_precision"):
             value = getattr(goal, name)
             if not np.isfinite(value) or value < 0.0:
                 raise GoalEndError(ABORTED, f"bad goal: {name} {value} is not a finite "
                                             "value >= 0")
-        runner = ac.ActiveRecognition(
-            self.recognizer, self.sensable, prior, self.support,
-            budget=goal.feature_budget or d["feature_budget"], confidence=d["confidence"],
-            position_precision=goal.position_precision or d["position_precision"],
-            angle_precision=goal.angle_precision or d["angle_precision"],
-            miss_rate=d["miss_rate"], choice=d["choice"], cost=d["cost"])
+        return {"confidence": d["confidence"],
+                "position_precision": goal.position_precision or d["position_precision"],
+                "angle_precision": goal.angle_precision or d["angle_precision"],
+                "miss_rate": d["miss_rate"], "choice": d["choice"], "cost": d["cost"]}
+
+    def _loop(self, goal, prior) -> lp.RecognitionLoop:
+        d = self.defaults
+        runner = ac.ActiveRecognition(self.recognizer, self.sensable, prior, self.support,
+                                      budget=goal.feature_budget or d["feature_budget"],
+                                      **self._settings(goal))
         return lp.RecognitionLoop(runner, d["standoff"], d["sense_timeout"])
 
     async def _prior(self, handle, goal, deadline: Deadline):
@@ -215,23 +280,25 @@ class RecognizeServerNode(Node):
             if len(seen) != 1:
                 raise GoalEndError(ABORTED, f"bad goal: the prior is empty and the vision "
                                             f"sees {len(seen)} footprints; give the goal the "
-                                            "one to recognize")
+                                            f"one to recognize, or send the scene to "
+                                            f"{names.RECOGNIZE_SCENE}")
             msg, where = seen[0], f"the footprint on {names.FOOTPRINTS}"
         try:
             return prior_from_msg(msg)
         except (InputError, ValueError) as error:
             raise GoalEndError(ABORTED, f"bad goal: {where}: {error}") from None
 
-    async def _sense(self, handle, deadline, runner, request: lp.GoalRequest) -> tuple:
+    async def _sense(self, handle, deadline, runner, request: lp.GoalRequest,
+                     feedback) -> tuple:
         """One SenseFeature goal for ``request``: how it ended, and the features of its
         result as the sensing server sent them, ``(SensingEnd, [Feature, ...])``."""
         text = request.text
         await actions.wait_until(
             self, handle, self.sense_client.server_is_ready, deadline,
             f"the {names.SENSE_FEATURE} server",
-            on_wait=lambda wait: self._feedback(handle, runner, wait))
+            on_wait=lambda wait: feedback(handle, runner, wait))
         c = request.candidate
-        self._feedback(handle, runner, "sensing", text, c.reason)
+        feedback(handle, runner, "sensing", text, c.reason)
         msg = goal_msg(c.kind, c.x, c.cov, c.length, request.standoff,
                        timeout=request.timeout, opening=c.opening, width=c.width)
         sent = await self.sense_client.send_goal_async(msg)
@@ -266,6 +333,97 @@ class RecognizeServerNode(Node):
             fb.hypotheses_left = len(runner.hypotheses)
             fb.hypotheses = hypothesis_msgs(runner, SHOWN)
         handle.publish_feedback(fb)
+
+    # -- the scene -------------------------------------------------------------------------
+    async def _execute_scene(self, handle):
+        async def start(handle, goal, deadline):
+            footprints = await self._scene_footprints(handle, goal, deadline)
+            loop = await self._work(handle, deadline, "forming the hypotheses from the "
+                                                      "footprints", self._scene_loop, goal,
+                                    footprints)
+            self._publish_objects(loop.recognition)
+            return loop
+
+        def fill(result, scene, _finish):
+            self._publish_objects(scene)
+            for o in scene.objects:
+                result.objects.append(ObjectHypothesis() if o.best is None
+                                      else _object_msg(o))
+                result.object_names.append(o.label)
+                result.recognized.append(o.recognized)
+                result.object_messages.append(o.finish.message if o.finish is not None else
+                                              f"not finished: {result.message}")
+            result.goals = scene.goals
+
+        return await self._serve(
+            handle, RecognizeScene.Result(), start, fill, feedback=self._scene_feedback,
+            named=lambda scene: scene.objects[scene.history[-1][0]].label,
+            after=self._publish_objects)
+
+    def _scene_loop(self, goal, footprints) -> lp.RecognitionLoop:
+        d = self.defaults
+        scene = scn.SceneRecognition(
+            self.recognizer, self.sensable, footprints, self.support, d["standoff"],
+            goal.feature_budget or None, d["feature_budget"],
+            resolution=d["vision_resolution"], clearance=d["neighbour_clearance"],
+            **self._settings(goal))
+        return lp.RecognitionLoop(scene, d["standoff"], d["sense_timeout"])
+
+    async def _scene_footprints(self, handle, goal, deadline: Deadline) -> list:
+        """The goal's footprints, or the latest the vision published (waited for)."""
+        given = list(goal.footprints)
+        where = "footprints"
+        if not given:
+            await actions.wait_until(
+                self, handle, lambda: self.footprints is not None, deadline,
+                f"the footprints on {names.FOOTPRINTS}",
+                on_wait=lambda text: self._scene_feedback(handle, None, text))
+            given, where = list(self.footprints.footprints), f"{names.FOOTPRINTS}"
+            if not given:
+                raise GoalEndError(ABORTED, f"bad goal: the footprints are empty and the "
+                                            f"vision on {names.FOOTPRINTS} sees none")
+        out = []
+        for i, msg in enumerate(given):
+            try:
+                out.append(prior_from_msg(msg))
+            except (InputError, ValueError) as error:
+                raise GoalEndError(ABORTED, f"bad goal: {where}[{i}]: {error}") from None
+        return out
+
+    def _publish_objects(self, scene) -> None:
+        msg = ObjectPoseArray()
+        msg.header.frame_id = names.WORLD_FRAME
+        msg.header.stamp = self.get_clock().now().to_msg()
+        for o in scene.objects:
+            if o.best is None:
+                continue
+            pose = messages.pose_with_covariance_msg(
+                *sp.to_pose_with_covariance(o.best.x, o.best.cov)).pose
+            msg.objects.append(ObjectPose(name=o.label, model=o.best.model,
+                                          pose=Pose(position=pose.position,
+                                                    orientation=pose.orientation)))
+        self.objects_pub.publish(msg)
+
+    def _scene_feedback(self, handle, scene, phase: str, feature: str = "",
+                        reason: str = "") -> None:
+        fb = RecognizeScene.Feedback(phase=phase, feature=feature, reason=reason)
+        if scene is not None:
+            if scene.pending is not None:
+                fb.object = scene.objects[scene.pending].label
+            fb.goals = scene.goals
+            fb.object_names = [o.label for o in scene.objects]
+            fb.hypotheses_left = [len(o.recognition.hypotheses) for o in scene.objects]
+        handle.publish_feedback(fb)
+
+
+def _object_msg(obj) -> ObjectHypothesis:
+    """A scene object's best hypothesis as a message, its probability the recognition's
+    (the recognizer's, weighed by the goals that missed), its pairings over the features
+    its own recognition holds (ids from 1, in its order)."""
+    r = obj.recognition
+    msg = hypothesis_msg(obj.best, list(range(1, len(r.features) + 1)))
+    msg.probability = float(r.probabilities[0])
+    return msg
 
 
 def main(args=None) -> int:

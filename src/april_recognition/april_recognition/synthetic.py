@@ -220,3 +220,37 @@ class SensingOracle:
         e[[i for i in range(6) if i not in sp.BOUND_COMPONENTS[kind]]] = 0.0
         feature = SensedFeature(kind, sp.oplus(found[0], e), np.diag(std**2))
         return SensingEnd("", f"{sp.KIND_NAMES[kind]} sensed", feature)
+
+
+class SceneOracle:
+    """Sensing goals answered on a scene's true objects without a simulator: each
+    object's SensingOracle, the goal finding what the first object along its approach
+    has there (of those whose feature the goal finds, the one farthest out along the
+    goal's normal: where the beams come down first), or nothing.
+
+    Parameters
+    ----------
+    oracles : sequence of SensingOracle
+        One per true object (their noise draws from each one's generator).
+    """
+
+    def __init__(self, oracles):
+        self.oracles = list(oracles)
+
+    def __call__(self, request) -> SensingEnd:
+        c = request.candidate
+        return self.sense(c.kind, c.x, c.length, c.span)
+
+    def sense(self, kind: int, x, length: float, span: float | None = None) -> SensingEnd:
+        """As SensingOracle.sense, on the object met first."""
+        x = np.asarray(x, dtype=float)
+        normal = sp.angles_to_rotation(x[3:])[:, 2]
+        best, out = None, None
+        for oracle in self.oracles:
+            found = found_by(oracle.model, oracle.truth, kind, x, length, oracle.limits, span)
+            if found is not None and (best is None or (found[0][:3] - x[:3]) @ normal > best):
+                best, out = (found[0][:3] - x[:3]) @ normal, oracle
+        if out is None:
+            return SensingEnd(NOT_FOUND, f"{NOT_FOUND}: no {sp.KIND_NAMES[kind]} where "
+                                         "hypothesized")
+        return out.sense(kind, x, length, span)

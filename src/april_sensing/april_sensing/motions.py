@@ -377,8 +377,9 @@ LEAVE_TO = 0.5
 def leave_singularity(run: Run, phase: str):
     """Out of a singularity an earlier motion stopped at (the Jacobian's condition number
     past ``max_condition``): the joints turned down the condition's gradient at
-    LEAVE_SPEED, as the tool twist (tool frame) that makes that joint velocity, guarded,
-    until the condition is under LEAVE_TO ``max_condition``. Nothing to do elsewhere, or without
+    LEAVE_SPEED, less any part that would lower the tool (world z), as the tool twist
+    (tool frame) that makes that joint velocity, guarded, until the condition is under
+    LEAVE_TO ``max_condition``. Nothing to do elsewhere, or without
     the joints. Raises ROBOT_STOPPED when it is still past after ``settle_timeout``."""
     s = run.settings
     start = run.obs.time
@@ -398,6 +399,14 @@ def leave_singularity(run: Run, phase: str):
                          for e in np.eye(6)])
         dq = -LEAVE_SPEED * grad / max(np.linalg.norm(grad), 1e-12)
         v = jac @ dq                                       # base frame: linear, angular
+        if v[2] < 0.0:
+            # Never down: the tool stands over the objects, and a finger beside a face
+            # (no beam on it) would come down on it. The joint velocity without the part
+            # that lowers the tool: the condition falls still, to first order, along the
+            # rest of its gradient.
+            c = jac[2]
+            dq = dq - (c @ dq) / max(float(c @ c), 1e-12) * c
+            v = jac @ dq
         r = tool[:3, :3]
         obs = yield from run.command(np.concatenate([r.T @ v[:3], r.T @ v[3:]]), None,
                                      phase, LEAVING)

@@ -9,7 +9,6 @@ import sys
 import numpy as np
 from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped, TwistStamped
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, QoSProfile
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState, Range
 from std_msgs.msg import Header
@@ -31,6 +30,7 @@ from april_interfaces.msg import (
 from april_interfaces.srv import SetGripper
 from april_ros import messages
 from april_ros.parameters import declare_table
+from april_ros.qos import LATCHED
 from april_ros.run_node import run
 from april_sim.pacing import SynchronousPacer
 from april_sim.scene import load_scene, scene_path
@@ -122,9 +122,8 @@ class CellSimNode(Node):
         self.footprint_pub = self.create_publisher(FootprintArray, names.FOOTPRINTS, 10)
         if self.ground_truth:
             self.true_pose_pub = self.create_publisher(PoseStamped, names.TRUE_TOOL_POSE, 10)
-            latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
             self.true_objects_pub = self.create_publisher(ObjectPoseArray, names.TRUE_OBJECTS,
-                                                          latched)
+                                                          LATCHED)
             self._publish_objects()
         self.create_subscription(TwistStamped, names.NOMINAL_TWIST,
                                  lambda m: self._on_twist("nominal", m), 10)

@@ -1,0 +1,340 @@
+"""Whether a sensing goal's motions keep the gripper clear of the neighbouring objects
+(pure numpy and shapely; no rclpy).
+
+A sensing goal (april_sensing.strategies) transfers above its feature at a safe height,
+comes down to where its guarded approach starts, approaches along the face's normal to
+the standoff, turns the frontal pair a quarter turn there (a plane) or follows the face
+to the edge's crossings (an edge), and its beams look down to the face and past it. On a
+scene of several objects every one of those motions must keep the gripper, with a
+clearance, out of every neighbour's volume, and the beams off it (a beam on a neighbour
+senses the neighbour). ``blocked`` says which goals do not: each motion's swept volume
+is the convex hull of the gripper's envelope at its two ends (exact for a convex
+envelope moved along a straight line without turning), and a neighbour's volume the
+prism of its hypothesis's outline (the convex hull of its vertices seen from above,
+grown by three standard deviations of its position) up to its highest vertex: a
+neighbour's solid is within it. The beams' volume (the octagonal prism round the circle
+they sweep, from the standoff down to the face and ``reach`` past it) is kept off the
+outline itself, not grown: a beam that lands on a neighbour only where its uncertainty
+puts it senses a feature that goes to the neighbour (april_recognition.scene). A goal
+clear of every plausible hypothesis of every neighbour is clear of the neighbour,
+whichever is true.
+
+The envelope (``Envelope``) is the gripper's square section about the tool's z axis,
+whatever the tool's turn about it (the sensing server chooses the turn by the joints'
+reach, and turns it a quarter), from the finger tips back to the flange, grown by the
+clearance all round. The across move of a transfer is checked with the envelope at the
+goal's approach axis at both ends (the tool turns on the way, from the previous goal's
+axis: both point down at the upper faces all goals are on, april_recognition.sensable's
+STEEPEST_NORMAL_Z).
+
+Frames and units: world frame (REP 103: z up), m.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+import shapely
+
+import april_spmodel as sp
+from april_recognition.predictions import beam_spots
+from april_sensing.planning import PARAMETERS as SENSING_PARAMETERS
+
+#: Default clearance kept between the gripper and a neighbour's volume (m).
+CLEARANCE = 0.01
+#: A neighbour hypothesis's outline is grown by this many of its position standard
+#: deviations (along world x and y) and of its angles' (times its radius), at most
+#: MAX_GROWTH (m).
+SIGMAS = 3.0
+MAX_GROWTH = 0.03
+
+
+@dataclass(frozen=True)
+class Envelope:
+    """The gripper's envelope about the tool's z axis (m).
+
+    Attributes
+    ----------
+    radius : float
+        Half the side of the square section the gripper stays within about the tool z,
+        at any turn about it, the clearance included.
+    length : float
+        From the finger tips back to the flange, along -z of the tool, the clearance
+        included; the clearance is also kept ahead of the tips.
+    clearance : float
+        Kept from a neighbour's volume all round.
+    """
+
+    radius: float
+    length: float
+    clearance: float = CLEARANCE
+
+    @classmethod
+    def of(cls, gripper, clearance: float = CLEARANCE) -> "Envelope":
+        """The envelope of an april_description.cell.Gripper at its widest opening, with
+        ``clearance`` (m) all round."""
+        wide = gripper.travel[1] + 2.0 * gripper.finger_thickness
+        half_x = max(gripper.palm[0], gripper.finger_width) / 2.0
+        half_y = max(gripper.palm[1], wide) / 2.0
+        return cls(float(np.hypot(half_x, half_y)) + clearance,
+                   float(gripper.flange_to_tool) + clearance, clearance)
+
+    def corners(self, points: np.ndarray, axes: np.ndarray) -> np.ndarray:
+        """The envelope's 8 corners with its tips at each of ``points`` (n, 3) and the
+        tool's z along ``-axes`` (n, 3) (the approach: the face's outward normal, the
+        gripper behind the tips along it): (n, 8, 3)."""
+        u, v = _perpendiculars(axes)
+        out = []
+        for along in (-self.clearance, self.length):
+            for a in (-1.0, 1.0):
+                for b in (-1.0, 1.0):
+                    out.append(points + along * axes + self.radius * (a * u + b * v))
+        return np.stack(out, axis=1)
+
+
+def _perpendiculars(axes: np.ndarray) -> tuple:
+    """Two unit vectors (n, 3) each perpendicular to ``axes`` (n, 3, unit) and to each
+    other."""
+    helper = np.where(np.abs(axes[:, 2:3]) < 0.9, [[0.0, 0.0, 1.0]], [[1.0, 0.0, 0.0]])
+    u = np.cross(axes, helper)
+    u /= np.linalg.norm(u, axis=1, keepdims=True)
+    return u, np.cross(axes, u)
+
+
+def _beams(points: np.ndarray, axes: np.ndarray, radius: np.ndarray, depth: np.ndarray):
+    """Corners (n, 16, 3) of the octagonal prism about each axis at ``points`` that holds
+    the circle of ``radius`` (n,) the beams sweep, from them to ``depth`` (n,) along
+    ``-axes``: where the beams look (its corners within 8 % of the radius past the
+    circle)."""
+    u, v = _perpendiculars(axes)
+    angles = np.arange(8) * np.pi / 4 + np.pi / 8
+    r = radius / np.cos(np.pi / 8)
+    ring = (np.cos(angles)[None, :, None] * u[:, None] + np.sin(angles)[None, :, None]
+            * v[:, None]) * r[:, None, None]                               # (n, 8, 3)
+    return np.concatenate([points[:, None] + ring,
+                           points[:, None] - depth[:, None, None] * axes[:, None] + ring],
+                          axis=1)
+
+
+#: A neighbour's hypothesis is compatible with a goal's own when their outlines (not
+#: grown) overlap by at most this share of the smaller one's area: two objects cannot
+#: stand in one place, so a goal is planned against the neighbours that may stand beside
+#: the object it is for (both ends of a blob are any of several ways, some overlapping).
+OVERLAP = 0.2
+
+
+@dataclass(frozen=True)
+class Solid:
+    """A neighbour's volume as a prism: ``outline`` (a shapely polygon, world x, y) from
+    the table up to ``top`` (world z, m); ``core`` the outline before it was grown by its
+    uncertainty."""
+
+    outline: object
+    top: float
+    core: object = None
+
+    def compatible(self, other: "Solid") -> bool:
+        """Whether the two may stand together: their cores overlap by at most OVERLAP of
+        the smaller's area."""
+        a, b = self.core or self.outline, other.core or other.outline
+        least = min(a.area, b.area)
+        return not least > 0.0 or a.intersection(b).area <= OVERLAP * least
+
+    @classmethod
+    def of(cls, model, hyp) -> "Solid":
+        """The prism containing hypothesis ``hyp``'s object (its april_description Model
+        ``model``): the convex hull of its vertices seen from above, grown by SIGMAS of
+        its position standard deviations and of its angles' times its farthest vertex
+        from the model frame's origin (at most MAX_GROWTH), up to its highest vertex."""
+        t = sp.location_to_matrix(hyp.x)
+        world = model.vertices @ t[:3, :3].T + t[:3, 3]
+        # The position's covariance in world (Cov(e) is in the model frame).
+        cov = np.asarray(hyp.cov)
+        position = t[:3, :3] @ cov[:3, :3] @ t[:3, :3].T
+        turn = float(np.sqrt(max(np.diag(cov)[3:].max(), 0.0)))
+        radius = float(np.linalg.norm(model.vertices[:, :2], axis=1).max())
+        growth = min(SIGMAS * (float(np.sqrt(max(position[0, 0], position[1, 1], 0.0)))
+                               + turn * radius), MAX_GROWTH)
+        hull = shapely.convex_hull(shapely.multipoints(world[:, :2]))
+        return cls(hull.buffer(growth) if growth > 0 else hull, float(world[:, 2].max()),
+                   hull)
+
+
+def footprint_solid(footprint, top: float, size: float = 0.2) -> Solid:
+    """The prism of a footprint (april_recognition.sensed.Footprint) up to ``top``
+    (world z, m): its rectangle (``size`` (m) square when it has none), grown by SIGMAS
+    of its position standard deviations (at most MAX_GROWTH): the volume of an object
+    nothing is known of but where the vision sees it."""
+    length, width = (size, size) if footprint.size is None else footprint.size
+    c, s = np.cos(footprint.yaw), np.sin(footprint.yaw)
+    corners = np.array([[a * length / 2, b * width / 2] for a, b in
+                        ((-1, -1), (1, -1), (1, 1), (-1, 1))]) @ np.array([[c, s], [-s, c]])
+    cov = np.asarray(footprint.cov)
+    growth = min(SIGMAS * float(np.sqrt(max(cov[0, 0], cov[1, 1], 0.0))), MAX_GROWTH)
+    rectangle = shapely.Polygon(corners + [footprint.x, footprint.y])
+    return Solid(rectangle.buffer(growth) if growth > 0 else rectangle, float(top),
+                 rectangle)
+
+
+def goal_motions(targets_, goals: np.ndarray, standoff: float, envelope: Envelope,
+                 limits, previous=None) -> tuple:
+    """The volumes each goal's motions sweep, as the points whose convex hull each is.
+
+    Parameters
+    ----------
+    targets_ : sequence of april_recognition.sensable.Target, length n
+    goals : numpy.ndarray, shape (n, 6)
+        The goals' frames in world (m, rad), z the face's outward normal.
+    standoff : float
+        The goals' standoff (m).
+    envelope : Envelope
+    limits : april_recognition.sensable.SensingLimits
+        Its ``settings`` (april_sensing.planning.Settings) give the approach's clearance
+        and the transfer's height; without, the defaults of those.
+    previous : numpy.ndarray, shape (3,), optional
+        Where the tool is (world, m): the last goal's standoff point. The across move of
+        the transfer starts above it (at its height, if higher than the transfer's).
+
+    Returns
+    -------
+    list of tuple
+        ``(points (m, K, 3), goal (m,), beams (m,) bool)``, one per number of points K:
+        each motion's hull points, the goal it is of, and whether it is where the beams
+        look (kept off a neighbour, without the clearance) rather than where the gripper
+        goes.
+    """
+    goals = np.asarray(goals, dtype=float).reshape(-1, 6)
+    n = len(goals)
+    settings = limits.settings
+    approach = (SENSING_PARAMETERS["clearance"].default if settings is None
+                else settings.clearance)
+    transfer = (SENSING_PARAMETERS["transfer_height"].default if settings is None
+                else settings.transfer_height)
+    axes = sp.angles_to_rotation(goals[:, 3:])[:, :, 2]
+    spots = beam_spots(targets_, goals)
+    at = spots + standoff * axes                                  # the standoff point
+    start = spots + (standoff + approach + limits.reach) * axes   # the approach's start
+    height = np.maximum(start[:, 2], spots[:, 2] + transfer)
+    if previous is not None:
+        height = np.maximum(height, float(previous[2]))
+    above = start.copy()
+    above[:, 2] = height
+    pieces, owner, beams = [], [], []
+
+    def swept(a, b, axis, rows):
+        pieces.append(np.concatenate([envelope.corners(a, axis), envelope.corners(b, axis)],
+                                     axis=1))
+        owner.append(rows)
+        beams.append(np.zeros(len(rows), dtype=bool))
+
+    rows = np.arange(n)
+    swept(at, start, axes, rows)                                  # the guarded approach
+    swept(start, above, axes, rows)                               # the descent
+    if previous is not None:                                      # the across move
+        over = np.broadcast_to(np.array([previous[0], previous[1], 0.0]), (n, 3)).copy()
+        over[:, 2] = height
+        swept(above, over, axes, rows)
+    half = np.array([t.span / 2 for t in targets_])
+    depth = np.full(n, standoff + limits.reach)
+    look = _beams(at, axes, half, depth)
+    edges = np.array([i for i, t in enumerate(targets_) if t.kind == sp.EDGE], dtype=int)
+    if len(edges):              # along an edge's face, and across the edge at each end
+        corners = []
+        for i in edges:
+            t = targets_[i]
+            margin = min(limits.end_margin, t.length / 2)
+            for along, across in ((margin, t.inset), (t.length - margin, t.inset),
+                                  (margin, -limits.reach), (t.length - margin, -limits.reach)):
+                corners.append([along, across, standoff, 0.0, 0.0, 0.0])
+        frames = sp.oplus(np.repeat(goals[edges], 4, axis=0), np.array(corners))
+        points = frames[:, :3].reshape(-1, 4, 3)
+        edge_axes = axes[edges]
+        for a, b in ((0, 1), (0, 2), (1, 3)):         # along the face; each crossing
+            swept(points[:, a], points[:, b], edge_axes, edges)
+            pieces.append(np.concatenate([_beams(points[:, k], edge_axes, half[edges],
+                                                 depth[edges]) for k in (a, b)], axis=1))
+            owner.append(edges)
+            beams.append(np.ones(len(edges), dtype=bool))
+    pieces.append(look)
+    owner.append(rows)
+    beams.append(np.ones(n, dtype=bool))
+    groups = {}
+    for p, o, b in zip(pieces, owner, beams, strict=True):
+        groups.setdefault(p.shape[1], []).append((p, o, b))
+    return [(np.concatenate([p for p, _, _ in g]), np.concatenate([o for _, o, _ in g]),
+             np.concatenate([b for _, _, b in g])) for g in groups.values()]
+
+
+def _clipped_hulls(points: np.ndarray, top: float) -> np.ndarray:
+    """Each hull of ``points`` (m, K, 3) below world z ``top``, seen from above: shapely
+    polygons (m,), None where none of it is below. Its vertices are among the points
+    below and where a segment between two points crosses ``top``."""
+    z = points[:, :, 2]
+    below = z <= top
+    _I, _J = np.triu_indices(points.shape[1], 1)
+    zi, zj = z[:, _I], z[:, _J]
+    crossing = (zi <= top) != (zj <= top)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = np.where(crossing, (top - zi) / (zj - zi), 0.0)
+    cut = points[:, _I] + t[..., None] * (points[:, _J] - points[:, _I])   # (m, 120, 3)
+    xy = np.concatenate([points[:, :, :2], cut[:, :, :2]], axis=1)
+    keep = np.concatenate([below, crossing], axis=1)
+    rows, cols = np.nonzero(keep)
+    out = np.full(len(points), None, dtype=object)
+    if not len(rows):
+        return out
+    present, dense = np.unique(rows, return_inverse=True)    # indices without gaps
+    out[present] = shapely.convex_hull(shapely.multipoints(xy[rows, cols], indices=dense))
+    return out
+
+
+def blocked(motions, solids, n: int):
+    """Which of ``n`` goals have a motion (``goal_motions``) that meets one of ``solids``
+    (``Solid``): (n,) bool. A motion of the gripper meets it when its hull (the
+    clearance in it) and the prism overlap; the beams' volume, when it overlaps the
+    prism of its core, the outline not grown by its uncertainty (no clearance: a beam
+    beside a neighbour is no hazard, and one on it where it may be only senses it)."""
+    out = np.zeros(n, dtype=bool)
+    for points, owner, beams in motions:
+        _blocked(points, owner, beams, solids, out)
+    return out
+
+
+def _blocked(points, owner, beams, solids, out) -> None:
+    """``blocked`` for one group of motions, into ``out``."""
+    if not len(points):
+        return
+    lo, hi = points[:, :, :2].min(axis=1), points[:, :, :2].max(axis=1)
+    low = points[:, :, 2].min(axis=1)
+    for solid in solids:
+        x0, y0, x1, y1 = solid.outline.bounds
+        near = ((lo[:, 0] <= x1) & (hi[:, 0] >= x0) & (lo[:, 1] <= y1) & (hi[:, 1] >= y0)
+                & (low <= solid.top) & ~out[owner])
+        rows = np.flatnonzero(near)
+        if not len(rows):
+            continue
+        hulls = _clipped_hulls(points[rows], solid.top)
+        present = np.array([h is not None for h in hulls])
+        if not present.any():
+            continue
+        rows, hulls = rows[present], np.array(list(hulls[present]), dtype=object)
+        looking = beams[rows]
+        meets = np.zeros(len(rows), dtype=bool)
+        meets[~looking] = shapely.intersects(hulls[~looking], solid.outline)
+        # The beams' volume where it overlaps the neighbour's outline as its hypothesis
+        # has it (touching it is no beam on it): a beam that lands on the neighbour
+        # where its uncertainty alone puts it senses a feature that goes to it.
+        core = solid.outline if solid.core is None else solid.core
+        meets[looking] = shapely.area(shapely.intersection(hulls[looking], core)) > 0.0
+        out[owner[rows[meets]]] = True
+
+
+def clear_goals(targets_, goals: np.ndarray, standoff: float, envelope: Envelope, limits,
+                solids, previous=None) -> np.ndarray:
+    """Which goals (``targets_``, their frames ``goals`` (n, 6) in world) keep every
+    motion of the gripper, with its clearance, out of every one of ``solids`` and their
+    beams off them: (n,) bool (``goal_motions``, ``blocked``)."""
+    n = len(targets_)
+    if not n or not solids:
+        return np.ones(n, dtype=bool)
+    return ~blocked(goal_motions(targets_, goals, standoff, envelope, limits, previous),
+                    solids, n)

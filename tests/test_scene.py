@@ -1,0 +1,364 @@
+"""Several objects on the table, without ROS: the gripper's clearance from a neighbour
+(april_recognition.clearance), the ways two objects explain one blob
+(april_recognition.splits), one belief over the scene (april_recognition.scene): each
+object of a scene recognized with no goal near the other, a feature sensed on a
+neighbour given to it, a footprint no model fits, an object out of reach, a contact
+that stops the scene; the scenes a study draws (april_bringup.placements) and their rows
+(april_bringup.trials.scene_trial)."""
+
+import numpy as np
+import pytest
+import shapely
+import yaml
+from scipy.stats import chi2
+
+import april_spmodel as sp
+from april_bringup import trials
+from april_bringup.active import OfflineSetup, error_in_sigmas, recognize_scene_offline
+from april_bringup.placements import TOUCHING_GAP, _beside, _outline, draw_scene
+from april_description.config_file import share_file
+from april_recognition import active as ac
+from april_recognition import clearance as cl
+from april_recognition import evidence as ev
+from april_recognition import scene as scn
+from april_recognition import splits as spl
+from april_recognition import synthetic as syn
+from april_recognition.conversions import prior_from_msg
+from april_recognition.recognizer import Hypothesis
+from april_recognition.sensed import SensedFeature, Support, footprint
+from april_sim import scene as scenes
+from april_sim import vision
+
+THREE = share_file("april_bringup", trials.__file__, "config", "scenes", "three_objects.yaml")
+
+
+@pytest.fixture(scope="module")
+def setup():
+    return OfflineSetup.load()
+
+
+def hyp(model: str, x: float, y: float, yaw: float = 0.0, std: float = 1e-4) -> Hypothesis:
+    return Hypothesis(model, np.array([x, y, 0.2, 0.0, 0.0, yaw]), np.eye(6) * std**2, (),
+                      0.0, 1.0)
+
+
+def scene_file(tmp_path, objects) -> str:
+    data = yaml.safe_load(open(THREE))
+    data.pop("draw")
+    data["objects"] = objects
+    path = tmp_path / "scene.yaml"
+    path.write_text(yaml.safe_dump(data))
+    return str(path)
+
+
+def pair(library, first, x, y, yaw, second, yaw2, angle, gap) -> list:
+    """Two scene objects, the second ``gap`` (m) from the first along ``angle``."""
+    x2, y2 = _beside(library, second, yaw2, _outline(library, first, x, y, yaw),
+                     np.array([np.cos(angle), np.sin(angle)]), gap)
+    return [{"name": "a", "model": first, "x": x, "y": y, "yaw": yaw},
+            {"name": "b", "model": second, "x": round(x2, 4), "y": round(y2, 4), "yaw": yaw2}]
+
+
+# -- the gripper's clearance ---------------------------------------------------------------
+
+def test_the_envelope_holds_the_gripper_at_any_turn_with_its_clearance(setup):
+    """The square section's half side is the palm's (or the widest fingers') corner radius
+    plus the clearance; it reaches back to the flange."""
+    g = setup.cell.gripper
+    e = cl.Envelope.of(g, 0.01)
+    half_y = max(g.palm[1], g.travel[1] + 2 * g.finger_thickness) / 2
+    assert e.radius == pytest.approx(np.hypot(max(g.palm[0], g.finger_width) / 2, half_y)
+                                     + 0.01)
+    assert e.length == pytest.approx(g.flange_to_tool + 0.01)
+
+
+def test_a_neighbour_4_cm_beside_an_edge_bars_its_crossing_not_the_top(setup):
+    """A box and, 4 cm from its +y side, a tall box: the crossing of the box's edge on that
+    side would look past the edge onto the neighbour (barred); its top's spots and its
+    other edges are clear; 40 cm away the neighbour bars nothing."""
+    s = setup.sensable
+    envelope = cl.Envelope.of(setup.cell.gripper)
+    own = hyp("box", 0.6, 0.0)
+    targets = s.targets["box"]
+    places = sp.oplus(np.broadcast_to(own.x, (len(targets), 6)),
+                      np.array([t.frame for t in targets]))
+    near = cl.Solid.of(setup.library["tall_box"], hyp("tall_box", 0.6, 0.16))
+    far = cl.Solid.of(setup.library["tall_box"], hyp("tall_box", 0.6, 0.40))
+    clear = cl.clear_goals(targets, places, 0.05, envelope, s.limits, [near])
+    facing = [i for i, t in enumerate(targets)
+              if t.kind == sp.EDGE and places[i][1] > 0.05 and abs(
+                  sp.angles_to_rotation(places[i][3:])[1, 0]) < 0.1]
+    assert facing and not clear[facing].any()
+    assert clear[[i for i, t in enumerate(targets) if t.kind == sp.PLANE]].all()
+    assert clear.sum() == len(targets) - len(facing)
+    assert cl.clear_goals(targets, places, 0.05, envelope, s.limits, [far]).all()
+
+
+def test_the_transfer_across_from_where_the_tool_is_is_kept_clear(setup):
+    """A tower 0.45 m high between where the tool is and the goal: the transfer's across
+    move (at the goal's transfer height, 0.38 m, or the tool's, 0.40 m) would pass
+    through it (barred); from the goal's side of it, nothing is in the way (clear), and
+    without knowing where the tool is only the goal's own motions are checked."""
+    s = setup.sensable
+    envelope = cl.Envelope.of(setup.cell.gripper)
+    own = hyp("box", 0.6, -0.1)
+    t = s.targets["box"][0]
+    place = sp.oplus(own.x, t.frame)[None]
+    tower = cl.Solid(shapely.box(0.55, 0.05, 0.65, 0.10), 0.45)
+    beyond = np.array([0.6, 0.3, 0.40])
+    assert not cl.clear_goals([t], place, 0.05, envelope, s.limits, [tower], beyond)[0]
+    this_side = np.array([0.6, -0.25, 0.40])
+    assert cl.clear_goals([t], place, 0.05, envelope, s.limits, [tower], this_side)[0]
+    assert cl.clear_goals([t], place, 0.05, envelope, s.limits, [tower])[0]
+
+
+def test_two_hypotheses_in_one_place_are_not_compatible(setup):
+    a = cl.Solid.of(setup.library["box"], hyp("box", 0.6, 0.0))
+    b = cl.Solid.of(setup.library["block"], hyp("block", 0.62, 0.0))
+    c = cl.Solid.of(setup.library["block"], hyp("block", 0.6, 0.095))
+    assert not a.compatible(b) and a.compatible(c) and c.compatible(a)
+
+
+# -- the ways two objects explain a blob ---------------------------------------------------
+
+def test_a_touching_pairs_blob_is_explained_by_its_two_models_where_they_stand(setup,
+                                                                              tmp_path):
+    """A box and a block 4 mm apart side by side: one blob, no model alone fits it, and
+    among the ways two footprints explain it, one has the box's and the block's footprint
+    classes each within 1 cm of where they stand."""
+    lib = setup.library
+    objects = pair(lib, "box", 0.62, -0.05, 0.0, "block", 0.0, np.pi / 2, 0.004)
+    footprints = [o.footprint(lib) for o in scenes.load_scene(
+        lib, scene_file(tmp_path, objects)).objects]
+    blob, = vision.blobs(footprints, 0.01)
+    assert len(blob) == 2
+    union = vision.merged_footprint(0, footprints, scenes.Vision(2.0, 0.005, np.radians(2)),
+                                    np.random.default_rng(1))
+    prior = prior_from_msg(union)
+    assert not setup.recognizer.recognize([], prior, Support(0.2)).hypotheses
+    classes = spl.footprint_classes([lib[n] for n in lib.names()])
+    ways = spl.splits(prior, classes, 0.01)
+    centres = [shapely.Polygon(f).centroid for f in footprints]
+    truth = [(lib["box"].footprint_size, centres[0]), (lib["block"].footprint_size,
+                                                      centres[1])]
+    found = [w for w in ways if all(
+        any(np.allclose(f.size, size) and np.hypot(f.x - c.x, f.y - c.y) < 0.01
+            for f in w.footprints) for size, c in truth)]
+    assert found, [(f.size, f.x, f.y) for w in ways for f in w.footprints]
+    assert all(w.fit <= 3 * spl.SIGMAS**2 for w in ways)
+    assert [w.fit for w in ways] == sorted(w.fit for w in ways)
+
+
+def test_a_lone_objects_footprint_and_one_without_a_size_have_no_split(setup):
+    lib = setup.library
+    classes = spl.footprint_classes([lib[n] for n in lib.names()])
+    box = footprint(0.6, 0.0, 0.0, np.diag([2.5e-5, 2.5e-5, 1e-3]), size=[0.16, 0.12],
+                    size_std=0.005, area=0.0192)
+    assert spl.splits(box, classes, 0.01) == []
+    unsized = footprint(0.6, 0.0, 0.0, np.diag([2.5e-5, 2.5e-5, 1e-3]))
+    assert spl.splits(unsized, classes, 0.01) == []
+
+
+# -- one belief over the scene -----------------------------------------------------------------
+
+def test_two_objects_4_cm_apart_are_each_recognized_and_no_goal_goes_near_the_other(
+        setup, tmp_path):
+    """A T block and a wedge 4 cm apart, the goals answered on the true objects: both are
+    recognized, within the scene's budget, and every goal sent keeps the gripper and the
+    beams clear of the other object's true solid."""
+    lib = setup.library
+    objects = pair(lib, "t_block", 0.62, -0.06, 0.0, "wedge", 0.0, np.pi / 2, 0.04)
+    run, scene, truth = recognize_scene_offline(scene_file(tmp_path, objects), 0,
+                                                setup=setup, oracle=True)
+    assert run.finish.recognized, run.finish.message
+    assert [o.best.model for o in scene.objects] == ["t_block", "wedge"]
+    assert scene.goals <= scene.budget == 2 * ac.PARAMETERS["feature_budget"].default
+    envelope = cl.Envelope.of(setup.cell.gripper)
+    limits = setup.sensable.limits
+    solids = [cl.Solid.of(lib[o.model], hyp(o.model, *sp.matrix_to_location(o.pose)[[0, 1,
+                                                                                    5]]))
+              for o in truth.objects]
+    previous = None
+    for i, candidate in scene.history:
+        assert cl.clear_goals([candidate], candidate.x[None], 0.05, envelope, limits,
+                              [solids[1 - i]], previous)[0], candidate.label
+        previous = scn.standoff_point(candidate, 0.05, limits.end_margin)
+    assert {i for i, _ in scene.history} == {0, 1}
+
+
+def two_boxes(setup, first=(0.6, -0.1), second=(0.6, 0.1)):
+    fps = [footprint(x, y, 0.0, np.diag([2.5e-5, 2.5e-5, 1e-3]), size=[0.16, 0.12],
+                     size_std=0.005, area=0.0192) for x, y in (first, second)]
+    return scn.SceneRecognition(setup.recognizer, setup.sensable, fps, Support(0.2), 0.05)
+
+
+def test_a_plane_sensed_on_the_neighbour_pairs_with_the_neighbour(setup):
+    """A goal for the first box senses, by accident, a plane on the second's top (0.26 m,
+    where the second stands): it goes to the second object's recognition, which pairs
+    it with a top; the first takes the goal as sensing another object."""
+    scene = two_boxes(setup)
+    decision = scene.decide()
+    assert isinstance(decision, ac.Sense)
+    mine = scene.pending
+    other = 1 - mine
+    top = SensedFeature(sp.PLANE, np.array([0.6, 0.1 if other else -0.1, 0.26, 0, 0, 0]),
+                        np.diag([1e-6, 1e-6, 1e-6, 1e-4, 1e-4, 1e-4]))
+    goals = scene.objects[mine].recognition.goals
+    kind = scene.goal_ended(decision.candidate, None, (), top)
+    assert kind == scn.ELSEWHERE
+    assert scene.objects[other].recognition.features == [top]
+    assert scene.objects[mine].recognition.features == []
+    assert scene.objects[mine].recognition.goals == goals + 1 and scene.goals == 1
+    best = scene.objects[other].recognition.best
+    assert best.pairings == ("face_1",) and best.model in ("box", "chamfered_box")
+
+
+def test_a_plane_on_its_own_object_stays_with_it(setup):
+    scene = two_boxes(setup)
+    decision = scene.decide()
+    mine = scene.pending
+    y = -0.1 if mine == 0 else 0.1
+    top = SensedFeature(sp.PLANE, np.array([0.6, y, 0.26, 0, 0, 0]),
+                        np.diag([1e-6, 1e-6, 1e-6, 1e-4, 1e-4, 1e-4]))
+    assert scene.goal_ended(decision.candidate, None, (), top) == ev.SENSED
+    assert scene.objects[mine].recognition.features == [top]
+    assert scene.objects[1 - mine].recognition.features == []
+
+
+def test_a_footprint_no_model_fits_is_said_and_the_others_go_on(setup):
+    fps = [footprint(0.6, -0.1, 0.0, np.diag([2.5e-5, 2.5e-5, 1e-3]), size=[0.16, 0.12],
+                     size_std=0.005, area=0.0192),
+           footprint(0.6, 0.12, 0.0, np.diag([2.5e-5, 2.5e-5, 1e-3]), size=[0.30, 0.03],
+                     size_std=0.005, area=0.009)]
+    scene = scn.SceneRecognition(setup.recognizer, setup.sensable, fps, Support(0.2), 0.05)
+    assert [o.finish is None for o in scene.objects] == [True, False]
+    assert scene.objects[1].finish.message == "no model fits footprint 2"
+    assert isinstance(scene.decide(), ac.Sense) and scene.pending == 0
+
+
+def test_an_object_whose_goals_are_all_out_of_reach_is_said_so(setup):
+    """Every goal on the second object ends out of reach: it ends "could not run: out of
+    reach"; the first goes on and is recognized."""
+    scene = two_boxes(setup)
+    oracle = syn.SensingOracle(setup.recognizer.models["box"],
+                               np.array([0.6, -0.1, 0.2, 0.0, 0.0, 0.0]),
+                               setup.sensable.limits, np.random.default_rng(0))
+    while not isinstance(decision := scene.decide(), ac.Finish):
+        c = decision.candidate
+        if scene.pending == 1:
+            scene.goal_ended(c, ev.ob.OUT_OF_REACH)
+        else:
+            end = oracle.sense(c.kind, c.x, c.length, c.span)
+            scene.goal_ended(c, end.cause or None, end.by_products, end.feature)
+    second = scene.objects[1]
+    assert second.finish.message.startswith(scn.OUT_OF_REACH + " (")
+    assert second.recognition.evidence.unreachable
+    assert scene.objects[0].recognized and scene.objects[0].best.model == "box"
+
+
+def test_two_stops_in_a_row_are_fatal_whichever_objects_they_were_for(setup):
+    """The robot stopped at the end of a goal for one object, then at the end of the next,
+    for the other: the scene's second stop in a row is fatal; a goal between them that
+    ran resets the count."""
+    scene = two_boxes(setup)
+    first = scene.decide()
+    assert scene.goal_ended(first.candidate, ev.ob.ROBOT_STOPPED) == ev.COULD_NOT_RUN
+    scene.objects[scene.history[-1][0]].recognition.evidence.ruled_out.clear()
+    second = scene.decide()
+    assert scene.goal_ended(second.candidate, ev.ob.ROBOT_STOPPED) == ev.FATAL
+    calm = two_boxes(setup)
+    for cause in (ev.ob.ROBOT_STOPPED, ev.ob.NOT_FOUND, ev.ob.ROBOT_STOPPED):
+        assert calm.goal_ended(calm.decide().candidate, cause) != ev.FATAL
+
+
+def test_a_miss_on_a_blob_weighs_every_way_and_is_counted_once(setup, tmp_path):
+    """A goal for one of a blob's objects that finds nothing: the scene counts one goal;
+    every other recognition of the blob (the sibling, the other ways') holds the miss,
+    not as a goal of its own (Evidence.missed_elsewhere), and so weighs its hypotheses
+    by it."""
+    lib = setup.library
+    objects = pair(lib, "ramp", 0.62, -0.05, 0.0, "wedge", np.pi / 2, np.pi / 2, 0.004)
+    path = scene_file(tmp_path, objects)
+    truth = scenes.load_scene(lib, path)
+    prints = vision.footprints_of(truth.objects, lib, truth.vision, np.random.default_rng(0))
+    scene = scn.SceneRecognition(setup.recognizer, setup.sensable,
+                                 [prior_from_msg(f) for f in prints], Support(0.2), 0.05)
+    blob, = scene.blobs
+    assert len(blob.pairs) >= 2
+    decision = scene.decide()
+    mine = scene.objects[scene.pending]
+    assert scene.goal_ended(decision.candidate, ev.ob.NOT_FOUND) == ev.MISSED
+    assert scene.goals == 1 and mine.recognition.goals == 1
+    others = [r for pair in blob.pairs for r in pair if r is not mine.recognition]
+    assert all(decision.candidate in r.evidence.misses for r in others)
+    assert all(r.goals == 0 for r in others)
+
+
+def test_a_contact_stops_every_object_and_the_scene(setup):
+    scene = two_boxes(setup)
+    decision = scene.decide()
+    assert scene.goal_ended(decision.candidate, ev.ob.CONTACT) == ev.FATAL
+    assert all(o.finish is not None and not o.recognized for o in scene.objects)
+    assert all("the cell stopped (contact)" in o.finish.message for o in scene.objects)
+    assert isinstance(scene.decide(), ac.Finish)
+
+
+def test_a_touching_pair_seen_as_one_blob_is_split_into_its_two_models(setup, tmp_path):
+    """A ramp and, 4 mm from its side, a wedge turned a quarter: one footprint, no model
+    alone fits it; the goals answered on the true objects, the blob's likeliest way
+    ends as the two objects they are, each recognized and within 3 sigma of its truth,
+    side by side (not in one place)."""
+    lib = setup.library
+    objects = pair(lib, "ramp", 0.62, -0.05, 0.0, "wedge", np.pi / 2, np.pi / 2, 0.004)
+    run, scene, truth = recognize_scene_offline(scene_file(tmp_path, objects), 0,
+                                                setup=setup, oracle=True)
+    assert len(scene.blobs) == 1 and [o.part for o in scene.objects] == [1, 2]
+    assert run.finish.recognized, run.finish.message
+    answers = {o.best.model: o.best for o in scene.objects}
+    assert set(answers) == {"ramp", "wedge"}
+    for obj in truth.objects:
+        best = answers[obj.model]
+        nees, _ = error_in_sigmas(sp.matrix_to_location(obj.pose), best.x, best.cov,
+                                  lib_symmetries(setup, obj.model))
+        assert nees < chi2.ppf(0.997, 6), (obj.model, nees)
+    a, b = (cl.Solid.of(lib[h.model], h) for h in answers.values())
+    assert a.compatible(b)
+
+
+def lib_symmetries(setup, model: str):
+    return setup.recognizer.models[model].model.symmetries
+
+
+# -- the scenes a study draws ------------------------------------------------------------------
+
+def test_a_drawn_scene_has_its_gaps_and_a_touching_pair_when_asked(setup):
+    lib = setup.library
+    region = ((0.50, 0.76), (-0.20, 0.20))
+    table = ((0.65, 0.0), (0.50, 0.70))
+    for seed in range(6):
+        objects = draw_scene(seed, lib.names(), 3, lib, region, gap=(0.03, 0.06),
+                             touching=1.0, table=table)
+        outlines = [_outline(lib, o["model"], o["x"], o["y"], o["yaw"]) for o in objects]
+        assert len(objects) == 3
+        assert 0.0 < outlines[0].distance(outlines[1]) <= TOUCHING_GAP + 1e-3
+        others = [outlines[i].distance(outlines[j]) for i, j in ((0, 2), (1, 2))]
+        assert min(others) >= 0.03 - 1e-3
+        nearest = min(others)
+        assert nearest <= 0.06 + 1e-3
+    apart = draw_scene(0, lib.names(), 3, lib, region, touching=0.0, table=table)
+    outlines = [_outline(lib, o["model"], o["x"], o["y"], o["yaw"]) for o in apart]
+    gaps = [outlines[i].distance(outlines[j]) for i, j in ((0, 1), (0, 2), (1, 2))]
+    assert min(gaps) >= 0.03 - 1e-3
+
+
+def test_a_scene_trial_gives_a_row_per_true_object_with_the_scenes_goals(setup):
+    data = yaml.safe_load(open(THREE))
+    data.pop("draw")
+    data["objects"] = pair(setup.library, "t_block", 0.62, -0.06, 0.0, "wedge", 0.0,
+                           np.pi / 2, 0.04)
+    rows = trials.study_trial(trials.RecognitionTrial("pair", data, 0, "information",
+                                                      oracle=True))
+    assert [r["true_model"] for r in rows] == ["t_block", "wedge"]
+    assert all(set(r) == set(trials.SCENE_ROW_KEYS) for r in rows)
+    assert all(r["right"] and not r["merged"] and r["objects"] == 2 for r in rows)
+    assert rows[0]["scene_goals"] == rows[1]["scene_goals"] == sum(r["goals"] for r in rows)
