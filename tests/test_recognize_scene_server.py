@@ -10,6 +10,7 @@ from action_msgs.msg import GoalStatus
 from node_tools import ScriptedSensing
 from test_recognize_server import (
     DEFAULTS,
+    canceled_while_sensing,
     ended_within_its_second,
     footprint_of,
     location_of,
@@ -102,19 +103,12 @@ def test_the_scene_server_and_the_offline_loop_send_the_same_goals_and_answer_al
 
 
 def test_cancel_mid_goal_cancels_the_sensing_goal_and_the_scene(ros):
-    stand_in = ScriptedSensing(ros.node("sensing"))
-    node = recognize_server(ros)
-    feedback = []
     goal = RecognizeScene.Goal(footprints=[footprint_of(m, p) for m, p in POSES.items()])
-    handle = send(ros, client_of(ros), goal, lambda f: feedback.append(f.feedback))
-    ros.wait_for(lambda: any(f.phase == "sensing" for f in feedback), 10.0, "a sensing goal")
-    ros.result(handle.cancel_goal_async(), 10.0, "the cancel")
-    answer = ros.result(handle.get_result_async(), 10.0, "the result")
-    assert answer.status == GoalStatus.STATUS_CANCELED
-    assert answer.result.message.startswith("canceled while sensing ")
-    assert stand_in.canceled.is_set() and not node.gate.busy
-    assert list(answer.result.object_names) == ["footprint 1", "footprint 2"]
-    assert list(answer.result.recognized) == [False, False]
+    result, _ = canceled_while_sensing(ros, goal, client_of)
+    assert list(result.object_names) == ["footprint 1", "footprint 2"]
+    assert list(result.recognized) == [False, False]
+    assert all(m.startswith("not finished: canceled while sensing ")
+               for m in result.object_messages)
 
 
 @pytest.mark.parametrize(("field", "value", "message"), [

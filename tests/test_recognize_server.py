@@ -117,21 +117,29 @@ def test_the_server_and_the_offline_loop_send_the_same_goals_and_answer_alike(ro
     np.testing.assert_allclose(location_of(best.pose.pose), runner.best.x, atol=1e-7)
 
 
-def test_cancel_mid_goal_cancels_the_sensing_goal(ros):
-    """Cancel while a sensing goal runs: the server cancels that goal (whose server stops
-    the robot) and ends canceled, saying what it was sensing; the next goal is served."""
+def canceled_while_sensing(ros, goal, make_client=client_of) -> tuple:
+    """Send ``goal`` (by a client ``make_client(ros)`` makes) to a server whose sensing
+    goals run until canceled (the server, a RecognizeServerNode, and the stand-in made
+    here), cancel it while it senses: it ends canceled, saying what it was sensing, the
+    sensing goal canceled and the server free again. ``(result, client)``."""
     stand_in = ScriptedSensing(ros.node("sensing"))
     node = recognize_server(ros)
-    client = client_of(ros)
+    client = make_client(ros)
     feedback = []
-    handle = send(ros, client, Recognize.Goal(prior=BOX_FOOTPRINT),
-                  lambda f: feedback.append(f.feedback))
+    handle = send(ros, client, goal, lambda f: feedback.append(f.feedback))
     ros.wait_for(lambda: any(f.phase == "sensing" for f in feedback), 10.0, "a sensing goal")
     ros.result(handle.cancel_goal_async(), 10.0, "the cancel")
     answer = ros.result(handle.get_result_async(), 10.0, "the result")
     assert answer.status == GoalStatus.STATUS_CANCELED
     assert answer.result.message.startswith("canceled while sensing ")
     assert stand_in.canceled.is_set() and not node.gate.busy
+    return answer.result, client
+
+
+def test_cancel_mid_goal_cancels_the_sensing_goal(ros):
+    """Cancel while a sensing goal runs: the server cancels that goal (whose server stops
+    the robot) and ends canceled, saying what it was sensing; the next goal is served."""
+    _, client = canceled_while_sensing(ros, Recognize.Goal(prior=BOX_FOOTPRINT))
     again = send(ros, client, Recognize.Goal(prior=BOX_FOOTPRINT, feature_budget=1),
                  lambda f: None)
     ros.result(again.cancel_goal_async(), 10.0, "the second cancel")
