@@ -64,7 +64,7 @@ def test_the_cell_in_one_process_recognizes_a_scene_of_two_blocks_within_its_bud
     of one sensing goal (a plane: the choice spends sensing time): it goes to one object,
     and both end with the scene's budget spent; the progress names the object the goal is
     for; result.yaml has both objects and their answers; the bag holds /april/objects;
-    exit 1 (not every object right)."""
+    exit 1 (not every object right); no pictures, as asked (the block's test has them)."""
     config = tmp_path / "cell.yaml"
     config.write_text(BRISK + "  recognize: {cost: time}\n")      # a plane first: quick
     scene = tmp_path / "two.yaml"
@@ -76,7 +76,7 @@ def test_the_cell_in_one_process_recognizes_a_scene_of_two_blocks_within_its_bud
     scene.write_text(yaml.safe_dump(data))
     monkeypatch.setenv("ROS_DOMAIN_ID", str(ros.domain_id))
     status = demo.main(["--scene", str(scene), "--seed", "3", "--budget", "1", "--out",
-                        str(tmp_path / "demo"), "--config", str(config)])
+                        str(tmp_path / "demo"), "--config", str(config), "--no-pictures"])
     out = capfd.readouterr()
     assert status == 1, out.out[-3000:] + out.err[-3000:]
     assert "2 objects on the table" in out.out
@@ -85,6 +85,7 @@ def test_the_cell_in_one_process_recognizes_a_scene_of_two_blocks_within_its_bud
     assert result["goals"] == 1 and len(result["objects"]) == 2
     assert {o["object"] for o in result["objects"]} == {"block_1", "block_2"}
     assert all("the scene's 1 goals" in o["message"] for o in result["objects"])
+    assert not list((tmp_path / "demo").glob("*.png"))
     with AnyReader([tmp_path / "demo" / "run"]) as reader:
         answers = [c for c in reader.connections if c.topic == "/april/objects"]
         assert answers and sum(c.msgcount for c in answers) >= 1

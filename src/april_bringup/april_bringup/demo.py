@@ -2,19 +2,19 @@
 end, and leave a record.
 
 Run: ``ros2 run april_bringup demo [--seed N] [--model NAME | --scene NAME] [--out DIR]
-[--config FILE] [--budget N]`` (here: ``april run april_bringup demo``; ``make demo``, ``make demo
-SCENE=NAME``). It writes a scene with one object drawn among the library's confusable
-models (april_bringup.active.CONFUSABLE), or of the model ``--model`` names, at a random
-place and yaw (``--seed`` fixes both), or the scene ``--scene`` names (a file, or one of
-april_bringup's scenes: ``three_lookalikes``, or any study scene, whose ``draw:`` the
-seed draws), starts the cell on it in this process (the nodes of april_bringup.cell),
-sends one Recognize goal with the prior left empty (the fixed vision's footprint), or
-for a scene one RecognizeScene goal with its footprints left empty, prints what the
-server does while it runs, and at the end each answer against the simulator's ground
-truth. In the folder it names it leaves:
+[--config FILE] [--budget N] [--no-pictures]`` (here: ``april run april_bringup demo``;
+``make demo``, ``make demo SCENE=NAME``). It writes a scene with one object drawn among
+the library's confusable models (april_bringup.active.CONFUSABLE), or of the model
+``--model`` names, at a random place and yaw (``--seed`` fixes both), or the scene
+``--scene`` names (a file, or one of april_bringup's scenes: ``three_lookalikes``, or any
+study scene, whose ``draw:`` the seed draws), starts the cell on it in this process (the
+nodes of april_bringup.cell), sends one Recognize goal with the prior left empty (the
+fixed vision's footprint), or for a scene one RecognizeScene goal with its footprints
+left empty, prints what the server does while it runs, and at the end each answer against
+the simulator's ground truth. In the folder it names it leaves:
 
 - ``cell.png``: the cell rendered (pybullet's tiny renderer) when the first feature was
-  sensed, the robot at its sensing pose;
+  sensed, the robot at its sensing pose (the pictures left out with ``--no-pictures``);
 - ``scene.png``: the scene from above and from the side, with the tool path, the sensed
   points and the features' 3-sigma ellipses, and every answer's outline over the truth;
 - ``hypotheses.png``: each model's probability after each sensing goal (a scene: each
@@ -238,6 +238,9 @@ def parse(argv) -> argparse.Namespace:
                                          "seed are the demo's")
     parser.add_argument("--timeout", type=float, default=600.0,
                         help="the longest the recognition may take (s, wall)")
+    parser.add_argument("--no-pictures", action="store_true",
+                        help="leave out cell.png, scene.png and hypotheses.png (a headless "
+                             "run: result.yaml and the record only)")
     parser.add_argument("--budget", type=int, default=0,
                         help="the sensing goals the recognition may send (0: the "
                              "server's default, for a scene its default for each object)")
@@ -292,7 +295,8 @@ def main(args=None) -> int:
         rendered = []
 
         def render():
-            rendered.append(sim.world.render(*CAMERA))
+            if not options.no_pictures:
+                rendered.append(sim.world.render(*CAMERA))
 
         demo = DemoClient(shapes, render, load_cell())
         nodes.append(demo)
@@ -327,8 +331,9 @@ def main(args=None) -> int:
         if answer is None:
             print(f"{PROGRAM}: error: no result within {options.timeout:g} s", file=sys.stderr)
             return 1
-        status = (report_scene if several else report)(out, answer, scene.objects, library,
-                                                       demo, rendered, wall, simulated)
+        status = (report_scene if several else report)(
+            out, answer, scene.objects, library, demo, rendered, wall, simulated,
+            not options.no_pictures)
     except KeyboardInterrupt:
         print(f"{PROGRAM}: interrupted", file=sys.stderr)
     finally:
@@ -339,8 +344,10 @@ def main(args=None) -> int:
     return status
 
 
-def report(out: Path, answer, truths, library, demo, rendered, wall, simulated) -> int:
-    """Print the answer against the truth, write the pictures, the bag and result.yaml."""
+def report(out: Path, answer, truths, library, demo, rendered, wall, simulated,
+           draw: bool = True) -> int:
+    """Print the answer against the truth, write the pictures (``draw``), the bag and
+    result.yaml."""
     result = answer.result
     truth_object, = truths
     truth = sp.matrix_to_location(truth_object.pose)
@@ -382,7 +389,8 @@ def report(out: Path, answer, truths, library, demo, rendered, wall, simulated) 
         print(f"    {line[:150]}")
     answers = [] if best is None else [best]
     write_record(out, demo, rendered, summary, [(truth_object.model, truth)], answers,
-                 f"{truth_object.model}: {result.message[:90]}", pictures.pruning)
+                 f"{truth_object.model}: {result.message[:90]}",
+                 pictures.pruning if draw else None)
     return 0 if (result.recognized and within) else 1
 
 
@@ -392,10 +400,10 @@ def _located(h) -> tuple:
 
 
 def report_scene(out: Path, answer, truths, library, demo, rendered, wall,
-                 simulated) -> int:
+                 simulated, draw: bool = True) -> int:
     """Print every answer against the truth (each true object matched with the nearest
-    answer, april_bringup.active.match_objects), write the pictures, the bag and
-    result.yaml."""
+    answer, april_bringup.active.match_objects), write the pictures (``draw``), the bag
+    and result.yaml."""
     result = answer.result
     compiled = compile_library(library)
     gate = chi2.ppf(0.997, 6)
@@ -444,23 +452,26 @@ def report_scene(out: Path, answer, truths, library, demo, rendered, wall,
                  [(o.model, sp.matrix_to_location(o.pose)) for o in truths],
                  [h for h in result.objects if h.model],
                  f"{right} of {len(truths)} right: {result.message[:80]}",
-                 pictures.hypotheses_left)
+                 pictures.hypotheses_left if draw else None)
     return 0 if right == len(truths) else 1
 
 
 def write_record(out: Path, demo, rendered, summary: dict, truths, answers, title: str,
                  steps_picture) -> None:
     """The pictures (``scene.png`` with ``answers``, ObjectHypothesis messages, over the
-    ``truths``; ``hypotheses.png`` by ``steps_picture``; ``cell.png``), the bag and
-    ``result.yaml`` with ``summary``."""
-    tool = [location(deserialize_message(d, PoseWithCovarianceStamped).pose.pose)[:3]
-            for t, _, _, d in demo.kept if t == names.TOOL_POSE]
-    record = pictures.DemoRecord(
-        shapes=demo.shapes, truths=truths, tool_path=np.array(tool).reshape(-1, 3),
-        features=demo.features, steps=demo.steps, answers=[_located(h) for h in answers],
-        title=title)
-    pictures.scene_views(record, out / "scene.png")
-    steps_picture(record, out / "hypotheses.png")
+    ``truths``; ``hypotheses.png`` by ``steps_picture``; ``cell.png``; none when
+    ``steps_picture`` is None), the bag and ``result.yaml`` with ``summary``."""
+    if steps_picture is not None:
+        tool = [location(deserialize_message(d, PoseWithCovarianceStamped).pose.pose)[:3]
+                for t, _, _, d in demo.kept if t == names.TOOL_POSE]
+        record = pictures.DemoRecord(
+            shapes=demo.shapes, truths=truths, tool_path=np.array(tool).reshape(-1, 3),
+            features=demo.features, steps=demo.steps,
+            answers=[_located(h) for h in answers], title=title)
+        pictures.scene_views(record, out / "scene.png")
+        steps_picture(record, out / "hypotheses.png")
+        print(f"  pictures: {out / 'scene.png'}, {out / 'hypotheses.png'}"
+              + (f", {out / 'cell.png'}" if rendered else ""))
     if rendered:
         plt.imsave(out / "cell.png", rendered[0])
     bag = out / "run"
@@ -469,7 +480,6 @@ def write_record(out: Path, demo, rendered, summary: dict, truths, answers, titl
     counts = write_bag(bag, demo.kept)
     summary["bag_messages"] = counts
     (out / "result.yaml").write_text(yaml.safe_dump(summary, sort_keys=False))
-    print(f"  pictures: {out / 'cell.png'}, {out / 'scene.png'}, {out / 'hypotheses.png'}")
     print(f"  record: {bag} (MCAP, {sum(counts.values())} messages; ros2 bag info {bag})")
 
 
