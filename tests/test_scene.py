@@ -182,7 +182,7 @@ def test_two_objects_4_cm_apart_are_each_recognized_and_no_goal_goes_near_the_ot
     for i, candidate in scene.history:
         assert cl.clear_goals([candidate], candidate.x[None], 0.05, envelope, limits,
                               [solids[1 - i]], previous)[0], candidate.label
-        previous = scn.standoff_point(candidate, 0.05, limits.end_margin)
+        previous = cl.standoff_point(candidate, 0.05, limits.end_margin)
     assert {i for i, _ in scene.history} == {0, 1}
 
 

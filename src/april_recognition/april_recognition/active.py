@@ -26,7 +26,7 @@ import numpy as np
 from april_description.parameters import Parameter
 from april_recognition import choice as ch
 from april_recognition import wording
-from april_recognition.evidence import Evidence, belief, log_evidence
+from april_recognition.evidence import Evidence, belief, log_evidence, miss_likelihoods
 from april_recognition.recognizer import Recognizer
 from april_recognition.sensable import Candidate, Sensable
 
@@ -197,18 +197,16 @@ class ActiveRecognition:
     def _recognize(self) -> None:
         self.result = self.recognizer.recognize(self.evidence.features, self.footprint,
                                                 self.support)
-        self.hypotheses, self.probabilities = belief(
-            self.recognizer.models, self.result.hypotheses, self.evidence.misses,
-            self.sensable.limits, self.miss_rate)
-
-    @property
-    def log_evidence(self) -> float:
-        """The log evidence of the footprint and the features under this recognition's
-        models (april_recognition.evidence.log_evidence: its hypotheses' scores weighed
-        by the goals that missed); -inf without a hypothesis. Comparable between
-        recognitions of the same features (a blob's ways, april_recognition.scene)."""
-        return log_evidence(self.recognizer.models, self.result.hypotheses,
-                            self.evidence.misses, self.sensable.limits, self.miss_rate)
+        args = (self.recognizer.models, self.result.hypotheses, self.evidence.misses,
+                self.sensable.limits, self.miss_rate)
+        likelihoods = miss_likelihoods(*args)
+        self.hypotheses, self.probabilities = belief(*args, likelihoods)
+        #: The log evidence of the footprint and the features under this recognition's
+        #: models (april_recognition.evidence.log_evidence: its hypotheses' scores
+        #: weighed by the goals that missed); -inf without a hypothesis. Comparable
+        #: between recognitions of the same features (a blob's ways,
+        #: april_recognition.scene).
+        self.log_evidence = log_evidence(self.result.hypotheses, likelihoods)
 
     # -- the decision ------------------------------------------------------------------------
     @property

@@ -175,6 +175,17 @@ def footprint_solid(footprint, top: float, size: float = 0.2) -> Solid:
                  rectangle)
 
 
+def standoff_point(candidate, standoff: float, end_margin: float) -> np.ndarray:
+    """Where the tool stands when a goal for ``candidate`` ends (world, m): ``standoff``
+    out from its spot along its normal (a plane), or from its last crossing, at the
+    far end (``end_margin`` in) on its face (an edge): (3,)."""
+    x = np.asarray(candidate.x, dtype=float)
+    if candidate.kind == sp.EDGE:
+        along = max(candidate.length - min(end_margin, candidate.length / 2), 0.0)
+        return sp.oplus(x, [along, candidate.inset, standoff, 0.0, 0.0, 0.0])[:3]
+    return x[:3] + standoff * sp.angles_to_rotation(x[3:])[:, 2]
+
+
 def goal_motions(targets_, goals: np.ndarray, standoff: float, envelope: Envelope,
                  limits, previous=None) -> tuple:
     """The volumes each goal's motions sweep, as the points whose convex hull each is.

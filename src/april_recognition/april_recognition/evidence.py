@@ -28,7 +28,12 @@ from dataclasses import dataclass, field
 import numpy as np
 
 import april_spmodel as sp
-from april_recognition.predictions import USABLE_ANGLE, found_chance, miss_likelihood
+from april_recognition.predictions import (
+    USABLE_ANGLE,
+    found_by_many,
+    found_chance,
+    miss_likelihood,
+)
 from april_recognition.sensable import Candidate
 from april_recognition.sensed import SensedFeature
 from april_sensing import observations as ob
@@ -189,33 +194,39 @@ class Evidence:
         return kind
 
 
-def weigh(models: dict, hypotheses, misses, limits, miss_rate: float) -> np.ndarray:
-    """The hypotheses' probabilities after the goals that missed: each is multiplied,
-    for every missed goal, by the likelihood of that miss under it (``miss_likelihood``
-    of ``q``, its chance of a feature there
+def miss_likelihoods(models: dict, hypotheses, misses, limits, miss_rate: float):
+    """Per hypothesis, the likelihood of the goals that missed under it: the product, over
+    them, of ``miss_likelihood`` of ``q``, its chance of a feature there
     (april_recognition.predictions.found_chance: 0 where it predicts none, 1 where the
-    goal surely meets one)), and the whole normalized."""
-    p = np.array([h.probability for h in hypotheses], dtype=float)
+    goal surely meets one); shape (n,)."""
+    out = np.ones(len(hypotheses))
     for goal in misses:
         for i, h in enumerate(hypotheses):
             q = found_chance(models[h.model], h, goal.kind, goal.x, goal.length, limits,
                              goal.span, goal.inset)
-            p[i] *= miss_likelihood(q, miss_rate)
+            out[i] *= miss_likelihood(q, miss_rate)
+    return out
+
+
+def weigh(models: dict, hypotheses, misses, limits, miss_rate: float,
+          likelihoods=None) -> np.ndarray:
+    """The hypotheses' probabilities after the goals that missed: each multiplied by the
+    likelihood of those misses under it (``miss_likelihoods``, or ``likelihoods`` when
+    known), and the whole normalized."""
+    if likelihoods is None:
+        likelihoods = miss_likelihoods(models, hypotheses, misses, limits, miss_rate)
+    p = np.array([h.probability for h in hypotheses], dtype=float) * likelihoods
     return p / p.sum() if len(p) else p
 
 
-def log_evidence(models: dict, hypotheses, misses, limits, miss_rate: float) -> float:
-    """``log sum_h exp(score_h) prod_goal L_h(miss)``: the log evidence of a query (the
-    recognizer's hypotheses, their scores its log evidence) with the goals that missed
-    (``weigh``'s likelihoods); -inf without a hypothesis."""
+def log_evidence(hypotheses, likelihoods) -> float:
+    """``log sum_h exp(score_h) L_h``: the log evidence of a query (the recognizer's
+    hypotheses, their scores its log evidence) with the goals that missed, ``L_h`` their
+    likelihood under each (``miss_likelihoods``); -inf without a hypothesis."""
     if not len(hypotheses):
         return -np.inf
-    scores = np.array([h.score for h in hypotheses], dtype=float)
-    for goal in misses:
-        for i, h in enumerate(hypotheses):
-            q = found_chance(models[h.model], h, goal.kind, goal.x, goal.length, limits,
-                             goal.span, goal.inset)
-            scores[i] += np.log(max(float(miss_likelihood(q, miss_rate)), 1e-300))
+    scores = (np.array([h.score for h in hypotheses], dtype=float)
+              + np.log(np.maximum(likelihoods, 1e-300)))
     top = scores.max()
     return float(top + np.log(np.exp(scores - top).sum()))
 
@@ -240,11 +251,43 @@ def grouped(hypotheses: list, probabilities: np.ndarray) -> tuple:
     return tuple(kept), np.array(mass)
 
 
-def belief(models: dict, hypotheses, misses, limits, miss_rate: float) -> tuple:
-    """The recognizer's hypotheses weighed by the misses (``weigh``), best first, one per
-    answer (``grouped``): ``(hypotheses, probabilities)``."""
-    p = weigh(models, hypotheses, misses, limits, miss_rate)
+def belief(models: dict, hypotheses, misses, limits, miss_rate: float,
+           likelihoods=None) -> tuple:
+    """The recognizer's hypotheses weighed by the misses (``weigh``; ``likelihoods`` its,
+    when known), best first, one per answer (``grouped``): ``(hypotheses,
+    probabilities)``."""
+    p = weigh(models, hypotheses, misses, limits, miss_rate, likelihoods)
     if not len(p):
         return (), p
     order = np.argsort(-p, kind="stable")
     return grouped([hypotheses[i] for i in order], p[order])
+
+
+def nearest_explaining(feature, among, default, models: dict, limits, gate: float,
+                       plausible: float):
+    """Which of ``among`` (``(key, hypotheses, probabilities)``, a recognition's belief
+    each) explains a sensed feature best: the key of the one with a hypothesis at least
+    ``plausible`` whose own feature at the sensed one's place (predictions.found_by_many)
+    is nearest it, in Mahalanobis distance over the components the kind binds, within
+    the ``gate`` (a chi-square confidence); ``default`` when none is (or it is as near).
+    A scene's evidence shared (april_recognition.scene)."""
+    kind = feature.kind
+    b = sp.binding_matrix(kind)
+    bound = chi2.ppf(gate, b.shape[0])
+    nearest = {}
+    for key, hypotheses, probabilities in among:
+        nearest[key] = np.inf
+        for h, p in zip(hypotheses, probabilities, strict=True):
+            if p < plausible:
+                continue
+            seen = found_by_many(models[h.model], h, kind, np.asarray(feature.x)[None],
+                                 [0.0], limits, [0.0], None)[0]
+            if seen is None:
+                continue
+            d = sp.bound_error(kind, feature.x, seen[0])
+            s = b @ (np.asarray(feature.cov) + seen[1]) @ b.T
+            nearest[key] = min(nearest[key], float(d @ np.linalg.solve(s, d)))
+    best = min(nearest, key=nearest.get)
+    if not nearest[best] <= bound or nearest.get(default, np.inf) <= nearest[best]:
+        return default
+    return best

@@ -49,15 +49,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-import april_spmodel as sp
 from april_description.parameters import Parameter
 from april_recognition import active as ac
 from april_recognition import choice as ch
 from april_recognition import clearance as cl
-from april_recognition.evidence import COULD_NOT_RUN, FATAL
-from april_recognition.predictions import found_by_many
+from april_recognition.evidence import COULD_NOT_RUN, FATAL, nearest_explaining
 from april_recognition.splits import footprint_classes, splits
-from april_spmodel import chi2
 
 #: What an object whose footprint no model fits ends with (and its number, from 1).
 NO_MODEL_FITS = "no model fits footprint"
@@ -155,17 +152,6 @@ class Blob:
             return np.zeros(len(logs))
         w = np.exp(logs - logs[np.isfinite(logs)].max())
         return w / w.sum()
-
-
-def standoff_point(candidate, standoff: float, end_margin: float) -> np.ndarray:
-    """Where the tool stands when a goal for ``candidate`` ends (world, m): ``standoff``
-    out from its spot along its normal (a plane), or from its last crossing, at the
-    far end (``end_margin`` in) on its face (an edge): (3,)."""
-    x = np.asarray(candidate.x, dtype=float)
-    if candidate.kind == sp.EDGE:
-        along = max(candidate.length - min(end_margin, candidate.length / 2), 0.0)
-        return sp.oplus(x, [along, candidate.inset, standoff, 0.0, 0.0, 0.0])[:3]
-    return x[:3] + standoff * sp.angles_to_rotation(x[3:])[:, 2]
 
 
 class SceneRecognition:
@@ -486,7 +472,7 @@ class SceneRecognition:
                         mine_index)
         if kind not in (COULD_NOT_RUN, FATAL):
             self.goals += 1
-            self.previous = standoff_point(candidate, self.standoff,
+            self.previous = cl.standoff_point(candidate, self.standoff,
                                            self.sensable.limits.end_margin)
         if kind == FATAL:
             for o in self.left:
@@ -501,28 +487,8 @@ class SceneRecognition:
                            default)
 
     def _owner(self, feature, among, default: int) -> int:
-        """Of ``among`` (``(key, ActiveRecognition)``), the key of the one with a
-        plausible hypothesis whose own feature at the sensed one's place is nearest it,
-        in Mahalanobis distance over the components the kind binds, within the
-        recognizer's gate; ``default`` when none is (or it is as near)."""
-        kind = feature.kind
-        b = sp.binding_matrix(kind)
-        gate = chi2.ppf(self.recognizer.gate, b.shape[0])
-        nearest = {}
-        for key, r in among:
-            nearest[key] = np.inf
-            for h, p in zip(r.hypotheses, r.probabilities, strict=True):
-                if p < ch.PLAUSIBLE:
-                    continue
-                seen = found_by_many(self.recognizer.models[h.model], h, kind,
-                                     np.asarray(feature.x)[None], [0.0], self.sensable.limits,
-                                     [0.0], None)[0]
-                if seen is None:
-                    continue
-                d = sp.bound_error(kind, feature.x, seen[0])
-                s = b @ (np.asarray(feature.cov) + seen[1]) @ b.T
-                nearest[key] = min(nearest[key], float(d @ np.linalg.solve(s, d)))
-        best = min(nearest, key=nearest.get)
-        if not nearest[best] <= gate or nearest.get(default, np.inf) <= nearest[best]:
-            return default
-        return best
+        """evidence.nearest_explaining among ``among`` (``(key, ActiveRecognition)``)
+        with this scene's models, limits, gate and PLAUSIBLE."""
+        return nearest_explaining(feature, [(k, r.hypotheses, r.probabilities) for k, r in among],
+                                  default, self.recognizer.models, self.sensable.limits,
+                                  self.recognizer.gate, ch.PLAUSIBLE)
