@@ -29,6 +29,7 @@ from april_recognition.models import compile_library
 from april_recognition.pruning import size_evidence
 from april_recognition.recognizer import Hypothesis, Recognizer
 from april_recognition.sensed import Footprint, InputError, SensedFeature, Support, footprint
+from april_sensing import motions as mo
 from april_sensing import observations as ob
 from april_sensing.planning import Settings
 
@@ -452,9 +453,11 @@ def test_the_weights_are_normalized_with_or_without_misses():
     hypotheses = [Hypothesis("box", sp.oplus(POSE, [d, 0, 0, 0, 0, 0]), np.eye(6) * 1e-8, (),
                              0.0, probability=w) for d, w in ((0.0, 2.0), (1.0, 1.0),
                                                               (2.0, 1.0))]
-    p = ev.weigh(MODELS, hypotheses, [], LIMITS, 0.05)
+    p = ev.weigh(hypotheses, ev.outcome_likelihoods(MODELS, hypotheses, ev.Evidence(),
+                                                    LIMITS, 0.05))
     np.testing.assert_allclose(p, [0.5, 0.25, 0.25], rtol=1e-15)
-    assert len(ev.weigh(MODELS, [], [], LIMITS, 0.05)) == 0
+    assert len(ev.weigh([], ev.outcome_likelihoods(MODELS, [], ev.Evidence(), LIMITS,
+                                                   0.05))) == 0
 
 
 def test_the_belief_keeps_the_given_order_among_equally_likely_answers():
@@ -463,7 +466,7 @@ def test_the_belief_keeps_the_given_order_among_equally_likely_answers():
     hypotheses = [Hypothesis("box", sp.oplus(POSE, [float(i), 0, 0, 0, 0, 0]),
                              np.eye(6) * 1e-8, (), 0.0, probability=2.0 if i % 3 == 0 else 1.0)
                   for i in range(17)]
-    kept, p = ev.belief(MODELS, hypotheses, [], LIMITS, 0.05)
+    kept, p = ev.belief(hypotheses, np.ones(len(hypotheses)))
     order = [round(sp.oplus(sp.ominus(POSE), h.x)[0]) for h in kept]
     assert order == [i for i in range(17) if i % 3 == 0] + [i for i in range(17) if i % 3]
     assert p.sum() == pytest.approx(1.0) and p[0] == pytest.approx(2 * p[-1])
@@ -517,6 +520,24 @@ def test_a_robot_that_stops_again_at_once_ends_the_recognition(rng):
     for cause in (ob.ROBOT_STOPPED, ob.OUT_OF_REACH, ob.ROBOT_STOPPED, ob.ROBOT_STOPPED):
         ends.append(runner.goal_ended(runner.decide().candidate, cause))
     assert ev.STOPS_IN_A_ROW == 2
+    assert ends == [ev.COULD_NOT_RUN, ev.COULD_NOT_RUN, ev.COULD_NOT_RUN, ev.FATAL]
+
+
+def test_a_robot_stopped_anew_after_a_motion_of_its_own_is_not_stopped_again(rng):
+    """A goal that stops the robot after one of its own motions ended (it got out of
+    where the goal before left it, then met another stop) starts the row again: two such
+    stops in a row are not fatal; one that stops before (only the motions out of a stop
+    and the fingers' had run: SensingEnd.moved False) counts on."""
+    runner = ac.ActiveRecognition(RECOGNIZER, SENSABLE, measured_footprint(MODELS["box"], POSE,
+                                                                         rng), TABLE)
+    stuck = lp.SensingEnd(ob.ROBOT_STOPPED, "", motions=(mo.LEAVING_LIMITS, "retreat"))
+    anew = lp.SensingEnd(ob.ROBOT_STOPPED, "", motions=(mo.LEAVING_LIMITS, "retreat",
+                                                        "transfer", "guarded approach"))
+    assert not stuck.moved and anew.moved
+    assert not lp.SensingEnd(ob.ROBOT_STOPPED, "", motions=(mo.LEAVING, mo.OPENING,
+                                                            "retreat")).moved
+    ends = [runner.goal_ended(runner.decide().candidate, e.cause, moved=e.moved)
+            for e in (stuck, anew, anew, stuck)]
     assert ends == [ev.COULD_NOT_RUN, ev.COULD_NOT_RUN, ev.COULD_NOT_RUN, ev.FATAL]
 
 
@@ -1198,9 +1219,35 @@ def test_a_miss_weighs_by_its_likelihood_under_each_hypothesis():
     goal = ch.candidate(box, top, 0.0, "")
     box_p = replace(box, probability=0.5)
     far = replace(exact("box", sp.oplus(POSE, [0.5, 0, 0, 0, 0, 0])), probability=0.5)
-    p = ev.weigh(MODELS, [box_p, far], [goal], LIMITS, 0.05)
+    evidence = ev.Evidence()
+    evidence.missed(goal)
+    p = ev.weigh([box_p, far], ev.outcome_likelihoods(MODELS, [box_p, far], evidence,
+                                                      LIMITS, 0.05))
     assert p == pytest.approx([0.05 / 1.05, 1.0 / 1.05])
     assert tall is not None
+
+
+def test_a_find_weighs_by_its_chance_under_each_hypothesis():
+    """A goal that sensed its feature as planned multiplies a hypothesis by
+    ``max((1 - miss) q, FOUND_ANYWAY)``: the box whose top is under the beams by 0.95, the
+    box half a metre away (no face there) by FOUND_ANYWAY; a goal whose feature went to
+    another object (``goal_ended`` without a feature) is no find."""
+    box = replace(exact("box", POSE), probability=0.5)
+    far = replace(exact("box", sp.oplus(POSE, [0.5, 0, 0, 0, 0, 0])), probability=0.5)
+    top = next(t for t in SENSABLE.targets["box"] if t.feature == "face_1")
+    goal = ch.candidate(box, top, 0.0, "")
+    feature = SensedFeature(sp.PLANE, POSE, np.eye(6) * 1e-6)
+    evidence = ev.Evidence()
+    assert evidence.goal_ended(goal, None, (), feature) == ev.SENSED
+    assert evidence.found == [goal]
+    likelihoods = ev.outcome_likelihoods(MODELS, [box, far], evidence, LIMITS, 0.05)
+    assert likelihoods == pytest.approx([0.95, ev.FOUND_ANYWAY])
+    p = ev.weigh([box, far], likelihoods)
+    assert p == pytest.approx([0.95 / (0.95 + ev.FOUND_ANYWAY),
+                               ev.FOUND_ANYWAY / (0.95 + ev.FOUND_ANYWAY)])
+    given_away = ev.Evidence()
+    given_away.goal_ended(goal, None, (feature,), None)
+    assert given_away.found == [] and given_away.features == [feature]
 
 
 def test_a_ring_on_two_heights_is_a_step_and_one_partly_off_the_object_is_partial():

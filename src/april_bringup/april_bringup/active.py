@@ -112,15 +112,17 @@ class SimulatedSensing:
             return (SensingEnd(error.cause, f"goal rejected, robot not moved: {error}"),
                     GoalRun())
         path = []
-        run = offline.run_goal(self.sim, Sequencer(goal, self.settings),
+        sequencer = Sequencer(goal, self.settings)
+        run = offline.run_goal(self.sim, sequencer,
                                on_step=lambda step, _s, _t: path.append(
                                    step.tool_true[:3, 3].copy()))
         sensed = () if run.outcome is None else (*run.outcome.by_products,
                                                  run.outcome.feature)
         mine = [from_sensing(f.kind, f.x, f.cov, f.points, name) for f in sensed]
         last, by = (mine[-1], tuple(mine[:-1])) if mine else (None, ())
-        end = (SensingEnd("", run.outcome.message, last, by) if run.error is None
-               else SensingEnd(run.error.cause, str(run.error), last, by))
+        motions = tuple(sequencer.run.motions) if sequencer.run else ()
+        end = (SensingEnd("", run.outcome.message, last, by, motions) if run.error is None
+               else SensingEnd(run.error.cause, str(run.error), last, by, motions))
         return end, GoalRun(sensed, run.steps, run.sim_time, np.array(path).reshape(-1, 3),
                             run.contacts)
 

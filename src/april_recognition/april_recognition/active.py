@@ -26,7 +26,7 @@ import numpy as np
 from april_description.parameters import Parameter
 from april_recognition import choice as ch
 from april_recognition import wording
-from april_recognition.evidence import Evidence, belief, log_evidence, miss_likelihoods
+from april_recognition.evidence import Evidence, belief, log_evidence, outcome_likelihoods
 from april_recognition.recognizer import Recognizer
 from april_recognition.sensable import Candidate, Sensable
 
@@ -161,12 +161,12 @@ class ActiveRecognition:
 
     # -- evidence ----------------------------------------------------------------------------
     def goal_ended(self, candidate: Candidate, cause: str | None, by_products=(),
-                   feature=None) -> str:
+                   feature=None, moved: bool = False) -> str:
         """Take the end of the sensing goal sent for ``candidate`` as evidence
         (april_recognition.evidence.Evidence.goal_ended) and the belief after it; returns
         the end's kind (SENSED, MISSED, COULD_NOT_RUN, FATAL)."""
         goals = self.evidence.goals
-        kind = self.evidence.goal_ended(candidate, cause, by_products, feature)
+        kind = self.evidence.goal_ended(candidate, cause, by_products, feature, moved)
         if self.evidence.goals != goals:
             self._recognize()
         return kind
@@ -197,15 +197,15 @@ class ActiveRecognition:
     def _recognize(self) -> None:
         self.result = self.recognizer.recognize(self.evidence.features, self.footprint,
                                                 self.support)
-        args = (self.recognizer.models, self.result.hypotheses, self.evidence.misses,
-                self.sensable.limits, self.miss_rate)
-        likelihoods = miss_likelihoods(*args)
-        self.hypotheses, self.probabilities = belief(*args, likelihoods)
+        models, hypotheses = self.recognizer.models, self.result.hypotheses
+        likelihoods = outcome_likelihoods(models, hypotheses, self.evidence,
+                                          self.sensable.limits, self.miss_rate)
+        self.hypotheses, self.probabilities = belief(hypotheses, likelihoods)
         #: The log evidence of the footprint and the features under this recognition's
         #: models (april_recognition.evidence.log_evidence: its hypotheses' scores
-        #: weighed by the goals that missed); -inf without a hypothesis. Comparable
-        #: between recognitions of the same features (a blob's ways,
-        #: april_recognition.scene).
+        #: weighed by the goals' outcomes, outcome_likelihoods); -inf without a
+        #: hypothesis. Comparable between recognitions of the same features (a blob's
+        #: ways, april_recognition.scene).
         self.log_evidence = log_evidence(self.result.hypotheses, likelihoods)
 
     # -- the decision ------------------------------------------------------------------------

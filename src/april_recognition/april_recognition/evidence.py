@@ -4,7 +4,10 @@ A goal's end is evidence of one of four kinds (``failure_kind``, ``Evidence.goal
 
 sensed
     the feature asked for, and what the goal sensed on the way (an edge's face): the
-    recognizer pairs them with the models' features;
+    recognizer pairs them with the models' features, and the hypotheses have their
+    probability multiplied by the likelihood of a find there under them
+    (``found_likelihood``: a hypothesis that gives the goal no chance of its feature
+    there, a spot over an L's notch, is all but ruled out by a find);
 missed
     the goal ran and did not find its feature where predicted (nothing there, a boundary
     under the pair, or another feature that is not ``usable``): the hypotheses that
@@ -18,7 +21,8 @@ fatal
     a contact, a silent driver or controller, or a robot stopped again where it stood:
     the recognition stops.
 
-The hypotheses the recognizer gives for the features sensed, weighed by the misses,
+The hypotheses the recognizer gives for the features sensed, weighed by the misses and
+the finds (the outcome model the choice of goals predicts with, april_recognition.choice),
 become the belief (``belief``): those of one model at one location within their
 uncertainty are one answer (``grouped``).
 """
@@ -51,8 +55,13 @@ REACH_CAUSES = (ob.OUT_OF_REACH, ob.ROBOT_STOPPED)
 #: from it goes on; STOPS_IN_A_ROW).
 FATAL_CAUSES = (ob.CONTACT, ob.DRIVER_SILENT, ob.CONTROLLER_SILENT)
 #: A robot stopped (at a singularity, a joint limit) that the next goal leaves where it is
-#: has stopped again at once: after this many such goals in a row, recognition stops too.
+#: has stopped again at once (before a motion of that goal's own ended): after this many
+#: such goals in a row, recognition stops too.
 STOPS_IN_A_ROW = 2
+#: The likelihood of a find under a hypothesis that gives the goal no chance of its
+#: feature there: the goal met another surface (a neighbour, a model's error) that looked
+#: like it. The least likelihood a find has (``found_likelihood``).
+FOUND_ANYWAY = 0.01
 #: Hypotheses of one model whose locations differ by less than this chi-square quantile (6
 #: dof, their covariances summed) are one answer.
 SAME_ANSWER = 0.99
@@ -96,6 +105,8 @@ class Evidence:
         Sensing goals that ran (those that could not run are not counted).
     misses : list of april_recognition.sensable.Candidate
         The goals that found nothing where their feature was predicted.
+    found : list of april_recognition.sensable.Candidate
+        The goals that sensed their feature as planned.
     ruled_out : list of april_recognition.sensable.Candidate
         The goals not to try again (missed, could not run, or found square elsewhere).
     unreachable : list of april_recognition.sensable.Candidate
@@ -107,6 +118,7 @@ class Evidence:
     features: list = field(default_factory=list)
     goals: int = 0
     misses: list = field(default_factory=list)
+    found: list = field(default_factory=list)
     ruled_out: list = field(default_factory=list)
     unreachable: list = field(default_factory=list)
     stops_in_a_row: int = 0
@@ -131,6 +143,12 @@ class Evidence:
         self.goals += 1
         self.ruled_out.append(goal)
 
+    def found_elsewhere(self, goal: Candidate) -> None:
+        """Another recognition's goal that sensed its feature as planned, a feature this
+        one takes (a blob's ways, april_recognition.scene): the find weighs this
+        recognition's hypotheses as its own would; not counted as its goal."""
+        self.found.append(goal)
+
     def missed_elsewhere(self, goal: Candidate) -> None:
         """Another recognition's goal that found nothing where this one's hypotheses may
         predict a feature (a blob's ways, april_recognition.scene): the miss weighs them
@@ -154,7 +172,7 @@ class Evidence:
             self.unreachable.append(goal)
 
     def goal_ended(self, goal: Candidate, cause: str | None, by_products=(),
-                   feature=None) -> str:
+                   feature=None, moved: bool = False) -> str:
         """Take the end of a sensing goal as evidence.
 
         Parameters
@@ -169,6 +187,9 @@ class Evidence:
         feature : SensedFeature or None
             What it sensed last: the feature asked for when it succeeded; for a goal
             that failed, what it found instead, if anything.
+        moved : bool
+            Whether a motion of its own had ended (april_recognition.loop.SensingEnd.
+            moved): a robot stopped after it is stopped anew, not again where it stood.
 
         Returns
         -------
@@ -178,9 +199,14 @@ class Evidence:
             MISSED then, since the goal did not find its feature).
         """
         everything = [*by_products, *([feature] if feature is not None else [])]
-        self.stops_in_a_row = self.stops_in_a_row + 1 if cause == ob.ROBOT_STOPPED else 0
+        if cause != ob.ROBOT_STOPPED:
+            self.stops_in_a_row = 0
+        else:
+            self.stops_in_a_row = 1 if moved else self.stops_in_a_row + 1
         if cause is None:
             self.sensed(everything)
+            if feature is not None:
+                self.found.append(goal)
             return SENSED
         kind = failure_kind(cause)
         if self.stops_in_a_row >= STOPS_IN_A_ROW:
@@ -194,35 +220,52 @@ class Evidence:
         return kind
 
 
+def chances(models: dict, hypotheses, goals, limits) -> np.ndarray:
+    """Each hypothesis's chance of each goal's feature where the goal looks
+    (april_recognition.predictions.found_chance: 0 where it predicts none, 1 where the
+    goal surely meets one); shape (len(goals), len(hypotheses))."""
+    return np.array([[found_chance(models[h.model], h, g.kind, g.x, g.length, limits,
+                                   g.span, g.inset) for h in hypotheses] for g in goals],
+                    dtype=float).reshape(len(goals), len(hypotheses))
+
+
 def miss_likelihoods(models: dict, hypotheses, misses, limits, miss_rate: float):
     """Per hypothesis, the likelihood of the goals that missed under it: the product, over
-    them, of ``miss_likelihood`` of ``q``, its chance of a feature there
-    (april_recognition.predictions.found_chance: 0 where it predicts none, 1 where the
-    goal surely meets one); shape (n,)."""
-    out = np.ones(len(hypotheses))
-    for goal in misses:
-        for i, h in enumerate(hypotheses):
-            q = found_chance(models[h.model], h, goal.kind, goal.x, goal.length, limits,
-                             goal.span, goal.inset)
-            out[i] *= miss_likelihood(q, miss_rate)
-    return out
+    them, of ``miss_likelihood`` of its ``chances`` of a feature there; shape (n,)."""
+    return np.prod(miss_likelihood(chances(models, hypotheses, misses, limits), miss_rate),
+                   axis=0)
 
 
-def weigh(models: dict, hypotheses, misses, limits, miss_rate: float,
-          likelihoods=None) -> np.ndarray:
-    """The hypotheses' probabilities after the goals that missed: each multiplied by the
-    likelihood of those misses under it (``miss_likelihoods``, or ``likelihoods`` when
-    known), and the whole normalized."""
-    if likelihoods is None:
-        likelihoods = miss_likelihoods(models, hypotheses, misses, limits, miss_rate)
+def found_likelihood(chance, miss_rate: float):
+    """The probability that a goal finds its feature under a hypothesis that gives it
+    ``chance`` (scalar or array) of it there: there and not missed, at least FOUND_ANYWAY.
+    The chooser's outcome model (april_recognition.choice), with that floor."""
+    return np.maximum((1.0 - miss_rate) * np.asarray(chance, dtype=float), FOUND_ANYWAY)
+
+
+def outcome_likelihoods(models: dict, hypotheses, evidence: "Evidence", limits,
+                        miss_rate: float) -> np.ndarray:
+    """Per hypothesis, the likelihood of the goals' outcomes under it: the misses'
+    (``miss_likelihoods``) times the finds' (the product of ``found_likelihood`` of its
+    chance of each found feature where its goal looked); shape (n,). The recognizer's
+    score is the likelihood of what was sensed given that it was found; this adds that of
+    finding it at all where the goals looked, and of finding nothing where they missed."""
+    found = chances(models, hypotheses, evidence.found, limits)
+    return (miss_likelihoods(models, hypotheses, evidence.misses, limits, miss_rate)
+            * np.prod(found_likelihood(found, miss_rate), axis=0))
+
+
+def weigh(hypotheses, likelihoods) -> np.ndarray:
+    """The hypotheses' probabilities after the goals' outcomes: each multiplied by their
+    ``likelihoods`` under it (``outcome_likelihoods``), and the whole normalized."""
     p = np.array([h.probability for h in hypotheses], dtype=float) * likelihoods
     return p / p.sum() if len(p) else p
 
 
 def log_evidence(hypotheses, likelihoods) -> float:
     """``log sum_h exp(score_h) L_h``: the log evidence of a query (the recognizer's
-    hypotheses, their scores its log evidence) with the goals that missed, ``L_h`` their
-    likelihood under each (``miss_likelihoods``); -inf without a hypothesis."""
+    hypotheses, their scores its log evidence) with the goals' outcomes, ``L_h`` their
+    likelihood under each (``outcome_likelihoods``); -inf without a hypothesis."""
     if not len(hypotheses):
         return -np.inf
     scores = (np.array([h.score for h in hypotheses], dtype=float)
@@ -251,12 +294,10 @@ def grouped(hypotheses: list, probabilities: np.ndarray) -> tuple:
     return tuple(kept), np.array(mass)
 
 
-def belief(models: dict, hypotheses, misses, limits, miss_rate: float,
-           likelihoods=None) -> tuple:
-    """The recognizer's hypotheses weighed by the misses (``weigh``; ``likelihoods`` its,
-    when known), best first, one per answer (``grouped``): ``(hypotheses,
-    probabilities)``."""
-    p = weigh(models, hypotheses, misses, limits, miss_rate, likelihoods)
+def belief(hypotheses, likelihoods) -> tuple:
+    """The recognizer's hypotheses weighed by the goals' outcomes (``weigh``), best first,
+    one per answer (``grouped``): ``(hypotheses, probabilities)``."""
+    p = weigh(hypotheses, likelihoods)
     if not len(p):
         return (), p
     order = np.argsort(-p, kind="stable")

@@ -18,6 +18,7 @@ from april_recognition import wording
 from april_recognition.active import ActiveRecognition, Finish
 from april_recognition.evidence import FATAL
 from april_recognition.sensable import Candidate
+from april_sensing.motions import START_MOTIONS
 
 #: The settings of the sensing goals a recognition sends (the Recognize server's
 #: parameters).
@@ -58,12 +59,22 @@ class SensingEnd:
         What it sensed last: the feature asked for, or what a failed goal found instead.
     by_products : tuple of SensedFeature
         What it sensed on the way (an edge's face).
+    motions : tuple of str
+        The motions it ran (april_sensing.motions' names), the last the one it ended in.
     """
 
     cause: str
     message: str
     feature: object = None
     by_products: tuple = ()
+    motions: tuple = ()
+
+    @property
+    def moved(self) -> bool:
+        """Whether it ended after a motion of its own: one other than those that get the
+        robot out of where the goal before left it and set the fingers
+        (april_sensing.motions.START_MOTIONS) had ended."""
+        return any(m not in START_MOTIONS for m in self.motions[:-1])
 
 
 @dataclass(frozen=True)
@@ -125,7 +136,7 @@ class RecognitionLoop:
             raise RuntimeError("no goal in flight")
         candidate, self.pending = self.pending.candidate, None
         status = self.recognition.goal_ended(candidate, end.cause or None, end.by_products,
-                                             end.feature)
+                                             end.feature, end.moved)
         record = GoalRecord(candidate, status, end)
         self.records.append(record)
         if status == FATAL:

@@ -53,7 +53,7 @@ from april_description.parameters import Parameter
 from april_recognition import active as ac
 from april_recognition import choice as ch
 from april_recognition import clearance as cl
-from april_recognition.evidence import COULD_NOT_RUN, FATAL, nearest_explaining
+from april_recognition.evidence import COULD_NOT_RUN, FATAL, SENSED, nearest_explaining
 from april_recognition.splits import footprint_classes, splits
 
 #: What an object whose footprint no model fits ends with (and its number, from 1).
@@ -373,12 +373,13 @@ class SceneRecognition:
                 self._lead(blob, best)
 
     def _share(self, candidate, missed: bool, unrun: str | None, given: dict,
-               mine: int) -> None:
+               mine: int, found=None) -> None:
         """A goal's end for every blob's recognitions but the one it was for: the
         features its objects took (``given``: object index -> features), in each other
         way to the one of its two that explains it (else to the one in the place of the
-        object that took it); a goal on the blob that ``missed`` its feature, or could not
-        run for ``unrun``, to all of them (Evidence.missed_elsewhere,
+        object that took it), with the find when the goal's own feature, ``found``, is
+        among them (Evidence.found_elsewhere); a goal on the blob that ``missed`` its
+        feature, or could not run for ``unrun``, to all of them (Evidence.missed_elsewhere,
         Evidence.could_not_run)."""
         for blob in self.blobs:
             taken = [(k, f) for k, part in enumerate(blob.parts)
@@ -400,6 +401,8 @@ class SceneRecognition:
                         continue                       # its features: given already
                     ours = [f for part, f in taken
                             if self._owner(f, list(enumerate(pair)), part) == k]
+                    if found is not None and any(f is found for f in ours):
+                        r.evidence.found_elsewhere(candidate)
                     if ours or told:
                         r.given(ours)
 
@@ -428,14 +431,15 @@ class SceneRecognition:
         return finish
 
     # -- the evidence --------------------------------------------------------------------------
-    def goal_ended(self, candidate, cause: str | None, by_products=(), feature=None) -> str:
+    def goal_ended(self, candidate, cause: str | None, by_products=(), feature=None,
+                   moved: bool = False) -> str:
         """Take the end of the goal in flight as evidence: each feature it sensed to the
         object that explains it best (``owner``; an object that had ended takes it up
         again), the rest to the goal's object (april_recognition.evidence.Evidence.
         goal_ended); a miss, or a goal that could not run, to a blob's every
         recognition; returns the end's kind. Stops in a row are the scene's: two goals
-        in a row that end with the robot stopped, whichever objects they were for, are
-        fatal."""
+        in a row that end with the robot stopped where it stood (not ``moved``),
+        whichever objects they were for, are fatal."""
         if self.pending is None:
             raise RuntimeError("no goal in flight")
         mine_index, self.pending = self.pending, None
@@ -457,7 +461,7 @@ class SceneRecognition:
             kind = ELSEWHERE
             evidence.stops_in_a_row = 0
         else:
-            kind = mine.recognition.goal_ended(candidate, cause, kept_by, kept)
+            kind = mine.recognition.goal_ended(candidate, cause, kept_by, kept, moved)
         self._stops = evidence.stops_in_a_row
         for j, features in given.items():
             if j == mine_index:
@@ -469,7 +473,7 @@ class SceneRecognition:
         missed = len(evidence.misses) > misses
         if self.blobs:
             self._share(candidate, missed, cause if kind == COULD_NOT_RUN else None, given,
-                        mine_index)
+                        mine_index, kept if kind == SENSED else None)
         if kind not in (COULD_NOT_RUN, FATAL):
             self.goals += 1
             self.previous = cl.standoff_point(candidate, self.standoff,
