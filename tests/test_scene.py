@@ -62,14 +62,30 @@ def pair(library, first, x, y, yaw, second, yaw2, angle, gap) -> list:
 # -- the gripper's clearance ---------------------------------------------------------------
 
 def test_the_envelope_holds_the_gripper_at_any_turn_with_its_clearance(setup):
-    """The square section's half side is the palm's (or the widest fingers') corner radius
-    plus the clearance; it reaches back to the flange."""
+    """At any turn about the tool's z, the fingers at the default opening and the palm lie
+    within their sections' polygons, the clearance in from each polygon's boundary; the
+    fingers' section ends where the palm begins and the palm's at the flange."""
     g = setup.cell.gripper
     e = cl.Envelope.of(g, 0.01)
-    half_y = max(g.palm[1], g.travel[1] + 2 * g.finger_thickness) / 2
-    assert e.radius == pytest.approx(np.hypot(max(g.palm[0], g.finger_width) / 2, half_y)
-                                     + 0.01)
-    assert e.length == pytest.approx(g.flange_to_tool + 0.01)
+    fingers, palm = e.sections
+    assert (fingers.near, fingers.far) == (-0.01, g.finger_length)
+    assert (palm.near, palm.far) == (g.finger_length, pytest.approx(g.flange_to_tool + 0.01))
+    tips = np.array([[0.0, 0.0, 0.0]])
+    down = np.array([[0.0, 0.0, -1.0]])          # the tool's z down, the gripper above
+    polygons = [shapely.Polygon(c[0, :cl.SIDES, :2]) for c in e.corners(tips, down)]
+    half = (g.opening + 2 * g.finger_thickness) / 2
+    finger_corners = np.array([[a * g.finger_width / 2, b * half] for a in (-1, 1)
+                               for b in (-1, 1)])
+    palm_corners = np.array([[a * g.palm[0] / 2, b * g.palm[1] / 2] for a in (-1, 1)
+                             for b in (-1, 1)])
+    for turn in np.linspace(0.0, np.pi, 37):
+        r = np.array([[np.cos(turn), -np.sin(turn)], [np.sin(turn), np.cos(turn)]])
+        for polygon, corners in zip(polygons, (finger_corners, palm_corners), strict=True):
+            inner = polygon.buffer(-0.01 + 1e-9)
+            assert all(inner.covers(shapely.Point(*c)) for c in corners @ r.T)
+    # Tight: the fingers' section is no wider than their turning circle allows.
+    assert fingers.radius == pytest.approx(np.hypot(g.finger_width / 2, half) + 0.01)
+    assert e.radius == palm.radius and e.length == palm.far
 
 
 def test_a_neighbour_4_cm_beside_an_edge_bars_its_crossing_not_the_top(setup):
@@ -92,6 +108,41 @@ def test_a_neighbour_4_cm_beside_an_edge_bars_its_crossing_not_the_top(setup):
     assert clear[[i for i, t in enumerate(targets) if t.kind == sp.PLANE]].all()
     assert clear.sum() == len(targets) - len(facing)
     assert cl.clear_goals(targets, places, 0.05, envelope, s.limits, [far]).all()
+
+
+def test_a_ramps_low_end_beside_a_block_bars_less_than_its_high_end(setup):
+    """A block and, 1 cm beyond its +x end, a ramp (9 cm high at its -x end, 3 cm at its
+    +x end), goals at a 4 cm standoff (the finger tips 9 cm over the table, the ramp's
+    top): the ramp's volume is in height bands (what stands above each band's bottom),
+    its lowest band its whole outline, its highest a strip at the high end. With its low
+    end towards the block, the block's top spots are all clear; turned a half, its high
+    end towards the block, the spot nearest it is barred, as it is with its low end
+    towards the block by the prism up to the ramp's top everywhere (the volume before
+    the bands)."""
+    s = setup.sensable
+    envelope = cl.Envelope.of(setup.cell.gripper)
+    own = hyp("block", 0.6, 0.0)
+    tops = [t for t in s.targets["block"] if t.kind == sp.PLANE and t.feature == "face_1"]
+    places = sp.oplus(np.broadcast_to(own.x, (len(tops), 6)),
+                      np.array([t.frame for t in tops]))
+    ramp = setup.library["ramp"]
+    x = 0.6 + 0.05 + 0.01 + 0.08                 # the block's +x end, the gap, half the ramp
+    low_end_near = cl.Solid.of(ramp, hyp("ramp", x, 0.0, np.pi))     # its +x end at -x
+    high_end_near = cl.Solid.of(ramp, hyp("ramp", x, 0.0))
+    bands = low_end_near.tiers
+    assert len(bands) > 2 and bands[0].low == -np.inf
+    assert bands[-1].high == pytest.approx(0.2 + 0.09)
+    assert bands[0].core.area == pytest.approx(0.16 * 0.12, rel=1e-6)
+    assert bands[-1].core.area < bands[0].core.area / 4
+    assert all(a.core.area >= b.core.area - 1e-12
+               for a, b in zip(bands, bands[1:], strict=False))
+    low = cl.clear_goals(tops, places, 0.04, envelope, s.limits, [low_end_near])
+    high = cl.clear_goals(tops, places, 0.04, envelope, s.limits, [high_end_near])
+    prism = cl.Solid(low_end_near.outline, low_end_near.top, low_end_near.core)
+    flat = cl.clear_goals(tops, places, 0.04, envelope, s.limits, [prism])
+    assert low.all() and not high.all()
+    nearest = int(np.argmax(places[:, 0]))
+    assert not high[nearest] and not flat[nearest]
 
 
 def test_the_transfer_across_from_where_the_tool_is_is_kept_clear(setup):

@@ -30,7 +30,8 @@ STEEPEST_NORMAL_Z).
 Frames and units: world frame (REP 103: z up), m.
 """
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 import shapely
@@ -48,47 +49,83 @@ SIGMAS = 3.0
 MAX_GROWTH = 0.03
 
 
+#: The envelope's sections are regular polygons of this many sides about the tool's z
+#: axis, each circumscribing the circle the gripper's section sweeps as it turns.
+SIDES = 8
+
+
+@dataclass(frozen=True)
+class Section:
+    """One part of the gripper about the tool's z axis: within ``radius`` of it (at any
+    turn; the clearance included), from ``near`` to ``far`` behind the finger tips
+    along -z of the tool (m)."""
+
+    radius: float
+    near: float
+    far: float
+
+
 @dataclass(frozen=True)
 class Envelope:
-    """The gripper's envelope about the tool's z axis (m).
+    """The gripper's envelope about the tool's z axis (m): its fingers, at the opening a
+    goal senses with, and its palm back to the flange.
 
     Attributes
     ----------
-    radius : float
-        Half the side of the square section the gripper stays within about the tool z,
-        at any turn about it, the clearance included.
-    length : float
-        From the finger tips back to the flange, along -z of the tool, the clearance
-        included; the clearance is also kept ahead of the tips.
+    sections : tuple of Section
+        The fingers (from ``clearance`` ahead of the tips to ``finger_length`` behind
+        them) and the palm with the wrist (from there to the flange), each with the
+        clearance all round.
     clearance : float
         Kept from a neighbour's volume all round.
     """
 
-    radius: float
-    length: float
+    sections: tuple
     clearance: float = CLEARANCE
+
+    @property
+    def radius(self) -> float:
+        """The largest section's radius (m)."""
+        return max(s.radius for s in self.sections)
+
+    @property
+    def length(self) -> float:
+        """From the finger tips back to the flange, the clearance included (m)."""
+        return max(s.far for s in self.sections)
 
     @classmethod
     def of(cls, gripper, clearance: float = CLEARANCE) -> "Envelope":
-        """The envelope of an april_description.cell.Gripper at its widest opening, with
-        ``clearance`` (m) all round."""
-        wide = gripper.travel[1] + 2.0 * gripper.finger_thickness
-        half_x = max(gripper.palm[0], gripper.finger_width) / 2.0
-        half_y = max(gripper.palm[1], wide) / 2.0
-        return cls(float(np.hypot(half_x, half_y)) + clearance,
-                   float(gripper.flange_to_tool) + clearance, clearance)
+        """The envelope of an april_description.cell.Gripper with ``clearance`` (m) all
+        round: its fingers at its default opening, the widest a sensing goal opens them
+        to (april_sensing.planning.fitting_opening chooses at most it, and the goals of
+        april_recognition.sensable ask for no more), and its palm."""
+        spread = gripper.opening + 2.0 * gripper.finger_thickness
+        fingers = float(np.hypot(gripper.finger_width / 2.0, spread / 2.0))
+        palm = float(np.hypot(gripper.palm[0] / 2.0, gripper.palm[1] / 2.0))
+        return cls((Section(fingers + clearance, -clearance, float(gripper.finger_length)),
+                    Section(max(palm, fingers) + clearance, float(gripper.finger_length),
+                            float(gripper.flange_to_tool) + clearance)), clearance)
 
-    def corners(self, points: np.ndarray, axes: np.ndarray) -> np.ndarray:
-        """The envelope's 8 corners with its tips at each of ``points`` (n, 3) and the
+    def corners(self, points: np.ndarray, axes: np.ndarray) -> list:
+        """Each section's corners with the tips at each of ``points`` (n, 3) and the
         tool's z along ``-axes`` (n, 3) (the approach: the face's outward normal, the
-        gripper behind the tips along it): (n, 8, 3)."""
-        u, v = _perpendiculars(axes)
-        out = []
-        for along in (-self.clearance, self.length):
-            for a in (-1.0, 1.0):
-                for b in (-1.0, 1.0):
-                    out.append(points + along * axes + self.radius * (a * u + b * v))
-        return np.stack(out, axis=1)
+        gripper behind the tips along it): one (n, 2 SIDES, 3) per section (``_prism``)."""
+        return [_prism(points, axes, s.radius, s.near, s.far) for s in self.sections]
+
+
+def _prism(points: np.ndarray, axes: np.ndarray, radius, near, far) -> np.ndarray:
+    """Corners (n, 2 SIDES, 3) of the regular prism of SIDES sides round the circle of
+    ``radius`` (m; scalar or (n,)) about each of ``axes`` (n, 3, unit), from ``near`` to
+    ``far`` (m; scalars or (n,)) along it from ``points`` (n, 3): its ring at ``near``,
+    then its ring at ``far``, each corner SIDES-wise in turn."""
+    u, v = _perpendiculars(axes)
+    turn = (np.arange(SIDES) + 0.5) * 2.0 * np.pi / SIDES
+    r = np.reshape(np.asarray(radius, dtype=float) / np.cos(np.pi / SIDES), (-1, 1, 1))
+    ring = (np.cos(turn)[None, :, None] * u[:, None]
+            + np.sin(turn)[None, :, None] * v[:, None]) * r               # (n, SIDES, 3)
+    return np.concatenate([points[:, None] + np.reshape(at, (-1, 1, 1)) * axes[:, None] + ring
+                           for at in (np.asarray(near, dtype=float),
+                                      np.asarray(far, dtype=float))], axis=1)
 
 
 def _perpendiculars(axes: np.ndarray) -> tuple:
@@ -101,18 +138,10 @@ def _perpendiculars(axes: np.ndarray) -> tuple:
 
 
 def _beams(points: np.ndarray, axes: np.ndarray, radius: np.ndarray, depth: np.ndarray):
-    """Corners (n, 16, 3) of the octagonal prism about each axis at ``points`` that holds
-    the circle of ``radius`` (n,) the beams sweep, from them to ``depth`` (n,) along
-    ``-axes``: where the beams look (its corners within 8 % of the radius past the
-    circle)."""
-    u, v = _perpendiculars(axes)
-    angles = np.arange(8) * np.pi / 4 + np.pi / 8
-    r = radius / np.cos(np.pi / 8)
-    ring = (np.cos(angles)[None, :, None] * u[:, None] + np.sin(angles)[None, :, None]
-            * v[:, None]) * r[:, None, None]                               # (n, 8, 3)
-    return np.concatenate([points[:, None] + ring,
-                           points[:, None] - depth[:, None, None] * axes[:, None] + ring],
-                          axis=1)
+    """Corners (n, 2 SIDES, 3) of the prism about each axis at ``points`` that holds the
+    circle of ``radius`` (n,) the beams sweep, from them to ``depth`` (n,) along ``-axes``:
+    where the beams look (``_prism``)."""
+    return _prism(points, axes, radius, 0.0, -np.asarray(depth, dtype=float))
 
 
 #: A neighbour's hypothesis is compatible with a goal's own when their outlines (not
@@ -122,15 +151,63 @@ def _beams(points: np.ndarray, axes: np.ndarray, radius: np.ndarray, depth: np.n
 OVERLAP = 0.2
 
 
+#: A neighbour's sloping faces (a ramp's, a wedge's, a chamfer) are followed in height
+#: bands at most this thick (m): what of it stands above each band's bottom, seen from
+#: above, is kept from the gripper's motions in that band.
+BAND = 0.01
+
+
+@dataclass(frozen=True)
+class Tier:
+    """The part of a neighbour between world heights ``low`` and ``high`` (m) lies, seen
+    from above, within ``outline`` (grown by its uncertainty) and ``core`` (not)."""
+
+    low: float
+    high: float
+    outline: object
+    core: object
+
+
 @dataclass(frozen=True)
 class Solid:
-    """A neighbour's volume as a prism: ``outline`` (a shapely polygon, world x, y) from
-    the table up to ``top`` (world z, m); ``core`` the outline before it was grown by its
-    uncertainty."""
+    """A neighbour's volume: ``outline`` (a shapely polygon, world x, y) from the table up
+    to ``top`` (world z, m), ``core`` the outline before it was grown by its uncertainty;
+    within it, what stands in each height band (``tiers``), from its ``vertices`` (world,
+    (n, 3), m) when given, their outlines grown by ``growth`` (m)."""
 
     outline: object
     top: float
     core: object = None
+    vertices: np.ndarray | None = field(default=None, repr=False, compare=False)
+    growth: float = 0.0
+
+    @cached_property
+    def tiers(self) -> tuple:
+        """The Tiers: without vertices, the whole prism as one, from the table to the top;
+        with, the convex hull of the vertices in height bands (at each vertex's height,
+        and BAND apart between, where it slopes), each band the hull's part above its
+        bottom seen from above, grown by ``growth``."""
+        core = self.outline if self.core is None else self.core
+        if self.vertices is None:
+            return (Tier(-np.inf, self.top, self.outline, core),)
+        world = self.vertices
+        heights = np.unique(np.round(world[:, 2], 4))
+        levels = [heights[0]]
+        for lo, hi in zip(heights[:-1], heights[1:], strict=True):
+            steps = int(np.ceil((hi - lo) / BAND - 1e-9))
+            levels += list(np.linspace(lo, hi, steps + 1)[1:])
+        bands = []                          # (low, high, what stands above low)
+        for lo, hi in zip(levels[:-1], levels[1:], strict=True):
+            above = _slab_outline(world[None], lo, np.inf)[0]
+            if bands and above.symmetric_difference(bands[-1][2]).area < 1e-10:
+                bands[-1][1] = hi                            # no slope here: one band
+            else:
+                bands.append([lo, hi, above])
+        return tuple(Tier(-np.inf if k == 0 else float(lo), float(hi), self._grown(above),
+                          above) for k, (lo, hi, above) in enumerate(bands))
+
+    def _grown(self, polygon):
+        return polygon.buffer(self.growth) if self.growth > 0 else polygon
 
     def compatible(self, other: "Solid") -> bool:
         """Whether the two may stand together: their cores overlap by at most OVERLAP of
@@ -141,10 +218,10 @@ class Solid:
 
     @classmethod
     def of(cls, model, hyp) -> "Solid":
-        """The prism containing hypothesis ``hyp``'s object (its april_description Model
-        ``model``): the convex hull of its vertices seen from above, grown by SIGMAS of
-        its position standard deviations and of its angles' times its farthest vertex
-        from the model frame's origin (at most MAX_GROWTH), up to its highest vertex."""
+        """The volume containing hypothesis ``hyp``'s object (its april_description Model
+        ``model``): the convex hull of its vertices, in height bands (``tiers``), grown by
+        SIGMAS of its position standard deviations and of its angles' times its farthest
+        vertex from the model frame's origin (at most MAX_GROWTH)."""
         t = sp.location_to_matrix(hyp.x)
         world = model.vertices @ t[:3, :3].T + t[:3, 3]
         # The position's covariance in world (Cov(e) is in the model frame).
@@ -156,7 +233,7 @@ class Solid:
                                + turn * radius), MAX_GROWTH)
         hull = shapely.convex_hull(shapely.multipoints(world[:, :2]))
         return cls(hull.buffer(growth) if growth > 0 else hull, float(world[:, 2].max()),
-                   hull)
+                   hull, world, growth)
 
 
 def footprint_solid(footprint, top: float, size: float = 0.2) -> Solid:
@@ -232,10 +309,11 @@ def goal_motions(targets_, goals: np.ndarray, standoff: float, envelope: Envelop
     pieces, owner, beams = [], [], []
 
     def swept(a, b, axis, rows):
-        pieces.append(np.concatenate([envelope.corners(a, axis), envelope.corners(b, axis)],
-                                     axis=1))
-        owner.append(rows)
-        beams.append(np.zeros(len(rows), dtype=bool))
+        for at_a, at_b in zip(envelope.corners(a, axis), envelope.corners(b, axis),
+                              strict=True):
+            pieces.append(np.concatenate([at_a, at_b], axis=1))
+            owner.append(rows)
+            beams.append(np.zeros(len(rows), dtype=bool))
 
     rows = np.arange(n)
     swept(at, start, axes, rows)                                  # the guarded approach
@@ -275,20 +353,40 @@ def goal_motions(targets_, goals: np.ndarray, standoff: float, envelope: Envelop
              np.concatenate([b for _, _, b in g])) for g in groups.values()]
 
 
-def _clipped_hulls(points: np.ndarray, top: float) -> np.ndarray:
-    """Each hull of ``points`` (m, K, 3) below world z ``top``, seen from above: shapely
-    polygons (m,), None where none of it is below. Its vertices are among the points
-    below and where a segment between two points crosses ``top``."""
+def _prism_edges(rings: int) -> np.ndarray:
+    """The edges (S, 2) of the hull of ``rings`` rings laid out as ``_prism``'s corners:
+    2, one prism (its rings' sides and the edges between them); 4, a prism and its
+    translate (a motion's sweep: those of each, and each corner to its translate), whose
+    hull has no other edges."""
+    k = np.arange(SIDES)
+    links = {2: [(0, 1)], 4: [(0, 1), (2, 3), (0, 2), (1, 3)]}[rings]
+    return np.concatenate([np.stack([r * SIDES + k, r * SIDES + (k + 1) % SIDES], axis=1)
+                           for r in range(rings)]
+                          + [np.stack([i * SIDES + k, j * SIDES + k], axis=1)
+                             for i, j in links])
+
+
+def _slab_outline(points: np.ndarray, low: float, high: float,
+                  edges: np.ndarray | None = None) -> np.ndarray:
+    """Each hull of ``points`` (m, K, 3) between world heights ``low`` and ``high``, seen
+    from above: shapely polygons (m,), None where none of it is between. Its vertices are
+    among the points between and where an edge of the hull (``edges`` (S, 2), indices of
+    the points; None: every segment between two of them) crosses ``low`` or ``high``
+    (exact: the slab of a convex hull is the hull of those)."""
     z = points[:, :, 2]
-    below = z <= top
-    _I, _J = np.triu_indices(points.shape[1], 1)
+    _I, _J = (np.triu_indices(points.shape[1], 1) if edges is None
+              else (edges[:, 0], edges[:, 1]))
     zi, zj = z[:, _I], z[:, _J]
-    crossing = (zi <= top) != (zj <= top)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        t = np.where(crossing, (top - zi) / (zj - zi), 0.0)
-    cut = points[:, _I] + t[..., None] * (points[:, _J] - points[:, _I])   # (m, 120, 3)
-    xy = np.concatenate([points[:, :, :2], cut[:, :, :2]], axis=1)
-    keep = np.concatenate([below, crossing], axis=1)
+    xy, keep = [points[:, :, :2]], [(z >= low) & (z <= high)]
+    for level in (low, high):
+        if not np.isfinite(level):
+            continue
+        crossing = (zi <= level) != (zj <= level)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t = np.where(crossing, (level - zi) / (zj - zi), 0.0)
+        xy.append(points[:, _I, :2] + t[..., None] * (points[:, _J, :2] - points[:, _I, :2]))
+        keep.append(crossing)
+    xy, keep = np.concatenate(xy, axis=1), np.concatenate(keep, axis=1)
     rows, cols = np.nonzero(keep)
     out = np.full(len(points), None, dtype=object)
     if not len(rows):
@@ -314,29 +412,33 @@ def _blocked(points, owner, beams, solids, out) -> None:
     """``blocked`` for one group of motions, into ``out``."""
     if not len(points):
         return
+    edges = _prism_edges(points.shape[1] // SIDES)
     lo, hi = points[:, :, :2].min(axis=1), points[:, :, :2].max(axis=1)
-    low = points[:, :, 2].min(axis=1)
+    low, high = points[:, :, 2].min(axis=1), points[:, :, 2].max(axis=1)
     for solid in solids:
-        x0, y0, x1, y1 = solid.outline.bounds
-        near = ((lo[:, 0] <= x1) & (hi[:, 0] >= x0) & (lo[:, 1] <= y1) & (hi[:, 1] >= y0)
-                & (low <= solid.top) & ~out[owner])
-        rows = np.flatnonzero(near)
-        if not len(rows):
-            continue
-        hulls = _clipped_hulls(points[rows], solid.top)
-        present = np.array([h is not None for h in hulls])
-        if not present.any():
-            continue
-        rows, hulls = rows[present], np.array(list(hulls[present]), dtype=object)
-        looking = beams[rows]
-        meets = np.zeros(len(rows), dtype=bool)
-        meets[~looking] = shapely.intersects(hulls[~looking], solid.outline)
-        # The beams' volume where it overlaps the neighbour's outline as its hypothesis
-        # has it (touching it is no beam on it): a beam that lands on the neighbour
-        # where its uncertainty alone puts it senses a feature that goes to it.
-        core = solid.outline if solid.core is None else solid.core
-        meets[looking] = shapely.area(shapely.intersection(hulls[looking], core)) > 0.0
-        out[owner[rows[meets]]] = True
+        for tier in solid.tiers:
+            x0, y0, x1, y1 = tier.outline.bounds
+            near = ((lo[:, 0] <= x1) & (hi[:, 0] >= x0) & (lo[:, 1] <= y1)
+                    & (hi[:, 1] >= y0) & (low <= tier.high) & (high >= tier.low)
+                    & ~out[owner])
+            rows = np.flatnonzero(near)
+            if not len(rows):
+                continue
+            hulls = _slab_outline(points[rows], tier.low, tier.high, edges)
+            present = np.array([h is not None for h in hulls])
+            if not present.any():
+                continue
+            rows, hulls = rows[present], np.array(list(hulls[present]), dtype=object)
+            looking = beams[rows]
+            meets = np.zeros(len(rows), dtype=bool)
+            meets[~looking] = shapely.intersects(hulls[~looking], tier.outline)
+            # The beams' volume where it overlaps the neighbour's outline as its
+            # hypothesis has it (touching it is no beam on it): a beam that lands on the
+            # neighbour where its uncertainty alone puts it senses a feature that goes to
+            # it.
+            meets[looking] = shapely.area(shapely.intersection(hulls[looking],
+                                                               tier.core)) > 0.0
+            out[owner[rows[meets]]] = True
 
 
 def clear_goals(targets_, goals: np.ndarray, standoff: float, envelope: Envelope, limits,
