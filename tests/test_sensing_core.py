@@ -639,12 +639,58 @@ def test_a_feature_inconsistent_with_the_previous_estimate_is_returned_unfused()
     assert error.value.outcome.motions == ("guarded approach",)
 
 
+def test_a_face_followed_past_the_hypothesis_bound_ends_the_goal_not_found():
+    """While a plane goal's compliance follows a face (Run.facing), a tool turned further
+    from the hypothesized normal than its bound ends the goal, not found, naming the turn
+    and the bound; within it the guard lets it go on. The bound is the hypothesis's
+    largest angular standard deviation at the FUSION_GATE (2 dof), at least
+    FOLLOWED_TILT; a goal that gave no covariance has none."""
+    up = np.array([0.0, 0.0, 1.0])
+
+    def tilted(degrees):
+        """The tool pointing down at a top, turned ``degrees`` about world x."""
+        a = np.radians(degrees)
+        turn = np.array([[1, 0, 0], [0, np.cos(a), -np.sin(a)], [0, np.sin(a), np.cos(a)]])
+        t = np.eye(4)
+        t[:3, :3] = turn @ np.diag([1.0, -1.0, -1.0])
+        t[:3, 3] = [0.62, -0.05, 0.31]
+        return sp.matrix_to_location(t)
+
+    def goal_with(angle_std):
+        x = np.array([0.62, -0.05, 0.26, 0.0, 0.0, 0.3])
+        cov = np.diag([1e-4] * 3 + [angle_std**2] * 3)
+        position, quaternion, ros_cov = sp.to_pose_with_covariance(x, cov)
+        return st.check_goal(**goal_fields(position=position, quaternion=quaternion,
+                                           ros_covariance=ros_cov.ravel()), settings=SETTINGS)
+
+    wide = goal_with(np.radians(3.0))
+    bound = float(np.sqrt(sp.chi2.ppf(pl.FUSION_GATE, 2))) * np.radians(3.0)
+    normal, max_tilt = st.followed_tilt(wide, up)
+    np.testing.assert_array_equal(normal, up)
+    assert max_tilt == pytest.approx(bound, rel=1e-6) and bound > st.FOLLOWED_TILT
+    assert st.followed_tilt(goal_with(np.radians(0.5)), up)[1] == st.FOLLOWED_TILT
+    assert st.followed_tilt(goal_with(0.0), up) is None
+    run = mo.Run(SETTINGS, observation(0.0, tool=tilted(0.0)))
+    run.facing = (up, max_tilt)
+    run.guard(observation(0.1, tool=tilted(np.degrees(bound) - 0.3)), "compliant rotation")
+    with pytest.raises(ob.SensingError) as error:
+        run.guard(observation(0.2, tool=tilted(np.degrees(bound) + 0.3)), "compliant rotation")
+    assert error.value.cause == ob.NOT_FOUND
+    assert (f"turned the tool {np.degrees(bound) + 0.3:.1f} deg from the hypothesized normal, "
+            f"past the {np.degrees(bound):.1f} deg the hypothesis allows, during the "
+            "compliant rotation") in str(error.value)
+    run.facing = None
+    run.guard(observation(0.3, tool=tilted(30.0)), "retreat")
+
+
 def test_a_robot_fault_is_not_the_goals_while_it_leaves_a_singularity():
-    """The fault an earlier goal left is ignored during the motion out of the singularity,
-    and stops the goal (robot stopped) in any other motion."""
+    """The fault an earlier goal left is ignored during the motion out of the singularity
+    or back inside the joint limits, and stops the goal (robot stopped) in any other
+    motion."""
     faulty = observation(0.1, robot_fault="singular: puma_joint_5 near 0")
-    leaving = sensing_sequencer(sensed(), motions=(mo.LEAVING,))
-    assert isinstance(leaving.step(faulty), st.Outcome)
+    for motion in (mo.LEAVING, mo.LEAVING_LIMITS):
+        leaving = sensing_sequencer(sensed(), motions=(motion,))
+        assert isinstance(leaving.step(faulty), st.Outcome)
     other = sensing_sequencer(sensed(), motions=("transfer",))
     with pytest.raises(ob.SensingError) as error:
         other.step(faulty)

@@ -224,6 +224,47 @@ def test_a_goal_that_starts_near_a_wrist_singularity_first_moves_out_of_it(tmp_p
     assert max(seen) < 60.0                                 # never at the hard stop
 
 
+def test_a_goal_that_starts_at_a_joint_limit_first_turns_back_inside(tmp_path):
+    """The robot where an earlier goal's compliant rotation stopped it, the wrist's pitch
+    (puma_joint_5) 1.5 deg from its limit: the goal turns that joint back towards the
+    middle of its range until it is twice joint_margin inside, without coming down, then
+    senses the top as from anywhere else. (Without it, a retreat that keeps the tool's
+    orientation can push the joint on into the limit: seen after a compliant rotation
+    onto the wedge's slope in the scenes study, where the next goal stopped there too.)"""
+    data = yaml.safe_load(share_file("april_sim", scenes.__file__, "config", "scenes",
+                                     "default.yaml").read_text())
+    joints = SCENE.initial_joints.copy()
+    joints[4] = puma560.JOINT_LOWER[4] + np.radians(1.5)
+    data["robot"]["initial_joints"] = joints.tolist()
+    path = tmp_path / "at_a_limit.yaml"
+    path.write_text(yaml.safe_dump(data))
+    sim = make_sim(scene_path=path, seed=3)
+    heights, pitch = [], []
+    truth = scenes.true_face(SCENE, LIBRARY, "box_1", "face_1")
+    goal = goal_for(sp.PLANE, scenes.perturbed(truth, OFF_POSITION, OFF_ANGLE))
+    sequencer = Sequencer(goal, SETTINGS)
+
+    def on_step(step, _sample, _twist):
+        c = sequencer.command
+        if c is not None and sequencer.motions[c.motion] == mo.LEAVING_LIMITS:
+            heights.append(step.tool_true[2, 3])
+            pitch.append(sim.q[4])
+
+    try:
+        run = offline.run_goal(sim, sequencer, on_step=on_step)
+    finally:
+        sim.close()
+    assert run.error is None and run.contacts == 0
+    assert mo.LEAVING_LIMITS in run.outcome.motions
+    assert run.outcome.motions.index(mo.LEAVING_LIMITS) < run.outcome.motions.index(
+        "retreat" if "retreat" in run.outcome.motions else "transfer")
+    # Turned towards the middle: back past twice the margin, never further out.
+    assert pitch[-1] - puma560.JOINT_LOWER[4] >= 2 * SETTINGS.joint_margin - np.radians(0.5)
+    assert min(pitch) >= pitch[0] - np.radians(0.1)
+    assert len(heights) > 10 and min(heights) > heights[0] - 1e-3       # never down
+    assert_within_3_sigma(sp.PLANE, run.outcome.feature, truth)
+
+
 # --- faces narrower than the default pair: the fingers narrowed ----------------------------
 #: A bar 3 cm wide (sim_tools.BAR) on the table, turned 17 deg.
 BAR_SCENE = [{"name": "bar_1", "model": "bar", "x": 0.62, "y": -0.05, "yaw": 0.3}]

@@ -5,9 +5,9 @@ that yields one ``Command`` per sample and is sent the next ``Observation``
 (april_sensing.observations); the motions here are generators it delegates to with
 ``yield from``: ``move_to`` (a pose servo, compliant or not), ``transfer`` (up, across,
 down), ``guarded_approach``, ``settle``, ``turn_about_tool_z``, ``cross_edge``,
-``leave_singularity`` and ``set_opening`` (the fingers to an opening, the arm still),
-sharing one goal's ``Run`` and its checks (the guard distance, ``InvalidReadings``). How
-they are made, and the poses they are planned with, are
+``leave_singularity``, ``leave_joint_limits`` and ``set_opening`` (the fingers to an
+opening, the arm still), sharing one goal's ``Run`` and its checks (the guard distance,
+``InvalidReadings``). How they are made, and the poses they are planned with, are
 april_sensing.planning's. Whatever runs the loop (april_sensing.runner) only turns
 observations into the generator's input and its commands into a nominal twist and a
 compliance configuration.
@@ -62,7 +62,9 @@ class Run:
     """The state one sensing goal shares between its motions.
 
     ``obs`` is the latest observation; ``motions`` the names of the motions made, in
-    order; ``features`` the features computed so far, as ``(kind, x, cov, points)``.
+    order; ``features`` the features computed so far, as ``(kind, x, cov, points)``;
+    ``facing``, while a face is followed, ``(normal (3,), max_tilt)``: its hypothesized
+    outward normal (world) and how far from it the tool's axis may turn (rad).
     """
 
     def __init__(self, settings: Settings, first: Observation, speed: float = 0.0):
@@ -70,6 +72,7 @@ class Run:
         self.obs = first
         self.motions: list = []
         self.features: list = []
+        self.facing = None
         self.speed = min(speed, settings.speed) if speed > 0 else settings.speed
 
     def command(self, twist, compliance, phase: str, motion: str, opening=None):
@@ -94,6 +97,16 @@ class Run:
                 raise SensingError(OBSTACLE, f"{name} read {describe_reading(value)} m, "
                                              f"nearer than the guard distance {limit:g} m, "
                                              f"during the {motion}")
+        if self.facing is not None:
+            normal, max_tilt = self.facing
+            tilt = float(np.arccos(np.clip(-rotation(obs.tool)[:, 2] @ normal, -1.0, 1.0)))
+            if tilt > max_tilt:
+                raise SensingError(NOT_FOUND, f"the face the compliance follows turned the "
+                                              f"tool {np.degrees(tilt):.1f} deg from the "
+                                              "hypothesized normal, past the "
+                                              f"{np.degrees(max_tilt):.1f} deg the "
+                                              f"hypothesis allows, during the {motion} "
+                                              "(another surface?)")
 
 
 def move_to(run: Run, target, phase: str, motion: str, compliance=None,
@@ -377,41 +390,102 @@ LEAVE_TO = 0.5
 def leave_singularity(run: Run, phase: str):
     """Out of a singularity an earlier motion stopped at (the Jacobian's condition number
     past ``max_condition``): the joints turned down the condition's gradient at
-    LEAVE_SPEED, less any part that would lower the tool (world z), as the tool twist
+    LEAVE_SPEED, those it depends on less turned so as not to lower the tool (world z),
+    as the tool twist
     (tool frame) that makes that joint velocity, guarded, until the condition is under
     LEAVE_TO ``max_condition``. Nothing to do elsewhere, or without
-    the joints. Raises ROBOT_STOPPED when it is still past after ``settle_timeout``."""
+    the joints. After ``settle_timeout`` it ends where it is if that is under
+    ``max_condition``, and raises ROBOT_STOPPED if not."""
     s = run.settings
     start = run.obs.time
     limit = s.max_condition                      # to start; once moving, LEAVE_TO of it
+    floors = retreat_floors(run.obs, s.guard_distance)
     while run.obs.joints is not None:
         q = np.asarray(run.obs.joints, dtype=float)
-        jac, tool = puma560.jacobian(q, s.tool_in_flange)
+        jac, _tool = puma560.jacobian(q, s.tool_in_flange)
         now = float(np.linalg.cond(jac))
         if now <= limit:
             return
         if run.obs.time - start > s.settle_timeout:
+            if now <= s.max_condition:
+                return                      # not well clear, but where goals are planned
             raise SensingError(ROBOT_STOPPED, f"the Jacobian's condition number is still "
                                f"{now:.1f} after {s.settle_timeout:g} s of motion out of "
                                f"the singularity (planned poses keep it under "
                                f"{s.max_condition:g})")
         grad = np.array([(puma560.condition(q + 1e-5 * e, s.tool_in_flange) - now) / 1e-5
                          for e in np.eye(6)])
-        dq = -LEAVE_SPEED * grad / max(np.linalg.norm(grad), 1e-12)
-        v = jac @ dq                                       # base frame: linear, angular
-        if v[2] < 0.0:
-            # Never down: the tool stands over the objects, and a finger beside a face
-            # (no beam on it) would come down on it. The joint velocity without the part
-            # that lowers the tool: the condition falls still, to first order, along the
-            # rest of its gradient.
-            c = jac[2]
-            dq = dq - (c @ dq) / max(float(c @ c), 1e-12) * c
-            v = jac @ dq
-        r = tool[:3, :3]
-        obs = yield from run.command(np.concatenate([r.T @ v[:3], r.T @ v[3:]]), None,
-                                     phase, LEAVING)
-        run.guard(obs, LEAVING)
+        # The joints the condition depends on most keep their turn (the wrist's pitch,
+        # at the wrist's singularity); the others keep the tool from coming down.
+        kept = np.abs(grad) >= 0.5 * np.abs(grad).max()
+        yield from _turn_joints(run, q, -LEAVE_SPEED * grad / max(np.linalg.norm(grad), 1e-12),
+                                phase, LEAVING, floors, kept)
         limit = LEAVE_TO * s.max_condition
+
+
+#: The motion back inside the joint limits.
+LEAVING_LIMITS = "motion back inside the joint limits"
+
+
+def leave_joint_limits(run: Run, phase: str):
+    """Back inside the joint limits from one an earlier motion stopped at (a compliant
+    rotation that followed a slope turns the wrist): each joint within ``joint_margin`` of
+    a limit turned towards its range's middle at LEAVE_SPEED, the others turned so as not
+    to lower the tool (world z), as the tool twist that makes that joint velocity, guarded,
+    until every joint is twice ``joint_margin`` inside (the retreat that follows keeps the
+    tool's orientation, and moves the wrist). Nothing to do elsewhere, or without the
+    joints. After ``settle_timeout`` it ends where it is if every joint is ``joint_margin``
+    inside, and raises ROBOT_STOPPED if not."""
+    s = run.settings
+    start = run.obs.time
+    margin = s.joint_margin                      # to start; once moving, twice it
+    floors = retreat_floors(run.obs, s.guard_distance)
+    while run.obs.joints is not None:
+        q = np.asarray(run.obs.joints, dtype=float)
+        low, high = q - puma560.JOINT_LOWER < margin, puma560.JOINT_UPPER - q < margin
+        if not (low.any() or high.any()):
+            return
+        if run.obs.time - start > s.settle_timeout:
+            low = q - puma560.JOINT_LOWER < s.joint_margin
+            high = puma560.JOINT_UPPER - q < s.joint_margin
+            if not (low.any() or high.any()):
+                return                      # not twice inside, but where goals are planned
+            i = int(np.flatnonzero(low | high)[0])
+            raise SensingError(ROBOT_STOPPED, f"{puma560.JOINT_NAMES[i]} is still within "
+                               f"{np.degrees(margin):g} deg of its limit "
+                               f"({np.degrees(q[i]):.1f} deg; limits "
+                               f"{puma560.describe_limit(i)}) after {s.settle_timeout:g} s "
+                               "of motion back inside")
+        yield from _turn_joints(run, q, LEAVE_SPEED * (low.astype(float) - high), phase,
+                                LEAVING_LIMITS, floors, kept=low | high)
+        margin = 2.0 * s.joint_margin
+
+
+def _turn_joints(run: Run, q: np.ndarray, dq: np.ndarray, phase: str, motion: str,
+                 floors: dict, kept=None):
+    """One guarded command that turns the joints at ``dq`` (rad/s), less any part that
+    would lower the tool, taken from the joints not ``kept`` ((6,) bool; none kept by
+    default): the tool twist (tool frame) that makes that joint velocity. The guard from
+    where the motion started (``floors``: it starts where the goal before ended, at its
+    standoff over a face, perhaps inside the guard distance)."""
+    jac, tool = puma560.jacobian(q, run.settings.tool_in_flange)
+    v = jac @ dq                                       # base frame: linear, angular
+    if v[2] < 0.0:
+        # Never down: the tool stands over the objects, and a finger beside a face (no
+        # beam on it) would come down on it. The joint velocity without the part that
+        # lowers the tool, the least change of the joints free to change: to first
+        # order, the rest of it still does what it was for.
+        free = np.ones(6, dtype=bool) if kept is None else ~np.asarray(kept, dtype=bool)
+        c = np.where(free, jac[2], 0.0)
+        if float(c @ c) < 1e-12:
+            c = jac[2]
+        dq = dq - (jac[2] @ dq) / max(float(jac[2] @ c), 1e-12) * c
+        v = jac @ dq
+    r = tool[:3, :3]
+    obs = yield from run.command(np.concatenate([r.T @ v[:3], r.T @ v[3:]]), None, phase,
+                                 motion)
+    run.guard(obs, motion, floors=floors)
+    return obs
 
 
 #: The motion that moves the fingers.
@@ -445,6 +519,12 @@ def set_opening(run: Run, opening: float, phase: str):
         run.guard(obs, OPENING, floors=floors)
         if there(obs):
             return obs
+
+
+#: The motions a goal starts with that get the robot out of where the goal before left
+#: it (a singularity, a joint limit) and set the fingers: a goal that stops before one of
+#: its own motions ends has not moved the robot from where it stood.
+START_MOTIONS = (LEAVING, LEAVING_LIMITS, OPENING)
 
 
 def retreat_floors(obs: Observation, guard_distance: float) -> dict:

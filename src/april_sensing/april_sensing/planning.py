@@ -27,6 +27,12 @@ from april_description import puma560
 from april_description.parameters import Parameter
 from april_sensing.observations import ALL_FREE, OUT_OF_REACH, Compliance, SensingError
 
+#: A sensed feature further than this quantile of chi-square from the hypothesis, or from
+#: the previous estimate it is to be fused with, is not the same feature
+#: (april_sensing.runner); nor is a face the compliance turns the tool to further from the
+#: hypothesized normal (april_sensing.strategies.FOLLOWED_TILT).
+FUSION_GATE = 0.999
+
 #: The sensing server's parameters that configure ``Settings`` (same names): the default,
 #: range and meaning of each. The server (april_sensing.sensing_node) declares them
 #: read-only with these descriptors, beside its own NODE_PARAMETERS.

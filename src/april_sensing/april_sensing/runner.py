@@ -56,7 +56,7 @@ import numpy as np
 
 import april_spmodel as sp
 from april_description import robot_states
-from april_sensing.motions import LEAVING, Run
+from april_sensing.motions import LEAVING, LEAVING_LIMITS, Run
 from april_sensing.observations import (
     CONTACT,
     CONTROLLER_SILENT,
@@ -73,15 +73,12 @@ from april_sensing.observations import (
     SensingError,
     same_compliance,
 )
-from april_sensing.planning import Settings
+from april_sensing.planning import FUSION_GATE, Settings
 from april_sensing.strategies import Feature, Goal, Outcome, strategy
 from april_spmodel import chi2
 
 #: How a goal ends (the words of april_ros.actions' statuses).
 SUCCEEDED, ABORTED, CANCELED = "succeeded", "aborted", "canceled"
-#: A sensed feature further than this quantile of chi-square from the hypothesis, or from
-#: the previous estimate it is to be fused with, is not the same feature.
-FUSION_GATE = 0.999
 
 
 # -- the sequencer: one goal's strategy, an observation in, a command out ------------------
@@ -143,9 +140,10 @@ class Sequencer:
     def _check(self, obs: Observation, starting: bool = False) -> None:
         if obs.contact:
             raise SensingError(CONTACT, obs.robot_fault or "the robot touched something")
-        # A robot an earlier goal left stopped at a singularity reports it until the
-        # motion out of it (leave_singularity) moves it: not this goal's fault.
-        leaving = self.run.motions[-1:] == [LEAVING] if self.run else False
+        # A robot an earlier goal left stopped at a singularity or a joint limit reports
+        # it until the motion out of it (leave_singularity, leave_joint_limits) moves it:
+        # not this goal's fault.
+        leaving = bool(self.run and self.run.motions[-1:] in ([LEAVING], [LEAVING_LIMITS]))
         if obs.robot_fault and not starting and not leaving:
             raise SensingError(ROBOT_STOPPED, obs.robot_fault)
         elapsed = obs.time - self.start_time

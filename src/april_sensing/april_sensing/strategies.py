@@ -45,6 +45,7 @@ from april_sensing.motions import (
     Run,
     cross_edge,
     guarded_approach,
+    leave_joint_limits,
     leave_singularity,
     move_to,
     set_opening,
@@ -54,12 +55,14 @@ from april_sensing.motions import (
 )
 from april_sensing.observations import BAD_GOAL, COMPLIANT_FREE, OUT_OF_RANGE, SensingError
 from april_sensing.planning import (
+    FUSION_GATE,
     Settings,
     fitting_opening,
     location,
     most_reachable,
     rotation,
 )
+from april_spmodel import chi2
 
 #: The region a plane is sensed in when the goal leaves ``length`` at 0 (m).
 DEFAULT_PLANE_REGION = 0.10
@@ -341,18 +344,41 @@ def sense_plane(run: Run, goal: Goal, face):
     travel = s.clearance + 2 * _search_distance(s, goal, 2)
     yield from guarded_approach(run, goal.standoff, travel, "approach")
     compliance = s.frontal_compliance(goal.standoff)
+    run.facing = followed_tilt(goal, normal)
     first = yield from settle(run, compliance, "align", "compliant approach",
                               hold=run.obs.tool)
     x1, c1, points1 = pair_frame(s, first)
     yield from turn_about_tool_z(run, np.pi / 2, compliance, "rotate")
     second = yield from settle(run, compliance, "align", "compliant rotation",
                                hold=run.obs.tool)
+    run.facing = None
     x2, c2, points2 = pair_frame(s, second)
     outward = -rotation(first[-1].tool)[:, 2]
     x, cov = sp.plane_from_frames(x1, c1, x2, c2, outward=outward)
     plane = Feature(sp.PLANE, x, cov, np.vstack([points1, points2]))
     run.features.append(plane)
     return plane
+
+
+#: The least turn of the tool from a face's hypothesized normal that the compliance may
+#: make to follow the face it meets (rad): its own transients and the sensing noise.
+FOLLOWED_TILT = np.radians(10.0)
+
+
+def followed_tilt(goal: Goal, normal) -> tuple | None:
+    """How far the compliance may turn the tool from the hypothesized ``normal`` (world,
+    unit) of the face a plane goal follows: ``(normal, max_tilt)`` for Run.facing, the
+    bound the hypothesis's angular uncertainty gives at the FUSION_GATE (its largest
+    angular standard deviation), at least FOLLOWED_TILT; None (no bound) when the goal
+    gave no covariance. A face turned further is not the one hypothesized: the plane the
+    goal would sense there fails the hypothesis's gate anyway, and following it turns the
+    fingers down beside it (seen: a finger onto a wedge's ridge, at the quarter turn over
+    a slope hypothesized a quarter turn off)."""
+    sigma = float(np.sqrt(max(np.max(np.diag(goal.hypothesis_cov)[3:]), 0.0)))
+    if not sigma > 0.0:
+        return None
+    bound = float(np.sqrt(chi2.ppf(FUSION_GATE, 2))) * sigma
+    return np.asarray(normal, dtype=float), max(bound, FOLLOWED_TILT)
 
 
 def end_margin(s: Settings, goal: Goal) -> float:
@@ -478,9 +504,10 @@ def sense_vertex(run: Run, goal: Goal):
 def strategy(run: Run, goal: Goal):
     """The whole goal's motions and estimate: the feature as sensed (the runner's
     Sequencer fuses it with a previous estimate, if the goal gave one). A robot an earlier
-    goal left at a singularity is first moved out of it; then the fingers go to the goal's
-    opening, if they are not there."""
+    goal left at a singularity, or at a joint limit, is first moved out of it; then the
+    fingers go to the goal's opening, if they are not there."""
     yield from leave_singularity(run, "start")
+    yield from leave_joint_limits(run, "start")
     if goal.opening is not None:
         yield from set_opening(run, goal.opening, "opening")
     if goal.kind == sp.PLANE:
