@@ -205,6 +205,32 @@ def test_a_goal_keeps_its_timeout_while_the_recognition_computes(ros, monkeypatc
         GoalStatus.STATUS_CANCELED
 
 
+def test_a_goal_keeps_its_timeout_while_a_sensing_goal_runs(ros):
+    """A goal of 1 s and a sensing server that never ends its goals by itself: the
+    sensing goal is sent with what is left of the second as its timeout, and when its
+    server has not ended it SENSING_GRACE after that, it is canceled and the goal ends
+    aborted saying so, within that; the server serves the next goal."""
+    from april_recognition import recognize_server as rs
+    stand_in = ScriptedSensing(ros.node("sensing"))
+    node = recognize_server(ros)
+    client = client_of(ros)
+    goal = Recognize.Goal(prior=BOX_FOOTPRINT)
+    goal.timeout.sec = 1
+    started = time.monotonic()
+    handle = send(ros, client, goal, lambda f: None)
+    answer = ros.result(handle.get_result_async(), 10.0, "the result")
+    took = time.monotonic() - started
+    assert answer.status == GoalStatus.STATUS_ABORTED
+    assert answer.result.message.startswith("timeout: the goal's 1 s passed while sensing ")
+    assert answer.result.message.endswith(", whose server did not end it; its goal canceled "
+                                          "(its server stops the robot)")
+    sent, = stand_in.goals
+    assert 0.0 < sent.timeout.sec + 1e-9 * sent.timeout.nanosec <= 1.0
+    assert 1.0 + rs.SENSING_GRACE - 0.2 < took < 1.0 + rs.SENSING_GRACE + 1.0
+    ros.wait_for(stand_in.canceled.is_set, 5.0, "the sensing goal's cancel")
+    ros.wait_for(lambda: not node.gate.busy, 5.0, "the server free")
+
+
 @pytest.mark.parametrize(("goal", "message"), [
     (Recognize.Goal(position_precision=float("nan")),
      "bad goal: position_precision nan is not a finite value >= 0"),

@@ -13,6 +13,7 @@ there is one robot.
 
 import concurrent.futures
 import sys
+import time
 
 import numpy as np
 from action_msgs.msg import GoalStatus
@@ -38,7 +39,7 @@ from april_recognition.conversions import (
 from april_recognition.recognizer import PARAMETERS as RECOGNIZER_PARAMETERS
 from april_recognition.sensable import Sensable, SensingLimits
 from april_recognition.sensed import InputError
-from april_ros import actions, messages
+from april_ros import actions, messages, waits
 from april_ros.actions import ABORTED, CANCELED, SUCCEEDED, Deadline, GoalEndError
 from april_ros.parameters import declare_table
 from april_ros.qos import LATCHED
@@ -48,6 +49,11 @@ from april_sensing.planning import Settings
 
 #: Hypotheses the feedback carries, best first.
 SHOWN = 4
+#: A sensing goal is given at least this long (s), whatever is left of the recognition's.
+MIN_SENSING_TIMEOUT = 1.0
+#: How long past a sensing goal's timeout its result is waited for (s): its server ends
+#: it by then, and is taken for stuck if not.
+SENSING_GRACE = 2.0
 #: The node's parameters: the recognizer's, the recognition's, its sensing goals', and
 #: the node's own.
 PARAMETERS = {
@@ -86,7 +92,7 @@ def sensing_end(result, status: int) -> lp.SensingEnd:
     by = tuple(sensed_from_msg(f) for f in result.by_products)
     main = sensed_from_msg(result.feature) if result.feature.id > 0 else None
     cause = "" if status == GoalStatus.STATUS_SUCCEEDED else result.cause or ABORTED
-    return lp.SensingEnd(cause, result.message, main, by)
+    return lp.SensingEnd(cause, result.message, main, by, tuple(result.motions))
 
 
 @documented(PARAMETERS)
@@ -122,9 +128,10 @@ class RecognizeServerNode(Node):
             finds nothing or cannot run is evidence and the next best feature is tried;
             one that stops the cell (contact, a silent driver or controller) ends the
             recognition. The goal's timeout (wall time) is kept while it waits for its
-            footprint or the sensing server and while the recognition computes: past
-            it, the goal aborts saying what it was doing. Cancel cancels the sensing
-            goal, which stops the robot.
+            footprint or the sensing server, while the recognition computes and while a
+            sensing goal runs (sent with what is left of it as its timeout, canceled
+            SENSING_GRACE past that): past it, the goal aborts saying what it was doing.
+            Cancel cancels the sensing goal, which stops the robot.
         /april/recognize_scene (april_interfaces/action/RecognizeScene): every object of
             the goal's footprints (or of the latest the vision published), with one
             belief over the scene (april_recognition.scene): the next goal chosen across
@@ -299,8 +306,12 @@ class RecognizeServerNode(Node):
             on_wait=lambda wait: feedback(handle, runner, wait))
         c = request.candidate
         feedback(handle, runner, "sensing", text, c.reason)
+        # The sensing goal ends by itself within what is left of this goal's time (its
+        # server stops the robot), and is canceled if it does not (a server that does
+        # not keep it).
+        left = max(deadline.at - time.monotonic(), MIN_SENSING_TIMEOUT)
         msg = goal_msg(c.kind, c.x, c.cov, c.length, request.standoff,
-                       timeout=request.timeout, opening=c.opening, width=c.width)
+                       timeout=min(request.timeout, left), opening=c.opening, width=c.width)
         sent = await self.sense_client.send_goal_async(msg)
         if not sent.accepted:
             raise GoalEndError(ABORTED, f"the sensing server rejected the goal for {text} "
@@ -308,7 +319,17 @@ class RecognizeServerNode(Node):
         self.sensing = sent
         if handle.is_cancel_requested:         # canceled while the goal was being sent
             sent.cancel_goal_async()
-        answer = await sent.get_result_async()
+        pending = sent.get_result_async()
+        late = time.monotonic() + left + SENSING_GRACE
+        while not pending.done() and time.monotonic() < late:
+            await waits.sleep(self, actions.POLL)
+        if not pending.done():
+            sent.cancel_goal_async()
+            self.sensing = None
+            raise GoalEndError(ABORTED, f"timeout: the goal's {deadline.seconds:g} s passed "
+                                        f"while sensing {text}, whose server did not end it; "
+                                        "its goal canceled (its server stops the robot)")
+        answer = pending.result()
         self.sensing = None
         status, sensed = answer.status, answer.result
         if handle.is_cancel_requested:
