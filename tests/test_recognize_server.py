@@ -183,23 +183,34 @@ def test_a_goal_keeps_its_timeout_while_the_recognition_computes(ros, monkeypatc
         return decide(self)
 
     monkeypatch.setattr(ac.ActiveRecognition, "decide", slow)
-    ScriptedSensing(ros.node("sensing"))
-    recognize_server(ros)
+    _, _, client, answer, took = one_second_goal(ros)
+    assert answer.status == GoalStatus.STATUS_ABORTED
+    assert answer.result.message == ("timeout: the goal's 1 s passed while choosing the "
+                                     "next feature")
+    assert took < 1.5
+    monkeypatch.setattr(ac.ActiveRecognition, "decide", decide)
+    served_after(ros, client)
+
+
+def one_second_goal(ros) -> tuple:
+    """A Recognize goal of the box's footprint with a timeout of 1 s, to a server whose
+    sensing goals (the stand-in's) run until canceled: ``(stand-in, server, client,
+    answer, wall s it took)``."""
+    stand_in = ScriptedSensing(ros.node("sensing"))
+    node = recognize_server(ros)
     client = client_of(ros)
     goal = Recognize.Goal(prior=BOX_FOOTPRINT)
     goal.timeout.sec = 1
     started = time.monotonic()
     handle = send(ros, client, goal, lambda f: None)
     answer = ros.result(handle.get_result_async(), 10.0, "the result")
-    took = time.monotonic() - started
-    assert answer.status == GoalStatus.STATUS_ABORTED
-    assert answer.result.message == ("timeout: the goal's 1 s passed while choosing the "
-                                     "next feature")
-    assert took < 1.5
-    monkeypatch.setattr(ac.ActiveRecognition, "decide", decide)
-    goal.timeout.sec = 0
-    goal.feature_budget = 1
-    again = send(ros, client, goal, lambda f: None)
+    return stand_in, node, client, answer, time.monotonic() - started
+
+
+def served_after(ros, client) -> None:
+    """The server takes the next goal (one goal, canceled: it ends canceled)."""
+    again = send(ros, client, Recognize.Goal(prior=BOX_FOOTPRINT, feature_budget=1),
+                 lambda f: None)
     ros.result(again.cancel_goal_async(), 10.0, "the cancel")
     assert ros.result(again.get_result_async(), 10.0, "the next result").status == \
         GoalStatus.STATUS_CANCELED
@@ -211,15 +222,7 @@ def test_a_goal_keeps_its_timeout_while_a_sensing_goal_runs(ros):
     server has not ended it SENSING_GRACE after that, it is canceled and the goal ends
     aborted saying so, within that; the server serves the next goal."""
     from april_recognition import recognize_server as rs
-    stand_in = ScriptedSensing(ros.node("sensing"))
-    node = recognize_server(ros)
-    client = client_of(ros)
-    goal = Recognize.Goal(prior=BOX_FOOTPRINT)
-    goal.timeout.sec = 1
-    started = time.monotonic()
-    handle = send(ros, client, goal, lambda f: None)
-    answer = ros.result(handle.get_result_async(), 10.0, "the result")
-    took = time.monotonic() - started
+    stand_in, node, client, answer, took = one_second_goal(ros)
     assert answer.status == GoalStatus.STATUS_ABORTED
     assert answer.result.message.startswith("timeout: the goal's 1 s passed while sensing ")
     assert answer.result.message.endswith(", whose server did not end it; its goal canceled "
@@ -229,6 +232,7 @@ def test_a_goal_keeps_its_timeout_while_a_sensing_goal_runs(ros):
     assert 1.0 + rs.SENSING_GRACE - 0.2 < took < 1.0 + rs.SENSING_GRACE + 1.0
     ros.wait_for(stand_in.canceled.is_set, 5.0, "the sensing goal's cancel")
     ros.wait_for(lambda: not node.gate.busy, 5.0, "the server free")
+    served_after(ros, client)
 
 
 @pytest.mark.parametrize(("goal", "message"), [
