@@ -6,6 +6,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis.extra.numpy import arrays
+from hypothesis.strategies import floats as st_floats
 
 import april_spmodel as sp
 from april_description import puma560, robot_states
@@ -639,12 +642,56 @@ def test_a_feature_inconsistent_with_the_previous_estimate_is_returned_unfused()
     assert error.value.outcome.motions == ("guarded approach",)
 
 
+@settings(max_examples=300, deadline=None)
+@given(jac=arrays(np.float64, (6, 6), elements=st_floats(-1.0, 1.0,
+                                                         allow_subnormal=False)),
+       dq=arrays(np.float64, 6, elements=st_floats(-0.2, 0.2, allow_subnormal=False)),
+       kept=arrays(np.bool_, 6))
+def test_a_joint_motion_out_of_a_stop_never_lowers_the_tool(jac, dq, kept):
+    """``never_down``, for any Jacobian, joint velocity and joints kept: the tool's world
+    z velocity is not negative, the joint velocity no more than its corrections allow
+    (each at most ``|dq| / sqrt(FREE_SHARE)``, one per kept joint that would turn back and
+    one more), no kept joint turns back, and a velocity that lowers nothing is left as it
+    is."""
+    for keep in (None, kept):
+        out = mo.never_down(jac, dq, keep)
+        assert jac[2] @ out >= -1e-9
+        corrections = 1 + (0 if keep is None else int(keep.sum()))
+        assert np.linalg.norm(out) <= np.linalg.norm(dq) * (
+            1 + corrections / np.sqrt(mo.FREE_SHARE)) + 1e-12
+        if keep is not None:
+            assert np.all(out[keep] * dq[keep] >= 0.0)
+        if jac[2] @ dq >= 0.0:
+            np.testing.assert_array_equal(out, dq)
+
+
+def test_the_motion_out_of_a_stop_lifts_with_the_free_joints_not_faster():
+    """The case that could make the joints spin: the tool straight down, the shoulder
+    and the elbow kept (both at a limit) and turned so as to lower the tool; the other
+    joints do not move it in z, and turning the two the other way would turn them back:
+    the robot stands still rather than turn anything fast or lower the tool."""
+    q = np.radians([9.0, 36.0, -172.0, 0.0, -44.0, 9.0])
+    jac, _ = puma560.jacobian(q, SETTINGS.tool_in_flange)
+    kept = np.array([False, True, True, False, False, False])
+    dq = np.zeros(6)
+    dq[1:3] = -0.1 * np.sign(jac[2, 1:3])             # both turned so as to lower it
+    assert jac[2] @ dq < 0.0
+    np.testing.assert_allclose(mo.never_down(jac, dq, kept), 0.0, atol=1e-12)
+    # Kept alone, the elbow is taken off the z row by the shoulder's turn, which the
+    # shoulder's share of the z row keeps slow.
+    alone = np.array([False, False, True, False, False, False])
+    out = mo.never_down(jac, dq, alone)
+    assert out[2] == dq[2] and jac[2] @ out == pytest.approx(0.0, abs=1e-12)
+    assert np.max(np.abs(out)) <= 0.1 / np.sqrt(mo.FREE_SHARE)
+
+
 def test_a_face_followed_past_the_hypothesis_bound_ends_the_goal_not_found():
     """While a plane goal's compliance follows a face (Run.facing), a tool turned further
     from the hypothesized normal than its bound ends the goal, not found, naming the turn
-    and the bound; within it the guard lets it go on. The bound is the hypothesis's
-    largest angular standard deviation at the FUSION_GATE (2 dof), at least
-    FOLLOWED_TILT; a goal that gave no covariance has none."""
+    and the bound; within it the guard lets it go on. The bound is the larger axis of the
+    hypothesis's uncertainty in the normal's tilt at the FUSION_GATE (2 dof), at least
+    FOLLOWED_TILT (whatever the uncertainty in the turn about the normal); a goal that
+    gave no covariance has none."""
     up = np.array([0.0, 0.0, 1.0])
 
     def tilted(degrees):
@@ -656,20 +703,22 @@ def test_a_face_followed_past_the_hypothesis_bound_ends_the_goal_not_found():
         t[:3, 3] = [0.62, -0.05, 0.31]
         return sp.matrix_to_location(t)
 
-    def goal_with(angle_std):
+    def goal_with(tilt_std, yaw_std=0.1745, position_var=1e-4):     # yaw: 10 deg
         x = np.array([0.62, -0.05, 0.26, 0.0, 0.0, 0.3])
-        cov = np.diag([1e-4] * 3 + [angle_std**2] * 3)
+        cov = np.diag([position_var] * 3 + [tilt_std**2, (tilt_std / 2) ** 2, yaw_std**2])
         position, quaternion, ros_cov = sp.to_pose_with_covariance(x, cov)
         return st.check_goal(**goal_fields(position=position, quaternion=quaternion,
                                            ros_covariance=ros_cov.ravel()), settings=SETTINGS)
 
+    # The bound is the tilt's larger axis at the gate; the yaw's 10 deg tilts nothing.
     wide = goal_with(np.radians(3.0))
     bound = float(np.sqrt(sp.chi2.ppf(pl.FUSION_GATE, 2))) * np.radians(3.0)
     normal, max_tilt = st.followed_tilt(wide, up)
     np.testing.assert_array_equal(normal, up)
     assert max_tilt == pytest.approx(bound, rel=1e-6) and bound > st.FOLLOWED_TILT
     assert st.followed_tilt(goal_with(np.radians(0.5)), up)[1] == st.FOLLOWED_TILT
-    assert st.followed_tilt(goal_with(0.0), up) is None
+    assert st.followed_tilt(goal_with(0.0, 0.0), up)[1] == st.FOLLOWED_TILT
+    assert st.followed_tilt(goal_with(0.0, 0.0, 0.0), up) is None
     run = mo.Run(SETTINGS, observation(0.0, tool=tilted(0.0)))
     run.facing = (up, max_tilt)
     run.guard(observation(0.1, tool=tilted(np.degrees(bound) - 0.3)), "compliant rotation")

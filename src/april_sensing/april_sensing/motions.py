@@ -452,7 +452,7 @@ def leave_joint_limits(run: Run, phase: str):
                 return                      # not twice inside, but where goals are planned
             i = int(np.flatnonzero(low | high)[0])
             raise SensingError(ROBOT_STOPPED, f"{puma560.JOINT_NAMES[i]} is still within "
-                               f"{np.degrees(margin):g} deg of its limit "
+                               f"{np.degrees(s.joint_margin):g} deg of its limit "
                                f"({np.degrees(q[i]):.1f} deg; limits "
                                f"{puma560.describe_limit(i)}) after {s.settle_timeout:g} s "
                                "of motion back inside")
@@ -464,28 +464,60 @@ def leave_joint_limits(run: Run, phase: str):
 def _turn_joints(run: Run, q: np.ndarray, dq: np.ndarray, phase: str, motion: str,
                  floors: dict, kept=None):
     """One guarded command that turns the joints at ``dq`` (rad/s), less any part that
-    would lower the tool, taken from the joints not ``kept`` ((6,) bool; none kept by
-    default): the tool twist (tool frame) that makes that joint velocity. The guard from
-    where the motion started (``floors``: it starts where the goal before ended, at its
-    standoff over a face, perhaps inside the guard distance)."""
+    would lower the tool (``never_down``): the tool twist (tool frame) that makes that
+    joint velocity. The guard from where the motion
+    started (``floors``: it starts where the goal before ended, at its standoff over a
+    face, perhaps inside the guard distance)."""
     jac, tool = puma560.jacobian(q, run.settings.tool_in_flange)
+    dq = never_down(jac, dq, kept)
     v = jac @ dq                                       # base frame: linear, angular
-    if v[2] < 0.0:
-        # Never down: the tool stands over the objects, and a finger beside a face (no
-        # beam on it) would come down on it. The joint velocity without the part that
-        # lowers the tool, the least change of the joints free to change: to first
-        # order, the rest of it still does what it was for.
-        free = np.ones(6, dtype=bool) if kept is None else ~np.asarray(kept, dtype=bool)
-        c = np.where(free, jac[2], 0.0)
-        if float(c @ c) < 1e-12:
-            c = jac[2]
-        dq = dq - (jac[2] @ dq) / max(float(jac[2] @ c), 1e-12) * c
-        v = jac @ dq
     r = tool[:3, :3]
     obs = yield from run.command(np.concatenate([r.T @ v[:3], r.T @ v[3:]]), None, phase,
                                  motion)
     run.guard(obs, motion, floors=floors)
     return obs
+
+
+#: The joints free to keep the tool from coming down do it only if they move it in z at
+#: least this share as much as all the joints can (squared norms of the Jacobian's z row):
+#: less, and their turn would have to be fast.
+FREE_SHARE = 0.1
+
+
+def never_down(jac: np.ndarray, dq: np.ndarray, kept=None) -> np.ndarray:
+    """The joint velocity ``dq`` (rad/s, (6,)) less any part that would lower the tool
+    (world z; ``jac`` the Jacobian (6, 6), base frame): the least change of the joints not
+    ``kept`` ((6,) bool; none by default) that takes it off the Jacobian's z row, or of
+    every joint when those move the tool in z less than FREE_SHARE as much as all can (so
+    that each correction is at most ``|dq| / sqrt(FREE_SHARE)``); a kept joint that would
+    then turn back stands still, and the others make up for it; standing still when no
+    such joints are left. Never down: the tool stands over the objects, and a finger
+    beside a face (no beam on it) would come down on it."""
+    z = jac[2]
+    dq = np.asarray(dq, dtype=float)
+    if z @ dq >= 0.0:
+        return dq
+    reach = FREE_SHARE * float(z @ z)
+    held = np.zeros(6, dtype=bool) if kept is None else np.asarray(kept, dtype=bool)
+    allowed = ~held
+    if float(z[allowed] @ z[allowed]) < reach:
+        allowed = np.ones(6, dtype=bool)
+    out = dq.copy()
+    for _ in range(7):
+        lowering = float(z @ out)
+        if lowering >= -1e-12 * float(np.linalg.norm(dq)):
+            break
+        c = np.where(allowed, z, 0.0)
+        if not float(c @ c) > 0.0 or float(c @ c) < reach:
+            return np.zeros(6)           # nothing turns that way without lowering the tool
+        out = out - lowering / float(c @ c) * c
+        back = held & (out * dq < 0.0)
+        if not back.any():
+            break
+        out[back] = 0.0
+        allowed &= ~back
+    # Off the z row to rounding (a projection leaves it at about -1e-18 rad/s).
+    return out if z @ out >= -1e-12 * float(np.linalg.norm(dq)) else np.zeros(6)
 
 
 #: The motion that moves the fingers.

@@ -30,7 +30,8 @@ from april_sensing.observations import ALL_FREE, OUT_OF_REACH, Compliance, Sensi
 #: A sensed feature further than this quantile of chi-square from the hypothesis, or from
 #: the previous estimate it is to be fused with, is not the same feature
 #: (april_sensing.runner); nor is a face the compliance turns the tool to further from the
-#: hypothesized normal (april_sensing.strategies.FOLLOWED_TILT).
+#: hypothesized normal than the hypothesis allows at it (april_sensing.strategies.
+#: followed_tilt).
 FUSION_GATE = 0.999
 
 #: The sensing server's parameters that configure ``Settings`` (same names): the default,

@@ -368,16 +368,18 @@ FOLLOWED_TILT = np.radians(10.0)
 def followed_tilt(goal: Goal, normal) -> tuple | None:
     """How far the compliance may turn the tool from the hypothesized ``normal`` (world,
     unit) of the face a plane goal follows: ``(normal, max_tilt)`` for Run.facing, the
-    bound the hypothesis's angular uncertainty gives at the FUSION_GATE (its largest
-    angular standard deviation), at least FOLLOWED_TILT; None (no bound) when the goal
+    bound the hypothesis's uncertainty in the normal's tilt gives at the FUSION_GATE (2
+    dof: the larger axis of its covariance in the turns about the face's x and y; the turn
+    about the normal tilts nothing), at least FOLLOWED_TILT; None (no bound) when the goal
     gave no covariance. A face turned further is not the one hypothesized: the plane the
     goal would sense there fails the hypothesis's gate anyway, and following it turns the
     fingers down beside it (seen: a finger onto a wedge's ridge, at the quarter turn over
     a slope hypothesized a quarter turn off)."""
-    sigma = float(np.sqrt(max(np.max(np.diag(goal.hypothesis_cov)[3:]), 0.0)))
-    if not sigma > 0.0:
+    cov = np.asarray(goal.hypothesis_cov, dtype=float)
+    if not np.any(cov):
         return None
-    bound = float(np.sqrt(chi2.ppf(FUSION_GATE, 2))) * sigma
+    tilt_var = float(np.max(np.linalg.eigvalsh(cov[3:5, 3:5])))
+    bound = float(np.sqrt(chi2.ppf(FUSION_GATE, 2) * max(tilt_var, 0.0)))
     return np.asarray(normal, dtype=float), max(bound, FOLLOWED_TILT)
 
 
