@@ -219,8 +219,9 @@ def served_after(ros, client) -> None:
 def test_a_goal_keeps_its_timeout_while_a_sensing_goal_runs(ros):
     """A goal of 1 s and a sensing server that never ends its goals by itself: the
     sensing goal is sent with what is left of the second as its timeout, and when its
-    server has not ended it SENSING_GRACE after that, it is canceled and the goal ends
-    aborted saying so, within that; the server serves the next goal."""
+    server has not ended it SENSING_GRACE past the deadline, it is canceled, its end
+    waited for, and the goal ends aborted saying so; the server serves the next goal at
+    once."""
     from april_recognition import recognize_server as rs
     stand_in, node, client, answer, took = one_second_goal(ros)
     assert answer.status == GoalStatus.STATUS_ABORTED
@@ -229,9 +230,8 @@ def test_a_goal_keeps_its_timeout_while_a_sensing_goal_runs(ros):
                                           "(its server stops the robot)")
     sent, = stand_in.goals
     assert 0.0 < sent.timeout.sec + 1e-9 * sent.timeout.nanosec <= 1.0
-    assert 1.0 + rs.SENSING_GRACE - 0.2 < took < 1.0 + rs.SENSING_GRACE + 1.0
-    ros.wait_for(stand_in.canceled.is_set, 5.0, "the sensing goal's cancel")
-    ros.wait_for(lambda: not node.gate.busy, 5.0, "the server free")
+    assert 1.0 + rs.SENSING_GRACE - 0.2 < took < 1.0 + 2 * rs.SENSING_GRACE + 0.5
+    assert stand_in.canceled.is_set() and not node.gate.busy
     served_after(ros, client)
 
 

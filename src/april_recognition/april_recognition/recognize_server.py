@@ -51,8 +51,9 @@ from april_sensing.planning import Settings
 SHOWN = 4
 #: A sensing goal is given at least this long (s), whatever is left of the recognition's.
 MIN_SENSING_TIMEOUT = 1.0
-#: How long past a sensing goal's timeout its result is waited for (s): its server ends
-#: it by then, and is taken for stuck if not.
+#: How long past the recognition's deadline a sensing goal's result is waited for (s):
+#: its server, given what was left as the goal's timeout, ends it by then, and is taken
+#: for stuck if not; and how long its cancel then is.
 SENSING_GRACE = 2.0
 #: The node's parameters: the recognizer's, the recognition's, its sensing goals', and
 #: the node's own.
@@ -130,7 +131,8 @@ class RecognizeServerNode(Node):
             recognition. The goal's timeout (wall time) is kept while it waits for its
             footprint or the sensing server, while the recognition computes and while a
             sensing goal runs (sent with what is left of it as its timeout, canceled
-            SENSING_GRACE past that): past it, the goal aborts saying what it was doing.
+            SENSING_GRACE past the deadline): past it, the goal aborts saying what it was
+            doing.
             Cancel cancels the sensing goal, which stops the robot.
         /april/recognize_scene (april_interfaces/action/RecognizeScene): every object of
             the goal's footprints (or of the latest the vision published), with one
@@ -320,15 +322,17 @@ class RecognizeServerNode(Node):
         if handle.is_cancel_requested:         # canceled while the goal was being sent
             sent.cancel_goal_async()
         pending = sent.get_result_async()
-        late = time.monotonic() + left + SENSING_GRACE
-        while not pending.done() and time.monotonic() < late:
-            await waits.sleep(self, actions.POLL)
+        await self._until(pending.done, deadline.at - time.monotonic() + SENSING_GRACE)
         if not pending.done():
-            sent.cancel_goal_async()
+            # Stuck: canceled, and its end waited for as long again (the next recognition
+            # would find its server busy).
+            canceling = sent.cancel_goal_async()
+            await self._until(lambda: canceling.done() and pending.done(), SENSING_GRACE)
             self.sensing = None
-            raise GoalEndError(ABORTED, f"timeout: the goal's {deadline.seconds:g} s passed "
-                                        f"while sensing {text}, whose server did not end it; "
-                                        "its goal canceled (its server stops the robot)")
+            status = CANCELED if handle.is_cancel_requested else ABORTED
+            raise GoalEndError(status, f"timeout: the goal's {deadline.seconds:g} s passed "
+                                       f"while sensing {text}, whose server did not end it; "
+                                       "its goal canceled (its server stops the robot)")
         answer = pending.result()
         self.sensing = None
         status, sensed = answer.status, answer.result
@@ -344,6 +348,12 @@ class RecognizeServerNode(Node):
             raise GoalEndError(ABORTED, f"the sensing server sent a bad feature for {text}: "
                                         f"{error}") from None
         return end, [*sensed.by_products] + ([sensed.feature] if end.feature else [])
+
+    async def _until(self, ready, seconds: float) -> None:
+        """Yield to the executor until ``ready()`` or ``seconds`` (wall) have passed."""
+        end = time.monotonic() + seconds
+        while not ready() and time.monotonic() < end:
+            await waits.sleep(self, actions.POLL)
 
     def _feedback(self, handle, runner, phase: str, feature: str = "",
                   reason: str = "") -> None:
