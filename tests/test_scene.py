@@ -64,12 +64,14 @@ def pair(library, first, x, y, yaw, second, yaw2, angle, gap) -> list:
 def test_the_envelope_holds_the_gripper_at_any_turn_with_its_clearance(setup):
     """At any turn about the tool's z, the fingers at the default opening and the palm lie
     within their sections' polygons, the clearance in from each polygon's boundary; the
-    fingers' section ends where the palm begins and the palm's at the flange."""
+    fingers' section ends where the palm begins and the palm's starts the clearance
+    ahead of it and ends the clearance past the flange."""
     g = setup.cell.gripper
     e = cl.Envelope.of(g, 0.01)
     fingers, palm = e.sections
     assert (fingers.near, fingers.far) == (-0.01, g.finger_length)
-    assert (palm.near, palm.far) == (g.finger_length, pytest.approx(g.flange_to_tool + 0.01))
+    assert (palm.near, palm.far) == (pytest.approx(g.finger_length - 0.01),
+                                     pytest.approx(g.flange_to_tool + 0.01))
     tips = np.array([[0.0, 0.0, 0.0]])
     down = np.array([[0.0, 0.0, -1.0]])          # the tool's z down, the gripper above
     polygons = [shapely.Polygon(c[0, :cl.SIDES, :2]) for c in e.corners(tips, down)]

@@ -8,24 +8,26 @@ to the edge's crossings (an edge), and its beams look down to the face and past 
 scene of several objects every one of those motions must keep the gripper, with a
 clearance, out of every neighbour's volume, and the beams off it (a beam on a neighbour
 senses the neighbour). ``blocked`` says which goals do not: each motion's swept volume
-is the convex hull of the gripper's envelope at its two ends (exact for a convex
-envelope moved along a straight line without turning), and a neighbour's volume the
-prism of its hypothesis's outline (the convex hull of its vertices seen from above,
-grown by three standard deviations of its position) up to its highest vertex: a
-neighbour's solid is within it. The beams' volume (the octagonal prism round the circle
-they sweep, from the standoff down to the face and ``reach`` past it) is kept off the
-outline itself, not grown: a beam that lands on a neighbour only where its uncertainty
-puts it senses a feature that goes to the neighbour (april_recognition.scene). A goal
-clear of every plausible hypothesis of every neighbour is clear of the neighbour,
-whichever is true.
+is the convex hull of each section of the gripper's envelope at its two ends (exact for a
+convex section moved along a straight line without turning), and a neighbour's volume
+the convex hull of its hypothesis's vertices in height bands (``Solid.tiers``: each
+band's part of it seen from above within the outline of what stands above the band's
+bottom, grown by three standard deviations of its position and of its angles times its
+radius), each sweep cut to each band exactly (``_slab_outline``): a neighbour's solid is
+within it. The beams' volume (the octagonal prism round the circle they sweep, from the
+standoff down to the face and ``reach`` past it) is kept off the outlines themselves,
+not grown: a beam that lands on a neighbour only where its uncertainty puts it senses a
+feature that goes to the neighbour (april_recognition.scene). A goal clear of every
+plausible hypothesis of every neighbour is clear of the neighbour, whichever is true.
 
-The envelope (``Envelope``) is the gripper's square section about the tool's z axis,
-whatever the tool's turn about it (the sensing server chooses the turn by the joints'
-reach, and turns it a quarter), from the finger tips back to the flange, grown by the
-clearance all round. The across move of a transfer is checked with the envelope at the
-goal's approach axis at both ends (the tool turns on the way, from the previous goal's
-axis: both point down at the upper faces all goals are on, april_recognition.sensable's
-STEEPEST_NORMAL_Z).
+The envelope (``Envelope``) is the gripper in two sections about the tool's z axis, its
+fingers at the default opening from the tips to the palm and its palm back to the
+flange, each the octagonal prism round the circle the section sweeps whatever the tool's
+turn about its z (the sensing server chooses the turn by the joints' reach, and turns it
+a quarter), grown by the clearance all round. The across move of a transfer is checked
+with the envelope at the goal's approach axis at both ends (the tool turns on the way,
+from the previous goal's axis: both point down at the upper faces all goals are on,
+april_recognition.sensable's STEEPEST_NORMAL_Z).
 
 Frames and units: world frame (REP 103: z up), m.
 """
@@ -74,8 +76,8 @@ class Envelope:
     ----------
     sections : tuple of Section
         The fingers (from ``clearance`` ahead of the tips to ``finger_length`` behind
-        them) and the palm with the wrist (from there to the flange), each with the
-        clearance all round.
+        them) and the palm with the wrist (from ``clearance`` ahead of the palm to the
+        flange and ``clearance`` past it), each with the clearance all round.
     clearance : float
         Kept from a neighbour's volume all round.
     """
@@ -103,7 +105,8 @@ class Envelope:
         fingers = float(np.hypot(gripper.finger_width / 2.0, spread / 2.0))
         palm = float(np.hypot(gripper.palm[0] / 2.0, gripper.palm[1] / 2.0))
         return cls((Section(fingers + clearance, -clearance, float(gripper.finger_length)),
-                    Section(max(palm, fingers) + clearance, float(gripper.finger_length),
+                    Section(max(palm, fingers) + clearance,
+                            float(gripper.finger_length) - clearance,
                             float(gripper.flange_to_tool) + clearance)), clearance)
 
     def corners(self, points: np.ndarray, axes: np.ndarray) -> list:

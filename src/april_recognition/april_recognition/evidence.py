@@ -112,7 +112,8 @@ class Evidence:
     unreachable : list of april_recognition.sensable.Candidate
         The goals that could not run for the robot's reach (REACH_CAUSES).
     stops_in_a_row : int
-        Goals in a row that ended with the robot stopped (ROBOT_STOPPED).
+        Goals in a row that ended with the robot stopped (ROBOT_STOPPED) where it stood;
+        one that stopped it after a motion of its own (``moved``) counts as the first.
     """
 
     features: list = field(default_factory=list)
