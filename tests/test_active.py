@@ -1229,9 +1229,11 @@ def test_a_miss_weighs_by_its_likelihood_under_each_hypothesis():
 
 def test_a_find_weighs_by_its_chance_under_each_hypothesis():
     """A goal that sensed its feature as planned multiplies a hypothesis by
-    ``max((1 - miss) q, FOUND_ANYWAY)``: the box whose top is under the beams by 0.95, the
-    box half a metre away (no face there) by FOUND_ANYWAY; a goal whose feature went to
-    another object (``goal_ended`` without a feature) is no find."""
+    ``max((1 - miss) q, FOUND_ANYWAY)``, q the chance of its spot on the face: the box
+    whose top is under the beams by 0.95, the box half a metre away (no face there) by
+    FOUND_ANYWAY, and a box whose top ends 1 cm past the spot by 0.95 too, though the
+    beams' circle (which a miss is weighed by) is partly past it; a goal whose feature
+    went to another object (``goal_ended`` without a feature) is no find."""
     box = replace(exact("box", POSE), probability=0.5)
     far = replace(exact("box", sp.oplus(POSE, [0.5, 0, 0, 0, 0, 0])), probability=0.5)
     top = next(t for t in SENSABLE.targets["box"] if t.feature == "face_1")
@@ -1242,6 +1244,13 @@ def test_a_find_weighs_by_its_chance_under_each_hypothesis():
     assert evidence.found == [goal]
     likelihoods = ev.outcome_likelihoods(MODELS, [box, far], evidence, LIMITS, 0.05)
     assert likelihoods == pytest.approx([0.95, ev.FOUND_ANYWAY])
+    spot_in_box = sp.oplus(sp.ominus(POSE), goal.x)[:2]          # the spot, box frame
+    shift = 0.06 - 0.01 - spot_in_box[1]                  # its +y side 1 cm past the spot
+    edge = replace(exact("box", sp.oplus(POSE, [0, -shift, 0, 0, 0, 0])), probability=0.5)
+    assert goal.span / 2 > 0.01
+    assert ev.chances(MODELS, [edge], [goal], LIMITS)[0, 0] == pytest.approx(0.0)
+    assert ev.outcome_likelihoods(MODELS, [edge], evidence, LIMITS, 0.05) == \
+        pytest.approx([0.95])
     p = ev.weigh([box, far], likelihoods)
     assert p == pytest.approx([0.95 / (0.95 + ev.FOUND_ANYWAY),
                                ev.FOUND_ANYWAY / (0.95 + ev.FOUND_ANYWAY)])

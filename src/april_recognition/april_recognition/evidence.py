@@ -221,12 +221,14 @@ class Evidence:
         return kind
 
 
-def chances(models: dict, hypotheses, goals, limits) -> np.ndarray:
+def chances(models: dict, hypotheses, goals, limits, spot: bool = False) -> np.ndarray:
     """Each hypothesis's chance of each goal's feature where the goal looks
     (april_recognition.predictions.found_chance: 0 where it predicts none, 1 where the
-    goal surely meets one); shape (len(goals), len(hypotheses))."""
+    goal surely meets one), with ``spot`` that of a plane goal's spot itself on the face
+    rather than the whole circle its beams sweep; shape (len(goals), len(hypotheses))."""
     return np.array([[found_chance(models[h.model], h, g.kind, g.x, g.length, limits,
-                                   g.span, g.inset) for h in hypotheses] for g in goals],
+                                   0.0 if spot and g.kind == sp.PLANE else g.span, g.inset)
+                      for h in hypotheses] for g in goals],
                     dtype=float).reshape(len(goals), len(hypotheses))
 
 
@@ -250,8 +252,13 @@ def outcome_likelihoods(models: dict, hypotheses, evidence: "Evidence", limits,
     (``miss_likelihoods``) times the finds' (the product of ``found_likelihood`` of its
     chance of each found feature where its goal looked); shape (n,). The recognizer's
     score is the likelihood of what was sensed given that it was found; this adds that of
-    finding it at all where the goals looked, and of finding nothing where they missed."""
-    found = chances(models, hypotheses, evidence.found, limits)
+    finding it at all where the goals looked, and of finding nothing where they missed. A
+    plane's find is weighed by the chance of its spot on the face, not of the whole
+    circle of its beams (``chances``' ``spot``): beams a little past a face's boundary
+    onto a chamfer or a low step still sense it as the face, so that a hypothesis a few
+    millimetres off would otherwise lose to a rival for the find its own face made (a
+    chamfered box's top found 4 mm from its chamfer, read as a plain box, p 1.000)."""
+    found = chances(models, hypotheses, evidence.found, limits, spot=True)
     return (miss_likelihoods(models, hypotheses, evidence.misses, limits, miss_rate)
             * np.prod(found_likelihood(found, miss_rate), axis=0))
 
