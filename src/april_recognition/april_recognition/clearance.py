@@ -206,11 +206,9 @@ class Solid:
                 bands[-1][1] = hi                            # no slope here: one band
             else:
                 bands.append([lo, hi, above])
-        return tuple(Tier(-np.inf if k == 0 else float(lo), float(hi), self._grown(above),
-                          above) for k, (lo, hi, above) in enumerate(bands))
-
-    def _grown(self, polygon):
-        return polygon.buffer(self.growth) if self.growth > 0 else polygon
+        return tuple(Tier(-np.inf if k == 0 else float(lo), float(hi),
+                          _grown(above, self.growth), above)
+                     for k, (lo, hi, above) in enumerate(bands))
 
     def compatible(self, other: "Solid") -> bool:
         """Whether the two may stand together: their cores overlap by at most OVERLAP of
@@ -235,8 +233,13 @@ class Solid:
         growth = min(SIGMAS * (float(np.sqrt(max(position[0, 0], position[1, 1], 0.0)))
                                + turn * radius), MAX_GROWTH)
         hull = shapely.convex_hull(shapely.multipoints(world[:, :2]))
-        return cls(hull.buffer(growth) if growth > 0 else hull, float(world[:, 2].max()),
+        return cls(_grown(hull, growth), float(world[:, 2].max()),
                    hull, world, growth)
+
+
+def _grown(polygon, growth: float):
+    """``polygon`` grown by ``growth`` (m) all round (itself for none)."""
+    return polygon.buffer(growth) if growth > 0 else polygon
 
 
 def footprint_solid(footprint, top: float, size: float = 0.2) -> Solid:
@@ -251,8 +254,7 @@ def footprint_solid(footprint, top: float, size: float = 0.2) -> Solid:
     cov = np.asarray(footprint.cov)
     growth = min(SIGMAS * float(np.sqrt(max(cov[0, 0], cov[1, 1], 0.0))), MAX_GROWTH)
     rectangle = shapely.Polygon(corners + [footprint.x, footprint.y])
-    return Solid(rectangle.buffer(growth) if growth > 0 else rectangle, float(top),
-                 rectangle)
+    return Solid(_grown(rectangle, growth), float(top), rectangle)
 
 
 def standoff_point(candidate, standoff: float, end_margin: float) -> np.ndarray:

@@ -322,12 +322,13 @@ class RecognizeServerNode(Node):
         if handle.is_cancel_requested:         # canceled while the goal was being sent
             sent.cancel_goal_async()
         pending = sent.get_result_async()
-        await self._until(pending.done, deadline.at - time.monotonic() + SENSING_GRACE)
-        if not pending.done():
+        if not await waits.until(self, pending.done,
+                                 deadline.at - time.monotonic() + SENSING_GRACE, actions.POLL):
             # Stuck: canceled, and its end waited for as long again (the next recognition
             # would find its server busy).
             canceling = sent.cancel_goal_async()
-            await self._until(lambda: canceling.done() and pending.done(), SENSING_GRACE)
+            await waits.until(self, lambda: canceling.done() and pending.done(),
+                              SENSING_GRACE, actions.POLL)
             self.sensing = None
             status = CANCELED if handle.is_cancel_requested else ABORTED
             raise GoalEndError(status, f"timeout: the goal's {deadline.seconds:g} s passed "
@@ -348,12 +349,6 @@ class RecognizeServerNode(Node):
             raise GoalEndError(ABORTED, f"the sensing server sent a bad feature for {text}: "
                                         f"{error}") from None
         return end, [*sensed.by_products] + ([sensed.feature] if end.feature else [])
-
-    async def _until(self, ready, seconds: float) -> None:
-        """Yield to the executor until ``ready()`` or ``seconds`` (wall) have passed."""
-        end = time.monotonic() + seconds
-        while not ready() and time.monotonic() < end:
-            await waits.sleep(self, actions.POLL)
 
     def _feedback(self, handle, runner, phase: str, feature: str = "",
                   reason: str = "") -> None:

@@ -1,8 +1,11 @@
 """Waiting inside an async callback without blocking the executor.
 
 An action's execute callback that waits for a service, a server or a message must let the
-executor run the callbacks that bring it; ``sleep`` yields to it for a while of wall time.
+executor run the callbacks that bring it; ``sleep`` yields to it for a while of wall time,
+``until`` until something is ready or a while has passed.
 """
+
+import time
 
 from rclpy.clock import Clock, ClockType
 from rclpy.task import Future
@@ -21,3 +24,12 @@ async def sleep(node, seconds: float, clock: Clock | None = None) -> None:
         await tick
     finally:
         node.destroy_timer(timer)
+
+
+async def until(node, ready, seconds: float, poll: float = 0.05) -> bool:
+    """Yield to ``node``'s executor until ``ready()`` or ``seconds`` s of wall time have
+    passed, looking every ``poll`` s, from an async callback; whether it is ready."""
+    end = time.monotonic() + seconds
+    while not ready() and time.monotonic() < end:
+        await sleep(node, poll)
+    return bool(ready())
