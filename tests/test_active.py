@@ -31,6 +31,7 @@ from april_recognition.recognizer import Hypothesis, Recognizer
 from april_recognition.sensed import Footprint, InputError, SensedFeature, Support, footprint
 from april_sensing import motions as mo
 from april_sensing import observations as ob
+from april_sensing import recovery as rc
 from april_sensing.planning import Settings
 
 LIBRARY = load_models()
@@ -530,11 +531,11 @@ def test_a_robot_stopped_anew_after_a_motion_of_its_own_is_not_stopped_again(rng
     and the fingers' had run: SensingEnd.moved False) counts on."""
     runner = ac.ActiveRecognition(RECOGNIZER, SENSABLE, measured_footprint(MODELS["box"], POSE,
                                                                          rng), TABLE)
-    stuck = lp.SensingEnd(ob.ROBOT_STOPPED, "", motions=(mo.LEAVING_LIMITS, "retreat"))
-    anew = lp.SensingEnd(ob.ROBOT_STOPPED, "", motions=(mo.LEAVING_LIMITS, "retreat",
+    stuck = lp.SensingEnd(ob.ROBOT_STOPPED, "", motions=(rc.LEAVING_LIMITS, "retreat"))
+    anew = lp.SensingEnd(ob.ROBOT_STOPPED, "", motions=(rc.LEAVING_LIMITS, "retreat",
                                                         "transfer", "guarded approach"))
     assert not stuck.moved and anew.moved
-    assert not lp.SensingEnd(ob.ROBOT_STOPPED, "", motions=(mo.LEAVING, mo.OPENING,
+    assert not lp.SensingEnd(ob.ROBOT_STOPPED, "", motions=(rc.LEAVING, mo.OPENING,
                                                             "retreat")).moved
     ends = [runner.goal_ended(runner.decide().candidate, e.cause, moved=e.moved)
             for e in (stuck, anew, anew, stuck)]

@@ -18,6 +18,7 @@ from april_description.parameters import defaults, describe, markdown
 from april_sensing import motions as mo
 from april_sensing import observations as ob
 from april_sensing import planning as pl
+from april_sensing import recovery as rc
 from april_sensing import runner as rn
 from april_sensing import strategies as st
 from april_sensing.runner import ABORTED, CANCELED, SUCCEEDED, DriverSample, GoalRunner, Sequencer
@@ -654,11 +655,11 @@ def test_a_joint_motion_out_of_a_stop_never_lowers_the_tool(jac, dq, kept):
     one more), no kept joint turns back, and a velocity that lowers nothing is left as it
     is."""
     for keep in (None, kept):
-        out = mo.never_down(jac, dq, keep)
+        out = rc.never_down(jac, dq, keep)
         assert jac[2] @ out >= -1e-9
         corrections = 1 + (0 if keep is None else int(keep.sum()))
         assert np.linalg.norm(out) <= np.linalg.norm(dq) * (
-            1 + corrections / np.sqrt(mo.FREE_SHARE)) + 1e-12
+            1 + corrections / np.sqrt(rc.FREE_SHARE)) + 1e-12
         if keep is not None:
             assert np.all(out[keep] * dq[keep] >= 0.0)
         if jac[2] @ dq >= 0.0:
@@ -676,13 +677,13 @@ def test_the_motion_out_of_a_stop_lifts_with_the_free_joints_not_faster():
     dq = np.zeros(6)
     dq[1:3] = -0.1 * np.sign(jac[2, 1:3])             # both turned so as to lower it
     assert jac[2] @ dq < 0.0
-    np.testing.assert_allclose(mo.never_down(jac, dq, kept), 0.0, atol=1e-12)
+    np.testing.assert_allclose(rc.never_down(jac, dq, kept), 0.0, atol=1e-12)
     # Kept alone, the elbow is taken off the z row by the shoulder's turn, which the
     # shoulder's share of the z row keeps slow.
     alone = np.array([False, False, True, False, False, False])
-    out = mo.never_down(jac, dq, alone)
+    out = rc.never_down(jac, dq, alone)
     assert out[2] == dq[2] and jac[2] @ out == pytest.approx(0.0, abs=1e-12)
-    assert np.max(np.abs(out)) <= 0.1 / np.sqrt(mo.FREE_SHARE)
+    assert np.max(np.abs(out)) <= 0.1 / np.sqrt(rc.FREE_SHARE)
 
 
 def test_a_face_followed_past_the_hypothesis_bound_ends_the_goal_not_found():
@@ -737,7 +738,7 @@ def test_a_robot_fault_is_not_the_goals_while_it_leaves_a_singularity():
     or back inside the joint limits, and stops the goal (robot stopped) in any other
     motion."""
     faulty = observation(0.1, robot_fault="singular: puma_joint_5 near 0")
-    for motion in (mo.LEAVING, mo.LEAVING_LIMITS):
+    for motion in (rc.LEAVING, rc.LEAVING_LIMITS):
         leaving = sensing_sequencer(sensed(), motions=(motion,))
         assert isinstance(leaving.step(faulty), st.Outcome)
     other = sensing_sequencer(sensed(), motions=("transfer",))

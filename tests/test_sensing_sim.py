@@ -13,9 +13,9 @@ from april_description import puma560
 from april_description.cell import load_cell
 from april_description.config_file import share_file
 from april_description.models import load_models
-from april_sensing import motions as mo
 from april_sensing import observations as ob
 from april_sensing import planning as pl
+from april_sensing import recovery as rc
 from april_sensing import strategies as st
 from april_sensing.runner import Sequencer
 from april_sim import scene as scenes
@@ -216,7 +216,7 @@ def test_a_goal_that_starts_near_a_wrist_singularity_first_moves_out_of_it(tmp_p
     finally:
         sim.close()
     assert run.error is None and run.contacts == 0
-    assert run.outcome.motions[0] == mo.LEAVING
+    assert run.outcome.motions[0] == rc.LEAVING
     # Out of the singularity without coming down (the servo's lag and the robot's noise
     # aside: 1 mm).
     assert len(heights) > 10 and min(heights) > heights[0] - 1e-3
@@ -246,7 +246,7 @@ def test_a_goal_that_starts_at_a_joint_limit_first_turns_back_inside(tmp_path):
 
     def on_step(step, _sample, _twist):
         c = sequencer.command
-        if c is not None and sequencer.motions[c.motion] == mo.LEAVING_LIMITS:
+        if c is not None and sequencer.motions[c.motion] == rc.LEAVING_LIMITS:
             heights.append(step.tool_true[2, 3])
             pitch.append(sim.q[4])
 
@@ -255,8 +255,8 @@ def test_a_goal_that_starts_at_a_joint_limit_first_turns_back_inside(tmp_path):
     finally:
         sim.close()
     assert run.error is None and run.contacts == 0
-    assert mo.LEAVING_LIMITS in run.outcome.motions
-    assert run.outcome.motions.index(mo.LEAVING_LIMITS) < run.outcome.motions.index(
+    assert rc.LEAVING_LIMITS in run.outcome.motions
+    assert run.outcome.motions.index(rc.LEAVING_LIMITS) < run.outcome.motions.index(
         "retreat" if "retreat" in run.outcome.motions else "transfer")
     # Turned towards the middle: back past twice the margin, never further out.
     assert pitch[-1] - puma560.JOINT_LOWER[4] >= 2 * SETTINGS.joint_margin - np.radians(0.5)

@@ -18,7 +18,7 @@ from april_recognition import wording
 from april_recognition.active import ActiveRecognition, Finish
 from april_recognition.evidence import FATAL
 from april_recognition.sensable import Candidate
-from april_sensing.motions import START_MOTIONS
+from april_sensing.recovery import START_MOTIONS
 
 #: The settings of the sensing goals a recognition sends (the Recognize server's
 #: parameters).
@@ -73,7 +73,7 @@ class SensingEnd:
     def moved(self) -> bool:
         """Whether it ended after a motion of its own: one other than those that get the
         robot out of where the goal before left it and set the fingers
-        (april_sensing.motions.START_MOTIONS) had ended."""
+        (april_sensing.recovery.START_MOTIONS) had ended."""
         return any(m not in START_MOTIONS for m in self.motions[:-1])
 
 

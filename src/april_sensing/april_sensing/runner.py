@@ -56,7 +56,7 @@ import numpy as np
 
 import april_spmodel as sp
 from april_description import robot_states
-from april_sensing.motions import LEAVING, LEAVING_LIMITS, Run
+from april_sensing.motions import Run
 from april_sensing.observations import (
     CONTACT,
     CONTROLLER_SILENT,
@@ -74,6 +74,7 @@ from april_sensing.observations import (
     same_compliance,
 )
 from april_sensing.planning import FUSION_GATE, Settings
+from april_sensing.recovery import LEAVING, LEAVING_LIMITS
 from april_sensing.strategies import Feature, Goal, Outcome, strategy
 from april_spmodel import chi2
 

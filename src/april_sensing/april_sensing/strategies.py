@@ -45,8 +45,6 @@ from april_sensing.motions import (
     Run,
     cross_edge,
     guarded_approach,
-    leave_joint_limits,
-    leave_singularity,
     move_to,
     set_opening,
     settle,
@@ -62,6 +60,7 @@ from april_sensing.planning import (
     most_reachable,
     rotation,
 )
+from april_sensing.recovery import leave_joint_limits, leave_singularity
 from april_spmodel import chi2
 
 #: The region a plane is sensed in when the goal leaves ``length`` at 0 (m).
