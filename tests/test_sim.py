@@ -1,5 +1,6 @@
 """The cell simulator stepped directly (pybullet, no ROS): geometry, motion, safety, seeds."""
 
+import dataclasses
 import re
 
 import numpy as np
@@ -22,6 +23,7 @@ from april_description import names, puma560
 from april_description.config_file import ConfigError
 from april_description.models import load_models
 from april_sim import simulation as sim_states
+from april_sim.vision import footprints_of
 from april_sim.world import ROBOT_GROUP, WORLD_GROUP
 
 
@@ -396,6 +398,30 @@ def test_the_same_seed_gives_the_same_run(sims):
     np.testing.assert_array_equal(first, second)
     other = _run(sims(seed=12))
     assert not np.array_equal(first, other)
+
+
+def test_the_vision_sees_a_still_scene_the_same_in_every_image_and_a_moved_one_anew(sims):
+    """The vision's error is drawn once for each placement (a fixed camera's error over a
+    still scene is its calibration's, not each frame's): every image after the first
+    gives the same footprints, the first draw of the vision's stream (as the offline
+    loop takes it), whatever the steps between; an object placed anew draws anew."""
+    sim = sims(seed=11)
+    first = sim.footprints()
+    for _ in range(30):
+        sim.step()
+    again = sim.footprints()
+    assert [(f.x, f.y, f.yaw, f.length) for f in again] == [
+        (f.x, f.y, f.yaw, f.length) for f in first]
+    draw = footprints_of(sim.scene.objects, sim.library, sim.scene.vision,
+                         np.random.default_rng(np.random.SeedSequence(11).spawn(3)[2]))
+    assert [(f.x, f.y) for f in draw] == [(f.x, f.y) for f in first]
+    moved = sim.scene.objects[0].pose.copy()
+    moved[0, 3] += 0.01
+    sim.scene = dataclasses.replace(sim.scene, objects=(dataclasses.replace(
+        sim.scene.objects[0], pose=moved), *sim.scene.objects[1:]))
+    anew = sim.footprints()[0]
+    assert anew.x != first[0].x and abs(anew.x - first[0].x - 0.01) < 5 * np.sqrt(
+        anew.covariance[0, 0])
 
 
 # --- bad files ----------------------------------------------------------------------------------

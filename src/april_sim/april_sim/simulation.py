@@ -129,6 +129,7 @@ class CellSimulation:
         self.step_count = 0
         self.contact_count = 0
         self._vision_every = max(1, round(1.0 / (scene.vision.rate * config.period)))
+        self._seen_placement, self._seen = None, []
         self.reset()
         touching = self.world.contacts()
         if touching:
@@ -335,9 +336,19 @@ class CellSimulation:
 
     def footprints(self) -> list:
         """Noisy footprints of every blob, as the fixed 2D vision reports them (objects
-        closer than its resolution merged into one: april_sim.vision.footprints_of)."""
-        return footprints_of(self.scene.objects, self.library, self.scene.vision,
-                             self.vision_rng)
+        closer than its resolution merged into one: april_sim.vision.footprints_of).
+
+        The vision's error is drawn once for each placement of the objects: a fixed camera
+        sees a still scene the same way in every image (its error is its calibration's and
+        its segmentation's, not independent in each frame). So a goal sees the same
+        footprints whichever image it takes, the same as the offline loop's (the first
+        draw of the vision's stream), and an object placed anew is seen anew."""
+        placement = tuple((o.name, o.model, o.pose.tobytes()) for o in self.scene.objects)
+        if placement != self._seen_placement:
+            self._seen_placement = placement
+            self._seen = footprints_of(self.scene.objects, self.library, self.scene.vision,
+                                       self.vision_rng)
+        return list(self._seen)
 
     def close(self) -> None:
         self.world.close()
