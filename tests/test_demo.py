@@ -36,7 +36,7 @@ def test_the_demo_recognizes_a_block_placed_by_seed_3_and_leaves_its_record(
     out = capfd.readouterr()
     assert status == 0, out.out[-3000:] + out.err[-3000:]
     text = out.out
-    assert "3 hypotheses; the likeliest: block 0.33, wedge 0.33, wedge 0.33" in text
+    assert "3 hypotheses; the likeliest: block 0.50, wedge 0.25, wedge 0.25" in text
     assert "] sensing plane face_1 of block" in text and " nats expected of the " in text
     assert "result: recognized: block" in text
     assert "model block (the object is a block)" in text and ": within" in text
@@ -59,12 +59,13 @@ def test_the_demo_recognizes_a_block_placed_by_seed_3_and_leaves_its_record(
 
 def test_the_cell_in_one_process_recognizes_a_scene_of_two_blocks_within_its_budget(
         ros, tmp_path, capfd, monkeypatch):
-    """The demo's scene mode, the cell in this process: two blocks (seed 3's place, and one
-    across the table), one RecognizeScene goal with the vision's footprints and a budget
-    of one sensing goal (a plane: the choice spends sensing time): it goes to one object,
-    and both end with the scene's budget spent; the progress names the object the goal is
-    for; result.yaml has both objects and their answers; the bag holds /april/objects;
-    exit 1 (not every object right); no pictures, as asked (the block's test has them)."""
+    """The demo's scene mode, the cell in this process: two blocks (seed 3's place, and one across
+    the table), one RecognizeScene goal with the vision's footprints and a budget of one sensing
+    goal (a plane: the choice spends sensing time): it goes to one object, which its top recognizes
+    (a block, with its whole prior against the wedge's two poses), and the other ends with the
+    scene's budget spent; the progress names the object the goal is for; result.yaml has both
+    objects and their answers; the bag holds /april/objects; exit 1 (not every object right); no
+    pictures, as asked (the block's test has them)."""
     config = tmp_path / "cell.yaml"
     config.write_text(BRISK + "  recognize: {cost: time}\n")      # a plane first: quick
     scene = tmp_path / "two.yaml"
@@ -84,7 +85,8 @@ def test_the_cell_in_one_process_recognizes_a_scene_of_two_blocks_within_its_bud
     result = yaml.safe_load((tmp_path / "demo" / "result.yaml").read_text())
     assert result["goals"] == 1 and len(result["objects"]) == 2
     assert {o["object"] for o in result["objects"]} == {"block_1", "block_2"}
-    assert all("the scene's 1 goals" in o["message"] for o in result["objects"])
+    told = sorted(o["message"] for o in result["objects"])
+    assert "the scene's 1 goals" in told[0] and told[1].startswith("recognized: block")
     assert not list((tmp_path / "demo").glob("*.png"))
     with AnyReader([tmp_path / "demo" / "run"]) as reader:
         answers = [c for c in reader.connections if c.topic == "/april/objects"]

@@ -277,8 +277,12 @@ def test_the_prior_alone_gives_every_model_at_the_footprint(rng):
     counts = {n: sum(h.model == n for h in result.hypotheses) for n in LIBRARY.names()}
     # One pose for a model with a half-turn symmetry about z, two (yaw, yaw + pi) else.
     assert counts["box"] == 1 and counts["ramp"] == 2 and counts["l_block"] == 2
-    probabilities = [h.probability for h in result.hypotheses]      # the prior alone
-    np.testing.assert_allclose(probabilities, 1.0 / len(probabilities), rtol=1e-4)
+    # The prior alone: every model equally likely, a two-pose model's split between them.
+    per_model = {n: sum(h.probability for h in result.hypotheses if h.model == n)
+                 for n in LIBRARY.names()}
+    np.testing.assert_allclose(list(per_model.values()), 1.0 / len(per_model), rtol=1e-4)
+    for h in result.hypotheses:
+        assert h.probability == pytest.approx(per_model[h.model] / counts[h.model], rel=1e-4)
     assert result.nodes_expanded == 0 or result.nodes_expanded >= len(LIBRARY.names())
 
 
@@ -828,16 +832,18 @@ def test_the_support_alone_merges_only_the_symmetries_that_keep_the_base_down():
 
 
 def test_the_scores_are_the_laplace_evidence_by_hand():
-    """With the prior alone, the six measurements (footprint, support) fix the six dof of
-    the location: the evidence is that of the broad prior, -1/2 log det(2 pi I) =
-    -3 log(2 pi), for every model. A top face more measures what the support measures
-    (height, roll, pitch): -3 log(2 pi) - 1/2 log det(2 pi (R_support + R_face)); moved
-    up by 2 mm (its std and the height's 1 mm each), chi^2 = 4 / 2 less half that, and the
-    face's own Mahalanobis distance at the compromise is 1. (To 2e-3: the broad prior.)"""
+    """With the prior alone, the six measurements (footprint, support) fix the six dof of the
+    location: the evidence is that of the broad prior, -1/2 log det(2 pi I) = -3 log(2 pi), for
+    every model, less log 2 for each of the two poses of a model a half turn does not map onto
+    itself (the prior's share of each). A top face more measures what the support measures (height,
+    roll, pitch): -3 log(2 pi) - 1/2 log det(2 pi (R_support + R_face)); moved up by 2 mm (its std
+    and the height's 1 mm each), chi^2 = 4 / 2 less half that, and the face's own Mahalanobis
+    distance at the compromise is 1. (To 2e-3: the broad prior.)"""
     alone = RECOGNIZER.recognize([], BOX_FOOTPRINT, TABLE)
     assert len(alone.hypotheses) > len(LIBRARY.names())
     for h in alone.hypotheses:
-        assert h.score == pytest.approx(-3 * np.log(2 * np.pi), abs=2e-3)
+        share = 0.0 if MODELS[h.model].half_turn else np.log(2.0)
+        assert h.score == pytest.approx(-3 * np.log(2 * np.pi) - share, abs=2e-3)
         assert h.pairings == () and h.mahalanobis2 == 0.0
     r_support = np.diag([TABLE.height_std**2] + [TABLE.tilt_std**2] * 2)
     r_face = np.diag(syn.STD[sp.PLANE][[2, 3, 4]] ** 2)
@@ -1675,7 +1681,10 @@ def test_the_size_evidence_is_the_gaussian_log_likelihood_of_the_size():
 def test_a_top_alone_keeps_a_model_without_the_half_turn_in_both_places():
     """The footprint gives the yaw modulo a half turn; the chamfered box's top alone does
     not say which way its chamfer points, so both places stay (equally likely), each the
-    footprint's yaw or its half turn; the box, the same either way, is one answer."""
+    footprint's yaw or its half turn; the box, the same either way, is one answer, with
+    the whole of its model's prior: as likely as the chamfered box's two together (the top
+    fits both alike), not half as likely. Only the models a half turn maps onto
+    themselves have it (RecognitionModel.half_turn)."""
     top = exact_feature("face_1", model="chamfered_box")
     result = RECOGNIZER.recognize([top], BOX_FOOTPRINT, TABLE, models=["chamfered_box",
                                                                        "box"])
@@ -1686,7 +1695,11 @@ def test_a_top_alone_keeps_a_model_without_the_half_turn_in_both_places():
     assert any(abs((np.degrees(h.x[5]) - np.degrees(BOX_POSE[5]) + 180) % 360 - 180) < 0.5
                for h in chamfered)
     assert chamfered[0].probability == pytest.approx(chamfered[1].probability, rel=0.05)
-    assert sum(h.model == "box" for h in result.hypotheses) == 1
+    boxes = [h for h in result.hypotheses if h.model == "box"]
+    assert len(boxes) == 1
+    assert boxes[0].probability == pytest.approx(sum(h.probability for h in chamfered),
+                                                 rel=0.05)
+    assert {n for n, m in MODELS.items() if m.half_turn} == {"block", "box", "tall_box"}
 
 
 def test_a_chamfers_edge_pairs_where_a_crossing_finds_it():

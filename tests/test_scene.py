@@ -6,6 +6,8 @@ neighbour given to it, a footprint no model fits, an object out of reach, a cont
 that stops the scene; the scenes a study draws (april_bringup.placements) and their rows
 (april_bringup.trials.scene_trial)."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 import shapely
@@ -200,6 +202,41 @@ def test_a_touching_pairs_blob_is_explained_by_its_two_models_where_they_stand(s
     assert found, [(f.size, f.x, f.y) for w in ways for f in w.footprints]
     assert all(w.fit <= 3 * spl.SIGMAS**2 for w in ways)
     assert [w.fit for w in ways] == sorted(w.fit for w in ways)
+
+
+def test_the_blobs_middle_tells_which_of_a_pair_stands_at_which_end(setup, tmp_path):
+    """A box and a block 4 mm apart end to end: the blob's centroid is nearer the box, the
+    middle of its length is not. Without the middle, a way with the two the other way
+    round (the block's class at the lower end in x, the box's beyond it) explains the
+    blob as well; with it, that way is out (about 15 sigma off) and the right one stays,
+    the box's class within 1 cm of where it stands."""
+    lib = setup.library
+    objects = pair(lib, "box", 0.62, -0.05, 0.0, "block", 0.0, 0.0, 0.004)
+    footprints = [o.footprint(lib) for o in scenes.load_scene(
+        lib, scene_file(tmp_path, objects)).objects]
+    union = vision.merged_footprint(0, footprints, scenes.Vision(2.0, 0.005, np.radians(2)),
+                                    np.random.default_rng(1))
+    prior = prior_from_msg(union)
+    assert prior.middle is not None and abs(prior.middle) > 0.015     # 2 cm, less noise
+    classes = spl.footprint_classes([lib[n] for n in lib.names()])
+    centres = [shapely.Polygon(f).centroid for f in footprints]
+
+    def box_and_block(ways, box_first):
+        out = []
+        for w in ways:
+            sizes = [tuple(np.round(f.size, 4)) for f in w.footprints]
+            if sorted(sizes) == [(0.1, 0.06), (0.16, 0.12)]:
+                box, block = sorted(w.footprints, key=lambda f: -f.size[0])
+                if (box.x < block.x) == box_first:
+                    out.append(box)
+        return out
+
+    blind = spl.splits(dataclasses.replace(prior, middle=None), classes, 0.01)
+    assert box_and_block(blind, True) and box_and_block(blind, False)
+    seen = spl.splits(prior, classes, 0.01)
+    assert not box_and_block(seen, False)
+    assert any(np.hypot(b.x - centres[0].x, b.y - centres[0].y) < 0.01
+               for b in box_and_block(seen, True))
 
 
 def test_a_lone_objects_footprint_and_one_without_a_size_have_no_split(setup):

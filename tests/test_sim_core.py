@@ -645,6 +645,19 @@ def test_footprints_carry_centroid_and_folded_yaw_with_noise(rng):
     yaws = np.array([f.yaw for f in prints])
     assert np.all((yaws > -np.pi / 2) & (yaws <= np.pi / 2))
     assert np.mean(yaws) == pytest.approx(fold_half_turn(obj.yaw), abs=3e-3)
+    # The middle of its length from its centroid, along the axis reported: the L's
+    # centroid is off its middle; measured with size_std / 2 (bounds: 4 standard errors
+    # of 2000 draws for the mean, 8 % for the standard deviation).
+    model = library[obj.model]
+    base = model.vertices[list(model.base_face.vertices)][:, :2]
+    off = obj.pose[:2, :2] @ ((base.max(axis=0) + base.min(axis=0)) / 2
+                              - model.footprint_origin)
+    middles = np.array([f.middle for f in prints])
+    expected = np.array([off @ [np.cos(f.yaw), np.sin(f.yaw)] for f in prints])
+    assert abs(off @ [np.cos(obj.yaw), np.sin(obj.yaw)]) > 0.005
+    half = scene.vision.size_std / 2
+    assert abs(np.mean(middles - expected)) < 4 * half / np.sqrt(len(prints))
+    assert np.std(middles - expected) == pytest.approx(half, rel=0.08)
     assert fold_half_turn(np.radians(170)) == pytest.approx(np.radians(-10))
     assert fold_half_turn(np.pi / 2) == pytest.approx(np.pi / 2)
     assert fold_half_turn(-np.pi / 2) == pytest.approx(np.pi / 2)
@@ -693,9 +706,10 @@ def test_two_touching_boxes_are_one_footprint_of_their_union():
     x1, y1 = first.pose[:2, 3] + along * length
     second = _placed("box", float(x1), float(y1), yaw)
     third = _placed("box", 0.6, -0.2 - width, 0.0)
-    centre, axis, long, wide, area = union_shape([first.footprint(library),
-                                                  second.footprint(library)])
+    centre, axis, long, wide, area, middle = union_shape([first.footprint(library),
+                                                          second.footprint(library)])
     np.testing.assert_allclose(centre, centre0 + along * length / 2, atol=1e-9)
+    np.testing.assert_allclose(middle, 0.0, atol=1e-9)        # two alike: their midpoint
     assert axis == pytest.approx(yaw) and long == pytest.approx(2 * length)
     assert wide == pytest.approx(width) and area == pytest.approx(2 * box.footprint_area)
     scene = load_scene(library, SCENE_FILE)
@@ -719,14 +733,19 @@ def test_a_union_s_axis_centroid_and_area_weigh_each_part_by_its_area():
     def rect(x0, y0, dx, dy):
         return np.array([[x0, y0], [x0 + dx, y0], [x0 + dx, y0 + dy], [x0, y0 + dy]])
 
-    _, axis, long, wide, area = union_shape([rect(0, 0, 0.10, 0.06), rect(0, 0.06, 0.10, 0.06)])
+    _, axis, long, wide, area, _ = union_shape([rect(0, 0, 0.10, 0.06), rect(0, 0.06, 0.10, 0.06)])
     assert axis == pytest.approx(np.pi / 2) and long == pytest.approx(0.12)
     assert wide == pytest.approx(0.10) and area == pytest.approx(0.012)
     centre, *_ = union_shape([rect(0, 0, 0.3, 0.1), rect(0.3, 0, 0.1, 0.1)])
     assert centre == pytest.approx([(0.03 * 0.15 + 0.01 * 0.35) / 0.04, 0.05])
+    # A narrower one at the end: the centroid nearer the larger, the extents' middle not.
+    centre, axis, *_, middle = union_shape([rect(0, 0, 0.3, 0.1), rect(0.3, 0.025, 0.1, 0.05)])
+    assert axis == pytest.approx(0.0, abs=1e-9)
+    np.testing.assert_allclose(centre + middle, [0.2, 0.05], atol=1e-12)
+    assert centre[0] == pytest.approx((0.03 * 0.15 + 0.005 * 0.35) / 0.035)
     bars = [rect(0, 0, 0.4, 0.05), rect(0, 0.25, 0.4, 0.05), rect(0, 0, 0.05, 0.3),
             rect(0.35, 0, 0.05, 0.3)]
-    centre, axis, long, wide, area = union_shape(bars)
+    centre, axis, long, wide, area, _ = union_shape(bars)
     assert area == pytest.approx(0.12 - 0.06) and centre == pytest.approx([0.2, 0.15])
     assert axis == pytest.approx(0.0, abs=1e-9)
     assert long == pytest.approx(0.4) and wide == pytest.approx(0.3)

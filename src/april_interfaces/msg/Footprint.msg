@@ -25,3 +25,9 @@ float64 length
 float64 width
 float64 area
 float64 size_std
+
+# Where the middle of its length lies from its centroid, along the principal axis in the
+# direction of yaw (m; measured with the size, with the standard deviation size_std / 2,
+# the mean of its two ends' errors; 0 when the size is not measured). An L's centroid is
+# off its middle; two objects seen as one blob put it nearer the larger.
+float64 middle

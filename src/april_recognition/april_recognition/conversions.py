@@ -48,4 +48,4 @@ def prior_from_msg(msg: Footprint):
     anything with its fields (april_sim.vision.Footprint, the simulator's own)."""
     size = [msg.length, msg.width] if msg.size_std > 0.0 else None
     return footprint(msg.x, msg.y, msg.yaw, msg.covariance, f"footprint {msg.id}", size,
-                     msg.size_std, msg.area)
+                     msg.size_std, msg.area, msg.middle if size is not None else None)

@@ -166,6 +166,11 @@ class RecognitionModel:
         # z axis): those that still apply when the object is known to rest on its base.
         self.upright = np.array([bool(np.allclose(s[:3, 2], [0.0, 0.0, 1.0], atol=1e-9)
                                       and abs(s[2, 3]) < 1e-9) for s in model.symmetries])
+        #: Whether a half turn about the model's z axis is one of its upright symmetries:
+        #: then the footprint's yaw and its half turn put it in one pose, not two.
+        self.half_turn = bool(any(
+            up and np.allclose(s[:3, :3], np.diag([-1.0, -1.0, 1.0]), atol=1e-9)
+            for s, up in zip(model.symmetries, self.upright, strict=True)))
         self.orbits = self.permutations.min(axis=0)
         self.upright_orbits = self.permutations[self.upright].min(axis=0)
         self.classes = geometric_classes(self.features)

@@ -74,6 +74,20 @@ def size_evidence(model: RecognitionModel, footprint) -> float | None:
     return -0.5 * d2 - float(np.sum(np.log(np.sqrt(2 * np.pi) * np.array(stds))))
 
 
+def footprint_evidence(model: RecognitionModel, footprint) -> float | None:
+    """The log likelihood of the footprint for the model: its size's (``size_evidence``;
+    None past SIZE_QUANTILE), and the prior share of each of its poses. The vision's yaw
+    is the footprint's axis, a half turn either way, so a model's prior is split
+    between the two poses, each ``log 1/2``, unless a half turn maps the model onto
+    itself (``RecognitionModel.half_turn``): then both are one pose, its whole prior.
+    Without this, a box would start at half a chamfered box's belief (one pose against
+    two), where the models are equally likely; 0 without a footprint."""
+    size = size_evidence(model, footprint)
+    if size is None or footprint is None or model.half_turn:
+        return size
+    return size - float(np.log(2.0))
+
+
 def query_quantile(gate: float, sensed, pairs_sensed) -> float:
     """The chi-square quantile (1 dof) each unary and pairwise test of a query is made
     at: ``1 - (1 - gate) / M`` for its M tests (Bonferroni), so that a true

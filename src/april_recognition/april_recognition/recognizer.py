@@ -142,7 +142,7 @@ class Recognizer:
         q1 = pr.query_quantile(self.gate, sensed, pairs_sensed)
         for name in names:
             model = self.models[name]
-            size_term = pr.size_evidence(model, footprint)
+            size_term = pr.footprint_evidence(model, footprint)
             if size_term is None:           # the footprint's size is not this model's
                 continue
             locator = Locator(model, sensed, footprint, support)

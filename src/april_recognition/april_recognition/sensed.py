@@ -108,7 +108,11 @@ class Footprint:
     (rad): the model frame's yaw, modulo pi; ``cov`` (3, 3): of (x, y, yaw). ``size``
     (2,), when the vision measures it: the footprint's length along its principal axis
     and width across it (m; the base's extents along the model's x and y), each with the
-    standard deviation ``size_std`` (m), and ``area`` its area (m^2; 0 when not measured).
+    standard deviation ``size_std`` (m), and ``area`` its area (m^2; 0 when not measured);
+    ``middle`` (m), with the size or None: where the middle of its length lies from its
+    centroid, along the axis in the direction of ``yaw`` (of standard deviation
+    ``size_std / 2``). The splits of a blob weigh it (april_recognition.splits); a lone
+    object's recognition does not.
     """
 
     x: float
@@ -118,13 +122,15 @@ class Footprint:
     size: np.ndarray | None = field(default=None, repr=False)
     size_std: float = 0.0
     area: float = 0.0
+    middle: float | None = None
 
 
 def footprint(x, y, yaw, cov, name: str = "prior", size=None, size_std=0.0,
-              area=0.0) -> Footprint:
-    """A checked Footprint; InputError naming ``name`` for a NaN, a bad covariance or a
-    size that is not two positive lengths with a positive standard deviation. ``size``
-    None (or a ``size_std`` of 0) leaves the size unknown."""
+              area=0.0, middle=None) -> Footprint:
+    """A checked Footprint; InputError naming ``name`` for a NaN, a bad covariance, a
+    size that is not two positive lengths with a positive standard deviation or a middle
+    that is not finite. ``size`` None (or a ``size_std`` of 0) leaves the size (and the
+    middle) unknown; ``middle`` None, the middle."""
     values = np.array([x, y, yaw], dtype=float)
     if not np.all(np.isfinite(values)):
         raise InputError(f"{name}: x, y and yaw must be finite, got {values.tolist()}")
@@ -145,7 +151,10 @@ def footprint(x, y, yaw, cov, name: str = "prior", size=None, size_std=0.0,
         raise InputError(f"{name}: size_std must be > 0 m, got {size_std}")
     if not (np.isfinite(area) and area >= 0.0):
         raise InputError(f"{name}: area must be >= 0 m^2 (0: not measured), got {area}")
-    return Footprint(float(x), float(y), float(yaw), c, size, float(size_std), float(area))
+    if middle is not None and not np.isfinite(middle):
+        raise InputError(f"{name}: middle must be finite (m), got {middle}")
+    return Footprint(float(x), float(y), float(yaw), c, size, float(size_std), float(area),
+                     None if middle is None else float(middle))
 
 
 @dataclass(frozen=True)

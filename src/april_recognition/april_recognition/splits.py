@@ -4,8 +4,10 @@ numpy; no rclpy).
 Objects closer than the vision's resolution are one footprint (april_sim.vision's
 merged footprints): the union's centroid, principal axis, extents along and across it,
 and area. Two objects side by side along that axis explain it when their extents along
-it add up to its length (with a gap up to the resolution), the wider of them is as wide
-as it, and their areas add up to its area, each within three standard deviations of the
+it add up to its length (with a gap up to the resolution), the wider of them is as wide as
+it, their areas add up to its area, and, when the vision measures it, the middle of the
+blob's length lies where the pair's would from the pair's centroid (nearer the larger
+object: which of the two stands at which end), each within three standard deviations of the
 vision's size noise (``splits``). Each way (``Split``) is a pair of footprints, one per
 object, where that pair would stand: each object's model frame along the axis or across
 it, the first at the blob's lower end along the axis and the second at the other, placed
@@ -98,7 +100,8 @@ def splits(blob: Footprint, classes, resolution: float) -> list:
                     along = (size_a[int(turn_a)], size_b[int(turn_b)])
                     across = (size_a[1 - int(turn_a)], size_b[1 - int(turn_b)])
                     fit = _fit(length, width, blob.area, std, along, across,
-                               (area_a, area_b), (size_a, size_b), resolution)
+                               (area_a, area_b), (size_a, size_b), resolution,
+                               blob.middle, (offset_a, offset_b))
                     if fit is None:
                         continue
                     out.append(Split(_pair(blob, u, v, length, width, along, across,
@@ -109,19 +112,51 @@ def splits(blob: Footprint, classes, resolution: float) -> list:
     return _distinct(out)
 
 
-def _fit(length, width, area, std, along, across, areas, sizes, resolution):
+def _fit(length, width, area, std, along, across, areas, sizes, resolution, middle=None,
+         offsets=(0.0, 0.0)):
     """The squared Mahalanobis distance of the blob's measures from the pair's, or None
     when one is past SIGMAS standard deviations (the gap between the two anywhere from
-    0 to ``resolution``)."""
+    0 to ``resolution``). With the blob's ``middle`` (m, from its centroid along its
+    axis): the pair's, the first object at the lower end (``pair_middle``)."""
     gap = float(np.clip(length - sum(along), 0.0, resolution))
     d_length = (length - sum(along) - gap) / std
     d_width = (width - max(across)) / std
     area_std = float(np.hypot(*(footprint_area_std(s, std) for s in sizes)))
     d_area = 0.0 if not area > 0.0 else (area - sum(areas)) / area_std
-    d = np.array([d_length, d_width, d_area])
+    d = [d_length, d_width, d_area]
+    if middle is not None:
+        expected, var = pair_middle(along, areas, gap, std, resolution, offsets)
+        d.append((middle - expected) / np.sqrt(var))
+    d = np.array(d)
     if np.any(np.abs(d) > SIGMAS):
         return None
     return float(d @ d)
+
+
+def pair_middle(along, areas, gap: float, std: float, resolution: float,
+                offsets=(0.0, 0.0)) -> tuple:
+    """Where the middle of a pair's length lies from the pair's area centroid, along the
+    axis from the first object to the second (m), and its variance (m^2): the vision's
+    measure of it (``std / 2``: the mean of the two ends' errors), the gap's (uniform
+    over ``resolution``) and the objects' centroids off the middle of their extents
+    (``offsets``, m, either way, each weighed by its object's share of the area).
+
+    Parameters
+    ----------
+    along : tuple of float
+        The two objects' extents along the axis (m), the first at the lower end.
+    areas : tuple of float
+        Their areas (m^2).
+    gap : float
+        Between them (m).
+    """
+    places = (along[0] / 2, along[0] + gap + along[1] / 2)
+    total = sum(areas)
+    centroid = (areas[0] * places[0] + areas[1] * places[1]) / total
+    expected = (along[0] + gap + along[1]) / 2 - centroid
+    var = ((std / 2) ** 2 + (0.5 - areas[1] / total) ** 2 * resolution ** 2 / 12
+           + sum((a * o / total) ** 2 for a, o in zip(areas, offsets, strict=True)))
+    return float(expected), float(var)
 
 
 def _pair(blob, u, v, length, width, along, across, areas, turns, sizes, offsets, std,

@@ -252,7 +252,7 @@ class CellSimNode(Node):
                                       id=f.id, x=f.x, y=f.y, yaw=f.yaw,
                                       covariance=f.covariance.ravel().tolist(),
                                       length=f.length, width=f.width, area=f.area,
-                                      size_std=f.size_std)
+                                      size_std=f.size_std, middle=f.middle)
                             for f in self.sim.footprints()]))
 
     def _publish_objects(self) -> None:

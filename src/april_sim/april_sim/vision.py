@@ -11,7 +11,9 @@ without height or identity (recognition starts from it):
 - ``length, width``: the footprint's extent along its principal axis and across it (the
   base's, ``Model.footprint_size``), with Gaussian noise of ``size_std``, and its
   ``area`` (``Model.footprint_area``) with the noise that gives it
-  (``footprint_area_std``). Models
+  (``footprint_area_std``), and its ``middle``: where the middle of its length lies from
+  its centroid along the axis (the ends' errors' mean, of standard deviation
+  ``size_std / 2``). Models
   of one base outline (a box, a taller box, a ramp on the same base) give the same
   footprint.
 
@@ -47,6 +49,7 @@ class Footprint:
     width: float = 0.0
     area: float = 0.0
     size_std: float = 0.0
+    middle: float = 0.0
 
 
 def fold_half_turn(angle: float) -> float:
@@ -55,7 +58,7 @@ def fold_half_turn(angle: float) -> float:
     return float(np.pi / 2 if folded == -np.pi / 2 else folded)
 
 
-def footprint_of(blob: int, obj, library, vision, rng) -> Footprint:
+def footprint_of(blob: int, obj, library, vision, rng, middle_rng=None) -> Footprint:
     """The footprint the vision reports for one scene object.
 
     Parameters
@@ -67,26 +70,38 @@ def footprint_of(blob: int, obj, library, vision, rng) -> Footprint:
     vision : april_sim.scene.Vision
         Noise levels.
     rng : numpy.random.Generator
+    middle_rng : numpy.random.Generator, optional
+        The middle's noise (default: a generator spawned from ``rng``, which leaves its
+        draws as they were before the vision reported the middle).
     """
     model = library[obj.model]
     centre = obj.pose[:2, :2] @ model.footprint_origin + obj.pose[:2, 3]
-    return _seen(blob, centre, obj.yaw, model.footprint_size, model.footprint_area, vision,
-                 rng)
+    base = model.vertices[list(model.base_face.vertices)][:, :2]
+    middle = obj.pose[:2, :2] @ ((base.max(axis=0) + base.min(axis=0)) / 2) + obj.pose[:2, 3]
+    return _seen(blob, centre, obj.yaw, model.footprint_size, model.footprint_area,
+                 middle - centre, vision, rng,
+                 rng.spawn(1)[0] if middle_rng is None else middle_rng)
 
 
-def _seen(blob: int, centre, yaw: float, size, area: float, vision, rng) -> Footprint:
+def _seen(blob: int, centre, yaw: float, size, area: float, middle, vision, rng,
+          middle_rng) -> Footprint:
     """A footprint as the vision reports it: the true ``centre`` (2,), ``yaw``, ``size``
-    (length, width) and ``area`` with its noise, drawn in that order (position and yaw,
-    size, area)."""
+    (length, width), ``area`` and ``middle`` (2,: from the centre to the middle of the
+    extents, world, m; reported along the axis of the yaw reported) with its noise,
+    drawn from ``rng`` in that order (position and yaw, size, area), the middle's from
+    ``middle_rng``."""
     noise = rng.normal(0.0, 1.0, 3) * [vision.position_std, vision.position_std,
                                        vision.yaw_std]
     cov = np.diag([vision.position_std**2, vision.position_std**2, vision.yaw_std**2])
     size = np.asarray(size, dtype=float)
     seen = size + rng.normal(0.0, vision.size_std, 2)
     area = area + rng.normal(0.0, footprint_area_std(size, vision.size_std))
-    return Footprint(blob, float(centre[0] + noise[0]), float(centre[1] + noise[1]),
-                     fold_half_turn(yaw + noise[2]), cov, float(seen[0]), float(seen[1]),
-                     float(area), float(vision.size_std))
+    axis = fold_half_turn(yaw + noise[2])
+    along = float(np.asarray(middle) @ [np.cos(axis), np.sin(axis)])
+    along += middle_rng.normal(0.0, vision.size_std / 2)
+    return Footprint(blob, float(centre[0] + noise[0]), float(centre[1] + noise[1]), axis,
+                     cov, float(seen[0]), float(seen[1]), float(area),
+                     float(vision.size_std), along)
 
 
 
@@ -134,9 +149,10 @@ def area_moments(outline) -> tuple:
 
 def union_shape(outlines) -> tuple:
     """The union of outlines (each (n, 2), m) as the vision sees it, without noise:
-    ``(centre (2,), yaw, length, width, area)``: the union's centroid, the direction of
-    the principal axis of its area folded into (-pi/2, pi/2] (rad), its extent along that
-    axis and across it (m) and its area (m^2). Outlines that do not touch count as one
+    ``(centre (2,), yaw, length, width, area, middle (2,))``: the union's centroid, the
+    direction of the principal axis of its area folded into (-pi/2, pi/2] (rad), its
+    extent along that axis and across it (m), its area (m^2), and where the middle of
+    those extents lies from the centroid (world x, y, m). Outlines that do not touch count as one
     shape with the gap between them left out of the area, and so does a hole the union
     encloses."""
     union = shapely.union_all([shapely.Polygon(o) for o in outlines])
@@ -152,17 +168,19 @@ def union_shape(outlines) -> tuple:
     axis = vectors[:, np.argmax(values)]
     yaw = fold_half_turn(float(np.arctan2(axis[1], axis[0])))
     points = np.concatenate([np.asarray(p.exterior.coords) for p in parts]) - centre
-    along = points @ np.array([np.cos(yaw), np.sin(yaw)])
-    across = points @ np.array([-np.sin(yaw), np.cos(yaw)])
-    return (centre, yaw, float(np.ptp(along)), float(np.ptp(across)), float(area))
+    u, v = np.array([np.cos(yaw), np.sin(yaw)]), np.array([-np.sin(yaw), np.cos(yaw)])
+    along, across = points @ u, points @ v
+    middle = (along.max() + along.min()) / 2 * u + (across.max() + across.min()) / 2 * v
+    return (centre, yaw, float(np.ptp(along)), float(np.ptp(across)), float(area), middle)
 
 
-def merged_footprint(blob: int, outlines, vision, rng) -> Footprint:
+def merged_footprint(blob: int, outlines, vision, rng, middle_rng=None) -> Footprint:
     """The footprint the vision reports for a blob of several objects' outlines (each
     (n, 2), world x, y in m): the union's shape (``union_shape``) with the noise of one
-    object's footprint."""
-    centre, yaw, length, width, area = union_shape(outlines)
-    return _seen(blob, centre, yaw, (length, width), area, vision, rng)
+    object's footprint (the middle's from ``middle_rng``, as ``footprint_of``'s)."""
+    centre, yaw, length, width, area, middle = union_shape(outlines)
+    return _seen(blob, centre, yaw, (length, width), area, middle, vision, rng,
+                 rng.spawn(1)[0] if middle_rng is None else middle_rng)
 
 
 def footprints_of(objects, library, vision, rng) -> list:
@@ -171,9 +189,11 @@ def footprints_of(objects, library, vision, rng) -> list:
     objects closer than the resolution merged (``merged_footprint``)."""
     outlines = [obj.footprint(library) for obj in objects]
     seen = []
+    middles = rng.spawn(1)[0]          # the other draws as they were before the middles
     for blob, group in enumerate(blobs(outlines, vision.resolution)):
         if len(group) == 1:
-            seen.append(footprint_of(blob, objects[group[0]], library, vision, rng))
+            seen.append(footprint_of(blob, objects[group[0]], library, vision, rng, middles))
         else:
-            seen.append(merged_footprint(blob, [outlines[i] for i in group], vision, rng))
+            seen.append(merged_footprint(blob, [outlines[i] for i in group], vision, rng,
+                                         middles))
     return seen
