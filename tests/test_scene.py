@@ -204,6 +204,31 @@ def test_a_touching_pairs_blob_is_explained_by_its_two_models_where_they_stand(s
     assert [w.fit for w in ways] == sorted(w.fit for w in ways)
 
 
+def test_a_pair_off_each_others_middle_is_explained_where_it_stands(setup, tmp_path):
+    """An L block 4 mm beyond a box's end, slid 3 cm off its middle: the blob's principal
+    axis turns from theirs (here by more than 2 degrees), and a way (the L beside the
+    box's side, slid along it) has the box's outline and the L's each within 1 cm of
+    their centroids and at their yaws (modulo a half turn, as the vision gives them)."""
+    lib = setup.library
+    objects = pair(lib, "box", 0.62, -0.05, 0.0, "l_block", 0.0, 0.0, 0.004)
+    objects[1]["y"] += 0.03
+    placed = scenes.load_scene(lib, scene_file(tmp_path, objects)).objects
+    footprints = [o.footprint(lib) for o in placed]
+    assert len(vision.blobs(footprints, 0.01)) == 1
+    union = vision.merged_footprint(0, footprints, scenes.Vision(2.0, 0.005, np.radians(2)),
+                                    np.random.default_rng(1))
+    assert abs(np.degrees(union.yaw)) > 2.0
+    ways = spl.splits(prior_from_msg(union), spl.footprint_classes(
+        [lib[n] for n in lib.names()]), 0.01)
+    centres = [shapely.Polygon(f).centroid for f in footprints]
+    found = [w for w in ways if all(
+        any(np.allclose(f.size, lib[o.model].footprint_size)
+            and abs(f.area - lib[o.model].footprint_area) < 1e-9
+            and np.hypot(f.x - c.x, f.y - c.y) < 0.01 and abs(np.sin(f.yaw)) < 0.1
+            for f in w.footprints) for o, c in zip(placed, centres, strict=True))]
+    assert found, [(f.size, f.x, f.y, f.yaw) for w in ways for f in w.footprints]
+
+
 def test_the_blobs_middle_tells_which_of_a_pair_stands_at_which_end(setup, tmp_path):
     """A box and a block 4 mm apart end to end: the blob's centroid is nearer the box, the
     middle of its length is not. Without the middle, a way with the two the other way

@@ -14,7 +14,7 @@ import april_spmodel as sp
 from april_description import puma560
 from april_description.cell import load_cell
 from april_description.config_file import ConfigError, share_file
-from april_description.models import load_models
+from april_description.models import area_moments, load_models
 from april_description.parameters import defaults, markdown
 from april_sim import robot_controller as rc
 from april_sim import settings
@@ -22,7 +22,6 @@ from april_sim.range_model import Reading, cone_rays, make_reading, make_reading
 from april_sim.raycast import EDGE_TOLERANCE, TriangleScene, box_triangles
 from april_sim.scene import SceneObject, load_scene, object_pose, polygons_overlap
 from april_sim.vision import (
-    area_moments,
     blobs,
     fold_half_turn,
     footprint_of,

@@ -25,9 +25,9 @@ per footprint, and over them:
   with the budget's Finish (recognized when one model is left). An object with nothing
   left to sense waits while the others sense (their hypotheses narrow, the tool moves,
   and what it may sense with them), and ends when none has a goal left.
-- **A blob of two objects.** A footprint no model fits is taken for two objects side by
-  side along its principal axis, in one of the ways two footprints of the library's
-  explain it (april_recognition.splits, the MAX_WAYS best fits). Each way holds two
+- **A blob of two objects.** A footprint no model fits is taken for two objects pushed
+  together, in one of the ways two base outlines of the library's explain it
+  (april_recognition.splits, the MAX_WAYS best fits). Each way holds two
   recognitions, one per footprint; every feature sensed on the blob goes to each way
   (to the one of its two that explains it), every goal that missed or could not run
   too. A way's posterior is its prior (``exp(-fit / 2)``) times the evidence of its two

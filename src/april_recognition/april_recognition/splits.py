@@ -3,22 +3,29 @@ numpy; no rclpy).
 
 Objects closer than the vision's resolution are one footprint (april_sim.vision's
 merged footprints): the union's centroid, principal axis, extents along and across it,
-and area. Two objects side by side along that axis explain it when their extents along
-it add up to its length (with a gap up to the resolution), the wider of them is as wide as
-it, their areas add up to its area, and, when the vision measures it, the middle of the
-blob's length lies where the pair's would from the pair's centroid (nearer the larger
-object: which of the two stands at which end), each within three standard deviations of the
-vision's size noise (``splits``). Each way (``Split``) is a pair of footprints, one per
-object, where that pair would stand: each object's model frame along the axis or across
-it, the first at the blob's lower end along the axis and the second at the other, placed
-so that the pair's area centroid is the blob's; a narrower object's place across the
-axis is unknown within the blob's width (its standard deviation then, of a uniform), and
-an object's centroid is off the middle of its extents by its class's offset (an L's, a
-T's), which its position's variance takes.
+area, and where the middle of its length lies from its centroid. Two objects pushed
+together stand square to each other, side by side along one of the first's sides and
+anywhere along it: a way (``Split``) is such an arrangement of two base outlines of the
+library (``footprint_classes``: the models' bases, one class per outline), the second
+at a quarter turn k of the first (k = 0..3), beside one of the first's four sides with
+the gap half the resolution, slid along that side (``SLIDE_STEP`` apart, then to the
+millimetre about the best). The union of the two outlines gives the arrangement's
+centroid, principal axis, extents, area and middle (their second moments of area add:
+the outlines do not overlap); turned so that its axis lies along the blob's (either way
+round), with its centroid on the blob's, its fit is the squared Mahalanobis distance of
+the blob's length, width, area and middle from the arrangement's, in the vision's size
+noise (the gap's uniform spread over the resolution in the length and the middle). An
+arrangement explains the blob when each of those lies within SIGMAS standard deviations
+(``splits``: the best of each arrangement, best fit first, one of each pair of
+footprints). Pairs placed off each other's middle (an L beside a box's end) turn the
+blob's principal axis from theirs; the arrangement says how much.
 
-The footprint classes are the library's models' (base extents and area), so that one
-split stands for every pair of models with those footprints: which models they are is
-the recognition's of each footprint (april_recognition.scene).
+Each way's two footprints are where the arrangement puts the two bases' centroids, at
+their model frames' yaws (modulo a half turn, as the vision's), with the blob's position
+variance and the size noise's, and the blob's yaw variance and RELATIVE_YAW_STD's; the
+first of the two is the one lower along the blob's axis. A class stands for every model
+of its outline (a box, a tall box and a ramp on one base): which models they are is the
+recognition's of each footprint (april_recognition.scene).
 
 Frames and units: world frame, m, rad.
 """
@@ -27,7 +34,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from april_description.models import footprint_area_std
+from april_description.models import area_moments, footprint_area_std
 from april_recognition.sensed import Footprint
 
 #: Standard deviations of the vision's size noise within which a split explains a blob.
@@ -35,50 +42,62 @@ SIGMAS = 3.0
 #: How much two objects seen as one blob may be turned from each other (rad, standard
 #: deviation): parts pushed together stand about square to each other.
 RELATIVE_YAW_STD = np.radians(3.0)
+#: The first grid of an arrangement's slide along its side (m); the best is then refined
+#: to the millimetre about it.
+SLIDE_STEP = 0.005
 
 
 @dataclass(frozen=True)
 class Split:
     """One way two objects explain a blob: their ``footprints`` (two
     april_recognition.sensed.Footprint) and its ``fit``: the squared Mahalanobis distance
-    of the blob's length, width and area from the pair's (lower is better)."""
+    of the blob's length, width, area and middle from the pair's (lower is better)."""
 
     footprints: tuple
     fit: float
 
 
+@dataclass(frozen=True)
+class Outline:
+    """One base outline of the library's models (model frame, m): its ``vertices`` (n, 2)
+    in order round it, ``size`` (2,) its extents along x and y, ``area`` (m^2),
+    ``centroid`` (2,) and ``second`` (2, 2) its second moments of area about the
+    centroid (m^4)."""
+
+    vertices: np.ndarray
+    size: np.ndarray
+    area: float
+    centroid: np.ndarray
+    second: np.ndarray
+
+
 def footprint_classes(models) -> list:
-    """The distinct footprints among ``models`` (april_description Model), as
-    ``(size (2,), area, offset)``: the base's extents along the model frame's x and y
-    (m), its area (m^2), to the tenth of a millimetre, and the largest distance (m)
-    between its centroid and the middle of its extents among the class's models (an L's
-    or a T's centroid is off the middle, and an L's mirror's the other way)."""
-    out = []
+    """The distinct base outlines among ``models`` (april_description Model), as
+    ``Outline``: models whose bases have the same vertices (to the tenth of a
+    millimetre) share one."""
+    out, seen = [], []
     for m in models:
-        size, area = np.round(m.footprint_size, 4), round(m.footprint_area, 8)
         base = m.vertices[list(m.base_face.vertices)][:, :2]
-        middle = (base.max(axis=0) + base.min(axis=0)) / 2
-        centroid = m.base_face.centroid[:2]
-        offset = float(np.hypot(*(centroid - middle)))
-        for k, (s, a, o) in enumerate(out):
-            if np.array_equal(size, s) and area == a:
-                out[k] = (s, a, max(o, offset))
-                break
-        else:
-            out.append((size, area, offset))
+        key = np.round(base, 4)
+        if any(k.shape == key.shape and np.array_equal(k, key) for k in seen):
+            continue
+        seen.append(key)
+        area, centroid, second = area_moments(base)
+        out.append(Outline(base, base.max(axis=0) - base.min(axis=0), float(area), centroid,
+                           second))
     return out
 
 
 def splits(blob: Footprint, classes, resolution: float) -> list:
-    """The ways two objects of the footprint ``classes`` (``footprint_classes``) side by
-    side along the blob's principal axis explain the blob (module docstring), best fit
-    first.
+    """The ways two objects of the base outlines ``classes`` (``footprint_classes``)
+    pushed together explain the blob (module docstring), best fit first.
 
     Parameters
     ----------
     blob : april_recognition.sensed.Footprint
-        With its size and area measured (none is returned without).
-    classes : sequence of (numpy.ndarray (2,), float)
+        With its size and area measured (none is returned without); its middle weighs
+        when measured.
+    classes : sequence of Outline
     resolution : float
         The vision's (m): the largest gap between two objects it sees as one.
 
@@ -88,109 +107,123 @@ def splits(blob: Footprint, classes, resolution: float) -> list:
     """
     if blob.size is None or not blob.size_std > 0.0:
         return []
-    length, width = (float(v) for v in blob.size)
-    std = float(blob.size_std)
-    u = np.array([np.cos(blob.yaw), np.sin(blob.yaw)])
-    v = np.array([-u[1], u[0]])
-    out = []
-    for size_a, area_a, offset_a in classes:
-        for size_b, area_b, offset_b in classes:
-            for turn_a in (False, True):
-                for turn_b in (False, True):
-                    along = (size_a[int(turn_a)], size_b[int(turn_b)])
-                    across = (size_a[1 - int(turn_a)], size_b[1 - int(turn_b)])
-                    fit = _fit(length, width, blob.area, std, along, across,
-                               (area_a, area_b), (size_a, size_b), resolution,
-                               blob.middle, (offset_a, offset_b))
-                    if fit is None:
-                        continue
-                    out.append(Split(_pair(blob, u, v, length, width, along, across,
-                                           (area_a, area_b), (turn_a, turn_b),
-                                           (size_a, size_b), (offset_a, offset_b), std,
-                                           resolution), fit))
-    out.sort(key=lambda s: s.fit)
-    return _distinct(out)
+    found = []
+    for a in classes:
+        for b in classes:
+            for turn in range(4):
+                for side in range(4):
+                    best = _arrangement(blob, a, b, turn, side, resolution)
+                    if best is not None:
+                        found.append(best)
+    found.sort(key=lambda s: s.fit)
+    return _distinct(found)
 
 
-def _fit(length, width, area, std, along, across, areas, sizes, resolution, middle=None,
-         offsets=(0.0, 0.0)):
-    """The squared Mahalanobis distance of the blob's measures from the pair's, or None
-    when one is past SIGMAS standard deviations (the gap between the two anywhere from
-    0 to ``resolution``). With the blob's ``middle`` (m, from its centroid along its
-    axis): the pair's, the first object at the lower end (``pair_middle``)."""
-    gap = float(np.clip(length - sum(along), 0.0, resolution))
-    d_length = (length - sum(along) - gap) / std
-    d_width = (width - max(across)) / std
-    area_std = float(np.hypot(*(footprint_area_std(s, std) for s in sizes)))
-    d_area = 0.0 if not area > 0.0 else (area - sum(areas)) / area_std
-    d = [d_length, d_width, d_area]
-    if middle is not None:
-        expected, var = pair_middle(along, areas, gap, std, resolution, offsets)
-        d.append((middle - expected) / np.sqrt(var))
-    d = np.array(d)
-    if np.any(np.abs(d) > SIGMAS):
+def _rotation(angle: float) -> np.ndarray:
+    c, s = np.cos(angle), np.sin(angle)
+    return np.array([[c, -s], [s, c]])
+
+
+def _arrangement(blob, a: Outline, b: Outline, turn: int, side: int, resolution: float):
+    """The best Split of ``b`` turned ``turn`` quarter turns and put beside ``a``'s side
+    ``side`` (0: +x, 1: +y, 2: -x, 3: -y of ``a``'s model frame), slid along it; None
+    when no slide explains the blob."""
+    r = _rotation(turn * np.pi / 2)
+    vb = b.vertices @ r.T
+    normal = _rotation(side * np.pi / 2) @ [1.0, 0.0]
+    along = np.array([-normal[1], normal[0]])
+    # b's place along the normal: touching a's side with the gap; along the side: slid
+    # from one end to the other while the two still face each other.
+    gap = resolution / 2
+    push = (a.vertices @ normal).max() - (vb @ normal).min() + gap
+    lo = (a.vertices @ along).min() - (vb @ along).max()
+    hi = (a.vertices @ along).max() - (vb @ along).min()
+    slides = np.arange(lo + SLIDE_STEP / 2, hi, SLIDE_STEP)
+    if not len(slides):
         return None
-    return float(d @ d)
+    fits = _fits(blob, a, b, r, vb, normal, along, push, slides, resolution)
+    k = int(np.argmin(fits.min(axis=1)))
+    fine = np.clip(slides[k] + np.arange(-SLIDE_STEP, SLIDE_STEP + 1e-9, 0.001), lo, hi)
+    fits = _fits(blob, a, b, r, vb, normal, along, push, fine, resolution)
+    k, way = np.unravel_index(int(np.argmin(fits)), fits.shape)
+    if not np.isfinite(fits[k, way]):
+        return None
+    return Split(_placed(blob, a, b, turn, r, normal * push + along * fine[k], int(way),
+                         resolution), float(fits[k, way]))
 
 
-def pair_middle(along, areas, gap: float, std: float, resolution: float,
-                offsets=(0.0, 0.0)) -> tuple:
-    """Where the middle of a pair's length lies from the pair's area centroid, along the
-    axis from the first object to the second (m), and its variance (m^2): the vision's
-    measure of it (``std / 2``: the mean of the two ends' errors), the gap's (uniform
-    over ``resolution``) and the objects' centroids off the middle of their extents
-    (``offsets``, m, either way, each weighed by its object's share of the area).
-
-    Parameters
-    ----------
-    along : tuple of float
-        The two objects' extents along the axis (m), the first at the lower end.
-    areas : tuple of float
-        Their areas (m^2).
-    gap : float
-        Between them (m).
-    """
-    places = (along[0] / 2, along[0] + gap + along[1] / 2)
-    total = sum(areas)
-    centroid = (areas[0] * places[0] + areas[1] * places[1]) / total
-    expected = (along[0] + gap + along[1]) / 2 - centroid
-    var = ((std / 2) ** 2 + (0.5 - areas[1] / total) ** 2 * resolution ** 2 / 12
-           + sum((a * o / total) ** 2 for a, o in zip(areas, offsets, strict=True)))
-    return float(expected), float(var)
+def _union(a: Outline, b: Outline, r, vb, offsets) -> tuple:
+    """The union of ``a`` and ``b`` turned by ``r`` (its vertices ``vb``) and moved by each
+    of ``offsets`` (S, 2), in ``a``'s frame: ``(centroid (S, 2), axis angle (S,), length,
+    width, middle along the axis (S,))``."""
+    total = a.area + b.area
+    cb = offsets + r @ b.centroid
+    centroid = (a.area * a.centroid + b.area * cb) / total
+    second_b = r @ b.second @ r.T
+    da, db = a.centroid - centroid, cb - centroid
+    second = (a.second + second_b + a.area * np.einsum("si,sj->sij", da, da)
+              + b.area * np.einsum("si,sj->sij", db, db))
+    axis = 0.5 * np.arctan2(2 * second[:, 0, 1], second[:, 0, 0] - second[:, 1, 1])
+    u = np.stack([np.cos(axis), np.sin(axis)], axis=1)
+    v = np.stack([-u[:, 1], u[:, 0]], axis=1)
+    points = np.concatenate([np.broadcast_to(a.vertices, (len(offsets), *a.vertices.shape)),
+                             vb[None] + offsets[:, None]], axis=1) - centroid[:, None]
+    on_u, on_v = np.einsum("spi,si->sp", points, u), np.einsum("spi,si->sp", points, v)
+    length, width = np.ptp(on_u, axis=1), np.ptp(on_v, axis=1)
+    middle = (on_u.max(axis=1) + on_u.min(axis=1)) / 2
+    return centroid, axis, length, width, middle
 
 
-def _pair(blob, u, v, length, width, along, across, areas, turns, sizes, offsets, std,
-          resolution):
-    """The two footprints of one split (module docstring): each of its class's ``size``
-    (the model frame's x and y extents), its model's x along the axis, or across it
-    where ``turns``; its centroid where the middle of its extents is, the class's
-    ``offsets`` from it (m, either way) in its position's variance."""
-    gap = float(np.clip(length - sum(along), 0.0, resolution))
-    # Along the axis from the blob's lower end: the first's centre, the second's.
-    places = (along[0] / 2, along[0] + gap + along[1] / 2)
-    centroid = (areas[0] * places[0] + areas[1] * places[1]) / (areas[0] + areas[1])
+def _fits(blob, a, b, r, vb, normal, along, push, slides, resolution) -> np.ndarray:
+    """The fit (S, 2) of each slide, its axis along the blob's (0) or against it (1): inf
+    past SIGMAS in any measure."""
+    offsets = normal * push + along[None] * slides[:, None]
+    _, _, length, width, middle = _union(a, b, r, vb, offsets)
+    std = float(blob.size_std)
+    gap_var = resolution ** 2 / 12
+    sizes = (a.size, b.size)
+    area_std = float(np.hypot(*(footprint_area_std(s, std) for s in sizes)))
+    d = [(blob.size[0] - length) / np.sqrt(std ** 2 + gap_var),
+         (blob.size[1] - width) / std]
+    d_area = 0.0 if not blob.area > 0.0 else (blob.area - a.area - b.area) / area_std
+    d = np.stack([*d, np.full(len(slides), d_area)], axis=1)
+    out = np.empty((len(slides), 2))
+    for way, sign in enumerate((1.0, -1.0)):
+        dd = d
+        if blob.middle is not None:
+            d_middle = (blob.middle - sign * middle) / np.sqrt((std / 2) ** 2 + gap_var / 4)
+            dd = np.column_stack([d, d_middle])
+        fit = np.sum(dd ** 2, axis=1)
+        out[:, way] = np.where(np.all(np.abs(dd) <= SIGMAS, axis=1), fit, np.inf)
+    return out
+
+
+def _placed(blob, a, b, turn, r, offset, way: int, resolution) -> tuple:
+    """The two footprints of an arrangement (module docstring): ``b`` at ``offset`` (2,)
+    turned by ``r`` beside ``a``; the union's axis along the blob's (``way`` 0) or against
+    it (1)."""
+    centroid, axis, *_ = _union(a, b, r, b.vertices @ r.T, offset[None])
+    theta = blob.yaw - axis[0] + (np.pi if way else 0.0)     # a's model frame yaw, world
+    to_world = _rotation(theta)
+    std = float(blob.size_std)
     cov = np.asarray(blob.cov)
-    position_var = max(cov[0, 0], cov[1, 1])
-    r = np.column_stack([u, v])
-    out = []
-    for place, side, turn, area, size, offset in zip(places, across, turns, areas, sizes,
-                                                     offsets, strict=True):
-        centre = np.array([blob.x, blob.y]) + (place - centroid) * u
-        # Along the axis: the blob's position, its gap and its length's noise; across:
-        # the blob's position and, a narrower one, its place within the blob's width.
-        along_var = position_var + (resolution / 2) ** 2 + std ** 2 + offset ** 2
-        across_var = position_var + max(width - side, 0.0) ** 2 / 12.0 + offset ** 2
-        part_cov = np.zeros((3, 3))
-        part_cov[:2, :2] = r @ np.diag([along_var, across_var]) @ r.T
-        part_cov[2, 2] = cov[2, 2] + RELATIVE_YAW_STD ** 2
-        yaw = (blob.yaw + (np.pi / 2 if turn else 0.0) + np.pi / 2) % np.pi - np.pi / 2
-        out.append(Footprint(float(centre[0]), float(centre[1]), float(yaw), part_cov,
-                             np.array(size, dtype=float), std, float(area)))
-    return tuple(out)
+    position_var = max(cov[0, 0], cov[1, 1]) + std ** 2 + (resolution / 2) ** 2
+    part_cov = np.diag([position_var, position_var, cov[2, 2] + RELATIVE_YAW_STD ** 2])
+    u = np.array([np.cos(blob.yaw), np.sin(blob.yaw)])
+    parts = []
+    for outline, centre, yaw in ((a, a.centroid, theta),
+                                 (b, offset + r @ b.centroid, theta + turn * np.pi / 2)):
+        xy = np.array([blob.x, blob.y]) + to_world @ (centre - centroid[0])
+        folded = (yaw + np.pi / 2) % np.pi - np.pi / 2
+        parts.append(Footprint(float(xy[0]), float(xy[1]), float(folded), part_cov,
+                               np.array(outline.size, dtype=float), std, outline.area))
+    parts.sort(key=lambda f: float(np.array([f.x, f.y]) @ u))
+    return tuple(parts)
 
 
 def _distinct(ordered: list) -> list:
-    """The splits with no earlier one of the same two footprints (in either order)."""
+    """The splits with no earlier one of the same two footprints (in either order): the
+    same outline's size and area, within 3 mm and 3 degrees."""
     out = []
     for s in ordered:
         if not any(_same(s.footprints, t.footprints) or _same(s.footprints,
@@ -201,5 +234,7 @@ def _distinct(ordered: list) -> list:
 
 
 def _same(a, b) -> bool:
-    return all(np.hypot(p.x - q.x, p.y - q.y) < 1e-6 and abs(p.yaw - q.yaw) < 1e-6
-               and np.allclose(p.size, q.size) for p, q in zip(a, b, strict=True))
+    return all(np.hypot(p.x - q.x, p.y - q.y) < 0.003
+               and abs((p.yaw - q.yaw + np.pi / 2) % np.pi - np.pi / 2) < np.radians(3.0)
+               and np.allclose(p.size, q.size) and abs(p.area - q.area) < 1e-9
+               for p, q in zip(a, b, strict=True))

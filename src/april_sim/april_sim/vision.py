@@ -32,7 +32,7 @@ from dataclasses import dataclass
 import numpy as np
 import shapely
 
-from april_description.models import footprint_area_std
+from april_description.models import area_moments, footprint_area_std
 
 
 @dataclass
@@ -127,24 +127,6 @@ def blobs(outlines, resolution: float) -> list:
     for i in range(len(polygons)):
         groups.setdefault(root(i), []).append(i)
     return sorted(groups.values(), key=lambda group: group[0])
-
-
-def area_moments(outline) -> tuple:
-    """Area (m^2), centroid (2,) and second moments about the centroid (2, 2) (m^4) of a
-    simple polygon ``outline`` (n, 2), either orientation (Green's theorem)."""
-    xy = np.asarray(outline, dtype=float)
-    x, y = xy[:, 0], xy[:, 1]
-    xn, yn = np.roll(x, -1), np.roll(y, -1)
-    cross = x * yn - xn * y
-    area = cross.sum() / 2.0
-    cx = ((x + xn) * cross).sum() / (6.0 * area)
-    cy = ((y + yn) * cross).sum() / (6.0 * area)
-    ixx = ((x**2 + x * xn + xn**2) * cross).sum() / 12.0
-    iyy = ((y**2 + y * yn + yn**2) * cross).sum() / 12.0
-    ixy = ((x * yn + 2 * x * y + 2 * xn * yn + xn * y) * cross).sum() / 24.0
-    about = np.array([[ixx, ixy], [ixy, iyy]]) - area * np.outer([cx, cy], [cx, cy])
-    sign = np.sign(area)
-    return abs(area), np.array([cx, cy]), sign * about
 
 
 def union_shape(outlines) -> tuple:
