@@ -149,6 +149,36 @@ def test_a_ramps_low_end_beside_a_block_bars_less_than_its_high_end(setup):
     assert not high[nearest] and not flat[nearest]
 
 
+def test_a_goal_with_the_fingers_closed_passes_nearer_a_neighbour(setup):
+    """A wall 2 cm over the finger tips at the standoff, beside a block's middle spot,
+    between where the fingers' section reaches closed and where it reaches at the default
+    opening: the spot's goal with the fingers at the default opening is barred, the same
+    goal with the fingers closed (the target's opening, as a probe asks) is clear. A goal
+    at the default opening on a block 30 cm away is clear, unless the tool stands where
+    the closed goal left it, beside the wall: the fingers would open there."""
+    s = setup.sensable
+    envelope = cl.Envelope.of(setup.cell.gripper)
+    own = hyp("block", 0.6, 0.0)
+    top = next(t for t in s.targets["block"] if t.kind == sp.PLANE and t.feature == "face_1"
+               and t.spot == 0)
+    narrow = s.limits.narrowest_span
+    closed = dataclasses.replace(top, span=narrow, opening=s.limits.opening_for(narrow))
+    top = dataclasses.replace(top, span=s.limits.pair_span, opening=setup.cell.gripper.opening)
+    place = sp.oplus(own.x, top.frame)[None]
+    wide = envelope.sections[0].radius
+    tight = envelope.finger_radii([closed.opening])[0]
+    assert tight < wide - 0.02
+    x = place[0, 0] + (wide + tight / np.cos(np.pi / cl.SIDES)) / 2
+    wall = cl.Solid(shapely.box(x, -0.05, x + 0.05, 0.05), float(place[0, 2]) + 0.04 + 0.02)
+    assert not cl.clear_goals([top], place, 0.04, envelope, s.limits, [wall])[0]
+    assert cl.clear_goals([closed], place, 0.04, envelope, s.limits, [wall])[0]
+    here = place[0, :3] + [0.0, 0.0, 0.04]         # where the closed goal leaves the tool
+    away = sp.oplus(hyp("block", 0.6, -0.3).x, top.frame)[None]
+    assert cl.clear_goals([top], away, 0.04, envelope, s.limits, [wall])[0]
+    assert not cl.clear_goals([top], away, 0.04, envelope, s.limits, [wall], here)[0]
+    assert cl.clear_goals([closed], away, 0.04, envelope, s.limits, [wall], here)[0]
+
+
 def test_the_transfer_across_from_where_the_tool_is_is_kept_clear(setup):
     """A tower 0.45 m high between where the tool is and the goal: the transfer's across
     move (at the goal's transfer height, 0.38 m, or the tool's, 0.40 m) would pass

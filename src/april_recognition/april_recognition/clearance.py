@@ -21,13 +21,17 @@ feature that goes to the neighbour (april_recognition.scene). A goal clear of ev
 plausible hypothesis of every neighbour is clear of the neighbour, whichever is true.
 
 The envelope (``Envelope``) is the gripper in two sections about the tool's z axis, its
-fingers at the default opening from the tips to the palm and its palm back to the
-flange, each the octagonal prism round the circle the section sweeps whatever the tool's
-turn about its z (the sensing server chooses the turn by the joints' reach, and turns it
-a quarter), grown by the clearance all round. The across move of a transfer is checked
-with the envelope at the goal's approach axis at both ends (the tool turns on the way,
-from the previous goal's axis: both point down at the upper faces all goals are on,
-april_recognition.sensable's STEEPEST_NORMAL_Z).
+fingers from the tips to the palm and its palm back to the flange, each the octagonal
+prism round the circle the section sweeps whatever the tool's turn about its z (the
+sensing server chooses the turn by the joints' reach, and turns it a quarter), grown by
+the clearance all round. The fingers' section is at each goal's own opening (the
+target's, or the one the sensing server chooses for its span: the fingers go there
+before the goal moves the arm), so that a goal with the fingers closed passes nearer a
+neighbour; the fingers' change of opening where the tool stands (the last goal's
+standoff point) is checked as well, with the tool's z down. The across move of a
+transfer is checked with the envelope at the goal's approach axis at both ends (the
+tool turns on the way, from the previous goal's axis: both point down at the upper
+faces all goals are on, april_recognition.sensable's STEEPEST_NORMAL_Z).
 
 Frames and units: world frame (REP 103: z up), m.
 """
@@ -76,14 +80,20 @@ class Envelope:
     ----------
     sections : tuple of Section
         The fingers (from ``clearance`` ahead of the tips to ``finger_length`` behind
-        them) and the palm with the wrist (from ``clearance`` ahead of the palm to the
-        flange and ``clearance`` past it), each with the clearance all round.
+        them, at the default opening) and the palm with the wrist (from ``clearance``
+        ahead of the palm to the flange and ``clearance`` past it), each with the
+        clearance all round.
     clearance : float
         Kept from a neighbour's volume all round.
+    finger_width, finger_thickness : float
+        The fingers' (m), for their section at another opening (``finger_radii``); 0:
+        the fingers' section at its radius always.
     """
 
     sections: tuple
     clearance: float = CLEARANCE
+    finger_width: float = 0.0
+    finger_thickness: float = 0.0
 
     @property
     def radius(self) -> float:
@@ -107,13 +117,27 @@ class Envelope:
         return cls((Section(fingers + clearance, -clearance, float(gripper.finger_length)),
                     Section(max(palm, fingers) + clearance,
                             float(gripper.finger_length) - clearance,
-                            float(gripper.flange_to_tool) + clearance)), clearance)
+                            float(gripper.flange_to_tool) + clearance)), clearance,
+                   float(gripper.finger_width), float(gripper.finger_thickness))
 
-    def corners(self, points: np.ndarray, axes: np.ndarray) -> list:
+    def finger_radii(self, openings) -> np.ndarray:
+        """The fingers' section radius (m, the clearance in) at each of ``openings`` (n,)
+        (m), at most its own (the default opening's, the widest a goal opens them to)."""
+        own = self.sections[0].radius
+        openings = np.asarray(openings, dtype=float)
+        if not self.finger_width:
+            return np.full(openings.shape, own)
+        spread = openings + 2.0 * self.finger_thickness
+        return np.minimum(np.hypot(self.finger_width / 2.0, spread / 2.0) + self.clearance,
+                          own)
+
+    def corners(self, points: np.ndarray, axes: np.ndarray, fingers=None) -> list:
         """Each section's corners with the tips at each of ``points`` (n, 3) and the
         tool's z along ``-axes`` (n, 3) (the approach: the face's outward normal, the
-        gripper behind the tips along it): one (n, 2 SIDES, 3) per section (``_prism``)."""
-        return [_prism(points, axes, s.radius, s.near, s.far) for s in self.sections]
+        gripper behind the tips along it), the fingers' section of radius ``fingers``
+        (n,) (m; default its own): one (n, 2 SIDES, 3) per section (``_prism``)."""
+        return [_prism(points, axes, fingers if k == 0 and fingers is not None else s.radius,
+                       s.near, s.far) for k, s in enumerate(self.sections)]
 
 
 def _prism(points: np.ndarray, axes: np.ndarray, radius, near, far) -> np.ndarray:
@@ -312,10 +336,11 @@ def goal_motions(targets_, goals: np.ndarray, standoff: float, envelope: Envelop
     above = start.copy()
     above[:, 2] = height
     pieces, owner, beams = [], [], []
+    fingers = envelope.finger_radii(goal_openings(targets_, limits))
 
     def swept(a, b, axis, rows):
-        for at_a, at_b in zip(envelope.corners(a, axis), envelope.corners(b, axis),
-                              strict=True):
+        for at_a, at_b in zip(envelope.corners(a, axis, fingers[rows]),
+                              envelope.corners(b, axis, fingers[rows]), strict=True):
             pieces.append(np.concatenate([at_a, at_b], axis=1))
             owner.append(rows)
             beams.append(np.zeros(len(rows), dtype=bool))
@@ -327,6 +352,14 @@ def goal_motions(targets_, goals: np.ndarray, standoff: float, envelope: Envelop
         over = np.broadcast_to(np.array([previous[0], previous[1], 0.0]), (n, 3)).copy()
         over[:, 2] = height
         swept(above, over, axes, rows)
+        # The fingers to the goal's opening where the tool stands, its z down (the palm
+        # stays as it is).
+        here = np.broadcast_to(np.asarray(previous, dtype=float), (n, 3)).copy()
+        down = np.broadcast_to([0.0, 0.0, 1.0], (n, 3)).copy()
+        tips = envelope.sections[0]
+        pieces.append(_prism(here, down, fingers, tips.near, tips.far))
+        owner.append(rows)
+        beams.append(np.zeros(n, dtype=bool))
     half = np.array([t.span / 2 for t in targets_])
     depth = np.full(n, standoff + limits.reach)
     look = _beams(at, axes, half, depth)
@@ -356,6 +389,17 @@ def goal_motions(targets_, goals: np.ndarray, standoff: float, envelope: Envelop
         groups.setdefault(p.shape[1], []).append((p, o, b))
     return [(np.concatenate([p for p, _, _ in g]), np.concatenate([o for _, o, _ in g]),
              np.concatenate([b for _, _, b in g])) for g in groups.values()]
+
+
+def goal_openings(targets_, limits) -> np.ndarray:
+    """The fingers' opening (m) each goal is sensed with, (n,): its target's, or the one
+    that puts the frontal pair at its span (the sensing server's choice,
+    april_recognition.sensable.SensingLimits.opening_for); the default opening's for
+    all without the sensing's settings."""
+    if limits.settings is None:
+        return np.full(len(targets_), np.inf)
+    return np.array([t.opening if t.opening > 0 else limits.opening_for(t.span)
+                     for t in targets_], dtype=float)
 
 
 def _prism_edges(rings: int) -> np.ndarray:
