@@ -479,6 +479,30 @@ def test_a_pose_the_plans_inverse_kinematics_does_not_reach_in_100_iterations_is
     assert pl.reachability(SETTINGS, START_JOINTS, [behind]) == -np.inf
 
 
+def test_a_plan_whose_way_passes_the_wrist_singularity_is_out_of_reach(monkeypatch):
+    """Joint 5 at +20 deg where the tool is, and -20 deg at the planned pose: both ends are
+    well conditioned (under max_condition), and the inverse kinematics reaches the pose
+    from the joints; but the tool turned from one to the other passes joint 5 at 0, the
+    wrist's singularity: the plan is out of reach. Without the poses on the way
+    (PATH_SAMPLES 0) it was not. ``between`` leaves the ends out and goes halfway at
+    the middle, in position and in turn."""
+    tool = CELL.gripper.tool_in_flange
+    here, there = np.array(START_JOINTS, dtype=float), np.array(START_JOINTS, dtype=float)
+    here[4], there[4] = np.radians(20.0), np.radians(-20.0)
+    assert max(puma560.condition(q, tool) for q in (here, there)) < SETTINGS.max_condition
+    a, b = (sp.matrix_to_location(puma560.forward_kinematics(q, tool)) for q in (here, there))
+    assert pl.reachability(SETTINGS, there, [b]) > SETTINGS.joint_margin
+    assert pl.reachability(SETTINGS, here, [b], tool=a) == -np.inf
+    monkeypatch.setattr(pl, "PATH_SAMPLES", 0)
+    assert pl.reachability(SETTINGS, here, [b], tool=a) > SETTINGS.joint_margin
+    monkeypatch.undo()
+    middle = pl.between(a, b, 3)
+    assert len(middle) == 3
+    np.testing.assert_allclose(middle[1][:3], (a[:3] + b[:3]) / 2, atol=1e-12)
+    assert pl.turn_angle(a, middle[1]) == pytest.approx(pl.turn_angle(a, b) / 2, rel=1e-9)
+    assert pl.turn_angle(middle[1], b) == pytest.approx(pl.turn_angle(a, b) / 2, rel=1e-9)
+
+
 def test_a_plan_with_a_turn_past_max_turn_is_out_of_reach():
     tool_pose = sp.matrix_to_location(puma560.forward_kinematics(START_JOINTS,
                                                                   CELL.gripper.tool_in_flange))

@@ -33,6 +33,10 @@ from april_sensing.observations import ALL_FREE, OUT_OF_REACH, Compliance, Sensi
 #: hypothesized normal than the hypothesis allows at it (april_sensing.strategies.
 #: followed_tilt).
 FUSION_GATE = 0.999
+#: Poses between two of a goal's planned poses (and from where the tool is to the first)
+#: that ``reachability`` checks as well: the motions turn the wrist on the way, and one
+#: whose two ends are clear of a singularity may pass through it.
+PATH_SAMPLES = 4
 
 #: The sensing server's parameters that configure ``Settings`` (same names): the default,
 #: range and meaning of each. The server (april_sensing.sensing_node) declares them
@@ -287,28 +291,47 @@ def reachability(settings: Settings, joints, poses, tool=None) -> float:
     Inverse kinematics from ``joints`` to each pose in turn, each from the previous
     solution, as the motions would go. Returns the smallest joint-limit margin (rad) over
     the poses, or -inf if a pose is not reached, or the Jacobian's condition number
-    passes ``max_condition`` (near a singularity the robot slows and stops). With
-    ``tool`` (the reported pose the motions start from), also -inf if a turn from one
-    pose to the next passes ``max_turn``: the servo turns by the shortest way from the
-    reported (noisy) pose, the plan from the joints, and near a half turn the two could
-    turn opposite ways.
+    passes ``max_condition`` (near a singularity the robot slows and stops), there or at
+    one of the PATH_SAMPLES poses on the way to it from the one before (from ``tool``,
+    when given, to the first): the position moved straight and the orientation turned
+    about one axis (``between``), as the servo turns it. With ``tool`` (the reported pose
+    the motions start from), also -inf if a turn from one pose to the next passes
+    ``max_turn``: the servo turns by the shortest way from the reported (noisy) pose, the
+    plan from the joints, and near a half turn the two could turn opposite ways.
     """
     q = np.asarray(joints, dtype=float)
+    path = list(poses) if tool is None else [tool, *poses]
     if tool is not None:
-        path = [tool, *poses]
         if any(turn_angle(a, b) > settings.max_turn for a, b in zip(path, path[1:], strict=False)):
             return -np.inf
     worst = np.inf
-    for pose in poses:
-        q, converged = puma560.inverse_kinematics(sp.location_to_matrix(pose), q,
-                                                  settings.tool_in_flange, iterations=100,
-                                                  tolerance=1e-5)
-        if not converged:
-            return -np.inf
-        if puma560.condition(q, settings.tool_in_flange) > settings.max_condition:
-            return -np.inf
+    for k, pose in enumerate(poses):
+        on_the_way = () if k + len(path) - len(poses) == 0 else between(
+            path[k + len(path) - len(poses) - 1], pose, PATH_SAMPLES)
+        for p in (*on_the_way, pose):
+            q, converged = puma560.inverse_kinematics(sp.location_to_matrix(p), q,
+                                                      settings.tool_in_flange,
+                                                      iterations=100, tolerance=1e-5)
+            if not converged:
+                return -np.inf
+            if puma560.condition(q, settings.tool_in_flange) > settings.max_condition:
+                return -np.inf
         worst = min(worst, puma560.limit_margin(q))
     return float(worst)
+
+
+def between(a, b, n: int) -> list:
+    """``n`` locations (6,) evenly between the locations ``a`` and ``b`` (world, m and
+    rad), ends left out: the position moved straight, the orientation turned about the
+    one axis from ``a``'s to ``b``'s."""
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    r_a = rotation(a)
+    w = sp.rotation_vector(r_a.T @ rotation(b))
+    out = []
+    for s in np.arange(1, n + 1) / (n + 1):
+        out.append(location(r_a @ sp.rotation_vector_to_matrix(s * w),
+                            a[:3] + s * (b[:3] - a[:3])))
+    return out
 
 
 def most_reachable(settings: Settings, joints, candidates, what: str, tool=None):
