@@ -19,6 +19,7 @@ from april_bringup import trials
 from april_bringup.active import OfflineSetup, error_in_sigmas, recognize_scene_offline
 from april_bringup.placements import TOUCHING_GAP, _beside, _outline, draw_scene
 from april_description.config_file import share_file
+from april_description.models import area_moments
 from april_recognition import active as ac
 from april_recognition import clearance as cl
 from april_recognition import evidence as ev
@@ -257,6 +258,71 @@ def test_a_pair_off_each_others_middle_is_explained_where_it_stands(setup, tmp_p
             and np.hypot(f.x - c.x, f.y - c.y) < 0.01 and abs(np.sin(f.yaw)) < 0.1
             for f in w.footprints) for o, c in zip(placed, centres, strict=True))]
     assert found, [(f.size, f.x, f.y, f.yaw) for w in ways for f in w.footprints]
+
+
+@pytest.mark.parametrize("slide", [0.03, -0.03])
+def test_a_block_slid_either_way_along_a_boxs_end_is_placed_at_its_yaw(setup, tmp_path,
+                                                                      slide):
+    """A block 4 mm beyond a box's end, slid 3 cm one way or the other along it (mirror
+    images: the same moments, the blob's axis turned opposite ways), the pair turned 0.3
+    rad: a way among the kept ones (scene.MAX_WAYS) has the block within 1 cm of where it
+    stands and within 2 degrees of its yaw (modulo a half turn), and the box too."""
+    lib = setup.library
+    objects = pair(lib, "box", 0.62, -0.05, 0.3, "block", 0.3, 0.3, 0.004)
+    objects[1]["x"] = float(objects[1]["x"] - slide * np.sin(0.3))
+    objects[1]["y"] = float(objects[1]["y"] + slide * np.cos(0.3))
+    placed = scenes.load_scene(lib, scene_file(tmp_path, objects)).objects
+    footprints = [o.footprint(lib) for o in placed]
+    assert len(vision.blobs(footprints, 0.01)) == 1
+    union = vision.merged_footprint(0, footprints, scenes.Vision(2.0, 0.005, np.radians(2)),
+                                    np.random.default_rng(1))
+    ways = spl.splits(prior_from_msg(union), spl.footprint_classes(
+        [lib[n] for n in lib.names()]), 0.01)[:scn.MAX_WAYS]
+    centres = [shapely.Polygon(f).centroid for f in footprints]
+
+    def there(f, o, c):
+        turn = (f.yaw - o.yaw + np.pi / 2) % np.pi - np.pi / 2
+        return (np.allclose(f.size, lib[o.model].footprint_size)
+                and np.hypot(f.x - c.x, f.y - c.y) < 0.01 and abs(turn) < np.radians(2.0))
+
+    assert any(all(any(there(f, o, c) for f in w.footprints)
+                   for o, c in zip(placed, centres, strict=True)) for w in ways), [
+        [(round(f.x, 3), round(f.y, 3), round(f.yaw, 3)) for f in w.footprints] for w in ways]
+
+
+def test_a_small_square_pushed_into_an_ls_notch_goes_in_until_it_touches(setup):
+    """The L's notch: a 2 cm square pushed against each side of the L touches it no
+    further out than the L's outermost extent on that side, and there for some slide; on
+    the side the notch opens to, some slide lets it in deeper (to the notch's inner
+    side); slid past the L it touches nothing (NaN)."""
+    lib = setup.library
+    ell = next(c for c in spl.footprint_classes([lib[n] for n in lib.names()])
+               if len(c.vertices) == 6)
+    square = np.array([[0.0, 0.0], [0.02, 0.0], [0.02, 0.02], [0.0, 0.02]]) - 0.01
+    block = spl.Outline(square, np.array([0.02, 0.02]), *area_moments(square))
+    base = ell.vertices
+    for side in range(4):
+        normal = np.array([np.cos(side * np.pi / 2), np.sin(side * np.pi / 2)])
+        along = np.array([-normal[1], normal[0]])
+        outer = (base @ normal).max()
+        slides = np.linspace((base @ along).min() - (block.vertices @ along).max() + 1e-3,
+                             (base @ along).max() - (block.vertices @ along).min() - 1e-3, 41)
+        push = spl._contact(ell, block.vertices, normal, along, slides)
+        touched = push + (block.vertices @ normal).min()        # b's nearest side, there
+        assert np.all(touched <= outer + 1e-9)
+        assert np.nanmax(touched) == pytest.approx(outer, abs=1e-9)
+    # The notch is on some side: there, some slide lets the block in deeper.
+    deeper = []
+    for side in range(4):
+        normal = np.array([np.cos(side * np.pi / 2), np.sin(side * np.pi / 2)])
+        along = np.array([-normal[1], normal[0]])
+        slides = np.linspace(-0.15, 0.15, 301)
+        push = spl._contact(ell, block.vertices, normal, along, slides)
+        deeper.append(np.nanmin(push + (block.vertices @ normal).min())
+                      < (base @ normal).max() - 0.005)
+        far = spl._contact(ell, block.vertices, normal, along, np.array([0.5]))
+        assert np.isnan(far[0])
+    assert any(deeper)
 
 
 def test_the_blobs_middle_tells_which_of_a_pair_stands_at_which_end(setup, tmp_path):

@@ -484,8 +484,8 @@ def test_a_plan_whose_way_passes_the_wrist_singularity_is_out_of_reach(monkeypat
     well conditioned (under max_condition), and the inverse kinematics reaches the pose
     from the joints; but the tool turned from one to the other passes joint 5 at 0, the
     wrist's singularity: the plan is out of reach. Without the poses on the way
-    (PATH_SAMPLES 0) it was not. ``between`` leaves the ends out and goes halfway at
-    the middle, in position and in turn."""
+    (PATH_SAMPLES 0, PATH_TURN_STEP inf) it was not. ``between`` leaves the ends out and
+    goes halfway at the middle, in position and in turn."""
     tool = CELL.gripper.tool_in_flange
     here, there = np.array(START_JOINTS, dtype=float), np.array(START_JOINTS, dtype=float)
     here[4], there[4] = np.radians(20.0), np.radians(-20.0)
@@ -493,7 +493,15 @@ def test_a_plan_whose_way_passes_the_wrist_singularity_is_out_of_reach(monkeypat
     a, b = (sp.matrix_to_location(puma560.forward_kinematics(q, tool)) for q in (here, there))
     assert pl.reachability(SETTINGS, there, [b]) > SETTINGS.joint_margin
     assert pl.reachability(SETTINGS, here, [b], tool=a) == -np.inf
+    # For the singularity on the way, not the inverse kinematics: the middle's condition.
+    halfway = np.array(START_JOINTS, dtype=float)
+    halfway[4] = 0.0
+    assert puma560.condition(halfway, tool) > SETTINGS.max_condition
+    q, converged = puma560.inverse_kinematics(sp.location_to_matrix(pl.between(a, b, 1)[0]),
+                                              here, tool, iterations=100, tolerance=1e-5)
+    assert converged and puma560.condition(q, tool) > SETTINGS.max_condition
     monkeypatch.setattr(pl, "PATH_SAMPLES", 0)
+    monkeypatch.setattr(pl, "PATH_TURN_STEP", np.inf)
     assert pl.reachability(SETTINGS, here, [b], tool=a) > SETTINGS.joint_margin
     monkeypatch.undo()
     middle = pl.between(a, b, 3)

@@ -410,8 +410,10 @@ def test_the_vision_sees_a_still_scene_the_same_in_every_image_and_a_moved_one_a
     for _ in range(30):
         sim.step()
     again = sim.footprints()
-    assert [(f.x, f.y, f.yaw, f.length) for f in again] == [
-        (f.x, f.y, f.yaw, f.length) for f in first]
+    assert [(f.x, f.y, f.yaw, f.length, f.middle) for f in again] == [
+        (f.x, f.y, f.yaw, f.length, f.middle) for f in first]
+    again[0].covariance[0, 0] = 1.0                  # a copy: the next image is unchanged
+    assert sim.footprints()[0].covariance[0, 0] == first[0].covariance[0, 0]
     draw = footprints_of(sim.scene.objects, sim.library, sim.scene.vision,
                          np.random.default_rng(np.random.SeedSequence(11).spawn(3)[2]))
     assert [(f.x, f.y) for f in draw] == [(f.x, f.y) for f in first]

@@ -648,7 +648,7 @@ def test_footprints_carry_centroid_and_folded_yaw_with_noise(rng):
     # centroid is off its middle; measured with size_std / 2 (bounds: 4 standard errors
     # of 2000 draws for the mean, 8 % for the standard deviation).
     model = library[obj.model]
-    base = model.vertices[list(model.base_face.vertices)][:, :2]
+    base = model.base_outline
     off = obj.pose[:2, :2] @ ((base.max(axis=0) + base.min(axis=0)) / 2
                               - model.footprint_origin)
     middles = np.array([f.middle for f in prints])

@@ -71,7 +71,7 @@ def draw_object(seed: int, models, region=REGION, yaws=YAWS) -> dict:
 def _outline(library, model: str, x: float, y: float, yaw: float):
     """A model's base outline at ``x, y, yaw`` (world, m, rad): a shapely polygon."""
     m = library[model]
-    base = m.vertices[list(m.base_face.vertices)][:, :2]
+    base = m.base_outline
     c, s = math.cos(yaw), math.sin(yaw)
     return shapely.Polygon(base @ np.array([[c, s], [-s, c]]) + [x, y])
 

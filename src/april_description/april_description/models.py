@@ -146,10 +146,15 @@ class Model:
         return float(self.vertices[:, 2].max())
 
     @property
+    def base_outline(self) -> np.ndarray:
+        """The base face's vertices in order round it, model frame x and y (m), (n, 2)."""
+        return self.vertices[list(self.base_face.vertices)][:, :2]
+
+    @property
     def footprint_size(self) -> np.ndarray:
         """The base's extent along the model frame's x and y (m), shape (2,): what the
         fixed vision sees of the footprint's length and width."""
-        base = self.vertices[list(self.base_face.vertices)][:, :2]
+        base = self.base_outline
         return base.max(axis=0) - base.min(axis=0)
 
     @property

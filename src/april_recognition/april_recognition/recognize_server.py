@@ -138,7 +138,7 @@ class RecognizeServerNode(Node):
             the goal's footprints (or of the latest the vision published), with one
             belief over the scene (april_recognition.scene): the next goal chosen across
             the objects, each planned clear of the others, a feature to the object that
-            explains it, a footprint no model fits taken for two objects side by side.
+            explains it, a footprint no model fits taken for two objects pushed together.
             Succeeds when every object is recognized and aborts otherwise, its message
             and ``object_messages`` saying what became of each ("could not run: out of
             reach", "no model fits footprint 2"). A malformed footprint refuses the

@@ -123,7 +123,8 @@ class SceneObject:
 
 @dataclass
 class Blob:
-    """A footprint no model fits, taken for two objects side by side (module docstring).
+    """A footprint no model fits, taken for two objects pushed together (module
+    docstring).
 
     Attributes
     ----------
@@ -365,8 +366,9 @@ class SceneRecognition:
                 for part in blob.parts:
                     if part.finish is None:
                         part.finish = ac.Finish(False, f"{NO_MODEL_FITS} {blob.number}, "
-                                                       "alone or as two objects side by "
-                                                       f"side ({len(blob.ways)} ways tried)")
+                                                       "alone or as two objects pushed "
+                                                       f"together ({len(blob.ways)} ways "
+                                                       "tried)")
                 continue
             best = int(np.argmax(p))
             if best != blob.leader and p[best] > p[blob.leader]:

@@ -77,7 +77,7 @@ def footprint_classes(models) -> list:
     millimetre) share one."""
     out, seen = [], []
     for m in models:
-        base = m.vertices[list(m.base_face.vertices)][:, :2]
+        base = m.base_outline
         key = np.round(base, 4)
         if any(k.shape == key.shape and np.array_equal(k, key) for k in seen):
             continue
@@ -112,9 +112,7 @@ def splits(blob: Footprint, classes, resolution: float) -> list:
         for b in classes:
             for turn in range(4):
                 for side in range(4):
-                    best = _arrangement(blob, a, b, turn, side, resolution)
-                    if best is not None:
-                        found.append(best)
+                    found += _arrangements(blob, a, b, turn, side, resolution)
     found.sort(key=lambda s: s.fit)
     return _distinct(found)
 
@@ -124,32 +122,63 @@ def _rotation(angle: float) -> np.ndarray:
     return np.array([[c, -s], [s, c]])
 
 
-def _arrangement(blob, a: Outline, b: Outline, turn: int, side: int, resolution: float):
-    """The best Split of ``b`` turned ``turn`` quarter turns and put beside ``a``'s side
-    ``side`` (0: +x, 1: +y, 2: -x, 3: -y of ``a``'s model frame), slid along it; None
-    when no slide explains the blob."""
+def _arrangements(blob, a: Outline, b: Outline, turn: int, side: int,
+                  resolution: float) -> list:
+    """The best Split of ``b`` turned ``turn`` quarter turns and pushed against ``a``'s
+    side ``side`` (0: +x, 1: +y, 2: -x, 3: -y of ``a``'s model frame) until the gap
+    between them is half the resolution (``_contact``: an L's notch lets it in further),
+    slid along that side, as a list: empty where no slide explains the blob. (A mirror
+    image of it, with the same moments, comes from another side or the two the other
+    way round: keeping the best slide on each half of a side as well found the same
+    places, `test_a_block_slid_either_way_along_a_boxs_end_is_placed_at_its_yaw`.)"""
     r = _rotation(turn * np.pi / 2)
     vb = b.vertices @ r.T
     normal = _rotation(side * np.pi / 2) @ [1.0, 0.0]
     along = np.array([-normal[1], normal[0]])
-    # b's place along the normal: touching a's side with the gap; along the side: slid
-    # from one end to the other while the two still face each other.
-    gap = resolution / 2
-    push = (a.vertices @ normal).max() - (vb @ normal).min() + gap
     lo = (a.vertices @ along).min() - (vb @ along).max()
     hi = (a.vertices @ along).max() - (vb @ along).min()
     slides = np.arange(lo + SLIDE_STEP / 2, hi, SLIDE_STEP)
     if not len(slides):
-        return None
-    fits = _fits(blob, a, b, r, vb, normal, along, push, slides, resolution)
-    k = int(np.argmin(fits.min(axis=1)))
-    fine = np.clip(slides[k] + np.arange(-SLIDE_STEP, SLIDE_STEP + 1e-9, 0.001), lo, hi)
-    fits = _fits(blob, a, b, r, vb, normal, along, push, fine, resolution)
-    k, way = np.unravel_index(int(np.argmin(fits)), fits.shape)
-    if not np.isfinite(fits[k, way]):
-        return None
-    return Split(_placed(blob, a, b, turn, r, normal * push + along * fine[k], int(way),
-                         resolution), float(fits[k, way]))
+        return []
+    gap = resolution / 2
+    fits = _fits(blob, a, b, r, vb, normal, along, slides, gap, resolution).min(axis=1)
+    if not np.isfinite(fits).any():
+        return []
+    best = slides[int(np.argmin(fits))]
+    fine = np.clip(best + np.arange(-SLIDE_STEP, SLIDE_STEP + 1e-9, 0.001), lo, hi)
+    fitted = _fits(blob, a, b, r, vb, normal, along, fine, gap, resolution)
+    k, way = np.unravel_index(int(np.argmin(fitted)), fitted.shape)
+    if not np.isfinite(fitted[k, way]):
+        return []
+    push = _contact(a, vb, normal, along, fine[k:k + 1])[0] + gap
+    return [Split(_placed(blob, a, b, turn, r, normal * push + along * fine[k], int(way),
+                          resolution), float(fitted[k, way]))]
+
+
+def _contact(a: Outline, vb, normal, along, slides) -> np.ndarray:
+    """How far (m) along ``normal`` from ``a``'s frame origin ``b`` (its vertices ``vb``,
+    turned) slid by each of ``slides`` (S,) along ``along`` first touches ``a``, coming
+    in from far along ``normal``: (S,), NaN where it passes beside ``a`` without touching.
+    The largest push at which a vertex of either lies on an edge of the other (the two
+    outlines in coordinates along the side and along its normal)."""
+    def frame(points):
+        return np.stack([points @ along, points @ normal], axis=-1)
+
+    pa, pb = frame(a.vertices), frame(vb)
+    out = np.full(len(slides), -np.inf)
+    # b's vertices against a's edges, and a's against b's (b slid, not pushed).
+    for verts, ring, sign in ((pb, pa, 1.0), (pa, pb, -1.0)):
+        e0, e1 = ring, np.roll(ring, -1, axis=0)
+        span = e1[:, 0] - e0[:, 0]
+        slide = sign * slides[:, None, None]          # the vertices' shift along the side
+        x = verts[None, :, None, 0] + slide - e0[None, None, :, 0]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            lam = x / span[None, None, :]
+        hit = (lam >= 0.0) & (lam <= 1.0) & (np.abs(span) > 1e-12)[None, None, :]
+        edge_n = e0[None, None, :, 1] + lam * (e1 - e0)[None, None, :, 1]
+        t = sign * (edge_n - verts[None, :, None, 1])
+        out = np.maximum(out, np.where(hit, t, -np.inf).max(axis=(1, 2)))
+    return np.where(np.isfinite(out), out, np.nan)
 
 
 def _union(a: Outline, b: Outline, r, vb, offsets) -> tuple:
@@ -174,27 +203,33 @@ def _union(a: Outline, b: Outline, r, vb, offsets) -> tuple:
     return centroid, axis, length, width, middle
 
 
-def _fits(blob, a, b, r, vb, normal, along, push, slides, resolution) -> np.ndarray:
-    """The fit (S, 2) of each slide, its axis along the blob's (0) or against it (1): inf
-    past SIGMAS in any measure."""
-    offsets = normal * push + along[None] * slides[:, None]
-    _, _, length, width, middle = _union(a, b, r, vb, offsets)
+def _fits(blob, a, b, r, vb, normal, along, slides, gap, resolution) -> np.ndarray:
+    """The fit (S, 2) of each slide, ``b`` pushed to ``gap`` from ``a`` (``_contact``), its
+    axis along the blob's (0) or against it (1): inf past SIGMAS in any measure, and where
+    ``b`` does not touch ``a`` there."""
+    push = _contact(a, vb, normal, along, slides) + gap
+    offsets = normal * np.nan_to_num(push)[:, None] + along[None] * slides[:, None]
+    _, axis, length, width, middle = _union(a, b, r, vb, offsets)
     std = float(blob.size_std)
+    # The gap's spread (uniform over the resolution) along the push, in the blob's axes.
     gap_var = resolution ** 2 / 12
+    on_axis = np.abs(np.cos(axis) * normal[0] + np.sin(axis) * normal[1])
     sizes = (a.size, b.size)
     area_std = float(np.hypot(*(footprint_area_std(s, std) for s in sizes)))
-    d = [(blob.size[0] - length) / np.sqrt(std ** 2 + gap_var),
-         (blob.size[1] - width) / std]
+    d = [(blob.size[0] - length) / np.sqrt(std ** 2 + gap_var * on_axis ** 2),
+         (blob.size[1] - width) / np.sqrt(std ** 2 + gap_var * (1.0 - on_axis ** 2))]
     d_area = 0.0 if not blob.area > 0.0 else (blob.area - a.area - b.area) / area_std
     d = np.stack([*d, np.full(len(slides), d_area)], axis=1)
     out = np.empty((len(slides), 2))
     for way, sign in enumerate((1.0, -1.0)):
         dd = d
         if blob.middle is not None:
-            d_middle = (blob.middle - sign * middle) / np.sqrt((std / 2) ** 2 + gap_var / 4)
+            d_middle = (blob.middle - sign * middle) / np.sqrt(
+                (std / 2) ** 2 + gap_var * on_axis ** 2 / 4)
             dd = np.column_stack([d, d_middle])
         fit = np.sum(dd ** 2, axis=1)
-        out[:, way] = np.where(np.all(np.abs(dd) <= SIGMAS, axis=1), fit, np.inf)
+        out[:, way] = np.where(np.all(np.abs(dd) <= SIGMAS, axis=1) & np.isfinite(push),
+                               fit, np.inf)
     return out
 
 

@@ -34,9 +34,11 @@ from april_sensing.observations import ALL_FREE, OUT_OF_REACH, Compliance, Sensi
 #: followed_tilt).
 FUSION_GATE = 0.999
 #: Poses between two of a goal's planned poses (and from where the tool is to the first)
-#: that ``reachability`` checks as well: the motions turn the wrist on the way, and one
-#: whose two ends are clear of a singularity may pass through it.
+#: that ``reachability`` checks as well, at least: the motions turn the wrist on the way,
+#: and one whose two ends are clear of a singularity may pass through it. More where the
+#: tool turns further, at most PATH_TURN_STEP (rad) apart.
 PATH_SAMPLES = 4
+PATH_TURN_STEP = np.pi / 8
 
 #: The sensing server's parameters that configure ``Settings`` (same names): the default,
 #: range and meaning of each. The server (april_sensing.sensing_node) declares them
@@ -292,9 +294,10 @@ def reachability(settings: Settings, joints, poses, tool=None) -> float:
     solution, as the motions would go. Returns the smallest joint-limit margin (rad) over
     the poses, or -inf if a pose is not reached, or the Jacobian's condition number
     passes ``max_condition`` (near a singularity the robot slows and stops), there or at
-    one of the PATH_SAMPLES poses on the way to it from the one before (from ``tool``,
-    when given, to the first): the position moved straight and the orientation turned
-    about one axis (``between``), as the servo turns it. With ``tool`` (the reported pose
+    one of the poses on the way to it from the one before (from ``tool``, when given, to
+    the first; PATH_SAMPLES of them at least, and at most PATH_TURN_STEP apart in turn):
+    the position moved straight and the orientation turned about one axis (``between``),
+    as the servo turns it (the margin is the planned poses' only). With ``tool`` (the reported pose
     the motions start from), also -inf if a turn from one pose to the next passes
     ``max_turn``: the servo turns by the shortest way from the reported (noisy) pose, the
     plan from the joints, and near a half turn the two could turn opposite ways.
@@ -306,8 +309,9 @@ def reachability(settings: Settings, joints, poses, tool=None) -> float:
             return -np.inf
     worst = np.inf
     for k, pose in enumerate(poses):
-        on_the_way = () if k + len(path) - len(poses) == 0 else between(
-            path[k + len(path) - len(poses) - 1], pose, PATH_SAMPLES)
+        before = k + len(path) - len(poses) - 1          # the pose before it on the path
+        on_the_way = () if before < 0 else between(path[before], pose, max(
+            PATH_SAMPLES, int(np.ceil(turn_angle(path[before], pose) / PATH_TURN_STEP))))
         for p in (*on_the_way, pose):
             q, converged = puma560.inverse_kinematics(sp.location_to_matrix(p), q,
                                                       settings.tool_in_flange,

@@ -21,7 +21,7 @@ delay of 3 samples, the ranges first show it 4 samples after those it was comput
 the 4-sample delay of the plant the paper identified (Table 1).
 """
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -342,13 +342,15 @@ class CellSimulation:
         sees a still scene the same way in every image (its error is its calibration's and
         its segmentation's, not independent in each frame). So a goal sees the same
         footprints whichever image it takes, the same as the offline loop's (the first
-        draw of the vision's stream), and an object placed anew is seen anew."""
-        placement = tuple((o.name, o.model, o.pose.tobytes()) for o in self.scene.objects)
+        draw of the vision's stream), and an object placed anew (or another vision) is seen
+        anew. Each call gives copies: what a caller changes is not the next image."""
+        placement = (self.scene.vision, tuple((o.name, o.model, o.pose.tobytes())
+                                              for o in self.scene.objects))
         if placement != self._seen_placement:
             self._seen_placement = placement
             self._seen = footprints_of(self.scene.objects, self.library, self.scene.vision,
                                        self.vision_rng)
-        return list(self._seen)
+        return [replace(f, covariance=f.covariance.copy()) for f in self._seen]
 
     def close(self) -> None:
         self.world.close()

@@ -76,7 +76,7 @@ def footprint_of(blob: int, obj, library, vision, rng, middle_rng=None) -> Footp
     """
     model = library[obj.model]
     centre = obj.pose[:2, :2] @ model.footprint_origin + obj.pose[:2, 3]
-    base = model.vertices[list(model.base_face.vertices)][:, :2]
+    base = model.base_outline
     middle = obj.pose[:2, :2] @ ((base.max(axis=0) + base.min(axis=0)) / 2) + obj.pose[:2, 3]
     return _seen(blob, centre, obj.yaw, model.footprint_size, model.footprint_area,
                  middle - centre, vision, rng,
