@@ -662,6 +662,26 @@ def test_footprints_carry_centroid_and_folded_yaw_with_noise(rng):
     assert fold_half_turn(-np.pi / 2) == pytest.approx(np.pi / 2)
 
 
+def test_a_footprints_middle_is_where_its_outline_s_extents_meet_along_its_axis():
+    """An L block turned 100 deg (its yaw folded to -80 deg: the axis the other way),
+    seen without noise: the middle lies from the centroid where the middle of the
+    outline's extent along the reported axis does (shapely's centroid and the outline's
+    corners, in world), about 7 mm for the L, and with the sign of that axis."""
+    library = load_models()
+    scene = load_scene(library, SCENE_FILE)
+    quiet = dataclasses.replace(scene.vision, position_std=0.0, yaw_std=0.0, size_std=0.0)
+    obj = _placed("l_block", 0.6, 0.0, np.radians(100.0))
+    seen = footprint_of(0, obj, library, quiet, np.random.default_rng(0))
+    assert seen.yaw == pytest.approx(np.radians(-80.0))
+    outline = shapely.Polygon(obj.footprint(library))
+    u = np.array([np.cos(seen.yaw), np.sin(seen.yaw)])
+    along = np.asarray(outline.exterior.coords) @ u
+    centroid = np.array([outline.centroid.x, outline.centroid.y]) @ u
+    expected = (along.max() + along.min()) / 2 - centroid
+    assert abs(expected) > 0.005
+    assert seen.middle == pytest.approx(expected, abs=1e-9)
+
+
 def _placed(model: str, x: float, y: float, yaw: float) -> SceneObject:
     return SceneObject(f"{model}_{x}", model, x, y, yaw, 1.0, object_pose(x, y, yaw, 0.2))
 
