@@ -10,7 +10,8 @@ from scipy.stats import chi2
 
 import april_spmodel as sp
 from april_description.config_file import ConfigError, share_file
-from april_description.models import footprint_area_std, load_models
+from april_description.footprints import footprint_area_std
+from april_description.models import load_models
 from april_recognition import cli
 from april_recognition import pruning as pr
 from april_recognition import synthetic as syn

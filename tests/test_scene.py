@@ -19,7 +19,7 @@ from april_bringup import trials
 from april_bringup.active import OfflineSetup, error_in_sigmas, recognize_scene_offline
 from april_bringup.placements import TOUCHING_GAP, _beside, _outline, draw_scene
 from april_description.config_file import share_file
-from april_description.models import area_moments
+from april_description.footprints import area_moments
 from april_recognition import active as ac
 from april_recognition import clearance as cl
 from april_recognition import evidence as ev

@@ -14,7 +14,8 @@ import april_spmodel as sp
 from april_description import puma560
 from april_description.cell import load_cell
 from april_description.config_file import ConfigError, share_file
-from april_description.models import area_moments, load_models
+from april_description.footprints import area_moments
+from april_description.models import load_models
 from april_description.parameters import defaults, markdown
 from april_sim import robot_controller as rc
 from april_sim import settings

@@ -204,31 +204,6 @@ class ModelLibrary:
         return sorted(self.models)
 
 
-def footprint_area_std(size, size_std: float) -> float:
-    """The standard deviation of a footprint's area (m^2) when its length and width,
-    ``size`` (2,) (m), are measured each with the standard deviation ``size_std`` (m):
-    to first order, that of their product."""
-    return float(size_std * np.hypot(size[0], size[1]))
-
-
-def area_moments(outline) -> tuple:
-    """Area (m^2), centroid (2,) and second moments about the centroid (2, 2) (m^4) of a
-    simple polygon ``outline`` (n, 2), either orientation (Green's theorem)."""
-    xy = np.asarray(outline, dtype=float)
-    x, y = xy[:, 0], xy[:, 1]
-    xn, yn = np.roll(x, -1), np.roll(y, -1)
-    cross = x * yn - xn * y
-    area = cross.sum() / 2.0
-    cx = ((x + xn) * cross).sum() / (6.0 * area)
-    cy = ((y + yn) * cross).sum() / (6.0 * area)
-    ixx = ((x**2 + x * xn + xn**2) * cross).sum() / 12.0
-    iyy = ((y**2 + y * yn + yn**2) * cross).sum() / 12.0
-    ixy = ((x * yn + 2 * x * y + 2 * xn * yn + xn * y) * cross).sum() / 24.0
-    about = np.array([[ixx, ixy], [ixy, iyy]]) - area * np.outer([cx, cy], [cx, cy])
-    sign = np.sign(area)
-    return abs(area), np.array([cx, cy]), sign * about
-
-
 def _is_base(face: Face) -> bool:
     return face.normal[2] < -1 + 1e-9 and abs(face.centroid[2]) < BASE_TOLERANCE
 

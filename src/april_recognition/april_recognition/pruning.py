@@ -28,7 +28,7 @@ from functools import lru_cache
 import numpy as np
 
 import april_spmodel as sp
-from april_description.models import footprint_area_std
+from april_description.footprints import footprint_area_std
 from april_recognition.models import RecognitionModel
 from april_spmodel import chi2
 

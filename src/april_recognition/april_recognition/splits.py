@@ -34,7 +34,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from april_description.models import area_moments, footprint_area_std
+from april_description.footprints import area_moments, footprint_area_std
 from april_recognition.sensed import Footprint
 
 #: Standard deviations of the vision's size noise within which a split explains a blob.
@@ -141,17 +141,16 @@ def _arrangements(blob, a: Outline, b: Outline, turn: int, side: int,
     if not len(slides):
         return []
     gap = resolution / 2
-    fits = _fits(blob, a, b, r, vb, normal, along, slides, gap, resolution).min(axis=1)
+    fits = _fits(blob, a, b, r, vb, normal, along, slides, gap, resolution)[0].min(axis=1)
     if not np.isfinite(fits).any():
         return []
     best = slides[int(np.argmin(fits))]
     fine = np.clip(best + np.arange(-SLIDE_STEP, SLIDE_STEP + 1e-9, 0.001), lo, hi)
-    fitted = _fits(blob, a, b, r, vb, normal, along, fine, gap, resolution)
+    fitted, pushes = _fits(blob, a, b, r, vb, normal, along, fine, gap, resolution)
     k, way = np.unravel_index(int(np.argmin(fitted)), fitted.shape)
     if not np.isfinite(fitted[k, way]):
         return []
-    push = _contact(a, vb, normal, along, fine[k:k + 1])[0] + gap
-    return [Split(_placed(blob, a, b, turn, r, normal * push + along * fine[k], int(way),
+    return [Split(_placed(blob, a, b, turn, r, normal * pushes[k] + along * fine[k], int(way),
                           resolution), float(fitted[k, way]))]
 
 
@@ -203,10 +202,10 @@ def _union(a: Outline, b: Outline, r, vb, offsets) -> tuple:
     return centroid, axis, length, width, middle
 
 
-def _fits(blob, a, b, r, vb, normal, along, slides, gap, resolution) -> np.ndarray:
+def _fits(blob, a, b, r, vb, normal, along, slides, gap, resolution) -> tuple:
     """The fit (S, 2) of each slide, ``b`` pushed to ``gap`` from ``a`` (``_contact``), its
     axis along the blob's (0) or against it (1): inf past SIGMAS in any measure, and where
-    ``b`` does not touch ``a`` there."""
+    ``b`` does not touch ``a`` there; and each slide's push (S,) (m, along ``normal``)."""
     push = _contact(a, vb, normal, along, slides) + gap
     offsets = normal * np.nan_to_num(push)[:, None] + along[None] * slides[:, None]
     _, axis, length, width, middle = _union(a, b, r, vb, offsets)
@@ -230,7 +229,7 @@ def _fits(blob, a, b, r, vb, normal, along, slides, gap, resolution) -> np.ndarr
         fit = np.sum(dd ** 2, axis=1)
         out[:, way] = np.where(np.all(np.abs(dd) <= SIGMAS, axis=1) & np.isfinite(push),
                                fit, np.inf)
-    return out
+    return out, push
 
 
 def _placed(blob, a, b, turn, r, offset, way: int, resolution) -> tuple:

@@ -18,7 +18,7 @@ simulator: what the goal would find on the true object, so observed, or nothing.
 import numpy as np
 
 import april_spmodel as sp
-from april_description.models import footprint_area_std
+from april_description.footprints import footprint_area_std
 from april_recognition.loop import SensingEnd
 from april_recognition.models import findable
 from april_recognition.predictions import SENSING_STD, found_by

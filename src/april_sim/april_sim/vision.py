@@ -32,7 +32,7 @@ from dataclasses import dataclass
 import numpy as np
 import shapely
 
-from april_description.models import area_moments, footprint_area_std
+from april_description.footprints import area_moments, footprint_area_std
 
 
 @dataclass
@@ -79,17 +79,17 @@ def footprint_of(blob: int, obj, library, vision, rng, middle_rng=None) -> Footp
     base = model.base_outline
     middle = obj.pose[:2, :2] @ ((base.max(axis=0) + base.min(axis=0)) / 2) + obj.pose[:2, 3]
     return _seen(blob, centre, obj.yaw, model.footprint_size, model.footprint_area,
-                 middle - centre, vision, rng,
-                 rng.spawn(1)[0] if middle_rng is None else middle_rng)
+                 middle - centre, vision, rng, middle_rng)
 
 
 def _seen(blob: int, centre, yaw: float, size, area: float, middle, vision, rng,
-          middle_rng) -> Footprint:
+          middle_rng=None) -> Footprint:
     """A footprint as the vision reports it: the true ``centre`` (2,), ``yaw``, ``size``
     (length, width), ``area`` and ``middle`` (2,: from the centre to the middle of the
     extents, world, m; reported along the axis of the yaw reported) with its noise,
     drawn from ``rng`` in that order (position and yaw, size, area), the middle's from
-    ``middle_rng``."""
+    ``middle_rng`` (default: a generator spawned from ``rng``, its draws left as they
+    were)."""
     noise = rng.normal(0.0, 1.0, 3) * [vision.position_std, vision.position_std,
                                        vision.yaw_std]
     cov = np.diag([vision.position_std**2, vision.position_std**2, vision.yaw_std**2])
@@ -98,6 +98,8 @@ def _seen(blob: int, centre, yaw: float, size, area: float, middle, vision, rng,
     area = area + rng.normal(0.0, footprint_area_std(size, vision.size_std))
     axis = fold_half_turn(yaw + noise[2])
     along = float(np.asarray(middle) @ [np.cos(axis), np.sin(axis)])
+    if middle_rng is None:
+        middle_rng = rng.spawn(1)[0]
     along += middle_rng.normal(0.0, vision.size_std / 2)
     return Footprint(blob, float(centre[0] + noise[0]), float(centre[1] + noise[1]), axis,
                      cov, float(seen[0]), float(seen[1]), float(area),
@@ -161,8 +163,7 @@ def merged_footprint(blob: int, outlines, vision, rng, middle_rng=None) -> Footp
     (n, 2), world x, y in m): the union's shape (``union_shape``) with the noise of one
     object's footprint (the middle's from ``middle_rng``, as ``footprint_of``'s)."""
     centre, yaw, length, width, area, middle = union_shape(outlines)
-    return _seen(blob, centre, yaw, (length, width), area, middle, vision, rng,
-                 rng.spawn(1)[0] if middle_rng is None else middle_rng)
+    return _seen(blob, centre, yaw, (length, width), area, middle, vision, rng, middle_rng)
 
 
 def footprints_of(objects, library, vision, rng) -> list:
