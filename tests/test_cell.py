@@ -153,22 +153,25 @@ def test_the_cell_in_one_process_serves_a_goal_then_stops_cleanly(ros, tmp_path)
 
 #: A cell of two light nodes (no simulator): what the supervision tests need of one.
 LIGHT = "scene: plane_far\nnodes: [controller, recognition]\n"
+#: The ROS name of each node of the cell file.
+NODE_NAMES = {"sim": names.SIM_NODE, "controller": names.CONTROLLER_NODE,
+              "sensing": names.SENSING_NODE, "recognition": names.RECOGNITION_NODE,
+              "recognize": names.RECOGNIZE_NODE}
 
 
-def started_in_processes(ros, tmp_path, probe) -> tuple:
-    """A light cell in processes, its nodes up: (process, pids by node, log index). The
-    test's domain holds no other cell (a first one is gone from the graph before a
-    second starts): a short discovery wait."""
+def started_in_processes(ros, tmp_path, probe, nodes=("controller", "recognition")) -> tuple:
+    """A light cell of ``nodes`` in processes, its nodes up: (process, pids by node, log
+    index). The test's domain holds no other cell (a first one is gone from the graph
+    before a second starts): a short discovery wait."""
     index = len(ros.processes)
-    config = write(tmp_path, LIGHT)
+    config = write(tmp_path, LIGHT.replace("controller, recognition", ", ".join(nodes)))
     proc = start(ros, tmp_path, "--config", str(config), "--processes", *FRESH_DOMAIN)
     deadline = time.monotonic() + 30.0
     while "(pid " not in log_of(tmp_path, index) and time.monotonic() < deadline:
         time.sleep(0.1)
     first = log_of(tmp_path, index)
-    pids = {name: int(first.split(f"{name} (pid ")[1].split(")")[0])
-            for name in ("controller", "recognition")}
-    ros.wait_for(lambda: {names.CONTROLLER_NODE, names.RECOGNITION_NODE} <= {
+    pids = {name: int(first.split(f"{name} (pid ")[1].split(")")[0]) for name in nodes}
+    ros.wait_for(lambda: {NODE_NAMES[n] for n in nodes} <= {
         n for n, _ in probe.get_node_names_and_namespaces()}, 30.0, "the nodes")
     return proc, pids, index
 
@@ -203,6 +206,34 @@ def test_the_cell_in_processes_ends_when_a_node_dies_naming_it(ros, tmp_path):
     assert f"cell: error: node recognition (pid {pids['recognition']}) ended with status " \
            "-9; stopping the cell" in log_of(tmp_path, index)
     assert gone(pids)                                       # every other node ended too
+
+
+def test_a_node_that_dies_ends_the_recognition_in_flight_with_the_cells_message(ros,
+                                                                               tmp_path):
+    """A Recognize goal in flight (waiting for a footprint: this cell has no vision) when
+    the controller is killed: the cell tells the Recognize server why it stops, the goal
+    ends aborted with that message, then the cell ends naming the node (exit 1)."""
+    probe = ros.node("probe")
+    client = ActionClient(probe, Recognize, names.RECOGNIZE)
+    proc, pids, index = started_in_processes(ros, tmp_path, probe,
+                                             ("controller", "recognize"))
+    assert client.wait_for_server(timeout_sec=30.0), log_of(tmp_path, index)
+    feedback = []
+    goal = Recognize.Goal()
+    goal.timeout.sec = 60
+    sent = ros.result(client.send_goal_async(goal, feedback_callback=feedback.append), 30.0,
+                      "the acceptance")
+    result = sent.get_result_async()          # asked at once, as every client does
+    ros.wait_for(lambda: feedback, 30.0, "the goal waiting for a footprint")
+    os.kill(pids["controller"], signal.SIGKILL)
+    answer = ros.result(result, 30.0, "the answer")
+    why = f"node controller (pid {pids['controller']}) ended with status -9"
+    assert answer.status == GoalStatus.STATUS_ABORTED
+    assert answer.result.message.startswith(f"the cell is stopping: {why} (while waiting "
+                                            "for a footprint"), answer.result.message
+    assert stopped_within(proc, 15.0) == 1, log_of(tmp_path, index)
+    assert f"cell: error: {why}; stopping the cell" in log_of(tmp_path, index)
+    assert gone(pids)
 
 
 def test_an_unknown_scene_ends_the_cell_with_one_line(ros):

@@ -12,6 +12,7 @@ from action_msgs.msg import GoalStatus
 from node_tools import ScriptedSensing
 from rclpy.action import ActionClient
 from rclpy.parameter import Parameter
+from std_msgs.msg import String
 
 import april_spmodel as sp
 from april_bringup.active import OracleSensing, run_recognition
@@ -145,6 +146,30 @@ def test_cancel_mid_goal_cancels_the_sensing_goal(ros):
     ros.result(again.cancel_goal_async(), 10.0, "the second cancel")
     assert ros.result(again.get_result_async(), 10.0, "the second result").status == \
         GoalStatus.STATUS_CANCELED
+
+
+def test_the_cell_stopping_ends_the_goal_in_flight_and_cancels_its_sensing_goal(ros):
+    """The supervisor of a cell in processes says on /april/cell/stopping why the cell
+    stops: the goal sensing at that moment ends aborted with that message at once (not
+    after its sensing goal's end), the sensing goal canceled, the server free again."""
+    stand_in = ScriptedSensing(ros.node("sensing"))
+    node = recognize_server(ros)
+    client = client_of(ros)
+    feedback = []
+    handle = send(ros, client, Recognize.Goal(prior=BOX_FOOTPRINT),
+                  lambda f: feedback.append(f.feedback))
+    result = handle.get_result_async()
+    ros.wait_for(lambda: any(f.phase == "sensing" for f in feedback), 10.0, "a sensing goal")
+    supervisor = ros.node("supervisor")
+    stopping = supervisor.create_publisher(String, names.CELL_STOPPING, 10)
+    ros.wait_for(lambda: stopping.get_subscription_count() > 0, 10.0, "the subscription")
+    stopping.publish(String(data="node controller (pid 1) ended with status -9"))
+    answer = ros.result(result, 10.0, "the result")
+    assert answer.status == GoalStatus.STATUS_ABORTED
+    assert answer.result.message.startswith("the cell is stopping: node controller (pid 1) "
+                                            "ended with status -9 (while sensing ")
+    ros.wait_for(stand_in.canceled.is_set, 10.0, "the sensing goal's cancel")
+    assert not node.gate.busy
 
 
 def test_a_budget_of_one_goal_is_spent_and_said(ros):

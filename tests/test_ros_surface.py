@@ -85,6 +85,8 @@ SURFACE = {
         names.ROBOT_STATUS: "april_interfaces/msg/RobotStatus",
         names.FOOTPRINTS: "april_interfaces/msg/FootprintArray",
         names.TRUE_OBJECTS: "april_interfaces/msg/ObjectPoseArray",
+        names.ROBOT_DESCRIPTION: "std_msgs/msg/String",
+        names.DIAGNOSTICS: "diagnostic_msgs/msg/DiagnosticArray",
     }, {
         names.NOMINAL_TWIST: "geometry_msgs/msg/TwistStamped",
         names.TWIST_CORRECTION: "geometry_msgs/msg/TwistStamped",
@@ -93,6 +95,7 @@ SURFACE = {
     "compliance_controller": (controller, names.CONTROLLER_NODE, {
         names.TWIST_CORRECTION: "geometry_msgs/msg/TwistStamped",
         names.COMPLIANCE_STATUS: "april_interfaces/msg/ComplianceStatus",
+        names.DIAGNOSTICS: "diagnostic_msgs/msg/DiagnosticArray",
     }, {names.RANGES: "april_interfaces/msg/RangeSample"},
         {names.SET_COMPLIANCE: "april_interfaces/srv/SetCompliance"}, {},
         _configure_the_controller),
@@ -100,6 +103,7 @@ SURFACE = {
         names.NOMINAL_TWIST: "geometry_msgs/msg/TwistStamped",
         names.FEATURES: "april_interfaces/msg/Feature",
         names.FEATURE_POSES: "geometry_msgs/msg/PoseWithCovarianceStamped",
+        names.DIAGNOSTICS: "diagnostic_msgs/msg/DiagnosticArray",
     }, {
         names.DRIVER_STATE: "april_interfaces/msg/DriverState",
         names.COMPLIANCE_STATUS: "april_interfaces/msg/ComplianceStatus",
@@ -107,11 +111,15 @@ SURFACE = {
         _refuse_a_bad_sensing_goal),
     "recognition_node": (recognition_node, names.RECOGNITION_NODE, {
         names.HYPOTHESES: "april_interfaces/msg/ObjectHypothesisArray",
+        names.DIAGNOSTICS: "diagnostic_msgs/msg/DiagnosticArray",
     }, {
         names.FEATURES: "april_interfaces/msg/Feature",
         names.RECOGNITION_PRIOR: "april_interfaces/msg/Footprint",
     }, {names.RECOGNITION_RESET: "std_srvs/srv/Trigger"}, {}, _reset_the_recognition),
-    "recognize_server": (recognize_server, names.RECOGNIZE_NODE, {}, {
+    "recognize_server": (recognize_server, names.RECOGNIZE_NODE, {
+        names.OBJECTS: "april_interfaces/msg/ObjectPoseArray",
+        names.DIAGNOSTICS: "diagnostic_msgs/msg/DiagnosticArray",
+    }, {
         names.FOOTPRINTS: "april_interfaces/msg/FootprintArray",
     }, {}, {names.RECOGNIZE: "april_interfaces/action/Recognize"},
         _refuse_a_bad_recognize_goal),

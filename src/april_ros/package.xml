@@ -12,6 +12,7 @@
   <exec_depend>builtin_interfaces</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>std_msgs</exec_depend>
+  <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>april_interfaces</exec_depend>
   <exec_depend>april_spmodel</exec_depend>
   <exec_depend>april_description</exec_depend>

@@ -9,7 +9,10 @@ the compliance controller, the sensing server, the recognition node and the Reco
 server: in this one process on one executor, or with ``--processes`` each in a process of
 its own on that executor, which it supervises. Ctrl-C or SIGTERM ends every node (exit
 0); a bad file, a domain where another cell already runs, or a node that ends on its own
-stop the cell with one line saying why (exit 1).
+stop the cell with one line saying why (exit 1). A node that ends on its own is named on
+/april/cell/stopping first (std_msgs/String), so that a Recognize goal in flight ends
+aborted with that message and its sensing goal is canceled (the robot stopped), before
+the other nodes are ended.
 """
 
 import argparse
@@ -23,9 +26,12 @@ from pathlib import Path
 
 import rclpy
 import yaml
+from action_msgs.msg import GoalStatus, GoalStatusArray
 from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from rclpy.utilities import remove_ros_args
+from std_msgs.msg import String
 
 from april_bringup.cell_config import NODES, CellConfig, load_cell_config, node_parameters
 from april_description import names
@@ -43,6 +49,12 @@ PROGRAM = "cell"
 DISCOVERY_WAIT = 5.0
 #: How long a node process is given to end after SIGTERM (s).
 STOP_WAIT = 10.0
+#: How long, once a node died, the cell waits for a Recognize goal in flight to end
+#: aborted with the cell's message before it ends the other nodes (s of wall time).
+STOP_GRACE = 5.0
+#: The goal states of an action goal that has not ended (action_msgs/GoalStatus).
+IN_FLIGHT = (GoalStatus.STATUS_ACCEPTED, GoalStatus.STATUS_EXECUTING,
+             GoalStatus.STATUS_CANCELING)
 
 
 def default_config() -> str:
@@ -155,17 +167,64 @@ def command(name: str, parameters: dict, executor: str) -> list:
     return out
 
 
+class Supervisor:
+    """The ROS side of a cell in processes: it tells the nodes why the cell stops
+    (/april/cell/stopping, std_msgs/String: the Recognize server ends its goal in flight
+    aborted with it and cancels its sensing goal, whose server stops the robot), and it
+    sees whether a Recognize or RecognizeScene goal is still in flight (their
+    ``_action/status`` topics)."""
+
+    def __init__(self):
+        self.node = rclpy.create_node(names.SUPERVISOR_NODE, start_parameter_services=False)
+        self.executor = SingleThreadedExecutor()
+        self.executor.add_node(self.node)
+        self.stopping = self.node.create_publisher(String, names.CELL_STOPPING, 10)
+        self.goals = {}
+        for action in (names.RECOGNIZE, names.RECOGNIZE_SCENE):
+            self.node.create_subscription(
+                GoalStatusArray, f"{action}/_action/status",
+                lambda msg, a=action: self.goals.__setitem__(
+                    a, [g.status for g in msg.status_list]), 10)
+
+    def spin(self, seconds: float) -> None:
+        """Take the messages that came, for up to ``seconds`` s."""
+        self.executor.spin_once(timeout_sec=seconds)
+
+    def in_flight(self) -> bool:
+        """Whether a recognition goal has not ended."""
+        return any(s in IN_FLIGHT for states in self.goals.values() for s in states)
+
+    def stop(self, why: str, grace: float = STOP_GRACE) -> None:
+        """Say ``why`` the cell stops, and wait up to ``grace`` s for the recognition goal
+        in flight, if any, to end."""
+        self.stopping.publish(String(data=why))
+        end = time.monotonic() + grace
+        self.spin(0.05)
+        while self.in_flight() and time.monotonic() < end:
+            self.spin(0.05)
+
+    def close(self) -> None:
+        self.executor.shutdown()
+        self.node.destroy_node()
+
+
 def in_processes(config: CellConfig, parameters: dict, discovery_wait: float) -> int:
     """Each node in a process of its own, once ``discovery_wait`` s showed no other cell
-    in the domain; the cell ends with the first that ends."""
+    in the domain; the cell ends with the first that ends: the others are told why
+    (Supervisor.stop), then ended, the driver with them (its stale-command halt has
+    stopped the robot when the node that died commanded it)."""
     rclpy.init(args=[PROGRAM])
     try:
         others = others_in_domain(wait=discovery_wait)
+        if others:
+            print(f"{PROGRAM}: error: {_domain_error(others)}", file=sys.stderr)
+            return 1
+        return _supervise(config, parameters, Supervisor())
     finally:
         rclpy.try_shutdown()
-    if others:
-        print(f"{PROGRAM}: error: {_domain_error(others)}", file=sys.stderr)
-        return 1
+
+
+def _supervise(config: CellConfig, parameters: dict, supervisor: Supervisor) -> int:
     asked = []                       # a signal came: end every node
     for number in (signal.SIGTERM, signal.SIGINT):
         signal.signal(number, lambda _n, _f: asked.append(True))
@@ -181,12 +240,15 @@ def in_processes(config: CellConfig, parameters: dict, discovery_wait: float) ->
             ended = [(n, p) for n, p in children.items() if p.poll() is not None]
             if ended:
                 name, proc = ended[0]
-                print(f"{PROGRAM}: error: node {name} (pid {proc.pid}) ended with status "
-                      f"{proc.returncode}; stopping the cell", file=sys.stderr, flush=True)
+                why = f"node {name} (pid {proc.pid}) ended with status {proc.returncode}"
+                print(f"{PROGRAM}: error: {why}; stopping the cell", file=sys.stderr,
+                      flush=True)
+                supervisor.stop(why)
                 status = 1
                 break
-            time.sleep(0.1)
+            supervisor.spin(0.1)
     finally:
+        supervisor.close()
         signal.signal(signal.SIGINT, signal.SIG_IGN)
         signal.signal(signal.SIGTERM, signal.SIG_IGN)
         for name, proc in end_processes(children, STOP_WAIT):

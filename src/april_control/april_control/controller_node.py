@@ -15,12 +15,15 @@ from rclpy.node import Node
 from std_msgs.msg import Header
 
 from april_control import compliance as law
+from april_control.health import controller_health
 from april_description import names
 from april_description.cell import load_cell
+from april_description.health import Tally
 from april_description.parameters import documented
 from april_interfaces.msg import ComplianceStatus, RangeSample
 from april_interfaces.srv import SetCompliance
 from april_ros import messages
+from april_ros.diagnostics import Diagnostics
 from april_ros.parameters import declare_table
 from april_ros.run_node import run
 
@@ -45,6 +48,9 @@ class ComplianceControllerNode(Node):
             are bad).
         /april/compliance_status (april_interfaces/ComplianceStatus): one per sample, and
             STALE when no complete sample came for max_sample_age.
+        /diagnostics (diagnostic_msgs/DiagnosticArray): once a second of wall time, the
+            controller's health (april_control.health: its rate, zeroed and saturated
+            samples, the sensors in use; docs/diagnostics.md).
 
     Services
         /april/set_compliance (april_interfaces/SetCompliance): enable, sensors, C,
@@ -72,6 +78,13 @@ class ComplianceControllerNode(Node):
         self.create_subscription(RangeSample, names.RANGES, self._on_ranges, 10)
         self.create_service(SetCompliance, names.SET_COMPLIANCE, self._on_set_compliance)
         self.create_timer(self.max_sample_age, self._watchdog)
+        self._tally = Tally(*law.OUTCOME_NAMES)
+        self.diagnostics = Diagnostics(self, "compliance controller", self._health)
+
+    def _health(self, elapsed: float):
+        return controller_health(self._tally.report(), elapsed,
+                                 enabled=self.config.enabled, sensors=self.config.sensors,
+                                 samples=self.samples, zeroed=self.zeroed)
 
     # -- configuration ----------------------------------------------------------------------
     def _on_set_compliance(self, request, response):
@@ -124,6 +137,7 @@ class ComplianceControllerNode(Node):
             result = law.correction(self.config, sample.readings, self.ranges, self.limits)
         if result.outcome in (law.MISSING_READING, law.STALE, law.INVALID_READING):
             self.zeroed += 1
+        self._tally.add(law.OUTCOME_NAMES[result.outcome])
         self.last_sample_time = now
         # Refilled, not made anew (rclpy serializes at publish): the status's correction
         # and header are the correction message's own.

@@ -11,6 +11,8 @@ SENSING_NODE = "april_sensing_server"
 RECOGNITION_NODE = "april_recognition"
 RECOGNIZE_NODE = "april_recognize_server"
 CELL_NODES = (SIM_NODE, CONTROLLER_NODE, SENSING_NODE, RECOGNITION_NODE, RECOGNIZE_NODE)
+#: The supervisor of a cell in processes (april_bringup.cell): no cell node.
+SUPERVISOR_NODE = "april_cell_supervisor"
 
 # Frames (REP 103: x forward, y left, z up; m, rad).
 WORLD_FRAME = "world"
@@ -64,6 +66,9 @@ TRUE_TOOL_POSE = "/april/ground_truth/tool_pose"
 TRUE_OBJECTS = "/april/ground_truth/objects"
 MARKERS = "/april/markers"
 OBJECTS = "/april/objects"
+DIAGNOSTICS = "/diagnostics"
+ROBOT_DESCRIPTION = "/robot_description"
+CELL_STOPPING = "/april/cell/stopping"
 
 
 def range_topic(sensor: str) -> str:

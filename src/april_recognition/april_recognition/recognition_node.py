@@ -20,8 +20,10 @@ from april_recognition.conversions import (
     recognizer_from,
     sensed_from_msg,
 )
+from april_recognition.health import recognition_node_health
 from april_recognition.recognizer import PARAMETERS as RECOGNIZER_PARAMETERS
 from april_recognition.sensed import InputError
+from april_ros.diagnostics import Diagnostics
 from april_ros.parameters import declare_table
 from april_ros.qos import LATCHED
 from april_ros.run_node import run
@@ -53,6 +55,9 @@ class RecognitionNode(Node):
     Published topics
         /april/hypotheses (april_interfaces/ObjectHypothesisArray, transient local): the
             hypotheses, best first, after each feature, the prior and a reset.
+        /diagnostics (diagnostic_msgs/DiagnosticArray): once a second of wall time, the
+            node's health (april_recognition.health: features held, hypotheses, inputs
+            refused; docs/diagnostics.md).
 
     Services
         /april/recognition/reset (std_srvs/Trigger): forget the features and the prior.
@@ -69,13 +74,31 @@ class RecognitionNode(Node):
         if p["prior_topic"]:
             self.create_subscription(Footprint, p["prior_topic"], self._on_prior, 10)
         self.create_service(Trigger, names.RECOGNITION_RESET, self._on_reset)
+        self.refused, self.refused_last = 0, ""      # since the last report
+        self.hypotheses: list = []                     # the last published, best first
+        self.diagnostics = Diagnostics(self, "recognition", self._health)
         self._publish()
+
+    def _health(self, _elapsed: float):
+        refused, self.refused = self.refused, 0
+        best = ""
+        if self.hypotheses:
+            h = self.hypotheses[0]
+            best = f"{h.model}, probability {h.probability:.3f}"
+        return recognition_node_health(features=len(self.features),
+                                       hypotheses=len(self.hypotheses), best=best,
+                                       refused=refused, refused_last=self.refused_last)
+
+    def _refused(self, text: str) -> None:
+        self.get_logger().error(text)
+        self.refused += 1
+        self.refused_last = text
 
     def _on_feature(self, msg: Feature) -> None:
         try:
             feature = sensed_from_msg(msg)
         except (InputError, ValueError) as error:
-            self.get_logger().error(f"feature refused, hypotheses kept: {error}")
+            self._refused(f"feature refused, hypotheses kept: {error}")
             return
         self.features.append(feature)
         self.ids.append(msg.id)
@@ -85,7 +108,7 @@ class RecognitionNode(Node):
         try:
             self.prior = prior_from_msg(msg)
         except InputError as error:
-            self.get_logger().error(f"prior refused, hypotheses kept: {error}")
+            self._refused(f"prior refused, hypotheses kept: {error}")
             return
         self._publish()
 
@@ -99,8 +122,10 @@ class RecognitionNode(Node):
         out = ObjectHypothesisArray(header=Header(stamp=self.get_clock().now().to_msg(),
                                                   frame_id=names.WORLD_FRAME),
                                     features=len(self.features))
+        self.hypotheses = []
         if self.features or self.prior is not None:
             result = self.recognizer.recognize(self.features, self.prior, self.support)
+            self.hypotheses = list(result.hypotheses)
             out.hypotheses = [hypothesis_msg(h, self.ids) for h in result.hypotheses]
             out.nodes_expanded = result.nodes_expanded
         self.hypotheses_pub.publish(out)

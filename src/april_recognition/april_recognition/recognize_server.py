@@ -20,6 +20,7 @@ from action_msgs.msg import GoalStatus
 from geometry_msgs.msg import Pose
 from rclpy.action import ActionClient, ActionServer, CancelResponse
 from rclpy.node import Node
+from std_msgs.msg import String
 
 import april_spmodel as sp
 from april_description import names
@@ -36,11 +37,14 @@ from april_recognition.conversions import (
     recognizer_from,
     sensed_from_msg,
 )
+from april_recognition.evidence import FATAL
+from april_recognition.health import recognize_health
 from april_recognition.recognizer import PARAMETERS as RECOGNIZER_PARAMETERS
 from april_recognition.sensable import Sensable, SensingLimits
 from april_recognition.sensed import InputError
 from april_ros import actions, messages, waits
 from april_ros.actions import ABORTED, CANCELED, SUCCEEDED, Deadline, GoalEndError
+from april_ros.diagnostics import Diagnostics
 from april_ros.parameters import declare_table
 from april_ros.qos import LATCHED
 from april_ros.run_node import run
@@ -109,12 +113,20 @@ class RecognizeServerNode(Node):
         /april/vision/footprints (april_interfaces/FootprintArray): the latest is the
             prior of a goal that leaves its own empty (for Recognize, it must hold one
             footprint).
+        /april/cell/stopping (std_msgs/String): the supervisor of a cell in processes
+            (april_bringup.cell) says why the cell stops (a node died): the goal in
+            flight ends aborted with that message at once, its sensing goal canceled (its
+            server stops the robot).
 
     Published topics
         /april/objects (april_interfaces/ObjectPoseArray, transient local): a
             RecognizeScene goal's current answer, each object's best hypothesis (name:
             its object's, "footprint 2"), after the hypotheses are formed and after each
             sensing goal.
+        /diagnostics (diagnostic_msgs/DiagnosticArray): once a second of wall time, the
+            server's health (april_recognition.health: the goal, its objects and their
+            hypotheses left, the decisions and their time, the last end;
+            docs/diagnostics.md).
 
     Action clients
         /april/sense_feature (april_interfaces/action/SenseFeature): one goal per
@@ -172,9 +184,40 @@ class RecognizeServerNode(Node):
                                          execute_callback=self._execute_scene,
                                          goal_callback=self.gate.on_goal,
                                          cancel_callback=self._on_cancel)
+        # What /diagnostics says: the goal running, its recognition, its decisions.
+        self.running, self.recognition = None, None
+        self.decision_times: list = []      # wall s of each decision since the last report
+        self.decisions, self.last_end, self.faulted = 0, None, False
+        self.deadline = None                # the goal in flight's (Deadline.stop ends it)
+        self.create_subscription(String, names.CELL_STOPPING, self._on_stopping, 10)
+        self.diagnostics = Diagnostics(self, "recognize server", self._health)
+
+    def _health(self, _elapsed: float):
+        times, self.decision_times = self.decision_times, []
+        return recognize_health(running=self.running, objects=self._objects(),
+                                decision_seconds=times, decisions=self.decisions,
+                                last_end=self.last_end, faulted=self.faulted)
+
+    def _objects(self) -> list:
+        """``(label, hypotheses left, end or None)`` of the recognition's objects."""
+        r = self.recognition
+        if r is None:
+            return []
+        if hasattr(r, "objects"):
+            return [(o.label, len(o.recognition.hypotheses),
+                     None if o.finish is None else o.finish.message) for o in r.objects]
+        return [("the object", len(r.hypotheses), None)]
 
     def _on_footprints(self, msg: FootprintArray) -> None:
         self.footprints = msg
+
+    def _on_stopping(self, msg: String) -> None:
+        why = f"the cell is stopping: {msg.data}"
+        self.get_logger().error(why)
+        if self.deadline is not None:
+            self.deadline.stop(why)
+            if self.sensing is not None:
+                self.sensing.cancel_goal_async()
 
     def destroy_node(self):
         self.worker.shutdown(wait=True, cancel_futures=True)
@@ -186,16 +229,20 @@ class RecognizeServerNode(Node):
             self.sensing.cancel_goal_async()
         return CancelResponse.ACCEPT
 
-    async def _serve(self, handle, result, start, fill, **steps):
+    async def _serve(self, handle, what: str, result, start, fill, **steps):
         """One goal of either action: ``start(handle, goal, deadline)`` makes its loop
         (waiting for what it needs), which runs goal by goal into ``result``
         (``_steps``, with ``steps``); ``fill(result, recognition, finish)`` completes the
-        result however it ended (``finish`` None after an abort or a cancel)."""
+        result however it ended (``finish`` None after an abort or a cancel). ``what``
+        names the action, for /diagnostics."""
         goal = handle.request
         deadline = Deadline(messages.seconds(goal.timeout) or self.defaults["goal_timeout"])
+        self.deadline = deadline
         loop, step = None, None
+        self.running, self.recognition, self.faulted = what, None, False
         try:
             loop = await start(handle, goal, deadline)
+            self.recognition = loop.recognition
             step = await self._steps(handle, deadline, loop, result, **steps)
             result.message = step.message
             status = SUCCEEDED if step.recognized else ABORTED
@@ -204,6 +251,9 @@ class RecognizeServerNode(Node):
         finally:
             self.gate.release()
             self.sensing = None
+            self.running = None
+            self.deadline = None
+        self.last_end = (status == SUCCEEDED, result.message)
         if loop is not None:
             fill(result, loop.recognition, step)
         result.duration = actions.duration(deadline.elapsed)
@@ -222,7 +272,7 @@ class RecognizeServerNode(Node):
             result.hypotheses = hypothesis_msgs(runner)
             result.goals = runner.goals
 
-        return await self._serve(handle, Recognize.Result(), start, fill,
+        return await self._serve(handle, "recognize", Recognize.Result(), start, fill,
                                  feedback=self._feedback)
 
     async def _steps(self, handle, deadline, loop, result, feedback, named=None,
@@ -232,8 +282,11 @@ class RecognizeServerNode(Node):
         ``result``; ``feedback(handle, recognition, phase, feature, reason)``;
         ``after(recognition)`` after each goal."""
         while True:
+            began = time.monotonic()
             step = await self._work(handle, deadline, "choosing the next feature",
                                     loop.next)
+            self.decision_times.append(time.monotonic() - began)
+            self.decisions += 1
             feedback(handle, loop.recognition, "recognizing")
             if isinstance(step, ac.Finish):
                 return step
@@ -245,6 +298,7 @@ class RecognizeServerNode(Node):
                                       loop.ended, end)
             result.features += sent_back
             result.goal_outcomes.append(who + record.outcome)
+            self.faulted = self.faulted or record.status == FATAL
             self.get_logger().info(f"{who}{step.text}: {record.status}; {end.message}")
             if after is not None:
                 after(loop.recognition)
@@ -322,7 +376,7 @@ class RecognizeServerNode(Node):
         if handle.is_cancel_requested:         # canceled while the goal was being sent
             sent.cancel_goal_async()
         pending = sent.get_result_async()
-        if not await waits.until(self, pending.done,
+        if not await waits.until(self, lambda: pending.done() or deadline.stopped,
                                  deadline.at - time.monotonic() + SENSING_GRACE, actions.POLL):
             # Stuck: canceled, and its end waited for as long again (the next recognition
             # would find its server busy).
@@ -334,6 +388,10 @@ class RecognizeServerNode(Node):
             raise GoalEndError(status, f"timeout: the goal's {deadline.seconds:g} s passed "
                                        f"while sensing {text}, whose server did not end it; "
                                        "its goal canceled (its server stops the robot)")
+        if deadline.stopped:                # canceled (_on_stopping): its end not waited
+            self.sensing = None
+            raise GoalEndError(ABORTED, f"{deadline.stopped} (while sensing {text}; its "
+                                        "goal canceled, its server stops the robot)")
         answer = pending.result()
         self.sensing = None
         status, sensed = answer.status, answer.result
@@ -382,7 +440,8 @@ class RecognizeServerNode(Node):
             result.goals = scene.goals
 
         return await self._serve(
-            handle, RecognizeScene.Result(), start, fill, feedback=self._scene_feedback,
+            handle, "recognize scene", RecognizeScene.Result(), start, fill,
+            feedback=self._scene_feedback,
             named=lambda scene: scene.objects[scene.history[-1][0]].label,
             after=self._publish_objects)
 

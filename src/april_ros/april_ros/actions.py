@@ -33,12 +33,18 @@ class GoalEndError(Exception):
 
 
 class Deadline:
-    """The wall-clock deadline of one goal: ``seconds`` from now (steady clock)."""
+    """The wall-clock deadline of one goal: ``seconds`` from now (steady clock); and
+    whether the goal was told to end before it (``stop``: the cell is stopping)."""
 
     def __init__(self, seconds: float):
         self.seconds = float(seconds)
         self.started = time.monotonic()
         self.at = self.started + self.seconds
+        self.stopped = ""               # why the goal must end now ("" while it may go on)
+
+    def stop(self, why: str) -> None:
+        """End the goal now, for ``why``: its waits abort it with that message."""
+        self.stopped = why or "stopped"
 
     @property
     def passed(self) -> bool:
@@ -102,12 +108,16 @@ async def wait_until(node, handle, ready, deadline: Deadline, waiting_for: str,
     Raises
     ------
     GoalEndError
-        CANCELED when the client asks to cancel, ABORTED past the deadline.
+        CANCELED when the client asks to cancel, ABORTED past the deadline or once it is
+        stopped (``Deadline.stop``, its message).
     """
     told = False
     while not ready():
         if handle.is_cancel_requested:
             raise GoalEndError(CANCELED, f"canceled while waiting for {waiting_for}")
+        if deadline.stopped:
+            raise GoalEndError(ABORTED, f"{deadline.stopped} (while waiting for "
+                                        f"{waiting_for})")
         if deadline.passed:
             raise GoalEndError(ABORTED, late or f"timeout: still waiting for {waiting_for} "
                                                 f"after {deadline.seconds:g} s (the goal's "
@@ -128,14 +138,17 @@ async def off_executor(node, worker, handle, deadline: Deadline, doing: str, fun
     ------
     GoalEndError
         CANCELED when the client asks to cancel, ABORTED (``timeout: ... while
-        <doing>``) past the deadline: the work is left to finish on its thread, its
-        result unused.
+        <doing>``) past the deadline or once it is stopped (``Deadline.stop``): the work
+        is left to finish on its thread, its result unused.
     """
     job = worker.submit(function, *args)
     while not job.done():
         if handle.is_cancel_requested:
             job.cancel()
             raise GoalEndError(CANCELED, f"canceled while {doing}")
+        if deadline.stopped:
+            job.cancel()
+            raise GoalEndError(ABORTED, f"{deadline.stopped} (while {doing})")
         if deadline.passed:
             job.cancel()
             raise GoalEndError(ABORTED, f"timeout: the goal's {deadline.seconds:g} s passed "

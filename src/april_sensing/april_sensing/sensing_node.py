@@ -21,6 +21,7 @@ from rclpy.node import Node
 from rclpy.task import Future
 from std_msgs.msg import Header
 
+import april_spmodel as sp
 from april_description import names
 from april_description.cell import load_cell
 from april_description.parameters import Parameter, documented
@@ -31,6 +32,7 @@ from april_ros import messages
 from april_ros.actions import (
     ABORTED,
     CANCELED,
+    SUCCEEDED,
     Deadline,
     GoalEndError,
     SingleGoal,
@@ -39,11 +41,13 @@ from april_ros.actions import (
     log_end,
     wait_until,
 )
+from april_ros.diagnostics import Diagnostics
 from april_ros.parameters import declare_table
 from april_ros.run_node import run
 from april_sensing import observations as ob
 from april_sensing import planning
 from april_sensing.conversions import driver_sample, goal_from_msg
+from april_sensing.health import FAULTS, SAFETY_STOPS, sensing_health
 from april_sensing.runner import GRIPPER_CALL, GoalRunner, Sequencer
 
 #: The node's own parameters; the others configure the motions (planning.PARAMETERS).
@@ -102,6 +106,9 @@ class SensingServerNode(Node):
         /april/features (april_interfaces/Feature): every feature sensed (an edge's
             plane too).
         /april/feature_poses (geometry_msgs/PoseWithCovarianceStamped): the same, as poses.
+        /diagnostics (diagnostic_msgs/DiagnosticArray): once a second of wall time, the
+            server's health (april_sensing.health: the goal, its phase, the last fault;
+            docs/diagnostics.md).
 
     Service clients
         /april/set_compliance (april_interfaces/srv/SetCompliance): C scaled to the
@@ -156,6 +163,20 @@ class SensingServerNode(Node):
         # Wall clock: with use_sim_time a silent driver also stops simulated time.
         self.wall_clock = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(0.1, self._watchdog, clock=self.wall_clock)
+        # What /diagnostics says: the goal running (its kind) and its phase, the ends.
+        self.goal_kind, self.phase = None, ""
+        self.ended = {"goals": 0, "succeeded": 0}
+        self.last_end, self.last_fault = (None, ""), ""
+        self.diagnostics = Diagnostics(self, "sensing server", self._health)
+
+    def _health(self, _elapsed: float):
+        cause, message = self.last_end
+        return sensing_health(goal=self.goal_kind, phase=self.phase,
+                              goals=self.ended["goals"], succeeded=self.ended["succeeded"],
+                              last_cause=cause, last_message=message,
+                              last_fault=self.last_fault,
+                              driver_quiet=time.monotonic() - self.last_sample_wall,
+                              driver_timeout=self.driver_timeout)
 
     # -- samples -----------------------------------------------------------------------------
     def _on_state(self, msg: DriverState) -> None:
@@ -185,6 +206,8 @@ class SensingServerNode(Node):
             self._request_compliance(a, step.request.compliance)
         if step.gripper is not None:
             self._request_opening(a, step.gripper)
+        if step.command is not None:
+            self.phase = step.command.phase
         if step.twist is not None:
             self._publish_nominal(messages.time_from_nanoseconds(step.stamp), step.twist)
             if a.runner.samples % FEEDBACK_EVERY == 0:
@@ -248,7 +271,13 @@ class SensingServerNode(Node):
             status, result = await self._sense(handle)
         finally:
             self.active = None
+            self.goal_kind, self.phase = None, ""
             self.gate.release()
+        self.ended["goals"] += 1
+        self.ended["succeeded"] += status == SUCCEEDED
+        self.last_end = (result.cause, result.message)
+        if result.cause in FAULTS + SAFETY_STOPS:
+            self.last_fault = result.message
         end_goal(handle, status)
         log_end(self.get_logger(), status, result.message)
         return result
@@ -262,6 +291,7 @@ class SensingServerNode(Node):
         except ob.SensingError as error:
             return ABORTED, SenseFeature.Result(
                 message=f"goal rejected, robot not moved: {error}", cause=error.cause)
+        self.goal_kind = sp.KIND_NAMES.get(goal.kind, str(goal.kind))
         # Wall time: a controller started with the server may not be up or discovered yet.
         wait = goal.timeout or self.settings.goal_timeout
         services = [(self.compliance_client, names.SET_COMPLIANCE,
@@ -301,6 +331,7 @@ class SensingServerNode(Node):
         """Say in feedback (``phase``, "waiting for ...") and in the log what the goal
         waits for before it can start."""
         self.get_logger().info(f"goal {phase}")
+        self.phase = phase
         handle.publish_feedback(SenseFeature.Feedback(phase=phase))
 
     def _finish(self, a: _Active, ending) -> None:

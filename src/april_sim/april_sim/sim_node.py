@@ -11,11 +11,12 @@ from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped, TwistStamp
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState, Range
-from std_msgs.msg import Header
+from std_msgs.msg import Header, String
 from std_srvs.srv import Trigger
 
-from april_description import names
+from april_description import names, robot_states
 from april_description.cell import load_cell
+from april_description.health import Tally
 from april_description.models import load_models
 from april_description.parameters import documented
 from april_interfaces.msg import (
@@ -29,9 +30,11 @@ from april_interfaces.msg import (
 )
 from april_interfaces.srv import SetGripper
 from april_ros import messages
+from april_ros.diagnostics import Diagnostics
 from april_ros.parameters import declare_table
 from april_ros.qos import LATCHED
 from april_ros.run_node import run
+from april_sim.health import driver_health
 from april_sim.pacing import SynchronousPacer
 from april_sim.scene import load_scene, scene_path
 from april_sim.settings import PARAMETERS, sim_config
@@ -86,6 +89,12 @@ class CellSimNode(Node):
         /april/robot_status (april_interfaces/RobotStatus): state, why it stopped, contacts.
         /april/vision/footprints (april_interfaces/FootprintArray): at the scene's vision
             rate.
+        /robot_description (std_msgs/String, transient local): the URDF it simulates
+            (april_description.urdf), the gripper's finger joints included: the joints
+            /joint_states names.
+        /diagnostics (diagnostic_msgs/DiagnosticArray): once a second of wall time, the
+            driver's health (april_sim.health: time mode, steps per second, late
+            commands, contacts, the robot state; docs/diagnostics.md).
         /april/ground_truth/tool_pose (geometry_msgs/PoseStamped): the true tool pose.
         /april/ground_truth/objects (april_interfaces/ObjectPoseArray, transient local):
             the scene's objects. Both ground truth topics are for evaluation only.
@@ -119,6 +128,12 @@ class CellSimNode(Node):
         self.last_nominal_stamp = -np.inf
 
         self._step_publishers = StepPublishers(self, self.cell)
+        self.description_pub = self.create_publisher(String, names.ROBOT_DESCRIPTION, LATCHED)
+        self.description_pub.publish(String(data=self.sim.world.urdf))
+        self._state = (robot_states.IDLE, "")        # the last step's robot state, detail
+        self._last_stop = ""                          # the last stopped step's detail
+        self._tally = Tally("steps", "late", *robot_states.NAMES)
+        self.diagnostics = Diagnostics(self, "driver", self._health)
         self.footprint_pub = self.create_publisher(FootprintArray, names.FOOTPRINTS, 10)
         if self.ground_truth:
             self.true_pose_pub = self.create_publisher(PoseStamped, names.TRUE_TOOL_POSE, 10)
@@ -237,7 +252,23 @@ class CellSimNode(Node):
             logger.info(text)
 
     # -- publishing --------------------------------------------------------------------------
+    def _health(self, elapsed: float):
+        self._tally.total.update(steps=self.sim.step_count, late=self.pacer.misses)
+        state, detail = self._state
+        waiting = ""
+        if self.time_mode == "synchronous" and self.sim.step_count == 0:
+            waiting = ("a compliance controller and a subscriber of the ranges, up to "
+                       "start_timeout")
+        return driver_health(self._tally.report(), elapsed, time_mode=self.time_mode,
+                             sim_time=self.sim.time, period=self.sim.config.period,
+                             contacts=self.sim.contact_count, state=state, detail=detail,
+                             last_stop=self._last_stop, waiting_for=waiting)
+
     def _publish(self, r) -> None:
+        self._state = (r.state, r.detail)
+        self._tally.add(robot_states.NAMES[r.state])
+        if r.state in robot_states.STOPPED or r.state == robot_states.CONTACT:
+            self._last_stop = r.detail
         stamp = messages.time_from_nanoseconds(r.stamp)
         self._step_publishers.publish(stamp, r, self.sim.reported_pose(r),
                                       self.sim.contact_count)

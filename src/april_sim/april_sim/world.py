@@ -63,8 +63,9 @@ class PyBulletWorld:
 
     # -- building ----------------------------------------------------------------------------
     def _load_robot(self, cell) -> None:
+        self.urdf = build_urdf(cell)        # the text loaded: /robot_description's
         with tempfile.NamedTemporaryFile("w", suffix=".urdf", delete=False) as handle:
-            handle.write(build_urdf(cell))
+            handle.write(self.urdf)
         try:
             self.robot = pybullet.loadURDF(handle.name, useFixedBase=True, **self._call)
         finally:
