@@ -104,10 +104,12 @@ def test_the_size_rules_out_only_past_its_far_quantile_and_weighs_as_evidence(rn
 
 
 def test_a_bad_size_is_refused_naming_it():
-    with pytest.raises(InputError, match="prior: size must be two positive lengths"):
+    with pytest.raises(InputError, match="prior: length and width must be positive"):
         footprint(0.6, 0.0, 0.1, FOOTPRINT_COV, size=[0.16, -0.1], size_std=0.005)
-    with pytest.raises(InputError, match="prior: size_std must be > 0 m"):
+    with pytest.raises(InputError, match="prior: size_std is not finite: nan"):
         footprint(0.6, 0.0, 0.1, FOOTPRINT_COV, size=[0.16, 0.12], size_std=np.nan)
+    with pytest.raises(InputError, match="prior: size_std must be >= 0 m"):
+        footprint(0.6, 0.0, 0.1, FOOTPRINT_COV, size=[0.16, 0.12], size_std=-0.005)
     with pytest.raises(InputError, match="prior: area must be >= 0"):
         footprint(0.6, 0.0, 0.1, FOOTPRINT_COV, size=[0.16, 0.12], size_std=0.005,
                   area=-1.0)

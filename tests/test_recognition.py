@@ -1560,10 +1560,8 @@ def test_a_footprint_is_checked_naming_it():
     assert (fp.x, fp.y, fp.yaw) == (1.0, 2.0, 0.5) and isinstance(fp.x, float)
     np.testing.assert_array_equal(fp.cov, FOOTPRINT_COV)
     for args, name, message in [
-        ((float("nan"), 0, 0, np.eye(3)), "prior",
-         "prior: x, y and yaw must be finite, got [nan, 0.0, 0.0]"),
-        ((0, float("inf"), 0, np.eye(3)), "fp", "fp: x, y and yaw must be finite, got "
-         "[0.0, inf, 0.0]"),
+        ((float("nan"), 0, 0, np.eye(3)), "prior", "prior: x is not finite: nan"),
+        ((0, float("inf"), 0, np.eye(3)), "fp", "fp: y is not finite: inf"),
         ((0, 0, 0, -np.eye(3)), "prior",
          "prior: covariance is not positive semi-definite (smallest eigenvalue -1)"),
         ((0, 0, 0, np.zeros((3, 3))), "fp", "fp: covariance must be positive definite"),
@@ -1574,7 +1572,7 @@ def test_a_footprint_is_checked_naming_it():
         assert str(error.value) == message
     with pytest.raises(InputError) as error:
         footprint(0, 0, float("nan"), np.eye(3))
-    assert str(error.value).startswith("prior: ")
+    assert str(error.value) == "prior: yaw is not finite: nan"
 
 
 def test_the_query_file_round_trips_every_field(tmp_path):

@@ -112,7 +112,7 @@ def test_cancel_mid_goal_cancels_the_sensing_goal_and_the_scene(ros):
 
 
 @pytest.mark.parametrize(("field", "value", "message"), [
-    ("x", float("nan"), "bad goal: footprints[1]: footprint 0: x, y and yaw must be finite"),
+    ("x", float("nan"), "bad goal: footprints[1]: footprint 0: x is not finite: nan"),
     ("covariance", [1.0, 0, 0, 0, -1.0, 0, 0, 0, 1.0],
      "bad goal: footprints[1]: footprint 0: covariance is not positive semi-definite"),
 ])

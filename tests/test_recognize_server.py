@@ -274,6 +274,19 @@ def test_a_bad_goal_is_aborted_naming_the_field(ros, goal, message):
     assert answer.result.message == message
 
 
+def test_a_prior_half_given_is_refused_naming_the_field_not_taken_for_none(ros):
+    """A prior whose covariance is all zero is "none: the vision's"; one with a number
+    besides (here a NaN x) is a client's mistake, refused at once naming the field."""
+    recognize_server(ros)
+    goal = Recognize.Goal()
+    goal.prior.x = float("nan")
+    handle = send(ros, client_of(ros), goal, lambda f: None)
+    answer = ros.result(handle.get_result_async(), 10.0, "the result")
+    assert answer.status == GoalStatus.STATUS_ABORTED
+    assert answer.result.message.startswith("bad goal: prior.x is nan but prior.covariance "
+                                            "is all zero (no prior)")
+
+
 def ended_within_its_second(ros, client, goal) -> tuple:
     """Send ``goal`` with a timeout of 1 s: its result, after at most 1.5 s, and the
     phases its feedback said, ``(answer, phases)``."""

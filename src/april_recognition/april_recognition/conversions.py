@@ -9,7 +9,7 @@ from april_description.models import load_models
 from april_interfaces.msg import Feature, FeaturePairing, Footprint, ObjectHypothesis
 from april_recognition.models import compile_library
 from april_recognition.recognizer import Recognizer
-from april_recognition.sensed import Support, footprint, from_sensing
+from april_recognition.sensed import InputError, Support, footprint, from_sensing
 from april_ros import messages
 
 
@@ -46,6 +46,10 @@ def sensed_from_msg(msg: Feature):
 def prior_from_msg(msg: Footprint):
     """The recognition prior of a Footprint message (its size when it has one), or of
     anything with its fields (april_sim.vision.Footprint, the simulator's own)."""
-    size = [msg.length, msg.width] if msg.size_std > 0.0 else None
-    return footprint(msg.x, msg.y, msg.yaw, msg.covariance, f"footprint {msg.id}", size,
-                     msg.size_std, msg.area, msg.middle if size is not None else None)
+    name = f"footprint {msg.id}"
+    for field_name in ("length", "width"):      # checked even when the size is not given
+        if not np.isfinite(getattr(msg, field_name)):
+            raise InputError(f"{name}: {field_name} is not finite: {getattr(msg, field_name)}")
+    size = [msg.length, msg.width] if msg.size_std != 0.0 else None
+    return footprint(msg.x, msg.y, msg.yaw, msg.covariance, name, size, msg.size_std,
+                     msg.area, msg.middle if size is not None else None)

@@ -100,6 +100,10 @@ def sensing_end(result, status: int) -> lp.SensingEnd:
     return lp.SensingEnd(cause, result.message, main, by, tuple(result.motions))
 
 
+#: The numbers of a Footprint prior that an empty one (covariance all zero) leaves at 0.
+PRIOR_FIELDS = ("x", "y", "yaw", "length", "width", "area", "size_std", "middle")
+
+
 @documented(PARAMETERS)
 class RecognizeServerNode(Node):
     """Recognizes and locates one object, or every object of the scene, choosing and
@@ -335,6 +339,12 @@ class RecognizeServerNode(Node):
         if np.any(np.asarray(msg.covariance) != 0.0):
             where = "the goal's prior"
         else:
+            given = [f for f in PRIOR_FIELDS if getattr(msg, f) != 0.0]
+            if given:           # a prior half given: a client's mistake, not "none"
+                raise GoalEndError(ABORTED, f"bad goal: prior.{given[0]} is "
+                                            f"{getattr(msg, given[0])} but prior.covariance "
+                                            "is all zero (no prior); give its covariance, or "
+                                            "leave the prior empty for the vision's")
             await actions.wait_until(
                 self, handle, lambda: self.footprints is not None, deadline,
                 f"a footprint on {names.FOOTPRINTS}",

@@ -127,13 +127,14 @@ class Footprint:
 
 def footprint(x, y, yaw, cov, name: str = "prior", size=None, size_std=0.0,
               area=0.0, middle=None) -> Footprint:
-    """A checked Footprint; InputError naming ``name`` for a NaN, a bad covariance, a
-    size that is not two positive lengths with a positive standard deviation or a middle
-    that is not finite. ``size`` None (or a ``size_std`` of 0) leaves the size (and the
-    middle) unknown; ``middle`` None, the middle."""
-    values = np.array([x, y, yaw], dtype=float)
-    if not np.all(np.isfinite(values)):
-        raise InputError(f"{name}: x, y and yaw must be finite, got {values.tolist()}")
+    """A checked Footprint; InputError naming ``name`` and the field for a NaN or an
+    infinity, a bad covariance, a size that is not two positive lengths (``length`` and
+    ``width``), a ``size_std`` below 0, an area below 0. ``size`` None or a ``size_std``
+    of 0 leaves the size (and the middle) unknown; ``middle`` None, the middle."""
+    for field_name, value in (("x", x), ("y", y), ("yaw", yaw), ("size_std", size_std),
+                              ("area", area), ("middle", 0.0 if middle is None else middle)):
+        if not np.isfinite(float(value)):
+            raise InputError(f"{name}: {field_name} is not finite: {float(value)}")
     try:
         c = np.asarray(cov, dtype=float)
         c = sp.check_covariance(c.reshape(3, 3) if c.size == 9 else c, "covariance", 3)
@@ -141,18 +142,17 @@ def footprint(x, y, yaw, cov, name: str = "prior", size=None, size_std=0.0,
         raise InputError(f"{name}: {error}") from None
     if np.linalg.eigvalsh(c).min() <= 0.0:
         raise InputError(f"{name}: covariance must be positive definite")
+    if size_std < 0.0:
+        raise InputError(f"{name}: size_std must be >= 0 m (0: the size not measured), got "
+                         f"{size_std}")
     if size is None or size_std == 0.0:
         return Footprint(float(x), float(y), float(yaw), c)
     size = np.asarray(size, dtype=float)
     if size.shape != (2,) or not np.all(np.isfinite(size)) or np.any(size <= 0.0):
-        raise InputError(f"{name}: size must be two positive lengths (m), got "
+        raise InputError(f"{name}: length and width must be positive (m), got "
                          f"{np.ravel(size).tolist()}")
-    if not (np.isfinite(size_std) and size_std > 0.0):
-        raise InputError(f"{name}: size_std must be > 0 m, got {size_std}")
-    if not (np.isfinite(area) and area >= 0.0):
+    if area < 0.0:
         raise InputError(f"{name}: area must be >= 0 m^2 (0: not measured), got {area}")
-    if middle is not None and not np.isfinite(middle):
-        raise InputError(f"{name}: middle must be finite (m), got {middle}")
     return Footprint(float(x), float(y), float(yaw), c, size, float(size_std), float(area),
                      None if middle is None else float(middle))
 
