@@ -64,16 +64,16 @@ SIZES = {
              "sim_steps": 2000, "goal_repeats": 2, "monte_carlo_trials": 40,
              "identify_samples": 3000, "cost_trials": 3, "rate_cases": 1000,
              "held_out_seeds": 5, "hundred_trials": 10, "placements": 3,
-             "decision_placements": 10, "scenes": 100},
+             "decision_placements": 10, "scenes": 100, "recognitions": 200},
     "quick": {"latency_samples": 80, "rate_probe_s": 0.5, "rate_hold_s": 2.0,
               "sim_steps": 300, "goal_repeats": 1, "monte_carlo_trials": 2,
               "identify_samples": 400, "cost_trials": 1, "rate_cases": 60,
               "held_out_seeds": 1, "hundred_trials": 2, "placements": 1,
-              "decision_placements": 2, "scenes": 4},
+              "decision_placements": 2, "scenes": 4, "recognitions": 6},
 }
 #: The n the goals ask of the full run (docs/benchmarks.md says where a run used less).
 ASKED = {"monte_carlo_trials": 200, "placements": 50, "rate_cases": 1000,
-         "rate_hold_s": 60.0}
+         "rate_hold_s": 60.0, "recognitions": 1000}
 DOMAIN = int(os.environ.get("APRIL_BENCH_DOMAIN", "64"))
 
 
@@ -475,6 +475,47 @@ def scenes_table(ctx: Context) -> dict:
                        "models --scene three_objects --seeds 0:100 --choice information"}
 
 
+def recognitions_table(ctx: Context) -> dict:
+    """Randomized recognitions on the simulated cell, for safety: april_bringup's
+    any_object study scene (a model of models.yaml drawn per seed, at a random place and
+    yaw in the demo's region), seeds 0 to n - 1, the information choice; their contacts
+    (goal: none), the halts (a goal that ended the recognition) with their causes, and
+    what the recognitions answered."""
+    from april_bringup.placements import load_study_scene
+    from april_bringup.study import summarize
+    from april_description import models as models_module
+    from april_description.config_file import share_file
+
+    n = ctx.n["recognitions"]
+    path = share_file("april_bringup", trials.__file__, "config", "scenes", "any_object.yaml")
+    library = share_file("april_description", models_module.__file__, "config",
+                         "models.yaml")
+    study = load_study_scene(path, models_module.load_models(library), range(n))
+    text = Path(library).read_text()
+    work = [trials.RecognitionTrial("any_object", study.placement(seed), seed,
+                                    "information", text) for seed in range(n)]
+    rows = ctx.map(trials.recognition_trial, work)
+    contacts = sum(r["contacts"] for r in rows)
+    halted = [{"seed": r["seed"], "true_model": r["true_model"], "causes": r["halt_causes"]}
+              for r in rows if r["halts"]]
+    wrong = [{k: r[k] for k in ("seed", "true_model", "model", "nees", "message")}
+             for r in rows if not r["right"]]
+    causes = {}
+    for h in halted:
+        for cause in h["causes"]:
+            key = cause.split(":")[0]
+            causes[key] = causes.get(key, 0) + 1
+    return {"n": n, "summary": summarize(rows, "information"), "contacts": contacts,
+            "halts": sum(r["halts"] for r in rows), "halted": halted,
+            "halt_causes": causes, "not_right": wrong,
+            "sim_time": float(sum(r["sim_time"] for r in rows)),
+            "wall_time": float(sum(r["wall_time"] for r in rows)),
+            "goals": {"contacts": 0}, "met": {"no contact": contacts == 0},
+            "command": "python benchmarks/bench.py --tables recognitions; or study --models "
+                       "models --scene any_object --seeds 0:1000 --choice information "
+                       "[--scheduler tcp://HOST:PORT]"}
+
+
 def safety_table(ctx: Context | None, results: dict) -> dict:
     """Contacts and halts over every trial of ``results`` (the tables by name)."""
     contacts, halts, trials = 0, 0, 0
@@ -483,6 +524,11 @@ def safety_table(ctx: Context | None, results: dict) -> dict:
         contacts += s["contacts"]
         halts += sum(1 for f in s["failed"] if "stopped" in f)
         trials += s["trials"]
+    recognitions = results.get("recognitions", {})
+    if "n" in recognitions:
+        contacts += recognitions["contacts"]
+        halts += recognitions["halts"]
+        trials += recognitions["n"]
     scenes_ = results.get("scenes", {})
     for r in (results.get("active_recognition", {}).get("rows", [])
               + list(_per_scene(scenes_.get("rows", [])).values())
@@ -493,13 +539,15 @@ def safety_table(ctx: Context | None, results: dict) -> dict:
     return {"trials": trials, "contacts": contacts, "halts": halts,
             "goals": {"contacts": 0, "halts": 0},
             "met": {"no_contact": contacts == 0, "no_halt": halts == 0},
-            "command": "the sensing, active recognition and scenes tables' trials"}
+            "command": "the sensing, active recognition, scenes and recognitions tables' "
+                       "trials"}
 
 
 TABLES = {
     "control": control_table, "simulator": simulator_table, "sensing": sensing_table,
     "stability": stability_table, "recognition": recognition_table,
     "active_recognition": active_table, "scenes": scenes_table,
+    "recognitions": recognitions_table,
 }
 #: The keys each table of results.json has (tests/test_bench.py checks them).
 TABLE_KEYS = {
@@ -512,6 +560,8 @@ TABLE_KEYS = {
     "active_recognition": ("rows", "libraries", "goals", "met", "command"),
     "scenes": ("rows", "alone_rows", "summary", "alone", "contacts", "goals_against_alone",
                "per_scene_ratio", "goals", "met", "command"),
+    "recognitions": ("n", "summary", "contacts", "halts", "halted", "halt_causes",
+                     "not_right", "sim_time", "wall_time", "goals", "met", "command"),
     "safety": ("trials", "contacts", "halts", "goals", "met", "command"),
 }
 

@@ -354,9 +354,30 @@ def _scenes(t: dict) -> list:
         f"{_met(met['no contact'])}."]
 
 
+def _recognitions(t: dict) -> list:
+    s = t["summary"]
+    causes = ", ".join(f"{k} {v}" for k, v in sorted(t["halt_causes"].items())) or "none"
+    wrong = {}
+    for r in t["not_right"]:
+        key = r["message"].split(":")[0]
+        wrong[key] = wrong.get(key, 0) + 1
+    return [
+        f"{t['n']} recognitions on the simulated cell, each of one object of models.yaml "
+        "drawn per seed at a random place and yaw (april_bringup's any_object study scene, "
+        f"seeds 0 to {t['n'] - 1}, the information choice), {t['sim_time'] / 3600:.1f} h "
+        f"simulated in {t['wall_time'] / 3600:.1f} h of trial time.", "",
+        f"Contacts: {t['contacts']} (goal 0: {_met(t['met']['no contact'])}). Halts (a "
+        f"goal that ended the recognition): {t['halts']}, by cause: {causes}. Right (model, "
+        f"within 3 sigma): {_interval(s['right'], 'rate', 3)}, in "
+        f"{_interval(s['goals'], 'mean')} goals; the others ended: "
+        + (", ".join(f"{k} ({v})" for k, v in sorted(wrong.items(), key=lambda kv: -kv[1]))
+           or "none") + "."]
+
+
 def _safety(t: dict) -> list:
     return [f"Over {t['trials']} trials behind these tables (the sensing Monte Carlo's "
-            f"goals, the active recognitions, the scenes and their objects alone): "
+            f"goals, the active recognitions, the scenes and their objects alone, the "
+            f"randomized recognitions): "
             f"{t['contacts']} contacts (goal 0: "
             f"{_met(t['met']['no_contact'])}), {t['halts']} halts (goal 0: "
             f"{_met(t['met']['no_halt'])})."]
@@ -366,7 +387,9 @@ SECTIONS = (("control", "Control loop", _control), ("simulator", "Simulator", _s
             ("sensing", "Sensing", _sensing), ("stability", "Stability", _stability),
             ("recognition", "Recognition", _recognition),
             ("active_recognition", "Active recognition", _active),
-            ("scenes", "Several objects", _scenes), ("safety", "Safety", _safety))
+            ("scenes", "Several objects", _scenes),
+            ("recognitions", "Randomized recognitions", _recognitions),
+            ("safety", "Safety", _safety))
 
 
 def markdown(results: dict) -> str:

@@ -69,7 +69,7 @@ RIGHT_QUANTILE = 0.997
 #: The keys of a recognition trial's row, in order.
 ROW_KEYS = ("scene", "seed", "choice", "true_model", "model", "recognized", "right",
             "goals", "features", "sim_time", "wall_time", "nees", "contacts", "halts",
-            "message")
+            "halt_causes", "message")
 #: A scene's rows have these too: the true object's name, the scene's objects, whether
 #: the vision saw it merged with another (one blob), and the scene's goals.
 SCENE_ROW_KEYS = ROW_KEYS + ("object", "objects", "merged", "scene_goals")
@@ -143,7 +143,8 @@ def recognition_trial(trial: RecognitionTrial) -> dict:
     ``goals`` the sensing goals sent, ``features`` the features sensed; ``sim_time`` the
     cell's clock (0 on the oracle) and ``wall_time`` (s); ``contacts`` the robot's,
     ``halts`` the goals that ended the recognition (a contact, a silent driver, a robot
-    that could not get out of a stop); ``message`` the recognition's last word.
+    that could not get out of a stop), ``halt_causes`` their messages; ``message`` the
+    recognition's last word.
     """
     setup = setup_of(trial.models)
     with tempfile.TemporaryDirectory() as folder:
@@ -163,7 +164,12 @@ def recognition_trial(trial: RecognitionTrial) -> dict:
             "nees": None if nees is None else float(nees),
             "contacts": int(sum(g.contacts for g in run.runs)),
             "halts": int(sum(g.status == ev.FATAL for g in run.goals)),
-            "message": run.finish.message}
+            "halt_causes": _halt_causes(run), "message": run.finish.message}
+
+
+def _halt_causes(run) -> list:
+    """The messages of the goals of ``run`` that ended the recognition (FATAL)."""
+    return [g.message for g in run.goals if g.status == ev.FATAL]
 
 
 def _right(setup, truth, best, recognized: bool) -> tuple:
@@ -220,6 +226,7 @@ def scene_trial(trial: RecognitionTrial) -> list:
             "nees": None if nees is None else float(nees),
             "contacts": int(sum(g.contacts for g in run.runs)),
             "halts": int(sum(g.status == ev.FATAL for g in run.goals)),
+            "halt_causes": _halt_causes(run),
             "message": ("no answer matched it" if obj is None
                         else f"{obj.label}: not finished ({run.finish.message})"
                         if obj.finish is None else f"{obj.label}: {obj.finish.message}"),
