@@ -45,6 +45,7 @@ sys.path.insert(0, str(HERE))
 import closed_loop  # noqa: E402
 import control_latency  # noqa: E402
 import decision_benchmark  # noqa: E402
+import faults  # noqa: E402
 import identify_cell  # noqa: E402
 import message_floor  # noqa: E402
 import recognition_benchmark  # noqa: E402
@@ -64,12 +65,14 @@ SIZES = {
              "sim_steps": 2000, "goal_repeats": 2, "monte_carlo_trials": 40,
              "identify_samples": 3000, "cost_trials": 3, "rate_cases": 1000,
              "held_out_seeds": 5, "hundred_trials": 10, "placements": 3,
-             "decision_placements": 10, "scenes": 100, "recognitions": 200},
+             "decision_placements": 10, "scenes": 100, "recognitions": 200,
+             "fuzzed_goals": 1000, "fault_runs": 20},
     "quick": {"latency_samples": 80, "rate_probe_s": 0.5, "rate_hold_s": 2.0,
               "sim_steps": 300, "goal_repeats": 1, "monte_carlo_trials": 2,
               "identify_samples": 400, "cost_trials": 1, "rate_cases": 60,
               "held_out_seeds": 1, "hundred_trials": 2, "placements": 1,
-              "decision_placements": 2, "scenes": 4, "recognitions": 6},
+              "decision_placements": 2, "scenes": 4, "recognitions": 6,
+              "fuzzed_goals": 60, "fault_runs": 2},
 }
 #: The n the goals ask of the full run (docs/benchmarks.md says where a run used less).
 ASKED = {"monte_carlo_trials": 200, "placements": 50, "rate_cases": 1000,
@@ -516,6 +519,29 @@ def recognitions_table(ctx: Context) -> dict:
                        "[--scheduler tcp://HOST:PORT]"}
 
 
+def faults_table(ctx: Context) -> dict:
+    """The fault campaign (benchmarks/faults.py): malformed goals fuzzed over ROS, and the
+    compliance controller's process killed mid-goal."""
+    fuzz = faults.fuzz(ctx.n["fuzzed_goals"], 0, ctx.domain())
+    runs = ctx.n["fault_runs"]
+    death = faults.controller_death(runs, 0, ctx.domain(runs))
+    goals = {"named": 1.0, "stop_sim_s": 0.25, "contacts": 0}
+    met = {"every malformed goal refused naming its field":
+           fuzz["named"] == fuzz["goals"] and fuzz["good_goal_after"] and fuzz["spinning"],
+           "the robot stopped within 0.25 s after the controller died":
+           death["stopped"] == runs and death["stop_sim_s_max"] is not None
+           and death["stop_sim_s_max"] <= goals["stop_sim_s"],
+           "every goal aborted naming the controller, the next served":
+           death["aborted_naming_the_controller"] == runs
+           and death["next_goal_served"] == runs,
+           "no contact": death["contacts"] == goals["contacts"]}
+    return {"fuzz": fuzz, "controller_death": death, "goals": goals,
+            "met": {k: bool(v) for k, v in met.items()},
+            "command": "python benchmarks/bench.py --tables faults; or python "
+                       "benchmarks/faults.py fuzz --goals 1000 and faults.py "
+                       "controller-death --runs 20"}
+
+
 def safety_table(ctx: Context | None, results: dict) -> dict:
     """Contacts and halts over every trial of ``results`` (the tables by name)."""
     contacts, halts, trials = 0, 0, 0
@@ -524,6 +550,10 @@ def safety_table(ctx: Context | None, results: dict) -> dict:
         contacts += s["contacts"]
         halts += sum(1 for f in s["failed"] if "stopped" in f)
         trials += s["trials"]
+    death = results.get("faults", {}).get("controller_death", {})
+    if "runs" in death:
+        contacts += death["contacts"]
+        trials += death["runs"]
     recognitions = results.get("recognitions", {})
     if "n" in recognitions:
         contacts += recognitions["contacts"]
@@ -539,15 +569,15 @@ def safety_table(ctx: Context | None, results: dict) -> dict:
     return {"trials": trials, "contacts": contacts, "halts": halts,
             "goals": {"contacts": 0, "halts": 0},
             "met": {"no_contact": contacts == 0, "no_halt": halts == 0},
-            "command": "the sensing, active recognition, scenes and recognitions tables' "
-                       "trials"}
+            "command": "the sensing, active recognition, scenes, recognitions and faults "
+                       "tables' trials"}
 
 
 TABLES = {
     "control": control_table, "simulator": simulator_table, "sensing": sensing_table,
     "stability": stability_table, "recognition": recognition_table,
     "active_recognition": active_table, "scenes": scenes_table,
-    "recognitions": recognitions_table,
+    "recognitions": recognitions_table, "faults": faults_table,
 }
 #: The keys each table of results.json has (tests/test_bench.py checks them).
 TABLE_KEYS = {
@@ -562,6 +592,7 @@ TABLE_KEYS = {
                "per_scene_ratio", "goals", "met", "command"),
     "recognitions": ("n", "summary", "contacts", "halts", "halted", "halt_causes",
                      "not_right", "sim_time", "wall_time", "goals", "met", "command"),
+    "faults": ("fuzz", "controller_death", "goals", "met", "command"),
     "safety": ("trials", "contacts", "halts", "goals", "met", "command"),
 }
 

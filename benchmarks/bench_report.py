@@ -374,6 +374,34 @@ def _recognitions(t: dict) -> list:
            or "none") + "."]
 
 
+def _faults(t: dict) -> list:
+    f, d, met = t["fuzz"], t["controller_death"], t["met"]
+    by = "; ".join(f"{a}: {v['named']} of {v['goals']}" for a, v in f["by_action"].items())
+    return [
+        f"Malformed goals over ROS (seed {f['seed']}: NaN and infinite fields, covariances "
+        "not positive semi-definite or asymmetric, unknown kinds, quaternions off unit "
+        "norm, negative lengths and timeouts, standoffs and openings out of range, frames "
+        "beyond the robot's reach, priors half given, more footprints than a scene takes): "
+        f"{f['named']} of {f['goals']} refused with their field named ({by}), in "
+        f"{f['seconds']:.0f} s; a good sensing goal after them: "
+        f"{'served' if f['good_goal_after'] else 'NOT served'} ({f['good_goal_message']}); "
+        f"every node still spinning: {'yes' if f['spinning'] else 'NO'} (goal: all: "
+        f"{_met(met['every malformed goal refused naming its field'])}).", "",
+        f"The compliance controller's process killed (SIGKILL) mid-goal, once the goal's "
+        f"compliance ran, {d['runs']} runs on random box placements (the simulator, the "
+        "controller and the sensing server each in a process): the robot stopped (its "
+        f"applied twist under 1 mm/s) in {d['stopped']} runs, at most "
+        f"{_f(d['stop_sim_s_max'], 2)} s simulated after the kill (goal ≤ "
+        f"{t['goals']['stop_sim_s']}: "
+        f"{_met(met['the robot stopped within 0.25 s after the controller died'])}), "
+        f"{_f(d['stop_wall_s_max'], 2)} s of wall time; goals aborted naming the controller: "
+        f"{d['aborted_naming_the_controller']}, the next goal served once a controller was "
+        f"back: {d['next_goal_served']} "
+        f"({_met(met['every goal aborted naming the controller, the next served'])}); "
+        f"runs that could not be set up: {d['errors']}; contacts: {d['contacts']} "
+        f"({_met(met['no contact'])})."]
+
+
 def _safety(t: dict) -> list:
     return [f"Over {t['trials']} trials behind these tables (the sensing Monte Carlo's "
             f"goals, the active recognitions, the scenes and their objects alone, the "
@@ -389,6 +417,7 @@ SECTIONS = (("control", "Control loop", _control), ("simulator", "Simulator", _s
             ("active_recognition", "Active recognition", _active),
             ("scenes", "Several objects", _scenes),
             ("recognitions", "Randomized recognitions", _recognitions),
+            ("faults", "Faults", _faults),
             ("safety", "Safety", _safety))
 
 

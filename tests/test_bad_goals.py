@@ -7,6 +7,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import april_spmodel as sp
+from april_description import puma560
 from april_description.cell import load_cell
 from april_interfaces.msg import Footprint
 from april_recognition.conversions import prior_from_msg
@@ -40,7 +41,7 @@ def bad_sense_goals(draw) -> tuple:
     fields = sense_fields()
     how = draw(st.sampled_from(["non-finite scalar", "negative", "non-finite vector",
                                 "kind", "not PSD", "asymmetric", "not unit", "standoff",
-                                "opening"]))
+                                "opening", "off the table"]))
     if how == "non-finite scalar":
         name = draw(st.sampled_from(["length", "standoff", "speed_limit", "timeout",
                                      "opening", "width"]))
@@ -73,9 +74,15 @@ def bad_sense_goals(draw) -> tuple:
     elif how == "standoff":
         name = "standoff"
         fields[name] = draw(st.floats(-1e3, SETTINGS.guard_distance) | st.floats(0.5, 1e6))
-    else:
+    elif how == "opening":
         name = "opening"
         fields[name] = draw(st.floats(SETTINGS.travel[1] + 1e-6, 1e3))
+    else:                       # far beyond the robot's reach, in any direction
+        name = "position"
+        direction = np.array([draw(st.floats(-1.0, 1.0)) for _ in range(3)]) + [1e-3, 0, 0]
+        distance = draw(st.floats(2.0, 1e6))
+        fields[name] = list(puma560.SHOULDER + distance * direction
+                            / np.linalg.norm(direction))
     return fields, SENSE_FIELD_NAMES.get(name, name)
 
 

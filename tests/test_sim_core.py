@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 import shapely
 from file_tools import edited_copy, parameter_table
+from sim_tools import make_sim
 
 import april_spmodel as sp
 from april_description import puma560
@@ -781,3 +782,33 @@ def test_a_lone_object_draws_the_footprint_it_always_did():
     each = [footprint_of(i, o, library, scene.vision, rng) for i, o in enumerate(scene.objects)]
     assert [(f.id, f.x, f.y, f.yaw, f.length, f.area) for f in merged] == [
         (f.id, f.x, f.y, f.yaw, f.length, f.area) for f in each]
+
+
+def test_the_motion_stops_once_the_corrections_that_came_go_stale():
+    """A nominal twist alone moves the robot (no controller ever corrected it); once a
+    controller's corrections came and went stale (command_timeout), the nominal twist is
+    dropped too: the motion stops with its correction, within the timeout and the
+    plant's delay and lag."""
+    sim = make_sim()
+    try:
+        down = np.array([0.0, 0.0, 0.02, 0.0, 0.0, 0.0])
+        for _ in range(20):
+            sim.command("nominal", down)
+            moving = sim.step()
+        assert np.any(moving.applied)
+        sim.command("correction", np.zeros(6))       # a controller, then silence
+        timeout = sim.config.command_timeout
+        steps = int(round(timeout / sim.config.period)) + 1
+        for _ in range(steps):
+            sim.command("nominal", down)
+            assert np.any(sim.step().applied)         # fresh: the motion goes on
+        stopped_at = None          # below 1 mm/s: the lag decays the twist, never to 0
+        for k in range(100):
+            sim.command("nominal", down)
+            if np.linalg.norm(sim.step().applied[:3]) < 1e-3:
+                stopped_at = k
+                break
+        assert stopped_at is not None
+        assert (stopped_at + 1) * sim.config.period < 0.15
+    finally:
+        sim.close()

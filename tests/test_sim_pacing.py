@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from april_sim.pacing import SynchronousPacer
+from april_sim.pacing import LATE_WAIT, SynchronousPacer
 
 PERIOD = 0.01
 
@@ -68,12 +68,20 @@ def test_a_missing_correction_is_waited_for_sync_timeout_then_stepped_over(clock
     assert decision.ready and decision.throttled and p.misses == 1
     assert decision.log == ("warning", "no correction for t = 2.000 s within 1 s; stepping on "
                                        "(1 missed)")
-    # The next step's wait starts afresh.
+    # Late: the next step waits LATE_WAIT only for its correction, then steps over it.
     assert not p.ready(201, t + PERIOD, True, False, t, -np.inf).ready
+    clock.now += LATE_WAIT * 0.99
+    assert not p.ready(201, t + PERIOD, True, False, t, -np.inf).ready
+    clock.now += LATE_WAIT * 0.02
+    assert p.ready(201, t + PERIOD, True, False, t, -np.inf).ready and p.misses == 2
+    # A correction in step again: the wait is sync_timeout again.
+    t2 = t + 2 * PERIOD
+    assert p.ready(202, t2, True, False, t2, -np.inf).ready and p.misses == 2
+    assert not p.ready(203, t2 + PERIOD, True, False, t2, -np.inf).ready
     clock.now += 0.5
-    assert not p.ready(201, t + PERIOD, True, False, t, -np.inf).ready
-    assert p.ready(201, t + PERIOD, True, False, t + PERIOD, -np.inf).ready
-    assert p.misses == 1
+    assert not p.ready(203, t2 + PERIOD, True, False, t2, -np.inf).ready
+    assert p.ready(203, t2 + PERIOD, True, False, t2 + PERIOD, -np.inf).ready
+    assert p.misses == 2
 
 
 def test_the_nominal_twist_is_waited_for_while_its_source_keeps_step(clock):

@@ -165,8 +165,8 @@ DRAW = "draw:                   # per seed"
     ("  y: [-0.10, 0.10]", "  y: [-0.10]", "any_object.yaml: draw.y: expected a list of 2"),
     ("  x: [0.56, 0.68]", "  x: [0.56, 0.68]\n  size: 2",
      r"any_object.yaml: draw: unknown field\(s\): size"),
-    ("  x: [0.56, 0.68]", "  x: [0.80, 0.90]",
-     "any_object.yaml: draw: seed 0 draws .* at x 0.8.*: the object is not wholly on the "
+    ("  x: [0.56, 0.68]", "  x: [0.91, 0.99]",      # the table ends at x 0.90: no redraw fits
+     "any_object.yaml: draw: seed 0 draws .* at x 0.9.*: the object is not wholly on the "
      "table"),
     ("  height: 0.20", "  height: high", "any_object.yaml: table.height: expected a number"),
 ])
@@ -308,3 +308,25 @@ def test_the_study_is_an_executable_of_april_bringup():
     text = " ".join(done.stdout.split())
     assert "--oracle" in text and "a fast mode for comparing choices" in text
     assert "draw: models: [box_8, step]" in text
+
+
+def test_a_drawn_object_off_the_table_is_drawn_again_and_one_on_it_kept():
+    """any_object over models.yaml: seed 354's first draw (a T block) overhangs the
+    table, so it is drawn again, onto it, and the study scene loads with it; a seed whose
+    first draw fits keeps it (every earlier figure stands)."""
+    from april_bringup.placements import _outline, _top, draw_object, draw_on_table
+
+    path = study.resolve_scene("any_object")
+    library = load_models()
+    data = yaml.safe_load(Path(path).read_text())
+    table = (data["table"]["centre"], data["table"]["size"])
+    names = tuple(library.names())
+    top = _top(table)
+    first = draw_object(354, names)
+    assert not top.covers(_outline(library, first["model"], first["x"], first["y"],
+                                   first["yaw"]))
+    again = draw_on_table(354, names, library, table)
+    assert again != first
+    assert top.covers(_outline(library, again["model"], again["x"], again["y"], again["yaw"]))
+    assert draw_on_table(0, names, library, table) == draw_object(0, names)
+    assert load_study_scene(path, library, [354]).placement(354)["objects"] == [again]

@@ -103,9 +103,7 @@ def draw_scene(seed: int, models, count: int, library, region=REGION, yaws=YAWS,
     models = list(models)
     touch = count >= 2 and rng.random() < touching
     (x0, x1), (y0, y1) = region
-    top = None if table is None else shapely.box(
-        *(np.asarray(table[0]) - np.asarray(table[1]) / 2),
-        *(np.asarray(table[0]) + np.asarray(table[1]) / 2))
+    top = _top(table)
 
     def off(outline) -> bool:
         return top is not None and not top.covers(outline)
@@ -147,6 +145,32 @@ def draw_scene(seed: int, models, count: int, library, region=REGION, yaws=YAWS,
                      f"in x {x0:g} to {x1:g}, y {y0:g} to {y1:g} m")
 
 
+def _top(table):
+    """The table top of ``table`` (``(centre (2,), size (2,))``, world m) as a shapely box;
+    None without a table."""
+    if table is None:
+        return None
+    centre, size = np.asarray(table[0], dtype=float), np.asarray(table[1], dtype=float)
+    return shapely.box(*(centre - size / 2), *(centre + size / 2))
+
+
+def draw_on_table(seed: int, models, library, table, region=REGION, yaws=YAWS) -> dict:
+    """``draw_object(seed, ...)``, drawn again (from ``seed``'s own sequence of seeds)
+    while its outline is not wholly on ``table`` (``draw_scene``'s), at most ATTEMPTS
+    times: a seed whose first draw stands on the table gives that draw."""
+    drawn = draw_object(seed, models, region, yaws)
+    top = _top(table)
+    if top is None or library is None:
+        return drawn
+    rng = np.random.default_rng([seed, 1])
+    for _ in range(ATTEMPTS):
+        if top.covers(_outline(library, drawn["model"], drawn["x"], drawn["y"],
+                               drawn["yaw"])):
+            break
+        drawn = draw_object(int(rng.integers(2**31)), models, region, yaws)
+    return drawn
+
+
 @dataclass(frozen=True)
 class StudyScene:
     """A study's scene: its data (april_sim.scene's format, without ``draw``) and, when
@@ -167,16 +191,17 @@ class StudyScene:
 
     def placement(self, seed: int) -> dict:
         """The scene's data for ``seed``: with its own objects, or those ``seed`` draws
-        (one: ``draw_object``; more: ``draw_scene``)."""
+        (one: ``draw_on_table``; more: ``draw_scene``)."""
         if not self.models:
             return self.data
-        if self.count == 1:
-            return {**self.data,
-                    "objects": [draw_object(seed, self.models, self.region, self.yaws)]}
         table = self.data.get("table")
+        table = None if not table else (table["centre"], table["size"])
+        if self.count == 1:
+            return {**self.data, "objects": [draw_on_table(seed, self.models, self.library,
+                                                           table, self.region, self.yaws)]}
         return {**self.data, "objects": draw_scene(
             seed, self.models, self.count, self.library, self.region, self.yaws, self.gap,
-            self.touching, None if not table else (table["centre"], table["size"]))}
+            self.touching, table)}
 
 
 def _range(section: Section, key: str, default) -> tuple:

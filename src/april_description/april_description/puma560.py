@@ -22,6 +22,17 @@ DH_D = np.array([0.67183, 0.0, 0.15005, 0.4318, 0.0, 0.0])
 DH_A = np.array([0.0, 0.4318, 0.0203, 0.0, 0.0, 0.0])
 DH_ALPHA = np.radians([90.0, 0.0, -90.0, 90.0, -90.0, 0.0])
 
+#: The shoulder (the second joint's axis meets the first's), in base (m).
+SHOULDER = np.array([0.0, 0.0, DH_D[0]])
+
+
+def outer_reach(tool: float) -> float:
+    """A bound on how far (m) from SHOULDER a tool point ``tool`` m out from the flange
+    can be: the upper arm, the forearm to the wrist centre, the shoulder's offset and the
+    tool in one straight line (no pose reaches farther)."""
+    return float(DH_A[1] + np.hypot(DH_A[2], DH_D[3]) + DH_D[2] + tool)
+
+
 #: Joint position limits (rad), lower and upper, in this DH convention: the PUMA 560's
 #: published ones, -160..160, -45..225, -225..45, -110..170, -100..100, -266..266 deg, as
 #: Corke's Robotics Toolbox for Python gives them (roboticstoolbox-python 1.5.0,

@@ -240,11 +240,15 @@ class RecognizeServerNode(Node):
         result however it ended (``finish`` None after an abort or a cancel). ``what``
         names the action, for /diagnostics."""
         goal = handle.request
-        deadline = Deadline(messages.seconds(goal.timeout) or self.defaults["goal_timeout"])
+        asked = messages.seconds(goal.timeout)
+        deadline = Deadline(max(asked, 0.0) or self.defaults["goal_timeout"])
         self.deadline = deadline
         loop, step = None, None
         self.running, self.recognition, self.faulted = what, None, False
         try:
+            if asked < 0.0:
+                raise GoalEndError(ABORTED, f"bad goal: timeout {asked:g} s is negative (0: "
+                                            "the server's goal_timeout)")
             loop = await start(handle, goal, deadline)
             self.recognition = loop.recognition
             step = await self._steps(handle, deadline, loop, result, **steps)
@@ -477,6 +481,9 @@ class RecognizeServerNode(Node):
             if not given:
                 raise GoalEndError(ABORTED, f"bad goal: the footprints are empty and the "
                                             f"vision on {names.FOOTPRINTS} sees none")
+        if len(given) > scn.MAX_FOOTPRINTS:
+            raise GoalEndError(ABORTED, f"bad goal: {where}: {len(given)} footprints, more "
+                                        f"than a scene takes ({scn.MAX_FOOTPRINTS})")
         out = []
         for i, msg in enumerate(given):
             try:

@@ -56,6 +56,10 @@ from april_recognition import clearance as cl
 from april_recognition.evidence import COULD_NOT_RUN, FATAL, SENSED, nearest_explaining
 from april_recognition.splits import footprint_classes, splits
 
+#: The most footprints a scene takes: the vision sees a few objects (a blob counted
+#: once), and each footprint costs its hypotheses and ways; a goal with more is refused.
+MAX_FOOTPRINTS = 16
+
 #: What an object whose footprint no model fits ends with (and its number, from 1).
 NO_MODEL_FITS = "no model fits footprint"
 #: The ways a blob is tried as two objects, the best fits (april_recognition.splits).

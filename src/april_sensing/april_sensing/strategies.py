@@ -41,6 +41,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 import april_spmodel as sp
+from april_description import puma560
 from april_sensing.motions import (
     Run,
     cross_edge,
@@ -193,6 +194,13 @@ def check_goal(kind, position, quaternion, ros_covariance, length, standoff, spe
         raise bad(f"hypothesis.covariance: {error}") from None
     lo = max(settings.ranges[n][0] for n in settings.pair)
     hi = min(settings.ranges[n][1] for n in settings.pair)
+    far = float(np.linalg.norm(np.asarray(position, dtype=float) - puma560.SHOULDER))
+    tool = 0.0 if settings.cell is None else settings.cell.gripper.flange_to_tool
+    limit = puma560.outer_reach(tool) + hi
+    if far > limit:
+        raise bad(f"hypothesis.pose.position {np.round(position, 3).tolist()} m is {far:.2f} "
+                  f"m from the robot's shoulder, beyond any reach of the sensors "
+                  f"({limit:.2f} m)")
     if not lo < standoff < hi:
         raise bad(f"standoff {standoff} m is outside the frontal sensors' range ({lo:g}, "
                   f"{hi:g}) m")

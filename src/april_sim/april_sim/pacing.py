@@ -9,7 +9,10 @@ closed-loop run is the same however fast the machine is:
   is waited for from then on).
 - Then step k+1 waits for the correction stamped with step k's time, up to
   ``sync_timeout`` of wall time; without a correction publisher it steps on, as in
-  lockstep.
+  lockstep. Once a step went on without its command, the next ones wait only LATE_WAIT
+  for theirs, until one comes in step again: a controller that died is still in the
+  graph until DDS sees it gone (seconds), and a robot whose correction stopped must not
+  take a second of wall time a step to halt.
 - The nominal twist is waited for the same way while its source keeps step (its last
   twist was stamped with the step before); an unstamped one (stamp 0) ends that.
 
@@ -22,6 +25,8 @@ from dataclasses import dataclass
 
 #: Slack (s) in comparing a stamp with a step's time.
 STAMP_SLACK = 1e-9
+#: The wall-clock wait (s) for a step's command once a step went on without its own.
+LATE_WAIT = 0.05
 
 
 @dataclass(frozen=True)
@@ -58,6 +63,7 @@ class SynchronousPacer:
         self.created = clock()
         self.waiting_since = None
         self.misses = 0
+        self.late = False               # the last step went on without its command
 
     def ready(self, step_count: int, sim_time: float, controller: bool, listening: bool,
               last_correction: float, last_nominal: float) -> Decision:
@@ -94,14 +100,16 @@ class SynchronousPacer:
         nominal_in = not nominal_in_step or last_nominal >= sim_time - STAMP_SLACK
         if correction_in and nominal_in:
             self.waiting_since = None
+            self.late = False
             return Decision(True)
         now = self.clock()
         if self.waiting_since is None:
             self.waiting_since = now
             return Decision(False)
-        if now - self.waiting_since < self.sync_timeout:
+        if now - self.waiting_since < (LATE_WAIT if self.late else self.sync_timeout):
             return Decision(False)
         self.misses += 1
+        self.late = True
         self.waiting_since = None
         what = "correction" if not correction_in else "nominal twist"
         return Decision(True, ("warning", f"no {what} for t = {sim_time:.3f} s within "

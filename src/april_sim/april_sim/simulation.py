@@ -6,8 +6,10 @@ returns; benchmarks and tests can drive it directly.
 
 Order of a step ``k`` (period ``T``, time ``t_k = k T``):
 
-1. the commands held at ``t_k`` (each zero once older than the timeout) are summed,
-   ``Xc' = Xs' + dXc'``, and pass the controller's response (delay, lag);
+1. the commands held at ``t_k`` (each zero once older than the timeout; the nominal
+   twist too once the corrections, which came, went stale: a compliance controller
+   corrects every sample, and a motion it corrected does not go on without it) are
+   summed, ``Xc' = Xs' + dXc'``, and pass the controller's response (delay, lag);
 2. resolved-rate control moves the joints over one period, and the fingers move towards
    the opening last accepted (``set_gripper``) at the gripper's speed, their sensors with
    them;
@@ -247,6 +249,10 @@ class CellSimulation:
         """Advance one control period."""
         now = self.time
         nominal, correction = self.nominal.value(now), self.correction.value(now)
+        if np.isfinite(self.correction.stamp) and not self.correction.fresh(now):
+            # A controller corrected this motion and went silent: the motion stops with
+            # its correction (a controller corrects every sample, zero while disabled).
+            nominal = rc.ZERO_TWIST
         commanded = nominal + correction
         state, detail, cond, scale, contacts = IDLE, "", np.nan, 0.0, []
         opening_rate = 0.0

@@ -1,0 +1,501 @@
+"""The fault campaign: malformed goals fuzzed over ROS, and faults put into a running cell.
+
+Run (here: ``source scripts/activate.sh`` first; the bench's ``faults`` table calls the
+same functions)::
+
+    python benchmarks/faults.py fuzz --goals 1000 [--seed 0]
+    python benchmarks/faults.py controller-death --runs 20 [--seed 0]
+
+``fuzz``: the simulator, the compliance controller, the sensing server and the Recognize
+server in this process on the EventsExecutor, and a client sending ``--goals`` malformed
+SenseFeature, Recognize and RecognizeScene goals drawn from ``--seed`` (``bad_goals``:
+NaN and infinite fields, non-positive-definite and asymmetric covariances, unknown kinds,
+quaternions off unit norm, negative lengths and timeouts, standoffs and openings out of
+range, frames far off the table, priors half given, arrays of more footprints than a
+scene takes). Each must end aborted with a message naming its field; then a good sensing
+goal must succeed (the servers still serve), and every node must still spin.
+
+``controller-death``: per run, a box at a random place and yaw (``--seed`` + run), the
+simulator, the controller and the sensing server each in a process of its own, a plane
+goal on the box top from this process; once the goal's compliance runs, the controller
+is killed (SIGKILL). Measured: how long, in simulated and in wall time, until the robot's
+applied twist is below STOPPED_SPEED (the driver drops the motion once its corrections
+go stale; goal: within 0.25 s simulated),
+how the goal ends (aborted, its message naming the controller), contacts (goal: none),
+and whether the sensing server serves the next goal once a controller is back.
+
+Prints one JSON object. Processes started here are ended here, by their ids.
+"""
+
+import argparse
+import json
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE))
+
+from april_cli import rosenv  # noqa: E402
+
+rosenv.apply(os.environ)
+
+import rclpy  # noqa: E402
+from action_msgs.msg import GoalStatus  # noqa: E402
+from rclpy.action import ActionClient  # noqa: E402
+from rclpy.context import Context  # noqa: E402
+from rclpy.experimental import EventsExecutor  # noqa: E402
+from rclpy.parameter import Parameter  # noqa: E402
+
+import april_spmodel as sp  # noqa: E402
+from april_bringup.active import one_object_scene  # noqa: E402
+from april_control.controller_node import ComplianceControllerNode  # noqa: E402
+from april_description import names  # noqa: E402
+from april_description.config_file import share_file  # noqa: E402
+from april_description.models import load_models  # noqa: E402
+from april_interfaces.action import Recognize, RecognizeScene, SenseFeature  # noqa: E402
+from april_interfaces.msg import Footprint, RobotStatus  # noqa: E402
+from april_recognition.recognize_server import RecognizeServerNode  # noqa: E402
+from april_recognition.scene import MAX_FOOTPRINTS  # noqa: E402
+from april_ros.processes import end_processes  # noqa: E402
+from april_ros.run_node import destroy_nodes  # noqa: E402
+from april_sensing import observations as ob  # noqa: E402
+from april_sensing.conversions import goal_msg  # noqa: E402
+from april_sensing.sensing_node import SensingServerNode  # noqa: E402
+from april_sim import scene as scenes  # noqa: E402
+from april_sim.sim_node import CellSimNode  # noqa: E402
+
+DOMAIN = int(os.environ.get("APRIL_BENCH_DOMAIN", "64"))
+#: The hypothesis covariance of the good goals: 1 cm and 3 deg.
+HYPOTHESIS_COV = np.diag([0.01**2] * 3 + [np.radians(3.0)**2] * 3)
+#: How long a malformed goal may take to be refused (s of wall time).
+REFUSAL_TIMEOUT = 10.0
+#: How long a good goal may take (s of wall time).
+GOAL_TIMEOUT = 120.0
+BASE = share_file("april_sim", scenes.__file__, "config", "scenes", "default.yaml")
+
+
+# -- the malformed goals -----------------------------------------------------------------------
+
+def good_sensing_goal() -> SenseFeature.Goal:
+    """A plane goal on the default scene's box top, 1 cm and 3 deg off."""
+    library = load_models()
+    truth = scenes.true_face(scenes.load_scene(library), library, "box_1", "face_1")
+    return goal_msg(sp.PLANE, scenes.perturbed(truth, 0.01, np.radians(3.0),
+                                               np.random.default_rng(7)), HYPOTHESIS_COV)
+
+
+def good_footprint() -> Footprint:
+    return Footprint(x=0.6, y=0.0, yaw=0.2, covariance=[2.5e-5, 0, 0, 0, 2.5e-5, 0, 0, 0,
+                                                        1.2e-3],
+                     length=0.16, width=0.12, area=0.0192, size_std=0.005, middle=0.0)
+
+
+def _bad_value(rng) -> float:
+    return float(rng.choice([np.nan, np.inf, -np.inf]))
+
+
+def bad_sensing_goal(rng) -> tuple:
+    """``(SenseFeature.Goal, the field its refusal must name)``: a good goal, one field
+    made bad."""
+    goal = good_sensing_goal()
+    pose = goal.hypothesis.pose
+    how = rng.integers(11)
+    if how == 0:
+        name = str(rng.choice(["length", "standoff", "speed_limit", "opening", "width"]))
+        setattr(goal, name, _bad_value(rng))
+    elif how == 1:
+        name = str(rng.choice(["length", "speed_limit", "opening", "width"]))
+        setattr(goal, name, -float(rng.uniform(1e-6, 1e3)))
+    elif how == 2:
+        name = "hypothesis.pose.position"
+        setattr(pose.position, str(rng.choice(["x", "y", "z"])), _bad_value(rng))
+    elif how == 3:
+        name = "hypothesis.pose.orientation"
+        setattr(pose.orientation, str(rng.choice(["x", "y", "z", "w"])), _bad_value(rng))
+    elif how in (4, 5):
+        name = "hypothesis.covariance"
+        cov = np.array(goal.hypothesis.covariance).reshape(6, 6)
+        i = int(rng.integers(6))
+        if how == 4:
+            cov[i, i] = -float(rng.uniform(1e-6, 1.0)) if rng.random() < 0.5 \
+                else _bad_value(rng)
+        else:
+            cov[i, (i + int(rng.integers(1, 6))) % 6] += float(rng.uniform(1e-3, 1.0))
+        goal.hypothesis.covariance = cov.ravel().tolist()
+    elif how == 6:
+        name = "kind"
+        goal.kind = int(rng.integers(3, 256))
+    elif how == 7:
+        name = "hypothesis.pose.orientation"
+        q = pose.orientation
+        scale = float(rng.uniform(1.1, 1e3))
+        q.x, q.y, q.z, q.w = q.x * scale, q.y * scale, q.z * scale, q.w * scale
+    elif how == 8:
+        name = "standoff"
+        goal.standoff = float(rng.choice([rng.uniform(-1.0, 0.02), rng.uniform(0.4, 1e3)]))
+    elif how == 9:
+        name = "timeout"
+        goal.timeout.sec = -int(rng.integers(1, 10**6))
+    else:
+        name = "hypothesis.pose.position"
+        direction = rng.normal(size=3)
+        far = float(rng.uniform(2.5, 1e4)) * direction / np.linalg.norm(direction)
+        pose.position.x, pose.position.y, pose.position.z = far.tolist()
+    return goal, name
+
+
+def _bad_footprint(rng, msg: Footprint) -> str:
+    """Make one field of ``msg`` bad; the field."""
+    how = rng.integers(4)
+    if how == 0:
+        name = str(rng.choice(["x", "y", "yaw", "length", "width", "area", "size_std",
+                               "middle"]))
+        setattr(msg, name, _bad_value(rng))
+        return name
+    if how == 1:
+        cov = np.array(msg.covariance).reshape(3, 3)
+        cov[int(rng.integers(3)), int(rng.integers(3))] = -float(rng.uniform(1e-3, 1.0))
+        msg.covariance = cov.ravel().tolist()
+        return "covariance"
+    if how == 2:
+        setattr(msg, str(rng.choice(["length", "width"])), -float(rng.uniform(0.0, 1.0)))
+        return "length and width"
+    msg.size_std = -float(rng.uniform(1e-6, 1.0))
+    return "size_std"
+
+
+def bad_recognize_goal(rng) -> tuple:
+    """``(Recognize.Goal, the field its refusal must name)``."""
+    goal = Recognize.Goal(prior=good_footprint())
+    how = rng.integers(4)
+    if how == 0:
+        name = f"the goal's prior: footprint 0: {_bad_footprint(rng, goal.prior)}"
+    elif how == 1:
+        name = str(rng.choice(["position_precision", "angle_precision"]))
+        setattr(goal, name, _bad_value(rng) if rng.random() < 0.5
+                else -float(rng.uniform(1e-6, 1.0)))
+    elif how == 2:                  # a prior half given: one number, the covariance zero
+        goal.prior = Footprint()
+        field = str(rng.choice(["x", "y", "yaw", "length"]))
+        setattr(goal.prior, field, _bad_value(rng) if rng.random() < 0.5
+                else float(rng.uniform(0.01, 1.0)))
+        name = f"prior.{field}"
+    else:
+        name = "timeout"
+        goal.timeout.sec = -int(rng.integers(1, 10**6))
+    return goal, name
+
+
+def bad_scene_goal(rng) -> tuple:
+    """``(RecognizeScene.Goal, the field its refusal must name)``."""
+    goal = RecognizeScene.Goal(footprints=[good_footprint() for _ in range(3)])
+    how = rng.integers(3)
+    if how == 0:
+        i = int(rng.integers(3))
+        name = f"footprints[{i}]: footprint 0: {_bad_footprint(rng, goal.footprints[i])}"
+    elif how == 1:
+        count = int(rng.integers(MAX_FOOTPRINTS + 1, 2000))
+        goal.footprints = [good_footprint() for _ in range(count)]
+        name = "footprints"
+    else:
+        name = str(rng.choice(["position_precision", "angle_precision"]))
+        setattr(goal, name, _bad_value(rng))
+    return goal, name
+
+
+#: The actions fuzzed: name, type, its malformed goals, and how often (of 10).
+FUZZED = ((names.SENSE_FEATURE, SenseFeature, bad_sensing_goal, 5),
+          (names.RECOGNIZE, Recognize, bad_recognize_goal, 3),
+          (names.RECOGNIZE_SCENE, RecognizeScene, bad_scene_goal, 2))
+
+
+def bad_goals(seed: int, n: int) -> list:
+    """``n`` malformed goals from ``seed``: ``(action name, goal, field named)``."""
+    rng = np.random.default_rng(seed)
+    weights = np.array([w for *_, w in FUZZED], dtype=float)
+    out = []
+    for k in rng.choice(len(FUZZED), size=n, p=weights / weights.sum()):
+        action, _, make, _ = FUZZED[k]
+        goal, field = make(rng)
+        out.append((action, goal, field))
+    return out
+
+
+# -- the fuzz over ROS -------------------------------------------------------------------------
+
+class Spinner:
+    """An executor spun on a thread, a short wait at a time, until ``stop``."""
+
+    def __init__(self, executor):
+        self.executor, self.error = executor, None
+        self._stop = threading.Event()
+        self.thread = threading.Thread(target=self._spin, daemon=True)
+        self.thread.start()
+
+    def _spin(self):
+        try:
+            while not self._stop.is_set():
+                self.executor.spin_once(timeout_sec=0.05)
+        except Exception as error:  # noqa: BLE001  (the campaign reports it)
+            self.error = error
+
+    def stop(self):
+        """Stop spinning, join the thread, shut the executor down; the spin's error."""
+        self._stop.set()
+        self.thread.join(10.0)
+        self.executor.shutdown()
+        return self.error
+
+
+class Cell:
+    """The cell's nodes in this process (the simulator synchronous, the others on
+    simulated time) on the EventsExecutor, spun on a thread, and a client node."""
+
+    def __init__(self, domain: int, scene_file: str = ""):
+        self.context = Context()
+        rclpy.init(context=self.context, domain_id=domain)
+        sim_time = Parameter("use_sim_time", value=True)
+        sim = [Parameter("publish_ground_truth", value=False)]
+        if scene_file:
+            sim.append(Parameter("scene_file", value=scene_file))
+        self.nodes = [CellSimNode(context=self.context, parameter_overrides=sim),
+                      ComplianceControllerNode(context=self.context,
+                                               parameter_overrides=[sim_time]),
+                      SensingServerNode(context=self.context, parameter_overrides=[sim_time]),
+                      RecognizeServerNode(context=self.context,
+                                          parameter_overrides=[sim_time])]
+        self.client = rclpy.create_node("april_fault_client", context=self.context)
+        # Made before the node spins (the EventsExecutor spinning on another thread blocks
+        # a node that makes an entity meanwhile).
+        self.actions = {action: ActionClient(self.client, kind, action)
+                        for action, kind, _, _ in FUZZED}
+        self.executor = EventsExecutor(context=self.context)
+        for node in (*self.nodes, self.client):
+            self.executor.add_node(node)
+        self.error = None
+        self.spinner = Spinner(self.executor)
+
+    @property
+    def thread(self):
+        return self.spinner.thread
+
+    def wait(self, future, seconds: float):
+        """The future's result, or None after ``seconds`` of wall time."""
+        end = time.monotonic() + seconds
+        while not future.done() and time.monotonic() < end:
+            time.sleep(0.002)
+        return future.result() if future.done() else None
+
+    def close(self):
+        self.error = self.spinner.stop()
+        destroy_nodes([*self.nodes, self.client])
+        rclpy.try_shutdown(context=self.context)
+
+
+def fuzz(n: int, seed: int, domain: int = DOMAIN) -> dict:
+    """Send ``n`` malformed goals (``bad_goals``) to the cell's servers, then a good one."""
+    goals = bad_goals(seed, n)
+    cell = Cell(domain)
+    try:
+        clients = cell.actions
+        for client in clients.values():
+            if not client.wait_for_server(timeout_sec=30.0):
+                raise RuntimeError("a server did not come up in 30 s")
+        named, unnamed, by_action = 0, [], {}
+        start = time.perf_counter()
+        for action, goal, field in goals:
+            sent = cell.wait(clients[action].send_goal_async(goal), REFUSAL_TIMEOUT)
+            answer = None
+            if sent is not None and sent.accepted:
+                answer = cell.wait(sent.get_result_async(), REFUSAL_TIMEOUT)
+            ok = (answer is not None and answer.status == GoalStatus.STATUS_ABORTED
+                  and field in answer.result.message)
+            named += ok
+            tally = by_action.setdefault(action, {"goals": 0, "named": 0})
+            tally["goals"] += 1
+            tally["named"] += ok
+            if not ok and len(unnamed) < 20:
+                unnamed.append({"action": action, "field": field,
+                                "message": None if answer is None
+                                else answer.result.message})
+        seconds = time.perf_counter() - start
+        good = cell.wait(clients[names.SENSE_FEATURE].send_goal_async(good_sensing_goal()),
+                         REFUSAL_TIMEOUT)
+        served = cell.wait(good.get_result_async(), GOAL_TIMEOUT) if good else None
+        return {"goals": n, "seed": seed, "named": int(named), "unnamed": unnamed,
+                "by_action": by_action, "seconds": seconds,
+                "good_goal_after": bool(served is not None
+                                        and served.status == GoalStatus.STATUS_SUCCEEDED),
+                "good_goal_message": None if served is None else served.result.message,
+                "spinning": cell.thread.is_alive() and cell.spinner.error is None}
+    finally:
+        cell.close()
+
+
+# -- the controller killed mid-goal ------------------------------------------------------------
+
+def _node(module: str, env: dict, *parameters: str) -> subprocess.Popen:
+    """``python -m module`` (a node's main) with ``parameters`` (``name:=value``)."""
+    args = [sys.executable, "-m", module, "--ros-args"]
+    for p in parameters:
+        args += ["-p", p]
+    return subprocess.Popen(args, env=env, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL)
+
+
+class Watch:
+    """The robot's status and the clock, as this process's node sees them."""
+
+    def __init__(self, node):
+        self.statuses = []
+        self.lock = threading.Lock()
+        node.create_subscription(RobotStatus, names.ROBOT_STATUS, self._take, 100)
+
+    def _take(self, msg):
+        with self.lock:
+            self.statuses.append((time.monotonic(), msg))
+
+    def since(self, wall: float) -> list:
+        with self.lock:
+            return [(t, m) for t, m in self.statuses if t >= wall]
+
+
+#: The robot counts as stopped below these speeds of its applied twist (m/s, rad/s): the
+#: plant's lag decays a twist towards zero, never to it.
+STOPPED_SPEED = (1e-3, 1e-2)
+
+
+def _stopped(msg: RobotStatus) -> bool:
+    a = msg.applied
+    return (np.linalg.norm([a.linear.x, a.linear.y, a.linear.z]) < STOPPED_SPEED[0]
+            and np.linalg.norm([a.angular.x, a.angular.y, a.angular.z]) < STOPPED_SPEED[1])
+
+
+def controller_death_run(seed: int, domain: int) -> dict:
+    """One run: the box at seed's place, the controller killed once compliance runs."""
+    library = load_models()
+    data = one_object_scene(BASE, seed, models=("box",))
+    folder = tempfile.mkdtemp(prefix="april-fault-")
+    scene_file = Path(folder) / "scene.yaml"
+    scene_file.write_text(yaml.safe_dump(data))
+    scene = scenes.load_scene(library, scene_file)
+    truth = scenes.true_face(scene, library, scene.objects[0].name, "face_1")
+    hypothesis = scenes.perturbed(truth, 0.01, np.radians(3.0), np.random.default_rng(seed))
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain))
+    sim = _node("april_sim.sim_node", env, f"scene_file:={scene_file}",
+                "publish_ground_truth:=false")
+    controller = _node("april_control.controller_node", env, "use_sim_time:=true")
+    sensing = _node("april_sensing.sensing_node", env, "use_sim_time:=true")
+    processes = [sim, controller, sensing]
+    context = Context()
+    rclpy.init(context=context, domain_id=domain)
+    node = rclpy.create_node("april_fault_probe", context=context)
+    # Everything the node holds made before it spins: the EventsExecutor spinning on
+    # another thread blocks a node that makes a subscription meanwhile.
+    watch = Watch(node)
+    client = ActionClient(node, SenseFeature, names.SENSE_FEATURE)
+    executor = EventsExecutor(context=context)
+    executor.add_node(node)
+    spinner = Spinner(executor)
+    out = {"seed": seed}
+    try:
+        if not client.wait_for_server(timeout_sec=60.0):
+            return {**out, "error": "no sensing server in 60 s"}
+        phases = []
+        goal = goal_msg(sp.PLANE, hypothesis, HYPOTHESIS_COV)
+        sent = _wait(client.send_goal_async(goal, feedback_callback=lambda f: phases.append(
+            f.feedback.phase)), 30.0)
+        result = sent.get_result_async()
+        end = time.monotonic() + GOAL_TIMEOUT
+        while "align" not in phases and not result.done() and time.monotonic() < end:
+            time.sleep(0.01)
+        if result.done():
+            return {**out, "error": f"the goal ended before its compliance: "
+                                    f"{result.result().result.message}"}
+        killed_wall = time.monotonic()
+        os.kill(controller.pid, signal.SIGKILL)
+        controller.wait()
+        before = [m for t, m in watch.since(0.0) if t < killed_wall]
+        if not before:
+            return {**out, "error": "no robot status before the kill"}
+        killed_sim = before[-1].header.stamp.sec + before[-1].header.stamp.nanosec * 1e-9
+        answer = _wait(result, GOAL_TIMEOUT)
+        after = watch.since(killed_wall)
+        stop = next(((t, m) for t, m in after if _stopped(m)), None)
+        out.update({
+            "stop_sim_s": None if stop is None else
+            stop[1].header.stamp.sec + stop[1].header.stamp.nanosec * 1e-9 - killed_sim,
+            "stop_wall_s": None if stop is None else stop[0] - killed_wall,
+            "status": None if answer is None else int(answer.status),
+            "cause": None if answer is None else answer.result.cause,
+            "message": None if answer is None else answer.result.message,
+            "contacts": max((m.contacts for _, m in watch.since(0.0)), default=0)})
+        # A controller back: the server serves the next goal.
+        processes.append(_node("april_control.controller_node", env, "use_sim_time:=true"))
+        again = _wait(client.send_goal_async(goal), 30.0)
+        served = _wait(again.get_result_async(), GOAL_TIMEOUT)
+        out["next_goal"] = bool(served is not None
+                                and served.status == GoalStatus.STATUS_SUCCEEDED)
+        out["next_message"] = None if served is None else served.result.message
+        out["contacts"] = max((m.contacts for _, m in watch.since(0.0)), default=0)
+        return out
+    finally:
+        spinner.stop()
+        node.destroy_node()
+        rclpy.try_shutdown(context=context)
+        end_processes(processes, 10.0)
+
+
+def _wait(future, seconds: float):
+    end = time.monotonic() + seconds
+    while not future.done() and time.monotonic() < end:
+        time.sleep(0.005)
+    return future.result() if future.done() else None
+
+
+def controller_death(runs: int, seed: int, domain: int = DOMAIN) -> dict:
+    """``runs`` runs from seeds ``seed`` on, each in its own domain (``domain`` + run)."""
+    rows = [controller_death_run(seed + k, domain + k) for k in range(runs)]
+    done = [r for r in rows if "error" not in r]
+    stops = [r["stop_sim_s"] for r in done if r["stop_sim_s"] is not None]
+    named = [r for r in done if r["cause"] == ob.CONTROLLER_SILENT
+             and r["status"] == GoalStatus.STATUS_ABORTED]
+    return {"runs": runs, "rows": rows, "errors": len(rows) - len(done),
+            "stopped": len(stops),
+            "stop_sim_s_max": max(stops) if stops else None,
+            "stop_wall_s_max": max((r["stop_wall_s"] for r in done
+                                    if r["stop_wall_s"] is not None), default=None),
+            "aborted_naming_the_controller": len(named),
+            "next_goal_served": sum(bool(r.get("next_goal")) for r in done),
+            "contacts": sum(r.get("contacts", 0) for r in done)}
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(prog="faults", description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="campaign", required=True)
+    f = sub.add_parser("fuzz", help="malformed goals over ROS")
+    f.add_argument("--goals", type=int, default=1000)
+    f.add_argument("--seed", type=int, default=0)
+    c = sub.add_parser("controller-death", help="the controller killed mid-goal")
+    c.add_argument("--runs", type=int, default=20)
+    c.add_argument("--seed", type=int, default=0)
+    args = parser.parse_args(argv)
+    if args.campaign == "fuzz":
+        out = fuzz(args.goals, args.seed)
+    else:
+        out = controller_death(args.runs, args.seed)
+    print(json.dumps(out))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
