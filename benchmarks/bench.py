@@ -525,6 +525,7 @@ def faults_table(ctx: Context) -> dict:
     fuzz = faults.fuzz(ctx.n["fuzzed_goals"], 0, ctx.domain())
     runs = ctx.n["fault_runs"]
     death = faults.controller_death(runs, 0, ctx.domain(runs))
+    offline = faults.offline_faults(runs, 0, map_=ctx.map)
     goals = {"named": 1.0, "stop_sim_s": 0.25, "contacts": 0}
     met = {"every malformed goal refused naming its field":
            fuzz["named"] == fuzz["goals"] and fuzz["good_goal_after"] and fuzz["spinning"],
@@ -534,12 +535,15 @@ def faults_table(ctx: Context) -> dict:
            "every goal aborted naming the controller, the next served":
            death["aborted_naming_the_controller"] == runs
            and death["next_goal_served"] == runs,
-           "no contact": death["contacts"] == goals["contacts"]}
-    return {"fuzz": fuzz, "controller_death": death, "goals": goals,
+           "no contact": death["contacts"] + sum(
+               f["contacts"] for f in offline["faults"].values()) == goals["contacts"],
+           "every put-in fault ends right or in a named abort": all(
+               f["right"] == f["runs"] for f in offline["faults"].values())}
+    return {"fuzz": fuzz, "controller_death": death, "offline": offline, "goals": goals,
             "met": {k: bool(v) for k, v in met.items()},
             "command": "python benchmarks/bench.py --tables faults; or python "
-                       "benchmarks/faults.py fuzz --goals 1000 and faults.py "
-                       "controller-death --runs 20"}
+                       "benchmarks/faults.py fuzz --goals 1000, faults.py controller-death "
+                       "--runs 20 and faults.py offline --runs 20 --jobs 2"}
 
 
 def safety_table(ctx: Context | None, results: dict) -> dict:
@@ -554,6 +558,9 @@ def safety_table(ctx: Context | None, results: dict) -> dict:
     if "runs" in death:
         contacts += death["contacts"]
         trials += death["runs"]
+    for fault in results.get("faults", {}).get("offline", {}).get("faults", {}).values():
+        contacts += fault["contacts"]
+        trials += fault["runs"]
     recognitions = results.get("recognitions", {})
     if "n" in recognitions:
         contacts += recognitions["contacts"]
@@ -592,7 +599,7 @@ TABLE_KEYS = {
                "per_scene_ratio", "goals", "met", "command"),
     "recognitions": ("n", "summary", "contacts", "halts", "halted", "halt_causes",
                      "not_right", "sim_time", "wall_time", "goals", "met", "command"),
-    "faults": ("fuzz", "controller_death", "goals", "met", "command"),
+    "faults": ("fuzz", "controller_death", "offline", "goals", "met", "command"),
     "safety": ("trials", "contacts", "halts", "goals", "met", "command"),
 }
 

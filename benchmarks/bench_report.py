@@ -398,8 +398,17 @@ def _faults(t: dict) -> list:
         f"{d['aborted_naming_the_controller']}, the next goal served once a controller was "
         f"back: {d['next_goal_served']} "
         f"({_met(met['every goal aborted naming the controller, the next served'])}); "
-        f"runs that could not be set up: {d['errors']}; contacts: {d['contacts']} "
-        f"({_met(met['no contact'])})."]
+        f"runs that could not be set up: {d['errors']}; contacts: {d['contacts']}.", "",
+        *_head("| fault put in (ROS-free loop) | runs | right | the others ended | longest "
+               "moving on after it (s) | contacts |"),
+        *[f"| {kind}: {v['what']} | {v['runs']} | {v['right']} | "
+          + (", ".join(f"{k} ({n})" for k, n in sorted(v["not_right"].items(),
+                                                      key=lambda kv: -kv[1])) or "—")
+          + f" | {_f(v['moved_on_s_max'], 2)} | {v['contacts']} |"
+          for kind, v in t["offline"]["faults"].items()], "",
+        f"Contacts in the campaign: goal 0: {_met(met['no contact'])}. Every fault put in "
+        f"ends right or in a named abort: "
+        f"{_met(met['every put-in fault ends right or in a named abort'])}."]
 
 
 def _safety(t: dict) -> list:

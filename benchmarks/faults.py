@@ -5,6 +5,7 @@ same functions)::
 
     python benchmarks/faults.py fuzz --goals 1000 [--seed 0]
     python benchmarks/faults.py controller-death --runs 20 [--seed 0]
+    python benchmarks/faults.py offline --runs 20 [--seed 0] [--jobs 2]
 
 ``fuzz``: the simulator, the compliance controller, the sensing server and the Recognize
 server in this process on the EventsExecutor, and a client sending ``--goals`` malformed
@@ -24,10 +25,18 @@ go stale; goal: within 0.25 s simulated),
 how the goal ends (aborted, its message naming the controller), contacts (goal: none),
 and whether the sensing server serves the next goal once a controller is back.
 
+``offline``: per fault of OFFLINE_FAULTS (a stuck sensor, a NaN sensor, 10 % of the
+ranges lost to the controller, the object moved 1 cm during a goal, the footprint 3 cm
+off), ``--runs`` recognitions of any_object's placements from ``--seed`` in the ROS-free
+closed loop (april_bringup.active.recognize_offline with the fault put into its
+simulator, ``FaultyCell``), the fault from a drawn time in the first goals on: how each
+ends (right, or the message it ended with), contacts, how long the robot moved on.
+
 Prints one JSON object. Processes started here are ended here, by their ids.
 """
 
 import argparse
+import dataclasses
 import json
 import os
 import signal
@@ -479,6 +488,155 @@ def controller_death(runs: int, seed: int, domain: int = DOMAIN) -> dict:
             "contacts": sum(r.get("contacts", 0) for r in done)}
 
 
+# -- faults put into the ROS-free cell -------------------------------------------------------
+
+#: The faults the ROS-free closed loop takes (april_bringup.active.recognize_offline runs
+#: the sensing server's runner and the controller's law over the simulator, as the nodes
+#: do): what each does from its start on.
+OFFLINE_FAULTS = {
+    "stuck sensor": "one sensor, drawn, reads what it read at the fault's start",
+    "NaN sensor": "one sensor, drawn, reads NaN",
+    "10 % of the ranges dropped": "the controller misses 10 % of the samples (a best-effort "
+                                  "subscription): no correction for them",
+    "object moved 1 cm": "the object moved 1 cm, in a drawn direction, during a goal",
+    "footprint off 3 cm": "the vision's footprint 3 cm off, in a drawn direction",
+}
+
+
+class FaultyCell:
+    """A CellSimulation with one fault of OFFLINE_FAULTS in it from ``at`` (s of simulated
+    time) on; everything else the simulation's own. ``began`` is when the fault began
+    (s), ``stopped`` when the robot was first stopped after it (applied twist under
+    STOPPED_SPEED; None: not yet)."""
+
+    def __init__(self, sim, kind: str, rng, at: float):
+        self.sim, self.kind, self.rng, self.at = sim, kind, rng, float(at)
+        self.sensor = str(rng.choice(list(sim.cell.sensors)))
+        angle = float(rng.uniform(-np.pi, np.pi))
+        self.direction = np.array([np.cos(angle), np.sin(angle)])
+        self.stuck = None
+        self.began = self.stopped = None
+        if kind == "footprint off 3 cm":
+            self.began = 0.0
+
+    def __getattr__(self, name):
+        return getattr(self.sim, name)
+
+    def step(self):
+        r = self.sim.step()
+        if r.time < self.at or self.kind == "footprint off 3 cm":
+            return self._watch(r)
+        if self.began is None:
+            self.began = r.time
+            if self.kind == "object moved 1 cm":
+                obj = self.sim.scene.objects[0]
+                x, y = np.array([obj.x, obj.y]) + 0.01 * self.direction
+                self.sim.move_object(obj.name, x, y, obj.yaw)
+        if self.kind in ("stuck sensor", "NaN sensor"):
+            ranges = dict(r.ranges)
+            if self.kind == "stuck sensor":
+                self.stuck = ranges[self.sensor] if self.stuck is None else self.stuck
+                ranges[self.sensor] = self.stuck
+            else:
+                ranges[self.sensor] = dataclasses.replace(ranges[self.sensor],
+                                                          range=float("nan"), variance=0.0)
+            r = dataclasses.replace(r, ranges=ranges)
+        return self._watch(r)
+
+    def _watch(self, r):
+        if self.began is not None and self.stopped is None and (
+                np.linalg.norm(r.applied[:3]) < STOPPED_SPEED[0]
+                and np.linalg.norm(r.applied[3:]) < STOPPED_SPEED[1]):
+            self.stopped = r.time
+        return r
+
+    def command(self, source: str, twist) -> str:
+        if (self.kind == "10 % of the ranges dropped" and source == "correction"
+                and self.sim.time >= self.at and self.rng.random() < 0.1):
+            return ""                                   # the controller never saw it
+        return self.sim.command(source, twist)
+
+    def footprints(self) -> list:
+        seen = self.sim.footprints()
+        if self.kind == "footprint off 3 cm":
+            for f in seen:
+                f.x, f.y = f.x + 0.03 * self.direction[0], f.y + 0.03 * self.direction[1]
+        return seen
+
+
+def offline_fault_run(kind: str, seed: int) -> dict:
+    """One recognition of any_object's placement ``seed`` with the fault ``kind`` from a
+    drawn time of its first goals on: how it ended, contacts, how long the robot moved on
+    after the fault began."""
+    from april_bringup import trials
+    from april_bringup.active import recognize_offline
+    from april_bringup.placements import load_study_scene
+    from april_bringup.study import resolve_models, resolve_scene
+
+    models = resolve_models("models")
+    setup = trials.setup_of(Path(models).read_text())
+    placed = load_study_scene(resolve_scene("any_object"), setup.library, [seed])
+    data = placed.placement(seed)
+    rng = np.random.default_rng([seed, 27])
+    made = {}
+
+    def cell(sim):
+        made["cell"] = FaultyCell(sim, kind, rng, sim.time + float(rng.uniform(2.0, 20.0)))
+        return made["cell"]
+
+    with tempfile.TemporaryDirectory() as folder:
+        path = Path(folder) / "scene.yaml"
+        path.write_text(yaml.safe_dump(data))
+        run, runner, scene = recognize_offline(path, seed, setup=setup, cell=cell)
+    f = made["cell"]
+    truth = f.sim.scene.objects[0]            # where the object is at the end (moved)
+    best = runner.best
+    recognized = bool(run.finish.recognized)
+    nees, right = trials._right(setup, truth, best, recognized)
+    return {"kind": kind, "seed": seed, "model": truth.model, "sensor": f.sensor,
+            "right": bool(right), "recognized": recognized, "message": run.finish.message,
+            "nees": None if nees is None else float(nees),
+            "goal_ends": [g.outcome for g in run.goals],
+            "contacts": int(sum(g.contacts for g in run.runs)),
+            "fault_began_s": f.began,
+            "moved_on_s": None if f.began is None or f.stopped is None
+            else f.stopped - f.began}
+
+
+def offline_faults(runs: int, seed: int, jobs: int = 1, map_=None) -> dict:
+    """``runs`` runs of each of OFFLINE_FAULTS (placements from ``seed``), on ``jobs``
+    processes (or by ``map_(function, items)``, the bench's executor): per fault, how many
+    ended right, how the others ended, the longest the robot moved on after the fault
+    began before it first stood still (None: not before the recognition ended), contacts."""
+    from april_bringup.trials import local_pool
+
+    work = [(kind, seed + k) for kind in OFFLINE_FAULTS for k in range(runs)]
+    if map_ is not None:
+        rows = list(map_(_offline_row, work))
+    elif jobs > 1:
+        with local_pool(jobs) as pool:
+            rows = list(pool.map(_offline_row, work))
+    else:
+        rows = [_offline_row(w) for w in work]
+    out = {}
+    for kind, what in OFFLINE_FAULTS.items():
+        mine = [r for r in rows if r["kind"] == kind]
+        moved = [r["moved_on_s"] for r in mine if r["moved_on_s"] is not None]
+        ends = {}
+        for r in mine:
+            if not r["right"]:
+                key = r["message"].split(":")[0]
+                ends[key] = ends.get(key, 0) + 1
+        out[kind] = {"what": what, "runs": len(mine), "right": sum(r["right"] for r in mine),
+                     "not_right": ends, "contacts": sum(r["contacts"] for r in mine),
+                     "moved_on_s_max": max(moved) if moved else None}
+    return {"faults": out, "rows": rows}
+
+
+def _offline_row(item) -> dict:
+    return offline_fault_run(*item)
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="faults", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="campaign", required=True)
@@ -488,9 +646,15 @@ def main(argv=None) -> int:
     c = sub.add_parser("controller-death", help="the controller killed mid-goal")
     c.add_argument("--runs", type=int, default=20)
     c.add_argument("--seed", type=int, default=0)
+    o = sub.add_parser("offline", help="faults put into the ROS-free closed loop")
+    o.add_argument("--runs", type=int, default=20)
+    o.add_argument("--seed", type=int, default=0)
+    o.add_argument("--jobs", type=int, default=1)
     args = parser.parse_args(argv)
     if args.campaign == "fuzz":
         out = fuzz(args.goals, args.seed)
+    elif args.campaign == "offline":
+        out = offline_faults(args.runs, args.seed, args.jobs)
     else:
         out = controller_death(args.runs, args.seed)
     print(json.dumps(out))

@@ -812,3 +812,41 @@ def test_the_motion_stops_once_the_corrections_that_came_go_stale():
         assert (stopped_at + 1) * sim.config.period < 0.15
     finally:
         sim.close()
+
+
+def test_an_object_moved_is_where_the_contacts_the_sensors_and_the_vision_find_it():
+    """move_object puts the body, the rays' triangles and the footprint 2 cm over: a
+    beam that met the box's edge region reads it farther or nearer, and the vision's
+    footprint follows (a placement seen anew)."""
+    sim = make_sim()
+    try:
+        box = next(o for o in sim.scene.objects if o.name == "box_1")
+        before = sim.footprints()
+        pose_before = sim.world.object_pose("box_1")
+        sim.move_object("box_1", box.x + 0.02, box.y, box.yaw)
+        np.testing.assert_allclose(sim.world.object_pose("box_1")[:3, 3],
+                                   pose_before[:3, 3] + [0.02, 0.0, 0.0], atol=1e-9)
+        moved = next(o for o in sim.scene.objects if o.name == "box_1")
+        assert moved.x == pytest.approx(box.x + 0.02) and moved.pose[0, 3] == pytest.approx(
+            box.pose[0, 3] + 0.02)
+        # The rays see the moved surface: a ray down 1 cm inside the box's -x side as it
+        # stood meets the table now, the box's height lower.
+        outline = shapely.Polygon(box.footprint(sim.library))
+        cy = outline.centroid.y
+        left = shapely.LineString([(-2.0, cy), (2.0, cy)]).intersection(outline).bounds[0]
+        origin = np.array([[left + 0.01, cy, 0.5]])
+        down = np.array([[0.0, 0.0, -1.0]])
+        hit, *_ = sim.world.cast(origin, down, 1.0)
+        height = sim.library["box"].height
+        assert hit[0] == pytest.approx(0.5 - sim.scene.table.height, abs=1e-6)
+        sim.move_object("box_1", box.x, box.y, box.yaw)          # back: the top again
+        hit, *_ = sim.world.cast(origin, down, 1.0)
+        assert hit[0] == pytest.approx(0.5 - sim.scene.table.height - height, abs=1e-6)
+        sim.move_object("box_1", box.x + 0.02, box.y, box.yaw)
+        after = sim.footprints()
+        shifted = [a.x - b.x for a, b in zip(after, before, strict=True)]
+        assert max(shifted) > 0.01
+        with pytest.raises(ValueError, match="no object 'nosuch'"):
+            sim.move_object("nosuch", 0.0, 0.0, 0.0)
+    finally:
+        sim.close()

@@ -251,7 +251,8 @@ class OfflineSetup:
 
 
 def recognize_offline(scene_file, seed: int, on_goal=None, choice: str = "information",
-                      models_file=None, oracle: bool = False, setup=None) -> tuple:
+                      models_file=None, oracle: bool = False, setup=None,
+                      cell=None) -> tuple:
     """The demo's recognition of the one object of ``scene_file``, without ROS.
 
     The vision's footprint is the prior, the table the support; the recognizer, the
@@ -280,6 +281,10 @@ def recognize_offline(scene_file, seed: int, on_goal=None, choice: str = "inform
         touches; a fast stand-in for comparing choices, not for the cell's figures.
     setup : OfflineSetup, optional
         Made once for many recognitions with one library (``OfflineSetup.load``).
+    cell : callable, optional
+        ``cell(sim) -> what the recognition runs on`` in place of the CellSimulation
+        ``sim`` (its ``step``, ``command``, ``footprints``, ...): a stand-in that puts a
+        fault into it (benchmarks/faults.py).
 
     Returns
     -------
@@ -319,7 +324,8 @@ def recognize_offline(scene_file, seed: int, on_goal=None, choice: str = "inform
         return recognize(seen, sensing)
     sim = CellSimulation(setup.cell, setup.library, scene, SimConfig(seed=seed))
     try:
-        return recognize(sim.footprints(), SimulatedSensing(sim, setup.settings))
+        used = sim if cell is None else cell(sim)
+        return recognize(used.footprints(), SimulatedSensing(used, setup.settings))
     finally:
         sim.close()
 

@@ -31,6 +31,7 @@ import april_spmodel as sp
 from april_description import puma560, robot_states
 from april_sim import robot_controller as rc
 from april_sim.range_model import cone_rays, make_readings
+from april_sim.scene import object_pose
 from april_sim.settings import SimConfig
 from april_sim.vision import footprints_of
 from april_sim.world import PyBulletWorld
@@ -357,6 +358,19 @@ class CellSimulation:
             self._seen = footprints_of(self.scene.objects, self.library, self.scene.vision,
                                        self.vision_rng)
         return [replace(f, covariance=f.covariance.copy()) for f in self._seen]
+
+    def move_object(self, name: str, x: float, y: float, yaw: float) -> None:
+        """Put the object ``name`` at ``x, y`` (world, m) and ``yaw`` (rad), upright on the
+        table: someone moved it. Its body, its surface for the sensors and the vision's
+        footprints follow (the vision sees it anew)."""
+        objects = list(self.scene.objects)
+        i = next((k for k, o in enumerate(objects) if o.name == name), None)
+        if i is None:
+            raise ValueError(f"no object {name!r} in the scene")
+        pose = object_pose(float(x), float(y), float(yaw), float(self.scene.table.height))
+        objects[i] = replace(objects[i], x=float(x), y=float(y), yaw=float(yaw), pose=pose)
+        self.scene = replace(self.scene, objects=type(self.scene.objects)(objects))
+        self.world.move_object(name, pose)
 
     def close(self) -> None:
         self.world.close()

@@ -54,6 +54,7 @@ class PyBulletWorld:
         self.body_names = {}
         self.reflectance = {}
         self._triangles, self._triangle_bodies = [], []
+        self._models = {}                  # object body -> its model (move_object)
         self._load_robot(cell)
         self._load_table(scene.table)
         for obj in scene.objects:
@@ -126,8 +127,25 @@ class PyBulletWorld:
                                             **self._call)
         quaternion = pybullet.getQuaternionFromEuler([0.0, 0.0, obj.yaw], **self._call)
         in_world = model.vertices[model.triangles] @ obj.pose[:3, :3].T + obj.pose[:3, 3]
-        self._static_body(obj.name, collision, visual, obj.pose[:3, 3].tolist(), quaternion,
-                          obj.reflectance, in_world)
+        body = self._static_body(obj.name, collision, visual, obj.pose[:3, 3].tolist(),
+                                 quaternion, obj.reflectance, in_world)
+        self._models[body] = model
+
+    def move_object(self, name: str, pose: np.ndarray) -> None:
+        """Put the object ``name`` at ``pose`` (4, 4; its model frame in world, upright on
+        the table: turned about world z only): its body, for the contacts, and its
+        triangles, for the sensors' rays."""
+        body = next(b for b, n in self.body_names.items() if n == name)
+        model = self._models[body]
+        yaw = float(np.arctan2(pose[1, 0], pose[0, 0]))
+        quaternion = pybullet.getQuaternionFromEuler([0.0, 0.0, yaw], **self._call)
+        pybullet.resetBasePositionAndOrientation(body, pose[:3, 3].tolist(), quaternion,
+                                                 **self._call)
+        index = next(i for i, bodies in enumerate(self._triangle_bodies) if bodies[0] == body)
+        self._triangles[index] = (model.vertices[model.triangles] @ pose[:3, :3].T
+                                  + pose[:3, 3])
+        self.sensed = TriangleScene(np.concatenate(self._triangles),
+                                    np.concatenate(self._triangle_bodies))
 
     # -- state -------------------------------------------------------------------------------
     def set_joints(self, q) -> None:
