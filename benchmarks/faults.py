@@ -18,12 +18,12 @@ goal must succeed (the servers still serve), and every node must still spin.
 
 ``controller-death``: per run, a box at a random place and yaw (``--seed`` + run), the
 simulator, the controller and the sensing server each in a process of its own, a plane
-goal on the box top from this process; once the goal's compliance runs, the controller
-is killed (SIGKILL). Measured: how long, in simulated and in wall time, until the robot's
-applied twist is below STOPPED_SPEED (the driver drops the motion once its corrections
-go stale; goal: within 0.25 s simulated),
-how the goal ends (aborted, its message naming the controller), contacts (goal: none),
-and whether the sensing server serves the next goal once a controller is back.
+goal on the box top from this process; while its guarded approach moves the robot, the
+controller is killed (SIGKILL). Measured: how long, in simulated and in wall time,
+until the robot's applied twist is below STOPPED_SPEED for good (the driver drops the
+motion once its corrections go stale; goal: within 0.25 s simulated), how the goal ends
+(aborted, its message naming the controller), contacts (goal: none), and whether the
+sensing server serves the next goal once a controller is back.
 
 ``offline``: per fault of OFFLINE_FAULTS (a stuck sensor, a NaN sensor, 10 % of the
 ranges lost to the controller, the object moved 1 cm during a goal, the footprint 3 cm
@@ -389,79 +389,108 @@ def _stopped(msg: RobotStatus) -> bool:
             and np.linalg.norm([a.angular.x, a.angular.y, a.angular.z]) < STOPPED_SPEED[1])
 
 
+def _stamp(msg) -> float:
+    return msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+
+
 def controller_death_run(seed: int, domain: int) -> dict:
-    """One run: the box at seed's place, the controller killed once compliance runs."""
+    """One run: the box at seed's place, a plane goal on its top, the controller killed
+    while the goal's guarded approach moves the robot (a motion the nominal twist
+    drives). The stop: the first status from which on every status, to the goal's end,
+    has the robot stopped (STOPPED_SPEED)."""
     library = load_models()
     data = one_object_scene(BASE, seed, models=("box",))
-    folder = tempfile.mkdtemp(prefix="april-fault-")
-    scene_file = Path(folder) / "scene.yaml"
-    scene_file.write_text(yaml.safe_dump(data))
-    scene = scenes.load_scene(library, scene_file)
-    truth = scenes.true_face(scene, library, scene.objects[0].name, "face_1")
-    hypothesis = scenes.perturbed(truth, 0.01, np.radians(3.0), np.random.default_rng(seed))
-    env = dict(os.environ, ROS_DOMAIN_ID=str(domain))
-    sim = _node("april_sim.sim_node", env, f"scene_file:={scene_file}",
-                "publish_ground_truth:=false")
-    controller = _node("april_control.controller_node", env, "use_sim_time:=true")
-    sensing = _node("april_sensing.sensing_node", env, "use_sim_time:=true")
-    processes = [sim, controller, sensing]
-    context = Context()
-    rclpy.init(context=context, domain_id=domain)
-    node = rclpy.create_node("april_fault_probe", context=context)
-    # Everything the node holds made before it spins: the EventsExecutor spinning on
-    # another thread blocks a node that makes a subscription meanwhile.
-    watch = Watch(node)
-    client = ActionClient(node, SenseFeature, names.SENSE_FEATURE)
-    executor = EventsExecutor(context=context)
-    executor.add_node(node)
-    spinner = Spinner(executor)
     out = {"seed": seed}
-    try:
-        if not client.wait_for_server(timeout_sec=60.0):
-            return {**out, "error": "no sensing server in 60 s"}
-        phases = []
-        goal = goal_msg(sp.PLANE, hypothesis, HYPOTHESIS_COV)
-        sent = _wait(client.send_goal_async(goal, feedback_callback=lambda f: phases.append(
-            f.feedback.phase)), 30.0)
-        result = sent.get_result_async()
-        end = time.monotonic() + GOAL_TIMEOUT
-        while "align" not in phases and not result.done() and time.monotonic() < end:
-            time.sleep(0.01)
-        if result.done():
-            return {**out, "error": f"the goal ended before its compliance: "
-                                    f"{result.result().result.message}"}
-        killed_wall = time.monotonic()
-        os.kill(controller.pid, signal.SIGKILL)
-        controller.wait()
-        before = [m for t, m in watch.since(0.0) if t < killed_wall]
-        if not before:
-            return {**out, "error": "no robot status before the kill"}
-        killed_sim = before[-1].header.stamp.sec + before[-1].header.stamp.nanosec * 1e-9
-        answer = _wait(result, GOAL_TIMEOUT)
-        after = watch.since(killed_wall)
-        stop = next(((t, m) for t, m in after if _stopped(m)), None)
-        out.update({
-            "stop_sim_s": None if stop is None else
-            stop[1].header.stamp.sec + stop[1].header.stamp.nanosec * 1e-9 - killed_sim,
-            "stop_wall_s": None if stop is None else stop[0] - killed_wall,
-            "status": None if answer is None else int(answer.status),
-            "cause": None if answer is None else answer.result.cause,
-            "message": None if answer is None else answer.result.message,
-            "contacts": max((m.contacts for _, m in watch.since(0.0)), default=0)})
-        # A controller back: the server serves the next goal.
-        processes.append(_node("april_control.controller_node", env, "use_sim_time:=true"))
-        again = _wait(client.send_goal_async(goal), 30.0)
-        served = _wait(again.get_result_async(), GOAL_TIMEOUT)
-        out["next_goal"] = bool(served is not None
-                                and served.status == GoalStatus.STATUS_SUCCEEDED)
-        out["next_message"] = None if served is None else served.result.message
-        out["contacts"] = max((m.contacts for _, m in watch.since(0.0)), default=0)
-        return out
-    finally:
-        spinner.stop()
-        node.destroy_node()
-        rclpy.try_shutdown(context=context)
-        end_processes(processes, 10.0)
+    processes = []
+    with tempfile.TemporaryDirectory(prefix="april-fault-") as folder:
+        scene_file = Path(folder) / "scene.yaml"
+        scene_file.write_text(yaml.safe_dump(data))
+        scene = scenes.load_scene(library, scene_file)
+        truth = scenes.true_face(scene, library, scene.objects[0].name, "face_1")
+        hypothesis = scenes.perturbed(truth, 0.01, np.radians(3.0),
+                                      np.random.default_rng(seed))
+        env = dict(os.environ, ROS_DOMAIN_ID=str(domain))
+        context = Context()
+        rclpy.init(context=context, domain_id=domain)
+        spinner = node = None
+        try:
+            processes += [_node("april_sim.sim_node", env, f"scene_file:={scene_file}",
+                                "publish_ground_truth:=false"),
+                          _node("april_control.controller_node", env, "use_sim_time:=true"),
+                          _node("april_sensing.sensing_node", env, "use_sim_time:=true")]
+            controller = processes[1]
+            node = rclpy.create_node("april_fault_probe", context=context)
+            # Everything the node holds made before it spins: the EventsExecutor spinning
+            # on another thread blocks a node that makes a subscription meanwhile.
+            watch = Watch(node)
+            client = ActionClient(node, SenseFeature, names.SENSE_FEATURE)
+            executor = EventsExecutor(context=context)
+            executor.add_node(node)
+            spinner = Spinner(executor)
+            return _controller_death(out, watch, client, controller, hypothesis, env,
+                                     processes)
+        finally:
+            if spinner is not None:
+                spinner.stop()
+            if node is not None:
+                node.destroy_node()
+            rclpy.try_shutdown(context=context)
+            end_processes(processes, 10.0)
+
+
+def _moving(msg: RobotStatus) -> bool:
+    return not _stopped(msg)
+
+
+def _controller_death(out, watch, client, controller, hypothesis, env, processes) -> dict:
+    if not client.wait_for_server(timeout_sec=60.0):
+        return {**out, "error": "no sensing server in 60 s"}
+    phases = []
+    goal = goal_msg(sp.PLANE, hypothesis, HYPOTHESIS_COV)
+    sent = _wait(client.send_goal_async(goal, feedback_callback=lambda f: phases.append(
+        f.feedback.phase)), 30.0)
+    if sent is None or not sent.accepted:
+        return {**out, "error": "the goal was not accepted"}
+    result = sent.get_result_async()
+    end = time.monotonic() + GOAL_TIMEOUT
+    begun = time.monotonic()
+    while time.monotonic() < end and not result.done():
+        recent = watch.since(begun)
+        if phases and phases[-1] == "approach" and recent and _moving(recent[-1][1]):
+            break
+        time.sleep(0.005)
+    if result.done() or time.monotonic() >= end:
+        return {**out, "error": "the goal ended, or never moved, before the kill"}
+    killed_wall = time.monotonic()
+    os.kill(controller.pid, signal.SIGKILL)
+    controller.wait()
+    before = [m for t, m in watch.since(0.0) if t < killed_wall]
+    killed_sim = _stamp(before[-1])
+    out["speed_at_kill"] = float(np.linalg.norm([before[-1].applied.linear.x,
+                                                 before[-1].applied.linear.y,
+                                                 before[-1].applied.linear.z]))
+    answer = _wait(result, GOAL_TIMEOUT)
+    after = watch.since(killed_wall)
+    moving = [k for k, (_, m) in enumerate(after) if _moving(m)]
+    first = 0 if not moving else moving[-1] + 1      # stopped from here on
+    stop = after[first] if first < len(after) else None
+    out.update({
+        "stop_sim_s": None if stop is None else _stamp(stop[1]) - killed_sim,
+        "stop_wall_s": None if stop is None else stop[0] - killed_wall,
+        "status": None if answer is None else int(answer.status),
+        "cause": None if answer is None else answer.result.cause,
+        "message": None if answer is None else answer.result.message,
+        "contacts": max((m.contacts for _, m in watch.since(0.0)), default=0)})
+    # A controller back: the server serves the next goal.
+    processes.append(_node("april_control.controller_node", env, "use_sim_time:=true"))
+    again = _wait(client.send_goal_async(goal), 30.0)
+    served = None if again is None or not again.accepted else _wait(
+        again.get_result_async(), GOAL_TIMEOUT)
+    out["next_goal"] = bool(served is not None
+                            and served.status == GoalStatus.STATUS_SUCCEEDED)
+    out["next_message"] = None if served is None else served.result.message
+    out["contacts"] = max((m.contacts for _, m in watch.since(0.0)), default=0)
+    return out
 
 
 def _wait(future, seconds: float):
@@ -476,8 +505,9 @@ def controller_death(runs: int, seed: int, domain: int = DOMAIN) -> dict:
     rows = [controller_death_run(seed + k, domain + k) for k in range(runs)]
     done = [r for r in rows if "error" not in r]
     stops = [r["stop_sim_s"] for r in done if r["stop_sim_s"] is not None]
-    named = [r for r in done if r["cause"] == ob.CONTROLLER_SILENT
-             and r["status"] == GoalStatus.STATUS_ABORTED]
+    named = [r for r in done if r["status"] == GoalStatus.STATUS_ABORTED
+             and r["cause"] in (ob.CONTROLLER_SILENT, ob.ROBOT_STOPPED)
+             and "controller" in (r["message"] or "")]
     return {"runs": runs, "rows": rows, "errors": len(rows) - len(done),
             "stopped": len(stops),
             "stop_sim_s_max": max(stops) if stops else None,

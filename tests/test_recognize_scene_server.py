@@ -129,6 +129,21 @@ def test_a_malformed_footprint_is_refused_naming_it(ros, field, value, message):
     assert not stand_in.goals and not answer.result.objects
 
 
+def test_more_footprints_than_a_scene_takes_are_refused_at_once(ros):
+    from april_recognition.scene import MAX_FOOTPRINTS
+
+    stand_in = ScriptedSensing(ros.node("sensing"))
+    recognize_server(ros)
+    many = [footprint_of("wedge", POSES["wedge"])] * (MAX_FOOTPRINTS + 1)
+    handle = send(ros, client_of(ros), RecognizeScene.Goal(footprints=many), lambda f: None)
+    answer = ros.result(handle.get_result_async(), 10.0, "the result")
+    assert answer.status == GoalStatus.STATUS_ABORTED
+    assert answer.result.message == (f"bad goal: footprints: {MAX_FOOTPRINTS + 1} "
+                                     f"footprints, more than a scene takes "
+                                     f"({MAX_FOOTPRINTS})")
+    assert not stand_in.goals
+
+
 def test_no_footprints_are_waited_for_within_the_goals_timeout(ros):
     recognize_server(ros)
     answer, phases = ended_within_its_second(ros, client_of(ros), RecognizeScene.Goal())

@@ -28,6 +28,7 @@ from april_recognition import synthetic as syn
 from april_recognition.conversions import prior_from_msg, recognizer_from
 from april_recognition.recognize_server import PARAMETERS, RecognizeServerNode
 from april_recognition.sensable import Sensable, SensingLimits
+from april_ros.qos import LATCHED
 from april_sensing.planning import Settings
 from april_sim import scene as scenes
 
@@ -161,7 +162,7 @@ def test_the_cell_stopping_ends_the_goal_in_flight_and_cancels_its_sensing_goal(
     result = handle.get_result_async()
     ros.wait_for(lambda: any(f.phase == "sensing" for f in feedback), 10.0, "a sensing goal")
     supervisor = ros.node("supervisor")
-    stopping = supervisor.create_publisher(String, names.CELL_STOPPING, 10)
+    stopping = supervisor.create_publisher(String, names.CELL_STOPPING, LATCHED)
     ros.wait_for(lambda: stopping.get_subscription_count() > 0, 10.0, "the subscription")
     stopping.publish(String(data="node controller (pid 1) ended with status -9"))
     answer = ros.result(result, 10.0, "the result")
@@ -260,9 +261,16 @@ def test_a_goal_keeps_its_timeout_while_a_sensing_goal_runs(ros):
     served_after(ros, client)
 
 
+def _late(goal: Recognize.Goal) -> Recognize.Goal:
+    goal.timeout.sec = -5
+    return goal
+
+
 @pytest.mark.parametrize(("goal", "message"), [
     (Recognize.Goal(position_precision=float("nan")),
      "bad goal: position_precision nan is not a finite value >= 0"),
+    (_late(Recognize.Goal()), "bad goal: timeout -5 s is negative (0: the server's "
+                              "goal_timeout)"),
 ])
 def test_a_bad_goal_is_aborted_naming_the_field(ros, goal, message):
     recognize_server(ros)

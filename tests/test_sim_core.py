@@ -13,6 +13,7 @@ from sim_tools import make_sim
 
 import april_spmodel as sp
 from april_description import puma560
+from april_description import robot_states as rc_states
 from april_description.cell import load_cell
 from april_description.config_file import ConfigError, share_file
 from april_description.footprints import area_moments
@@ -803,13 +804,25 @@ def test_the_motion_stops_once_the_corrections_that_came_go_stale():
             sim.command("nominal", down)
             assert np.any(sim.step().applied)         # fresh: the motion goes on
         stopped_at = None          # below 1 mm/s: the lag decays the twist, never to 0
+        states = []
         for k in range(100):
             sim.command("nominal", down)
-            if np.linalg.norm(sim.step().applied[:3]) < 1e-3:
+            step = sim.step()
+            states.append((step.state, step.detail))
+            if np.linalg.norm(step.applied[:3]) < 1e-3:
                 stopped_at = k
                 break
         assert stopped_at is not None
         assert (stopped_at + 1) * sim.config.period < 0.15
+        assert states[0] == (rc_states.BAD_COMMAND, "correction older than 0.1 s: the "
+                             "nominal twist dropped, robot stopped (the compliance "
+                             "controller is silent)")
+        # No controller left (the node sees none in the graph): the nominal alone again.
+        sim.forget_corrections()
+        for _ in range(10):
+            sim.command("nominal", down)
+            moving = sim.step()
+        assert np.linalg.norm(moving.applied[:3]) > 0.01
     finally:
         sim.close()
 

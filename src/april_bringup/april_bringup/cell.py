@@ -38,6 +38,7 @@ from april_description import names
 from april_description.config_file import ConfigError, share_file
 from april_description.models import load_models
 from april_ros.processes import end_processes
+from april_ros.qos import LATCHED
 from april_ros.run_node import run_nodes
 from april_sim import scene as scenes
 from april_sim.scene import load_scene, scene_path
@@ -52,6 +53,9 @@ STOP_WAIT = 10.0
 #: How long, once a node died, the cell waits for a Recognize goal in flight to end
 #: aborted with the cell's message before it ends the other nodes (s of wall time).
 STOP_GRACE = 5.0
+#: How long, after that goal ended (and at least after the cell said why it stops), its
+#: result is given to reach its client before the nodes are ended (s of wall time).
+STOP_LINGER = 0.5
 #: The goal states of an action goal that has not ended (action_msgs/GoalStatus).
 IN_FLIGHT = (GoalStatus.STATUS_ACCEPTED, GoalStatus.STATUS_EXECUTING,
              GoalStatus.STATUS_CANCELING)
@@ -174,11 +178,14 @@ class Supervisor:
     sees whether a Recognize or RecognizeScene goal is still in flight (their
     ``_action/status`` topics)."""
 
-    def __init__(self):
+    def __init__(self, listeners: int = 0):
+        self.listeners = listeners          # the nodes that take /april/cell/stopping
         self.node = rclpy.create_node(names.SUPERVISOR_NODE, start_parameter_services=False)
         self.executor = SingleThreadedExecutor()
         self.executor.add_node(self.node)
-        self.stopping = self.node.create_publisher(String, names.CELL_STOPPING, 10)
+        # Latched: a node whose subscription has not matched the publisher yet (it came up
+        # a moment ago) still gets it.
+        self.stopping = self.node.create_publisher(String, names.CELL_STOPPING, LATCHED)
         self.goals = {}
         for action in (names.RECOGNIZE, names.RECOGNIZE_SCENE):
             self.node.create_subscription(
@@ -195,13 +202,25 @@ class Supervisor:
         return any(s in IN_FLIGHT for states in self.goals.values() for s in states)
 
     def stop(self, why: str, grace: float = STOP_GRACE) -> None:
-        """Say ``why`` the cell stops, and wait up to ``grace`` s for the recognition goal
-        in flight, if any, to end."""
+        """Say ``why`` the cell stops, and wait up to ``grace`` s for the nodes that take it
+        (``listeners``) to have it, for the recognition goal in flight, if any, to end,
+        and STOP_LINGER more (at least that long in all) for its result to reach its
+        client."""
         self.stopping.publish(String(data=why))
-        end = time.monotonic() + grace
-        self.spin(0.05)
-        while self.in_flight() and time.monotonic() < end:
-            self.spin(0.05)
+        start = time.monotonic()
+        while (self.stopping.get_subscription_count() < self.listeners
+               and time.monotonic() < start + grace):
+            self.spin(0.02)      # not matched yet (seen: 0.1 to 0.5 s late); latched, it gets it
+        ended = None
+        while time.monotonic() < start + grace:
+            self.spin(0.02)
+            now = time.monotonic()
+            if self.in_flight():
+                ended = None
+            elif ended is None:
+                ended = now
+            if ended is not None and now - max(ended, start) >= STOP_LINGER:
+                break
 
     def close(self) -> None:
         self.executor.shutdown()
@@ -219,7 +238,7 @@ def in_processes(config: CellConfig, parameters: dict, discovery_wait: float) ->
         if others:
             print(f"{PROGRAM}: error: {_domain_error(others)}", file=sys.stderr)
             return 1
-        return _supervise(config, parameters, Supervisor())
+        return _supervise(config, parameters, Supervisor(int("recognize" in config.nodes)))
     finally:
         rclpy.try_shutdown()
 

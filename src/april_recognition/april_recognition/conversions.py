@@ -47,7 +47,7 @@ def prior_from_msg(msg: Footprint):
     """The recognition prior of a Footprint message (its size when it has one), or of
     anything with its fields (april_sim.vision.Footprint, the simulator's own)."""
     name = f"footprint {msg.id}"
-    for field_name in ("length", "width"):      # checked even when the size is not given
+    for field_name in ("length", "width", "middle"):    # checked even without a size
         if not np.isfinite(getattr(msg, field_name)):
             raise InputError(f"{name}: {field_name} is not finite: {getattr(msg, field_name)}")
     size = [msg.length, msg.width] if msg.size_std != 0.0 else None

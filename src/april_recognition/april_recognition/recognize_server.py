@@ -117,10 +117,10 @@ class RecognizeServerNode(Node):
         /april/vision/footprints (april_interfaces/FootprintArray): the latest is the
             prior of a goal that leaves its own empty (for Recognize, it must hold one
             footprint).
-        /april/cell/stopping (std_msgs/String): the supervisor of a cell in processes
-            (april_bringup.cell) says why the cell stops (a node died): the goal in
-            flight ends aborted with that message at once, its sensing goal canceled (its
-            server stops the robot).
+        /april/cell/stopping (std_msgs/String, transient local): the supervisor of a
+            cell in processes (april_bringup.cell) says why the cell stops (a node
+            died): the goal in flight ends aborted with that message at once, its
+            sensing goal canceled (its server stops the robot).
 
     Published topics
         /april/objects (april_interfaces/ObjectPoseArray, transient local): a
@@ -193,7 +193,7 @@ class RecognizeServerNode(Node):
         self.decision_times: list = []      # wall s of each decision since the last report
         self.decisions, self.last_end, self.faulted = 0, None, False
         self.deadline = None                # the goal in flight's (Deadline.stop ends it)
-        self.create_subscription(String, names.CELL_STOPPING, self._on_stopping, 10)
+        self.create_subscription(String, names.CELL_STOPPING, self._on_stopping, LATCHED)
         self.diagnostics = Diagnostics(self, "recognize server", self._health)
 
     def _health(self, _elapsed: float):
@@ -220,6 +220,7 @@ class RecognizeServerNode(Node):
         self.get_logger().error(why)
         if self.deadline is not None:
             self.deadline.stop(why)
+            self.faulted = True                 # a fault of the cell: a node died
             if self.sensing is not None:
                 self.sensing.cancel_goal_async()
 
@@ -382,7 +383,15 @@ class RecognizeServerNode(Node):
         left = max(deadline.at - time.monotonic(), MIN_SENSING_TIMEOUT)
         msg = goal_msg(c.kind, c.x, c.cov, c.length, request.standoff,
                        timeout=min(request.timeout, left), opening=c.opening, width=c.width)
-        sent = await self.sense_client.send_goal_async(msg)
+        sending = self.sense_client.send_goal_async(msg)
+        await waits.until(self, lambda: sending.done() or bool(deadline.stopped),
+                          max(deadline.at - time.monotonic(), 0.0), actions.POLL)
+        if not sending.done():          # a server gone, or the cell stopping: not waited
+            sending.add_done_callback(_cancel_if_accepted)
+            raise GoalEndError(ABORTED, deadline.stopped or (
+                f"timeout: the {names.SENSE_FEATURE} server did not answer the goal for "
+                f"{text} within the goal's {deadline.seconds:g} s"))
+        sent = sending.result()
         if not sent.accepted:
             raise GoalEndError(ABORTED, f"the sensing server rejected the goal for {text} "
                                         "(it runs another goal)")
@@ -402,7 +411,9 @@ class RecognizeServerNode(Node):
             raise GoalEndError(status, f"timeout: the goal's {deadline.seconds:g} s passed "
                                        f"while sensing {text}, whose server did not end it; "
                                        "its goal canceled (its server stops the robot)")
-        if deadline.stopped:                # canceled (_on_stopping): its end not waited
+        if deadline.stopped:                # its end not waited for: the cell stops
+            if not pending.done():
+                sent.cancel_goal_async()        # again, if it came before it was sent
             self.sensing = None
             raise GoalEndError(ABORTED, f"{deadline.stopped} (while sensing {text}; its "
                                         "goal canceled, its server stops the robot)")
@@ -516,6 +527,14 @@ class RecognizeServerNode(Node):
             fb.object_names = [o.label for o in scene.objects]
             fb.hypotheses_left = [len(o.recognition.hypotheses) for o in scene.objects]
         handle.publish_feedback(fb)
+
+
+def _cancel_if_accepted(sending) -> None:
+    """A SenseFeature goal accepted after its recognition ended: canceled (its server
+    stops the robot)."""
+    handle = sending.result()
+    if handle is not None and handle.accepted:
+        handle.cancel_goal_async()
 
 
 def _object_msg(obj) -> ObjectHypothesis:

@@ -151,14 +151,20 @@ class Sequencer:
         if elapsed > self.timeout:
             raise SensingError(TIMEOUT, f"the goal took longer than {self.timeout:g} s")
         command = self.command
+        last = obs.compliance_time
+        limit = self.settings.controller_timeout
         if command is not None and command.compliance is not None:
             since = self.compliance_since if self.compliance_since is not None else obs.time
-            last = obs.compliance_time
-            limit = self.settings.controller_timeout
             if obs.time - since > limit and (last is None or obs.time - last > limit):
                 age = "none came" if last is None else f"the last is {obs.time - last:.2f} s old"
                 raise SensingError(CONTROLLER_SILENT, "no compliance status for "
                                    f"{limit:g} s while the motion needs compliance ({age})")
+        elif last is not None and obs.time - last > limit and elapsed > limit:
+            # A controller answers every sample, disabled or not: one that went silent
+            # is gone, and the driver halts a motion whose corrections stopped.
+            raise SensingError(CONTROLLER_SILENT, f"no compliance status for {limit:g} s "
+                               f"(the last is {obs.time - last:.2f} s old): the controller "
+                               "is silent")
 
     def _finish(self, observed: Feature) -> Outcome:
         by_products = tuple(f for f in self.run.features if f is not observed)

@@ -106,12 +106,13 @@ class SynchronousPacer:
         if self.waiting_since is None:
             self.waiting_since = now
             return Decision(False)
-        if now - self.waiting_since < (LATE_WAIT if self.late else self.sync_timeout):
+        wait = min(LATE_WAIT, self.sync_timeout) if self.late else self.sync_timeout
+        if now - self.waiting_since < wait:
             return Decision(False)
         self.misses += 1
         self.late = True
         self.waiting_since = None
         what = "correction" if not correction_in else "nominal twist"
         return Decision(True, ("warning", f"no {what} for t = {sim_time:.3f} s within "
-                                          f"{self.sync_timeout:g} s; stepping on "
+                                          f"{wait:g} s; stepping on "
                                           f"({self.misses} missed)"), throttled=True)

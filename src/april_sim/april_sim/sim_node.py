@@ -45,6 +45,9 @@ from april_sim.step_messages import StepMessages
 #: waits for without a message to wake it: the first step's controller, sync_timeout, a
 #: controller gone.
 SYNC_WATCH_PERIOD = 0.01
+#: Lockstep and realtime modes: the wall-clock period (s) at which the simulator looks
+#: whether a compliance controller is still there (synchronous mode: at SYNC_WATCH_PERIOD).
+CONTROLLER_WATCH_PERIOD = 0.5
 
 
 @documented(PARAMETERS)
@@ -158,6 +161,8 @@ class CellSimNode(Node):
         self.step_timer = self.create_timer(period, self._advance)
         if self.time_mode == "synchronous":
             self.watch_timer = self.create_timer(SYNC_WATCH_PERIOD, self._on_watch)
+        else:
+            self.create_timer(CONTROLLER_WATCH_PERIOD, self._watch_controller)
         self.get_logger().info(
             f"cell ready: {len(self.scene.objects)} objects from {self.scene.file}, "
             f"{1.0 / config.period:g} Hz control, {self.time_mode}, seed {config.seed}")
@@ -205,8 +210,15 @@ class CellSimNode(Node):
         # The graph is asked on this timer, not before each step: a graph query costs
         # several times a publisher's subscription count (docs/sim.md, "Time"), and a
         # controller that comes or goes needs no quicker answer than SYNC_WATCH_PERIOD.
-        self.controller_present = self.count_publishers(names.TWIST_CORRECTION) > 0
+        self._watch_controller()
         self._advance()
+
+    def _watch_controller(self) -> None:
+        """Whether a correction publisher is there; without one, corrections that came
+        no longer hold the nominal twist back (CellSimulation.forget_corrections)."""
+        self.controller_present = self.count_publishers(names.TWIST_CORRECTION) > 0
+        if not self.controller_present:
+            self.sim.forget_corrections()
 
     def _advance(self) -> None:
         """Make the next step if it may run; in synchronous mode, run the step timer only

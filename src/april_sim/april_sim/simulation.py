@@ -250,7 +250,9 @@ class CellSimulation:
         """Advance one control period."""
         now = self.time
         nominal, correction = self.nominal.value(now), self.correction.value(now)
-        if np.isfinite(self.correction.stamp) and not self.correction.fresh(now):
+        dropped = (np.isfinite(self.correction.stamp) and not self.correction.fresh(now)
+                   and bool(np.any(nominal)))
+        if dropped:
             # A controller corrected this motion and went silent: the motion stops with
             # its correction (a controller corrects every sample, zero while disabled).
             nominal = rc.ZERO_TWIST
@@ -288,6 +290,11 @@ class CellSimulation:
         if self._event is not None and state != CONTACT:
             state, detail = self._event
         self._event = None
+        if dropped and state != CONTACT:
+            state, detail = BAD_COMMAND, (f"correction older than "
+                                          f"{self.config.command_timeout:g} s: the nominal "
+                                          "twist dropped, robot stopped (the compliance "
+                                          "controller is silent)")
         if state == IDLE and not detail:
             stale = [name for name, hold in (("nominal", self.nominal),
                                              ("correction", self.correction))
@@ -358,6 +365,11 @@ class CellSimulation:
             self._seen = footprints_of(self.scene.objects, self.library, self.scene.vision,
                                        self.vision_rng)
         return [replace(f, covariance=f.covariance.copy()) for f in self._seen]
+
+    def forget_corrections(self) -> None:
+        """No compliance controller is left: the nominal twist alone moves the robot
+        again (a motion is dropped while corrections that came are stale)."""
+        self.correction.clear()
 
     def move_object(self, name: str, x: float, y: float, yaw: float) -> None:
         """Put the object ``name`` at ``x, y`` (world, m) and ``yaw`` (rad), upright on the
