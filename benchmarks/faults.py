@@ -71,7 +71,7 @@ from april_description import names  # noqa: E402
 from april_description.config_file import share_file  # noqa: E402
 from april_description.models import load_models  # noqa: E402
 from april_interfaces.action import Recognize, RecognizeScene, SenseFeature  # noqa: E402
-from april_interfaces.msg import Footprint, RobotStatus  # noqa: E402
+from april_interfaces.msg import ComplianceStatus, Footprint, RobotStatus  # noqa: E402
 from april_recognition.recognize_server import RecognizeServerNode  # noqa: E402
 from april_recognition.scene import MAX_FOOTPRINTS  # noqa: E402
 from april_ros.processes import end_processes  # noqa: E402
@@ -85,6 +85,9 @@ from april_sim.sim_node import CellSimNode  # noqa: E402
 DOMAIN = int(os.environ.get("APRIL_BENCH_DOMAIN", "64"))
 #: The hypothesis covariance of the good goals: 1 cm and 3 deg.
 HYPOTHESIS_COV = np.diag([0.01**2] * 3 + [np.radians(3.0)**2] * 3)
+#: How long the statuses of a robot coming to rest are waited for after a goal's end (s of
+#: wall time: synchronous steps come LATE_WAIT apart without a controller).
+SETTLE_WALL = 2.0
 #: How long a malformed goal may take to be refused (s of wall time).
 REFUSAL_TIMEOUT = 10.0
 #: How long a good goal may take (s of wall time).
@@ -362,12 +365,20 @@ def _node(module: str, env: dict, *parameters: str) -> subprocess.Popen:
 
 
 class Watch:
-    """The robot's status and the clock, as this process's node sees them."""
+    """The robot's status, and when the controller's statuses came, as this process's
+    node sees them."""
 
     def __init__(self, node):
         self.statuses = []
+        self.compliance = []
         self.lock = threading.Lock()
         node.create_subscription(RobotStatus, names.ROBOT_STATUS, self._take, 100)
+        node.create_subscription(ComplianceStatus, names.COMPLIANCE_STATUS,
+                                 lambda _m: self.compliance.append(time.monotonic()), 100)
+
+    def compliance_since(self, wall: float) -> bool:
+        """Whether a compliance status came after ``wall`` (wall s)."""
+        return bool(self.compliance) and self.compliance[-1] > wall
 
     def _take(self, msg):
         with self.lock:
@@ -459,8 +470,12 @@ def _controller_death(out, watch, client, controller, hypothesis, env, processes
         if phases and phases[-1] == "approach" and recent and _moving(recent[-1][1]):
             break
         time.sleep(0.005)
-    if result.done() or time.monotonic() >= end:
-        return {**out, "error": "the goal ended, or never moved, before the kill"}
+    if result.done():
+        return {**out, "error": f"the goal ended before the kill: "
+                                f"{result.result().result.message}"}
+    if time.monotonic() >= end:
+        return {**out, "error": f"the robot never moved in {GOAL_TIMEOUT:g} s (phases "
+                                f"{sorted(set(phases))})"}
     killed_wall = time.monotonic()
     os.kill(controller.pid, signal.SIGKILL)
     controller.wait()
@@ -470,6 +485,7 @@ def _controller_death(out, watch, client, controller, hypothesis, env, processes
                                                  before[-1].applied.linear.y,
                                                  before[-1].applied.linear.z]))
     answer = _wait(result, GOAL_TIMEOUT)
+    time.sleep(SETTLE_WALL)                 # the statuses of the robot coming to rest
     after = watch.since(killed_wall)
     moving = [k for k, (_, m) in enumerate(after) if _moving(m)]
     first = 0 if not moving else moving[-1] + 1      # stopped from here on
@@ -481,8 +497,11 @@ def _controller_death(out, watch, client, controller, hypothesis, env, processes
         "cause": None if answer is None else answer.result.cause,
         "message": None if answer is None else answer.result.message,
         "contacts": max((m.contacts for _, m in watch.since(0.0)), default=0)})
-    # A controller back: the server serves the next goal.
+    # A controller back (its first status seen): the server serves the next goal.
+    back = time.monotonic()
     processes.append(_node("april_control.controller_node", env, "use_sim_time:=true"))
+    while not watch.compliance_since(back) and time.monotonic() < back + 60.0:
+        time.sleep(0.05)
     again = _wait(client.send_goal_async(goal), 30.0)
     served = None if again is None or not again.accepted else _wait(
         again.get_result_async(), GOAL_TIMEOUT)

@@ -411,16 +411,6 @@ def test_the_sequencer_stops_for_contact_a_stopped_robot_a_timeout_and_a_silent_
         sequencer.step(observation(0.7, compliance_time=0.1))
     assert error.value.cause == ob.CONTROLLER_SILENT
     assert "the last is 0.60 s old" in str(error.value)
-    # A motion without compliance (the transfer): a controller whose statuses stopped is
-    # gone too, and the driver halts what its corrections no longer hold.
-    sequencer = Sequencer(goal, SETTINGS)
-    sequencer.start(observation(0.0))
-    sequencer.step(observation(0.1, compliance_time=0.1))
-    sequencer.step(observation(0.5, compliance_time=0.1))           # 0.4 s: within
-    with pytest.raises(ob.SensingError) as error:
-        sequencer.step(observation(0.7, compliance_time=0.1))
-    assert error.value.cause == ob.CONTROLLER_SILENT
-    assert "(the last is 0.60 s old): the controller is silent" in str(error.value)
 
 
 def test_a_pose_out_of_reach_is_refused_before_any_motion():

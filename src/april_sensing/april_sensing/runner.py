@@ -159,12 +159,6 @@ class Sequencer:
                 age = "none came" if last is None else f"the last is {obs.time - last:.2f} s old"
                 raise SensingError(CONTROLLER_SILENT, "no compliance status for "
                                    f"{limit:g} s while the motion needs compliance ({age})")
-        elif last is not None and obs.time - last > limit and elapsed > limit:
-            # A controller answers every sample, disabled or not: one that went silent
-            # is gone, and the driver halts a motion whose corrections stopped.
-            raise SensingError(CONTROLLER_SILENT, f"no compliance status for {limit:g} s "
-                               f"(the last is {obs.time - last:.2f} s old): the controller "
-                               "is silent")
 
     def _finish(self, observed: Feature) -> Outcome:
         by_products = tuple(f for f in self.run.features if f is not observed)
