@@ -390,8 +390,8 @@ def test_puma560_urdf_prints_the_urdf_and_refuses_a_bad_cell(ros, tmp_path):
 
 def test_no_pose_puts_the_tool_farther_from_the_shoulder_than_the_outer_reach():
     """puma560.outer_reach bounds the tool point's distance from SHOULDER over the joint
-    space (5,000 random joints within the limits), and is tight to within 5 cm: the
-    arm stretched out reaches nearly as far."""
+    space (5,000 random joints within the limits), loose by at most the shoulder's
+    offset (0.15 m), which lies across the arm rather than along it."""
     from april_description import puma560 as p5
 
     rng = np.random.default_rng(5)
@@ -401,4 +401,4 @@ def test_no_pose_puts_the_tool_farther_from_the_shoulder_than_the_outer_reach():
     far = max(float(np.linalg.norm(p5.forward_kinematics(rng.uniform(lo, hi), tool)[:3, 3]
                                    - p5.SHOULDER)) for _ in range(5000))
     assert far <= p5.outer_reach(0.2)
-    assert far > p5.outer_reach(0.2) - 0.05
+    assert far > p5.outer_reach(0.2) - p5.DH_D[2]

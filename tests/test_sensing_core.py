@@ -1013,3 +1013,28 @@ def test_the_sense_commands_help_names_its_arguments(capsys):
                                                   "0.16", "--width", "0.03", "--opening",
                                                   "0.01"]))
     assert (narrow.length, narrow.width, narrow.opening) == (0.16, 0.03, 0.01)
+
+
+def test_a_beam_past_the_surface_ends_the_compliant_motion_after_a_few_samples():
+    """A selected sensor reading farther than off_surface past its setpoint ends the
+    motion after FALLEN_SAMPLES samples in a row (the compliance would follow the beam
+    down off the face's end), long before invalid_time; a single long reading (noise)
+    does not, nor does a reading that far nearer (that waits invalid_time)."""
+    compliance = SETTINGS.frontal_compliance(0.05)
+    past = 0.05 + SETTINGS.off_surface + 0.005
+    check = mo.InvalidReadings(SETTINGS, "compliant motion to end 1", compliance)
+    check.check(observation(0.00, ranges={"rf": ob.Reading(past, 1e-6)}), ("rf", "lf"))
+    check.check(observation(0.01, reading=0.05), ("rf", "lf"))            # back on it
+    for k in range(mo.FALLEN_SAMPLES - 1):
+        check.check(observation(0.02 + 0.01 * k, ranges={"rf": ob.Reading(past, 1e-6)}),
+                    ("rf", "lf"))
+    with pytest.raises(ob.SensingError) as error:
+        check.check(observation(0.1, ranges={"rf": ob.Reading(past, 1e-6)}), ("rf", "lf"))
+    assert error.value.cause == ob.NOT_FOUND and "its beam left the surface" in str(
+        error.value)
+    near = mo.InvalidReadings(SETTINGS, "compliant motion to end 1", compliance)
+    nearer = 0.05 - SETTINGS.off_surface - 0.005
+    for k in range(10):                       # 0.1 s < invalid_time: goes on
+        near.check(observation(0.01 * k, ranges={"rf": ob.Reading(nearer, 1e-6)}),
+                   ("rf", "lf"))
+    assert SETTINGS.invalid_time > 0.1

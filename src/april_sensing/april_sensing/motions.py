@@ -130,13 +130,25 @@ def move_to(run: Run, target, phase: str, motion: str, compliance=None,
             invalid.check(obs, compliance.sensors)
 
 
+#: Samples in a row a selected sensor may read past the surface (farther than
+#: ``off_surface`` beyond its setpoint) before a compliant motion ends: beyond the noise of
+#: a far, dark surface (seen: single readings 2 cm long at 0.19 m), well within the
+#: 0.2 s of ``invalid_time``.
+FALLEN_SAMPLES = 3
+
+
 class InvalidReadings:
     """Ends a compliant motion when a selected sensor, for ``invalid_time``, reads no
-    distance (OUT_OF_RANGE) or one farther than ``off_surface`` from its setpoint
-    (NOT_FOUND: the beam has left the surface, which is not the face hypothesized)."""
+    distance (OUT_OF_RANGE) or one nearer than ``off_surface`` to its setpoint; and
+    after FALLEN_SAMPLES samples in a row when one reads farther than ``off_surface`` past
+    it (NOT_FOUND: the beam has left the surface, which is not the face hypothesized). A
+    beam off the face's end is no noise, and the compliance would follow it down: seen,
+    a pair moving along a block's top, one beam over an L block's notch, turned a finger
+    down onto the top in the 0.2 s of ``invalid_time``."""
 
     def __init__(self, settings: Settings, motion: str, compliance=None):
         self.settings, self.motion, self.since = settings, motion, {}
+        self.fallen = {}                  # samples in a row past the surface, by sensor
         self.setpoints = {} if compliance is None else dict(
             zip(compliance.sensors, compliance.setpoints, strict=True))
 
@@ -150,9 +162,14 @@ class InvalidReadings:
                 in_range and abs(reading.range - setpoint) <= self.settings.off_surface)
             if in_range and on_surface:
                 self.since.pop(name, None)
+                self.fallen.pop(name, None)
                 continue
             start = self.since.setdefault(name, obs.time)
-            if obs.time - start < self.settings.invalid_time:
+            past = (in_range and setpoint is not None
+                    and reading.range > setpoint + self.settings.off_surface)
+            self.fallen[name] = self.fallen.get(name, 0) + 1 if past else 0
+            fallen = self.fallen[name] >= FALLEN_SAMPLES
+            if obs.time - start < self.settings.invalid_time and not fallen:
                 continue
             if not in_range:
                 raise SensingError(OUT_OF_RANGE, f"{name} read "
