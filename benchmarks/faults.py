@@ -300,12 +300,10 @@ class Cell:
     def thread(self):
         return self.spinner.thread
 
-    def wait(self, future, seconds: float):
+    @staticmethod
+    def wait(future, seconds: float):
         """The future's result, or None after ``seconds`` of wall time."""
-        end = time.monotonic() + seconds
-        while not future.done() and time.monotonic() < end:
-            time.sleep(0.002)
-        return future.result() if future.done() else None
+        return _wait(future, seconds)
 
     def close(self):
         self.error = self.spinner.stop()
@@ -513,6 +511,8 @@ def _controller_death(out, watch, client, controller, hypothesis, env, processes
 
 
 def _wait(future, seconds: float):
+    """The future's result, or None after ``seconds`` of wall time (another thread
+    spins the executor)."""
     end = time.monotonic() + seconds
     while not future.done() and time.monotonic() < end:
         time.sleep(0.005)

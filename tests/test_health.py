@@ -19,6 +19,8 @@ def test_a_tally_reports_what_came_since_the_last_report_and_keeps_the_total():
     t.add("late", 2)
     assert t.report() == {"late": 2, "steps": 0}
     assert t.total == {"late": 3, "steps": 3}
+    t.set_total("steps", 10)                 # counted elsewhere (the simulator's steps)
+    assert t.report() == {"late": 0, "steps": 7}
 
 
 def test_judged_takes_the_worst_level_and_names_only_its_findings():

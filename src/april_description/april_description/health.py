@@ -77,6 +77,10 @@ class Tally:
         """Count ``count`` more ``name`` events."""
         self.total[name] = self.total.get(name, 0) + int(count)
 
+    def set_total(self, name: str, total: int) -> None:
+        """``name`` counted elsewhere: its total is now ``total``."""
+        self.total[name] = int(total)
+
     def report(self) -> dict:
         """The counts since the last report (every name seen), and start anew."""
         out = {k: v - self._reported.get(k, 0) for k, v in self.total.items()}

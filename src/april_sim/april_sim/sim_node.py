@@ -265,7 +265,8 @@ class CellSimNode(Node):
 
     # -- publishing --------------------------------------------------------------------------
     def _health(self, elapsed: float):
-        self._tally.total.update(steps=self.sim.step_count, late=self.pacer.misses)
+        self._tally.set_total("steps", self.sim.step_count)
+        self._tally.set_total("late", self.pacer.misses)
         state, detail = self._state
         waiting = ""
         if self.time_mode == "synchronous" and self.sim.step_count == 0:
