@@ -387,8 +387,9 @@ def _faults(t: dict) -> list:
         f"{'served' if f['good_goal_after'] else 'NOT served'} ({f['good_goal_message']}); "
         f"every node still spinning: {'yes' if f['spinning'] else 'NO'} (goal: all: "
         f"{_met(met['every malformed goal refused naming its field'])}).", "",
-        f"The compliance controller's process killed (SIGKILL) mid-goal, once the goal's "
-        f"compliance ran, {d['runs']} runs on random box placements (the simulator, the "
+        f"The compliance controller's process killed (SIGKILL) mid-goal, while the goal's "
+        f"guarded approach moved the robot, {d['runs']} runs on random box placements (the "
+        "simulator, the "
         "controller and the sensing server each in a process): the robot stopped (its "
         f"applied twist under 1 mm/s) in {d['stopped']} runs, at most "
         f"{_f(d['stop_sim_s_max'], 2)} s simulated after the kill (goal ≤ "

@@ -292,9 +292,12 @@ def test_a_merge_replaces_the_tables_run_and_counts_safety_again():
     assert out["seconds"]["sensing"] == old["seconds"]["sensing"]
     mc = old["tables"]["sensing"]["monte_carlo"]
     scenes = old["tables"]["scenes"]
+    faults = old["tables"]["faults"]
     assert out["tables"]["safety"]["trials"] == (
         sum(s["trials"] for s in mc.values()) + 2
-        + len({r["seed"] for r in scenes["rows"]}) + len(scenes["alone_rows"]))
+        + len({r["seed"] for r in scenes["rows"]}) + len(scenes["alone_rows"])
+        + old["tables"]["recognitions"]["n"] + faults["controller_death"]["runs"]
+        + sum(f["runs"] for f in faults["offline"]["faults"].values()))
     assert out["tables"]["safety"]["halts"] >= 2 and not out["tables"]["safety"]["met"][
         "no_halt"]
     again = out["remeasured"]["active_recognition"]
