@@ -291,6 +291,33 @@ def test_a_guarded_approach_that_meets_nothing_ends_not_found():
     assert "rf +inf (no return)" in str(error.value)
 
 
+def test_a_guarded_approach_ends_when_a_frontal_sensor_reads_nan_for_invalid_time():
+    """A frontal beam that reads NaN (no valid distance) leaves its finger unguarded
+    towards the face: the approach ends NOT_FOUND once it has for invalid_time, and a
+    shorter spell (a spot passing an edge) does not end it."""
+    def reading(t, lf):
+        return observation(t, ranges={"rf": ob.Reading(0.12, 1e-6),
+                                      "lf": ob.Reading(lf, 1e-6)})
+    run = mo.Run(SETTINGS, reading(0.0, 0.12))
+    spell = [reading(0.01 * k, float("nan")) for k in range(1, 10)]     # 0.08 s: on
+    back = [reading(0.1 + 0.01 * k, 0.12) for k in range(3)]
+    steady = [reading(0.2 + 0.01 * k, float("nan")) for k in range(40)]
+    sent = []
+
+    def fed():
+        for obs in [*spell, *back, *steady]:
+            sent.append(obs.time)
+            yield obs
+
+    with pytest.raises(ob.SensingError) as error:
+        drive(mo.guarded_approach(run, 0.05, 1.0, "approach"), fed())
+    assert error.value.cause == ob.NOT_FOUND
+    assert sent[-1] == pytest.approx(0.4)      # 0.2 s of the steady NaN, not of the spell
+    message = str(error.value)
+    assert "lf read no valid distance (NaN) for 0.20 s during the guarded approach" in message
+    assert SETTINGS.invalid_time == 0.2
+
+
 def test_every_motion_stops_for_a_sensor_nearer_than_the_guard_distance():
     run = mo.Run(SETTINGS, observation(0.0, reading=float("inf")))
     close = observation(0.01, reading=float("inf"), ranges={"re": ob.Reading(0.021, 1e-6)})

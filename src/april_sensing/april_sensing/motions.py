@@ -188,18 +188,30 @@ def guarded_approach(run: Run, standoff: float, max_travel: float, phase: str,
     """Along the tool z until both frontal sensors read within reach of the standoff.
 
     Stops when both read at most ``standoff + 0.25 standoff``; raises NOT_FOUND after
-    ``max_travel`` (m) with no surface, or when one beam reaches the standoff while the
-    other reads a distance farther than ``off_surface`` past it (not on one face).
+    ``max_travel`` (m) with no surface, when one beam reaches the standoff while the
+    other reads a distance farther than ``off_surface`` past it (not on one face), or
+    when one reads no valid distance (NaN, REP 117) for ``invalid_time``: its finger
+    then goes unguarded towards the face (seen: a finger whose sensor failed came down
+    onto a wedge's slope while the other beam still read it far).
     """
     s = run.settings
     speed = min(run.speed, s.approach_speed)
     start = run.obs.tool[:3].copy()
     reach = 1.25 * standoff
     obs = run.obs
+    blind = {}                              # when each pair sensor began to read NaN
     while True:
         near = [obs.ranges[n].range for n in s.pair]
         if all(np.isfinite(d) and d <= reach for d in near):
             return obs
+        for name, d in zip(s.pair, near, strict=True):
+            if not np.isnan(d):
+                blind.pop(name, None)
+            elif obs.time - blind.setdefault(name, obs.time) >= s.invalid_time:
+                raise SensingError(NOT_FOUND, f"{name} read no valid distance (NaN) for "
+                                   f"{obs.time - blind[name]:.2f} s during the {motion}: "
+                                   "its finger cannot be guarded towards the face (its "
+                                   "spot on an edge, or the sensor failing)")
         close = [n for n, d in zip(s.pair, near, strict=True) if np.isfinite(d)
                  and d <= standoff]
         far = [n for n, d in zip(s.pair, near, strict=True) if np.isfinite(d)
