@@ -17,25 +17,25 @@ import time
 
 import numpy as np
 from action_msgs.msg import GoalStatus
-from geometry_msgs.msg import Pose
 from rclpy.action import ActionClient, ActionServer, CancelResponse
 from rclpy.node import Node
 from std_msgs.msg import String
 
-import april_spmodel as sp
 from april_description import names
 from april_description.cell import load_cell
 from april_description.parameters import Parameter, documented
 from april_interfaces.action import Recognize, RecognizeScene, SenseFeature
-from april_interfaces.msg import FootprintArray, ObjectHypothesis, ObjectPose, ObjectPoseArray
+from april_interfaces.msg import FootprintArray, ObjectHypothesis, ObjectPoseArray
 from april_recognition import active as ac
 from april_recognition import loop as lp
 from april_recognition import scene as scn
 from april_recognition.conversions import (
-    hypothesis_msg,
+    half_given,
+    hypothesis_msgs,
+    objects_msg,
     prior_from_msg,
     recognizer_from,
-    sensed_from_msg,
+    sensing_end,
 )
 from april_recognition.evidence import FATAL
 from april_recognition.health import recognize_health
@@ -72,36 +72,6 @@ PARAMETERS = {
                                      "footprint and the sensing server included, s of wall "
                                      "time (a goal's own timeout replaces it)", 1.0, 36000.0),
 }
-
-
-def hypothesis_msgs(runner: ac.ActiveRecognition, count: int | None = None) -> list:
-    """The runner's hypotheses, best first, as messages carrying its probabilities (the
-    recognizer's, weighed by the goals that missed and merged per answer)."""
-    ids = list(range(1, len(runner.features) + 1))
-    out = []
-    for h, p in zip(runner.hypotheses[:count], runner.probabilities[:count], strict=True):
-        msg = hypothesis_msg(h, ids)
-        msg.probability = float(p)
-        out.append(msg)
-    return out
-
-
-def sensing_end(result, status: int) -> lp.SensingEnd:
-    """A SenseFeature result as the loop takes it.
-
-    Raises
-    ------
-    InputError, ValueError
-        A feature of the result that is not one (a NaN, a covariance not PSD).
-    """
-    by = tuple(sensed_from_msg(f) for f in result.by_products)
-    main = sensed_from_msg(result.feature) if result.feature.id > 0 else None
-    cause = "" if status == GoalStatus.STATUS_SUCCEEDED else result.cause or ABORTED
-    return lp.SensingEnd(cause, result.message, main, by, tuple(result.motions))
-
-
-#: The numbers of a Footprint prior that an empty one (covariance all zero) leaves at 0.
-PRIOR_FIELDS = ("x", "y", "yaw", "length", "width", "area", "size_std", "middle")
 
 
 @documented(PARAMETERS)
@@ -344,10 +314,10 @@ class RecognizeServerNode(Node):
         if np.any(np.asarray(msg.covariance) != 0.0):
             where = "the goal's prior"
         else:
-            given = [f for f in PRIOR_FIELDS if getattr(msg, f) != 0.0]
+            given = half_given(msg)
             if given:           # a prior half given: a client's mistake, not "none"
-                raise GoalEndError(ABORTED, f"bad goal: prior.{given[0]} is "
-                                            f"{getattr(msg, given[0])} but prior.covariance "
+                raise GoalEndError(ABORTED, f"bad goal: prior.{given} is "
+                                            f"{getattr(msg, given)} but prior.covariance "
                                             "is all zero (no prior); give its covariance, or "
                                             "leave the prior empty for the vision's")
             await actions.wait_until(
@@ -387,7 +357,7 @@ class RecognizeServerNode(Node):
         await waits.until(self, lambda: sending.done() or bool(deadline.stopped),
                           max(deadline.at - time.monotonic(), 0.0), actions.POLL)
         if not sending.done():          # a server gone, or the cell stopping: not waited
-            sending.add_done_callback(_cancel_if_accepted)
+            sending.add_done_callback(actions.cancel_if_accepted)
             raise GoalEndError(ABORTED, deadline.stopped or (
                 f"timeout: the {names.SENSE_FEATURE} server did not answer the goal for "
                 f"{text} within the goal's {deadline.seconds:g} s"))
@@ -457,7 +427,7 @@ class RecognizeServerNode(Node):
             self._publish_objects(scene)
             for o in scene.objects:
                 result.objects.append(ObjectHypothesis() if o.best is None
-                                      else _object_msg(o))
+                                      else hypothesis_msgs(o.recognition, 1)[0])
                 result.object_names.append(o.label)
                 result.recognized.append(o.recognized)
                 result.object_messages.append(o.finish.message if o.finish is not None else
@@ -504,18 +474,7 @@ class RecognizeServerNode(Node):
         return out
 
     def _publish_objects(self, scene) -> None:
-        msg = ObjectPoseArray()
-        msg.header.frame_id = names.WORLD_FRAME
-        msg.header.stamp = self.get_clock().now().to_msg()
-        for o in scene.objects:
-            if o.best is None:
-                continue
-            pose = messages.pose_with_covariance_msg(
-                *sp.to_pose_with_covariance(o.best.x, o.best.cov)).pose
-            msg.objects.append(ObjectPose(name=o.label, model=o.best.model,
-                                          pose=Pose(position=pose.position,
-                                                    orientation=pose.orientation)))
-        self.objects_pub.publish(msg)
+        self.objects_pub.publish(objects_msg(scene, self.get_clock().now().to_msg()))
 
     def _scene_feedback(self, handle, scene, phase: str, feature: str = "",
                         reason: str = "") -> None:
@@ -527,24 +486,6 @@ class RecognizeServerNode(Node):
             fb.object_names = [o.label for o in scene.objects]
             fb.hypotheses_left = [len(o.recognition.hypotheses) for o in scene.objects]
         handle.publish_feedback(fb)
-
-
-def _cancel_if_accepted(sending) -> None:
-    """A SenseFeature goal accepted after its recognition ended: canceled (its server
-    stops the robot)."""
-    handle = sending.result()
-    if handle is not None and handle.accepted:
-        handle.cancel_goal_async()
-
-
-def _object_msg(obj) -> ObjectHypothesis:
-    """A scene object's best hypothesis as a message, its probability the recognition's
-    (the recognizer's, weighed by the goals that missed), its pairings over the features
-    its own recognition holds (ids from 1, in its order)."""
-    r = obj.recognition
-    msg = hypothesis_msg(obj.best, list(range(1, len(r.features) + 1)))
-    msg.probability = float(r.probabilities[0])
-    return msg
 
 
 def main(args=None) -> int:

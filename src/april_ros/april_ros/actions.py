@@ -198,3 +198,10 @@ def log_end(logger, status: str, text: str) -> None:
     """Log a goal's end: a success as info, anything else as a warning."""
     log(logger, "info" if status == SUCCEEDED else "warning", text)
 
+
+def cancel_if_accepted(sending) -> None:
+    """A done callback for ``send_goal_async``'s future whose goal is no longer wanted
+    (its sender gave up waiting): the goal canceled if it was accepted."""
+    handle = sending.result()
+    if handle is not None and handle.accepted:
+        handle.cancel_goal_async()
