@@ -23,7 +23,7 @@ from april_recognition.models import compile_library
 from april_recognition.recognizer import Recognizer
 from april_recognition.sensed import InputError, Support, footprint, from_sensing
 from april_ros import messages
-from april_ros.actions import ABORTED
+from april_sensing.runner import ABORTED  # the goal status's name (pure: no rclpy)
 
 
 def recognizer_from(p: dict) -> tuple:
