@@ -144,7 +144,8 @@ class ScriptedSensing:
     choice), after one feedback (motion 1, ``approach``):
     succeeded when its cause is empty, else aborted with its cause and message; its
     feature and by-products in the result. With ``answer`` None, each goal runs until it
-    is canceled.
+    is canceled, with feedback every 20 ms, or none (``heartbeat`` False: a server hung,
+    or killed, its participant not yet seen gone).
 
     Attributes
     ----------
@@ -154,8 +155,9 @@ class ScriptedSensing:
         Set when a goal was canceled.
     """
 
-    def __init__(self, node, answer=None, settings=None):
+    def __init__(self, node, answer=None, settings=None, heartbeat=True):
         self.node, self.goals, self.answer, self.settings = node, [], answer, settings
+        self.heartbeat = heartbeat
         self.canceled = threading.Event()
         self.server = ActionServer(node, SenseFeature, names.SENSE_FEATURE, self._execute,
                                    cancel_callback=lambda _: CancelResponse.ACCEPT,
@@ -166,7 +168,8 @@ class ScriptedSensing:
         self.goals.append(goal)
         if self.answer is None:             # yields to the executor while it waits
             while not handle.is_cancel_requested:
-                handle.publish_feedback(SenseFeature.Feedback(phase="approach"))
+                if self.heartbeat:
+                    handle.publish_feedback(SenseFeature.Feedback(phase="approach"))
                 await waits.sleep(self.node, 0.02)
             handle.canceled()
             self.canceled.set()

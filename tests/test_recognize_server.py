@@ -242,6 +242,49 @@ def served_after(ros, client) -> None:
         GoalStatus.STATUS_CANCELED
 
 
+def test_a_sensing_server_silent_for_sensing_silence_ends_the_recognition_naming_it(
+        ros, monkeypatch):
+    """A sensing server that sends no feedback (hung, or killed and not yet seen gone):
+    SENSING_SILENCE after its goal's acceptance (0.6 s here), the recognition ends aborted
+    naming it, its goal canceled; not before."""
+    monkeypatch.setattr(names, "SENSING_SILENCE", 0.6)
+    stand_in = ScriptedSensing(ros.node("sensing"), heartbeat=False)
+    node = recognize_server(ros)
+    client = client_of(ros)
+    feedback = []
+    handle = send(ros, client, Recognize.Goal(prior=BOX_FOOTPRINT),
+                  lambda f: feedback.append(f.feedback))
+    result = handle.get_result_async()
+    ros.wait_for(lambda: any(f.phase == "sensing" for f in feedback), 10.0, "a sensing goal")
+    began = time.monotonic()
+    answer = ros.result(result, 10.0, "the result")
+    took = time.monotonic() - began
+    assert answer.status == GoalStatus.STATUS_ABORTED
+    assert answer.result.message.startswith("sensing server silent: no feedback for 0.6 s "
+                                            "while sensing ")
+    assert 0.4 < took < 3.0
+    ros.wait_for(stand_in.canceled.is_set, 10.0, "the sensing goal's cancel")
+    assert not node.gate.busy
+
+
+def test_a_sensing_server_that_keeps_its_heartbeat_is_waited_for(ros, monkeypatch):
+    """The same, the server's feedback coming every 20 ms: the goal still sensing after
+    three times SENSING_SILENCE; a cancel ends it."""
+    monkeypatch.setattr(names, "SENSING_SILENCE", 0.3)
+    stand_in = ScriptedSensing(ros.node("sensing"))
+    recognize_server(ros)
+    client = client_of(ros)
+    feedback = []
+    handle = send(ros, client, Recognize.Goal(prior=BOX_FOOTPRINT),
+                  lambda f: feedback.append(f.feedback))
+    result = handle.get_result_async()
+    ros.wait_for(lambda: any(f.phase == "sensing" for f in feedback), 10.0, "a sensing goal")
+    time.sleep(3 * names.SENSING_SILENCE)
+    assert not result.done() and not stand_in.canceled.is_set()
+    ros.result(handle.cancel_goal_async(), 10.0, "the cancel")
+    assert ros.result(result, 10.0, "the result").status == GoalStatus.STATUS_CANCELED
+
+
 def test_a_goal_keeps_its_timeout_while_a_sensing_goal_runs(ros):
     """A goal of 1 s and a sensing server that never ends its goals by itself: the
     sensing goal is sent with what is left of the second as its timeout, and when its

@@ -33,7 +33,9 @@ START_JOINTS = load_scene(load_models()).initial_joints
 DOCS = Path(__file__).resolve().parents[1] / "docs"
 
 
-def observation(time, tool=DOWN, reading=0.05, variance=1e-6, **kwargs):
+def observation(time, tool=DOWN, reading=0.05, variance=0.0, **kwargs):
+    # variance 0: sensors that declare no noise, whose readings may repeat (a noisy one's
+    # repeated bit for bit is a stuck sensor: april_sensing.sensor_watch).
     ranges = {n: ob.Reading(reading, variance) for n in CELL.sensors}
     ranges.update(kwargs.pop("ranges", {}))
     return ob.Observation(time=time, tool=np.asarray(tool, dtype=float), tool_cov=TOOL_COV,

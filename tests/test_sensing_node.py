@@ -165,7 +165,8 @@ def test_a_bad_goal_from_april_send_goal_is_aborted_naming_the_field(ros):
 
 def test_a_silent_driver_or_a_missing_controller_aborts_with_the_cause(ros):
     """Waited for as long as the goal's own timeout (wall time), then the cause named; the
-    feedback says what the goal waits for; a cancel ends the wait."""
+    feedback says what the goal waits for, again every SENSE_FEEDBACK_PERIOD; a cancel
+    ends the wait."""
     node = sensing_server(ros, driver_timeout=0.5, service_timeout=0.5)
     probe = ros.node("probe")
     client = ActionClient(probe, SenseFeature, names.SENSE_FEATURE)
@@ -181,7 +182,10 @@ def test_a_silent_driver_or_a_missing_controller_aborts_with_the_cause(ros):
     assert answer.result.message == ("controller silent: no /april/set_compliance service "
                                      "within 1.5 s (the goal's timeout); robot not moved")
     assert answer.result.cause == ob.CONTROLLER_SILENT
-    assert phases == ["waiting for /april/set_compliance (the compliance controller)"]
+    # What it waits for, said at once and again at least every SENSE_FEEDBACK_PERIOD (0.5 s
+    # of wall time: the client's heartbeat) over the 1.5 s.
+    assert set(phases) == {"waiting for /april/set_compliance (the compliance controller)"}
+    assert len(phases) >= 1.5 / names.SENSE_FEEDBACK_PERIOD - 1
     handle = send(ros, client, goal_msg(sp.PLANE, plane))      # the default: 180 s
     ros.wait_for(lambda: node.gate.busy, 5.0, "the goal to wait")
     ros.result(handle.cancel_goal_async(), 5.0, "the cancel")
@@ -200,7 +204,8 @@ def test_a_silent_driver_or_a_missing_controller_aborts_with_the_cause(ros):
         "driver silent: no driver state on /april/driver_state within 1.5 s (the goal's "
         "timeout); robot not moved")
     assert answer.result.cause == ob.DRIVER_SILENT
-    assert phases == ["waiting for the driver (/april/driver_state)"]
+    # "starting" (the heartbeat's) until TELL_WAITING passes with no driver state.
+    assert set(phases) - {"starting"} == {"waiting for the driver (/april/driver_state)"}
 
 
 def test_a_goal_sent_before_the_controller_and_the_driver_are_up_waits_for_them(ros):
@@ -279,6 +284,13 @@ def test_a_bad_observation_from_the_driver_stops_the_goal_naming_it(ros, bad_par
     assert nominal.last.twist.linear.z == 0.0 and nominal.last.header.stamp.sec == 0
 
 
+def fresh(sample, k: int):
+    """A recorded sample played again as the k-th: its readings k um further (a real
+    driver's noise never repeats a reading; five repeats are a stuck sensor)."""
+    return replace(sample, ranges={n: replace(r, range=r.range + k * 1e-6)
+                                   for n, r in sample.ranges.items()})
+
+
 def test_the_server_asks_the_driver_for_a_narrow_faces_opening_and_waits_for_it(ros):
     """A plane goal on a 3 cm region: the server asks /april/set_gripper for 8 mm once,
     holds the robot still (zero twists) while the driver's opening comes down, and moves
@@ -305,7 +317,7 @@ def test_the_server_asks_the_driver_for_a_narrow_faces_opening_and_waits_for_it(
     assert first.opening == settings.opening == 0.06
     twists = []
     for k, opening in enumerate(np.arange(0.06, 0.0079, -0.004)):
-        twists.append(driver.play(replace(first, stamp=first.stamp + k * 10**7,
+        twists.append(driver.play(replace(fresh(first, k), stamp=first.stamp + k * 10**7,
                                           opening=float(opening))))
     assert [r.opening for r in driver.gripper_requests] == [pytest.approx(0.008)]
     assert all(t is not None and not np.any(t) for t in twists[:-1])   # held still

@@ -42,6 +42,7 @@ from april_sensing.conversions import goal_from_msg, goal_msg
 from april_sensing.observations import SensingError
 from april_sensing.planning import Settings
 from april_sensing.runner import Sequencer
+from april_sensing.sensor_watch import SensorWatch
 from april_sim import scene as scenes
 from april_sim.settings import SimConfig
 from april_sim.simulation import CellSimulation
@@ -90,10 +91,14 @@ class SimulatedSensing:
     sim : april_sim.simulation.CellSimulation
     settings : april_sensing.planning.Settings
         The sensing server's.
+
+    Its sensors' judge (``watch``, april_sensing.sensor_watch) lives across its goals, as
+    the sensing server's does.
     """
 
     def __init__(self, sim, settings):
         self.sim, self.settings = sim, settings
+        self.watch = SensorWatch()
 
     @property
     def time(self) -> float:
@@ -112,7 +117,7 @@ class SimulatedSensing:
             return (SensingEnd(error.cause, f"goal rejected, robot not moved: {error}"),
                     GoalRun())
         path = []
-        sequencer = Sequencer(goal, self.settings)
+        sequencer = Sequencer(goal, self.settings, self.watch)
         run = offline.run_goal(self.sim, sequencer,
                                on_step=lambda step, _s, _t: path.append(
                                    step.tool_true[:3, 3].copy()))

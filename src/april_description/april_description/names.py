@@ -84,3 +84,10 @@ RECOGNITION_RESET = "/april/recognition/reset"
 SENSE_FEATURE = "/april/sense_feature"
 RECOGNIZE = "/april/recognize"
 RECOGNIZE_SCENE = "/april/recognize_scene"
+
+#: A sensing goal's feedback comes at least this often (s of wall time) while it runs,
+#: whatever it does or waits for: its client (the Recognize server) takes a server that
+#: has been silent for SENSING_SILENCE as gone (a process killed: its DDS participant is
+#: seen gone only after its lease, 20 s with Fast DDS's defaults).
+SENSE_FEEDBACK_PERIOD = 0.5
+SENSING_SILENCE = 3.0

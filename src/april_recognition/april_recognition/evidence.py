@@ -53,7 +53,7 @@ REACH_CAUSES = (ob.OUT_OF_REACH, ob.ROBOT_STOPPED)
 #: One that ended for one of these says the cell cannot go on: recognition stops too (a
 #: robot stopped at a joint limit or a singularity is given the next goal: a motion away
 #: from it goes on; STOPS_IN_A_ROW).
-FATAL_CAUSES = (ob.CONTACT, ob.DRIVER_SILENT, ob.CONTROLLER_SILENT)
+FATAL_CAUSES = (ob.CONTACT, ob.DRIVER_SILENT, ob.CONTROLLER_SILENT, ob.SENSOR_FAULT)
 #: A robot stopped (at a singularity, a joint limit) that the next goal leaves where it is
 #: has stopped again at once (before a motion of that goal's own ended): after this many
 #: such goals in a row, recognition stops too.

@@ -104,7 +104,11 @@ class RecognizeServerNode(Node):
 
     Action clients
         /april/sense_feature (april_interfaces/action/SenseFeature): one goal per
-            feature chosen, with the hypothesis's predicted location and covariance.
+            feature chosen, with the hypothesis's predicted location and covariance. Its
+            feedback is the server's heartbeat (every SENSE_FEEDBACK_PERIOD at least,
+            april_description.names): none for SENSING_SILENCE (3 s of wall time) ends
+            the recognition aborted, ``sensing server silent`` (a killed server is seen
+            gone by DDS only after its 20 s lease).
 
     Actions
         /april/recognize (april_interfaces/action/Recognize): one goal at a time. The
@@ -113,12 +117,12 @@ class RecognizeServerNode(Node):
             discriminates, no hypothesis) or what failed. Feedback each step: the
             phase, the feature chosen and why, the hypotheses left. A sensing goal that
             finds nothing or cannot run is evidence and the next best feature is tried;
-            one that stops the cell (contact, a silent driver or controller) ends the
-            recognition. The goal's timeout (wall time) is kept while it waits for its
-            footprint or the sensing server, while the recognition computes and while a
-            sensing goal runs (sent with what is left of it as its timeout, canceled
-            SENSING_GRACE past the deadline): past it, the goal aborts saying what it was
-            doing.
+            one that stops the cell (contact, a silent driver or controller, a failed
+            sensor) ends the recognition. The goal's timeout (wall time) is kept while it
+            waits for its footprint or the sensing server, while the recognition computes
+            and while a sensing goal runs (sent with what is left of it as its timeout,
+            canceled SENSING_GRACE past the deadline): past it, the goal aborts saying
+            what it was doing.
             Cancel cancels the sensing goal, which stops the robot.
         /april/recognize_scene (april_interfaces/action/RecognizeScene): every object of
             the goal's footprints (or of the latest the vision published), with one
@@ -353,7 +357,9 @@ class RecognizeServerNode(Node):
         left = max(deadline.at - time.monotonic(), MIN_SENSING_TIMEOUT)
         msg = goal_msg(c.kind, c.x, c.cov, c.length, request.standoff,
                        timeout=min(request.timeout, left), opening=c.opening, width=c.width)
-        sending = self.sense_client.send_goal_async(msg)
+        heard = [time.monotonic()]          # the sensing goal's last feedback (wall s)
+        sending = self.sense_client.send_goal_async(
+            msg, feedback_callback=lambda _f: heard.__setitem__(0, time.monotonic()))
         await waits.until(self, lambda: sending.done() or bool(deadline.stopped),
                           max(deadline.at - time.monotonic(), 0.0), actions.POLL)
         if not sending.done():          # a server gone, or the cell stopping: not waited
@@ -369,7 +375,12 @@ class RecognizeServerNode(Node):
         if handle.is_cancel_requested:         # canceled while the goal was being sent
             sent.cancel_goal_async()
         pending = sent.get_result_async()
-        if not await waits.until(self, lambda: pending.done() or deadline.stopped,
+        heard[0] = time.monotonic()
+
+        def silent() -> bool:
+            return time.monotonic() - heard[0] > names.SENSING_SILENCE
+
+        if not await waits.until(self, lambda: pending.done() or deadline.stopped or silent(),
                                  deadline.at - time.monotonic() + SENSING_GRACE, actions.POLL):
             # Stuck: canceled, and its end waited for as long again (the next recognition
             # would find its server busy).
@@ -381,6 +392,13 @@ class RecognizeServerNode(Node):
             raise GoalEndError(status, f"timeout: the goal's {deadline.seconds:g} s passed "
                                        f"while sensing {text}, whose server did not end it; "
                                        "its goal canceled (its server stops the robot)")
+        if not pending.done() and silent():      # its server gone (killed, or hung)
+            sent.cancel_goal_async()
+            self.sensing = None
+            raise GoalEndError(ABORTED, f"sensing server silent: no feedback for "
+                                        f"{names.SENSING_SILENCE:g} s while sensing {text} "
+                                        "(its process gone or hung); its goal canceled, the "
+                                        "driver stops the robot once its commands go stale")
         if deadline.stopped:                # its end not waited for: the cell stops
             if not pending.done():
                 sent.cancel_goal_async()        # again, if it came before it was sent

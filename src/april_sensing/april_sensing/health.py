@@ -4,8 +4,9 @@
 Levels (docs/diagnostics.md):
 
 - ERROR: the last goal ended for a fault of the cell: a contact, a driver or a
-  controller that went silent (the robot stopped). It stays ERROR until a later goal
-  ends otherwise.
+  controller that went silent, a failed sensor (the robot stopped). It stays ERROR until
+  a later goal ends otherwise. A sensor judged failed (april_sensing.sensor_watch) is
+  ERROR for as long as the server runs: every goal ends at once naming it.
 - WARN: the last goal ended with the robot stopped for its own safety (a singularity, a
   joint limit); no driver state for longer than driver_timeout (the driver is gone or
   stalled); a goal waits for the driver or the controller before it can start.
@@ -17,14 +18,15 @@ from april_description.health import ERROR, WARN, Status, judged
 from april_sensing import observations as ob
 
 #: Causes of a goal's end that are faults of the cell (ERROR).
-FAULTS = (ob.CONTACT, ob.DRIVER_SILENT, ob.CONTROLLER_SILENT)
+FAULTS = (ob.CONTACT, ob.DRIVER_SILENT, ob.CONTROLLER_SILENT, ob.SENSOR_FAULT)
 #: Causes that stopped the robot for its own safety (WARN).
 SAFETY_STOPS = (ob.ROBOT_STOPPED,)
 
 
 def sensing_health(*, goal: str | None, phase: str, goals: int, succeeded: int,
                    last_cause: str | None, last_message: str, last_fault: str,
-                   driver_quiet: float, driver_timeout: float) -> Status:
+                   driver_quiet: float, driver_timeout: float,
+                   failed_sensors: dict | None = None) -> Status:
     """The sensing server's Status.
 
     Parameters
@@ -45,8 +47,11 @@ def sensing_health(*, goal: str | None, phase: str, goals: int, succeeded: int,
         Wall seconds since the last driver state.
     driver_timeout : float
         The server's driver_timeout (s).
+    failed_sensors : dict, optional
+        ``sensor name -> why it is judged failed`` (SensorWatch.failed).
     """
-    findings = []
+    failed = dict(failed_sensors or {})
+    findings = [(ERROR, f"sensor {why}") for _name, why in sorted(failed.items())]
     if last_cause in FAULTS:
         findings.append((ERROR, f"the last goal ended for a fault: {last_message}"))
     elif last_cause in SAFETY_STOPS:
@@ -64,4 +69,5 @@ def sensing_health(*, goal: str | None, phase: str, goals: int, succeeded: int,
     return judged(findings, (
         ("goal", goal or "none"), ("phase", phase or "-"), ("goals ended", goals),
         ("succeeded", succeeded), ("last goal", last), ("last fault", last_fault or "-"),
-        ("driver state age (s)", round(driver_quiet, 2))), fine=fine)
+        ("driver state age (s)", round(driver_quiet, 2)),
+        ("failed sensors", ", ".join(sorted(failed)) or "none")), fine=fine)

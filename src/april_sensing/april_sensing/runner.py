@@ -6,10 +6,11 @@ Pure Python (no rclpy, no pybullet).
 ``Sequencer``
     Runs the goal's strategy (april_sensing.strategies.strategy) over observations: an
     ``Observation`` in, the next ``Command`` out, until the feature is sensed. It checks
-    every observation for a contact, a stopped robot, the goal's timeout and a silent
-    compliance controller, gates the sensed feature against the hypothesis, fuses it with
-    a previous estimate by the EKF, and makes the ``Outcome``; a gate that fails raises a
-    ``FusionError``, which keeps the feature.
+    every observation for a contact, a stopped robot, a failed sensor
+    (april_sensing.sensor_watch), the goal's timeout and a silent compliance controller,
+    gates the sensed feature against the hypothesis, fuses it with a previous estimate by
+    the EKF, and makes the ``Outcome``; a gate that fails raises a ``FusionError``, which
+    keeps the feature.
 ``GoalRunner``
     Drives a Sequencer over what the driver said at one stamp (a ``DriverSample``: the
     tool pose as it reports it, with its ROS covariance, the readings, the robot's state,
@@ -65,6 +66,7 @@ from april_sensing.observations import (
     NOT_FOUND,
     OBSTACLE,
     ROBOT_STOPPED,
+    SENSOR_FAULT,
     STOP,
     TIMEOUT,
     Command,
@@ -75,6 +77,7 @@ from april_sensing.observations import (
 )
 from april_sensing.planning import FUSION_GATE, Settings
 from april_sensing.recovery import LEAVING, LEAVING_LIMITS
+from april_sensing.sensor_watch import SensorWatch
 from april_sensing.strategies import Feature, Goal, Outcome, strategy
 from april_spmodel import chi2
 
@@ -97,12 +100,16 @@ class Sequencer:
     settings : Settings
         The server's; the goal's motions are made with them at the goal's opening
         (``Settings.at_opening``), which ``settings`` then is.
+    watch : april_sensing.sensor_watch.SensorWatch, optional
+        The sensors' judge, kept across goals by whoever runs them (a sensor fails over
+        several goals); a new one when not given.
     """
 
-    def __init__(self, goal: Goal, settings: Settings):
+    def __init__(self, goal: Goal, settings: Settings, watch: SensorWatch | None = None):
         if goal.opening is not None:
             settings = settings.at_opening(goal.opening)
         self.goal, self.settings = goal, settings
+        self.watch = SensorWatch() if watch is None else watch
         self.run = None
         self.generator = None
         self.command: Command | None = None
@@ -147,6 +154,9 @@ class Sequencer:
         leaving = bool(self.run and self.run.motions[-1:] in ([LEAVING], [LEAVING_LIMITS]))
         if obs.robot_fault and not starting and not leaving:
             raise SensingError(ROBOT_STOPPED, obs.robot_fault)
+        failed = self.watch.update(obs.time, obs.tool[:3], obs.ranges)
+        if failed:
+            raise SensingError(SENSOR_FAULT, failed)
         elapsed = obs.time - self.start_time
         if elapsed > self.timeout:
             raise SensingError(TIMEOUT, f"the goal took longer than {self.timeout:g} s")

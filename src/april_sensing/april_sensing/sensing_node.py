@@ -49,6 +49,7 @@ from april_sensing import planning
 from april_sensing.conversions import driver_sample, goal_from_msg
 from april_sensing.health import FAULTS, SAFETY_STOPS, sensing_health
 from april_sensing.runner import GRIPPER_CALL, GoalRunner, Sequencer
+from april_sensing.sensor_watch import SensorWatch
 
 #: The node's own parameters; the others configure the motions (planning.PARAMETERS).
 NODE_PARAMETERS = {
@@ -107,8 +108,8 @@ class SensingServerNode(Node):
             plane too).
         /april/feature_poses (geometry_msgs/PoseWithCovarianceStamped): the same, as poses.
         /diagnostics (diagnostic_msgs/DiagnosticArray): once a second of wall time, the
-            server's health (april_sensing.health: the goal, its phase, the last fault;
-            docs/diagnostics.md).
+            server's health (april_sensing.health: the goal, its phase, the last fault,
+            the failed sensors; docs/diagnostics.md).
 
     Service clients
         /april/set_compliance (april_interfaces/srv/SetCompliance): C scaled to the
@@ -126,8 +127,13 @@ class SensingServerNode(Node):
             SetCompliance service (and the SetGripper service, for an opening other than
             the fingers' last reported) and the driver's first sample as long as its own
             timeout (``goal_timeout`` when the goal gives none), saying in feedback what
-            it waits for: nodes started together and a goal sent at once work. Cancel
-            stops the robot (nominal zero, compliance off) at once.
+            it waits for: nodes started together and a goal sent at once work. Feedback
+            comes at least every SENSE_FEEDBACK_PERIOD (0.5 s of wall time,
+            april_description.names) while a goal executes: the client's heartbeat. Cancel
+            stops the robot (nominal zero, compliance off) at once. A sensor the server
+            judges failed (april_sensing.sensor_watch: stuck at one reading, or NaN over
+            seconds of motion) ends the goal as ``sensor fault`` naming it, and every
+            later goal at once: restart the server once the sensor is mended.
     """
 
     def __init__(self, **kwargs):
@@ -145,6 +151,8 @@ class SensingServerNode(Node):
         self.compliance_time = None
         self.last_ranges = RangeSample()
         self.last_opening = None        # the driver's latest gripper opening (m)
+        self.watch = SensorWatch()      # the sensors' judge, across goals
+        self.executing, self.fed_at = None, 0.0    # the goal executing; its last feedback
 
         self.nominal_pub = self.create_publisher(TwistStamped, names.NOMINAL_TWIST, 10)
         self._nominal = TwistStamped(header=Header(frame_id=names.TOOL_FRAME))
@@ -176,7 +184,8 @@ class SensingServerNode(Node):
                               last_cause=cause, last_message=message,
                               last_fault=self.last_fault,
                               driver_quiet=time.monotonic() - self.last_sample_wall,
-                              driver_timeout=self.driver_timeout)
+                              driver_timeout=self.driver_timeout,
+                              failed_sensors=self.watch.failed)
 
     # -- samples -----------------------------------------------------------------------------
     def _on_state(self, msg: DriverState) -> None:
@@ -211,9 +220,7 @@ class SensingServerNode(Node):
         if step.twist is not None:
             self._publish_nominal(messages.time_from_nanoseconds(step.stamp), step.twist)
             if a.runner.samples % FEEDBACK_EVERY == 0:
-                a.handle.publish_feedback(SenseFeature.Feedback(
-                    phase=step.command.phase, motion_index=step.command.motion,
-                    ranges=self.last_ranges))
+                self._feedback(a.handle, step.command.phase, step.command.motion)
 
     def _publish_nominal(self, stamp, twist) -> None:
         """Publish ``twist`` (6,) (tool frame; m/s, rad/s) stamped ``stamp``
@@ -267,10 +274,11 @@ class SensingServerNode(Node):
     async def _execute(self, handle):
         """Run one goal to its end and report it: the result's ``cause`` says why it ended
         (empty for a success); the gate opens for the next goal whatever the end."""
+        self.executing, self.fed_at = handle, time.monotonic()
         try:
             status, result = await self._sense(handle)
         finally:
-            self.active = None
+            self.active = self.executing = None
             self.goal_kind, self.phase = None, ""
             self.gate.release()
         self.ended["goals"] += 1
@@ -313,7 +321,8 @@ class SensingServerNode(Node):
                 cause = CANCELED if end.status == CANCELED else silent
                 return end.status, SenseFeature.Result(message=f"{end}; robot not moved",
                                                        cause=cause)
-        a = _Active(handle, GoalRunner(Sequencer(goal, self.settings)), started, wait)
+        runner = GoalRunner(Sequencer(goal, self.settings, self.watch))
+        a = _Active(handle, runner, started, wait)
         self.last_sample_wall = time.monotonic()
         self.active = a
         ending = await a.done
@@ -332,7 +341,7 @@ class SensingServerNode(Node):
         waits for before it can start."""
         self.get_logger().info(f"goal {phase}")
         self.phase = phase
-        handle.publish_feedback(SenseFeature.Feedback(phase=phase))
+        self._feedback(handle, phase)
 
     def _finish(self, a: _Active, ending) -> None:
         """End the goal: stop the robot (nominal zero, compliance off), report."""
@@ -351,11 +360,21 @@ class SensingServerNode(Node):
         self.feature_pose_pub.publish(messages.feature_pose(msg))
         return msg
 
+    def _feedback(self, handle, phase: str, motion_index: int = 0) -> None:
+        handle.publish_feedback(SenseFeature.Feedback(phase=phase, motion_index=motion_index,
+                                                      ranges=self.last_ranges))
+        self.fed_at = time.monotonic()
+
     def _watchdog(self) -> None:
+        now = time.monotonic()
+        if self.executing is not None and now - self.fed_at > names.SENSE_FEEDBACK_PERIOD:
+            a = self.active                  # the client's heartbeat, whatever the goal does
+            command = a.runner.sequencer.command if a is not None else None
+            self._feedback(self.executing, self.phase or "starting",
+                           command.motion if command else 0)
         a = self.active
         if a is None or a.done.done():
             return
-        now = time.monotonic()
         if a.asked_at is not None and now - a.asked_at > self.service_timeout:
             call = a.runner.asking_for
             cause = ob.DRIVER_SILENT if call == GRIPPER_CALL else ob.CONTROLLER_SILENT

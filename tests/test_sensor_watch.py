@@ -1,0 +1,156 @@
+"""The sensors' judge (april_sensing.sensor_watch): a stuck sensor and a NaN sensor told
+from their readings, a healthy one never; and a sensing goal that meets one ends naming it,
+which recognition takes as a fault of the cell."""
+
+import math
+
+import numpy as np
+import pytest
+from test_sensing_core import SETTINGS, START_JOINTS, narrow_goal, observation
+
+import april_spmodel as sp
+from april_description import puma560
+from april_recognition.evidence import FATAL, failure_kind
+from april_sensing import health
+from april_sensing import observations as ob
+from april_sensing import sensor_watch as sw
+from april_sensing.runner import Sequencer
+from april_sensing.sensor_watch import NAN_TIME, NAN_TRAVEL, STUCK_SAMPLES, SensorWatch
+
+DT = 0.01                                          # the driver's period (s)
+STILL = np.zeros(3)
+
+
+def noisy(rng, n):
+    """n readings of a healthy sensor at 5 cm: 1 mm of noise."""
+    return [ob.Reading(0.05 + float(rng.normal(0.0, 1e-3)), 1e-6) for _ in range(n)]
+
+
+def test_a_reading_repeated_bit_for_bit_stuck_samples_in_a_row_is_a_stuck_sensor():
+    watch = SensorWatch()
+    stuck = ob.Reading(0.0734, 1e-6)
+    for k in range(STUCK_SAMPLES - 1):
+        assert watch.update(k * DT, STILL, {"lf": stuck, "rf": ob.Reading(0.05 + k, 1e-6)}) == ""
+    why = watch.update(STUCK_SAMPLES * DT, STILL, {"lf": stuck, "rf": ob.Reading(0.0, 1e-6)})
+    assert why.startswith("lf is stuck: it read 0.0734 m") and f"{STUCK_SAMPLES} samples" in why
+    assert set(watch.failed) == {"lf"}
+    # Judged once, it stays failed whatever it reads next (until reset).
+    assert watch.update(1.0, STILL, {"lf": ob.Reading(0.06, 1e-6)}) == why
+    watch.reset()
+    assert watch.update(2.0, STILL, {"lf": ob.Reading(0.06, 1e-6)}) == "" and not watch.failed
+
+
+def test_a_repeat_broken_by_one_other_reading_starts_the_count_again():
+    watch = SensorWatch()
+    stuck, other = ob.Reading(0.0734, 1e-6), ob.Reading(0.0735, 1e-6)
+    readings = [stuck] * (STUCK_SAMPLES - 1) + [other] + [stuck] * (STUCK_SAMPLES - 1)
+    for k, r in enumerate(readings):
+        assert watch.update(k * DT, STILL, {"lf": r}) == ""
+    assert watch.update(len(readings) * DT, STILL, {"lf": stuck}) != ""
+
+
+def test_readings_that_cannot_repeat_by_noise_are_not_judged_stuck():
+    """No noise declared (variance 0), no return (+inf), too close (-inf): a repeat is what
+    the sensor reads, not a fault; the same sample seen twice (one stamp) is one sample."""
+    watch = SensorWatch()
+    for k in range(10 * STUCK_SAMPLES):
+        ranges = {"a": ob.Reading(0.05, 0.0), "b": ob.Reading(math.inf, 0.0),
+                  "c": ob.Reading(-math.inf, 0.0)}
+        assert watch.update(k * DT, STILL, ranges) == ""
+    same = ob.Reading(0.05, 1e-6)
+    for _ in range(3 * STUCK_SAMPLES):
+        assert watch.update(1.0, STILL, {"d": same}) == ""          # one stamp, again
+    assert not watch.failed
+
+
+def test_a_healthy_noisy_sensor_is_never_judged():
+    rng = np.random.default_rng(5)
+    watch = SensorWatch()
+    for k, r in enumerate(noisy(rng, 5000)):
+        assert watch.update(k * DT, np.array([k * 1e-4, 0, 0]), {"lf": r}) == ""
+
+
+def test_nan_over_nan_time_and_nan_travel_is_a_failed_sensor_and_less_of_either_is_not():
+    speed = 2 * NAN_TRAVEL / NAN_TIME                # m/s: NAN_TRAVEL in half of NAN_TIME
+    nan = ob.Reading(math.nan, 0.0)
+
+    def run(seconds, velocity, gap_at=None):
+        watch, t, n = SensorWatch(), 0.0, 0
+        while t < seconds:
+            why = watch.update(t, np.array([velocity * t, 0.0, 0.0]), {"rf": nan})
+            if why:
+                return why, t
+            n += 1
+            t = n * DT + (1.0 if gap_at is not None and n * DT > gap_at else 0.0)
+        return "", t
+
+    why, when = run(2 * NAN_TIME, speed)
+    assert why.startswith("rf read NaN for 3.0 s") and "has failed" in why
+    assert when == pytest.approx(NAN_TIME, abs=1.5 * DT)            # the time, not the travel
+    slow = 0.5 * NAN_TRAVEL / NAN_TIME
+    assert run(1.5 * NAN_TIME, slow)[0] == ""                         # 4.5 s, but 4.5 cm
+    why, when = run(2.5 * NAN_TRAVEL / slow, slow)
+    assert why and when == pytest.approx(NAN_TRAVEL / slow, abs=1.5 * DT)    # the travel
+    # A second between goals (samples more than GAP apart) counts neither time nor travel.
+    why, when = run(3 * NAN_TIME, speed, gap_at=1.0)
+    assert why and when == pytest.approx(NAN_TIME + 1.0, abs=2 * DT)
+
+
+def test_a_valid_reading_ends_a_nan_stretch():
+    watch, nan = SensorWatch(), ob.Reading(math.nan, 0.0)
+    steps = int(0.9 * NAN_TIME / DT)
+    position = lambda k: np.array([k * 1e-3, 0.0, 0.0])          # noqa: E731  10 cm/s
+    for k in range(steps):
+        assert watch.update(k * DT, position(k), {"rf": nan}) == ""
+    assert watch.update(steps * DT, position(steps), {"rf": ob.Reading(0.05, 1e-6)}) == ""
+    for k in range(steps + 1, 2 * steps):
+        assert watch.update(k * DT, position(k), {"rf": nan}) == ""
+
+
+def test_a_sensor_fault_is_fatal_to_recognition_and_an_error_of_the_sensing_server():
+    assert failure_kind(ob.SENSOR_FAULT) == FATAL
+    status = health.sensing_health(goal=None, phase="", goals=3, succeeded=2,
+                                   last_cause=ob.SENSOR_FAULT, last_message="sensor fault: x",
+                                   last_fault="sensor fault: x", driver_quiet=0.1,
+                                   driver_timeout=2.0,
+                                   failed_sensors={"lf": "lf is stuck: it read 0.07 m"})
+    assert status.level == health.ERROR
+    assert "sensor lf is stuck" in status.message
+    assert dict(status.values)["failed sensors"] == "lf"
+    fine = health.sensing_health(goal=None, phase="", goals=0, succeeded=0, last_cause=None,
+                                 last_message="", last_fault="", driver_quiet=0.1,
+                                 driver_timeout=2.0)
+    assert fine.level != health.ERROR and dict(fine.values)["failed sensors"] == "none"
+
+
+def test_the_thresholds_keep_a_margin_over_what_healthy_recognitions_read():
+    """The module's measured healthy figures (240 recognitions): NaN at most 1.4 s and
+    29 mm of the tool's travel; the thresholds twice those or more."""
+    assert NAN_TIME >= 2 * 1.4 and NAN_TRAVEL >= 2 * 0.029
+    assert sw.STUCK_SAMPLES >= 3
+
+
+def test_a_goal_that_meets_a_stuck_sensor_ends_naming_it_and_so_does_the_next_at_once():
+    """The sequencer's watch, shared by two goals as the server shares it: the first goal
+    ends ``sensor fault`` at the STUCK_SAMPLES-th bit-identical noisy sample; the next
+    ends at its first."""
+    tool = sp.matrix_to_location(puma560.forward_kinematics(START_JOINTS,
+                                                            SETTINGS.tool_in_flange))
+    watch = SensorWatch()
+    first = Sequencer(narrow_goal(), SETTINGS, watch)
+    first.start(observation(0.0, tool, variance=1e-6, opening=0.06, joints=START_JOINTS))
+    for k in range(1, STUCK_SAMPLES - 1):
+        first.step(observation(0.01 * k, tool, variance=1e-6, opening=0.06,
+                               joints=START_JOINTS))
+    with pytest.raises(ob.SensingError) as ended:
+        first.step(observation(0.01 * STUCK_SAMPLES, tool, variance=1e-6, opening=0.06,
+                               joints=START_JOINTS))
+    assert ended.value.cause == ob.SENSOR_FAULT and "is stuck: it read 0.0500 m" in str(
+        ended.value)
+    with pytest.raises(ob.SensingError) as again:
+        Sequencer(narrow_goal(), SETTINGS, watch).start(
+            observation(1.0, tool, reading=0.07, opening=0.06, joints=START_JOINTS))
+    assert again.value.cause == ob.SENSOR_FAULT
+    # Its own watch: a goal alone starts with every sensor trusted.
+    Sequencer(narrow_goal(), SETTINGS).start(observation(2.0, tool, opening=0.06,
+                                                         joints=START_JOINTS))
