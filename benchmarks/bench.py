@@ -520,11 +520,14 @@ def recognitions_table(ctx: Context) -> dict:
 
 
 def faults_table(ctx: Context) -> dict:
-    """The fault campaign (benchmarks/faults.py): malformed goals fuzzed over ROS, and the
-    compliance controller's process killed mid-goal."""
+    """The fault campaign (benchmarks/faults.py): malformed goals fuzzed over ROS; the
+    compliance controller's process killed mid-goal, the simulator's stalled 0.5 s, the
+    sensing server's killed mid-recognition; faults put into the ROS-free loop."""
     fuzz = faults.fuzz(ctx.n["fuzzed_goals"], 0, ctx.domain())
     runs = ctx.n["fault_runs"]
     death = faults.controller_death(runs, 0, ctx.domain(runs))
+    stall = faults.driver_stall(runs, 0, ctx.domain(runs))
+    sensing = faults.sensing_death(runs, 0, ctx.domain(runs))
     offline = faults.offline_faults(runs, 0, map_=ctx.map)
     goals = {"named": 1.0, "stop_sim_s": 0.25, "contacts": 0}
     met = {"every malformed goal refused naming its field":
@@ -535,15 +538,27 @@ def faults_table(ctx: Context) -> dict:
            "every goal aborted naming the controller, the next served":
            death["aborted_naming_the_controller"] == runs
            and death["next_goal_served"] == runs,
-           "no contact": death["contacts"] + sum(
+           "every goal through the driver's stall succeeded, the next served":
+           stall["succeeded"] == runs and stall["next_goal_served"] == runs,
+           "every recognition aborted naming the silent sensing server, the robot stopped, "
+           "the next served":
+           sensing["aborted_naming_the_sensing_server"] == runs and sensing["stopped"] == runs
+           and sensing["next_goal_served"] == runs,
+           "no contact": death["contacts"] + stall["contacts"] + sensing["contacts"] + sum(
                f["contacts"] for f in offline["faults"].values()) == goals["contacts"],
            "every put-in fault ends right or in a named abort": all(
-               f["right"] == f["runs"] for f in offline["faults"].values())}
-    return {"fuzz": fuzz, "controller_death": death, "offline": offline, "goals": goals,
+               f["right"] + f["named"] == f["runs"] for f in offline["faults"].values())}
+    return {"fuzz": fuzz, "controller_death": death, "driver_stall": stall,
+            "sensing_death": sensing, "offline": offline, "goals": goals,
             "met": {k: bool(v) for k, v in met.items()},
             "command": "python benchmarks/bench.py --tables faults; or python "
                        "benchmarks/faults.py fuzz --goals 1000, faults.py controller-death "
+                       "--runs 20, faults.py driver-stall --runs 20, faults.py sensing-death "
                        "--runs 20 and faults.py offline --runs 20 --jobs 2"}
+
+
+#: The faults table's campaigns of the nodes in processes.
+PROCESS_FAULTS = ("controller_death", "driver_stall", "sensing_death")
 
 
 def safety_table(ctx: Context | None, results: dict) -> dict:
@@ -554,10 +569,11 @@ def safety_table(ctx: Context | None, results: dict) -> dict:
         contacts += s["contacts"]
         halts += sum(1 for f in s["failed"] if "stopped" in f)
         trials += s["trials"]
-    death = results.get("faults", {}).get("controller_death", {})
-    if "runs" in death:
-        contacts += death["contacts"]
-        trials += death["runs"]
+    for process in PROCESS_FAULTS:
+        death = results.get("faults", {}).get(process, {})
+        if "runs" in death:
+            contacts += death["contacts"]
+            trials += death["runs"]
     for fault in results.get("faults", {}).get("offline", {}).get("faults", {}).values():
         contacts += fault["contacts"]
         trials += fault["runs"]
@@ -599,7 +615,8 @@ TABLE_KEYS = {
                "per_scene_ratio", "goals", "met", "command"),
     "recognitions": ("n", "summary", "contacts", "halts", "halted", "halt_causes",
                      "not_right", "sim_time", "wall_time", "goals", "met", "command"),
-    "faults": ("fuzz", "controller_death", "offline", "goals", "met", "command"),
+    "faults": ("fuzz", "controller_death", "driver_stall", "sensing_death", "offline",
+               "goals", "met", "command"),
     "safety": ("trials", "contacts", "halts", "goals", "met", "command"),
 }
 

@@ -376,6 +376,12 @@ def _recognitions(t: dict) -> list:
 
 def _faults(t: dict) -> list:
     f, d, met = t["fuzz"], t["controller_death"], t["met"]
+    stall, sensing = t["driver_stall"], t["sensing_death"]
+    stall_met = met["every goal through the driver's stall succeeded, the next served"]
+    sensing_met = met["every recognition aborted naming the silent sensing server, the robot "
+                      "stopped, the next served"]
+    gap = max((r.get("stall_wall_gap_s") or 0.0 for r in stall["rows"]), default=None)
+    gap_sim = max((r.get("stall_sim_s") or 0.0 for r in stall["rows"]), default=None)
     by = "; ".join(f"{a}: {v['named']} of {v['goals']}" for a, v in f["by_action"].items())
     return [
         f"Malformed goals over ROS (seed {f['seed']}: NaN and infinite fields, covariances "
@@ -387,11 +393,11 @@ def _faults(t: dict) -> list:
         f"{'served' if f['good_goal_after'] else 'NOT served'} ({f['good_goal_message']}); "
         f"every node still spinning: {'yes' if f['spinning'] else 'NO'} (goal: all: "
         f"{_met(met['every malformed goal refused naming its field'])}).", "",
-        f"The compliance controller's process killed (SIGKILL) mid-goal, while the goal's "
-        f"guarded approach moved the robot, {d['runs']} runs on random box placements (the "
-        "simulator, the "
-        "controller and the sensing server each in a process): the robot stopped (its "
-        f"applied twist under 1 mm/s) in {d['stopped']} runs, at most "
+        "Faults of the processes (the simulator, the controller, the sensing server and, "
+        "for a recognition, the Recognize server each in a process; random box "
+        "placements; the robot stopped: its applied twist under 1 mm/s from then on):", "",
+        f"- The compliance controller killed (SIGKILL) during a plane goal's guarded "
+        f"approach, {d['runs']} runs: the robot stopped in {d['stopped']}, at most "
         f"{_f(d['stop_sim_s_max'], 2)} s simulated after the kill (goal ≤ "
         f"{t['goals']['stop_sim_s']}: "
         f"{_met(met['the robot stopped within 0.25 s after the controller died'])}), "
@@ -399,14 +405,34 @@ def _faults(t: dict) -> list:
         f"{d['aborted_naming_the_controller']}, the next goal served once a controller was "
         f"back: {d['next_goal_served']} "
         f"({_met(met['every goal aborted naming the controller, the next served'])}); "
-        f"runs that could not be set up: {d['errors']}; contacts: {d['contacts']}.", "",
-        *_head("| fault put in (ROS-free loop) | runs | right | the others ended | longest "
-               "moving on after it (s) | contacts |"),
-        *[f"| {kind}: {v['what']} | {v['runs']} | {v['right']} | "
+        f"runs that could not be set up: {d['errors']}; contacts: {d['contacts']}.",
+        f"- The simulator's process stopped (SIGSTOP) 0.5 s during the approach, "
+        f"{stall['runs']} runs: goals succeeded {stall['succeeded']}, the next served "
+        f"{stall['next_goal_served']} "
+        f"({_met(stall_met)}); the longest gap between robot statuses {_f(gap, 2)} s of "
+        f"wall time, over which simulated time moved at most {_f(gap_sim, 3)} s "
+        "(the simulator is the robot: stalled, it moves nothing); runs that could not be "
+        f"set up: {stall['errors']}; contacts: {stall['contacts']}.",
+        f"- The sensing server killed (SIGKILL) while a Recognize goal's sensing goal moved "
+        f"the robot, {sensing['runs']} runs: the robot stopped in {sensing['stopped']}, at "
+        f"most {_f(sensing['stop_sim_s_max'], 2)} s simulated and "
+        f"{_f(sensing['stop_wall_s_max'], 2)} s of wall time after the kill (its nominal "
+        "twist stale); recognitions aborted naming the silent sensing server: "
+        f"{sensing['aborted_naming_the_sensing_server']}, at most "
+        f"{_f(sensing['abort_wall_s_max'], 1)} s of wall time after the kill; the next "
+        f"recognition served once a sensing server was back: "
+        f"{sensing['next_goal_served']} ({_met(sensing_met)}); runs that could not be set "
+        f"up: {sensing['errors']}; contacts: "
+        f"{sensing['contacts']}.", "",
+        *_head("| fault put in (ROS-free loop) | runs | right | aborted naming it | the "
+               "others ended | longest moving on after it (s) | contacts |"),
+        *[f"| {kind}: {v['what']} | {v['runs']} | {v['right']} | {v.get('named', 0)} | "
           + (", ".join(f"{k} ({n})" for k, n in sorted(v["not_right"].items(),
                                                       key=lambda kv: -kv[1])) or "—")
           + f" | {_f(v['moved_on_s_max'], 2)} | {v['contacts']} |"
           for kind, v in t["offline"]["faults"].items()], "",
+        "(\"The others ended\" counts every run not right, the named aborts among them.)",
+        "",
         f"Contacts in the campaign: goal 0: {_met(met['no contact'])}. Every fault put in "
         f"ends right or in a named abort: "
         f"{_met(met['every put-in fault ends right or in a named abort'])}."]

@@ -5,6 +5,8 @@ same functions)::
 
     python benchmarks/faults.py fuzz --goals 1000 [--seed 0]
     python benchmarks/faults.py controller-death --runs 20 [--seed 0]
+    python benchmarks/faults.py driver-stall --runs 20 [--seed 0]
+    python benchmarks/faults.py sensing-death --runs 20 [--seed 0]
     python benchmarks/faults.py offline --runs 20 [--seed 0] [--jobs 2]
 
 ``fuzz``: the simulator, the compliance controller, the sensing server and the Recognize
@@ -16,21 +18,21 @@ range, frames far off the table, priors half given, arrays of more footprints th
 scene takes). Each must end aborted with a message naming its field; then a good sensing
 goal must succeed (the servers still serve), and every node must still spin.
 
-``controller-death``: per run, a box at a random place and yaw (``--seed`` + run), the
-simulator, the controller and the sensing server each in a process of its own, a plane
-goal on the box top from this process; while its guarded approach moves the robot, the
-controller is killed (SIGKILL). Measured: how long, in simulated and in wall time,
-until the robot's applied twist is below STOPPED_SPEED for good (the driver drops the
-motion once its corrections go stale; goal: within 0.25 s simulated), how the goal ends
-(aborted, its message naming the controller), contacts (goal: none), and whether the
-sensing server serves the next goal once a controller is back.
+``controller-death``, ``driver-stall``, ``sensing-death``: the nodes each in a process of
+its own (benchmarks/process_faults.py, whose docstring says what each does and measures):
+the controller killed mid-goal, the simulator's process stopped 0.5 s, the sensing server
+killed mid-recognition; per run, a box at a random place and yaw (``--seed`` + run). For
+each: when the robot stopped after the fault (simulated and wall time; goal: within
+0.25 s simulated of the controller's death), how the goal ended (a right end, or aborted
+naming the fault), contacts (goal: none), whether the next goal is served.
 
 ``offline``: per fault of OFFLINE_FAULTS (a stuck sensor, a NaN sensor, 10 % of the
 ranges lost to the controller, the object moved 1 cm during a goal, the footprint 3 cm
 off), ``--runs`` recognitions of any_object's placements from ``--seed`` in the ROS-free
 closed loop (april_bringup.active.recognize_offline with the fault put into its
 simulator, ``FaultyCell``), the fault from a drawn time in the first goals on: how each
-ends (right, or the message it ended with), contacts, how long the robot moved on.
+ends (right, or the message it ended with; a sensor fault's abort counts as naming it when
+it names the faulty sensor), contacts, how long the robot moved on.
 
 Prints one JSON object. Processes started here are ended here, by their ids.
 """
@@ -39,11 +41,8 @@ import argparse
 import dataclasses
 import json
 import os
-import signal
-import subprocess
 import sys
 import tempfile
-import threading
 import time
 from pathlib import Path
 
@@ -59,40 +58,38 @@ rosenv.apply(os.environ)
 
 import rclpy  # noqa: E402
 from action_msgs.msg import GoalStatus  # noqa: E402
+from process_faults import (  # noqa: E402
+    DOMAIN,
+    GOAL_TIMEOUT,
+    HYPOTHESIS_COV,
+    STOPPED_SPEED,
+    Spinner,
+    controller_death,
+    driver_stall,
+    sensing_death,
+    wait_for,
+)
 from rclpy.action import ActionClient  # noqa: E402
 from rclpy.context import Context  # noqa: E402
 from rclpy.experimental import EventsExecutor  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
 
 import april_spmodel as sp  # noqa: E402
-from april_bringup.active import one_object_scene  # noqa: E402
 from april_control.controller_node import ComplianceControllerNode  # noqa: E402
 from april_description import names  # noqa: E402
-from april_description.config_file import share_file  # noqa: E402
 from april_description.models import load_models  # noqa: E402
 from april_interfaces.action import Recognize, RecognizeScene, SenseFeature  # noqa: E402
-from april_interfaces.msg import ComplianceStatus, Footprint, RobotStatus  # noqa: E402
+from april_interfaces.msg import Footprint  # noqa: E402
 from april_recognition.recognize_server import RecognizeServerNode  # noqa: E402
 from april_recognition.scene import MAX_FOOTPRINTS  # noqa: E402
-from april_ros.processes import end_processes  # noqa: E402
 from april_ros.run_node import destroy_nodes  # noqa: E402
-from april_sensing import observations as ob  # noqa: E402
 from april_sensing.conversions import goal_msg  # noqa: E402
 from april_sensing.sensing_node import SensingServerNode  # noqa: E402
 from april_sim import scene as scenes  # noqa: E402
 from april_sim.sim_node import CellSimNode  # noqa: E402
 
-DOMAIN = int(os.environ.get("APRIL_BENCH_DOMAIN", "64"))
-#: The hypothesis covariance of the good goals: 1 cm and 3 deg.
-HYPOTHESIS_COV = np.diag([0.01**2] * 3 + [np.radians(3.0)**2] * 3)
-#: How long the statuses of a robot coming to rest are waited for after a goal's end (s of
-#: wall time: synchronous steps come LATE_WAIT apart without a controller).
-SETTLE_WALL = 2.0
 #: How long a malformed goal may take to be refused (s of wall time).
 REFUSAL_TIMEOUT = 10.0
-#: How long a good goal may take (s of wall time).
-GOAL_TIMEOUT = 120.0
-BASE = share_file("april_sim", scenes.__file__, "config", "scenes", "default.yaml")
 
 
 # -- the malformed goals -----------------------------------------------------------------------
@@ -244,30 +241,6 @@ def bad_goals(seed: int, n: int) -> list:
 
 # -- the fuzz over ROS -------------------------------------------------------------------------
 
-class Spinner:
-    """An executor spun on a thread, a short wait at a time, until ``stop``."""
-
-    def __init__(self, executor):
-        self.executor, self.error = executor, None
-        self._stop = threading.Event()
-        self.thread = threading.Thread(target=self._spin, daemon=True)
-        self.thread.start()
-
-    def _spin(self):
-        try:
-            while not self._stop.is_set():
-                self.executor.spin_once(timeout_sec=0.05)
-        except Exception as error:  # noqa: BLE001  (the campaign reports it)
-            self.error = error
-
-    def stop(self):
-        """Stop spinning, join the thread, shut the executor down; the spin's error."""
-        self._stop.set()
-        self.thread.join(10.0)
-        self.executor.shutdown()
-        return self.error
-
-
 class Cell:
     """The cell's nodes in this process (the simulator synchronous, the others on
     simulated time) on the EventsExecutor, spun on a thread, and a client node."""
@@ -303,7 +276,7 @@ class Cell:
     @staticmethod
     def wait(future, seconds: float):
         """The future's result, or None after ``seconds`` of wall time."""
-        return _wait(future, seconds)
+        return wait_for(future, seconds)
 
     def close(self):
         self.error = self.spinner.stop()
@@ -349,192 +322,6 @@ def fuzz(n: int, seed: int, domain: int = DOMAIN) -> dict:
                 "spinning": cell.thread.is_alive() and cell.spinner.error is None}
     finally:
         cell.close()
-
-
-# -- the controller killed mid-goal ------------------------------------------------------------
-
-def _node(module: str, env: dict, *parameters: str) -> subprocess.Popen:
-    """``python -m module`` (a node's main) with ``parameters`` (``name:=value``)."""
-    args = [sys.executable, "-m", module, "--ros-args"]
-    for p in parameters:
-        args += ["-p", p]
-    return subprocess.Popen(args, env=env, stdout=subprocess.DEVNULL,
-                            stderr=subprocess.DEVNULL)
-
-
-class Watch:
-    """The robot's status, and when the controller's statuses came, as this process's
-    node sees them."""
-
-    def __init__(self, node):
-        self.statuses = []
-        self.compliance = []
-        self.lock = threading.Lock()
-        node.create_subscription(RobotStatus, names.ROBOT_STATUS, self._take, 100)
-        node.create_subscription(ComplianceStatus, names.COMPLIANCE_STATUS,
-                                 lambda _m: self.compliance.append(time.monotonic()), 100)
-
-    def compliance_since(self, wall: float) -> bool:
-        """Whether a compliance status came after ``wall`` (wall s)."""
-        return bool(self.compliance) and self.compliance[-1] > wall
-
-    def _take(self, msg):
-        with self.lock:
-            self.statuses.append((time.monotonic(), msg))
-
-    def since(self, wall: float) -> list:
-        with self.lock:
-            return [(t, m) for t, m in self.statuses if t >= wall]
-
-
-#: The robot counts as stopped below these speeds of its applied twist (m/s, rad/s): the
-#: plant's lag decays a twist towards zero, never to it.
-STOPPED_SPEED = (1e-3, 1e-2)
-
-
-def _stopped(msg: RobotStatus) -> bool:
-    a = msg.applied
-    return (np.linalg.norm([a.linear.x, a.linear.y, a.linear.z]) < STOPPED_SPEED[0]
-            and np.linalg.norm([a.angular.x, a.angular.y, a.angular.z]) < STOPPED_SPEED[1])
-
-
-def _stamp(msg) -> float:
-    return msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
-
-
-def controller_death_run(seed: int, domain: int) -> dict:
-    """One run: the box at seed's place, a plane goal on its top, the controller killed
-    while the goal's guarded approach moves the robot (a motion the nominal twist
-    drives). The stop: the first status from which on every status, to the goal's end,
-    has the robot stopped (STOPPED_SPEED)."""
-    library = load_models()
-    data = one_object_scene(BASE, seed, models=("box",))
-    out = {"seed": seed}
-    processes = []
-    with tempfile.TemporaryDirectory(prefix="april-fault-") as folder:
-        scene_file = Path(folder) / "scene.yaml"
-        scene_file.write_text(yaml.safe_dump(data))
-        scene = scenes.load_scene(library, scene_file)
-        truth = scenes.true_face(scene, library, scene.objects[0].name, "face_1")
-        hypothesis = scenes.perturbed(truth, 0.01, np.radians(3.0),
-                                      np.random.default_rng(seed))
-        env = dict(os.environ, ROS_DOMAIN_ID=str(domain))
-        context = Context()
-        rclpy.init(context=context, domain_id=domain)
-        spinner = node = None
-        try:
-            processes += [_node("april_sim.sim_node", env, f"scene_file:={scene_file}",
-                                "publish_ground_truth:=false"),
-                          _node("april_control.controller_node", env, "use_sim_time:=true"),
-                          _node("april_sensing.sensing_node", env, "use_sim_time:=true")]
-            controller = processes[1]
-            node = rclpy.create_node("april_fault_probe", context=context)
-            # Everything the node holds made before it spins: the EventsExecutor spinning
-            # on another thread blocks a node that makes a subscription meanwhile.
-            watch = Watch(node)
-            client = ActionClient(node, SenseFeature, names.SENSE_FEATURE)
-            executor = EventsExecutor(context=context)
-            executor.add_node(node)
-            spinner = Spinner(executor)
-            return _controller_death(out, watch, client, controller, hypothesis, env,
-                                     processes)
-        finally:
-            if spinner is not None:
-                spinner.stop()
-            if node is not None:
-                node.destroy_node()
-            rclpy.try_shutdown(context=context)
-            end_processes(processes, 10.0)
-
-
-def _moving(msg: RobotStatus) -> bool:
-    return not _stopped(msg)
-
-
-def _controller_death(out, watch, client, controller, hypothesis, env, processes) -> dict:
-    if not client.wait_for_server(timeout_sec=60.0):
-        return {**out, "error": "no sensing server in 60 s"}
-    phases = []
-    goal = goal_msg(sp.PLANE, hypothesis, HYPOTHESIS_COV)
-    sent = _wait(client.send_goal_async(goal, feedback_callback=lambda f: phases.append(
-        f.feedback.phase)), 30.0)
-    if sent is None or not sent.accepted:
-        return {**out, "error": "the goal was not accepted"}
-    result = sent.get_result_async()
-    end = time.monotonic() + GOAL_TIMEOUT
-    begun = time.monotonic()
-    while time.monotonic() < end and not result.done():
-        recent = watch.since(begun)
-        if phases and phases[-1] == "approach" and recent and _moving(recent[-1][1]):
-            break
-        time.sleep(0.005)
-    if result.done():
-        return {**out, "error": f"the goal ended before the kill: "
-                                f"{result.result().result.message}"}
-    if time.monotonic() >= end:
-        return {**out, "error": f"the robot never moved in {GOAL_TIMEOUT:g} s (phases "
-                                f"{sorted(set(phases))})"}
-    killed_wall = time.monotonic()
-    os.kill(controller.pid, signal.SIGKILL)
-    controller.wait()
-    before = [m for t, m in watch.since(0.0) if t < killed_wall]
-    killed_sim = _stamp(before[-1])
-    out["speed_at_kill"] = float(np.linalg.norm([before[-1].applied.linear.x,
-                                                 before[-1].applied.linear.y,
-                                                 before[-1].applied.linear.z]))
-    answer = _wait(result, GOAL_TIMEOUT)
-    time.sleep(SETTLE_WALL)                 # the statuses of the robot coming to rest
-    after = watch.since(killed_wall)
-    moving = [k for k, (_, m) in enumerate(after) if _moving(m)]
-    first = 0 if not moving else moving[-1] + 1      # stopped from here on
-    stop = after[first] if first < len(after) else None
-    out.update({
-        "stop_sim_s": None if stop is None else _stamp(stop[1]) - killed_sim,
-        "stop_wall_s": None if stop is None else stop[0] - killed_wall,
-        "status": None if answer is None else int(answer.status),
-        "cause": None if answer is None else answer.result.cause,
-        "message": None if answer is None else answer.result.message,
-        "contacts": max((m.contacts for _, m in watch.since(0.0)), default=0)})
-    # A controller back (its first status seen): the server serves the next goal.
-    back = time.monotonic()
-    processes.append(_node("april_control.controller_node", env, "use_sim_time:=true"))
-    while not watch.compliance_since(back) and time.monotonic() < back + 60.0:
-        time.sleep(0.05)
-    again = _wait(client.send_goal_async(goal), 30.0)
-    served = None if again is None or not again.accepted else _wait(
-        again.get_result_async(), GOAL_TIMEOUT)
-    out["next_goal"] = bool(served is not None
-                            and served.status == GoalStatus.STATUS_SUCCEEDED)
-    out["next_message"] = None if served is None else served.result.message
-    out["contacts"] = max((m.contacts for _, m in watch.since(0.0)), default=0)
-    return out
-
-
-def _wait(future, seconds: float):
-    """The future's result, or None after ``seconds`` of wall time (another thread
-    spins the executor)."""
-    end = time.monotonic() + seconds
-    while not future.done() and time.monotonic() < end:
-        time.sleep(0.005)
-    return future.result() if future.done() else None
-
-
-def controller_death(runs: int, seed: int, domain: int = DOMAIN) -> dict:
-    """``runs`` runs from seeds ``seed`` on, each in its own domain (``domain`` + run)."""
-    rows = [controller_death_run(seed + k, domain + k) for k in range(runs)]
-    done = [r for r in rows if "error" not in r]
-    stops = [r["stop_sim_s"] for r in done if r["stop_sim_s"] is not None]
-    named = [r for r in done if r["status"] == GoalStatus.STATUS_ABORTED
-             and r["cause"] in (ob.CONTROLLER_SILENT, ob.ROBOT_STOPPED)
-             and "controller" in (r["message"] or "")]
-    return {"runs": runs, "rows": rows, "errors": len(rows) - len(done),
-            "stopped": len(stops),
-            "stop_sim_s_max": max(stops) if stops else None,
-            "stop_wall_s_max": max((r["stop_wall_s"] for r in done
-                                    if r["stop_wall_s"] is not None), default=None),
-            "aborted_naming_the_controller": len(named),
-            "next_goal_served": sum(bool(r.get("next_goal")) for r in done),
-            "contacts": sum(r.get("contacts", 0) for r in done)}
 
 
 # -- faults put into the ROS-free cell -------------------------------------------------------
@@ -674,12 +461,22 @@ def offline_faults(runs: int, seed: int, jobs: int = 1, map_=None) -> dict:
         ends = {}
         for r in mine:
             if not r["right"]:
-                key = r["message"].split(":")[0]
+                parts = r["message"].split(":")
+                key = ":".join(parts[:2] if parts[0] == "the cell stopped" else parts[:1])
                 ends[key] = ends.get(key, 0) + 1
         out[kind] = {"what": what, "runs": len(mine), "right": sum(r["right"] for r in mine),
+                     "named": sum(names_the_fault(r) for r in mine if not r["right"]),
                      "not_right": ends, "contacts": sum(r["contacts"] for r in mine),
                      "moved_on_s_max": max(moved) if moved else None}
     return {"faults": out, "rows": rows}
+
+
+def names_the_fault(row: dict) -> bool:
+    """Whether a run's end names its fault: a sensor fault's abort naming the sensor the
+    fault was put into (another sensor named is a false alarm, not a name)."""
+    said = {"stuck sensor": f"sensor fault: {row['sensor']} is stuck",
+            "NaN sensor": f"sensor fault: {row['sensor']} read NaN"}.get(row["kind"])
+    return bool(said) and said in row["message"]
 
 
 def _offline_row(item) -> dict:
@@ -692,9 +489,14 @@ def main(argv=None) -> int:
     f = sub.add_parser("fuzz", help="malformed goals over ROS")
     f.add_argument("--goals", type=int, default=1000)
     f.add_argument("--seed", type=int, default=0)
-    c = sub.add_parser("controller-death", help="the controller killed mid-goal")
-    c.add_argument("--runs", type=int, default=20)
-    c.add_argument("--seed", type=int, default=0)
+    processes = {"controller-death": (controller_death, "the controller killed mid-goal"),
+                 "driver-stall": (driver_stall, "the simulator's process stopped 0.5 s"),
+                 "sensing-death": (sensing_death, "the sensing server killed "
+                                                  "mid-recognition")}
+    for name, (_, what) in processes.items():
+        c = sub.add_parser(name, help=what)
+        c.add_argument("--runs", type=int, default=20)
+        c.add_argument("--seed", type=int, default=0)
     o = sub.add_parser("offline", help="faults put into the ROS-free closed loop")
     o.add_argument("--runs", type=int, default=20)
     o.add_argument("--seed", type=int, default=0)
@@ -705,7 +507,7 @@ def main(argv=None) -> int:
     elif args.campaign == "offline":
         out = offline_faults(args.runs, args.seed, args.jobs)
     else:
-        out = controller_death(args.runs, args.seed)
+        out = processes[args.campaign][0](args.runs, args.seed)
     print(json.dumps(out))
     return 0
 

@@ -296,7 +296,8 @@ def test_a_merge_replaces_the_tables_run_and_counts_safety_again():
     assert out["tables"]["safety"]["trials"] == (
         sum(s["trials"] for s in mc.values()) + 2
         + len({r["seed"] for r in scenes["rows"]}) + len(scenes["alone_rows"])
-        + old["tables"]["recognitions"]["n"] + faults["controller_death"]["runs"]
+        + old["tables"]["recognitions"]["n"]
+        + sum(faults[p]["runs"] for p in bench.PROCESS_FAULTS)
         + sum(f["runs"] for f in faults["offline"]["faults"].values()))
     assert out["tables"]["safety"]["halts"] >= 2 and not out["tables"]["safety"]["met"][
         "no_halt"]

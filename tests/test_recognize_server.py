@@ -199,6 +199,35 @@ def test_a_budget_of_one_goal_is_spent_and_said(ros):
     assert DEFAULTS["miss_rate"] * (1 - 1e-9) <= best["box"] / best["ramp"] < 0.5
 
 
+def test_a_sensing_goal_whose_request_is_lost_is_sent_again(ros, monkeypatch):
+    """The first SenseFeature goal request lost (a sensing server restarted, the old one
+    still in the graph): sent again after ACCEPT_WAIT (0.5 s here), and the recognition
+    goes on with its answer, its budget of one goal spent by that one."""
+    from rclpy.task import Future
+
+    from april_recognition import sensing_goal
+    monkeypatch.setattr(sensing_goal, "ACCEPT_WAIT", 0.5)
+    stand_in = ScriptedSensing(ros.node("sensing"),
+                               lambda *_: lp.SensingEnd("feature not found", "feature not "
+                                                        "found: no surface within 0.06 m"))
+    node = recognize_server(ros, cost="time")
+    real, lost = node.sense_client.send_goal_async, []
+
+    def lossy(goal, **kwargs):
+        if not lost:
+            lost.append(time.monotonic())
+            return Future()                                  # never answered
+        return real(goal, **kwargs)
+
+    node.sense_client.send_goal_async = lossy
+    handle = send(ros, client_of(ros), Recognize.Goal(prior=BOX_FOOTPRINT, feature_budget=1),
+                  lambda f: None)
+    answer = ros.result(handle.get_result_async(), 10.0, "the result")
+    assert lost and len(stand_in.goals) == 1
+    assert answer.result.message.startswith("feature budget spent (1 goals)")
+    assert answer.result.goals == 1
+
+
 def test_a_goal_keeps_its_timeout_while_the_recognition_computes(ros, monkeypatch):
     """A decision that takes 2 s and a goal of 1 s: the goal ends aborted within 1.5 s,
     saying what it was doing; the server serves the next goal."""
@@ -291,7 +320,7 @@ def test_a_goal_keeps_its_timeout_while_a_sensing_goal_runs(ros):
     server has not ended it SENSING_GRACE past the deadline, it is canceled, its end
     waited for, and the goal ends aborted saying so; the server serves the next goal at
     once."""
-    from april_recognition import recognize_server as rs
+    from april_recognition import sensing_goal as rs
     stand_in, node, client, answer, took = one_second_goal(ros)
     assert answer.status == GoalStatus.STATUS_ABORTED
     assert answer.result.message.startswith("timeout: the goal's 1 s passed while sensing ")

@@ -339,6 +339,46 @@ def test_the_server_asks_the_driver_for_a_narrow_faces_opening_and_waits_for_it(
                                             "0.02 m: refused opening 0.02 m: gripper_left")
 
 
+def test_a_call_whose_request_is_lost_is_asked_again_after_half_of_service_timeout(ros):
+    """The SetGripper request lost (a server restarted, not yet matched, while the old one
+    is still in the graph): the same request again once half of service_timeout (0.6 s)
+    has passed with no answer, and the goal goes on with its answer; no abort."""
+    from rclpy.task import Future
+
+    scene = load_scene(LIBRARY)
+    truth = scenes.true_face(scene, LIBRARY, "box_1", "face_1")
+    sim = make_sim(seed=3)
+    try:
+        first = offline.driver_sample(sim, sim.step(), StepMessages(sim.cell))
+    finally:
+        sim.close()
+    node = sensing_server(ros, service_timeout=1.2)
+    real, lost = node.gripper_client.call_async, []
+
+    def lossy(request):
+        if not lost:
+            lost.append(time.monotonic())
+            return Future()                                  # never answered
+        return real(request)
+
+    node.gripper_client.call_async = lossy
+    driver = ReplayDriver(ros.node("driver"))
+    client = ActionClient(driver.node, SenseFeature, names.SENSE_FEATURE)
+    assert client.wait_for_server(timeout_sec=10.0)
+    handle = send(ros, client, goal_msg(sp.PLANE, truth, length=0.03))
+    ros.wait_for(lambda: node.active is not None, 10.0, "the goal to start")
+    assert driver.play(first) is not None and lost                 # asked, and lost
+    ros.wait_for(lambda: driver.gripper_requests, 5.0, "the request asked again")
+    again = time.monotonic() - lost[0]
+    assert 0.6 - 0.15 < again < 1.2                           # half of service_timeout
+    assert [r.opening for r in driver.gripper_requests] == [pytest.approx(0.008)]
+    twist = driver.play(replace(fresh(first, 1), stamp=first.stamp + 10**7, opening=0.008))
+    assert twist is not None and node.active is not None       # on, not aborted
+    handle.cancel_goal_async()
+    answer = ros.result(handle.get_result_async(), 10.0, "the canceled goal")
+    assert answer.status == GoalStatus.STATUS_CANCELED
+
+
 #: Faster motions than the server's defaults (within their ranges), for the replay: the
 #: same sequence of motions in fewer samples.
 BRISK = {"speed": 0.1, "approach_speed": 0.05, "angular_speed": 1.0, "clearance": 0.01}

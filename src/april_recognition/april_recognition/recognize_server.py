@@ -29,6 +29,7 @@ from april_interfaces.msg import FootprintArray, ObjectHypothesis, ObjectPoseArr
 from april_recognition import active as ac
 from april_recognition import loop as lp
 from april_recognition import scene as scn
+from april_recognition import sensing_goal
 from april_recognition.conversions import (
     half_given,
     hypothesis_msgs,
@@ -42,7 +43,7 @@ from april_recognition.health import recognize_health
 from april_recognition.recognizer import PARAMETERS as RECOGNIZER_PARAMETERS
 from april_recognition.sensable import Sensable, SensingLimits
 from april_recognition.sensed import InputError
-from april_ros import actions, messages, waits
+from april_ros import actions, messages
 from april_ros.actions import ABORTED, CANCELED, SUCCEEDED, Deadline, GoalEndError
 from april_ros.diagnostics import Diagnostics
 from april_ros.parameters import declare_table
@@ -55,10 +56,6 @@ from april_sensing.planning import Settings
 SHOWN = 4
 #: A sensing goal is given at least this long (s), whatever is left of the recognition's.
 MIN_SENSING_TIMEOUT = 1.0
-#: How long past the recognition's deadline a sensing goal's result is waited for (s):
-#: its server, given what was left as the goal's timeout, ends it by then, and is taken
-#: for stuck if not; and how long its cancel then is.
-SENSING_GRACE = 2.0
 #: The node's parameters: the recognizer's, the recognition's, its sensing goals', and
 #: the node's own.
 PARAMETERS = {
@@ -104,8 +101,9 @@ class RecognizeServerNode(Node):
 
     Action clients
         /april/sense_feature (april_interfaces/action/SenseFeature): one goal per
-            feature chosen, with the hypothesis's predicted location and covariance. Its
-            feedback is the server's heartbeat (every SENSE_FEEDBACK_PERIOD at least,
+            feature chosen, with the hypothesis's predicted location and covariance; sent
+            again when not answered within ACCEPT_WAIT (2 s). Its feedback is the
+            server's heartbeat (every SENSE_FEEDBACK_PERIOD at least,
             april_description.names): none for SENSING_SILENCE (3 s of wall time) ends
             the recognition aborted, ``sensing server silent`` (a killed server is seen
             gone by DDS only after its 20 s lease).
@@ -121,8 +119,8 @@ class RecognizeServerNode(Node):
             sensor) ends the recognition. The goal's timeout (wall time) is kept while it
             waits for its footprint or the sensing server, while the recognition computes
             and while a sensing goal runs (sent with what is left of it as its timeout,
-            canceled SENSING_GRACE past the deadline): past it, the goal aborts saying
-            what it was doing.
+            canceled SENSING_GRACE past the deadline; april_recognition.sensing_goal):
+            past it, the goal aborts saying what it was doing.
             Cancel cancels the sensing goal, which stops the robot.
         /april/recognize_scene (april_interfaces/action/RecognizeScene): every object of
             the goal's footprints (or of the latest the vision published), with one
@@ -357,56 +355,8 @@ class RecognizeServerNode(Node):
         left = max(deadline.at - time.monotonic(), MIN_SENSING_TIMEOUT)
         msg = goal_msg(c.kind, c.x, c.cov, c.length, request.standoff,
                        timeout=min(request.timeout, left), opening=c.opening, width=c.width)
-        heard = [time.monotonic()]          # the sensing goal's last feedback (wall s)
-        sending = self.sense_client.send_goal_async(
-            msg, feedback_callback=lambda _f: heard.__setitem__(0, time.monotonic()))
-        await waits.until(self, lambda: sending.done() or bool(deadline.stopped),
-                          max(deadline.at - time.monotonic(), 0.0), actions.POLL)
-        if not sending.done():          # a server gone, or the cell stopping: not waited
-            sending.add_done_callback(actions.cancel_if_accepted)
-            raise GoalEndError(ABORTED, deadline.stopped or (
-                f"timeout: the {names.SENSE_FEATURE} server did not answer the goal for "
-                f"{text} within the goal's {deadline.seconds:g} s"))
-        sent = sending.result()
-        if not sent.accepted:
-            raise GoalEndError(ABORTED, f"the sensing server rejected the goal for {text} "
-                                        "(it runs another goal)")
-        self.sensing = sent
-        if handle.is_cancel_requested:         # canceled while the goal was being sent
-            sent.cancel_goal_async()
-        pending = sent.get_result_async()
-        heard[0] = time.monotonic()
-
-        def silent() -> bool:
-            return time.monotonic() - heard[0] > names.SENSING_SILENCE
-
-        if not await waits.until(self, lambda: pending.done() or deadline.stopped or silent(),
-                                 deadline.at - time.monotonic() + SENSING_GRACE, actions.POLL):
-            # Stuck: canceled, and its end waited for as long again (the next recognition
-            # would find its server busy).
-            canceling = sent.cancel_goal_async()
-            await waits.until(self, lambda: canceling.done() and pending.done(),
-                              SENSING_GRACE, actions.POLL)
-            self.sensing = None
-            status = CANCELED if handle.is_cancel_requested else ABORTED
-            raise GoalEndError(status, f"timeout: the goal's {deadline.seconds:g} s passed "
-                                       f"while sensing {text}, whose server did not end it; "
-                                       "its goal canceled (its server stops the robot)")
-        if not pending.done() and silent():      # its server gone (killed, or hung)
-            sent.cancel_goal_async()
-            self.sensing = None
-            raise GoalEndError(ABORTED, f"sensing server silent: no feedback for "
-                                        f"{names.SENSING_SILENCE:g} s while sensing {text} "
-                                        "(its process gone or hung); its goal canceled, the "
-                                        "driver stops the robot once its commands go stale")
-        if deadline.stopped:                # its end not waited for: the cell stops
-            if not pending.done():
-                sent.cancel_goal_async()        # again, if it came before it was sent
-            self.sensing = None
-            raise GoalEndError(ABORTED, f"{deadline.stopped} (while sensing {text}; its "
-                                        "goal canceled, its server stops the robot)")
-        answer = pending.result()
-        self.sensing = None
+        answer = await sensing_goal.run(self, self.sense_client, handle, deadline, msg, text,
+                                        self._track)
         status, sensed = answer.status, answer.result
         if handle.is_cancel_requested:
             raise GoalEndError(CANCELED, f"canceled while sensing {text}; robot stopped "
@@ -420,6 +370,10 @@ class RecognizeServerNode(Node):
             raise GoalEndError(ABORTED, f"the sensing server sent a bad feature for {text}: "
                                         f"{error}") from None
         return end, [*sensed.by_products] + ([sensed.feature] if end.feature else [])
+
+    def _track(self, sent) -> None:
+        """The SenseFeature goal in flight (None: none), which a cancel cancels."""
+        self.sensing = sent
 
     def _feedback(self, handle, runner, phase: str, feature: str = "",
                   reason: str = "") -> None:

@@ -59,7 +59,8 @@ NODE_PARAMETERS = {
                                      "of wall time (with sim time, a silent driver also "
                                      "stops the clock)", 0.05, 60.0),
     "service_timeout": Parameter(2.0, "No answer to a SetCompliance or SetGripper call for "
-                                      "this long aborts the goal, s of wall time", 0.05, 60.0),
+                                      "this long aborts the goal (asked again after half of "
+                                      "it), s of wall time", 0.05, 60.0),
 }
 #: Every parameter the server declares, as its docstring and docs/sensing.md list them.
 SERVER_PARAMETERS = {**NODE_PARAMETERS, **planning.PARAMETERS}
@@ -80,6 +81,9 @@ class _Active:
         self.told_waiting = False
         self.done = Future()
         self.asked_at = None            # wall time of the SetCompliance/SetGripper call
+        self.asked = None               # that call: (client, request, answered, number)
+        self.calls = 0                  # calls made (their numbers)
+        self.resent = False             # the call asked again
 
 
 @documented(SERVER_PARAMETERS)
@@ -240,22 +244,32 @@ class SensingServerNode(Node):
             setpoints=[float(d) for d in compliance.setpoints])
 
     def _request_compliance(self, a: _Active, compliance) -> None:
-        future = self.compliance_client.call_async(self._compliance_request(compliance))
-        a.asked_at = time.monotonic()
-        future.add_done_callback(lambda f: self._on_compliance_answer(a, f))
-
-    def _on_compliance_answer(self, a: _Active, future) -> None:
-        self._on_answer(a, future, a.runner.compliance_answered)
+        self._ask(a, self.compliance_client, self._compliance_request(compliance),
+                  a.runner.compliance_answered)
 
     def _request_opening(self, a: _Active, opening: float) -> None:
-        future = self.gripper_client.call_async(SetGripper.Request(opening=float(opening)))
-        a.asked_at = time.monotonic()
-        future.add_done_callback(lambda f: self._on_answer(a, f, a.runner.gripper_answered))
+        self._ask(a, self.gripper_client, SetGripper.Request(opening=float(opening)),
+                  a.runner.gripper_answered)
 
-    def _on_answer(self, a: _Active, future, answered) -> None:
+    def _ask(self, a: _Active, client, request, answered) -> None:
+        """Call ``client`` with ``request`` for goal ``a``; its answer to ``answered``.
+        Asked again once after half of service_timeout without an answer (watchdog)."""
+        a.calls += 1
+        a.asked, a.asked_at = (client, request, answered, a.calls), time.monotonic()
+        a.resent = False
+        self._call(a)
+
+    def _call(self, a: _Active) -> None:
+        client, request, answered, number = a.asked
+        future = client.call_async(request)
+        future.add_done_callback(lambda f: self._on_answer(a, f, answered, number))
+
+    def _on_answer(self, a: _Active, future, answered, number: int) -> None:
         """A SetCompliance or SetGripper answer for goal ``a``: to the runner's
-        ``answered``, and the steps it releases taken."""
-        if a is not self.active or a.done.done():
+        ``answered``, and the steps it releases taken; an answer to an earlier call, or
+        the second to one asked again, is not taken."""
+        if (a is not self.active or a.done.done() or a.asked_at is None
+                or number != a.asked[3]):
             return
         a.asked_at = None
         response = future.result()
@@ -375,6 +389,14 @@ class SensingServerNode(Node):
         a = self.active
         if a is None or a.done.done():
             return
+        if (a.asked_at is not None and not a.resent
+                and now - a.asked_at > self.service_timeout / 2):
+            # A server restarted may not have matched the first request yet (the old one
+            # still in the graph until its DDS lease ends): the same request again.
+            a.resent = True
+            self.get_logger().warning(f"no answer to {a.runner.asking_for} within "
+                                      f"{self.service_timeout / 2:g} s: asked again")
+            self._call(a)
         if a.asked_at is not None and now - a.asked_at > self.service_timeout:
             call = a.runner.asking_for
             cause = ob.DRIVER_SILENT if call == GRIPPER_CALL else ob.CONTROLLER_SILENT
