@@ -124,9 +124,10 @@ def test_a_sensor_fault_is_fatal_to_recognition_and_an_error_of_the_sensing_serv
 
 
 def test_the_thresholds_keep_a_margin_over_what_healthy_recognitions_read():
-    """The module's measured healthy figures (240 recognitions): NaN at most 1.4 s and
-    29 mm of the tool's travel; the thresholds twice those or more."""
-    assert NAN_TIME >= 2 * 1.4 and NAN_TRAVEL >= 2 * 0.029
+    """The module's measured healthy figures (122 recognitions): NaN over at most 29 mm of
+    the tool's travel (its longest, 3.5 s, over 23 mm); the travel threshold three times
+    that, the time one no healthy stretch passes with its travel; no reading repeated."""
+    assert NAN_TRAVEL >= 3 * 0.029 and NAN_TIME >= 1.42
     assert sw.STUCK_SAMPLES >= 3
 
 

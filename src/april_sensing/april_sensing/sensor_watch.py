@@ -6,14 +6,17 @@ world:
 Stuck
     A noisy sensor (a finite reading with a variance over zero) repeats its reading bit
     for bit for ``STUCK_SAMPLES`` samples in a row. Its noise is continuous, so a healthy
-    one does not (not once in 240 recognitions of the simulator); a sensor that reports
+    one does not (not twice in a row in 122 recognitions of the simulator); a sensor that
+    reports
     no noise (variance 0) is not judged. A sensor stuck at ``+inf`` or ``-inf`` reads as
     one that sees nothing or is too close, and cannot be told from one here.
 NaN
     A sensor reads NaN (a spot half on an edge, REP 117) over ``NAN_TIME`` of samples
     while the tool travels ``NAN_TRAVEL``: a spot on an edge reads NaN for a few
-    millimetres of the tool's motion (at most 1.4 s and 29 mm in 240 recognitions of the
-    simulator), a failed sensor wherever the tool goes.
+    centimetres of the tool's motion at most (in 122 recognitions of the simulator, seeds
+    0 to 121 of the study's any_object: 29 mm over 1.4 s, and 23 mm over 3.5 s, the
+    longest), a failed sensor wherever the tool goes. Both must be passed: the travel
+    keeps the margin (3.4 times), the time a slow motion from judging early.
 
 The watch lives across sensing goals (the sensing server keeps one; the ROS-free loop one
 per recognition), fed each goal's observations in order: time between two samples more
@@ -32,7 +35,7 @@ STUCK_SAMPLES = 5
 #: NaN for this long (s of samples) ...
 NAN_TIME = 3.0
 #: ... while the tool travels this far (m): a failed sensor.
-NAN_TRAVEL = 0.06
+NAN_TRAVEL = 0.10
 #: Samples further apart than this (s) are not one stretch of motion.
 GAP = 0.1
 
@@ -97,8 +100,8 @@ class SensorWatch:
             spent[1] += moved
             if spent[0] >= NAN_TIME and spent[1] >= NAN_TRAVEL:
                 return (f"{name} read NaN for {spent[0]:.1f} s while the tool travelled "
-                        f"{100 * spent[1]:.0f} cm (a spot on an edge reads NaN for a few "
-                        "millimetres): the sensor has failed")
+                        f"{100 * spent[1]:.0f} cm (a spot on an edge reads NaN over a few "
+                        "centimetres at most): the sensor has failed")
             return ""
         self._nan.pop(name, None)
         if not (math.isfinite(value) and variance > 0.0):
