@@ -376,13 +376,12 @@ def _recognitions(t: dict) -> list:
 
 def _faults(t: dict) -> list:
     f, d, met = t["fuzz"], t["controller_death"], t["met"]
-    stall, sensing = t["driver_stall"], t["sensing_death"]
-    stall_met = met["every goal through the driver's stall succeeded, the next served"]
-    sensing_met = met["every recognition aborted naming the silent sensing server, the robot "
-                      "stopped, the next served"]
-    gap = max((r.get("stall_wall_gap_s") or 0.0 for r in stall["rows"]), default=None)
-    gap_sim = max((r.get("stall_sim_s") or 0.0 for r in stall["rows"]), default=None)
     by = "; ".join(f"{a}: {v['named']} of {v['goals']}" for a, v in f["by_action"].items())
+    return [*_fuzzed(t, f, met, by), "", *_process_faults(t, d, met), "",
+            *_offline_faults(t, met)]
+
+
+def _fuzzed(t: dict, f: dict, met: dict, by: str) -> list:
     return [
         f"Malformed goals over ROS (seed {f['seed']}: NaN and infinite fields, covariances "
         "not positive semi-definite or asymmetric, unknown kinds, quaternions off unit "
@@ -392,7 +391,11 @@ def _faults(t: dict) -> list:
         f"{f['seconds']:.0f} s; a good sensing goal after them: "
         f"{'served' if f['good_goal_after'] else 'NOT served'} ({f['good_goal_message']}); "
         f"every node still spinning: {'yes' if f['spinning'] else 'NO'} (goal: all: "
-        f"{_met(met['every malformed goal refused naming its field'])}).", "",
+        f"{_met(met['every malformed goal refused naming its field'])})."]
+
+
+def _process_faults(t: dict, d: dict, met: dict) -> list:
+    out = [
         "Faults of the processes (the simulator, the controller, the sensing server and, "
         "for a recognition, the Recognize server each in a process; random box "
         "placements; the robot stopped: its applied twist under 1 mm/s from then on):", "",
@@ -405,7 +408,19 @@ def _faults(t: dict) -> list:
         f"{d['aborted_naming_the_controller']}, the next goal served once a controller was "
         f"back: {d['next_goal_served']} "
         f"({_met(met['every goal aborted naming the controller, the next served'])}); "
-        f"runs that could not be set up: {d['errors']}; contacts: {d['contacts']}.",
+        f"runs that could not be set up: {d['errors']}; contacts: {d['contacts']}."]
+    stall, sensing = t.get("driver_stall"), t.get("sensing_death")
+    if stall is None or sensing is None:          # results of a bench before them
+        return [*out, "- The driver's stall and the sensing server's death: not measured "
+                      "in this run."]
+    stall_met = met["every goal through the driver's stall succeeded, the next served"]
+    sensing_met = met["every recognition aborted naming the silent sensing server, the robot "
+                      "stopped, the next served"]
+    gaps = [r["stall_wall_gap_s"] for r in stall["rows"] if r.get("stall_wall_gap_s")]
+    sims = [r["stall_sim_s"] for r in stall["rows"] if r.get("stall_sim_s") is not None]
+    gap, gap_sim = max(gaps, default=None), max(sims, default=None)
+    return [
+        *out,
         f"- The simulator's process stopped (SIGSTOP) 0.5 s during the approach, "
         f"{stall['runs']} runs: goals succeeded {stall['succeeded']}, the next served "
         f"{stall['next_goal_served']} "
@@ -423,7 +438,11 @@ def _faults(t: dict) -> list:
         f"recognition served once a sensing server was back: "
         f"{sensing['next_goal_served']} ({_met(sensing_met)}); runs that could not be set "
         f"up: {sensing['errors']}; contacts: "
-        f"{sensing['contacts']}.", "",
+        f"{sensing['contacts']}."]
+
+
+def _offline_faults(t: dict, met: dict) -> list:
+    return [
         *_head("| fault put in (ROS-free loop) | runs | right | aborted naming it | the "
                "others ended | longest moving on after it (s) | contacts |"),
         *[f"| {kind}: {v['what']} | {v['runs']} | {v['right']} | {v.get('named', 0)} | "

@@ -200,17 +200,21 @@ class ProcessCell:
         self.context = Context()
         rclpy.init(context=self.context, domain_id=self.domain)
         self.spinner = self.node = None
-        for module in self.modules:
-            self.start(module)
-        self.node = rclpy.create_node("april_fault_probe", context=self.context)
-        # Everything the node holds made before it spins: the EventsExecutor spinning on
-        # another thread blocks a node that makes a subscription meanwhile.
-        self.watch = Watch(self.node)
-        self.sense = ActionClient(self.node, SenseFeature, names.SENSE_FEATURE)
-        self.recognize = ActionClient(self.node, Recognize, names.RECOGNIZE)
-        executor = EventsExecutor(context=self.context)
-        executor.add_node(self.node)
-        self.spinner = Spinner(executor)
+        try:
+            for module in self.modules:
+                self.start(module)
+            self.node = rclpy.create_node("april_fault_probe", context=self.context)
+            # Everything the node holds made before it spins: the EventsExecutor spinning
+            # on another thread blocks a node that makes a subscription meanwhile.
+            self.watch = Watch(self.node)
+            self.sense = ActionClient(self.node, SenseFeature, names.SENSE_FEATURE)
+            self.recognize = ActionClient(self.node, Recognize, names.RECOGNIZE)
+            executor = EventsExecutor(context=self.context)
+            executor.add_node(self.node)
+            self.spinner = Spinner(executor)
+        except BaseException:
+            self.__exit__(None, None, None)       # the processes started, ended
+            raise
         return self
 
     def start(self, module: str) -> subprocess.Popen:

@@ -153,17 +153,34 @@ class ScriptedSensing:
         The goals received (SenseFeature.Goal).
     canceled : threading.Event
         Set when a goal was canceled.
+    cancels : int
+        Goals canceled.
     """
 
-    def __init__(self, node, answer=None, settings=None, heartbeat=True):
+    def __init__(self, node, answer=None, settings=None, heartbeat=True, one_at_a_time=False):
         self.node, self.goals, self.answer, self.settings = node, [], answer, settings
-        self.heartbeat = heartbeat
+        self.heartbeat, self.one_at_a_time, self.running = heartbeat, one_at_a_time, 0
         self.canceled = threading.Event()
+        self.cancels = 0
         self.server = ActionServer(node, SenseFeature, names.SENSE_FEATURE, self._execute,
+                                   goal_callback=self._on_goal,
                                    cancel_callback=lambda _: CancelResponse.ACCEPT,
                                    callback_group=ReentrantCallbackGroup())
 
+    def _on_goal(self, _goal):
+        """Accept, or (``one_at_a_time``) reject while a goal runs, as the server does."""
+        if self.one_at_a_time and self.running:
+            return GoalResponse.REJECT
+        self.running += 1
+        return GoalResponse.ACCEPT
+
     async def _execute(self, handle):
+        try:
+            return await self._run(handle)
+        finally:
+            self.running -= 1
+
+    async def _run(self, handle):
         goal = handle.request
         self.goals.append(goal)
         if self.answer is None:             # yields to the executor while it waits
@@ -172,6 +189,7 @@ class ScriptedSensing:
                     handle.publish_feedback(SenseFeature.Feedback(phase="approach"))
                 await waits.sleep(self.node, 0.02)
             handle.canceled()
+            self.cancels += 1
             self.canceled.set()
             return SenseFeature.Result(message="canceled: robot stopped", cause="canceled")
         handle.publish_feedback(SenseFeature.Feedback(phase="approach", motion_index=1))

@@ -12,6 +12,7 @@ from action_msgs.msg import GoalStatus
 from node_tools import ScriptedSensing
 from rclpy.action import ActionClient
 from rclpy.parameter import Parameter
+from rclpy.task import Future
 from std_msgs.msg import String
 
 import april_spmodel as sp
@@ -203,8 +204,6 @@ def test_a_sensing_goal_whose_request_is_lost_is_sent_again(ros, monkeypatch):
     """The first SenseFeature goal request lost (a sensing server restarted, the old one
     still in the graph): sent again after ACCEPT_WAIT (0.5 s here), and the recognition
     goes on with its answer, its budget of one goal spent by that one."""
-    from rclpy.task import Future
-
     from april_recognition import sensing_goal
     monkeypatch.setattr(sensing_goal, "ACCEPT_WAIT", 0.5)
     stand_in = ScriptedSensing(ros.node("sensing"),
@@ -226,6 +225,39 @@ def test_a_sensing_goal_whose_request_is_lost_is_sent_again(ros, monkeypatch):
     assert lost and len(stand_in.goals) == 1
     assert answer.result.message.startswith("feature budget spent (1 goals)")
     assert answer.result.goals == 1
+
+
+def test_a_goal_whose_acceptance_is_lost_is_canceled_when_the_one_sent_again_is_refused(
+        ros, monkeypatch):
+    """The first SenseFeature goal accepted by the server, its acceptance lost on the way
+    back (the goal runs, no one waits for it): the goal sent again after ACCEPT_WAIT is
+    refused (the server runs one at a time), so every goal of the server is canceled (the
+    orphan stops) and the one sent next runs, waited for; a cancel ends it."""
+    from april_recognition import sensing_goal
+    monkeypatch.setattr(sensing_goal, "ACCEPT_WAIT", 0.5)
+    stand_in = ScriptedSensing(ros.node("sensing"), one_at_a_time=True)
+    node = recognize_server(ros)
+    real, lost = node.sense_client.send_goal_async, []
+
+    def lossy(goal, **kwargs):
+        sending = real(goal, **kwargs)
+        if not lost:
+            lost.append(sending)
+            return Future()                 # its acceptance never comes back
+        return sending
+
+    node.sense_client.send_goal_async = lossy
+    feedback = []
+    handle = send(ros, client_of(ros), Recognize.Goal(prior=BOX_FOOTPRINT),
+                  lambda f: feedback.append(f.feedback))
+    ros.wait_for(lambda: stand_in.cancels >= 1, 10.0, "the orphan's cancel")
+    assert lost[0].result().accepted                          # it had run, unwaited for
+    ros.wait_for(lambda: node.sensing is not None, 10.0, "a goal sent again, waited for")
+    assert len(stand_in.goals) >= 2 and stand_in.running == 1    # that one alone runs
+    ros.result(handle.cancel_goal_async(), 10.0, "the cancel")
+    answer = ros.result(handle.get_result_async(), 10.0, "the result")
+    assert answer.status == GoalStatus.STATUS_CANCELED
+    ros.wait_for(lambda: stand_in.running == 0, 10.0, "every sensing goal ended")
 
 
 def test_a_goal_keeps_its_timeout_while_the_recognition_computes(ros, monkeypatch):
@@ -294,6 +326,7 @@ def test_a_sensing_server_silent_for_sensing_silence_ends_the_recognition_naming
     assert 0.4 < took < 3.0
     ros.wait_for(stand_in.canceled.is_set, 10.0, "the sensing goal's cancel")
     assert not node.gate.busy
+    assert node.faulted                          # a fault of the cell: ERROR on /diagnostics
 
 
 def test_a_sensing_server_that_keeps_its_heartbeat_is_waited_for(ros, monkeypatch):

@@ -33,10 +33,10 @@ START_JOINTS = load_scene(load_models()).initial_joints
 DOCS = Path(__file__).resolve().parents[1] / "docs"
 
 
-def observation(time, tool=DOWN, reading=0.05, variance=0.0, **kwargs):
-    # variance 0: sensors that declare no noise, whose readings may repeat (a noisy one's
-    # repeated bit for bit is a stuck sensor: april_sensing.sensor_watch).
-    ranges = {n: ob.Reading(reading, variance) for n in CELL.sensors}
+def observation(time, tool=DOWN, reading=0.05, variance=1e-6, **kwargs):
+    # Each stamp's readings 1e-9 time m off the asked one: a noisy sensor never repeats a
+    # reading bit for bit (five repeats are a stuck sensor: april_sensing.sensor_watch).
+    ranges = {n: ob.Reading(reading + 1e-9 * time, variance) for n in CELL.sensors}
     ranges.update(kwargs.pop("ranges", {}))
     return ob.Observation(time=time, tool=np.asarray(tool, dtype=float), tool_cov=TOOL_COV,
                           ranges=ranges, **kwargs)

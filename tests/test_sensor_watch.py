@@ -63,6 +63,21 @@ def test_readings_that_cannot_repeat_by_noise_are_not_judged_stuck():
     assert not watch.failed
 
 
+def test_a_clock_that_goes_back_starts_a_new_stream_and_keeps_the_failed():
+    """Sim time back to 0 (a simulator restarted, the server still up): the readings are
+    judged again from there (a stuck sensor found), a failed one stays failed."""
+    watch = SensorWatch()
+    for k in range(STUCK_SAMPLES):
+        watch.update(100.0 + k * DT, STILL, {"rc": ob.Reading(0.0815, 1e-6)})
+    assert set(watch.failed) == {"rc"}
+    stuck = ob.Reading(0.0734, 1e-6)
+    for k in range(STUCK_SAMPLES - 1):
+        watch.update(k * DT, STILL, {"lf": stuck})
+    assert "lf" not in watch.failed
+    watch.update(STUCK_SAMPLES * DT, STILL, {"lf": stuck})
+    assert set(watch.failed) == {"rc", "lf"}
+
+
 def test_a_healthy_noisy_sensor_is_never_judged():
     rng = np.random.default_rng(5)
     watch = SensorWatch()
@@ -88,7 +103,7 @@ def test_nan_over_nan_time_and_nan_travel_is_a_failed_sensor_and_less_of_either_
     assert why.startswith("rf read NaN for 3.0 s") and "has failed" in why
     assert when == pytest.approx(NAN_TIME, abs=1.5 * DT)            # the time, not the travel
     slow = 0.5 * NAN_TRAVEL / NAN_TIME
-    assert run(1.5 * NAN_TIME, slow)[0] == ""                         # 4.5 s, but 4.5 cm
+    assert run(1.5 * NAN_TIME, slow)[0] == ""           # 4.5 s, but 0.75 NAN_TRAVEL
     why, when = run(2.5 * NAN_TRAVEL / slow, slow)
     assert why and when == pytest.approx(NAN_TRAVEL / slow, abs=1.5 * DT)    # the travel
     # A second between goals (samples more than GAP apart) counts neither time nor travel.
@@ -138,16 +153,17 @@ def test_a_goal_that_meets_a_stuck_sensor_ends_naming_it_and_so_does_the_next_at
     tool = sp.matrix_to_location(puma560.forward_kinematics(START_JOINTS,
                                                             SETTINGS.tool_in_flange))
     watch = SensorWatch()
+    stuck = {"lf": ob.Reading(0.0734, 1e-6)}            # the others' readings change
     first = Sequencer(narrow_goal(), SETTINGS, watch)
-    first.start(observation(0.0, tool, variance=1e-6, opening=0.06, joints=START_JOINTS))
+    first.start(observation(0.0, tool, ranges=stuck, opening=0.06, joints=START_JOINTS))
     for k in range(1, STUCK_SAMPLES - 1):
-        first.step(observation(0.01 * k, tool, variance=1e-6, opening=0.06,
+        first.step(observation(0.01 * k, tool, ranges=stuck, opening=0.06,
                                joints=START_JOINTS))
     with pytest.raises(ob.SensingError) as ended:
-        first.step(observation(0.01 * STUCK_SAMPLES, tool, variance=1e-6, opening=0.06,
+        first.step(observation(0.01 * STUCK_SAMPLES, tool, ranges=stuck, opening=0.06,
                                joints=START_JOINTS))
-    assert ended.value.cause == ob.SENSOR_FAULT and "is stuck: it read 0.0500 m" in str(
-        ended.value)
+    assert ended.value.cause == ob.SENSOR_FAULT and str(ended.value).startswith(
+        "sensor fault: lf is stuck: it read 0.0734 m")
     with pytest.raises(ob.SensingError) as again:
         Sequencer(narrow_goal(), SETTINGS, watch).start(
             observation(1.0, tool, reading=0.07, opening=0.06, joints=START_JOINTS))

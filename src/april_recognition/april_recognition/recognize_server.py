@@ -16,7 +16,9 @@ import sys
 import time
 
 import numpy as np
-from action_msgs.msg import GoalStatus
+from action_msgs.msg import GoalInfo, GoalStatus
+from action_msgs.srv import CancelGoal
+from builtin_interfaces.msg import Time as TimeMsg
 from rclpy.action import ActionClient, ActionServer, CancelResponse
 from rclpy.node import Node
 from std_msgs.msg import String
@@ -50,6 +52,7 @@ from april_ros.parameters import declare_table
 from april_ros.qos import LATCHED
 from april_ros.run_node import run
 from april_sensing.conversions import goal_msg
+from april_sensing.observations import SENSING_SILENT
 from april_sensing.planning import Settings
 
 #: Hypotheses the feedback carries, best first.
@@ -108,6 +111,11 @@ class RecognizeServerNode(Node):
             the recognition aborted, ``sensing server silent`` (a killed server is seen
             gone by DDS only after its 20 s lease).
 
+    Service clients
+        /april/sense_feature/_action/cancel_goal (action_msgs/srv/CancelGoal): every goal
+            of the sensing server canceled (a zero goal id), when a goal sent again is
+            rejected while the first sending of it is unanswered (its acceptance lost).
+
     Actions
         /april/recognize (april_interfaces/action/Recognize): one goal at a time. The
             result succeeds when one hypothesis is left and aborts otherwise, its message
@@ -151,6 +159,10 @@ class RecognizeServerNode(Node):
         self.worker = concurrent.futures.ThreadPoolExecutor(1, "recognizer")
         self.create_subscription(FootprintArray, names.FOOTPRINTS, self._on_footprints, 10)
         self.sense_client = ActionClient(self, SenseFeature, names.SENSE_FEATURE)
+        # Every goal of the sensing server canceled at once (a zero goal id), for a goal
+        # whose acceptance was lost (april_recognition.sensing_goal).
+        self.sense_cancel = self.create_client(CancelGoal,
+                                               f"{names.SENSE_FEATURE}/_action/cancel_goal")
         self.action = ActionServer(self, Recognize, names.RECOGNIZE,
                                    execute_callback=self._execute,
                                    goal_callback=self.gate.on_goal,
@@ -229,6 +241,7 @@ class RecognizeServerNode(Node):
             status = SUCCEEDED if step.recognized else ABORTED
         except GoalEndError as stop:
             status, result.message = stop.status, str(stop)
+            self.faulted = self.faulted or stop.cause == SENSING_SILENT   # a node gone
         finally:
             self.gate.release()
             self.sensing = None
@@ -356,7 +369,7 @@ class RecognizeServerNode(Node):
         msg = goal_msg(c.kind, c.x, c.cov, c.length, request.standoff,
                        timeout=min(request.timeout, left), opening=c.opening, width=c.width)
         answer = await sensing_goal.run(self, self.sense_client, handle, deadline, msg, text,
-                                        self._track)
+                                        self._track, self._cancel_all_sensing)
         status, sensed = answer.status, answer.result
         if handle.is_cancel_requested:
             raise GoalEndError(CANCELED, f"canceled while sensing {text}; robot stopped "
@@ -370,6 +383,12 @@ class RecognizeServerNode(Node):
             raise GoalEndError(ABORTED, f"the sensing server sent a bad feature for {text}: "
                                         f"{error}") from None
         return end, [*sensed.by_products] + ([sensed.feature] if end.feature else [])
+
+    def _cancel_all_sensing(self):
+        """Cancel every goal the sensing server runs (a zero goal id, the latest stamp);
+        the call's future."""
+        return self.sense_cancel.call_async(CancelGoal.Request(
+            goal_info=GoalInfo(stamp=TimeMsg(sec=2**31 - 1))))
 
     def _track(self, sent) -> None:
         """The SenseFeature goal in flight (None: none), which a cancel cancels."""

@@ -6,7 +6,10 @@ What it keeps, in wall time:
 
 - A goal neither accepted nor rejected within ACCEPT_WAIT is sent again (a sensing server
   restarted may not have matched the first request: the old server is in the graph until
-  its DDS lease ends, 20 s with Fast DDS's defaults); the first is canceled if it comes.
+  its DDS lease ends, 20 s with Fast DDS's defaults); whichever sending is accepted first
+  is the goal, any other canceled if it is accepted too. A sending rejected while an
+  earlier one is unanswered may mean the server runs that one, its acceptance lost: the
+  server's goals are canceled (``cancel_all``) before the next sending.
 - The goal's feedback is its server's heartbeat (april_description.names
   SENSE_FEEDBACK_PERIOD): none for SENSING_SILENCE ends the wait, ``sensing server
   silent``, the goal canceled.
@@ -23,6 +26,7 @@ import time
 from april_description import names
 from april_ros import actions, waits
 from april_ros.actions import ABORTED, CANCELED, GoalEndError
+from april_sensing import observations as ob
 
 #: How long past the recognition's deadline a sensing goal's result is waited for (s):
 #: its server, given what was left as the goal's timeout, ends it by then, and is taken
@@ -34,7 +38,7 @@ SENSING_GRACE = 2.0
 ACCEPT_WAIT = 2.0
 
 
-async def run(node, client, handle, deadline, msg, text: str, track):
+async def run(node, client, handle, deadline, msg, text: str, track, cancel_all=None):
     """Send ``msg`` (a SenseFeature.Goal) on ``client`` for the recognition goal ``handle``
     and wait for its end within ``deadline`` (april_ros.actions.Deadline).
 
@@ -51,32 +55,62 @@ async def run(node, client, handle, deadline, msg, text: str, track):
     track : callable
         ``track(goal_handle)`` once the sensing goal is accepted, ``track(None)`` once it
         is no longer in flight: the server cancels what it tracks on a cancel of its own.
+    cancel_all : callable, optional
+        Cancels every goal of the sensing server (action_msgs CancelGoal, a zero goal id)
+        and returns the call's future: called when a goal sent again is rejected while an
+        earlier sending of it is still unanswered (the server may run that one, its
+        acceptance lost on the way back: a goal no one waits for, moving the robot); the
+        next sending waits for its answer.
 
     Returns
     -------
     The sensing goal's result response (``status``, ``result``).
     """
     heard = [time.monotonic()]          # the sensing goal's last feedback (wall s)
+    sendings, cut = [], 0               # the sendings; those before ``cut`` canceled
+
+    def accepted():
+        return next((s for s in sendings[cut:] if s.done() and s.result().accepted), None)
+
+    def answered() -> bool:
+        return accepted() is not None or all(s.done() for s in sendings[cut:])
+
     while True:
-        sending = client.send_goal_async(
-            msg, feedback_callback=lambda _f: heard.__setitem__(0, time.monotonic()))
+        sendings.append(client.send_goal_async(
+            msg, feedback_callback=lambda _f: heard.__setitem__(0, time.monotonic())))
         left = deadline.at - time.monotonic()
-        await waits.until(node, lambda s=sending: s.done() or bool(deadline.stopped),
+        await waits.until(node, lambda: answered() or bool(deadline.stopped),
                           max(min(left, ACCEPT_WAIT), 0.0), actions.POLL)
-        if sending.done() or deadline.stopped or left <= ACCEPT_WAIT:
+        if answered() or deadline.stopped or left <= ACCEPT_WAIT:
             break
-        sending.add_done_callback(actions.cancel_if_accepted)
-        node.get_logger().warning(f"the sensing goal for {text} was not answered within "
-                                  f"{ACCEPT_WAIT:g} s: sent again")
-    if not sending.done():          # a server gone, or the cell stopping: not waited
-        sending.add_done_callback(actions.cancel_if_accepted)
+        live = sendings[cut:]
+        orphan = (cancel_all is not None and any(not s.done() for s in live)
+                  and any(s.done() and not s.result().accepted for s in live))
+        if orphan:              # refused, an earlier one unanswered: the server may run it
+            for s in live:
+                s.add_done_callback(actions.cancel_if_accepted)
+            cut = len(sendings)
+            canceling = cancel_all()
+            await waits.until(node, lambda c=canceling: c.done() or bool(deadline.stopped),
+                              max(min(deadline.at - time.monotonic(), ACCEPT_WAIT), 0.0),
+                              actions.POLL)
+        node.get_logger().warning(
+            f"the sensing goal for {text} was not answered within {ACCEPT_WAIT:g} s"
+            + ("; the server refused it again, busy: its goals canceled" if orphan else "")
+            + ": sent again")
+    chosen = accepted()
+    for s in sendings:
+        if s is not chosen:             # one accepted later is canceled
+            s.add_done_callback(actions.cancel_if_accepted)
+    if chosen is None and not all(s.done() for s in sendings[cut:]):
+        # A server gone, or the cell stopping: not waited.
         raise GoalEndError(ABORTED, deadline.stopped or (
             f"timeout: the {names.SENSE_FEATURE} server did not answer the goal for "
             f"{text} within the goal's {deadline.seconds:g} s"))
-    sent = sending.result()
-    if not sent.accepted:
+    if chosen is None:
         raise GoalEndError(ABORTED, f"the sensing server rejected the goal for {text} "
                                     "(it runs another goal)")
+    sent = chosen.result()
     track(sent)
     try:
         return await _result(node, handle, deadline, sent, text, heard)
@@ -106,10 +140,11 @@ async def _result(node, handle, deadline, sent, text: str, heard: list):
                                    "its goal canceled (its server stops the robot)")
     if not pending.done() and silent():      # its server gone (killed, or hung)
         sent.cancel_goal_async()
-        raise GoalEndError(ABORTED, f"sensing server silent: no feedback for "
+        raise GoalEndError(ABORTED, f"{ob.SENSING_SILENT}: no feedback for "
                                     f"{names.SENSING_SILENCE:g} s while sensing {text} "
                                     "(its process gone or hung); its goal canceled, the "
-                                    "driver stops the robot once its commands go stale")
+                                    "driver stops the robot once its commands go stale",
+                           cause=ob.SENSING_SILENT)
     if deadline.stopped:                # its end not waited for: the cell stops
         if not pending.done():
             sent.cancel_goal_async()        # again, if it came before it was sent

@@ -26,6 +26,8 @@ OBSTACLE = "obstacle"
 DRIVER_SILENT = "driver silent"
 CONTROLLER_SILENT = "controller silent"
 SENSOR_FAULT = "sensor fault"
+#: Not a sensing goal's own end: its client's when the server went silent mid-goal.
+SENSING_SILENT = "sensing server silent"
 BAD_GOAL = "bad goal"
 INCONSISTENT = "inconsistent with the previous estimate"
 ESTIMATE_FAILED = "estimate failed"

@@ -68,6 +68,8 @@ SERVER_PARAMETERS = {**NODE_PARAMETERS, **planning.PARAMETERS}
 FEEDBACK_EVERY = 10
 #: Wall s without a first sample before the feedback says the goal waits for the driver.
 TELL_WAITING = 0.5
+#: The watchdog's period (s of wall time): silent driver, unanswered calls, heartbeat.
+WATCHDOG_PERIOD = 0.1
 
 
 class _Active:
@@ -174,7 +176,7 @@ class SensingServerNode(Node):
                                    cancel_callback=self._on_cancel)
         # Wall clock: with use_sim_time a silent driver also stops simulated time.
         self.wall_clock = Clock(clock_type=ClockType.STEADY_TIME)
-        self.create_timer(0.1, self._watchdog, clock=self.wall_clock)
+        self.create_timer(WATCHDOG_PERIOD, self._watchdog, clock=self.wall_clock)
         # What /diagnostics says: the goal running (its kind) and its phase, the ends.
         self.goal_kind, self.phase = None, ""
         self.ended = {"goals": 0, "succeeded": 0}
@@ -381,12 +383,13 @@ class SensingServerNode(Node):
 
     def _watchdog(self) -> None:
         now = time.monotonic()
-        if self.executing is not None and now - self.fed_at > names.SENSE_FEEDBACK_PERIOD:
-            a = self.active                  # the client's heartbeat, whatever the goal does
+        executing, a = self.executing, self.active      # read once: another thread ends them
+        # The client's heartbeat, whatever the goal does: this timer's period early, so
+        # that two feedbacks are at most SENSE_FEEDBACK_PERIOD apart.
+        if (executing is not None
+                and now - self.fed_at > names.SENSE_FEEDBACK_PERIOD - WATCHDOG_PERIOD):
             command = a.runner.sequencer.command if a is not None else None
-            self._feedback(self.executing, self.phase or "starting",
-                           command.motion if command else 0)
-        a = self.active
+            self._feedback(executing, self.phase or "starting", command.motion if command else 0)
         if a is None or a.done.done():
             return
         if (a.asked_at is not None and not a.resent

@@ -21,7 +21,9 @@ NaN
 The watch lives across sensing goals (the sensing server keeps one; the ROS-free loop one
 per recognition), fed each goal's observations in order: time between two samples more
 than ``GAP`` apart (the robot still between goals) is not counted, nor the tool's motion
-over it. A sensor judged failed stays so (``failed``) until ``reset``.
+over it; a stamp more than ``GAP`` before the last starts a new stream (the clock went
+back: a simulator restarted). A sensor judged failed stays so (``failed``) until
+``reset``.
 
 Units: s, m; tool positions in the world (m).
 """
@@ -77,7 +79,12 @@ class SensorWatch:
             The first failure found (already-failed sensors first), or ``""``.
         """
         position = np.asarray(position, dtype=float)
-        if self._last_time is not None and time <= self._last_time:
+        if self._last_time is not None and time < self._last_time - GAP:
+            # The clock went back (a simulator restarted): a new stream of samples, the
+            # sensors judged failed still so.
+            self._last_time = self._last_position = None
+            self._same, self._nan = {}, {}
+        elif self._last_time is not None and time <= self._last_time:
             return next(iter(self.failed.values()), "")       # a sample seen already
         dt, moved = 0.0, 0.0
         if self._last_time is not None and 0.0 <= time - self._last_time <= GAP:
