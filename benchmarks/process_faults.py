@@ -21,6 +21,10 @@ started as a process here, a client node in this process watching /april/robot_s
     (SENSING_SILENCE). Then a sensing server is started again and a recognition of one
     sensing goal sent: served?
 
+The client here sends a goal again once if it is unanswered for CLIENT_RESEND (a server
+just started may not have matched the first request), as a robust client does; a run whose
+client executor failed is reported as one that measured nothing.
+
 Measured each time: when the robot stopped for good after the fault (its applied twist
 under STOPPED_SPEED from that status on; simulated and wall s), how the goal ended (its
 status, cause, message), contacts, and whether the next goal was served. Processes
@@ -58,6 +62,7 @@ from april_description.config_file import share_file  # noqa: E402
 from april_description.models import load_models  # noqa: E402
 from april_interfaces.action import Recognize, SenseFeature  # noqa: E402
 from april_interfaces.msg import ComplianceStatus, RobotStatus  # noqa: E402
+from april_ros.actions import cancel_if_accepted  # noqa: E402
 from april_ros.processes import end_processes  # noqa: E402
 from april_sensing import observations as ob  # noqa: E402
 from april_sensing.conversions import goal_msg  # noqa: E402
@@ -252,10 +257,30 @@ def _until_moving(cell: ProcessCell, result, phases: list, phase: str) -> str:
     return f"the robot never moved in {GOAL_TIMEOUT:g} s (phases {sorted(set(phases))})"
 
 
+#: This client's goal unanswered for this long (s of wall time) is sent again, as a robust
+#: client does: a server just started may not have matched the first request yet.
+CLIENT_RESEND = 10.0
+
+
 def _sent(client, goal, phases: list):
-    sent = wait_for(client.send_goal_async(goal, feedback_callback=lambda f: phases.append(
-        f.feedback.phase)), 30.0)
-    return None if sent is None or not sent.accepted else sent
+    """The goal's handle once accepted (None: refused, or no answer to two sendings)."""
+    for _ in range(2):
+        sending = client.send_goal_async(goal, feedback_callback=lambda f: phases.append(
+            f.feedback.phase))
+        sent = wait_for(sending, CLIENT_RESEND)
+        if sent is not None:
+            return sent if sent.accepted else None
+        sending.add_done_callback(cancel_if_accepted)
+    return None
+
+
+def _probe_failed(cell, out: dict) -> dict:
+    """The row, or an error row when this process's executor failed meanwhile (the run
+    measured nothing of the cell)."""
+    error = cell.spinner.error if cell.spinner is not None else None
+    if error is None and cell.spinner is not None and cell.spinner.thread.is_alive():
+        return out
+    return {"seed": out["seed"], "error": f"the probe's executor failed: {error!r}"}
 
 
 def _ended(answer) -> dict:
@@ -299,7 +324,7 @@ def _sensing_fault_run(seed: int, domain: int, fault) -> dict:
                                 and served.status == GoalStatus.STATUS_SUCCEEDED)
         out["next_message"] = None if served is None else served.result.message
         out["contacts"] = cell.watch.contacts()
-        return out
+        return _probe_failed(cell, out)
 
 
 def controller_death_run(seed: int, domain: int) -> dict:
@@ -361,7 +386,7 @@ def sensing_death_run(seed: int, domain: int) -> dict:
         out["next_goal"] = bool(served is not None and served.result.goals == 1)
         out["next_message"] = None if served is None else served.result.message
         out["contacts"] = cell.watch.contacts()
-        return out
+        return _probe_failed(cell, out)
 
 
 def campaign(run, runs: int, seed: int, domain: int = DOMAIN) -> dict:
