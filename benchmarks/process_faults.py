@@ -283,6 +283,18 @@ def _probe_failed(cell, out: dict) -> dict:
     return {"seed": out["seed"], "error": f"the probe's executor failed: {error!r}"}
 
 
+def _moving_goal(cell: ProcessCell, client, goal, phase: str) -> tuple:
+    """Send ``goal`` on ``client`` and wait until its feedback says ``phase`` with the
+    robot moving: ``(its result future, "")``, or ``(None, what went otherwise)``."""
+    phases = []
+    sent = _sent(client, goal, phases)
+    if sent is None:
+        return None, "the goal was not accepted"
+    result = sent.get_result_async()
+    why = _until_moving(cell, result, phases, phase)
+    return (None, why) if why else (result, "")
+
+
 def _ended(answer) -> dict:
     return {"status": None if answer is None else int(answer.status),
             "cause": None if answer is None else getattr(answer.result, "cause", None),
@@ -296,12 +308,7 @@ def _sensing_fault_run(seed: int, domain: int, fault) -> dict:
     with ProcessCell(seed, domain, (SIM, CONTROLLER, SENSING)) as cell:
         if not cell.sense.wait_for_server(timeout_sec=60.0):
             return {**out, "error": "no sensing server in 60 s"}
-        phases = []
-        sent = _sent(cell.sense, cell.plane_goal, phases)
-        if sent is None:
-            return {**out, "error": "the goal was not accepted"}
-        result = sent.get_result_async()
-        why = _until_moving(cell, result, phases, "approach")
+        result, why = _moving_goal(cell, cell.sense, cell.plane_goal, "approach")
         if why:
             return {**out, "error": why}
         before = cell.watch.since(0.0)[-1][1]
@@ -363,12 +370,7 @@ def sensing_death_run(seed: int, domain: int) -> dict:
     with ProcessCell(seed, domain, (SIM, CONTROLLER, SENSING, RECOGNIZE)) as cell:
         if not cell.recognize.wait_for_server(timeout_sec=60.0):
             return {**out, "error": "no Recognize server in 60 s"}
-        phases = []
-        sent = _sent(cell.recognize, Recognize.Goal(), phases)
-        if sent is None:
-            return {**out, "error": "the goal was not accepted"}
-        result = sent.get_result_async()
-        why = _until_moving(cell, result, phases, "sensing")
+        result, why = _moving_goal(cell, cell.recognize, Recognize.Goal(), "sensing")
         if why:
             return {**out, "error": why}
         at = time.monotonic()

@@ -120,17 +120,26 @@ def test_the_server_and_the_offline_loop_send_the_same_goals_and_answer_alike(ro
     np.testing.assert_allclose(location_of(best.pose.pose), runner.best.x, atol=1e-7)
 
 
-def canceled_while_sensing(ros, goal, make_client=client_of) -> tuple:
-    """Send ``goal`` (by a client ``make_client(ros)`` makes) to a server whose sensing
-    goals run until canceled (the server, a RecognizeServerNode, and the stand-in made
-    here), cancel it while it senses: it ends canceled, saying what it was sensing, the
-    sensing goal canceled and the server free again. ``(result, client)``."""
-    stand_in = ScriptedSensing(ros.node("sensing"))
+def sensing_goal_running(ros, goal, make_client=client_of, **stand_in) -> tuple:
+    """A RecognizeServerNode and a stand-in sensing server (ScriptedSensing with
+    ``stand_in``'s options: its goals run until canceled), ``goal`` sent by a client
+    ``make_client(ros)`` makes, and waited for until its feedback says it senses:
+    ``(stand-in, server, client, goal handle)``."""
+    sensing = ScriptedSensing(ros.node("sensing"), **stand_in)
     node = recognize_server(ros)
     client = make_client(ros)
     feedback = []
     handle = send(ros, client, goal, lambda f: feedback.append(f.feedback))
     ros.wait_for(lambda: any(f.phase == "sensing" for f in feedback), 10.0, "a sensing goal")
+    return sensing, node, client, handle
+
+
+def canceled_while_sensing(ros, goal, make_client=client_of) -> tuple:
+    """Send ``goal`` (by a client ``make_client(ros)`` makes) to a server whose sensing
+    goals run until canceled (the server, a RecognizeServerNode, and the stand-in made
+    here), cancel it while it senses: it ends canceled, saying what it was sensing, the
+    sensing goal canceled and the server free again. ``(result, client)``."""
+    stand_in, node, client, handle = sensing_goal_running(ros, goal, make_client)
     ros.result(handle.cancel_goal_async(), 10.0, "the cancel")
     answer = ros.result(handle.get_result_async(), 10.0, "the result")
     assert answer.status == GoalStatus.STATUS_CANCELED
@@ -154,14 +163,8 @@ def test_the_cell_stopping_ends_the_goal_in_flight_and_cancels_its_sensing_goal(
     """The supervisor of a cell in processes says on /april/cell/stopping why the cell
     stops: the goal sensing at that moment ends aborted with that message at once (not
     after its sensing goal's end), the sensing goal canceled, the server free again."""
-    stand_in = ScriptedSensing(ros.node("sensing"))
-    node = recognize_server(ros)
-    client = client_of(ros)
-    feedback = []
-    handle = send(ros, client, Recognize.Goal(prior=BOX_FOOTPRINT),
-                  lambda f: feedback.append(f.feedback))
+    stand_in, node, _, handle = sensing_goal_running(ros, Recognize.Goal(prior=BOX_FOOTPRINT))
     result = handle.get_result_async()
-    ros.wait_for(lambda: any(f.phase == "sensing" for f in feedback), 10.0, "a sensing goal")
     supervisor = ros.node("supervisor")
     stopping = supervisor.create_publisher(String, names.CELL_STOPPING, LATCHED)
     ros.wait_for(lambda: stopping.get_subscription_count() > 0, 10.0, "the subscription")
@@ -309,14 +312,9 @@ def test_a_sensing_server_silent_for_sensing_silence_ends_the_recognition_naming
     SENSING_SILENCE after its goal's acceptance (0.6 s here), the recognition ends aborted
     naming it, its goal canceled; not before."""
     monkeypatch.setattr(names, "SENSING_SILENCE", 0.6)
-    stand_in = ScriptedSensing(ros.node("sensing"), heartbeat=False)
-    node = recognize_server(ros)
-    client = client_of(ros)
-    feedback = []
-    handle = send(ros, client, Recognize.Goal(prior=BOX_FOOTPRINT),
-                  lambda f: feedback.append(f.feedback))
+    stand_in, node, _, handle = sensing_goal_running(
+        ros, Recognize.Goal(prior=BOX_FOOTPRINT), heartbeat=False)
     result = handle.get_result_async()
-    ros.wait_for(lambda: any(f.phase == "sensing" for f in feedback), 10.0, "a sensing goal")
     began = time.monotonic()
     answer = ros.result(result, 10.0, "the result")
     took = time.monotonic() - began
@@ -333,14 +331,8 @@ def test_a_sensing_server_that_keeps_its_heartbeat_is_waited_for(ros, monkeypatc
     """The same, the server's feedback coming every 20 ms: the goal still sensing after
     three times SENSING_SILENCE; a cancel ends it."""
     monkeypatch.setattr(names, "SENSING_SILENCE", 0.3)
-    stand_in = ScriptedSensing(ros.node("sensing"))
-    recognize_server(ros)
-    client = client_of(ros)
-    feedback = []
-    handle = send(ros, client, Recognize.Goal(prior=BOX_FOOTPRINT),
-                  lambda f: feedback.append(f.feedback))
+    stand_in, _, _, handle = sensing_goal_running(ros, Recognize.Goal(prior=BOX_FOOTPRINT))
     result = handle.get_result_async()
-    ros.wait_for(lambda: any(f.phase == "sensing" for f in feedback), 10.0, "a sensing goal")
     time.sleep(3 * names.SENSING_SILENCE)
     assert not result.done() and not stand_in.canceled.is_set()
     ros.result(handle.cancel_goal_async(), 10.0, "the cancel")

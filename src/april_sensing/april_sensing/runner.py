@@ -161,10 +161,10 @@ class Sequencer:
         if elapsed > self.timeout:
             raise SensingError(TIMEOUT, f"the goal took longer than {self.timeout:g} s")
         command = self.command
-        last = obs.compliance_time
-        limit = self.settings.controller_timeout
         if command is not None and command.compliance is not None:
             since = self.compliance_since if self.compliance_since is not None else obs.time
+            last = obs.compliance_time
+            limit = self.settings.controller_timeout
             if obs.time - since > limit and (last is None or obs.time - last > limit):
                 age = "none came" if last is None else f"the last is {obs.time - last:.2f} s old"
                 raise SensingError(CONTROLLER_SILENT, "no compliance status for "
