@@ -24,6 +24,7 @@ from april_recognition import active as ac
 from april_recognition import clearance as cl
 from april_recognition import evidence as ev
 from april_recognition import scene as scn
+from april_recognition import solids as so
 from april_recognition import splits as spl
 from april_recognition import synthetic as syn
 from april_recognition.conversions import prior_from_msg
@@ -103,8 +104,8 @@ def test_a_neighbour_4_cm_beside_an_edge_bars_its_crossing_not_the_top(setup):
     targets = s.targets["box"]
     places = sp.oplus(np.broadcast_to(own.x, (len(targets), 6)),
                       np.array([t.frame for t in targets]))
-    near = cl.Solid.of(setup.library["tall_box"], hyp("tall_box", 0.6, 0.16))
-    far = cl.Solid.of(setup.library["tall_box"], hyp("tall_box", 0.6, 0.40))
+    near = so.Solid.of(setup.library["tall_box"], hyp("tall_box", 0.6, 0.16))
+    far = so.Solid.of(setup.library["tall_box"], hyp("tall_box", 0.6, 0.40))
     clear = cl.clear_goals(targets, places, 0.05, envelope, s.limits, [near])
     facing = [i for i, t in enumerate(targets)
               if t.kind == sp.EDGE and places[i][1] > 0.05 and abs(
@@ -132,8 +133,8 @@ def test_a_ramps_low_end_beside_a_block_bars_less_than_its_high_end(setup):
                       np.array([t.frame for t in tops]))
     ramp = setup.library["ramp"]
     x = 0.6 + 0.05 + 0.01 + 0.08                 # the block's +x end, the gap, half the ramp
-    low_end_near = cl.Solid.of(ramp, hyp("ramp", x, 0.0, np.pi))     # its +x end at -x
-    high_end_near = cl.Solid.of(ramp, hyp("ramp", x, 0.0))
+    low_end_near = so.Solid.of(ramp, hyp("ramp", x, 0.0, np.pi))     # its +x end at -x
+    high_end_near = so.Solid.of(ramp, hyp("ramp", x, 0.0))
     bands = low_end_near.tiers
     assert len(bands) > 2 and bands[0].low == -np.inf
     assert bands[-1].high == pytest.approx(0.2 + 0.09)
@@ -143,7 +144,7 @@ def test_a_ramps_low_end_beside_a_block_bars_less_than_its_high_end(setup):
                for a, b in zip(bands, bands[1:], strict=False))
     low = cl.clear_goals(tops, places, 0.04, envelope, s.limits, [low_end_near])
     high = cl.clear_goals(tops, places, 0.04, envelope, s.limits, [high_end_near])
-    prism = cl.Solid(low_end_near.outline, low_end_near.top, low_end_near.core)
+    prism = so.Solid(low_end_near.outline, low_end_near.top, low_end_near.core)
     flat = cl.clear_goals(tops, places, 0.04, envelope, s.limits, [prism])
     assert low.all() and not high.all()
     nearest = int(np.argmax(places[:, 0]))
@@ -170,7 +171,7 @@ def test_a_goal_with_the_fingers_closed_passes_nearer_a_neighbour(setup):
     tight = envelope.finger_radii([closed.opening])[0]
     assert tight < wide - 0.02
     x = place[0, 0] + (wide + tight / np.cos(np.pi / cl.SIDES)) / 2
-    wall = cl.Solid(shapely.box(x, -0.05, x + 0.05, 0.05), float(place[0, 2]) + 0.04 + 0.02)
+    wall = so.Solid(shapely.box(x, -0.05, x + 0.05, 0.05), float(place[0, 2]) + 0.04 + 0.02)
     assert not cl.clear_goals([top], place, 0.04, envelope, s.limits, [wall])[0]
     assert cl.clear_goals([closed], place, 0.04, envelope, s.limits, [wall])[0]
     here = place[0, :3] + [0.0, 0.0, 0.04]         # where the closed goal leaves the tool
@@ -190,7 +191,7 @@ def test_the_transfer_across_from_where_the_tool_is_is_kept_clear(setup):
     own = hyp("box", 0.6, -0.1)
     t = s.targets["box"][0]
     place = sp.oplus(own.x, t.frame)[None]
-    tower = cl.Solid(shapely.box(0.55, 0.05, 0.65, 0.10), 0.45)
+    tower = so.Solid(shapely.box(0.55, 0.05, 0.65, 0.10), 0.45)
     beyond = np.array([0.6, 0.3, 0.40])
     assert not cl.clear_goals([t], place, 0.05, envelope, s.limits, [tower], beyond)[0]
     this_side = np.array([0.6, -0.25, 0.40])
@@ -199,9 +200,9 @@ def test_the_transfer_across_from_where_the_tool_is_is_kept_clear(setup):
 
 
 def test_two_hypotheses_in_one_place_are_not_compatible(setup):
-    a = cl.Solid.of(setup.library["box"], hyp("box", 0.6, 0.0))
-    b = cl.Solid.of(setup.library["block"], hyp("block", 0.62, 0.0))
-    c = cl.Solid.of(setup.library["block"], hyp("block", 0.6, 0.095))
+    a = so.Solid.of(setup.library["box"], hyp("box", 0.6, 0.0))
+    b = so.Solid.of(setup.library["block"], hyp("block", 0.62, 0.0))
+    c = so.Solid.of(setup.library["block"], hyp("block", 0.6, 0.095))
     assert not a.compatible(b) and a.compatible(c) and c.compatible(a)
 
 
@@ -386,7 +387,7 @@ def test_two_objects_4_cm_apart_are_each_recognized_and_no_goal_goes_near_the_ot
     assert scene.goals <= scene.budget == 2 * ac.PARAMETERS["feature_budget"].default
     envelope = cl.Envelope.of(setup.cell.gripper)
     limits = setup.sensable.limits
-    solids = [cl.Solid.of(lib[o.model], hyp(o.model, *sp.matrix_to_location(o.pose)[[0, 1,
+    solids = [so.Solid.of(lib[o.model], hyp(o.model, *sp.matrix_to_location(o.pose)[[0, 1,
                                                                                     5]]))
               for o in truth.objects]
     previous = None
@@ -532,7 +533,7 @@ def test_a_touching_pair_seen_as_one_blob_is_split_into_its_two_models(setup, tm
         nees, _ = error_in_sigmas(sp.matrix_to_location(obj.pose), best.x, best.cov,
                                   lib_symmetries(setup, obj.model))
         assert nees < chi2.ppf(0.997, 6), (obj.model, nees)
-    a, b = (cl.Solid.of(lib[h.model], h) for h in answers.values())
+    a, b = (so.Solid.of(lib[h.model], h) for h in answers.values())
     assert a.compatible(b)
 
 

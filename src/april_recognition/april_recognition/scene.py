@@ -13,7 +13,7 @@ per footprint, and over them:
 - **Every goal planned against every neighbour.** An object's goals are kept only if
   every motion of the gripper, with its clearance, stays out of every plausible
   hypothesis of every other object that may stand beside the goal's own hypothesis (not
-  in its place: april_recognition.clearance.Solid.compatible), and its beams off them
+  in its place: april_recognition.solids.Solid.compatible), and its beams off them
   (april_recognition.clearance, from where the tool is: the last goal's standoff
   point); a footprint no model fits is an obstacle of the tallest model's height.
 - **Evidence shared.** A sensed feature goes to the object that explains it best: the
@@ -53,6 +53,7 @@ from april_description.parameters import Parameter
 from april_recognition import active as ac
 from april_recognition import choice as ch
 from april_recognition import clearance as cl
+from april_recognition import solids as so
 from april_recognition.evidence import COULD_NOT_RUN, FATAL, SENSED, nearest_explaining
 from april_recognition.splits import footprint_classes, splits
 
@@ -279,7 +280,7 @@ class SceneRecognition:
 
     # -- the neighbours ------------------------------------------------------------------------
     def _obstacles(self) -> list:
-        """Per object, the solids (april_recognition.clearance.Solid) of its plausible
+        """Per object, the solids (april_recognition.solids.Solid) of its plausible
         hypotheses (a blob's object: of every way at least PLAUSIBLE, its recognition
         there), or of its footprint for one no model fits."""
         if self._solids is None:
@@ -290,11 +291,11 @@ class SceneRecognition:
                     for b in self.blobs for k, part in enumerate(b.parts)}
             self._solids = []
             for o in self.objects:
-                solids = [cl.Solid.of(self.recognizer.models[h.model].model, h)
+                solids = [so.Solid.of(self.recognizer.models[h.model].model, h)
                           for r in ways.get(o.index, [o.recognition])
                           for h, p in zip(r.hypotheses, r.probabilities, strict=True)
                           if p >= ch.PLAUSIBLE]
-                self._solids.append(solids or [cl.footprint_solid(o.footprint,
+                self._solids.append(solids or [so.footprint_solid(o.footprint,
                                                                   table + tallest)])
         return self._solids
 
@@ -309,7 +310,7 @@ class SceneRecognition:
             models = self.recognizer.models
             for h in {id(h): h for h in owners}.values():
                 rows = np.array([k for k, o in enumerate(owners) if o is h])
-                own = cl.Solid.of(models[h.model].model, h)
+                own = so.Solid.of(models[h.model].model, h)
                 beside = [s for s in solids if own.compatible(s)]
                 keep[rows] = cl.clear_goals([targets_[k] for k in rows], places[rows],
                                             self.standoff, self.envelope,
