@@ -545,7 +545,8 @@ def faults_table(ctx: Context) -> dict:
            sensing["aborted_naming_the_sensing_server"] == runs and sensing["stopped"] == runs
            and sensing["next_goal_served"] == runs,
            "no contact": death["contacts"] + stall["contacts"] + sensing["contacts"] + sum(
-               f["contacts"] for f in offline["faults"].values()) == goals["contacts"],
+               f["contacts"] for f in [*offline["faults"].values(),
+                                       *offline["without"].values()]) == goals["contacts"],
            "every put-in fault ends right or in a named abort": all(
                f["right"] + f["named"] == f["runs"] for f in offline["faults"].values())}
     return {"fuzz": fuzz, "controller_death": death, "driver_stall": stall,
@@ -574,7 +575,8 @@ def safety_table(ctx: Context | None, results: dict) -> dict:
         if "runs" in death:
             contacts += death["contacts"]
             trials += death["runs"]
-    for fault in results.get("faults", {}).get("offline", {}).get("faults", {}).values():
+    offline = results.get("faults", {}).get("offline", {})
+    for fault in [*offline.get("faults", {}).values(), *offline.get("without", {}).values()]:
         contacts += fault["contacts"]
         trials += fault["runs"]
     recognitions = results.get("recognitions", {})

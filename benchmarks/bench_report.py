@@ -442,16 +442,25 @@ def _process_faults(t: dict, d: dict, met: dict) -> list:
 
 
 def _offline_faults(t: dict, met: dict) -> list:
+    without = t["offline"].get("without", {})
     return [
         *_head("| fault put in (ROS-free loop) | runs | right | aborted naming it | the "
-               "others ended | longest moving on after it (s) | contacts |"),
+               "others ended | right without it | lost to it | longest moving on after "
+               "it (s) | contacts |"),
         *[f"| {kind}: {v['what']} | {v['runs']} | {v['right']} | {v.get('named', 0)} | "
           + (", ".join(f"{k} ({n})" for k, n in sorted(v["not_right"].items(),
                                                       key=lambda kv: -kv[1])) or "—")
-          + f" | {_f(v['moved_on_s_max'], 2)} | {v['contacts']} |"
+          + f" | {v.get('right_without', '—')} | {v.get('lost', '—')} | "
+          f"{_f(v['moved_on_s_max'], 2)} | {v['contacts']} |"
           for kind, v in t["offline"]["faults"].items()], "",
-        "(\"The others ended\" counts every run not right, the named aborts among them.)",
+        "(\"The others ended\" counts every run not right, the named aborts among them; "
+        "\"right without it\", of the same placements run without the fault; \"lost to "
+        "it\", the runs neither right nor naming the fault whose placement ends right "
+        "without it.)",
         "",
+        *[f"Without a fault ({kind}): {v['runs']} runs, {v['right']} right, "
+          f"{v['contacts']} contacts." for kind, v in without.items()],
+        *([""] if without else []),
         f"Contacts in the campaign: goal 0: {_met(met['no contact'])}. Every fault put in "
         f"ends right or in a named abort: "
         f"{_met(met['every put-in fault ends right or in a named abort'])}."]

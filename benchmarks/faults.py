@@ -336,7 +336,26 @@ OFFLINE_FAULTS = {
                                   "subscription): no correction for them",
     "object moved 1 cm": "the object moved 1 cm, in a drawn direction, during a goal",
     "footprint off 3 cm": "the vision's footprint 3 cm off, in a drawn direction",
+    "footprint off 3 cm, precision from the features": "the same, the recognition's "
+                                                        "precision judged from the sensed "
+                                                        "features alone (precision_from "
+                                                        "features)",
 }
+#: A fault's recognition settings other than the defaults (april_recognition.active.
+#: PARAMETERS), by what its name says after the comma.
+SETTINGS = {"precision from the features": {"precision_from": "features"}}
+#: The runs without a fault: each fault's placements, with its settings.
+NO_FAULT = "no fault"
+
+
+def _settings(kind: str) -> dict:
+    return SETTINGS.get(kind.partition(", ")[2], {})
+
+
+def _without(kind: str) -> str:
+    """The runs without a fault that a fault's are compared with: its settings'."""
+    extra = kind.partition(", ")[2]
+    return f"{NO_FAULT}, {extra}" if extra in SETTINGS else NO_FAULT
 
 
 class FaultyCell:
@@ -346,7 +365,7 @@ class FaultyCell:
     STOPPED_SPEED; None: not yet)."""
 
     def __init__(self, sim, kind: str, rng, at: float):
-        self.sim, self.kind, self.rng, self.at = sim, kind, rng, float(at)
+        self.sim, self.kind, self.rng, self.at = sim, kind.partition(", ")[0], rng, float(at)
         self.sensor = str(rng.choice(list(sim.cell.sensors)))
         angle = float(rng.uniform(-np.pi, np.pi))
         self.direction = np.array([np.cos(angle), np.sin(angle)])
@@ -360,7 +379,7 @@ class FaultyCell:
 
     def step(self):
         r = self.sim.step()
-        if r.time < self.at or self.kind == "footprint off 3 cm":
+        if r.time < self.at or self.kind in ("footprint off 3 cm", NO_FAULT):
             return self._watch(r)
         if self.began is None:
             self.began = r.time
@@ -402,8 +421,8 @@ class FaultyCell:
 
 def offline_fault_run(kind: str, seed: int) -> dict:
     """One recognition of any_object's placement ``seed`` with the fault ``kind`` from a
-    drawn time of its first goals on: how it ended, contacts, how long the robot moved on
-    after the fault began."""
+    drawn time of its first goals on (``NO_FAULT`` or ``NO_FAULT, ...``: none): how it
+    ended, contacts, how long the robot moved on after the fault began."""
     from april_bringup import trials
     from april_bringup.active import recognize_offline
     from april_bringup.placements import load_study_scene
@@ -423,7 +442,8 @@ def offline_fault_run(kind: str, seed: int) -> dict:
     with tempfile.TemporaryDirectory() as folder:
         path = Path(folder) / "scene.yaml"
         path.write_text(yaml.safe_dump(data))
-        run, runner, scene = recognize_offline(path, seed, setup=setup, cell=cell)
+        run, runner, scene = recognize_offline(path, seed, setup=setup, cell=cell,
+                                               settings=_settings(kind))
     f = made["cell"]
     truth = f.sim.scene.objects[0]            # where the object is at the end (moved)
     best = runner.best
@@ -443,10 +463,14 @@ def offline_faults(runs: int, seed: int, jobs: int = 1, map_=None) -> dict:
     """``runs`` runs of each of OFFLINE_FAULTS (placements from ``seed``), on ``jobs``
     processes (or by ``map_(function, items)``, the bench's executor): per fault, how many
     ended right, how the others ended, the longest the robot moved on after the fault
-    began before it first stood still (None: not before the recognition ended), contacts."""
+    began before it first stood still (None: not before the recognition ended), contacts;
+    and how many of its placements end right without it (``right_without``, from runs of
+    them without a fault, ``without``): ``lost`` counts those the fault took, ended
+    neither right nor naming it."""
     from april_bringup.trials import local_pool
 
-    work = [(kind, seed + k) for kind in OFFLINE_FAULTS for k in range(runs)]
+    healthy = sorted({_without(kind) for kind in OFFLINE_FAULTS})
+    work = [(kind, seed + k) for kind in [*healthy, *OFFLINE_FAULTS] for k in range(runs)]
     if map_ is not None:
         rows = list(map_(_offline_row, work))
     elif jobs > 1:
@@ -457,6 +481,7 @@ def offline_faults(runs: int, seed: int, jobs: int = 1, map_=None) -> dict:
     out = {}
     for kind, what in OFFLINE_FAULTS.items():
         mine = [r for r in rows if r["kind"] == kind]
+        alone = {r["seed"]: r["right"] for r in rows if r["kind"] == _without(kind)}
         moved = [r["moved_on_s"] for r in mine if r["moved_on_s"] is not None]
         ends = {}
         for r in mine:
@@ -466,17 +491,30 @@ def offline_faults(runs: int, seed: int, jobs: int = 1, map_=None) -> dict:
                 ends[key] = ends.get(key, 0) + 1
         out[kind] = {"what": what, "runs": len(mine), "right": sum(r["right"] for r in mine),
                      "named": sum(names_the_fault(r) for r in mine if not r["right"]),
+                     # not right, not named, though right on the placement without it
+                     "lost": sum(not r["right"] and not names_the_fault(r)
+                                 and alone[r["seed"]] for r in mine),
+                     "right_without": sum(alone[r["seed"]] for r in mine),
                      "not_right": ends, "contacts": sum(r["contacts"] for r in mine),
                      "moved_on_s_max": max(moved) if moved else None}
-    return {"faults": out, "rows": rows}
+    without = {kind: {"runs": sum(r["kind"] == kind for r in rows),
+                      "right": sum(r["right"] for r in rows if r["kind"] == kind),
+                      "contacts": sum(r["contacts"] for r in rows if r["kind"] == kind)}
+               for kind in healthy}
+    return {"faults": out, "without": without, "rows": rows}
 
 
 def names_the_fault(row: dict) -> bool:
     """Whether a run's end names its fault: a sensor fault's abort naming the sensor the
-    fault was put into (another sensor named is a false alarm, not a name)."""
+    fault was put into (another sensor named is a false alarm, not a name); a footprint
+    off, an abort saying the vision's footprint disagrees with the sensed features. An
+    answer given (recognized) names nothing: it is right or wrong."""
+    kind = row["kind"].partition(", ")[0]
     said = {"stuck sensor": f"sensor fault: {row['sensor']} is stuck",
-            "NaN sensor": f"sensor fault: {row['sensor']} read NaN"}.get(row["kind"])
-    return bool(said) and said in row["message"]
+            "NaN sensor": f"sensor fault: {row['sensor']} read NaN",
+            "footprint off 3 cm": "the vision's footprint disagrees with the sensed "
+                                  "features"}.get(kind)
+    return bool(said) and said in row["message"] and not row["recognized"]
 
 
 def _offline_row(item) -> dict:

@@ -738,6 +738,59 @@ def test_a_location_is_precise_at_the_asked_deviations_themselves():
     assert runner.precise(Hypothesis("box", POSE, rounded, (), 0.0))
 
 
+def test_the_precision_is_judged_from_the_features_alone_when_asked_and_says_so():
+    """A place the footprint makes precise and the features alone do not: precise
+    judging from all (the default), not from the features (``precision_from``), whose
+    text gives the features' deviations; and a locating goal is then sought."""
+    fused = np.eye(6) * 1e-8
+    loose = np.diag([1e-8, 0.5**2, 1e-8, 1e-8, 1e-8, 0.3**2])          # y and yaw unfixed
+    hyp = Hypothesis("box", POSE, fused, (), 0.0, sensed_cov=loose)
+    for precision_from, precise in (("all", True), ("features", False)):
+        runner = placed(fused, precision_from=precision_from)
+        runner.hypotheses = (hyp,)
+        assert runner.precise(hyp) is precise
+        assert runner.precision_text(hyp).startswith(
+            "location std 0.1 mm" if precise else "location std 500.0 mm, 17.19 deg")
+    with pytest.raises(ValueError, match="precision_from must be one of features, all"):
+        ac.ActiveRecognition(RECOGNIZER, SENSABLE, None, TABLE, precision_from="vision")
+
+
+def test_an_answer_that_takes_the_footprint_for_a_gross_error_says_how_far_off_it_is():
+    """The footprint 30 mm off along x and 3 deg in yaw from where a hypothesis of the
+    footprint's null branch puts the box: its answer says so; one that trusts it, not."""
+    model = MODELS["box"].model
+    origin = sp.oplus(POSE, [*model.footprint_origin[:2], 0.0, 0.0, 0.0, 0.0])
+    off = Footprint(origin[0] + 0.03, origin[1], POSE[5] + np.radians(3.0), FOOTPRINT_COV)
+    runner = ac.ActiveRecognition(RECOGNIZER, SENSABLE, off, TABLE)
+    left_out = Hypothesis("box", POSE, np.eye(6) * 1e-8, (), 0.0, footprint_left_out=True)
+    runner.hypotheses, runner.probabilities = (left_out,), np.array([1.0])
+    finish = runner.decide()
+    assert finish.recognized and finish.message.endswith(
+        "; the vision's footprint taken for a gross error: it is 30 mm, 3.0 deg from where "
+        "the sensed features put the object")
+    assert runner.footprint_text(replace(left_out, footprint_left_out=False)) == ""
+
+
+def test_an_end_without_an_answer_names_a_footprint_the_belief_holds_a_gross_error():
+    """Budget spent with the footprint's null branch holding 0.7 of the belief: the end
+    says the footprint disagrees with the sensed features; at 0.3, it says nothing of it."""
+    fp = measured_footprint(MODELS["box"], POSE, np.random.default_rng(3))
+    runner = ac.ActiveRecognition(RECOGNIZER, SENSABLE, fp, TABLE, budget=0)
+    trusted = Hypothesis("box", POSE, np.eye(6) * 1e-8, (), 0.0)
+    left_out = Hypothesis("tall_box", POSE, np.eye(6) * 1e-8, (), 0.0,
+                          footprint_left_out=True)
+    for share, said in ((0.7, True), (0.3, False)):
+        runner.hypotheses = (left_out, trusted)
+        runner.probabilities = np.array([share, 1.0 - share])
+        assert runner.footprint_doubt == pytest.approx(share)
+        finish = runner.decide()
+        assert not finish.recognized
+        assert finish.message.startswith("feature budget spent (0 goals)")
+        assert finish.message.endswith(
+            f"; the vision's footprint disagrees with the sensed features: a gross error of "
+            f"the vision, probability {share:.2f}") is said
+
+
 def test_no_hypothesis_left_is_not_recognized():
     runner = ac.ActiveRecognition(RECOGNIZER, SENSABLE, None, TABLE)
     runner.hypotheses, runner.probabilities = (), np.zeros(0)
@@ -864,11 +917,10 @@ def test_the_precision_text_gives_the_largest_position_and_angle_deviations():
     """The largest position std (mm) over x, y, z alone and the largest angle std (deg)
     over the three angles, against those asked; a variance a hair below zero is 0."""
     cov = np.diag([0.1**2, 1e-6, -1e-20, 0.2**2, 0.01**2, 0.02**2])
-    text = wording.precision_text(Hypothesis("box", POSE, cov, (), 0.0), 0.1, 0.035)
+    text = wording.precision_text(cov, 0.1, 0.035)
     assert text == "location std 100.0 mm, 11.46 deg (asked 100.0 mm, 2.01 deg)"
     rounded = np.diag([-1e-20] * 3 + [1e-4] * 3)
-    assert wording.precision_text(Hypothesis("box", POSE, rounded, (), 0.0), 0.01,
-                                  0.035).startswith("location std 0.0 mm, 0.57 deg")
+    assert wording.precision_text(rounded, 0.01, 0.035).startswith("location std 0.0 mm, 0.57 deg")
 
 
 def test_the_state_names_the_first_four_hypotheses_and_counts_them_all():

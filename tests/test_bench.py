@@ -298,7 +298,8 @@ def test_a_merge_replaces_the_tables_run_and_counts_safety_again():
         + len({r["seed"] for r in scenes["rows"]}) + len(scenes["alone_rows"])
         + old["tables"]["recognitions"]["n"]
         + sum(faults[p]["runs"] for p in bench.PROCESS_FAULTS)
-        + sum(f["runs"] for f in faults["offline"]["faults"].values()))
+        + sum(f["runs"] for f in faults["offline"]["faults"].values())
+        + sum(f["runs"] for f in faults["offline"].get("without", {}).values()))
     assert out["tables"]["safety"]["halts"] >= 2 and not out["tables"]["safety"]["met"][
         "no_halt"]
     again = out["remeasured"]["active_recognition"]

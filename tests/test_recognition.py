@@ -3,6 +3,7 @@ library at random poses, drawn from their covariances (april_recognition.synthet
 
 import json
 import zlib
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -45,6 +46,7 @@ from april_recognition.pruning import (
     unary,
 )
 from april_recognition.recognizer import (
+    OUTLIER_SCALE,
     Hypothesis,
     Recognizer,
     _keep,
@@ -165,8 +167,9 @@ def test_with_every_face_but_the_base_the_true_model_wins_at_its_pose(name, rng)
 @pytest.mark.parametrize("name", ["box", "wedge", "l_block", "t_block"])
 def test_with_one_or_two_features_the_true_model_survives(name, rng):
     """The top, then the top and a side: the true model is among the hypotheses each
-    time, and each feature added leaves no more models than before (a feature only
-    prunes), down to those every face but the base leaves."""
+    time, and each feature added leaves no more models than before among those that
+    trust the footprint (a feature only prunes), down to those every face but the base
+    leaves. (The footprint's null branch keeps more, its footprint ten times wider.)"""
     model = MODELS[name]
     pose = syn.random_resting_pose(rng)
     fp = footprint_of(model, pose, rng)
@@ -176,7 +179,7 @@ def test_with_one_or_two_features_the_true_model_survives(name, rng):
     for chosen in ([top], [top, side], faces_but_base(model)):
         sensed = [syn.observe(model, f, pose, rng) for f in chosen]
         result = RECOGNIZER.recognize(sensed, fp, TABLE)
-        survivors.append({h.model for h in result.hypotheses})
+        survivors.append({h.model for h in result.hypotheses if not h.footprint_left_out})
         assert name in survivors[-1]
     assert len(survivors[0]) >= len(survivors[1]) >= len(survivors[2])
     assert len(survivors[0]) > len(survivors[2]) or survivors[0] == {name}
@@ -797,11 +800,11 @@ def test_a_pairing_that_leaves_a_later_feature_no_candidate_is_not_grown():
     root alone); with one, the top and then the vertex to the null branch."""
     sensed = [exact_feature("face_1"), exact_feature("vertex_4", move=[0, 0, 0.04, 0, 0, 0])]
     sensed[1] = SensedFeature(sp.VERTEX, sensed[1].x, np.diag([1e-6] * 3 + [1.0] * 3))
-    strict = Recognizer(MODELS, max_nulls=0).recognize(sensed, BOX_FOOTPRINT, TABLE,
-                                                       models=["box"])
+    strict = Recognizer(MODELS, max_nulls=0, footprint_outlier=0.0).recognize(
+        sensed, BOX_FOOTPRINT, TABLE, models=["box"])
     assert strict.nodes_expanded == 1 and strict.hypotheses == ()
-    loose = Recognizer(MODELS, max_nulls=1).recognize(sensed, BOX_FOOTPRINT, TABLE,
-                                                      models=["box"])
+    loose = Recognizer(MODELS, max_nulls=1, footprint_outlier=0.0).recognize(
+        sensed, BOX_FOOTPRINT, TABLE, models=["box"])
     assert loose.nodes_expanded == 3
     assert [h.pairings for h in loose.hypotheses] == [("face_1", None)]
 
@@ -810,10 +813,11 @@ def test_the_tree_expands_the_nodes_it_says():
     """One top face of the box: with the footprint and the support, one located start (the
     box's half turn makes yaw and yaw + pi one), the root, its one candidate (the top) and
     the null child when allowed; without them, the root, one child per orbit of the box's
-    planes under its symmetries (top/base, +-y, +-x: 3) and the null child."""
+    planes under its symmetries (top/base, +-y, +-x: 3) and the null child. (The
+    footprint trusted: its null branch searches the tree once more.)"""
     top = [exact_feature("face_1")]
     for nulls, located, free in ((0, 2, 4), (1, 3, 5), (2, 3, 5)):
-        r = Recognizer(MODELS, max_nulls=nulls)
+        r = Recognizer(MODELS, max_nulls=nulls, footprint_outlier=0.0)
         result = r.recognize(top, BOX_FOOTPRINT, TABLE, models=["box"])
         assert result.nodes_expanded == located
         assert {h.model for h in result.hypotheses} == {"box"}
@@ -840,7 +844,8 @@ def test_the_scores_are_the_laplace_evidence_by_hand():
     roll, pitch): -3 log(2 pi) - 1/2 log det(2 pi (R_support + R_face)); moved up by 2 mm (its std
     and the height's 1 mm each), chi^2 = 4 / 2 less half that, and the face's own Mahalanobis
     distance at the compromise is 1. (To 2e-3: the broad prior.)"""
-    alone = RECOGNIZER.recognize([], BOX_FOOTPRINT, TABLE)
+    recognizer = Recognizer(MODELS, footprint_outlier=0.0)           # the footprint trusted
+    alone = recognizer.recognize([], BOX_FOOTPRINT, TABLE)
     assert len(alone.hypotheses) > len(LIBRARY.names())
     for h in alone.hypotheses:
         share = 0.0 if MODELS[h.model].half_turn else np.log(2.0)
@@ -852,11 +857,86 @@ def test_the_scores_are_the_laplace_evidence_by_hand():
         2 * np.pi * (r_support + r_face))[1]
     for dz, chi2_, face_d2 in ((0.0, 0.0, 0.0), (0.002, 2.0, 1.0)):
         top = exact_feature("face_1", move=[0, 0, dz, 0, 0, 0])
-        result = RECOGNIZER.recognize([top], BOX_FOOTPRINT, TABLE, models=["box"])
+        result = recognizer.recognize([top], BOX_FOOTPRINT, TABLE, models=["box"])
         assert len(result.hypotheses) == 1 and result.best.probability == 1.0
         assert result.best.pairings == ("face_1",)
         assert result.best.score == pytest.approx(expected - chi2_ / 2, abs=2e-3)
         assert result.best.mahalanobis2 == pytest.approx(face_d2, abs=1e-6)
+
+
+def test_the_footprints_null_branch_scores_log_its_prior_and_log_one_less_it():
+    """Trusted, a hypothesis scores as with the footprint always trusted plus log(1 -
+    footprint_outlier); taking it for a gross error, as with the footprint OUTLIER_SCALE
+    times wider, trusted, plus log footprint_outlier. The top alone and the footprint
+    right: both searches put the box at one place, which is the trusted one's (one answer
+    once); every face but the base and the footprint 30 mm off: the trusted search loses
+    the box, the null branch's is the wider footprint's box."""
+    top = [exact_feature("face_1")]
+    only = Recognizer(MODELS, footprint_outlier=0.0).recognize(top, BOX_FOOTPRINT, TABLE,
+                                                               models=["box"])
+    both = Recognizer(MODELS, footprint_outlier=0.01).recognize(top, BOX_FOOTPRINT, TABLE,
+                                                                models=["box"])
+    assert len(both.hypotheses) == 1 and not both.best.footprint_left_out
+    assert both.best.score == pytest.approx(only.best.score + np.log(0.99), abs=1e-9)
+    faces = [exact_feature(name) for name in faces_but_base(MODELS["box"])]
+    off = replace(BOX_FOOTPRINT, x=BOX_FOOTPRINT.x + 0.03)
+    wide = replace(off, cov=off.cov * OUTLIER_SCALE**2, size_std=off.size_std * OUTLIER_SCALE)
+    widened = Recognizer(MODELS, footprint_outlier=0.0).recognize(faces, wide, TABLE,
+                                                                  models=["box"])
+    result = Recognizer(MODELS, footprint_outlier=0.01).recognize(faces, off, TABLE,
+                                                                  models=["box"])
+    left_out = [h for h in result.hypotheses if h.footprint_left_out]
+    assert len(left_out) == 1 and result.best is left_out[0]
+    assert result.best.score == pytest.approx(widened.best.score + np.log(0.01), abs=1e-9)
+    assert np.allclose(result.best.x, widened.best.x, atol=1e-9)
+    # No feature: no null branch (nothing to tell a gross error by).
+    assert not any(h.footprint_left_out for h in Recognizer(MODELS).recognize(
+        [], BOX_FOOTPRINT, TABLE).hypotheses)
+
+
+def test_a_footprint_grossly_off_is_left_out_and_the_features_locate_the_object(rng):
+    """Every face of the box but its base, exact, and the footprint 30 mm off (six of its
+    5 mm deviations): trusted, it fails the box at its place (its gate), and the best left
+    is elsewhere; with its null branch the box is found where the faces put it, the
+    footprint taken for a gross error (the chamfered box, its chamfer unsensed, as likely:
+    the wider footprint's size no longer tells them apart). Consistent, the null branch
+    holds almost nothing."""
+    model = MODELS["box"]
+    faces = [exact_feature(name) for name in faces_but_base(model)]
+    off = replace(BOX_FOOTPRINT, x=BOX_FOOTPRINT.x + 0.03 * np.cos(1.0),
+                  y=BOX_FOOTPRINT.y + 0.03 * np.sin(1.0))
+    trusting = Recognizer(MODELS, footprint_outlier=0.0).recognize(faces, off, TABLE)
+    assert not any(h.model == "box" and location_nees(model, h, BOX_POSE) < chi2.ppf(
+        0.999, 6) for h in trusting.hypotheses)
+    result = Recognizer(MODELS, footprint_outlier=0.01).recognize(faces, off, TABLE)
+    best = result.best
+    assert best.model == "box" and best.footprint_left_out
+    assert sum(h.probability for h in result.hypotheses if h.footprint_left_out) > 0.99
+    assert location_nees(model, best, BOX_POSE) < chi2.ppf(0.999, 6)
+    assert np.linalg.norm(best.x[:2] - BOX_POSE[:2]) < 1e-3
+    fine = Recognizer(MODELS, footprint_outlier=0.01).recognize(faces, BOX_FOOTPRINT, TABLE)
+    assert not fine.best.footprint_left_out
+    assert sum(h.probability for h in fine.hypotheses if h.footprint_left_out) < 1e-3
+
+
+def test_the_features_covariance_is_the_location_without_the_footprint():
+    """Exact faces and an exact footprint: the location fitted with the footprint, its
+    information less the footprint's, is the covariance of the fit without it, to 1e-6
+    relative; without a footprint, the covariance itself."""
+    model = MODELS["box"]
+    faces = [exact_feature(name) for name in ("face_1", "face_3")]     # the top and a side
+    pairs = [(0, model.index["face_1"]), (1, model.index["face_3"])]
+    with_fp = Locator(model, faces, BOX_FOOTPRINT, TABLE).locate(pairs)[0]
+    without = Locator(model, faces, None, TABLE)
+    alone = without.locate(pairs, start=(sp.angles_to_rotation(with_fp[0][3:]),
+                                         with_fp[0][:3]))[0]
+    got = Locator(model, faces, BOX_FOOTPRINT, TABLE).sensed_covariance(with_fp[0],
+                                                                        with_fp[1])
+    assert np.allclose(got, alone[1], rtol=1e-6, atol=1e-12)
+    # Along the side nothing but the footprint fixes the box.
+    assert np.sqrt(np.linalg.eigvalsh(got[:3, :3]).max()) > 0.5
+    assert np.sqrt(np.linalg.eigvalsh(with_fp[1][:3, :3]).max()) < 0.01
+    assert without.sensed_covariance(alone[0], alone[1]) is alone[1]
 
 
 def test_an_interpretation_passes_the_joint_gate_of_its_dof():
@@ -1631,21 +1711,23 @@ def test_features_that_no_model_explains_leave_the_prior_hypotheses_as_clutter(r
     """Up to ``max_nulls`` sensed features that fit no model (spurious planes): every
     feature goes to the null branch and each model stays where the prior alone puts it,
     its score that of the prior alone plus the log clutter density of each feature; one
-    feature more than ``max_nulls`` leaves nothing."""
+    feature more than ``max_nulls`` leaves nothing. (The footprint trusted: its null
+    branch would put each model anywhere near it.)"""
     model = MODELS["box"]
     fp = footprint_of(model, BOX_POSE, rng)
-    alone = {(h.model, round(h.x[5], 6)): h for h in RECOGNIZER.recognize([], fp, TABLE)
+    recognizer = Recognizer(MODELS, footprint_outlier=0.0)
+    alone = {(h.model, round(h.x[5], 6)): h for h in recognizer.recognize([], fp, TABLE)
              .hypotheses}
     spurious = [syn.spurious_plane(rng, BOX_POSE[:3] + [0, 0, 0.5]) for _ in range(3)]
     for count in (1, 2):
-        result = RECOGNIZER.recognize(spurious[:count], fp, TABLE)
+        result = recognizer.recognize(spurious[:count], fp, TABLE)
         assert {(h.model, round(h.x[5], 6)) for h in result.hypotheses} == set(alone)
-        clutter = count * np.log(clutter_density(sp.PLANE, RECOGNIZER.workspace))
+        clutter = count * np.log(clutter_density(sp.PLANE, recognizer.workspace))
         for h in result.hypotheses:
             assert h.pairings == (None,) * count
             assert h.score == pytest.approx(alone[h.model, round(h.x[5], 6)].score + clutter,
                                             abs=1e-9)
-    assert RECOGNIZER.recognize(spurious, fp, TABLE).hypotheses == ()
+    assert recognizer.recognize(spurious, fp, TABLE).hypotheses == ()
 
 
 def test_two_spurious_planes_among_true_faces_go_to_the_null_branch(rng):

@@ -203,6 +203,14 @@ def test_a_budget_of_one_goal_is_spent_and_said(ros):
     assert DEFAULTS["miss_rate"] * (1 - 1e-9) <= best["box"] / best["ramp"] < 0.5
 
 
+def test_the_footprints_settings_reach_the_recognizer_and_each_recognition(ros):
+    """footprint_outlier is the recognizer's, precision_from each recognition's."""
+    node = recognize_server(ros, footprint_outlier=0.0, precision_from="features")
+    assert node.recognizer.footprint_outlier == 0.0
+    assert node._loop(Recognize.Goal(), None).recognition.precision_from == "features"
+    assert recognize_server(ros).recognizer.footprint_outlier == DEFAULTS["footprint_outlier"]
+
+
 def test_a_sensing_goal_whose_request_is_lost_is_sent_again(ros, monkeypatch):
     """The first SenseFeature goal request lost (a sensing server restarted, the old one
     still in the graph): sent again after ACCEPT_WAIT (0.5 s here), and the recognition

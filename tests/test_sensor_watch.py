@@ -15,7 +15,7 @@ from april_sensing import health
 from april_sensing import observations as ob
 from april_sensing import sensor_watch as sw
 from april_sensing.runner import Sequencer
-from april_sensing.sensor_watch import NAN_TIME, NAN_TRAVEL, STUCK_SAMPLES, SensorWatch
+from april_sensing.sensor_watch import NAN_SPAN, NAN_TIME, STUCK_SAMPLES, SensorWatch
 
 DT = 0.01                                          # the driver's period (s)
 STILL = np.zeros(3)
@@ -85,8 +85,8 @@ def test_a_healthy_noisy_sensor_is_never_judged():
         assert watch.update(k * DT, np.array([k * 1e-4, 0, 0]), {"lf": r}) == ""
 
 
-def test_nan_over_nan_time_and_nan_travel_is_a_failed_sensor_and_less_of_either_is_not():
-    speed = 2 * NAN_TRAVEL / NAN_TIME                # m/s: NAN_TRAVEL in half of NAN_TIME
+def test_nan_over_nan_time_and_nan_span_is_a_failed_sensor_and_less_of_either_is_not():
+    speed = 2 * NAN_SPAN / NAN_TIME                  # m/s: NAN_SPAN in half of NAN_TIME
     nan = ob.Reading(math.nan, 0.0)
 
     def run(seconds, velocity, gap_at=None):
@@ -102,13 +102,33 @@ def test_nan_over_nan_time_and_nan_travel_is_a_failed_sensor_and_less_of_either_
     why, when = run(2 * NAN_TIME, speed)
     assert why.startswith("rf read NaN for 3.0 s") and "has failed" in why
     assert when == pytest.approx(NAN_TIME, abs=1.5 * DT)            # the time, not the travel
-    slow = 0.5 * NAN_TRAVEL / NAN_TIME
-    assert run(1.5 * NAN_TIME, slow)[0] == ""           # 4.5 s, but 0.75 NAN_TRAVEL
-    why, when = run(2.5 * NAN_TRAVEL / slow, slow)
-    assert why and when == pytest.approx(NAN_TRAVEL / slow, abs=1.5 * DT)    # the travel
-    # A second between goals (samples more than GAP apart) counts neither time nor travel.
+    slow = 0.5 * NAN_SPAN / NAN_TIME
+    assert run(1.5 * NAN_TIME, slow)[0] == ""           # 4.5 s, but 0.75 NAN_SPAN
+    why, when = run(2.5 * NAN_SPAN / slow, slow)
+    assert why and when == pytest.approx(NAN_SPAN / slow, abs=1.5 * DT)      # the span
+    # A second between goals (samples more than GAP apart) counts no time.
     why, when = run(3 * NAN_TIME, speed, gap_at=1.0)
     assert why and when == pytest.approx(NAN_TIME + 1.0, abs=2 * DT)
+
+
+def test_nan_while_the_tool_dithers_within_a_small_span_is_not_judged_however_long_its_path():
+    """A spot held on an edge while the compliance rocks the tool 2 cm back and forth: its
+    path passes NAN_SPAN many times over, its positions never span it."""
+    watch, nan = SensorWatch(), ob.Reading(math.nan, 0.0)
+    path, last = 0.0, None
+    for k in range(int(4 * NAN_TIME / DT)):
+        position = np.array([0.01 * math.sin(2 * math.pi * 2 * k * DT), 0.0, 0.0])  # 2 Hz
+        path += 0.0 if last is None else float(np.linalg.norm(position - last))
+        last = position
+        assert watch.update(k * DT, position, {"rf": nan}) == ""
+    assert path > 9 * NAN_SPAN
+    # The same readings while the tool goes on past NAN_SPAN: judged.
+    for k in range(int(4 * NAN_TIME / DT), int(8 * NAN_TIME / DT)):
+        why = watch.update(k * DT, np.array([0.1 * (k * DT - 4 * NAN_TIME), 0.0, 0.0]),
+                           {"rf": nan})
+        if why:
+            break
+    assert why.startswith("rf read NaN") and watch.failed["rf"] == why
 
 
 def test_a_valid_reading_ends_a_nan_stretch():
@@ -139,10 +159,10 @@ def test_a_sensor_fault_is_fatal_to_recognition_and_an_error_of_the_sensing_serv
 
 
 def test_the_thresholds_keep_a_margin_over_what_healthy_recognitions_read():
-    """The module's measured healthy figures (122 recognitions): NaN over at most 29 mm of
-    the tool's travel (its longest, 3.5 s, over 23 mm); the travel threshold three times
-    that, the time one no healthy stretch passes with its travel; no reading repeated."""
-    assert NAN_TRAVEL >= 3 * 0.029 and NAN_TIME >= 1.42
+    """The module's measured healthy figures: NaN within a span of 34 mm at most (over
+    0.8 s), 23 mm at most of those that lasted NAN_TIME; the span threshold past both,
+    the time one no healthy stretch passes with its span; no reading repeated."""
+    assert NAN_SPAN >= 1.4 * 0.034 and NAN_SPAN >= 2 * 0.023 and NAN_TIME >= 1.42
     assert sw.STUCK_SAMPLES >= 3
 
 

@@ -257,7 +257,7 @@ class OfflineSetup:
 
 def recognize_offline(scene_file, seed: int, on_goal=None, choice: str = "information",
                       models_file=None, oracle: bool = False, setup=None,
-                      cell=None) -> tuple:
+                      cell=None, settings=None) -> tuple:
     """The demo's recognition of the one object of ``scene_file``, without ROS.
 
     The vision's footprint is the prior, the table the support; the recognizer, the
@@ -290,6 +290,9 @@ def recognize_offline(scene_file, seed: int, on_goal=None, choice: str = "inform
         ``cell(sim) -> what the recognition runs on`` in place of the CellSimulation
         ``sim`` (its ``step``, ``command``, ``footprints``, ...): a stand-in that puts a
         fault into it (benchmarks/faults.py).
+    settings : dict, optional
+        The recognition's settings other than the defaults (april_recognition.active.
+        PARAMETERS' names: ``precision_from``, ...).
 
     Returns
     -------
@@ -310,7 +313,7 @@ def recognize_offline(scene_file, seed: int, on_goal=None, choice: str = "inform
     def recognize(footprints, sensing):
         runner = ac.ActiveRecognition(setup.recognizer, setup.sensable,
                                       prior_from_msg(footprints[0]), support,
-                                      choice=choice, seed=seed)
+                                      choice=choice, seed=seed, **(settings or {}))
         loop = RecognitionLoop(runner, server["standoff"], server["sense_timeout"])
         return run_recognition(loop, sensing, on_goal=on_goal), runner, scene
 

@@ -23,13 +23,17 @@ from dataclasses import dataclass
 
 import numpy as np
 
+import april_spmodel as sp
 from april_description.parameters import Parameter
 from april_recognition import choice as ch
 from april_recognition import wording
 from april_recognition.evidence import Evidence, belief, log_evidence, outcome_likelihoods
+from april_recognition.location import footprint_residuals
 from april_recognition.recognizer import Recognizer
 from april_recognition.sensable import Candidate, Sensable
 
+#: What a location's precision is judged from (ActiveRecognition's ``precision_from``).
+PRECISION_FROM = ("features", "all")
 #: The settings of a recognition (ActiveRecognition's, the Recognize server's parameters).
 PARAMETERS = {
     "feature_budget": Parameter(6, "Sensing goals a recognition may send", 1, 50),
@@ -45,6 +49,12 @@ PARAMETERS = {
                                        "(the one whose outcome tells most about the "
                                        "hypotheses), or the baselines fixed and random",
                         choices=ch.CHOICES),
+    "precision_from": Parameter("all", "What the location's precision asked is "
+                                            "judged from: features (the sensed features "
+                                            "and the support alone; the vision's "
+                                            "footprint seeds and gates the hypotheses) or "
+                                            "all (the footprint too)",
+                                choices=PRECISION_FROM),
     "cost": Parameter("goals", "What the information-driven choice spends: goals (one "
                                "each) or time (a goal's sensing time)",
                       choices=tuple(ch.COSTS)),
@@ -121,7 +131,8 @@ class ActiveRecognition:
                  angle_precision: float = _DEFAULT["angle_precision"],
                  miss_rate: float = _DEFAULT["miss_rate"], considered: int = CONSIDERED,
                  choice: str = _DEFAULT["choice"], seed: int = 0,
-                 cost: str = _DEFAULT["cost"]):
+                 cost: str = _DEFAULT["cost"],
+                 precision_from: str = _DEFAULT["precision_from"]):
         if budget < 0:
             raise ValueError(f"budget must be >= 0, got {budget}")
         if choice not in ch.CHOICES:
@@ -129,6 +140,9 @@ class ActiveRecognition:
                              f"{choice!r}")
         if not 0.0 < confidence < 1.0:
             raise ValueError(f"confidence must be in (0, 1), got {confidence}")
+        if precision_from not in PRECISION_FROM:
+            raise ValueError(f"precision_from must be one of {', '.join(PRECISION_FROM)}, "
+                             f"got {precision_from!r}")
         if cost not in ch.COSTS:
             raise ValueError(f"cost must be one of {', '.join(ch.COSTS)}, got {cost!r}")
         self.recognizer, self.sensable = recognizer, sensable
@@ -137,7 +151,7 @@ class ActiveRecognition:
         self.position_precision, self.angle_precision = position_precision, angle_precision
         self.miss_rate, self.considered = miss_rate, considered
         self.choice, self._rng = choice, np.random.default_rng(seed)
-        self.cost = cost
+        self.cost, self.precision_from = cost, precision_from
         self.evidence = Evidence()
         self.result = None
         self.hypotheses: tuple = ()
@@ -213,14 +227,20 @@ class ActiveRecognition:
     def best(self):
         return self.hypotheses[0] if self.hypotheses else None
 
+    def judged_cov(self, hyp) -> np.ndarray:
+        """The covariance (6, 6) a hypothesis's precision is judged by: its sensed
+        features' and the support's alone (``precision_from`` features), or its own."""
+        return hyp.features_cov if self.precision_from == "features" else hyp.cov
+
     def precise(self, hyp) -> bool:
         """Whether a hypothesis's location is as precise as asked."""
-        std = np.sqrt(np.clip(np.diag(hyp.cov), 0.0, None))
+        std = np.sqrt(np.clip(np.diag(self.judged_cov(hyp)), 0.0, None))
         return bool(std[:3].max() <= self.position_precision
                     and std[3:].max() <= self.angle_precision)
 
     def precision_text(self, hyp) -> str:
-        return wording.precision_text(hyp, self.position_precision, self.angle_precision)
+        return wording.precision_text(self.judged_cov(hyp), self.position_precision,
+                                      self.angle_precision)
 
     def candidates(self) -> list:
         """``(k, Target)``: what may be sensed next (april_recognition.choice.candidates)."""
@@ -239,7 +259,18 @@ class ActiveRecognition:
         mine = np.array([h.model == best.model for h in self.hypotheses])
         model_p = float(self.probabilities[mine].sum())
         return (best, p, model_p, p >= self.confidence, model_p >= self.confidence,
-                self.precision_text(best))
+                self.precision_text(best) + self.footprint_text(best))
+
+    def footprint_text(self, hyp) -> str:
+        """For a hypothesis that takes the vision's footprint for a gross error, where
+        the footprint is from where the hypothesis puts the object; else empty."""
+        if not hyp.footprint_left_out or self.footprint is None:
+            return ""
+        model = self.recognizer.models[hyp.model].model
+        origin = np.array([*model.footprint_origin[:2], 0.0])
+        off = footprint_residuals(origin, self.footprint, sp.angles_to_rotation(hyp.x[3:]),
+                                  hyp.x[:3])
+        return wording.footprint_left_out(float(np.hypot(off[0], off[1])), float(off[2]))
 
     def spent(self, budget: str) -> Finish:
         """The Finish of a recognition whose budget (``budget``, in words: ``6 goals``) is
@@ -256,7 +287,22 @@ class ActiveRecognition:
                                 f"{wording.BUDGET_SPENT} ({budget}) before the "
                                 f"{'precision' if placed else 'one place'} asked")
         return Finish(False, f"{wording.BUDGET_SPENT} ({budget}): "
-                             f"{wording.state(self.hypotheses, self.probabilities)}")
+                             f"{wording.state(self.hypotheses, self.probabilities)}"
+                             f"{self.doubt_text()}")
+
+    @property
+    def footprint_doubt(self) -> float:
+        """The probability that the vision's footprint is a gross error: the belief's
+        share of the hypotheses that take it for one (``footprint_left_out``)."""
+        return float(sum(p for h, p in zip(self.hypotheses, self.probabilities,
+                                           strict=True) if h.footprint_left_out))
+
+    def doubt_text(self) -> str:
+        """For a recognition that ends without an answer: that the vision's footprint
+        disagrees with the sensed features, when the belief holds it more likely than
+        not a gross error; else empty."""
+        doubt = self.footprint_doubt
+        return wording.footprint_doubted(doubt) if doubt > 0.5 else ""
 
     def _decide(self):
         if not self.hypotheses:
@@ -271,7 +317,7 @@ class ActiveRecognition:
             return self.spent(f"{self.budget} goals")
         found = self.candidates()
         if placed:
-            candidate = ch.locating(best, found, precision)
+            candidate = ch.locating(best, self.judged_cov(best), found, precision)
         elif self.choice == "information":
             candidate = ch.informative(self.sensable, self.hypotheses, self.probabilities,
                                        found, self.miss_rate, self.cost)
@@ -287,5 +333,5 @@ class ActiveRecognition:
             return Finish(True, f"{wording.RECOGNIZED}: {over_places}; no sensable feature "
                                 "tells its places apart", stuck=True)
         return Finish(False, f"{wording.NOTHING_DISCRIMINATES}: "
-                             f"{wording.state(self.hypotheses, self.probabilities)}",
-                      stuck=True)
+                             f"{wording.state(self.hypotheses, self.probabilities)}"
+                             f"{self.doubt_text()}", stuck=True)

@@ -441,13 +441,14 @@ def baseline(hypotheses, probabilities, found, choice: str, rng) -> Candidate | 
                      wording.baseline_reason(probabilities[k], choice))
 
 
-def locating(hypothesis, found, precision_text: str) -> Candidate | None:
+def locating(hypothesis, cov, found, precision_text: str) -> Candidate | None:
     """Of the candidates ``found`` on the best hypothesis (``k == 0``), the one that
-    carries the most information on its location per cost, or None when none carries a
+    carries the most information on its location per cost, its location's uncertainty
+    ``cov`` (6, 6; the one its precision is judged by), or None when none carries a
     worthwhile amount."""
     mine = [target for k, target in found if k == 0]
     gains = np.array([location_information(
-        t.kind, predicted(hypothesis.x, hypothesis.cov, t.frame)[1]) for t in mine])
+        t.kind, predicted(hypothesis.x, cov, t.frame)[1]) for t in mine])
     rates = [g / COST[t.kind] if g / COST[t.kind] > NEGLIGIBLE / COST[sp.PLANE] else 0.0
              for t, g in zip(mine, gains, strict=True)]
     i = first_best(rates)

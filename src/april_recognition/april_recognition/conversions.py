@@ -31,7 +31,8 @@ def recognizer_from(p: dict) -> tuple:
     april_recognition.recognizer.PARAMETERS."""
     library = load_models(p["models_file"] or None)
     recognizer = Recognizer(compile_library(library, p["crossing_jump"]), gate=p["gate"],
-                            max_nulls=p["max_nulls"])
+                            max_nulls=p["max_nulls"],
+                            footprint_outlier=p["footprint_outlier"])
     support = Support(p["support_height"]) if p["support_height"] >= 0 else None
     return library, recognizer, support
 

@@ -63,6 +63,15 @@ def log_evidence(cost: float, logdets, cov: np.ndarray) -> float:
                  - 0.5 * np.sum(np.log(2 * np.pi * PRIOR_STD**2)))
 
 
+def footprint_residuals(origin, footprint, r, t) -> np.ndarray:
+    """Where the object at (r (3, 3), t (3,) m: the model frame in the world) puts its
+    footprint's centroid ``origin`` (3,) (model frame, m) and yaw, less the vision's
+    ``footprint``: x, y (m, world) and yaw (rad, modulo pi), shape (3,)."""
+    c = r @ np.asarray(origin, dtype=float) + t
+    return np.array([c[0] - footprint.x, c[1] - footprint.y,
+                     float(_wrap_half_turn(_yaw(r) - footprint.yaw))])
+
+
 def _mv(a: np.ndarray, v: np.ndarray) -> np.ndarray:
     """``a_p v_p`` for stacks of matrices (n, 3, 3) and vectors (n, 3): shape (n, 3)."""
     return (a @ v[:, :, None])[:, :, 0]
@@ -165,9 +174,7 @@ class Locator:
         m, roll and pitch rad), those given, the object at (r, t): shape (0,), (3,) or (6,)."""
         out = []
         if self.footprint is not None:
-            fp = self.footprint
-            c = r @ self.m_footprint + t
-            out += [c[0] - fp.x, c[1] - fp.y, float(_wrap_half_turn(_yaw(r) - fp.yaw))]
+            out += list(footprint_residuals(self.m_footprint, self.footprint, r, t))
         if self.support is not None:
             out += [t[2] - self.support.height, np.arctan2(r[2, 1], r[2, 2]),
                     np.arcsin(np.clip(-r[2, 0], -1.0, 1.0))]
@@ -284,11 +291,7 @@ class Locator:
                 res.append(rk.ravel())
                 blocks.append(jk.reshape(-1, 6))
         if self.footprint is not None:
-            jc = np.concatenate([r, -r @ sp.skew(self.m_footprint)], axis=1)[:2]
-            den = r[0, 0] ** 2 + r[1, 0] ** 2
-            yaw = np.array([0.0, 0.0, 0.0, 0.0, (r[1, 0] * r[0, 2] - r[0, 0] * r[1, 2]) / den,
-                            (r[0, 0] * r[1, 1] - r[1, 0] * r[0, 1]) / den])
-            blocks.append(np.vstack([jc, yaw]))
+            blocks.append(self.footprint_jacobian(r))
         if self.support is not None:
             den = r[2, 1] ** 2 + r[2, 2] ** 2
             c = np.sqrt(max(1.0 - r[2, 0] ** 2, 1e-12))
@@ -298,6 +301,27 @@ class Locator:
                 [0.0, 0.0, 0.0, 0.0, r[2, 2] / c, -r[2, 1] / c]]))
         return (np.concatenate(res + [self._prior_residuals(r, t)]),
                 np.vstack(blocks) if blocks else np.zeros((0, 6)))
+
+    def footprint_jacobian(self, r) -> np.ndarray:
+        """d (footprint residuals: x, y m, yaw rad) / d e_M, the object turned by ``r``
+        (3, 3): shape (3, 6)."""
+        jc = np.concatenate([r, -r @ sp.skew(self.m_footprint)], axis=1)[:2]
+        den = r[0, 0] ** 2 + r[1, 0] ** 2
+        yaw = np.array([0.0, 0.0, 0.0, 0.0, (r[1, 0] * r[0, 2] - r[0, 0] * r[1, 2]) / den,
+                        (r[0, 0] * r[1, 1] - r[1, 0] * r[0, 1]) / den])
+        return np.vstack([jc, yaw])
+
+    def sensed_covariance(self, x: np.ndarray, cov: np.ndarray) -> np.ndarray:
+        """``Cov(e_M)`` (6, 6) of a location ``x`` (6,) fitted with the footprint, its
+        covariance ``cov`` (6, 6), as the sensed features and the support alone fix it:
+        the footprint's information taken out (what no feature fixes left to the broad
+        prior, ``PRIOR_STD``). ``cov`` itself without a footprint."""
+        if self.footprint is None:
+            return cov
+        j = self.footprint_jacobian(sp.angles_to_rotation(x[3:]))
+        info = np.linalg.inv(cov) - j.T @ np.linalg.solve(self.footprint.cov, j)
+        out = np.linalg.inv(info)
+        return 0.5 * (out + out.T)
 
     def refine(self, prob, r, t, iterations: int = ITERATIONS):
         """Gauss-Newton from (r, t); returns (r, t, cost, information), the cost inf when

@@ -304,7 +304,8 @@ class RecognizeServerNode(Node):
 
     def _settings(self, goal) -> dict:
         """The recognition's settings for ``goal``: its precisions (checked; 0 for the
-        defaults) and the node's confidence, miss rate, choice and cost."""
+        defaults) and the node's confidence, miss rate, choice, cost and what the
+        precision is judged from."""
         d = self.defaults
         for name in ("position_precision", "angle_precision"):
             value = getattr(goal, name)
@@ -314,7 +315,8 @@ class RecognizeServerNode(Node):
         return {"confidence": d["confidence"],
                 "position_precision": goal.position_precision or d["position_precision"],
                 "angle_precision": goal.angle_precision or d["angle_precision"],
-                "miss_rate": d["miss_rate"], "choice": d["choice"], "cost": d["cost"]}
+                "miss_rate": d["miss_rate"], "choice": d["choice"], "cost": d["cost"],
+                "precision_from": d["precision_from"]}
 
     def _loop(self, goal, prior) -> lp.RecognitionLoop:
         d = self.defaults

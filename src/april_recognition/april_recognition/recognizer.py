@@ -43,6 +43,10 @@ PARAMETERS = {
                       0.5, 0.999999),
     "max_nulls": Parameter(2, "Sensed features that may be spurious (the null branch)",
                            0, 20),
+    "footprint_outlier": Parameter(0.01, "Probability that the vision's footprint is "
+                                         "grossly wrong, past its covariance: the "
+                                         "footprint's null branch (0: always trusted)",
+                                   0.0, 0.5),
     "support_height": Parameter(0.20, "World height of the surface objects rest on, m; "
                                       "negative: not known", -1.0, 2.0),
     "crossing_jump": Parameter(SENSING_PARAMETERS["jump_threshold"].default,
@@ -53,6 +57,9 @@ PARAMETERS = {
 #: An interpretation whose starting guess costs more than this many times the gate of its
 #: measurements is not refined (docs/recognition.md, "Location").
 GIVE_UP = 100.0
+#: A footprint that is a gross error is off by up to this many times its stated
+#: deviations (its null branch: the footprint taken with them so many times wider).
+OUTLIER_SCALE = 10.0
 
 
 @dataclass(frozen=True)
@@ -75,6 +82,12 @@ class Hypothesis:
         Its share of the evidence over the query's hypotheses (equal model priors).
     mahalanobis2 : float
         Sum of the pairings' squared Mahalanobis distances at the located pose.
+    sensed_cov : numpy.ndarray, shape (6, 6), optional
+        Cov(e) as the sensed features and the support alone fix the location, the
+        footprint left out (``Locator.sensed_covariance``); None: ``cov``.
+    footprint_left_out : bool
+        Whether the hypothesis takes the vision's footprint for a gross error (its null
+        branch): located with the footprint's deviations ``OUTLIER_SCALE`` times wider.
     """
 
     model: str
@@ -84,6 +97,13 @@ class Hypothesis:
     score: float
     probability: float = 0.0
     mahalanobis2: float = 0.0
+    sensed_cov: np.ndarray | None = field(default=None, repr=False)
+    footprint_left_out: bool = False
+
+    @property
+    def features_cov(self) -> np.ndarray:
+        """Cov(e) (6, 6) from the sensed features and the support alone."""
+        return self.cov if self.sensed_cov is None else self.sensed_cov
 
 
 @dataclass(frozen=True)
@@ -114,18 +134,29 @@ class Recognizer:
         Side of the region a spurious feature may be anywhere in (m), for the score.
     max_hypotheses : int
         Hypotheses kept, best first.
+    footprint_outlier : float
+        Prior probability that the vision's footprint is a gross error (off past its
+        covariance: a calibration lost, a part of the object unseen): its null branch.
+        With features sensed, each model is also searched with the footprint's deviations
+        ``OUTLIER_SCALE`` times wider (the hypotheses marked ``footprint_left_out``, their
+        scores with ``log footprint_outlier``, the others' with ``log (1 -
+        footprint_outlier)``); 0: the footprint is always trusted.
     """
 
     def __init__(self, models: dict, gate: float = PARAMETERS["gate"].default,
                  max_nulls: int = PARAMETERS["max_nulls"].default,
-                 workspace: float = 1.0, max_hypotheses: int = 20):
+                 workspace: float = 1.0, max_hypotheses: int = 20,
+                 footprint_outlier: float = PARAMETERS["footprint_outlier"].default):
         if not 0.0 < gate < 1.0:
             raise ValueError(f"gate must be in (0, 1), got {gate}")
         if max_nulls < 0:
             raise ValueError(f"max_nulls must be >= 0, got {max_nulls}")
+        if not 0.0 <= footprint_outlier < 1.0:
+            raise ValueError(f"footprint_outlier must be in [0, 1), got {footprint_outlier}")
         self.models = dict(models)
         self.gate, self.max_nulls, self.workspace = gate, int(max_nulls), workspace
         self.max_hypotheses = max_hypotheses
+        self.footprint_outlier = float(footprint_outlier)
         #: The gate of d degrees of freedom (inf for none: nothing to test).
         self.thresholds = np.array([np.inf] + [float(chi2.ppf(gate, d))
                                                for d in range(1, 400)])
@@ -140,50 +171,74 @@ class Recognizer:
         nodes, found = 0, []
         pairs_sensed = pr.sensed_pairs(sensed)
         q1 = pr.query_quantile(self.gate, sensed, pairs_sensed)
+        # The footprint's null branch: searched when features may locate the object.
+        outlier = self.footprint_outlier if footprint is not None and sensed else 0.0
+        trusted = np.log1p(-outlier)
+        rough = None if outlier == 0.0 else replace(
+            footprint, cov=footprint.cov * OUTLIER_SCALE**2,
+            size_std=footprint.size_std * OUTLIER_SCALE)
         for name in names:
             model = self.models[name]
             size_term = pr.footprint_evidence(model, footprint)
-            if size_term is None:           # the footprint's size is not this model's
-                continue
-            locator = Locator(model, sensed, footprint, support)
-            if not sensed:
-                found += [replace(h, score=h.score + size_term)
-                          for h in self._prior_hypotheses(model, locator)]
-                continue
-            interpretations, expanded = self.search(model, sensed, pairs_sensed, locator, q1)
-            nodes += expanded
-            verified, mine, located = [], [], {}
-            # Most pairings first; one that a verified interpretation explains more of
-            # is dominated (a feature called spurious that the model explains) and skipped.
-            for pairing, pose in sorted(interpretations,
-                                        key=lambda p: -sum(a is not None for a in p[0])):
-                if any(_within(pairing, other) for other in verified):
-                    continue
-                hyps = self._hypotheses(model, sensed, pairing, locator, pose, located)
-                if hyps:
-                    verified.append(pairing)
-                for hyp in hyps:
-                    _keep(mine, replace(hyp, score=hyp.score + size_term), model,
-                          locator.support is not None)
-            if not verified and len(sensed) <= self.max_nulls:
-                # Every feature to the null branch: the object where the prior alone puts
-                # it, each feature scored as clutter (a spurious or biased feature must
-                # not kill the hypotheses the prior holds).
-                clutter = spurious(sensed, self.workspace)
-                mine += [replace(h, pairings=(None,) * len(sensed),
-                                 score=h.score + size_term + clutter)
-                         for h in self._prior_hypotheses(model, locator)]
-            found += mine
+            trusting = []
+            if size_term is not None:       # None: the footprint's size is not this model's
+                mine, expanded = self._model_hypotheses(
+                    model, sensed, pairs_sensed, q1, Locator(model, sensed, footprint,
+                                                             support))
+                trusting = [replace(h, score=h.score + size_term + trusted) for h in mine]
+                found += trusting
+                nodes += expanded
+            size_term = pr.footprint_evidence(model, rough)
+            if outlier > 0.0 and size_term is not None:
+                mine, expanded = self._model_hypotheses(
+                    model, sensed, pairs_sensed, q1, Locator(model, sensed, rough, support))
+                # One answer once: a place the trusted footprint's hypotheses hold is theirs.
+                found += [replace(h, score=h.score + size_term + np.log(outlier),
+                                  footprint_left_out=True) for h in mine
+                          if not any(self._one_place(h, t) for t in trusting)]
+                nodes += expanded
         found.sort(key=lambda h: -h.score)
         found = found[:self.max_hypotheses]
         if found:
             scores = np.array([h.score for h in found])
             weights = np.exp(scores - scores.max())
             probabilities = weights / weights.sum()
-            found = [Hypothesis(h.model, h.x, h.cov, h.pairings, h.score, float(p),
-                                h.mahalanobis2) for h, p in zip(found, probabilities,
-                                                                strict=True)]
+            found = [replace(h, probability=float(p))
+                     for h, p in zip(found, probabilities, strict=True)]
         return Result(tuple(found), nodes, time.perf_counter() - start)
+
+    def _one_place(self, a, b) -> bool:
+        """Whether two hypotheses of one model put it at one place: their difference
+        inside the 6-dof gate of their covariances summed."""
+        e = sp.oplus(sp.ominus(a.x), b.x)
+        return float(e @ np.linalg.solve(a.cov + b.cov, e)) <= self.thresholds[6]
+
+    def _model_hypotheses(self, model, sensed, pairs_sensed, q1, locator) -> tuple:
+        """One model's verified hypotheses for the sensed features, with the locator's
+        footprint and support, and the tree nodes expanded: ``(hypotheses, nodes)``."""
+        if not sensed:
+            return self._prior_hypotheses(model, locator), 0
+        interpretations, expanded = self.search(model, sensed, pairs_sensed, locator, q1)
+        verified, mine, located = [], [], {}
+        # Most pairings first; one that a verified interpretation explains more of is
+        # dominated (a feature called spurious that the model explains) and skipped.
+        for pairing, pose in sorted(interpretations,
+                                    key=lambda p: -sum(a is not None for a in p[0])):
+            if any(_within(pairing, other) for other in verified):
+                continue
+            hyps = self._hypotheses(model, sensed, pairing, locator, pose, located)
+            if hyps:
+                verified.append(pairing)
+            for hyp in hyps:
+                _keep(mine, hyp, model, locator.support is not None)
+        if not verified and len(sensed) <= self.max_nulls:
+            # Every feature to the null branch: the object where the prior alone puts it,
+            # each feature scored as clutter (a spurious or biased feature must not kill
+            # the hypotheses the prior holds).
+            clutter = spurious(sensed, self.workspace)
+            mine += [replace(h, pairings=(None,) * len(sensed), score=h.score + clutter)
+                     for h in self._prior_hypotheses(model, locator)]
+        return mine, expanded
 
     # -- the tree ---------------------------------------------------------------------------
     def search(self, model: RecognitionModel, sensed, pairs_sensed, locator, q1=None) -> tuple:
@@ -395,7 +450,8 @@ class Recognizer:
         score = (log_evidence(cost, prob["logdets"], cov)
                  + spurious([sensed[i] for i in nulls], self.workspace))
         names = tuple(None if a is None else model.features[a].name for a in pairing)
-        return Hypothesis(model.name, x, cov, names, float(score), 0.0, total)
+        return Hypothesis(model.name, x, cov, names, float(score), 0.0, total,
+                          locator.sensed_covariance(x, cov))
 
     def _prior_hypotheses(self, model, locator) -> list:
         """With no feature sensed, where the prior alone puts the model: one hypothesis per
@@ -412,7 +468,9 @@ class Recognizer:
                 continue
             cov = np.linalg.inv(info)
             score = log_evidence(cost, prob["logdets"], cov)
-            out.append(Hypothesis(model.name, x, 0.5 * (cov + cov.T), (), float(score)))
+            cov = 0.5 * (cov + cov.T)
+            out.append(Hypothesis(model.name, x, cov, (), float(score),
+                                  sensed_cov=locator.sensed_covariance(x, cov)))
         return out
 
     def _support_points_fit(self, model, sensed, pairs, x, cov) -> bool:

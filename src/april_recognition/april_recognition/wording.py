@@ -46,12 +46,28 @@ def locating_reason(gain: float, precision: str) -> str:
             f"now {precision}")
 
 
-def precision_text(hypothesis, position_precision: float, angle_precision: float) -> str:
-    """A hypothesis's location standard deviations against those asked for."""
-    std = np.sqrt(np.clip(np.diag(hypothesis.cov), 0.0, None))
+def precision_text(cov, position_precision: float, angle_precision: float) -> str:
+    """A location's standard deviations (from its covariance ``cov`` (6, 6), m and rad)
+    against those asked for."""
+    std = np.sqrt(np.clip(np.diag(cov), 0.0, None))
     return (f"location std {1e3 * std[:3].max():.1f} mm, "
             f"{np.degrees(std[3:].max()):.2f} deg (asked {1e3 * position_precision:.1f}"
             f" mm, {np.degrees(angle_precision):.2f} deg)")
+
+
+def footprint_left_out(distance: float, yaw: float) -> str:
+    """A hypothesis that takes the vision's footprint for a gross error, the footprint
+    ``distance`` (m) and ``yaw`` (rad) from where the hypothesis puts the object."""
+    return (f"; the vision's footprint taken for a gross error: it is {1e3 * distance:.0f}"
+            f" mm, {np.degrees(abs(yaw)):.1f} deg from where the sensed features put the "
+            "object")
+
+
+def footprint_doubted(probability: float) -> str:
+    """A recognition's end that holds the vision's footprint a gross error with
+    ``probability``."""
+    return (f"; the vision's footprint disagrees with the sensed features: a gross error "
+            f"of the vision, probability {probability:.2f}")
 
 
 def named(hypothesis, p: float, precision: str) -> str:

@@ -12,11 +12,17 @@ Stuck
     one that sees nothing or is too close, and cannot be told from one here.
 NaN
     A sensor reads NaN (a spot half on an edge, REP 117) over ``NAN_TIME`` of samples
-    while the tool travels ``NAN_TRAVEL``: a spot on an edge reads NaN for a few
-    centimetres of the tool's motion at most (in 122 recognitions of the simulator, seeds
-    0 to 121 of the study's any_object: 29 mm over 1.4 s, and 23 mm over 3.5 s, the
-    longest), a failed sensor wherever the tool goes. Both must be passed: the travel
-    keeps the margin (3.4 times), the time a slow motion from judging early.
+    while the tool's positions span ``NAN_SPAN`` (the diagonal of their bounding box): a
+    spot on an edge reads NaN within a few centimetres of the tool's motion at most, a
+    failed sensor wherever the tool goes. The span, not the path: the compliance holding
+    a spot on an edge can dither the tool back and forth for seconds, 10 cm of path
+    within 2 cm. Measured on the simulator (any_object's placements): in 122
+    recognitions (seeds 0 to 121) no stretch went over 29 mm of path, its longest (3.5
+    s) 23 mm; in 60 judging the precision from the features alone (``precision_from``
+    features, seeds 0 to 59), whose goals follow edges longer, the widest spanned 34 mm
+    (over 0.8 s) and the longest (5.5 s) 19 mm over 10 cm of path. Both must be passed:
+    the span keeps the margin (1.5 times the widest, 2.6 times the widest of those that
+    lasted ``NAN_TIME``), the time a slow motion from judging early.
 
 The watch lives across sensing goals (the sensing server keeps one; the ROS-free loop one
 per recognition), fed each goal's observations in order: time between two samples more
@@ -36,8 +42,9 @@ import numpy as np
 STUCK_SAMPLES = 5
 #: NaN for this long (s of samples) ...
 NAN_TIME = 3.0
-#: ... while the tool travels this far (m): a failed sensor.
-NAN_TRAVEL = 0.10
+#: ... while the tool's positions span this far (m; the diagonal of their bounding box):
+#: a failed sensor.
+NAN_SPAN = 0.05
 #: Samples further apart than this (s) are not one stretch of motion.
 GAP = 0.1
 
@@ -86,28 +93,31 @@ class SensorWatch:
             self._same, self._nan = {}, {}
         elif self._last_time is not None and time <= self._last_time:
             return next(iter(self.failed.values()), "")       # a sample seen already
-        dt, moved = 0.0, 0.0
+        dt = 0.0
         if self._last_time is not None and 0.0 <= time - self._last_time <= GAP:
             dt = time - self._last_time
-            moved = float(np.linalg.norm(position - self._last_position))
         self._last_time, self._last_position = time, position
         for name in sorted(ranges):
             if name not in self.failed:
-                why = self._judge(name, ranges[name], dt, moved)
+                why = self._judge(name, ranges[name], dt, position)
                 if why:
                     self.failed[name] = why
         return next(iter(self.failed.values()), "")
 
-    def _judge(self, name: str, reading, dt: float, moved: float) -> str:
+    def _judge(self, name: str, reading, dt: float, position) -> str:
         value, variance = float(reading.range), float(reading.variance)
         if math.isnan(value):
             self._same.pop(name, None)
-            spent = self._nan.setdefault(name, [0.0, 0.0])
-            spent[0] += dt
-            spent[1] += moved
-            if spent[0] >= NAN_TIME and spent[1] >= NAN_TRAVEL:
-                return (f"{name} read NaN for {spent[0]:.1f} s while the tool travelled "
-                        f"{100 * spent[1]:.0f} cm (a spot on an edge reads NaN over a few "
+            stretch = self._nan.get(name)
+            if stretch is None:
+                stretch = self._nan[name] = [0.0, position.copy(), position.copy()]
+            stretch[0] += dt
+            np.minimum(stretch[1], position, out=stretch[1])
+            np.maximum(stretch[2], position, out=stretch[2])
+            span = float(np.linalg.norm(stretch[2] - stretch[1]))
+            if stretch[0] >= NAN_TIME and span >= NAN_SPAN:
+                return (f"{name} read NaN for {stretch[0]:.1f} s while the tool went over "
+                        f"{100 * span:.0f} cm (a spot on an edge reads NaN within a few "
                         "centimetres at most): the sensor has failed")
             return ""
         self._nan.pop(name, None)
