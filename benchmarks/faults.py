@@ -371,7 +371,7 @@ class FaultyCell:
         self.direction = np.array([np.cos(angle), np.sin(angle)])
         self.stuck = None
         self.began = self.stopped = None
-        if kind == "footprint off 3 cm":
+        if self.kind == "footprint off 3 cm":
             self.began = 0.0
 
     def __getattr__(self, name):

@@ -750,19 +750,27 @@ def test_the_precision_is_judged_from_the_features_alone_when_asked_and_says_so(
         runner.hypotheses = (hyp,)
         assert runner.precise(hyp) is precise
         assert runner.precision_text(hyp).startswith(
-            "location std 0.1 mm" if precise else "location std 500.0 mm, 17.19 deg")
+            "location std 0.1 mm" if precise else
+            "location std by the features 500.0 mm, 17.19 deg")
+        decision = runner.decide()
+        assert isinstance(decision, ac.Finish if precise else ac.Sense), decision
+        if not precise:           # a goal on the box that fixes what the features leave
+            assert decision.candidate.model == "box" and "narrows the location" in \
+                decision.candidate.reason
     with pytest.raises(ValueError, match="precision_from must be one of features, all"):
         ac.ActiveRecognition(RECOGNIZER, SENSABLE, None, TABLE, precision_from="vision")
 
 
 def test_an_answer_that_takes_the_footprint_for_a_gross_error_says_how_far_off_it_is():
     """The footprint 30 mm off along x and 3 deg in yaw from where a hypothesis of the
-    footprint's null branch puts the box: its answer says so; one that trusts it, not."""
-    model = MODELS["box"].model
+    footprint's null branch puts the L block (its footprint's centroid 5 cm off its
+    frame's origin): its answer says so; one that trusts it, not."""
+    model = MODELS["l_block"].model
     origin = sp.oplus(POSE, [*model.footprint_origin[:2], 0.0, 0.0, 0.0, 0.0])
     off = Footprint(origin[0] + 0.03, origin[1], POSE[5] + np.radians(3.0), FOOTPRINT_COV)
     runner = ac.ActiveRecognition(RECOGNIZER, SENSABLE, off, TABLE)
-    left_out = Hypothesis("box", POSE, np.eye(6) * 1e-8, (), 0.0, footprint_left_out=True)
+    left_out = Hypothesis("l_block", POSE, np.eye(6) * 1e-8, (), 0.0,
+                          footprint_left_out=True)
     runner.hypotheses, runner.probabilities = (left_out,), np.array([1.0])
     finish = runner.decide()
     assert finish.recognized and finish.message.endswith(
@@ -789,6 +797,13 @@ def test_an_end_without_an_answer_names_a_footprint_the_belief_holds_a_gross_err
         assert finish.message.endswith(
             f"; the vision's footprint disagrees with the sensed features: a gross error of "
             f"the vision, probability {share:.2f}") is said
+    # Nothing sensable discriminates: the same words.
+    runner = ac.ActiveRecognition(RECOGNIZER, SENSABLE, fp, TABLE)
+    runner.hypotheses, runner.probabilities = (left_out, trusted), np.array([0.7, 0.3])
+    runner.candidates = list
+    finish = runner.decide()
+    assert finish.message.startswith("no sensable feature discriminates") and \
+        finish.message.endswith("gross error of the vision, probability 0.70")
 
 
 def test_no_hypothesis_left_is_not_recognized():

@@ -379,10 +379,18 @@ def test_recognize_prints_json_with_the_hypotheses(tmp_path, rng, capsys):
     assert set(out) == {"hypotheses", "nodes_expanded", "seconds"}
     best = out["hypotheses"][0]
     assert set(best) == {"model", "location", "covariance", "pairings", "score",
-                         "probability"}
+                         "probability", "footprint_left_out"}
     assert best["model"] == "ramp" and len(best["covariance"]) == 36
     assert [i for i, _ in best["pairings"]] == list(range(5))
     np.testing.assert_allclose(best["location"][:3], pose[:3], atol=0.01)
+    assert best["footprint_left_out"] is False
+    # The prior always trusted: no null branch, whose share (log 0.99 and its twin's
+    # evidence, together under a tenth of a nat) the default's score holds.
+    assert cli.main([str(path), "--json", "--support-height", "0.2",
+                     "--footprint-outlier", "0"]) == 0
+    trusting = json.loads(capsys.readouterr().out)["hypotheses"]
+    assert trusting and not any(h["footprint_left_out"] for h in trusting)
+    assert 0.0 < abs(trusting[0]["score"] - best["score"]) < 0.1
 
 
 @pytest.mark.parametrize("name", LIBRARY.names())
@@ -868,21 +876,26 @@ def test_the_footprints_null_branch_scores_log_its_prior_and_log_one_less_it():
     """Trusted, a hypothesis scores as with the footprint always trusted plus log(1 -
     footprint_outlier); taking it for a gross error, as with the footprint OUTLIER_SCALE
     times wider, trusted, plus log footprint_outlier. The top alone and the footprint
-    right: both searches put the box at one place, which is the trusted one's (one answer
-    once); every face but the base and the footprint 30 mm off: the trusted search loses
-    the box, the null branch's is the wider footprint's box."""
+    right: both searches put the box at one place, one answer: the trusted one's, their
+    evidence summed; every face but the base and the footprint 30 mm off: the trusted
+    search loses the box, the null branch's is the wider footprint's box."""
+    def widened(fp):
+        return replace(fp, cov=fp.cov * OUTLIER_SCALE**2, size_std=fp.size_std * OUTLIER_SCALE)
+
+    trusting = Recognizer(MODELS, footprint_outlier=0.0)
     top = [exact_feature("face_1")]
-    only = Recognizer(MODELS, footprint_outlier=0.0).recognize(top, BOX_FOOTPRINT, TABLE,
-                                                               models=["box"])
+    only = trusting.recognize(top, BOX_FOOTPRINT, TABLE, models=["box"])
+    wide = trusting.recognize(top, widened(BOX_FOOTPRINT), TABLE, models=["box"])
     both = Recognizer(MODELS, footprint_outlier=0.01).recognize(top, BOX_FOOTPRINT, TABLE,
                                                                 models=["box"])
     assert len(both.hypotheses) == 1 and not both.best.footprint_left_out
-    assert both.best.score == pytest.approx(only.best.score + np.log(0.99), abs=1e-9)
+    assert both.best.score == pytest.approx(np.logaddexp(only.best.score + np.log(0.99),
+                                                         wide.best.score + np.log(0.01)),
+                                            abs=1e-9)
+    assert np.array_equal(both.best.x, only.best.x)
     faces = [exact_feature(name) for name in faces_but_base(MODELS["box"])]
     off = replace(BOX_FOOTPRINT, x=BOX_FOOTPRINT.x + 0.03)
-    wide = replace(off, cov=off.cov * OUTLIER_SCALE**2, size_std=off.size_std * OUTLIER_SCALE)
-    widened = Recognizer(MODELS, footprint_outlier=0.0).recognize(faces, wide, TABLE,
-                                                                  models=["box"])
+    widened = trusting.recognize(faces, widened(off), TABLE, models=["box"])
     result = Recognizer(MODELS, footprint_outlier=0.01).recognize(faces, off, TABLE,
                                                                   models=["box"])
     left_out = [h for h in result.hypotheses if h.footprint_left_out]
@@ -917,21 +930,35 @@ def test_a_footprint_grossly_off_is_left_out_and_the_features_locate_the_object(
     fine = Recognizer(MODELS, footprint_outlier=0.01).recognize(faces, BOX_FOOTPRINT, TABLE)
     assert not fine.best.footprint_left_out
     assert sum(h.probability for h in fine.hypotheses if h.footprint_left_out) < 1e-3
+    # 22 mm off (4.4 deviations): the trusted search keeps the box at its place only by
+    # sending a face to the null branch; the null branch's box, there too, explains all
+    # five faces and stands for the place.
+    near = replace(BOX_FOOTPRINT, x=BOX_FOOTPRINT.x + 0.022)
+    best = Recognizer(MODELS, footprint_outlier=0.01).recognize(faces, near, TABLE,
+                                                                models=["box"]).best
+    assert best.footprint_left_out and None not in best.pairings
+    assert location_nees(model, best, BOX_POSE) < chi2.ppf(0.999, 6)
 
 
 def test_the_features_covariance_is_the_location_without_the_footprint():
-    """Exact faces and an exact footprint: the location fitted with the footprint, its
-    information less the footprint's, is the covariance of the fit without it, to 1e-6
-    relative; without a footprint, the covariance itself."""
-    model = MODELS["box"]
-    faces = [exact_feature(name) for name in ("face_1", "face_3")]     # the top and a side
-    pairs = [(0, model.index["face_1"]), (1, model.index["face_3"])]
-    with_fp = Locator(model, faces, BOX_FOOTPRINT, TABLE).locate(pairs)[0]
+    """Exact faces and an exact footprint (the L block's, its centroid off the model
+    frame's origin): the location fitted with the footprint, its information less the
+    footprint's, is the covariance of the fit without it, to 1e-6 relative; without a
+    footprint, the covariance itself."""
+    model = MODELS["l_block"]
+    top = next(f.name for f in model.model.faces if f.normal[2] > 0.5)
+    side = next(f.name for f in model.model.faces if abs(f.normal[2]) < 1e-9)
+    faces = [exact_feature(name, model="l_block") for name in (top, side)]
+    pairs = [(0, model.index[top]), (1, model.index[side])]
+    centroid = sp.oplus(BOX_POSE, [*model.model.footprint_origin, 0.0, 0.0, 0.0, 0.0])
+    assert np.linalg.norm(centroid[:2] - BOX_POSE[:2]) > 0.04
+    exact = Footprint(centroid[0], centroid[1], BOX_POSE[5], FOOTPRINT_COV)
+    with_fp = Locator(model, faces, exact, TABLE).locate(pairs)[0]
+    assert np.allclose(with_fp[0], BOX_POSE, atol=1e-9)
     without = Locator(model, faces, None, TABLE)
     alone = without.locate(pairs, start=(sp.angles_to_rotation(with_fp[0][3:]),
                                          with_fp[0][:3]))[0]
-    got = Locator(model, faces, BOX_FOOTPRINT, TABLE).sensed_covariance(with_fp[0],
-                                                                        with_fp[1])
+    got = Locator(model, faces, exact, TABLE).sensed_covariance(with_fp[0], with_fp[1])
     assert np.allclose(got, alone[1], rtol=1e-6, atol=1e-12)
     # Along the side nothing but the footprint fixes the box.
     assert np.sqrt(np.linalg.eigvalsh(got[:3, :3]).max()) > 0.5

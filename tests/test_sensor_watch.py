@@ -131,6 +131,28 @@ def test_nan_while_the_tool_dithers_within_a_small_span_is_not_judged_however_lo
     assert why.startswith("rf read NaN") and watch.failed["rf"] == why
 
 
+def test_the_span_is_the_diagonal_of_the_positions_box_and_a_gaps_jump_is_not_in_it():
+    """NaN while the tool goes along the diagonal of the xy plane: judged when the
+    positions' box's diagonal, not one side of it, reaches NAN_SPAN; the tool standing
+    still on both sides of a second-long gap over which it moved 10 cm: never judged,
+    however long."""
+    nan = ob.Reading(math.nan, 0.0)
+    watch, k, why = SensorWatch(), 0, ""
+    samples = 1.5 * NAN_TIME / DT                          # NAN_SPAN after 4.5 s
+    step = NAN_SPAN / samples / math.sqrt(2)               # along x and along y
+    while not why and k < 3 * samples:
+        why = watch.update(k * DT, np.array([k * step, k * step, 0.0]), {"rf": nan})
+        k += 1
+    assert why and k - 1 == pytest.approx(samples, abs=1.5)
+    watch, t = SensorWatch(), 0.0
+    for where in (STILL, np.array([0.1, 0.0, 0.0])):
+        for _ in range(int(2 * NAN_TIME / DT)):
+            assert watch.update(t, where, {"rf": nan}) == ""
+            t += DT
+        t += 1.0                                           # a gap: the robot moved
+    assert not watch.failed
+
+
 def test_a_valid_reading_ends_a_nan_stretch():
     watch, nan = SensorWatch(), ob.Reading(math.nan, 0.0)
     steps = int(0.9 * NAN_TIME / DT)

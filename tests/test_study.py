@@ -71,6 +71,30 @@ def test_choices_keep_their_order_once_each_and_jobs_exclude_a_scheduler(capsys)
     assert "not allowed with argument" in capsys.readouterr().err
 
 
+def test_the_precision_asked_is_judged_as_the_study_says_in_every_trial(monkeypatch):
+    """--precision-from reaches each recognition's settings (all by default), for a scene
+    of one object and one of several."""
+    from april_bringup import trials
+
+    base = ["--models", "m", "--scene", "s", "--seeds", "1", "--choice", "fixed"]
+    assert study.parse(base).precision_from == "all"
+    assert study.parse([*base, "--precision-from", "features"]).precision_from == "features"
+    seen = []
+
+    def stand_in(*args, settings=None, **kwargs):
+        seen.append(settings)
+        raise LookupError("enough")
+
+    monkeypatch.setattr(trials, "recognize_offline", stand_in)
+    monkeypatch.setattr(trials, "recognize_scene_offline", stand_in)
+    monkeypatch.setattr(trials, "setup_of", lambda models: None)
+    trial = trials.RecognitionTrial("x", {}, 0, "fixed", None, False, "features")
+    for run in (trials.recognition_trial, trials.scene_trial):
+        with pytest.raises(LookupError):
+            run(trial)
+    assert seen == [{"precision_from": "features"}] * 2
+
+
 def test_names_are_the_packaged_files_and_paths_stay_paths():
     assert study.resolve_models("lookalikes") == LOOKALIKES_FILE
     assert study.resolve_models("lib/mine.yaml") == Path("lib/mine.yaml")

@@ -291,8 +291,8 @@ def recognize_offline(scene_file, seed: int, on_goal=None, choice: str = "inform
         ``sim`` (its ``step``, ``command``, ``footprints``, ...): a stand-in that puts a
         fault into it (benchmarks/faults.py).
     settings : dict, optional
-        The recognition's settings other than the defaults (april_recognition.active.
-        PARAMETERS' names: ``precision_from``, ...).
+        Keyword arguments of the ActiveRecognition other than ``choice`` and ``seed``
+        (``precision_from``, ``confidence``, ``budget``, ...); the defaults otherwise.
 
     Returns
     -------
@@ -340,7 +340,7 @@ def recognize_offline(scene_file, seed: int, on_goal=None, choice: str = "inform
 
 def recognize_scene_offline(scene_file, seed: int, on_goal=None, choice: str = "information",
                             models_file=None, setup=None, budget: int | None = None,
-                            oracle: bool = False) -> tuple:
+                            oracle: bool = False, settings=None) -> tuple:
     """The recognition of every object of ``scene_file`` (one belief over the scene:
     april_recognition.scene.SceneRecognition), without ROS, on the simulator: what the
     RecognizeScene server does with the servers' defaults.
@@ -366,6 +366,9 @@ def recognize_scene_offline(scene_file, seed: int, on_goal=None, choice: str = "
         SceneOracle instead of the simulator (the footprints the simulator's vision
         would give first, the same draws; no time passes, nothing touches), as
         ``recognize_offline``'s.
+    settings : dict, optional
+        Each object's recognition settings other than the defaults, as
+        ``recognize_offline``'s.
 
     Returns
     -------
@@ -389,7 +392,8 @@ def recognize_scene_offline(scene_file, seed: int, on_goal=None, choice: str = "
         recognition = SceneRecognition(setup.recognizer, setup.sensable,
                                        [prior_from_msg(f) for f in footprints], support,
                                        server["standoff"], budget, choice=choice, seed=seed,
-                                       resolution=scene.vision.resolution)
+                                       resolution=scene.vision.resolution,
+                                       **(settings or {}))
         loop = RecognitionLoop(recognition, server["standoff"], server["sense_timeout"])
         return run_recognition(loop, sensing, on_goal=on_goal), recognition, scene
 

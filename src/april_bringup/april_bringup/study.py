@@ -1,14 +1,17 @@
 """``study``: many recognitions, without ROS, and their figures per choice.
 
 Run: ``ros2 run april_bringup study --models FILE --scene FILE [FILE ...] --seeds A:B
---choice information|fixed|random [--choice ...] [--oracle] [--jobs N | --scheduler
-tcp://HOST:PORT] [--json]`` (here: ``april run april_bringup study ...``).
+--choice information|fixed|random [--choice ...] [--precision-from features|all]
+[--oracle] [--jobs N | --scheduler tcp://HOST:PORT] [--json]`` (here: ``april run
+april_bringup study ...``).
 
 For each scene, seed and choice, one active recognition of the scene's one object
 (april_bringup.active.recognize_offline: the loop the Recognize server drives, with the
 servers' defaults), or of all its objects when it has several (recognize_scene_offline:
 one belief over the scene, what the RecognizeScene server does), the recognizer, the
-choice and the simulator all on the model library ``--models``. A scene is an april_sim
+choice and the simulator all on the model library ``--models``; ``--precision-from``
+sets what the precision asked is judged from (april_recognition.active's
+``precision_from``). A scene is an april_sim
 scene (april_sim.scene's format). Its objects are either given (``objects:``: the seed
 then draws the simulator's noise and the random choice only) or drawn per seed
 (``draw:`` instead of ``objects:``: a model of ``draw.models``, all the library's if
@@ -41,6 +44,8 @@ from april_bringup.placements import load_study_scene
 from april_description import models as models_module
 from april_description.config_file import ConfigError, share_file
 from april_description.models import load_models
+from april_recognition.active import PARAMETERS as RECOGNITION_PARAMETERS
+from april_recognition.active import PRECISION_FROM
 from april_recognition.choice import CHOICES
 from april_sim import scene as scenes
 
@@ -121,6 +126,11 @@ def parse(argv) -> argparse.Namespace:
     parser.add_argument("--choice", action="append", choices=CHOICES, required=True,
                         help="how the next feature is chosen; several times: each on the "
                              "same placements")
+    parser.add_argument("--precision-from", choices=PRECISION_FROM,
+                        default=RECOGNITION_PARAMETERS["precision_from"].default,
+                        help="what the location's precision asked is judged from: the "
+                             "sensed features alone, or all (the vision's footprint too; "
+                             "the default)")
     parser.add_argument("--oracle", action="store_true",
                         help="answer each goal on the true object (april_recognition."
                              "synthetic's sensing oracle) instead of running it on the "
@@ -323,7 +333,7 @@ def main(args=None) -> int:
 
     text = Path(models_file).read_text()
     work = [trials.RecognitionTrial(s.label, s.placement(seed), seed, choice, text,
-                                    options.oracle)
+                                    options.oracle, options.precision_from)
             for s in study_scenes for seed in options.seeds for choice in options.choice]
     try:
         run, close = executor_of(options.jobs, options.scheduler)

@@ -48,6 +48,7 @@ from april_description import models as models_module
 from april_description.cell import load_cell
 from april_description.config_file import share_file
 from april_description.models import load_models
+from april_recognition import active as ac
 from april_recognition import evidence as ev
 from april_recognition import synthetic as syn
 from april_recognition.files import load_query, query_text
@@ -105,6 +106,9 @@ class RecognitionTrial:
     oracle : bool
         The goals answered by the sensing oracle instead of the simulator
         (april_bringup.active.recognize_offline).
+    precision_from : str
+        What the location's precision is judged from (april_recognition.active.
+        PRECISION_FROM).
     """
 
     label: str
@@ -113,6 +117,7 @@ class RecognitionTrial:
     choice: str
     models: str | None = None
     oracle: bool = False
+    precision_from: str = ac.PARAMETERS["precision_from"].default
 
 
 _SETUPS: dict = {}
@@ -150,8 +155,9 @@ def recognition_trial(trial: RecognitionTrial) -> dict:
     with tempfile.TemporaryDirectory() as folder:
         path = Path(folder) / "scene.yaml"
         path.write_text(yaml.safe_dump(trial.scene))
-        run, runner, scene = recognize_offline(path, trial.seed, choice=trial.choice,
-                                               oracle=trial.oracle, setup=setup)
+        run, runner, scene = recognize_offline(
+            path, trial.seed, choice=trial.choice, oracle=trial.oracle, setup=setup,
+            settings={"precision_from": trial.precision_from})
     truth = scene.objects[0]
     best = runner.best
     recognized = bool(run.finish.recognized)
@@ -199,9 +205,9 @@ def scene_trial(trial: RecognitionTrial) -> list:
     with tempfile.TemporaryDirectory() as folder:
         path = Path(folder) / "scene.yaml"
         path.write_text(yaml.safe_dump(trial.scene))
-        run, recognition, scene = recognize_scene_offline(path, trial.seed,
-                                                          choice=trial.choice, setup=setup,
-                                                          oracle=trial.oracle)
+        run, recognition, scene = recognize_scene_offline(
+            path, trial.seed, choice=trial.choice, setup=setup, oracle=trial.oracle,
+            settings={"precision_from": trial.precision_from})
     answers = [o.best.x[:2] if o.best is not None else np.array([o.footprint.x,
                                                                  o.footprint.y])
                for o in recognition.objects]

@@ -117,6 +117,11 @@ class ActiveRecognition:
     cost : str
         What the information-driven choice spends (april_recognition.choice.COSTS):
         ``goals`` (one each) or ``time`` (a goal's sensing time).
+    precision_from : str
+        What the location's precision asked is judged from (PRECISION_FROM): ``all``,
+        the hypothesis's covariance (the footprint's information in it), or
+        ``features``, its ``sensed_cov`` (the sensed features' and the support's alone:
+        the recognition senses until they fix the location, and its text says so).
 
     Raises
     ------
@@ -240,7 +245,8 @@ class ActiveRecognition:
 
     def precision_text(self, hyp) -> str:
         return wording.precision_text(self.judged_cov(hyp), self.position_precision,
-                                      self.angle_precision)
+                                      self.angle_precision,
+                                      self.precision_from == "features")
 
     def candidates(self) -> list:
         """``(k, Target)``: what may be sensed next (april_recognition.choice.candidates)."""

@@ -26,7 +26,7 @@ from april_description.config_file import ConfigError
 from april_description.models import load_models
 from april_recognition.files import load_query
 from april_recognition.models import compile_library
-from april_recognition.recognizer import Recognizer
+from april_recognition.recognizer import PARAMETERS, Recognizer
 from april_recognition.sensed import InputError, Support
 
 
@@ -37,7 +37,9 @@ def _table(result, features) -> str:
         std = np.sqrt(np.clip(np.diag(h.cov), 0.0, None))
         x = h.x
         lines.append(f"{rank:2d}. {h.model}: probability {h.probability:.3f}, "
-                     f"score {h.score:.1f}")
+                     f"score {h.score:.1f}"
+                     + (", the prior taken for a gross error" if h.footprint_left_out
+                        else ""))
         lines.append(f"    at x {x[0]:.4f} y {x[1]:.4f} z {x[2]:.4f} m, "
                      f"yaw {np.degrees(x[5]):.2f} pitch {np.degrees(x[4]):.2f} "
                      f"roll {np.degrees(x[3]):.2f} deg")
@@ -58,6 +60,7 @@ def as_json(result) -> dict:
             "covariance": [float(v) for v in np.ravel(h.cov)],
             "pairings": [[i, name] for i, name in enumerate(h.pairings)],
             "score": float(h.score), "probability": float(h.probability),
+            "footprint_left_out": bool(h.footprint_left_out),
         } for h in result.hypotheses],
         "nodes_expanded": int(result.nodes_expanded),
         "seconds": float(result.seconds),
@@ -75,6 +78,10 @@ def main(argv=None) -> int:
                         help="confidence of the chi-square gates (default 0.99)")
     parser.add_argument("--max-nulls", type=int, default=2,
                         help="sensed features that may be spurious (default 2)")
+    parser.add_argument("--footprint-outlier", type=float,
+                        default=PARAMETERS["footprint_outlier"].default,
+                        help="probability that the prior footprint is a gross error (its "
+                             "null branch; default 0.01; 0: always trusted)")
     parser.add_argument("--support-height", type=float,
                         help="the object rests on its base at this world height (m)")
     parser.add_argument("--crossing-jump", type=float, default=0.0,
@@ -89,7 +96,8 @@ def main(argv=None) -> int:
             raise InputError(f"--crossing-jump must be in [0, 0.1) m, got "
                              f"{args.crossing_jump}")
         recognizer = Recognizer(compile_library(library, args.crossing_jump), gate=args.gate,
-                                max_nulls=args.max_nulls)
+                                max_nulls=args.max_nulls,
+                                footprint_outlier=args.footprint_outlier)
         support = None
         if args.support_height is not None:
             if not np.isfinite(args.support_height):

@@ -140,7 +140,8 @@ class Recognizer:
         With features sensed, each model is also searched with the footprint's deviations
         ``OUTLIER_SCALE`` times wider (the hypotheses marked ``footprint_left_out``, their
         scores with ``log footprint_outlier``, the others' with ``log (1 -
-        footprint_outlier)``); 0: the footprint is always trusted.
+        footprint_outlier)``); a place both searches find is one hypothesis, the better
+        scored of the two with their evidence summed; 0: the footprint is always trusted.
     """
 
     def __init__(self, models: dict, gate: float = PARAMETERS["gate"].default,
@@ -180,23 +181,22 @@ class Recognizer:
         for name in names:
             model = self.models[name]
             size_term = pr.footprint_evidence(model, footprint)
-            trusting = []
+            mine = []
             if size_term is not None:       # None: the footprint's size is not this model's
-                mine, expanded = self._model_hypotheses(
+                hyps, expanded = self._model_hypotheses(
                     model, sensed, pairs_sensed, q1, Locator(model, sensed, footprint,
                                                              support))
-                trusting = [replace(h, score=h.score + size_term + trusted) for h in mine]
-                found += trusting
+                mine = [replace(h, score=h.score + size_term + trusted) for h in hyps]
                 nodes += expanded
             size_term = pr.footprint_evidence(model, rough)
             if outlier > 0.0 and size_term is not None:
-                mine, expanded = self._model_hypotheses(
+                hyps, expanded = self._model_hypotheses(
                     model, sensed, pairs_sensed, q1, Locator(model, sensed, rough, support))
-                # One answer once: a place the trusted footprint's hypotheses hold is theirs.
-                found += [replace(h, score=h.score + size_term + np.log(outlier),
-                                  footprint_left_out=True) for h in mine
-                          if not any(self._one_place(h, t) for t in trusting)]
+                for h in hyps:
+                    _merge(mine, replace(h, score=h.score + size_term + np.log(outlier),
+                                         footprint_left_out=True), self.thresholds[6])
                 nodes += expanded
+            found += mine
         found.sort(key=lambda h: -h.score)
         found = found[:self.max_hypotheses]
         if found:
@@ -206,12 +206,6 @@ class Recognizer:
             found = [replace(h, probability=float(p))
                      for h, p in zip(found, probabilities, strict=True)]
         return Result(tuple(found), nodes, time.perf_counter() - start)
-
-    def _one_place(self, a, b) -> bool:
-        """Whether two hypotheses of one model put it at one place: their difference
-        inside the 6-dof gate of their covariances summed."""
-        e = sp.oplus(sp.ominus(a.x), b.x)
-        return float(e @ np.linalg.solve(a.cov + b.cov, e)) <= self.thresholds[6]
 
     def _model_hypotheses(self, model, sensed, pairs_sensed, q1, locator) -> tuple:
         """One model's verified hypotheses for the sensed features, with the locator's
@@ -512,6 +506,22 @@ def _keep(hypotheses: list, hyp: Hypothesis, model, upright: bool) -> None:
         if _same_under(model, hyp.x, other.x, upright):
             if hyp.score > other.score:
                 hypotheses[k] = hyp
+            return
+    hypotheses.append(hyp)
+
+
+def _merge(hypotheses: list, hyp: Hypothesis, gate: float) -> None:
+    """Adds ``hyp``, of the footprint's null branch, to one model's ``hypotheses`` unless
+    one of them puts the model at its place (their difference inside ``gate``, the
+    6-dof chi-square, of their covariances summed): then the two are one answer, the
+    better scored standing for both with their evidence summed (the two branches of
+    one mixture: log(exp(a) + exp(b)))."""
+    for k, other in enumerate(hypotheses):
+        e = sp.oplus(sp.ominus(other.x), hyp.x)
+        if float(e @ np.linalg.solve(other.cov + hyp.cov, e)) <= gate:
+            better = hyp if hyp.score > other.score else other
+            hypotheses[k] = replace(better, score=float(np.logaddexp(hyp.score,
+                                                                     other.score)))
             return
     hypotheses.append(hyp)
 

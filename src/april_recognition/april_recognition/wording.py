@@ -46,11 +46,13 @@ def locating_reason(gain: float, precision: str) -> str:
             f"now {precision}")
 
 
-def precision_text(cov, position_precision: float, angle_precision: float) -> str:
+def precision_text(cov, position_precision: float, angle_precision: float,
+                   features: bool = False) -> str:
     """A location's standard deviations (from its covariance ``cov`` (6, 6), m and rad)
-    against those asked for."""
+    against those asked for; ``features``: those of the sensed features alone."""
     std = np.sqrt(np.clip(np.diag(cov), 0.0, None))
-    return (f"location std {1e3 * std[:3].max():.1f} mm, "
+    return (f"location std{' by the features' if features else ''} "
+            f"{1e3 * std[:3].max():.1f} mm, "
             f"{np.degrees(std[3:].max()):.2f} deg (asked {1e3 * position_precision:.1f}"
             f" mm, {np.degrees(angle_precision):.2f} deg)")
 

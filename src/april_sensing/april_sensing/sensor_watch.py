@@ -12,7 +12,8 @@ Stuck
     one that sees nothing or is too close, and cannot be told from one here.
 NaN
     A sensor reads NaN (a spot half on an edge, REP 117) over ``NAN_TIME`` of samples
-    while the tool's positions span ``NAN_SPAN`` (the diagonal of their bounding box): a
+    while the tool's positions span ``NAN_SPAN`` (the diagonal of their bounding box, summed
+    over the motions between gaps): a
     spot on an edge reads NaN within a few centimetres of the tool's motion at most, a
     failed sensor wherever the tool goes. The span, not the path: the compliance holding
     a spot on an edge can dither the tool back and forth for seconds, 10 cm of path
@@ -21,8 +22,8 @@ NaN
     s) 23 mm; in 60 judging the precision from the features alone (``precision_from``
     features, seeds 0 to 59), whose goals follow edges longer, the widest spanned 34 mm
     (over 0.8 s) and the longest (5.5 s) 19 mm over 10 cm of path. Both must be passed:
-    the span keeps the margin (1.5 times the widest, 2.6 times the widest of those that
-    lasted ``NAN_TIME``), the time a slow motion from judging early.
+    the span keeps the margin (1.5 times the widest, 2.2 times the widest of those that
+    lasted ``NAN_TIME``, 23 mm at most), the time a slow motion from judging early.
 
 The watch lives across sensing goals (the sensing server keeps one; the ROS-free loop one
 per recognition), fed each goal's observations in order: time between two samples more
@@ -60,9 +61,8 @@ class SensorWatch:
     def __init__(self):
         self.failed: dict = {}
         self._last_time = None
-        self._last_position = None
         self._same: dict = {}            # sensor -> (reading, variance, samples in a row)
-        self._nan: dict = {}             # sensor -> [seconds, metres]
+        self._nan: dict = {}             # sensor -> [seconds, low, high, carried metres]
 
     def reset(self) -> None:
         """Forget every judgement (a sensor replaced, a new cell)."""
@@ -89,32 +89,35 @@ class SensorWatch:
         if self._last_time is not None and time < self._last_time - GAP:
             # The clock went back (a simulator restarted): a new stream of samples, the
             # sensors judged failed still so.
-            self._last_time = self._last_position = None
+            self._last_time = None
             self._same, self._nan = {}, {}
         elif self._last_time is not None and time <= self._last_time:
             return next(iter(self.failed.values()), "")       # a sample seen already
-        dt = 0.0
-        if self._last_time is not None and 0.0 <= time - self._last_time <= GAP:
+        dt, gap = 0.0, self._last_time is not None and time - self._last_time > GAP
+        if self._last_time is not None and not gap:
             dt = time - self._last_time
-        self._last_time, self._last_position = time, position
+        self._last_time = time
         for name in sorted(ranges):
             if name not in self.failed:
-                why = self._judge(name, ranges[name], dt, position)
+                why = self._judge(name, ranges[name], dt, position, gap)
                 if why:
                     self.failed[name] = why
         return next(iter(self.failed.values()), "")
 
-    def _judge(self, name: str, reading, dt: float, position) -> str:
+    def _judge(self, name: str, reading, dt: float, position, gap: bool) -> str:
         value, variance = float(reading.range), float(reading.variance)
         if math.isnan(value):
             self._same.pop(name, None)
             stretch = self._nan.get(name)
             if stretch is None:
-                stretch = self._nan[name] = [0.0, position.copy(), position.copy()]
+                stretch = self._nan[name] = [0.0, position.copy(), position.copy(), 0.0]
+            elif gap:            # the motion over a gap not counted: a box of its own after
+                stretch[3] += float(np.linalg.norm(stretch[2] - stretch[1]))
+                stretch[1], stretch[2] = position.copy(), position.copy()
             stretch[0] += dt
             np.minimum(stretch[1], position, out=stretch[1])
             np.maximum(stretch[2], position, out=stretch[2])
-            span = float(np.linalg.norm(stretch[2] - stretch[1]))
+            span = stretch[3] + float(np.linalg.norm(stretch[2] - stretch[1]))
             if stretch[0] >= NAN_TIME and span >= NAN_SPAN:
                 return (f"{name} read NaN for {stretch[0]:.1f} s while the tool went over "
                         f"{100 * span:.0f} cm (a spot on an edge reads NaN within a few "
