@@ -30,6 +30,10 @@ import numpy as np
 import april_spmodel as sp
 from april_description.parameters import Parameter
 from april_recognition import pruning as pr
+from april_recognition.answers import keep as _keep
+from april_recognition.answers import merge as _merge
+from april_recognition.answers import same_under as _same_under
+from april_recognition.answers import within as _within
 from april_recognition.location import Locator, log_evidence, spurious
 from april_recognition.models import RecognitionModel
 from april_sensing.planning import PARAMETERS as SENSING_PARAMETERS
@@ -486,47 +490,3 @@ class Recognizer:
             if np.any(face.outside_distance(local) > k * std):
                 return False
         return True
-
-
-def _same_under(model, x1, x2, upright: bool, tolerance: float = 1e-6) -> bool:
-    """Whether two locations of a model are one physical pose: equal up to one of its
-    symmetries (those that keep it on its base, with ``upright``)."""
-    t1, t2 = sp.location_to_matrix(x1), sp.location_to_matrix(x2)
-    for s, up in zip(model.model.symmetries, model.upright, strict=True):
-        if (up or not upright) and np.allclose(t1 @ s, t2, atol=tolerance):
-            return True
-    return False
-
-
-def _keep(hypotheses: list, hyp: Hypothesis, model, upright: bool) -> None:
-    """Adds ``hyp`` to one model's ``hypotheses`` unless one of them puts the model where
-    it does (another pairing of the same answer: two collinear edges, say, that a sensed
-    edge may be either of); of the two, the better scored stays."""
-    for k, other in enumerate(hypotheses):
-        if _same_under(model, hyp.x, other.x, upright):
-            if hyp.score > other.score:
-                hypotheses[k] = hyp
-            return
-    hypotheses.append(hyp)
-
-
-def _merge(hypotheses: list, hyp: Hypothesis, gate: float) -> None:
-    """Adds ``hyp``, of the footprint's null branch, to one model's ``hypotheses`` unless
-    one of them puts the model at its place (their difference inside ``gate``, the
-    6-dof chi-square, of their covariances summed): then the two are one answer, the
-    better scored standing for both with their evidence summed (the two branches of
-    one mixture: log(exp(a) + exp(b)))."""
-    for k, other in enumerate(hypotheses):
-        e = sp.oplus(sp.ominus(other.x), hyp.x)
-        if float(e @ np.linalg.solve(other.cov + hyp.cov, e)) <= gate:
-            better = hyp if hyp.score > other.score else other
-            hypotheses[k] = replace(better, score=float(np.logaddexp(hyp.score,
-                                                                     other.score)))
-            return
-    hypotheses.append(hyp)
-
-
-def _within(pairing: tuple, other: tuple) -> bool:
-    """Whether ``other`` makes every pairing ``pairing`` makes, and more."""
-    return pairing != other and all(a is None or a == b for a, b in zip(pairing, other,
-                                                                        strict=True))
