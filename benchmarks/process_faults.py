@@ -222,6 +222,20 @@ class ProcessCell:
             raise
         return self
 
+    def up(self, client, what: str, seconds: float = 60.0) -> str:
+        """Wait until ``client``'s server is up and this node hears the robot's status and
+        the controller's: "" then, else what was not up (a goal sent before the status is
+        heard would move the robot unwatched, its fault put in too late)."""
+        end = time.monotonic() + seconds
+        if not client.wait_for_server(timeout_sec=seconds):
+            return f"no {what} in {seconds:g} s"
+        while time.monotonic() < end:
+            if self.watch.since(0.0) and self.watch.compliance:
+                return ""
+            time.sleep(0.05)
+        return (f"no robot status (heard {len(self.watch.since(0.0))}) or compliance status "
+                f"(heard {len(self.watch.compliance)}) in {seconds:g} s")
+
     def start(self, module: str) -> subprocess.Popen:
         parameters = ((f"scene_file:={self.scene_file}", "publish_ground_truth:=false")
                       if module == SIM else ("use_sim_time:=true",))
@@ -253,7 +267,11 @@ def _until_moving(cell: ProcessCell, result, phases: list, phase: str) -> str:
             return ""
         time.sleep(0.005)
     if result.done():
-        return f"the goal ended before the fault: {result.result().result.message}"
+        heard = [a for a, b in zip(phases, [None, *phases], strict=False) if a != b]
+        seen = [m for _, m in cell.watch.since(0.0)]
+        return (f"the goal ended before the fault: {result.result().result.message} (phases "
+                f"heard {heard}; {len(seen)} robot statuses, "
+                f"{sum(not stopped(m) for m in seen)} of them moving)")
     return f"the robot never moved in {GOAL_TIMEOUT:g} s (phases {sorted(set(phases))})"
 
 
@@ -306,8 +324,9 @@ def _sensing_fault_run(seed: int, domain: int, fault) -> dict:
     robot, which returns the module to start again ("" for none); then the goal again."""
     out = {"seed": seed}
     with ProcessCell(seed, domain, (SIM, CONTROLLER, SENSING)) as cell:
-        if not cell.sense.wait_for_server(timeout_sec=60.0):
-            return {**out, "error": "no sensing server in 60 s"}
+        why = cell.up(cell.sense, "sensing server")
+        if why:
+            return {**out, "error": why}
         result, why = _moving_goal(cell, cell.sense, cell.plane_goal, "approach")
         if why:
             return {**out, "error": why}
@@ -368,8 +387,9 @@ def sensing_death_run(seed: int, domain: int) -> dict:
     """The sensing server killed while a recognition's sensing goal moves the robot."""
     out = {"seed": seed}
     with ProcessCell(seed, domain, (SIM, CONTROLLER, SENSING, RECOGNIZE)) as cell:
-        if not cell.recognize.wait_for_server(timeout_sec=60.0):
-            return {**out, "error": "no Recognize server in 60 s"}
+        why = cell.up(cell.recognize, "Recognize server")
+        if why:
+            return {**out, "error": why}
         result, why = _moving_goal(cell, cell.recognize, Recognize.Goal(), "sensing")
         if why:
             return {**out, "error": why}

@@ -584,6 +584,59 @@ def test_a_miss_weighs_down_the_hypotheses_that_predicted_a_feature_there(rng):
     assert ratio == pytest.approx(1.0 - (1.0 - runner.miss_rate) * q, rel=1e-9)
 
 
+def test_the_footprints_two_branches_at_one_place_are_weighed_each_by_its_own_chances(rng):
+    """The box's top sensed: the footprint trusted and left out put the box at one place,
+    one hypothesis of the recognizer with both branches in it. The belief weighs each by
+    what it predicts: a plane goal at the box's side, aimed from the trusted branch,
+    finds nothing; the footprint's doubt (the null branch's share, grouped under the
+    trusted one) grows by the ratio of the miss's likelihoods, the null branch's wider
+    place giving the beams less chance on the face."""
+    box = MODELS["box"]
+    fp = measured_footprint(box, POSE, rng)
+    top = box.features[box.index["face_1"]]
+    sensed = SensedFeature(sp.PLANE, sp.oplus(POSE, top.x), np.diag(syn.STD[sp.PLANE]**2))
+    runner = ac.ActiveRecognition(RECOGNIZER, SENSABLE, fp, TABLE)
+    runner.sensed([sensed])
+    merged = next(h for h in runner.result.hypotheses if h.model == "box")
+    trusted, left_out = sorted(merged.branches, key=lambda h: h.footprint_left_out)
+    assert not trusted.footprint_left_out and left_out.footprint_left_out
+    assert merged.probability == pytest.approx(sum(
+        h.probability for h in unmerged_of(runner) if h.model == "box"
+        and any(h.score == b.score for b in merged.branches)), rel=1e-9)
+    assert [h.model for h in runner.hypotheses].count("box") == 1          # one answer
+    doubt = runner.footprint_doubt
+    assert 0.0 < doubt < 0.5
+    side = box.model.face("face_2")
+    frame = sp.matrix_to_location(side.frame)
+    frame = sp.oplus(frame, sp.oplus(sp.ominus(frame), np.r_[side.centroid[:2],
+                                                              0.03, frame[3:]]))
+    x, cov = pd.predicted(trusted.x, trusted.cov, frame)
+    span = 0.03
+    chances = [pd.found_chance(box, h, sp.PLANE, x, 0.1, LIMITS, span)
+               for h in (trusted, left_out)]
+    assert chances[0] > 0.9 and chances[1] < chances[0] - 0.1
+    runner.missed(sn.Candidate("box", "face_2", "face_2", sp.PLANE, x, cov, 0.1, 0.0, "",
+                               span=span))
+    miss = [1.0 - (1.0 - runner.miss_rate) * q for q in chances]
+    # Only the box predicts the side there: the odds of its null branch against its
+    # trusted one grow by the ratio of the miss's likelihoods under them.
+    odds = {}
+    for h, w in zip(unmerged_of(runner), ev.weigh(unmerged_of(runner), ev.outcome_likelihoods(
+            MODELS, unmerged_of(runner), runner.evidence, LIMITS, runner.miss_rate)),
+            strict=True):
+        if h.model == "box":
+            odds[h.footprint_left_out] = odds.get(h.footprint_left_out, 0.0) + w
+    assert runner.footprint_doubt > doubt
+    before = left_out.score - trusted.score
+    assert np.log(odds[True] / odds[False]) - before == pytest.approx(
+        np.log(miss[1] / miss[0]), rel=1e-6)
+
+
+def unmerged_of(runner) -> list:
+    from april_recognition.answers import unmerged
+    return unmerged(runner.result.hypotheses)
+
+
 def oracle(model, pose, rng):
     """Sensing as the strategies would do it on the true object: the feature a goal finds
     (on the exact model at ``pose``), observed with the sensing noise; None for nothing."""
@@ -790,7 +843,7 @@ def test_an_end_without_an_answer_names_a_footprint_the_belief_holds_a_gross_err
     for share, said in ((0.7, True), (0.3, False)):
         runner.hypotheses = (left_out, trusted)
         runner.probabilities = np.array([share, 1.0 - share])
-        assert runner.footprint_doubt == pytest.approx(share)
+        runner.footprint_doubt = share
         finish = runner.decide()
         assert not finish.recognized
         assert finish.message.startswith("feature budget spent (0 goals)")
@@ -800,6 +853,7 @@ def test_an_end_without_an_answer_names_a_footprint_the_belief_holds_a_gross_err
     # Nothing sensable discriminates: the same words.
     runner = ac.ActiveRecognition(RECOGNIZER, SENSABLE, fp, TABLE)
     runner.hypotheses, runner.probabilities = (left_out, trusted), np.array([0.7, 0.3])
+    runner.footprint_doubt = 0.7
     runner.candidates = list
     finish = runner.decide()
     assert finish.message.startswith("no sensable feature discriminates") and \

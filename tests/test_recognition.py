@@ -893,6 +893,10 @@ def test_the_footprints_null_branch_scores_log_its_prior_and_log_one_less_it():
                                                          wide.best.score + np.log(0.01)),
                                             abs=1e-9)
     assert np.array_equal(both.best.x, only.best.x)
+    # Its two branches kept, each with its own score (the belief weighs them apart).
+    assert [(b.footprint_left_out, b.score) for b in both.best.branches] == [
+        (False, pytest.approx(only.best.score + np.log(0.99), abs=1e-9)),
+        (True, pytest.approx(wide.best.score + np.log(0.01), abs=1e-9))]
     faces = [exact_feature(name) for name in faces_but_base(MODELS["box"])]
     off = replace(BOX_FOOTPRINT, x=BOX_FOOTPRINT.x + 0.03)
     widened = trusting.recognize(faces, widened(off), TABLE, models=["box"])

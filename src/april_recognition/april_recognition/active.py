@@ -27,7 +27,14 @@ import april_spmodel as sp
 from april_description.parameters import Parameter
 from april_recognition import choice as ch
 from april_recognition import wording
-from april_recognition.evidence import Evidence, belief, log_evidence, outcome_likelihoods
+from april_recognition.answers import unmerged
+from april_recognition.evidence import (
+    Evidence,
+    belief,
+    log_evidence,
+    outcome_likelihoods,
+    weigh,
+)
 from april_recognition.location import footprint_residuals
 from april_recognition.recognizer import Recognizer
 from april_recognition.sensable import Candidate, Sensable
@@ -216,16 +223,24 @@ class ActiveRecognition:
     def _recognize(self) -> None:
         self.result = self.recognizer.recognize(self.evidence.features, self.footprint,
                                                 self.support)
-        models, hypotheses = self.recognizer.models, self.result.hypotheses
+        # A place the footprint trusted and left out both give is weighed branch by
+        # branch: they predict the goals' outcomes differently.
+        models, hypotheses = self.recognizer.models, unmerged(self.result.hypotheses)
         likelihoods = outcome_likelihoods(models, hypotheses, self.evidence,
                                           self.sensable.limits, self.miss_rate)
         self.hypotheses, self.probabilities = belief(hypotheses, likelihoods)
+        #: The probability that the vision's footprint is a gross error: the belief's
+        #: share of the hypotheses that take it for one (``footprint_left_out``), those
+        #: grouped under another included.
+        self.footprint_doubt = float(sum(
+            p for h, p in zip(hypotheses, weigh(hypotheses, likelihoods), strict=True)
+            if h.footprint_left_out))
         #: The log evidence of the footprint and the features under this recognition's
         #: models (april_recognition.evidence.log_evidence: its hypotheses' scores
         #: weighed by the goals' outcomes, outcome_likelihoods); -inf without a
         #: hypothesis. Comparable between recognitions of the same features (a blob's
         #: ways, april_recognition.scene).
-        self.log_evidence = log_evidence(self.result.hypotheses, likelihoods)
+        self.log_evidence = log_evidence(hypotheses, likelihoods)
 
     # -- the decision ------------------------------------------------------------------------
     @property
@@ -295,13 +310,6 @@ class ActiveRecognition:
         return Finish(False, f"{wording.BUDGET_SPENT} ({budget}): "
                              f"{wording.state(self.hypotheses, self.probabilities)}"
                              f"{self.doubt_text()}")
-
-    @property
-    def footprint_doubt(self) -> float:
-        """The probability that the vision's footprint is a gross error: the belief's
-        share of the hypotheses that take it for one (``footprint_left_out``)."""
-        return float(sum(p for h, p in zip(self.hypotheses, self.probabilities,
-                                           strict=True) if h.footprint_left_out))
 
     def doubt_text(self) -> str:
         """For a recognition that ends without an answer: that the vision's footprint

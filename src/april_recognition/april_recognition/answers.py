@@ -47,15 +47,36 @@ def merge(hypotheses: list, hyp, gate: float) -> None:
     """Adds ``hyp``, of the footprint's null branch, to one model's ``hypotheses`` unless
     one of them puts the model at its place (their difference inside ``gate``, the
     6-dof chi-square, of their covariances summed): then the two are one answer, the
-    better scored standing for both with their evidence summed (the two branches of
-    one mixture: log(exp(a) + exp(b)))."""
+    better scored standing for both with their evidence summed (the branches of one
+    mixture: log(exp(a) + exp(b))), the branches kept in its ``branches``, each with its
+    own score (they predict the features not yet sensed differently: ``unmerged``)."""
     for k, other in enumerate(hypotheses):
         if same_place(other, hyp, gate):
-            better = hyp if hyp.score > other.score else other
-            hypotheses[k] = replace(better, score=float(np.logaddexp(hyp.score,
-                                                                     other.score)))
+            parts = (*(other.branches or (other,)), hyp)
+            better = max(parts, key=lambda h: h.score)
+            hypotheses[k] = replace(better, branches=parts, score=float(
+                np.logaddexp.reduce([h.score for h in parts])))
             return
     hypotheses.append(hyp)
+
+
+def unmerged(hypotheses) -> list:
+    """The hypotheses with each one that ``merge`` made split into its branches, in its
+    place: each branch with its share of the merged one's ``probability`` (its own
+    evidence over theirs) and no ``branches``. A goal's outcome weighs each branch by
+    what it predicts (april_recognition.evidence.outcome_likelihoods): a footprint off
+    predicts a feature where the trusted branch does, but with the wider uncertainty of
+    its null branch, which the misses of goals aimed from the trusted one then favour."""
+    out = []
+    for h in hypotheses:
+        if not h.branches:
+            out.append(h)
+            continue
+        scores = np.array([b.score for b in h.branches])
+        shares = np.exp(scores - np.logaddexp.reduce(scores))
+        out += [replace(b, probability=float(h.probability * share), branches=())
+                for b, share in zip(h.branches, shares, strict=True)]
+    return out
 
 
 def within(pairing: tuple, other: tuple) -> bool:

@@ -92,6 +92,11 @@ class Hypothesis:
     footprint_left_out : bool
         Whether the hypothesis takes the vision's footprint for a gross error (its null
         branch): located with the footprint's deviations ``OUTLIER_SCALE`` times wider.
+    branches : tuple of Hypothesis
+        When the footprint trusted and left out put the model at one place, the one
+        answer's branches, each with its own score (april_recognition.answers.merge);
+        this one is the better scored of them, its score their evidence summed. Empty
+        otherwise.
     """
 
     model: str
@@ -103,6 +108,7 @@ class Hypothesis:
     mahalanobis2: float = 0.0
     sensed_cov: np.ndarray | None = field(default=None, repr=False)
     footprint_left_out: bool = False
+    branches: tuple = field(default=(), repr=False)
 
     @property
     def features_cov(self) -> np.ndarray:
