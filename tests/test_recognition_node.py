@@ -80,6 +80,7 @@ def test_hypotheses_narrow_as_features_come_and_a_reset_forgets_them(ros):
     assert models[-1] == ["chamfered_box"]                     # ... to the object
     best = inbox.last.hypotheses[0]
     assert best.model == "chamfered_box" and best.probability > 0.5
+    assert best.footprint_left_out is False             # the footprint agrees
     assert [p.sensed_id for p in best.pairings] == list(range(100, 106))
     paired = [p.model_feature for p in best.pairings]
     # A face paired with a face of the model, or (a rare 99 % gate's miss) left spurious:
@@ -144,3 +145,16 @@ def test_the_docs_and_the_docstrings_list_the_parameters_from_their_tables():
         assert "{parameters}" not in cls.__doc__
         for name, p in table.items():
             assert f"{name} ({p.kind}" in cls.__doc__ and p.description in cls.__doc__
+
+
+def test_a_hypothesis_message_says_whether_it_takes_the_footprint_for_a_gross_error():
+    """ObjectHypothesis.footprint_left_out carries the hypothesis's own flag."""
+    from april_recognition.conversions import hypothesis_msg
+    from april_recognition.recognizer import Hypothesis
+
+    for flag in (True, False):
+        h = Hypothesis("box", np.zeros(6), np.eye(6) * 1e-6, ("face_1",), 1.0, 1.0,
+                       footprint_left_out=flag)
+        msg = hypothesis_msg(h, [7])
+        assert msg.footprint_left_out is flag
+        assert [(q.sensed_id, q.model_feature) for q in msg.pairings] == [(7, "face_1")]

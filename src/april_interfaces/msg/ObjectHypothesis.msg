@@ -19,3 +19,8 @@ FeaturePairing[] pairings
 # the hypotheses of one array), and its probability among them (equal model priors).
 float64 score
 float64 probability
+
+# Whether the hypothesis takes the vision's footprint for a gross error (the footprint's
+# null branch): located by the sensed features, the footprint's deviations
+# OUTLIER_SCALE times wider (april_recognition.recognizer).
+bool footprint_left_out

@@ -41,6 +41,7 @@ def hypothesis_msg(h, sensed_ids) -> ObjectHypothesis:
     """A recognizer Hypothesis as april_interfaces/ObjectHypothesis (world frame)."""
     msg = ObjectHypothesis(model=h.model, score=float(h.score),
                            probability=float(h.probability),
+                           footprint_left_out=bool(h.footprint_left_out),
                            pose=messages.pose_with_covariance_msg(
                                *sp.to_pose_with_covariance(h.x, h.cov)))
     msg.spmodel_covariance = [float(v) for v in np.ravel(h.cov)]
