@@ -35,7 +35,7 @@ from april_recognition.evidence import (
     outcome_likelihoods,
     weigh,
 )
-from april_recognition.location import footprint_residuals
+from april_recognition.location import footprint_centroid, footprint_residuals
 from april_recognition.recognizer import Recognizer
 from april_recognition.sensable import Candidate, Sensable
 
@@ -287,8 +287,7 @@ class ActiveRecognition:
         the footprint is from where the hypothesis puts the object; else empty."""
         if not hyp.footprint_left_out or self.footprint is None:
             return ""
-        model = self.recognizer.models[hyp.model].model
-        origin = np.array([*model.footprint_origin[:2], 0.0])
+        origin = footprint_centroid(self.recognizer.models[hyp.model])
         off = footprint_residuals(origin, self.footprint, sp.angles_to_rotation(hyp.x[3:]),
                                   hyp.x[:3])
         return wording.footprint_left_out(float(np.hypot(off[0], off[1])), float(off[2]))

@@ -32,6 +32,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 import april_spmodel as sp
+from april_recognition.answers import same_place
 from april_recognition.predictions import (
     USABLE_ANGLE,
     found_by_many,
@@ -290,10 +291,7 @@ def grouped(hypotheses: list, probabilities: np.ndarray) -> tuple:
     gate = float(chi2.ppf(SAME_ANSWER, 6))
     for h, p in zip(hypotheses, probabilities, strict=True):
         for k, other in enumerate(kept):
-            if other.model != h.model:
-                continue
-            e = sp.oplus(sp.ominus(other.x), h.x)
-            if float(e @ np.linalg.solve(other.cov + h.cov, e)) < gate:
+            if other.model == h.model and same_place(other, h, gate):
                 mass[k] += p
                 break
         else:

@@ -63,6 +63,14 @@ def log_evidence(cost: float, logdets, cov: np.ndarray) -> float:
                  - 0.5 * np.sum(np.log(2 * np.pi * PRIOR_STD**2)))
 
 
+def footprint_centroid(model) -> np.ndarray:
+    """Where a model's footprint has its centroid: the model frame's point (3,) (m) on
+    its base (z 0) below the centroid of the outline the vision sees
+    (april_description.models.Model.footprint_origin)."""
+    origin = model.model.footprint_origin
+    return np.array([origin[0], origin[1], 0.0])
+
+
 def footprint_residuals(origin, footprint, r, t) -> np.ndarray:
     """Where the object at (r (3, 3), t (3,) m: the model frame in the world) puts its
     footprint's centroid ``origin`` (3,) (model frame, m) and yaw, less the vision's
@@ -124,8 +132,7 @@ class Locator:
         self.m_origin = np.array([mf.x[:3] for mf in model.features])
         # Their cross-product matrices, (m, 3, 3), for the Jacobians' rotation parts.
         self.m_axis_skew, self.m_origin_skew = sp.skew(self.m_axis), sp.skew(self.m_origin)
-        origin = model.model.footprint_origin
-        self.m_footprint = np.array([origin[0], origin[1], 0.0])
+        self.m_footprint = footprint_centroid(model)
 
     def problem(self, pairs) -> dict:
         """The pairings sorted by kind, as index arrays, with their information matrix."""
