@@ -50,10 +50,10 @@ from april_interfaces.action import SenseFeature
 from april_ros import messages, processes
 from april_ros.run_node import EXECUTORS
 from april_sensing.conversions import goal_msg
+from april_sensing.goals import check_goal
 from april_sensing.planning import Settings
 from april_sensing.runner import GoalRunner, Sequencer
 from april_sensing.sensing_node import SensingServerNode
-from april_sensing.strategies import check_goal
 from april_sim import scene as scenes
 from april_sim.scene import load_scene
 from april_sim.settings import SimConfig

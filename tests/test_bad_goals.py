@@ -12,9 +12,9 @@ from april_description.cell import load_cell
 from april_interfaces.msg import Footprint
 from april_recognition.conversions import prior_from_msg
 from april_recognition.sensed import InputError
+from april_sensing import goals as strat
 from april_sensing import observations as ob
 from april_sensing import planning as pl
-from april_sensing import strategies as strat
 
 SETTINGS = pl.Settings.from_cell(load_cell())
 NON_FINITE = st.sampled_from([float("nan"), float("inf"), float("-inf")])

@@ -15,6 +15,7 @@ from april_description import puma560, robot_states
 from april_description.cell import load_cell
 from april_description.models import load_models
 from april_description.parameters import defaults, describe, markdown
+from april_sensing import goals
 from april_sensing import motions as mo
 from april_sensing import observations as ob
 from april_sensing import planning as pl
@@ -53,8 +54,8 @@ def goal_fields(**changes):
 
 
 def test_a_good_goal_is_taken_with_the_servers_defaults():
-    goal = st.check_goal(**goal_fields(), settings=SETTINGS)
-    assert goal.kind == sp.PLANE and goal.length == st.DEFAULT_PLANE_REGION
+    goal = goals.check_goal(**goal_fields(), settings=SETTINGS)
+    assert goal.kind == sp.PLANE and goal.length == goals.DEFAULT_PLANE_REGION
     np.testing.assert_allclose(goal.hypothesis[:3], [0.62, -0.05, 0.26])
     np.testing.assert_allclose(np.diag(goal.hypothesis_cov), 1e-4, rtol=1e-9)
 
@@ -83,7 +84,7 @@ def test_a_good_goal_is_taken_with_the_servers_defaults():
 ])
 def test_bad_goals_are_refused_naming_the_field(changes, message):
     with pytest.raises(ob.SensingError) as error:
-        st.check_goal(**goal_fields(**changes), settings=SETTINGS)
+        goals.check_goal(**goal_fields(**changes), settings=SETTINGS)
     assert error.value.cause == ob.BAD_GOAL
     assert message in str(error.value)
 
@@ -102,16 +103,16 @@ def test_bad_goals_are_refused_naming_the_field(changes, message):
     ({"kind": sp.VERTEX, "length": 0.12, "width": 0.05}, 0.028),
 ])
 def test_the_server_chooses_the_largest_opening_the_face_allows(changes, opening):
-    goal = st.check_goal(**goal_fields(**changes), settings=SETTINGS)
+    goal = goals.check_goal(**goal_fields(**changes), settings=SETTINGS)
     assert goal.opening == pytest.approx(opening, abs=1e-12)
     assert SETTINGS.at_opening(goal.opening).pair_span == pytest.approx(opening + 0.012)
 
 
 def test_an_edge_of_a_narrow_face_is_sensed_halfway_across_it():
-    assert st.face_inset(SETTINGS, 0.0) == SETTINGS.face_inset == 0.055
-    assert st.face_inset(SETTINGS, 0.2) == 0.055
-    assert st.face_inset(SETTINGS, 0.03) == 0.015
-    assert st.edge_opening(SETTINGS, 0.16, 0.03) == pytest.approx(0.008)
+    assert goals.face_inset(SETTINGS, 0.0) == SETTINGS.face_inset == 0.055
+    assert goals.face_inset(SETTINGS, 0.2) == 0.055
+    assert goals.face_inset(SETTINGS, 0.03) == 0.015
+    assert goals.edge_opening(SETTINGS, 0.16, 0.03) == pytest.approx(0.008)
 
 
 @pytest.mark.parametrize("opening", [0.0, 0.008, 0.03, 0.08])
@@ -135,7 +136,7 @@ def test_the_settings_at_an_opening_follow_the_fingers_and_scale_c2_to_the_span(
 
 def narrow_goal(**changes):
     """A plane goal on a 3 cm face: the fingers to 8 mm first."""
-    return st.check_goal(**goal_fields(length=0.03, **changes), settings=SETTINGS)
+    return goals.check_goal(**goal_fields(length=0.03, **changes), settings=SETTINGS)
 
 
 def test_the_fingers_go_to_the_goals_opening_first_the_arm_held_still():
@@ -186,13 +187,13 @@ def test_a_previous_estimate_must_be_of_the_same_kind_and_fusable():
     fields = goal_fields()
     previous = (sp.EDGE, fields["position"], fields["quaternion"], np.eye(6).ravel())
     with pytest.raises(ob.SensingError, match="previous.kind 1 differs from kind 2"):
-        st.check_goal(**fields, settings=SETTINGS, previous=previous)
+        goals.check_goal(**fields, settings=SETTINGS, previous=previous)
     singular = (sp.PLANE, fields["position"], fields["quaternion"], np.zeros(36))
     with pytest.raises(ob.SensingError, match="singular in the components the plane binds"):
-        st.check_goal(**fields, settings=SETTINGS, previous=singular)
+        goals.check_goal(**fields, settings=SETTINGS, previous=singular)
     fine = (sp.PLANE, fields["position"], fields["quaternion"], np.eye(6).ravel() * 1e-6)
-    x_previous, cov_previous = st.check_goal(**fields, settings=SETTINGS,
-                                             previous=fine).previous
+    x_previous, cov_previous = goals.check_goal(**fields, settings=SETTINGS,
+                                                previous=fine).previous
     np.testing.assert_allclose(x_previous, [0.62, -0.05, 0.26, 0.0, 0.0, 0.3], atol=1e-12)
     np.testing.assert_array_equal(cov_previous, np.eye(6) * 1e-6)
 
@@ -416,7 +417,7 @@ def test_settling_waits_for_the_standoff_and_returns_the_window():
 
 
 def test_the_sequencer_stops_for_contact_a_stopped_robot_a_timeout_and_a_silent_controller():
-    goal = st.check_goal(**goal_fields(timeout=5.0), settings=SETTINGS)
+    goal = goals.check_goal(**goal_fields(timeout=5.0), settings=SETTINGS)
     cases = [
         (observation(0.02, contact=True, robot_fault="contact: finger touched box_1"),
          ob.CONTACT, "finger touched box_1"),
@@ -444,7 +445,7 @@ def test_the_sequencer_stops_for_contact_a_stopped_robot_a_timeout_and_a_silent_
 
 def test_a_pose_out_of_reach_is_refused_before_any_motion():
     far = goal_fields(position=[1.3, 0.0, 0.3])
-    sequencer = Sequencer(st.check_goal(**far, settings=SETTINGS), SETTINGS)
+    sequencer = Sequencer(goals.check_goal(**far, settings=SETTINGS), SETTINGS)
     start = np.radians([8.91, 35.93, -172.03, 0.0, -43.90, 8.91])
     with pytest.raises(ob.SensingError) as error:
         sequencer.start(observation(0.0, joints=start))
@@ -557,13 +558,13 @@ def test_a_plan_with_a_turn_past_max_turn_is_out_of_reach():
 
 
 def test_edge_points_keep_from_the_ends_as_the_hypothesis_requires():
-    sure = st.check_goal(**goal_fields(kind=sp.EDGE, length=0.16,
+    sure = goals.check_goal(**goal_fields(kind=sp.EDGE, length=0.16,
                                        ros_covariance=np.eye(6).ravel() * 1e-6),
-                         settings=SETTINGS)
+                            settings=SETTINGS)
     assert st.end_margin(SETTINGS, sure) == SETTINGS.end_margin          # 3 mm < 2 cm
-    unsure = st.check_goal(**goal_fields(kind=sp.EDGE, length=0.16), settings=SETTINGS)
+    unsure = goals.check_goal(**goal_fields(kind=sp.EDGE, length=0.16), settings=SETTINGS)
     assert st.end_margin(SETTINGS, unsure) == pytest.approx(0.03)        # 3 x 1 cm
-    short = st.check_goal(**goal_fields(kind=sp.EDGE, length=0.12), settings=SETTINGS)
+    short = goals.check_goal(**goal_fields(kind=sp.EDGE, length=0.12), settings=SETTINGS)
     assert st.end_margin(SETTINGS, short) == pytest.approx(0.5 * (0.12 - SETTINGS.pair_span))
 
 
@@ -573,7 +574,7 @@ def test_goal_and_feature_messages_round_trip_through_the_conversions():
     x = np.array([0.62, -0.05, 0.26, 0.01, -0.02, 0.3])
     cov = np.diag([1e-6, 2e-6, 3e-6, 4e-6, 5e-6, 6e-6])
     goal = conversions.goal_msg(sp.PLANE, x, cov, 0.1, 0.06, 0.02, 30.0, opening=0.03)
-    feature = st.Feature(sp.PLANE, x, cov, np.zeros((4, 3)))
+    feature = goals.Feature(sp.PLANE, x, cov, np.zeros((4, 3)))
     goal.has_previous = True
     goal.previous = messages.feature_msg(feature, 7, goal.timeout)
     checked = conversions.goal_from_msg(goal, SETTINGS)
@@ -602,7 +603,7 @@ SENSED_POINTS = np.zeros((4, 3))
 
 def sensed(offset=(0.0,) * 6):
     """A plane sensed at the hypothesis moved by ``offset`` (a differential location)."""
-    return st.Feature(sp.PLANE, sp.oplus(HYPOTHESIS, offset), SENSED_COV, SENSED_POINTS)
+    return goals.Feature(sp.PLANE, sp.oplus(HYPOTHESIS, offset), SENSED_COV, SENSED_POINTS)
 
 
 def sensing_sequencer(observed, others=(), hypothesis_cov=HYPOTHESIS_COV, previous=None,
@@ -610,7 +611,7 @@ def sensing_sequencer(observed, others=(), hypothesis_cov=HYPOTHESIS_COV, previo
     """A Sequencer on a plane goal at HYPOTHESIS whose strategy, at the next step, returns
     ``observed`` (``others`` sensed on the way): the strategy stands in for the motions,
     the sequencer's own end (gates, fusion, outcome) is what runs."""
-    goal = st.Goal(sp.PLANE, HYPOTHESIS, hypothesis_cov, 0.1, 0.05, previous=previous)
+    goal = goals.Goal(sp.PLANE, HYPOTHESIS, hypothesis_cov, 0.1, 0.05, previous=previous)
     sequencer = Sequencer(goal, SETTINGS)
     sequencer.start_time, sequencer.command = 0.0, MOVE
     sequencer.run = mo.Run(SETTINGS, observation(0.0))
@@ -631,7 +632,7 @@ def test_a_feature_sensed_at_its_hypothesis_is_the_outcome_the_others_its_by_pro
     the run (not it) the by-products, the run's motions, and a message counting them."""
     observed, face = sensed([0.001, 0.0, 0.0005, 0.0, 0.0, 0.0]), sensed()
     outcome = sensing_sequencer(observed, others=(face,)).step(observation(0.1))
-    assert isinstance(outcome, st.Outcome) and outcome.feature is observed
+    assert isinstance(outcome, goals.Outcome) and outcome.feature is observed
     assert len(outcome.by_products) == 1 and outcome.by_products[0] is face
     assert outcome.motions == ("guarded approach",)
     assert outcome.message == "plane sensed with 1 motions"
@@ -769,7 +770,7 @@ def test_a_face_followed_past_the_hypothesis_bound_ends_the_goal_not_found():
         x = np.array([0.62, -0.05, 0.26, 0.0, 0.0, 0.3])
         cov = np.diag([position_var] * 3 + [tilt_std**2, (tilt_std / 2) ** 2, yaw_std**2])
         position, quaternion, ros_cov = sp.to_pose_with_covariance(x, cov)
-        return st.check_goal(**goal_fields(position=position, quaternion=quaternion,
+        return goals.check_goal(**goal_fields(position=position, quaternion=quaternion,
                                            ros_covariance=ros_cov.ravel()), settings=SETTINGS)
 
     # The bound is the tilt's larger axis at the gate; the yaw's 10 deg tilts nothing.
@@ -801,7 +802,7 @@ def test_a_robot_fault_is_not_the_goals_while_it_leaves_a_singularity():
     faulty = observation(0.1, robot_fault="singular: puma_joint_5 near 0")
     for motion in (rc.LEAVING, rc.LEAVING_LIMITS):
         leaving = sensing_sequencer(sensed(), motions=(motion,))
-        assert isinstance(leaving.step(faulty), st.Outcome)
+        assert isinstance(leaving.step(faulty), goals.Outcome)
     other = sensing_sequencer(sensed(), motions=("transfer",))
     with pytest.raises(ob.SensingError) as error:
         other.step(faulty)
@@ -938,7 +939,7 @@ def test_a_refused_compliance_ends_the_goal_and_switches_it_off():
     (robot_states.JOINT_LIMIT, "puma_joint_5 would pass its limit", ob.ROBOT_STOPPED),
 ])
 def test_the_robots_faults_end_the_goal_with_their_cause(state, detail, cause):
-    goal = st.check_goal(**goal_fields(), settings=SETTINGS)
+    goal = goals.check_goal(**goal_fields(), settings=SETTINGS)
     runner = GoalRunner(Sequencer(goal, SETTINGS))
     runner.on_sample(sample(10))
     end = runner.on_sample(sample(20, state=state, detail=detail)).ending
@@ -954,7 +955,7 @@ def test_a_bad_driver_sample_ends_the_goal_naming_it():
 
 
 def test_sensing_errors_outcomes_and_failed_estimates_end_the_goal():
-    outcome = st.Outcome(None, (), ("guarded approach",), "plane sensed with 1 motions")
+    outcome = goals.Outcome(None, (), ("guarded approach",), "plane sensed with 1 motions")
     end = GoalRunner(ScriptedSequencer(outcome)).on_sample(sample(10)).ending
     assert end.status == SUCCEEDED and end.message == outcome.message and end.cause == ""
     assert end.outcome is outcome
@@ -1005,7 +1006,7 @@ def test_a_pose_covariance_of_the_wrong_size_is_a_bad_observation_naming_it(size
 
 
 def test_a_fusion_error_ends_the_goal_with_the_feature_it_kept():
-    feature = st.Feature(sp.PLANE, HYPOTHESIS, SENSED_COV, SENSED_POINTS)
+    feature = goals.Feature(sp.PLANE, HYPOTHESIS, SENSED_COV, SENSED_POINTS)
     error = rn.FusionError(feature, (), ("guarded approach",), "far", cause=ob.NOT_FOUND)
     end = GoalRunner(ScriptedSequencer(error)).on_sample(sample(10)).ending
     assert (end.status, end.cause) == (ABORTED, ob.NOT_FOUND)

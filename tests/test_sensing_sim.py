@@ -13,10 +13,10 @@ from april_description import puma560
 from april_description.cell import load_cell
 from april_description.config_file import share_file
 from april_description.models import load_models
+from april_sensing import goals
 from april_sensing import observations as ob
 from april_sensing import planning as pl
 from april_sensing import recovery as rc
-from april_sensing import strategies as st
 from april_sensing.runner import Sequencer
 from april_sim import scene as scenes
 from april_sim.scene import load_scene
@@ -38,8 +38,8 @@ def goal_for(kind, hypothesis, length=0.0, standoff=0.05, previous=None, **field
         hypothesis, np.diag([OFF_POSITION**2] * 3 + [OFF_ANGLE**2] * 3))
     values = dict(speed_limit=0.0, timeout=0.0)
     values.update(fields)
-    return st.check_goal(kind, position, quaternion, ros_cov.ravel(), length, standoff,
-                         settings=SETTINGS, previous=previous, **values)
+    return goals.check_goal(kind, position, quaternion, ros_cov.ravel(), length, standoff,
+                            settings=SETTINGS, previous=previous, **values)
 
 
 def sense(goal, seed=1, sim=None, **settings):
@@ -282,8 +282,8 @@ def near_goal(kind, truth, **fields):
     position, quaternion, ros_cov = sp.to_pose_with_covariance(
         scenes.perturbed(truth, NEAR_POSITION, NEAR_ANGLE),
         np.diag([NEAR_POSITION**2] * 3 + [NEAR_ANGLE**2] * 3))
-    return st.check_goal(kind, position, quaternion, ros_cov.ravel(), standoff=0.05,
-                         speed_limit=0.0, timeout=0.0, settings=SETTINGS, **fields)
+    return goals.check_goal(kind, position, quaternion, ros_cov.ravel(), standoff=0.05,
+                            speed_limit=0.0, timeout=0.0, settings=SETTINGS, **fields)
 
 
 def test_a_plane_on_a_3_cm_face_is_sensed_with_the_fingers_narrowed(tmp_path):
@@ -334,8 +334,8 @@ def test_fingers_that_would_close_on_an_object_end_the_goal_before_anything_move
     settings = pl.Settings.from_cell(load_cell(cell))
     top = np.array([0.65, 0.0, 0.25, 0.0, 0.0, 0.0])
     position, quaternion, ros_cov = sp.to_pose_with_covariance(top, np.eye(6) * 1e-6)
-    goal = st.check_goal(sp.PLANE, position, quaternion, ros_cov.ravel(), 0.0, 0.05, 0.0, 0.0,
-                         settings=settings, opening=0.04)
+    goal = goals.check_goal(sp.PLANE, position, quaternion, ros_cov.ravel(), 0.0, 0.05, 0.0, 0.0,
+                            settings=settings, opening=0.04)
     q = sim.q.copy()
     seen = []
     try:

@@ -57,7 +57,7 @@ CONFUSABLE = ("box", "tall_box", "ramp", "chamfered_box")
 @dataclass
 class GoalRun:
     """What one sensing goal did on the simulator: the features as sensed
-    (april_sensing.strategies.Feature), its steps, the simulator's clock when it ended
+    (april_sensing.goals.Feature), its steps, the simulator's clock when it ended
     (s), the tool's true path (n, 3) in world (m), and the robot's contacts (goal:
     none)."""
 

@@ -25,9 +25,9 @@ import numpy as np
 from april_control import compliance as law
 from april_ros.messages import time_from_nanoseconds
 from april_sensing import conversions
+from april_sensing.goals import Outcome
 from april_sensing.observations import TIMEOUT, SensingError
 from april_sensing.runner import SUCCEEDED, DriverSample, GoalRunner, Sequencer
-from april_sensing.strategies import Outcome
 from april_sim.step_messages import StepMessages
 
 #: The correction limits of the compliance controller node's defaults

@@ -55,9 +55,9 @@ from april_recognition.files import load_query, query_text
 from april_recognition.models import compile_library
 from april_recognition.recognizer import Recognizer
 from april_recognition.sensed import Footprint, Support
+from april_sensing.goals import check_goal
 from april_sensing.planning import Settings
 from april_sensing.runner import Sequencer
-from april_sensing.strategies import check_goal
 from april_sim import scene as scenes
 from april_sim import vision
 from april_sim.settings import SimConfig

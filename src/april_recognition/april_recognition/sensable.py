@@ -15,8 +15,8 @@ import numpy as np
 
 import april_spmodel as sp
 from april_recognition.models import findable, into_face, upper_face
+from april_sensing.goals import edge_opening, face_inset
 from april_sensing.planning import fitting_opening
-from april_sensing.strategies import edge_opening, face_inset
 
 #: A face whose outward normal, in the model frame, is tilted further from up than this
 #: (its z below; 60 deg) is not a target: the gripper, which points down over the table
@@ -96,13 +96,13 @@ class SensingLimits:
 
     def edge_span(self, length: float, width: float) -> float:
         """The span (m) an edge goal of ``length`` whose face is ``width`` across (m) is
-        sensed with (april_sensing.strategies.edge_opening)."""
+        sensed with (april_sensing.goals.edge_opening)."""
         s = self.settings
         return self.pair_span if s is None else s.span_at(edge_opening(s, length, width))
 
     def edge_inset(self, width: float) -> float:
         """How far in from the edge its face is sensed (m)
-        (april_sensing.strategies.face_inset)."""
+        (april_sensing.goals.face_inset)."""
         return self.face_inset if self.settings is None else face_inset(self.settings, width)
 
     def opening_for(self, span: float) -> float:

@@ -89,7 +89,7 @@ def pose_with_covariance_msg(position, quaternion, ros_covariance) -> PoseWithCo
 
 def feature_msg(feature, feature_id: int, stamp, frame: str = "world") -> Feature:
     """A sensed feature (``kind``, ``x`` (6,), ``cov`` (6, 6) Cov(e), ``points`` (n, 3);
-    april_sensing.strategies.Feature) as april_interfaces/Feature in ``frame``."""
+    april_sensing.goals.Feature) as april_interfaces/Feature in ``frame``."""
     msg = Feature(header=Header(stamp=stamp, frame_id=frame), kind=feature.kind,
                   id=feature_id,
                   pose=pose_with_covariance_msg(*sp.to_pose_with_covariance(feature.x,

@@ -12,8 +12,8 @@ from april_description import puma560
 from april_interfaces.action import SenseFeature
 from april_ros import messages
 from april_sensing import observations as ob
+from april_sensing.goals import Goal, check_goal
 from april_sensing.runner import DriverSample
-from april_sensing.strategies import Goal, check_goal
 
 #: A sensor of the cell that a driver state does not carry reads this (REP 117: no valid
 #: reading), as a beam that returned too little does.

@@ -57,6 +57,7 @@ import numpy as np
 
 import april_spmodel as sp
 from april_description import robot_states
+from april_sensing.goals import Feature, Goal, Outcome
 from april_sensing.motions import Run
 from april_sensing.observations import (
     CONTACT,
@@ -78,7 +79,7 @@ from april_sensing.observations import (
 from april_sensing.planning import FUSION_GATE, Settings
 from april_sensing.recovery import LEAVING, LEAVING_LIMITS
 from april_sensing.sensor_watch import SensorWatch
-from april_sensing.strategies import Feature, Goal, Outcome, strategy
+from april_sensing.strategies import strategy
 from april_spmodel import chi2
 
 #: How a goal ends (the words of april_ros.actions' statuses).
@@ -316,7 +317,7 @@ class Ending:
         ``""`` for a success.
     detail : str
         What happened, in words.
-    outcome : strategies.Outcome or None
+    outcome : april_sensing.goals.Outcome or None
         The feature (a sensed feature that failed a gate is kept here too).
     disable_compliance : bool
         Whether the shell is to switch the compliance off (it was on, or asked for).
