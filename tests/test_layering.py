@@ -47,6 +47,9 @@ PURE = (
     "april_recognition.cli", "april_recognition.active", "april_recognition.sensable",
     "april_recognition.pruning", "april_recognition.choice", "april_recognition.evidence",
     "april_recognition.loop", "april_recognition.wording", "april_recognition.health",
+    "april_recognition.answers", "april_recognition.blobs", "april_recognition.scene",
+    "april_recognition.splits", "april_recognition.solids", "april_recognition.clearance",
+    "april_recognition.predictions", "april_recognition.probes",
     "april_bringup.cell_config", "april_bringup.pictures", "april_bringup.placements",
 )
 FORBIDDEN = ("rclpy", "pybullet", "rosidl_runtime_py", "april_interfaces", "april_ros")

@@ -27,14 +27,10 @@ per footprint, and over them:
   and what it may sense with them), and ends when none has a goal left.
 - **A blob of two objects.** A footprint no model fits is taken for two objects pushed
   together, in one of the ways two base outlines of the library's explain it
-  (april_recognition.splits, the MAX_WAYS best fits). Each way holds two
-  recognitions, one per footprint; every feature sensed on the blob goes to each way
-  (to the one of its two that explains it), every goal that missed or could not run
-  too. A way's posterior is its prior (``exp(-fit / 2)``) times the evidence of its two
-  recognitions (ActiveRecognition.log_evidence: the same features, split between
-  them); the likeliest way's two are the blob's objects, which choose goals as any
-  object does, and give way to another's when the evidence turns (a way left without a
-  hypothesis in either is out).
+  (april_recognition.splits, the MAX_WAYS best fits), each way two recognitions that
+  share the blob's evidence (april_recognition.blobs.Blob); the likeliest way's two are
+  the blob's objects, which choose goals as any object does, and give way to another's
+  when the evidence turns.
 
 An object whose footprint no model fits, alone or as two, ends "no model fits footprint
 N"; one whose goals all could not run for the robot's reach ends "could not run: out of
@@ -54,6 +50,7 @@ from april_recognition import active as ac
 from april_recognition import choice as ch
 from april_recognition import clearance as cl
 from april_recognition import solids as so
+from april_recognition.blobs import NO_MODEL_FITS, Blob
 from april_recognition.evidence import COULD_NOT_RUN, FATAL, SENSED, nearest_explaining
 from april_recognition.splits import footprint_classes, splits
 
@@ -61,8 +58,6 @@ from april_recognition.splits import footprint_classes, splits
 #: once), and each footprint costs its hypotheses and ways; a goal with more is refused.
 MAX_FOOTPRINTS = 16
 
-#: What an object whose footprint no model fits ends with (and its number, from 1).
-NO_MODEL_FITS = "no model fits footprint"
 #: The ways a blob is tried as two objects, the best fits (april_recognition.splits).
 MAX_WAYS = 8
 #: The vision's resolution (m) by default: objects closer are one blob (april_sim.vision).
@@ -124,40 +119,6 @@ class SceneObject:
     @property
     def recognized(self) -> bool:
         return self.finish is not None and self.finish.recognized
-
-
-@dataclass
-class Blob:
-    """A footprint no model fits, taken for two objects pushed together (module
-    docstring).
-
-    Attributes
-    ----------
-    number : int
-        Its footprint's, from 1.
-    ways : list of april_recognition.splits.Split
-    pairs : list of tuple
-        Per way, its two recognitions (april_recognition.active.ActiveRecognition).
-    parts : tuple of SceneObject
-        The blob's two objects: the likeliest way's recognitions.
-    leader : int
-        The likeliest way.
-    """
-
-    number: int
-    ways: list
-    pairs: list
-    parts: tuple = ()
-    leader: int = 0
-
-    def posteriors(self) -> np.ndarray:
-        """Each way's probability: its prior fit times its two recognitions' evidence."""
-        logs = np.array([-0.5 * w.fit + sum(r.log_evidence for r in pair)
-                         for w, pair in zip(self.ways, self.pairs, strict=True)])
-        if not np.isfinite(logs).any():
-            return np.zeros(len(logs))
-        w = np.exp(logs - logs[np.isfinite(logs)].max())
-        return w / w.sum()
 
 
 class SceneRecognition:
@@ -232,7 +193,7 @@ class SceneRecognition:
                       self._recognition(second.index, w.footprints[1])) for w in ways]
             blob = Blob(i + 1, ways, pairs, (obj, second))
             self.blobs.append(blob)
-            self._lead(blob, 0)
+            blob.lead(0)
         if self.budget is None:             # the objects there is something to recognize of
             self.budget = int(object_budget) * max(len(self.left), 1)
         for o in self.objects:
@@ -353,65 +314,17 @@ class SceneRecognition:
         self.history.append((chosen[0].index, chosen[1].candidate))
         return chosen[1]
 
-    def _lead(self, blob: Blob, way: int) -> None:
-        """Make ``way`` the blob's likeliest: its two recognitions its two objects'."""
-        blob.leader = way
-        for part, recognition in zip(blob.parts, blob.pairs[way], strict=True):
-            part.recognition = recognition
-            part.footprint = recognition.footprint
-            part.finish = None
-        self._solids = None
-
     def _follow(self) -> None:
-        """Each blob's likeliest way leads (``Blob.posteriors``); with none left, its two
-        objects end: no model fits, alone or as two."""
+        """Each blob's likeliest way leads (Blob.follow)."""
         for blob in self.blobs:
-            p = blob.posteriors()
-            if not p.any():
-                for part in blob.parts:
-                    if part.finish is None:
-                        part.finish = ac.Finish(False, f"{NO_MODEL_FITS} {blob.number}, "
-                                                       "alone or as two objects pushed "
-                                                       f"together ({len(blob.ways)} ways "
-                                                       "tried)")
-                continue
-            best = int(np.argmax(p))
-            if best != blob.leader and p[best] > p[blob.leader]:
-                self._lead(blob, best)
+            blob.follow()
 
     def _share(self, candidate, missed: bool, unrun: str | None, given: dict,
                mine: int, found=None) -> None:
-        """A goal's end for every blob's recognitions but the one it was for: the
-        features its objects took (``given``: object index -> features), in each other
-        way to the one of its two that explains it (else to the one in the place of the
-        object that took it), with the find when the goal's own feature, ``found``, is
-        among them (Evidence.found_elsewhere); a goal on the blob that ``missed`` its
-        feature, or could not run for ``unrun``, to all of them (Evidence.missed_elsewhere,
-        Evidence.could_not_run)."""
+        """A goal's end for every blob's recognitions but the one it was for
+        (Blob.share)."""
         for blob in self.blobs:
-            taken = [(k, f) for k, part in enumerate(blob.parts)
-                     for f in given.get(part.index, [])]
-            on_blob = any(part.index == mine for part in blob.parts)
-            for w, pair in enumerate(blob.pairs):
-                for k, r in enumerate(pair):
-                    if w == blob.leader and blob.parts[k].index == mine:
-                        continue                       # the goal's own: it has taken it
-                    told = False
-                    if on_blob and missed:
-                        r.evidence.missed_elsewhere(candidate)
-                        told = True
-                    elif on_blob and unrun is not None:
-                        r.evidence.could_not_run(candidate, unrun)
-                    if w == blob.leader:
-                        if told:
-                            r.given([])
-                        continue                       # its features: given already
-                    ours = [f for part, f in taken
-                            if self._owner(f, list(enumerate(pair)), part) == k]
-                    if found is not None and any(f is found for f in ours):
-                        r.evidence.found_elsewhere(candidate)
-                    if ours or told:
-                        r.given(ours)
+            blob.share(candidate, missed, unrun, given, mine, found, self._owner)
 
     def _choose(self, proposals: list) -> tuple:
         if self.choice == "fixed":
