@@ -183,6 +183,108 @@ def test_send_goal_without_server(ros):
     assert_one_line_error(proc, "no action server '/april/sense_feature'")
 
 
+class _Sending:
+    """A send_goal_async future: answered when its spin turn comes (``answer_at``, or
+    never), with a handle that counts its cancels."""
+
+    def __init__(self, answer_at, accepted=True):
+        self.answer_at, self.accepted, self.callbacks, self.canceled = answer_at, accepted, [], 0
+        self._done = False
+
+    def done(self):
+        return self._done
+
+    def answer(self):
+        self._done = True
+        for callback in self.callbacks:
+            callback(self)
+
+    def result(self):
+        return self
+
+    def add_done_callback(self, callback):
+        self.callbacks.append(callback)
+        if self._done:
+            callback(self)
+
+    def cancel_goal_async(self):
+        self.canceled += 1
+
+
+class _Spin:
+    """A Spinner whose turns answer the sendings due then; ``interrupt_at`` sets Ctrl-C."""
+
+    def __init__(self, sendings, interrupt_at=None):
+        import threading
+        self.sendings, self.turn, self.waits = sendings, 0, []
+        self.interrupted, self.interrupt_at = threading.Event(), interrupt_at
+
+    def until(self, done, timeout=None, stop_on_interrupt=True):
+        self.waits.append(timeout)
+        self.turn += 1
+        if self.turn == self.interrupt_at:
+            self.interrupted.set()
+        for s in self.sendings:
+            if s.answer_at is not None and s.answer_at <= self.turn and not s.done():
+                s.answer()
+        return done()
+
+
+def _sender(plan):
+    """``send()`` handing out the futures of ``plan`` in order, and the list sent."""
+    sent = []
+
+    def send():
+        sent.append(plan[len(sent)])
+        return sent[-1]
+    return send, sent
+
+
+def test_a_goal_answered_at_once_is_sent_once():
+    from april_cli.send_goal import first_answer
+
+    plan = [_Sending(1), _Sending(1)]
+    send, sent = _sender(plan)
+    assert first_answer(send, _Spin(plan), 30.0, wait=2.0) is plan[0]
+    assert sent == plan[:1]
+
+
+def test_a_goal_unanswered_is_sent_again_and_a_late_acceptance_canceled(capsys):
+    """The first sending lost (answered only later): sent again after the wait, the
+    second taken; the first, accepted at last, is canceled, the second not."""
+    from april_cli.send_goal import first_answer
+
+    plan = [_Sending(None), _Sending(2)]
+    send, sent = _sender(plan)
+    spin = _Spin(plan)
+    assert first_answer(send, spin, 30.0, wait=2.0) is plan[1]
+    assert sent == plan and spin.waits == [2.0, 2.0]
+    assert "sending it again" in capsys.readouterr().out
+    plan[0].answer()
+    assert plan[0].canceled == 1 and plan[1].canceled == 0
+    # Rejected late: nothing to cancel.
+    plan = [_Sending(None, accepted=False), _Sending(2)]
+    send, _ = _sender(plan)
+    first_answer(send, _Spin(plan), 30.0, wait=2.0)
+    plan[0].answer()
+    assert plan[0].canceled == 0
+
+
+def test_a_goal_never_answered_ends_at_the_timeout_and_after_a_ctrl_c_is_sent_no_more():
+    from april_cli.send_goal import first_answer
+
+    plan = [_Sending(None) for _ in range(3)]
+    send, sent = _sender(plan)
+    assert first_answer(send, _Spin(plan), 0.0, wait=2.0) is None
+    assert sent == plan[:1]                 # no time left for another
+    # Ctrl-C during the first wait: no second sending; the answer still waited for.
+    plan = [_Sending(2), _Sending(1)]
+    send, sent = _sender(plan)
+    spin = _Spin(plan, interrupt_at=1)
+    assert first_answer(send, spin, 30.0, wait=2.0) is plan[0]
+    assert sent == plan[:1] and len(spin.waits) == 2 and spin.waits[1] > 2.0
+
+
 def test_send_goal_interrupted_cancels(ros_mt):
     """Ctrl-C while a goal runs cancels it, as ros2 action send_goal does."""
     stub = SenseFeatureStub(ros_mt.node("slow_server"), "until_cancel")

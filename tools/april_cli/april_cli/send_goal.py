@@ -2,8 +2,13 @@
 
 Fills the goal from YAML, waits for the server (with a time limit, so that a wrong name
 fails instead of hanging), prints feedback as it comes and the result. Ctrl-C cancels the
-goal, as ros2 does.
+goal, as ros2 does. A goal neither accepted nor rejected within RESEND_WAIT is sent again
+(a server just restarted may not have matched the first request: the old one stays in
+the graph until its DDS lease ends); whichever sending is answered first is the goal, and
+any other accepted later is canceled.
 """
+
+import time
 
 from action_msgs.msg import GoalStatus
 from rclpy.action import ActionClient
@@ -22,6 +27,49 @@ STATUS_NAMES = {
     for name, value in vars(GoalStatus).items()
     if name.startswith("STATUS_")
 }
+
+
+#: A goal unanswered for this long (s of wall time) is sent again.
+RESEND_WAIT = 2.0
+
+
+def first_answer(send, spin, timeout: float, wait: float = RESEND_WAIT):
+    """The first answered of the sendings ``send()`` makes (each a future of a goal
+    handle), one more every ``wait`` s until one is answered or ``timeout`` s pass (after a
+    Ctrl-C, none more: the answer is still waited for, so that an accepted goal can be
+    canceled); the sendings not taken are canceled once accepted (while the caller
+    spins). Returns the answered future, or None (none within ``timeout``)."""
+    sendings = []
+    end = time.monotonic() + timeout
+
+    def answered():
+        return next((f for f in sendings if f.done()), None)
+
+    while True:
+        if sendings:
+            print(f"No answer to the goal within {wait:g} s: sending it again.", flush=True)
+        sendings.append(send())
+        left = end - time.monotonic()
+        more = left > wait and not spin.interrupted.is_set()
+        spin.until(lambda: answered() is not None, max(min(wait, left) if more else left, 0.0),
+                   stop_on_interrupt=False)
+        if answered() is not None or not more:
+            break
+        if spin.interrupted.is_set():       # a Ctrl-C meanwhile: no more sendings
+            spin.until(lambda: answered() is not None, max(end - time.monotonic(), 0.0),
+                       stop_on_interrupt=False)
+            break
+    taken = answered()
+    for f in sendings:
+        if f is not taken:
+            f.add_done_callback(_cancel_if_accepted)
+    return taken
+
+
+def _cancel_if_accepted(sending) -> None:
+    handle = sending.result()
+    if handle is not None and handle.accepted:
+        handle.cancel_goal_async()
 
 
 def _indent(text: str) -> str:
@@ -50,9 +98,9 @@ def _send(node, spin, action_type, action_name, goal, server_timeout) -> int:
     def on_feedback(message):
         print("Feedback:\n" + _indent(message_to_yaml(message.feedback)), flush=True)
 
-    future = client.send_goal_async(goal, feedback_callback=on_feedback)
-    # A Ctrl-C now still waits for the answer, so that an accepted goal can be canceled.
-    if not spin.until(future.done, server_timeout, stop_on_interrupt=False):
+    future = first_answer(lambda: client.send_goal_async(goal, feedback_callback=on_feedback),
+                          spin, server_timeout)
+    if future is None:
         raise CliError(
             f"action server '{action_name}' did not answer the goal within {server_timeout:g} s")
     handle = future.result()
