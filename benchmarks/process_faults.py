@@ -21,9 +21,12 @@ started as a process here, a client node in this process watching /april/robot_s
     (SENSING_SILENCE). Then a sensing server is started again and a recognition of one
     sensing goal sent: served?
 
-The client here sends a goal again once if it is unanswered for CLIENT_RESEND (a server
-just started may not have matched the first request), as a robust client does; a run whose
-client executor failed is reported as one that measured nothing.
+Each run's goal is sent once the server is up and the client here hears the robot's
+status and the controller's (``ProcessCell.up``): a goal sent before would move the robot
+unwatched, its fault put in too late. The client here sends a goal again once if it is
+unanswered for CLIENT_RESEND (a server just started may not have matched the first
+request), as a robust client does; a run whose client executor failed is reported as one
+that measured nothing.
 
 Measured each time: when the robot stopped for good after the fault (its applied twist
 under STOPPED_SPEED from that status on; simulated and wall s), how the goal ended (its
