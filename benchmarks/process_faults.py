@@ -232,12 +232,13 @@ class ProcessCell:
         end = time.monotonic() + seconds
         if not client.wait_for_server(timeout_sec=seconds):
             return f"no {what} in {seconds:g} s"
-        while time.monotonic() < end:
-            if self.watch.since(0.0) and self.watch.compliance:
-                return ""
+        while not (self.watch.since(0.0) and self.watch.compliance):
+            if time.monotonic() > end:
+                return (f"no robot status (heard {len(self.watch.since(0.0))}) or "
+                        f"compliance status (heard {len(self.watch.compliance)}) in "
+                        f"{seconds:g} s")
             time.sleep(0.05)
-        return (f"no robot status (heard {len(self.watch.since(0.0))}) or compliance status "
-                f"(heard {len(self.watch.compliance)}) in {seconds:g} s")
+        return ""
 
     def start(self, module: str) -> subprocess.Popen:
         parameters = ((f"scene_file:={self.scene_file}", "publish_ground_truth:=false")

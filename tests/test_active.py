@@ -469,10 +469,28 @@ def test_the_belief_keeps_the_given_order_among_equally_likely_answers():
     hypotheses = [Hypothesis("box", sp.oplus(POSE, [float(i), 0, 0, 0, 0, 0]),
                              np.eye(6) * 1e-8, (), 0.0, probability=2.0 if i % 3 == 0 else 1.0)
                   for i in range(17)]
-    kept, p = ev.belief(hypotheses, np.ones(len(hypotheses)))
+    kept, p = ev.belief(hypotheses, ev.weigh(hypotheses, np.ones(len(hypotheses))))
     order = [round(sp.oplus(sp.ominus(POSE), h.x)[0]) for h in kept]
     assert order == [i for i in range(17) if i % 3 == 0] + [i for i in range(17) if i % 3]
     assert p.sum() == pytest.approx(1.0) and p[0] == pytest.approx(2 * p[-1])
+
+
+def test_the_branches_of_one_merged_place_are_one_answer_whatever_the_place_test_says():
+    """Two branches of one recognizer hypothesis (parents 0, 0), too far apart for
+    ``grouped``'s place test, and another hypothesis: the belief folds the branches into
+    one answer, the heavier standing for both with their weight summed and their
+    evidence summed as its score; without parents they are two."""
+    near = Hypothesis("box", POSE, np.eye(6) * 1e-8, (), 1.0)
+    far = Hypothesis("box", sp.oplus(POSE, [0.05, 0, 0, 0, 0, 0]), np.eye(6) * 1e-8, (), 2.0,
+                     footprint_left_out=True)
+    other = Hypothesis("wedge", POSE, np.eye(6) * 1e-8, (), 0.5)
+    weights = np.array([0.2, 0.5, 0.3])
+    kept, p = ev.belief([near, far, other], weights, [0, 0, 1])
+    assert [h.model for h in kept] == ["box", "wedge"] and p == pytest.approx([0.7, 0.3])
+    assert kept[0].footprint_left_out and np.array_equal(kept[0].x, far.x)
+    assert kept[0].score == pytest.approx(np.logaddexp(1.0, 2.0))
+    kept, p = ev.belief([near, far, other], weights)
+    assert [h.model for h in kept] == ["box", "wedge", "box"]
 
 
 def test_a_goals_end_is_taken_as_its_kind_of_evidence(rng):
@@ -620,13 +638,19 @@ def test_the_footprints_two_branches_at_one_place_are_weighed_each_by_its_own_ch
     miss = [1.0 - (1.0 - runner.miss_rate) * q for q in chances]
     # Only the box predicts the side there: the odds of its null branch against its
     # trusted one grow by the ratio of the miss's likelihoods under them.
+    branches = unmerged_of(runner)
+    weights = ev.weigh(branches, ev.outcome_likelihoods(MODELS, branches, runner.evidence,
+                                                        LIMITS, runner.miss_rate))
     odds = {}
-    for h, w in zip(unmerged_of(runner), ev.weigh(unmerged_of(runner), ev.outcome_likelihoods(
-            MODELS, unmerged_of(runner), runner.evidence, LIMITS, runner.miss_rate)),
-            strict=True):
+    for h, w in zip(branches, weights, strict=True):
         if h.model == "box":
             odds[h.footprint_left_out] = odds.get(h.footprint_left_out, 0.0) + w
     assert runner.footprint_doubt > doubt
+    # The doubt is every null-branch hypothesis's weight, the box's grouped under its
+    # trusted branch included (a large part of it).
+    assert runner.footprint_doubt == pytest.approx(
+        sum(w for h, w in zip(branches, weights, strict=True) if h.footprint_left_out))
+    assert odds[True] > 0.25 * runner.footprint_doubt
     before = left_out.score - trusted.score
     assert np.log(odds[True] / odds[False]) - before == pytest.approx(
         np.log(miss[1] / miss[0]), rel=1e-6)
@@ -634,7 +658,7 @@ def test_the_footprints_two_branches_at_one_place_are_weighed_each_by_its_own_ch
 
 def unmerged_of(runner) -> list:
     from april_recognition.answers import unmerged
-    return unmerged(runner.result.hypotheses)
+    return unmerged(runner.result.hypotheses)[0]
 
 
 def oracle(model, pose, rng):
@@ -833,8 +857,9 @@ def test_an_answer_that_takes_the_footprint_for_a_gross_error_says_how_far_off_i
 
 
 def test_an_end_without_an_answer_names_a_footprint_the_belief_holds_a_gross_error():
-    """Budget spent with the footprint's null branch holding 0.7 of the belief: the end
-    says the footprint disagrees with the sensed features; at 0.3, it says nothing of it."""
+    """Budget spent with the footprint's doubt (set here) at 0.7: the end says the
+    footprint disagrees with the sensed features; at 0.3, it says nothing of it (the
+    threshold of ``doubt_text``; the doubt's own sum is tested with the branches)."""
     fp = measured_footprint(MODELS["box"], POSE, np.random.default_rng(3))
     runner = ac.ActiveRecognition(RECOGNIZER, SENSABLE, fp, TABLE, budget=0)
     trusted = Hypothesis("box", POSE, np.eye(6) * 1e-8, (), 0.0)

@@ -184,8 +184,8 @@ def test_send_goal_without_server(ros):
 
 
 class _Sending:
-    """A send_goal_async future: answered when its spin turn comes (``answer_at``, or
-    never), with a handle that counts its cancels."""
+    """A send_goal_async future: answered (accepted or not) at the fake time
+    ``answer_at`` (s; None: never), with a handle that counts its cancels."""
 
     def __init__(self, answer_at, accepted=True):
         self.answer_at, self.accepted, self.callbacks, self.canceled = answer_at, accepted, [], 0
@@ -212,77 +212,100 @@ class _Sending:
 
 
 class _Spin:
-    """A Spinner whose turns answer the sendings due then; ``interrupt_at`` sets Ctrl-C."""
+    """A Spinner on a fake clock: ``until`` moves the time on, answering the sendings
+    due, until ``done()`` or its timeout; ``interrupt_at`` (s) is a Ctrl-C. As the real
+    one, it returns at once on a Ctrl-C when told to stop on one."""
 
     def __init__(self, sendings, interrupt_at=None):
         import threading
-        self.sendings, self.turn, self.waits = sendings, 0, []
+        self.sendings, self.now, self.waits = sendings, 0.0, []
         self.interrupted, self.interrupt_at = threading.Event(), interrupt_at
+
+    def clock(self):
+        return self.now
 
     def until(self, done, timeout=None, stop_on_interrupt=True):
         self.waits.append(timeout)
-        self.turn += 1
-        if self.turn == self.interrupt_at:
-            self.interrupted.set()
-        for s in self.sendings:
-            if s.answer_at is not None and s.answer_at <= self.turn and not s.done():
-                s.answer()
-        return done()
+        end = self.now + (1e9 if timeout is None else timeout)
+        while not done():
+            if stop_on_interrupt and self.interrupted.is_set():
+                return False
+            if self.now >= end:
+                return False
+            self.now = round(self.now + 0.1, 6)
+            if self.interrupt_at is not None and self.now >= self.interrupt_at:
+                self.interrupted.set()
+            for s in self.sendings:
+                if s.answer_at is not None and s.answer_at <= self.now and not s.done():
+                    s.answer()
+        return True
 
 
-def _sender(plan):
-    """``send()`` handing out the futures of ``plan`` in order, and the list sent."""
+def _answer(plan, timeout=30.0, interrupt_at=None):
+    """first_answer over the sendings ``plan`` (each handed out at its turn): the answer,
+    the sendings made, the spin."""
+    from april_cli.send_goal import first_answer
+
     sent = []
 
     def send():
         sent.append(plan[len(sent)])
         return sent[-1]
-    return send, sent
+    spin = _Spin(plan, interrupt_at)
+    return first_answer(send, spin, timeout, wait=2.0, clock=spin.clock), sent, spin
 
 
 def test_a_goal_answered_at_once_is_sent_once():
-    from april_cli.send_goal import first_answer
+    plan = [_Sending(0.5), _Sending(0.5)]
+    answer, sent, spin = _answer(plan)
+    assert answer is plan[0] and sent == plan[:1]
+    assert spin.now == pytest.approx(0.5)           # nothing waited for after it
+    # Refused at once: the refusal is the answer, no other sending.
+    plan = [_Sending(0.5, accepted=False), _Sending(0.5)]
+    answer, sent, _ = _answer(plan)
+    assert answer is plan[0] and sent == plan[:1]
 
-    plan = [_Sending(1), _Sending(1)]
-    send, sent = _sender(plan)
-    assert first_answer(send, _Spin(plan), 30.0, wait=2.0) is plan[0]
-    assert sent == plan[:1]
+
+def test_a_goal_unanswered_is_sent_again_every_wait_until_its_timeout(capsys):
+    """Never answered, timeout 5 s, a sending every 2 s: three sendings, waited 2, 2 and
+    the 1 left; then the sendings settled for at most SETTLE_WAIT."""
+    from april_cli.send_goal import SETTLE_WAIT
+
+    plan = [_Sending(None) for _ in range(5)]
+    answer, sent, spin = _answer(plan, timeout=5.0)
+    assert answer is None and sent == plan[:3]
+    assert spin.waits[:3] == pytest.approx([2.0, 2.0, 1.0]) and spin.waits[3] == SETTLE_WAIT
+    assert capsys.readouterr().out.count("sending it again") == 2
 
 
-def test_a_goal_unanswered_is_sent_again_and_a_late_acceptance_canceled(capsys):
-    """The first sending lost (answered only later): sent again after the wait, the
-    second taken; the first, accepted at last, is canceled, the second not."""
-    from april_cli.send_goal import first_answer
-
-    plan = [_Sending(None), _Sending(2)]
-    send, sent = _sender(plan)
-    spin = _Spin(plan)
-    assert first_answer(send, spin, 30.0, wait=2.0) is plan[1]
-    assert sent == plan and spin.waits == [2.0, 2.0]
-    assert "sending it again" in capsys.readouterr().out
-    plan[0].answer()
+def test_a_lost_sending_accepted_late_is_canceled_and_the_answered_one_kept():
+    """The first sending lost (accepted only at 3 s): sent again at 2 s, answered at
+    2.5 s, and taken; the first, accepted during the settling, is canceled, the second
+    not. A late refusal cancels nothing."""
+    plan = [_Sending(3.0), _Sending(2.5)]
+    answer, sent, spin = _answer(plan)
+    assert answer is plan[1] and sent == plan
     assert plan[0].canceled == 1 and plan[1].canceled == 0
-    # Rejected late: nothing to cancel.
-    plan = [_Sending(None, accepted=False), _Sending(2)]
-    send, _ = _sender(plan)
-    first_answer(send, _Spin(plan), 30.0, wait=2.0)
-    plan[0].answer()
-    assert plan[0].canceled == 0
+    plan = [_Sending(3.0, accepted=False), _Sending(2.5)]
+    answer, _, _ = _answer(plan)
+    assert answer is plan[1] and plan[0].canceled == 0
 
 
-def test_a_goal_never_answered_ends_at_the_timeout_and_after_a_ctrl_c_is_sent_no_more():
-    from april_cli.send_goal import first_answer
+def test_a_refusal_while_an_earlier_sending_is_unanswered_waits_for_that_one():
+    """The server busy with the first sending, its acceptance slow (at 5 s): the second
+    is refused at 2.5 s; none more is sent (at 4 s), and the first, accepted, is the
+    answer."""
+    plan = [_Sending(5.0), _Sending(2.5, accepted=False), _Sending(0.1)]
+    answer, sent, _ = _answer(plan)
+    assert answer is plan[0] and sent == plan[:2] and plan[0].canceled == 0
 
-    plan = [_Sending(None) for _ in range(3)]
-    send, sent = _sender(plan)
-    assert first_answer(send, _Spin(plan), 0.0, wait=2.0) is None
-    assert sent == plan[:1]                 # no time left for another
-    # Ctrl-C during the first wait: no second sending; the answer still waited for.
-    plan = [_Sending(2), _Sending(1)]
-    send, sent = _sender(plan)
-    spin = _Spin(plan, interrupt_at=1)
-    assert first_answer(send, spin, 30.0, wait=2.0) is plan[0]
-    assert sent == plan[:1] and len(spin.waits) == 2 and spin.waits[1] > 2.0
+
+def test_after_a_ctrl_c_none_more_is_sent_and_the_answer_still_waited_for():
+    """Ctrl-C at 1 s, the first sending answered at 3 s: no second sending, the answer
+    taken (so that the caller can cancel the accepted goal)."""
+    plan = [_Sending(3.0), _Sending(0.1)]
+    answer, sent, spin = _answer(plan, interrupt_at=1.0)
+    assert answer is plan[0] and sent == plan[:1] and spin.now == pytest.approx(3.0)
 
 
 def test_send_goal_interrupted_cancels(ros_mt):

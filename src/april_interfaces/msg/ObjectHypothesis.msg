@@ -22,5 +22,7 @@ float64 probability
 
 # Whether the hypothesis takes the vision's footprint for a gross error (the footprint's
 # null branch): located by the sensed features, the footprint's deviations
-# OUTLIER_SCALE times wider (april_recognition.recognizer).
+# OUTLIER_SCALE times wider (april_recognition.recognizer). A place the footprint trusted
+# and left out both give is one hypothesis: the location and this flag are its likelier
+# branch's, its score and probability both branches'.
 bool footprint_left_out

@@ -225,16 +225,16 @@ class ActiveRecognition:
                                                 self.support)
         # A place the footprint trusted and left out both give is weighed branch by
         # branch: they predict the goals' outcomes differently.
-        models, hypotheses = self.recognizer.models, unmerged(self.result.hypotheses)
-        likelihoods = outcome_likelihoods(models, hypotheses, self.evidence,
+        hypotheses, parents = unmerged(self.result.hypotheses)
+        likelihoods = outcome_likelihoods(self.recognizer.models, hypotheses, self.evidence,
                                           self.sensable.limits, self.miss_rate)
-        self.hypotheses, self.probabilities = belief(hypotheses, likelihoods)
+        weights = weigh(hypotheses, likelihoods)
+        self.hypotheses, self.probabilities = belief(hypotheses, weights, parents)
         #: The probability that the vision's footprint is a gross error: the belief's
         #: share of the hypotheses that take it for one (``footprint_left_out``), those
         #: grouped under another included.
         self.footprint_doubt = float(sum(
-            p for h, p in zip(hypotheses, weigh(hypotheses, likelihoods), strict=True)
-            if h.footprint_left_out))
+            w for h, w in zip(hypotheses, weights, strict=True) if h.footprint_left_out))
         #: The log evidence of the footprint and the features under this recognition's
         #: models (april_recognition.evidence.log_evidence: its hypotheses' scores
         #: weighed by the goals' outcomes, outcome_likelihoods); -inf without a

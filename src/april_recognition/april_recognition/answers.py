@@ -60,23 +60,27 @@ def merge(hypotheses: list, hyp, gate: float) -> None:
     hypotheses.append(hyp)
 
 
-def unmerged(hypotheses) -> list:
+def unmerged(hypotheses) -> tuple:
     """The hypotheses with each one that ``merge`` made split into its branches, in its
     place: each branch with its share of the merged one's ``probability`` (its own
-    evidence over theirs) and no ``branches``. A goal's outcome weighs each branch by
-    what it predicts (april_recognition.evidence.outcome_likelihoods): a footprint off
+    evidence over theirs) and no ``branches``; and per branch, the index of the
+    hypothesis it came from, ``(branches, parents)``. A goal's outcome weighs each branch
+    by what it predicts (april_recognition.evidence.outcome_likelihoods): a footprint off
     predicts a feature where the trusted branch does, but with the wider uncertainty of
-    its null branch, which the misses of goals aimed from the trusted one then favour."""
-    out = []
-    for h in hypotheses:
+    its null branch, which the misses of goals aimed from the trusted one then favour;
+    april_recognition.evidence.belief folds them back by their parents."""
+    out, parents = [], []
+    for k, h in enumerate(hypotheses):
         if not h.branches:
             out.append(h)
+            parents.append(k)
             continue
         scores = np.array([b.score for b in h.branches])
         shares = np.exp(scores - np.logaddexp.reduce(scores))
         out += [replace(b, probability=float(h.probability * share), branches=())
                 for b, share in zip(h.branches, shares, strict=True)]
-    return out
+        parents += [k] * len(h.branches)
+    return out, parents
 
 
 def within(pairing: tuple, other: tuple) -> bool:

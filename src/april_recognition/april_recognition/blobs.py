@@ -62,9 +62,10 @@ class Blob:
             part.footprint = recognition.footprint
             part.finish = None
 
-    def follow(self) -> None:
+    def follow(self) -> bool:
         """The likeliest way leads (``posteriors``); with none left, its two objects end:
-        no model fits, alone or as two."""
+        no model fits, alone or as two. Whether another way took the lead (its objects'
+        hypotheses, the scene's obstacles, changed)."""
         p = self.posteriors()
         if not p.any():
             for part in self.parts:
@@ -72,10 +73,12 @@ class Blob:
                     part.finish = ac.Finish(False, f"{NO_MODEL_FITS} {self.number}, alone "
                                                    "or as two objects pushed together "
                                                    f"({len(self.ways)} ways tried)")
-            return
+            return False
         best = int(np.argmax(p))
         if best != self.leader and p[best] > p[self.leader]:
             self.lead(best)
+            return True
+        return False
 
     def share(self, candidate, missed: bool, unrun: str | None, given: dict, mine: int,
               found, owner) -> None:

@@ -27,7 +27,7 @@ become the belief (``belief``): those of one model at one location within their
 uncertainty are one answer (``grouped``).
 """
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -300,14 +300,31 @@ def grouped(hypotheses: list, probabilities: np.ndarray) -> tuple:
     return tuple(kept), np.array(mass)
 
 
-def belief(hypotheses, likelihoods) -> tuple:
-    """The recognizer's hypotheses weighed by the goals' outcomes (``weigh``), best first,
-    one per answer (``grouped``): ``(hypotheses, probabilities)``."""
-    p = weigh(hypotheses, likelihoods)
-    if not len(p):
-        return (), p
-    order = np.argsort(-p, kind="stable")
-    return grouped([hypotheses[i] for i in order], p[order])
+def belief(hypotheses, weights, parents=None) -> tuple:
+    """The hypotheses with their ``weights`` (``weigh``), best first, one per answer:
+    ``(hypotheses, probabilities)``. With ``parents`` (per hypothesis, the index of the
+    one it is a branch of: april_recognition.answers.unmerged), the branches of one
+    parent are first one answer, whichever weighs most standing for them with their
+    weight summed and the parent's score (their evidence summed); then the hypotheses of
+    one model at one place are (``grouped``)."""
+    weights = np.asarray(weights, dtype=float)
+    if not len(weights):
+        return (), weights
+    if parents is not None:
+        best, mass = {}, {}
+        for h, w, k in zip(hypotheses, weights, parents, strict=True):
+            mass[k] = mass.get(k, 0.0) + w
+            if k not in best or w > best[k][1]:
+                best[k] = (h, w)
+        scores = {}
+        for h, k in zip(hypotheses, parents, strict=True):
+            scores.setdefault(k, []).append(h.score)
+        hypotheses = [best[k][0] if len(scores[k]) == 1 else
+                      replace(best[k][0], score=float(np.logaddexp.reduce(scores[k])))
+                      for k in best]
+        weights = np.array([mass[k] for k in best])
+    order = np.argsort(-weights, kind="stable")
+    return grouped([hypotheses[i] for i in order], weights[order])
 
 
 def nearest_explaining(feature, among, default, models: dict, limits, gate: float,

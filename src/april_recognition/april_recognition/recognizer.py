@@ -151,7 +151,8 @@ class Recognizer:
         ``OUTLIER_SCALE`` times wider (the hypotheses marked ``footprint_left_out``, their
         scores with ``log footprint_outlier``, the others' with ``log (1 -
         footprint_outlier)``); a place both searches find is one hypothesis, the better
-        scored of the two with their evidence summed; 0: the footprint is always trusted.
+        scored of the two with their evidence summed, both kept in its ``branches``
+        (april_recognition.answers.merge); 0: the footprint is always trusted.
     """
 
     def __init__(self, models: dict, gate: float = PARAMETERS["gate"].default,

@@ -315,9 +315,11 @@ class SceneRecognition:
         return chosen[1]
 
     def _follow(self) -> None:
-        """Each blob's likeliest way leads (Blob.follow)."""
+        """Each blob's likeliest way leads (Blob.follow); the obstacles made again when
+        one changed."""
         for blob in self.blobs:
-            blob.follow()
+            if blob.follow():
+                self._solids = None
 
     def _share(self, candidate, missed: bool, unrun: str | None, given: dict,
                mine: int, found=None) -> None:

@@ -31,43 +31,62 @@ STATUS_NAMES = {
 
 #: A goal unanswered for this long (s of wall time) is sent again.
 RESEND_WAIT = 2.0
+#: How long the sendings not taken are waited for at most, so that one accepted is
+#: canceled before the command goes on (s of wall time).
+SETTLE_WAIT = 2.0
 
 
-def first_answer(send, spin, timeout: float, wait: float = RESEND_WAIT):
-    """The first answered of the sendings ``send()`` makes (each a future of a goal
+def first_answer(send, spin, timeout: float, wait: float = RESEND_WAIT,
+                 clock=time.monotonic):
+    """The goal's answer: of the sendings ``send()`` makes (each a future of a goal
     handle), one more every ``wait`` s until one is answered or ``timeout`` s pass (after a
-    Ctrl-C, none more: the answer is still waited for, so that an accepted goal can be
-    canceled); the sendings not taken are canceled once accepted (while the caller
-    spins). Returns the answered future, or None (none within ``timeout``)."""
+    Ctrl-C or a refusal, none more: the answers are still waited for, so that an accepted
+    goal can be canceled), the first accepted, or a refusal once none is pending. The
+    others are canceled once accepted; they are waited for SETTLE_WAIT s at most for that
+    (best effort: one answered later still runs). ``clock()`` is the wall time (s).
+    Returns the answer's future, or None (none within ``timeout``)."""
     sendings = []
-    end = time.monotonic() + timeout
+    end = clock() + timeout
 
-    def answered():
-        return next((f for f in sendings if f.done()), None)
+    def taken():
+        done = [f for f in sendings if f.done()]
+        accepted = next((f for f in done if f.result().accepted), None)
+        if accepted is not None or len(done) < len(sendings):
+            return accepted
+        return done[0] if done else None        # all refused: the first refusal
 
     while True:
         if sendings:
             print(f"No answer to the goal within {wait:g} s: sending it again.", flush=True)
         sendings.append(send())
-        left = end - time.monotonic()
+        left = end - clock()
         more = left > wait and not spin.interrupted.is_set()
-        spin.until(lambda: answered() is not None, max(min(wait, left) if more else left, 0.0),
+        spin.until(lambda: taken() is not None, max(min(wait, left) if more else left, 0.0),
                    stop_on_interrupt=False)
-        if answered() is not None or not more:
+        if taken() is not None or not more:
             break
-        if spin.interrupted.is_set():       # a Ctrl-C meanwhile: no more sendings
-            spin.until(lambda: answered() is not None, max(end - time.monotonic(), 0.0),
+        # A Ctrl-C meanwhile, or a sending refused while an earlier one is unanswered (the
+        # server may run that one, its acceptance not yet here): none more, the answers
+        # waited for.
+        if spin.interrupted.is_set() or any(f.done() for f in sendings):
+            spin.until(lambda: taken() is not None, max(end - clock(), 0.0),
                        stop_on_interrupt=False)
             break
-    taken = answered()
+    answer = taken()
+    if answer is None and any(f.done() for f in sendings):
+        answer = next(f for f in sendings if f.done())      # refused, others unanswered
     for f in sendings:
-        if f is not taken:
+        if f is not answer:
             f.add_done_callback(_cancel_if_accepted)
-    return taken
+    spin.until(lambda: all(f.done() for f in sendings), SETTLE_WAIT, stop_on_interrupt=False)
+    return answer
 
 
 def _cancel_if_accepted(sending) -> None:
-    handle = sending.result()
+    try:
+        handle = sending.result()
+    except Exception:  # noqa: BLE001  (a sending that failed: nothing to cancel)
+        return
     if handle is not None and handle.accepted:
         handle.cancel_goal_async()
 
