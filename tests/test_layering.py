@@ -49,7 +49,7 @@ PURE = (
     "april_recognition.loop", "april_recognition.wording", "april_recognition.health",
     "april_recognition.answers", "april_recognition.blobs", "april_recognition.scene",
     "april_recognition.splits", "april_recognition.solids", "april_recognition.clearance",
-    "april_recognition.predictions", "april_recognition.probes",
+    "april_recognition.predictions", "april_recognition.probes", "april_recognition.guesses",
     "april_bringup.cell_config", "april_bringup.pictures", "april_bringup.placements",
 )
 FORBIDDEN = ("rclpy", "pybullet", "rosidl_runtime_py", "april_interfaces", "april_ros")

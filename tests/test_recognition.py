@@ -17,16 +17,18 @@ from april_recognition import cli
 from april_recognition import pruning as pr
 from april_recognition import synthetic as syn
 from april_recognition.files import load_query, query_text
+from april_recognition.guesses import (
+    align,
+    any_normal,
+    kabsch,
+    rotations,
+    spanning,
+    turned_to_yaw,
+    yaw_of,
+)
 from april_recognition.location import (
     Locator,
-    _align,
-    _any_normal,
-    _kabsch,
-    _rotations,
-    _spanning,
-    _turned_to_yaw,
     _wrap_half_turn,
-    _yaw,
     clutter_density,
 )
 from april_recognition.models import ModelFeature, _angles, compile_library, geometric_classes
@@ -1208,7 +1210,7 @@ def test_the_footprints_yaw_wraps_modulo_a_half_turn():
                                [0.0, -np.pi / 2, 3.0 - np.pi, -np.pi / 2, np.pi - 3.0],
                                atol=1e-15)
     for yaw in (2.5, -2.5, 0.3):
-        assert _yaw(sp.angles_to_rotation([0.0, 0.0, yaw])) == pytest.approx(yaw, rel=1e-12)
+        assert yaw_of(sp.angles_to_rotation([0.0, 0.0, yaw])) == pytest.approx(yaw, rel=1e-12)
 
 
 def test_the_residuals_are_zero_at_the_truth_and_what_a_move_makes_them():
@@ -1356,7 +1358,7 @@ def test_the_starting_guesses_the_pairings_allow():
     # turns, 25 deg for 0.4 rad), at the footprint's centre and the support's height.
     guesses = Locator(box, [top], BOX_FOOTPRINT, TABLE).guesses(pairs[:1])
     assert len(guesses) == 2
-    yaws = sorted(_yaw(r) for r, _ in guesses)
+    yaws = sorted(yaw_of(r) for r, _ in guesses)
     np.testing.assert_allclose(yaws, [np.radians(25) - np.pi, np.radians(25)], atol=1e-9)
     for r, t in guesses:
         np.testing.assert_allclose(r[:, 2], [0, 0, 1], atol=1e-12)
@@ -1399,7 +1401,7 @@ def test_locate_gives_up_past_its_cost_and_returns_the_best_first():
         assert x.shape == (6,) and residuals.shape == (9,) and prob["pairs"] == pairs
         np.testing.assert_array_equal(cov, cov.T)
         assert cost == pytest.approx(residuals @ prob["weights"] @ residuals, rel=1e-9)
-    assert {round(_yaw(sp.angles_to_rotation(o[0][3:])) % np.pi, 6) for o in located} == \
+    assert {round(yaw_of(sp.angles_to_rotation(o[0][3:])) % np.pi, 6) for o in located} == \
         {round(0.4, 6)}
     # The height measured twice, by the face and by the support, 1 mm each: 1 / sqrt(2) mm.
     assert located[0][1][2, 2] == pytest.approx(0.5e-6, rel=1e-3)
@@ -1459,42 +1461,42 @@ def test_a_fit_that_diverges_is_no_location_and_recognition_goes_on():
 def test_the_rotation_helpers(rng):
     for _ in range(5):
         a, b = (v / np.linalg.norm(v) for v in rng.normal(size=(2, 3)))
-        r = _align(a, b)
+        r = align(a, b)
         np.testing.assert_allclose(r @ a, b, atol=1e-12)
         angle = np.arccos(np.clip((np.trace(r) - 1) / 2, -1, 1))
         assert angle == pytest.approx(np.arccos(a @ b), rel=1e-9)        # the smallest
         for v in (a, [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]):
-            n = _any_normal(np.asarray(v))
+            n = any_normal(np.asarray(v))
             assert abs(n @ v) < 1e-12 and np.linalg.norm(n) == pytest.approx(1.0)
     z = np.array([0.0, 0.0, 1.0])
-    assert np.array_equal(_align(z, z), np.eye(3))
-    flip = _align(z, -z)
+    assert np.array_equal(align(z, z), np.eye(3))
+    flip = align(z, -z)
     np.testing.assert_allclose(flip @ z, -z, atol=1e-12)
     assert np.linalg.det(flip) == pytest.approx(1.0)
     # The best of 72 turns about the axis: within 2.5 deg of the yaw.
     for yaw in (0.4, -2.0, 3.1):
-        r = _turned_to_yaw(np.eye(3), z, yaw)
-        assert abs(np.angle(np.exp(1j * (_yaw(r) - yaw)))) <= np.radians(2.5) + 1e-12
-    assert _turned_to_yaw(flip, z, None) is flip
+        r = turned_to_yaw(np.eye(3), z, yaw)
+        assert abs(np.angle(np.exp(1j * (yaw_of(r) - yaw)))) <= np.radians(2.5) + 1e-12
+    assert turned_to_yaw(flip, z, None) is flip
     # Kabsch: the rotation that maps the directions; a proper one.
     truth = sp.angles_to_rotation(rng.uniform(-np.pi, np.pi, 3))
     dirs = [v / np.linalg.norm(v) for v in rng.normal(size=(3, 3))]
-    np.testing.assert_allclose(_kabsch([(d, truth @ d) for d in dirs]), truth, atol=1e-12)
-    mirrored = _kabsch([(d, -(truth @ d)) for d in dirs])
+    np.testing.assert_allclose(kabsch([(d, truth @ d) for d in dirs]), truth, atol=1e-12)
+    mirrored = kabsch([(d, -(truth @ d)) for d in dirs])
     assert np.linalg.det(mirrored) == pytest.approx(1.0)
     # Spanning: two directions more than 0.1 (the sine) apart.
     x, y = np.array([1.0, 0.0, 0.0]), np.array([0.0, 1.0, 0.0])
-    assert not _spanning([]) and not _spanning([(x, x)]) and not _spanning([(x, x), (x, x)])
-    assert not _spanning([(x, x), (np.array([np.cos(0.09), np.sin(0.09), 0.0]), x)])
-    assert _spanning([(x, x), (np.array([np.cos(0.11), np.sin(0.11), 0.0]), x)])
+    assert not spanning([]) and not spanning([(x, x)]) and not spanning([(x, x), (x, x)])
+    assert not spanning([(x, x), (np.array([np.cos(0.09), np.sin(0.09), 0.0]), x)])
+    assert spanning([(x, x), (np.array([np.cos(0.11), np.sin(0.11), 0.0]), x)])
     # An unsigned direction either way: two rotations with a signed one, none without.
-    assert len(_rotations([(z, z)], [(x, x)])) == 2 and _rotations([], [(x, x)]) == []
-    assert len(_rotations([(z, z), (x, x)], [(y, y)])) == 1
+    assert len(rotations([(z, z)], [(x, x)])) == 2 and rotations([], [(x, x)]) == []
+    assert len(rotations([(z, z), (x, x)], [(y, y)])) == 1
     # Inconsistent directions: each sign of the unsigned one, fitted with equal weights.
     zs = np.array([0.05, 0.0, 1.0]) / np.hypot(0.05, 1.0)   # no turn takes z, x to zs, x
-    got = _rotations([(z, zs)], [(x, x)])
+    got = rotations([(z, zs)], [(x, x)])
     for r, sign in zip(got, (1.0, -1.0), strict=True):
-        np.testing.assert_allclose(r, _kabsch([(z, zs), (x, sign * x)]), atol=1e-12)
+        np.testing.assert_allclose(r, kabsch([(z, zs), (x, sign * x)]), atol=1e-12)
 
 
 # --- the compiled box, by hand ------------------------------------------------------------------

@@ -12,9 +12,9 @@ its free components matched), with the fixed vision's footprint (x, y, yaw modul
 the footprint) and the support the object rests on (its height, roll and pitch) as more
 measurements when given. Gauss-Newton on the object's differential location
 ``e_M`` (model frame; ``x_WM <- x_WM (+) e_M``) minimises the sum of ``r^T Cov(r)^-1 r``
-from every starting guess the pairings allow; a broad prior (``PRIOR_STD``) keeps the
-directions no measurement fixes at the guess. ``Cov(e_M)`` is the inverse of the
-information matrix at the optimum.
+from every starting guess the pairings allow (april_recognition.guesses); a broad prior
+(``PRIOR_STD``) keeps the directions no measurement fixes at the guess. ``Cov(e_M)`` is
+the inverse of the information matrix at the optimum.
 
 Verification: every pairing (and the footprint, and the support) within its chi-square
 gate at the located pose, and every sensed support point of a plane inside its model
@@ -27,6 +27,7 @@ density for each feature left unexplained (``clutter_density``), and the Laplace
 import numpy as np
 
 import april_spmodel as sp
+from april_recognition import guesses as gs
 
 #: Standard deviations of the broad prior on the object's location (m, rad).
 PRIOR_STD = np.array([1.0, 1.0, 1.0, 1.0, 1.0, 1.0])
@@ -77,7 +78,7 @@ def footprint_residuals(origin, footprint, r, t) -> np.ndarray:
     ``footprint``: x, y (m, world) and yaw (rad, modulo pi), shape (3,)."""
     c = r @ np.asarray(origin, dtype=float) + t
     return np.array([c[0] - footprint.x, c[1] - footprint.y,
-                     float(_wrap_half_turn(_yaw(r) - footprint.yaw))])
+                     float(_wrap_half_turn(gs.yaw_of(r) - footprint.yaw))])
 
 
 def _mv(a: np.ndarray, v: np.ndarray) -> np.ndarray:
@@ -92,10 +93,6 @@ def _vm(v: np.ndarray, a: np.ndarray) -> np.ndarray:
 
 def _exp(w: np.ndarray) -> np.ndarray:
     return sp.rotation_vector_to_matrix(w)
-
-
-def _yaw(r: np.ndarray) -> float:
-    return float(np.arctan2(r[1, 0], r[0, 0]))
 
 
 def _wrap_half_turn(a):
@@ -372,14 +369,14 @@ class Locator:
                 signed.append((d_m / np.linalg.norm(d_m), d_s / np.linalg.norm(d_s)))
         if self.support is not None:
             signed.append((np.array([0.0, 0.0, 1.0]), np.array([0.0, 0.0, 1.0])))
-        rotations = _rotations(signed, unsigned)
+        rotations = gs.rotations(signed, unsigned)
         if not rotations:            # fixed at most up to a turn about one direction
             directions = signed + unsigned
-            align = _align(*directions[0]) if directions else np.eye(3)
+            align = gs.align(*directions[0]) if directions else np.eye(3)
             axis = directions[0][1] if directions else np.array([0.0, 0.0, 1.0])
             yaws = [None] if self.footprint is None else [self.footprint.yaw,
                                                           self.footprint.yaw + np.pi]
-            rotations = [_turned_to_yaw(align, axis, yaw) for yaw in yaws]
+            rotations = [gs.turned_to_yaw(align, axis, yaw) for yaw in yaws]
         return [(r, self._translation(pairs, r)) for r in rotations]
 
     def _translation(self, pairs, r) -> np.ndarray:
@@ -445,62 +442,3 @@ class Locator:
             cov = np.linalg.inv(info)
             out.append((x, 0.5 * (cov + cov.T), self.residuals(prob, r, t), cost, prob))
         return sorted(out, key=lambda o: o[3])
-
-
-def _rotations(signed, unsigned) -> list:
-    """Rotations R with R a = b for the direction pairs: signed ones as given, unsigned
-    ones either way; every sign choice that two non-parallel directions allow."""
-    pairs = list(signed)
-    if _spanning(pairs):
-        return [_kabsch(pairs)]
-    candidates = [[]]
-    for a, b in unsigned[:3]:
-        candidates = [c + [(a, s * b)] for c in candidates for s in (1.0, -1.0)]
-    out = []
-    for extra in candidates:
-        trial = pairs + extra
-        if _spanning(trial):
-            r = _kabsch(trial)
-            if not any(np.allclose(r, o, atol=1e-9) for o in out):
-                out.append(r)
-    return out
-
-
-def _spanning(pairs) -> bool:
-    axes = [a for a, _ in pairs]
-    return any(np.linalg.norm(np.cross(axes[0], a)) > 0.1 for a in axes[1:]) if axes else False
-
-
-def _kabsch(pairs) -> np.ndarray:
-    a = np.array([p for p, _ in pairs])
-    b = np.array([q for _, q in pairs])
-    u, _, vt = np.linalg.svd(a.T @ b)
-    d = np.sign(np.linalg.det(vt.T @ u.T))
-    return vt.T @ np.diag([1.0, 1.0, d]) @ u.T
-
-
-def _align(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """The smallest rotation taking unit direction ``a`` onto ``b``."""
-    axis = np.cross(a, b)
-    s, c = np.linalg.norm(axis), float(np.clip(a @ b, -1.0, 1.0))
-    if s < 1e-12:
-        if c > 0:
-            return np.eye(3)
-        return sp.rotation_vector_to_matrix(np.pi * _any_normal(a))
-    return sp.rotation_vector_to_matrix(axis / s * np.arctan2(s, c))
-
-
-def _turned_to_yaw(align: np.ndarray, axis: np.ndarray, yaw) -> np.ndarray:
-    """``align`` turned about ``axis`` (world) so that the model frame's yaw is ``yaw``
-    (the best of 72 turns), or as it is for ``yaw`` None."""
-    if yaw is None:
-        return align
-    turns = [sp.rotation_vector_to_matrix(axis * g) @ align
-             for g in np.linspace(0.0, 2 * np.pi, 72, endpoint=False)]
-    return min(turns, key=lambda r: abs(np.angle(np.exp(1j * (_yaw(r) - yaw)))))
-
-
-def _any_normal(a: np.ndarray) -> np.ndarray:
-    v = np.array([1.0, 0.0, 0.0]) if abs(a[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
-    v = v - (v @ a) * a
-    return v / np.linalg.norm(v)
