@@ -16,6 +16,7 @@ from april_description.models import load_models
 from april_recognition import cli
 from april_recognition import pruning as pr
 from april_recognition import synthetic as syn
+from april_recognition.answers import keep, within
 from april_recognition.files import load_query, query_text
 from april_recognition.guesses import (
     align,
@@ -47,13 +48,7 @@ from april_recognition.pruning import (
     tables,
     unary,
 )
-from april_recognition.recognizer import (
-    OUTLIER_SCALE,
-    Hypothesis,
-    Recognizer,
-    _keep,
-    _within,
-)
+from april_recognition.recognizer import OUTLIER_SCALE, Hypothesis, Recognizer
 from april_recognition.sensed import (
     KIND_BY_NAME,
     Footprint,
@@ -587,9 +582,9 @@ def test_the_small_helpers_compute_what_they_say():
     assert one_dof(chi2.ppf(0.99, 2)) == pytest.approx(chi2.ppf(0.99, 1), rel=1e-9)
     assert one_dof(0.0) == 0.0
     # Whether the second pairing makes every pairing the first makes, and more.
-    assert _within((0, None), (0, 1)) and _within((None, None), (0, 1))
-    assert not _within((0, 1), (0, 1)) and not _within((0, 1), (0, None))
-    assert not _within((1, None), (0, 1)) and not _within((None, 2), (0, 1))
+    assert within((0, None), (0, 1)) and within((None, None), (0, 1))
+    assert not within((0, 1), (0, 1)) and not within((0, 1), (0, None))
+    assert not within((1, None), (0, 1)) and not within((None, 2), (0, 1))
 
 
 def test_the_sensed_values_of_each_pair_of_kinds(rng):
@@ -1177,7 +1172,7 @@ def test_of_two_hypotheses_at_one_location_the_better_stays():
                       (BOX_POSE + [0.1, 0, 0, 0, 0, 0], 0.0))]
     kept = []
     for hyp in h:
-        _keep(kept, hyp, box, True)
+        keep(kept, hyp, box, True)
     assert [k.score for k in kept] == [2.0, 0.0]
     assert RECOGNIZER.recognize([], None, TABLE).best is None
 

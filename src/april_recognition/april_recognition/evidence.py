@@ -311,18 +311,17 @@ def belief(hypotheses, weights, parents=None) -> tuple:
     if not len(weights):
         return (), weights
     if parents is not None:
-        best, mass = {}, {}
+        groups = {}
         for h, w, k in zip(hypotheses, weights, parents, strict=True):
-            mass[k] = mass.get(k, 0.0) + w
-            if k not in best or w > best[k][1]:
-                best[k] = (h, w)
-        scores = {}
-        for h, k in zip(hypotheses, parents, strict=True):
-            scores.setdefault(k, []).append(h.score)
-        hypotheses = [best[k][0] if len(scores[k]) == 1 else
-                      replace(best[k][0], score=float(np.logaddexp.reduce(scores[k])))
-                      for k in best]
-        weights = np.array([mass[k] for k in best])
+            groups.setdefault(k, []).append((h, w))
+        hypotheses, weights = [], []
+        for members in groups.values():
+            h = max(members, key=lambda m: m[1])[0]           # the first of the heaviest
+            if len(members) > 1:
+                h = replace(h, score=float(np.logaddexp.reduce([m.score for m, _ in members])))
+            hypotheses.append(h)
+            weights.append(sum(w for _, w in members))
+        weights = np.array(weights)
     order = np.argsort(-weights, kind="stable")
     return grouped([hypotheses[i] for i in order], weights[order])
 

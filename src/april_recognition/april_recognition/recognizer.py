@@ -29,11 +29,8 @@ import numpy as np
 
 import april_spmodel as sp
 from april_description.parameters import Parameter
+from april_recognition import answers
 from april_recognition import pruning as pr
-from april_recognition.answers import keep as _keep
-from april_recognition.answers import merge as _merge
-from april_recognition.answers import same_under as _same_under
-from april_recognition.answers import within as _within
 from april_recognition.location import Locator, log_evidence, spurious
 from april_recognition.models import RecognitionModel
 from april_sensing.planning import PARAMETERS as SENSING_PARAMETERS
@@ -204,8 +201,9 @@ class Recognizer:
                 hyps, expanded = self._model_hypotheses(
                     model, sensed, pairs_sensed, q1, Locator(model, sensed, rough, support))
                 for h in hyps:
-                    _merge(mine, replace(h, score=h.score + size_term + np.log(outlier),
-                                         footprint_left_out=True), self.thresholds[6])
+                    left_out = replace(h, score=h.score + size_term + np.log(outlier),
+                                       footprint_left_out=True)
+                    answers.merge(mine, left_out, self.thresholds[6])
                 nodes += expanded
             found += mine
         found.sort(key=lambda h: -h.score)
@@ -229,13 +227,13 @@ class Recognizer:
         # dominated (a feature called spurious that the model explains) and skipped.
         for pairing, pose in sorted(interpretations,
                                     key=lambda p: -sum(a is not None for a in p[0])):
-            if any(_within(pairing, other) for other in verified):
+            if any(answers.within(pairing, other) for other in verified):
                 continue
             hyps = self._hypotheses(model, sensed, pairing, locator, pose, located)
             if hyps:
                 verified.append(pairing)
             for hyp in hyps:
-                _keep(mine, hyp, model, locator.support is not None)
+                answers.keep(mine, hyp, model, locator.support is not None)
         if not verified and len(sensed) <= self.max_nulls:
             # Every feature to the null branch: the object where the prior alone puts it,
             # each feature scored as clutter (a spurious or biased feature must not kill
@@ -348,7 +346,7 @@ class Recognizer:
         for r0, t0 in locator.guesses([]):
             r, t, _cost, info = locator.refine(prob, r0, t0)
             x = np.concatenate([t, sp.rotation_to_angles(r)])
-            if any(_same_under(model, x, other, True) for other in poses):
+            if any(answers.same_under(model, x, other, True) for other in poses):
                 continue
             poses.append(x)
             states.append((r, t, np.linalg.inv(info), 0.0, 0))
@@ -469,7 +467,7 @@ class Recognizer:
         for r0, t0 in locator.guesses([]):
             r, t, cost, info = locator.refine(prob, r0, t0)
             x = np.concatenate([t, sp.rotation_to_angles(r)])
-            if any(_same_under(model, x, h.x, locator.support is not None) for h in out):
+            if any(answers.same_under(model, x, h.x, locator.support is not None) for h in out):
                 continue
             cov = np.linalg.inv(info)
             score = log_evidence(cost, prob["logdets"], cov)
