@@ -838,6 +838,53 @@ def test_the_precision_is_judged_from_the_features_alone_when_asked_and_says_so(
         ac.ActiveRecognition(RECOGNIZER, SENSABLE, None, TABLE, precision_from="vision")
 
 
+def test_a_doubted_footprint_has_the_precision_judged_from_the_features_and_no_answer():
+    """A place the footprint makes precise and the features alone do not (y and yaw
+    unfixed), judged from all (the default). With the footprint's doubt (set here) at
+    0.3, under DOUBTED, it is recognized. At 0.7 the precision is the features' and the
+    text says so. With a goal left, a locating goal is sought. With none left, or with
+    the budget spent, the end is not recognized: it is not located, and it names the
+    footprint."""
+    fused = np.eye(6) * 1e-8
+    loose = np.diag([1e-8, 0.5**2, 1e-8, 1e-8, 1e-8, 0.3**2])
+    hyp = Hypothesis("box", POSE, fused, (), 0.0, sensed_cov=loose)
+    runner = placed(fused)
+    runner.hypotheses = (hyp,)
+    runner.footprint_doubt = 0.3
+    assert not runner.doubted and runner.decide().recognized
+    runner.footprint_doubt = 0.7
+    assert runner.doubted and runner.by_features and not runner.precise(hyp)
+    assert runner.precision_text(hyp).startswith("location std by the features 500.0 mm")
+    decision = runner.decide()
+    assert isinstance(decision, ac.Sense) and "narrows the location" in \
+        decision.candidate.reason
+    doubt = ("; the sensed features alone do not fix its location; the vision's "
+             "footprint disagrees with the sensed features: a gross error of the vision, "
+             "probability 0.70")
+    runner.candidates = list                                   # nothing left to sense
+    finish = runner.decide()
+    assert not finish.recognized and finish.stuck
+    assert finish.message.startswith("not located: box, probability 1.000, location std "
+                                     "by the features 500.0 mm") and \
+        finish.message.endswith(doubt)
+    spent = placed(fused, budget=0)
+    spent.hypotheses, spent.footprint_doubt = (hyp,), 0.7
+    finish = spent.decide()
+    assert not finish.recognized and not finish.stuck
+    assert finish.message.startswith("not located: box, probability 1.000 over 1 places")
+    assert finish.message.endswith(doubt)
+    # Two places of the box that nothing tells apart: not located either.
+    other = replace(hyp, x=sp.oplus(POSE, [0.0, 0.0, 0.0, 0.0, 0.0, np.pi / 2]))
+    runner.hypotheses, runner.probabilities = (hyp, other), np.array([0.6, 0.4])
+    finish = runner.decide()
+    assert not finish.recognized and finish.stuck
+    assert finish.message.startswith("not located: box, probability 1.000 over 2 places")
+    # Precise from the features: recognized, doubt or not.
+    runner.hypotheses = (replace(hyp, sensed_cov=fused),)
+    runner.probabilities = np.array([1.0])
+    assert runner.decide().recognized
+
+
 def test_an_answer_that_takes_the_footprint_for_a_gross_error_says_how_far_off_it_is():
     """The footprint 30 mm off along x and 3 deg in yaw from where a hypothesis of the
     footprint's null branch puts the L block (its footprint's centroid 5 cm off its

@@ -12,7 +12,10 @@ says what to do next:
 - ``Sense(candidate)``: the next sensing goal (april_recognition.choice: the one that
   best tells the hypotheses apart, or that best narrows the one left's location);
 - ``Finish(recognized=False)`` when the budget is spent, nothing sensable discriminates,
-  or no hypothesis is left.
+  or no hypothesis is left; and, when the belief takes the vision's footprint for a gross
+  error (``DOUBTED``), instead of an answer whose location the sensed features alone do
+  not fix as precisely as asked: that location rests on the footprint they disagree
+  with (``ActiveRecognition.unlocated``).
 
 The Recognize action server and the ROS-free loop (april_bringup.active) both drive it
 through april_recognition.loop.RecognitionLoop. The defaults of its settings, and of the
@@ -69,6 +72,11 @@ PARAMETERS = {
 _DEFAULT = {name: p.default for name, p in PARAMETERS.items()}
 #: The hypotheses, best first, whose targets are candidates (all are weighed).
 CONSIDERED = 6
+#: The belief takes the vision's footprint for a gross error when its hypotheses that do
+#: (``footprint_left_out``) hold more than this: a location's precision is then judged
+#: from the sensed features alone, whatever ``precision_from`` says, and a recognition
+#: that ends short of it names the footprint instead of answering.
+DOUBTED = 0.5
 
 
 @dataclass(frozen=True)
@@ -247,10 +255,21 @@ class ActiveRecognition:
     def best(self):
         return self.hypotheses[0] if self.hypotheses else None
 
+    @property
+    def doubted(self) -> bool:
+        """Whether the belief takes the vision's footprint for a gross error (DOUBTED)."""
+        return self.footprint_doubt > DOUBTED
+
+    @property
+    def by_features(self) -> bool:
+        """Whether precision is judged from the sensed features and the support alone:
+        asked (``precision_from`` features), or the footprint ``doubted``."""
+        return self.precision_from == "features" or self.doubted
+
     def judged_cov(self, hyp) -> np.ndarray:
         """The covariance (6, 6) a hypothesis's precision is judged by: its sensed
-        features' and the support's alone (``precision_from`` features), or its own."""
-        return hyp.features_cov if self.precision_from == "features" else hyp.cov
+        features' and the support's alone (``by_features``), or its own."""
+        return hyp.features_cov if self.by_features else hyp.cov
 
     def precise(self, hyp) -> bool:
         """Whether a hypothesis's location is as precise as asked."""
@@ -260,8 +279,7 @@ class ActiveRecognition:
 
     def precision_text(self, hyp) -> str:
         return wording.precision_text(self.judged_cov(hyp), self.position_precision,
-                                      self.angle_precision,
-                                      self.precision_from == "features")
+                                      self.angle_precision, self.by_features)
 
     def candidates(self) -> list:
         """``(k, Target)``: what may be sensed next (april_recognition.choice.candidates)."""
@@ -303,19 +321,30 @@ class ActiveRecognition:
         if alone:
             over_places = wording.named_over_places(self.hypotheses, best, p, model_p,
                                                     precision)
-            return Finish(True, f"{wording.RECOGNIZED}: {over_places}; the "
-                                f"{wording.BUDGET_SPENT} ({budget}) before the "
-                                f"{'precision' if placed else 'one place'} asked")
+            return self.unlocated(over_places) or Finish(
+                True, f"{wording.RECOGNIZED}: {over_places}; the {wording.BUDGET_SPENT} "
+                      f"({budget}) before the {'precision' if placed else 'one place'} "
+                      "asked")
         return Finish(False, f"{wording.BUDGET_SPENT} ({budget}): "
                              f"{wording.state(self.hypotheses, self.probabilities)}"
                              f"{self.doubt_text()}")
 
     def doubt_text(self) -> str:
         """For a recognition that ends without an answer: that the vision's footprint
-        disagrees with the sensed features, when the belief holds it more likely than
-        not a gross error; else empty."""
-        doubt = self.footprint_doubt
-        return wording.footprint_doubted(doubt) if doubt > 0.5 else ""
+        disagrees with the sensed features, when the belief takes it for a gross error
+        (``doubted``); else empty."""
+        return wording.footprint_doubted(self.footprint_doubt) if self.doubted else ""
+
+    def unlocated(self, answer: str, stuck: bool = False) -> Finish | None:
+        """The Finish of a recognition that would give ``answer`` (its model and places,
+        in words) short of the precision asked while the footprint is ``doubted``: not
+        recognized, for the location the features leave free is then the footprint's,
+        which they disagree with (``stuck`` as the answer would have been); None when
+        the footprint is not doubted."""
+        if not self.doubted:
+            return None
+        return Finish(False, f"{wording.NOT_LOCATED}: {answer}; the sensed features alone "
+                             f"do not fix its location{self.doubt_text()}", stuck=stuck)
 
     def _decide(self):
         if not self.hypotheses:
@@ -340,11 +369,13 @@ class ActiveRecognition:
         if candidate is not None:
             return Sense(candidate)
         if placed:
-            return Finish(True, f"{wording.RECOGNIZED}: {named}; no sensable feature narrows "
-                                "the location further", stuck=True)
+            return self.unlocated(named, stuck=True) or Finish(
+                True, f"{wording.RECOGNIZED}: {named}; no sensable feature narrows the "
+                      "location further", stuck=True)
         if alone:
-            return Finish(True, f"{wording.RECOGNIZED}: {over_places}; no sensable feature "
-                                "tells its places apart", stuck=True)
+            return self.unlocated(over_places, stuck=True) or Finish(
+                True, f"{wording.RECOGNIZED}: {over_places}; no sensable feature tells its "
+                      "places apart", stuck=True)
         return Finish(False, f"{wording.NOTHING_DISCRIMINATES}: "
                              f"{wording.state(self.hypotheses, self.probabilities)}"
                              f"{self.doubt_text()}", stuck=True)

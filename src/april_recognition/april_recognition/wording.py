@@ -10,9 +10,9 @@ import numpy as np
 import april_spmodel as sp
 
 #: The stops of a recognition, as its Finish message starts.
-RECOGNIZED, BUDGET_SPENT, NOTHING_DISCRIMINATES, NO_HYPOTHESIS = (
+RECOGNIZED, BUDGET_SPENT, NOTHING_DISCRIMINATES, NO_HYPOTHESIS, NOT_LOCATED = (
     "recognized", "feature budget spent", "no sensable feature discriminates",
-    "no hypothesis")
+    "no hypothesis", "not located")
 
 
 def target_text(model: str, target) -> str:
