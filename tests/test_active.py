@@ -841,17 +841,25 @@ def test_the_precision_is_judged_from_the_features_alone_when_asked_and_says_so(
 def test_a_doubted_footprint_has_the_precision_judged_from_the_features_and_no_answer():
     """A place the footprint makes precise and the features alone do not (y and yaw
     unfixed), judged from all (the default). With the footprint's doubt (set here) at
-    0.3, under DOUBTED, it is recognized. At 0.7 the precision is the features' and the
-    text says so. With a goal left, a locating goal is sought. With none left, or with
-    the budget spent, the end is not recognized: it is not located, and it names the
-    footprint."""
+    0.3 or 0.5, not over DOUBTED, it is recognized. At 0.7 the precision is the features'
+    and the text says so. With a goal left, a locating goal is sought. With none left, or
+    with the budget spent (on one place or two), the end is not recognized: it is not
+    located, and it names the footprint."""
     fused = np.eye(6) * 1e-8
     loose = np.diag([1e-8, 0.5**2, 1e-8, 1e-8, 1e-8, 0.3**2])
     hyp = Hypothesis("box", POSE, fused, (), 0.0, sensed_cov=loose)
     runner = placed(fused)
     runner.hypotheses = (hyp,)
-    runner.footprint_doubt = 0.3
-    assert not runner.doubted and runner.decide().recognized
+    for share in (0.3, 0.5):                                       # DOUBTED: over 0.5
+        runner.footprint_doubt = share
+        assert not runner.doubted and runner.decide().recognized
+    # Not doubted, nothing left to sense, short of the precision even with the footprint:
+    # recognized, saying nothing narrows the location further.
+    stuck = placed(np.eye(6) * 0.1)
+    stuck.footprint_doubt, stuck.candidates = 0.5, list
+    finish = stuck.decide()
+    assert finish.recognized and finish.stuck and finish.message.endswith(
+        "; no sensable feature narrows the location further")
     runner.footprint_doubt = 0.7
     assert runner.doubted and runner.by_features and not runner.precise(hyp)
     assert runner.precision_text(hyp).startswith("location std by the features 500.0 mm")
@@ -873,8 +881,19 @@ def test_a_doubted_footprint_has_the_precision_judged_from_the_features_and_no_a
     assert not finish.recognized and not finish.stuck
     assert finish.message.startswith("not located: box, probability 1.000 over 1 places")
     assert finish.message.endswith(doubt)
-    # Two places of the box that nothing tells apart: not located either.
+    # The budget spent on two places of the box, doubted: not located; not doubted, the
+    # model recognized over its places.
     other = replace(hyp, x=sp.oplus(POSE, [0.0, 0.0, 0.0, 0.0, 0.0, np.pi / 2]))
+    spent.hypotheses, spent.probabilities = (hyp, other), np.array([0.6, 0.4])
+    finish = spent.decide()
+    assert not finish.recognized and finish.message.startswith(
+        "not located: box, probability 1.000 over 2 places")
+    assert finish.message.endswith(doubt)
+    spent.footprint_doubt = 0.3
+    finish = spent.decide()
+    assert finish.recognized and finish.message.startswith(
+        "recognized: box, probability 1.000 over 2 places")
+    # Two places of the box that nothing tells apart: not located either.
     runner.hypotheses, runner.probabilities = (hyp, other), np.array([0.6, 0.4])
     finish = runner.decide()
     assert not finish.recognized and finish.stuck

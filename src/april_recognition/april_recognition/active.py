@@ -63,7 +63,8 @@ PARAMETERS = {
                                             "judged from: features (the sensed features "
                                             "and the support alone; the vision's "
                                             "footprint seeds and gates the hypotheses) or "
-                                            "all (the footprint too)",
+                                            "all (the footprint too, unless the belief "
+                                            "takes it for a gross error)",
                                 choices=PRECISION_FROM),
     "cost": Parameter("goals", "What the information-driven choice spends: goals (one "
                                "each) or time (a goal's sensing time)",
@@ -89,7 +90,9 @@ class Sense:
 @dataclass(frozen=True)
 class Finish:
     """Decision: stop. ``recognized`` when one model is left (its hypotheses' probabilities
-    summing to at least ``confidence``); ``message`` says which stop it is, whether one
+    summing to at least ``confidence``), unless the footprint is doubted and the sensed
+    features fix no place of it as precisely as asked (ActiveRecognition.unlocated);
+    ``message`` says which stop it is, whether one
     place of it is left (its hypothesis at least ``confidence``), and whether the
     location is as precise as asked; ``stuck`` when it stops because nothing it may
     sense now would help (a scene's object then waits: april_recognition.scene)."""
@@ -136,7 +139,9 @@ class ActiveRecognition:
         What the location's precision asked is judged from (PRECISION_FROM): ``all``,
         the hypothesis's covariance (the footprint's information in it), or
         ``features``, its ``sensed_cov`` (the sensed features' and the support's alone:
-        the recognition senses until they fix the location, and its text says so).
+        the recognition senses until they fix the location, and its text says so). The
+        belief that takes the footprint for a gross error (``doubted``) judges by the
+        ``sensed_cov`` whatever this says.
 
     Raises
     ------
@@ -312,7 +317,8 @@ class ActiveRecognition:
 
     def spent(self, budget: str) -> Finish:
         """The Finish of a recognition whose budget (``budget``, in words: ``6 goals``) is
-        spent now: recognized when one model is left, in one place or more."""
+        spent now: recognized when one model is left, in one place or more (not when
+        the footprint is doubted and the features fix none: ``unlocated``)."""
         if not self.hypotheses:
             return Finish(False, wording.no_hypothesis(len(self.features)))
         best, p, model_p, placed, alone, precision = self._standing()
@@ -337,10 +343,11 @@ class ActiveRecognition:
 
     def unlocated(self, answer: str, stuck: bool = False) -> Finish | None:
         """The Finish of a recognition that would give ``answer`` (its model and places,
-        in words) short of the precision asked while the footprint is ``doubted``: not
-        recognized, for the location the features leave free is then the footprint's,
-        which they disagree with (``stuck`` as the answer would have been); None when
-        the footprint is not doubted."""
+        in words) short of one place or of the precision asked while the footprint is
+        ``doubted``: not recognized, for what the features leave free (the place among
+        the model's, the location along a free direction) is then the footprint's, which
+        they disagree with (``stuck`` as the answer would have been); None when the
+        footprint is not doubted."""
         if not self.doubted:
             return None
         return Finish(False, f"{wording.NOT_LOCATED}: {answer}; the sensed features alone "

@@ -8,7 +8,7 @@ Levels of the Recognize server (docs/diagnostics.md):
   in a contact, with the driver or the controller silent, or for a failed sensor; the
   sensing server gone silent; the cell stopping because a node died.
 - WARN: the last recognition ended without an answer (budget spent, nothing left to
-  tell the hypotheses apart, no hypothesis, a timeout, a bad goal); a decision (the
+  tell the hypotheses apart, no hypothesis, not located, a timeout, a bad goal); a decision (the
   next feature, or a goal's end taken in) took longer than SLOW_DECISION of wall time.
 - OK: otherwise, idle or recognizing.
 

@@ -118,18 +118,18 @@ class RecognizeServerNode(Node):
 
     Actions
         /april/recognize (april_interfaces/action/Recognize): one goal at a time. The
-            result succeeds when one hypothesis is left and aborts otherwise, its message
-            saying which stop it was (feature budget spent, no sensable feature
-            discriminates, no hypothesis) or what failed. Feedback each step: the
-            phase, the feature chosen and why, the hypotheses left. A sensing goal that
-            finds nothing or cannot run is evidence and the next best feature is tried;
-            one that stops the cell (contact, a silent driver or controller, a failed
-            sensor) ends the recognition. The goal's timeout (wall time) is kept while it
-            waits for its footprint or the sensing server, while the recognition computes
-            and while a sensing goal runs (sent with what is left of it as its timeout,
-            canceled SENSING_GRACE past the deadline; april_recognition.sensing_goal):
-            past it, the goal aborts saying what it was doing.
-            Cancel cancels the sensing goal, which stops the robot.
+            result succeeds when one model is left (april_recognition.active) and aborts
+            otherwise, its message saying which stop it was (feature budget spent, no
+            sensable feature discriminates, no hypothesis, not located) or what failed.
+            Feedback each step: the phase, the feature chosen and why, the hypotheses left.
+            A sensing goal that finds nothing or cannot run is evidence and the next best
+            feature is tried; one that stops the cell (contact, a silent driver or
+            controller, a failed sensor) ends the recognition. The goal's timeout (wall
+            time) is kept while it waits for its footprint or the sensing server, while the
+            recognition computes and while a sensing goal runs (sent with what is left of it
+            as its timeout, canceled SENSING_GRACE past the deadline;
+            april_recognition.sensing_goal): past it, the goal aborts saying what it was
+            doing. Cancel cancels the sensing goal, which stops the robot.
         /april/recognize_scene (april_interfaces/action/RecognizeScene): every object of
             the goal's footprints (or of the latest the vision published), with one
             belief over the scene (april_recognition.scene): the next goal chosen across
