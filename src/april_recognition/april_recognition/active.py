@@ -13,9 +13,9 @@ says what to do next:
   best tells the hypotheses apart, or that best narrows the one left's location);
 - ``Finish(recognized=False)`` when the budget is spent, nothing sensable discriminates,
   or no hypothesis is left; and, when the belief takes the vision's footprint for a gross
-  error (``DOUBTED``), instead of an answer whose location the sensed features alone do
-  not fix as precisely as asked: that location rests on the footprint they disagree
-  with (``ActiveRecognition.unlocated``).
+  error (``DOUBTED``), instead of an answer short of one place or of the precision asked
+  judged from the sensed features alone: what they leave free rests on the footprint
+  they disagree with (``ActiveRecognition.unlocated``).
 
 The Recognize action server and the ROS-free loop (april_bringup.active) both drive it
 through april_recognition.loop.RecognitionLoop. The defaults of its settings, and of the
@@ -92,10 +92,10 @@ class Finish:
     """Decision: stop. ``recognized`` when one model is left (its hypotheses' probabilities
     summing to at least ``confidence``), unless the footprint is doubted and the sensed
     features fix no place of it as precisely as asked (ActiveRecognition.unlocated);
-    ``message`` says which stop it is, whether one
-    place of it is left (its hypothesis at least ``confidence``), and whether the
-    location is as precise as asked; ``stuck`` when it stops because nothing it may
-    sense now would help (a scene's object then waits: april_recognition.scene)."""
+    ``message`` says which stop it is, whether one place of it is left (its hypothesis
+    at least ``confidence``), and whether the location is as precise as asked; ``stuck``
+    when it stops because nothing it may sense now would help (a scene's object then
+    waits: april_recognition.scene)."""
 
     recognized: bool
     message: str
