@@ -446,7 +446,7 @@ def offline_fault_run(kind: str, seed: int) -> dict:
                                                settings=_settings(kind))
     f = made["cell"]
     truth = f.sim.scene.objects[0]            # where the object is at the end (moved)
-    best = runner.best
+    best = runner.answer
     recognized = bool(run.finish.recognized)
     nees, right = trials._right(setup, truth, best, recognized)
     return {"kind": kind, "seed": seed, "model": truth.model, "sensor": f.sensor,
@@ -507,14 +507,18 @@ def offline_faults(runs: int, seed: int, jobs: int = 1, map_=None) -> dict:
 def names_the_fault(row: dict) -> bool:
     """Whether a run's end names its fault: a sensor fault's abort naming the sensor the
     fault was put into (another sensor named is a false alarm, not a name); a footprint
-    off, an abort saying the vision's footprint disagrees with the sensed features. An
-    answer given (recognized) names nothing: it is right or wrong."""
+    off, an abort saying the vision's footprint disagrees with the sensed features, or
+    with the goals (the likeliest hypothesis, where it places the object, contradicted by
+    the goals that missed). An answer given (recognized) names nothing: it is right or
+    wrong."""
+    from april_recognition import wording
+
     kind = row["kind"].partition(", ")[0]
-    said = {"stuck sensor": f"sensor fault: {row['sensor']} is stuck",
-            "NaN sensor": f"sensor fault: {row['sensor']} read NaN",
-            "footprint off 3 cm": "the vision's footprint disagrees with the sensed "
-                                  "features"}.get(kind)
-    return bool(said) and said in row["message"] and not row["recognized"]
+    said = {"stuck sensor": (f"sensor fault: {row['sensor']} is stuck",),
+            "NaN sensor": (f"sensor fault: {row['sensor']} read NaN",),
+            "footprint off 3 cm": ("the vision's footprint disagrees with the sensed "
+                                   "features", wording.FOOTPRINT_CONTRADICTED)}.get(kind, ())
+    return any(s in row["message"] for s in said) and not row["recognized"]
 
 
 def _offline_row(item) -> dict:

@@ -159,7 +159,7 @@ def recognition_trial(trial: RecognitionTrial) -> dict:
             path, trial.seed, choice=trial.choice, oracle=trial.oracle, setup=setup,
             settings={"precision_from": trial.precision_from})
     truth = scene.objects[0]
-    best = runner.best
+    best = runner.answer
     recognized = bool(run.finish.recognized)
     nees, right = _right(setup, truth, best, recognized)
     return {"scene": trial.label, "seed": trial.seed, "choice": trial.choice,
@@ -179,8 +179,8 @@ def _halt_causes(run) -> list:
 
 
 def _right(setup, truth, best, recognized: bool) -> tuple:
-    """``(nees, right)`` of an answer ``best`` (a Hypothesis or None) for the true scene
-    object ``truth``."""
+    """``(nees, right)`` of an answer ``best`` (a Hypothesis as the recognition reports
+    it, ActiveRecognition.answer, or None) for the true scene object ``truth``."""
     nees = None
     if best is not None and best.model == truth.model:
         symmetries = setup.recognizer.models[best.model].model.symmetries
@@ -219,7 +219,7 @@ def scene_trial(trial: RecognitionTrial) -> list:
     rows = []
     for i, (truth, j) in enumerate(zip(scene.objects, matched, strict=True)):
         obj = None if j is None else recognition.objects[j]
-        best = None if obj is None else obj.best
+        best = None if obj is None else obj.recognition.answer
         recognized = obj is not None and obj.recognized
         nees, right = _right(setup, truth, best, recognized)
         rows.append({

@@ -17,12 +17,17 @@ says what to do next:
   judged from the sensed features alone: what they leave free rests on the footprint
   they disagree with (``ActiveRecognition.unlocated``).
 
+A best hypothesis that the goals contradict (``ActiveRecognition.contradicted``: under it,
+as many misses as the goals had are less likely than the recognizer's gates leave) is no
+answer however probable against the others; an end without an answer says so. An answer
+reports the covariance its precision is judged by (``ActiveRecognition.reported``).
+
 The Recognize action server and the ROS-free loop (april_bringup.active) both drive it
 through april_recognition.loop.RecognitionLoop. The defaults of its settings, and of the
 server's parameters that set them, are one table, ``PARAMETERS``.
 """
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -35,6 +40,7 @@ from april_recognition.evidence import (
     Evidence,
     belief,
     log_evidence,
+    misses_tail,
     outcome_likelihoods,
     weigh,
 )
@@ -90,7 +96,8 @@ class Sense:
 @dataclass(frozen=True)
 class Finish:
     """Decision: stop. ``recognized`` when one model is left (its hypotheses' probabilities
-    summing to at least ``confidence``), unless the footprint is doubted and the sensed
+    summing to at least ``confidence``) and the goals do not contradict the best
+    (ActiveRecognition.contradicted), unless the footprint is doubted and the sensed
     features fix no place of it as precisely as asked (ActiveRecognition.unlocated);
     ``message`` says which stop it is, whether one place of it is left (its hypothesis
     at least ``confidence``), and whether the location is as precise as asked; ``stuck``
@@ -243,6 +250,10 @@ class ActiveRecognition:
                                           self.sensable.limits, self.miss_rate)
         weights = weigh(hypotheses, likelihoods)
         self.hypotheses, self.probabilities = belief(hypotheses, weights, parents)
+        #: Per hypothesis of the belief, the probability under it of at least as many
+        #: misses as the goals had (april_recognition.evidence.misses_tail).
+        self.tails = misses_tail(self.recognizer.models, self.hypotheses, self.evidence,
+                                 self.sensable.limits, self.miss_rate)
         #: The probability that the vision's footprint is a gross error: the belief's
         #: share of the hypotheses that take it for one (``footprint_left_out``), those
         #: grouped under another included.
@@ -261,6 +272,14 @@ class ActiveRecognition:
         return self.hypotheses[0] if self.hypotheses else None
 
     @property
+    def contradicted(self) -> bool:
+        """Whether the goals contradict the best hypothesis: under it, at least as many of
+        them would have missed with less probability than the recognizer's gates leave
+        (1 - ``gate``). Such a hypothesis is not an answer, however probable the belief
+        holds it against the others."""
+        return bool(len(self.tails) and self.tails[0] < 1.0 - self.recognizer.gate)
+
+    @property
     def doubted(self) -> bool:
         """Whether the belief takes the vision's footprint for a gross error (DOUBTED)."""
         return self.footprint_doubt > DOUBTED
@@ -275,6 +294,17 @@ class ActiveRecognition:
         """The covariance (6, 6) a hypothesis's precision is judged by: its sensed
         features' and the support's alone (``by_features``), or its own."""
         return hyp.features_cov if self.by_features else hyp.cov
+
+    def reported(self, hyp):
+        """A hypothesis as the recognition reports it: with the covariance its precision
+        is judged by (``judged_cov``), so that an answer judged by its sensed features
+        claims no more of its location than they fix."""
+        return replace(hyp, cov=self.judged_cov(hyp))
+
+    @property
+    def answer(self):
+        """The best hypothesis as reported (``reported``), or None."""
+        return None if self.best is None else self.reported(self.best)
 
     def precise(self, hyp) -> bool:
         """Whether a hypothesis's location is as precise as asked."""
@@ -302,7 +332,9 @@ class ActiveRecognition:
         best, p = self.best, float(self.probabilities[0])
         mine = np.array([h.model == best.model for h in self.hypotheses])
         model_p = float(self.probabilities[mine].sum())
-        return (best, p, model_p, p >= self.confidence, model_p >= self.confidence,
+        answers = not self.contradicted
+        return (best, p, model_p, answers and p >= self.confidence,
+                answers and model_p >= self.confidence,
                 self.precision_text(best) + self.footprint_text(best))
 
     def footprint_text(self, hyp) -> str:
@@ -338,8 +370,16 @@ class ActiveRecognition:
     def doubt_text(self) -> str:
         """For a recognition that ends without an answer: that the vision's footprint
         disagrees with the sensed features, when the belief takes it for a gross error
-        (``doubted``); else empty."""
-        return wording.footprint_doubted(self.footprint_doubt) if self.doubted else ""
+        (``doubted``); that the goals contradict the best hypothesis (``contradicted``);
+        else empty."""
+        text = wording.footprint_doubted(self.footprint_doubt) if self.doubted else ""
+        if self.contradicted:
+            best = self.best
+            text += wording.contradicted(
+                best.model, len(self.evidence.misses),
+                len(self.evidence.misses) + len(self.evidence.found), float(self.tails[0]),
+                self.footprint is not None and not best.footprint_left_out)
+        return text
 
     def unlocated(self, answer: str, stuck: bool = False) -> Finish | None:
         """The Finish of a recognition that would give ``answer`` (its model and places,

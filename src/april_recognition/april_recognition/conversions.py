@@ -72,11 +72,12 @@ def prior_from_msg(msg: Footprint):
 
 def hypothesis_msgs(runner: ac.ActiveRecognition, count: int | None = None) -> list:
     """The runner's hypotheses, best first, as messages carrying its probabilities (the
-    recognizer's, weighed by the goals that missed and merged per answer)."""
+    recognizer's, weighed by the goals that missed and merged per answer) and the
+    covariances it reports (ActiveRecognition.reported)."""
     ids = list(range(1, len(runner.features) + 1))
     out = []
     for h, p in zip(runner.hypotheses[:count], runner.probabilities[:count], strict=True):
-        msg = hypothesis_msg(h, ids)
+        msg = hypothesis_msg(runner.reported(h), ids)
         msg.probability = float(p)
         out.append(msg)
     return out

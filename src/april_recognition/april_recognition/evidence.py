@@ -264,6 +264,32 @@ def outcome_likelihoods(models: dict, hypotheses, evidence: "Evidence", limits,
             * np.prod(found_likelihood(found, miss_rate), axis=0))
 
 
+def at_least(probabilities: np.ndarray, count: int) -> np.ndarray:
+    """The probability of at least ``count`` of independent events, each of its own
+    probability: ``probabilities`` (m, n), m events per column, a Poisson binomial's
+    upper tail per column; shape (n,)."""
+    p = np.asarray(probabilities, dtype=float)
+    dist = np.zeros((p.shape[0] + 1, p.shape[1]))
+    dist[0] = 1.0
+    for row in p:                                  # the distribution of the events so far
+        dist[1:] = dist[1:] * (1.0 - row) + dist[:-1] * row
+        dist[0] = dist[0] * (1.0 - row)
+    return np.clip(dist[count:].sum(axis=0), 0.0, 1.0)
+
+
+def misses_tail(models: dict, hypotheses, evidence: "Evidence", limits,
+                miss_rate: float) -> np.ndarray:
+    """Per hypothesis, the probability under it of at least as many misses as the goals
+    had: each goal that ran on the object (found or missed) misses with
+    ``miss_likelihood`` of its chance of a feature where it looked (``chances``, a
+    plane's spot), independently (``at_least``); shape (n,). A hypothesis with a small
+    tail predicted features where the goals found none more often than its misses' rate
+    explains: the goals contradict it."""
+    goals = [*evidence.found, *evidence.misses]
+    m = miss_likelihood(chances(models, hypotheses, goals, limits, spot=True), miss_rate)
+    return at_least(m.reshape(len(goals), len(hypotheses)), len(evidence.misses))
+
+
 def weigh(hypotheses, likelihoods) -> np.ndarray:
     """The hypotheses' probabilities after the goals' outcomes: each multiplied by their
     ``likelihoods`` under it (``outcome_likelihoods``), and the whole normalized."""

@@ -72,6 +72,22 @@ def footprint_doubted(probability: float) -> str:
             f"of the vision, probability {probability:.2f}")
 
 
+#: What a recognition's end says when the likeliest hypothesis, placed by the vision's
+#: footprint, is contradicted by the goals that missed (``contradicted``).
+FOOTPRINT_CONTRADICTED = "the vision's footprint disagrees with the goals"
+
+
+def contradicted(model: str, missed: int, goals: int, tail: float,
+                 trusted: bool) -> str:
+    """A recognition's end whose likeliest hypothesis, of ``model``, is contradicted: under
+    it, ``missed`` of the ``goals`` or more would miss with probability ``tail``;
+    ``trusted``: it is where the vision's footprint places it (not a gross error)."""
+    text = (f"; the goals contradict the likeliest, {model}: {missed} of {goals} missed, "
+            f"so many with probability {tail:.1e} under it")
+    return text + (f" ({FOOTPRINT_CONTRADICTED}, or the object is none of the models)"
+                   if trusted else "")
+
+
 def named(hypothesis, p: float, precision: str) -> str:
     """The best hypothesis, its probability and its precision."""
     return f"{hypothesis.model}, probability {p:.3f}, {precision}"
