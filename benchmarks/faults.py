@@ -446,9 +446,8 @@ def offline_fault_run(kind: str, seed: int) -> dict:
                                                settings=_settings(kind))
     f = made["cell"]
     truth = f.sim.scene.objects[0]            # where the object is at the end (moved)
-    best = runner.answer
     recognized = bool(run.finish.recognized)
-    nees, right = trials._right(setup, truth, best, recognized)
+    nees, right = trials._right(setup, truth, runner, recognized)
     return {"kind": kind, "seed": seed, "model": truth.model, "sensor": f.sensor,
             "right": bool(right), "recognized": recognized, "message": run.finish.message,
             "nees": None if nees is None else float(nees),

@@ -312,9 +312,10 @@ def test_a_merge_replaces_the_tables_run_and_counts_safety_again():
 
 def test_a_footprint_fault_is_named_by_an_abort_that_blames_the_footprint_alone():
     """names_the_fault for the footprint off: an abort saying the footprint disagrees
-    with the sensed features, or with the goals (its hypothesis contradicted), names it;
-    the same words in an answer, or an abort blaming nothing, do not; a sensor fault is
-    named only by its own sensor."""
+    with the sensed features, or with the goals (the hypothesis it placed contradicted),
+    names it; the same words in an answer, an abort blaming nothing, or a contradicted
+    hypothesis of the footprint's null branch, do not; a sensor fault is named only by
+    its own sensor."""
     import faults
 
     from april_recognition import wording
@@ -324,12 +325,14 @@ def test_a_footprint_fault_is_named_by_an_abort_that_blames_the_footprint_alone(
                 "sensor": sensor}
 
     features = "x; the vision's footprint disagrees with the sensed features: a gross error"
-    goals = f"x; the goals contradict the likeliest, box: ... ({wording.FOOTPRINT_CONTRADICTED}"
+    goals = "x" + wording.contradicted("box", 6, 6, 1e-5, trusted=True)
+    not_placed = "x" + wording.contradicted("box", 6, 6, 1e-5, trusted=False)
     for kind in ("footprint off 3 cm", "footprint off 3 cm, precision from the features"):
         assert faults.names_the_fault(row(kind, features))
         assert faults.names_the_fault(row(kind, goals))
         assert not faults.names_the_fault(row(kind, goals, recognized=True))
         assert not faults.names_the_fault(row(kind, "feature budget spent (6 goals): ..."))
+        assert not faults.names_the_fault(row(kind, not_placed))
     assert faults.names_the_fault(row("stuck sensor", "sensor fault: lf is stuck at 0.05"))
     assert not faults.names_the_fault(row("stuck sensor", "sensor fault: rf is stuck at 0"))
     assert not faults.names_the_fault(row("object moved 1 cm", goals))

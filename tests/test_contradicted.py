@@ -54,12 +54,12 @@ def top_goal(hyp):
 def test_the_misses_tail_is_binomial_for_a_sure_face_and_one_where_none_is_predicted():
     """Three goals at the box's top, under its beams for sure: after k of them miss, the
     tail under the box is the binomial's, P(K >= k) with the miss rate; under a box half
-    a metre away, which predicts no face there, every goal misses: 1."""
+    a metre away, which predicts no face there, each goal misses unless it finds a face
+    anyway (FOUND_ANYWAY)."""
     box = Hypothesis("box", POSE, np.eye(6) * 1e-8, (), 0.0)
     far = replace(box, x=sp.oplus(POSE, [0.5, 0, 0, 0, 0, 0]))
     goal = top_goal(box)
-    assert ev.chances(MODELS, [box, far], [goal], LIMITS, spot=True)[:, 0] == \
-        pytest.approx([1.0])
+    assert ev.chances(MODELS, [box, far], [goal], LIMITS)[0] == pytest.approx([1.0, 0.0])
     for k in range(4):
         evidence = ev.Evidence()
         for _ in range(k):
@@ -67,13 +67,38 @@ def test_the_misses_tail_is_binomial_for_a_sure_face_and_one_where_none_is_predi
         for _ in range(3 - k):
             evidence.found.append(goal)
         tail = ev.misses_tail(MODELS, [box, far], evidence, LIMITS, MISS)
-        assert tail == pytest.approx([binom.sf(k - 1, 3, MISS), 1.0], rel=1e-9)
+        assert tail == pytest.approx([binom.sf(k - 1, 3, MISS),
+                                      binom.sf(k - 1, 3, 1.0 - ev.FOUND_ANYWAY)], rel=1e-9)
     assert ev.misses_tail(MODELS, [box], ev.Evidence(), LIMITS, MISS) == pytest.approx([1])
 
 
-def runner_with(tail, footprint=None, left_out=False, budget=6):
-    """A runner with one precise box hypothesis left, probability 1, its misses' tail
-    ``tail`` (set by hand), two goals missed of three."""
+def test_a_goal_counts_by_its_beams_whole_circle_and_a_find_where_none_was_predicted():
+    """A box whose top ends 1 cm past the goal's spot: its spot is on the face, the beams'
+    circle is not, and a miss there is what the box predicts (1 - FOUND_ANYWAY), as the
+    belief weighs misses, not a 5 % event. A goal found where the box predicts nothing
+    (FOUND_ANYWAY) beside one missed on its face: at least one miss has probability
+    1 - (1 - 0.05) FOUND_ANYWAY under it."""
+    box = Hypothesis("box", POSE, np.eye(6) * 1e-8, (), 0.0)
+    goal = top_goal(box)
+    spot = sp.oplus(sp.ominus(POSE), goal.x)[:2]                       # the box's frame
+    shift = 0.06 - 0.01 - spot[1]
+    edge = replace(box, x=sp.oplus(POSE, [0, -shift, 0, 0, 0, 0]))
+    assert ev.chances(MODELS, [edge], [goal], LIMITS, spot=True)[0, 0] == pytest.approx(1)
+    assert ev.chances(MODELS, [edge], [goal], LIMITS)[0, 0] == pytest.approx(0.0)
+    evidence = ev.Evidence()
+    evidence.missed(goal)
+    assert ev.misses_tail(MODELS, [edge], evidence, LIMITS, MISS) == pytest.approx(
+        [1.0 - ev.FOUND_ANYWAY])
+    elsewhere = top_goal(replace(box, x=sp.oplus(POSE, [0.5, 0, 0, 0, 0, 0])))
+    evidence.found.append(elsewhere)
+    assert ev.misses_tail(MODELS, [box], evidence, LIMITS, MISS) == pytest.approx(
+        [1.0 - (1.0 - MISS) * ev.FOUND_ANYWAY])
+
+
+def runner_with(tail, footprint=None, left_out=False, budget=6, model_tail=None):
+    """A runner with one precise box hypothesis left, probability 1, two goals missed of
+    three, the misses' tail under it ``tail`` (and under its model ``model_tail``, the
+    same if None) set by hand."""
     runner = ac.ActiveRecognition(RECOGNIZER, SENSABLE, footprint, TABLE, budget=budget)
     hyp = Hypothesis("box", POSE, np.eye(6) * 1e-8, (), 0.0, footprint_left_out=left_out)
     runner.hypotheses, runner.probabilities = (hyp,), np.array([1.0])
@@ -81,7 +106,7 @@ def runner_with(tail, footprint=None, left_out=False, budget=6):
     runner.evidence.missed(goal)
     runner.evidence.missed(goal)
     runner.evidence.found.append(goal)
-    runner.tails = np.array([tail])
+    runner.tail = lambda model=False: tail if not model or model_tail is None else model_tail
     runner.candidates = list                                   # nothing left to sense
     return runner
 
@@ -92,23 +117,44 @@ FOOTPRINT = Footprint(POSE[0], POSE[1], POSE[5], np.diag([0.005**2, 0.005**2, 0.
 def test_a_contradicted_hypothesis_is_no_answer_and_the_end_says_why():
     """At the gates' level (1 - gate, 0.01) a hypothesis is not contradicted and is
     recognized; just under it, it is not an answer: with nothing left to sense the end is
-    'no sensable feature discriminates', naming the likeliest, the goals that missed of
-    those that ran, and the tail; where the vision's footprint placed it, that the
-    footprint disagrees with the goals."""
+    'contradicted', naming the likeliest, the goals that missed of those that ran, and
+    the tail; where the vision's footprint placed it, that the footprint disagrees with
+    the goals."""
     level = 1.0 - RECOGNIZER.gate
-    assert not runner_with(level).contradicted
+    assert not runner_with(level).contradicted()
     assert runner_with(level).decide().recognized
     finish = runner_with(level * 0.99).decide()
     assert not finish.recognized and finish.stuck
-    assert finish.message.startswith(f"{wording.NOTHING_DISCRIMINATES}: 1 hypotheses left")
-    said = ("; the goals contradict the likeliest, box: 2 of 3 missed, so many with "
-            "probability 9.9e-03 under it")
+    assert finish.message.startswith(f"{wording.CONTRADICTED}: 1 hypotheses left (box 1.00)")
+    said = ("; the goals contradict the likeliest, box: 2 of the 3 goals on its object "
+            "missed, so many with probability 9.9e-03 under it")
     assert finish.message.endswith(said)                        # no footprint: not blamed
     trusted = runner_with(level * 0.99, FOOTPRINT).decide().message
     assert trusted.endswith(said + f" ({wording.FOOTPRINT_CONTRADICTED}, or the object is "
                                    "none of the models)")
     left_out = runner_with(level * 0.99, FOOTPRINT, left_out=True).decide().message
     assert left_out.endswith(said)
+
+
+def test_a_model_the_goals_contradict_over_its_places_is_no_answer_either():
+    """The box in two places (0.6 and 0.4) that nothing tells apart, the likeliest not
+    contradicted: the model over its places is the answer, unless the goals contradict
+    the model (its places' tails weighed), when the end is 'contradicted' with its tail."""
+    level = 1.0 - RECOGNIZER.gate
+
+    def two_places(model_tail):
+        runner = runner_with(0.5, model_tail=model_tail)
+        hyp, = runner.hypotheses
+        turned = replace(hyp, x=sp.oplus(POSE, [0.0, 0.0, 0.0, 0.0, 0.0, np.pi / 2]))
+        runner.hypotheses, runner.probabilities = (hyp, turned), np.array([0.6, 0.4])
+        return runner.decide()
+
+    finish = two_places(0.5)
+    assert finish.recognized and finish.message.startswith(
+        "recognized: box, probability 1.000 over 2 places")
+    finish = two_places(level / 2)
+    assert not finish.recognized and finish.message.startswith(wording.CONTRADICTED)
+    assert finish.message.endswith("so many with probability 5.0e-03 under it")
 
 
 def test_the_budget_spent_on_a_contradicted_hypothesis_is_no_answer_either():
@@ -121,20 +167,29 @@ def test_the_budget_spent_on_a_contradicted_hypothesis_is_no_answer_either():
     assert wording.FOOTPRINT_CONTRADICTED in finish.message
 
 
-def test_the_belief_keeps_the_tail_of_each_of_its_hypotheses():
-    """After goals at the box's top that found nothing, the runner's tails are the misses'
-    tails of its belief's hypotheses, and the box, whose top the goals aimed at, is
-    contradicted while it is the likeliest."""
-    runner = ac.ActiveRecognition(RECOGNIZER, SENSABLE, FOOTPRINT, TABLE)
-    box = next(h for h in runner.hypotheses if h.model == "box")
+def test_the_goals_contradict_the_best_not_the_others_and_its_model_by_its_places():
+    """Three goals missed at the box's top: a box there is contradicted and a box half a
+    metre away (no face there) is not. The tail is the best's, whichever is best; over
+    the model, the places' tails weighed by their probabilities; and a best that is
+    contradicted is not recognized."""
+    box = Hypothesis("box", POSE, np.eye(6) * 1e-8, (), 0.0)
+    far = replace(box, x=sp.oplus(POSE, [0.5, 0, 0, 0, 0, 0]))
+    runner = ac.ActiveRecognition(RECOGNIZER, SENSABLE, None, TABLE)
     for _ in range(3):
-        runner.missed(top_goal(box))
-    assert runner.tails == pytest.approx(ev.misses_tail(
-        MODELS, runner.hypotheses, runner.evidence, LIMITS, runner.miss_rate))
-    mine = [t for h, t in zip(runner.hypotheses, runner.tails, strict=True)
-            if h.model == "box"]
-    assert mine and max(mine) < 1.0 - RECOGNIZER.gate
-    assert runner.contradicted == (runner.tails[0] < 1.0 - RECOGNIZER.gate)
+        runner.evidence.missed(top_goal(box))
+    runner.candidates = list
+    under_box = MISS**3
+    runner.hypotheses, runner.probabilities = (box, far), np.array([0.995, 0.005])
+    assert runner.tail() == pytest.approx(under_box, rel=1e-9) and runner.contradicted()
+    under_far = (1.0 - ev.FOUND_ANYWAY) ** 3
+    assert runner.tail(model=True) == pytest.approx(0.995 * under_box + 0.005 * under_far,
+                                                    rel=1e-9)
+    assert not runner.decide().recognized
+    runner.hypotheses = (far, box)
+    assert runner.tail() == pytest.approx(under_far) and not runner.contradicted()
+    assert runner.decide().recognized
+    runner.hypotheses = ()
+    assert runner.tail() == 1.0 and runner.tail(model=True) == 1.0
 
 
 def test_an_answer_reports_the_covariance_its_precision_is_judged_by():

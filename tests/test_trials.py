@@ -129,3 +129,41 @@ def test_trials_on_a_dask_scheduler_and_worker_of_their_own_give_the_figures_of_
     rows = [[without_wall_time(json.loads(line)) for line in out.splitlines()]
             for out in (on_cluster, here)]
     assert len(rows[0]) == 2 and rows[0][0] == rows[1][0]    # the row; the summary's times
+
+
+def test_an_answer_is_right_by_the_covariance_it_reports():
+    """The box 3 cm along y from where its answer puts it, a direction its sensed
+    features leave free (their covariance loose along y and in yaw, the footprint's
+    tight): judged from all, the answer claims 0.1 mm there and is wrong; judged from
+    the features, it claims 0.5 m and is right; a wrong model, or no answer, is never
+    right, and an answer not recognized is not right."""
+    from dataclasses import replace
+    from types import SimpleNamespace
+
+    import numpy as np
+
+    import april_spmodel as sp
+    from april_recognition import active as ac
+    from april_recognition.recognizer import Hypothesis
+
+    setup = trials.setup_of(None)
+    pose = np.array([0.62, -0.05, 0.20, 0.0, 0.0, 0.35])
+    loose = np.diag([1e-8, 0.5**2, 1e-8, 1e-8, 1e-8, 0.3**2])
+    hyp = Hypothesis("box", pose, np.eye(6) * 1e-8, (), 0.0, sensed_cov=loose)
+    truth = SimpleNamespace(model="box", pose=sp.location_to_matrix(
+        sp.oplus(pose, [0.0, 0.03, 0.0, 0.0, 0.0, 0.0])))
+
+    def judged(precision_from, model="box"):
+        runner = ac.ActiveRecognition(setup.recognizer, setup.sensable, None, None,
+                                      precision_from=precision_from)
+        runner.hypotheses = (replace(hyp, model=model),)
+        runner.probabilities = np.array([1.0])
+        return runner
+
+    nees, right = trials._right(setup, truth, judged("all"), True)
+    assert not right and nees == pytest.approx(0.03**2 / 1e-8, rel=1e-3)
+    nees, right = trials._right(setup, truth, judged("features"), True)
+    assert right and nees == pytest.approx(0.03**2 / 0.5**2, rel=1e-3)
+    assert not trials._right(setup, truth, judged("features"), False)[1]
+    assert trials._right(setup, truth, judged("features", "tall_box"), True) == (None, False)
+    assert trials._right(setup, truth, None, True) == (None, False)

@@ -159,9 +159,9 @@ def recognition_trial(trial: RecognitionTrial) -> dict:
             path, trial.seed, choice=trial.choice, oracle=trial.oracle, setup=setup,
             settings={"precision_from": trial.precision_from})
     truth = scene.objects[0]
-    best = runner.answer
+    best = runner.best
     recognized = bool(run.finish.recognized)
-    nees, right = _right(setup, truth, best, recognized)
+    nees, right = _right(setup, truth, runner, recognized)
     return {"scene": trial.label, "seed": trial.seed, "choice": trial.choice,
             "true_model": truth.model, "model": None if best is None else best.model,
             "recognized": recognized, "right": right,
@@ -178,10 +178,12 @@ def _halt_causes(run) -> list:
     return [g.message for g in run.goals if g.status == ev.FATAL]
 
 
-def _right(setup, truth, best, recognized: bool) -> tuple:
-    """``(nees, right)`` of an answer ``best`` (a Hypothesis as the recognition reports
-    it, ActiveRecognition.answer, or None) for the true scene object ``truth``."""
+def _right(setup, truth, recognition, recognized: bool) -> tuple:
+    """``(nees, right)`` of the answer of ``recognition`` (an ActiveRecognition or None:
+    its best hypothesis as it reports it, ``answer``) for the true scene object
+    ``truth``."""
     nees = None
+    best = None if recognition is None else recognition.answer
     if best is not None and best.model == truth.model:
         symmetries = setup.recognizer.models[best.model].model.symmetries
         nees, _ = error_in_sigmas(sp.matrix_to_location(truth.pose), best.x, best.cov,
@@ -219,9 +221,10 @@ def scene_trial(trial: RecognitionTrial) -> list:
     rows = []
     for i, (truth, j) in enumerate(zip(scene.objects, matched, strict=True)):
         obj = None if j is None else recognition.objects[j]
-        best = None if obj is None else obj.recognition.answer
+        best = None if obj is None else obj.best
         recognized = obj is not None and obj.recognized
-        nees, right = _right(setup, truth, best, recognized)
+        nees, right = _right(setup, truth, None if obj is None else obj.recognition,
+                             recognized)
         rows.append({
             "scene": trial.label, "seed": trial.seed, "choice": trial.choice,
             "true_model": truth.model, "model": None if best is None else best.model,

@@ -8,7 +8,9 @@ string model
 geometry_msgs/PoseWithCovariance pose
 
 # Covariance of the object frame's differential location in its own frame (SPmodel), 6x6
-# row-major; m^2, m rad, rad^2.
+# row-major; m^2, m rad, rad^2. In a Recognize or RecognizeScene result, the one the
+# precision is judged by (the sensed features' alone when precision_from is features or
+# the footprint is doubted); on /april/hypotheses, the recognizer's (footprint included).
 float64[36] spmodel_covariance
 
 # Which sensed features were paired with which model features; a sensed feature taken as

@@ -250,10 +250,6 @@ class ActiveRecognition:
                                           self.sensable.limits, self.miss_rate)
         weights = weigh(hypotheses, likelihoods)
         self.hypotheses, self.probabilities = belief(hypotheses, weights, parents)
-        #: Per hypothesis of the belief, the probability under it of at least as many
-        #: misses as the goals had (april_recognition.evidence.misses_tail).
-        self.tails = misses_tail(self.recognizer.models, self.hypotheses, self.evidence,
-                                 self.sensable.limits, self.miss_rate)
         #: The probability that the vision's footprint is a gross error: the belief's
         #: share of the hypotheses that take it for one (``footprint_left_out``), those
         #: grouped under another included.
@@ -271,13 +267,26 @@ class ActiveRecognition:
     def best(self):
         return self.hypotheses[0] if self.hypotheses else None
 
-    @property
-    def contradicted(self) -> bool:
-        """Whether the goals contradict the best hypothesis: under it, at least as many of
-        them would have missed with less probability than the recognizer's gates leave
-        (1 - ``gate``). Such a hypothesis is not an answer, however probable the belief
-        holds it against the others."""
-        return bool(len(self.tails) and self.tails[0] < 1.0 - self.recognizer.gate)
+    def tail(self, model: bool = False) -> float:
+        """The probability, under the best hypothesis (``model``: under its model, its
+        places weighed by their probabilities), of at least as many misses as the goals
+        had (april_recognition.evidence.misses_tail); 1 without a hypothesis."""
+        if not self.hypotheses:
+            return 1.0
+        members = [k for k, h in enumerate(self.hypotheses)
+                   if h.model == self.best.model] if model else [0]
+        tails = misses_tail(self.recognizer.models, [self.hypotheses[k] for k in members],
+                            self.evidence, self.sensable.limits, self.miss_rate)
+        weights = self.probabilities[members]
+        return float(tails @ weights / weights.sum()) if weights.sum() > 0 else float(
+            tails.mean())
+
+    def contradicted(self, model: bool = False) -> bool:
+        """Whether the goals contradict the best hypothesis (``model``: its model over its
+        places): under it, as many misses as they had are less probable than the
+        recognizer's gates leave (``tail`` under 1 - ``gate``). Such a hypothesis is no
+        answer (of one place; of the model), however probable the belief holds it."""
+        return self.tail(model) < 1.0 - self.recognizer.gate
 
     @property
     def doubted(self) -> bool:
@@ -328,13 +337,15 @@ class ActiveRecognition:
         return decision
 
     def _standing(self) -> tuple:
-        """``(best, p, model_p, placed, alone, precision)`` of the belief now."""
+        """``(best, p, model_p, placed, alone, precision)`` of the belief now: ``placed``,
+        its best hypothesis at ``confidence``, ``alone``, its model, neither contradicted
+        by the goals (``contradicted``)."""
         best, p = self.best, float(self.probabilities[0])
         mine = np.array([h.model == best.model for h in self.hypotheses])
         model_p = float(self.probabilities[mine].sum())
-        answers = not self.contradicted
-        return (best, p, model_p, answers and p >= self.confidence,
-                answers and model_p >= self.confidence,
+        placed = p >= self.confidence and not self.contradicted()
+        alone = model_p >= self.confidence and not self.contradicted(model=True)
+        return (best, p, model_p, placed, alone,
                 self.precision_text(best) + self.footprint_text(best))
 
     def footprint_text(self, hyp) -> str:
@@ -349,8 +360,9 @@ class ActiveRecognition:
 
     def spent(self, budget: str) -> Finish:
         """The Finish of a recognition whose budget (``budget``, in words: ``6 goals``) is
-        spent now: recognized when one model is left, in one place or more (not when
-        the footprint is doubted and the features fix none: ``unlocated``)."""
+        spent now: recognized when one model is left, in one place or more, that the
+        goals do not contradict (not when the footprint is doubted and the features fix
+        none: ``unlocated``)."""
         if not self.hypotheses:
             return Finish(False, wording.no_hypothesis(len(self.features)))
         best, p, model_p, placed, alone, precision = self._standing()
@@ -370,15 +382,15 @@ class ActiveRecognition:
     def doubt_text(self) -> str:
         """For a recognition that ends without an answer: that the vision's footprint
         disagrees with the sensed features, when the belief takes it for a gross error
-        (``doubted``); that the goals contradict the best hypothesis (``contradicted``);
-        else empty."""
+        (``doubted``); that the goals contradict the best hypothesis, or its model
+        (``contradicted``); else empty."""
         text = wording.footprint_doubted(self.footprint_doubt) if self.doubted else ""
-        if self.contradicted:
-            best = self.best
+        tail = min(self.tail(), self.tail(model=True))
+        if self.hypotheses and tail < 1.0 - self.recognizer.gate:
+            misses = len(self.evidence.misses)
             text += wording.contradicted(
-                best.model, len(self.evidence.misses),
-                len(self.evidence.misses) + len(self.evidence.found), float(self.tails[0]),
-                self.footprint is not None and not best.footprint_left_out)
+                self.best.model, misses, misses + len(self.evidence.found), tail,
+                self.footprint is not None and not self.best.footprint_left_out)
         return text
 
     def unlocated(self, answer: str, stuck: bool = False) -> Finish | None:
@@ -397,6 +409,7 @@ class ActiveRecognition:
         if not self.hypotheses:
             return Finish(False, wording.no_hypothesis(len(self.features)))
         # placed: one place of one model left; alone: one model left, in one place or more
+        # (neither contradicted by the goals)
         best, p, model_p, placed, alone, precision = self._standing()
         named = wording.named(best, p, precision)
         over_places = wording.named_over_places(self.hypotheses, best, p, model_p, precision)
@@ -423,6 +436,7 @@ class ActiveRecognition:
             return self.unlocated(over_places, stuck=True) or Finish(
                 True, f"{wording.RECOGNIZED}: {over_places}; no sensable feature tells its "
                       "places apart", stuck=True)
-        return Finish(False, f"{wording.NOTHING_DISCRIMINATES}: "
-                             f"{wording.state(self.hypotheses, self.probabilities)}"
+        stop = (wording.CONTRADICTED if self.contradicted() or self.contradicted(model=True)
+                else wording.NOTHING_DISCRIMINATES)
+        return Finish(False, f"{stop}: {wording.state(self.hypotheses, self.probabilities)}"
                              f"{self.doubt_text()}", stuck=True)

@@ -280,14 +280,15 @@ def at_least(probabilities: np.ndarray, count: int) -> np.ndarray:
 def misses_tail(models: dict, hypotheses, evidence: "Evidence", limits,
                 miss_rate: float) -> np.ndarray:
     """Per hypothesis, the probability under it of at least as many misses as the goals
-    had: each goal that ran on the object (found or missed) misses with
-    ``miss_likelihood`` of its chance of a feature where it looked (``chances``, a
-    plane's spot), independently (``at_least``); shape (n,). A hypothesis with a small
-    tail predicted features where the goals found none more often than its misses' rate
-    explains: the goals contradict it."""
+    had: each goal that ran on the object (found or missed) misses with ``1 -
+    found_likelihood`` of its chance of a feature where it looked (the beams' whole
+    circle, as a miss is weighed: ``chances``), independently (``at_least``); shape (n,).
+    A hypothesis with a small tail predicted features where the goals found none more
+    often than its misses' rate explains: the goals contradict it."""
     goals = [*evidence.found, *evidence.misses]
-    m = miss_likelihood(chances(models, hypotheses, goals, limits, spot=True), miss_rate)
-    return at_least(m.reshape(len(goals), len(hypotheses)), len(evidence.misses))
+    found = found_likelihood(chances(models, hypotheses, goals, limits), miss_rate)
+    return at_least(1.0 - found.reshape(len(goals), len(hypotheses)),
+                    len(evidence.misses))
 
 
 def weigh(hypotheses, likelihoods) -> np.ndarray:

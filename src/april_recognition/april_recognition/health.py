@@ -8,9 +8,9 @@ Levels of the Recognize server (docs/diagnostics.md):
   in a contact, with the driver or the controller silent, or for a failed sensor; the
   sensing server gone silent; the cell stopping because a node died.
 - WARN: the last recognition ended without an answer (budget spent, nothing left to
-  tell the hypotheses apart, no hypothesis, not located, a timeout, a bad goal); a
-  decision (the next feature, or a goal's end taken in) took longer than SLOW_DECISION
-  of wall time.
+  tell the hypotheses apart, no hypothesis, not located, contradicted, a timeout, a
+  bad goal); a decision (the next feature, or a goal's end taken in) took longer than
+  SLOW_DECISION of wall time.
 - OK: otherwise, idle or recognizing.
 
 Of the recognition node: WARN when a feature or a prior was refused since the last

@@ -118,9 +118,10 @@ class RecognizeServerNode(Node):
 
     Actions
         /april/recognize (april_interfaces/action/Recognize): one goal at a time. The
-            result succeeds when one model is left (april_recognition.active) and aborts
-            otherwise, its message saying which stop it was (feature budget spent, no
-            sensable feature discriminates, no hypothesis, not located) or what failed.
+            result succeeds when one model is left that the goals do not contradict
+            (april_recognition.active) and aborts otherwise, its message saying which
+            stop it was (feature budget spent, no sensable feature discriminates, no
+            hypothesis, not located, contradicted) or what failed.
             Feedback each step: the phase, the feature chosen and why, the hypotheses left.
             A sensing goal that finds nothing or cannot run is evidence and the next best
             feature is tried; one that stops the cell (contact, a silent driver or

@@ -40,7 +40,8 @@ from april_spmodel import chi2
 #: Recognizer's gates, the support, and where the sensing's crossings find edges.
 PARAMETERS = {
     "models_file": Parameter("", "Object model library; empty: april_description's"),
-    "gate": Parameter(0.99, "Confidence of the chi-square gates of the constraints",
+    "gate": Parameter(0.99, "Confidence of the chi-square gates of the constraints, and "
+                            "of the misses' test of an answer",
                       0.5, 0.999999),
     "max_nulls": Parameter(2, "Sensed features that may be spurious (the null branch)",
                            0, 20),
@@ -134,7 +135,9 @@ class Recognizer:
     models : dict
         ``name -> RecognitionModel`` (april_recognition.models.compile_library).
     gate : float
-        Confidence of the chi-square gates (0.99: a true pairing fails one test in 100).
+        Confidence of the chi-square gates (0.99: a true pairing fails one test in 100);
+        also the active recognition's test of an answer by its goals' misses
+        (april_recognition.active.ActiveRecognition.contradicted).
     max_nulls : int
         Sensed features that may be left unexplained (spurious).
     workspace : float

@@ -22,8 +22,9 @@ per footprint, and over them:
   with the goal's object (its null branch may take it). A goal that sensed only another
   object's features is counted, and is no evidence on its own object.
 - **One budget**: the scene's goals together; when it is spent, every object left ends
-  with the budget's Finish (ActiveRecognition.spent: recognized when one model is left,
-  unless its footprint is doubted and the features fix no place). An object with nothing
+  with the budget's Finish (ActiveRecognition.spent: recognized when one model is left
+  that the goals do not contradict, unless its footprint is doubted and the features fix
+  no place). An object with nothing
   left to sense waits while the others sense (their hypotheses narrow, the tool moves,
   and what it may sense with them), and ends when none has a goal left.
 - **A blob of two objects.** A footprint no model fits is taken for two objects pushed
@@ -339,7 +340,9 @@ class SceneRecognition:
         def worth(row):
             o, decision = row
             c = decision.candidate
-            locating = float(o.recognition.probabilities[0]) >= o.recognition.confidence
+            r = o.recognition
+            locating = (float(r.probabilities[0]) >= r.confidence
+                        and not r.contradicted())           # its one place left
             return (not locating, c.gain / costs[c.kind])
         return max(proposals, key=worth)
 

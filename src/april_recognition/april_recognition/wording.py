@@ -10,9 +10,9 @@ import numpy as np
 import april_spmodel as sp
 
 #: The stops of a recognition, as its Finish message starts.
-RECOGNIZED, BUDGET_SPENT, NOTHING_DISCRIMINATES, NO_HYPOTHESIS, NOT_LOCATED = (
+RECOGNIZED, BUDGET_SPENT, NOTHING_DISCRIMINATES, NO_HYPOTHESIS, NOT_LOCATED, CONTRADICTED = (
     "recognized", "feature budget spent", "no sensable feature discriminates",
-    "no hypothesis", "not located")
+    "no hypothesis", "not located", "contradicted")
 
 
 def target_text(model: str, target) -> str:
@@ -79,11 +79,12 @@ FOOTPRINT_CONTRADICTED = "the vision's footprint disagrees with the goals"
 
 def contradicted(model: str, missed: int, goals: int, tail: float,
                  trusted: bool) -> str:
-    """A recognition's end whose likeliest hypothesis, of ``model``, is contradicted: under
-    it, ``missed`` of the ``goals`` or more would miss with probability ``tail``;
+    """A recognition's end whose likeliest hypothesis, of ``model`` (or that model over its
+    places), is contradicted: under it, ``missed`` of the ``goals`` that found or missed
+    their feature on its object, or more, would miss with probability ``tail``;
     ``trusted``: it is where the vision's footprint places it (not a gross error)."""
-    text = (f"; the goals contradict the likeliest, {model}: {missed} of {goals} missed, "
-            f"so many with probability {tail:.1e} under it")
+    text = (f"; the goals contradict the likeliest, {model}: {missed} of the {goals} goals "
+            f"on its object missed, so many with probability {tail:.1e} under it")
     return text + (f" ({FOOTPRINT_CONTRADICTED}, or the object is none of the models)"
                    if trusted else "")
 
