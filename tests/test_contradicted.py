@@ -214,3 +214,25 @@ def test_an_answer_reports_the_covariance_its_precision_is_judged_by():
         assert np.reshape(msg.spmodel_covariance, (6, 6)) == pytest.approx(cov)
     runner.hypotheses = ()
     assert runner.answer is None
+
+
+def test_a_scene_ranks_a_contradicted_objects_goal_with_those_that_tell_places_apart():
+    """The scene's information choice sends the goals that tell hypotheses apart before
+    those that locate an object's one place left. An object whose one place the goals
+    contradict has no place left: its goal (gain 1) goes before a locating one (gain 5);
+    not contradicted, both locate, and the larger gain goes first."""
+    from types import SimpleNamespace
+
+    from april_recognition import scene as scn
+
+    def proposal(gain, contradicted):
+        recognition = SimpleNamespace(probabilities=np.array([0.995]), confidence=0.99,
+                                      contradicted=lambda model=False: contradicted)
+        decision = ac.Sense(SimpleNamespace(gain=gain, kind=sp.PLANE))
+        return SimpleNamespace(recognition=recognition), decision
+
+    chooser = SimpleNamespace(choice="information", cost="goals")
+    locating, doubtful = proposal(5.0, False), proposal(1.0, True)
+    assert scn.SceneRecognition._choose(chooser, [locating, doubtful]) is doubtful
+    other = proposal(1.0, False)
+    assert scn.SceneRecognition._choose(chooser, [locating, other]) is locating
