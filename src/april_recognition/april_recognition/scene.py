@@ -24,9 +24,9 @@ per footprint, and over them:
 - **One budget**: the scene's goals together; when it is spent, every object left ends
   with the budget's Finish (ActiveRecognition.spent: recognized when one model is left
   that the goals do not contradict, unless its footprint is doubted and the features fix
-  no place). An object with nothing
-  left to sense waits while the others sense (their hypotheses narrow, the tool moves,
-  and what it may sense with them), and ends when none has a goal left.
+  no place). An object with nothing left to sense waits while the others sense (their
+  hypotheses narrow, the tool moves, and what it may sense with them), and ends when
+  none has a goal left.
 - **A blob of two objects.** A footprint no model fits is taken for two objects pushed
   together, in one of the ways two base outlines of the library's explain it
   (april_recognition.splits, the MAX_WAYS best fits), each way two recognitions that
