@@ -119,7 +119,10 @@ def test_trials_on_a_dask_scheduler_and_worker_of_their_own_give_the_figures_of_
     except concurrent.futures.TimeoutError:
         pytest.fail(f"the trials did not come back from the cluster in {RESULT_WAIT:g} s")
     finally:
-        killed = end_processes(dict(reversed(started.items())))
+        # The worker first, alone: ended with its scheduler, it waits for the scheduler's
+        # comms to time out (8 s measured) before it exits.
+        killed = [k for name in ("worker", "scheduler") if name in started
+                  for k in end_processes({name: started[name]})]
     assert not killed, f"ignored SIGTERM: {[name for name, _ in killed]}"
     assert [without_wall_time(r) for r in remote] == [without_wall_time(r) for r in local]
     assert [(r["choice"], r["true_model"]) for r in remote] == [("random", "ramp_y")]
