@@ -286,7 +286,11 @@ class ActiveRecognition:
         places): under it, as many misses as they had are less probable than the
         recognizer's gates leave (``tail`` under 1 - ``gate``). Such a hypothesis is no
         answer (of one place; of the model), however probable the belief holds it."""
-        return self.tail(model) < 1.0 - self.recognizer.gate
+        return self._contradicts(self.tail(model))
+
+    def _contradicts(self, tail: float) -> bool:
+        """Whether a misses' tail is under the recognizer's gates' level, 1 - ``gate``."""
+        return tail < 1.0 - self.recognizer.gate
 
     @property
     def doubted(self) -> bool:
@@ -337,16 +341,18 @@ class ActiveRecognition:
         return decision
 
     def _standing(self) -> tuple:
-        """``(best, p, model_p, placed, alone, precision)`` of the belief now: ``placed``,
-        its best hypothesis at ``confidence``, ``alone``, its model, neither contradicted
-        by the goals (``contradicted``)."""
+        """``(best, p, model_p, placed, alone, precision, tail)`` of the belief now:
+        ``placed``, its best hypothesis at ``confidence``, ``alone``, its model, neither
+        contradicted by the goals (``contradicted``); ``tail``, the lesser of the two
+        misses' tails (``tail``), each computed once here."""
         best, p = self.best, float(self.probabilities[0])
         mine = np.array([h.model == best.model for h in self.hypotheses])
         model_p = float(self.probabilities[mine].sum())
-        placed = p >= self.confidence and not self.contradicted()
-        alone = model_p >= self.confidence and not self.contradicted(model=True)
+        tail, model_tail = self.tail(), self.tail(model=True)
+        placed = p >= self.confidence and not self._contradicts(tail)
+        alone = model_p >= self.confidence and not self._contradicts(model_tail)
         return (best, p, model_p, placed, alone,
-                self.precision_text(best) + self.footprint_text(best))
+                self.precision_text(best) + self.footprint_text(best), min(tail, model_tail))
 
     def footprint_text(self, hyp) -> str:
         """For a hypothesis that takes the vision's footprint for a gross error, where
@@ -365,58 +371,58 @@ class ActiveRecognition:
         none: ``unlocated``)."""
         if not self.hypotheses:
             return Finish(False, wording.no_hypothesis(len(self.features)))
-        best, p, model_p, placed, alone, precision = self._standing()
+        best, p, model_p, placed, alone, precision, tail = self._standing()
         if placed and self.precise(best):
             return Finish(True, f"{wording.RECOGNIZED}: {wording.named(best, p, precision)}")
         if alone:
             over_places = wording.named_over_places(self.hypotheses, best, p, model_p,
                                                     precision)
-            return self.unlocated(over_places) or Finish(
+            return self.unlocated(over_places, tail) or Finish(
                 True, f"{wording.RECOGNIZED}: {over_places}; the {wording.BUDGET_SPENT} "
                       f"({budget}) before the {'precision' if placed else 'one place'} "
                       "asked")
         return Finish(False, f"{wording.BUDGET_SPENT} ({budget}): "
                              f"{wording.state(self.hypotheses, self.probabilities)}"
-                             f"{self.doubt_text()}")
+                             f"{self.doubt_text(tail)}")
 
-    def doubt_text(self) -> str:
+    def doubt_text(self, tail: float) -> str:
         """For a recognition that ends without an answer: that the vision's footprint
         disagrees with the sensed features, when the belief takes it for a gross error
-        (``doubted``); that the goals contradict the best hypothesis, or its model
-        (``contradicted``); else empty."""
+        (``doubted``); that the goals contradict the best hypothesis, or its model, when
+        ``tail`` (the lesser of their misses' tails, ``_standing``) is under the gates'
+        level (``contradicted``); else empty."""
         text = wording.footprint_doubted(self.footprint_doubt) if self.doubted else ""
-        tail = min(self.tail(), self.tail(model=True))
-        if self.hypotheses and tail < 1.0 - self.recognizer.gate:
+        if self.hypotheses and self._contradicts(tail):
             misses = len(self.evidence.misses)
             text += wording.contradicted(
                 self.best.model, misses, misses + len(self.evidence.found), tail,
                 self.footprint is not None and not self.best.footprint_left_out)
         return text
 
-    def unlocated(self, answer: str, stuck: bool = False) -> Finish | None:
+    def unlocated(self, answer: str, tail: float, stuck: bool = False) -> Finish | None:
         """The Finish of a recognition that would give ``answer`` (its model and places,
         in words) short of one place or of the precision asked while the footprint is
         ``doubted``: not recognized, for what the features leave free (the place among
         the model's, the location along a free direction) is then the footprint's, which
-        they disagree with (``stuck`` as the answer would have been); None when the
-        footprint is not doubted."""
+        they disagree with (``stuck`` as the answer would have been; ``tail`` as
+        ``doubt_text`` takes it); None when the footprint is not doubted."""
         if not self.doubted:
             return None
         return Finish(False, f"{wording.NOT_LOCATED}: {answer}; the sensed features alone "
-                             f"do not fix its location{self.doubt_text()}", stuck=stuck)
+                             f"do not fix its location{self.doubt_text(tail)}", stuck=stuck)
 
     def _decide(self):
         if not self.hypotheses:
             return Finish(False, wording.no_hypothesis(len(self.features)))
+        if self.goals >= self.budget:         # spent() answers a precise place first too
+            return self.spent(f"{self.budget} goals")
         # placed: one place of one model left; alone: one model left, in one place or more
         # (neither contradicted by the goals)
-        best, p, model_p, placed, alone, precision = self._standing()
+        best, p, model_p, placed, alone, precision, tail = self._standing()
         named = wording.named(best, p, precision)
         over_places = wording.named_over_places(self.hypotheses, best, p, model_p, precision)
         if placed and self.precise(best):
             return Finish(True, f"{wording.RECOGNIZED}: {named}")
-        if self.goals >= self.budget:
-            return self.spent(f"{self.budget} goals")
         found = self.candidates()
         if placed:
             candidate = ch.locating(best, self.judged_cov(best), found, precision)
@@ -429,14 +435,13 @@ class ActiveRecognition:
         if candidate is not None:
             return Sense(candidate)
         if placed:
-            return self.unlocated(named, stuck=True) or Finish(
+            return self.unlocated(named, tail, stuck=True) or Finish(
                 True, f"{wording.RECOGNIZED}: {named}; no sensable feature narrows the "
                       "location further", stuck=True)
         if alone:
-            return self.unlocated(over_places, stuck=True) or Finish(
+            return self.unlocated(over_places, tail, stuck=True) or Finish(
                 True, f"{wording.RECOGNIZED}: {over_places}; no sensable feature tells its "
                       "places apart", stuck=True)
-        stop = (wording.CONTRADICTED if self.contradicted() or self.contradicted(model=True)
-                else wording.NOTHING_DISCRIMINATES)
+        stop = wording.CONTRADICTED if self._contradicts(tail) else wording.NOTHING_DISCRIMINATES
         return Finish(False, f"{stop}: {wording.state(self.hypotheses, self.probabilities)}"
-                             f"{self.doubt_text()}", stuck=True)
+                             f"{self.doubt_text(tail)}", stuck=True)
