@@ -202,6 +202,13 @@ def test_differential_jacobian_carries_a_world_differential_to_the_frame(rng):
     assert np.all(np.array(errors) < 1e-6)
 
 
+def test_differential_jacobians_are_each_locations_own(rng):
+    """The batched Jacobians are ``differential_jacobian`` of each location, in order."""
+    xs = np.array([random_location(rng) for _ in range(7)])
+    np.testing.assert_allclose(sp.differential_jacobians(xs),
+                               [sp.differential_jacobian(x) for x in xs], atol=1e-12)
+
+
 def test_move_frame_carries_the_covariance_to_the_moved_frame(rng):
     for _ in range(50):
         x, motion = random_location(rng), random_location(rng)

@@ -217,7 +217,9 @@ def predictions(sensable, hypotheses, weighed, found) -> list:
     prediction ``(x, cov)``, every weighed hypothesis's predicted observation there
     (k's own: the goal's; None for nothing) and the chances that each is there
     (april_recognition.predictions.found_by_many; k's own: 1 where its own prediction
-    finds nothing), ``[(goal, [obs per weighed], chances (W,)), ...]``."""
+    finds nothing), ``[(goal, [obs per weighed], chances (W,)), ...]``. A feature off the
+    goal's gate is predicted as sensed all the same: the sensing refuses it as not the
+    one hypothesized but returns it, and the evidence takes it (``evidence.usable``)."""
     goals = [None] * len(found)
     for k in {k for k, _ in found}:
         rows = [c for c, (i, _) in enumerate(found) if i == k]

@@ -222,13 +222,17 @@ class Evidence:
         return kind
 
 
-def chances(models: dict, hypotheses, goals, limits, spot: bool = False) -> np.ndarray:
+def chances(models: dict, hypotheses, goals, limits, spot: bool = False,
+            as_hypothesized: bool = False) -> np.ndarray:
     """Each hypothesis's chance of each goal's feature where the goal looks
     (april_recognition.predictions.found_chance: 0 where it predicts none, 1 where the
     goal surely meets one), with ``spot`` that of a plane goal's spot itself on the face
-    rather than the whole circle its beams sweep; shape (len(goals), len(hypotheses))."""
+    rather than the whole circle its beams sweep, with ``as_hypothesized`` that of its
+    finding the feature as the one it hypothesized (within the sensing's gate against the
+    goal's covariance); shape (len(goals), len(hypotheses))."""
     return np.array([[found_chance(models[h.model], h, g.kind, g.x, g.length, limits,
-                                   0.0 if spot and g.kind == sp.PLANE else g.span, g.inset)
+                                   0.0 if spot and g.kind == sp.PLANE else g.span, g.inset,
+                                   g.cov if as_hypothesized else None)
                       for h in hypotheses] for g in goals],
                     dtype=float).reshape(len(goals), len(hypotheses))
 
@@ -258,8 +262,14 @@ def outcome_likelihoods(models: dict, hypotheses, evidence: "Evidence", limits,
     circle of its beams (``chances``' ``spot``): beams a little past a face's boundary
     onto a chamfer or a low step still sense it as the face, so that a hypothesis a few
     millimetres off would otherwise lose to a rival for the find its own face made (a
-    chamfered box's top found 4 mm from its chamfer, read as a plain box, p 1.000)."""
-    found = chances(models, hypotheses, evidence.found, limits, spot=True)
+    chamfered box's top found 4 mm from its chamfer, read as a plain box, p 1.000). A find
+    is the goal's feature found as it hypothesized (``chances``' ``as_hypothesized``): a
+    hypothesis whose feature there lies off the goal's gate predicts it refused, not
+    found. A miss is not gated: a goal whose feature lies off its gate still senses it
+    (refused and taken as sensed elsewhere, ``Evidence.goal_ended``), and misses no more
+    often (in the simulator, 0 of 40 goals of the box on the tall box and back missed)."""
+    found = chances(models, hypotheses, evidence.found, limits, spot=True,
+                    as_hypothesized=True)
     return (miss_likelihoods(models, hypotheses, evidence.misses, limits, miss_rate)
             * np.prod(found_likelihood(found, miss_rate), axis=0))
 

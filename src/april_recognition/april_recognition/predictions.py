@@ -14,10 +14,12 @@ from functools import cache
 
 import numpy as np
 import shapely
-from scipy.special import ndtr
+from scipy.special import chndtr, ndtr
+from scipy.stats import chi2
 
 import april_spmodel as sp
 from april_recognition.models import findable, upper_face
+from april_sensing.planning import FUSION_GATE
 
 #: The standard deviations of a sensed feature's differential location (m, rad) the
 #: chooser expects: plane, edge, vertex (close to what the sensing server reports,
@@ -52,6 +54,8 @@ def predicted(x_model, cov_model, frame) -> tuple:
 
 
 def noise(kind: int) -> np.ndarray:
+    """The sensing noise the chooser expects in the components ``kind`` binds:
+    ``B diag(SENSING_STD**2) B^T``, shape (k, k) (m^2, rad^2)."""
     b = sp.binding_matrix(kind)
     return b @ np.diag(SENSING_STD[kind] ** 2) @ b.T
 
@@ -111,27 +115,31 @@ def outline(model) -> Outline:
 
 
 def found_by(model, hyp, kind: int, goal_x: np.ndarray, length: float, limits,
-             span: float | None = None, inset: float | None = None):
-    """What a goal at ``goal_x`` (world) finds on hypothesis ``hyp``'s object: the
-    predicted feature ``(x (6,), cov (6, 6))`` in world, or None (``found_by_many`` for
-    one goal)."""
+             span: float | None = None, inset: float | None = None,
+             goal_cov: np.ndarray | None = None):
+    """What a goal at ``goal_x`` (world; with its Cov(e) ``goal_cov`` (6, 6) in its own
+    frame, optional) finds on hypothesis ``hyp``'s object: the predicted feature
+    ``(x (6,), cov (6, 6))`` in world, or None (``found_by_many`` for one goal)."""
     return found_by_many(model, hyp, kind, np.asarray(goal_x, dtype=float)[None], [length],
                          limits, None if span is None else [span],
-                         None if inset is None else [inset])[0]
+                         None if inset is None else [inset],
+                         goal_covs=None if goal_cov is None else [goal_cov])[0]
 
 
 def found_chance(model, hyp, kind: int, goal_x: np.ndarray, length: float, limits,
-                 span: float | None = None, inset: float | None = None) -> float:
-    """The probability that a goal at ``goal_x`` (world) has hypothesis ``hyp``'s object
-    where it finds a feature (``found_by_many``'s chances, for one goal; 0: nothing
-    there)."""
+                 span: float | None = None, inset: float | None = None,
+                 goal_cov: np.ndarray | None = None) -> float:
+    """The probability that a goal at ``goal_x`` (world; with its Cov(e) ``goal_cov``
+    (6, 6) in its own frame, optional) has hypothesis ``hyp``'s object where it finds a
+    feature (``found_by_many``'s chances, for one goal; 0: nothing there)."""
     return float(found_by_many(model, hyp, kind, np.asarray(goal_x, dtype=float)[None],
                                [length], limits, None if span is None else [span],
-                               None if inset is None else [inset], chances=True)[1][0])
+                               None if inset is None else [inset], chances=True,
+                               goal_covs=None if goal_cov is None else [goal_cov])[1][0])
 
 
 def found_by_many(model, hyp, kind: int, goals: np.ndarray, lengths, limits,
-                  spans=None, insets=None, chances: bool = False):
+                  spans=None, insets=None, chances: bool = False, goal_covs=None):
     """What goals of one kind find on hypothesis ``hyp``'s object, each the predicted
     feature ``(x (6,), cov (6, 6))`` in world, or None.
 
@@ -154,6 +162,16 @@ def found_by_many(model, hyp, kind: int, goals: np.ndarray, lengths, limits,
     is that of the beams' circle lying on that face at the goal's face point (half its
     length along the goal, its inset into the face), as a plane's.
 
+    With ``goal_covs``, the chance is that of finding the feature as the goal
+    hypothesized it: only if it passes the sensing's gate against the goal
+    (april_sensing.runner: the sensed feature's bound components within FUSION_GATE of
+    the goal's, given the goal's Cov(e) and the sensing noise; else the goal ends
+    NOT_FOUND with the feature returned, which the evidence takes as sensed elsewhere).
+    Its chance of passing (``gate_chances``, a noncentral chi-square's, 1 at the goal's
+    own place) multiplies the chance above: a box's edge goal over a taller box's edge,
+    3 cm higher, does not find it as hypothesized (in the simulator, 40 of 40 goals of
+    the box on the tall box and back ended so).
+
     Parameters
     ----------
     model : april_recognition.models.RecognitionModel
@@ -172,6 +190,8 @@ def found_by_many(model, hyp, kind: int, goals: np.ndarray, lengths, limits,
         How far into its face an edge goal senses the face (m; default: its chance is 1).
     chances : bool
         Also return each goal's chance of finding its feature.
+    goal_covs : sequence of numpy.ndarray (6, 6), length n, optional
+        The goals' Cov(e), each in its goal's frame (default: no gate).
 
     Returns
     -------
@@ -182,11 +202,74 @@ def found_by_many(model, hyp, kind: int, goals: np.ndarray, lengths, limits,
     goals = np.asarray(goals, dtype=float).reshape(-1, 6)
     n = len(goals)
     out, chance = [None] * n, np.zeros(n)
-    found = _found(model, hyp, kind, goals, lengths, limits, spans, insets, out, chance)
+    covs = None if goal_covs is None else np.asarray(goal_covs, dtype=float).reshape(n, 6, 6)
+    found = _found(model, hyp, kind, goals, lengths, limits, spans, insets, out, chance,
+                   covs)
     return (found, chance) if chances else found
 
 
-def _found(model, hyp, kind, goals, lengths, limits, spans, insets, out, chance) -> list:
+def gate_distances(kind: int, goals: np.ndarray, goal_covs: np.ndarray,
+                   xs: np.ndarray) -> np.ndarray:
+    """The sensing's test of the hypothesis (april_sensing.runner) for features at ``xs``
+    against their goals: april_spmodel.hypothesis_distances with the sensing ``noise``
+    as the features' covariance (0 where the goal's covariance is singular in the bound
+    components: the runner does not test those).
+
+    Parameters
+    ----------
+    kind : int
+        PLANE, EDGE or VERTEX.
+    goals : numpy.ndarray, shape (n, 6)
+        The goals' frames in world (m, rad).
+    goal_covs : numpy.ndarray, shape (n, 6, 6)
+        Their Cov(e), each in its goal's frame.
+    xs : numpy.ndarray, shape (n, 6)
+        The features, in world (m, rad).
+
+    Returns
+    -------
+    numpy.ndarray, shape (n,)
+        Each feature's squared Mahalanobis distance from its goal in the components
+        ``kind`` binds.
+    """
+    sensed = np.broadcast_to(np.diag(SENSING_STD[kind] ** 2), (len(xs), 6, 6))
+    return sp.hypothesis_distances(kind, goals, goal_covs, xs, sensed)
+
+
+def gate_limit(kind: int) -> float:
+    """The sensing's gate on ``gate_distances``: ``chi2.ppf(FUSION_GATE, k)``."""
+    return float(chi2.ppf(FUSION_GATE, len(sp.BOUND_COMPONENTS[kind])))
+
+
+def gate_chances(kind: int, goals: np.ndarray, goal_covs: np.ndarray,
+                 xs: np.ndarray) -> np.ndarray:
+    """The chance that a feature predicted at ``xs`` passes the sensing's test against its
+    goal (``gate_distances``), relative to the goal's own feature's: 1 at the goal's
+    place, where the test refuses 1 - FUSION_GATE of the features it hypothesized, which
+    the misses' rate counts already.
+
+    The sensed feature is taken as the prediction plus noise whose covariance is the
+    gate's own (a hypothesis about as certain as the goal's; exact for the goal's own
+    hypothesis): its squared distance is then a noncentral chi-square of k degrees of
+    freedom whose noncentrality is the prediction's own squared distance.
+
+    Parameters
+    ----------
+    kind, goals, goal_covs, xs
+        As ``gate_distances``'s.
+
+    Returns
+    -------
+    numpy.ndarray, shape (n,)
+        In [0, 1]; 1 where the goal is not tested.
+    """
+    d2 = gate_distances(kind, goals, goal_covs, xs)
+    k = len(sp.BOUND_COMPONENTS[kind])
+    return np.minimum(chndtr(gate_limit(kind), k, d2) / FUSION_GATE, 1.0)
+
+
+def _found(model, hyp, kind, goals, lengths, limits, spans, insets, out, chance,
+           goal_covs=None) -> list:
     """``found_by_many``'s predictions into ``out``, their chances into ``chance``."""
     n = len(goals)
     if not n:
@@ -226,7 +309,10 @@ def _found(model, hyp, kind, goals, lengths, limits, spans, insets, out, chance)
             room[mine] = faces[f].room(feet[rows[mine], f])
         frames = sp.oplus(shape.face_frames[best[rows]], spots_on)
         xs, covs = sp.move_frames(hyp.x, hyp.cov, frames)
-        return _place(out, chance, rows, xs, covs, _on_face(room, spans[rows], covs))
+        on = _on_face(room, spans[rows], covs)
+        if goal_covs is not None:
+            on = on * gate_chances(kind, goals[rows], goal_covs[rows], xs)
+        return _place(out, chance, rows, xs, covs, on)
     if not len(shape.edges):
         return out
     points = shape.points @ r.T + p                                       # (E, 3) world
@@ -262,6 +348,8 @@ def _found(model, hyp, kind, goals, lengths, limits, spans, insets, out, chance)
             mine = shape.followed_faces[e] == f
             room[mine] = faces[f].room(points[mine])
         on = _on_face(room, spans[rows], covs)
+    if goal_covs is not None:
+        on = on * gate_chances(kind, goals[rows], goal_covs[rows], xs)
     return _place(out, chance, rows, xs, covs, on)
 
 

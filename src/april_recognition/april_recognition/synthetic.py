@@ -21,7 +21,7 @@ import april_spmodel as sp
 from april_description.footprints import footprint_area_std
 from april_recognition.loop import SensingEnd
 from april_recognition.models import findable
-from april_recognition.predictions import SENSING_STD, found_by
+from april_recognition.predictions import SENSING_STD, found_by, gate_distances, gate_limit
 from april_recognition.recognizer import Hypothesis
 from april_recognition.sensed import SensedFeature, footprint
 from april_sensing.observations import NOT_FOUND
@@ -184,7 +184,9 @@ def _points_on_face(face, rng, count: int) -> np.ndarray:
 class SensingOracle:
     """Sensing goals answered on the true object without a simulator: the feature a goal
     finds on the exact model at ``pose`` (april_recognition.predictions.found_by, where the
-    strategies would find it), observed with the sensing noise (``STD``), or nothing.
+    strategies would find it), observed with the sensing noise (``STD``), or nothing; a
+    feature sensed outside the goal's gate is refused as the sensing server refuses it
+    (NOT_FOUND, the feature returned).
 
     Parameters
     ----------
@@ -204,14 +206,17 @@ class SensingOracle:
     def __call__(self, request) -> SensingEnd:
         """How the goal of ``request`` (april_recognition.loop.GoalRequest) ends."""
         c = request.candidate
-        return self.sense(c.kind, c.x, c.length, c.span)
+        return self.sense(c.kind, c.x, c.length, c.span, c.cov)
 
-    def sense(self, kind: int, x, length: float, span: float | None = None) -> SensingEnd:
+    def sense(self, kind: int, x, length: float, span: float | None = None,
+              cov=None) -> SensingEnd:
         """How a goal for a feature of ``kind`` hypothesized at ``x`` (6,) (world, m,
-        rad), of ``length`` (m), sensed with the pair ``span`` apart (m; default the
-        limits' ``pair_span``), ends."""
-        found = found_by(self.model, self.truth, kind, np.asarray(x, dtype=float), length,
-                         self.limits, span)
+        rad) with Cov(e) ``cov`` (6, 6; optional), of ``length`` (m), sensed with the pair
+        ``span`` apart (m; default the limits' ``pair_span``), ends. With ``cov``, a
+        feature sensed outside the sensing's gate against the goal is not the one
+        hypothesized (april_sensing.runner): NOT_FOUND, the feature returned."""
+        x = np.asarray(x, dtype=float)
+        found = found_by(self.model, self.truth, kind, x, length, self.limits, span)
         if found is None:
             return SensingEnd(NOT_FOUND, f"{NOT_FOUND}: no {sp.KIND_NAMES[kind]} where "
                                          "hypothesized")
@@ -219,6 +224,15 @@ class SensingOracle:
         e = self.rng.normal(0.0, 1.0, 6) * std
         e[[i for i in range(6) if i not in sp.BOUND_COMPONENTS[kind]]] = 0.0
         feature = SensedFeature(kind, sp.oplus(found[0], e), np.diag(std**2))
+        if cov is not None:
+            d2 = gate_distances(kind, x[None], np.asarray(cov, dtype=float)[None],
+                                np.asarray(feature.x)[None])
+            gate = gate_limit(kind)
+            if d2[0] > gate:
+                return SensingEnd(NOT_FOUND, f"{NOT_FOUND}: the {sp.KIND_NAMES[kind]} "
+                                             "sensed is not the one hypothesized: squared "
+                                             f"Mahalanobis distance {d2[0]:.1f} over the "
+                                             f"gate {gate:.1f}", feature)
         return SensingEnd("", f"{sp.KIND_NAMES[kind]} sensed", feature)
 
 
@@ -239,9 +253,10 @@ class SceneOracle:
 
     def __call__(self, request) -> SensingEnd:
         c = request.candidate
-        return self.sense(c.kind, c.x, c.length, c.span)
+        return self.sense(c.kind, c.x, c.length, c.span, c.cov)
 
-    def sense(self, kind: int, x, length: float, span: float | None = None) -> SensingEnd:
+    def sense(self, kind: int, x, length: float, span: float | None = None,
+              cov=None) -> SensingEnd:
         """As SensingOracle.sense, on the object met first."""
         x = np.asarray(x, dtype=float)
         normal = sp.angles_to_rotation(x[3:])[:, 2]
@@ -253,4 +268,4 @@ class SceneOracle:
         if out is None:
             return SensingEnd(NOT_FOUND, f"{NOT_FOUND}: no {sp.KIND_NAMES[kind]} where "
                                          "hypothesized")
-        return out.sense(kind, x, length, span)
+        return out.sense(kind, x, length, span, cov)

@@ -200,15 +200,10 @@ class Sequencer:
         components farther from the hypothesis than the gate allows, given both
         covariances (skipped when the goal gave no covariance for them)."""
         goal, kind = self.goal, self.goal.kind
-        b = sp.binding_matrix(kind)
-        relative = sp.oplus(sp.ominus(goal.hypothesis), observed.x)
-        j = sp.differential_jacobian(relative)
-        hyp_cov = b @ j @ goal.hypothesis_cov @ j.T @ b.T
-        if np.linalg.matrix_rank(hyp_cov, tol=1e-15) < len(b):
-            return
-        error = sp.bound_error(kind, observed.x, goal.hypothesis)
-        d2 = float(error @ np.linalg.solve(hyp_cov + b @ observed.cov @ b.T, error))
-        gate = chi2.ppf(FUSION_GATE, len(b))
+        d2 = float(sp.hypothesis_distances(
+            kind, np.asarray(goal.hypothesis)[None], np.asarray(goal.hypothesis_cov)[None],
+            np.asarray(observed.x)[None], np.asarray(observed.cov)[None])[0])
+        gate = chi2.ppf(FUSION_GATE, len(sp.BOUND_COMPONENTS[kind]))
         if d2 > gate:
             raise FusionError(observed, by_products, self.motions,
                               f"the {sp.KIND_NAMES[kind]} sensed is not the one hypothesized: "

@@ -13,6 +13,7 @@ from april_spmodel.features import BOUND_COMPONENTS, EDGE, KIND_NAMES, PLANE, VE
 from april_spmodel.locations import (
     HALF_TURN_Z,
     differential_jacobian,
+    differential_jacobians,
     j2_oplus,
     move_frame,
     ominus,
@@ -188,6 +189,48 @@ def bound_errors(kind: int, r_est, p_est, r_true, p_true) -> np.ndarray:
         e[..., 4] = np.arctan2(n[..., 0], n[..., 2])
         e[..., 2] = np.einsum("...i,...i->...", offset, n) / n[..., 2]
     return e[..., list(BOUND_COMPONENTS[kind])]
+
+
+def hypothesis_distances(kind: int, hyps, hyp_covs, xs, covs) -> np.ndarray:
+    """How far features are from the hypotheses they were sensed for: the squared
+    Mahalanobis distance of each one's bound components from its hypothesis's
+    (``bound_errors``, in the feature's frame), given both covariances (the hypothesis's
+    carried to the feature by ``differential_jacobians``); 0 where the hypothesis's
+    covariance is singular in the bound components (a hypothesis given without one:
+    nothing to test against).
+
+    The sensing's test of the hypothesis (april_sensing.runner) and the recognition's
+    prediction of it (april_recognition.predictions) are both this.
+
+    Parameters
+    ----------
+    kind : int
+        VERTEX, EDGE or PLANE.
+    hyps : array_like, shape (n, 6)
+        The hypothesized features in W (m, rad).
+    hyp_covs : array_like, shape (n, 6, 6)
+        Their Cov(e), each in its own frame.
+    xs : array_like, shape (n, 6)
+        The features sensed (or predicted) in W (m, rad).
+    covs : array_like, shape (n, 6, 6)
+        Their Cov(e), each in its own frame.
+
+    Returns
+    -------
+    ndarray, shape (n,)
+    """
+    b = binding_matrix(kind)
+    hyps = check_location(hyps, "hyps", batch=True).reshape(-1, 6)
+    xs = check_location(xs, "xs", batch=True).reshape(-1, 6)
+    j = differential_jacobians(oplus(ominus(hyps), xs))      # hypothesis's frame to feature's
+    carried = b @ j @ np.asarray(hyp_covs, dtype=float) @ np.swapaxes(j, 1, 2) @ b.T
+    defined = np.linalg.matrix_rank(carried, tol=1e-15) >= len(b)
+    error = bound_errors(kind, angles_to_rotation(xs[:, 3:]), xs[:, :3],
+                         angles_to_rotation(hyps[:, 3:]), hyps[:, :3])      # (n, k)
+    s = carried + b @ np.asarray(covs, dtype=float) @ b.T
+    s[~defined] = np.eye(len(b))
+    d2 = np.einsum("ni,ni->n", error, np.linalg.solve(s, error[..., None])[..., 0])
+    return np.where(defined, d2, 0.0)
 
 
 def nees(kind: int, x_est, cov_est, x_true) -> float:

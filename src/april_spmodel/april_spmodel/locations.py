@@ -187,6 +187,30 @@ def differential_jacobian(x) -> np.ndarray:
     return j
 
 
+def differential_jacobians(xs) -> np.ndarray:
+    """``differential_jacobian`` of many locations at once.
+
+    Parameters
+    ----------
+    xs : array_like, shape (n, 6)
+        Locations of frames F_i in W (m, rad).
+
+    Returns
+    -------
+    ndarray, shape (n, 6, 6)
+    """
+    xs = check_location(xs, "xs", batch=True).reshape(-1, 6)
+    rt = np.swapaxes(angles_to_rotation(xs[:, 3:]), 1, 2)
+    p = xs[:, :3]
+    skew_p = np.zeros((len(p), 3, 3))
+    skew_p[:, 0, 1], skew_p[:, 0, 2], skew_p[:, 1, 2] = -p[:, 2], p[:, 1], -p[:, 0]
+    skew_p -= np.swapaxes(skew_p, 1, 2)
+    j = np.zeros((len(p), 6, 6))
+    j[:, :3, :3] = j[:, 3:, 3:] = rt
+    j[:, :3, 3:] = -rt @ skew_p
+    return j
+
+
 #: The 90 deg rotation about z of the paper's plane construction.
 QUARTER_TURN_Z = np.array([0.0, 0.0, 0.0, 0.0, 0.0, np.pi / 2])
 #: Half turns about a frame's own x and z axes (a plane's flip, an edge's symmetry).
@@ -234,14 +258,7 @@ def move_frames(x, cov, motions):
     cov_moved : ndarray, shape (n, 6, 6)
     """
     motions = check_location(motions, "motions", batch=True).reshape(-1, 6)
-    rt = np.swapaxes(angles_to_rotation(motions[:, 3:]), 1, 2)
-    p = motions[:, :3]
-    skew_p = np.zeros((len(p), 3, 3))
-    skew_p[:, 0, 1], skew_p[:, 0, 2], skew_p[:, 1, 2] = -p[:, 2], p[:, 1], -p[:, 0]
-    skew_p -= np.swapaxes(skew_p, 1, 2)
-    j = np.zeros((len(p), 6, 6))
-    j[:, :3, :3] = j[:, 3:, 3:] = rt
-    j[:, :3, 3:] = -rt @ skew_p
+    j = differential_jacobians(motions)
     moved = oplus(np.broadcast_to(np.asarray(x, dtype=float), motions.shape), motions)
     return moved, j @ np.asarray(cov, dtype=float) @ np.swapaxes(j, 1, 2)
 
