@@ -81,10 +81,11 @@ def test_the_gate_distances_are_the_sensing_runners_own_test(kind, shift, turn, 
 
 def test_a_goal_without_a_covariance_where_it_binds_is_not_gated():
     """As the runner skips a goal whose covariance is singular in the bound components,
-    so does the chance model (chance 1), however far the feature."""
+    so does the chance model (distance 0, chance 1), however far the feature."""
     goal_x = sp.oplus(POSE, [0.05, 0.02, 0.06, 0.0, 0.0, 0.0])
     far = sp.oplus(goal_x, [0.0, 0.0, 0.05, 0.0, 0.0, 0.0])
     zero = np.zeros((1, 6, 6))
+    assert pd.gate_distances(sp.PLANE, goal_x[None], zero, far[None]).tolist() == [0.0]
     assert pd.gate_chances(sp.PLANE, goal_x[None], zero, far[None]) == pytest.approx([1.0])
     assert not runner_refuses(sp.PLANE, goal_x, zero[0], far, np.diag(syn.STD[sp.PLANE]**2))
     assert pd.gate_chances(sp.PLANE, goal_x[None], COV[None], far[None])[0] < 1e-6
@@ -132,10 +133,12 @@ def test_a_box_edge_goal_finds_its_own_edge_but_not_a_taller_box_edge_above_it()
     assert pd.found_chance(MODELS["tall_box"], tall, *args) > 0.99
     assert pd.found_chance(MODELS["tall_box"], tall, *args, goal.cov) < 1e-6
     assert pd.found_by(MODELS["tall_box"], tall, *args, goal.cov) is None
-    # The goal's covariance gates, not the hypothesis's: a tall box known exactly is
-    # refused by the box's goal just the same.
-    exact = Hypothesis("tall_box", POSE, np.eye(6) * 1e-14, (), 0.0)
-    assert pd.found_chance(MODELS["tall_box"], exact, *args, goal.cov) < 1e-6
+    # The goal's covariance gates, not the hypothesis's: a tall box known to 5 cm, whose
+    # own covariance would take its edge 3 cm off, is refused by the box's goal the same.
+    loose = Hypothesis("tall_box", POSE, np.diag([0.05, 0.05, 0.05, 0.002, 0.002, 0.035])**2,
+                       (), 0.0)
+    assert pd.found_chance(MODELS["tall_box"], loose, *args) > 0.3
+    assert pd.found_chance(MODELS["tall_box"], loose, *args, goal.cov) < 1e-6
 
 
 def test_a_find_is_weighed_as_hypothesized_a_miss_and_the_choice_are_not():
