@@ -202,10 +202,14 @@ def found_by_many(model, hyp, kind: int, goals: np.ndarray, lengths, limits,
     goals = np.asarray(goals, dtype=float).reshape(-1, 6)
     n = len(goals)
     out, chance = [None] * n, np.zeros(n)
-    covs = None if goal_covs is None else np.asarray(goal_covs, dtype=float).reshape(n, 6, 6)
-    found = _found(model, hyp, kind, goals, lengths, limits, spans, insets, out, chance,
-                   covs)
-    return (found, chance) if chances else found
+    met = _found(model, hyp, kind, goals, lengths, limits, spans, insets)
+    if met is not None:
+        rows, xs, covs, on = met
+        if goal_covs is not None:
+            goal_covs = np.asarray(goal_covs, dtype=float).reshape(n, 6, 6)
+            on = on * gate_chances(kind, goals[rows], goal_covs[rows], xs)
+        _place(out, chance, rows, xs, covs, on)
+    return (out, chance) if chances else out
 
 
 def gate_distances(kind: int, goals: np.ndarray, goal_covs: np.ndarray,
@@ -268,12 +272,13 @@ def gate_chances(kind: int, goals: np.ndarray, goal_covs: np.ndarray,
     return np.minimum(chndtr(gate_limit(kind), k, d2) / FUSION_GATE, 1.0)
 
 
-def _found(model, hyp, kind, goals, lengths, limits, spans, insets, out, chance,
-           goal_covs=None) -> list:
-    """``found_by_many``'s predictions into ``out``, their chances into ``chance``."""
+def _found(model, hyp, kind, goals, lengths, limits, spans, insets) -> tuple | None:
+    """``found_by_many``'s goals that meet a feature, before the gate: ``(rows (m,),
+    xs (m, 6), covs (m, 6, 6), chances (m,))``, the goals' indices, the features
+    predicted in world and their chances; None when none does."""
     n = len(goals)
     if not n:
-        return out
+        return None
     t = sp.location_to_matrix(hyp.x)
     r, p = t[:3, :3], t[:3, 3]
     r_goals = sp.angles_to_rotation(goals[:, 3:])
@@ -300,7 +305,7 @@ def _found(model, hyp, kind, goals, lengths, limits, spans, insets, out, chance,
         square = np.einsum("ni,ni->n", r_goals[:, :, 2], normals[best]) >= cos_tilt
         rows = np.flatnonzero(met & square)
         if not len(rows):
-            return out
+            return None
         spots_on = np.zeros((len(rows), 6))          # each spot's foot in its face's frame
         room = np.zeros(len(rows))                    # and its room on the face
         for f in set(best[rows].tolist()):
@@ -309,12 +314,9 @@ def _found(model, hyp, kind, goals, lengths, limits, spans, insets, out, chance,
             room[mine] = faces[f].room(feet[rows[mine], f])
         frames = sp.oplus(shape.face_frames[best[rows]], spots_on)
         xs, covs = sp.move_frames(hyp.x, hyp.cov, frames)
-        on = _on_face(room, spans[rows], covs)
-        if goal_covs is not None:
-            on = on * gate_chances(kind, goals[rows], goal_covs[rows], xs)
-        return _place(out, chance, rows, xs, covs, on)
+        return rows, xs, covs, _on_face(room, spans[rows], covs)
     if not len(shape.edges):
-        return out
+        return None
     points = shape.points @ r.T + p                                       # (E, 3) world
     directions = shape.directions @ r.T
     along_goal = r_goals[:, :, 0]                                          # (n, 3)
@@ -331,7 +333,7 @@ def _found(model, hyp, kind, goals, lengths, limits, spans, insets, out, chance,
     met = np.isfinite(score[np.arange(n), best])
     rows = np.flatnonzero(met & (np.abs(cosines[np.arange(n), best]) >= np.cos(USABLE_ANGLE)))
     if not len(rows):
-        return out
+        return None
     e = best[rows]
     # The edge's frame with x the goal's way, its origin at the foot of the goal's.
     feet = np.einsum("ri,ri->r", directions[e], spots[rows] - points[e])
@@ -348,9 +350,7 @@ def _found(model, hyp, kind, goals, lengths, limits, spans, insets, out, chance,
             mine = shape.followed_faces[e] == f
             room[mine] = faces[f].room(points[mine])
         on = _on_face(room, spans[rows], covs)
-    if goal_covs is not None:
-        on = on * gate_chances(kind, goals[rows], goal_covs[rows], xs)
-    return _place(out, chance, rows, xs, covs, on)
+    return rows, xs, covs, on
 
 
 def _on_face(room: np.ndarray, spans: np.ndarray, covs: np.ndarray) -> np.ndarray:
