@@ -22,6 +22,7 @@ from april_recognition import models as rm
 from april_recognition import predictions as pd
 from april_recognition import probes as pr
 from april_recognition import sensable as sn
+from april_recognition import straddle as sd
 from april_recognition import synthetic as syn
 from april_recognition import wording
 from april_recognition.files import load_query, query_text
@@ -200,9 +201,9 @@ def test_the_beams_come_down_at_a_planes_origin_and_an_edges_face_point():
     the edge and its inset into the face (the goal's x and y), goals given in integers
     as in floats."""
     edge = sn.Target("edge_1", sp.EDGE, np.zeros(6), 0.1, width=0.04, span=0.02, inset=0.02)
-    spots = pd.beam_spots([WIDE, edge], [[1, 0, 0, 0, 0, 0], [0, 1, 0, 0, 0, 0]])
+    spots = sd.beam_spots([WIDE, edge], [[1, 0, 0, 0, 0, 0], [0, 1, 0, 0, 0, 0]])
     np.testing.assert_allclose(spots, [[1.0, 0.0, 0.0], [0.05, 1.02, 0.0]], atol=1e-15)
-    turned = pd.beam_spots([edge], [[0.6, 0.0, 0.2, 0.0, 0.0, np.pi / 2]])
+    turned = sd.beam_spots([edge], [[0.6, 0.0, 0.2, 0.0, 0.0, np.pi / 2]])
     np.testing.assert_allclose(turned, [[0.58, 0.05, 0.2]], atol=1e-12)
 
 
@@ -222,14 +223,14 @@ def test_a_spot_over_a_narrower_top_straddles_its_boundary():
     pair 7.2 cm apart) the beams would come down partly on its top and partly past it;
     with the fingers closed to a pair 2 cm apart, they come down on the block's top."""
     goal = sp.oplus(POSE, [0.0, 0.0, 0.06, 0.0, 0.0, 0.0])
-    assert not pd.straddles(MODELS["box"], exact("box", POSE), WIDE, goal, LIMITS)
-    assert pd.straddles(MODELS["block"], exact("block", POSE), WIDE, goal, LIMITS)
+    assert not sd.straddles(MODELS["box"], exact("box", POSE), WIDE, goal, LIMITS)
+    assert sd.straddles(MODELS["block"], exact("block", POSE), WIDE, goal, LIMITS)
     narrow = sn.Target("face_1", sp.PLANE, np.zeros(6), 0.04, span=0.02)
-    assert not pd.straddles(MODELS["block"], exact("block", POSE), narrow, goal, LIMITS)
+    assert not sd.straddles(MODELS["block"], exact("block", POSE), narrow, goal, LIMITS)
     # Far from the object, nothing under the beams: a clean miss, not a straddle.
     away = goal.copy()
     away[:2] += 0.4
-    assert not pd.straddles(MODELS["block"], exact("block", POSE), WIDE, away, LIMITS)
+    assert not sd.straddles(MODELS["block"], exact("block", POSE), WIDE, away, LIMITS)
 
 
 def test_a_slope_is_not_a_step_but_beams_on_two_faces_are_a_straddle():
@@ -237,12 +238,12 @@ def test_a_slope_is_not_a_step_but_beams_on_two_faces_are_a_straddle():
     but where the pair's beams reach past the chamfered box's top onto its chamfer
     (smoothly too) the plane sensed would be biased: a straddle. Closer in, none."""
     goal = sp.oplus(POSE, [0.0, 0.0, 0.06, 0.0, 0.0, 0.0])
-    assert not pd.straddles(MODELS["ramp"], exact("ramp", POSE), WIDE, goal, LIMITS)
+    assert not sd.straddles(MODELS["ramp"], exact("ramp", POSE), WIDE, goal, LIMITS)
     chamfered = exact("chamfered_box", POSE)             # its top: y from -6 to 4 cm
     near_chamfer = sp.oplus(POSE, [0.0, 0.01, 0.06, 0.0, 0.0, 0.0])
-    assert pd.straddles(MODELS["chamfered_box"], chamfered, WIDE, near_chamfer, LIMITS)
+    assert sd.straddles(MODELS["chamfered_box"], chamfered, WIDE, near_chamfer, LIMITS)
     inside = sp.oplus(POSE, [0.0, -0.01, 0.06, 0.0, 0.0, 0.0])       # 1 cm to spare
-    assert not pd.straddles(MODELS["chamfered_box"], chamfered, WIDE, inside, LIMITS)
+    assert not sd.straddles(MODELS["chamfered_box"], chamfered, WIDE, inside, LIMITS)
 
 
 def test_a_goal_finds_the_face_of_another_hypothesis_within_reach():
@@ -1327,7 +1328,7 @@ def test_an_edge_goal_is_checked_where_it_moves_along_its_face():
     edge = next(t for t in SENSABLE.targets["box"] if t.kind == sp.EDGE)
     top = next(t for t in SENSABLE.targets["box"] if t.kind == sp.PLANE)
     goals = np.array([sp.oplus(POSE, top.frame), sp.oplus(POSE, edge.frame)])
-    frames, targets_, index = pd.edge_ends([top, edge], goals, LIMITS)
+    frames, targets_, index = sd.edge_ends([top, edge], goals, LIMITS)
     assert list(index) == [1, 1] and all(t.kind == sp.PLANE for t in targets_)
     assert all(t.span == edge.span for t in targets_)
     local = [sp.oplus(sp.ominus(goals[1]), f) for f in frames]
@@ -1335,7 +1336,7 @@ def test_an_edge_goal_is_checked_where_it_moves_along_its_face():
                                [[LIMITS.end_margin, edge.inset, 0.0],
                                 [edge.length - LIMITS.end_margin, edge.inset, 0.0]],
                                atol=1e-12)
-    assert len(pd.edge_ends([top], goals[:1], LIMITS)[0]) == 0
+    assert len(sd.edge_ends([top], goals[:1], LIMITS)[0]) == 0
 
 
 def test_an_l_blocks_edges_are_sensed_along_a_stretch_with_room_for_the_pair():
@@ -1365,7 +1366,7 @@ def test_a_goal_over_another_hypothesis_is_safe_with_its_beams_on_a_face_of_it()
     top = next(t for t in SENSABLE.targets["block"] if t.feature == "face_1")
     narrow = replace(top, span=0.02)
     place = sp.oplus(POSE, top.frame)
-    reasons = pd.straddle_reasons(MODELS["block"], block, [narrow] * 2,
+    reasons = sd.straddle_reasons(MODELS["block"], block, [narrow] * 2,
                                   np.array([sp.oplus(place, [0, 0.03 - d, 0, 0, 0, 0])
                                             for d in (0.012, 0.004)]), LIMITS)
     partial, _, _, beams_on = reasons
@@ -1484,26 +1485,26 @@ def test_a_ring_on_two_heights_is_a_step_and_one_partly_off_the_object_is_partia
     place = sp.oplus(POSE, top.frame)
     wide = replace(top, span=0.072)
     near_edge = sp.oplus(place, [0.0, 0.03, 0.0, 0.0, 0.0, 0.0])[None]
-    partial, step, mixed, beams_on = pd.straddle_reasons(MODELS["block"], block, [wide],
+    partial, step, mixed, beams_on = sd.straddle_reasons(MODELS["block"], block, [wide],
                                                          near_edge, LIMITS)
     assert partial[0] and not step[0] and not mixed[0] and not beams_on[0]
     # Lower by more than the reach, beside the block: the fingers' circle over its top,
     # nothing at the spot itself: a step all the same.
     beside = sp.oplus(place, [0.0, 0.055, -0.06, 0.0, 0.0, 0.0])[None]
-    partial, step, mixed, _ = pd.straddle_reasons(MODELS["block"], block, [wide], beside,
+    partial, step, mixed, _ = sd.straddle_reasons(MODELS["block"], block, [wide], beside,
                                                   LIMITS)
     assert step[0] and not partial[0] and not mixed[0]
     far_off = sp.oplus(place, [0.0, 0.2, -0.06, 0.0, 0.0, 0.0])[None]
-    assert not any(r[0] for r in pd.straddle_reasons(MODELS["block"], block, [wide],
+    assert not any(r[0] for r in sd.straddle_reasons(MODELS["block"], block, [wide],
                                                      far_off, LIMITS))   # a clean miss
     # Well inside the block's top, nothing to say: the beams on it. Nearer its edge, the
     # fingers' circle partly past it but the beams on: a partial straddle, beams on.
     centre = place[None]
-    *reasons, beams_on = pd.straddle_reasons(MODELS["block"], block,
+    *reasons, beams_on = sd.straddle_reasons(MODELS["block"], block,
                                              [replace(top, span=0.02)], centre, LIMITS)
     assert not any(r[0] for r in reasons) and beams_on[0]
     inner = sp.oplus(place, [0.0, 0.03 - 0.013, 0.0, 0.0, 0.0, 0.0])[None]
-    partial, step, mixed, beams_on = pd.straddle_reasons(
+    partial, step, mixed, beams_on = sd.straddle_reasons(
         MODELS["block"], block, [replace(top, span=0.02)], inner, LIMITS)
     assert partial[0] and beams_on[0] and not step[0] and not mixed[0]
 
@@ -1518,15 +1519,15 @@ def test_the_beams_on_two_faces_bar_a_goal_on_its_own_hypothesis_not_on_another(
     reasons = {"step": (f, t, f, t), "mixed": (f, f, t, t), "mixed, a beam past": (f, f, t, f),
                "partial, beams on": (t, f, f, t), "partial, a beam past": (t, f, f, f),
                "partial and mixed": (t, f, t, t), "none": (f, f, f, t)}
-    own = {name: bool(pd.unsafe(tuple(np.array([r]) for r in rs), True)[0])
+    own = {name: bool(sd.unsafe(tuple(np.array([r]) for r in rs), True)[0])
            for name, rs in reasons.items()}
-    other = {name: bool(pd.unsafe(tuple(np.array([r]) for r in rs), False)[0])
+    other = {name: bool(sd.unsafe(tuple(np.array([r]) for r in rs), False)[0])
              for name, rs in reasons.items()}
     assert own == {"step": t, "mixed": t, "mixed, a beam past": t, "partial, beams on": t,
                    "partial, a beam past": t, "partial and mixed": t, "none": f}
     assert other == {"step": t, "mixed": f, "mixed, a beam past": t, "partial, beams on": f,
                      "partial, a beam past": t, "partial and mixed": t, "none": f}
-    assert not pd.unsafe(tuple(np.array([r]) for r in reasons["mixed"]), True,
+    assert not sd.unsafe(tuple(np.array([r]) for r in reasons["mixed"]), True,
                          two_faces=False)[0]
 
 
@@ -1540,7 +1541,7 @@ def test_a_chamfer_goal_over_a_boxs_edge_is_a_candidate_that_tells_the_two_apart
     assert chamfer
     place = sp.oplus(POSE, chamfer[0].frame)[None]
     narrow = [replace(chamfer[0], span=LIMITS.narrowest_span)]
-    _, step, mixed, beams_on = pd.straddle_reasons(MODELS["box"], box, narrow, place, LIMITS)
+    _, step, mixed, beams_on = sd.straddle_reasons(MODELS["box"], box, narrow, place, LIMITS)
     assert mixed[0] and beams_on[0] and not step[0]
     hypotheses = (box, chamfered)
     found = ch.candidates(SENSABLE, hypotheses, np.array([0.5, 0.5]), ev.Evidence(), 2)

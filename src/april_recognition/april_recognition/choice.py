@@ -46,16 +46,14 @@ import april_spmodel as sp
 from april_recognition import wording
 from april_recognition.predictions import (
     MATCH_ANGLE,
-    edge_ends,
     found_by_many,
     miss_likelihood,
     noise,
     predicted,
-    straddle_reasons,
-    unsafe,
 )
 from april_recognition.probes import probe_targets
 from april_recognition.sensable import Candidate
+from april_recognition.straddle import edge_ends, straddle_reasons, unsafe
 
 #: Candidates whose gain is below this many nats are not worth a motion (on the
 #: hypotheses, or on the location).
@@ -375,7 +373,7 @@ def _probes(sensable, hypotheses, probabilities, considered: int, evidence) -> d
 def _straddling(sensable, hypotheses, probabilities, targets_, places,
                 owners) -> np.ndarray:
     """Which goals straddle a boundary of a plausible hypothesis's object
-    (april_recognition.predictions.unsafe on straddle_reasons): a step under the
+    (april_recognition.straddle.unsafe on straddle_reasons): a step under the
     fingers, on any; the beams on two faces or the fingers' circle partly past the
     object, on the goal's own hypothesis (``owners[i]``, its index); on any other, the
     fingers' circle partly past it unless the beams' circle is all on one face there

@@ -43,8 +43,8 @@ import numpy as np
 import shapely
 
 import april_spmodel as sp
-from april_recognition.predictions import beam_spots
 from april_recognition.solids import slab_outline
+from april_recognition.straddle import beam_spots
 from april_sensing.planning import PARAMETERS as SENSING_PARAMETERS
 
 #: Default clearance kept between the gripper and a neighbour's volume (m).

@@ -16,14 +16,14 @@ from functools import cache
 import numpy as np
 
 import april_spmodel as sp
-from april_recognition.predictions import (
+from april_recognition.sensable import face_grid, spot_frame
+from april_recognition.straddle import (
     RAY_START,
     circle_hits,
     first_hits,
     straddle_reasons,
     unsafe,
 )
-from april_recognition.sensable import face_grid, spot_frame
 
 #: Probes are numbered from this spot on (``face_1 (spot 100)``), apart from a face's
 #: own spots.
@@ -52,7 +52,7 @@ def probe_targets(sensable, hyp, rival, plausible=(), avoid=None,
     which every ray of the fingers' circle, of the beams' and the spot's, cast down from
     above any object along the face's normal, misses ``rival``'s object or meets it more
     than ``limits.reach`` below the spot; and that straddles none of the ``plausible``
-    hypotheses' objects (april_recognition.predictions.unsafe, as for any candidate); and
+    hypotheses' objects (april_recognition.straddle.unsafe, as for any candidate); and
     that is not within ``radius`` of any of ``avoid`` (the places already sensed or
     tried, so that the next probe is another). Each with the fingers closed (the
     narrowest span, its opening asked).
